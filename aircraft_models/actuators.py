@@ -1,0 +1,47 @@
+"""Actuator models: elevator rate limiter and servo (Eq. 40), engine lag (Eq. 41).
+
+Continuous parts are right-hand sides the plant integrates with the rigid body;
+the rate limiter is discrete, applied once per control step.
+"""
+from __future__ import annotations
+
+import math
+
+from .aircraft import ActuatorData
+
+
+class Actuators:
+    """Elevator: rate limiter -> second-order servo -> travel limits. Engine: first-order lag.
+
+    Eq. (40): :math:`\\ddot\\delta_e = \\omega_n^2(\\delta_{e,c} - \\delta_e) - 2\\zeta\\omega_n\\dot\\delta_e`;
+    Eq. (41): :math:`\\dot T = (T_c - T)/\\tau_{engine}`, with the thrust command clipped to the
+    engine's [min, max].
+    """
+
+    __slots__ = ("rate", "wn2", "two_zeta_wn", "de_min", "de_max", "inv_tau", "T_min", "T_max", "wn")
+
+    def __init__(self, data: ActuatorData) -> None:
+        self.rate = math.radians(data.elevator_rate_limit_dps)
+        self.wn = data.elevator_servo_wn_rad_s
+        self.wn2 = self.wn ** 2
+        self.two_zeta_wn = 2.0 * data.elevator_servo_zeta * self.wn
+        self.de_min, self.de_max = math.radians(data.elevator_min_deg), math.radians(data.elevator_max_deg)
+        self.inv_tau = 1.0 / data.engine_time_constant_s
+        self.T_min, self.T_max = data.thrust_min_lbf, data.thrust_max_lbf
+
+    def rate_limit(self, previous: float, command: float, dt: float) -> float:
+        """The rate limiter's output after ``dt`` (rad), starting from ``previous``."""
+        step = self.rate * dt
+        d = command - previous
+        return previous + (step if d > step else -step if d < -step else d)
+
+    def clip_thrust(self, thrust_cmd: float) -> float:
+        return min(max(thrust_cmd, self.T_min), self.T_max)
+
+    def servo_accel(self, de_cmd: float, de: float, de_rate: float) -> float:
+        """Eq. (40)."""
+        return self.wn2 * (de_cmd - de) - self.two_zeta_wn * de_rate
+
+    def engine_rate(self, thrust_cmd: float, thrust: float) -> float:
+        """Eq. (41), in lbf/s."""
+        return (thrust_cmd - thrust) * self.inv_tau

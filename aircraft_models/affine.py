@@ -1,0 +1,126 @@
+"""The normalised, control-affine longitudinal model of Eqs. (6)-(7): X' = F(X) + G(X) U.
+
+The controllers (NDI's f_y/g_y of Eqs. 21 and 24, the SNAC critic's training and
+optimal control, Eqs. 10-15) all use this form. With the paper's Omegas
+
+.. math::
+
+    \\Omega_1 = \\frac{\\rho S V^2}{2m},\\; \\Omega_2 = (C_{L0}+C_{L\\alpha}\\Omega_{10})^2,\\;
+    \\Omega_3 = \\frac{\\rho S \\bar c V^2}{2 I_{yy}},\\;
+    \\Omega_4 = C_{Mq}\\frac{Q\\bar c}{2V} + C_{M\\dot\\alpha}\\frac{\\dot\\alpha\\bar c}{2U_1}
+
+    \\Omega_5 = C_L' \\sin\\Omega_{10} - C_{D0}\\cos\\Omega_{10},\\;
+    \\Omega_6 = C_L' \\cos\\Omega_{10} + C_{D0}\\sin\\Omega_{10},\\;
+    \\Omega_7 = \\frac{\\cos\\phi_T}{m},\\; \\Omega_8 = \\frac{\\sin\\phi_T}{m},\\;
+    \\Omega_9 = \\frac{d_T}{I_{yy}},\\; \\Omega_{10} = \\alpha
+
+where :math:`C_L' = C_{L0}+C_{L\\alpha}\\alpha + C_{Lq}Q\\bar c/2V + C_{L\\dot\\alpha}\\dot\\alpha\\bar c/2U_1`
+is the lift without the elevator term. The printed Omega_6 drops the q and alpha-dot
+lift terms that Omega_5 keeps; Eq. (2) has them in both, so they are kept in both
+(docs/interpretation.md). The paper leaves alpha-dot as a signal; here it is
+eliminated exactly (Eq. 1 is linear in it), which adds an alpha-dot share to
+every row of F and G, so that F(X) + G(X)U equals the full plant to round-off.
+
+Functions take an array namespace (``MATH`` for scalars in the closed loop,
+``NUMPY`` for batches; the SNAC trainer passes torch's) so that this is the only
+implementation of Eq. (6).
+"""
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+
+from .aircraft import AircraftData
+from .atmosphere import isa_density
+from .normalisation import Normalisation
+
+MATH = SimpleNamespace(sin=math.sin, cos=math.cos, atan2=math.atan2, sqrt=math.sqrt)
+NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, atan2=np.arctan2, sqrt=np.sqrt)
+
+
+class AffineModel:
+    """F(X), G(X) of Eq. (7) for one aircraft model about one trim.
+
+    ``aircraft`` is the controller's model of the aircraft: a Cm_alpha estimate error
+    is a model built from data with a changed Cm_alpha.
+    """
+
+    def __init__(self, aircraft: AircraftData, norm: Normalisation) -> None:
+        a, geo, ms = aircraft.aero, aircraft.geometry, aircraft.mass
+        self.aircraft, self.norm = aircraft, norm
+        tr = norm.trim
+        self.Ut, self.Wt, self.Qt, self.tht = tr.state
+        self.det, self.Tt = tr.controls
+        self.Um, self.Wm, self.Qm, self.thm = norm.x_scale
+        self.dem, self.Tm = norm.u_scale
+        self.g = ms.g_fps2
+        m, iyy = ms.mass_slug, ms.iyy_slugft2
+        rho = isa_density(tr.altitude_ft)
+        self.k1 = 0.5 * rho * geo.wing_area_ft2 / m  # Omega_1 / V^2
+        self.k3 = 0.5 * rho * geo.wing_area_ft2 * geo.chord_ft / iyy  # Omega_3 / V^2
+        phi = math.radians(geo.thrust_angle_deg)
+        self.om7, self.om8, self.om9 = math.cos(phi) / m, math.sin(phi) / m, geo.thrust_offset_ft / iyy
+        self.c2 = geo.chord_ft / 2.0
+        self.kad = geo.chord_ft / (2.0 * self.Ut)  # c / (2 U1), U1 = trim U
+        self.a = a
+
+    def fg(self, x1, x2, x3, x4, xp=MATH):
+        """Return F as ``(f1, f2, f3, f4)`` and G as ``((g11, g12), ..., (g41, g42))``.
+
+        Inputs are scalars (``xp=MATH``) or equally shaped arrays (``xp=NUMPY`` or torch).
+        """
+        a = self.a
+        U = self.Ut + x1 * self.Um
+        W = self.Wt + x2 * self.Wm
+        Q = self.Qt + x3 * self.Qm
+        th = self.tht + x4 * self.thm
+        V2 = U * U + W * W
+        V = xp.sqrt(V2)
+        al = xp.atan2(W, U)  # Omega_10
+        sa, ca = xp.sin(al), xp.cos(al)
+        om1, om3 = self.k1 * V2, self.k3 * V2
+        CLw = a.CL0 + a.CL_alpha * al
+        om2 = CLw * CLw
+        qhat = Q * self.c2 / V
+        CLp = CLw + a.CL_q * qhat  # C_L' without its alpha-dot share
+        om5 = CLp * sa - a.CD0 * ca
+        om6 = CLp * ca + a.CD0 * sa
+        om4 = a.Cm_q * qhat
+        de_t, T_t = self.det, self.Tt
+        # Eq. (6) at U = 0 (controls at trim), alpha-dot terms split off
+        f1 = (-W * Q - self.g * xp.sin(th) + om1 * (om5 - a.CDK * om2 * ca + a.CL_de * de_t * sa)
+              + self.om7 * T_t) / self.Um
+        f2 = (U * Q + self.g * xp.cos(th) - om1 * (om6 + a.CDK * om2 * sa + a.CL_de * de_t * ca)
+              - self.om8 * T_t) / self.Wm
+        f3 = (om3 * (a.Cm0 + a.Cm_alpha * al + om4 + a.Cm_de * de_t) - self.om9 * T_t) / self.Qm
+        f4 = Q / self.thm
+        g11 = om1 * a.CL_de * self.dem * sa / self.Um
+        g12 = self.om7 * self.Tm / self.Um
+        g21 = -om1 * a.CL_de * self.dem * ca / self.Wm
+        g22 = -self.om8 * self.Tm / self.Wm
+        g31 = om3 * a.Cm_de * self.dem / self.Qm
+        g32 = -self.Tm * self.om9 / self.Qm
+        # alpha-dot = kU x1' + kW x2' and x_i' gains s_i * alpha-dot; solve for alpha-dot
+        kU, kW = -W * self.Um / V2, U * self.Wm / V2
+        s1 = om1 * a.CL_alphadot * self.kad * sa / self.Um
+        s2 = -om1 * a.CL_alphadot * self.kad * ca / self.Wm
+        s3 = om3 * a.Cm_alphadot * self.kad / self.Qm
+        inv = 1.0 / (1.0 - kU * s1 - kW * s2)
+        ad_f = (kU * f1 + kW * f2) * inv
+        ad_g1 = (kU * g11 + kW * g21) * inv
+        ad_g2 = (kU * g12 + kW * g22) * inv
+        zero = x1 * 0.0
+        F = (f1 + s1 * ad_f, f2 + s2 * ad_f, f3 + s3 * ad_f, f4)
+        G = ((g11 + s1 * ad_g1, g12 + s1 * ad_g2),
+             (g21 + s2 * ad_g1, g22 + s2 * ad_g2),
+             (g31 + s3 * ad_g1, g32 + s3 * ad_g2),
+             (zero, zero))
+        return F, G
+
+    def xdot(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """X' = F(X) + G(X) U for arrays ``X`` (..., 4) and ``U`` (..., 2): Eq. (7)."""
+        X, U = np.asarray(X, float), np.asarray(U, float)
+        F, G = self.fg(X[..., 0], X[..., 1], X[..., 2], X[..., 3], NUMPY)
+        return np.stack([F[i] + G[i][0] * U[..., 0] + G[i][1] * U[..., 1] for i in range(4)], axis=-1)

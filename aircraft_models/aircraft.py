@@ -1,0 +1,142 @@
+"""Aircraft data: frozen, validated models loaded from ``aircraft_models/data/*.yaml``.
+
+Every number the physics uses comes from one of these files; nothing is buried in
+code. Units are in the field names (``_ft``, ``_deg``, ``_lbf``...). Aerodynamic
+derivatives are per radian.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Annotated
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+DATA_DIR = Path(__file__).parent / "data"
+
+Positive = Annotated[float, Field(gt=0)]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class MassData(_Frozen):
+    weight_lbf: Positive
+    g_fps2: Positive = 32.174
+    iyy_slugft2: Positive
+
+    @property
+    def mass_slug(self) -> float:
+        return self.weight_lbf / self.g_fps2
+
+
+class GeometryData(_Frozen):
+    wing_area_ft2: Positive
+    chord_ft: Positive
+    thrust_offset_ft: float = 0.0
+    thrust_angle_deg: float = 0.0
+
+
+class AeroData(_Frozen):
+    """Coefficients of Eq. (2), per radian."""
+
+    CL0: float
+    CL_alpha: Positive
+    CL_alphadot: float = 0.0
+    CL_q: float = 0.0
+    CL_de: float
+    Cm0: float
+    Cm_alpha: float
+    Cm_alphadot: float = 0.0
+    Cm_q: float
+    Cm_de: float = Field(lt=0, description="elevator power; trailing edge down is nose down")
+    CD0: Positive
+    CDK: Annotated[float, Field(ge=0)]
+
+
+class ActuatorData(_Frozen):
+    elevator_rate_limit_dps: Positive
+    elevator_servo_wn_rad_s: Positive
+    elevator_servo_zeta: Positive
+    elevator_min_deg: float
+    elevator_max_deg: float
+    engine_time_constant_s: Positive
+    thrust_min_lbf: Annotated[float, Field(ge=0)] = 0.0
+    thrust_max_lbf: Positive
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "ActuatorData":
+        if not self.elevator_min_deg < 0 < self.elevator_max_deg:
+            raise ValueError("need elevator_min_deg < 0 < elevator_max_deg")
+        if not self.thrust_min_lbf < self.thrust_max_lbf:
+            raise ValueError("need thrust_min_lbf < thrust_max_lbf")
+        return self
+
+
+class NormalisationData(_Frozen):
+    """Table 2: the scales of the normalised deviations of Eqs. (3)-(5)."""
+
+    U_max_fps: Positive
+    W_max_fps: Positive
+    Q_max_dps: Positive
+    theta_max_deg: Positive
+    elevator_max_deg: Positive
+    thrust_max_lbf: Positive
+
+
+class FlightConditionData(_Frozen):
+    airspeed_fps: Positive
+    altitude_ft: Annotated[float, Field(ge=-1000, le=36000)]
+
+
+class AircraftData(_Frozen):
+    name: str
+    description: str = ""
+    source: str = ""
+    mass: MassData
+    geometry: GeometryData
+    aero: AeroData
+    actuators: ActuatorData
+    normalisation: NormalisationData
+    design_condition: FlightConditionData
+
+    def content_hash(self) -> str:
+        """Stable hash of every number in the file (keys sorted): trained artifacts key on it."""
+        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+    def with_aero(self, **changes: float) -> "AircraftData":
+        """A copy with some aerodynamic coefficients replaced (e.g. a model error)."""
+        return self.model_copy(update={"aero": self.aero.model_copy(update=changes)})
+
+
+class AircraftDataError(ValueError):
+    """An aircraft name or data file that cannot be used."""
+
+
+def available_aircraft() -> list[str]:
+    return sorted(p.stem for p in DATA_DIR.glob("*.yaml"))
+
+
+def load_aircraft(name_or_path: str | Path) -> AircraftData:
+    """Load an aircraft by name (a file in ``aircraft_models/data``) or by path."""
+    path = Path(name_or_path)
+    if path.suffix not in (".yaml", ".yml"):
+        path = DATA_DIR / f"{name_or_path}.yaml"
+        if not path.exists():
+            raise AircraftDataError(
+                f"unknown aircraft {str(name_or_path)!r}; available: {', '.join(available_aircraft())}"
+            )
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise AircraftDataError(f"{path}: cannot read aircraft data: {exc}") from None
+    try:
+        return AircraftData.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        field = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        raise AircraftDataError(f"{path}: {field}: {err['msg']}") from None

@@ -1,0 +1,47 @@
+"""Normalised deviation variables about a trim, Eqs. (3)-(5), with the scales of Table 2.
+
+.. math::
+
+    x_1 = (U - U_{trim})/U_{max},\\; x_2 = (W - W_{trim})/W_{max},\\;
+    x_3 = (Q - Q_{trim})/Q_{max},\\; x_4 = (\\theta - \\theta_{trim})/\\theta_{max}
+
+    u_1 = (\\delta_e - \\delta_{e,trim})/\\delta_{e,max},\\; u_2 = (T - T_{trim})/T_{max}
+
+Q, theta and elevator are in radians here; Table 2 gives their scales in degrees.
+This is a change of variables, not a linearisation.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .aircraft import NormalisationData
+from .states import Controls, LongitudinalState
+from .trim import TrimPoint
+
+
+@dataclass(frozen=True)
+class Normalisation:
+    trim: TrimPoint
+    x_scale: tuple[float, float, float, float]  # U_max ft/s, W_max ft/s, Q_max rad/s, theta_max rad
+    u_scale: tuple[float, float]  # elevator_max rad, thrust_max lbf
+
+    @classmethod
+    def from_data(cls, trim: TrimPoint, data: NormalisationData) -> "Normalisation":
+        return cls(trim,
+                   (data.U_max_fps, data.W_max_fps, math.radians(data.Q_max_dps), math.radians(data.theta_max_deg)),
+                   (math.radians(data.elevator_max_deg), data.thrust_max_lbf))
+
+    def state_to_normalised(self, s: LongitudinalState) -> np.ndarray:
+        return (np.asarray(s, dtype=float) - np.asarray(self.trim.state)) / np.asarray(self.x_scale)
+
+    def state_to_physical(self, x: np.ndarray) -> LongitudinalState:
+        return LongitudinalState(*(np.asarray(self.trim.state) + np.asarray(x) * np.asarray(self.x_scale)).tolist())
+
+    def controls_to_normalised(self, c: Controls) -> np.ndarray:
+        return (np.asarray(c, dtype=float) - np.asarray(self.trim.controls)) / np.asarray(self.u_scale)
+
+    def controls_to_physical(self, u: np.ndarray) -> Controls:
+        return Controls(*(np.asarray(self.trim.controls) + np.asarray(u) * np.asarray(self.u_scale)).tolist())

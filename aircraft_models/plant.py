@@ -1,0 +1,85 @@
+"""The plant interface every flight model implements (analytic 3-DOF, JSBSim).
+
+The simulation loop only ever sees this protocol: it trims, resets, steps with a
+commanded elevator (rad) and thrust (lbf), and reads back an :class:`Observation`.
+Failures are set on the plant by kind; the controller never sees them except
+through the sensed states.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+from .states import Controls, LongitudinalState, Observation
+from .trim import TrimPoint
+
+#: Plant-side failure kinds: factor multiplies the engine thrust, the elevator's
+#: aerodynamic effect, or the true Cm_alpha.
+PlantFailureKind = Literal["thrust_scale", "elevator_scale", "cm_alpha_true"]
+PLANT_FAILURE_KINDS: tuple[str, ...] = ("thrust_scale", "elevator_scale", "cm_alpha_true")
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One plant step. ``terminated`` means the physics left the sane envelope (or broke)."""
+
+    observation: Observation
+    terminated: bool = False
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A sane flight envelope; leaving it ends a run as ``diverged``."""
+
+    airspeed_min_fps: float = 40.0
+    airspeed_max_fps: float = 450.0
+    alpha_max_deg: float = 30.0
+    theta_max_deg: float = 60.0
+    q_max_dps: float = 120.0
+
+    def violation(self, s: LongitudinalState) -> str:
+        """Empty string inside the envelope, else the reason."""
+        U, W, Q, th = s
+        if not (math.isfinite(U) and math.isfinite(W) and math.isfinite(Q) and math.isfinite(th)):
+            return f"non-finite state {tuple(s)}"
+        V = math.hypot(U, W)
+        if not self.airspeed_min_fps <= V <= self.airspeed_max_fps:
+            return f"airspeed {V:.1f} ft/s outside [{self.airspeed_min_fps}, {self.airspeed_max_fps}]"
+        if abs(math.degrees(math.atan2(W, U))) > self.alpha_max_deg:
+            return f"angle of attack {math.degrees(math.atan2(W, U)):.1f} deg beyond {self.alpha_max_deg}"
+        if abs(math.degrees(th)) > self.theta_max_deg:
+            return f"pitch angle {math.degrees(th):.1f} deg beyond {self.theta_max_deg}"
+        if abs(math.degrees(Q)) > self.q_max_dps:
+            return f"pitch rate {math.degrees(Q):.1f} deg/s beyond {self.q_max_dps}"
+        return ""
+
+
+class PlantError(RuntimeError):
+    """A plant could not be built, trimmed or stepped (JSBSim raising, a bad property...)."""
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """What the simulation loop needs from a flight model."""
+
+    name: str
+
+    def trim(self, airspeed_fps: float, altitude_ft: float) -> TrimPoint:
+        """Level-flight trim; raises :class:`~aircraft_models.trim.TrimError`."""
+
+    def reset(self, trim: TrimPoint, initial: LongitudinalState) -> Observation:
+        """Start a run from ``initial`` with the controls (and actuators) at ``trim``."""
+
+    def step(self, command: Controls, dt: float) -> StepResult:
+        """Advance ``dt`` seconds holding the elevator (rad) and thrust (lbf) command."""
+
+    def set_failure(self, kind: str, factor: float) -> None:
+        """Apply a plant-side failure (one of :data:`PLANT_FAILURE_KINDS`)."""
+
+    def telemetry(self) -> dict[str, float]:
+        """Extra plant channels worth logging after each step (may be empty)."""
+
+    def close(self) -> None:
+        """Release resources."""

@@ -1,0 +1,114 @@
+"""Trim of the analytic plant: level flight, and the steady state at a commanded (U, theta).
+
+Trim is posed as a residual (the rigid-body accelerations) that scipy drives to
+zero; the result is a :class:`TrimPoint`, or a :class:`TrimError` naming the
+condition when no physical solution exists.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import root
+
+from .aircraft import AircraftData
+from .longitudinal import LongitudinalDynamics
+from .states import Controls, LongitudinalState
+
+
+class TrimError(ValueError):
+    """No steady state exists (or the solver found none) at the requested condition."""
+
+
+@dataclass(frozen=True)
+class TrimPoint:
+    """A steady flight condition: states, controls and the residual left by the solver."""
+
+    state: LongitudinalState
+    controls: Controls
+    altitude_ft: float
+    residual: float  # max |acceleration| left, ft/s^2 and rad/s^2
+
+    @property
+    def airspeed_fps(self) -> float:
+        return math.hypot(self.state.U, self.state.W)
+
+    @property
+    def alpha(self) -> float:
+        return math.atan2(self.state.W, self.state.U)
+
+    def as_dict(self) -> dict[str, float]:
+        """Display units: ft/s, deg, deg/s, lbf."""
+        s, c = self.state, self.controls
+        return {
+            "airspeed_fps": self.airspeed_fps, "altitude_ft": self.altitude_ft,
+            "U_fps": s.U, "W_fps": s.W, "Q_dps": math.degrees(s.Q), "theta_deg": math.degrees(s.theta),
+            "alpha_deg": math.degrees(self.alpha), "elevator_deg": math.degrees(c.elevator),
+            "thrust_lbf": c.thrust, "residual": self.residual,
+        }
+
+
+def _check_limits(aircraft: AircraftData, de: float, T: float, what: str) -> None:
+    act = aircraft.actuators
+    if not act.thrust_min_lbf <= T <= act.thrust_max_lbf:
+        raise TrimError(f"{what}: needs thrust {T:.1f} lbf, outside "
+                        f"[{act.thrust_min_lbf}, {act.thrust_max_lbf}] lbf of {aircraft.name}")
+    de_deg = math.degrees(de)
+    if not act.elevator_min_deg <= de_deg <= act.elevator_max_deg:
+        raise TrimError(f"{what}: needs elevator {de_deg:.2f} deg, outside "
+                        f"[{act.elevator_min_deg}, {act.elevator_max_deg}] deg of {aircraft.name}")
+
+
+def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float,
+                      U1_fps: float | None = None) -> TrimPoint:
+    """Wings-level, constant-altitude flight (gamma = 0, Q = 0) at a true airspeed.
+
+    Unknowns: alpha (= theta), elevator, thrust. ``U1_fps`` is the reference speed of
+    the alpha-dot terms; it does not affect a steady state.
+    """
+    what = f"trim of {aircraft.name} at {airspeed_fps:g} ft/s, {altitude_ft:g} ft"
+    if airspeed_fps <= 0:
+        raise TrimError(f"{what}: airspeed must be positive")
+    dyn = LongitudinalDynamics(aircraft, altitude_ft, U1_fps or airspeed_fps)
+    V = airspeed_fps
+
+    def residual(z: np.ndarray) -> list[float]:
+        alpha, de, T = z
+        d = dyn.derivatives(V * math.cos(alpha), V * math.sin(alpha), 0.0, alpha, de, T)
+        return [d[0], d[1], d[2] * 100.0]  # scale Qdot to ft/s^2-like magnitude
+
+    T_guess = 0.5 * dyn.rho * V * V * aircraft.geometry.wing_area_ft2 * aircraft.aero.CD0 * 1.3
+    sol = root(residual, [0.03, 0.0, T_guess], method="hybr", options={"xtol": 1e-13})
+    alpha, de, T = (float(v) for v in sol.x)
+    res = float(np.max(np.abs(residual(sol.x))))
+    if not sol.success or res > 1e-8 or abs(alpha) > math.radians(20):
+        raise TrimError(f"{what}: no level-flight solution ({sol.message.strip()})")
+    _check_limits(aircraft, de, T, what)
+    state = LongitudinalState(V * math.cos(alpha), V * math.sin(alpha), 0.0, alpha)
+    return TrimPoint(state, Controls(de, T), altitude_ft, res)
+
+
+def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft: float,
+                 U1_fps: float, guess: TrimPoint | None = None) -> TrimPoint:
+    """Steady state with U and theta held at given values (the commanded outputs).
+
+    Solves Eq. (1) with all derivatives zero for W, elevator and thrust: the
+    "desired values" the paper's cost, Eq. (42), uses after a command.
+    """
+    what = f"steady state of {aircraft.name} at U {U_fps:g} ft/s, theta {math.degrees(theta):g} deg"
+    dyn = LongitudinalDynamics(aircraft, altitude_ft, U1_fps)
+
+    def residual(z: np.ndarray) -> list[float]:
+        W, de, T = z
+        d = dyn.derivatives(U_fps, W, 0.0, theta, de, T)
+        return [d[0], d[1], d[2] * 100.0]
+
+    z0 = [guess.state.W, guess.controls.elevator, guess.controls.thrust] if guess else [U_fps * theta, 0.0, 200.0]
+    sol = root(residual, z0, method="hybr", options={"xtol": 1e-13})
+    res = float(np.max(np.abs(residual(sol.x))))
+    if not sol.success or res > 1e-8:
+        raise TrimError(f"{what}: no solution ({sol.message.strip()})")
+    W, de, T = (float(v) for v in sol.x)
+    _check_limits(aircraft, de, T, what)
+    return TrimPoint(LongitudinalState(U_fps, W, 0.0, theta), Controls(de, T), altitude_ft, res)

@@ -1,0 +1,139 @@
+"""Nonlinear dynamic inversion, Eqs. (20)-(25), and the approximate inverse, Eqs. (33)-(34).
+
+Outputs y1 = x1 (forward velocity, relative degree 1) and y2 = x4 (pitch angle,
+relative degree 2), in the normalised variables of Eq. (5). The desired
+dynamics (pseudo-controls) are
+
+.. math::
+
+    \\dot y_1 = \\dot y_1^{des} - k_u (y_1 - y_1^{des})                       \\quad (20)
+
+    \\ddot y_2 = \\ddot y_2^{des} - k_q(\\dot y_2 - \\dot y_2^{des}) - k_\\theta (y_2 - y_2^{des})  \\quad (23)
+
+and the inversions of Eqs. (22) and (25) solve the rows of Eq. (6) for thrust and
+elevator, each with the other control held at its last command, as the paper does.
+
+The paper states the pitch-rate feedback two ways: Eq. (23) multiplies ``kq`` by
+the output rate dy2/dt = Q/theta_max, Eq. (34) by the normalised pitch rate
+x3 = Q/Q_max, a factor theta_max/Q_max (about 9.7) apart. ``pitch_rate_feedback``
+selects one; see docs/interpretation.md for which reproduces the paper.
+"""
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from aircraft_models.affine import AffineModel
+from aircraft_models.atmosphere import isa_density
+from aircraft_models.states import Controls, Observation
+
+from .base import Gains, Reference
+
+Inverse = Literal["exact", "approximate"]
+PitchRateFeedback = Literal["eq23", "eq34"]
+
+
+class NDIInversion:
+    """Pseudo-controls and their inversion for one model; shared by NDI and SNAC-NDI."""
+
+    def __init__(self, model: AffineModel, inverse: Inverse = "exact",
+                 pitch_rate_feedback: PitchRateFeedback = "eq23") -> None:
+        self.inverse = inverse
+        self.pitch_rate_feedback = pitch_rate_feedback
+        self.set_model(model)
+
+    def set_model(self, model: AffineModel) -> None:
+        self.model = model
+        n = model.norm
+        self.trim_state, self.trim_controls = n.trim.state, n.trim.controls
+        self.xs, self.us = n.x_scale, n.u_scale
+        self.q_over_th = self.xs[2] / self.xs[3]  # Q_max / theta_max
+        ac = model.aircraft
+        self._m, self._g, self._iyy = ac.mass.mass_slug, ac.mass.g_fps2, ac.mass.iyy_slugft2
+        self._S, self._c, self._dT = ac.geometry.wing_area_ft2, ac.geometry.chord_ft, ac.geometry.thrust_offset_ft
+        self._phiT = math.radians(ac.geometry.thrust_angle_deg)
+        self._rho = isa_density(n.trim.altitude_ft)
+
+    def normalise(self, obs: Observation, ref: Reference) -> tuple[tuple[float, ...], float, float]:
+        """Normalised state X and the output errors e1 = y1 - y1des, e2 = y2 - y2des."""
+        s, t, xs = obs.state, self.trim_state, self.xs
+        x = ((s.U - t.U) / xs[0], (s.W - t.W) / xs[1], (s.Q - t.Q) / xs[2], (s.theta - t.theta) / xs[3])
+        return x, x[0] - (ref.U - t.U) / xs[0], x[3] - (ref.theta - t.theta) / xs[3]
+
+    def pseudo_controls(self, x: tuple[float, ...], e1: float, e2: float, gains: Gains) -> tuple[float, float]:
+        """Desired x1' (Eq. 20) and x3' (Eq. 23 or 34), normalised; commands are steps, so
+        the reference derivatives are zero."""
+        nu1 = -gains.ku * e1
+        if self.pitch_rate_feedback == "eq23":
+            y2dot = (self.trim_state.Q / self.xs[3]) + x[2] * self.q_over_th
+            nu3 = (-gains.kq * y2dot - gains.ktheta * e2) / self.q_over_th
+        else:
+            nu3 = (-gains.kq * x[2] - gains.ktheta * e2) / self.q_over_th
+        return nu1, nu3
+
+    def invert(self, obs: Observation, x: tuple[float, ...], nu1: float, nu3: float,
+               u_prev: tuple[float, float]) -> tuple[float, float]:
+        """Normalised controls (u1, u2) giving x1' = nu1 and x3' = nu3."""
+        if self.inverse == "exact":
+            F, G = self.model.fg(*x)
+            u2 = (nu1 - F[0] - G[0][0] * u_prev[0]) / G[0][1]  # Eq. (22)
+            u1 = (nu3 - F[2] - G[2][1] * u2) / G[2][0]  # Eq. (25)
+            return u1, u2
+        return self._approximate(obs, nu1 * self.xs[0], nu3 * self.xs[2])
+
+    def _approximate(self, obs: Observation, Udot_des: float, Qdot_des: float) -> tuple[float, float]:
+        """Eq. (33), with C_D(delta_e) ~ 0 and W' ~ 0 (so alpha' ~ -W U'/V^2)."""
+        a = self.model.aircraft.aero
+        U, W, Q, th = obs.state
+        V2 = U * U + W * W
+        V = math.sqrt(V2)
+        alpha = math.atan2(W, U)
+        qS = 0.5 * self._rho * V2 * self._S
+        CD = a.CD0 + a.CDK * (a.CL0 + a.CL_alpha * alpha) ** 2
+        T = (self._m * Udot_des + self._m * self._g * math.sin(th - alpha) + qS * CD) / math.cos(alpha + self._phiT)
+        alphadot = -W * Udot_des / V2
+        Cm_de0 = (a.Cm0 + a.Cm_alpha * alpha + a.Cm_q * Q * self._c / (2 * V)
+                  + a.Cm_alphadot * alphadot * self._c / (2 * self.trim_state.U))
+        qSc_Cmde = qS * self._c * a.Cm_de
+        de = self._iyy * Qdot_des / qSc_Cmde + T * self._dT / qSc_Cmde - Cm_de0 / a.Cm_de
+        return (de - self.trim_controls.elevator) / self.us[0], (T - self.trim_controls.thrust) / self.us[1]
+
+    def to_physical(self, u1: float, u2: float) -> Controls:
+        return Controls(self.trim_controls.elevator + u1 * self.us[0], self.trim_controls.thrust + u2 * self.us[1])
+
+
+class NDIController:
+    """NDI with constant gains (Eqs. 20-25, or 33-34 with ``inverse='approximate'``),
+    optionally with an adaptive bias corrector adding to its pseudo-controls."""
+
+    def __init__(self, gains: Gains, inverse: Inverse = "exact",
+                 pitch_rate_feedback: PitchRateFeedback = "eq23", adaptation=None, name: str = "ndi") -> None:
+        self.name = name
+        self.gains = gains
+        self._inverse, self._prf = inverse, pitch_rate_feedback
+        self.adaptation = adaptation
+        self.telemetry_names = ("ku", "kq", "ktheta") + (adaptation.telemetry_names if adaptation else ())
+        self._inv: NDIInversion | None = None
+        self._u = (0.0, 0.0)
+
+    def reset(self, model: AffineModel, observation: Observation) -> None:
+        self._inv = NDIInversion(model, self._inverse, self._prf)
+        self._u = (0.0, 0.0)
+        if self.adaptation:
+            self.adaptation.reset()
+
+    def set_model(self, model: AffineModel) -> None:
+        self._inv.set_model(model)
+
+    def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        inv = self._inv
+        x, e1, e2 = inv.normalise(obs, ref)
+        nu1, nu3 = inv.pseudo_controls(x, e1, e2, self.gains)
+        if self.adaptation:
+            nu1, nu3 = self.adaptation.correct(obs, nu1, nu3, inv, dt)
+        self._u = inv.invert(obs, x, nu1, nu3, self._u)
+        return inv.to_physical(*self._u)
+
+    def telemetry(self) -> tuple[float, ...]:
+        g = self.gains
+        return (g.ku, g.kq, g.ktheta) + (self.adaptation.telemetry() if self.adaptation else ())

@@ -1,0 +1,88 @@
+"""Controller names a scenario may list, and how each is built.
+
+A scenario entry is a name, optionally with ``+abc`` to add the adaptive bias
+corrector (Eqs. 38-39): ``ndi``, ``ndi+abc``, ``snac_ndi+abc``... New controllers
+register a factory here.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+from dataclasses import dataclass
+from typing import Callable
+
+from aircraft_models.aircraft import AircraftData
+
+from .base import Controller, Gains
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """What a factory may use: the scenario's gains and options, and the controller's
+    model of the aircraft (its data file, not the plant)."""
+
+    aircraft: AircraftData
+    gains: Gains
+    inverse: str = "exact"
+    pitch_rate_feedback: str = "eq34"
+    learning_rate_velocity: float = 0.01
+    learning_rate_pitch: float = 0.13
+    sigma: float = 1e-4
+    dt_s: float = 0.01
+
+
+Factory = Callable[[ControllerSettings, bool, str], Controller]
+_FACTORIES: dict[str, Factory] = {}
+ADAPTIVE_SUFFIX = "+abc"
+
+
+def register(name: str, factory: Factory) -> None:
+    _FACTORIES[name] = factory
+
+
+def available() -> list[str]:
+    _load_builtin()
+    return sorted(_FACTORIES)
+
+
+def parse(entry: str) -> tuple[str, bool]:
+    """'snac_ndi+abc' -> ('snac_ndi', True). Raises ValueError for an unknown name."""
+    _load_builtin()
+    base, adaptive = (entry[: -len(ADAPTIVE_SUFFIX)], True) if entry.endswith(ADAPTIVE_SUFFIX) else (entry, False)
+    if base not in _FACTORIES:
+        raise ValueError(f"unknown controller {entry!r}; known: {', '.join(sorted(_FACTORIES))} "
+                         f"(append {ADAPTIVE_SUFFIX!r} for adaptation)")
+    return base, adaptive
+
+
+def build(entry: str, settings: ControllerSettings) -> Controller:
+    base, adaptive = parse(entry)
+    return _FACTORIES[base](settings, adaptive, entry)
+
+
+def _ndi(settings: ControllerSettings, adaptive: bool, label: str) -> Controller:
+    from .ndi import NDIController
+
+    return NDIController(settings.gains, settings.inverse, settings.pitch_rate_feedback,
+                         adaptation=_abc(settings) if adaptive else None, name=label)
+
+
+def _abc(settings: ControllerSettings):
+    from .abc import BiasCorrector
+
+    return BiasCorrector(settings.learning_rate_velocity, settings.learning_rate_pitch, settings.sigma)
+
+
+_loaded = False
+
+
+def _load_builtin() -> None:
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    register("ndi", _ndi)
+    # controllers that live in their own modules register themselves on import
+    for module in ("snac", "snac_ndi"):
+        if importlib.util.find_spec(f"{__package__}.{module}") is not None:
+            importlib.import_module(f"{__package__}.{module}")

@@ -1,0 +1,44 @@
+"""The performance cost of Eq. (42), in physical units.
+
+.. math::
+
+    J_{perf} = \\frac12 \\int_0^{t_f} (E_X^T Q_c E_X + E_U^T R_c E_U)\\, dt
+
+with :math:`E_X = (U - U^{des}, W - W^{des}, Q - Q^{des}, \\theta - \\theta^{des})` in
+ft/s, ft/s, deg/s, deg and :math:`E_U = (\\delta_e - \\delta_e^{des}, T - T^{des})` in
+deg and lbf; Qc = diag(2.5, 0, 0, 2.5), Rc = diag(2.5, 2.5) (Sec. V). The desired
+values are the steady state at the commanded outputs (the trim for a regulator).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from aircraft_models.trim import TrimPoint
+
+QC_PAPER = (2.5, 0.0, 0.0, 2.5)
+RC_PAPER = (2.5, 2.5)
+
+
+def desired_vector(desired: TrimPoint) -> np.ndarray:
+    """(U, W, Q, theta, elevator, thrust) in the cost's units: ft/s, ft/s, deg/s, deg, deg, lbf."""
+    s, c = desired.state, desired.controls
+    return np.array([s.U, s.W, np.degrees(s.Q), np.degrees(s.theta), np.degrees(c.elevator), c.thrust])
+
+
+def jperf(t: np.ndarray, signals: np.ndarray, desired: TrimPoint,
+          qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER) -> float:
+    """Eq. (42) by the trapezoidal rule over the logged samples.
+
+    ``signals`` is (n, 6): U, W, Q, theta, elevator, thrust in the cost's units.
+    """
+    e = signals - desired_vector(desired)
+    w = np.array([*qc, *rc])
+    integrand = 0.5 * (e * e) @ w
+    return float(np.trapezoid(integrand, t))
+
+
+def normalised_cost(t: np.ndarray, X: np.ndarray, U: np.ndarray,
+                    qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER) -> float:
+    """The cost SNAC minimises, Eq. (13): (1/2) int X^T Qc X + U^T Rc U dt, normalised variables."""
+    integrand = 0.5 * ((X * X) @ np.array(qc) + (U * U) @ np.array(rc))
+    return float(np.trapezoid(integrand, t))

@@ -1,0 +1,102 @@
+"""Writing a scenario's results: summary.json, timeseries.csv and plots, all-or-nothing.
+
+Everything is written into a temporary sibling directory that replaces the target
+in one rename, so a crash never leaves half-written results.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import pandas as pd
+
+from .run import ScenarioOutcome
+
+
+def versions() -> dict[str, str]:
+    """Library versions and the project's git commit, recorded with every result."""
+    out = {"python": platform.python_version()}
+    for pkg in ("snac-ndi-harness", "numpy", "scipy", "pandas", "torch", "jsbsim", "pydantic"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+                                text=True, timeout=5)
+        if commit.returncode == 0:
+            out["git_commit"] = commit.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
+
+
+def _clean(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def summary(outcome: ScenarioOutcome) -> dict:
+    sc = outcome.scenario
+    scenario_json = sc.model_dump(mode="json")
+    return {
+        "scenario": sc.name,
+        "plant": outcome.runs[0].plant if outcome.runs else sc.plant,
+        "scenario_sha256": hashlib.sha256(json.dumps(scenario_json, sort_keys=True).encode()).hexdigest(),
+        "trim": outcome.plant_trim.as_dict(),
+        "desired": outcome.desired.as_dict(),
+        "controllers": {
+            r.controller: {
+                "status": r.status, "reason": r.reason, "t_end_s": r.t_end,
+                **{k: _clean(v) for k, v in r.info.items()},
+                "paper_jperf": sc.paper_jperf.get(r.controller),
+            } for r in outcome.runs
+        },
+        "versions": versions(),
+        "scenario_definition": scenario_json,
+    }
+
+
+def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
+    frames = []
+    for r in outcome.runs:
+        if len(r.t) == 0:
+            continue
+        df = pd.DataFrame({"t_s": r.t, **r.channels, **r.telemetry})
+        df.insert(0, "controller", r.controller)
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"controller": [], "t_s": []})
+
+
+def write_results(outcome: ScenarioOutcome, out_dir: Path, plots: bool = True) -> Path:
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        (tmp / "summary.json").write_text(json.dumps(summary(outcome), indent=2) + "\n")
+        timeseries(outcome).to_csv(tmp / "timeseries.csv", index=False, float_format="%.9g")
+        if plots:
+            from .plots import plot_outcome
+
+            plot_outcome(outcome, tmp)
+        if out_dir.exists():
+            old = out_dir.with_name(f".{out_dir.name}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(out_dir, old)
+            os.replace(tmp, out_dir)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_dir

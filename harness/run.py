@@ -1,0 +1,127 @@
+"""From a scenario to results: build the plant, trim, the controllers' model and the
+controllers; fly each controller in a fresh plant; score each run with Eq. (42)."""
+from __future__ import annotations
+
+import math
+import traceback
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from aircraft_models.affine import AffineModel
+from aircraft_models.aircraft import AircraftData, load_aircraft
+from aircraft_models.normalisation import Normalisation
+from aircraft_models.plant import Plant
+from aircraft_models.states import LongitudinalState
+from aircraft_models.trim import TrimPoint, steady_state, trim_level_flight
+from controllers import registry
+from controllers.base import Gains
+
+from .cost import desired_vector, jperf, normalised_cost
+from .scenario import Scenario
+from .simulate import FailureEvent, ReferenceSchedule, RunResult, StepCommand, simulate
+
+
+@dataclass
+class ScenarioOutcome:
+    scenario: Scenario
+    plant_trim: TrimPoint
+    desired: TrimPoint
+    runs: list[RunResult]
+
+
+def make_plant(kind: str, aircraft: AircraftData) -> Plant:
+    """A fresh plant of the scenario's kind."""
+    if kind == "analytic":
+        from aircraft_models.analytic import AnalyticPlant
+
+        return AnalyticPlant(aircraft)
+    if kind == "jsbsim":
+        from aircraft_models.jsbsim_plant import JSBSimPlant
+
+        return JSBSimPlant.for_model(aircraft)
+    raise ValueError(f"unknown plant {kind!r}")
+
+
+def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> AffineModel:
+    """The controllers' model: Eq. (7) about the model's own trim at the scenario's condition."""
+    trim = trim_level_flight(aircraft, airspeed_fps, altitude_ft)
+    return AffineModel(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
+
+
+def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
+    o, s = sc.initial_offset, trim.state
+    return LongitudinalState(s.U + o.U_fps, s.W + o.W_fps, s.Q + math.radians(o.Q_dps),
+                             s.theta + math.radians(o.theta_deg))
+
+
+def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_theta: float,
+                  sc: Scenario) -> TrimPoint:
+    """The desired values of Eq. (42): the steady state at the commanded outputs."""
+    U = sc.cost_reference.U_fps if sc.cost_reference.U_fps is not None else ref_U
+    th = math.radians(sc.cost_reference.theta_deg) if sc.cost_reference.theta_deg is not None else ref_theta
+    if abs(U - trim.state.U) < 1e-9 and abs(th - trim.state.theta) < 1e-12:
+        return trim
+    return steady_state(aircraft, U, th, trim.altitude_ft, trim.state.U, guess=trim)
+
+
+def run_scenario(sc: Scenario, plant_kind: str | None = None,
+                 progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
+    """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
+    plant_kind = plant_kind or sc.plant
+    aircraft = load_aircraft(sc.aircraft)
+    probe = make_plant(plant_kind, aircraft)
+    try:
+        plant_trim = probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
+    finally:
+        probe.close()
+    model = controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft)
+    steps = [StepCommand(c.channel, c.time_s, c.size if c.channel == "U" else math.radians(c.size))
+             for c in sc.commands]
+    reference = ReferenceSchedule(plant_trim, steps)
+    final = reference.final()
+    desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc)
+    failures = [FailureEvent(f.kind, f.factor, f.after_s) for f in sc.failures]
+    settings = registry.ControllerSettings(
+        aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
+        pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=sc.adaptation.learning_rate_velocity,
+        learning_rate_pitch=sc.adaptation.learning_rate_pitch, sigma=sc.adaptation.sigma, dt_s=sc.dt_s)
+
+    def erroneous_model(factor: float) -> AffineModel:
+        return AffineModel(aircraft.with_aero(Cm_alpha=factor * aircraft.aero.Cm_alpha), model.norm)
+
+    runs = []
+    x0 = initial_state(plant_trim, sc)
+    for entry in sc.controllers:
+        plant = make_plant(plant_kind, aircraft)
+        try:
+            controller = registry.build(entry, settings)
+            result = simulate(plant, controller, model, plant_trim, x0, reference, sc.duration_s, sc.dt_s,
+                              failures, erroneous_model, progress)
+        except Exception as exc:  # one broken controller must not take the others down
+            last = traceback.extract_tb(exc.__traceback__)[-1]
+            result = RunResult(entry, plant_kind, np.zeros(0), {}, {}, "failed",
+                               f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
+        finally:
+            plant.close()
+        score(result, desired, model)
+        runs.append(result)
+    return ScenarioOutcome(sc, plant_trim, desired, runs)
+
+
+def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
+    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), and final tracking errors."""
+    if len(result.t) < 2:
+        result.info.update(jperf=math.nan, j_normalised=math.nan)
+        return
+    c = result.channels
+    result.info["jperf"] = jperf(result.t, result.cost_signals(), desired)
+    n = model.norm
+    xs = np.array([n.x_scale[0], n.x_scale[1], math.degrees(n.x_scale[2]), math.degrees(n.x_scale[3])])
+    us = np.array([math.degrees(n.u_scale[0]), n.u_scale[1]])
+    d = desired_vector(desired)
+    sig = result.cost_signals()
+    result.info["j_normalised"] = normalised_cost(result.t, (sig[:, :4] - d[:4]) / xs, (sig[:, 4:] - d[4:]) / us)
+    result.info["final_U_error_fps"] = float(c["U_fps"][-1] - c["U_ref_fps"][-1])
+    result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])

@@ -1,0 +1,160 @@
+"""The fixed-step closed loop: plant, controller, failures, logging.
+
+One function, :func:`simulate`, flies one controller on one plant. The loop knows
+neither which plant nor which controller it runs. Each step: sense, command,
+apply failures that fall due, step the plant, log. A plant step that leaves the
+envelope (or a controller producing a non-finite command) ends the run with
+status ``diverged``, its time and reason; what was logged up to then is kept.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from aircraft_models.affine import AffineModel
+from aircraft_models.plant import Plant, PlantError
+from aircraft_models.states import Controls, LongitudinalState
+from aircraft_models.trim import TrimPoint
+from controllers.base import Controller, Reference
+
+#: logged channels, in physical display units
+CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf",
+            "elevator_cmd_deg", "thrust_cmd_lbf", "U_ref_fps", "theta_ref_deg", "Udot_fps2", "Qdot_dps2")
+
+
+@dataclass(frozen=True)
+class FailureEvent:
+    """``kind`` acts from ``after_s``: plant kinds go to the plant, ``cm_alpha_estimate`` to
+    the controller's model."""
+
+    kind: str
+    factor: float
+    after_s: float
+
+
+@dataclass(frozen=True)
+class StepCommand:
+    """A step of ``size`` (ft/s for U, rad for theta) on ``channel`` at ``time_s``."""
+
+    channel: str  # "U" or "theta"
+    time_s: float
+    size: float
+
+
+class ReferenceSchedule:
+    """Piecewise-constant reference: the trim plus every step that has occurred."""
+
+    def __init__(self, trim: TrimPoint, steps: Sequence[StepCommand] = ()) -> None:
+        self.base = Reference(trim.state.U, trim.state.theta)
+        self.steps = sorted(steps, key=lambda s: s.time_s)
+
+    def __call__(self, t: float) -> Reference:
+        U, th = self.base
+        for s in self.steps:
+            if s.time_s <= t + 1e-9:
+                if s.channel == "U":
+                    U += s.size
+                else:
+                    th += s.size
+        return Reference(U, th)
+
+    def final(self) -> Reference:
+        return self(math.inf)
+
+
+@dataclass
+class RunResult:
+    """Everything one run produced: named channels, status, and the run's identity."""
+
+    controller: str
+    plant: str
+    t: np.ndarray
+    channels: dict[str, np.ndarray]
+    telemetry: dict[str, np.ndarray]
+    status: str  # "ok" | "diverged" | "failed"
+    reason: str = ""
+    t_end: float = 0.0
+    info: dict = field(default_factory=dict)
+
+    def cost_signals(self) -> np.ndarray:
+        c = self.channels
+        return np.column_stack([c["U_fps"], c["W_fps"], c["Q_dps"], c["theta_deg"], c["elevator_deg"],
+                                c["thrust_lbf"]])
+
+
+def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: TrimPoint,
+             initial: LongitudinalState, reference: ReferenceSchedule, duration_s: float, dt_s: float,
+             failures: Sequence[FailureEvent] = (), model_for_failure: Callable[[float], AffineModel] | None = None,
+             progress: Callable[[int], None] | None = None) -> RunResult:
+    """Fly ``controller`` on ``plant`` from ``initial`` for ``duration_s`` at a fixed step ``dt_s``.
+
+    ``model_for_failure(factor)`` builds the controller's erroneous model for a
+    ``cm_alpha_estimate`` event. ``progress(n)`` is called with the steps done since the last call.
+    """
+    n = int(round(duration_s / dt_s))
+    t = np.arange(n + 1) * dt_s
+    log = np.full((n + 1, len(CHANNELS)), np.nan)
+    names = tuple(controller.telemetry_names)
+    tel = np.full((n + 1, len(names)), np.nan)
+    plant_tel: dict[str, np.ndarray] = {}
+    pending = sorted(failures, key=lambda f: f.after_s)
+    status, reason, k_end = "ok", "", n
+    deg = math.degrees
+
+    def record(k: int, obs, cmd: Controls, ref: Reference) -> None:
+        s, c = obs.state, obs.controls
+        log[k] = (s.U, s.W, deg(s.Q), deg(s.theta), deg(c.elevator), c.thrust, deg(cmd.elevator), cmd.thrust,
+                  ref.U, deg(ref.theta), obs.Udot, deg(obs.Qdot))
+
+    try:
+        obs = plant.reset(trim, initial)
+        controller.reset(model, obs)
+    except PlantError as exc:
+        return RunResult(controller.name, plant.name, t[:1], {c: log[:1, i] for i, c in enumerate(CHANNELS)},
+                         {c: tel[:1, i] for i, c in enumerate(names)}, "failed", str(exc), 0.0)
+    cmd = Controls(*trim.controls)
+    for k in range(n + 1):
+        tk = t[k]
+        while pending and pending[0].after_s <= tk + 1e-9:
+            ev = pending.pop(0)
+            if ev.kind == "cm_alpha_estimate":
+                controller.set_model(model_for_failure(ev.factor))
+            else:
+                plant.set_failure(ev.kind, ev.factor)
+        ref = reference(tk)
+        try:
+            cmd = controller.update(tk, obs, ref, dt_s)
+        except (ArithmeticError, ValueError, RuntimeError) as exc:
+            status, reason, k_end = "failed", f"controller raised at t = {tk:.2f} s: {type(exc).__name__}: {exc}", k - 1
+            break
+        record(k, obs, cmd, ref)
+        tel[k] = controller.telemetry()
+        for key, v in plant.telemetry().items():
+            plant_tel.setdefault(key, np.full(n + 1, np.nan))[k] = v
+        if k == n:
+            break
+        if not (math.isfinite(cmd.elevator) and math.isfinite(cmd.thrust)):
+            status, reason, k_end = "diverged", f"controller gave a non-finite command at t = {tk:.2f} s", k
+            break
+        try:
+            res = plant.step(cmd, dt_s)
+        except PlantError as exc:
+            status, reason, k_end = "failed", f"plant failed at t = {tk:.2f} s: {exc}", k
+            break
+        obs = res.observation
+        if res.terminated:
+            status, reason, k_end = "diverged", f"t = {t[k + 1]:.2f} s: {res.reason}", k + 1
+            record(k + 1, obs, cmd, ref)
+            break
+        if progress and k % 500 == 499:
+            progress(500)
+    if progress:
+        progress(n % 500 if status == "ok" else 0)
+    m = k_end + 1
+    channels = {c: log[:m, i] for i, c in enumerate(CHANNELS)}
+    channels.update({f"plant_{c}": v[:m] for c, v in plant_tel.items()})
+    return RunResult(controller.name, plant.name, t[:m], channels, {c: tel[:m, i] for i, c in enumerate(names)},
+                     status, reason, float(t[max(k_end, 0)]))
