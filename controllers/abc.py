@@ -9,8 +9,14 @@ The velocity loop uses :math:`\\dot U^{des} - \\dot U^{act}` (ft/s^2), the pitch
 :math:`\\dot Q^{des} - \\dot Q^{act}` (deg/s^2, the units of Eq. 34 with theta_max in
 degrees). The desired accelerations are the controller's pseudo-controls before
 correction; the bias is added to them (Eq. 37), so a persistent shortfall of the
-achieved acceleration is learned and cancelled. The weight is integrated once per
-control step (forward Euler); sigma-modification keeps it bounded.
+achieved acceleration is learned and cancelled; sigma-modification keeps it bounded.
+
+The neuron is updated once per control step, W <- W + (-sigma W + eta E): the
+paper's eta and sigma are per sample, as in the discrete-time WSU bias corrector it
+cites. Read as rates per second, eta = 0.13 would need about 8 s to learn a
+failure; per sample (dt 0.01 s) it reproduces the paper's elevator-failure cost to
+1% (docs/interpretation.md). A different control step therefore changes the
+adaptation speed.
 """
 from __future__ import annotations
 
@@ -38,8 +44,8 @@ class BiasCorrector:
         if self._last is not None and math.isfinite(obs.Udot):
             e_u = self._last[0] - obs.Udot
             e_q = self._last[1] - math.degrees(obs.Qdot)
-            self.w_u += dt * (-self.sigma * self.w_u + self.eta_u * e_u)
-            self.w_q += dt * (-self.sigma * self.w_q + self.eta_q * e_q)
+            self.w_u += -self.sigma * self.w_u + self.eta_u * e_u
+            self.w_q += -self.sigma * self.w_q + self.eta_q * e_q
         self._last = (Udot_des, Qdot_des)
         return (Udot_des + self.w_u) / xs[0], math.radians(Qdot_des + self.w_q) / xs[2]
 

@@ -116,7 +116,11 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
         result.info.update(jperf=math.nan, j_normalised=math.nan)
         return
     c = result.channels
-    result.info["jperf"] = jperf(result.t, result.cost_signals(), desired)
+    J = jperf(result.t, result.cost_signals(), desired)
+    # a cost over a run that ended early is not comparable: keep it apart
+    result.info["jperf"] = J if result.status == "ok" else math.nan
+    if result.status != "ok":
+        result.info["jperf_to_t_end"] = J
     n = model.norm
     xs = np.array([n.x_scale[0], n.x_scale[1], math.degrees(n.x_scale[2]), math.degrees(n.x_scale[3])])
     us = np.array([math.degrees(n.u_scale[0]), n.u_scale[1]])

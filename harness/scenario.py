@@ -66,9 +66,18 @@ class AdaptationSpec(_Model):
 
 
 class FailureSpec(_Model):
+    """``factor`` multiplies the engine thrust, the elevator's effect, or Cm_alpha (true or
+    the controllers' estimate) from ``after_s`` on."""
+
     kind: FailureKind
-    factor: Annotated[float, Field(ge=0, le=10)]
+    factor: Annotated[float, Field(ge=-10, le=10)]
     after_s: Annotated[float, Field(ge=0)] = 0.0
+
+    @model_validator(mode="after")
+    def _scale_not_negative(self) -> "FailureSpec":
+        if self.kind in ("thrust_scale", "elevator_scale") and self.factor < 0:
+            raise ValueError(f"factor of {self.kind} must be >= 0")
+        return self
 
 
 class CostReference(_Model):

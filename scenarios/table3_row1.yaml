@@ -8,4 +8,5 @@ dt_s: 0.01
 initial_offset: {U_fps: 12.5}
 controllers: [ndi]
 gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
+# the paper's Table 3 (SNAC 2.443e4, SNAC-NDI 2.52e4, NDI 7.073e4)
 paper_jperf: {ndi: 7.073e4}

@@ -1,0 +1,16 @@
+name: cm_alpha_error
+description: "Sec. V.C.3: -1.5 deg pitch step at t = 1 s; the controllers' model has Cm_alpha = 50% of the true value, 20 s"
+aircraft: cessna182
+plant: analytic
+trim: {airspeed_fps: 168.9, altitude_ft: 1000}
+duration_s: 20
+dt_s: 0.01
+commands:
+  - {channel: theta, time_s: 1.0, size: -1.5}
+controllers: [ndi, ndi+abc]
+gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
+adaptation: {learning_rate_velocity: 0.01, learning_rate_pitch: 0.13, sigma: 1.0e-4}
+failures:
+  - {kind: cm_alpha_estimate, factor: 0.5, after_s: 0.0}
+cost_reference: {theta_deg: 0.4}
+paper_jperf: {ndi+abc: 1.656e4}

@@ -1,0 +1,17 @@
+name: engine_fail
+description: "Sec. V.C.1: +16.8 ft/s velocity step at t = 1 s; the engine gives 66% of its thrust after 5 s"
+aircraft: cessna182
+plant: analytic
+trim: {airspeed_fps: 168.9, altitude_ft: 1000}
+duration_s: 40
+dt_s: 0.01
+commands:
+  - {channel: U, time_s: 1.0, size: 16.8}
+controllers: [ndi, ndi+abc]
+gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
+adaptation: {learning_rate_velocity: 0.01, learning_rate_pitch: 0.13, sigma: 1.0e-4}
+failures:
+  - {kind: thrust_scale, factor: 0.66, after_s: 5.0}
+# The paper scores against U_des = 184.6963 ft/s (+15.9 ft/s), not the commanded +16.8.
+cost_reference: {U_fps: 184.6963, theta_deg: 1.907}
+paper_jperf: {ndi+abc: 1.313e5}

@@ -1,0 +1,14 @@
+name: pitch_step_bad_gains
+description: "Fig. 7: -1 normalised (-1.49 deg) pitch step at t = 1 s with the marginal gains 0.13/5/8, 45 s"
+aircraft: cessna182
+plant: analytic
+trim: {airspeed_fps: 168.9, altitude_ft: 1000}
+duration_s: 45
+dt_s: 0.01
+commands:
+  - {channel: theta, time_s: 1.0, size: -1.49}
+controllers: [ndi]
+gains: {ku: 0.13, kq: 5.0, ktheta: 8.0}
+# The paper scores against theta_des = 0.4 deg, not the commanded 0.418 deg.
+cost_reference: {theta_deg: 0.4}
+paper_jperf: {ndi: 4.809e4}

@@ -1,0 +1,12 @@
+name: table3_row3
+description: "Table 3 row 3: regulation from U0 = trim + 0.5 U_max, W0, Q0, theta0 = trim + 0.2 of their Table 2 scales, 45 s"
+aircraft: cessna182
+plant: analytic
+trim: {airspeed_fps: 168.9, altitude_ft: 1000}
+duration_s: 45
+dt_s: 0.01
+initial_offset: {U_fps: 12.5, W_fps: 0.834, Q_dps: 0.0308, theta_deg: 0.298}
+controllers: [ndi]
+gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
+# the paper's Table 3 (SNAC 2.383e4, SNAC-NDI 2.392e4, NDI 5.895e4)
+paper_jperf: {ndi: 5.895e4}

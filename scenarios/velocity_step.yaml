@@ -1,0 +1,14 @@
+name: velocity_step
+description: "Fig. 6: +1 normalised (25 ft/s) forward-velocity step at t = 1 s from trim, 40 s"
+aircraft: cessna182
+plant: analytic
+trim: {airspeed_fps: 168.9, altitude_ft: 1000}
+duration_s: 40
+dt_s: 0.01
+commands:
+  - {channel: U, time_s: 1.0, size: 25.0}
+controllers: [ndi]
+gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
+# The paper scores against U_des = 192.8063 ft/s (+24 ft/s), not the commanded 193.8.
+cost_reference: {U_fps: 192.8063, theta_deg: 1.907}
+paper_jperf: {ndi: 2.5e5}

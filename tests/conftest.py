@@ -1,0 +1,34 @@
+import math
+
+import pytest
+
+from aircraft_models.aircraft import load_aircraft
+from aircraft_models.trim import trim_level_flight
+from harness.run import controller_model
+
+
+@pytest.fixture(scope="session")
+def c182():
+    return load_aircraft("cessna182")
+
+
+@pytest.fixture(scope="session")
+def c182_trim(c182):
+    return trim_level_flight(c182, 168.9, 1000.0)
+
+
+@pytest.fixture(scope="session")
+def c182_model(c182):
+    return controller_model(c182, 168.9, 1000.0)
+
+
+def table3_initial(trim, row: int):
+    """Table 3 initial conditions (physical), from the Table 2 scales."""
+    s = trim.state
+    return {
+        1: s._replace(U=s.U + 12.5),
+        2: s._replace(U=s.U - 25.0),
+        3: s._replace(U=s.U + 12.5, W=s.W + 0.2 * 4.17, Q=math.radians(0.2 * 0.154),
+                      theta=s.theta + math.radians(0.2 * 1.49)),
+        4: s._replace(U=s.U + 25.0),
+    }[row]

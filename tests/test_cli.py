@@ -1,0 +1,125 @@
+"""``harness run`` and ``harness trim``: outputs, and one-line refusals of bad input."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from harness.cli import main
+
+SCENARIOS = Path(__file__).parents[1] / "scenarios"
+GOOD = {
+    "name": "mini", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},
+    "duration_s": 3.0, "dt_s": 0.01, "controllers": ["ndi"], "initial_offset": {"U_fps": 5.0},
+}
+
+
+def _write(tmp_path, content) -> Path:
+    p = tmp_path / "s.yaml"
+    p.write_text(content if isinstance(content, str) else yaml.safe_dump(content))
+    return p
+
+
+def _bad(**changes):
+    d = {**GOOD, **changes}
+    return {k: v for k, v in d.items() if v is not None}
+
+
+BAD = {
+    "unknown key": (_bad(colour="red"), "colour: unknown key"),
+    "missing key": (_bad(duration_s=None), "duration_s: Field required"),
+    "wrong type": (_bad(dt_s="fast"), "dt_s:"),
+    "negative duration": (_bad(duration_s=-1), "duration_s:"),
+    "negative time step": (_bad(dt_s=-0.01), "dt_s:"),
+    "unknown controller": (_bad(controllers=["pid"]), "unknown controller 'pid'"),
+    "unknown aircraft": (_bad(aircraft="b747"), "unknown aircraft 'b747'"),
+    "unknown failure kind": (_bad(failures=[{"kind": "wing_off", "factor": 1, "after_s": 1}]), "failures.0.kind"),
+    "failure after the end": (_bad(failures=[{"kind": "thrust_scale", "factor": 0.5, "after_s": 9}]), "after_s"),
+    "nested unknown key": (_bad(trim={"airspeed_fps": 168.9, "altitude_ft": 1000, "mach": 0.2}), "trim.mach"),
+    "not YAML": ("name: [unclosed\n  - x: : :", "not valid YAML"),
+    "not a mapping": ("- just\n- a list\n", "expected a mapping"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_scenario_exits_2_with_one_line(tmp_path, capsys, case):
+    content, expected = BAD[case]
+    path = _write(tmp_path, content)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert str(path) in err and expected in err
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["s.yaml"]
+
+
+def test_missing_file_and_untrimmable_condition(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "nope.yaml")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+    path = _write(tmp_path, _bad(trim={"airspeed_fps": 330.0, "altitude_ft": 1000}))
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "needs thrust" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_console_script_prints_no_traceback(tmp_path):
+    path = _write(tmp_path, _bad(controllers=["pid"]))
+    proc = subprocess.run([sys.executable, "-m", "harness", "run", str(path)], capture_output=True, text=True,
+                          cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_run_writes_summary_timeseries_and_plots(tmp_path, capsys):
+    path = _write(tmp_path, {**GOOD, "controllers": ["ndi", "ndi+abc"], "commands": [
+        {"channel": "theta", "time_s": 1.0, "size": -1.0}]})
+    out = tmp_path / "res"
+    assert main(["run", str(path), "--out", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "ndi+abc" in table and "Jperf" in table
+    summary = json.loads((out / "summary.json").read_text())
+    for name in ("ndi", "ndi+abc"):
+        assert summary["controllers"][name]["status"] == "ok"
+        assert summary["controllers"][name]["jperf"] > 0
+    assert summary["versions"]["numpy"] and summary["scenario_definition"]["name"] == "mini"
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert {"t_s", "U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf", "U_ref_fps",
+            "theta_ref_deg", "ku", "kq", "ktheta", "abc_w_pitch"} <= set(ts.columns)
+    assert set(ts.controller) == {"ndi", "ndi+abc"} and len(ts) == 2 * 301
+    assert ts[ts.t_s > 1.0].theta_ref_deg.iloc[0] == pytest.approx(ts.theta_ref_deg.iloc[0] - 1.0)
+    for png in ("states.png", "controls.png", "telemetry.png"):
+        assert (out / png).stat().st_size > 10_000
+
+
+def test_diverging_run_is_marked_and_kept(tmp_path, capsys):
+    """Dead elevator on an aircraft made statically unstable: diverges, says when and why, exits 1."""
+    path = _write(tmp_path, {**GOOD, "duration_s": 20.0, "failures": [
+        {"kind": "elevator_scale", "factor": 0.0, "after_s": 1.0},
+        {"kind": "cm_alpha_true", "factor": -3.0, "after_s": 1.0}]})
+    out = tmp_path / "res"
+    assert main(["run", str(path), "--out", str(out), "--no-plots"]) == 1
+    s = json.loads((out / "summary.json").read_text())["controllers"]["ndi"]
+    assert s["status"] == "diverged" and 1.0 < s["t_end_s"] < 20.0
+    assert "beyond" in s["reason"] or "outside" in s["reason"]
+    assert s["jperf"] is None and s["jperf_to_t_end"] > 0
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert ts.t_s.iloc[-1] == pytest.approx(s["t_end_s"])
+
+
+def test_every_shipped_scenario_is_valid():
+    from harness.scenario import load_scenario
+
+    names = [load_scenario(p).name for p in sorted(SCENARIOS.glob("*.yaml"))]
+    for required in ("engine_fail", "elevator_fail", "cm_alpha_error", "velocity_step", "pitch_step_bad_gains",
+                     "table3_row1", "table3_row2", "table3_row3", "table3_row4"):
+        assert required in names
+
+
+def test_trim_command_prints_table1(capsys):
+    assert main(["trim", "--aircraft", "cessna182"]) == 0
+    out = capsys.readouterr().out
+    assert "168.806" in out and "213.8" in out and "1.90796" in out
