@@ -125,10 +125,15 @@ class NDIController:
     def set_model(self, model: AffineModel) -> None:
         self._inv.set_model(model)
 
+    def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
+                      dt: float) -> Gains:
+        """The gains of this step: constant for NDI; SNAC-NDI schedules them online."""
+        return self.gains
+
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
         inv = self._inv
         x, e1, e2 = inv.normalise(obs, ref)
-        nu1, nu3 = inv.pseudo_controls(x, e1, e2, self.gains)
+        nu1, nu3 = inv.pseudo_controls(x, e1, e2, self.current_gains(t, x, e1, e2, ref, dt))
         if self.adaptation:
             nu1, nu3 = self.adaptation.correct(obs, nu1, nu3, inv, dt)
         self._u = inv.invert(obs, x, nu1, nu3, self._u)

@@ -28,6 +28,9 @@ class ControllerSettings:
     learning_rate_velocity: float = 0.01
     learning_rate_pitch: float = 0.13
     sigma: float = 1e-4
+    r1: float = 10.0
+    r2: float = 1.0
+    max_gain_change: float = 0.5
     dt_s: float = 0.01
 
 
@@ -64,10 +67,11 @@ def _ndi(settings: ControllerSettings, adaptive: bool, label: str) -> Controller
     from .ndi import NDIController
 
     return NDIController(settings.gains, settings.inverse, settings.pitch_rate_feedback,
-                         adaptation=_abc(settings) if adaptive else None, name=label)
+                         adaptation=bias_corrector(settings) if adaptive else None, name=label)
 
 
-def _abc(settings: ControllerSettings):
+def bias_corrector(settings: ControllerSettings):
+    """The adaptive bias corrector of a '+abc' controller."""
     from .abc import BiasCorrector
 
     return BiasCorrector(settings.learning_rate_velocity, settings.learning_rate_pitch, settings.sigma)

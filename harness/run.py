@@ -86,7 +86,8 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     settings = registry.ControllerSettings(
         aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
         pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=sc.adaptation.learning_rate_velocity,
-        learning_rate_pitch=sc.adaptation.learning_rate_pitch, sigma=sc.adaptation.sigma, dt_s=sc.dt_s)
+        learning_rate_pitch=sc.adaptation.learning_rate_pitch, sigma=sc.adaptation.sigma,
+        r1=sc.snac_ndi.r1, r2=sc.snac_ndi.r2, max_gain_change=sc.snac_ndi.max_gain_change, dt_s=sc.dt_s)
 
     def erroneous_model(factor: float) -> AffineModel:
         return AffineModel(aircraft.with_aero(Cm_alpha=factor * aircraft.aero.Cm_alpha), model.norm)

@@ -65,6 +65,14 @@ class AdaptationSpec(_Model):
     sigma: Annotated[float, Field(ge=0)] = 1e-4
 
 
+class SNACNDISpec(_Model):
+    """Online gain selection of SNAC-NDI, Eqs. (28)-(32)."""
+
+    r1: Annotated[float, Field(gt=0, description="weight on matching the SNAC output dynamics")] = 10.0
+    r2: Annotated[float, Field(gt=0, description="weight on the change of the gains")] = 1.0
+    max_gain_change: Annotated[float, Field(gt=0, description="largest accepted gain change per control step")] = 0.5
+
+
 class FailureSpec(_Model):
     """``factor`` multiplies the engine thrust, the elevator's effect, or Cm_alpha (true or
     the controllers' estimate) from ``after_s`` on."""
@@ -101,6 +109,7 @@ class Scenario(_Model):
     gains: GainsSpec = GainsSpec()
     ndi: NDISpec = NDISpec()
     adaptation: AdaptationSpec = AdaptationSpec()
+    snac_ndi: SNACNDISpec = SNACNDISpec()
     failures: list[FailureSpec] = []
     cost_reference: CostReference = CostReference()
     paper_jperf: dict[str, float] = Field(default_factory=dict,

@@ -1,0 +1,143 @@
+"""SNAC-aided NDI, Eqs. (26)-(32) and Sec. III.C steps 1-7.
+
+NDI whose gains ku(t), kq(t), ktheta(t) are chosen online so that its output
+dynamics mimic the optimal SNAC regulator. An online reference model (the
+controllers' model of Eq. 7, flown by the SNAC regulator of Eq. 14) starts, at
+every new command, from the aircraft's offset from that command and is regulated
+to trim; along its trajectory each step the gains minimise
+
+.. math::
+
+    J_{D1} = \\tfrac12 (\\dot y_1^* - \\dot y_1)^2 r_1 + \\tfrac12 r_2 (k_u(t) - k_u(t-\\Delta t))^2
+    \\qquad (28)
+
+    J_{D2} = \\tfrac12 (\\ddot y_2^* - \\ddot y_2)^2 r_1
+             + \\tfrac12 r_2 [(k_q(t) - k_q(t-\\Delta t))^2 + (k_\\theta(t) - k_\\theta(t-\\Delta t))^2]  \\qquad (30)
+
+with NDI's output dynamics :math:`\\dot y_1 = -k_u y_1`, :math:`\\ddot y_2 = -k_q s - k_\\theta y_2`
+(Eqs. 27, 31) and the SNAC model's :math:`\\dot y_1^*, \\ddot y_2^*`. ``s`` is the signal kq
+multiplies: dy2/dt (Eq. 23) or x3 (Eq. 34), as in :mod:`controllers.ndi`. Eq. (29) is
+the exact minimiser of Eq. (28); Eq. (32) gives each of kq, ktheta in terms of the
+other, and is solved here as the 2x2 linear system it is, which is its exact
+minimiser. Before an update the gains must pass the Hurwitz test (ku > 0; kq > 0,
+ktheta > 0 for s^2 + kq s + ktheta) and change by at most ``max_gain_change`` per
+step; otherwise the previous gains are kept and the rejection is counted.
+"""
+from __future__ import annotations
+
+from typing import Protocol
+
+from aircraft_models.affine import AffineModel
+from aircraft_models.states import Observation
+
+from .base import Gains, Reference
+from .ndi import Inverse, NDIController, PitchRateFeedback
+
+
+class CostateMap(Protocol):
+    """What SNAC-NDI needs of the trained critic (:class:`controllers.snac.Critic`)."""
+
+    def costate(self, x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]: ...
+
+    rc: tuple[float, float]
+
+
+def gain_ku(ku_prev: float, y1: float, y1dot_star: float, r1: float, r2: float) -> float:
+    """Eq. (29): the ku minimising Eq. (28)."""
+    return (r2 * ku_prev - r1 * y1dot_star * y1) / (r1 * y1 * y1 + r2)
+
+
+def gains_kq_ktheta(kq_prev: float, kth_prev: float, s: float, y2: float, y2ddot_star: float,
+                    r1: float, r2: float) -> tuple[float, float]:
+    """Eq. (32), solved jointly: the (kq, ktheta) minimising Eq. (30).
+
+    Stationarity gives  (r1 s^2 + r2) kq + r1 s y2 kth = r2 kq_prev - r1 y2ddot* s  and
+    r1 s y2 kq + (r1 y2^2 + r2) kth = r2 kth_prev - r1 y2ddot* y2.
+    """
+    a11, a12, a22 = r1 * s * s + r2, r1 * s * y2, r1 * y2 * y2 + r2
+    b1, b2 = r2 * kq_prev - r1 * y2ddot_star * s, r2 * kth_prev - r1 * y2ddot_star * y2
+    det = a11 * a22 - a12 * a12  # = r2 (r1 (s^2 + y2^2) + r2) > 0
+    return (b1 * a22 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
+
+
+class SNACNDIController(NDIController):
+    """Eq. (26): NDI with gains scheduled by the SNAC reference model (optionally with ABC)."""
+
+    def __init__(self, critic: CostateMap, gains: Gains, inverse: Inverse = "exact",
+                 pitch_rate_feedback: PitchRateFeedback = "eq34", r1: float = 10.0, r2: float = 1.0,
+                 max_gain_change: float = 0.5, adaptation=None, name: str = "snac_ndi") -> None:
+        super().__init__(gains, inverse, pitch_rate_feedback, adaptation, name)
+        self.critic, self.r1, self.r2, self.max_change = critic, r1, r2, max_gain_change
+        self.initial_gains = gains
+        self.telemetry_names = ("ku", "kq", "ktheta", "gain_rejections", "model_x1", "model_x4") + (
+            adaptation.telemetry_names if adaptation else ())
+
+    def reset(self, model: AffineModel, observation: Observation) -> None:
+        super().reset(model, observation)
+        self.gains = self.initial_gains
+        self.rejections = 0
+        self._xm: list[float] | None = None
+        self._ref: Reference | None = None
+        self._snac_model = model  # the reference model stays nominal when the controller's model changes
+
+    def _snac_rates(self, xm: list[float]) -> tuple[float, ...]:
+        """X' = F + G U* of the reference model under the SNAC regulator (Eq. 14)."""
+        F, G = self._snac_model.fg(*xm)
+        lam = self.critic.costate(*xm)
+        rc1, rc2 = self.critic.rc
+        u1 = -(G[0][0] * lam[0] + G[1][0] * lam[1] + G[2][0] * lam[2] + G[3][0] * lam[3]) / rc1
+        u2 = -(G[0][1] * lam[0] + G[1][1] * lam[1] + G[2][1] * lam[2] + G[3][1] * lam[3]) / rc2
+        return tuple(F[i] + G[i][0] * u1 + G[i][1] * u2 for i in range(4))
+
+    def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
+                      dt: float) -> Gains:
+        if self._xm is None or ref != self._ref:  # step 3: a new command restarts the reference model
+            self._xm = [e1, x[1], x[2], e2]
+            self._ref = ref
+        xm = self._xm
+        xdot = self._snac_rates(xm)
+        q_over_th = self._inv.q_over_th
+        y1, y1dot_star = xm[0], xdot[0]
+        y2, y2ddot_star = xm[3], xdot[2] * q_over_th
+        s = xm[2] * q_over_th if self._prf == "eq23" else xm[2]
+        g = self.gains
+        ku = gain_ku(g.ku, y1, y1dot_star, self.r1, self.r2)
+        kq, kth = gains_kq_ktheta(g.kq, g.ktheta, s, y2, y2ddot_star, self.r1, self.r2)
+        lim = self.max_change
+        # step 4: Hurwitz and bounded-variation checks; keep the previous gains when one fails
+        if ku > 0.0 and abs(ku - g.ku) <= lim:
+            g = g._replace(ku=ku)
+        else:
+            self.rejections += 1
+        if kq > 0.0 and kth > 0.0 and abs(kq - g.kq) <= lim and abs(kth - g.ktheta) <= lim:
+            g = g._replace(kq=kq, ktheta=kth)
+        else:
+            self.rejections += 1
+        self.gains = g
+        # advance the reference model one step (RK2: the model is smooth and the step short)
+        mid = [a + 0.5 * dt * b for a, b in zip(xm, xdot)]
+        self._xm = [a + dt * b for a, b in zip(xm, self._snac_rates(mid))]
+        return g
+
+    def telemetry(self) -> tuple[float, ...]:
+        g = self.gains
+        return (g.ku, g.kq, g.ktheta, float(self.rejections), self._xm[0], self._xm[3]) + (
+            self.adaptation.telemetry() if self.adaptation else ())
+
+
+def _factory(settings, adaptive: bool, label: str) -> SNACNDIController:
+    from . import registry
+    from .snac import load_critic
+
+    return SNACNDIController(load_critic(settings.aircraft), settings.gains, settings.inverse,
+                             settings.pitch_rate_feedback, settings.r1, settings.r2, settings.max_gain_change,
+                             adaptation=registry.bias_corrector(settings) if adaptive else None, name=label)
+
+
+def _register() -> None:
+    from . import registry
+
+    registry.register("snac_ndi", _factory)
+
+
+_register()
