@@ -114,6 +114,8 @@ class Scenario(_Model):
     cost_reference: CostReference = CostReference()
     paper_jperf: dict[str, float] = Field(default_factory=dict,
                                           description="the paper's printed Jperf per controller, for reports")
+    paper_notes: dict[str, str] = Field(default_factory=dict,
+                                        description="why this project's Jperf differs from the paper's, per controller")
 
     @field_validator("aircraft")
     @classmethod
@@ -143,9 +145,10 @@ class Scenario(_Model):
         for i, f in enumerate(self.failures):
             if f.after_s > self.duration_s:
                 raise ValueError(f"failures.{i}.after_s {f.after_s} is after the end of the run")
-        unknown = set(self.paper_jperf) - set(self.controllers)
-        if unknown:
-            raise ValueError(f"paper_jperf names controllers not flown: {sorted(unknown)}")
+        for key in ("paper_jperf", "paper_notes"):
+            unknown = set(getattr(self, key)) - set(self.controllers)
+            if unknown:
+                raise ValueError(f"{key} names controllers not flown: {sorted(unknown)}")
         return self
 
 

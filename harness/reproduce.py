@@ -1,0 +1,158 @@
+"""``harness reproduce``: fly every paper case and set the project's costs beside the paper's.
+
+Writes ``report.md`` (with PNG plots beside it) and ``report.html`` (one file, plots
+embedded) into the output directory, plus each case's results under ``cases/``.
+Every case where Jperf here and in the paper differ by more than 10% carries a
+note: the scenario's ``paper_notes`` entry, or a flag saying none is recorded.
+"""
+from __future__ import annotations
+
+import argparse
+import base64
+import html
+import math
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from .results import versions, write_results
+from .run import ScenarioOutcome, run_scenario
+from .scenario import Scenario, load_scenario
+
+GAP = 0.10
+
+
+@dataclass
+class Row:
+    case: str
+    controller: str
+    status: str
+    jperf: float
+    paper: float | None
+    note: str
+
+    @property
+    def ratio(self) -> float | None:
+        return self.jperf / self.paper if self.paper and math.isfinite(self.jperf) else None
+
+
+def rows_of(outcome: ScenarioOutcome) -> list[Row]:
+    sc = outcome.scenario
+    out = []
+    for r in outcome.runs:
+        paper = sc.paper_jperf.get(r.controller)
+        row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), paper,
+                  sc.paper_notes.get(r.controller, ""))
+        if r.status != "ok":
+            row.note = f"{r.status}: {r.reason}. " + row.note
+        elif row.ratio is not None and abs(row.ratio - 1) > GAP and not row.note:
+            row.note = "differs by more than 10%; no explanation recorded"
+        out.append(row)
+    return out
+
+
+def _fmt(v: float | None, spec: str = ".4g") -> str:
+    return "-" if v is None or not math.isfinite(v) else format(v, spec)
+
+
+def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> str:
+    lines = [
+        "# Reproduction report",
+        "",
+        f"Every case of the paper flown on the **{plant}** plant by `harness reproduce`; Jperf is Eq. (42) in",
+        "physical units. The ratio is ours over the paper's; every case more than 10% apart carries a note.",
+        "Interpretation choices behind these numbers: [interpretation.md](../interpretation.md).",
+        "",
+        "| case | controller | status | Jperf here | Jperf paper | ratio | note |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r.case} | {r.controller} | {r.status} | {_fmt(r.jperf)} | {_fmt(r.paper)} | "
+                     f"{_fmt(r.ratio, '.3f')} | {r.note} |")
+    lines += ["", "## Cases", ""]
+    for o in outcomes:
+        sc = o.scenario
+        lines += [f"### {sc.name}", "", sc.description, ""]
+        for png in ("states", "controls", "telemetry"):
+            lines.append(f"![{sc.name} {png}](cases/{sc.name}/{png}.png)")
+        lines.append("")
+    v = versions()
+    lines += ["## Versions", "", ", ".join(f"{k} {val}" for k, val in v.items()), ""]
+    return "\n".join(lines)
+
+
+def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str) -> str:
+    esc = html.escape
+    body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
+            "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. Cases more than 10% apart carry a note.</p>",
+            "<table><tr><th>case</th><th>controller</th><th>status</th><th>Jperf here</th><th>Jperf paper</th>"
+            "<th>ratio</th><th>note</th></tr>"]
+    for r in md_rows:
+        flag = ' class="gap"' if r.ratio is not None and abs(r.ratio - 1) > GAP else ""
+        body.append(f"<tr{flag}><td>{esc(r.case)}</td><td>{esc(r.controller)}</td><td>{esc(r.status)}</td>"
+                    f"<td>{_fmt(r.jperf)}</td><td>{_fmt(r.paper)}</td><td>{_fmt(r.ratio, '.3f')}</td>"
+                    f"<td>{esc(r.note)}</td></tr>")
+    body.append("</table>")
+    for o in outcomes:
+        body.append(f"<h2>{esc(o.scenario.name)}</h2><p>{esc(o.scenario.description)}</p>")
+        for png in ("states", "controls", "telemetry"):
+            p = root / "cases" / o.scenario.name / f"{png}.png"
+            if p.exists():
+                data = base64.b64encode(p.read_bytes()).decode()
+                body.append(f'<img alt="{esc(o.scenario.name)} {png}" src="data:image/png;base64,{data}">')
+    style = ("body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
+             "td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%}tr.gap td{background:#fff3e0}"
+             "img{max-width:100%}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>Reproduction report</title>"
+            f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
+
+
+def reproduce(scenarios: list[Scenario], out_dir: Path, plant: str | None = None, progress=None) -> list[Row]:
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    try:
+        outcomes, rows = [], []
+        for sc in scenarios:
+            o = run_scenario(sc, plant, progress=progress)
+            write_results(o, tmp / "cases" / sc.name)
+            outcomes.append(o)
+            rows += rows_of(o)
+        plant_name = plant or (scenarios[0].plant if scenarios else "analytic")
+        (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name))
+        (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name))
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        os.replace(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return rows
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .cli import UserError, progress_bar
+
+    paths = sorted(Path(args.scenarios).glob("*.yaml"))
+    scenarios = [s for s in (load_scenario(p) for p in paths) if s.paper_jperf]
+    if not scenarios:
+        raise UserError(f"{args.scenarios}: no scenario with paper_jperf to reproduce")
+    total = sum(len(s.controllers) * int(round(s.duration_s / s.dt_s)) for s in scenarios)
+    with progress_bar(total, "reproduce") as bar:
+        rows = reproduce(scenarios, Path(args.out), args.plant, progress=bar.update)
+    w = max(len(r.case) for r in rows)
+    for r in rows:
+        print(f"{r.case:<{w}}  {r.controller:<14} {r.status:<8} {_fmt(r.jperf):>10} {_fmt(r.paper):>10} "
+              f"{_fmt(r.ratio, '.3f'):>7}  {r.note}")
+    print(f"report: {args.out}/report.md, {args.out}/report.html")
+    return 0 if all(r.status == "ok" for r in rows) else 1
+
+
+def register_cli(sub) -> None:
+    p = sub.add_parser("reproduce", help="fly every paper case and write the reproduction report")
+    p.add_argument("--scenarios", default="scenarios", help="directory of scenario files (default scenarios/)")
+    p.add_argument("--out", default="docs/reproduction", help="report directory (default docs/reproduction)")
+    p.add_argument("--plant", choices=("analytic", "jsbsim"), help="override every scenario's plant")
+    p.set_defaults(func=cmd_reproduce)
