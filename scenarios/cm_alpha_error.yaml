@@ -14,3 +14,5 @@ failures:
   - {kind: cm_alpha_estimate, factor: 0.5, after_s: 0.0}
 cost_reference: {theta_deg: 0.4}
 paper_jperf: {ndi+abc: 1.656e4}
+paper_notes:
+  ndi+abc: "Unexplained. The Cm_alpha error biases the pitch inversion from t = 0, so the bias corrector learns it before the step; the slow pitch mode of the eq34 gains (time constant about 5 s) dominates the cost after it."

@@ -15,3 +15,5 @@ failures:
 # The paper scores against U_des = 184.6963 ft/s (+15.9 ft/s), not the commanded +16.8.
 cost_reference: {U_fps: 184.6963, theta_deg: 1.907}
 paper_jperf: {ndi+abc: 1.313e5}
+paper_notes:
+  ndi+abc: "The command (+16.8 ft/s, as the text says) and the paper's cost reference (+15.9 ft/s) disagree; with a 15.9 ft/s command the cost is 1.237e5 (0.94 of the paper's), scored against the commanded 185.6 ft/s 1.377e5 (1.05)."

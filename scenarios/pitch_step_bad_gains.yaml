@@ -12,3 +12,5 @@ gains: {ku: 0.13, kq: 5.0, ktheta: 8.0}
 # The paper scores against theta_des = 0.4 deg, not the commanded 0.418 deg.
 cost_reference: {theta_deg: 0.4}
 paper_jperf: {ndi: 4.809e4}
+paper_notes:
+  ndi: "NDI settles into a rate-limited limit cycle (theta 0.17 deg, elevator 0.93 deg peak to peak, unchanged from 60 to 150 s), so, as the paper says, its cost grows without bound; over 45 s the paper's larger oscillation (Fig. 7) costs more."

@@ -107,7 +107,10 @@ def test_elevator_rate_limit_and_servo(c182, c182_trim):
     rates = np.diff(history) / 0.01
     assert rates.max() < 4.0 * 1.05  # the servo overshoots the limiter's ramp by a few percent at most
     assert rates[50:].mean() == pytest.approx(4.0, rel=1e-3)
-    assert history[-1] == pytest.approx(4.0 - 4.0 * 2 * 0.74 / c182.actuators.elevator_servo_wn_rad_s, abs=0.02)
+    # a second-order servo trails a ramp by 2 zeta / wn seconds; the limiter's output is held over
+    # each step, a half-step (0.02 deg) ahead of a continuous ramp
+    lag = 4.0 * 2 * c182.actuators.elevator_servo_zeta / c182.actuators.elevator_servo_wn_rad_s
+    assert history[-1] == pytest.approx(4.0 - lag + 0.02, abs=0.01)
 
 
 def test_engine_lag_floor_and_ceiling(c182, c182_trim):

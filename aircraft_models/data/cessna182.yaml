@@ -35,7 +35,7 @@ aero:                          # all derivatives per radian
 
 actuators:
   elevator_rate_limit_dps: 4.0        # rate limiter ahead of the servo (paper Sec. V)
-  elevator_servo_wn_rad_s: 114.98     # Eq. (40): the paper prints 18.3 Hz (interpretation)
+  elevator_servo_wn_rad_s: 18.3       # Eq. (40): the paper prints "18.3 Hz"; read as rad/s (interpretation)
   elevator_servo_zeta: 0.74           # Eq. (40)
   elevator_min_deg: -25.0             # travel limits (Roskam Airplane A: about +/-25 deg)
   elevator_max_deg: 25.0
