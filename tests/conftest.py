@@ -32,3 +32,7 @@ def table3_initial(trim, row: int):
                       theta=s.theta + math.radians(0.2 * 1.49)),
         4: s._replace(U=s.U + 25.0),
     }[row]
+
+
+def pytest_addoption(parser):
+    parser.addoption("--update-golden", action="store_true", help="rewrite tests/golden/*.csv.gz")
