@@ -102,6 +102,8 @@ class AircraftData(_Frozen):
     actuators: ActuatorData
     normalisation: NormalisationData
     design_condition: FlightConditionData
+    jsbsim_model: str | None = Field(None, exclude=True,  # kept out of content_hash: it names the plant, not the model
+                                     description="JSBSim aircraft the plant flies for this data (default c172p)")
 
     def content_hash(self) -> str:
         """Stable hash of every number in the file (keys sorted): trained artifacts key on it."""

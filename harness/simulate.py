@@ -133,7 +133,10 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
         record(k, obs, cmd, ref)
         tel[k] = controller.telemetry()
         for key, v in plant.telemetry().items():
-            plant_tel.setdefault(key, np.full(n + 1, np.nan))[k] = v
+            column = plant_tel.get(key)
+            if column is None:
+                column = plant_tel[key] = np.full(n + 1, np.nan)
+            column[k] = v
         if k == n:
             break
         if not (math.isfinite(cmd.elevator) and math.isfinite(cmd.thrust)):

@@ -1,0 +1,114 @@
+"""``harness fit-model``: the analytic c172p identified from JSBSim trims like JSBSim.
+
+| test                                 | verifies                                                        |
+|--------------------------------------|-----------------------------------------------------------------|
+| shipped_c172p_trims_like_jsbsim      | design trim: thrust within 1%, alpha and elevator within 0.1 deg |
+| off_design_trims_stay_close          | 140-200 ft/s: thrust within 2%, elevator within 0.12 deg        |
+| fit_reproduces_the_shipped_file      | rerunning the identification gives aircraft_models/data/c172p.yaml |
+| cli_writes_a_loadable_file           | the command writes what the analytic plant accepts              |
+| closed loop (slow)                   | NDI with the fitted model regulates the JSBSim c172p            |
+"""
+import math
+
+import pytest
+
+from aircraft_models.aircraft import load_aircraft
+from aircraft_models.analytic import AnalyticPlant
+from aircraft_models.jsbsim_plant import JSBSimPlant
+from aircraft_models.trim import trim_level_flight
+from harness.cli import main
+from harness.fit import identify, trim_comparison
+
+pytestmark = pytest.mark.jsbsim
+
+V0, H0 = 168.9, 1000.0
+
+
+@pytest.fixture(scope="module")
+def c172p():
+    return load_aircraft("c172p")
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    return identify("c172p", V0, H0)
+
+
+def test_shipped_c172p_trims_like_jsbsim(c172p):
+    model = trim_level_flight(c172p, V0, H0)
+    plant = JSBSimPlant.for_model(c172p)
+    try:
+        fdm = plant.trim(V0, H0)
+    finally:
+        plant.close()
+    assert model.controls.thrust == pytest.approx(fdm.controls.thrust, rel=0.01)
+    assert math.degrees(model.alpha - fdm.alpha) == pytest.approx(0.0, abs=0.1)
+    assert math.degrees(model.controls.elevator - fdm.controls.elevator) == pytest.approx(0.0, abs=0.1)
+
+
+def test_off_design_trims_stay_close(c172p):
+    for r in trim_comparison(c172p, [140.0, 150.0, 180.0, 192.8, 200.0], H0):
+        assert r["thrust_model"] == pytest.approx(r["thrust_jsbsim"], rel=0.02), r
+        assert r["elevator_model"] == pytest.approx(r["elevator_jsbsim"], abs=0.12), r
+        assert r["alpha_model"] == pytest.approx(r["alpha_jsbsim"], abs=0.03), r
+
+
+def test_fit_reproduces_the_shipped_file(c172p, fitted):
+    a, b = fitted.aircraft.model_dump(), c172p.model_dump()
+    for block in ("mass", "geometry", "aero", "actuators", "normalisation", "design_condition"):
+        for key, value in a[block].items():
+            assert b[block][key] == pytest.approx(value, rel=1e-6, abs=1e-9), f"{block}.{key}"
+    assert c172p.jsbsim_model == "c172p"
+
+
+def test_identified_numbers_are_the_c172p(fitted):
+    ae, d = fitted.aircraft.aero, fitted.diagnostics
+    # the definition's linear terms come back exactly; the rest carry the cg arm and prop wash
+    assert ae.CL_q == pytest.approx(3.9, rel=1e-6) and ae.CL_de == pytest.approx(0.43, rel=1e-6)
+    assert ae.CL_alphadot == pytest.approx(1.7, rel=1e-3)
+    assert ae.Cm_alpha == pytest.approx(-1.94, abs=0.02)  # -1.8 in the definition, plus the lift's arm
+    assert ae.Cm_de == pytest.approx(-1.36, abs=0.02)  # -1.122 times the prop wash at trim thrust
+    assert fitted.aircraft.geometry.thrust_offset_ft == pytest.approx(-(37.739 - 26.6) / 12, rel=1e-3)
+    assert d["rms_CL"] < 1e-3 and d["rms_Cm"] < 1e-3
+
+
+def test_fitted_model_holds_in_the_analytic_plant(c172p):
+    plant = AnalyticPlant(c172p)
+    tp = plant.trim(V0, H0)
+    plant.reset(tp, tp.state)
+    for _ in range(500):
+        res = plant.step(tp.controls, 0.01)
+    assert not res.terminated
+    assert res.observation.state.U == pytest.approx(tp.state.U, abs=1e-6)
+
+
+def test_cli_writes_a_loadable_file(tmp_path, fitted, capsys):
+    out = tmp_path / "c172p.yaml"
+    assert main(["fit-model", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "written:" in text and "168.9" in text
+    written = load_aircraft(out).aero.model_dump()
+    assert written == pytest.approx(fitted.aircraft.aero.model_dump(), rel=1e-6)  # 7 significant digits
+
+
+def test_cli_refuses_an_unknown_model(tmp_path, capsys):
+    assert main(["fit-model", "--jsbsim-model", "c999", "--out", str(tmp_path / "x.yaml")]) == 2
+    assert "unknown JSBSim aircraft 'c999'" in capsys.readouterr().err
+    assert not (tmp_path / "x.yaml").exists()
+
+
+@pytest.mark.slow
+def test_ndi_with_the_fitted_model_regulates_the_jsbsim_c172p(tmp_path):
+    from harness.run import run_scenario
+    from harness.scenario import load_scenario
+
+    path = tmp_path / "c172p_row1.yaml"
+    path.write_text("name: c172p_row1\naircraft: c172p\nplant: jsbsim\ntrim: {airspeed_fps: 168.9, altitude_ft: 1000}\n"
+                    "duration_s: 45\ndt_s: 0.01\ninitial_offset: {U_fps: 12.5}\ncontrollers: [ndi]\n"
+                    "gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}\n")
+    outcome = run_scenario(load_scenario(path))
+    run = outcome.runs[0]
+    assert run.status == "ok", run.reason
+    assert abs(run.info["final_U_error_fps"]) < 0.5
+    assert abs(run.info["final_theta_error_deg"]) < 0.1
+    assert abs(run.channels["plant_phi_deg"]).max() < 1.0  # the lateral hold keeps it longitudinal

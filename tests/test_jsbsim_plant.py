@@ -1,0 +1,398 @@
+"""The JSBSim plant: trim against bare JSBSim, control mapping, failures in the FDM, conformance, bad input.
+
+| test                                   | verifies                                                           |
+|----------------------------------------|--------------------------------------------------------------------|
+| trim_equals_bare_jsbsim                | harness trim == JSBSim's own full trim (installed model), bitwise  |
+| elevator_command_reproduced            | fcs/elevator-pos-rad == command (0.05 deg), travel limits          |
+| thrust_map_matches_fdm_trims           | the (throttle, U) map reproduces JSBSim's trim thrust, 140-200 ft/s |
+| commanded_thrust_reproduced            | steady thrust within 2% of the command                             |
+| thrust_scale / elevator_scale / cm_alpha | failure factors measured from the FDM's own forces and moments   |
+| conformance_*                          | reset returns trim, held trim stays put, finite steps, determinism |
+| bad input                              | unknown aircraft, untrimmable, missing property, JSBSim raising    |
+"""
+import math
+
+import jsbsim
+import numpy as np
+import pytest
+
+from aircraft_models import jsbsim_plant as jp
+from aircraft_models.aircraft import load_aircraft
+from aircraft_models.jsbsim_plant import JSBSimPlant
+from aircraft_models.plant import Envelope, Plant, PlantError
+from aircraft_models.states import Controls
+from aircraft_models.trim import TrimError
+
+pytestmark = pytest.mark.jsbsim
+
+V0, H0 = 168.9, 1000.0
+
+
+@pytest.fixture(scope="module")
+def plant():
+    p = JSBSimPlant()
+    yield p
+    p.close()
+
+
+@pytest.fixture(scope="module")
+def trim(plant):
+    return plant.trim(V0, H0)
+
+
+def bare_trim(model: str, V: float, h: float) -> jsbsim.FGFDMExec:
+    """JSBSim's own full trim of the installed model, the way its documentation does it."""
+    fdm = jsbsim.FGFDMExec(None)
+    fdm.load_model(model)
+    fdm["ic/h-sl-ft"], fdm["ic/vt-fps"], fdm["ic/gamma-deg"] = h, V, 0.0
+    fdm.run_ic()
+    fdm["propulsion/set-running"] = -1
+    fdm["simulation/do_simple_trim"] = 1
+    return fdm
+
+
+def fly(plant, trim, command, seconds, dt=0.01, initial=None):
+    plant.reset(trim, initial if initial is not None else trim.state)
+    res = None
+    for _ in range(int(round(seconds / dt))):
+        res = plant.step(command, dt)
+    return res
+
+
+# -- trim ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("model, V, h", [("c172p", V0, H0), ("c172p", 140.0, 3000.0), ("c172p", 200.0, 500.0),
+                                         ("c182", V0, H0)])
+def test_trim_equals_bare_jsbsim(model, V, h):
+    p = JSBSimPlant(model)
+    try:
+        tp = p.trim(V, h)
+    finally:
+        p.close()
+    f = bare_trim(model, V, h)
+    bare = (f["velocities/u-fps"], f["velocities/w-fps"], f["velocities/q-rad_sec"], f["attitude/theta-rad"],
+            f["fcs/elevator-pos-rad"], f["propulsion/engine/thrust-lbs"])
+    assert (*tp.state, *tp.controls) == bare  # the sandboxed copy with healthy failure factors is the same FDM
+    assert tp.altitude_ft == h and tp.airspeed_fps == pytest.approx(V, rel=1e-9)
+    assert tp.residual < 1e-3
+
+
+def test_trim_is_repeatable_and_silent(plant, trim, capfd):
+    again = plant.trim(V0, H0)
+    assert again == trim
+    with pytest.raises(TrimError):
+        plant.trim(40.0, H0)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+@pytest.mark.parametrize("V", [40.0, 300.0])
+def test_untrimmable_condition_raises_trim_error(plant, V):
+    with pytest.raises(TrimError, match=rf"c172p at {V:g} ft/s.*doesn't appear to be trimmable"):
+        plant.trim(V, H0)
+
+
+# -- control mapping ------------------------------------------------------------------------
+@pytest.mark.parametrize("de_deg", [-25.0, -10.0, -1.0, 0.0, 1.0, 4.0, 12.0, 22.0])
+def test_elevator_command_reproduced(plant, trim, de_deg):
+    res = fly(plant, trim, Controls(math.radians(de_deg), trim.controls.thrust), 0.01)
+    assert math.degrees(res.observation.controls.elevator) == pytest.approx(de_deg, abs=0.05)
+    assert plant._fdm["fcs/elevator-pos-rad"] == res.observation.controls.elevator
+
+
+def test_elevator_command_clipped_to_travel(plant, trim):
+    for cmd, limit in ((math.radians(40.0), plant.chain.rad_max), (math.radians(-40.0), plant.chain.rad_min)):
+        res = fly(plant, trim, Controls(cmd, trim.controls.thrust), 0.01)
+        assert res.observation.controls.elevator == pytest.approx(limit, abs=1e-12)
+    assert math.degrees(plant.chain.rad_max) == pytest.approx(23.0, abs=0.01)  # c172p: 23 deg down
+    assert math.degrees(plant.chain.rad_min) == pytest.approx(-28.0, abs=0.01)  # 28 deg up
+
+
+@pytest.mark.parametrize("V", [140.0, 170.0, 200.0])
+def test_thrust_map_matches_fdm_trims(plant, V):
+    f = bare_trim("c172p", V, H0)
+    tmap = plant.thrust_map(H0)
+    T = f["propulsion/engine/thrust-lbs"]
+    assert tmap.thrust_at(f["fcs/throttle-cmd-norm"], f["velocities/u-fps"]) == pytest.approx(T, rel=5e-3)
+    throttle = tmap.throttle(T, f["velocities/u-fps"])
+    assert throttle == pytest.approx(f["fcs/throttle-cmd-norm"], abs=2e-3)
+
+
+@pytest.mark.parametrize("V, dT", [(140.0, -60.0), (140.0, 100.0), (170.0, -80.0), (170.0, 80.0), (170.0, 200.0),
+                                   (200.0, -60.0), (200.0, 60.0)])
+def test_commanded_thrust_reproduced(plant, V, dT):
+    tp = plant.trim(V, H0)
+    T = tp.controls.thrust + dT
+    res = fly(plant, tp, Controls(tp.controls.elevator, T), 6.0)
+    assert not res.terminated
+    assert res.observation.controls.thrust == pytest.approx(T, rel=0.02)
+    assert plant._fdm["propulsion/engine/thrust-lbs"] == pytest.approx(T, rel=0.02)
+
+
+def test_fdm_clock_tracks_controller(plant, trim):
+    fly(plant, trim, trim.controls, 1.0)
+    assert plant._fdm.get_sim_time() == pytest.approx(1.0, abs=1e-9)
+    assert plant._fdm.get_delta_t() == pytest.approx(0.005)  # 0.01 / ceil(0.01 * 120)
+    fly(plant, trim, trim.controls, 0.5, dt=0.025)  # 3 FDM steps of 1/120 s
+    assert plant._fdm.get_sim_time() == pytest.approx(0.5, abs=1e-9)
+    assert plant._fdm.get_delta_t() == pytest.approx(1 / 120)
+    plant._set_substeps(0.01)
+
+
+# -- failures inside the FDM ----------------------------------------------------------------
+def test_thrust_scale_acts_on_the_fdm_thrust(plant, trim):
+    plant.reset(trim, trim.state)
+    plant.step(trim.controls, 0.01)
+    plant.set_failure("thrust_scale", 0.66)
+    obs = plant.step(trim.controls, 0.01).observation
+    f = plant._fdm
+    engine, loss = f["forces/fbx-prop-lbs"], f["forces/fbx-external-lbs"]
+    assert (engine + loss) / engine == pytest.approx(0.66, rel=1e-2)
+    assert f["moments/m-external-lbsft"] == pytest.approx(-0.34 * f["moments/m-prop-lbsft"], rel=1e-2)
+    assert obs.controls.thrust == pytest.approx(engine + loss, rel=1e-9)  # achieved = net thrust on the airframe
+    # against an unfailed FDM flown the same way (reset starts healthy): net thrust 0.66 of it
+    healthy = fly(plant, trim, trim.controls, 1.0).observation.controls.thrust
+    plant.reset(trim, trim.state)
+    plant.set_failure("thrust_scale", 0.66)
+    for _ in range(100):
+        failed = plant.step(trim.controls, 0.01).observation.controls.thrust
+    assert failed / healthy == pytest.approx(0.66, rel=1e-2)
+
+
+def _pitching_moments(plant, trim, *elevators_rad):
+    """The FDM's aerodynamic pitching moment and its elevator term at the trim state, per elevator
+    (alpha-dot terms off: run_ic evaluates alpha-dot from the previous evaluation's accelerations)."""
+    f = plant._fdm
+    f["ident/alphadot-scale"] = 0.0
+    out = []
+    for de in elevators_rad:
+        f["fcs/elevator-cmd-norm"] = plant.chain.norm(de) - plant._pitch_trim
+        f.run_ic()
+        out.append((f["moments/m-aero-lbsft"], f["aero/coefficient/Cmde"]))
+    return out
+
+
+def test_elevator_scale_halves_the_elevator_moment(plant, trim):
+    de = (0.0, math.radians(5.0))
+    plant.reset(trim, trim.state)
+    (m0, _), (m1, cmde1) = _pitching_moments(plant, trim, *de)
+    plant.set_failure("elevator_scale", 0.5)
+    (n0, _), (n1, cmde1_failed) = _pitching_moments(plant, trim, *de)
+    plant.set_failure("elevator_scale", 1.0)
+    assert cmde1_failed / cmde1 == pytest.approx(0.5, rel=1e-12)
+    assert (n1 - n0) / (m1 - m0) == pytest.approx(0.5, rel=1e-6)
+    # the surface itself still goes where commanded
+    assert plant._fdm["fcs/elevator-pos-rad"] == pytest.approx(de[1], abs=1e-12)
+
+
+def _static_cm_alpha(plant, trim, factor):
+    """dCm/dalpha about the cg from the FDM's aerodynamic moment, alpha-dot terms off; and the
+    definition's Cmalpha function's own slope."""
+    plant.reset(trim, trim.state)
+    plant.set_failure("cm_alpha_true", factor)
+    f, V = plant._fdm, trim.airspeed_fps
+    f["ident/alphadot-scale"] = 0.0
+    total, function = [], []
+    for a in (trim.alpha - 0.01, trim.alpha + 0.01):
+        f["ic/u-fps"], f["ic/w-fps"] = V * math.cos(a), V * math.sin(a)
+        f.run_ic()
+        qSc = f["aero/qbar-psf"] * f["metrics/Sw-sqft"] * f["metrics/cbarw-ft"]
+        total.append(f["moments/m-aero-lbsft"] / qSc)
+        function.append(f["aero/coefficient/Cmalpha"] / qSc)
+    return (total[1] - total[0]) / 0.02, (function[1] - function[0]) / 0.02
+
+
+@pytest.mark.parametrize("factor", [0.5, 0.0, 1.5])
+def test_cm_alpha_true_scales_the_whole_static_cm_alpha(plant, trim, factor):
+    healthy, fn = _static_cm_alpha(plant, trim, 1.0)
+    failed, fn_failed = _static_cm_alpha(plant, trim, factor)
+    assert fn == pytest.approx(-1.8, rel=1e-9)  # c172p's Cmalpha function...
+    assert healthy == pytest.approx(fn + plant.cm_alpha_arm(V0, H0), rel=1e-6)  # ...plus the lift's arm
+    assert plant.cm_alpha_arm(V0, H0) == pytest.approx(-0.136, abs=0.005)
+    assert fn_failed == pytest.approx(factor * fn, rel=1e-9)
+    assert failed == pytest.approx(factor * healthy, rel=1e-6, abs=1e-6)
+
+
+def test_unknown_failure_kind_is_refused(plant, trim):
+    plant.reset(trim, trim.state)
+    with pytest.raises(ValueError, match="unknown plant failure kind"):
+        plant.set_failure("cm_alpha_estimate", 0.5)  # a controller-side failure, not the plant's
+
+
+def test_reset_starts_healthy(plant, trim):
+    plant.reset(trim, trim.state)
+    plant.set_failure("elevator_scale", 0.5)
+    plant.reset(trim, trim.state)
+    assert plant._fdm["failures/elevator-scale"] == 1.0
+    fresh = JSBSimPlant()
+    try:
+        with pytest.raises(PlantError, match="before reset"):
+            fresh.set_failure("thrust_scale", 0.5)
+    finally:
+        fresh.close()
+
+
+# -- conformance (as for the analytic plant) ---------------------------------------------------
+def test_conforms_to_protocol(plant):
+    assert isinstance(plant, Plant)
+
+
+def test_reset_returns_the_trim(plant, trim):
+    obs = plant.reset(trim, trim.state)
+    assert obs.state == trim.state
+    assert obs.controls == trim.controls
+    assert abs(obs.Udot) < 1e-3 and abs(obs.Qdot) < 1e-6
+
+
+def test_held_trim_stays_put(plant, trim):
+    res = fly(plant, trim, trim.controls, 5.0)
+    s = res.observation.state
+    assert not res.terminated
+    assert s.U == pytest.approx(trim.state.U, abs=0.05)
+    assert math.degrees(s.theta - trim.state.theta) == pytest.approx(0.0, abs=0.01)
+    assert math.degrees(s.Q) == pytest.approx(0.0, abs=0.01)
+    assert res.observation.controls.thrust == pytest.approx(trim.controls.thrust, rel=1e-3)
+    tel = plant.telemetry()
+    assert abs(tel["phi_deg"]) < 0.1 and abs(tel["beta_deg"]) < 0.01
+
+
+def test_reset_to_a_perturbed_state(plant, trim):
+    x0 = trim.state._replace(U=trim.state.U + 12.5, W=trim.state.W + 0.8, Q=math.radians(0.03),
+                             theta=trim.state.theta + math.radians(0.3))
+    obs = plant.reset(trim, x0)
+    assert obs.state == pytest.approx(tuple(x0), abs=1e-9)
+    assert obs.controls.elevator == pytest.approx(trim.controls.elevator, abs=1e-12)
+    assert obs.controls.thrust == pytest.approx(trim.controls.thrust, rel=1e-2)  # engine steady at the trim thrust
+    assert plant._fdm.get_sim_time() == 0.0
+
+
+def test_steps_are_finite_and_logged(plant, trim):
+    plant.reset(trim, trim.state)
+    cmd = Controls(trim.controls.elevator - math.radians(1.0), trim.controls.thrust + 50.0)
+    for _ in range(100):
+        res = plant.step(cmd, 0.01)
+        o = res.observation
+        assert all(math.isfinite(v) for v in (*o.state, o.Udot, o.Qdot, *o.controls))
+    tel = plant.telemetry()
+    assert set(tel) == {"phi_deg", "beta_deg", "aileron_cmd", "rudder_cmd", "throttle", "altitude_ft"}
+    assert all(math.isfinite(v) for v in tel.values())
+
+
+def _trace(trim, initial):
+    p = JSBSimPlant()
+    try:
+        p.reset(trim, initial)
+        rows = []
+        for k in range(300):
+            if k == 100:
+                p.set_failure("thrust_scale", 0.66)
+            cmd = Controls(trim.controls.elevator + math.radians(0.5 * math.sin(0.05 * k)), trim.controls.thrust + k)
+            o = p.step(cmd, 0.01).observation
+            rows.append((*o.state, o.Udot, o.Qdot, *o.controls, *p.telemetry().values()))
+        return np.array(rows)
+    finally:
+        p.close()
+
+
+def test_two_identical_runs_are_bit_identical(trim):
+    x0 = trim.state._replace(U=trim.state.U + 5.0)
+    a, b = _trace(trim, x0), _trace(trim, x0)
+    assert np.array_equal(a, b)
+
+
+def test_leaving_the_envelope_terminates(trim):
+    p = JSBSimPlant(envelope=Envelope(theta_max_deg=3.0))
+    try:
+        p.reset(trim, trim.state)
+        for _ in range(500):
+            res = p.step(Controls(math.radians(-15.0), trim.controls.thrust), 0.01)
+            if res.terminated:
+                break
+        assert res.terminated and "pitch angle" in res.reason
+    finally:
+        p.close()
+
+
+# -- bad input ------------------------------------------------------------------------------
+def test_unknown_aircraft_is_refused():
+    with pytest.raises(PlantError, match="unknown JSBSim aircraft 'c999'.*c172p"):
+        JSBSimPlant("c999")
+
+
+def test_missing_property_is_named(monkeypatch, trim):
+    monkeypatch.setitem(jp.PROPERTIES, "U", "velocities/u-fsp")
+    p = JSBSimPlant()
+    try:
+        with pytest.raises(PlantError, match="lacks property velocities/u-fsp"):
+            p.reset(trim, trim.state)
+    finally:
+        p.close()
+
+
+class _Raising:
+    """An FDM whose run() raises, as JSBSim does on an internal error."""
+
+    def __init__(self, fdm):
+        self._fdm = fdm
+
+    def run(self):
+        raise jsbsim.BaseError("integration failed")
+
+    def __getattr__(self, name):
+        return getattr(self._fdm, name)
+
+
+def test_jsbsim_raising_mid_run_is_a_plant_error(plant, trim):
+    plant.reset(trim, trim.state)
+    plant._fdm = _Raising(plant._fdm)
+    with pytest.raises(PlantError, match="JSBSim raised at t = 0.000 s.*integration failed"):
+        plant.step(trim.controls, 0.01)
+
+
+def test_plant_error_mid_run_fails_the_run_keeping_the_log(trim):
+    from harness.run import controller_model
+    from harness.simulate import ReferenceSchedule, simulate
+
+    class Breaking(JSBSimPlant):
+        def step(self, command, dt):
+            if self._fdm.get_sim_time() >= 0.5 - 1e-9:
+                raise PlantError("JSBSim raised at t = 0.500 s: boom")
+            return super().step(command, dt)
+
+    from controllers.base import Gains
+    from controllers.ndi import NDIController
+
+    c182 = load_aircraft("cessna182")
+    p = Breaking()
+    try:
+        r = simulate(p, NDIController(Gains(0.2, 1.0, 2.0)), controller_model(c182, V0, H0), trim, trim.state,
+                     ReferenceSchedule(trim), 2.0, 0.01)
+    finally:
+        p.close()
+    assert r.status == "failed" and "boom" in r.reason
+    assert len(r.t) == 51 and np.isfinite(r.channels["U_fps"]).all()
+    assert "plant_phi_deg" in r.channels
+
+
+# -- model selection -----------------------------------------------------------------------
+def test_for_model_picks_the_named_jsbsim_model():
+    c182 = load_aircraft("cessna182")
+    p = JSBSimPlant.for_model(c182)
+    q = JSBSimPlant.for_model(c182.model_copy(update={"jsbsim_model": "c182"}))
+    try:
+        assert p.model == "c172p" and q.model == "c182"
+        tp = q.trim(V0, H0)
+        res = fly(q, tp, tp.controls, 1.0)
+        assert not res.terminated
+    finally:
+        p.close()
+        q.close()
+
+
+def test_close_removes_the_sandbox():
+    p = JSBSimPlant()
+    d = p._aircraft_dir
+    assert (d / "c172p" / "c172p.xml").is_file()
+    p.close()
+    assert not d.exists()
+    with pytest.raises(PlantError, match="after close"):
+        p.trim(V0, H0)
