@@ -70,7 +70,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
                  progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
     """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
     plant_kind = plant_kind or sc.plant
-    aircraft = load_aircraft(sc.aircraft)
+    aircraft = load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft)
     probe = make_plant(plant_kind, aircraft)
     try:
         plant_trim = probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)

@@ -100,6 +100,8 @@ class Scenario(_Model):
     description: str = ""
     aircraft: str = Field(description="aircraft data file name (aircraft_models/data) the controllers model")
     plant: Literal["analytic", "jsbsim"] = "analytic"
+    jsbsim_aircraft: str = Field("c172p", description="the controllers' model when the plant is JSBSim; its "
+                                 "jsbsim_model names the FDM (a model of the Cessna 182 would not fly the c172p)")
     trim: TrimSpec
     duration_s: Annotated[float, Field(gt=0, le=3600)]
     dt_s: Annotated[float, Field(gt=0, le=0.1)] = 0.01
@@ -117,7 +119,7 @@ class Scenario(_Model):
     paper_notes: dict[str, str] = Field(default_factory=dict,
                                         description="why this project's Jperf differs from the paper's, per controller")
 
-    @field_validator("aircraft")
+    @field_validator("aircraft", "jsbsim_aircraft")
     @classmethod
     def _known_aircraft(cls, v: str) -> str:
         try:
