@@ -22,6 +22,18 @@ other, and is solved here as the 2x2 linear system it is, which is its exact
 minimiser. Before an update the gains must pass the Hurwitz test (ku > 0; kq > 0,
 ktheta > 0 for s^2 + kq s + ktheta) and change by at most ``max_gain_change`` per
 step; otherwise the previous gains are kept and the rejection is counted.
+
+Step 3 of Sec. III.C is read two ways, both available:
+
+- ``integrated`` (``snac_ndi``): the reference model is a simulation of its own,
+  started at each new command from the aircraft's offset from that command and
+  flown to trim by SNAC; the gains follow its trajectory.
+- ``sensed`` (``snac_ndi_sensed``): the SNAC regulator is evaluated every step at
+  the aircraft's sensed deviation from the commanded equilibrium (the model's
+  steady state at the commanded U, theta), so the gains make NDI reproduce what
+  SNAC would do from where the aircraft is.
+
+docs/reproduction/report.md sets both beside the paper.
 """
 from __future__ import annotations
 
@@ -29,6 +41,7 @@ from typing import Protocol
 
 from aircraft_models.affine import AffineModel
 from aircraft_models.states import Observation
+from aircraft_models.trim import steady_state
 
 from .base import Gains, Reference
 from .ndi import Inverse, NDIController, PitchRateFeedback
@@ -65,8 +78,10 @@ class SNACNDIController(NDIController):
 
     def __init__(self, critic: CostateMap, gains: Gains, inverse: Inverse = "exact",
                  pitch_rate_feedback: PitchRateFeedback = "eq34", r1: float = 10.0, r2: float = 1.0,
-                 max_gain_change: float = 0.5, adaptation=None, name: str = "snac_ndi") -> None:
+                 max_gain_change: float = 0.5, reference_model: str = "integrated", adaptation=None,
+                 name: str = "snac_ndi") -> None:
         super().__init__(gains, inverse, pitch_rate_feedback, adaptation, name)
+        self.reference_model = reference_model
         self.critic, self.r1, self.r2, self.max_change = critic, r1, r2, max_gain_change
         self.initial_gains = gains
         self.telemetry_names = ("ku", "kq", "ktheta", "gain_rejections", "model_x1", "model_x4") + (
@@ -78,7 +93,17 @@ class SNACNDIController(NDIController):
         self.rejections = 0
         self._xm: list[float] | None = None
         self._ref: Reference | None = None
+        self._ref_model: Reference | None = None
         self._snac_model = model  # the reference model stays nominal when the controller's model changes
+
+    def _commanded_equilibrium(self, ref: Reference) -> tuple[float, float, float, float]:
+        """The model's steady state at the commanded (U, theta), normalised about its trim."""
+        n = self._snac_model.norm
+        t = n.trim
+        if abs(ref.U - t.state.U) < 1e-9 and abs(ref.theta - t.state.theta) < 1e-12:
+            return (0.0, 0.0, 0.0, 0.0)
+        ss = steady_state(self._snac_model.aircraft, ref.U, ref.theta, t.altitude_ft, t.state.U, guess=t)
+        return tuple(n.state_to_normalised(ss.state).tolist())
 
     def _snac_rates(self, xm: list[float]) -> tuple[float, ...]:
         """X' = F + G U* of the reference model under the SNAC regulator (Eq. 14)."""
@@ -91,9 +116,16 @@ class SNACNDIController(NDIController):
 
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
-        if self._xm is None or ref != self._ref:  # step 3: a new command restarts the reference model
-            self._xm = [e1, x[1], x[2], e2]
+        if ref != self._ref:
             self._ref = ref
+            self._x_ss = self._commanded_equilibrium(ref)
+        if self.reference_model == "sensed":
+            # SNAC evaluated at the aircraft's deviation from the commanded equilibrium
+            self._xm = [a - b for a, b in zip(x, self._x_ss)]
+        elif self._xm is None or ref != self._ref_model:
+            # step 3: a new command restarts the reference model at the aircraft's offset from it
+            self._xm = [e1, x[1], x[2], e2]
+            self._ref_model = ref
         xm = self._xm
         xdot = self._snac_rates(xm)
         q_over_th = self._inv.q_over_th
@@ -125,19 +157,24 @@ class SNACNDIController(NDIController):
             self.adaptation.telemetry() if self.adaptation else ())
 
 
-def _factory(settings, adaptive: bool, label: str) -> SNACNDIController:
-    from . import registry
-    from .snac import load_critic
+def _factory(reference_model: str):
+    def build(settings, adaptive: bool, label: str) -> SNACNDIController:
+        from . import registry
+        from .snac import load_critic
 
-    return SNACNDIController(load_critic(settings.aircraft), settings.gains, settings.inverse,
-                             settings.pitch_rate_feedback, settings.r1, settings.r2, settings.max_gain_change,
-                             adaptation=registry.bias_corrector(settings) if adaptive else None, name=label)
+        return SNACNDIController(load_critic(settings.aircraft), settings.gains, settings.inverse,
+                                 settings.pitch_rate_feedback, settings.r1, settings.r2, settings.max_gain_change,
+                                 reference_model, adaptation=registry.bias_corrector(settings) if adaptive else None,
+                                 name=label)
+
+    return build
 
 
 def _register() -> None:
     from . import registry
 
-    registry.register("snac_ndi", _factory)
+    registry.register("snac_ndi", _factory("integrated"))
+    registry.register("snac_ndi_sensed", _factory("sensed"))
 
 
 _register()

@@ -7,10 +7,12 @@ duration_s: 45
 dt_s: 0.01
 commands:
   - {channel: theta, time_s: 1.0, size: -1.49}
-controllers: [ndi]
+controllers: [ndi, snac_ndi, snac_ndi_sensed]
 gains: {ku: 0.13, kq: 5.0, ktheta: 8.0}
 # The paper scores against theta_des = 0.4 deg, not the commanded 0.418 deg.
 cost_reference: {theta_deg: 0.4}
-paper_jperf: {ndi: 4.809e4}
+paper_jperf: {ndi: 4.809e4, snac_ndi: 1.654e4, snac_ndi_sensed: 1.654e4}
 paper_notes:
   ndi: "NDI settles into a rate-limited limit cycle (theta 0.17 deg, elevator 0.93 deg peak to peak, unchanged from 60 to 150 s), so, as the paper says, its cost grows without bound; over 45 s the paper's larger oscillation (Fig. 7) costs more."
+  snac_ndi: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
+  snac_ndi_sensed: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."

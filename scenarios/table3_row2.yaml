@@ -6,7 +6,8 @@ trim: {airspeed_fps: 168.9, altitude_ft: 1000}
 duration_s: 45
 dt_s: 0.01
 initial_offset: {U_fps: -25.0}
-controllers: [ndi]
+controllers: [snac, snac_ndi, snac_ndi_sensed, ndi]
 gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
-# the paper's Table 3 (SNAC 9.2e4, SNAC-NDI 1.0e5, NDI 2.64e5)
-paper_jperf: {ndi: 2.64e5}
+paper_jperf: {snac: 9.2e4, snac_ndi: 1.0e5, snac_ndi_sensed: 1.0e5, ndi: 2.64e5}
+paper_notes:
+  snac_ndi: "Integrated reference model (step 3 read literally): the SNAC model pitches up while it bleeds speed, which NDI's theta -> trim law can follow only with negative pitch gains; the Hurwitz check refuses them and kq, ktheta sink to about 0.08, so the aircraft's pitch wanders. The sensed reading (snac_ndi_sensed) follows SNAC within 10%."

@@ -6,9 +6,11 @@ trim: {airspeed_fps: 168.9, altitude_ft: 1000}
 duration_s: 45
 dt_s: 0.01
 initial_offset: {U_fps: 25.0}
-controllers: [ndi]
+controllers: [snac, snac_ndi, snac_ndi_sensed, ndi]
 gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
-# the paper's Table 3 (SNAC 1.0e4, SNAC-NDI 1.57e4, NDI 3.357e4)
-paper_jperf: {ndi: 3.357e4}
+paper_jperf: {snac: 1.0e4, snac_ndi: 1.57e4, snac_ndi_sensed: 1.57e4, ndi: 3.357e4}
 paper_notes:
-  ndi: "Row 4 starts twice as far off trim as row 1 and must cost about 4x it (here 3.5x); the paper prints it at half of row 1, almost surely a misprinted exponent (docs/interpretation.md, 7)."
+  snac: "Row 4 starts twice as far off trim as row 1 and must cost about 4x it; the paper prints every row-4 cost below row 1's, almost surely misprinted exponents (docs/interpretation.md, 7)."
+  snac_ndi: "Row 4 starts twice as far off trim as row 1 and must cost about 4x it; the paper prints every row-4 cost below row 1's, almost surely misprinted exponents (docs/interpretation.md, 7)."
+  snac_ndi_sensed: "Row 4 starts twice as far off trim as row 1 and must cost about 4x it; the paper prints every row-4 cost below row 1's, almost surely misprinted exponents (docs/interpretation.md, 7)."
+  ndi: "Row 4 starts twice as far off trim as row 1 and must cost about 4x it; the paper prints every row-4 cost below row 1's, almost surely misprinted exponents (docs/interpretation.md, 7)."

@@ -7,8 +7,10 @@ duration_s: 40
 dt_s: 0.01
 commands:
   - {channel: U, time_s: 1.0, size: 25.0}
-controllers: [ndi]
+controllers: [ndi, snac_ndi, snac_ndi_sensed]
 gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
 # The paper scores against U_des = 192.8063 ft/s (+24 ft/s), not the commanded 193.8.
 cost_reference: {U_fps: 192.8063, theta_deg: 1.907}
-paper_jperf: {ndi: 2.5e5}
+paper_jperf: {ndi: 2.5e5, snac_ndi: 1.633e5, snac_ndi_sensed: 1.633e5}
+paper_notes:
+  snac_ndi: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
