@@ -1,0 +1,457 @@
+"""SNAC regulator online: critic evaluator, trained-artifact loading, Eqs. (13)-(15).
+
+A trained critic maps the normalised state X (Eq. 5) to the costate lambda.
+With the discrete cost of Sec. III.A (the sampling period inside the sum), the
+network's output lambda_{k+1} is directly the continuous-time costate of
+Eqs. (13)-(15) (to O(dt): 1 % at dt = 0.01 s, docs/snac.md), so online the
+optimal control is
+
+.. math::
+
+    U = -R_c^{-1} G(X)^T \\lambda(X)                                       \\quad (14)
+
+denormalised by Eq. (9). Training (torch) lives in :mod:`controllers.snac_training`;
+this module has no torch import, so that the closed loop, SNAC-NDI and the
+harness load a critic with numpy only.
+
+Artifacts: ``<key>.npz`` (weights) beside ``<key>.json`` (metadata), where the
+key names the aircraft, the hash of its data and the hash of the training
+settings (:func:`artifact_key`). They are looked up in the user cache
+(``$HARNESS_CACHE_DIR``, default ``~/.cache/snac-ndi-harness``) and then in the
+artifacts shipped with the package (``controllers/artifacts``). A file that
+does not match (aircraft hash, settings, format, weight shapes, checksum) is
+refused with the reason; none is ever used silently.
+"""
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from scipy.linalg import block_diag, solve_continuous_are
+
+from aircraft_models.affine import AffineModel
+from aircraft_models.aircraft import AircraftData
+from aircraft_models.states import Controls, Observation
+
+from .base import Reference
+from .ndi import NDIInversion
+from .registry import ControllerSettings, register
+
+#: version of the artifact layout; bump when the npz/json content changes meaning
+FORMAT_VERSION = 1
+SHIPPED_DIR = Path(__file__).parent / "artifacts"
+CACHE_ENV = "HARNESS_CACHE_DIR"
+#: how close (relative) a model's trim must be to the one a critic was trained about
+TRIM_MATCH_RTOL = 1e-6
+
+
+class SNACSettings(BaseModel):
+    """Everything that defines a trained critic besides the aircraft data.
+
+    Frozen and hashed: a changed value gives a new artifact key. Defaults are the
+    paper's (Sec. III.A, V) where it gives one; the rest are documented in docs/snac.md.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    dt_s: Annotated[float, Field(gt=0, le=0.1, description="sampling period of Eq. (10), s")] = 0.01
+    qc: tuple[float, float, float, float] = Field((2.5, 0.0, 0.0, 2.5), description="diag Qc of Eq. (13)")
+    rc: tuple[float, float] = Field((2.5, 2.5), description="diag Rc of Eq. (13)")
+    hidden_layers: tuple[int, ...] = Field(
+        (4, 6, 6), description="tanh layers of each of the four subnetworks; the paper's 4-6-6-1 with a "
+                               "tanh 'input layer' of four neurons (MATLAB newff reading)")
+    stage_step: Annotated[float, Field(gt=0, le=1)] = Field(0.05, description="C_i = stage_step * i")
+    domain: Annotated[float, Field(gt=0, le=2)] = Field(1.0, description="C_I: last telescopic set |X|_inf <= C_I")
+    samples_per_stage: Annotated[int, Field(ge=16)] = 1024
+    holdout_samples: Annotated[int, Field(ge=16)] = 256
+    target_steps: Annotated[int, Field(ge=1)] = Field(
+        100, description="applications of Eq. (12) along the critic's own trajectory per target (1 = paper)")
+    max_iterations: Annotated[int, Field(ge=1)] = Field(40, description="target/fit cycles allowed per stage")
+    tolerance: Annotated[float, Field(gt=0)] = Field(
+        1e-2, description="converged when the estimated relative fixed-point error on the held-out set is below")
+    weight_floor: Annotated[float, Field(gt=0)] = Field(
+        0.01, description="fits weight a sample by 1/max(|X|_inf, weight_floor)^2 (relative accuracy)")
+    fit_iterations: Annotated[int, Field(ge=1)] = Field(60, description="L-BFGS iterations per fit")
+    pretrain_iterations: Annotated[int, Field(ge=1)] = Field(400, description="L-BFGS iterations fitting LQR")
+    pretrain_tolerance: Annotated[float, Field(gt=0)] = Field(
+        2e-2, description="largest relative RMS error of the pre-trained critic against the LQR costate")
+    seed: int = 0
+
+    @model_validator(mode="after")
+    def _check(self) -> "SNACSettings":
+        if any(q < 0 for q in self.qc) or not any(q > 0 for q in self.qc):
+            raise ValueError("qc must be non-negative and not all zero")
+        if any(r <= 0 for r in self.rc):
+            raise ValueError("rc must be positive")
+        if not self.hidden_layers or any(n < 1 for n in self.hidden_layers):
+            raise ValueError("hidden_layers needs at least one layer of at least one neuron")
+        if self.stage_step > self.domain:
+            raise ValueError("stage_step is larger than the domain")
+        return self
+
+    @property
+    def stages(self) -> tuple[float, ...]:
+        """C_1 < C_2 < ... < C_I = domain (Sec. III.A: C_i = 0.05 i, C_I = 1)."""
+        n = int(math.floor(self.domain / self.stage_step + 1e-9))
+        c = [round(self.stage_step * i, 12) for i in range(1, n + 1)]
+        if c[-1] < self.domain - 1e-12:
+            c.append(self.domain)
+        return tuple(c)
+
+    def content_hash(self) -> str:
+        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+_DEFAULTS = SNACSettings()
+
+
+# -- the linearised design (pre-training target and the LQR baseline) ------------------
+
+def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """A = d(F + G U)/dX and B = G at X = 0, U = 0 of Eq. (7), by central differences.
+
+    F is smooth: truncation O(h^2) is negligible, round-off about 1e-9 relative.
+    """
+    zero_u = np.zeros(2)
+    A = np.empty((4, 4))
+    for j in range(4):
+        e = np.zeros(4)
+        e[j] = h
+        A[:, j] = (model.xdot(e, zero_u) - model.xdot(-e, zero_u)) / (2.0 * h)
+    _, G = model.fg(0.0, 0.0, 0.0, 0.0)
+    return A, np.array(G, dtype=float)
+
+
+def lqr_costate_matrix(A: np.ndarray, B: np.ndarray, qc, rc) -> np.ndarray:
+    """P of the continuous algebraic Riccati equation: the LQR costate is lambda = P X."""
+    return solve_continuous_are(A, B, np.diag(qc), np.diag(rc))
+
+
+# -- the critic evaluator ----------------------------------------------------------------
+
+class CriticArtifactError(ValueError):
+    """A critic artifact that cannot be used (corrupt, mismatched, unconverged); names the reason."""
+
+
+class CriticNotFoundError(FileNotFoundError):
+    """No trained critic matches the aircraft data and settings; says how to train one."""
+
+
+def _weight_shapes(hidden: tuple[int, ...]) -> dict[str, tuple[int, ...]]:
+    sizes = (4, *hidden, 1)
+    shapes: dict[str, tuple[int, ...]] = {"scale": (4,), "in_scale": (4,)}
+    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+        shapes[f"W{i}"] = (4, n_in, n_out)
+        shapes[f"b{i}"] = (4, n_out)
+    return shapes
+
+
+class Critic:
+    """The trained critic lambda(X) in numpy: four subnetworks fused into one network.
+
+    The subnetworks' layers are stacked (first layer) and block-diagonal (the
+    rest), the input and output scales and the zero-at-trim shift are folded
+    into the first and last layers, and each layer's bias is an extra column fed
+    by a constant 1, so a call is one ``dot`` and one ``tanh`` per layer into
+    preallocated buffers (so one instance must not be shared between threads).
+    Agrees with :class:`controllers.snac_training.CriticNet` to round-off.
+    """
+
+    def __init__(self, weights: dict[str, np.ndarray], settings: SNACSettings, metadata: dict | None = None) -> None:
+        self.settings = settings
+        self.qc: tuple[float, float, float, float] = settings.qc
+        self.rc: tuple[float, float] = settings.rc
+        self.dt: float = settings.dt_s
+        self.metadata: dict = metadata or {}
+        n_layers = len(settings.hidden_layers) + 1
+        W = [np.asarray(weights[f"W{i}"], float) for i in range(n_layers)]
+        b = [np.asarray(weights[f"b{i}"], float) for i in range(n_layers)]
+        scale, in_scale = np.asarray(weights["scale"], float), np.asarray(weights["in_scale"], float)
+        mats = []  # (n_out, n_in + 1): [W^T | b]
+        for i in range(n_layers):
+            if i == 0:
+                Wt = np.concatenate([W[0][k].T for k in range(4)]) / in_scale[None, :]
+            else:
+                Wt = block_diag(*[W[i][k].T for k in range(4)])
+            mats.append(np.hstack([Wt, np.concatenate(b[i])[:, None]]))
+        mats[-1] = mats[-1] * scale[:, None]
+        self._mats = [np.ascontiguousarray(m) for m in mats]
+        self._bufs = [np.ones(m.shape[1]) for m in self._mats]  # each layer's input, last entry 1
+        self._buf0 = self._bufs[0]
+        self._out = np.empty(4)
+        self._mats[-1][:, -1] -= self.costate(0.0, 0.0, 0.0, 0.0)  # lambda(0) = 0 exactly
+        self._batch = [(np.ascontiguousarray(m[:, :-1].T), m[:, -1].copy()) for m in self._mats]
+
+    def costate(self, x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]:
+        """lambda(X) for one normalised state: the fast path the closed loop calls every step."""
+        b = self._buf0
+        b[0], b[1], b[2], b[3] = x1, x2, x3, x4
+        mats, bufs = self._mats, self._bufs
+        for i in range(len(mats) - 1):
+            h = bufs[i + 1][:-1]
+            np.dot(mats[i], bufs[i], out=h)
+            np.tanh(h, out=h)
+        return tuple(np.dot(mats[-1], bufs[-1], out=self._out).tolist())
+
+    def costate_batch(self, X: np.ndarray) -> np.ndarray:
+        """lambda for states ``X`` (n, 4) -> (n, 4)."""
+        X = np.asarray(X, float)
+        if X.ndim != 2 or X.shape[1] != 4:
+            raise ValueError(f"costate_batch needs an (n, 4) array, got shape {X.shape}")
+        h = X
+        for Wt, b in self._batch[:-1]:
+            h = np.tanh(h @ Wt + b)
+        Wt, b = self._batch[-1]
+        return h @ Wt + b
+
+
+def optimal_control(critic: Critic, model: AffineModel, x) -> tuple[float, float]:
+    """Eq. (14): U = -Rc^-1 G(X)^T lambda(X), normalised (u1 elevator, u2 thrust), X = ``x``."""
+    _, G = model.fg(x[0], x[1], x[2], x[3])
+    return _eq14(G, critic.costate(x[0], x[1], x[2], x[3]), critic.rc)
+
+
+def _eq14(G, lam, rc) -> tuple[float, float]:
+    """U = -Rc^-1 G^T lambda for diagonal Rc, scalars (the fast path of Eq. 14)."""
+    u1 = -(G[0][0] * lam[0] + G[1][0] * lam[1] + G[2][0] * lam[2] + G[3][0] * lam[3]) / rc[0]
+    u2 = -(G[0][1] * lam[0] + G[1][1] * lam[1] + G[2][1] * lam[2] + G[3][1] * lam[3]) / rc[1]
+    return u1, u2
+
+
+# -- artifacts -----------------------------------------------------------------------------
+
+def cache_dir() -> Path:
+    """Where newly trained critics go: ``$HARNESS_CACHE_DIR/snac`` or ``~/.cache/snac-ndi-harness/snac``."""
+    root = os.environ.get(CACHE_ENV)
+    return (Path(root) if root else Path.home() / ".cache" / "snac-ndi-harness") / "snac"
+
+
+def search_dirs() -> list[Path]:
+    """The user cache first, then the artifacts shipped with the package."""
+    return [cache_dir(), SHIPPED_DIR]
+
+
+def artifact_key(aircraft: AircraftData, settings: SNACSettings) -> str:
+    """File stem of a critic: aircraft name, data hash, settings hash and format version.
+
+    A changed aircraft file or setting gives a new key, never a stale critic.
+    """
+    return f"snac-{aircraft.name}-{aircraft.content_hash()}-{settings.content_hash()}-v{FORMAT_VERSION}"
+
+
+def _npz_bytes(weights: dict[str, np.ndarray]) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, **{k: np.asarray(v, dtype=np.float64) for k, v in sorted(weights.items())})
+    return buf.getvalue()
+
+
+def artifact_payload(weights: dict[str, np.ndarray], aircraft: AircraftData, settings: SNACSettings,
+                     metadata: dict) -> tuple[bytes, str]:
+    """The two files of an artifact, as (npz bytes, json text); writing them is the caller's job."""
+    npz = _npz_bytes(weights)
+    doc = {
+        "format_version": FORMAT_VERSION,
+        "key": artifact_key(aircraft, settings),
+        "aircraft": aircraft.name,
+        "aircraft_hash": aircraft.content_hash(),
+        "settings": settings.model_dump(mode="json"),
+        "settings_hash": settings.content_hash(),
+        "weights_sha256": hashlib.sha256(npz).hexdigest(),
+        "weight_shapes": {k: list(v.shape) for k, v in sorted(weights.items())},
+        **metadata,
+    }
+    return npz, json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSettings) -> Critic:
+    """Load and verify one artifact; :class:`CriticArtifactError` gives the first mismatch."""
+    def refuse(why: str) -> CriticArtifactError:
+        return CriticArtifactError(f"SNAC critic {json_path}: {why}; retrain with "
+                                   f"`harness train --aircraft {aircraft.name} --force`")
+
+    try:
+        doc = json.loads(json_path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise refuse(f"unreadable metadata ({exc})") from None
+    if not isinstance(doc, dict):
+        raise refuse("metadata is not a JSON object")
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise refuse(f"format version {doc.get('format_version')!r}, this code reads {FORMAT_VERSION}")
+    if doc.get("aircraft_hash") != aircraft.content_hash():
+        raise refuse(f"trained for aircraft data hash {doc.get('aircraft_hash')!r}, but {aircraft.name}'s data "
+                     f"hash is {aircraft.content_hash()!r} (the aircraft file changed)")
+    if doc.get("settings") != settings.model_dump(mode="json") or doc.get("settings_hash") != settings.content_hash():
+        raise refuse("trained with different settings")
+    if doc.get("converged") is not True:
+        raise refuse("training did not converge")
+    npz_path = json_path.with_suffix(".npz")
+    try:
+        blob = npz_path.read_bytes()
+    except OSError as exc:
+        raise refuse(f"weights file missing or unreadable ({exc.strerror or exc})") from None
+    if hashlib.sha256(blob).hexdigest() != doc.get("weights_sha256"):
+        raise refuse(f"checksum of {npz_path.name} does not match its metadata (corrupt or edited)")
+    try:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as z:
+            weights = {k: z[k] for k in z.files}
+    except (ValueError, OSError, EOFError) as exc:
+        raise refuse(f"weights unreadable ({exc})") from None
+    expected = _weight_shapes(settings.hidden_layers)
+    if set(weights) != set(expected):
+        raise refuse(f"weights {sorted(weights)} do not match the architecture {sorted(expected)}")
+    for k, shape in expected.items():
+        if weights[k].shape != shape:
+            raise refuse(f"weight {k} has shape {weights[k].shape}, the architecture needs {shape}")
+        if not np.all(np.isfinite(weights[k])):
+            raise refuse(f"weight {k} is not finite")
+    return Critic(weights, settings, doc)
+
+
+def load_critic(aircraft: AircraftData, model: AffineModel | None = None,
+                settings: SNACSettings | None = None) -> Critic:
+    """The trained critic for ``aircraft`` (its data hash) and ``settings`` (default: the defaults).
+
+    Searches :func:`search_dirs`. With ``model``, also checks that the model's
+    trim and normalisation are the ones the critic was trained about. Raises
+    :class:`CriticNotFoundError` (run ``harness train``) or :class:`CriticArtifactError`.
+    """
+    settings = settings or SNACSettings()
+    key = artifact_key(aircraft, settings)
+    for d in search_dirs():
+        path = d / f"{key}.json"
+        if path.exists():
+            critic = read_artifact(path, aircraft, settings)
+            if model is not None:
+                _check_trim(critic, model, path)
+            return critic
+    others = sorted({p.name for d in search_dirs() if d.is_dir() for p in d.glob(f"snac-{aircraft.name}-*.json")})
+    hint = f" (found only critics for other data or settings: {', '.join(others)})" if others else ""
+    raise CriticNotFoundError(
+        f"no trained SNAC critic for aircraft {aircraft.name!r} (data hash {aircraft.content_hash()}, settings "
+        f"hash {settings.content_hash()}) in {', '.join(str(d) for d in search_dirs())}{hint}; run "
+        f"`harness train --aircraft {aircraft.name}`")
+
+
+def _check_trim(critic: Critic, model: AffineModel, where) -> None:
+    """Refuse a model about another trim or normalisation than the critic's training."""
+    t = critic.metadata.get("trim", {})
+    tr = model.norm.trim
+    mine = (tr.state.U, tr.state.W, tr.state.Q, tr.state.theta, tr.controls.elevator, tr.controls.thrust,
+            tr.altitude_ft)
+    theirs = tuple(t.get(k, math.nan) for k in ("U_fps", "W_fps", "Q_rad_s", "theta_rad", "elevator_rad",
+                                                 "thrust_lbf", "altitude_ft"))
+    if not all(math.isclose(a, b, rel_tol=TRIM_MATCH_RTOL, abs_tol=1e-9) for a, b in zip(mine, theirs)):
+        raise CriticArtifactError(f"SNAC critic {where}: trained about the trim {theirs}, but the controller's "
+                                  f"model is about {mine}; SNAC regulates about its design trim only")
+    scales = tuple(critic.metadata.get("normalisation", ()))
+    if scales and not np.allclose(scales, (*model.norm.x_scale, *model.norm.u_scale), rtol=TRIM_MATCH_RTOL):
+        raise CriticArtifactError(f"SNAC critic {where}: trained with normalisation {scales}, the model's is "
+                                  f"{(*model.norm.x_scale, *model.norm.u_scale)}")
+
+
+# -- controllers ------------------------------------------------------------------------------
+
+class SNACController:
+    """The SNAC regulator (Fig. 2): lambda = critic(X), U by Eq. (14), denormalised by Eq. (9).
+
+    A regulator about the critic's design trim: the reference is ignored (SNAC
+    has no command input; command following is SNAC-NDI's job). The model is
+    the controller's belief; a Cm_alpha estimate failure replaces it (and with it
+    G(X) in Eq. 14), the critic stays as trained.
+    """
+
+    def __init__(self, critic: Critic, name: str = "snac") -> None:
+        self.name = name
+        self.critic = critic
+        self.telemetry_names = ("lambda1", "lambda2", "lambda3", "lambda4")
+        self._inv: NDIInversion | None = None
+        self._lam = (0.0, 0.0, 0.0, 0.0)
+
+    def reset(self, model: AffineModel, observation: Observation) -> None:
+        _check_trim(self.critic, model, self.critic.metadata.get("key", "(in memory)"))
+        self._inv = NDIInversion(model)
+        self._lam = (0.0, 0.0, 0.0, 0.0)
+
+    def set_model(self, model: AffineModel) -> None:
+        self._inv.set_model(model)
+
+    def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        inv = self._inv
+        x, _, _ = inv.normalise(obs, ref)  # about the trim; the reference is not used
+        _, G = inv.model.fg(*x)
+        self._lam = self.critic.costate(*x)  # kept for telemetry
+        return inv.to_physical(*_eq14(G, self._lam, self.critic.rc))
+
+    def telemetry(self) -> tuple[float, ...]:
+        return self._lam
+
+
+class LQRController:
+    """The linear baseline SNAC is judged against: U = -K X, K = Rc^-1 B^T P (continuous ARE of
+    the linearised Eq. 7 about trim, the cost of Eq. 13). A regulator; the reference is ignored."""
+
+    def __init__(self, qc: tuple[float, ...] = _DEFAULTS.qc, rc: tuple[float, ...] = _DEFAULTS.rc,
+                 name: str = "lqr") -> None:
+        self.name = name
+        self.qc, self.rc = tuple(qc), tuple(rc)
+        self.telemetry_names = ()
+        self._inv: NDIInversion | None = None
+        self.K: np.ndarray | None = None
+
+    def reset(self, model: AffineModel, observation: Observation) -> None:
+        self._inv = NDIInversion(model)
+        A, B = linearise(model)
+        self.K = B.T @ lqr_costate_matrix(A, B, self.qc, self.rc) / np.array(self.rc)[:, None]
+        self._k = self.K.tolist()
+
+    def set_model(self, model: AffineModel) -> None:
+        self._inv.set_model(model)  # the gain stays as designed
+
+    def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        x, _, _ = self._inv.normalise(obs, ref)
+        k1, k2 = self._k
+        u1 = -(k1[0] * x[0] + k1[1] * x[1] + k1[2] * x[2] + k1[3] * x[3])
+        u2 = -(k2[0] * x[0] + k2[1] * x[1] + k2[2] * x[2] + k2[3] * x[3])
+        return self._inv.to_physical(u1, u2)
+
+    def telemetry(self) -> tuple[float, ...]:
+        return ()
+
+
+_CRITICS: dict[tuple[str, str], Critic] = {}
+
+
+def cached_critic(aircraft: AircraftData, settings: SNACSettings | None = None) -> Critic:
+    """:func:`load_critic`, read once per process for each (aircraft data, settings)."""
+    settings = settings or SNACSettings()
+    key = (aircraft.content_hash(), settings.content_hash())
+    if key not in _CRITICS:
+        _CRITICS[key] = load_critic(aircraft, settings=settings)
+    return _CRITICS[key]
+
+
+def _no_adaptation(label: str, adaptive: bool) -> None:
+    if adaptive:
+        raise ValueError(f"{label}: the regulator has no adaptive variant (use snac_ndi+abc)")
+
+
+def _snac(settings: ControllerSettings, adaptive: bool, label: str) -> SNACController:
+    _no_adaptation(label, adaptive)
+    return SNACController(cached_critic(settings.aircraft), name=label)
+
+
+def _lqr(settings: ControllerSettings, adaptive: bool, label: str) -> LQRController:
+    _no_adaptation(label, adaptive)
+    return LQRController(name=label)
+
+
+register("snac", _snac)
+register("lqr", _lqr)

@@ -1,0 +1,112 @@
+"""``harness train``: train the SNAC critic of an aircraft and store it as a versioned artifact.
+
+The artifact (``<key>.npz`` weights, ``<key>.json`` metadata; the key names the
+aircraft, its data hash and the settings hash, :func:`controllers.snac.artifact_key`)
+is written to the user cache atomically: each file goes to a temporary file in
+the same directory, is flushed to disk and renamed, weights first, so the
+metadata that makes an artifact visible never points at missing weights.
+An existing artifact that verifies is reused unless ``--force``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+from aircraft_models.aircraft import available_aircraft, load_aircraft
+from controllers.snac import (CACHE_ENV, CriticArtifactError, SNACSettings, artifact_key, artifact_payload,
+                              cache_dir, read_artifact, search_dirs)
+
+from .cli import UserError
+
+
+def register_cli(subparsers) -> None:
+    p = subparsers.add_parser("train", help="train the SNAC critic of an aircraft (offline, Sec. III.A)")
+    p.add_argument("--aircraft", required=True, help=f"one of {', '.join(available_aircraft())}, or a path")
+    p.add_argument("--force", action="store_true", help="retrain even if a matching artifact exists")
+    p.add_argument("--seed", type=int, default=None, help=f"training seed (default {SNACSettings().seed})")
+    p.add_argument("--out-cache", metavar="DIR",
+                   help=f"cache root to write to (default ${CACHE_ENV} or ~/.cache/snac-ndi-harness); "
+                        "the artifact goes to DIR/snac/")
+    p.set_defaults(func=cmd_train)
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary sibling file and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; an artifact is meant to be shared
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def library_versions() -> dict[str, str]:
+    out = {"python": sys.version.split()[0]}
+    for pkg in ("snac-ndi-harness", "numpy", "scipy", "torch", "pydantic"):
+        try:
+            out[pkg] = importlib_metadata.version(pkg)
+        except importlib_metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    aircraft = load_aircraft(args.aircraft)
+    settings = SNACSettings() if args.seed is None else SNACSettings(seed=args.seed)
+    key = artifact_key(aircraft, settings)
+    out_dir = (Path(args.out_cache) / "snac") if args.out_cache else cache_dir()
+    if not args.force:
+        for d in dict.fromkeys([out_dir, *search_dirs()]):
+            path = d / f"{key}.json"
+            if not path.exists():
+                continue
+            try:
+                read_artifact(path, aircraft, settings)
+            except CriticArtifactError as exc:
+                print(f"existing artifact refused, retraining: {exc}", file=sys.stderr)
+                continue
+            print(f"reusing the trained critic {path} (same aircraft data and settings; --force retrains)")
+            return 0
+
+    from controllers.snac_training import TrainingError, train_critic  # torch: only when training
+
+    from .cli import progress_bar
+
+    stages = settings.stages
+    with progress_bar(len(stages) + 1, f"SNAC {aircraft.name}") as bar:
+        bar.unit = "stage"
+        done = {"n": 0}
+
+        def progress(label: str, c: float, cycle: int) -> None:
+            n = 1 if label == "pre-training" else 1 + stages.index(c)
+            if cycle == 1 and n > done["n"]:
+                bar.update(n - done["n"])
+                done["n"] = n
+            bar.set_postfix_str(f"{label} cycle {cycle}", refresh=False)
+
+        try:
+            trained = train_critic(aircraft, settings, progress=progress)
+        except TrainingError as exc:
+            raise UserError(f"training the SNAC critic of {aircraft.name} failed, nothing written: {exc}") from None
+    meta = dict(trained.metadata, versions=library_versions())
+    npz, doc = artifact_payload(trained.weights, aircraft, settings, meta)
+    npz_path, json_path = out_dir / f"{key}.npz", out_dir / f"{key}.json"
+    write_atomic(npz_path, npz)
+    write_atomic(json_path, doc.encode())
+    last = trained.metadata["stages"][-1]
+    print(f"trained the SNAC critic of {aircraft.name} in {trained.metadata['wall_time_s']:.1f} s: "
+          f"{len(stages)} telescopic stages up to |X|_inf <= {stages[-1]:g}, last stage estimated error "
+          f"{last['estimated_error']:.1e} (tolerance {settings.tolerance:.0e}), Bellman residual "
+          f"{last['bellman_residual']:.1e}")
+    print(f"artifact: {json_path}")
+    return 0
