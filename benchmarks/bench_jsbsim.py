@@ -26,7 +26,7 @@ from aircraft_models.aircraft import available_aircraft, load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.jsbsim_plant import JSBSimPlant
 from controllers.base import Gains
-from controllers.ndi import NDIController
+from controllers import registry
 from harness.run import controller_model
 from aircraft_models.states import Controls
 from harness.simulate import ReferenceSchedule, StepCommand, simulate
@@ -172,13 +172,16 @@ def main(argv: list[str] | None = None) -> None:
     model = controller_model(aircraft, aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
     ref = ReferenceSchedule(trim, [StepCommand("U", 5.0, 10.0)])
 
-    def closed_loop(p):
+    settings = registry.ControllerSettings(aircraft=aircraft, gains=Gains(0.2, 1.0, 2.0), dt_s=DT)
+
+    def closed_loop(p, entry="ndi"):
         def go():
-            r = simulate(p, NDIController(Gains(0.2, 1.0, 2.0), pitch_rate_feedback="eq34"), model, trim,
-                         trim.state, ref, S, DT)
+            r = simulate(p, registry.build(entry, settings), model, trim, trim.state, ref, S, DT)
             go.status = r.status
         return go
 
+    target = closed_loop(plant, "snac_ndi+abc")
+    rates["harness: SNAC-NDI + ABC on JSBSim, dt 0.01 s"] = S / best(target, a.repeat)
     jsb_loop = closed_loop(plant)
     rates["harness: NDI on JSBSim, dt 0.01 s"] = S / best(jsb_loop, a.repeat)
     plant.telemetry = lambda: {}  # diagnostic: what logging the plant's channels costs in simulate()
@@ -189,8 +192,7 @@ def main(argv: list[str] | None = None) -> None:
     an_ref = ReferenceSchedule(an_trim, [StepCommand("U", 5.0, 10.0)])
 
     def analytic_loop():
-        simulate(analytic, NDIController(Gains(0.2, 1.0, 2.0), pitch_rate_feedback="eq34"), model, an_trim,
-                 an_trim.state, an_ref, S, DT)
+        simulate(analytic, registry.build("ndi", settings), model, an_trim, an_trim.state, an_ref, S, DT)
     rates["harness: NDI on the analytic plant, dt 0.01 s"] = S / best(analytic_loop, a.repeat)
     plant.close()
 
@@ -199,8 +201,9 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'':48} {'x real time':>12} {'ratio to bare (0.005 s)':>24}")
     for label, r in rates.items():
         print(f"{label:48} {r:12.0f} {r / base:24.2f}")
-    print(f"closed-loop run status: {getattr(jsb_loop, 'status', '?')}")
-    loop = rates["harness: NDI on JSBSim, dt 0.01 s"] / base
+    print(f"closed-loop run status: NDI {getattr(jsb_loop, 'status', '?')}, "
+          f"SNAC-NDI + ABC {getattr(target, 'status', '?')}")
+    loop = rates["harness: SNAC-NDI + ABC on JSBSim, dt 0.01 s"] / base
     print(f"harness / bare stepping = {loop:.2f} (target >= 0.5): {'met' if loop >= 0.5 else 'NOT met'}")
 
 

@@ -146,9 +146,9 @@ class SNACNDIController(NDIController):
         else:
             self.rejections += 1
         self.gains = g
-        # advance the reference model one step (RK2: the model is smooth and the step short)
-        mid = [a + 0.5 * dt * b for a, b in zip(xm, xdot)]
-        self._xm = [a + dt * b for a, b in zip(xm, self._snac_rates(mid))]
+        if self.reference_model == "integrated":  # advance the reference model (RK2: smooth, short step)
+            mid = [a + 0.5 * dt * b for a, b in zip(xm, xdot)]
+            self._xm = [a + dt * b for a, b in zip(xm, self._snac_rates(mid))]
         return g
 
     def telemetry(self) -> tuple[float, ...]:

@@ -43,10 +43,12 @@ def _fmt(v) -> str:
 
 
 def print_table(outcome) -> None:
+    # the paper's costs are for its analytic aircraft: beside a JSBSim run they would mislead
+    paper = outcome.scenario.paper_jperf if all(r.plant == "analytic" for r in outcome.runs) else {}
     rows = [("controller", "status", "Jperf", "paper", "J(Eq.13)", "U err ft/s", "theta err deg")]
     for r in outcome.runs:
         i = r.info
-        rows.append((r.controller, r.status, _fmt(i.get("jperf")), _fmt(outcome.scenario.paper_jperf.get(r.controller)),
+        rows.append((r.controller, r.status, _fmt(i.get("jperf")), _fmt(paper.get(r.controller)),
                      _fmt(i.get("j_normalised")), _fmt(i.get("final_U_error_fps")),
                      _fmt(i.get("final_theta_error_deg"))))
     widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]

@@ -42,7 +42,7 @@ def rows_of(outcome: ScenarioOutcome) -> list[Row]:
     sc = outcome.scenario
     out = []
     for r in outcome.runs:
-        paper = sc.paper_jperf.get(r.controller)
+        paper = sc.paper_jperf.get(r.controller) if r.plant == "analytic" else None
         row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), paper,
                   sc.paper_notes.get(r.controller, ""))
         if r.status != "ok":

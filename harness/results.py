@@ -58,7 +58,7 @@ def summary(outcome: ScenarioOutcome) -> dict:
             r.controller: {
                 "status": r.status, "reason": r.reason, "t_end_s": r.t_end,
                 **{k: _clean(v) for k, v in r.info.items()},
-                "paper_jperf": sc.paper_jperf.get(r.controller),
+                "paper_jperf": sc.paper_jperf.get(r.controller) if r.plant == "analytic" else None,
             } for r in outcome.runs
         },
         "versions": versions(),
