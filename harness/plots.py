@@ -20,20 +20,25 @@ CONTROL_PANELS = (("elevator_deg", "elevator [deg]", "elevator_cmd_deg", None),
 
 def _panels(outcome: ScenarioOutcome, panels, title: str, path: Path) -> None:
     fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.2 * len(panels)), sharex=True, squeeze=False)
+    # one colour per controller in every panel, whichever panels it appears in
+    colour = {r.controller: f"C{i % 10}" for i, r in enumerate(outcome.runs)}
     for ax, (key, label, cmd, ref) in zip(axes[:, 0], panels):
         for r in outcome.runs:
             series = r.channels.get(key, r.telemetry.get(key))
             if series is None:
                 continue
-            line, = ax.plot(r.t, series, lw=1.2, label=r.controller)
+            ax.plot(r.t, series, lw=1.2, color=colour[r.controller])
             if cmd:
-                ax.plot(r.t, r.channels[cmd], lw=0.6, ls=":", color=line.get_color())
+                ax.plot(r.t, r.channels[cmd], lw=0.6, ls=":", color=colour[r.controller])
         r0 = next((r for r in outcome.runs if ref in r.channels), None) if ref else None
         if r0 is not None:
-            ax.plot(r0.t, r0.channels[ref], "k--", lw=0.8, label="command")
+            ax.plot(r0.t, r0.channels[ref], "k--", lw=0.8)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=8, loc="best")
+    handles = [plt.Line2D([], [], color=c, lw=1.2, label=name) for name, c in colour.items()]
+    if any(ref for *_, ref in panels):
+        handles.append(plt.Line2D([], [], color="k", ls="--", lw=0.8, label="command"))
+    axes[0, 0].legend(handles=handles, fontsize=8, loc="best")
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle(f"{outcome.scenario.name}: {title}")
     fig.tight_layout()

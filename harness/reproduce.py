@@ -13,11 +13,10 @@ import html
 import math
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .results import versions, write_results
+from .results import staging_dir, versions, write_results
 from .run import ScenarioOutcome, run_scenario
 from .scenario import Scenario, load_scenario
 
@@ -109,15 +108,15 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 
 
-def reproduce(scenarios: list[Scenario], out_dir: Path, plant: str | None = None, progress=None) -> list[Row]:
+def reproduce(scenarios: list[Scenario], out_dir: Path, plant: str | None = None, progress=None,
+              traces: bool = False) -> list[Row]:
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    tmp = staging_dir(out_dir)
     try:
         outcomes, rows = [], []
         for sc in scenarios:
             o = run_scenario(sc, plant, progress=progress)
-            write_results(o, tmp / "cases" / sc.name)
+            write_results(o, tmp / "cases" / sc.name, traces=traces)
             outcomes.append(o)
             rows += rows_of(o)
         plant_name = plant or (scenarios[0].plant if scenarios else "analytic")
@@ -141,7 +140,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         raise UserError(f"{args.scenarios}: no scenario with paper_jperf to reproduce")
     total = sum(len(s.controllers) * int(round(s.duration_s / s.dt_s)) for s in scenarios)
     with progress_bar(total, "reproduce") as bar:
-        rows = reproduce(scenarios, Path(args.out), args.plant, progress=bar.update)
+        rows = reproduce(scenarios, Path(args.out), args.plant, progress=bar.update, traces=args.traces)
     w = max(len(r.case) for r in rows)
     for r in rows:
         print(f"{r.case:<{w}}  {r.controller:<14} {r.status:<8} {_fmt(r.jperf):>10} {_fmt(r.paper):>10} "
@@ -155,4 +154,5 @@ def register_cli(sub) -> None:
     p.add_argument("--scenarios", default="scenarios", help="directory of scenario files (default scenarios/)")
     p.add_argument("--out", default="docs/reproduction", help="report directory (default docs/reproduction)")
     p.add_argument("--plant", choices=("analytic", "jsbsim"), help="override every scenario's plant")
+    p.add_argument("--traces", action="store_true", help="also write each case's timeseries.csv")
     p.set_defaults(func=cmd_reproduce)

@@ -77,13 +77,21 @@ def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"controller": [], "t_s": []})
 
 
-def write_results(outcome: ScenarioOutcome, out_dir: Path, plots: bool = True) -> Path:
-    out_dir = Path(out_dir)
+def staging_dir(out_dir: Path) -> Path:
+    """A fresh sibling of ``out_dir`` to write into before the final rename."""
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    tmp.chmod(0o755)  # mkdtemp's 0700 would survive the rename
+    return tmp
+
+
+def write_results(outcome: ScenarioOutcome, out_dir: Path, plots: bool = True, traces: bool = True) -> Path:
+    out_dir = Path(out_dir)
+    tmp = staging_dir(out_dir)
     try:
         (tmp / "summary.json").write_text(json.dumps(summary(outcome), indent=2) + "\n")
-        timeseries(outcome).to_csv(tmp / "timeseries.csv", index=False, float_format="%.9g")
+        if traces:
+            timeseries(outcome).to_csv(tmp / "timeseries.csv", index=False, float_format="%.9g")
         if plots:
             from .plots import plot_outcome
 
