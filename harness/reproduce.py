@@ -41,9 +41,11 @@ def rows_of(outcome: ScenarioOutcome) -> list[Row]:
     sc = outcome.scenario
     out = []
     for r in outcome.runs:
-        paper = sc.paper_jperf.get(r.controller) if r.plant == "analytic" else None
-        row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), paper,
-                  sc.paper_notes.get(r.controller, ""))
+        # the paper's costs and the notes on them concern its analytic aircraft only
+        analytic = r.plant == "analytic"
+        row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan),
+                  sc.paper_jperf.get(r.controller) if analytic else None,
+                  sc.paper_notes.get(r.controller, "") if analytic else "")
         if r.status != "ok":
             row.note = f"{r.status}: {r.reason}. " + row.note
         elif row.ratio is not None and abs(row.ratio - 1) > GAP and not row.note:
@@ -61,7 +63,9 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
         "# Reproduction report",
         "",
         f"Every case of the paper flown on the **{plant}** plant by `harness reproduce`; Jperf is Eq. (42) in",
-        "physical units. The ratio is ours over the paper's; every case more than 10% apart carries a note.",
+        "physical units. The ratio is ours over the paper's; every case more than 10% apart carries a note."
+        if plant == "analytic" else
+        "physical units. The paper's costs are for its analytic aircraft, not for JSBSim's c172p, so none are shown.",
         "Interpretation choices behind these numbers: [interpretation.md](../interpretation.md).",
         "",
         "| case | controller | status | Jperf here | Jperf paper | ratio | note |",

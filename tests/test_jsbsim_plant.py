@@ -11,6 +11,7 @@
 | bad input                              | unknown aircraft, untrimmable, missing property, JSBSim raising    |
 """
 import math
+from pathlib import Path
 
 import jsbsim
 import numpy as np
@@ -396,3 +397,28 @@ def test_close_removes_the_sandbox():
     assert not d.exists()
     with pytest.raises(PlantError, match="after close"):
         p.trim(V0, H0)
+
+
+@pytest.mark.jsbsim
+@pytest.mark.slow
+def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
+    """`harness run scenarios/engine_fail.yaml --plant jsbsim` writes the same outputs as the analytic plant."""
+    import json
+
+    import pandas as pd
+
+    from harness.cli import main
+
+    scenario = Path(__file__).parents[1] / "scenarios" / "engine_fail.yaml"
+    out = tmp_path / "res"
+    assert main(["run", str(scenario), "--plant", "jsbsim", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["plant"] == "jsbsim"
+    assert {c: s["status"] for c, s in summary["controllers"].items()} == dict.fromkeys(
+        ["ndi", "ndi+abc", "snac_ndi", "snac_ndi+abc", "snac_ndi_sensed+abc"], "ok")
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert {"U_fps", "theta_deg", "thrust_lbf", "ku", "abc_w_velocity", "plant_phi_deg"} <= set(ts.columns)
+    for png in ("states.png", "controls.png", "telemetry.png"):
+        assert (out / png).exists()
+    # the adaptive SNAC-NDI holds the command through the engine failure inside the FDM
+    assert abs(summary["controllers"]["snac_ndi+abc"]["final_U_error_fps"]) < 0.5
