@@ -10,13 +10,11 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import shutil
 from dataclasses import replace
 from pathlib import Path
 
 from .compare import REGRESSION_TOLERANCE, compare_traces
-from .results import staging_dir, timeseries, versions
+from .results import atomic_dir, timeseries, versions
 from .run import ScenarioOutcome, run_scenario
 from .scenario import Scenario, load_scenario
 
@@ -64,20 +62,12 @@ def write_fidelity(sc: Scenario, analytic: ScenarioOutcome, jsbsim: ScenarioOutc
     from .plots import plot_outcome
 
     rows = fidelity_rows(analytic, jsbsim)
-    out_dir = Path(out_dir)
-    tmp = staging_dir(out_dir)
-    try:
+    with atomic_dir(out_dir) as tmp:
         (tmp / "fidelity.json").write_text(json.dumps({"scenario": sc.name, "rows": rows, "versions": versions()},
                                                       indent=2) + "\n")
         (tmp / "fidelity.md").write_text(markdown(sc, rows))
         overlay = [replace(r, controller=f"{r.controller} ({r.plant})") for o in (analytic, jsbsim) for r in o.runs]
         plot_outcome(ScenarioOutcome(sc, jsbsim.plant_trim, jsbsim.desired, overlay), tmp)
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return rows
 
 

@@ -11,12 +11,10 @@ import argparse
 import base64
 import html
 import math
-import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
-from .results import staging_dir, versions, write_results
+from .results import atomic_dir, versions, write_results
 from .run import ScenarioOutcome, run_scenario
 from .scenario import Scenario, load_scenario
 
@@ -114,9 +112,7 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
 
 def reproduce(scenarios: list[Scenario], out_dir: Path, plant: str | None = None, progress=None,
               traces: bool = False) -> list[Row]:
-    out_dir = Path(out_dir)
-    tmp = staging_dir(out_dir)
-    try:
+    with atomic_dir(out_dir) as tmp:
         outcomes, rows = [], []
         for sc in scenarios:
             o = run_scenario(sc, plant, progress=progress)
@@ -126,12 +122,6 @@ def reproduce(scenarios: list[Scenario], out_dir: Path, plant: str | None = None
         plant_name = plant or (scenarios[0].plant if scenarios else "analytic")
         (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name))
         (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name))
-        if out_dir.exists():
-            shutil.rmtree(out_dir)
-        os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return rows
 
 

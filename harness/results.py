@@ -13,8 +13,10 @@ import platform
 import shutil
 import subprocess
 import tempfile
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
+from typing import Iterator
 
 import pandas as pd
 
@@ -77,25 +79,16 @@ def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"controller": [], "t_s": []})
 
 
-def staging_dir(out_dir: Path) -> Path:
-    """A fresh sibling of ``out_dir`` to write into before the final rename."""
+@contextmanager
+def atomic_dir(out_dir: Path) -> Iterator[Path]:
+    """Yield a fresh sibling of ``out_dir`` to write into; on success it replaces ``out_dir`` in one
+    rename, on any error it is removed and ``out_dir`` is left as it was."""
+    out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     tmp.chmod(0o755)  # mkdtemp's 0700 would survive the rename
-    return tmp
-
-
-def write_results(outcome: ScenarioOutcome, out_dir: Path, plots: bool = True, traces: bool = True) -> Path:
-    out_dir = Path(out_dir)
-    tmp = staging_dir(out_dir)
     try:
-        (tmp / "summary.json").write_text(json.dumps(summary(outcome), indent=2) + "\n")
-        if traces:
-            timeseries(outcome).to_csv(tmp / "timeseries.csv", index=False, float_format="%.9g")
-        if plots:
-            from .plots import plot_outcome
-
-            plot_outcome(outcome, tmp)
+        yield tmp
         if out_dir.exists():
             old = out_dir.with_name(f".{out_dir.name}.old")
             shutil.rmtree(old, ignore_errors=True)
@@ -107,4 +100,15 @@ def write_results(outcome: ScenarioOutcome, out_dir: Path, plots: bool = True, t
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return out_dir
+
+
+def write_results(outcome: ScenarioOutcome, out_dir: Path, plots: bool = True, traces: bool = True) -> Path:
+    with atomic_dir(out_dir) as tmp:
+        (tmp / "summary.json").write_text(json.dumps(summary(outcome), indent=2) + "\n")
+        if traces:
+            timeseries(outcome).to_csv(tmp / "timeseries.csv", index=False, float_format="%.9g")
+        if plots:
+            from .plots import plot_outcome
+
+            plot_outcome(outcome, tmp)
+    return Path(out_dir)

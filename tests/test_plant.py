@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from aircraft_models.analytic import AnalyticPlant
-from aircraft_models.normalisation import Normalisation
 from aircraft_models.longitudinal import LongitudinalDynamics
 from aircraft_models.plant import Plant
 from aircraft_models.states import Controls
