@@ -2,7 +2,7 @@
 trace (tests/golden/<scenario>.csv.gz, every 10th sample) was written.
 
 Regenerate after an intended change with ``pytest tests/test_golden.py --update-golden``;
-a mismatch writes ``<scenario>_fail.csv.gz`` beside the golden file for inspection.
+a mismatch writes ``<scenario>.mismatch.csv.gz`` beside the golden file for inspection.
 """
 from pathlib import Path
 
@@ -37,5 +37,5 @@ def test_scenario_matches_golden_trace(path, request):
     assert golden.exists(), f"no golden trace {golden.name}: run pytest {__file__} --update-golden"
     diffs = compare_traces(pd.read_csv(golden), trace)
     if diffs:
-        trace.to_csv(GOLDEN / f"{path.stem}_fail.csv.gz", index=False, float_format="%.10g")
+        trace.to_csv(GOLDEN / f"{path.stem}.mismatch.csv.gz", index=False, float_format="%.10g")
     assert not diffs, "\n".join(map(str, diffs))
