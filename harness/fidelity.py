@@ -16,11 +16,13 @@ from pathlib import Path
 from .compare import REGRESSION_TOLERANCE, compare_traces
 from .results import atomic_dir, timeseries, versions
 from .run import ScenarioOutcome, run_scenario
-from .scenario import Scenario, load_scenario
+from .scenario import CostReference, Scenario, load_scenario
 
 
 def fly_both(sc: Scenario, progress=None) -> tuple[ScenarioOutcome, ScenarioOutcome]:
-    analytic = run_scenario(sc.model_copy(update={"aircraft": sc.jsbsim_aircraft}), "analytic", progress)
+    # the analytic plant flies the JSBSim aircraft's model; the paper's absolute cost reference is not for it
+    as_model = sc.model_copy(update={"aircraft": sc.jsbsim_aircraft, "cost_reference": CostReference()})
+    analytic = run_scenario(as_model, "analytic", progress)
     jsbsim = run_scenario(sc, "jsbsim", progress)
     return analytic, jsbsim
 

@@ -57,10 +57,15 @@ def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
 
 
 def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_theta: float,
-                  sc: Scenario) -> TrimPoint:
-    """The desired values of Eq. (42): the steady state at the commanded outputs."""
-    U = sc.cost_reference.U_fps if sc.cost_reference.U_fps is not None else ref_U
-    th = math.radians(sc.cost_reference.theta_deg) if sc.cost_reference.theta_deg is not None else ref_theta
+                  sc: Scenario, plant_kind: str) -> TrimPoint:
+    """The desired values of Eq. (42): the steady state at the commanded outputs.
+
+    A scenario's ``cost_reference`` holds absolute values for its analytic aircraft (the
+    paper's printed desired values); on JSBSim, another aircraft with another trim, it is ignored.
+    """
+    cr = sc.cost_reference if plant_kind == "analytic" else type(sc.cost_reference)()
+    U = cr.U_fps if cr.U_fps is not None else ref_U
+    th = math.radians(cr.theta_deg) if cr.theta_deg is not None else ref_theta
     if abs(U - trim.state.U) < 1e-9 and abs(th - trim.state.theta) < 1e-12:
         return trim
     return steady_state(aircraft, U, th, trim.altitude_ft, trim.state.U, guess=trim)
@@ -81,7 +86,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
              for c in sc.commands]
     reference = ReferenceSchedule(plant_trim, steps)
     final = reference.final()
-    desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc)
+    desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
     failures = [FailureEvent(f.kind, f.factor, f.after_s) for f in sc.failures]
     settings = registry.ControllerSettings(
         aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,

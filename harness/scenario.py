@@ -89,7 +89,8 @@ class FailureSpec(_Model):
 
 
 class CostReference(_Model):
-    """Override of the desired outputs of Eq. (42); defaults to the final command."""
+    """Override of the desired outputs of Eq. (42) on the analytic plant (absolute values for the
+    scenario's aircraft); defaults to the final command, and is ignored on JSBSim."""
 
     U_fps: float | None = None
     theta_deg: float | None = None
