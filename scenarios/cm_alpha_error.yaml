@@ -17,4 +17,4 @@ paper_jperf: {ndi+abc: 1.656e4, snac_ndi+abc: 1.277e4, snac_ndi_sensed+abc: 1.27
 paper_notes:
   ndi+abc: "Unexplained. The Cm_alpha error biases the pitch inversion from t = 0, so the bias corrector learns it before the step; the slow pitch mode of the eq34 gains (time constant about 5 s) dominates the cost after it."
   snac_ndi+abc: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
-  snac_ndi_sensed+abc: "The sensed reading evaluates SNAC through the controllers' model at the sensed state, where a failure or model error biases it; the integrated reference model (snac_ndi+abc) is not exposed to that, and does better."
+  snac_ndi_sensed+abc: "The sensed reading raises kq to 5-7 (an effective pitch-rate gain near 50 /s behind the 4 deg/s rate limiter); with the bias corrector's per-sample pitch learning rate the pitch loop then oscillates (theta 5-6 deg peak to peak at the end, pitch weight up to 2000 deg/s^2). The integrated reading keeps kq near 1 and does not."

@@ -16,4 +16,4 @@ cost_reference: {theta_deg: 0.4}
 paper_jperf: {ndi+abc: 2.638e4, snac_ndi+abc: 1.541e4, snac_ndi_sensed+abc: 1.541e4}
 paper_notes:
   snac_ndi+abc: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
-  snac_ndi_sensed+abc: "The sensed reading evaluates SNAC through the controllers' model at the sensed state, where a failure or model error biases it; the integrated reference model (snac_ndi+abc) is not exposed to that, and does better."
+  snac_ndi_sensed+abc: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."

@@ -18,4 +18,4 @@ paper_jperf: {ndi+abc: 1.313e5, snac_ndi+abc: 6.468e4, snac_ndi_sensed+abc: 6.46
 paper_notes:
   ndi+abc: "The command (+16.8 ft/s, as the text says) and the paper's cost reference (+15.9 ft/s) disagree; with a 15.9 ft/s command the cost is 1.237e5 (0.94 of the paper's), scored against the commanded 185.6 ft/s 1.377e5 (1.05)."
   snac_ndi+abc: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
-  snac_ndi_sensed+abc: "The sensed reading evaluates SNAC through the controllers' model at the sensed state, where a failure or model error biases it; the integrated reference model (snac_ndi+abc) is not exposed to that, and does better."
+  snac_ndi_sensed+abc: "The sensed reading raises kq to 5-7 (an effective pitch-rate gain near 50 /s behind the 4 deg/s rate limiter); with the bias corrector's per-sample pitch learning rate the pitch loop then oscillates (theta 5-6 deg peak to peak at the end, pitch weight up to 2000 deg/s^2). The integrated reading keeps kq near 1 and does not."
