@@ -216,10 +216,10 @@ class Critic:
 def optimal_control(critic: Critic, model: AffineModel, x) -> tuple[float, float]:
     """Eq. (14): U = -Rc^-1 G(X)^T lambda(X), normalised (u1 elevator, u2 thrust), X = ``x``."""
     _, G = model.fg(x[0], x[1], x[2], x[3])
-    return _eq14(G, critic.costate(x[0], x[1], x[2], x[3]), critic.rc)
+    return eq14(G, critic.costate(x[0], x[1], x[2], x[3]), critic.rc)
 
 
-def _eq14(G, lam, rc) -> tuple[float, float]:
+def eq14(G, lam, rc) -> tuple[float, float]:
     """U = -Rc^-1 G^T lambda for diagonal Rc, scalars (the fast path of Eq. 14)."""
     u1 = -(G[0][0] * lam[0] + G[1][0] * lam[1] + G[2][0] * lam[2] + G[3][0] * lam[3]) / rc[0]
     u2 = -(G[0][1] * lam[0] + G[1][1] * lam[1] + G[2][1] * lam[2] + G[3][1] * lam[3]) / rc[1]
@@ -388,7 +388,7 @@ class SNACController:
         x, _, _ = inv.normalise(obs, ref)  # about the trim; the reference is not used
         _, G = inv.model.fg(*x)
         self._lam = self.critic.costate(*x)  # kept for telemetry
-        return inv.to_physical(*_eq14(G, self._lam, self.critic.rc))
+        return inv.to_physical(*eq14(G, self._lam, self.critic.rc))
 
     def telemetry(self) -> tuple[float, ...]:
         return self._lam

@@ -45,6 +45,7 @@ from aircraft_models.trim import steady_state
 
 from .base import Gains, Reference
 from .ndi import Inverse, NDIController, PitchRateFeedback
+from .snac import eq14
 
 
 class CostateMap(Protocol):
@@ -93,7 +94,6 @@ class SNACNDIController(NDIController):
         self.rejections = 0
         self._xm: list[float] | None = None
         self._ref: Reference | None = None
-        self._ref_model: Reference | None = None
         self._snac_model = model  # the reference model stays nominal when the controller's model changes
 
     def _commanded_equilibrium(self, ref: Reference) -> tuple[float, float, float, float]:
@@ -108,24 +108,21 @@ class SNACNDIController(NDIController):
     def _snac_rates(self, xm: list[float]) -> tuple[float, ...]:
         """X' = F + G U* of the reference model under the SNAC regulator (Eq. 14)."""
         F, G = self._snac_model.fg(*xm)
-        lam = self.critic.costate(*xm)
-        rc1, rc2 = self.critic.rc
-        u1 = -(G[0][0] * lam[0] + G[1][0] * lam[1] + G[2][0] * lam[2] + G[3][0] * lam[3]) / rc1
-        u2 = -(G[0][1] * lam[0] + G[1][1] * lam[1] + G[2][1] * lam[2] + G[3][1] * lam[3]) / rc2
+        u1, u2 = eq14(G, self.critic.costate(*xm), self.critic.rc)
         return tuple(F[i] + G[i][0] * u1 + G[i][1] * u2 for i in range(4))
 
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
-        if ref != self._ref:
-            self._ref = ref
-            self._x_ss = self._commanded_equilibrium(ref)
+        new_command = ref != self._ref
+        self._ref = ref
         if self.reference_model == "sensed":
             # SNAC evaluated at the aircraft's deviation from the commanded equilibrium
+            if new_command:
+                self._x_ss = self._commanded_equilibrium(ref)
             self._xm = [a - b for a, b in zip(x, self._x_ss)]
-        elif self._xm is None or ref != self._ref_model:
+        elif new_command:
             # step 3: a new command restarts the reference model at the aircraft's offset from it
             self._xm = [e1, x[1], x[2], e2]
-            self._ref_model = ref
         xm = self._xm
         xdot = self._snac_rates(xm)
         q_over_th = self._inv.q_over_th

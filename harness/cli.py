@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
-import math
 import sys
 from pathlib import Path
 
@@ -38,17 +37,13 @@ def progress_bar(total: int, desc: str):
                 file=sys.stderr, leave=False)
 
 
-def _fmt(v) -> str:
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
-
-
 def print_table(outcome) -> None:
-    # the paper's costs are for its analytic aircraft: beside a JSBSim run they would mislead
-    paper = outcome.scenario.paper_jperf if all(r.plant == "analytic" for r in outcome.runs) else {}
+    from .results import fmt as _fmt
+
     rows = [("controller", "status", "Jperf", "paper", "J(Eq.13)", "U err ft/s", "theta err deg")]
     for r in outcome.runs:
         i = r.info
-        rows.append((r.controller, r.status, _fmt(i.get("jperf")), _fmt(paper.get(r.controller)),
+        rows.append((r.controller, r.status, _fmt(i.get("jperf")), _fmt(outcome.scenario.paper(r.controller, r.plant)[0]),
                      _fmt(i.get("j_normalised")), _fmt(i.get("final_U_error_fps")),
                      _fmt(i.get("final_theta_error_deg"))))
     widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from dataclasses import replace
 from pathlib import Path
 
 from .compare import REGRESSION_TOLERANCE, compare_traces
 from .results import atomic_dir, timeseries, versions
+from .results import fmt as _fmt
 from .run import ScenarioOutcome, run_scenario
 from .scenario import CostReference, Scenario, load_scenario
 
@@ -38,10 +38,6 @@ def fidelity_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome) -> list[di
             "worst": {ch: {"t_s": d.t_s, "jsbsim_minus_analytic": d.delta} for ch, d in worst.items()},
         })
     return rows
-
-
-def _fmt(v) -> str:
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
 
 
 def markdown(sc: Scenario, rows: list[dict]) -> str:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .results import atomic_dir, versions, write_results
+from .results import fmt as _fmt
 from .run import ScenarioOutcome, run_scenario
 from .scenario import Scenario, load_scenario
 
@@ -39,21 +40,13 @@ def rows_of(outcome: ScenarioOutcome) -> list[Row]:
     sc = outcome.scenario
     out = []
     for r in outcome.runs:
-        # the paper's costs and the notes on them concern its analytic aircraft only
-        analytic = r.plant == "analytic"
-        row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan),
-                  sc.paper_jperf.get(r.controller) if analytic else None,
-                  sc.paper_notes.get(r.controller, "") if analytic else "")
+        row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), *sc.paper(r.controller, r.plant))
         if r.status != "ok":
             row.note = f"{r.status}: {r.reason}. " + row.note
         elif row.ratio is not None and abs(row.ratio - 1) > GAP and not row.note:
             row.note = "differs by more than 10%; no explanation recorded"
         out.append(row)
     return out
-
-
-def _fmt(v: float | None, spec: str = ".4g") -> str:
-    return "-" if v is None or not math.isfinite(v) else format(v, spec)
 
 
 def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> str:

@@ -41,6 +41,11 @@ def versions() -> dict[str, str]:
     return out
 
 
+def fmt(v: float | None, spec: str = ".4g") -> str:
+    """A number for a table, "-" for a missing or non-finite one."""
+    return "-" if v is None or not math.isfinite(v) else format(v, spec)
+
+
 def _clean(v):
     if isinstance(v, float) and not math.isfinite(v):
         return None
@@ -60,7 +65,7 @@ def summary(outcome: ScenarioOutcome) -> dict:
             r.controller: {
                 "status": r.status, "reason": r.reason, "t_end_s": r.t_end,
                 **{k: _clean(v) for k, v in r.info.items()},
-                "paper_jperf": sc.paper_jperf.get(r.controller) if r.plant == "analytic" else None,
+                "paper_jperf": sc.paper(r.controller, r.plant)[0],
             } for r in outcome.runs
         },
         "versions": versions(),

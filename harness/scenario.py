@@ -155,6 +155,14 @@ class Scenario(_Model):
         return self
 
 
+    def paper(self, controller: str, plant: str) -> tuple[float | None, str]:
+        """The paper's printed Jperf and our note on it for ``controller``, or (None, "") on a plant
+        they do not concern: they are for the paper's analytic aircraft only."""
+        if plant != "analytic":
+            return None, ""
+        return self.paper_jperf.get(controller), self.paper_notes.get(controller, "")
+
+
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message names the file and the field."""
 
