@@ -576,7 +576,7 @@ class JSBSimPlant:
                            Controls(self._rde(), self._rT() * self._failures["thrust_scale"]))
 
     def _throttle_for(self, thrust: float, U: float) -> float:
-        th = self._map.throttle(thrust, U) + self._throttle_bias  # (the same, inlined, in step)
+        th = self._map.throttle(thrust, U) + self._throttle_bias
         return 0.0 if th < 0.0 else 1.0 if th > 1.0 else th
 
     def step(self, command: Controls, dt: float) -> StepResult:
@@ -587,8 +587,7 @@ class JSBSimPlant:
             self._set_substeps(dt)
         # hot path: cached node accessors, no dictionary look-ups
         self._w_elev(self.chain.norm(command.elevator) - self._pitch_trim)
-        th = self._map.throttle(command.thrust, self._rU()) + self._throttle_bias
-        self._throttle = th = 0.0 if th < 0.0 else 1.0 if th > 1.0 else th
+        self._throttle = th = self._throttle_for(command.thrust, self._rU())
         self._w_throttle(th)
         ail, rud = self._hold.command(self._rphi(), self._rP(), self._rbeta(), self._rR(), dt)
         self._w_ail(ail)
@@ -602,10 +601,8 @@ class JSBSimPlant:
             raise PlantError(f"JSBSim stopped the simulation at t = {fdm.get_sim_time():.3f} s") from None
         except Exception as exc:  # the binding raises jsbsim.BaseError and plain RuntimeErrors
             raise PlantError(f"JSBSim raised at t = {fdm.get_sim_time():.3f} s: {type(exc).__name__}: {exc}") from None
-        state = LongitudinalState(self._rU(), self._rW(), self._rQ(), self._rth())
-        obs = Observation(state, self._rUdot(), self._rQdot(),
-                          Controls(self._rde(), self._rT() * self._failures["thrust_scale"]))
-        reason = self.envelope.violation(state)
+        obs = self._observe()
+        reason = self.envelope.violation(obs.state)
         return StepResult(obs, True, reason) if reason else StepResult(obs)
 
     def set_failure(self, kind: str, factor: float) -> None:
