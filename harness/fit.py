@@ -322,7 +322,7 @@ def trim_comparison(aircraft: AircraftData, speeds_fps: list[float], altitude_ft
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
-    from .train import write_atomic
+    from .results import write_atomic
 
     result = identify(args.jsbsim_model, args.airspeed, args.altitude)
     out = Path(args.out)

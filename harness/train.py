@@ -10,10 +10,7 @@ An existing artifact that verifies is reused unless ``--force``.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
-from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 from aircraft_models.aircraft import available_aircraft, load_aircraft
@@ -21,6 +18,7 @@ from controllers.snac import (CACHE_ENV, CriticArtifactError, SNACSettings, arti
                               cache_dir, read_artifact, search_dirs)
 
 from .cli import UserError
+from .results import versions, write_atomic
 
 
 def register_cli(subparsers) -> None:
@@ -32,32 +30,6 @@ def register_cli(subparsers) -> None:
                    help=f"cache root to write to (default ${CACHE_ENV} or ~/.cache/snac-ndi-harness); "
                         "the artifact goes to DIR/snac/")
     p.set_defaults(func=cmd_train)
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary sibling file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; an artifact is meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def library_versions() -> dict[str, str]:
-    out = {"python": sys.version.split()[0]}
-    for pkg in ("snac-ndi-harness", "numpy", "scipy", "torch", "pydantic"):
-        try:
-            out[pkg] = importlib_metadata.version(pkg)
-        except importlib_metadata.PackageNotFoundError:
-            pass
-    return out
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -98,7 +70,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             trained = train_critic(aircraft, settings, progress=progress)
         except TrainingError as exc:
             raise UserError(f"training the SNAC critic of {aircraft.name} failed, nothing written: {exc}") from None
-    meta = dict(trained.metadata, versions=library_versions())
+    meta = dict(trained.metadata, versions=versions())
     npz, doc = artifact_payload(trained.weights, aircraft, settings, meta)
     npz_path, json_path = out_dir / f"{key}.npz", out_dir / f"{key}.json"
     write_atomic(npz_path, npz)
