@@ -6,8 +6,6 @@ register a factory here.
 """
 from __future__ import annotations
 
-import importlib
-import importlib.util
 from dataclasses import dataclass
 from typing import Callable
 
@@ -86,7 +84,6 @@ def _load_builtin() -> None:
         return
     _loaded = True
     register("ndi", _ndi)
-    # controllers that live in their own modules register themselves on import
-    for module in ("snac", "snac_ndi"):
-        if importlib.util.find_spec(f"{__package__}.{module}") is not None:
-            importlib.import_module(f"{__package__}.{module}")
+    # controllers that live in their own modules register themselves on import (here, not at the
+    # top: they import this module)
+    from . import snac, snac_ndi  # noqa: F401

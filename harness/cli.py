@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -113,8 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--plant", choices=("analytic", "jsbsim"), default="analytic")
     t.set_defaults(func=cmd_trim)
     for name in PLUGIN_MODULES:
-        if importlib.util.find_spec(name) is not None:
-            importlib.import_module(name).register_cli(sub)
+        importlib.import_module(name).register_cli(sub)
     return p
 
 
