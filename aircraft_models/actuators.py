@@ -29,9 +29,10 @@ class Actuators:
         self.inv_tau = 1.0 / data.engine_time_constant_s
         self.T_min, self.T_max = data.thrust_min_lbf, data.thrust_max_lbf
 
-    def rate_limit(self, previous: float, command: float, dt: float) -> float:
-        """The rate limiter's output after ``dt`` (rad), starting from ``previous``."""
-        step = self.rate * dt
+    def rate_limit(self, previous: float, command: float, dt: float, rate: float | None = None) -> float:
+        """The rate limiter's output after ``dt`` (rad), starting from ``previous``; ``rate`` (rad/s)
+        replaces the healthy limit (a rate-limit failure)."""
+        step = (self.rate if rate is None else rate) * dt
         d = command - previous
         return previous + (step if d > step else -step if d < -step else d)
 

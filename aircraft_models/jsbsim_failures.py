@@ -18,6 +18,8 @@ file, with three extra properties (1 = healthy) the plant sets at run time:
   ``(scale - 1) * failures/cm-alpha-arm-per-rad * alpha``: the part of Cm_alpha
   that comes from the lift acting behind/above the cg (c172p: -0.136/rad), which
   the plant measures and writes (:meth:`JSBSimPlant.cm_alpha_arm`).
+- ``failures/cm-q-scale``: multiplies the pitching-moment function(s) that read
+  the pitch rate ``velocities/q-aero-rad_sec`` (c172p: ``aero/coefficient/Cmq``).
 
 A switch for model identification, ``ident/alphadot-scale`` (1 in flight),
 multiplies the alpha-dot terms so that static samples can turn them off.
@@ -37,17 +39,19 @@ from pathlib import Path
 
 from .plant import PlantError
 
-#: failure kind -> the property of the generated copy carrying its factor
+#: :class:`~aircraft_models.failures.PlantFaults` field -> the property of the generated copy carrying it
 FAILURE_PROPERTIES: dict[str, str] = {
     "thrust_scale": "failures/thrust-scale",
     "elevator_scale": "failures/elevator-scale",
-    "cm_alpha_true": "failures/cm-alpha-scale",
+    "cm_alpha_scale": "failures/cm-alpha-scale",
+    "cm_q_scale": "failures/cm-q-scale",
 }
 CM_ALPHA_ARM = "failures/cm-alpha-arm-per-rad"  # the cg-arm part of Cm_alpha, written by the plant
 CM_ALPHA_ARM_FUNCTION = "aero/coefficient/Cmalpha-arm-failure"
 THRUST_LOSS_FORCE = "thrust-loss"  # external_reactions/<name>/... in the copy
 ELEVATOR_INPUTS = ("fcs/elevator-pos-rad", "fcs/mag-elevator-pos-rad")
 ALPHA_INPUT = "aero/alpha-rad"
+PITCH_RATE_INPUT = "velocities/q-aero-rad_sec"
 #: multiplies the alpha-dot terms (1 in flight), so identification can switch them off
 ALPHADOT_SWITCH = "ident/alphadot-scale"
 ALPHADOT_INPUT = "aero/alphadot-rad_sec"
@@ -114,7 +118,7 @@ def _add_cm_alpha_arm(pitch: ET.Element) -> None:
     for prop in ("aero/qbar-psf", "metrics/Sw-sqft", "metrics/cbarw-ft", ALPHA_INPUT, CM_ALPHA_ARM):
         ET.SubElement(prod, "property").text = prop
     diff = ET.SubElement(prod, "difference")
-    ET.SubElement(diff, "property").text = FAILURE_PROPERTIES["cm_alpha_true"]
+    ET.SubElement(diff, "property").text = FAILURE_PROPERTIES["cm_alpha_scale"]
     ET.SubElement(diff, "value").text = "1.0"
 
 
@@ -149,12 +153,15 @@ def failure_copy(root_dir: Path, model: str, sandbox: Path) -> Path:
     elevator = [f for f in aero.iter("function") if _reads(f, ELEVATOR_INPUTS)]
     cm_alpha = [f for f in (pitch.findall("function") if pitch is not None else []) if _reads(f, (ALPHA_INPUT,))]
     alphadot = [f for f in aero.iter("function") if _reads(f, (ALPHADOT_INPUT,))]
+    cm_q = [f for f in (pitch.findall("function") if pitch is not None else []) if _reads(f, (PITCH_RATE_INPUT,))]
     for found, what in ((elevator, "reads the elevator position"), (cm_alpha, f"is a pitching moment linear in "
-                        f"{ALPHA_INPUT}"), (alphadot, f"reads {ALPHADOT_INPUT}")):
+                        f"{ALPHA_INPUT}"), (alphadot, f"reads {ALPHADOT_INPUT}"),
+                        (cm_q, f"is a pitching moment linear in {PITCH_RATE_INPUT}")):
         if not found:
             raise PlantError(f"{where}: no aerodynamic function {what}")
     for funcs, prop in ((elevator, FAILURE_PROPERTIES["elevator_scale"]),
-                        (cm_alpha, FAILURE_PROPERTIES["cm_alpha_true"]), (alphadot, ALPHADOT_SWITCH)):
+                        (cm_alpha, FAILURE_PROPERTIES["cm_alpha_scale"]), (alphadot, ALPHADOT_SWITCH),
+                        (cm_q, FAILURE_PROPERTIES["cm_q_scale"])):
         for f in funcs:
             _scale_function(f, prop)
     _add_cm_alpha_arm(pitch)

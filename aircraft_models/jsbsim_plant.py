@@ -24,10 +24,21 @@ What maps to what:
 - **Lateral hold**: aileron on bank angle and roll rate, rudder on sideslip and
   yaw rate, about the trim's values, keeps the run longitudinal
   (:class:`LateralHold`); logged through :meth:`JSBSimPlant.telemetry`.
-- **Failures**: ``set_failure(kind, factor)`` writes the factor into the copy's
-  failure property; JSBSim applies it (net thrust, elevator aerodynamics, the
-  whole static Cm_alpha about the cg). The achieved thrust reported is the net
-  thrust on the airframe.
+- **Failures**: ``set_faults(faults)`` writes the scales into the copy's
+  failure properties; JSBSim applies them (net thrust, elevator aerodynamics, the
+  whole static Cm_alpha about the cg, Cm_q). The achieved thrust reported is the net
+  thrust on the airframe. The c172p's pitch channel is a static chain (summer and
+  aerosurface_scale, no actuator component), so the surface is where the written
+  command puts it; a stuck elevator, an extra rate limit and a surface offset act
+  on that command, once per control step. True CL_alpha, mass and Iyy errors are
+  not modelled on JSBSim (refused with :class:`PlantError`).
+- **Atmosphere**: JSBSim's own. Steady wind -> ``atmosphere/wind-{north,east,down}-fps``
+  (the headwind against the trimmed heading); 1-cosine gusts -> ``atmosphere/cosine-gust/*``
+  in the body frame (rise = decay = length / 2, no steady part); Dryden turbulence ->
+  ``atmosphere/turb-type`` 4 (Tustin form of MIL-F-8785C, Yeager 1998) with
+  ``turbulence/milspec/severity`` and ``windspeed_at_20ft_AGL-fps`` of the intensity, and
+  ``atmosphere/randomseed`` from the run's seed. The body wind logged is
+  ``velocities/{u,w}-fps`` minus ``velocities/{u,w}-aero-fps``.
 
 Every property the adapter touches is in :data:`PROPERTIES`, checked against
 the FDM's catalog when an instance is built.
@@ -42,15 +53,21 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 os.environ["JSBSIM_DEBUG"] = "0"  # read when an FGFDMExec is built: no banner, no load/trim log
 import jsbsim  # noqa: E402
 
 from .aircraft import AircraftData  # noqa: E402
 from .jsbsim_failures import ALPHADOT_SWITCH, CM_ALPHA_ARM, FAILURE_PROPERTIES, failure_copy  # noqa: E402
-from .plant import PLANT_FAILURE_KINDS, Envelope, PlantError, StepResult  # noqa: E402
+from .failures import HEALTHY, PlantFaults  # noqa: E402
+from .plant import Envelope, PlantError, StepResult  # noqa: E402
+from .wind import JSBSIM_SEVERITY, KT_TO_FPS, W20_KT, AtmosphereSpec  # noqa: E402
 from .states import Controls, LongitudinalState, Observation  # noqa: E402
 from .trim import TrimError, TrimPoint  # noqa: E402
+
+if TYPE_CHECKING:
+    import numpy as np
 
 ROOT_DIR = Path(jsbsim.get_default_root_dir())
 #: JSBSim aircraft the adapter knows (elevator chain, single engine, failure edits checked)
@@ -84,7 +101,21 @@ PROPERTIES: dict[str, str] = {
     **{kind: prop for kind, prop in FAILURE_PROPERTIES.items()},
     "cm_alpha_arm": CM_ALPHA_ARM, "alphadot_switch": ALPHADOT_SWITCH,
     "m_aero": "moments/m-aero-lbsft", "qbar": "aero/qbar-psf", "area": "metrics/Sw-sqft", "chord": "metrics/cbarw-ft",
+    # atmosphere (writes) and the air-relative velocities (reads)
+    "wind_north": "atmosphere/wind-north-fps", "wind_east": "atmosphere/wind-east-fps",
+    "wind_down": "atmosphere/wind-down-fps", "turb_type": "atmosphere/turb-type",
+    "turb_severity": "atmosphere/turbulence/milspec/severity",
+    "turb_w20": "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps", "turb_seed": "atmosphere/randomseed",
+    "gust_startup": "atmosphere/cosine-gust/startup-duration-sec",
+    "gust_steady": "atmosphere/cosine-gust/steady-duration-sec",
+    "gust_end": "atmosphere/cosine-gust/end-duration-sec", "gust_magnitude": "atmosphere/cosine-gust/magnitude-ft_sec",
+    "gust_frame": "atmosphere/cosine-gust/frame", "gust_x": "atmosphere/cosine-gust/X-velocity-ft_sec",
+    "gust_y": "atmosphere/cosine-gust/Y-velocity-ft_sec", "gust_z": "atmosphere/cosine-gust/Z-velocity-ft_sec",
+    "gust_start": "atmosphere/cosine-gust/start",
+    "U_aero": "velocities/u-aero-fps", "W_aero": "velocities/w-aero-fps",
 }
+TURB_TYPE_TUSTIN = 4  # FGWinds ttTustin: Dryden spectrum, MIL-F-8785C parameters
+GUST_FRAME_BODY = 1  # FGWinds gfBody
 
 
 @dataclass(frozen=True)
@@ -430,7 +461,8 @@ class JSBSimPlant:
         self._sandbox = tempfile.TemporaryDirectory(prefix=f"jsbsim-{model}-")
         self._aircraft_dir = failure_copy(ROOT_DIR, model, Path(self._sandbox.name))
         self.chain = ElevatorChain.from_definition(self._aircraft_dir / model / f"{model}.xml", model)
-        self._failures = {kind: 1.0 for kind in PLANT_FAILURE_KINDS}
+        self.faults = HEALTHY
+        self._atmosphere: AtmosphereSpec | None = None
         self._fdm: jsbsim.FGFDMExec | None = None
         self._map: ThrustMap | None = None
         self._hold: LateralHold | None = None
@@ -464,7 +496,7 @@ class JSBSimPlant:
         key = (self.model, float(airspeed_fps), float(altitude_ft))
         if key not in _CM_ALPHA_ARMS:
             fdm, p = self._trimmed(airspeed_fps, altitude_ft), PROPERTIES
-            fdm[p["alphadot_switch"]], fdm[p["cm_alpha_true"]] = 0.0, 0.0
+            fdm[p["alphadot_switch"]], fdm[p["cm_alpha_scale"]] = 0.0, 0.0
             alpha, V, cm = math.atan2(fdm[p["W"]], fdm[p["U"]]), airspeed_fps, []
             fdm[p["ic_theta"]] = fdm[p["theta"]]
             for da in (-0.01, 0.01):
@@ -530,7 +562,9 @@ class JSBSimPlant:
         now = (fdm[p["U"]], fdm[p["W"]], fdm[p["Q"]], fdm[p["theta"]])
         if max(abs(a - b) for a, b in zip(now, initial)) > self.settings.reset_match_tol:
             self._reinitialise(fdm, LongitudinalState(*map(float, initial)), trim.controls)
-        self._failures = {kind: 1.0 for kind in PLANT_FAILURE_KINDS}  # the fresh copy's values
+        self.faults = HEALTHY  # the fresh copy's values
+        self._atmosphere, self._t = None, 0.0
+        self._de_prev = trim.controls.elevator  # the last surface command written, rad
         fdm[p["cm_alpha_arm"]] = self.cm_alpha_arm(V, h)  # adds nothing until cm_alpha_true is set
         fdm.set_sim_time(0.0)
         self._fdm = fdm
@@ -573,7 +607,7 @@ class JSBSimPlant:
     def _observe(self) -> Observation:
         state = LongitudinalState(self._rU(), self._rW(), self._rQ(), self._rth())
         return Observation(state, self._rUdot(), self._rQdot(),
-                           Controls(self._rde(), self._rT() * self._failures["thrust_scale"]))
+                           Controls(self._rde(), self._rT() * self.faults.thrust_scale))
 
     def _throttle_for(self, thrust: float, U: float) -> float:
         th = self._map.throttle(thrust, U) + self._throttle_bias
@@ -586,7 +620,16 @@ class JSBSimPlant:
         if dt != self._dt:
             self._set_substeps(dt)
         # hot path: cached node accessors, no dictionary look-ups
-        self._w_elev(self.chain.norm(command.elevator) - self._pitch_trim)
+        de = command.elevator
+        f = self.faults
+        if f is not HEALTHY:
+            de = self._faulty_elevator(de, dt)
+        else:
+            self._de_prev = de
+        if self._atmosphere is not None:
+            self._atmosphere_step()
+        self._t += dt
+        self._w_elev(self.chain.norm(de) - self._pitch_trim)
         self._throttle = th = self._throttle_for(command.thrust, self._rU())
         self._w_throttle(th)
         ail, rud = self._hold.command(self._rphi(), self._rP(), self._rbeta(), self._rR(), dt)
@@ -605,16 +648,84 @@ class JSBSimPlant:
         reason = self.envelope.violation(obs.state)
         return StepResult(obs, True, reason) if reason else StepResult(obs)
 
-    def set_failure(self, kind: str, factor: float) -> None:
-        if kind not in PLANT_FAILURE_KINDS:
-            raise ValueError(f"unknown plant failure kind {kind!r}")
-        factor = float(factor)
-        if not math.isfinite(factor):
-            raise ValueError(f"failure factor must be finite, got {factor!r}")
+    def set_faults(self, faults: PlantFaults) -> None:
         if self._fdm is None:
-            raise PlantError("set_failure before reset(): a run starts healthy, failures act during it")
-        self._failures[kind] = factor
-        self._fdm[FAILURE_PROPERTIES[kind]] = factor
+            raise PlantError("set_faults before reset(): a run starts healthy, failures act during it")
+        unsupported = [n for n in ("cl_alpha_scale", "mass_scale", "iyy_scale") if getattr(faults, n) != 1.0]
+        if unsupported:
+            raise PlantError(f"the JSBSim plant does not model {', '.join(unsupported)} "
+                             "(cl_alpha_true, mass_true, iyy_true)")
+        for name, prop in FAILURE_PROPERTIES.items():
+            value = float(getattr(faults, name))
+            if not math.isfinite(value):
+                raise ValueError(f"failure factor {name} must be finite, got {value!r}")
+            self._fdm[prop] = value
+        if faults.elevator_stuck and not self.faults.elevator_stuck:
+            self._stuck_at = (faults.elevator_stuck_rad if faults.elevator_stuck_rad is not None
+                              else self._rde() - self.faults.elevator_offset_rad)
+        self.faults = faults
+
+    def _faulty_elevator(self, de: float, dt: float) -> float:
+        """The surface command under the elevator faults: stuck, extra rate limit, offset (rad)."""
+        f = self.faults
+        if f.elevator_stuck:
+            de = self._stuck_at
+        elif f.elevator_rate_limit_rad_s < math.inf:
+            step = f.elevator_rate_limit_rad_s * dt
+            de = min(max(de, self._de_prev - step), self._de_prev + step)
+        self._de_prev = de
+        return de + f.elevator_offset_rad
+
+    def set_atmosphere(self, spec: AtmosphereSpec, airspeed_fps: float, altitude_ft: float, dt_s: float,
+                       seed: "np.random.SeedSequence") -> None:
+        if self._fdm is None:
+            raise PlantError("set_atmosphere before reset()")
+        if not spec.active:
+            return
+        gusts = sorted(spec.gusts, key=lambda g: g.time_s)
+        for a, b in zip(gusts, gusts[1:]):
+            if b.time_s < a.time_s + a.length_s:
+                raise PlantError(f"JSBSim flies one 1-cosine gust at a time: the gust at {b.time_s} s starts "
+                                 f"before the one at {a.time_s} s ends")
+        t = spec.turbulence
+        if t is not None and t.intensity is None:
+            raise PlantError("JSBSim's turbulence takes an intensity (light, moderate, severe), "
+                             "not explicit sigma_*/L_* parameters")
+        fdm, p = self._fdm, PROPERTIES
+        if spec.wind is not None:
+            psi = fdm[p["psi"]]
+            fdm[p["wind_north"]] = -spec.wind.headwind_fps * math.cos(psi)
+            fdm[p["wind_east"]] = -spec.wind.headwind_fps * math.sin(psi)
+            fdm[p["wind_down"]] = -spec.wind.vertical_fps
+        if t is not None:
+            fdm[p["turb_seed"]] = int(seed.generate_state(1)[0] & 0x7FFFFFFF)
+            fdm[p["turb_w20"]] = W20_KT[t.intensity] * KT_TO_FPS
+            fdm[p["turb_severity"]] = JSBSIM_SEVERITY[t.intensity]
+        self._atmosphere = spec
+        self._gusts = gusts
+        self._turb_on = False
+
+    def _atmosphere_step(self) -> None:
+        """Start the gusts and the turbulence that fall due at the start of this step."""
+        fdm, p, t = self._fdm, PROPERTIES, self._t
+        spec = self._atmosphere
+        if spec.turbulence is not None and not self._turb_on and t + 1e-9 >= spec.turbulence.after_s:
+            fdm[p["turb_type"]] = TURB_TYPE_TUSTIN
+            self._turb_on = True
+        if self._gusts and t + 1e-9 >= self._gusts[0].time_s:
+            g = self._gusts.pop(0)
+            half = 0.5 * g.length_s
+            mag = math.hypot(g.u_fps, g.w_fps)
+            for key, value in (("gust_startup", half), ("gust_steady", 0.0), ("gust_end", half),
+                               ("gust_magnitude", mag), ("gust_frame", GUST_FRAME_BODY), ("gust_x", g.u_fps),
+                               ("gust_y", 0.0), ("gust_z", g.w_fps)):
+                fdm[p[key]] = value
+            if mag > 0:
+                fdm[p["gust_start"]] = 1
+
+    def wind_body(self) -> tuple[float, float]:
+        r = self._r
+        return r["U"]() - r["U_aero"](), r["W"]() - r["W_aero"]()
 
     def telemetry(self) -> dict[str, float]:
         if self._fdm is None:

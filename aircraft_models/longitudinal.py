@@ -40,12 +40,15 @@ class LongitudinalDynamics:
     ``thrust_scale``, ``elevator_scale`` and ``cm_alpha_scale`` are the plant-side
     failure factors (1 = healthy): the first multiplies the engine's thrust, the
     second the elevator's aerodynamic effect, the third the true Cm_alpha.
+    ``u_wind``, ``w_wind`` (ft/s, body axes) are the wind: the aerodynamics
+    (airspeed, alpha, qbar) use the air-relative velocity ``(U - u_wind, W - w_wind)``;
+    alpha-dot is taken from the inertial accelerations (the wind is held over a step).
     """
 
     __slots__ = (
         "g", "m", "iyy", "S", "cbar", "dT", "cos_phiT", "sin_phiT", "rho", "U1",
         "CL0", "CLa", "CLad", "CLq", "CLde", "Cm0", "Cma", "Cmad", "Cmq", "Cmde", "CD0", "CDK",
-        "thrust_scale", "elevator_scale", "cm_alpha_scale",
+        "thrust_scale", "elevator_scale", "cm_alpha_scale", "u_wind", "w_wind",
     )
 
     def __init__(self, aircraft: AircraftData, altitude_ft: float, U1_fps: float) -> None:
@@ -62,10 +65,14 @@ class LongitudinalDynamics:
         self.Cm0, self.Cma, self.Cmad, self.Cmq, self.Cmde = a.Cm0, a.Cm_alpha, a.Cm_alphadot, a.Cm_q, a.Cm_de
         self.CD0, self.CDK = a.CD0, a.CDK
         self.thrust_scale = self.elevator_scale = self.cm_alpha_scale = 1.0
+        self.u_wind = self.w_wind = 0.0
 
     def derivatives(self, U: float, W: float, Q: float, theta: float, de: float, T: float
                     ) -> tuple[float, float, float, float]:
         """(Udot, Wdot, Qdot, thetadot) for surface deflection ``de`` (rad) and engine thrust ``T`` (lbf)."""
+        Ui, Wi = U, W  # inertial, for the kinematic terms
+        U = U - self.u_wind  # air-relative from here on (exactly U, W without wind)
+        W = W - self.w_wind
         V2 = U * U + W * W
         V = math.sqrt(V2)
         alpha = math.atan2(W, U)
@@ -79,8 +86,8 @@ class LongitudinalDynamics:
         CL_static = CLw + self.CLq * qhat + self.CLde * de  # CL without the alpha-dot term
         CD = self.CD0 + self.CDK * CLw * CLw
         # Udot, Wdot as a + b * alphadot
-        aU = -W * Q - self.g * math.sin(theta) + qS_m * (CL_static * sa - CD * ca) + T * self.cos_phiT / self.m
-        aW = Q * U + self.g * math.cos(theta) + qS_m * (-CL_static * ca - CD * sa) - T * self.sin_phiT / self.m
+        aU = -Wi * Q - self.g * math.sin(theta) + qS_m * (CL_static * sa - CD * ca) + T * self.cos_phiT / self.m
+        aW = Q * Ui + self.g * math.cos(theta) + qS_m * (-CL_static * ca - CD * sa) - T * self.sin_phiT / self.m
         bU = qS_m * self.CLad * kad * sa
         bW = -qS_m * self.CLad * kad * ca
         # alphadot = (U Wdot - W Udot) / V^2, solved for alphadot

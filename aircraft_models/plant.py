@@ -2,22 +2,24 @@
 
 The simulation loop only ever sees this protocol: it trims, resets, steps with a
 commanded elevator (rad) and thrust (lbf), and reads back an :class:`Observation`.
-Failures are set on the plant by kind; the controller never sees them except
-through the sensed states.
+Failures reach the plant as one :class:`~aircraft_models.failures.PlantFaults`
+record and the atmosphere as one :class:`~aircraft_models.wind.AtmosphereSpec`;
+the controller never sees either except through the sensed states.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint
 
-#: Plant-side failure kinds: factor multiplies the engine thrust, the elevator's
-#: aerodynamic effect, or the true Cm_alpha.
-PlantFailureKind = Literal["thrust_scale", "elevator_scale", "cm_alpha_true"]
-PLANT_FAILURE_KINDS: tuple[str, ...] = ("thrust_scale", "elevator_scale", "cm_alpha_true")
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .failures import PlantFaults
+    from .wind import AtmosphereSpec
 
 
 @dataclass(frozen=True)
@@ -75,8 +77,15 @@ class Plant(Protocol):
     def step(self, command: Controls, dt: float) -> StepResult:
         """Advance ``dt`` seconds holding the elevator (rad) and thrust (lbf) command."""
 
-    def set_failure(self, kind: str, factor: float) -> None:
-        """Apply a plant-side failure (one of :data:`PLANT_FAILURE_KINDS`)."""
+    def set_faults(self, faults: "PlantFaults") -> None:
+        """Put the plant in the fault state ``faults`` (from now until the next call)."""
+
+    def set_atmosphere(self, spec: "AtmosphereSpec", airspeed_fps: float, altitude_ft: float, dt_s: float,
+                       seed: "np.random.SeedSequence") -> None:
+        """Fly the rest of the run (after :meth:`reset`) in this atmosphere; random parts seeded by ``seed``."""
+
+    def wind_body(self) -> tuple[float, float]:
+        """The body-axis wind (u, w), ft/s, acting over the last step."""
 
     def telemetry(self) -> dict[str, float]:
         """Extra plant channels worth logging after each step (may be empty)."""

@@ -22,6 +22,7 @@ import argparse
 import math
 import time
 
+from aircraft_models.failures import PlantFaults
 from aircraft_models.aircraft import available_aircraft, load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.jsbsim_plant import JSBSimPlant
@@ -107,7 +108,7 @@ def fidelity() -> None:
           f"{math.degrees(obs.state.theta - tp.state.theta):+.4f} deg, thrust {obs.controls.thrust - tp.controls.thrust:+.3f} lbf")
     p.reset(tp, tp.state)
     p.step(tp.controls, DT)
-    p.set_failure("thrust_scale", 0.66)
+    p.set_faults(PlantFaults(thrust_scale=0.66))
     p.step(tp.controls, DT)
     f = p._fdm
     print(f"  thrust_scale 0.66: net/engine thrust in the FDM "
@@ -115,7 +116,7 @@ def fidelity() -> None:
     moments = {}
     for k in (1.0, 0.5):
         p.reset(tp, tp.state)
-        p.set_failure("elevator_scale", k)
+        p.set_faults(PlantFaults(elevator_scale=k))
         p._fdm["ident/alphadot-scale"] = 0.0
         m = []
         for de in (0.0, math.radians(5.0)):
@@ -127,7 +128,7 @@ def fidelity() -> None:
     slopes = {}
     for k in (1.0, 0.5):
         p.reset(tp, tp.state)
-        p.set_failure("cm_alpha_true", k)
+        p.set_faults(PlantFaults(cm_alpha_scale=k))
         f = p._fdm
         f["ident/alphadot-scale"] = 0.0  # static slope: alpha-dot terms off
         vals = []

@@ -20,7 +20,8 @@ from controllers.base import Gains
 
 from .cost import desired_vector, jperf, normalised_cost
 from .scenario import Scenario
-from .simulate import FailureEvent, ReferenceSchedule, RunResult, StepCommand, simulate
+from .layer import Layer
+from .simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 
 
 @dataclass
@@ -87,15 +88,17 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     reference = ReferenceSchedule(plant_trim, steps)
     final = reference.final()
     desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
-    failures = [FailureEvent(f.kind, f.factor, f.after_s) for f in sc.failures]
     settings = registry.ControllerSettings(
         aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
         pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=sc.adaptation.learning_rate_velocity,
         learning_rate_pitch=sc.adaptation.learning_rate_pitch, sigma=sc.adaptation.sigma,
         r1=sc.snac_ndi.r1, r2=sc.snac_ndi.r2, max_gain_change=sc.snac_ndi.max_gain_change, dt_s=sc.dt_s)
 
-    def erroneous_model(factor: float) -> AffineModel:
-        return AffineModel(aircraft.with_aero(Cm_alpha=factor * aircraft.aero.Cm_alpha), model.norm)
+    def erroneous_model(believed: AircraftData) -> AffineModel:
+        return AffineModel(believed, model.norm)  # the healthy model's normalisation, another aircraft
+
+    layer = Layer(sc.failures, sc.sensors, sc.atmosphere, sc.seed, aircraft=aircraft, model_for=erroneous_model,
+                  airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
 
     runs = []
     x0 = initial_state(plant_trim, sc)
@@ -104,7 +107,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         try:
             controller = registry.build(entry, settings)
             result = simulate(plant, controller, model, plant_trim, x0, reference, sc.duration_s, sc.dt_s,
-                              failures, erroneous_model, progress)
+                              layer, progress)
         except Exception as exc:  # one broken controller must not take the others down
             last = traceback.extract_tb(exc.__traceback__)[-1]
             result = RunResult(entry, plant_kind, np.zeros(0), {}, {}, "failed",

@@ -13,9 +13,11 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from aircraft_models.aircraft import AircraftDataError, load_aircraft
+from aircraft_models.failures import FAILURE_KINDS, FailureSpec
+from aircraft_models.wind import AtmosphereSpec
 from controllers import registry
 
-FailureKind = Literal["thrust_scale", "elevator_scale", "cm_alpha_estimate", "cm_alpha_true"]
+from .sensors import SensorSpec
 
 
 class _Model(BaseModel):
@@ -73,21 +75,6 @@ class SNACNDISpec(_Model):
     max_gain_change: Annotated[float, Field(gt=0, description="largest accepted gain change per control step")] = 0.5
 
 
-class FailureSpec(_Model):
-    """``factor`` multiplies the engine thrust, the elevator's effect, or Cm_alpha (true or
-    the controllers' estimate) from ``after_s`` on."""
-
-    kind: FailureKind
-    factor: Annotated[float, Field(ge=-10, le=10)]
-    after_s: Annotated[float, Field(ge=0)] = 0.0
-
-    @model_validator(mode="after")
-    def _scale_not_negative(self) -> "FailureSpec":
-        if self.kind in ("thrust_scale", "elevator_scale") and self.factor < 0:
-            raise ValueError(f"factor of {self.kind} must be >= 0")
-        return self
-
-
 class CostReference(_Model):
     """Override of the desired outputs of Eq. (42) on the analytic plant (absolute values for the
     scenario's aircraft); defaults to the final command, and is ignored on JSBSim."""
@@ -106,6 +93,7 @@ class Scenario(_Model):
     trim: TrimSpec
     duration_s: Annotated[float, Field(gt=0, le=3600)]
     dt_s: Annotated[float, Field(gt=0, le=0.1)] = 0.01
+    seed: Annotated[int, Field(ge=0, description="seed of every random signal (sensor noise, turbulence)")] = 0
     initial_offset: InitialOffset = InitialOffset()
     commands: list[CommandStep] = []
     controllers: Annotated[list[str], Field(min_length=1)]
@@ -113,7 +101,10 @@ class Scenario(_Model):
     ndi: NDISpec = NDISpec()
     adaptation: AdaptationSpec = AdaptationSpec()
     snac_ndi: SNACNDISpec = SNACNDISpec()
-    failures: list[FailureSpec] = []
+    failures: list[FailureSpec] = Field(default_factory=list, description="failures, by kind (aircraft_models.failures)")
+    sensors: list[SensorSpec] = Field(default_factory=list, description="sensor errors per signal (harness.sensors)")
+    atmosphere: AtmosphereSpec = Field(default_factory=AtmosphereSpec,
+                                       description="wind, gusts, turbulence (aircraft_models.wind)")
     cost_reference: CostReference = CostReference()
     paper_jperf: dict[str, float] = Field(default_factory=dict,
                                           description="the paper's printed Jperf per controller, for reports")
@@ -148,6 +139,12 @@ class Scenario(_Model):
         for i, f in enumerate(self.failures):
             if f.after_s > self.duration_s:
                 raise ValueError(f"failures.{i}.after_s {f.after_s} is after the end of the run")
+        for i, se in enumerate(self.sensors):
+            if se.after_s > self.duration_s:
+                raise ValueError(f"sensors.{i}.after_s {se.after_s} is after the end of the run")
+        for i, g in enumerate(self.atmosphere.gusts):
+            if g.time_s > self.duration_s:
+                raise ValueError(f"atmosphere.gusts.{i}.time_s {g.time_s} is after the end of the run")
         for key in ("paper_jperf", "paper_notes"):
             unknown = set(getattr(self, key)) - set(self.controllers)
             if unknown:
@@ -168,7 +165,8 @@ class ScenarioError(ValueError):
 
 
 def _field(loc: tuple) -> str:
-    return ".".join(str(p) for p in loc) or "(top level)"
+    # a tagged union puts the tag (the failure kind) in the location: leave it out
+    return ".".join(str(p) for p in loc if p not in FAILURE_KINDS) or "(top level)"
 
 
 def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
@@ -179,9 +177,14 @@ def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
     except ValidationError as exc:
         err = exc.errors()[0]
         msg = err["msg"].removeprefix("Value error, ")
+        loc = tuple(err["loc"])
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
-        return_msg = f"{source}: {_field(err['loc'])}: {msg}"
+        if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            loc += ("kind",)
+            msg = f"unknown failure kind; known: {', '.join(FAILURE_KINDS)}" if err["type"] == "union_tag_invalid" \
+                else "missing; known kinds: " + ", ".join(FAILURE_KINDS)
+        return_msg = f"{source}: {_field(loc)}: {msg}"
         if len(exc.errors()) > 1:
             return_msg += f" (and {len(exc.errors()) - 1} more)"
         raise ScenarioError(return_msg) from None

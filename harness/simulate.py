@@ -1,8 +1,9 @@
-"""The fixed-step closed loop: plant, controller, failures, logging.
+"""The fixed-step closed loop: plant, layer, controller, logging.
 
 One function, :func:`simulate`, flies one controller on one plant. The loop knows
-neither which plant nor which controller it runs. Each step: sense, command,
-apply failures that fall due, step the plant, log. A plant step that leaves the
+neither which plant nor which controller it runs, nor which failures, sensors or
+disturbances the :class:`~harness.layer.Layer` holds. Each step: apply what falls
+due (failures), sense, command, log, step the plant. A plant step that leaves the
 envelope (or a controller producing a non-finite command) ends the run with
 status ``diverged``, its time and reason; what was logged up to then is kept.
 """
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
@@ -20,19 +21,12 @@ from aircraft_models.states import Controls, LongitudinalState
 from aircraft_models.trim import TrimPoint
 from controllers.base import Controller, Reference
 
+if TYPE_CHECKING:
+    from .layer import Layer
+
 #: logged channels, in physical display units
 CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf",
             "elevator_cmd_deg", "thrust_cmd_lbf", "U_ref_fps", "theta_ref_deg", "Udot_fps2", "Qdot_dps2")
-
-
-@dataclass(frozen=True)
-class FailureEvent:
-    """``kind`` acts from ``after_s``: plant kinds go to the plant, ``cm_alpha_estimate`` to
-    the controller's model."""
-
-    kind: str
-    factor: float
-    after_s: float
 
 
 @dataclass(frozen=True)
@@ -87,12 +81,12 @@ class RunResult:
 
 def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: TrimPoint,
              initial: LongitudinalState, reference: ReferenceSchedule, duration_s: float, dt_s: float,
-             failures: Sequence[FailureEvent] = (), model_for_failure: Callable[[float], AffineModel] | None = None,
-             progress: Callable[[int], None] | None = None) -> RunResult:
+             layer: "Layer | None" = None, progress: Callable[[int], None] | None = None) -> RunResult:
     """Fly ``controller`` on ``plant`` from ``initial`` for ``duration_s`` at a fixed step ``dt_s``.
 
-    ``model_for_failure(factor)`` builds the controller's erroneous model for a
-    ``cm_alpha_estimate`` event. ``progress(n)`` is called with the steps done since the last call.
+    ``layer`` holds the run's failures, sensors and atmosphere; the log keeps the true
+    state and adds the layer's channels (sensed signals, wind). ``progress(n)`` is called
+    with the steps done since the last call.
     """
     n = int(round(duration_s / dt_s))
     t = np.arange(n + 1) * dt_s
@@ -100,7 +94,7 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
     names = tuple(controller.telemetry_names)
     tel = np.full((n + 1, len(names)), np.nan)
     plant_tel: dict[str, np.ndarray] = {}
-    pending = sorted(failures, key=lambda f: f.after_s)
+    layer_log: dict[str, np.ndarray] = {}
     status, reason, k_end = "ok", "", n
     deg = math.degrees
 
@@ -109,34 +103,47 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
         log[k] = (s.U, s.W, deg(s.Q), deg(s.theta), deg(c.elevator), c.thrust, deg(cmd.elevator), cmd.thrust,
                   ref.U, deg(ref.theta), obs.Udot, deg(obs.Qdot))
 
+    def keep(columns: dict[str, np.ndarray], k: int, values: dict[str, float]) -> None:
+        for key, v in values.items():
+            column = columns.get(key)
+            if column is None:
+                column = columns[key] = np.full(n + 1, np.nan)
+            column[k] = v
+
     try:
         obs = plant.reset(trim, initial)
-        controller.reset(model, obs)
+        if layer:
+            layer.start(plant, dt_s)
+        seen = layer.sense(0.0, obs) if layer else obs
+        controller.reset(model, seen)
+        if layer:
+            layer.update(0.0, plant, controller)  # failures due at once act from the first step
     except PlantError as exc:
         return RunResult(controller.name, plant.name, t[:1], {c: log[:1, i] for i, c in enumerate(CHANNELS)},
                          {c: tel[:1, i] for i, c in enumerate(names)}, "failed", str(exc), 0.0)
     cmd = Controls(*trim.controls)
     for k in range(n + 1):
         tk = t[k]
-        while pending and pending[0].after_s <= tk + 1e-9:
-            ev = pending.pop(0)
-            if ev.kind == "cm_alpha_estimate":
-                controller.set_model(model_for_failure(ev.factor))
-            else:
-                plant.set_failure(ev.kind, ev.factor)
+        if layer and k > 0:
+            try:
+                layer.update(tk, plant, controller)
+            except PlantError as exc:
+                status, reason, k_end = "failed", f"plant failed at t = {tk:.2f} s: {exc}", k - 1
+                break
+            seen = layer.sense(tk, obs)
+        elif k > 0:
+            seen = obs
         ref = reference(tk)
         try:
-            cmd = controller.update(tk, obs, ref, dt_s)
+            cmd = controller.update(tk, seen, ref, dt_s)
         except (ArithmeticError, ValueError, RuntimeError) as exc:
             status, reason, k_end = "failed", f"controller raised at t = {tk:.2f} s: {type(exc).__name__}: {exc}", k - 1
             break
         record(k, obs, cmd, ref)
         tel[k] = controller.telemetry()
-        for key, v in plant.telemetry().items():
-            column = plant_tel.get(key)
-            if column is None:
-                column = plant_tel[key] = np.full(n + 1, np.nan)
-            column[k] = v
+        keep(plant_tel, k, plant.telemetry())
+        if layer:
+            keep(layer_log, k, layer.record(plant))
         if k == n:
             break
         if not (math.isfinite(cmd.elevator) and math.isfinite(cmd.thrust)):
@@ -158,6 +165,7 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
         progress(n % 500 if status == "ok" else 0)
     m = k_end + 1
     channels = {c: log[:m, i] for i, c in enumerate(CHANNELS)}
+    channels.update({c: v[:m] for c, v in layer_log.items()})
     channels.update({f"plant_{c}": v[:m] for c, v in plant_tel.items()})
     return RunResult(controller.name, plant.name, t[:m], channels, {c: tel[:m, i] for i, c in enumerate(names)},
                      status, reason, float(t[max(k_end, 0)]))

@@ -17,6 +17,7 @@ import jsbsim
 import numpy as np
 import pytest
 
+from aircraft_models.failures import PlantFaults
 from aircraft_models import jsbsim_plant as jp
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.jsbsim_plant import JSBSimPlant
@@ -143,7 +144,7 @@ def test_fdm_clock_tracks_controller(plant, trim):
 def test_thrust_scale_acts_on_the_fdm_thrust(plant, trim):
     plant.reset(trim, trim.state)
     plant.step(trim.controls, 0.01)
-    plant.set_failure("thrust_scale", 0.66)
+    plant.set_faults(PlantFaults(thrust_scale=0.66))
     obs = plant.step(trim.controls, 0.01).observation
     f = plant._fdm
     engine, loss = f["forces/fbx-prop-lbs"], f["forces/fbx-external-lbs"]
@@ -153,7 +154,7 @@ def test_thrust_scale_acts_on_the_fdm_thrust(plant, trim):
     # against an unfailed FDM flown the same way (reset starts healthy): net thrust 0.66 of it
     healthy = fly(plant, trim, trim.controls, 1.0).observation.controls.thrust
     plant.reset(trim, trim.state)
-    plant.set_failure("thrust_scale", 0.66)
+    plant.set_faults(PlantFaults(thrust_scale=0.66))
     for _ in range(100):
         failed = plant.step(trim.controls, 0.01).observation.controls.thrust
     assert failed / healthy == pytest.approx(0.66, rel=1e-2)
@@ -176,9 +177,9 @@ def test_elevator_scale_halves_the_elevator_moment(plant, trim):
     de = (0.0, math.radians(5.0))
     plant.reset(trim, trim.state)
     (m0, _), (m1, cmde1) = _pitching_moments(plant, trim, *de)
-    plant.set_failure("elevator_scale", 0.5)
+    plant.set_faults(PlantFaults(elevator_scale=0.5))
     (n0, _), (n1, cmde1_failed) = _pitching_moments(plant, trim, *de)
-    plant.set_failure("elevator_scale", 1.0)
+    plant.set_faults(PlantFaults(elevator_scale=1.0))
     assert cmde1_failed / cmde1 == pytest.approx(0.5, rel=1e-12)
     assert (n1 - n0) / (m1 - m0) == pytest.approx(0.5, rel=1e-6)
     # the surface itself still goes where commanded
@@ -189,7 +190,7 @@ def _static_cm_alpha(plant, trim, factor):
     """dCm/dalpha about the cg from the FDM's aerodynamic moment, alpha-dot terms off; and the
     definition's Cmalpha function's own slope."""
     plant.reset(trim, trim.state)
-    plant.set_failure("cm_alpha_true", factor)
+    plant.set_faults(PlantFaults(cm_alpha_scale=factor))
     f, V = plant._fdm, trim.airspeed_fps
     f["ident/alphadot-scale"] = 0.0
     total, function = [], []
@@ -213,21 +214,21 @@ def test_cm_alpha_true_scales_the_whole_static_cm_alpha(plant, trim, factor):
     assert failed == pytest.approx(factor * healthy, rel=1e-6, abs=1e-6)
 
 
-def test_unknown_failure_kind_is_refused(plant, trim):
+def test_unmodelled_fault_is_refused(plant, trim):
     plant.reset(trim, trim.state)
-    with pytest.raises(ValueError, match="unknown plant failure kind"):
-        plant.set_failure("cm_alpha_estimate", 0.5)  # a controller-side failure, not the plant's
+    with pytest.raises(PlantError, match="does not model mass_scale"):
+        plant.set_faults(PlantFaults(mass_scale=1.2))
 
 
 def test_reset_starts_healthy(plant, trim):
     plant.reset(trim, trim.state)
-    plant.set_failure("elevator_scale", 0.5)
+    plant.set_faults(PlantFaults(elevator_scale=0.5))
     plant.reset(trim, trim.state)
     assert plant._fdm["failures/elevator-scale"] == 1.0
     fresh = JSBSimPlant()
     try:
         with pytest.raises(PlantError, match="before reset"):
-            fresh.set_failure("thrust_scale", 0.5)
+            fresh.set_faults(PlantFaults(thrust_scale=0.5))
     finally:
         fresh.close()
 
@@ -285,7 +286,7 @@ def _trace(trim, initial):
         rows = []
         for k in range(300):
             if k == 100:
-                p.set_failure("thrust_scale", 0.66)
+                p.set_faults(PlantFaults(thrust_scale=0.66))
             cmd = Controls(trim.controls.elevator + math.radians(0.5 * math.sin(0.05 * k)), trim.controls.thrust + k)
             o = p.step(cmd, 0.01).observation
             rows.append((*o.state, o.Udot, o.Qdot, *o.controls, *p.telemetry().values()))

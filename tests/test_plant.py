@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from aircraft_models.failures import PlantFaults
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.longitudinal import LongitudinalDynamics
 from aircraft_models.plant import Plant
@@ -132,7 +133,7 @@ def test_thrust_and_elevator_failures_act_on_the_airframe(c182, c182_trim):
     def accel(kind, factor):
         plant = AnalyticPlant(c182)
         plant.reset(c182_trim, c182_trim.state)
-        plant.set_failure(kind, factor)
+        plant.set_faults(PlantFaults(**{kind: factor}))
         return plant.step(c182_trim.controls, 0.01).observation
 
     healthy = accel("thrust_scale", 1.0)
