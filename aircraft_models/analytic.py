@@ -21,9 +21,9 @@ from .aircraft import AircraftData
 from .failures import HEALTHY, PlantFaults
 from .longitudinal import LongitudinalDynamics
 from .plant import Envelope, PlantError, StepResult
-from .wind import AtmosphereSpec, BodyWind
 from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint, trim_level_flight
+from .wind import AtmosphereSpec, BodyWind
 
 
 class AnalyticPlant:

@@ -213,7 +213,6 @@ class FailureSchedule:
         self.aircraft = aircraft
         self._faults = HEALTHY
         self._n_model = 0  # model errors applied so far
-        self._timed = any(isinstance(f, ThrustRamp) for f in self.failures)
 
     def update(self, t: float) -> tuple[PlantFaults | None, AircraftData | None]:
         due = [f for f in self.failures if f.after_s <= t + 1e-9]

@@ -19,8 +19,8 @@ from controllers import registry
 from controllers.base import Gains
 
 from .cost import desired_vector, jperf, normalised_cost
-from .scenario import Scenario
 from .layer import Layer
+from .scenario import Scenario
 from .simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 
 

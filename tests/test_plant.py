@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from aircraft_models.failures import PlantFaults
 from aircraft_models.analytic import AnalyticPlant
+from aircraft_models.failures import PlantFaults
 from aircraft_models.longitudinal import LongitudinalDynamics
 from aircraft_models.plant import Plant
 from aircraft_models.states import Controls
