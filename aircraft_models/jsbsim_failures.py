@@ -20,6 +20,14 @@ file, with three extra properties (1 = healthy) the plant sets at run time:
   the plant measures and writes (:meth:`JSBSimPlant.cm_alpha_arm`).
 - ``failures/cm-q-scale``: multiplies the pitching-moment function(s) that read
   the pitch rate ``velocities/q-aero-rad_sec`` (c172p: ``aero/coefficient/Cmq``).
+- ``failures/cl-alpha-scale``: an added lift function
+  ``(scale - 1) * (F(alpha) - F(0))`` for each lift function ``F`` tabulated in
+  ``aero/alpha-rad`` (c172p: ``aero/coefficient/CLwbh``): the lift's variation with
+  alpha scales, its value at zero alpha stays (as CL0 + factor * CL_alpha * alpha).
+- mass and pitch inertia: four added point masses of zero weight
+  (:data:`FAILURE_POINTMASSES`) at the empty cg, which the plant weighs and moves
+  at run time: one at the cg changes the mass; two at the cg -/+ a lever along x and
+  one of minus twice their weight at the cg change Iyy (and Izz) but not the mass or cg.
 
 A switch for model identification, ``ident/alphadot-scale`` (1 in flight),
 multiplies the alpha-dot terms so that static samples can turn them off.
@@ -45,7 +53,12 @@ FAILURE_PROPERTIES: dict[str, str] = {
     "elevator_scale": "failures/elevator-scale",
     "cm_alpha_scale": "failures/cm-alpha-scale",
     "cm_q_scale": "failures/cm-q-scale",
+    "cl_alpha_scale": "failures/cl-alpha-scale",
 }
+ALPHA_ZERO = "failures/alpha-zero"  # 0: the lift table at zero alpha
+CL_ALPHA_FUNCTION = "aero/coefficient/CLalpha-failure"
+#: point masses added to the copy, in this order after the definition's own
+FAILURE_POINTMASSES = ("failure-mass", "failure-iyy-fore", "failure-iyy-aft", "failure-iyy-centre")
 CM_ALPHA_ARM = "failures/cm-alpha-arm-per-rad"  # the cg-arm part of Cm_alpha, written by the plant
 CM_ALPHA_ARM_FUNCTION = "aero/coefficient/Cmalpha-arm-failure"
 THRUST_LOSS_FORCE = "thrust-loss"  # external_reactions/<name>/... in the copy
@@ -122,6 +135,62 @@ def _add_cm_alpha_arm(pitch: ET.Element) -> None:
     ET.SubElement(diff, "value").text = "1.0"
 
 
+def _alpha_table(func: ET.Element) -> ET.Element | None:
+    """The table of a lift function ``product(..., table(aero/alpha-rad, ...))``, if it is one."""
+    ops = [c for c in func if c.tag != "description"]
+    if len(ops) != 1 or ops[0].tag != "product":
+        return None
+    tables = [c for c in ops[0] if c.tag == "table"]
+    if len(tables) != 1:
+        return None
+    if not any((v.text or "").strip() == ALPHA_INPUT for v in tables[0].findall("independentVar")):
+        return None
+    return tables[0]
+
+
+def _add_cl_alpha(lift: ET.Element, funcs: list[ET.Element]) -> None:
+    """(scale - 1) * (F(alpha) - F(0)) for each lift function F tabulated in alpha."""
+    for i, f in enumerate(funcs):
+        new = ET.SubElement(lift, "function", name=CL_ALPHA_FUNCTION + ("" if i == 0 else f"-{i}"))
+        ET.SubElement(new, "description").text = "cl_alpha_true failure: scales the lift's variation with alpha"
+        prod = ET.SubElement(new, "product")
+        (body,) = [c for c in f if c.tag != "description"]
+        table = _alpha_table(f)
+        for c in body:
+            if c is not table:
+                prod.append(copy.deepcopy(c))
+        scale = ET.SubElement(prod, "difference")
+        ET.SubElement(scale, "property").text = FAILURE_PROPERTIES["cl_alpha_scale"]
+        ET.SubElement(scale, "value").text = "1.0"
+        diff = ET.SubElement(prod, "difference")
+        diff.append(copy.deepcopy(table))
+        at_zero = copy.deepcopy(table)
+        for v in at_zero.findall("independentVar"):
+            if (v.text or "").strip() == ALPHA_INPUT:
+                v.text = ALPHA_ZERO
+        diff.append(at_zero)
+
+
+def _add_pointmasses(root: ET.Element, where: str) -> None:
+    mb = root.find("mass_balance")
+    cg = mb.find("location") if mb is not None else None
+    if cg is None:
+        raise PlantError(f"{where}: no <mass_balance> with a cg <location>")
+    for name in FAILURE_POINTMASSES:
+        pm = ET.SubElement(mb, "pointmass", name=name)
+        ET.SubElement(pm, "weight", unit="LBS").text = "0"
+        loc = copy.deepcopy(cg)
+        loc.attrib.pop("name", None)
+        pm.append(loc)
+
+
+def pointmass_index(root_dir: Path, model: str) -> int:
+    """Index of the first of :data:`FAILURE_POINTMASSES` among the copy's point masses."""
+    root = ET.parse(root_dir / model / f"{model}.xml").getroot()
+    names = [pm.get("name") for pm in root.iter("pointmass")]
+    return names.index(FAILURE_POINTMASSES[0])
+
+
 def failure_copy(root_dir: Path, model: str, sandbox: Path) -> Path:
     """Write ``sandbox/aircraft/<model>/<model>.xml`` with the failure properties; return ``sandbox/aircraft``.
 
@@ -143,7 +212,8 @@ def failure_copy(root_dir: Path, model: str, sandbox: Path) -> Path:
     aero = root.find("aerodynamics")
     if aero is None:
         raise PlantError(f"{where}: no <aerodynamics> section")
-    declared = {**{p: "1.0" for p in FAILURE_PROPERTIES.values()}, CM_ALPHA_ARM: "0.0", ALPHADOT_SWITCH: "1.0"}
+    declared = {**{p: "1.0" for p in FAILURE_PROPERTIES.values()}, CM_ALPHA_ARM: "0.0", ALPHADOT_SWITCH: "1.0",
+                ALPHA_ZERO: "0.0"}
     for i, (prop, value) in enumerate(declared.items()):  # declared, so they exist from load
         decl = ET.Element("property", value=value)
         decl.text = prop
@@ -164,8 +234,14 @@ def failure_copy(root_dir: Path, model: str, sandbox: Path) -> Path:
                         (cm_q, FAILURE_PROPERTIES["cm_q_scale"])):
         for f in funcs:
             _scale_function(f, prop)
+    lift = next((a for a in aero.findall("axis") if a.get("name", "").upper() == "LIFT"), None)
+    cl_alpha = [f for f in (lift.findall("function") if lift is not None else []) if _alpha_table(f) is not None]
+    if not cl_alpha:
+        raise PlantError(f"{where}: no lift function tabulated in {ALPHA_INPUT}")
     _add_cm_alpha_arm(pitch)
+    _add_cl_alpha(lift, cl_alpha)
     _add_thrust_loss(root, where)
+    _add_pointmasses(root, where)
     tree.write(path, encoding="unicode", xml_declaration=True)
     return sandbox / "aircraft"
 

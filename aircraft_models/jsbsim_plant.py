@@ -30,8 +30,11 @@ What maps to what:
   thrust on the airframe. The c172p's pitch channel is a static chain (summer and
   aerosurface_scale, no actuator component), so the surface is where the written
   command puts it; a stuck elevator, an extra rate limit and a surface offset act
-  on that command, once per control step. True CL_alpha, mass and Iyy errors are
-  not modelled on JSBSim (refused with :class:`PlantError`).
+  on that command, once per control step. ``cl_alpha_scale`` scales the lift's
+  variation with alpha (an added lift function); mass and Iyy change through
+  point masses of the copy placed at the cg when the fault starts (Iyy: a pair
+  at cg -/+ :data:`IYY_LEVER_IN` along x and minus twice their weight at the cg,
+  so mass and cg stay; Izz changes by as much).
 - **Atmosphere**: JSBSim's own. Steady wind -> ``atmosphere/wind-{north,east,down}-fps``
   (the headwind against the trimmed heading); 1-cosine gusts -> ``atmosphere/cosine-gust/*``
   in the body frame (rise = decay = length / 2, no steady part); Dryden turbulence ->
@@ -59,7 +62,13 @@ os.environ["JSBSIM_DEBUG"] = "0"  # read when an FGFDMExec is built: no banner, 
 import jsbsim  # noqa: E402
 
 from .aircraft import AircraftData  # noqa: E402
-from .jsbsim_failures import ALPHADOT_SWITCH, CM_ALPHA_ARM, FAILURE_PROPERTIES, failure_copy  # noqa: E402
+from .jsbsim_failures import (  # noqa: E402
+    ALPHADOT_SWITCH,
+    CM_ALPHA_ARM,
+    FAILURE_PROPERTIES,
+    failure_copy,
+    pointmass_index,
+)
 from .failures import HEALTHY, PlantFaults  # noqa: E402
 from .plant import Envelope, PlantError, StepResult  # noqa: E402
 from .wind import JSBSIM_SEVERITY, KT_TO_FPS, W20_KT, AtmosphereSpec  # noqa: E402
@@ -113,7 +122,11 @@ PROPERTIES: dict[str, str] = {
     "gust_y": "atmosphere/cosine-gust/Y-velocity-ft_sec", "gust_z": "atmosphere/cosine-gust/Z-velocity-ft_sec",
     "gust_start": "atmosphere/cosine-gust/start",
     "U_aero": "velocities/u-aero-fps", "W_aero": "velocities/w-aero-fps",
+    # mass properties (reads), for the mass and inertia faults
+    "weight": "inertia/weight-lbs", "iyy": "inertia/iyy-slugs_ft2",
+    "cg_x": "inertia/cg-x-in", "cg_y": "inertia/cg-y-in", "cg_z": "inertia/cg-z-in",
 }
+IYY_LEVER_IN = 120.0  # lever of the point-mass pair that changes Iyy, in
 TURB_TYPE_TUSTIN = 4  # FGWinds ttTustin: Dryden spectrum, MIL-F-8785C parameters
 GUST_FRAME_BODY = 1  # FGWinds gfBody
 
@@ -463,6 +476,7 @@ class JSBSimPlant:
         self.chain = ElevatorChain.from_definition(self._aircraft_dir / model / f"{model}.xml", model)
         self.faults = HEALTHY
         self._atmosphere: AtmosphereSpec | None = None
+        self._pointmass = pointmass_index(self._aircraft_dir, model)
         self._fdm: jsbsim.FGFDMExec | None = None
         self._map: ThrustMap | None = None
         self._hold: LateralHold | None = None
@@ -565,6 +579,7 @@ class JSBSimPlant:
         self.faults = HEALTHY  # the fresh copy's values
         self._atmosphere, self._t = None, 0.0
         self._de_prev = trim.controls.elevator  # the last surface command written, rad
+        self._weight0, self._iyy0 = fdm[p["weight"]], fdm[p["iyy"]]  # healthy mass properties
         fdm[p["cm_alpha_arm"]] = self.cm_alpha_arm(V, h)  # adds nothing until cm_alpha_true is set
         fdm.set_sim_time(0.0)
         self._fdm = fdm
@@ -651,19 +666,31 @@ class JSBSimPlant:
     def set_faults(self, faults: PlantFaults) -> None:
         if self._fdm is None:
             raise PlantError("set_faults before reset(): a run starts healthy, failures act during it")
-        unsupported = [n for n in ("cl_alpha_scale", "mass_scale", "iyy_scale") if getattr(faults, n) != 1.0]
-        if unsupported:
-            raise PlantError(f"the JSBSim plant does not model {', '.join(unsupported)} "
-                             "(cl_alpha_true, mass_true, iyy_true)")
         for name, prop in FAILURE_PROPERTIES.items():
             value = float(getattr(faults, name))
             if not math.isfinite(value):
                 raise ValueError(f"failure factor {name} must be finite, got {value!r}")
             self._fdm[prop] = value
+        if (faults.mass_scale, faults.iyy_scale) != (self.faults.mass_scale, self.faults.iyy_scale):
+            self._set_masses(faults.mass_scale, faults.iyy_scale)
         if faults.elevator_stuck and not self.faults.elevator_stuck:
             self._stuck_at = (faults.elevator_stuck_rad if faults.elevator_stuck_rad is not None
                               else self._rde() - self.faults.elevator_offset_rad)
         self.faults = faults
+
+    def _set_masses(self, mass_scale: float, iyy_scale: float) -> None:
+        """Weigh and place the copy's failure point masses (see the module docstring)."""
+        fdm, p = self._fdm, PROPERTIES
+        cg = (fdm[p["cg_x"]], fdm[p["cg_y"]], fdm[p["cg_z"]])
+        w_iyy = (iyy_scale - 1.0) * self._iyy0 * self._weight0 / fdm["inertia/mass-slugs"] / \
+            (2.0 * (IYY_LEVER_IN / 12.0) ** 2)  # lbf each: 2 (w/g) d^2 = (scale - 1) Iyy
+        for i, (weight, dx) in enumerate((((mass_scale - 1.0) * self._weight0, 0.0), (w_iyy, IYY_LEVER_IN),
+                                          (w_iyy, -IYY_LEVER_IN), (-2.0 * w_iyy, 0.0))):
+            n = self._pointmass + i
+            sfx = f"[{n}]" if n else ""
+            fdm[f"inertia/pointmass-weight-lbs{sfx}"] = weight
+            for axis, value in zip("XYZ", (cg[0] + dx, cg[1], cg[2])):
+                fdm[f"inertia/pointmass-location-{axis}-inches{sfx}"] = value
 
     def _faulty_elevator(self, de: float, dt: float) -> float:
         """The surface command under the elevator faults: stuck, extra rate limit, offset (rad)."""

@@ -214,10 +214,33 @@ def test_cm_alpha_true_scales_the_whole_static_cm_alpha(plant, trim, factor):
     assert failed == pytest.approx(factor * healthy, rel=1e-6, abs=1e-6)
 
 
-def test_unmodelled_fault_is_refused(plant, trim):
+@pytest.mark.parametrize("faults", [PlantFaults(mass_scale=1.2), PlantFaults(iyy_scale=0.5),
+                                    PlantFaults(mass_scale=0.9, iyy_scale=1.5)])
+def test_mass_and_inertia_faults_change_the_fdms_mass_properties(plant, trim, faults):
     plant.reset(trim, trim.state)
-    with pytest.raises(PlantError, match="does not model mass_scale"):
-        plant.set_faults(PlantFaults(mass_scale=1.2))
+    fdm = plant._fdm
+    w0, iyy0, ixx0, cg0 = (fdm["inertia/weight-lbs"], fdm["inertia/iyy-slugs_ft2"], fdm["inertia/ixx-slugs_ft2"],
+                           [fdm[f"inertia/cg-{a}-in"] for a in "xyz"])
+    plant.set_faults(faults)
+    plant.step(trim.controls, 0.01)
+    assert fdm["inertia/weight-lbs"] == pytest.approx(faults.mass_scale * w0, rel=1e-6)  # less a step of fuel
+    assert fdm["inertia/iyy-slugs_ft2"] == pytest.approx(faults.iyy_scale * iyy0, rel=1e-6)
+    assert fdm["inertia/ixx-slugs_ft2"] == pytest.approx(ixx0, rel=1e-6)
+    assert [fdm[f"inertia/cg-{a}-in"] for a in "xyz"] == pytest.approx(cg0, abs=1e-6)
+
+
+def test_cl_alpha_fault_scales_the_lifts_alpha_variation(plant, trim):
+    plant.reset(trim, trim.state)
+    fdm = plant._fdm
+    lift0 = fdm["aero/coefficient/CLwbh"]
+    assert fdm["aero/coefficient/CLalpha-failure"] == 0.0
+    plant.set_faults(PlantFaults(cl_alpha_scale=1.5))
+    plant.step(trim.controls, 0.01)
+    alpha, qS = fdm["aero/alpha-rad"], fdm["aero/qbar-psf"] * fdm["metrics/Sw-sqft"]
+    # c172p CLwbh table: 0.25 at alpha 0, 0.73 at 0.09 rad (linear between, kCLge 1 at altitude)
+    expected = 0.5 * qS * (0.73 - 0.25) / 0.09 * alpha
+    assert fdm["aero/coefficient/CLalpha-failure"] == pytest.approx(expected, rel=1e-3)
+    assert abs(lift0) > 0
 
 
 def test_reset_starts_healthy(plant, trim):

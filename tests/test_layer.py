@@ -209,12 +209,9 @@ def test_wind_gust_and_turbulence_reach_the_aerodynamics():
 
 
 # -- JSBSim --------------------------------------------------------------------------------------
-JSBSIM_KINDS = [k for k in FAILURE_KINDS if k not in ("cl_alpha_true", "mass_true", "iyy_true")]
-
-
 @pytest.mark.jsbsim
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", JSBSIM_KINDS)
+@pytest.mark.parametrize("kind", FAILURE_KINDS)
 def test_jsbsim_every_failure_kind_flies(kind):
     run = _run("jsbsim", failures=[_entry(kind)], duration_s=2.0)
     assert run.status == "ok", run.reason
