@@ -237,11 +237,14 @@ def test_jsbsim_layer_acts_as_declared_and_is_seeded():
 
 @pytest.mark.jsbsim
 @pytest.mark.slow
-def test_jsbsim_turbulence_sigma_within_its_model():
-    """JSBSim's Tustin Dryden at 1000 ft, moderate: sigma_u = sigma_w = 0.1 W20 = 5.06 ft/s
-    (FGWinds, MIL-F-8785C); 150 s is about 25 correlation times, so within 40%."""
-    run = _run("jsbsim", commands=[], duration_s=150.0, atmosphere={"turbulence": {"intensity": "moderate"}})
+@pytest.mark.parametrize("intensity", ["light", "moderate", "severe"])
+def test_jsbsim_turbulence_sigma_within_its_model(intensity):
+    """JSBSim's Tustin Dryden (FGWinds) takes sigma and L from MIL-F-8785C at the aircraft's current
+    altitude, which is free on JSBSim (the controllers hold U and theta, not height): the body wind
+    divided by the sigma at each sample's altitude has a standard deviation within 20% of 1 over
+    150 s (about 25 correlation times; measured 0.92-1.08)."""
+    run = _run("jsbsim", commands=[], duration_s=150.0, atmosphere={"turbulence": {"intensity": intensity}})
     assert run.status == "ok", run.reason
-    su, sw, _, _ = dryden_parameters("moderate", 1000.0)
-    assert np.std(run.channels["wind_u_fps"]) == pytest.approx(su, rel=0.4)
-    assert np.std(run.channels["wind_w_fps"]) == pytest.approx(sw, rel=0.4)
+    par = np.array([dryden_parameters(intensity, h) for h in run.channels["plant_altitude_ft"]])
+    assert np.std(run.channels["wind_u_fps"] / par[:, 0]) == pytest.approx(1.0, abs=0.2)
+    assert np.std(run.channels["wind_w_fps"] / par[:, 1]) == pytest.approx(1.0, abs=0.2)
