@@ -54,6 +54,8 @@ class _Failure(BaseModel):
     after_s: Annotated[float, Field(ge=0, description="onset time, s")] = 0.0
     #: True if the failure acts on the controllers' model, not the plant
     on_model: ClassVar[bool] = False
+    #: True if its effect changes with time after onset (``act`` is then called every step)
+    timed: ClassVar[bool] = False
 
     def act(self, elapsed_s: float, faults: PlantFaults) -> PlantFaults:
         """The plant's fault state ``elapsed_s`` after onset, starting from ``faults``."""
@@ -82,6 +84,7 @@ class ThrustRamp(_Scale):
 
     kind: Literal["thrust_ramp"]
     duration_s: Annotated[float, Field(gt=0, description="length of the ramp, s")]
+    timed: ClassVar[bool] = True
 
     def act(self, elapsed_s, faults):
         frac = min(max(elapsed_s / self.duration_s, 0.0), 1.0)
@@ -212,22 +215,29 @@ class FailureSchedule:
         self.failures = sorted(failures, key=lambda f: f.after_s)
         self.aircraft = aircraft
         self._faults = HEALTHY
-        self._n_model = 0  # model errors applied so far
+        self._n_due = 0  # failures due so far
+        self._timed = False  # a due failure changes with time
 
     def update(self, t: float) -> tuple[PlantFaults | None, AircraftData | None]:
-        due = [f for f in self.failures if f.after_s <= t + 1e-9]
+        n = self._n_due
+        while n < len(self.failures) and self.failures[n].after_s <= t + 1e-9:
+            n += 1
+        if n == self._n_due and not self._timed:
+            return None, None  # nothing new: the common case, kept cheap
+        due = self.failures[:n]
+        new_model = None
+        if any(f.on_model for f in due[self._n_due:]):
+            ac = self.aircraft
+            for f in due:
+                if f.on_model:
+                    ac = f.estimate(ac)
+            new_model = ac
+        self._n_due = n
+        self._timed = any(f.timed for f in due)
         faults = HEALTHY
         for f in due:
             if not f.on_model:
                 faults = f.act(t - f.after_s, faults)
         new_faults = faults if faults != self._faults else None
         self._faults = faults
-        model_due = [f for f in due if f.on_model]
-        new_model = None
-        if len(model_due) != self._n_model:
-            self._n_model = len(model_due)
-            ac = self.aircraft
-            for f in model_due:
-                ac = f.estimate(ac)
-            new_model = ac
         return new_faults, new_model
