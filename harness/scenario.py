@@ -145,6 +145,9 @@ class Scenario(_Model):
         for i, g in enumerate(self.atmosphere.gusts):
             if g.time_s > self.duration_s:
                 raise ValueError(f"atmosphere.gusts.{i}.time_s {g.time_s} is after the end of the run")
+        turb = self.atmosphere.turbulence
+        if turb is not None and turb.after_s > self.duration_s:
+            raise ValueError(f"atmosphere.turbulence.after_s {turb.after_s} is after the end of the run")
         for key in ("paper_jperf", "paper_notes"):
             unknown = set(getattr(self, key)) - set(self.controllers)
             if unknown:
