@@ -1,5 +1,6 @@
 """From a scenario to results: build the plant, trim, the controllers' model and the
-controllers; fly each controller in a fresh plant; score each run with Eq. (42)."""
+controllers; fly each controller in a fresh plant; score each run with Eq. (42), measure it
+(harness/metrics.py) and judge it against the scenario's criteria (harness/verdicts.py)."""
 from __future__ import annotations
 
 import math
@@ -19,7 +20,9 @@ from controllers import registry
 from controllers.base import Gains
 
 from .cost import desired_vector, jperf, normalised_cost
+from .metrics import run_metrics
 from .scenario import Scenario
+from .verdicts import CriteriaSet, judge, scenario_criteria
 from .simulate import FailureEvent, ReferenceSchedule, RunResult, StepCommand, simulate
 
 
@@ -98,6 +101,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         return AffineModel(aircraft.with_aero(Cm_alpha=factor * aircraft.aero.Cm_alpha), model.norm)
 
     runs = []
+    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures))
     x0 = initial_state(plant_trim, sc)
     for entry in sc.controllers:
         plant = make_plant(plant_kind, aircraft)
@@ -112,6 +116,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         finally:
             plant.close()
         score(result, desired, model)
+        judge_run(result, sc, criteria, aircraft, plant_trim)
         runs.append(result)
     return ScenarioOutcome(sc, plant_trim, desired, runs)
 
@@ -135,3 +140,12 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
     result.info["j_normalised"] = normalised_cost(result.t, (sig[:, :4] - d[:4]) / xs, (sig[:, 4:] - d[4:]) / us)
     result.info["final_U_error_fps"] = float(c["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
+
+
+def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: AircraftData,
+              trim: TrimPoint) -> None:
+    """Fill the run's metrics (harness/metrics.py), evaluated criteria and verdict (harness/verdicts.py)."""
+    result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
+                                 initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
+                                 g_fps2=aircraft.mass.g_fps2)
+    result.criteria, result.verdict = judge(result.status, result.metrics, criteria)

@@ -96,6 +96,20 @@ class CostReference(_Model):
     theta_deg: float | None = None
 
 
+class CriterionSpec(_Model):
+    """A limit on one metric of harness/metrics.py; neither bound waives the criterion."""
+
+    min: float | None = None
+    max: float | None = None
+    reason: str = Field("", description="why this scenario sets or loosens the limit; shown in reports")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "CriterionSpec":
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"min {self.min} is above max {self.max}")
+        return self
+
+
 class Scenario(_Model):
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: str = ""
@@ -115,6 +129,9 @@ class Scenario(_Model):
     snac_ndi: SNACNDISpec = SNACNDISpec()
     failures: list[FailureSpec] = []
     cost_reference: CostReference = CostReference()
+    criteria: dict[str, CriterionSpec] = Field(
+        default_factory=dict, description="acceptance criteria by metric name, {min, max, reason}: set, tighten, "
+        "loosen or waive the defaults of harness/verdicts.py")
     paper_jperf: dict[str, float] = Field(default_factory=dict,
                                           description="the paper's printed Jperf per controller, for reports")
     paper_notes: dict[str, str] = Field(default_factory=dict,
@@ -127,6 +144,16 @@ class Scenario(_Model):
             load_aircraft(v)
         except AircraftDataError as exc:
             raise ValueError(str(exc)) from None
+        return v
+
+    @field_validator("criteria")
+    @classmethod
+    def _known_metrics(cls, v: dict[str, CriterionSpec]) -> dict[str, CriterionSpec]:
+        from .metrics import known_metric
+
+        unknown = sorted(k for k in v if not known_metric(k))
+        if unknown:
+            raise ValueError(f"unknown metric {unknown[0]!r} (metric names: harness/metrics.py)")
         return v
 
     @field_validator("controllers")

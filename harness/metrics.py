@@ -1,0 +1,424 @@
+"""Per-run handling-quality metrics in physical units, from a run's logged channels.
+
+Numbers only: the limits they are judged against live in :mod:`harness.verdicts`. Every
+metric name ends in its unit (``_s``, ``_deg``, ``_fps``, ``_dps``, ``_pct``, ``_g``,
+``_fraction``, ``_count``...). A metric that cannot be measured on a run (no commanded step,
+a run too short for a settled final window, no such telemetry) is absent, not zero.
+
+Step responses
+    Every commanded step (and a regulation from a non-zero initial offset, read as a step at
+    t = 0 from the initial value to the reference) is measured from its time to the next
+    command on either channel or the end of the run: rise time 10-90 %, settling time into a
+    band of 5 % of the step or :data:`SETTLING_FLOOR` (whichever is wider), overshoot in % of
+    the step. A channel's unsuffixed metric (``settling_time_theta_s``) is the worst of its
+    steps; with several steps each also has ``..._step<k>_...``. A step whose response has not
+    settled when the run ends has settling time NaN (it fails a settling criterion); one cut
+    short by the next command is left out of the worst-of.
+
+Final window and oscillation
+    Over the final window (:func:`final_window`: the last ``window_s`` seconds, starting no
+    earlier than ``settle_s`` after the last command or failure) the peak to peak and RMS
+    (about the mean) of theta, U, Q the elevator command and the normal load factor, the steady-state tracking errors,
+    and :func:`detect_oscillation`: the sustained periodic component of each signal, which
+    sensor noise and turbulence do not mimic.
+
+Actuators, loads, controller internals and costs: see :func:`run_metrics`.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+
+#: settling band floor per channel, channel units: about the resolution a pilot or an
+#: autopilot holds airspeed (0.5 ft/s, 0.3 kt) and attitude (0.05 deg) to (engineering judgement)
+SETTLING_FLOOR = {"U": 0.5, "theta": 0.05}
+SETTLING_BAND = 0.05  # fraction of the step
+CHANNEL = {"U": ("U_fps", "U_ref_fps", "fps"), "theta": ("theta_deg", "theta_ref_deg", "deg")}
+#: signals whose oscillation is measured: (metric stem, logged channel, unit)
+OSCILLATION_SIGNALS = (("theta", "theta_deg", "deg"), ("U", "U_fps", "fps"), ("Q", "Q_dps", "dps"),
+                       ("elevator_cmd", "elevator_cmd_deg", "deg"), ("nz", "normal load factor", "g"))
+WINDOW_S = 10.0      # final window length
+SETTLE_S = 10.0      # time allowed after the last command or failure before the window may start
+MIN_WINDOW_S = 5.0   # shortest final window judged (two cycles of a 2.5 s oscillation)
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """Step-response figures of one commanded step; NaN where the response never got there."""
+
+    rise_time_s: float
+    settling_time_s: float
+    overshoot_pct: float
+    steady_state_error: float  # |mean error| over the last quarter of the segment, channel units
+    interrupted: bool          # the next command came before the run's end
+
+
+def _crossing(t: np.ndarray, r: np.ndarray, level: float, start: int = 0) -> tuple[float, int]:
+    """First time from index ``start`` that ``r`` reaches ``level`` (linear interpolation)."""
+    idx = np.nonzero(r[start:] >= level)[0]
+    if len(idx) == 0:
+        return math.nan, -1
+    i = start + int(idx[0])
+    if i == 0 or r[i - 1] >= level:
+        return float(t[i]), i
+    f = (level - r[i - 1]) / (r[i] - r[i - 1])
+    return float(t[i - 1] + f * (t[i] - t[i - 1])), i
+
+
+def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y_final: float, band: float,
+                  t_stop: float | None = None) -> StepResponse:
+    """Rise time (10-90 %), settling time into ``|y - y_final| <= band``, overshoot (% of the step)
+    and steady-state error of the response ``y(t)`` to a step from ``y0`` to ``y_final`` at
+    ``t_step``, over ``t_step <= t < t_stop`` (default: to the end of ``t``)."""
+    interrupted = t_stop is not None and t_stop < t[-1]
+    sel = (t >= t_step - 1e-9) & ((t < t_stop - 1e-9) if interrupted else True)
+    ts, ys = t[sel], y[sel]
+    size = y_final - y0
+    if len(ts) < 2 or size == 0.0:
+        return StepResponse(math.nan, math.nan, math.nan, math.nan, interrupted)
+    r = (ys - y0) / size
+    t10, i10 = _crossing(ts, r, 0.1)
+    t90, _ = _crossing(ts, r, 0.9, max(i10, 0)) if i10 >= 0 else (math.nan, -1)
+    outside = np.nonzero(np.abs(ys - y_final) > band)[0]
+    if len(outside) == 0:
+        settling = 0.0
+    elif outside[-1] == len(ys) - 1:
+        settling = math.nan  # still outside the band when the segment ends
+    else:
+        k = int(outside[-1])  # last sample outside; interpolate the re-entry
+        e0, e1 = abs(ys[k] - y_final), abs(ys[k + 1] - y_final)
+        f = (e0 - band) / (e0 - e1) if e0 != e1 else 1.0
+        settling = float(ts[k] + f * (ts[k + 1] - ts[k]) - t_step)
+    tail = ts >= ts[-1] - 0.25 * (ts[-1] - ts[0])
+    return StepResponse(t90 - t10, settling, 100.0 * max(0.0, float(r.max()) - 1.0),
+                        abs(float(np.mean(ys[tail] - y_final))), interrupted)
+
+
+@dataclass(frozen=True)
+class Oscillation:
+    """What :func:`detect_oscillation` found in one signal over a window."""
+
+    pp: float            # peak to peak of the signal itself (noise included)
+    rms: float           # RMS about its mean
+    periodic_pp: float   # peak to peak of the fitted periodic component (fundamental + harmonics)
+    period_s: float      # of that component
+    crossings: int       # mean crossings with hysteresis of a quarter of periodic_pp
+    persistence: float   # periodic amplitude in the window's second half over its first half
+    explained: float     # fraction of the detrended signal's variance the periodic component explains
+    sustained: bool      # a limit cycle: repeated crossings, not decaying, periodic rather than noise
+
+    @property
+    def limit_cycle_pp(self) -> float:
+        """Peak to peak of the sustained periodic component; 0 when there is none."""
+        return self.periodic_pp if self.sustained else 0.0
+
+
+#: detector thresholds: at least two full cycles in the window; a component decaying faster than
+#: to 70 % over half the window (a damping ratio above about 0.06 at a 5 s period) is a transient,
+#: not a limit cycle; below half the detrended variance it is not what the signal does (noise,
+#: turbulence response spread over many frequencies)
+MIN_CYCLES, MIN_PERSISTENCE, MIN_EXPLAINED, HARMONICS = 2, 0.7, 0.5, 5
+
+
+def _design(tau: np.ndarray, f: float, harmonics: int) -> np.ndarray:
+    cols = [np.ones_like(tau), tau, tau * tau]
+    for k in range(1, harmonics + 1):
+        w = 2.0 * math.pi * k * f * tau
+        cols += [np.cos(w), np.sin(w)]
+    return np.column_stack(cols)
+
+
+def _periodic_fit(tau: np.ndarray, y: np.ndarray, f: float, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares quadratic trend plus ``harmonics`` harmonics of ``f``: (periodic part, trend)."""
+    A = _design(tau, f, harmonics)
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    return A[:, 3:] @ coef[3:], A[:, :3] @ coef[:3]
+
+
+def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
+                       harmonics: int = HARMONICS) -> Oscillation:
+    """The sustained periodic component of ``y(t)`` (uniformly sampled).
+
+    A quadratic trend (a slow settling or a phugoid arc) is removed; the dominant frequency
+    with at least :data:`MIN_CYCLES` cycles in the window is found from the periodogram and
+    refined; the signal is fitted by least squares with the trend and that frequency's first
+    ``harmonics`` harmonics (a rate-limited limit cycle is a triangle or square wave, not a sine).
+    It is *sustained* when the fitted component crosses its mean repeatedly (with hysteresis of a
+    quarter of its peak to peak, so noise alone does not count), keeps its amplitude across the
+    window (:data:`MIN_PERSISTENCE`) and explains most of the detrended signal
+    (:data:`MIN_EXPLAINED`). White noise of standard deviation sigma over N samples gives a
+    fitted component of only about sigma * sqrt(8 * harmonics / N) peak to peak.
+    """
+    y = np.asarray(y, dtype=float)
+    t = np.asarray(t, dtype=float)
+    n = len(y)
+    pp = float(np.ptp(y)) if n else math.nan
+    rms = float(np.std(y)) if n else math.nan
+    none = Oscillation(pp, rms, 0.0, math.nan, 0, 0.0, 0.0, False)
+    if n < 16 or not np.all(np.isfinite(y)):
+        return none
+    T = float(t[-1] - t[0])
+    dt = T / (n - 1)
+    tau = (t - t[0]) / T - 0.5  # well-conditioned trend columns
+    trend = np.polynomial.polynomial.polyval(tau, np.polynomial.polynomial.polyfit(tau, y, 2))
+    r = y - trend
+    var = float(np.var(r))
+    if var <= 1e-18 * max(1.0, float(np.mean(y * y))):
+        return none
+    nfft = 8 * (1 << int(math.ceil(math.log2(n))))
+    spec = np.abs(np.fft.rfft(r * np.hanning(n), nfft))
+    freqs = np.fft.rfftfreq(nfft, dt)
+    band = (freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt))
+    if not band.any():
+        return none
+    f0 = float(freqs[band][np.argmax(spec[band])])
+    df = 1.0 / (n * dt)
+    best = (-1.0, f0)
+    for f in np.linspace(max(f0 - df, MIN_CYCLES / T), f0 + df, 21):
+        a = _design(tau * T, f, 1)
+        c, *_ = np.linalg.lstsq(a, y, rcond=None)
+        amp = math.hypot(c[3], c[4])
+        if amp > best[0]:
+            best = (amp, float(f))
+    f = best[1]
+    p, trend = _periodic_fit(tau * T, y, f, harmonics)
+    periodic_pp = float(np.ptp(p))
+    resid = y - trend - p
+    explained = float(np.var(p) / (np.var(p) + np.var(resid)))
+    half = n // 2
+    pp_halves = [float(np.ptp(_periodic_fit(tau[s] * T, y[s], f, harmonics)[0])) for s in
+                 (slice(0, half), slice(half, n))]
+    persistence = pp_halves[1] / pp_halves[0] if pp_halves[0] > 0 else 0.0
+    crossings = _crossings(y - trend, 0.25 * periodic_pp)
+    sustained = (crossings >= 2 * MIN_CYCLES and persistence >= MIN_PERSISTENCE and explained >= MIN_EXPLAINED
+                 and periodic_pp > 0.0)
+    return Oscillation(pp, rms, periodic_pp, 1.0 / f, crossings, persistence, explained, sustained)
+
+
+def _crossings(x: np.ndarray, hysteresis: float) -> int:
+    """Crossings of zero by ``x`` that go from below -h/2 to above +h/2 or back."""
+    h = 0.5 * hysteresis
+    state, count = 0, 0
+    for v in x:
+        s = 1 if v > h else -1 if v < -h else 0
+        if s and s != state:
+            if state:
+                count += 1
+            state = s
+    return count
+
+
+def final_window(t_end: float, t_start: float, events_s: Iterable[float], window_s: float = WINDOW_S,
+                 settle_s: float = SETTLE_S, min_window_s: float = MIN_WINDOW_S) -> tuple[float, float] | None:
+    """The final window ``(start, end)``: the last ``window_s`` seconds, but starting no earlier
+    than ``settle_s`` after the last command or failure; None when that leaves less than
+    ``min_window_s`` (a run too short to show whether it settled)."""
+    last = max([t_start, *events_s])
+    start = max(t_end - window_s, last + settle_s, t_start)
+    return (start, t_end) if t_end - start >= min_window_s - 1e-9 else None
+
+
+def rate_limited(command: np.ndarray, start: float, rate_per_step: float) -> np.ndarray:
+    """Boolean per sample: the rate limiter ahead of the servo (Eq. 40's input) is active, i.e. the
+    command moved further than ``rate_per_step`` from the limiter's previous output."""
+    out = np.zeros(len(command), dtype=bool)
+    prev = start
+    for k, c in enumerate(command):
+        d = c - prev
+        if d > rate_per_step:
+            prev += rate_per_step
+            out[k] = True
+        elif d < -rate_per_step:
+            prev -= rate_per_step
+            out[k] = True
+        else:
+            prev = c
+    return out
+
+
+def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.ndarray, theta_deg: np.ndarray,
+                       g: float) -> np.ndarray:
+    """Normal load factor n = -a_z / g, in g, from the body-axis W equation (Eq. 1):
+    the specific force along body z is a_z = Wdot - Q U - g cos(theta), so
+    n = (Q U + g cos(theta) - Wdot) / g (1 in level flight). Wdot is the central difference of the
+    logged W (the plant's Wdot is not logged)."""
+    if len(t) < 3:
+        return np.full(len(t), math.nan)
+    Wdot = np.gradient(W, t)
+    return (np.radians(Q_dps) * U + g * np.cos(np.radians(theta_deg)) - Wdot) / g
+
+
+def _step_list(result, commands: Sequence, initial_offset) -> list[tuple[str, float, float, float]]:
+    """(channel, time, from, to) in channel units: the regulation from a non-zero initial offset,
+    then every commanded step, in time order."""
+    c = result.channels
+    steps = []
+    if initial_offset is not None:
+        for ch, off in (("U", initial_offset.U_fps), ("theta", initial_offset.theta_deg)):
+            if abs(off) > SETTLING_FLOOR[ch]:
+                ref0 = float(c[CHANNEL[ch][1]][0])
+                steps.append((ch, 0.0, ref0 + off, ref0))
+    ref = {ch: None for ch in CHANNEL}
+    for cmd in sorted(commands, key=lambda s: s.time_s):
+        _, ref_name, _ = CHANNEL[cmd.channel]
+        r = c[ref_name]
+        before = ref[cmd.channel]
+        if before is None:
+            before = float(r[0]) if cmd.time_s > 0 else float(r[0]) - cmd.size
+        after = before + cmd.size
+        ref[cmd.channel] = after
+        steps.append((cmd.channel, float(cmd.time_s), before, after))
+    return steps
+
+
+def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[str, float]:
+    """Rise, settling, overshoot and steady-state error per channel and step (module docstring)."""
+    t, c = result.t, result.channels
+    steps = _step_list(result, commands, initial_offset)
+    times = sorted({s[1] for s in steps})
+    out: dict[str, float] = {}
+    for ch in CHANNEL:
+        mine = [s for s in steps if s[0] == ch]
+        y_name, _, unit = CHANNEL[ch]
+        responses = []
+        for k, (_, ts, y0, yf) in enumerate(mine, 1):
+            later = [x for x in times if x > ts + 1e-9]
+            band = max(SETTLING_BAND * abs(yf - y0), SETTLING_FLOOR[ch])
+            resp = step_response(t, c[y_name], ts, y0, yf, band, later[0] if later else None)
+            responses.append(resp)
+            if len(mine) > 1:
+                out.update({f"rise_time_{ch}_step{k}_s": resp.rise_time_s,
+                            f"settling_time_{ch}_step{k}_s": resp.settling_time_s,
+                            f"overshoot_{ch}_step{k}_pct": resp.overshoot_pct,
+                            f"steady_state_error_{ch}_step{k}_{unit}": resp.steady_state_error})
+        if not responses:
+            continue
+
+        def worst(values: list[float], cut: list[bool]) -> float:
+            kept = [v for v, i in zip(values, cut) if not (i and math.isnan(v))]
+            if not kept:
+                return math.nan
+            return math.nan if any(math.isnan(v) for v in kept) else max(kept)
+
+        cut = [r.interrupted for r in responses]
+        out[f"rise_time_{ch}_s"] = worst([r.rise_time_s for r in responses], cut)
+        out[f"settling_time_{ch}_s"] = worst([r.settling_time_s for r in responses], cut)
+        out[f"overshoot_{ch}_pct"] = worst([r.overshoot_pct for r in responses], cut)
+    return out
+
+
+def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), initial_offset=None,
+                actuators=None, trim=None, g_fps2: float = 32.174, window_s: float = WINDOW_S,
+                settle_s: float = SETTLE_S) -> dict[str, float]:
+    """Every metric of one run (a :class:`~harness.simulate.RunResult`), physical units.
+
+    ``commands`` and ``failures`` are the scenario's (``time_s``/``after_s``, sizes in ft/s and
+    deg); ``actuators`` the aircraft's :class:`~aircraft_models.aircraft.ActuatorData` (limits);
+    ``trim`` the plant's trim (alpha_trim). Costs are copied from ``result.info`` (Eq. 42, Eq. 13,
+    computed by :func:`harness.run.score`).
+    """
+    t, c, tel = result.t, result.channels, result.telemetry
+    m: dict[str, float] = {}
+    for key, name in (("jperf", "jperf"), ("j_normalised", "j_eq13_normalised")):
+        if key in result.info:
+            m[name] = float(result.info[key])
+    if len(t) < 3:
+        return m
+    m.update(step_metrics(result, commands, initial_offset))
+
+    nz = normal_load_factor(t, c["U_fps"], c["W_fps"], c["Q_dps"], c["theta_deg"], g_fps2)
+    signals = {**c, "normal load factor": nz}
+    window = final_window(float(t[-1]), float(t[0]), [x.time_s for x in commands] + [f.after_s for f in failures],
+                          window_s, settle_s)
+    if window is not None and result.status == "ok":
+        sel = t >= window[0] - 1e-9
+        m["final_window_start_s"] = window[0]
+        for stem, name, unit in OSCILLATION_SIGNALS:
+            osc = detect_oscillation(t[sel], signals[name][sel])
+            m[f"oscillation_{stem}_pp_{unit}"] = osc.pp
+            m[f"oscillation_{stem}_rms_{unit}"] = osc.rms
+            m[f"oscillation_{stem}_periodic_pp_{unit}"] = osc.periodic_pp
+            m[f"limit_cycle_{stem}_pp_{unit}"] = osc.limit_cycle_pp
+            m[f"limit_cycle_{stem}_period_s"] = osc.period_s if osc.sustained else math.nan
+        for ch, (y_name, ref_name, unit) in CHANNEL.items():
+            m[f"steady_state_error_{ch}_{unit}"] = abs(float(np.mean(c[y_name][sel] - c[ref_name][sel])))
+
+    de, de_cmd = c["elevator_deg"], c["elevator_cmd_deg"]
+    rate = np.abs(np.gradient(de, t))
+    m["peak_elevator_rate_dps"] = float(np.nanmax(rate))
+    if actuators is not None:
+        dt = float(np.median(np.diff(t)))
+        limited = rate_limited(de_cmd[:-1], float(de[0]), actuators.elevator_rate_limit_dps * dt * (1 + 1e-9))
+        m["elevator_rate_limited_fraction"] = float(limited.mean()) if len(limited) else 0.0
+        tol = 0.01  # deg: the plant clamps the surface exactly at its stop
+        m["elevator_position_limited_fraction"] = float(np.mean((de >= actuators.elevator_max_deg - tol)
+                                                                | (de <= actuators.elevator_min_deg + tol)))
+        m["elevator_cmd_beyond_travel_fraction"] = float(np.mean((de_cmd > actuators.elevator_max_deg)
+                                                                 | (de_cmd < actuators.elevator_min_deg)))
+        T = c["thrust_cmd_lbf"]
+        m["thrust_at_ceiling_fraction"] = float(np.mean(T >= actuators.thrust_max_lbf))
+        m["thrust_at_zero_fraction"] = float(np.mean(T <= actuators.thrust_min_lbf))
+
+    m["peak_abs_Q_dps"] = float(np.nanmax(np.abs(c["Q_dps"])))
+    alpha = np.degrees(np.arctan2(c["W_fps"], c["U_fps"]))
+    alpha_trim = math.degrees(trim.alpha) if trim is not None else float(alpha[0])
+    m["peak_alpha_excursion_deg"] = float(np.nanmax(np.abs(alpha - alpha_trim)))
+    m["min_airspeed_fps"] = float(np.nanmin(np.hypot(c["U_fps"], c["W_fps"])))
+    m["max_load_factor_g"] = float(np.nanmax(nz))
+    m["min_load_factor_g"] = float(np.nanmin(nz))
+    m.update(internals_metrics(tel))
+    return m
+
+
+def internals_metrics(tel: dict[str, np.ndarray]) -> dict[str, float]:
+    """SNAC-NDI's gain ranges and rejections; the bias corrector's weight ranges and whether they
+    stayed bounded (finite, and no larger in the last quarter of the run than before it, 5 % slack
+    for a weight still converging)."""
+    m: dict[str, float] = {}
+    if "gain_rejections" in tel:
+        for k in ("ku", "kq", "ktheta"):
+            v = tel[k]
+            m[f"gain_{k}_min_nd"], m[f"gain_{k}_max_nd"] = float(np.nanmin(v)), float(np.nanmax(v))
+        m["gain_rejections_count"] = float(tel["gain_rejections"][-1])
+    bounded = []
+    for name, unit in (("abc_w_velocity", "fps2"), ("abc_w_pitch", "dps2")):
+        if name not in tel:
+            continue
+        w = tel[name]
+        m[f"{name}_min_{unit}"], m[f"{name}_max_{unit}"] = float(np.nanmin(w)), float(np.nanmax(w))
+        n = len(w)
+        early, late = np.abs(w[: 3 * n // 4]), np.abs(w[3 * n // 4:])
+        peak_early = float(early.max()) if len(early) else 0.0
+        bounded.append(bool(np.all(np.isfinite(w))) and (len(late) == 0 or float(late.max()) <= 1.05 * peak_early
+                                                         + 1e-9))
+    if bounded:
+        m["abc_weights_bounded_bool"] = float(all(bounded))
+    return m
+
+
+_STEP_NAME = re.compile(r"^(rise_time|settling_time|overshoot|steady_state_error)_(U|theta)(_step\d+)?_(s|pct|fps|deg)$")
+
+
+def known_metric(name: str) -> bool:
+    """Whether ``name`` is a metric :func:`run_metrics` can produce (for validating criteria)."""
+    if _STEP_NAME.match(name):
+        return True
+    return name in STATIC_NAMES
+
+
+STATIC_NAMES = frozenset(
+    ["jperf", "j_eq13_normalised", "final_window_start_s", "peak_elevator_rate_dps",
+     "elevator_rate_limited_fraction", "elevator_position_limited_fraction", "elevator_cmd_beyond_travel_fraction",
+     "thrust_at_ceiling_fraction", "thrust_at_zero_fraction", "peak_abs_Q_dps", "peak_alpha_excursion_deg",
+     "min_airspeed_fps", "max_load_factor_g", "min_load_factor_g", "gain_rejections_count",
+     "abc_weights_bounded_bool"]
+    + [f"gain_{k}_{e}_nd" for k in ("ku", "kq", "ktheta") for e in ("min", "max")]
+    + [f"abc_w_{w}_{e}_{u}" for w, u in (("velocity", "fps2"), ("pitch", "dps2")) for e in ("min", "max")]
+    + [f"{kind}_{stem}_{q}_{unit}" for stem, _, unit in OSCILLATION_SIGNALS
+       for kind, q in (("oscillation", "pp"), ("oscillation", "rms"), ("oscillation", "periodic_pp"),
+                       ("limit_cycle", "pp"))]
+    + [f"limit_cycle_{stem}_period_s" for stem, _, _ in OSCILLATION_SIGNALS])

@@ -1,0 +1,195 @@
+"""Acceptance criteria and the verdict of a run.
+
+A :class:`Criterion` is a limit on one metric of :mod:`harness.metrics` (``min`` and/or
+``max``), evaluated to ``{value, limit, passed, margin, source, reason}``; the margin is
+in the metric's units and positive when the limit is met (how far from failing a run was,
+so that campaigns and regressions can sort by it). :data:`DEFAULT_CRITERIA` apply to every
+scenario; a scenario's ``criteria:`` sets, tightens, loosens or waives any of them, and the
+evaluated entry then says so (``source: scenario``, ``default_limit``, ``loosened``).
+
+The verdict is ``"pass"`` when the run ended ``ok`` and every evaluated criterion passed,
+``"fail"`` otherwise. A criterion whose metric the run does not have (no commanded step, a
+run too short for a settled final window) is not evaluated; a metric that is NaN (a
+response that never settled, a run that diverged) fails.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping
+
+#: name of the pseudo-criterion on the run's status, evaluated first
+STATUS = "status"
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """``min <= metrics[metric] <= max`` (either bound may be None); ``reason`` says why this limit."""
+
+    metric: str
+    min: float | None = None
+    max: float | None = None
+    reason: str = ""
+
+    def limit(self) -> dict[str, float]:
+        return {k: v for k, v in (("min", self.min), ("max", self.max)) if v is not None}
+
+    def evaluate(self, value: float) -> dict:
+        """``{value, limit, passed, margin}`` for one metric value."""
+        v = float(value)
+        if not math.isfinite(v):
+            return {"value": None, "limit": self.limit(), "passed": False, "margin": None}
+        margins = ([v - self.min] if self.min is not None else []) + ([self.max - v] if self.max is not None else [])
+        margin = min(margins) if margins else math.inf
+        return {"value": v, "limit": self.limit(), "passed": margin >= 0.0,
+                "margin": margin if math.isfinite(margin) else None}
+
+    def looser_than(self, other: "Criterion") -> bool:
+        """Whether this limit accepts a value ``other`` rejects (a bound moved out or removed)."""
+        lo = other.min is not None and (self.min is None or self.min < other.min)
+        hi = other.max is not None and (self.max is None or self.max > other.max)
+        return lo or hi
+
+    def describe(self) -> str:
+        parts = ([f">= {self.min:g}"] if self.min is not None else []) + (
+            [f"<= {self.max:g}"] if self.max is not None else [])
+        return " and ".join(parts) or "waived"
+
+
+_LC = ("a sustained oscillation (limit cycle) in the final window; MIL-F-8785C 3.1.11 asks that residual "
+       "oscillations in calm air not interfere with the pilot's task")
+#: Defaults, in the order a failing run reports them (the first failing one is shown in tables).
+DEFAULT_CRITERIA: tuple[Criterion, ...] = (
+    Criterion("limit_cycle_theta_pp_deg", max=0.1, reason=f"{_LC}; 0.1 deg peak to peak of pitch attitude is "
+              "engineering judgement (NDI's Fig. 7 limit cycle is 0.17 deg)"),
+    Criterion("limit_cycle_elevator_cmd_pp_deg", max=0.5, reason=f"{_LC}; 0.5 deg of elevator command peak to "
+              "peak is engineering judgement (a surface hunting behind its rate limiter)"),
+    Criterion("limit_cycle_Q_pp_dps", max=0.5, reason=f"{_LC}; 0.5 deg/s peak to peak is engineering judgement "
+              "(a 0.1 deg pitch oscillation at a 1.3 s period)"),
+    Criterion("limit_cycle_U_pp_fps", max=0.5, reason=f"{_LC}; 0.5 ft/s (0.3 kt) peak to peak is engineering "
+              "judgement"),
+    Criterion("limit_cycle_nz_pp_g", max=0.04, reason="MIL-F-8785C 3.1.11: sustained residual oscillations of "
+              "normal acceleration above 0.02 g (here peak to peak 0.04 g, at the centre of gravity) are excessive"),
+    Criterion("steady_state_error_theta_deg", max=0.1, reason="engineering judgement: a noise-free model-based "
+              "tracker should hold its pitch command within 0.1 deg over the final window"),
+    Criterion("steady_state_error_U_fps", max=1.0, reason="engineering judgement: airspeed held within 1 ft/s "
+              "(0.6 kt) of the command over the final window"),
+    Criterion("settling_time_theta_s", max=30.0, reason="engineering judgement: the paper's own gains (ktheta 2) "
+              "settle its pitch steps in 10-25 s; 30 s fails a response that settles only by drifting or never"),
+    Criterion("settling_time_U_s", max=30.0, reason="engineering judgement: the paper's own gains (ku 0.2, a 5 s "
+              "time constant) settle its speed steps and regulations in 15-25 s"),
+    Criterion("overshoot_theta_pct", max=30.0, reason="MIL-F-8785C 3.2.2.1.2: short-period damping ratio at least "
+              "0.35 for Level 1 (Categories A, C); a second-order step with zeta 0.35 overshoots 31%"),
+    Criterion("overshoot_U_pct", max=30.0, reason="engineering judgement: the same bound as pitch"),
+    Criterion("max_load_factor_g", max=3.8, reason="14 CFR 23.337: positive limit load factor of a normal-category "
+              "aeroplane"),
+    Criterion("min_load_factor_g", min=-1.52, reason="14 CFR 23.337: negative limit load factor, 0.4 of the "
+              "positive one"),
+    Criterion("peak_alpha_excursion_deg", max=10.0, reason="engineering judgement: stay well clear of the stall "
+              "(about 15 deg angle of attack for a light aeroplane's wing)"),
+    Criterion("elevator_position_limited_fraction", max=0.1, reason="engineering judgement: a surface on its stop "
+              "more than a tenth of the run has no control margin left"),
+    Criterion("abc_weights_bounded_bool", min=1.0, reason="sigma-modification (Eq. 38) exists to keep the bias "
+              "weights bounded: no larger in the last quarter of the run than before it"),
+)
+
+#: After a failure MIL-F-8785C 3.1.10 accepts Level 2 flying qualities: short-period damping 0.25
+#: (Categories A, C), a 44% overshoot. Applied by default to a scenario that has failures.
+FAILURE_STATE_DEFAULTS: tuple[Criterion, ...] = (
+    Criterion("overshoot_theta_pct", max=44.0, reason="MIL-F-8785C 3.1.10, 3.2.2.1.2: after a failure Level 2 "
+              "applies, short-period damping at least 0.25; a second-order step with zeta 0.25 overshoots 44%"),
+)
+
+
+def default_criteria(has_failures: bool = False) -> dict[str, Criterion]:
+    """The defaults for a scenario, by metric name, in reporting order."""
+    out = {c.metric: c for c in DEFAULT_CRITERIA}
+    if has_failures:
+        out.update({c.metric: c for c in FAILURE_STATE_DEFAULTS})
+    return out
+
+
+@dataclass(frozen=True)
+class CriteriaSet:
+    """The criteria in force for a scenario: by metric name in reporting order, which of them the
+    scenario set, and the defaults those replaced."""
+
+    criteria: dict[str, Criterion]
+    from_scenario: frozenset[str] = frozenset()
+    replaced: Mapping[str, Criterion] = field(default_factory=dict)
+
+
+def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failures: bool = False) -> CriteriaSet:
+    """The defaults with a scenario's ``criteria:`` applied. ``overrides`` maps a metric name to an
+    object with ``min``, ``max`` and ``reason``; one with neither bound waives that criterion."""
+    defaults = default_criteria(has_failures)
+    criteria, replaced = dict(defaults), {}
+    for name, spec in (overrides or {}).items():
+        c = Criterion(name, getattr(spec, "min", None), getattr(spec, "max", None), getattr(spec, "reason", ""))
+        if name in defaults:
+            replaced[name] = defaults[name]
+        criteria[name] = c
+    return CriteriaSet(criteria, frozenset(overrides or ()), replaced)
+
+
+def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet) -> tuple[dict[str, dict], str]:
+    """Evaluate the criteria of ``cs`` on one run: (name -> entry, verdict). The first entry is the
+    run's status (``ok`` required). A default whose metric the run lacks is left out; one the
+    scenario set appears with ``passed: None`` (not measured)."""
+    out: dict[str, dict] = {STATUS: {"value": status, "limit": "ok", "passed": status == "ok", "margin": None,
+                                     "source": "default", "reason": "a run that diverged or failed fails"}}
+    for name, c in cs.criteria.items():
+        mine = name in cs.from_scenario
+        if c.min is None and c.max is None:
+            entry = {"value": _finite(metrics.get(name)), "limit": {}, "passed": None, "margin": None,
+                     "note": "waived by the scenario"}
+        elif name not in metrics:
+            if not mine:
+                continue
+            entry = {"value": None, "limit": c.limit(), "passed": None, "margin": None,
+                     "note": "not measured on this run"}
+        else:
+            entry = c.evaluate(metrics[name])
+        entry["source"] = "scenario" if mine else "default"
+        entry["reason"] = c.reason
+        if name in cs.replaced:
+            entry["default_limit"] = cs.replaced[name].limit()
+            entry["loosened"] = c.looser_than(cs.replaced[name])
+        out[name] = entry
+    verdict = "pass" if all(e["passed"] is not False for e in out.values()) else "fail"
+    return out, verdict
+
+
+def _finite(v) -> float | None:
+    return float(v) if v is not None and math.isfinite(float(v)) else None
+
+
+def failing(criteria: Mapping[str, dict]) -> list[str]:
+    """Names of the criteria that failed, in reporting order."""
+    return [k for k, e in criteria.items() if e.get("passed") is False]
+
+
+def describe_failure(name: str, entry: Mapping) -> str:
+    """One short phrase: ``limit_cycle_theta_pp_deg 0.173 > 0.1``."""
+    if name == STATUS:
+        return f"status {entry['value']}"
+    v, lim = entry.get("value"), entry.get("limit") or {}
+    if v is None:
+        return f"{name} undefined (never settled or reached)"
+    if "max" in lim and v > lim["max"]:
+        return f"{name} {v:.3g} > {lim['max']:g}"
+    if "min" in lim and v < lim["min"]:
+        return f"{name} {v:.3g} < {lim['min']:g}"
+    return name
+
+
+def loosened(criteria: Mapping[str, dict]) -> list[str]:
+    """Phrases for every criterion the scenario loosened or waived (for reports)."""
+    out = []
+    for name, e in criteria.items():
+        if e.get("loosened") or e.get("note") == "waived by the scenario":
+            lim = e.get("limit") or {}
+            new = " and ".join(f"{k} {v:g}" for k, v in lim.items()) or "waived"
+            old = " and ".join(f"{k} {v:g}" for k, v in (e.get("default_limit") or {}).items())
+            out.append(f"{name}: {new} (default {old or 'none'})" + (f": {e['reason']}" if e.get("reason") else ""))
+    return out
