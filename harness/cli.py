@@ -1,8 +1,9 @@
 """The ``harness`` command line: ``run``, ``trim`` and the commands other modules add.
 
 User mistakes (a bad scenario, an unknown aircraft, an impossible trim) end with
-one line naming the cause and exit code 2; a run that diverges or fails still
-writes its results and exits 1.
+one line naming the cause and exit code 2. ``harness run`` exits 0 only when every run
+ended ok and passed its criteria (harness/verdicts.py); a run that diverged, failed or
+failed a criterion still writes its results and exits 1.
 """
 from __future__ import annotations
 
@@ -37,20 +38,30 @@ def progress_bar(total: int, desc: str):
 
 
 def print_table(outcome) -> None:
+    """One row per run: status, verdict, costs, final errors and, for a failing run, its first failing
+    criterion; then the reason of every run that did not end ok, and every criterion the scenario loosened."""
     from .results import fmt as _fmt
+    from .verdicts import describe_failure, failing, loosened
 
-    rows = [("controller", "status", "Jperf", "paper", "J(Eq.13)", "U err ft/s", "theta err deg")]
+    rows = [("controller", "status", "verdict", "Jperf", "paper", "J(Eq.13)", "U err ft/s", "theta err deg",
+             "first failing criterion")]
     for r in outcome.runs:
         i = r.info
-        rows.append((r.controller, r.status, _fmt(i.get("jperf")), _fmt(outcome.scenario.paper(r.controller, r.plant)[0]),
-                     _fmt(i.get("j_normalised")), _fmt(i.get("final_U_error_fps")),
-                     _fmt(i.get("final_theta_error_deg"))))
+        bad = failing(r.criteria)
+        rows.append((r.controller, r.status, r.verdict or "-", _fmt(i.get("jperf")),
+                     _fmt(outcome.scenario.paper(r.controller, r.plant)[0]), _fmt(i.get("j_normalised")),
+                     _fmt(i.get("final_U_error_fps")), _fmt(i.get("final_theta_error_deg")),
+                     describe_failure(bad[0], r.criteria[bad[0]]) + (f" (+{len(bad) - 1} more)" if len(bad) > 1
+                                                                     else "") if bad else ""))
     widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
     for row in rows:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
     for r in outcome.runs:
         if r.status != "ok":
             print(f"{r.controller}: {r.status}: {r.reason}")
+    notes = loosened(outcome.runs[0].criteria) if outcome.runs else []
+    for note in notes:
+        print(f"criterion set by the scenario: {note}")
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -67,7 +78,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"{sc.name}: {plant} plant, {sc.duration_s:g} s at dt {sc.dt_s:g} s")
     print_table(outcome)
     print(f"results: {out}/")
-    return 0 if all(r.status == "ok" for r in outcome.runs) else EXIT_RUN_FAILED
+    return 0 if all(r.status == "ok" and r.verdict == "pass" for r in outcome.runs) else EXIT_RUN_FAILED
 
 
 def cmd_trim(args: argparse.Namespace) -> int:

@@ -8,7 +8,7 @@ a run too short for a settled final window, no such telemetry) is absent, not ze
 Step responses
     Every commanded step (and a regulation from a non-zero initial offset, read as a step at
     t = 0 from the initial value to the reference) is measured from its time to the next
-    command on either channel or the end of the run: rise time 10-90 %, settling time into a
+    command on the same channel or the end of the run: rise time 10-90 %, settling time into a
     band of 5 % of the step or :data:`SETTLING_FLOOR` (whichever is wider), overshoot in % of
     the step. A channel's unsuffixed metric (``settling_time_theta_s``) is the worst of its
     steps; with several steps each also has ``..._step<k>_...``. A step whose response has not
@@ -117,11 +117,12 @@ class Oscillation:
         return self.periodic_pp if self.sustained else 0.0
 
 
-#: detector thresholds: at least two full cycles in the window; a component decaying faster than
+#: detector settings: at least two full cycles in the window; a component decaying faster than
 #: to 70 % over half the window (a damping ratio above about 0.06 at a 5 s period) is a transient,
 #: not a limit cycle; below half the detrended variance it is not what the signal does (noise,
-#: turbulence response spread over many frequencies)
-MIN_CYCLES, MIN_PERSISTENCE, MIN_EXPLAINED, HARMONICS = 2, 0.7, 0.5, 5
+#: turbulence response spread over many frequencies); seven harmonics rebuild a triangle wave's peak
+#: to 95 % and a square wave's to within its Gibbs overshoot
+MIN_CYCLES, MIN_PERSISTENCE, MIN_EXPLAINED, HARMONICS = 2, 0.7, 0.5, 7
 
 
 def _design(tau: np.ndarray, f: float, harmonics: int) -> np.ndarray:
@@ -275,18 +276,28 @@ def _step_list(result, commands: Sequence, initial_offset) -> list[tuple[str, fl
     return steps
 
 
+def _worst(values: list[float], interrupted: list[bool]) -> float | None:
+    """The largest value; NaN if a step that ran to the end of the run never got there; None when every
+    step was cut short by the next command before getting there."""
+    kept = [v for v, cut in zip(values, interrupted) if not (cut and math.isnan(v))]
+    if not kept:
+        return None
+    return math.nan if any(math.isnan(v) for v in kept) else max(kept)
+
+
 def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[str, float]:
-    """Rise, settling, overshoot and steady-state error per channel and step (module docstring)."""
+    """Rise, settling, overshoot and steady-state error per channel and step (module docstring). A step's
+    response is measured until the next command on the same channel (a command on the other channel is
+    a disturbance it must ride out) or the end of the run."""
     t, c = result.t, result.channels
     steps = _step_list(result, commands, initial_offset)
-    times = sorted({s[1] for s in steps})
     out: dict[str, float] = {}
     for ch in CHANNEL:
         mine = [s for s in steps if s[0] == ch]
         y_name, _, unit = CHANNEL[ch]
         responses = []
         for k, (_, ts, y0, yf) in enumerate(mine, 1):
-            later = [x for x in times if x > ts + 1e-9]
+            later = [s[1] for s in mine if s[1] > ts + 1e-9]
             band = max(SETTLING_BAND * abs(yf - y0), SETTLING_FLOOR[ch])
             resp = step_response(t, c[y_name], ts, y0, yf, band, later[0] if later else None)
             responses.append(resp)
@@ -295,19 +306,13 @@ def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[s
                             f"settling_time_{ch}_step{k}_s": resp.settling_time_s,
                             f"overshoot_{ch}_step{k}_pct": resp.overshoot_pct,
                             f"steady_state_error_{ch}_step{k}_{unit}": resp.steady_state_error})
-        if not responses:
-            continue
-
-        def worst(values: list[float], cut: list[bool]) -> float:
-            kept = [v for v, i in zip(values, cut) if not (i and math.isnan(v))]
-            if not kept:
-                return math.nan
-            return math.nan if any(math.isnan(v) for v in kept) else max(kept)
-
         cut = [r.interrupted for r in responses]
-        out[f"rise_time_{ch}_s"] = worst([r.rise_time_s for r in responses], cut)
-        out[f"settling_time_{ch}_s"] = worst([r.settling_time_s for r in responses], cut)
-        out[f"overshoot_{ch}_pct"] = worst([r.overshoot_pct for r in responses], cut)
+        for name, values in ((f"rise_time_{ch}_s", [r.rise_time_s for r in responses]),
+                             (f"settling_time_{ch}_s", [r.settling_time_s for r in responses]),
+                             (f"overshoot_{ch}_pct", [r.overshoot_pct for r in responses])):
+            w = _worst(values, cut)
+            if w is not None:
+                out[name] = w
     return out
 
 
@@ -400,7 +405,8 @@ def internals_metrics(tel: dict[str, np.ndarray]) -> dict[str, float]:
     return m
 
 
-_STEP_NAME = re.compile(r"^(rise_time|settling_time|overshoot|steady_state_error)_(U|theta)(_step\d+)?_(s|pct|fps|deg)$")
+_STEP_NAME = re.compile(r"^((rise_time|settling_time)_(U|theta)(_step\d+)?_s|overshoot_(U|theta)(_step\d+)?_pct"
+                        r"|steady_state_error_(U(_step\d+)?_fps|theta(_step\d+)?_deg))$")
 
 
 def known_metric(name: str) -> bool:

@@ -1,57 +1,191 @@
-"""PNG plots of a scenario's runs: states, controls, and controller telemetry (gains,
-adaptive weights), with the controllers overlaid."""
+"""PNG plots of a scenario's runs, controllers overlaid.
+
+``response.png`` is the paper's layout: U, theta, elevator and thrust (the four histories
+the paper plots together) with W and Q below them. Commands are dashed black, each
+controller's elevator and thrust commands dotted in its colour; command steps are grey
+dotted verticals and failure onsets red dashed ones. Axes are scaled to the responses:
+a command that leaves the axis (a +-75 deg elevator command behind a rate limiter) is
+drawn clipped, and the panel says how far it went. ``telemetry.png`` holds the
+controllers' gains and adaptive weights. Each controller has the same colour in every
+figure of every scenario; the legend gives each run's verdict.
+"""
 from __future__ import annotations
 
+import math
+import zlib
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from .run import ScenarioOutcome
 
-from .run import ScenarioOutcome  # noqa: E402
+DPI = 150
+#: figures plot_outcome writes (PNG stems), for the reports that embed them
+FIGURES = ("response", "telemetry")
+#: fixed colours, so a controller looks the same in every figure; others get one from their name
+COLOURS = {"ndi": "#1f77b4", "ndi+abc": "#17becf", "snac": "#2ca02c", "lqr": "#7f7f7f",
+           "snac_ndi": "#d62728", "snac_ndi+abc": "#ff7f0e", "snac_ndi_sensed": "#9467bd",
+           "snac_ndi_sensed+abc": "#e377c2"}
+_SPARE = ("#8c564b", "#bcbd22", "#393b79", "#637939", "#843c39", "#7b4173")
+MAX_POINTS = 1500  # per trace; longer traces keep each bucket's min and max, so peaks survive
 
-# (channel, axis label, command channel drawn dotted per controller, reference drawn once)
-STATE_PANELS = (("U_fps", "U [ft/s]", None, "U_ref_fps"), ("W_fps", "W [ft/s]", None, None),
-                ("Q_dps", "Q [deg/s]", None, None), ("theta_deg", "theta [deg]", None, "theta_ref_deg"))
-CONTROL_PANELS = (("elevator_deg", "elevator [deg]", "elevator_cmd_deg", None),
-                  ("thrust_lbf", "thrust [lbf]", "thrust_cmd_lbf", None))
+# (channel, axis label, the controller's command drawn dotted, the reference drawn dashed)
+RESPONSE_PANELS = (("U_fps", "U [ft/s]", None, "U_ref_fps"), ("theta_deg", "theta [deg]", None, "theta_ref_deg"),
+                   ("elevator_deg", "elevator [deg]", "elevator_cmd_deg", None),
+                   ("thrust_lbf", "thrust [lbf]", "thrust_cmd_lbf", None),
+                   ("W_fps", "W [ft/s]", None, None), ("Q_dps", "Q [deg/s]", None, None))
 
 
-def _panels(outcome: ScenarioOutcome, panels, title: str, path: Path) -> None:
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.2 * len(panels)), sharex=True, squeeze=False)
-    # one colour per controller in every panel, whichever panels it appears in
-    colour = {r.controller: f"C{i % 10}" for i, r in enumerate(outcome.runs)}
-    for ax, (key, label, cmd, ref) in zip(axes[:, 0], panels):
-        for r in outcome.runs:
-            series = r.channels.get(key, r.telemetry.get(key))
-            if series is None:
+def colour(controller: str) -> str:
+    """The controller's colour; ``"ndi (jsbsim)"`` is coloured as ``ndi``."""
+    base = controller.split(" (", 1)[0]
+    return COLOURS.get(base) or _SPARE[zlib.crc32(base.encode()) % len(_SPARE)]
+
+
+def _style(controller: str) -> str:
+    return "--" if controller.endswith("(jsbsim)") else "-"
+
+
+def _decimate(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = len(t)
+    if n <= MAX_POINTS:
+        return t, y
+    k = int(math.ceil(n / (MAX_POINTS // 2)))
+    m = n // k * k
+    tb, yb = t[:m].reshape(-1, k), y[:m].reshape(-1, k)
+    lo, hi = np.nanargmin(np.where(np.isnan(yb), np.inf, yb), 1), np.nanargmax(np.where(np.isnan(yb), -np.inf, yb), 1)
+    first, second = np.minimum(lo, hi), np.maximum(lo, hi)
+    rows = np.arange(len(tb))
+    tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
+    yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
+    return np.concatenate([tt, t[m:]]), np.concatenate([yy, y[m:]])
+
+
+def _limits(series: list[np.ndarray], floor: float) -> tuple[float, float] | None:
+    vals = [s[np.isfinite(s)] for s in series if s is not None and len(s)]
+    vals = [v for v in vals if len(v)]
+    if not vals:
+        return None
+    lo, hi = min(float(v.min()) for v in vals), max(float(v.max()) for v in vals)
+    pad = max(0.08 * (hi - lo), 0.5 * floor)
+    return lo - pad, hi + pad
+
+
+def _events(ax, outcome: ScenarioOutcome, label: bool) -> None:
+    sc = outcome.scenario
+    for c in sc.commands:
+        ax.axvline(c.time_s, color="0.45", ls=":", lw=0.9, zorder=0)
+        if label:
+            unit = "ft/s" if c.channel == "U" else "deg"
+            ax.annotate(f"{c.channel} {c.size:+g} {unit}", (c.time_s, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(2, 2), textcoords="offset points", fontsize=7, color="0.3")
+    for f in sc.failures:
+        ax.axvline(f.after_s, color="#c00000", ls="--", lw=0.9, zorder=0)
+        if label:
+            ax.annotate(f"{f.kind} x{f.factor:g}", (f.after_s, 1.0), xycoords=("data", "axes fraction"),
+                        xytext=(2, 2), textcoords="offset points", fontsize=7, color="#c00000")
+
+
+def _legend(fig, outcome: ScenarioOutcome, extra: list) -> None:
+    import matplotlib.pyplot as plt
+
+    handles = [plt.Line2D([], [], color=colour(r.controller), ls=_style(r.controller), lw=1.4,
+                          label=f"{r.controller} ({r.verdict})" if r.verdict else r.controller) for r in outcome.runs]
+    fig.legend(handles=handles + extra, loc="lower center", bbox_to_anchor=(0.5, 0.0),
+               ncol=min(4, len(handles) + len(extra)), fontsize=8, frameon=False)
+
+
+def plot_response(outcome: ScenarioOutcome, path: Path) -> Path:
+    """The paper's layout (module docstring)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [r for r in outcome.runs if len(r.t)]
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8.2), sharex=True)
+    # fixed margins: a layout engine would cost more than the rest of the figure
+    fig.subplots_adjust(left=0.07, right=0.985, top=0.94, bottom=0.13, hspace=0.12, wspace=0.17)
+    floors = {"U_fps": 0.5, "theta_deg": 0.05, "elevator_deg": 0.1, "thrust_lbf": 5.0, "W_fps": 0.2, "Q_dps": 0.05}
+    for ax, (key, label, cmd, ref) in zip(axes.ravel(), RESPONSE_PANELS):
+        shown = [r.channels[key] for r in runs if key in r.channels]
+        if ref:
+            shown += [r.channels[ref] for r in runs if ref in r.channels][:1]
+        lim = _limits(shown, floors[key])
+        beyond = []
+        for r in runs:
+            if key not in r.channels:
                 continue
-            ax.plot(r.t, series, lw=1.2, color=colour[r.controller])
-            if cmd:
-                ax.plot(r.t, r.channels[cmd], lw=0.6, ls=":", color=colour[r.controller])
-        r0 = next((r for r in outcome.runs if ref in r.channels), None) if ref else None
+            ax.plot(*_decimate(r.t, r.channels[key]), lw=1.2, color=colour(r.controller), ls=_style(r.controller))
+            if cmd and cmd in r.channels:
+                ax.plot(*_decimate(r.t, r.channels[cmd]), lw=0.7, ls=":", color=colour(r.controller))
+                c = r.channels[cmd][np.isfinite(r.channels[cmd])]
+                if lim and len(c) and (c.min() < lim[0] or c.max() > lim[1]):
+                    beyond.append(f"{r.controller}: {c.min():.3g} to {c.max():.3g}")
+        r0 = next((r for r in runs if ref in r.channels), None) if ref else None
         if r0 is not None:
-            ax.plot(r0.t, r0.channels[ref], "k--", lw=0.8)
+            ax.plot(*_decimate(r0.t, r0.channels[ref]), "k--", lw=0.8)
+        if lim:
+            ax.set_ylim(*lim)
+        if beyond:
+            ax.text(0.99, 0.03, "command off scale, clipped: " + "; ".join(beyond), transform=ax.transAxes,
+                    ha="right", va="bottom", fontsize=6.5, color="0.25",
+                    bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+        _events(ax, outcome, label=key in ("U_fps", "theta_deg"))
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    handles = [plt.Line2D([], [], color=c, lw=1.2, label=name) for name, c in colour.items()]
-    if any(ref for *_, ref in panels):
-        handles.append(plt.Line2D([], [], color="k", ls="--", lw=0.8, label="command"))
-    axes[0, 0].legend(handles=handles, fontsize=8, loc="best")
-    axes[-1, 0].set_xlabel("time [s]")
-    fig.suptitle(f"{outcome.scenario.name}: {title}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    extra = [plt.Line2D([], [], color="k", ls="--", lw=0.8, label="reference"),
+             plt.Line2D([], [], color="0.3", ls=":", lw=0.8, label="actuator command (dotted)")]
+    if outcome.scenario.failures:
+        extra.append(plt.Line2D([], [], color="#c00000", ls="--", lw=0.9, label="failure onset"))
+    _legend(fig, outcome, extra)
+    sc = outcome.scenario
+    fig.suptitle(f"{sc.name} ({runs[0].plant if runs else sc.plant} plant)", fontsize=11, y=0.99)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
+    return path
+
+
+def plot_telemetry(outcome: ScenarioOutcome, path: Path) -> Path | None:
+    """Controller internals (gains, rejections, reference model, bias weights), one panel each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = sorted({n for r in outcome.runs for n in r.telemetry})
+    if not names:
+        return None
+    ncol = 2 if len(names) > 3 else 1
+    nrow = math.ceil(len(names) / ncol)
+    height = 1.7 * nrow + 1.3
+    fig, axes = plt.subplots(nrow, ncol, figsize=(11 if ncol == 2 else 8, height), sharex=True, squeeze=False)
+    fig.subplots_adjust(left=0.09, right=0.985, top=1 - 0.45 / height, bottom=1.05 / height, hspace=0.15,
+                        wspace=0.22)
+    for ax, name in zip(axes.ravel(), names):
+        for r in outcome.runs:
+            if name in r.telemetry and len(r.t):
+                ax.plot(*_decimate(r.t, r.telemetry[name]), lw=1.1, color=colour(r.controller),
+                        ls=_style(r.controller))
+        _events(ax, outcome, label=False)
+        ax.set_ylabel(name, fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(names):]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    _legend(fig, outcome, [])
+    fig.suptitle(f"{outcome.scenario.name}: gains and adaptive weights", fontsize=11, y=1 - 0.1 / height)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
 
 
 def plot_outcome(outcome: ScenarioOutcome, out_dir: Path) -> list[Path]:
-    paths = [out_dir / "states.png", out_dir / "controls.png"]
-    _panels(outcome, STATE_PANELS, "states", paths[0])
-    _panels(outcome, CONTROL_PANELS, "controls (dotted: command)", paths[1])
-    names = sorted({n for r in outcome.runs for n in r.telemetry})
-    if names:
-        paths.append(out_dir / "telemetry.png")
-        _panels(outcome, tuple((n, n, None, None) for n in names), "gains and adaptive weights", paths[-1])
-    return paths
+    """Write :data:`FIGURES` into ``out_dir``; the paths written."""
+    out_dir = Path(out_dir)
+    paths = [plot_response(outcome, out_dir / "response.png")]
+    tel = plot_telemetry(outcome, out_dir / "telemetry.png")
+    return paths + ([tel] if tel else [])

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from .plots import FIGURES
 from .results import atomic_dir, versions, write_results
 from .results import fmt as _fmt
 from .run import ScenarioOutcome, run_scenario
@@ -30,6 +31,8 @@ class Row:
     jperf: float
     paper: float | None
     note: str
+    verdict: str = ""
+    failing: tuple[str, ...] = ()  # "criterion value > limit" phrases, in reporting order
 
     @property
     def ratio(self) -> float | None:
@@ -37,16 +40,25 @@ class Row:
 
 
 def rows_of(outcome: ScenarioOutcome) -> list[Row]:
+    from .verdicts import describe_failure, failing
+
     sc = outcome.scenario
     out = []
     for r in outcome.runs:
-        row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), *sc.paper(r.controller, r.plant))
+        row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), *sc.paper(r.controller, r.plant),
+                  r.verdict, tuple(describe_failure(k, r.criteria[k]) for k in failing(r.criteria)))
         if r.status != "ok":
             row.note = f"{r.status}: {r.reason}. " + row.note
         elif row.ratio is not None and abs(row.ratio - 1) > GAP and not row.note:
             row.note = "differs by more than 10%; no explanation recorded"
         out.append(row)
     return out
+
+
+def _loosened(outcome: ScenarioOutcome) -> list[str]:
+    from .verdicts import loosened
+
+    return loosened(outcome.runs[0].criteria) if outcome.runs else []
 
 
 def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> str:
@@ -59,17 +71,21 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
         "physical units. The paper's costs are for its analytic aircraft, not for JSBSim's c172p, so none are shown.",
         "Interpretation choices behind these numbers: [interpretation.md](../interpretation.md).",
         "",
-        "| case | controller | status | Jperf here | Jperf paper | ratio | note |",
-        "|---|---|---|---|---|---|---|",
+        "The verdict judges each run against the acceptance criteria of `harness/verdicts.py` (README, Verdicts);",
+        "a failing run lists every criterion it failed.",
+        "",
+        "| case | controller | status | verdict | failing criteria | Jperf here | Jperf paper | ratio | note |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r.case} | {r.controller} | {r.status} | {_fmt(r.jperf)} | {_fmt(r.paper)} | "
-                     f"{_fmt(r.ratio, '.3f')} | {r.note} |")
+        lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {'; '.join(r.failing)} | "
+                     f"{_fmt(r.jperf)} | {_fmt(r.paper)} | {_fmt(r.ratio, '.3f')} | {r.note} |")
     lines += ["", "## Cases", ""]
     for o in outcomes:
         sc = o.scenario
         lines += [f"### {sc.name}", "", sc.description, ""]
-        for png in ("states", "controls", "telemetry"):
+        lines += [f"Criterion set by the scenario: {n}" + "  " for n in _loosened(o)]
+        for png in FIGURES:
             lines.append(f"![{sc.name} {png}](cases/{sc.name}/{png}.png)")
         lines.append("")
     v = versions()
@@ -81,24 +97,28 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. Cases more than 10% apart carry a note.</p>",
-            "<table><tr><th>case</th><th>controller</th><th>status</th><th>Jperf here</th><th>Jperf paper</th>"
-            "<th>ratio</th><th>note</th></tr>"]
+            "<p>The verdict judges each run against the acceptance criteria of harness/verdicts.py; a failing run "
+            "lists every criterion it failed.</p>",
+            "<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th><th>failing criteria</th>"
+            "<th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>note</th></tr>"]
     for r in md_rows:
         flag = ' class="gap"' if r.ratio is not None and abs(r.ratio - 1) > GAP else ""
         body.append(f"<tr{flag}><td>{esc(r.case)}</td><td>{esc(r.controller)}</td><td>{esc(r.status)}</td>"
+                    f"<td class=\"{esc(r.verdict)}\">{esc(r.verdict)}</td><td>{esc('; '.join(r.failing))}</td>"
                     f"<td>{_fmt(r.jperf)}</td><td>{_fmt(r.paper)}</td><td>{_fmt(r.ratio, '.3f')}</td>"
                     f"<td>{esc(r.note)}</td></tr>")
     body.append("</table>")
     for o in outcomes:
         body.append(f"<h2>{esc(o.scenario.name)}</h2><p>{esc(o.scenario.description)}</p>")
-        for png in ("states", "controls", "telemetry"):
+        body += [f"<p>Criterion set by the scenario: {esc(n)}</p>" for n in _loosened(o)]
+        for png in FIGURES:
             p = root / "cases" / o.scenario.name / f"{png}.png"
             if p.exists():
                 data = base64.b64encode(p.read_bytes()).decode()
                 body.append(f'<img alt="{esc(o.scenario.name)} {png}" src="data:image/png;base64,{data}">')
     style = ("body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
              "td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%}tr.gap td{background:#fff3e0}"
-             "img{max-width:100%}")
+             "td.fail{color:#b00000;font-weight:bold}img{max-width:100%}")
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>Reproduction report</title>"
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 
@@ -130,8 +150,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         rows = reproduce(scenarios, Path(args.out), args.plant, progress=bar.update, traces=args.traces)
     w = max(len(r.case) for r in rows)
     for r in rows:
-        print(f"{r.case:<{w}}  {r.controller:<14} {r.status:<8} {_fmt(r.jperf):>10} {_fmt(r.paper):>10} "
-              f"{_fmt(r.ratio, '.3f'):>7}  {r.note}")
+        print(f"{r.case:<{w}}  {r.controller:<20} {r.status:<8} {r.verdict:<4} {_fmt(r.jperf):>10} "
+              f"{_fmt(r.paper):>10} {_fmt(r.ratio, '.3f'):>7}  {r.failing[0] if r.failing else ''}")
     print(f"report: {args.out}/report.md, {args.out}/report.html")
     return 0 if all(r.status == "ok" for r in rows) else 1
 

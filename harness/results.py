@@ -53,6 +53,8 @@ def _clean(v):
 
 
 def summary(outcome: ScenarioOutcome) -> dict:
+    from .verdicts import failing
+
     sc = outcome.scenario
     scenario_json = sc.model_dump(mode="json")
     return {
@@ -66,6 +68,10 @@ def summary(outcome: ScenarioOutcome) -> dict:
                 "status": r.status, "reason": r.reason, "t_end_s": r.t_end,
                 **{k: _clean(v) for k, v in r.info.items()},
                 "paper_jperf": sc.paper(r.controller, r.plant)[0],
+                "verdict": r.verdict,
+                "failing_criteria": failing(r.criteria),
+                "metrics": {k: _clean(v) for k, v in r.metrics.items()},
+                "criteria": {k: {f: _clean(x) for f, x in e.items()} for k, e in r.criteria.items()},
             } for r in outcome.runs
         },
         "versions": versions(),

@@ -39,6 +39,7 @@ BAD = {
     "unknown failure kind": (_bad(failures=[{"kind": "wing_off", "factor": 1, "after_s": 1}]), "failures.0.kind"),
     "failure after the end": (_bad(failures=[{"kind": "thrust_scale", "factor": 0.5, "after_s": 9}]), "after_s"),
     "nested unknown key": (_bad(trim={"airspeed_fps": 168.9, "altitude_ft": 1000, "mach": 0.2}), "trim.mach"),
+    "unknown criterion metric": (_bad(criteria={"settle_time_s": {"max": 5}}), "criteria: unknown metric 'settle_time_s'"),
     "not YAML": ("name: [unclosed\n  - x: : :", "not valid YAML"),
     "not a mapping": ("- just\n- a list\n", "expected a mapping"),
 }
@@ -75,24 +76,48 @@ def test_console_script_prints_no_traceback(tmp_path):
 
 
 def test_run_writes_summary_timeseries_and_plots(tmp_path, capsys):
-    path = _write(tmp_path, {**GOOD, "controllers": ["ndi", "ndi+abc"], "commands": [
+    """A settled pitch step: both runs ok and passing, so exit 0; summary.json carries each run's verdict,
+    metrics and evaluated criteria."""
+    path = _write(tmp_path, {**GOOD, "duration_s": 20.0, "controllers": ["ndi", "ndi+abc"], "commands": [
         {"channel": "theta", "time_s": 1.0, "size": -1.0}]})
     out = tmp_path / "res"
     assert main(["run", str(path), "--out", str(out)]) == 0
     table = capsys.readouterr().out
-    assert "ndi+abc" in table and "Jperf" in table
+    assert "ndi+abc" in table and "Jperf" in table and "verdict" in table
     summary = json.loads((out / "summary.json").read_text())
     for name in ("ndi", "ndi+abc"):
-        assert summary["controllers"][name]["status"] == "ok"
-        assert summary["controllers"][name]["jperf"] > 0
+        s = summary["controllers"][name]
+        assert s["status"] == "ok" and s["verdict"] == "pass" and s["failing_criteria"] == []
+        assert s["jperf"] > 0 and s["metrics"]["jperf"] == s["jperf"]
+        assert 0 < s["metrics"]["settling_time_theta_s"] < 19.0
+        assert s["criteria"]["limit_cycle_theta_pp_deg"] == {
+            "value": s["metrics"]["limit_cycle_theta_pp_deg"], "limit": {"max": 0.1}, "passed": True,
+            "margin": pytest.approx(0.1 - s["metrics"]["limit_cycle_theta_pp_deg"]), "source": "default",
+            "reason": s["criteria"]["limit_cycle_theta_pp_deg"]["reason"]}
     assert summary["versions"]["numpy"] and summary["scenario_definition"]["name"] == "mini"
     ts = pd.read_csv(out / "timeseries.csv")
     assert {"t_s", "U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf", "U_ref_fps",
             "theta_ref_deg", "ku", "kq", "ktheta", "abc_w_pitch"} <= set(ts.columns)
-    assert set(ts.controller) == {"ndi", "ndi+abc"} and len(ts) == 2 * 301
+    assert set(ts.controller) == {"ndi", "ndi+abc"} and len(ts) == 2 * 2001
     assert ts[ts.t_s > 1.0].theta_ref_deg.iloc[0] == pytest.approx(ts.theta_ref_deg.iloc[0] - 1.0)
-    for png in ("states.png", "controls.png", "telemetry.png"):
+    for png in ("response.png", "telemetry.png"):
         assert (out / png).stat().st_size > 10_000
+
+
+def test_failing_verdict_exits_1_and_names_the_criterion(tmp_path, capsys):
+    """Fig. 7's marginal gains: NDI flies to the end (status ok) in a limit cycle; the run fails its verdict on
+    the pitch oscillation criterion, the table names it, and harness run exits 1."""
+    path = _write(tmp_path, {**GOOD, "duration_s": 25.0, "gains": {"ku": 0.13, "kq": 5.0, "ktheta": 8.0},
+                             "initial_offset": {}, "commands": [{"channel": "theta", "time_s": 1.0, "size": -1.49}]})
+    out = tmp_path / "res"
+    assert main(["run", str(path), "--out", str(out), "--no-plots"]) == 1
+    table = capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())["controllers"]["ndi"]
+    assert s["status"] == "ok" and s["verdict"] == "fail"
+    assert s["failing_criteria"][0] == "limit_cycle_theta_pp_deg"
+    assert s["criteria"]["limit_cycle_theta_pp_deg"]["margin"] < 0
+    row = next(line for line in table.splitlines() if line.startswith("ndi "))
+    assert " fail " in row and "limit_cycle_theta_pp_deg" in row
 
 
 def test_diverging_run_is_marked_and_kept(tmp_path, capsys):

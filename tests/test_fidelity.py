@@ -26,7 +26,7 @@ def test_held_trim_agrees_and_a_step_parts_the_plants(tmp_path, capsys):
     assert held["status_analytic"] == held["status_jsbsim"] == "ok"
     assert abs(held["worst"]["U_fps"]["jsbsim_minus_analytic"]) < 0.05
     assert abs(held["worst"]["theta_deg"]["jsbsim_minus_analytic"]) < 0.01
-    assert (out / "fidelity.md").exists() and (out / "states.png").exists()
+    assert (out / "fidelity.md").exists() and (out / "response.png").exists()
     step, _ = _run(tmp_path, commands=[{"channel": "U", "time_s": 1.0, "size": 10.0}])
     assert abs(step["worst"]["thrust_lbf"]["jsbsim_minus_analytic"]) > 5.0
     assert 1.0 < step["worst"]["thrust_lbf"]["t_s"] <= 6.0

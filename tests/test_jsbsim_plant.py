@@ -411,14 +411,17 @@ def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
 
     scenario = Path(__file__).parents[1] / "scenarios" / "engine_fail.yaml"
     out = tmp_path / "res"
-    assert main(["run", str(scenario), "--plant", "jsbsim", "--out", str(out)]) == 0
+    code = main(["run", str(scenario), "--plant", "jsbsim", "--out", str(out)])
     summary = json.loads((out / "summary.json").read_text())
+    # exit 0 exactly when every run is ok and passes its criteria
+    verdicts = {c: s["verdict"] for c, s in summary["controllers"].items()}
+    assert code == (0 if set(verdicts.values()) == {"pass"} else 1), verdicts
     assert summary["plant"] == "jsbsim"
     assert {c: s["status"] for c, s in summary["controllers"].items()} == dict.fromkeys(
         ["ndi", "ndi+abc", "snac_ndi", "snac_ndi+abc", "snac_ndi_sensed+abc"], "ok")
     ts = pd.read_csv(out / "timeseries.csv")
     assert {"U_fps", "theta_deg", "thrust_lbf", "ku", "abc_w_velocity", "plant_phi_deg"} <= set(ts.columns)
-    for png in ("states.png", "controls.png", "telemetry.png"):
+    for png in ("response.png", "telemetry.png"):
         assert (out / png).exists()
     # the adaptive SNAC-NDI holds the command through the engine failure inside the FDM
     assert abs(summary["controllers"]["snac_ndi+abc"]["final_U_error_fps"]) < 0.5
