@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -134,9 +134,13 @@ def _design(tau: np.ndarray, f: float, harmonics: int) -> np.ndarray:
 
 
 def _periodic_fit(tau: np.ndarray, y: np.ndarray, f: float, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares quadratic trend plus ``harmonics`` harmonics of ``f``: (periodic part, trend)."""
+    """Least-squares quadratic trend plus ``harmonics`` harmonics of ``f``: (periodic part, trend).
+    Normal equations: the columns are near orthogonal over whole cycles, and an SVD costs ten times more."""
     A = _design(tau, f, harmonics)
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    try:
+        coef = np.linalg.solve(A.T @ A, A.T @ y)
+    except np.linalg.LinAlgError:
+        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
     return A[:, 3:] @ coef[3:], A[:, :3] @ coef[:3]
 
 
@@ -170,22 +174,19 @@ def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
     var = float(np.var(r))
     if var <= 1e-18 * max(1.0, float(np.mean(y * y))):
         return none
-    nfft = 8 * (1 << int(math.ceil(math.log2(n))))
+    nfft = 8 * (1 << math.ceil(math.log2(n)))
     spec = np.abs(np.fft.rfft(r * np.hanning(n), nfft))
     freqs = np.fft.rfftfreq(nfft, dt)
     band = (freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt))
     if not band.any():
         return none
     f0 = float(freqs[band][np.argmax(spec[band])])
+    # refine within one periodogram bin: the frequency whose Fourier sum over the detrended signal is largest
     df = 1.0 / (n * dt)
-    best = (-1.0, f0)
-    for f in np.linspace(max(f0 - df, MIN_CYCLES / T), f0 + df, 21):
-        a = _design(tau * T, f, 1)
-        c, *_ = np.linalg.lstsq(a, y, rcond=None)
-        amp = math.hypot(c[3], c[4])
-        if amp > best[0]:
-            best = (amp, float(f))
-    f = best[1]
+    grid = np.linspace(max(f0 - df, MIN_CYCLES / T), f0 + df, 41)
+    phase = 2.0 * math.pi * np.outer(grid, t - t[0])
+    sums = np.hypot(np.cos(phase) @ r, np.sin(phase) @ r)  # real arithmetic: complex exp costs 5x more
+    f = float(grid[np.argmax(sums)])
     p, trend = _periodic_fit(tau * T, y, f, harmonics)
     periodic_pp = float(np.ptp(p))
     resid = y - trend - p
@@ -292,9 +293,8 @@ def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[s
     t, c = result.t, result.channels
     steps = _step_list(result, commands, initial_offset)
     out: dict[str, float] = {}
-    for ch in CHANNEL:
+    for ch, (y_name, _, unit) in CHANNEL.items():
         mine = [s for s in steps if s[0] == ch]
-        y_name, _, unit = CHANNEL[ch]
         responses = []
         for k, (_, ts, y0, yf) in enumerate(mine, 1):
             later = [s[1] for s in mine if s[1] > ts + 1e-9]

@@ -50,7 +50,7 @@ def _decimate(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(t)
     if n <= MAX_POINTS:
         return t, y
-    k = int(math.ceil(n / (MAX_POINTS // 2)))
+    k = math.ceil(n / (MAX_POINTS // 2))
     m = n // k * k
     tb, yb = t[:m].reshape(-1, k), y[:m].reshape(-1, k)
     lo, hi = np.nanargmin(np.where(np.isnan(yb), np.inf, yb), 1), np.nanargmax(np.where(np.isnan(yb), -np.inf, yb), 1)

@@ -1,4 +1,5 @@
-"""``harness reproduce``: fly every paper case and set the project's costs beside the paper's.
+"""``harness reproduce``: fly every paper case and set the project's costs beside the paper's,
+with each run's verdict and failing criteria (harness/verdicts.py).
 
 Writes ``report.md`` (with PNG plots beside it) and ``report.html`` (one file, plots
 embedded) into the output directory, plus each case's results under ``cases/``.
@@ -97,10 +98,10 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. Cases more than 10% apart carry a note.</p>",
-            "<p>The verdict judges each run against the acceptance criteria of harness/verdicts.py; a failing run "
-            "lists every criterion it failed.</p>",
-            "<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th><th>failing criteria</th>"
-            "<th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>note</th></tr>"]
+            ("<p>The verdict judges each run against the acceptance criteria of harness/verdicts.py; a failing run "
+             "lists every criterion it failed.</p>"),
+            ("<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th><th>failing criteria</th>"
+             "<th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>note</th></tr>")]
     for r in md_rows:
         flag = ' class="gap"' if r.ratio is not None and abs(r.ratio - 1) > GAP else ""
         body.append(f"<tr{flag}><td>{esc(r.case)}</td><td>{esc(r.controller)}</td><td>{esc(r.status)}</td>"

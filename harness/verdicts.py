@@ -15,8 +15,8 @@ response that never settled, a run that diverged) fails.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 #: name of the pseudo-criterion on the run's status, evaluated first
 STATUS = "status"
@@ -44,7 +44,7 @@ class Criterion:
         return {"value": v, "limit": self.limit(), "passed": margin >= 0.0,
                 "margin": margin if math.isfinite(margin) else None}
 
-    def looser_than(self, other: "Criterion") -> bool:
+    def looser_than(self, other: Criterion) -> bool:
         """Whether this limit accepts a value ``other`` rejects (a bound moved out or removed)."""
         lo = other.min is not None and (self.min is None or self.min < other.min)
         hi = other.max is not None and (self.max is None or self.max > other.max)

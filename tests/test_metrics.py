@@ -5,15 +5,22 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from harness.metrics import (detect_oscillation, final_window, known_metric, normal_load_factor, rate_limited,
-                             run_metrics, step_response)
+from harness.metrics import (
+    detect_oscillation,
+    final_window,
+    known_metric,
+    normal_load_factor,
+    rate_limited,
+    run_metrics,
+    step_response,
+)
 from harness.simulate import CHANNELS, RunResult
 
 DT = 0.01
 
 
 def _t(duration):
-    return np.arange(int(round(duration / DT)) + 1) * DT
+    return np.arange(round(duration / DT) + 1) * DT
 
 
 def test_first_order_step():

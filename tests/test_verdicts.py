@@ -6,8 +6,16 @@ from pathlib import Path
 import pytest
 
 from harness.scenario import ScenarioError, load_scenario, parse_scenario
-from harness.verdicts import (DEFAULT_CRITERIA, Criterion, default_criteria, describe_failure, failing, judge,
-                              loosened, scenario_criteria)
+from harness.verdicts import (
+    DEFAULT_CRITERIA,
+    Criterion,
+    default_criteria,
+    describe_failure,
+    failing,
+    judge,
+    loosened,
+    scenario_criteria,
+)
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 SETTLED = {"limit_cycle_theta_pp_deg": 0.0, "limit_cycle_elevator_cmd_pp_deg": 0.0, "steady_state_error_theta_deg": 0.01,
@@ -29,7 +37,7 @@ def test_settled_run_passes_and_limit_cycle_fails():
     cs = scenario_criteria()
     criteria, verdict = judge("ok", SETTLED, cs)
     assert verdict == "pass" and failing(criteria) == []
-    assert list(criteria)[0] == "status" and criteria["status"]["passed"] is True
+    assert next(iter(criteria)) == "status" and criteria["status"]["passed"] is True
     # defaults whose metric the run lacks (no U step here) are not evaluated
     assert "settling_time_U_s" not in criteria
     cycling = {**SETTLED, "limit_cycle_theta_pp_deg": 0.17, "limit_cycle_elevator_cmd_pp_deg": 3.3}
@@ -84,6 +92,14 @@ def test_every_default_has_a_reason_and_a_known_metric():
 
     for c in DEFAULT_CRITERIA:
         assert c.reason and known_metric(c.metric) and (c.min is not None or c.max is not None), c
+
+
+def test_readme_documents_every_default():
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    section = readme[readme.index("## Verdicts"):readme.index("## Layout")]
+    for c in DEFAULT_CRITERIA:
+        assert f"`{c.metric}`" in section, c.metric
+        assert f"{c.max:g}" in section if c.max is not None else f"{c.min:g}" in section
 
 
 @pytest.mark.parametrize("criteria, expected", [
