@@ -59,8 +59,7 @@ def print_table(outcome) -> None:
     for r in outcome.runs:
         if r.status != "ok":
             print(f"{r.controller}: {r.status}: {r.reason}")
-    notes = loosened(outcome.runs[0].criteria) if outcome.runs else []
-    for note in notes:
+    for note in loosened(*(r.criteria for r in outcome.runs)):
         print(f"criterion set by the scenario: {note}")
 
 

@@ -59,7 +59,7 @@ def rows_of(outcome: ScenarioOutcome) -> list[Row]:
 def _loosened(outcome: ScenarioOutcome) -> list[str]:
     from .verdicts import loosened
 
-    return loosened(outcome.runs[0].criteria) if outcome.runs else []
+    return loosened(*(r.criteria for r in outcome.runs))
 
 
 def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> str:

@@ -183,13 +183,16 @@ def describe_failure(name: str, entry: Mapping) -> str:
     return name
 
 
-def loosened(criteria: Mapping[str, dict]) -> list[str]:
-    """Phrases for every criterion the scenario loosened or waived (for reports)."""
-    out = []
-    for name, e in criteria.items():
+def loosened(*criteria: Mapping[str, dict]) -> list[str]:
+    """Phrases for every criterion the scenario loosened or waived, over one or more runs' evaluated
+    criteria, each once (for reports)."""
+    out: list[str] = []
+    for name, e in ((k, v) for c in criteria for k, v in c.items()):
         if e.get("loosened") or e.get("note") == "waived by the scenario":
             lim = e.get("limit") or {}
             new = " and ".join(f"{k} {v:g}" for k, v in lim.items()) or "waived"
             old = " and ".join(f"{k} {v:g}" for k, v in (e.get("default_limit") or {}).items())
-            out.append(f"{name}: {new} (default {old or 'none'})" + (f": {e['reason']}" if e.get("reason") else ""))
+            note = f"{name}: {new} (default {old or 'none'})" + (f": {e['reason']}" if e.get("reason") else "")
+            if note not in out:
+                out.append(note)
     return out

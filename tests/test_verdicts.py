@@ -150,3 +150,22 @@ def test_table3_regulators_pass(row):
     for name, r in runs.items():
         assert r.verdict == "pass", (name, [describe_failure(k, r.criteria[k]) for k in failing(r.criteria)])
         assert r.metrics["settling_time_U_s"] < 30.0
+
+
+def test_reproduction_report_shows_verdicts_and_loosened_criteria(tmp_path):
+    """The report puts each run's verdict and failing criteria beside its cost, and says which criteria the
+    scenario loosened."""
+    from harness.reproduce import reproduce
+
+    sc = load_scenario(SCENARIOS / "pitch_step_bad_gains.yaml")
+    sc = sc.model_copy(update={"duration_s": 25.0, "controllers": ["ndi"], "paper_jperf": {"ndi": 4.809e4},
+                               "paper_notes": {}})
+    rows = reproduce([sc], tmp_path / "rep")
+    assert [(r.controller, r.verdict) for r in rows] == [("ndi", "fail")]
+    assert rows[0].failing[0].startswith("limit_cycle_theta_pp_deg")
+    md = (tmp_path / "rep" / "report.md").read_text()
+    row = next(line for line in md.splitlines() if line.startswith("| pitch_step_bad_gains | ndi |"))
+    assert "| fail | limit_cycle_theta_pp_deg" in row
+    assert "Criterion set by the scenario: overshoot_theta_pct: max 50 (default max 30)" in md
+    assert (tmp_path / "rep" / "cases" / "pitch_step_bad_gains" / "response.png").exists()
+    assert "data:image/png;base64" in (tmp_path / "rep" / "report.html").read_text()
