@@ -1,24 +1,84 @@
-"""``harness fidelity``: one scenario, the same controllers and model, on the analytic plant and on
-JSBSim, and where the two plants' responses part.
+"""``harness fidelity``: is the analytic model good enough to design on? Two answers with verdicts.
 
-The analytic plant flies the controllers' own model of the JSBSim aircraft (the scenario's
-``jsbsim_aircraft``, identified by ``harness fit-model``), so every difference in the report is
-what the 3-DOF model leaves out of the FDM: engine dynamics, propeller effects, lateral coupling.
+**Closed loop** (``harness fidelity SCENARIO``): the scenario's controllers, with the same model,
+fly the analytic plant and JSBSim. The analytic plant flies the controllers' own model of the
+JSBSim aircraft (the scenario's ``jsbsim_aircraft``, identified by ``harness fit-model``), so
+every difference is what the 3-DOF model leaves out of the FDM: engine dynamics, propeller
+effects, lateral coupling. Per controller and channel (states, controls, and the controllers'
+internals: gains, adaptive weights) the report gives the RMS and the largest difference
+JSBSim minus analytic, when it occurs, and a verdict against :data:`CHANNEL_TOLERANCE`.
+
+**Open loop** (``harness fidelity --model c172p``, and a section of every scenario report):
+over :data:`ENVELOPE` the fitted model and JSBSim are trimmed and linearised
+(:mod:`aircraft_models.linearise`); trim thrust, alpha and elevator and the short-period and
+phugoid frequency and damping are set side by side against :data:`OPEN_LOOP_TOLERANCE`, one
+table per case saying what each row verifies (after NASA's NESC check cases).
+
+Tolerance defaults (closed loop, per channel: largest |difference| and RMS difference, channel
+units) can be overridden with ``--tolerance CHANNEL=MAX[/RMS]``, also for an internal channel
+(internals are reported but not judged unless given one). The exit code follows the overall
+verdict: 0 pass, 1 fail, 2 bad input.
 """
 from __future__ import annotations
 
 import argparse
 import json
-from dataclasses import replace
+import math
+from dataclasses import dataclass
 from pathlib import Path
 
-from .compare import REGRESSION_TOLERANCE, compare_traces
-from .results import atomic_dir, timeseries, versions
+import numpy as np
+
+from .htmlpage import esc, figure_png, img, md_table, page, table
+from .results import atomic_dir, versions
 from .results import fmt as _fmt
 from .run import ScenarioOutcome, run_scenario
 from .scenario import CostReference, Scenario, load_scenario
+from .simulate import RunResult
+
+#: closed-loop tolerances, JSBSim minus analytic: (largest |difference|, RMS difference), channel units
+CHANNEL_TOLERANCE: dict[str, tuple[float, float]] = {
+    "U_fps": (2.0, 1.0), "W_fps": (1.0, 0.5), "Q_dps": (1.0, 0.3), "theta_deg": (0.5, 0.25),
+    "elevator_deg": (1.0, 0.5), "thrust_lbf": (25.0, 10.0),
+}
+STATE_CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg")
+CONTROL_CHANNELS = ("elevator_deg", "thrust_lbf")
+UNITS = {"U_fps": "ft/s", "W_fps": "ft/s", "Q_dps": "deg/s", "theta_deg": "deg", "elevator_deg": "deg",
+         "thrust_lbf": "lbf"}
+
+#: the open-loop envelope: true airspeeds (ft/s) x altitudes (ft)
+ENVELOPE = {"airspeed_fps": (130.0, 165.0, 200.0), "altitude_ft": (1000.0, 5000.0)}
+#: open-loop tolerances: |JSBSim - analytic| <= abs + rel * |JSBSim|, and what each row verifies
+OPEN_LOOP_TOLERANCE: dict[str, dict] = {
+    "thrust_lbf": {"abs": 5.0, "rel": 0.05, "verifies": "drag polar and thrust balance in level flight"},
+    "alpha_deg": {"abs": 0.25, "rel": 0.0, "verifies": "lift curve: trim angle of attack"},
+    "elevator_deg": {"abs": 0.5, "rel": 0.0, "verifies": "pitching-moment balance: trim elevator"},
+    "sp_wn_rad_s": {"abs": 0.0, "rel": 0.05, "verifies": "short-period frequency: Cm_alpha, Cm_q, Iyy"},
+    "sp_zeta": {"abs": 0.05, "rel": 0.0, "verifies": "short-period damping: Cm_q, Cm_alphadot, CL_alpha"},
+    "ph_wn_rad_s": {"abs": 0.0, "rel": 0.10, "verifies": "phugoid frequency: speed stability"},
+    "ph_zeta": {"abs": 0.05, "rel": 0.0, "verifies": "phugoid damping: drag and thrust change with speed"},
+}
 
 
+@dataclass(frozen=True)
+class ChannelDiff:
+    controller: str
+    channel: str
+    rms: float
+    max_abs: float
+    t_max_s: float
+    delta_at_max: float
+    tolerance: tuple[float, float] | None  # (max, rms), None: reported, not judged
+
+    @property
+    def verdict(self) -> str:
+        if self.tolerance is None:
+            return "-"
+        ok = math.isfinite(self.max_abs) and self.max_abs <= self.tolerance[0] and self.rms <= self.tolerance[1]
+        return "pass" if ok else "fail"
+
+
+# -- closed loop -------------------------------------------------------------------------
 def fly_both(sc: Scenario, progress=None) -> tuple[ScenarioOutcome, ScenarioOutcome]:
     # the analytic plant flies the JSBSim aircraft's model; the paper's absolute cost reference is not for it
     as_model = sc.model_copy(update={"aircraft": sc.jsbsim_aircraft, "cost_reference": CostReference()})
@@ -27,66 +87,367 @@ def fly_both(sc: Scenario, progress=None) -> tuple[ScenarioOutcome, ScenarioOutc
     return analytic, jsbsim
 
 
-def fidelity_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome) -> list[dict]:
-    diffs = compare_traces(timeseries(analytic), timeseries(jsbsim), dict.fromkeys(REGRESSION_TOLERANCE, 0.0))
+def _series(r: RunResult, ch: str) -> np.ndarray | None:
+    s = r.channels.get(ch, r.telemetry.get(ch))
+    return None if s is None else np.asarray(s, dtype=float)
+
+
+def channel_diffs(a: RunResult, j: RunResult, tolerance: dict[str, tuple[float, float]]) -> list[ChannelDiff]:
+    """RMS and largest difference JSBSim minus analytic per channel over the time both runs cover."""
+    n = min(len(a.t), len(j.t))
+    internals = [c for c in a.telemetry if c in j.telemetry]
+    out = []
+    for ch in (*STATE_CHANNELS, *CONTROL_CHANNELS, *internals):
+        sa, sj = _series(a, ch), _series(j, ch)
+        if sa is None or sj is None or n == 0:
+            continue
+        d = sj[:n] - sa[:n]
+        ok = np.isfinite(d)
+        if not ok.any():
+            out.append(ChannelDiff(a.controller, ch, math.nan, math.nan, math.nan, math.nan, tolerance.get(ch)))
+            continue
+        i = int(np.argmax(np.where(ok, np.abs(d), -1.0)))
+        out.append(ChannelDiff(a.controller, ch, float(np.sqrt(np.mean(d[ok] ** 2))), float(abs(d[i])),
+                               float(a.t[i]), float(d[i]), tolerance.get(ch)))
+    return out
+
+
+def closed_loop_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
+                     tolerance: dict[str, tuple[float, float]]) -> list[dict]:
     rows = []
     for a, j in zip(analytic.runs, jsbsim.runs):
-        worst = {d.channel: d for d in diffs if d.controller == a.controller}
+        diffs = channel_diffs(a, j, tolerance)
+        both_ok = a.status == j.status == "ok"
+        verdict = "pass" if both_ok and all(d.verdict != "fail" for d in diffs) else "fail"
         rows.append({
-            "controller": a.controller, "status_analytic": a.status, "status_jsbsim": j.status,
+            "controller": a.controller, "verdict": verdict,
+            "status_analytic": a.status, "status_jsbsim": j.status,
+            "reason": "; ".join(f"{r.plant}: {r.reason}" for r in (a, j) if r.status != "ok"),
             "jperf_analytic": a.info.get("jperf"), "jperf_jsbsim": j.info.get("jperf"),
-            "worst": {ch: {"t_s": d.t_s, "jsbsim_minus_analytic": d.delta} for ch, d in worst.items()},
+            # each run's own verdict (criteria judged by harness.run), shown beside its cost
+            "run_verdict_analytic": getattr(a, "verdict", "") or "-",
+            "run_verdict_jsbsim": getattr(j, "verdict", "") or "-",
+            "failed_criteria": {r.plant: sorted(k for k, c in (getattr(r, "criteria", {}) or {}).items()
+                                                if isinstance(c, dict) and c.get("passed") is False)
+                                for r in (a, j)},
+            "channels": {d.channel: {"rms": d.rms, "max_abs": d.max_abs, "t_max_s": d.t_max_s,
+                                     "jsbsim_minus_analytic": d.delta_at_max,
+                                     "tolerance_max": d.tolerance[0] if d.tolerance else None,
+                                     "tolerance_rms": d.tolerance[1] if d.tolerance else None,
+                                     "verdict": d.verdict} for d in diffs},
         })
     return rows
 
 
-def markdown(sc: Scenario, rows: list[dict]) -> str:
-    chans = list(REGRESSION_TOLERANCE)
-    lines = [f"# Plant fidelity: {sc.name}", "", sc.description, "",
+def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels: list[str], title: str):
+    """Rows of channels; left: analytic solid and JSBSim dashed, one colour per controller; right:
+    JSBSim minus analytic. The legend sits outside the axes, right of the figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(channels), 2, figsize=(11, 1.9 * len(channels) + 0.6), sharex=True, squeeze=False)
+    handles = []
+    for i, (a, j) in enumerate(zip(analytic.runs, jsbsim.runs)):
+        colour = f"C{i % 10}"
+        handles.append(plt.Line2D([], [], color=colour, lw=1.4, label=a.controller))
+        n = min(len(a.t), len(j.t))
+        for row, ch in enumerate(channels):
+            sa, sj = _series(a, ch), _series(j, ch)
+            if sa is not None:
+                axes[row, 0].plot(a.t, sa, color=colour, lw=1.1)
+            if sj is not None:
+                axes[row, 0].plot(j.t, sj, color=colour, lw=1.1, ls="--")
+            if sa is not None and sj is not None and n:
+                axes[row, 1].plot(a.t[:n], sj[:n] - sa[:n], color=colour, lw=1.0)
+    for row, ch in enumerate(channels):
+        unit = f" [{UNITS[ch]}]" if ch in UNITS else ""
+        axes[row, 0].set_ylabel(f"{ch}{unit}", fontsize=8)
+        axes[row, 1].set_ylabel(f"JSBSim - analytic{unit}", fontsize=8)
+        tol = CHANNEL_TOLERANCE.get(ch)
+        if tol:
+            for s in (-1, 1):
+                axes[row, 1].axhline(s * tol[0], color="k", lw=0.6, ls=":")
+        for ax in axes[row]:
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    handles += [plt.Line2D([], [], color="k", lw=1.1, label="analytic plant"),
+                plt.Line2D([], [], color="k", lw=1.1, ls="--", label="JSBSim"),
+                plt.Line2D([], [], color="k", lw=0.6, ls=":", label="tolerance (max)")]
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8)
+    return fig
+
+
+# -- open loop ---------------------------------------------------------------------------
+def _judge(name: str, analytic: float, jsbsim: float) -> dict:
+    tol = OPEN_LOOP_TOLERANCE[name]
+    limit = tol["abs"] + tol["rel"] * abs(jsbsim)
+    diff = analytic - jsbsim
+    return {"quantity": name, "verifies": tol["verifies"], "analytic": analytic, "jsbsim": jsbsim,
+            "difference": diff, "tolerance": limit,
+            "verdict": "pass" if math.isfinite(diff) and abs(diff) <= limit else "fail"}
+
+
+def open_loop_cases(model: str, envelope: dict = ENVELOPE) -> list[dict]:
+    """One case per (airspeed, altitude): trim and modes of the fitted model and of JSBSim."""
+    from aircraft_models.aircraft import load_aircraft
+    from aircraft_models.linearise import analytic_modes, jsbsim_modes
+    from aircraft_models.trim import TrimError
+
+    aircraft = load_aircraft(model)
+    fdm_model = getattr(aircraft, "jsbsim_model", None) or model
+    cases = []
+    for h in envelope["altitude_ft"]:
+        for V in envelope["airspeed_fps"]:
+            case = {"airspeed_fps": V, "altitude_ft": h, "rows": [], "error": ""}
+            try:
+                lin = {"analytic": analytic_modes(aircraft, V, h), "jsbsim": jsbsim_modes(fdm_model, V, h)}
+            except TrimError as exc:
+                case.update(error=str(exc), verdict="fail")
+                cases.append(case)
+                continue
+            vals = {}
+            for k, m in lin.items():
+                d = m.trim.as_dict()
+                vals[k] = {"thrust_lbf": d["thrust_lbf"], "alpha_deg": d["alpha_deg"],
+                           "elevator_deg": d["elevator_deg"], "sp_wn_rad_s": m.short_period.wn_rad_s,
+                           "sp_zeta": m.short_period.zeta, "ph_wn_rad_s": m.phugoid.wn_rad_s,
+                           "ph_zeta": m.phugoid.zeta}
+            case["rows"] = [_judge(q, vals["analytic"][q], vals["jsbsim"][q]) for q in OPEN_LOOP_TOLERANCE]
+            case["eigenvalues"] = {k: [[z.real, z.imag] for mode in (m.short_period, m.phugoid)
+                                       for z in mode.eigenvalues] for k, m in lin.items()}
+            case["verdict"] = "pass" if all(r["verdict"] == "pass" for r in case["rows"]) else "fail"
+            cases.append(case)
+    return cases
+
+
+def _modes_figure(cases: list[dict], model: str):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    qs = ("sp_wn_rad_s", "sp_zeta", "ph_wn_rad_s", "ph_zeta")
+    fig, axes = plt.subplots(1, 4, figsize=(13, 3.0))
+    alts = sorted({c["altitude_ft"] for c in cases})
+    for ai, h in enumerate(alts):
+        cs = [c for c in cases if c["altitude_ft"] == h and c["rows"]]
+        V = [c["airspeed_fps"] for c in cs]
+        for ax, q in zip(axes, qs):
+            row = [next(r for r in c["rows"] if r["quantity"] == q) for c in cs]
+            ax.plot(V, [r["analytic"] for r in row], color=f"C{ai}", marker="o", label=f"analytic, {h:g} ft")
+            ax.plot(V, [r["jsbsim"] for r in row], color=f"C{ai}", marker="s", ls="--", label=f"JSBSim, {h:g} ft")
+    for ax, q in zip(axes, qs):
+        ax.set_title(q, fontsize=9)
+        ax.set_xlabel("airspeed [ft/s]", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.suptitle(f"open-loop modes of {model}: fitted analytic model (solid) and JSBSim (dashed)")
+    fig.tight_layout()
+    fig.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.0, 0.9), fontsize=8)
+    return fig
+
+
+def _open_loop_md(model: str, cases: list[dict]) -> list[str]:
+    lines = [f"## Open-loop fidelity: {model} against JSBSim", "",
+             "Each case trims both plants in level flight and linearises them with the controls held "
+             "(analytic: finite-difference Jacobian of Eqs. 1-2; JSBSim: its FGLinearization, longitudinal "
+             "block). Tolerance: |analytic - JSBSim| <= abs + rel x |JSBSim|.", "",
+             "![modes](modes.png)", ""]
+    for c in cases:
+        lines += [f"### Case {c['airspeed_fps']:g} ft/s, {c['altitude_ft']:g} ft: {c['verdict']}", ""]
+        if c["error"]:
+            lines += [c["error"], ""]
+            continue
+        lines += md_table(["quantity", "what it verifies", "analytic", "JSBSim", "difference", "tolerance", "verdict"],
+                          [[r["quantity"], r["verifies"], _fmt(r["analytic"]), _fmt(r["jsbsim"]),
+                            _fmt(r["difference"]), _fmt(r["tolerance"]), r["verdict"]] for r in c["rows"]]) + [""]
+    return lines
+
+
+def _open_loop_html(model: str, cases: list[dict], modes_png: bytes) -> list[str]:
+    body = [f"<h2>Open-loop fidelity: {esc(model)} against JSBSim</h2>",
+            "<p>Each case trims both plants in level flight and linearises them with the controls held (analytic: "
+            "finite-difference Jacobian of Eqs. 1-2; JSBSim: its FGLinearization, longitudinal block). Tolerance: "
+            "|analytic - JSBSim| &le; abs + rel &times; |JSBSim|.</p>", img(modes_png, "open-loop modes")]
+    for c in cases:
+        body.append(f"<h3 class='{c['verdict']}'>Case {c['airspeed_fps']:g} ft/s, {c['altitude_ft']:g} ft: "
+                    f"{esc(c['verdict'])}</h3>")
+        if c["error"]:
+            body.append(f"<p>{esc(c['error'])}</p>")
+            continue
+        body.append(table(["quantity", "what it verifies", "analytic", "JSBSim", "difference", "tolerance", "verdict"],
+                          [[r["quantity"], r["verifies"], _fmt(r["analytic"]), _fmt(r["jsbsim"]),
+                            _fmt(r["difference"]), _fmt(r["tolerance"]), r["verdict"]] for r in c["rows"]],
+                          [r["verdict"] for r in c["rows"]]))
+    return body
+
+
+# -- report ------------------------------------------------------------------------------
+def _closed_loop_md(sc: Scenario, rows: list[dict]) -> list[str]:
+    lines = [f"## Closed loop: {sc.name}", "", sc.description, "",
              f"The controllers model the aircraft with `{sc.jsbsim_aircraft}`; the analytic plant flies that model, "
-             "JSBSim flies its FDM. Largest difference JSBSim minus analytic over the run, and when:", "",
-             "| controller | Jperf analytic | Jperf JSBSim | " + " | ".join(chans) + " |",
-             "|---|---|---|" + "---|" * len(chans)]
+             "JSBSim flies its FDM. Differences are JSBSim minus analytic.", "",
+             *md_table(["controller", "verdict", "Jperf analytic", "run verdict", "Jperf JSBSim", "run verdict",
+                        "status"],
+                       [[r["controller"], r["verdict"], _fmt(r["jperf_analytic"]), r["run_verdict_analytic"],
+                         _fmt(r["jperf_jsbsim"]), r["run_verdict_jsbsim"],
+                         f"{r['status_analytic']} / {r['status_jsbsim']}"] for r in rows]), ""]
     for r in rows:
-        cells = [f"{_fmt(r['worst'][c]['jsbsim_minus_analytic'])} at {r['worst'][c]['t_s']:.1f} s"
-                 if c in r["worst"] else "-" for c in chans]
-        lines.append(f"| {r['controller']} | {_fmt(r['jperf_analytic'])} | {_fmt(r['jperf_jsbsim'])} | "
-                     + " | ".join(cells) + " |")
-    lines += ["", "![states](states.png)", "![controls](controls.png)", ""]
-    return "\n".join(lines)
+        lines += [f"### {r['controller']}: {r['verdict']}", ""]
+        lines += md_table(["channel", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
+                          [[ch, _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]), _fmt(d["t_max_s"], ".2f"),
+                            f"{_fmt(d['tolerance_max'])} / {_fmt(d['tolerance_rms'])}" if d["tolerance_max"] is not None
+                            else "not judged", d["verdict"]] for ch, d in r["channels"].items()]) + [""]
+    lines += ["![states](states.png)", "", "![controls](controls.png)", ""]
+    return lines
 
 
-def write_fidelity(sc: Scenario, analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, out_dir: Path) -> list[dict]:
-    from .plots import plot_outcome
+def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) -> list[str]:
+    body = [f"<h2>Closed loop: {esc(sc.name)}</h2><p>{esc(sc.description)}</p>",
+            f"<p>The controllers model the aircraft with <code>{esc(sc.jsbsim_aircraft)}</code>; the analytic plant "
+            "flies that model, JSBSim flies its FDM. Differences are JSBSim minus analytic.</p>",
+            table(["controller", "verdict", "Jperf analytic", "run verdict", "Jperf JSBSim", "run verdict", "status"],
+                  [[r["controller"], r["verdict"], _fmt(r["jperf_analytic"]), r["run_verdict_analytic"],
+                    _fmt(r["jperf_jsbsim"]), r["run_verdict_jsbsim"],
+                    f"{r['status_analytic']} / {r['status_jsbsim']} {r['reason']}".strip()] for r in rows],
+                  [r["verdict"] for r in rows])]
+    for name, png in figs.items():
+        body.append(img(png, name))
+    for r in rows:
+        body.append(f"<h3>{esc(r['controller'])}: {esc(r['verdict'])}</h3>")
+        items = list(r["channels"].items())
+        body.append(table(["channel", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
+                          [[ch, _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]), _fmt(d["t_max_s"], ".2f"),
+                            f"{_fmt(d['tolerance_max'])} / {_fmt(d['tolerance_rms'])}"
+                            if d["tolerance_max"] is not None else "not judged", d["verdict"]] for ch, d in items],
+                          [d["verdict"] if d["verdict"] != "-" else "" for _, d in items]))
+    return body
 
-    rows = fidelity_rows(analytic, jsbsim)
+
+def write_report(out_dir: Path, title: str, verdict: str, sc: Scenario | None = None,
+                 outcomes: tuple[ScenarioOutcome, ScenarioOutcome] | None = None, rows: list[dict] | None = None,
+                 model: str | None = None, cases: list[dict] | None = None) -> None:
+    """report.html (self-contained), report.md with the PNGs beside it, and fidelity.json."""
+    pngs: dict[str, bytes] = {}
+    if outcomes is not None:
+        a, j = outcomes
+        pngs["states"] = figure_png(_overlay_figure(a, j, list(STATE_CHANNELS), f"{sc.name}: states"))
+        pngs["controls"] = figure_png(_overlay_figure(a, j, list(CONTROL_CHANNELS), f"{sc.name}: controls"))
+        internals = sorted({c for r in a.runs for c in r.telemetry})
+        if internals:
+            pngs["internals"] = figure_png(_overlay_figure(a, j, internals, f"{sc.name}: controller internals"))
+    if cases is not None:
+        pngs["modes"] = figure_png(_modes_figure(cases, model))
+    md = [f"# {title}", "", f"Overall verdict: **{verdict}**", ""]
+    body = [f"<h1>{esc(title)}</h1>", f"<p class='{verdict}'>Overall verdict: <b>{esc(verdict)}</b></p>"]
+    if rows is not None:
+        md += _closed_loop_md(sc, rows)
+        if "internals" in pngs:
+            md += ["![controller internals](internals.png)", ""]
+        body += _closed_loop_html(sc, rows, {k: v for k, v in pngs.items() if k != "modes"})
+    if cases is not None:
+        md += _open_loop_md(model, cases)
+        body += _open_loop_html(model, cases, pngs["modes"])
+    v = versions()
+    md += ["## Versions", "", ", ".join(f"{k} {val}" for k, val in v.items()), ""]
+    body.append(f"<h2>Versions</h2><p>{esc(', '.join(f'{k} {val}' for k, val in v.items()))}</p>")
     with atomic_dir(out_dir) as tmp:
-        (tmp / "fidelity.json").write_text(json.dumps({"scenario": sc.name, "rows": rows, "versions": versions()},
-                                                      indent=2) + "\n")
-        (tmp / "fidelity.md").write_text(markdown(sc, rows))
-        overlay = [replace(r, controller=f"{r.controller} ({r.plant})") for o in (analytic, jsbsim) for r in o.runs]
-        plot_outcome(ScenarioOutcome(sc, jsbsim.plant_trim, jsbsim.desired, overlay), tmp)
-    return rows
+        for name, png in pngs.items():
+            (tmp / f"{name}.png").write_bytes(png)
+        (tmp / "report.md").write_text("\n".join(md))
+        (tmp / "report.html").write_text(page(title, body))
+        (tmp / "fidelity.json").write_text(json.dumps(
+            {"scenario": sc.name if sc else None, "model": model, "verdict": verdict, "rows": rows,
+             "open_loop": cases, "versions": v}, indent=2, default=_json_default) + "\n")
+
+
+def _json_default(o):
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    raise TypeError(type(o).__name__)
+
+
+def parse_tolerances(items: list[str]) -> dict[str, tuple[float, float]]:
+    """``CHANNEL=MAX`` or ``CHANNEL=MAX/RMS`` (RMS defaults to MAX) over :data:`CHANNEL_TOLERANCE`."""
+    from .cli import UserError
+
+    tol = dict(CHANNEL_TOLERANCE)
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            parts = [float(v) for v in value.split("/")]
+            if not sep or not name or len(parts) > 2 or any(not (p >= 0) for p in parts):
+                raise ValueError
+        except ValueError:
+            raise UserError(f"--tolerance {item!r}: expected CHANNEL=MAX or CHANNEL=MAX/RMS, non-negative") from None
+        tol[name] = (parts[0], parts[-1])
+    return tol
 
 
 def cmd_fidelity(args: argparse.Namespace) -> int:
-    from .cli import progress_bar
+    from .cli import UserError, progress_bar
 
-    sc = load_scenario(args.scenario)
-    out = Path(args.out) if args.out else Path("runs") / f"{sc.name}_fidelity"
-    with progress_bar(2 * len(sc.controllers) * int(round(sc.duration_s / sc.dt_s)), f"{sc.name} fidelity") as bar:
-        analytic, jsbsim = fly_both(sc, bar.update)
-    rows = write_fidelity(sc, analytic, jsbsim, out)
-    for r in rows:
-        worst = ", ".join(f"{c} {_fmt(w['jsbsim_minus_analytic'])}" for c, w in r["worst"].items())
-        print(f"{r['controller']:<20} Jperf analytic {_fmt(r['jperf_analytic']):>10}  JSBSim {_fmt(r['jperf_jsbsim']):>10}"
-              f"   worst JSBSim - analytic: {worst}")
-    print(f"report: {out}/fidelity.md")
-    return 0 if all(r["status_analytic"] == r["status_jsbsim"] == "ok" for r in rows) else 1
+    if not args.scenario and not args.model:
+        raise UserError("fidelity: give a SCENARIO file, --model NAME, or both")
+    tol = parse_tolerances(args.tolerance or [])
+    sc = load_scenario(args.scenario) if args.scenario else None
+    if sc is not None:
+        unknown = set(tol) - set(CHANNEL_TOLERANCE)
+        model = args.model or (None if args.no_open_loop else sc.jsbsim_aircraft)
+        out = Path(args.out) if args.out else Path("runs") / f"{sc.name}_fidelity"
+    else:
+        unknown, model = set(), args.model
+        out = Path(args.out) if args.out else Path("runs") / f"{model}_open_loop"
+    if model is not None:
+        from aircraft_models.aircraft import load_aircraft
+
+        load_aircraft(model)  # an unknown aircraft is bad input, before anything flies
+    rows = outcomes = cases = None
+    verdicts = []
+    if sc is not None:
+        with progress_bar(2 * len(sc.controllers) * int(round(sc.duration_s / sc.dt_s)), f"{sc.name} fidelity") as bar:
+            outcomes = fly_both(sc, bar.update)
+        telemetry = {c for o in outcomes for r in o.runs for c in r.telemetry}
+        if unknown - telemetry:
+            raise UserError(f"--tolerance: no channel {sorted(unknown - telemetry)[0]!r} in this scenario's runs")
+        rows = closed_loop_rows(*outcomes, tol)
+        verdicts += [r["verdict"] for r in rows]
+        for r in rows:
+            bad = [f"{c} max {_fmt(d['max_abs'])} RMS {_fmt(d['rms'])}" for c, d in r["channels"].items()
+                   if d["verdict"] == "fail"]
+            print(f"{r['controller']:<20} {r['verdict']:<4}  Jperf analytic {_fmt(r['jperf_analytic']):>10} "
+                  f"({r['run_verdict_analytic']})  JSBSim {_fmt(r['jperf_jsbsim']):>10} ({r['run_verdict_jsbsim']})"
+                  + (f"  over tolerance: {', '.join(bad)}" if bad else ""))
+    if model is not None:
+        cases = open_loop_cases(model)
+        verdicts += [c["verdict"] for c in cases]
+        for c in cases:
+            bad = [r["quantity"] for r in c["rows"] if r["verdict"] == "fail"] or ([c["error"]] if c["error"] else [])
+            print(f"open loop {model} {c['airspeed_fps']:g} ft/s {c['altitude_ft']:g} ft: {c['verdict']}"
+                  + (f" ({', '.join(bad)})" if bad else ""))
+    verdict = "pass" if all(v == "pass" for v in verdicts) else "fail"
+    title = f"Plant fidelity: {sc.name}" if sc else f"Open-loop fidelity: {model}"
+    write_report(out, title, verdict, sc, outcomes, rows, model, cases)
+    print(f"verdict: {verdict}")
+    print(f"report: {out}/report.html, {out}/report.md")
+    return 0 if verdict == "pass" else 1
 
 
 def register_cli(sub) -> None:
-    p = sub.add_parser("fidelity", help="fly a scenario on the analytic plant and on JSBSim and compare")
-    p.add_argument("scenario", help="scenario YAML file")
-    p.add_argument("--out", help="report directory (default runs/<scenario name>_fidelity)")
+    p = sub.add_parser("fidelity", help="compare the analytic plant with JSBSim: closed loop on a scenario, "
+                                        "open loop (trim and modes) over the envelope; exit 1 if over tolerance")
+    p.add_argument("scenario", nargs="?", help="scenario YAML file (closed-loop comparison)")
+    p.add_argument("--model", help="aircraft data file whose open-loop trim and modes to compare with JSBSim "
+                                   "(default with a scenario: its jsbsim_aircraft)")
+    p.add_argument("--out", help="report directory (default runs/<scenario>_fidelity or runs/<model>_open_loop)")
+    p.add_argument("--tolerance", action="append", metavar="CHANNEL=MAX[/RMS]",
+                   help="closed-loop tolerance of a channel, overriding the default (repeatable)")
+    p.add_argument("--no-open-loop", action="store_true", help="with a scenario: skip the open-loop section")
     p.set_defaults(func=cmd_fidelity)

@@ -1,0 +1,120 @@
+"""Open-loop linear modes: the short-period and phugoid of a plant linearised about level-flight trim.
+
+The analytic model is linearised numerically: the 4-state Jacobian of Eqs. (1)-(2)
+(:class:`~aircraft_models.longitudinal.LongitudinalDynamics`, state U, W, Q, theta) by central
+differences about :func:`~aircraft_models.trim.trim_level_flight`, elevator and thrust held at
+their trim values. JSBSim is linearised by its own ``FGLinearization`` about its full trim; the
+longitudinal block (Vt, alpha, theta, q) is kept, with engine rpm, the lateral states and
+altitude held, so both plants answer the same question: the rigid-body longitudinal modes with
+the controls fixed.
+
+The two modes are read off the four eigenvalues: the pair of largest magnitude is the short
+period, the other the phugoid. A pair (l1, l2), complex or real, is reported as the
+second-order system it is: natural frequency ``sqrt(l1 l2)`` and damping ratio
+``-(l1 + l2) / (2 wn)`` (above 1 when the pair is real).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .aircraft import AircraftData
+from .longitudinal import LongitudinalDynamics
+from .trim import TrimPoint, trim_level_flight
+
+#: relative step of the central differences (per state, scaled by a typical size of the state)
+_FD_SCALE = np.array([1.0, 1.0, 0.01, 0.01])  # ft/s, ft/s, rad/s, rad
+_FD_STEP = 1e-4
+
+
+@dataclass(frozen=True)
+class Mode:
+    """A second-order mode: its eigenvalue pair, natural frequency (rad/s) and damping ratio."""
+
+    name: str
+    eigenvalues: tuple[complex, complex]
+    wn_rad_s: float
+    zeta: float
+
+    @property
+    def period_s(self) -> float:
+        """Damped period, s (inf for a real pair)."""
+        wd = self.wn_rad_s * math.sqrt(max(0.0, 1.0 - self.zeta ** 2))
+        return 2.0 * math.pi / wd if wd > 0 else math.inf
+
+
+@dataclass(frozen=True)
+class LinearModes:
+    """A plant's trim and longitudinal modes at one flight condition."""
+
+    plant: str
+    airspeed_fps: float
+    altitude_ft: float
+    trim: TrimPoint
+    A: np.ndarray  # 4x4 state matrix, in the plant's own state order
+    state_names: tuple[str, ...]
+    short_period: Mode
+    phugoid: Mode
+
+
+def _mode(name: str, pair: np.ndarray) -> Mode:
+    l1, l2 = complex(pair[0]), complex(pair[1])
+    prod = (l1 * l2).real
+    wn = math.sqrt(abs(prod))
+    zeta = -(l1 + l2).real / (2.0 * wn) if wn > 0 else math.nan
+    return Mode(name, (l1, l2), wn, zeta)
+
+
+def modes_of(A: np.ndarray) -> tuple[Mode, Mode]:
+    """(short period, phugoid) from a 4x4 longitudinal state matrix."""
+    eig = np.linalg.eigvals(np.asarray(A, dtype=float))
+    if eig.shape != (4,):
+        raise ValueError(f"need a 4x4 state matrix, got shape {np.shape(A)}")
+    eig = eig[np.argsort(-np.abs(eig))]
+    return _mode("short period", eig[:2]), _mode("phugoid", eig[2:])
+
+
+def analytic_jacobian(aircraft: AircraftData, trim: TrimPoint) -> np.ndarray:
+    """d(Udot, Wdot, Qdot, thetadot)/d(U, W, Q, theta) of Eqs. (1)-(2) at ``trim``, controls held."""
+    dyn = LongitudinalDynamics(aircraft, trim.altitude_ft, trim.state.U)
+    x0 = np.array(trim.state, dtype=float)
+    de, T = trim.controls
+    A = np.empty((4, 4))
+    for j in range(4):
+        h = _FD_STEP * _FD_SCALE[j] * max(1.0, abs(x0[j]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[j] += h
+        xm[j] -= h
+        A[:, j] = (np.array(dyn.derivatives(*xp, de, T)) - np.array(dyn.derivatives(*xm, de, T))) / (2.0 * h)
+    return A
+
+
+def analytic_modes(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> LinearModes:
+    """Trim and modes of the analytic model; raises TrimError where it cannot trim."""
+    trim = trim_level_flight(aircraft, airspeed_fps, altitude_ft)
+    A = analytic_jacobian(aircraft, trim)
+    sp, ph = modes_of(A)
+    return LinearModes("analytic", airspeed_fps, altitude_ft, trim, A, ("U", "W", "Q", "theta"), sp, ph)
+
+
+def jsbsim_modes(model: str, airspeed_fps: float, altitude_ft: float) -> LinearModes:
+    """Trim and modes of JSBSim's ``model`` from its own linearisation (FGLinearization) about its
+    full trim; raises TrimError or PlantError as the JSBSim plant does."""
+    import jsbsim
+
+    from .jsbsim_plant import JSBSimPlant
+
+    plant = JSBSimPlant(model)
+    try:
+        fdm = plant._trimmed(airspeed_fps, altitude_ft)
+        trim = plant._trim_point(fdm, altitude_ft)
+        lin = jsbsim.FGLinearization(fdm)
+        names = tuple(lin.x_names)
+        keep = [names.index(n) for n in ("Vt", "Alpha", "Theta", "Q")]
+        A = np.asarray(lin.system_matrix, dtype=float)[np.ix_(keep, keep)]
+    finally:
+        plant.close()
+    sp, ph = modes_of(A)
+    return LinearModes("jsbsim", airspeed_fps, altitude_ft, trim, A, ("Vt", "alpha", "theta", "q"), sp, ph)

@@ -1,0 +1,48 @@
+"""Self-contained HTML pages: figures embedded as base64 PNG, tables from rows, one stylesheet."""
+from __future__ import annotations
+
+import base64
+import html
+import io
+
+STYLE = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em}table{border-collapse:collapse;"
+         "margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%;text-align:left}"
+         ".pass{background:#e8f5e9}.fail{background:#ffebee}.warn{background:#fff3e0}img{max-width:100%}"
+         "code{background:#f4f4f4}")
+
+
+def esc(v: object) -> str:
+    return html.escape(str(v))
+
+
+def figure_png(fig, dpi: int = 90) -> bytes:
+    """The PNG bytes of a matplotlib figure (closed afterwards)."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def img(png: bytes, alt: str) -> str:
+    return f'<img alt="{esc(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
+
+
+def table(header: list[str], rows: list[list[object]], classes: list[str] | None = None) -> str:
+    """An HTML table; ``classes`` gives each row a CSS class ("pass", "fail", "warn" or "")."""
+    out = ["<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr>"]
+    for i, row in enumerate(rows):
+        cls = f' class="{classes[i]}"' if classes and classes[i] else ""
+        out.append(f"<tr{cls}>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>")
+    return "".join(out) + "</table>"
+
+
+def md_table(header: list[str], rows: list[list[object]]) -> list[str]:
+    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+            *("| " + " | ".join(str(c).replace("|", "/") for c in r) + " |" for r in rows)]
+
+
+def page(title: str, body: list[str]) -> str:
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{esc(title)}</title>"
+            f"<style>{STYLE}</style></head><body>{''.join(body)}</body></html>\n")
