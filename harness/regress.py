@@ -1,0 +1,671 @@
+"""``harness regress``: fly a regression suite, compare every run with a stored baseline, report.
+
+A **suite** (``regression/nightly.yaml``) lists scenario entries (each flown on the plants it
+names, every controller of the scenario) and campaign entries (run through
+``harness.campaign.run_campaign``, summarised per controller), with tolerances:
+
+- ``metrics``: per metric name (exact, then shell-style patterns such as ``metrics.*``, then
+  ``"*"``), ``{abs, rel}``: a value passes if ``|value - baseline| <= abs + rel * |baseline|``.
+  The metrics of a run are its costs and final errors (``RunResult.info``: ``jperf``,
+  ``j_normalised``, ...), its verdict metrics (``metrics.<name>`` from ``RunResult.metrics``,
+  ``criteria.<name>`` the value of each criterion) and ``t_end_s``. ``status`` and ``verdict``
+  must be equal.
+- ``traces``: per channel ``{abs, rel}``: the largest difference of the decimated trace must be
+  ``<= abs + rel * (peak-to-peak of the baseline channel)``.
+
+Suite defaults apply to every entry; an entry's ``tolerances`` override them key by key.
+
+A **baseline** directory holds ``baseline.json`` (every case's status, verdict and metrics, the
+suite's decimation, and :func:`harness.results.versions` of the run that wrote it) and
+``traces/<entry>__<plant>.csv.gz`` (every ``decimate``-th sample of the core channels).
+``--update-baseline`` writes it (with ``--only``/``--plant``, only those cases are replaced).
+A baseline written with another jsbsim or numpy is reported as a version mismatch with the
+differences: a failing test case of its own (exit 1), so neither a pass nor a failure against it
+goes unexplained.
+
+Exit codes: 0 every case within tolerance, 1 a regression (or a version mismatch, or a case with
+no baseline), 2 bad input (nothing written).
+"""
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import math
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .htmlpage import esc, figure_png, img, page, table
+from .results import atomic_dir, versions, write_atomic
+from .results import fmt as _fmt
+
+BASELINE_FORMAT = 1
+#: versions whose change is reported against a baseline (the physics depends on them)
+CHECKED_VERSIONS = ("jsbsim", "numpy")
+#: channels stored in the baseline traces
+TRACE_CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf")
+UNITS = {"U_fps": "ft/s", "W_fps": "ft/s", "Q_dps": "deg/s", "theta_deg": "deg", "elevator_deg": "deg",
+         "thrust_lbf": "lbf"}
+Plant = Literal["analytic", "jsbsim"]
+
+
+# -- the suite file -----------------------------------------------------------------------
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class Tolerance(_Model):
+    abs: Annotated[float, Field(ge=0, description="absolute tolerance, the metric's or channel's units")] = 0.0
+    rel: Annotated[float, Field(ge=0, description="relative tolerance (of |baseline|, or of a trace's range)")] = 0.0
+
+    def limit(self, scale: float) -> float:
+        return self.abs + self.rel * abs(scale)
+
+
+class Tolerances(_Model):
+    metrics: dict[str, Tolerance] = Field(default_factory=dict, description="metric name or pattern -> tolerance")
+    traces: dict[str, Tolerance] = Field(default_factory=dict, description="channel -> tolerance")
+
+    def merged(self, over: "Tolerances | None") -> "Tolerances":
+        if over is None:
+            return self
+        return Tolerances(metrics={**self.metrics, **over.metrics}, traces={**self.traces, **over.traces})
+
+    def for_metric(self, name: str) -> Tolerance:
+        if name in self.metrics:
+            return self.metrics[name]
+        for pattern, tol in self.metrics.items():
+            if pattern != "*" and fnmatch.fnmatchcase(name, pattern):
+                return tol
+        return self.metrics.get("*", Tolerance())
+
+
+class ScenarioEntry(_Model):
+    scenario: str = Field(description="scenario file, relative to the suite file")
+    plants: list[Plant] | None = None
+    tolerances: Tolerances | None = None
+
+
+class CampaignEntry(_Model):
+    campaign: str = Field(description="campaign file, relative to the suite file (harness.campaign)")
+    plants: list[Plant] | None = None
+    tolerances: Tolerances | None = None
+
+
+class Suite(_Model):
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+    description: str = ""
+    plants: Annotated[list[Plant], Field(min_length=1)] = ["analytic"]
+    decimate: Annotated[int, Field(ge=1, description="keep every n-th trace sample in the baseline")] = 20
+    tolerances: Tolerances = Tolerances()
+    scenarios: list[ScenarioEntry] = []
+    campaigns: list[CampaignEntry] = []
+
+
+@dataclass
+class Entry:
+    """One resolved suite entry: a scenario or a campaign, with its plants and tolerances."""
+
+    name: str
+    kind: str  # "scenario" | "campaign"
+    path: Path
+    plants: list[str]
+    tolerances: Tolerances
+    scenario: object = None  # the loaded Scenario
+
+
+def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
+    from .cli import UserError
+    from .scenario import load_scenario
+
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read suite: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        raise UserError(f"{path}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(raw, dict):
+        raise UserError(f"{path}: expected a mapping of suite fields")
+    try:
+        suite = Suite.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err["loc"]) or "(top level)"
+        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+        raise UserError(f"{path}: {where}: {msg}") from None
+    entries: list[Entry] = []
+    for i, e in enumerate(suite.scenarios):
+        sc = load_scenario(path.parent / e.scenario)
+        entries.append(Entry(sc.name, "scenario", path.parent / e.scenario, e.plants or suite.plants,
+                             suite.tolerances.merged(e.tolerances), sc))
+    for i, e in enumerate(suite.campaigns):
+        p = path.parent / e.campaign
+        if not p.is_file():
+            raise UserError(f"{path}: campaigns.{i}.campaign: no file {p}")
+        entries.append(Entry(p.stem, "campaign", p, e.plants or suite.plants, suite.tolerances.merged(e.tolerances)))
+    names = [e.name for e in entries]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise UserError(f"{path}: entry {dup[0]!r} is listed more than once")
+    if not entries:
+        raise UserError(f"{path}: the suite lists no scenarios or campaigns")
+    return suite, entries
+
+
+def _run_campaign_api():
+    """``harness.campaign.run_campaign``, imported only when a suite has campaign entries."""
+    from .cli import UserError
+
+    try:
+        from .campaign import run_campaign  # type: ignore[import-not-found]
+    except ImportError as exc:
+        raise UserError("campaign entries need harness.campaign.run_campaign (the campaign runner), which this "
+                        f"installation lacks ({exc})") from None
+    return run_campaign
+
+
+# -- flying -------------------------------------------------------------------------------
+@dataclass
+class Case:
+    """One scenario x plant x controller (or campaign x plant x controller) and what it produced."""
+
+    entry: str
+    plant: str
+    controller: str
+    status: str
+    verdict: str
+    metrics: dict[str, float]
+    seconds: float = 0.0
+    trace: object = None  # pandas DataFrame of the decimated core channels, or None
+
+    @property
+    def id(self) -> str:
+        return f"{self.entry}/{self.plant}/{self.controller}"
+
+
+def _num(v) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    return float(v)
+
+
+def run_metrics(r) -> dict[str, float]:
+    """The compared numbers of one run: costs and final errors, verdict metrics, criteria values."""
+    out: dict[str, float] = {"t_end_s": float(r.t_end)}
+    for k, v in r.info.items():
+        if (x := _num(v)) is not None:
+            out[k] = x
+    for k, v in (getattr(r, "metrics", None) or {}).items():
+        if (x := _num(v)) is not None:
+            out[f"metrics.{k}"] = x
+    for k, c in (getattr(r, "criteria", None) or {}).items():
+        if isinstance(c, dict) and (x := _num(c.get("value"))) is not None:
+            out[f"criteria.{k}"] = x
+    return out
+
+
+def _decimated(r, n: int):
+    import pandas as pd
+
+    idx = slice(None, None, n)
+    return pd.DataFrame({"t_s": r.t[idx], **{c: r.channels[c][idx] for c in TRACE_CHANNELS if c in r.channels}})
+
+
+def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
+    from .run import run_scenario
+
+    t0 = time.perf_counter()
+    outcome = run_scenario(entry.scenario, plant, progress)
+    each = (time.perf_counter() - t0) / max(1, len(outcome.runs))
+    return [Case(entry.name, plant, r.controller, r.status, getattr(r, "verdict", "") or "", run_metrics(r), each,
+                 _decimated(r, decimate)) for r in outcome.runs]
+
+
+def fly_campaign(entry: Entry, plant: str, work_dir: Path) -> list[Case]:
+    """A campaign's results table summarised per controller: mean and max of every numeric column,
+    the fraction of samples not ``ok`` and the fraction whose verdict is ``fail``."""
+    run_campaign = _run_campaign_api()
+    t0 = time.perf_counter()
+    df = run_campaign(entry.path, work_dir / f"{entry.name}__{plant}", plant=plant, progress=False)
+    seconds = time.perf_counter() - t0
+    groups = df.groupby("controller") if "controller" in df.columns else [("all", df)]
+    cases = []
+    skip = {"sample", "seed", "index", "sample_index"}
+    for ctrl, g in groups:
+        m: dict[str, float] = {"samples": float(len(g))}
+        for col in g.columns:
+            if col in skip or col == "controller":
+                continue
+            s = g[col]
+            if s.dtype.kind in "if":
+                m[f"{col}.mean"], m[f"{col}.max"] = float(s.mean()), float(s.max())
+        if "status" in g.columns:
+            m["not_ok_fraction"] = float((g["status"] != "ok").mean())
+        if "verdict" in g.columns:
+            m["fail_fraction"] = float((g["verdict"] == "fail").mean())
+        cases.append(Case(entry.name, plant, str(ctrl), "ok", "", m, seconds / max(1, len(groups))))
+    return cases
+
+
+# -- the baseline --------------------------------------------------------------------------
+def _trace_file(entry: str, plant: str) -> str:
+    return f"traces/{entry}__{plant}.csv.gz"
+
+
+def read_baseline(directory: Path) -> dict:
+    from .cli import UserError
+
+    path = Path(directory) / "baseline.json"
+    if not path.is_file():
+        raise UserError(f"{directory}: no baseline here (no baseline.json); write one with --update-baseline")
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: not a readable baseline: {exc}") from None
+    if not isinstance(data, dict) or data.get("format") != BASELINE_FORMAT or not isinstance(data.get("cases"), dict):
+        raise UserError(f"{path}: not a baseline of format {BASELINE_FORMAT}")
+    return data
+
+
+def baseline_trace(directory: Path, entry: str, plant: str, controller: str):
+    import pandas as pd
+
+    p = Path(directory) / _trace_file(entry, plant)
+    if not p.is_file():
+        return None
+    df = pd.read_csv(p)
+    return df[df.controller == controller].drop(columns="controller").reset_index(drop=True)
+
+
+def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all: bool) -> None:
+    """baseline.json and traces/; with ``replace_all`` False the cases not flown now are kept."""
+    import pandas as pd
+
+    directory = Path(directory)
+    old = existing_baseline(directory)
+    flown = {(c.entry, c.plant) for c in cases}
+    kept = {} if replace_all else {k: v for k, v in old["cases"].items()
+                                   if (v["entry"], v["plant"]) not in flown}
+    data = {
+        "format": BASELINE_FORMAT, "suite": suite.name, "decimate": suite.decimate,
+        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "versions": versions(),
+        "cases": {**kept, **{c.id: {"entry": c.entry, "plant": c.plant, "controller": c.controller,
+                                    "status": c.status, "verdict": c.verdict,
+                                    "metrics": {k: (v if math.isfinite(v) else None) for k, v in c.metrics.items()},
+                                    "trace": _trace_file(c.entry, c.plant) if c.trace is not None else None}
+                             for c in cases}},
+    }
+    if not replace_all and old.get("versions") and old["versions"] != data["versions"]:
+        data["kept_cases_versions"] = old["versions"]  # the cases kept were written by another run
+    with atomic_dir(directory) as tmp:
+        (tmp / "traces").mkdir()
+        keep_files = {v["trace"] for v in kept.values() if v.get("trace")}
+        for rel in keep_files:
+            src = directory / rel
+            if src.is_file():
+                (tmp / rel).write_bytes(src.read_bytes())
+        for (entry, plant) in sorted(flown):
+            frames = []
+            for c in cases:
+                if (c.entry, c.plant) == (entry, plant) and c.trace is not None:
+                    frames.append(c.trace.assign(controller=c.controller)[["controller", *c.trace.columns]])
+            if frames:
+                pd.concat(frames, ignore_index=True).to_csv(
+                    tmp / _trace_file(entry, plant), index=False, float_format="%.8g",
+                    compression={"method": "gzip", "mtime": 0})
+        (tmp / "baseline.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+
+
+def existing_baseline(directory: Path) -> dict:
+    """The baseline already in ``directory`` (empty if none); refuses a directory holding anything else."""
+    from .cli import UserError
+
+    directory = Path(directory)
+    if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
+        if not (directory / "baseline.json").is_file():
+            raise UserError(f"{directory}: exists and is not a baseline directory (no baseline.json); "
+                            "refusing to overwrite it")
+        return read_baseline(directory)
+    return {"cases": {}}
+
+
+def version_differences(baseline: dict, now: dict) -> list[str]:
+    """The checked versions that differ between a baseline and this installation, as sentences."""
+    then = baseline.get("versions", {})
+    return [f"{k}: baseline {then.get(k, 'unrecorded')}, now {now.get(k, 'not installed')}"
+            for k in CHECKED_VERSIONS if then.get(k) != now.get(k)]
+
+
+# -- comparing -----------------------------------------------------------------------------
+@dataclass
+class Moved:
+    """One compared quantity: a metric or a trace channel, its baseline, its value and the tolerance."""
+
+    what: str  # metric name, or "trace:<channel>", or "status" / "verdict"
+    baseline: object
+    value: object
+    limit: float | None
+    ratio: float  # |difference| / limit (inf if the limit is 0 and they differ)
+    t_s: float | None = None  # for a trace: when the largest difference occurs
+
+    @property
+    def failed(self) -> bool:
+        return self.ratio > 1.0
+
+    def message(self) -> str:
+        if self.limit is None:
+            return f"{self.what}: baseline {self.baseline!r}, now {self.value!r}"
+        at = f" at t = {self.t_s:.2f} s" if self.t_s is not None else ""
+        return (f"{self.what}: baseline {_fmt(self.baseline, '.7g')}, now {_fmt(self.value, '.7g')}{at} "
+                f"(difference {_fmt(self.value - self.baseline, '.3g') if _finite(self.value, self.baseline) else '-'}, "
+                f"tolerance {_fmt(self.limit, '.3g')})")
+
+
+def _finite(*v) -> bool:
+    return all(isinstance(x, (int, float)) and math.isfinite(x) for x in v)
+
+
+def _ratio(diff: float, limit: float) -> float:
+    if diff == 0:
+        return 0.0
+    return diff / limit if limit > 0 else math.inf
+
+
+def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Moved]:
+    out: list[Moved] = []
+    for key in ("status", "verdict"):
+        b, v = base.get(key, ""), getattr(case, key)
+        out.append(Moved(key, b, v, None, 0.0 if b == v else math.inf))
+    bm = base.get("metrics", {})
+    for name in sorted(set(bm) | set(case.metrics)):
+        b, v = bm.get(name), case.metrics.get(name)
+        b = math.nan if b is None else b
+        if name not in bm or name not in case.metrics:
+            out.append(Moved(name, b if name in bm else "absent", v if name in case.metrics else "absent", None,
+                             math.inf))
+            continue
+        t = tol.for_metric(name)
+        limit = t.limit(b) if math.isfinite(b) else 0.0
+        if math.isnan(b) and math.isnan(v):
+            ratio = 0.0
+        elif not (math.isfinite(b) and math.isfinite(v)):
+            ratio = 0.0 if b == v else math.inf
+        else:
+            ratio = _ratio(abs(v - b), limit)
+        out.append(Moved(name, b, v, limit, ratio))
+    if base_trace is not None and case.trace is not None:
+        import numpy as np
+
+        cur = case.trace
+        if len(cur) != len(base_trace) or not np.allclose(cur.t_s.to_numpy(), base_trace.t_s.to_numpy()):
+            out.append(Moved("trace:t_s", f"{len(base_trace)} samples", f"{len(cur)} samples", None, math.inf))
+        else:
+            for ch in TRACE_CHANNELS:
+                if ch not in base_trace or ch not in cur or ch not in tol.traces:
+                    continue
+                b, v = base_trace[ch].to_numpy(), cur[ch].to_numpy()
+                d = np.abs(v - b)
+                d = np.where(np.isnan(b) & np.isnan(v), 0.0, np.where(np.isnan(d), np.inf, d))
+                i = int(np.argmax(d))
+                span = float(np.nanmax(b) - np.nanmin(b)) if np.isfinite(b).any() else 0.0
+                limit = tol.traces[ch].limit(span)
+                out.append(Moved(f"trace:{ch}", float(b[i]), float(v[i]), limit, _ratio(float(d[i]), limit),
+                                 float(base_trace.t_s.iloc[i])))
+    return out
+
+
+@dataclass
+class CaseResult:
+    case: Case
+    moved: list[Moved]
+    missing_baseline: bool = False
+    base_trace: object = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def failures(self) -> list[Moved]:
+        return [m for m in self.moved if m.failed]
+
+    @property
+    def passed(self) -> bool:
+        return not self.missing_baseline and not self.failures
+
+    @property
+    def worst(self) -> Moved | None:
+        judged = [m for m in self.moved if m.limit is not None]
+        return max(judged, key=lambda m: m.ratio) if judged else None
+
+
+# -- reports ---------------------------------------------------------------------------------
+def junit_xml(suite: str, results: list[CaseResult], version_diff: list[str], accept_versions: bool,
+              baseline_versions: dict) -> bytes:
+    n_fail = sum(not r.passed for r in results) + (1 if version_diff and not accept_versions else 0)
+    total = len(results) + 1
+    seconds = sum(r.case.seconds for r in results)
+    root = ET.Element("testsuites", name=f"harness regress {suite}", tests=str(total), failures=str(n_fail),
+                      errors="0", time=f"{seconds:.3f}")
+    ts = ET.SubElement(root, "testsuite", name=suite, tests=str(total), failures=str(n_fail), errors="0",
+                       skipped="0", time=f"{seconds:.3f}")
+    props = ET.SubElement(ts, "properties")
+    for k, v in versions().items():
+        ET.SubElement(props, "property", name=f"version.{k}", value=str(v))
+    for k, v in baseline_versions.items():
+        ET.SubElement(props, "property", name=f"baseline.version.{k}", value=str(v))
+    tc = ET.SubElement(ts, "testcase", classname=f"{suite}.baseline", name="versions", time="0")
+    if version_diff:
+        text = "baseline written with other versions: " + "; ".join(version_diff)
+        if accept_versions:
+            ET.SubElement(tc, "system-out").text = text + " (accepted with --accept-versions)"
+        else:
+            ET.SubElement(tc, "failure", type="VersionMismatch", message=text).text = (
+                text + "\nthe comparison below was made anyway; regenerate the baseline with --update-baseline "
+                       "once the new versions' results are checked")
+    for r in results:
+        c = r.case
+        tc = ET.SubElement(ts, "testcase", classname=f"{suite}.{c.entry}.{c.plant}", name=c.controller,
+                           time=f"{c.seconds:.3f}")
+        if r.missing_baseline:
+            ET.SubElement(tc, "failure", type="MissingBaseline",
+                          message=f"{c.id}: no baseline for this case").text = "write one with --update-baseline"
+        elif r.failures:
+            msgs = [m.message() for m in r.failures]
+            ET.SubElement(tc, "failure", type="Regression",
+                          message=f"{len(msgs)} moved: " + ", ".join(m.what for m in r.failures)).text = (
+                "\n".join(msgs + r.notes))
+        worst = r.worst
+        if worst is not None:
+            ET.SubElement(tc, "system-out").text = (f"largest move relative to its tolerance: {worst.what} "
+                                                    f"({_fmt(worst.ratio, '.3g')} of the tolerance)")
+    ET.indent(root)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+def _overlay(r: CaseResult):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    b, cur = r.base_trace, r.case.trace
+    moved = {m.what.removeprefix("trace:") for m in r.failures if m.what.startswith("trace:")}
+    fig, axes = plt.subplots(3, 2, figsize=(11, 6.5), sharex=True)
+    for ax, ch in zip(axes.ravel(), TRACE_CHANNELS):
+        if b is not None and ch in b:
+            ax.plot(b.t_s, b[ch], color="k", lw=1.2, label="baseline")
+        if cur is not None and ch in cur:
+            ax.plot(cur.t_s, cur[ch], color="C3", lw=1.0, ls="--", label="current")
+        ax.set_ylabel(f"{ch} [{UNITS[ch]}]", fontsize=8, color="C3" if ch in moved else "k")
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.suptitle(f"{r.case.id}: baseline and current (channels over tolerance in red)")
+    fig.tight_layout()
+    fig.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8)
+    return fig
+
+
+def html_report(suite: str, results: list[CaseResult], version_diff: list[str], baseline: dict) -> str:
+    n_fail = sum(not r.passed for r in results)
+    body = [f"<h1>Regression: {esc(suite)}</h1>",
+            f"<p class='{'fail' if n_fail or version_diff else 'pass'}'>{len(results) - n_fail} of {len(results)} "
+            f"cases within tolerance; {n_fail} moved.</p>"]
+    if version_diff:
+        body.append("<p class='warn'><b>Baseline written with other versions:</b> "
+                    + esc("; ".join(version_diff)) + "</p>")
+    bv = baseline.get("versions", {})
+    body.append(f"<p>Baseline of {esc(baseline.get('created_utc', '?'))}, commit "
+                f"<code>{esc(bv.get('git_commit', 'unrecorded'))}</code>; now commit "
+                f"<code>{esc(versions().get('git_commit', 'unrecorded'))}</code>.</p>")
+    rows, classes = [], []
+    for r in results:
+        w = r.worst
+        rows.append([r.case.entry, r.case.plant, r.case.controller,
+                     "no baseline" if r.missing_baseline else ("pass" if r.passed else "FAIL"),
+                     ", ".join(m.what for m in r.failures),
+                     f"{w.what}: {_fmt(w.ratio, '.3g')}" if w else "-"])
+        classes.append("pass" if r.passed else "fail")
+    body.append("<h2>Cases</h2>")
+    body.append(table(["entry", "plant", "controller", "result", "moved", "largest move / tolerance"], rows, classes))
+    failed = [r for r in results if not r.passed]
+    if failed:
+        body.append("<h2>What moved</h2>")
+    for r in failed:
+        body.append(f"<h3>{esc(r.case.id)}</h3>")
+        if r.missing_baseline:
+            body.append("<p>No baseline for this case.</p>")
+            continue
+        body.append(table(["quantity", "baseline", "now", "tolerance", "difference / tolerance"],
+                          [[m.what, _fmt(m.baseline, ".7g") if _finite(m.baseline) else m.baseline,
+                            _fmt(m.value, ".7g") if _finite(m.value) else m.value,
+                            "equal" if m.limit is None else _fmt(m.limit, ".3g"), _fmt(m.ratio, ".3g")]
+                           for m in r.failures]))
+        if r.case.trace is not None or r.base_trace is not None:
+            body.append(img(figure_png(_overlay(r)), f"{r.case.id} overlay"))
+    return page(f"Regression {suite}", body)
+
+
+# -- command -----------------------------------------------------------------------------------
+def _check_writable(out: Path, junit: Path) -> None:
+    """The tool writes only into a report directory it made (or an empty one) and a JUnit file it wrote."""
+    from .cli import UserError
+
+    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / "regress.json").is_file())):
+        raise UserError(f"--out {out}: exists and was not written by harness regress; refusing to overwrite it")
+    if junit.exists():
+        head = junit.read_bytes()[:300] if junit.is_file() else b""
+        if b"harness regress" not in head:
+            raise UserError(f"--junit {junit}: exists and was not written by harness regress; refusing to overwrite it")
+
+
+def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> list[tuple[Entry, str]]:
+    from .cli import UserError
+
+    if only:
+        unknown = sorted(set(only) - {e.name for e in entries})
+        if unknown:
+            raise UserError(f"--only {unknown[0]}: no such entry in the suite "
+                            f"(entries: {', '.join(e.name for e in entries)})")
+        entries = [e for e in entries if e.name in only]
+    pairs = [(e, p) for e in entries for p in e.plants if plant is None or p == plant]
+    if not pairs:
+        raise UserError(f"--plant {plant}: no selected entry is flown on that plant")
+    return pairs
+
+
+def cmd_regress(args: argparse.Namespace) -> int:
+    from .cli import progress_bar
+
+    suite, entries = load_suite(args.suite)
+    pairs = select(entries, args.only, args.plant)
+    if any(e.kind == "campaign" for e, _ in pairs):
+        _run_campaign_api()  # fail now, before anything flies, if the campaign runner is missing
+    baseline_dir = Path(args.baseline)
+    out = Path(args.out)
+    junit = Path(args.junit) if args.junit else out.with_name(out.name + ".junit.xml")
+    baseline = None
+    if args.update_baseline:
+        existing_baseline(baseline_dir)  # refuse a foreign directory before anything flies
+    else:
+        baseline = read_baseline(baseline_dir)
+        _check_writable(out, junit)
+        if baseline.get("decimate", suite.decimate) != suite.decimate:
+            from .cli import UserError
+
+            raise UserError(f"{baseline_dir}: baseline decimated by {baseline.get('decimate')}, the suite by "
+                            f"{suite.decimate}; regenerate the baseline with --update-baseline")
+    import tempfile
+
+    steps = sum(len(e.scenario.controllers) * int(round(e.scenario.duration_s / e.scenario.dt_s))
+                for e, _ in pairs if e.kind == "scenario")
+    cases: list[Case] = []
+    with tempfile.TemporaryDirectory(prefix="regress-") as work, progress_bar(steps, f"regress {suite.name}") as bar:
+        for e, plant in pairs:
+            if e.kind == "scenario":
+                cases += fly_scenario(e, plant, suite.decimate, bar.update)
+            else:
+                cases += fly_campaign(e, plant, Path(work))
+    if args.update_baseline:
+        write_baseline(baseline_dir, suite, cases, replace_all=not (args.only or args.plant))
+        for c in cases:
+            print(f"{c.id:<50} {c.status:<8} {c.verdict or '-':<5} jperf {_fmt(c.metrics.get('jperf'))}")
+        print(f"baseline: {baseline_dir}/ ({len(cases)} cases, versions {', '.join(f'{k} {versions().get(k)}' for k in CHECKED_VERSIONS)})")
+        return 0
+    now = versions()
+    vdiff = version_differences(baseline, now)
+    tol_of = {e.name: e.tolerances for e in entries}
+    results = []
+    for c in cases:
+        base = baseline["cases"].get(c.id)
+        if base is None:
+            results.append(CaseResult(c, [], missing_baseline=True))
+            continue
+        bt = baseline_trace(baseline_dir, c.entry, c.plant, c.controller) if base.get("trace") else None
+        r = CaseResult(c, compare_case(c, base, tol_of[c.entry], bt), base_trace=bt)
+        if vdiff and r.failures:
+            r.notes.append("note: the baseline was written with other versions: " + "; ".join(vdiff))
+        results.append(r)
+    with atomic_dir(out) as tmp:
+        (tmp / "report.html").write_text(html_report(suite.name, results, vdiff, baseline))
+        (tmp / "regress.json").write_text(json.dumps({
+            "suite": suite.name, "versions": now, "baseline_versions": baseline.get("versions", {}),
+            "version_differences": vdiff,
+            "cases": {r.case.id: {"passed": r.passed, "missing_baseline": r.missing_baseline,
+                                  "moved": [m.message() for m in r.failures]} for r in results}},
+            indent=1) + "\n")
+    write_atomic(junit, junit_xml(suite.name, results, vdiff, args.accept_versions, baseline.get("versions", {})))
+    for r in results:
+        if not r.passed:
+            print(f"FAIL {r.case.id}: " + ("no baseline" if r.missing_baseline
+                                           else "; ".join(m.message() for m in r.failures)))
+    n_fail = sum(not r.passed for r in results)
+    if vdiff:
+        print(("accepted: " if args.accept_versions else "VERSION MISMATCH: ")
+              + "baseline written with other versions: " + "; ".join(vdiff))
+    print(f"{len(results) - n_fail} of {len(results)} cases within tolerance; report: {out}/report.html, junit: {junit}")
+    return 1 if n_fail or (vdiff and not args.accept_versions) else 0
+
+
+def register_cli(sub) -> None:
+    p = sub.add_parser("regress", help="fly a regression suite and compare with a stored baseline "
+                                       "(exit 1 on a regression)")
+    p.add_argument("suite", help="suite YAML file (e.g. regression/nightly.yaml)")
+    p.add_argument("--baseline", required=True, help="baseline directory (e.g. regression/baseline)")
+    p.add_argument("--out", default="runs/regress", help="report directory (default runs/regress)")
+    p.add_argument("--junit", help="JUnit XML report file (default <out>.junit.xml)")
+    p.add_argument("--update-baseline", action="store_true",
+                   help="write the baseline from this run instead of comparing (with its versions and commit)")
+    p.add_argument("--plant", choices=("analytic", "jsbsim"), help="only the cases on this plant")
+    p.add_argument("--only", action="append", metavar="NAME", help="only this suite entry (repeatable)")
+    p.add_argument("--accept-versions", action="store_true",
+                   help="report a baseline of other jsbsim/numpy versions without failing on it")
+    p.set_defaults(func=cmd_regress)
