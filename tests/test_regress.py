@@ -163,7 +163,7 @@ def test_jsbsim_cases_pass_against_their_baseline(tmp_path):
 def test_the_nightly_suite_flies_every_paper_scenario_on_both_plants_and_the_baseline_covers_it():
     from harness.regress import load_suite
 
-    suite, entries = load_suite(ROOT / "regression" / "nightly.yaml")
+    _, entries = load_suite(ROOT / "regression" / "nightly.yaml")
     paper = {load_scenario(p).name for p in (ROOT / "scenarios").glob("*.yaml") if load_scenario(p).paper_jperf}
     assert paper <= {e.name for e in entries}
     assert all(set(e.plants) == {"analytic", "jsbsim"} for e in entries if e.name in paper)
