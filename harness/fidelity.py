@@ -112,6 +112,14 @@ def channel_diffs(a: RunResult, j: RunResult, tolerance: dict[str, tuple[float, 
     return out
 
 
+def _run_verdict(r: RunResult) -> str:
+    """A run's own verdict with the criteria it failed, e.g. "fail (theta_oscillation)"; "-" if unjudged."""
+    failed = sorted(k for k, c in (getattr(r, "criteria", None) or {}).items()
+                    if isinstance(c, dict) and c.get("passed") is False)
+    verdict = getattr(r, "verdict", "") or "-"
+    return f"{verdict} ({', '.join(failed)})" if failed else verdict
+
+
 def closed_loop_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
                      tolerance: dict[str, tuple[float, float]]) -> list[dict]:
     rows = []
@@ -125,11 +133,7 @@ def closed_loop_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
             "reason": "; ".join(f"{r.plant}: {r.reason}" for r in (a, j) if r.status != "ok"),
             "jperf_analytic": a.info.get("jperf"), "jperf_jsbsim": j.info.get("jperf"),
             # each run's own verdict (criteria judged by harness.run), shown beside its cost
-            "run_verdict_analytic": getattr(a, "verdict", "") or "-",
-            "run_verdict_jsbsim": getattr(j, "verdict", "") or "-",
-            "failed_criteria": {r.plant: sorted(k for k, c in (getattr(r, "criteria", {}) or {}).items()
-                                                if isinstance(c, dict) and c.get("passed") is False)
-                                for r in (a, j)},
+            "run_verdict_analytic": _run_verdict(a), "run_verdict_jsbsim": _run_verdict(j),
             "channels": {d.channel: {"rms": d.rms, "max_abs": d.max_abs, "t_max_s": d.t_max_s,
                                      "jsbsim_minus_analytic": d.delta_at_max,
                                      "tolerance_max": d.tolerance[0] if d.tolerance else None,

@@ -5,13 +5,13 @@ names, every controller of the scenario) and campaign entries (run through
 ``harness.campaign.run_campaign``, summarised per controller), with tolerances:
 
 - ``metrics``: per metric name (exact, then shell-style patterns such as ``metrics.*``, then
-  ``"*"``), ``{abs, rel}``: a value passes if ``|value - baseline| <= abs + rel * |baseline|``.
-  The metrics of a run are its costs and final errors (``RunResult.info``: ``jperf``,
-  ``j_normalised``, ...), its verdict metrics (``metrics.<name>`` from ``RunResult.metrics``,
-  ``criteria.<name>`` the value of each criterion) and ``t_end_s``. ``status`` and ``verdict``
-  must be equal.
-- ``traces``: per channel ``{abs, rel}``: the largest difference of the decimated trace must be
-  ``<= abs + rel * (peak-to-peak of the baseline channel)``.
+  ``"*"``, else :data:`FALLBACK_TOLERANCE`), ``{abs, rel}``: a value passes if
+  ``|value - baseline| <= abs + rel * |baseline|``. The metrics of a run are its costs and final
+  errors (``RunResult.info``: ``jperf``, ``j_normalised``, ...), its verdict metrics
+  (``metrics.<name>`` from ``RunResult.metrics``, ``criteria.<name>`` the value of each
+  criterion) and ``t_end_s``. ``status`` and ``verdict`` must be equal.
+- ``traces``: per channel ``{abs, rel}`` (else :data:`FALLBACK_TOLERANCE`): the largest difference
+  of the decimated trace must be ``<= abs + rel * (peak-to-peak of the baseline channel)``.
 
 Suite defaults apply to every entry; an entry's ``tolerances`` override them key by key.
 
@@ -84,7 +84,14 @@ class Tolerances(_Model):
         for pattern, tol in self.metrics.items():
             if pattern != "*" and fnmatch.fnmatchcase(name, pattern):
                 return tol
-        return self.metrics.get("*", Tolerance())
+        return self.metrics.get("*", FALLBACK_TOLERANCE)
+
+    def for_channel(self, channel: str) -> Tolerance:
+        return self.traces.get(channel, FALLBACK_TOLERANCE)
+
+
+#: what a metric or channel the suite gives no tolerance for must meet: a rerun of the same physics
+FALLBACK_TOLERANCE = Tolerance(abs=1e-9, rel=1e-6)
 
 
 class ScenarioEntry(_Model):
@@ -409,14 +416,14 @@ def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Mo
             out.append(Moved("trace:t_s", f"{len(base_trace)} samples", f"{len(cur)} samples", None, math.inf))
         else:
             for ch in TRACE_CHANNELS:
-                if ch not in base_trace or ch not in cur or ch not in tol.traces:
+                if ch not in base_trace or ch not in cur:
                     continue
                 b, v = base_trace[ch].to_numpy(), cur[ch].to_numpy()
                 d = np.abs(v - b)
                 d = np.where(np.isnan(b) & np.isnan(v), 0.0, np.where(np.isnan(d), np.inf, d))
                 i = int(np.argmax(d))
                 span = float(np.nanmax(b) - np.nanmin(b)) if np.isfinite(b).any() else 0.0
-                limit = tol.traces[ch].limit(span)
+                limit = tol.for_channel(ch).limit(span)
                 out.append(Moved(f"trace:{ch}", float(b[i]), float(v[i]), limit, _ratio(float(d[i]), limit),
                                  float(base_trace.t_s.iloc[i])))
     return out

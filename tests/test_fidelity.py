@@ -78,3 +78,38 @@ def test_open_loop_report_sets_both_plants_modes_across_the_envelope(tmp_path):
         assert c["verdict"] == ("pass" if all(r["verdict"] == "pass" for r in c["rows"]) else "fail")
     html = (out / "report.html").read_text()
     assert "what it verifies" in html and "Case 130 ft/s, 1000 ft" in html and "data:image/png;base64," in html
+
+
+def test_channel_differences_and_each_runs_own_verdict():
+    """RMS and largest difference (with its time and sign) per channel, judged against the tolerance;
+    each run's own verdict and failed criteria are carried beside its cost."""
+    import math
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from harness.fidelity import _closed_loop_md, closed_loop_rows
+    from harness.simulate import CHANNELS, RunResult
+
+    t = np.arange(4) * 0.1
+
+    def run(plant, U, verdict="", criteria=None):
+        ch = {c: np.zeros(4) for c in CHANNELS}
+        ch["U_fps"] = np.array(U, dtype=float)
+        return RunResult("ndi", plant, t, ch, {"ku": np.full(4, 0.2)}, "ok", info={"jperf": 1.0},
+                         criteria=criteria or {}, verdict=verdict)
+
+    a = run("analytic", [0, 0, 0, 0], "pass")
+    j = run("jsbsim", [0, 1, -3, 1], "fail", {"theta_oscillation": {"value": 0.2, "limit": 0.1, "passed": False}})
+    rows = closed_loop_rows(SimpleNamespace(runs=[a]), SimpleNamespace(runs=[j]),
+                            {"U_fps": (2.0, 1.0), "W_fps": (1.0, 0.5)})
+    u = rows[0]["channels"]["U_fps"]
+    assert u["rms"] == math.sqrt(11 / 4) and u["max_abs"] == 3.0
+    assert u["t_max_s"] == 0.2 and u["jsbsim_minus_analytic"] == -3.0
+    assert u["verdict"] == "fail" and rows[0]["channels"]["W_fps"]["verdict"] == "pass"
+    assert rows[0]["channels"]["Q_dps"]["verdict"] == "-"  # no tolerance given: reported, not judged
+    assert rows[0]["verdict"] == "fail"
+    assert rows[0]["run_verdict_analytic"] == "pass"
+    assert rows[0]["run_verdict_jsbsim"] == "fail (theta_oscillation)"
+    md = "\n".join(_closed_loop_md(SimpleNamespace(name="x", description="", jsbsim_aircraft="c172p"), rows))
+    assert "| ndi | fail | 1 | pass | 1 | fail (theta_oscillation) |" in md

@@ -180,7 +180,9 @@ def test_the_nightly_suite_flies_every_paper_scenario_on_both_plants_and_the_bas
 @pytest.mark.slow
 @pytest.mark.jsbsim
 def test_the_shipped_baseline_passes(tmp_path):
+    """Every case of the nightly suite within tolerance of the shipped baseline. Other jsbsim or numpy
+    versions than the baseline's are accepted here (the nightly workflow reports them as failures)."""
     rc = main(["regress", str(ROOT / "regression" / "nightly.yaml"), "--baseline", str(ROOT / "regression" / "baseline"),
-               "--out", str(tmp_path / "out"), "--junit", str(tmp_path / "junit.xml")])
+               "--out", str(tmp_path / "out"), "--junit", str(tmp_path / "junit.xml"), "--accept-versions"])
     junit = ET.parse(tmp_path / "junit.xml").getroot()
     assert rc == 0, _failures(junit)
