@@ -192,6 +192,7 @@ class Case:
     metrics: dict[str, float]
     seconds: float = 0.0
     trace: object = None  # pandas DataFrame of the decimated core channels, or None
+    definition_sha256: str = ""  # of the scenario as flown: tells a changed input from changed code
 
     @property
     def id(self) -> str:
@@ -229,11 +230,14 @@ def _decimated(r, n: int):
 def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
     from .run import run_scenario
 
+    import hashlib
+
     t0 = time.perf_counter()
     outcome = run_scenario(entry.scenario, plant, progress)
     each = (time.perf_counter() - t0) / max(1, len(outcome.runs))
+    sha = hashlib.sha256(json.dumps(entry.scenario.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
     return [Case(entry.name, plant, r.controller, r.status, getattr(r, "verdict", "") or "", run_metrics(r), each,
-                 _decimated(r, decimate)) for r in outcome.runs]
+                 _decimated(r, decimate), sha) for r in outcome.runs]
 
 
 def fly_campaign(entry: Entry, plant: str, work_dir: Path) -> list[Case]:
@@ -307,7 +311,8 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
         "cases": {**kept, **{c.id: {"entry": c.entry, "plant": c.plant, "controller": c.controller,
                                     "status": c.status, "verdict": c.verdict,
                                     "metrics": {k: (v if math.isfinite(v) else None) for k, v in c.metrics.items()},
-                                    "trace": _trace_file(c.entry, c.plant) if c.trace is not None else None}
+                                    "trace": _trace_file(c.entry, c.plant) if c.trace is not None else None,
+                                    "definition_sha256": c.definition_sha256}
                              for c in cases}},
     }
     if not replace_all and old.get("versions") and old["versions"] != data["versions"]:
@@ -547,7 +552,7 @@ def html_report(suite: str, results: list[CaseResult], version_diff: list[str], 
     if failed:
         body.append("<h2>What moved</h2>")
     for r in failed:
-        body.append(f"<h3>{esc(r.case.id)}</h3>")
+        body.append(f"<h3>{esc(r.case.id)}</h3>" + "".join(f"<p>{esc(n)}</p>" for n in r.notes))
         if r.missing_baseline:
             body.append("<p>No baseline for this case.</p>")
             continue
@@ -640,6 +645,8 @@ def cmd_regress(args: argparse.Namespace) -> int:
         r = CaseResult(c, compare_case(c, base, tol_of[c.entry], bt), base_trace=bt)
         if vdiff and r.failures:
             r.notes.append("note: the baseline was written with other versions: " + "; ".join(vdiff))
+        if r.failures and base.get("definition_sha256") not in (None, "", c.definition_sha256):
+            r.notes.append("note: the scenario definition changed since the baseline was written")
         results.append(r)
     with atomic_dir(out) as tmp:
         (tmp / "report.html").write_text(html_report(suite.name, results, vdiff, baseline))
@@ -653,7 +660,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
     for r in results:
         if not r.passed:
             print(f"FAIL {r.case.id}: " + ("no baseline" if r.missing_baseline
-                                           else "; ".join(m.message() for m in r.failures)))
+                                           else "; ".join([m.message() for m in r.failures] + r.notes)))
     n_fail = sum(not r.passed for r in results)
     if vdiff:
         print(("accepted: " if args.accept_versions else "VERSION MISMATCH: ")

@@ -82,6 +82,7 @@ def test_a_changed_gain_or_model_coefficient_is_a_regression_named_in_the_junit(
     assert "jperf" in names and any(n.startswith("trace:") for n in names), text
     for name, base, now, tol in moved:  # every failure names baseline, value and tolerance, and is over it
         assert abs(float(now) - float(base)) > float(tol) * 0.999, (name, base, now, tol)
+    assert ("scenario definition changed" in text) == (change == "gain")  # an input changed, not the code
     assert "ndi overlay" in (tmp_path / "out" / "report.html").read_text()
 
 
