@@ -648,6 +648,13 @@ def cmd_regress(args: argparse.Namespace) -> int:
         if r.failures and base.get("definition_sha256") not in (None, "", c.definition_sha256):
             r.notes.append("note: the scenario definition changed since the baseline was written")
         results.append(r)
+    # a case in the baseline that is no longer flown (a controller or entry dropped) is a change too
+    flown_ids, flown_pairs = {c.id for c in cases}, {(c.entry, c.plant) for c in cases}
+    unfiltered = not (args.only or args.plant)
+    for cid, base in sorted(baseline["cases"].items()):
+        if cid not in flown_ids and ((base["entry"], base["plant"]) in flown_pairs or unfiltered):
+            gone = Case(base["entry"], base["plant"], base["controller"], "not flown", "", {})
+            results.append(CaseResult(gone, [Moved("case", "in the baseline", "not flown", None, math.inf)]))
     with atomic_dir(out) as tmp:
         (tmp / "report.html").write_text(html_report(suite.name, results, vdiff, baseline))
         (tmp / "regress.json").write_text(json.dumps({

@@ -58,6 +58,9 @@ def test_passes_against_the_baseline_it_just_wrote(tmp_path):
     assert ("t.short_step.analytic", "ndi") in cases and ("t.short_step.analytic", "ndi+abc") in cases
     assert not _failures(junit)
     assert (tmp_path / "out" / "report.html").read_text().startswith("<!doctype html>")
+    _suite(tmp_path, {**SCENARIO, "controllers": ["ndi"]})  # a controller dropped from the scenario
+    rc, junit = _regress(tmp_path, suite)
+    assert rc == 1 and "case: baseline 'in the baseline', now 'not flown'" in _failures(junit)["t.short_step.analytic/ndi+abc"]
 
 
 @pytest.mark.parametrize("change", ["gain", "coefficient"])
