@@ -376,9 +376,9 @@ class Moved:
         if self.limit is None:
             return f"{self.what}: baseline {self.baseline!r}, now {self.value!r}"
         at = f" at t = {self.t_s:.2f} s" if self.t_s is not None else ""
+        diff = _fmt(self.value - self.baseline, ".3g") if _finite(self.value, self.baseline) else "-"
         return (f"{self.what}: baseline {_fmt(self.baseline, '.7g')}, now {_fmt(self.value, '.7g')}{at} "
-                f"(difference {_fmt(self.value - self.baseline, '.3g') if _finite(self.value, self.baseline) else '-'}, "
-                f"tolerance {_fmt(self.limit, '.3g')})")
+                f"(difference {diff}, tolerance {_fmt(self.limit, '.3g')})")
 
 
 def _finite(*v) -> bool:
@@ -630,7 +630,8 @@ def cmd_regress(args: argparse.Namespace) -> int:
         write_baseline(baseline_dir, suite, cases, replace_all=not (args.only or args.plant))
         for c in cases:
             print(f"{c.id:<50} {c.status:<8} {c.verdict or '-':<5} jperf {_fmt(c.metrics.get('jperf'))}")
-        print(f"baseline: {baseline_dir}/ ({len(cases)} cases, versions {', '.join(f'{k} {versions().get(k)}' for k in CHECKED_VERSIONS)})")
+        checked = ", ".join(f"{k} {versions().get(k)}" for k in CHECKED_VERSIONS)
+        print(f"baseline: {baseline_dir}/ ({len(cases)} cases, versions {checked})")
         return 0
     now = versions()
     vdiff = version_differences(baseline, now)
@@ -672,7 +673,8 @@ def cmd_regress(args: argparse.Namespace) -> int:
     if vdiff:
         print(("accepted: " if args.accept_versions else "VERSION MISMATCH: ")
               + "baseline written with other versions: " + "; ".join(vdiff))
-    print(f"{len(results) - n_fail} of {len(results)} cases within tolerance; report: {out}/report.html, junit: {junit}")
+    print(f"{len(results) - n_fail} of {len(results)} cases within tolerance; report: {out}/report.html, "
+          f"junit: {junit}")
     return 1 if n_fail or (vdiff and not args.accept_versions) else 0
 
 

@@ -60,7 +60,8 @@ def test_passes_against_the_baseline_it_just_wrote(tmp_path):
     assert (tmp_path / "out" / "report.html").read_text().startswith("<!doctype html>")
     _suite(tmp_path, {**SCENARIO, "controllers": ["ndi"]})  # a controller dropped from the scenario
     rc, junit = _regress(tmp_path, suite)
-    assert rc == 1 and "case: baseline 'in the baseline', now 'not flown'" in _failures(junit)["t.short_step.analytic/ndi+abc"]
+    assert rc == 1
+    assert "case: baseline 'in the baseline', now 'not flown'" in _failures(junit)["t.short_step.analytic/ndi+abc"]
 
 
 @pytest.mark.parametrize("change", ["gain", "coefficient"])
@@ -186,7 +187,8 @@ def test_the_nightly_suite_flies_every_paper_scenario_on_both_plants_and_the_bas
 def test_the_shipped_baseline_passes(tmp_path):
     """Every case of the nightly suite within tolerance of the shipped baseline. Other jsbsim or numpy
     versions than the baseline's are accepted here (the nightly workflow reports them as failures)."""
-    rc = main(["regress", str(ROOT / "regression" / "nightly.yaml"), "--baseline", str(ROOT / "regression" / "baseline"),
+    rc = main(["regress", str(ROOT / "regression" / "nightly.yaml"),
+               "--baseline", str(ROOT / "regression" / "baseline"),
                "--out", str(tmp_path / "out"), "--junit", str(tmp_path / "junit.xml"), "--accept-versions"])
     junit = ET.parse(tmp_path / "junit.xml").getroot()
     assert rc == 0, _failures(junit)
