@@ -15,8 +15,10 @@ phugoid frequency and damping are set side by side against :data:`OPEN_LOOP_TOLE
 table per case saying what each row verifies (after NASA's NESC check cases).
 
 Tolerance defaults (closed loop, per channel: largest |difference| and RMS difference, channel
-units) can be overridden with ``--tolerance CHANNEL=MAX[/RMS]``, also for an internal channel
-(internals are reported but not judged unless given one). The exit code follows the overall
+units, :data:`CHANNEL_TOLERANCE`) are overridden by the scenario's ``fidelity_tolerance``
+(channel -> ``{max, rms}``, where the scenario schema carries it), then by
+``--tolerance CHANNEL=MAX[/RMS]``, also for an internal channel (internals are reported but not
+judged unless given one). The exit code follows the overall
 verdict: 0 pass, 1 fail, 2 bad input.
 """
 from __future__ import annotations
@@ -378,11 +380,28 @@ def _json_default(o):
     raise TypeError(type(o).__name__)
 
 
-def parse_tolerances(items: list[str]) -> dict[str, tuple[float, float]]:
-    """``CHANNEL=MAX`` or ``CHANNEL=MAX/RMS`` (RMS defaults to MAX) over :data:`CHANNEL_TOLERANCE`."""
+def scenario_tolerances(sc: Scenario) -> dict[str, tuple[float, float]]:
+    """:data:`CHANNEL_TOLERANCE` updated by the scenario's own ``fidelity_tolerance`` (channel ->
+    ``{max, rms}``), read generically: the field is for the scenario schema to carry."""
     from .cli import UserError
 
     tol = dict(CHANNEL_TOLERANCE)
+    for ch, t in (getattr(sc, "fidelity_tolerance", None) or {}).items():
+        t = t if isinstance(t, dict) else {}
+        mx, rms = t.get("max"), t.get("rms", t.get("max"))
+        if not all(isinstance(v, (int, float)) and v >= 0 for v in (mx, rms)):
+            raise UserError(f"{sc.name}: fidelity_tolerance.{ch}: expected {{max, rms}}, non-negative numbers")
+        tol[ch] = (float(mx), float(rms))
+    return tol
+
+
+def parse_tolerances(items: list[str], base: dict[str, tuple[float, float]] | None = None
+                     ) -> dict[str, tuple[float, float]]:
+    """``CHANNEL=MAX`` or ``CHANNEL=MAX/RMS`` (RMS defaults to MAX) over ``base`` (default
+    :data:`CHANNEL_TOLERANCE`)."""
+    from .cli import UserError
+
+    tol = dict(CHANNEL_TOLERANCE if base is None else base)
     for item in items:
         name, sep, value = item.partition("=")
         try:
@@ -400,8 +419,8 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
 
     if not args.scenario and not args.model:
         raise UserError("fidelity: give a SCENARIO file, --model NAME, or both")
-    tol = parse_tolerances(args.tolerance or [])
     sc = load_scenario(args.scenario) if args.scenario else None
+    tol = parse_tolerances(args.tolerance or [], scenario_tolerances(sc) if sc else None)
     if sc is not None:
         unknown = set(tol) - set(CHANNEL_TOLERANCE)
         model = args.model or (None if args.no_open_loop else sc.jsbsim_aircraft)

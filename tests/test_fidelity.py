@@ -113,3 +113,18 @@ def test_channel_differences_and_each_runs_own_verdict():
     assert rows[0]["run_verdict_jsbsim"] == "fail (theta_oscillation)"
     md = "\n".join(_closed_loop_md(SimpleNamespace(name="x", description="", jsbsim_aircraft="c172p"), rows))
     assert "| ndi | fail | 1 | pass | 1 | fail (theta_oscillation) |" in md
+
+
+def test_tolerances_come_from_defaults_then_the_scenario_then_the_command_line():
+    from types import SimpleNamespace
+
+    from harness.cli import UserError
+    from harness.fidelity import CHANNEL_TOLERANCE, parse_tolerances, scenario_tolerances
+
+    sc = SimpleNamespace(name="s", fidelity_tolerance={"thrust_lbf": {"max": 60, "rms": 20}, "ku": {"max": 0.1}})
+    tol = parse_tolerances(["ku=0.05"], scenario_tolerances(sc))
+    assert tol["thrust_lbf"] == (60.0, 20.0) and tol["ku"] == (0.05, 0.05)
+    assert tol["U_fps"] == CHANNEL_TOLERANCE["U_fps"]
+    assert scenario_tolerances(SimpleNamespace(name="s")) == CHANNEL_TOLERANCE  # a schema without the field
+    with pytest.raises(UserError, match="fidelity_tolerance.U_fps"):
+        scenario_tolerances(SimpleNamespace(name="s", fidelity_tolerance={"U_fps": {"max": -1}}))
