@@ -54,10 +54,19 @@ class NDIInversion:
         self._phiT = math.radians(ac.geometry.thrust_angle_deg)
         self._rho = isa_density(n.trim.altitude_ft)
 
+    def normalised_state(self, obs: Observation) -> tuple[float, float, float, float]:
+        """Eq. (5): X about the model's trim."""
+        s, t, xs = obs.state, self.trim_state, self.xs
+        return ((s.U - t.U) / xs[0], (s.W - t.W) / xs[1], (s.Q - t.Q) / xs[2], (s.theta - t.theta) / xs[3])
+
+    def normalised_controls(self, c: Controls) -> tuple[float, float]:
+        """Eq. (5): U about the model's trim."""
+        return (c.elevator - self.trim_controls.elevator) / self.us[0], (c.thrust - self.trim_controls.thrust) / self.us[1]
+
     def normalise(self, obs: Observation, ref: Reference) -> tuple[tuple[float, ...], float, float]:
         """Normalised state X and the output errors e1 = y1 - y1des, e2 = y2 - y2des."""
-        s, t, xs = obs.state, self.trim_state, self.xs
-        x = ((s.U - t.U) / xs[0], (s.W - t.W) / xs[1], (s.Q - t.Q) / xs[2], (s.theta - t.theta) / xs[3])
+        t, xs = self.trim_state, self.xs
+        x = self.normalised_state(obs)
         return x, x[0] - (ref.U - t.U) / xs[0], x[3] - (ref.theta - t.theta) / xs[3]
 
     def pseudo_controls(self, x: tuple[float, ...], e1: float, e2: float, gains: Gains) -> tuple[float, float]:
@@ -115,10 +124,12 @@ class NDIController:
         self.telemetry_names = ("ku", "kq", "ktheta") + (adaptation.telemetry_names if adaptation else ())
         self._inv: NDIInversion | None = None
         self._u = (0.0, 0.0)
+        self._cmd: Controls | None = None
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
         self._inv = NDIInversion(model, self._inverse, self._prf)
         self._u = (0.0, 0.0)
+        self._cmd = None
         if self.adaptation:
             self.adaptation.reset()
 
@@ -135,9 +146,10 @@ class NDIController:
         x, e1, e2 = inv.normalise(obs, ref)
         nu1, nu3 = inv.pseudo_controls(x, e1, e2, self.current_gains(t, x, e1, e2, ref, dt))
         if self.adaptation:
-            nu1, nu3 = self.adaptation.correct(obs, nu1, nu3, inv, dt)
+            nu1, nu3 = self.adaptation.correct(obs, nu1, nu3, inv, dt, self._cmd)
         self._u = inv.invert(obs, x, nu1, nu3, self._u)
-        return inv.to_physical(*self._u)
+        self._cmd = inv.to_physical(*self._u)
+        return self._cmd
 
     def telemetry(self) -> tuple[float, ...]:
         g = self.gains

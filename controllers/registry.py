@@ -1,8 +1,17 @@
 """Controller names a scenario may list, and how each is built.
 
-A scenario entry is a name, optionally with ``+abc`` to add the adaptive bias
-corrector (Eqs. 38-39): ``ndi``, ``ndi+abc``, ``snac_ndi+abc``... New controllers
-register a factory here.
+A scenario entry is a name, optionally with a suffix adding an adaptive bias corrector
+(Eqs. 38-39, :mod:`controllers.bias_corrector`):
+
+==================  ==========================================================================
+suffix              corrector
+==================  ==========================================================================
+``+abc``            the default: modelling error from the accelerations the controllers' model
+                    predicts for the achieved elevator and the engine's expected thrust (hedged)
+``+abc_desired``    Eq. (39) as the paper writes it: previous desired minus measured acceleration
+==================  ==========================================================================
+
+e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_desired``. New controllers register a factory here.
 """
 from __future__ import annotations
 
@@ -28,13 +37,20 @@ class ControllerSettings:
     sigma: float = 1e-4
     r1: float = 10.0
     r2: float = 1.0
+    gain_change_rule: str = "clip"
     max_gain_change: float = 0.5
+    min_gains: Gains = Gains(0.1, 0.5, 1.0)
+    reference_model: str = "commanded"
+    max_weight_velocity: float = 20.0
+    max_weight_pitch: float = 200.0
     dt_s: float = 0.01
 
 
 Factory = Callable[[ControllerSettings, bool, str], Controller]
 _FACTORIES: dict[str, Factory] = {}
 ADAPTIVE_SUFFIX = "+abc"
+#: suffix -> modelling error of the bias corrector it adds (longest first, for parsing)
+CORRECTORS = {"+abc_desired": "desired_acceleration", "+abc": "achieved_controls"}
 
 
 def register(name: str, factory: Factory) -> None:
@@ -46,14 +62,20 @@ def available() -> list[str]:
     return sorted(_FACTORIES)
 
 
+def corrector_kind(entry: str) -> str:
+    """The modelling error of ``entry``'s bias corrector, or "" for none."""
+    base = entry.split("+", 1)[0]
+    return CORRECTORS.get(entry[len(base):], "")
+
+
 def parse(entry: str) -> tuple[str, bool]:
     """'snac_ndi+abc' -> ('snac_ndi', True). Raises ValueError for an unknown name."""
     _load_builtin()
-    base, adaptive = (entry[: -len(ADAPTIVE_SUFFIX)], True) if entry.endswith(ADAPTIVE_SUFFIX) else (entry, False)
-    if base not in _FACTORIES:
+    base, _, suffix = entry.partition("+")
+    if base not in _FACTORIES or (suffix and "+" + suffix not in CORRECTORS):
         raise ValueError(f"unknown controller {entry!r}; known: {', '.join(sorted(_FACTORIES))} "
-                         f"(append {ADAPTIVE_SUFFIX!r} for adaptation)")
-    return base, adaptive
+                         f"(append {' or '.join(map(repr, reversed(CORRECTORS)))} for adaptation)")
+    return base, bool(suffix)
 
 
 def build(entry: str, settings: ControllerSettings) -> Controller:
@@ -65,14 +87,24 @@ def _ndi(settings: ControllerSettings, adaptive: bool, label: str) -> Controller
     from .ndi import NDIController
 
     return NDIController(settings.gains, settings.inverse, settings.pitch_rate_feedback,
-                         adaptation=bias_corrector(settings) if adaptive else None, name=label)
+                         adaptation=bias_corrector(settings, label) if adaptive else None, name=label)
 
 
-def bias_corrector(settings: ControllerSettings):
-    """The adaptive bias corrector of a '+abc' controller."""
-    from .abc import BiasCorrector
+def bias_corrector(settings: ControllerSettings, entry: str = ADAPTIVE_SUFFIX):
+    """The adaptive bias corrector named by ``entry``'s suffix (None without one)."""
+    from .bias_corrector import AchievedControlsCorrector, DesiredAccelerationCorrector
 
-    return BiasCorrector(settings.learning_rate_velocity, settings.learning_rate_pitch, settings.sigma)
+    kind = corrector_kind(entry)
+    if kind == "desired_acceleration":
+        return DesiredAccelerationCorrector(settings.learning_rate_velocity, settings.learning_rate_pitch,
+                                            settings.sigma)
+    if kind == "achieved_controls":
+        from aircraft_models.actuators import Actuators
+
+        return AchievedControlsCorrector(Actuators(settings.aircraft.actuators), settings.learning_rate_velocity,
+                                         settings.learning_rate_pitch, settings.sigma,
+                                         settings.max_weight_velocity, settings.max_weight_pitch)
+    return None
 
 
 _loaded = False

@@ -20,20 +20,34 @@ multiplies: dy2/dt (Eq. 23) or x3 (Eq. 34), as in :mod:`controllers.ndi`. Eq. (2
 the exact minimiser of Eq. (28); Eq. (32) gives each of kq, ktheta in terms of the
 other, and is solved here as the 2x2 linear system it is, which is its exact
 minimiser. Before an update the gains must pass the Hurwitz test (ku > 0; kq > 0,
-ktheta > 0 for s^2 + kq s + ktheta) and change by at most ``max_gain_change`` per
-step; otherwise the previous gains are kept and the rejection is counted.
+ktheta > 0 for s^2 + kq s + ktheta) and a bounded-variation rule (the paper: the change must be
+"bounded and small", else ku(t - dt) is used), a scenario setting ``snac_ndi.gain_change``:
 
-Step 3 of Sec. III.C is read two ways, both available:
+- ``clip`` (default): each gain moves towards its Eq. (29)/(32) value by at most ``max_per_step``;
+- ``reject``: an update that would move any gain of a loop by more than ``max_per_step`` is
+  refused whole and the previous gains kept (counted in ``gain_rejections``).
 
-- ``integrated`` (``snac_ndi``): the reference model is a simulation of its own,
-  started at each new command from the aircraft's offset from that command and
-  flown to trim by SNAC; the gains follow its trajectory.
-- ``sensed`` (``snac_ndi_sensed``): the SNAC regulator is evaluated every step at
-  the aircraft's sensed deviation from the commanded equilibrium (the model's
-  steady state at the commanded U, theta), so the gains make NDI reproduce what
-  SNAC would do from where the aircraft is.
+docs/interpretation.md section 9 gives the scan that chose the default.
 
-docs/reproduction/report.md sets both beside the paper.
+Step 3 of Sec. III.C is read three ways; the controller names say which:
+
+========================  ================  ===============================================
+controller                ``reference_model``  the SNAC reference model
+========================  ================  ===============================================
+``snac_ndi``              ``commanded``     step 3 as written: a simulation of its own; at
+                                            each new command its states are assigned to the
+                                            commanded point (the model's steady state at the
+                                            commanded U, theta, as a deviation from trim) and
+                                            SNAC regulates it to trim. With no command (the
+                                            regulation cases) it starts at the aircraft's state.
+``snac_ndi_offset``       ``offset``        the project's earlier reading: restarted at each
+                                            command at the aircraft's offset from the command,
+                                            [e1, x2, x3, e2] (the negative of the command)
+``snac_ndi_sensed``       ``sensed``        SNAC evaluated every step at the aircraft's sensed
+                                            deviation from the commanded point
+========================  ================  ===============================================
+
+docs/reproduction/report.md sets them beside the paper.
 """
 from __future__ import annotations
 
@@ -74,15 +88,31 @@ def gains_kq_ktheta(kq_prev: float, kth_prev: float, s: float, y2: float, y2ddot
     return (b1 * a22 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det
 
 
+REFERENCE_MODELS = ("commanded", "offset", "sensed")
+GAIN_CHANGE_RULES = ("clip", "reject")
+
+
+def _toward(prev: float, new: float, lim: float) -> float:
+    """``new`` with its change from ``prev`` clipped to +-lim."""
+    return prev + min(max(new - prev, -lim), lim)
+
+
 class SNACNDIController(NDIController):
     """Eq. (26): NDI with gains scheduled by the SNAC reference model (optionally with ABC)."""
 
     def __init__(self, critic: CostateMap, gains: Gains, inverse: Inverse = "exact",
                  pitch_rate_feedback: PitchRateFeedback = "eq34", r1: float = 10.0, r2: float = 1.0,
-                 max_gain_change: float = 0.5, reference_model: str = "integrated", adaptation=None,
-                 name: str = "snac_ndi") -> None:
+                 max_gain_change: float = 0.5, reference_model: str = "commanded", adaptation=None,
+                 name: str = "snac_ndi", gain_change_rule: str = "clip",
+                 min_gains: Gains = Gains(0.1, 0.5, 1.0)) -> None:
         super().__init__(gains, inverse, pitch_rate_feedback, adaptation, name)
-        self.reference_model = reference_model
+        if reference_model not in REFERENCE_MODELS:
+            raise ValueError(f"unknown reference_model {reference_model!r}; known: {', '.join(REFERENCE_MODELS)}")
+        if gain_change_rule not in GAIN_CHANGE_RULES:
+            raise ValueError(f"unknown gain-change rule {gain_change_rule!r}; known: {', '.join(GAIN_CHANGE_RULES)}")
+        self.reference_model, self.rule = reference_model, gain_change_rule
+        # Hurwitz test with a margin: no gain below min_gains (zeros: the paper's k > 0)
+        self.floor = min_gains
         self.critic, self.r1, self.r2, self.max_change = critic, r1, r2, max_gain_change
         self.initial_gains = gains
         self.telemetry_names = ("ku", "kq", "ktheta", "gain_rejections", "model_x1", "model_x4") + (
@@ -114,15 +144,20 @@ class SNACNDIController(NDIController):
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
         new_command = ref != self._ref
+        first = self._ref is None
         self._ref = ref
         if self.reference_model == "sensed":
             # SNAC evaluated at the aircraft's deviation from the commanded equilibrium
             if new_command:
                 self._x_ss = self._commanded_equilibrium(ref)
             self._xm = [a - b for a, b in zip(x, self._x_ss)]
+        elif new_command and self.reference_model == "offset":
+            self._xm = [e1, x[1], x[2], e2]  # the aircraft's offset from the command
         elif new_command:
-            # step 3: a new command restarts the reference model at the aircraft's offset from it
-            self._xm = [e1, x[1], x[2], e2]
+            # step 3: the model's states are assigned to the commanded value, and SNAC regulates them to
+            # trim; at the start of a run with no command (regulation) the model starts where the aircraft is
+            trimmed = abs(e1 - x[0]) < 1e-12 and abs(e2 - x[3]) < 1e-12
+            self._xm = list(x) if first and trimmed else list(self._commanded_equilibrium(ref))
         xm = self._xm
         xdot = self._snac_rates(xm)
         q_over_th = self._inv.q_over_th
@@ -133,17 +168,24 @@ class SNACNDIController(NDIController):
         ku = gain_ku(g.ku, y1, y1dot_star, self.r1, self.r2)
         kq, kth = gains_kq_ktheta(g.kq, g.ktheta, s, y2, y2ddot_star, self.r1, self.r2)
         lim = self.max_change
+        if self.rule == "clip":  # bounded variation: move at most lim towards the optimum, not below the floor
+            f = self.floor
+            ku = max(_toward(g.ku, ku, lim), min(f.ku, g.ku))
+            kq = max(_toward(g.kq, kq, lim), min(f.kq, g.kq))
+            kth = max(_toward(g.ktheta, kth, lim), min(f.ktheta, g.ktheta))
         # step 4: Hurwitz and bounded-variation checks; keep the previous gains when one fails
-        if ku > 0.0 and abs(ku - g.ku) <= lim:
+        f = self.floor
+        if ku > 0.0 and ku >= min(f.ku, g.ku) and abs(ku - g.ku) <= lim + 1e-12:
             g = g._replace(ku=ku)
         else:
             self.rejections += 1
-        if kq > 0.0 and kth > 0.0 and abs(kq - g.kq) <= lim and abs(kth - g.ktheta) <= lim:
+        if (kq > 0.0 and kth > 0.0 and kq >= min(f.kq, g.kq) and kth >= min(f.ktheta, g.ktheta)
+                and abs(kq - g.kq) <= lim + 1e-12 and abs(kth - g.ktheta) <= lim + 1e-12):
             g = g._replace(kq=kq, ktheta=kth)
         else:
             self.rejections += 1
         self.gains = g
-        if self.reference_model == "integrated":  # advance the reference model (RK2: smooth, short step)
+        if self.reference_model != "sensed":  # advance the reference model (RK2: smooth, short step)
             mid = [a + 0.5 * dt * b for a, b in zip(xm, xdot)]
             self._xm = [a + dt * b for a, b in zip(xm, self._snac_rates(mid))]
         return g
@@ -157,21 +199,26 @@ class SNACNDIController(NDIController):
 def _factory(reference_model: str):
     def build(settings, adaptive: bool, label: str) -> SNACNDIController:
         from . import registry
-        from .snac import load_critic
+        from .snac import cached_critic
 
-        return SNACNDIController(load_critic(settings.aircraft), settings.gains, settings.inverse,
+        return SNACNDIController(cached_critic(settings.aircraft), settings.gains, settings.inverse,
                                  settings.pitch_rate_feedback, settings.r1, settings.r2, settings.max_gain_change,
-                                 reference_model, adaptation=registry.bias_corrector(settings) if adaptive else None,
-                                 name=label)
+                                 reference_model, adaptation=registry.bias_corrector(settings, label) if adaptive
+                                 else None, name=label, gain_change_rule=settings.gain_change_rule,
+                                 min_gains=settings.min_gains)
 
     return build
+
+
+#: controller name -> reading of Sec. III.C step 3
+NAMES = {"snac_ndi": "commanded", "snac_ndi_offset": "offset", "snac_ndi_sensed": "sensed"}
 
 
 def _register() -> None:
     from . import registry
 
-    registry.register("snac_ndi", _factory("integrated"))
-    registry.register("snac_ndi_sensed", _factory("sensed"))
+    for name, reading in NAMES.items():
+        registry.register(name, _factory(reading))
 
 
 _register()

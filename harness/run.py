@@ -92,7 +92,10 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
         pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=sc.adaptation.learning_rate_velocity,
         learning_rate_pitch=sc.adaptation.learning_rate_pitch, sigma=sc.adaptation.sigma,
-        r1=sc.snac_ndi.r1, r2=sc.snac_ndi.r2, max_gain_change=sc.snac_ndi.max_gain_change, dt_s=sc.dt_s)
+        max_weight_velocity=sc.adaptation.max_weight_velocity, max_weight_pitch=sc.adaptation.max_weight_pitch,
+        r1=sc.snac_ndi.r1, r2=sc.snac_ndi.r2, gain_change_rule=sc.snac_ndi.gain_change.rule,
+        max_gain_change=sc.snac_ndi.gain_change.max_per_step, min_gains=Gains(*sc.snac_ndi.min_gains.model_dump().values()),
+        dt_s=sc.dt_s)
 
     def erroneous_model(factor: float) -> AffineModel:
         return AffineModel(aircraft.with_aero(Cm_alpha=factor * aircraft.aero.Cm_alpha), model.norm)

@@ -58,11 +58,31 @@ class NDISpec(_Model):
 
 
 class AdaptationSpec(_Model):
-    """Adaptive bias corrector of Eqs. (38)-(39), used by controllers listed with '+abc'."""
+    """Adaptive bias correctors of Eqs. (38)-(39), used by controllers listed with '+abc' (modelling error
+    from the achieved controls) or '+abc_desired' (the paper's desired-minus-measured acceleration)."""
 
-    learning_rate_velocity: Annotated[float, Field(ge=0)] = 0.01
-    learning_rate_pitch: Annotated[float, Field(ge=0)] = 0.13
-    sigma: Annotated[float, Field(ge=0)] = 1e-4
+    learning_rate_velocity: Annotated[float, Field(ge=0, description="eta of the velocity loop, per sample")] = 0.01
+    learning_rate_pitch: Annotated[float, Field(ge=0, description="eta of the pitch loop, per sample")] = 0.13
+    sigma: Annotated[float, Field(ge=0, description="sigma-modification, per sample")] = 1e-4
+    max_weight_velocity: Annotated[float, Field(gt=0, description="bound on the velocity weight of '+abc', ft/s^2")] = 20.0
+    max_weight_pitch: Annotated[float, Field(gt=0, description="bound on the pitch weight of '+abc', deg/s^2")] = 200.0
+
+
+class MinGainsSpec(_Model):
+    """SNAC-NDI's floor under its gains (half the paper's NDI gains 0.2/1/2 by default)."""
+
+    ku: Annotated[float, Field(ge=0)] = 0.1
+    kq: Annotated[float, Field(ge=0)] = 0.5
+    ktheta: Annotated[float, Field(ge=0)] = 1.0
+
+
+class GainChangeSpec(_Model):
+    """SNAC-NDI's bounded-variation rule (Sec. III.C step 4): ``clip`` moves each gain at most
+    ``max_per_step`` towards its Eq. (29)/(32) value; ``reject`` keeps the previous gains of a loop
+    when any would move further."""
+
+    rule: Literal["reject", "clip"] = "clip"
+    max_per_step: Annotated[float, Field(gt=0, description="largest gain change per control step")] = 0.5
 
 
 class SNACNDISpec(_Model):
@@ -70,7 +90,20 @@ class SNACNDISpec(_Model):
 
     r1: Annotated[float, Field(gt=0, description="weight on matching the SNAC output dynamics")] = 10.0
     r2: Annotated[float, Field(gt=0, description="weight on the change of the gains")] = 1.0
-    max_gain_change: Annotated[float, Field(gt=0, description="largest accepted gain change per control step")] = 0.5
+    gain_change: GainChangeSpec = GainChangeSpec()
+    min_gains: MinGainsSpec = Field(MinGainsSpec(), description=(
+        "Hurwitz test with a margin: no gain is moved below these (zeros: the paper's k > 0)"))
+
+    @model_validator(mode="before")
+    @classmethod
+    def _old_max_gain_change(cls, raw: object) -> object:
+        """Files written before the rule was a setting: ``max_gain_change: x`` meant reject at x."""
+        if isinstance(raw, dict) and "max_gain_change" in raw:
+            raw = dict(raw)
+            if "gain_change" in raw:
+                raise ValueError("give gain_change or the older max_gain_change, not both")
+            raw["gain_change"] = {"rule": "reject", "max_per_step": raw.pop("max_gain_change")}
+        return raw
 
 
 class FailureSpec(_Model):

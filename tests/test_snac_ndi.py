@@ -1,4 +1,5 @@
-"""SNAC-NDI's closed-form gains (Eqs. 29, 32) and the adaptive bias corrector (Eqs. 38-39)."""
+"""SNAC-NDI's closed-form gains (Eqs. 29, 32), its reference model and gain-change rule, and the
+adaptive bias correctors (Eqs. 38-39)."""
 import math
 
 import numpy as np
@@ -6,9 +7,14 @@ import pytest
 from scipy.optimize import minimize
 
 from aircraft_models.states import Controls, LongitudinalState, Observation
-from controllers.abc import BiasCorrector
+from aircraft_models.actuators import Actuators
+from controllers.base import Gains, Reference
+from controllers.bias_corrector import AchievedControlsCorrector
+from controllers.bias_corrector import DesiredAccelerationCorrector as BiasCorrector
 from controllers.ndi import NDIInversion
-from controllers.snac_ndi import gain_ku, gains_kq_ktheta
+from controllers.snac import cached_critic
+from controllers.snac_ndi import SNACNDIController, gain_ku, gains_kq_ktheta
+from harness.scenario import ScenarioError, load_scenario, parse_scenario
 
 RNG = np.random.default_rng(7)
 CASES = [tuple(RNG.normal(size=5)) for _ in range(20)]
@@ -76,3 +82,111 @@ def test_bias_corrector_converges_to_the_shortfall_and_stays_bounded(c182_model)
         Udot = corrected * inv.xs[0] - 1.5
     assert abc.w_u == pytest.approx(1.5, rel=0.02)
     assert abs(abc.w_q) < 1e-12
+
+
+def _trim_obs(model, **changes):
+    t = model.norm.trim
+    return Observation(t.state._replace(**changes), 0.0, 0.0, t.controls)
+
+
+@pytest.mark.parametrize("reading", ["commanded", "offset"])
+def test_reference_model_restart_at_a_command(c182, c182_model, reading):
+    """Sec. III.C step 3: at a new command the model's states are assigned to the commanded value
+    (the commanded point's deviation from trim, +1 normalised here), not the aircraft's offset from it
+    (-1, the earlier reading kept as 'offset')."""
+    ctrl = SNACNDIController(cached_critic(c182), Gains(0.2, 1.0, 2.0), reference_model=reading)
+    obs = _trim_obs(c182_model)
+    ctrl.reset(c182_model, obs)
+    t = c182_model.norm.trim
+    ctrl.update(0.0, obs, Reference(t.state.U, t.state.theta), 0.01)
+    assert ctrl._xm == pytest.approx([0, 0, 0, 0], abs=1e-9)  # at trim, nothing to regulate
+    ctrl.update(0.01, obs, Reference(t.state.U + 25.0, t.state.theta), 0.01)
+    # _xm has been advanced one step since the restart; the restart value is 1 step back
+    x1 = ctrl._xm[0]
+    assert x1 == pytest.approx(1.0 if reading == "commanded" else -1.0, abs=0.01)
+    assert ctrl._xm[3] == pytest.approx(0.0, abs=0.01)
+
+
+def test_regulation_starts_the_model_at_the_aircraft(c182, c182_model):
+    """With no command (Table 3) the model starts where the aircraft is."""
+    ctrl = SNACNDIController(cached_critic(c182), Gains(0.2, 1.0, 2.0))
+    t = c182_model.norm.trim
+    obs = _trim_obs(c182_model, U=t.state.U + 12.5)
+    ctrl.reset(c182_model, obs)
+    ctrl.update(0.0, obs, Reference(t.state.U, t.state.theta), 0.01)
+    assert ctrl._xm[0] == pytest.approx(0.5, abs=0.01)
+
+
+@pytest.mark.parametrize("rule", ["clip", "reject"])
+def test_gain_change_rule_bounds_every_step(c182, c182_model, rule):
+    """Far from trim Eq. (32) proposes large jumps: 'clip' moves each gain by at most the bound,
+    'reject' keeps the previous gains; neither ever moves a gain by more than the bound."""
+    ctrl = SNACNDIController(cached_critic(c182), Gains(0.2, 1.0, 2.0), max_gain_change=0.1, gain_change_rule=rule)
+    t = c182_model.norm.trim
+    obs = _trim_obs(c182_model)
+    ctrl.reset(c182_model, obs)
+    ref = Reference(t.state.U, t.state.theta + math.radians(3.0))
+    prev = ctrl.gains
+    moved = False
+    for k in range(50):
+        ctrl.update(0.01 * k, obs, ref, 0.01)
+        g = ctrl.gains
+        assert max(abs(a - b) for a, b in zip(g, prev)) <= 0.1 + 1e-9
+        moved |= g != prev
+        prev = g
+    assert all(v > 0 for v in prev)
+    if rule == "clip":
+        assert moved
+
+
+def test_old_max_gain_change_reads_as_reject(tmp_path):
+    base = {"name": "x", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},
+            "duration_s": 1, "controllers": ["snac_ndi"]}
+    sc = parse_scenario({**base, "snac_ndi": {"max_gain_change": 0.7}})
+    assert (sc.snac_ndi.gain_change.rule, sc.snac_ndi.gain_change.max_per_step) == ("reject", 0.7)
+    assert parse_scenario(base).snac_ndi.gain_change.rule == "clip"
+    with pytest.raises(ScenarioError, match="snac_ndi.gain_change.rule"):
+        parse_scenario({**base, "snac_ndi": {"gain_change": {"rule": "freeze"}}})
+
+
+def test_achieved_controls_corrector_does_not_learn_actuator_lag(c182, c182_model):
+    """Commanded and achieved elevator differ (rate limit, servo) but the model predicts the measured
+    acceleration exactly for the achieved controls: nothing is learnt. The paper's Eq. (39) learns the
+    difference between desired and achieved acceleration."""
+    inv = NDIInversion(c182_model)
+    t = c182_model.norm.trim
+    abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13)
+    paper = BiasCorrector(0.01, 0.13)
+    x = (0.1, 0.0, 0.2, 0.1)
+    state = t.state._replace(U=t.state.U + 0.1 * inv.xs[0], Q=t.state.Q + 0.2 * inv.xs[2],
+                             theta=t.state.theta + 0.1 * inv.xs[3])
+    achieved = t.controls._replace(elevator=t.controls.elevator + math.radians(0.5))
+    xdot = c182_model.xdot(x, inv.normalised_controls(achieved))
+    obs = Observation(state, xdot[0] * inv.xs[0], xdot[2] * inv.xs[2], achieved)
+    command = t.controls._replace(elevator=t.controls.elevator + math.radians(3.0))  # what was asked
+    for _ in range(20):
+        abc.correct(obs, 0.0, 1.0, inv, 0.01, command)
+        paper.correct(obs, 0.0, 1.0, inv, 0.01, command)
+    assert abs(abc.w_q) < 1e-6 and abs(abc.w_u) < 1e-2  # the engine model's thrust settles on the command
+    assert abs(paper.w_q) > 1.0
+
+
+def test_achieved_controls_corrector_learns_a_thrust_shortfall_and_stays_bounded(c182, c182_model):
+    """An engine giving 66% of the thrust the engine model expects: the velocity weight converges to the
+    missing acceleration (per-sample rate 0.01, time constant 1 s) and never exceeds its bound."""
+    inv = NDIInversion(c182_model)
+    t = c182_model.norm.trim
+    abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13, max_weight_velocity=5.0)
+    x = (0.0, 0.0, 0.0, 0.0)
+    healthy = c182_model.xdot(x, (0.0, 0.0))[0] * inv.xs[0]
+    failed = t.controls._replace(thrust=0.66 * t.controls.thrust)
+    shortfall = healthy - c182_model.xdot(x, inv.normalised_controls(failed))[0] * inv.xs[0]
+    obs = Observation(t.state, healthy - shortfall, 0.0, failed)
+    abc.correct(Observation(t.state, healthy, 0.0, t.controls), 0.0, 0.0, inv, 0.01, None)  # healthy start
+    for _ in range(1000):
+        abc.correct(obs, 0.0, 0.0, inv, 0.01, t.controls)
+    assert shortfall > 0.5
+    assert abc.w_u == pytest.approx(shortfall, rel=0.01)
+    abc.w_max = (0.5, 200.0)
+    abc.correct(obs, 0.0, 0.0, inv, 0.01, t.controls)
+    assert abc.w_u == 0.5

@@ -1,0 +1,121 @@
+"""Adaptive bias correctors, Eqs. (38)-(39): one bias neuron per loop, added to NDI's pseudo-controls.
+
+.. math::
+
+    W_{k+1} = W_k - \\sigma W_k + \\eta E_k, \\qquad \\upsilon_{ADD} = W   \\qquad (38)
+
+Two modelling errors ``E`` are implemented; they differ in what they blame on the model:
+
+- :class:`DesiredAccelerationCorrector` (suffix ``+abc_desired``), Eq. (39) as the paper
+  writes it: :math:`E = \\dot X^{des} - \\dot X^{act}`, the previous step's desired acceleration
+  (before correction) minus the measured one. Behind the 4 deg/s elevator rate limit, the servo
+  and the engine lag, the achieved acceleration lags the desired one in every manoeuvre, so
+  this corrector also learns the actuators' lag as model error; with the per-sample pitch
+  rate 0.13 that lag feeds back into an oscillation in ordinary flight (docs/interpretation.md,
+  section 11).
+- :class:`AchievedControlsCorrector` (suffix ``+abc``, the default): the model's error where
+  it is a model error, :math:`E = \\hat{\\dot X}(X, u_{ach}) - \\dot X^{act} - W`: the acceleration the
+  controllers' model (Eq. 6) predicts for the achieved surface deflection and the thrust the
+  engine is delivering, minus the measured acceleration, less what the weight already
+  corrects. This is pseudo-control hedging (Johnson and Calise) applied to the bias neuron:
+  Eq. (39)'s error is exactly this one plus the hedge :math:`\\hat{\\dot X}(X, u_{cmd}) - \\hat{\\dot X}(X,
+  u_{ach})`, the part the actuators explain, which it drops. The elevator is the sensed surface
+  position (``observation.controls``); thrust is not sensed on an aircraft, and the plants'
+  achieved thrust already contains an engine failure (it is what acts on the airframe), so
+  the expected thrust is the controller's model of the engine (Eq. 41: clip, then a first-order
+  lag of its own commands). The weights are clipped to ``max_weight_*``.
+
+Learning-rate reading (both): the neuron is updated once per control step; eta and sigma are
+per sample, as in the discrete-time WSU bias corrector the paper cites (section 6 of
+docs/interpretation.md). For the achieved-controls corrector this makes W a first-order filter
+of the model error with time constant dt/eta: 1 s on the velocity loop (eta 0.01), 0.077 s on
+the pitch loop (eta 0.13), at dt 0.01 s. Units: ft/s^2 (velocity), deg/s^2 (pitch).
+"""
+from __future__ import annotations
+
+import math
+
+from aircraft_models.actuators import Actuators
+from aircraft_models.states import Controls, Observation
+
+
+class DesiredAccelerationCorrector:
+    """Eqs. (38)-(39) as written: E = previous desired acceleration - measured acceleration."""
+
+    telemetry_names = ("abc_w_velocity", "abc_w_pitch")
+
+    def __init__(self, learning_rate_velocity: float, learning_rate_pitch: float, sigma: float = 1e-4) -> None:
+        self.eta_u, self.eta_q, self.sigma = learning_rate_velocity, learning_rate_pitch, sigma
+        self.reset()
+
+    def reset(self) -> None:
+        self.w_u = self.w_q = 0.0  # ft/s^2, deg/s^2
+        self._last: tuple[float, float] | None = None  # desired accelerations of the previous step
+
+    def correct(self, obs: Observation, nu1: float, nu3: float, inv, dt: float,
+                last_command: Controls | None = None) -> tuple[float, float]:
+        """Update the weights from the acceleration the previous command achieved, and return the
+        corrected normalised pseudo-controls (x1', x3')."""
+        xs = inv.xs
+        Udot_des, Qdot_des = nu1 * xs[0], math.degrees(nu3 * xs[2])
+        if self._last is not None and math.isfinite(obs.Udot):
+            e_u = self._last[0] - obs.Udot
+            e_q = self._last[1] - math.degrees(obs.Qdot)
+            self.w_u += -self.sigma * self.w_u + self.eta_u * e_u
+            self.w_q += -self.sigma * self.w_q + self.eta_q * e_q
+        self._last = (Udot_des, Qdot_des)
+        return (Udot_des + self.w_u) / xs[0], math.radians(Qdot_des + self.w_q) / xs[2]
+
+    def telemetry(self) -> tuple[float, float]:
+        return self.w_u, self.w_q
+
+
+class AchievedControlsCorrector:
+    """E = model acceleration for the achieved controls - measured acceleration - W (hedged Eq. 39)."""
+
+    telemetry_names = ("abc_w_velocity", "abc_w_pitch", "abc_e_velocity", "abc_e_pitch")
+
+    def __init__(self, actuators: Actuators, learning_rate_velocity: float, learning_rate_pitch: float,
+                 sigma: float = 1e-4, max_weight_velocity: float = 20.0, max_weight_pitch: float = 200.0) -> None:
+        self.act = actuators
+        self.eta_u, self.eta_q, self.sigma = learning_rate_velocity, learning_rate_pitch, sigma
+        self.w_max = (max_weight_velocity, max_weight_pitch)
+        self.reset()
+
+    def reset(self) -> None:
+        self.w_u = self.w_q = 0.0  # ft/s^2, deg/s^2
+        self.e_u = self.e_q = 0.0
+        self._thrust: float | None = None  # the engine model's thrust, lbf
+
+    def _expected_thrust(self, obs: Observation, last_command: Controls | None, dt: float) -> float:
+        """Eq. (41) run on the controller's own commands: what a healthy engine would deliver now."""
+        if self._thrust is None or last_command is None:
+            self._thrust = obs.controls.thrust  # healthy at the start of a run
+        else:
+            target = self.act.clip_thrust(last_command.thrust)
+            self._thrust += (1.0 - math.exp(-dt * self.act.inv_tau)) * (target - self._thrust)
+        return self._thrust
+
+    def correct(self, obs: Observation, nu1: float, nu3: float, inv, dt: float,
+                last_command: Controls | None = None) -> tuple[float, float]:
+        xs = inv.xs
+        thrust = self._expected_thrust(obs, last_command, dt)
+        if math.isfinite(obs.Udot) and last_command is not None:
+            x = inv.normalised_state(obs)
+            u = inv.normalised_controls(Controls(obs.controls.elevator, thrust))
+            F, G = inv.model.fg(*x)
+            Udot_model = (F[0] + G[0][0] * u[0] + G[0][1] * u[1]) * xs[0]
+            Qdot_model = math.degrees((F[2] + G[2][0] * u[0] + G[2][1] * u[1]) * xs[2])
+            self.e_u = Udot_model - obs.Udot - self.w_u
+            self.e_q = Qdot_model - math.degrees(obs.Qdot) - self.w_q
+            self.w_u = _clip(self.w_u - self.sigma * self.w_u + self.eta_u * self.e_u, self.w_max[0])
+            self.w_q = _clip(self.w_q - self.sigma * self.w_q + self.eta_q * self.e_q, self.w_max[1])
+        Udot_des, Qdot_des = nu1 * xs[0], math.degrees(nu3 * xs[2])
+        return (Udot_des + self.w_u) / xs[0], math.radians(Qdot_des + self.w_q) / xs[2]
+
+    def telemetry(self) -> tuple[float, float, float, float]:
+        return self.w_u, self.w_q, self.e_u, self.e_q
+
+
+def _clip(v: float, bound: float) -> float:
+    return min(max(v, -bound), bound)
