@@ -28,10 +28,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from aircraft_models.aircraft import load_aircraft  # noqa: E402
-from harness.cost import jperf  # noqa: E402
-from harness.run import desired_point, run_scenario  # noqa: E402
-from harness.scenario import parse_scenario  # noqa: E402
+from aircraft_models.aircraft import load_aircraft
+from harness.cost import jperf
+from harness.run import desired_point, run_scenario
+from harness.scenario import parse_scenario
 
 PAPER = ["table3_row1", "table3_row2", "table3_row3", "table3_row4", "velocity_step", "pitch_step_bad_gains",
          "engine_fail", "elevator_fail", "cm_alpha_error"]
@@ -134,8 +134,8 @@ def inverse(args) -> None:
                                      "ndi": {"inverse": inv}}), args.plant) for inv in ("exact", "approximate")}
         for c in ctrls:
             paper = base.get("paper_jperf", {}).get(c)
-            print(f"| {name} | {c} | {paper or '-'} | {fmt(*res['exact'][c][:2])} | "
-                  f"{fmt(*res['approximate'][c][:2])} |", flush=True)
+            print(f"| {name} | {c} | {paper or '-'} | {fmt(res['exact'][c][3], res['exact'][c][1])} | "
+                  f"{fmt(res['approximate'][c][3], res['approximate'][c][1])} |", flush=True)
 
 
 def correctors(args) -> None:
@@ -147,7 +147,8 @@ def correctors(args) -> None:
             ctrls += [c + "+abc", c + "+abc_desired"]
         res = fly(merge(base, {"controllers": ctrls, "paper_jperf": {}, "paper_notes": {}}), args.plant)
         for c in ("ndi", "snac_ndi", "snac_ndi_sensed"):
-            print(f"| {name} | {c} | {fmt(*res[c + '+abc'][:2])} | {fmt(*res[c + '+abc_desired'][:2])} |", flush=True)
+            print(f"| {name} | {c} | {fmt(res[c + '+abc'][3], res[c + '+abc'][1])} | "
+                  f"{fmt(res[c + '+abc_desired'][3], res[c + '+abc_desired'][1])} |", flush=True)
 
 
 def table(args) -> None:

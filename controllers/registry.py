@@ -15,8 +15,8 @@ e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_desired``. New controllers register a 
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from aircraft_models.aircraft import AircraftData
 

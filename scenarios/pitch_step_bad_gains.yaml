@@ -14,5 +14,5 @@ cost_reference: {theta_deg: 0.4}
 paper_jperf: {ndi: 4.809e4, snac_ndi: 1.654e4, snac_ndi_sensed: 1.654e4}
 paper_notes:
   ndi: "NDI settles into a rate-limited limit cycle (theta 0.17 deg, elevator 0.93 deg peak to peak, unchanged from 60 to 150 s), so, as the paper says, its cost grows without bound; over 45 s the paper's larger oscillation (Fig. 7) costs more."
-  snac_ndi: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
-  snac_ndi_sensed: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
+  snac_ndi: "Sec. III.C step 3 as written (the model starts at the commanded point and SNAC regulates it to trim), gains clipped to 0.5 per step and floored at 0.1/0.5/1.0 (docs/interpretation.md, 9). SNAC-NDI moves kq, ktheta off the marginal 5/8 within seconds and settles; it costs less than the paper's (1.2e4 vs 1.654e4) because our NDI's Fig. 7 oscillation is smaller than the paper's."
+  snac_ndi_sensed: "SNAC-NDI beats NDI as the paper claims; it costs less than the paper's because our NDI's Fig. 7 oscillation is smaller."

@@ -10,4 +10,4 @@ controllers: [snac, snac_ndi, snac_ndi_sensed, ndi]
 gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
 paper_jperf: {snac: 2.443e4, snac_ndi: 2.52e4, snac_ndi_sensed: 2.52e4, ndi: 7.073e4}
 paper_notes:
-  snac_ndi: "Integrated reference model (step 3 read literally): the SNAC model pitches up while it bleeds speed, which NDI's theta -> trim law can follow only with negative pitch gains; the Hurwitz check refuses them and kq, ktheta sink to about 0.08, so the aircraft's pitch wanders. The sensed reading (snac_ndi_sensed) follows SNAC within 10%."
+  snac_ndi: "Sec. III.C step 3 as written (the model starts at the commanded point and SNAC regulates it to trim), gains clipped to 0.5 per step and floored at 0.1/0.5/1.0 (docs/interpretation.md, 9). kq and ktheta held at their floor 0.5/1.0 while the SNAC model pitches up as it bleeds speed (NDI's law could follow it only with negative pitch gains); with the paper's bare k > 0 test they sink towards 0 and the cost is 6.4e4 (benchmarks/snac_ndi_scan.py gain-rule --floor 0)."

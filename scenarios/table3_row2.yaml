@@ -10,4 +10,4 @@ controllers: [snac, snac_ndi, snac_ndi_sensed, ndi]
 gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
 paper_jperf: {snac: 9.2e4, snac_ndi: 1.0e5, snac_ndi_sensed: 1.0e5, ndi: 2.64e5}
 paper_notes:
-  snac_ndi: "Integrated reference model (step 3 read literally): the SNAC model pitches up while it bleeds speed, which NDI's theta -> trim law can follow only with negative pitch gains; the Hurwitz check refuses them and kq, ktheta sink to about 0.08, so the aircraft's pitch wanders. The sensed reading (snac_ndi_sensed) follows SNAC within 10%."
+  snac_ndi: "Sec. III.C step 3 as written (the model starts at the commanded point and SNAC regulates it to trim), gains clipped to 0.5 per step and floored at 0.1/0.5/1.0 (docs/interpretation.md, 9). kq and ktheta held at their floor 0.5/1.0 while the SNAC model pitches down as it gains speed; the sensed reading (snac_ndi_sensed) follows SNAC within 2%."

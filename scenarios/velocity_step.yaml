@@ -13,4 +13,4 @@ gains: {ku: 0.2, kq: 1.0, ktheta: 2.0}
 cost_reference: {U_fps: 192.8063, theta_deg: 1.907}
 paper_jperf: {ndi: 2.5e5, snac_ndi: 1.633e5, snac_ndi_sensed: 1.633e5}
 paper_notes:
-  snac_ndi: "SNAC-NDI beats NDI as the paper claims, by less than the paper shows; the gap is not explained here. Both readings of the reference model are flown (snac_ndi, snac_ndi_sensed)."
+  snac_ndi: "Sec. III.C step 3 as written (the model starts at the commanded point and SNAC regulates it to trim), gains clipped to 0.5 per step and floored at 0.1/0.5/1.0 (docs/interpretation.md, 9). Within 2% of the paper (1.604e5 vs 1.633e5); the earlier offset reading (snac_ndi_offset: the model restarted at the aircraft's offset, the negative of the command) followed Table 3 row 2's trajectory instead and cost 2.09e5."

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from aircraft_models.states import Controls, LongitudinalState, Observation
 from aircraft_models.actuators import Actuators
+from aircraft_models.states import Controls, LongitudinalState, Observation
 from controllers.base import Gains, Reference
 from controllers.bias_corrector import AchievedControlsCorrector
 from controllers.bias_corrector import DesiredAccelerationCorrector as BiasCorrector
 from controllers.ndi import NDIInversion
 from controllers.snac import cached_critic
 from controllers.snac_ndi import SNACNDIController, gain_ku, gains_kq_ktheta
-from harness.scenario import ScenarioError, load_scenario, parse_scenario
+from harness.scenario import ScenarioError, parse_scenario
 
 RNG = np.random.default_rng(7)
 CASES = [tuple(RNG.normal(size=5)) for _ in range(20)]
