@@ -20,7 +20,9 @@ multiplies: dy2/dt (Eq. 23) or x3 (Eq. 34), as in :mod:`controllers.ndi`. Eq. (2
 the exact minimiser of Eq. (28); Eq. (32) gives each of kq, ktheta in terms of the
 other, and is solved here as the 2x2 linear system it is, which is its exact
 minimiser. Before an update the gains must pass the Hurwitz test (ku > 0; kq > 0,
-ktheta > 0 for s^2 + kq s + ktheta) and a bounded-variation rule (the paper: the change must be
+ktheta > 0 for s^2 + kq s + ktheta), here with a margin (no gain below ``min_gains``, default
+0.1/0.5/1.0: with the bare k > 0 the pitch gains sink towards 0 in regulation), and a
+bounded-variation rule (the paper: the change must be
 "bounded and small", else ku(t - dt) is used), a scenario setting ``snac_ndi.gain_change``:
 
 - ``clip`` (default): each gain moves towards its Eq. (29)/(32) value by at most ``max_per_step``;
@@ -31,9 +33,9 @@ docs/interpretation.md section 9 gives the scan that chose the default.
 
 Step 3 of Sec. III.C is read three ways; the controller names say which:
 
-========================  ================  ===============================================
+========================  ==================  =============================================
 controller                ``reference_model``  the SNAC reference model
-========================  ================  ===============================================
+========================  ==================  =============================================
 ``snac_ndi``              ``commanded``     step 3 as written: a simulation of its own; at
                                             each new command its states are assigned to the
                                             commanded point (the model's steady state at the
@@ -45,7 +47,7 @@ controller                ``reference_model``  the SNAC reference model
                                             [e1, x2, x3, e2] (the negative of the command)
 ``snac_ndi_sensed``       ``sensed``        SNAC evaluated every step at the aircraft's sensed
                                             deviation from the commanded point
-========================  ================  ===============================================
+========================  ==================  =============================================
 
 docs/reproduction/report.md sets them beside the paper.
 """

@@ -414,8 +414,10 @@ def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
     assert main(["run", str(scenario), "--plant", "jsbsim", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["plant"] == "jsbsim"
+    from harness.scenario import load_scenario
+
     assert {c: s["status"] for c, s in summary["controllers"].items()} == dict.fromkeys(
-        ["ndi", "ndi+abc", "snac_ndi", "snac_ndi+abc", "snac_ndi_sensed+abc"], "ok")
+        load_scenario(scenario).controllers, "ok")
     ts = pd.read_csv(out / "timeseries.csv")
     assert {"U_fps", "theta_deg", "thrust_lbf", "ku", "abc_w_velocity", "plant_phi_deg"} <= set(ts.columns)
     for png in ("states.png", "controls.png", "telemetry.png"):

@@ -76,3 +76,23 @@ def test_row4_costs_more_than_row1(c182, c182_model, c182_trim):
     _, J1 = _fly(c182, c182_model, c182_trim, 1)
     _, J4 = _fly(c182, c182_model, c182_trim, 4)
     assert 3.0 < J4 / J1 < 4.5
+
+
+def test_shipped_scenarios_fly_the_exact_inverse_and_reproduce_table3():
+    """What a user flies: the Table 3 scenario files, as shipped, with their default inverse (exact,
+    docs/interpretation.md section 10). NDI is within 5% of the paper on rows 1-3; the approximate
+    Eq. (33) is further from the paper on each of them."""
+    from pathlib import Path
+
+    from harness.run import run_scenario
+    from harness.scenario import load_scenario
+
+    root = Path(__file__).parents[1] / "scenarios"
+    for row, paper in ((1, 7.073e4), (3, 5.895e4)):
+        sc = load_scenario(root / f"table3_row{row}.yaml")
+        assert sc.ndi.inverse == "exact"
+        exact = run_scenario(sc.model_copy(update={"controllers": ["ndi"]})).runs[0].info["jperf"]
+        approx_sc = sc.model_copy(update={"controllers": ["ndi"], "ndi": sc.ndi.model_copy(update={"inverse": "approximate"})})
+        approx = run_scenario(approx_sc).runs[0].info["jperf"]
+        assert exact == pytest.approx(paper, rel=0.05)
+        assert abs(approx - paper) > abs(exact - paper)
