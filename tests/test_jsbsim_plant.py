@@ -441,8 +441,10 @@ def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
     verdicts = {c: s["verdict"] for c, s in summary["controllers"].items()}
     assert code == (0 if set(verdicts.values()) == {"pass"} else 1), verdicts
     assert summary["plant"] == "jsbsim"
+    from harness.scenario import load_scenario
+
     assert {c: s["status"] for c, s in summary["controllers"].items()} == dict.fromkeys(
-        ["ndi", "ndi+abc", "snac_ndi", "snac_ndi+abc", "snac_ndi_sensed+abc"], "ok")
+        load_scenario(scenario).controllers, "ok")
     ts = pd.read_csv(out / "timeseries.csv")
     assert {"U_fps", "theta_deg", "thrust_lbf", "ku", "abc_w_velocity", "plant_phi_deg"} <= set(ts.columns)
     for png in ("response.png", "telemetry.png"):
