@@ -16,8 +16,3 @@ paper_notes:
   ndi: "NDI settles into a rate-limited limit cycle (theta 0.17 deg, elevator 0.93 deg peak to peak, unchanged from 60 to 150 s), so, as the paper says, its cost grows without bound; over 45 s the paper's larger oscillation (Fig. 7) costs more."
   snac_ndi: "Sec. III.C step 3 as written (the model starts at the commanded point and SNAC regulates it to trim), gains clipped to 0.5 per step and floored at 0.1/0.5/1.0 (docs/interpretation.md, 9). SNAC-NDI moves kq, ktheta off the marginal 5/8 within seconds and settles; it costs less than the paper's (1.2e4 vs 1.654e4) because our NDI's Fig. 7 oscillation is smaller than the paper's."
   snac_ndi_sensed: "SNAC-NDI beats NDI as the paper claims; it costs less than the paper's because our NDI's Fig. 7 oscillation is smaller."
-# The case's point is Fig. 7's claim (NDI keeps a limit cycle, SNAC-NDI settles), judged by the default
-# oscillation criteria. The marginal gains are the case's premise, and SNAC-NDI starts from them: its
-# first overshoot (45%, as in Fig. 7) is not what the paper claims about it.
-criteria:
-  overshoot_theta_pct: {max: 50, reason: "SNAC-NDI starts from the marginal gains 0.13/5/8 and overshoots before it moves them (Fig. 7 shows it too); the claim judged here is the limit cycle"}

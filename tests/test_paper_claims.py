@@ -154,5 +154,5 @@ def test_adaptive_snac_ndi_tracks_through_failures(case):
     # the paper's corrector as written tracks too
     r = _fly(case)["snac_ndi+abc_desired"]
     assert abs(r.info["final_U_error_fps"]) < 0.5 and abs(r.info["final_theta_error_deg"]) < 0.05
-    plain = _fly(case)["snac_ndi"]
+    plain = _fly(case, controllers=["snac_ndi"])["snac_ndi"]
     assert abs(plain.info["final_U_error_fps"]) > 0.5 or abs(plain.info["final_theta_error_deg"]) > 0.05

@@ -133,14 +133,16 @@ def test_fig7_ndi_fails_on_its_limit_cycle_snac_ndi_passes():
 
 
 @pytest.mark.slow
-def test_engine_fail_sensed_reading_fails_on_oscillation():
-    """The sensed reading with the bias corrector oscillates after the engine failure (theta about 5 deg peak to
-    peak): an oscillation criterion fails it; the integrated reading passes."""
-    runs = _fly("engine_fail", controllers=["snac_ndi+abc", "snac_ndi_sensed+abc"])
-    bad = runs["snac_ndi_sensed+abc"]
+def test_the_papers_corrector_fails_on_its_doublet_limit_cycle_the_default_passes():
+    """Eq. (39) as written learns the actuators' lag as model error and keeps the pitch loop hunting
+    after a +-3 deg doublet (theta about 1.7 deg peak to peak): an oscillation criterion fails it; the
+    default corrector, formed from the achieved surface, settles and passes."""
+    runs = _fly("pitch_doublet", controllers=["ndi+abc_desired", "ndi+abc"])
+    bad = runs["ndi+abc_desired"]
     assert bad.status == "ok" and bad.verdict == "fail"
-    assert any(k.startswith("limit_cycle_") for k in failing(bad.criteria))
-    assert runs["snac_ndi+abc"].verdict == "pass", failing(runs["snac_ndi+abc"].criteria)
+    assert failing(bad.criteria)[0].startswith("limit_cycle_")
+    assert bad.metrics["limit_cycle_theta_pp_deg"] > 1.0
+    assert runs["ndi+abc"].verdict == "pass", failing(runs["ndi+abc"].criteria)
 
 
 @pytest.mark.slow
