@@ -19,7 +19,7 @@ from .scenario import ScenarioError, load_scenario
 
 EXIT_RUN_FAILED, EXIT_USAGE = 1, 2
 #: modules that add their own subcommand through ``register_cli(subparsers)``
-PLUGIN_MODULES = ("harness.train", "harness.fit", "harness.reproduce", "harness.fidelity")
+PLUGIN_MODULES = ("harness.train", "harness.fit", "harness.reproduce", "harness.fidelity", "harness.campaign")
 
 
 class UserError(Exception):

@@ -106,6 +106,7 @@ class Scenario(_Model):
     trim: TrimSpec
     duration_s: Annotated[float, Field(gt=0, le=3600)]
     dt_s: Annotated[float, Field(gt=0, le=0.1)] = 0.01
+    seed: Annotated[int, Field(ge=0, description="seed of every random signal (sensor noise, turbulence)")] = 0
     initial_offset: InitialOffset = InitialOffset()
     commands: list[CommandStep] = []
     controllers: Annotated[list[str], Field(min_length=1)]

@@ -78,6 +78,9 @@ class RunResult:
     reason: str = ""
     t_end: float = 0.0
     info: dict = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
+    criteria: dict[str, dict] = field(default_factory=dict)   # name -> {value, limit, passed, ...}
+    verdict: str = ""                                           # "pass" | "fail" once judged
 
     def cost_signals(self) -> np.ndarray:
         c = self.channels

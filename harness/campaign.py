@@ -1,0 +1,641 @@
+"""``harness campaign``: Monte Carlo dispersions and grid sweeps of one scenario.
+
+A campaign file names a base scenario and disperses any of its fields by dotted path into the
+scenario's raw mapping (``initial_offset.U_fps``, ``commands.0.size``, ``failures.0.after_s``), so
+a field a newer schema adds needs no code here. Each sample is an ordinary scenario, validated by
+the same schema before anything flies, and is flown by :func:`harness.run.run_scenario`.
+
+Reproducibility: sample ``k`` is grid cell ``k // samples`` crossed with draw ``r = k % samples``.
+The dispersed values of draw ``r`` come from ``SeedSequence([seed, r, 1])`` (and, for Latin
+hypercube sampling, the strata permutations from ``SeedSequence([seed])``), so every grid cell sees
+the same draws; the scenario's own ``seed`` (sensor noise, turbulence) is the first word of
+``SeedSequence([seed, k])``. Nothing depends on the worker, the executor or the order of completion.
+
+Results are written per sample as they finish (``DIR/samples/NNNNNN.json``, atomically), so a killed
+campaign rerun with the same command flies only the missing samples. The executor is a function of
+(campaign, sample indices, plant) -> rows (:func:`fly_samples`): a batched or compiled core that
+flies many samples at once drops in by passing another such function to :func:`run_campaign`.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from collections import deque
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Annotated, Any, Callable, Literal, Sequence
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .scenario import ScenarioError, parse_scenario
+
+MARKER = ".harness-campaign.json"
+#: fields a dispersion may not set: the campaign owns them
+RESERVED = ("seed", "controllers")
+
+
+class CampaignError(ScenarioError):
+    """A campaign file (or output directory) that cannot be used; one line naming the file and the field."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class NormalSpec(_Model):
+    mean: float
+    sigma: Annotated[float, Field(gt=0)]
+    low: float | None = Field(None, description="truncation: lower bound (optional)")
+    high: float | None = Field(None, description="truncation: upper bound (optional)")
+
+    @model_validator(mode="after")
+    def _bounds(self) -> "NormalSpec":
+        if self.low is not None and self.high is not None and not self.low < self.high:
+            raise ValueError("low must be below high")
+        return self
+
+
+class LognormalSpec(_Model):
+    """X = exp(N(mu, sigma)): ``mu`` and ``sigma`` are those of ln X (numpy's convention)."""
+
+    mu: float
+    sigma: Annotated[float, Field(gt=0)]
+
+
+class Distribution(_Model):
+    """Exactly one of the keys."""
+
+    uniform: tuple[float, float] | None = None
+    normal: NormalSpec | None = None
+    lognormal: LognormalSpec | None = None
+    choice: Annotated[list[Any], Field(min_length=1)] | None = None
+    constant: Any = None
+
+    @model_validator(mode="after")
+    def _one(self) -> "Distribution":
+        given = sorted(self.model_fields_set)
+        if len(given) != 1:
+            raise ValueError(f"give exactly one of uniform, normal, lognormal, choice, constant (got {given or 'none'})")
+        if self.uniform is not None and not self.uniform[0] < self.uniform[1]:
+            raise ValueError("uniform: [low, high] needs low < high")
+        return self
+
+    @property
+    def kind(self) -> str:
+        return next(iter(self.model_fields_set))
+
+    def ppf(self, u: np.ndarray) -> list:
+        """The values at the quantiles ``u`` in [0, 1) (inverse CDF), so random and Latin hypercube
+        sampling share one mapping."""
+        from scipy.special import ndtr, ndtri
+
+        u = np.asarray(u, dtype=float)
+        if self.kind == "uniform":
+            lo, hi = self.uniform
+            return [float(v) for v in lo + u * (hi - lo)]
+        if self.kind == "normal":
+            n = self.normal
+            a = ndtr((n.low - n.mean) / n.sigma) if n.low is not None else 0.0
+            b = ndtr((n.high - n.mean) / n.sigma) if n.high is not None else 1.0
+            q = np.clip(a + u * (b - a), 1e-300, 1 - 1e-16)
+            v = n.mean + n.sigma * ndtri(q)
+            if n.low is not None or n.high is not None:  # rounding at far tails must not leave the bounds
+                v = np.clip(v, n.low if n.low is not None else -np.inf, n.high if n.high is not None else np.inf)
+            return [float(x) for x in v]
+        if self.kind == "lognormal":
+            ln = self.lognormal
+            return [float(x) for x in np.exp(ln.mu + ln.sigma * ndtri(np.clip(u, 1e-300, 1 - 1e-16)))]
+        if self.kind == "choice":
+            idx = np.minimum((u * len(self.choice)).astype(int), len(self.choice) - 1)
+            return [self.choice[i] for i in idx]
+        return [self.constant] * len(u)
+
+
+class CampaignSpec(_Model):
+    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+    description: str = ""
+    scenario: str = Field(description="the base scenario file, relative to the campaign file")
+    controllers: Annotated[list[str], Field(min_length=1)] | None = Field(
+        None, description="fly these instead of the scenario's controllers")
+    samples: Annotated[int, Field(ge=1, le=10_000_000)]
+    seed: Annotated[int, Field(ge=0)] = 0
+    sampling: Literal["random", "latin_hypercube"] = "random"
+    dispersions: dict[str, Distribution] = Field(default_factory=dict)
+    grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = Field(default_factory=dict)
+
+    @field_validator("dispersions", "grid")
+    @classmethod
+    def _paths(cls, v: dict) -> dict:
+        for path in v:
+            parts = path.split(".")
+            if not path or any(p == "" for p in parts):
+                raise ValueError(f"{path!r} is not a dotted path (like initial_offset.U_fps)")
+            if parts[0] in RESERVED:
+                raise ValueError(f"{path!r}: {parts[0]} is set by the campaign, not dispersed")
+        return v
+
+    @model_validator(mode="after")
+    def _disjoint(self) -> "CampaignSpec":
+        both = set(self.dispersions) & set(self.grid)
+        if both:
+            raise ValueError(f"paths both dispersed and on the grid: {sorted(both)}")
+        return self
+
+
+def _field(loc: tuple) -> str:
+    return ".".join(str(p) for p in loc) or "(top level)"
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign: its spec, the base scenario's raw mapping, and where they came from."""
+
+    spec: CampaignSpec
+    base: dict
+    source: str  # the campaign file as the user named it
+    scenario_path: str
+    text: str  # the campaign file's text
+
+    @property
+    def paths(self) -> list[str]:
+        return list(self.spec.dispersions) + list(self.spec.grid)
+
+    @property
+    def n_cells(self) -> int:
+        return math.prod(len(v) for v in self.spec.grid.values())
+
+    @property
+    def n_samples(self) -> int:
+        return self.spec.samples * self.n_cells
+
+    @property
+    def controllers(self) -> list[str]:
+        return list(self.spec.controllers or self.base.get("controllers") or [])
+
+    def identity(self, plant: str) -> str:
+        """What the rows of an output directory depend on: the campaign, its base scenario, the plant."""
+        doc = {"spec": self.spec.model_dump(mode="json"), "base": self.base, "plant": plant}
+        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+    def sample_seed(self, k: int) -> int:
+        return int(np.random.SeedSequence([self.spec.seed, k]).generate_state(1)[0])
+
+    def values(self, k: int) -> dict[str, Any]:
+        """The dispersed and grid values of sample ``k``, by dotted path."""
+        if not 0 <= k < self.n_samples:
+            raise CampaignError(f"{self.source}: sample {k} does not exist (the campaign has {self.n_samples}, "
+                                f"0 to {self.n_samples - 1})")
+        cell, r = divmod(k, self.spec.samples)
+        out = dict(zip(self.spec.dispersions, _design(self)[r]))
+        if self.spec.grid:
+            point = next(itertools.islice(itertools.product(*self.spec.grid.values()), cell, None))
+            out.update(zip(self.spec.grid, point))
+        return out
+
+    def raw_scenario(self, k: int, plant: str | None = None) -> tuple[dict, dict[str, Any]]:
+        """Sample ``k`` as a scenario mapping (not yet validated) and its values."""
+        raw = json.loads(json.dumps(self.base))  # a deep copy of plain data
+        values = self.values(k)
+        for path, v in values.items():
+            _set_path(raw, path, v, self.source)
+        if self.spec.controllers:
+            raw["controllers"] = list(self.spec.controllers)
+            for key in ("paper_jperf", "paper_notes"):
+                if isinstance(raw.get(key), dict):
+                    raw[key] = {c: x for c, x in raw[key].items() if c in self.spec.controllers}
+        raw["name"] = f"{raw.get('name', self.spec.name)}_s{k}"
+        raw["seed"] = self.sample_seed(k)
+        if plant:
+            raw["plant"] = plant
+        return raw, values
+
+    def scenario(self, k: int, plant: str | None = None):
+        """Sample ``k`` validated by the scenario schema; refused naming the dispersed path and value."""
+        raw, values = self.raw_scenario(k, plant)
+        try:
+            return parse_scenario(raw, "")
+        except ScenarioError as exc:
+            msg = str(exc).removeprefix(": ")
+            field = msg.split(":", 1)[0]
+            blamed = [p for p in values if field.startswith(p) or p.startswith(field)] or list(values)
+            given = ", ".join(f"{p} = {values[p]!r}" for p in blamed)
+            raise CampaignError(f"{self.source}: sample {k} ({given}) is not a valid scenario: {msg}") from None
+
+
+_DESIGNS: dict[str, list[list]] = {}
+
+
+def _design(c: Campaign) -> list[list]:
+    """Every draw's values (samples x dispersions), computed once per process."""
+    key = c.identity("")
+    if key not in _DESIGNS:
+        n, dists = c.spec.samples, list(c.spec.dispersions.values())
+        u = np.empty((n, len(dists)))
+        for r in range(n):
+            u[r] = np.random.default_rng([c.spec.seed, r, 1]).random(len(dists))
+        if c.spec.sampling == "latin_hypercube":
+            perm_rng = np.random.default_rng([c.spec.seed])
+            for j in range(len(dists)):  # one draw per stratum of width 1/n in each dimension
+                u[:, j] = (perm_rng.permutation(n) + u[:, j]) / n
+        cols = [d.ppf(u[:, j]) for j, d in enumerate(dists)]
+        _DESIGNS[key] = [[col[r] for col in cols] for r in range(n)]
+    return _DESIGNS[key]
+
+
+def _set_path(raw: dict, path: str, value: Any, source: str) -> None:
+    """Set ``raw[a][b][0]...`` for ``a.b.0``: a missing mapping key is created, a list index must exist."""
+    node: Any = raw
+    parts = path.split(".")
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not part.isdigit() or int(part) >= len(node):
+                raise CampaignError(f"{source}: {path}: the base scenario's {'.'.join(parts[:i]) or 'top level'} "
+                                    f"has {len(node)} entries, no entry {part}")
+            if last:
+                node[int(part)] = value
+            else:
+                node = node[int(part)]
+        elif isinstance(node, dict):
+            if last:
+                node[part] = value
+            else:
+                node = node.setdefault(part, {})
+        else:
+            raise CampaignError(f"{source}: {path}: {'.'.join(parts[:i])} is a value, not a mapping or a list")
+
+
+def _read_yaml(path: Path, error: type[ScenarioError]) -> tuple[str, object]:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        return text, yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise error(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read and validate a campaign file and its base scenario (not yet the samples)."""
+    path = Path(path)
+    text, raw = _read_yaml(path, CampaignError)
+    if not isinstance(raw, dict):
+        raise CampaignError(f"{path}: expected a mapping of campaign fields, got {type(raw).__name__}")
+    try:
+        spec = CampaignSpec.model_validate(raw)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
+        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        raise CampaignError(f"{path}: {_field(err['loc'])}: {msg}{more}") from None
+    scenario_path = path.parent / spec.scenario
+    _, base = _read_yaml(scenario_path, ScenarioError)
+    parse_scenario(base, str(scenario_path))  # the base must be a valid scenario by itself
+    return Campaign(spec, base, str(path), str(scenario_path), text)
+
+
+def validate_samples(c: Campaign, plant: str | None = None) -> None:
+    """Refuse the campaign before anything flies if any sample is not a valid scenario."""
+    for k in range(c.n_samples):
+        c.scenario(k, plant)
+
+
+# ---------------------------------------------------------------- flying samples (runs in the workers)
+
+Flyer = Callable[[Campaign, Sequence[int], str], list[dict]]
+
+
+def _py(v: Any) -> Any:
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_s: float = math.nan) -> list[dict]:
+    """One row per controller of sample ``k``: from its outcome, or all ``failed`` with ``reason``."""
+    head = {"sample": k, "seed": c.sample_seed(k), **{p: _py(v) for p, v in c.values(k).items()}}
+    if outcome is None:
+        return [{**head, "controller": name, "plant": plant, "status": "failed", "reason": reason, "verdict": "fail",
+                 "jperf": math.nan, "j_normalised": math.nan, "t_end_s": 0.0, "wall_s": wall_s}
+                for name in c.controllers]
+    rows = []
+    for r in outcome.runs:
+        row = {**head, "controller": r.controller, "plant": r.plant, "status": r.status, "reason": r.reason,
+               "verdict": r.verdict, "jperf": _py(r.info.get("jperf", math.nan)),
+               "j_normalised": _py(r.info.get("j_normalised", math.nan)), "t_end_s": r.t_end}
+        for key in ("final_U_error_fps", "final_theta_error_deg"):
+            row[key] = _py(r.info.get(key, math.nan))
+        row.update({f"metrics.{name}": _py(v) for name, v in r.metrics.items()})
+        row.update({f"criteria.{name}.passed": bool(v.get("passed")) for name, v in r.criteria.items()
+                    if isinstance(v, dict) and "passed" in v})
+        row["wall_s"] = wall_s
+        rows.append(row)
+    return rows
+
+
+def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
+    """Fly samples ``indices`` one after the other; a sample that raises gives ``failed`` rows with the
+    reason, so the others still fly. Pure in (campaign, indices, plant)."""
+    from .run import run_scenario
+
+    out = []
+    for k in indices:
+        t0 = time.perf_counter()
+        try:
+            outcome = run_scenario(c.scenario(k, plant), plant)
+            out += _rows(c, k, plant, outcome, wall_s=time.perf_counter() - t0)
+        except Exception as exc:  # a trim that fails at a dispersed condition, a plant that cannot start...
+            last = traceback.extract_tb(exc.__traceback__)[-1]
+            why = f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})"
+            out += _rows(c, k, plant, reason=why, wall_s=time.perf_counter() - t0)
+    return out
+
+
+# ---------------------------------------------------------------- the output directory
+
+def _sample_file(out: Path, k: int) -> Path:
+    return out / "samples" / f"{k:07d}.json"
+
+
+def prepare_out_dir(out: Path, c: Campaign, plant: str) -> None:
+    """Claim ``out`` for this campaign: new or empty, or already ours for the same campaign and plant."""
+    from .results import write_atomic
+
+    marker = out / MARKER
+    ident = c.identity(plant)
+    if out.exists() and not out.is_dir():
+        raise CampaignError(f"{out}: exists and is not a directory")
+    if marker.exists():
+        try:
+            doc = json.loads(marker.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise CampaignError(f"{out}: unreadable {MARKER} ({exc}); choose another --out") from None
+        if doc.get("identity") != ident:
+            raise CampaignError(f"{out}: holds campaign {doc.get('campaign')!r} on plant {doc.get('plant')!r} with other "
+                                "settings (its samples would not match this campaign); choose another --out")
+        return
+    if out.exists() and any(out.iterdir()):
+        raise CampaignError(f"{out}: exists, is not empty and was not written by `harness campaign`; "
+                            "choose another --out")
+    doc = {"tool": "harness campaign", "campaign": c.spec.name, "plant": plant, "identity": ident}
+    write_atomic(marker, (json.dumps(doc, indent=1) + "\n").encode())
+
+
+def finished(out: Path, c: Campaign) -> set[int]:
+    """Samples whose rows are on disk."""
+    done = set()
+    d = out / "samples"
+    if d.is_dir():
+        for p in d.glob("*.json"):
+            if p.stem.isdigit() and int(p.stem) < c.n_samples:
+                done.add(int(p.stem))
+    return done
+
+
+def _write_sample(out: Path, k: int, rows: list[dict]) -> None:
+    from .results import write_atomic
+
+    write_atomic(_sample_file(out, k), json.dumps({"sample": k, "rows": rows}).encode())
+
+
+def collect(out: Path, c: Campaign):
+    """The results table from the per-sample files: one row per sample and controller, in order."""
+    import pandas as pd
+
+    rows = []
+    for k in range(c.n_samples):
+        p = _sample_file(out, k)
+        if p.exists():
+            rows += json.loads(p.read_text())["rows"]
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return df
+    for col in df.columns:
+        if col.startswith("criteria."):
+            df[col] = df[col].astype("boolean")
+    df = df.sort_values(["sample", "controller"], kind="stable").reset_index(drop=True)
+    return df
+
+
+# ---------------------------------------------------------------- executors
+
+def _in_process(c, todo, plant, on_rows, flyer) -> None:
+    for k in todo:
+        on_rows(k, flyer(c, [k], plant))
+
+
+def _process_pool(c, todo, plant, workers, on_rows, flyer) -> None:
+    """A spawn-context process pool. At most two samples per worker are in flight, so when a worker dies
+    (the pool breaks) only those few are suspects: each is flown again alone, and the one that kills its
+    worker again is recorded failed. The rest go on in a new pool."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    ctx = multiprocessing.get_context("spawn")
+    pending = deque(todo)
+    while pending:
+        suspects: list[int] = []
+        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        inflight: dict = {}
+        try:
+            while pending or inflight:
+                while pending and len(inflight) < 2 * workers:
+                    k = pending.popleft()
+                    inflight[ex.submit(flyer, c, [k], plant)] = k
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                for f in done:
+                    k = inflight.pop(f)
+                    try:
+                        on_rows(k, f.result())
+                    except BrokenProcessPool:
+                        suspects.append(k)
+                if suspects:
+                    suspects += list(inflight.values())
+                    break
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+        for k in sorted(suspects):
+            with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as alone:
+                try:
+                    rows = alone.submit(flyer, c, [k], plant).result()
+                except BrokenProcessPool:
+                    rows = _rows(c, k, plant, reason="the worker process died flying this sample (killed or crashed)")
+            on_rows(k, rows)
+
+
+def _dask(c, todo, plant, scheduler, workers, on_rows, flyer) -> str:
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    cluster = None
+    if scheduler == "local":
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(scheduler, timeout=30)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+    try:
+        address = client.scheduler.address
+        tag = c.identity(plant)[:12]
+        futures = {client.submit(flyer, c, [k], plant, key=f"harness-campaign-{tag}-{k}"): k for k in todo}
+        for f in as_completed(futures):
+            k = futures[f]
+            try:
+                rows = f.result()
+            except Exception as exc:  # KilledWorker: the sample took down its worker(s)
+                rows = _rows(c, k, plant, reason=f"{type(exc).__name__}: {exc}")
+            on_rows(k, rows)
+            f.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return address
+
+
+def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = None, workers: int | None = None,
+                 scheduler: str | None = None, progress: bool = True, flyer: Flyer = fly_samples,
+                 report: bool = True):
+    """Fly every missing sample of the campaign at ``path`` into ``out_dir`` and write the results table,
+    ``campaign.json`` and the report; returns the table (pandas), one row per sample and controller.
+
+    ``workers``: processes of the local pool (default all cores; 0 flies in this process), or of the
+    LocalCluster with ``scheduler="local"``; ``scheduler="tcp://host:port"`` uses that dask cluster.
+    """
+    started = time.time()
+    c = load_campaign(path)
+    plant = plant or c.base.get("plant", "analytic")
+    validate_samples(c, plant)
+    out = Path(out_dir)
+    prepare_out_dir(out, c, plant)
+    done = finished(out, c)
+    todo = [k for k in range(c.n_samples) if k not in done]
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if workers < 0:
+        raise CampaignError(f"--workers {workers}: must be 0 or more")
+    from tqdm import tqdm
+
+    bar = tqdm(total=c.n_samples, initial=len(done), desc=f"{c.spec.name} ({plant})", unit="sample",
+               disable=not progress, file=sys.stderr, mininterval=0.5 if sys.stderr.isatty() else 5.0,
+               smoothing=0.1, dynamic_ncols=True)
+    failed_now = 0
+
+    def on_rows(k: int, rows: list[dict]) -> None:
+        nonlocal failed_now
+        _write_sample(out, k, rows)
+        failed_now += any(r["status"] == "failed" for r in rows)
+        bar.update(1)
+
+    t0 = time.perf_counter()
+    try:
+        if scheduler:
+            address = _dask(c, todo, plant, scheduler, workers or (os.cpu_count() or 1), on_rows, flyer) if todo \
+                else scheduler
+            executor = {"kind": "dask.distributed", "scheduler": scheduler, "address": address}
+        elif workers == 0:
+            _in_process(c, todo, plant, on_rows, flyer)
+            executor = {"kind": "in-process"}
+        else:
+            if todo:
+                _process_pool(c, todo, plant, workers, on_rows, flyer)
+            executor = {"kind": "process pool", "workers": workers}
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    df = collect(out, c)
+    _write_outputs(out, c, df, plant, {
+        "executor": executor,
+        "timing": {"started_utc": datetime.fromtimestamp(started, timezone.utc).isoformat(timespec="seconds"),
+                   "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                   "flying_wall_s": wall, "samples_flown_now": len(todo), "samples_already_done": len(done),
+                   "samples_failed_now": failed_now},
+    }, report)
+    return df
+
+
+def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, report: bool) -> None:
+    import io
+
+    from .results import versions, write_atomic
+
+    buf = io.BytesIO()
+    df.to_parquet(buf, index=False)
+    write_atomic(out / "results.parquet", buf.getvalue())
+    doc = {"campaign": c.spec.name, "file": c.source, "file_sha256": hashlib.sha256(c.text.encode()).hexdigest(),
+           "identity": c.identity(plant), "plant": plant, "samples": c.n_samples, "rows": len(df),
+           "campaign_text": c.text, "definition": c.spec.model_dump(mode="json"), "base_scenario": c.scenario_path,
+           **run_info, "versions": versions()}
+    write_atomic(out / "campaign.json", (json.dumps(doc, indent=2, default=str) + "\n").encode())
+    if report:
+        from .campaign_report import write_report
+
+        write_report(out, c, df, plant)
+
+
+# ---------------------------------------------------------------- export and CLI
+
+def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None = None) -> Path:
+    """Write sample ``k`` as a scenario file that ``harness run`` flies to the same result. Never overwrites."""
+    from .results import write_atomic
+
+    c = load_campaign(path)
+    plant = plant or c.base.get("plant", "analytic")
+    c.scenario(k, plant)  # refuse an invalid sample with the campaign's message
+    raw, values = c.raw_scenario(k, plant)
+    dest = Path(dest)
+    if dest.exists():
+        raise CampaignError(f"{dest}: exists; not overwritten (choose another --export path)")
+    head = (f"# sample {k} of campaign {c.spec.name} ({c.source}), seed {raw['seed']}\n"
+            + "".join(f"# {p} = {v!r}\n" for p, v in values.items()))
+    write_atomic(dest, (head + yaml.safe_dump(raw, sort_keys=False)).encode())
+    return dest
+
+
+def cmd_campaign(args: argparse.Namespace) -> int:
+    from .cli import UserError
+
+    if args.sample is not None or args.export:
+        if args.sample is None or not args.export:
+            raise UserError("--sample K and --export PATH go together")
+        dest = export_sample(args.file, args.sample, args.export, args.plant)
+        print(f"sample {args.sample}: {dest} (fly it with `harness run {dest}`)")
+        return 0
+    if not args.out:
+        raise UserError("--out DIR is required (or --sample K --export PATH)")
+    df = run_campaign(args.file, args.out, plant=args.plant, workers=args.workers, scheduler=args.scheduler)
+    from .campaign_report import pass_table
+
+    for line in pass_table(df):
+        print(line)
+    failed = int((df.groupby("sample")["status"].apply(lambda s: (s == "failed").any())).sum()) if len(df) else 0
+    print(f"{df['sample'].nunique() if len(df) else 0} samples, {len(df)} rows"
+          + (f", {failed} samples failed to fly" if failed else ""))
+    print(f"results: {args.out}/results.parquet, report: {args.out}/report.html")
+    return 0
+
+
+def register_cli(sub) -> None:
+    p = sub.add_parser("campaign", help="fly a Monte Carlo / grid campaign of a scenario, resumably, and report")
+    p.add_argument("file", help="campaign YAML file")
+    p.add_argument("--out", help="campaign directory (created; a rerun resumes it)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: all cores; 0: this process)")
+    p.add_argument("--scheduler", help="tcp://HOST:PORT of a dask.distributed scheduler, or 'local' for a LocalCluster")
+    p.add_argument("--plant", choices=("analytic", "jsbsim"), help="override the base scenario's plant")
+    p.add_argument("--sample", type=int, metavar="K", help="with --export: the sample to write out")
+    p.add_argument("--export", metavar="PATH", help="write sample K as a scenario YAML file and stop")
+    p.set_defaults(func=cmd_campaign)

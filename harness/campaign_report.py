@@ -1,0 +1,278 @@
+"""A campaign's report: ``report.html`` (one file, figures embedded) and ``report.md`` (figures beside it,
+in ``figures/``), both read from the results table only.
+
+A run passes when its verdict is ``pass``; on a branch without verdicts (an empty ``verdict``) a run
+counts as passing when its status is ``ok``, and the report says so.
+"""
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .results import fmt as _fmt
+
+Z95 = 1.959963984540054
+
+
+def wilson(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95% by default); (nan, nan) for n = 0."""
+    if n == 0:
+        return math.nan, math.nan
+    p = passed / n
+    d = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / d
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def judged(df: pd.DataFrame) -> bool:
+    return bool(len(df)) and bool((df["verdict"].fillna("") != "").all())
+
+
+def passed(df: pd.DataFrame) -> pd.Series:
+    if judged(df):
+        return df["verdict"] == "pass"
+    return df["status"] == "ok"
+
+
+def pass_rates(df: pd.DataFrame) -> pd.DataFrame:
+    ok = passed(df)
+    rows = []
+    for ctrl, g in df.groupby("controller", sort=False):
+        n, x = len(g), int(ok[g.index].sum())
+        lo, hi = wilson(x, n)
+        rows.append({"controller": ctrl, "samples": n, "passed": x, "pass_rate": x / n if n else math.nan,
+                     "ci_low": lo, "ci_high": hi, "failed_to_fly": int((g["status"] == "failed").sum())})
+    return pd.DataFrame(rows)
+
+
+def pass_table(df: pd.DataFrame) -> list[str]:
+    if df.empty:
+        return ["no results"]
+    lines = [f"{'controller':<24} {'pass rate':>9}  95% CI           passed/samples"]
+    for r in pass_rates(df).itertuples():
+        lines.append(f"{r.controller:<24} {r.pass_rate:>9.3f}  [{r.ci_low:.3f}, {r.ci_high:.3f}]   "
+                     f"{r.passed}/{r.samples}")
+    return lines
+
+
+def metric_columns(df: pd.DataFrame) -> list[str]:
+    return [c for c in ("jperf", "j_normalised") if c in df] + sorted(c for c in df if c.startswith("metrics."))
+
+
+def worst(df: pd.DataFrame, n: int = 10) -> dict[str, pd.DataFrame]:
+    """Per controller the ``n`` worst samples: failed to fly, then failing, then by Jperf (highest first)."""
+    key = df.assign(_fail=~passed(df), _flew=df["status"] != "failed", _j=df["jperf"].fillna(np.inf))
+    out = {}
+    for ctrl, g in key.groupby("controller", sort=False):
+        g = g.sort_values(["_fail", "_flew", "_j"], ascending=[False, True, False], kind="stable")
+        out[ctrl] = g.head(n).drop(columns=["_fail", "_flew", "_j"])
+    return out
+
+
+def refly_command(source: str, k: int, plant: str) -> str:
+    return (f"harness campaign {source} --sample {k} --export sample_{k}.yaml && "
+            f"harness run sample_{k}.yaml --plant {plant}")
+
+
+def _numeric(s: pd.Series) -> bool:
+    return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
+
+
+def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figs: dict[str, bytes] = {}
+    ctrls = list(dict.fromkeys(df["controller"]))
+    colour = {c: f"C{i % 10}" for i, c in enumerate(ctrls)}
+    ok = passed(df)
+
+    def save(name: str, fig) -> None:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        figs[name] = buf.getvalue()
+
+    rates = pass_rates(df)
+    fig, ax = plt.subplots(figsize=(max(4, 1.3 * len(ctrls)), 3))
+    x = np.arange(len(rates))
+    ax.bar(x, rates["pass_rate"], color=[colour[c] for c in rates["controller"]])
+    ax.errorbar(x, rates["pass_rate"], yerr=[rates["pass_rate"] - rates["ci_low"], rates["ci_high"] - rates["pass_rate"]],
+                fmt="none", ecolor="k", capsize=4)
+    ax.set_xticks(x, rates["controller"], rotation=20, ha="right")
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("pass rate (95% Wilson CI)")
+    save("pass_rate", fig)
+
+    metrics = [m for m in metric_columns(df) if _numeric(df[m]) and np.isfinite(df[m].to_numpy(float)).any()]
+    if metrics:
+        ncol = min(3, len(metrics))
+        nrow = math.ceil(len(metrics) / ncol)
+        fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 2.8 * nrow), squeeze=False)
+        for ax, m in zip(axes.flat, metrics):
+            data = [df.loc[(df["controller"] == c), m].to_numpy(float) for c in ctrls]
+            data = [d[np.isfinite(d)] for d in data]
+            ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
+            ax.set_xticks(range(1, len(ctrls) + 1), ctrls, rotation=20, ha="right", fontsize=7)
+            ax.set_title(m, fontsize=9)
+            pos = np.concatenate(data) if data else np.zeros(0)
+            if m in ("jperf", "j_normalised") and len(pos) and (pos > 0).all() and pos.max() / pos.min() > 100:
+                ax.set_yscale("log")
+        for ax in list(axes.flat)[len(metrics):]:
+            ax.axis("off")
+        fig.tight_layout()
+        save("metrics", fig)
+
+    for i, p in enumerate(paths):
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3))
+        col = df[p]
+        numeric = _numeric(col)
+        if numeric:
+            xs = col.to_numpy(float)
+        else:
+            cats = list(dict.fromkeys(col.astype(str)))
+            xs = col.astype(str).map({c: j for j, c in enumerate(cats)}).to_numpy(float)
+        for c in ctrls:
+            m = (df["controller"] == c).to_numpy()
+            good, bad = m & ok.to_numpy(), m & ~ok.to_numpy()
+            a1.scatter(xs[good], df["jperf"].to_numpy(float)[good], s=12, color=colour[c], marker="o", label=c)
+            a1.scatter(xs[bad], df["jperf"].to_numpy(float)[bad], s=18, color=colour[c], marker="x")
+            if numeric and len(np.unique(xs[m])) > 6:
+                edges = np.unique(np.quantile(xs[m], np.linspace(0, 1, 7)))
+                b = np.clip(np.digitize(xs[m], edges[1:-1]), 0, len(edges) - 2)
+                centres = 0.5 * (edges[:-1] + edges[1:])
+                rate = [ok.to_numpy()[m][b == j].mean() if (b == j).any() else np.nan for j in range(len(centres))]
+                a2.plot(centres, rate, "o-", color=colour[c], label=c)
+            else:
+                vals = np.unique(xs[m])
+                a2.plot(vals, [ok.to_numpy()[m][xs[m] == v].mean() for v in vals], "o-", color=colour[c], label=c)
+        jp = df["jperf"].to_numpy(float)
+        jp = jp[np.isfinite(jp)]
+        if len(jp) and (jp > 0).all() and jp.max() / jp.min() > 100:
+            a1.set_yscale("log")
+        a1.set_xlabel(p)
+        a1.set_ylabel("Jperf (x: fails)")
+        a2.set_xlabel(p)
+        a2.set_ylabel("pass rate")
+        a2.set_ylim(-0.05, 1.05)
+        if not numeric:
+            for a in (a1, a2):
+                a.set_xticks(range(len(cats)), cats)
+        a2.legend(fontsize=7)
+        fig.tight_layout()
+        save(f"param_{i}", fig)
+    return figs
+
+
+def _worst_columns(df: pd.DataFrame, paths: list[str]) -> list[str]:
+    return ["sample", "seed", *paths, "status", "verdict", "jperf", "reason"]
+
+
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return _fmt(v)
+    return str(v)
+
+
+def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
+    paths = c.paths
+    lines = [f"# Campaign {c.spec.name}", "", c.spec.description, "",
+             f"{c.n_samples} samples of `{c.scenario_path}` on the **{plant}** plant ({c.spec.sampling} sampling, "
+             f"seed {c.spec.seed}), {len(df)} runs.", ""]
+    if not judged(df):
+        lines += ["No verdicts recorded: a run counts as passing when its status is `ok`.", ""]
+    lines += ["## Pass rate", "", "| controller | passed | samples | pass rate | 95% CI (Wilson) | failed to fly |",
+              "|---|---|---|---|---|---|"]
+    for r in pass_rates(df).itertuples():
+        lines.append(f"| {r.controller} | {r.passed} | {r.samples} | {r.pass_rate:.3f} | "
+                     f"[{r.ci_low:.3f}, {r.ci_high:.3f}] | {r.failed_to_fly} |")
+    lines += ["", "![pass rate](figures/pass_rate.png)", ""]
+    metrics = metric_columns(df)
+    if metrics:
+        lines += ["## Metrics (median [5%, 95%])", "", "| controller | " + " | ".join(metrics) + " |",
+                  "|---|" + "---|" * len(metrics)]
+        for ctrl, g in df.groupby("controller", sort=False):
+            cells = []
+            for m in metrics:
+                v = pd.to_numeric(g[m], errors="coerce").to_numpy(float)
+                v = v[np.isfinite(v)]
+                cells.append(f"{_fmt(np.median(v))} [{_fmt(np.quantile(v, .05))}, {_fmt(np.quantile(v, .95))}]"
+                             if len(v) else "-")
+            lines.append(f"| {ctrl} | " + " | ".join(cells) + " |")
+        if "metrics" in figures:
+            lines += ["", "![metrics](figures/metrics.png)"]
+        lines.append("")
+    if paths:
+        lines += ["## Verdict and cost against each dispersed parameter", ""]
+        for i, p in enumerate(paths):
+            lines += [f"### {p}", "", f"![{p}](figures/param_{i}.png)", ""]
+    lines += ["## Worst samples", ""]
+    cols = _worst_columns(df, paths)
+    for ctrl, g in worst(df).items():
+        lines += [f"### {ctrl}", "", "| " + " | ".join(cols) + " | re-fly |", "|" + "---|" * (len(cols) + 1)]
+        for _, r in g.iterrows():
+            cells = [_cell(r[k]).replace("|", "\\|") for k in cols]
+            lines.append("| " + " | ".join(cells) + f" | `{refly_command(c.source, int(r['sample']), plant)}` |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
+    esc = html.escape
+
+    def img(name: str, alt: str) -> str:
+        return (f'<img alt="{esc(alt)}" src="data:image/png;base64,{base64.b64encode(figures[name]).decode()}">'
+                if name in figures else "")
+
+    paths = c.paths
+    body = [f"<h1>Campaign {esc(c.spec.name)}</h1><p>{esc(c.spec.description)}</p>",
+            f"<p>{c.n_samples} samples of <code>{esc(c.scenario_path)}</code> on the <b>{esc(plant)}</b> plant "
+            f"({esc(c.spec.sampling)} sampling, seed {c.spec.seed}), {len(df)} runs.</p>"]
+    if not judged(df):
+        body.append("<p>No verdicts recorded: a run counts as passing when its status is <code>ok</code>.</p>")
+    body.append("<h2>Pass rate</h2><table><tr><th>controller</th><th>passed</th><th>samples</th><th>pass rate</th>"
+                "<th>95% CI (Wilson)</th><th>failed to fly</th></tr>")
+    for r in pass_rates(df).itertuples():
+        body.append(f"<tr><td>{esc(r.controller)}</td><td>{r.passed}</td><td>{r.samples}</td><td>{r.pass_rate:.3f}</td>"
+                    f"<td>[{r.ci_low:.3f}, {r.ci_high:.3f}]</td><td>{r.failed_to_fly}</td></tr>")
+    body.append("</table>" + img("pass_rate", "pass rate"))
+    if "metrics" in figures:
+        body.append("<h2>Metrics per controller</h2>" + img("metrics", "metrics"))
+    if paths:
+        body.append("<h2>Verdict and cost against each dispersed parameter</h2>")
+        for i, p in enumerate(paths):
+            body.append(f"<h3>{esc(p)}</h3>" + img(f"param_{i}", p))
+    body.append("<h2>Worst samples</h2>")
+    cols = _worst_columns(df, paths)
+    for ctrl, g in worst(df).items():
+        body.append(f"<h3>{esc(ctrl)}</h3><table><tr>" + "".join(f"<th>{esc(k)}</th>" for k in cols)
+                    + "<th>re-fly</th></tr>")
+        for _, r in g.iterrows():
+            body.append("<tr>" + "".join(f"<td>{esc(_cell(r[k]))}</td>" for k in cols)
+                        + f"<td><code>{esc(refly_command(c.source, int(r['sample']), plant))}</code></td></tr>")
+        body.append("</table>")
+    style = ("body{font-family:sans-serif;max-width:80em;margin:auto}table{border-collapse:collapse}"
+             "td,th{border:1px solid #ccc;padding:2px 6px;font-size:85%}img{max-width:100%}code{font-size:85%}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>Campaign {esc(c.spec.name)}</title>"
+            f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
+
+
+def write_report(out: Path, c, df: pd.DataFrame, plant: str) -> None:
+    from .results import write_atomic
+
+    if df.empty:
+        return
+    figures = _figures(df, c.paths)
+    for name, data in figures.items():
+        write_atomic(out / "figures" / f"{name}.png", data)
+    write_atomic(out / "report.md", markdown(c, df, plant, figures).encode())
+    write_atomic(out / "report.html", html_page(c, df, plant, figures).encode())
