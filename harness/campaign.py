@@ -72,6 +72,15 @@ class LognormalSpec(_Model):
     sigma: Annotated[float, Field(gt=0)]
 
 
+class FollowSpec(_Model):
+    """scale * (the value of another dispersed or grid path) + offset: a doublet's second step is
+    ``{follow: {path: commands.0.size, scale: -1}}``."""
+
+    path: str
+    scale: float = 1.0
+    offset: float = 0.0
+
+
 class Distribution(_Model):
     """Exactly one of the keys."""
 
@@ -80,12 +89,14 @@ class Distribution(_Model):
     lognormal: LognormalSpec | None = None
     choice: Annotated[list[Any], Field(min_length=1)] | None = None
     constant: Any = None
+    follow: FollowSpec | None = None
 
     @model_validator(mode="after")
     def _one(self) -> "Distribution":
         given = sorted(self.model_fields_set)
         if len(given) != 1:
-            raise ValueError(f"give exactly one of uniform, normal, lognormal, choice, constant (got {given or 'none'})")
+            raise ValueError("give exactly one of uniform, normal, lognormal, choice, constant, follow "
+                             f"(got {given or 'none'})")
         if self.uniform is not None and not self.uniform[0] < self.uniform[1]:
             raise ValueError("uniform: [low, high] needs low < high")
         return self
@@ -118,6 +129,8 @@ class Distribution(_Model):
         if self.kind == "choice":
             idx = np.minimum((u * len(self.choice)).astype(int), len(self.choice) - 1)
             return [self.choice[i] for i in idx]
+        if self.kind == "follow":
+            return [None] * len(u)  # resolved from the followed value by Campaign.values
         return [self.constant] * len(u)
 
 
@@ -149,6 +162,12 @@ class CampaignSpec(_Model):
         both = set(self.dispersions) & set(self.grid)
         if both:
             raise ValueError(f"paths both dispersed and on the grid: {sorted(both)}")
+        for path, d in self.dispersions.items():
+            if d.follow is not None:
+                target = self.dispersions.get(d.follow.path)
+                if d.follow.path not in self.grid and (target is None or target.follow is not None):
+                    raise ValueError(f"{path}: follow.path {d.follow.path!r} is not a dispersed (non-follow) or "
+                                     "grid path")
         return self
 
 
@@ -200,6 +219,13 @@ class Campaign:
         if self.spec.grid:
             point = next(itertools.islice(itertools.product(*self.spec.grid.values()), cell, None))
             out.update(zip(self.spec.grid, point))
+        for path, d in self.spec.dispersions.items():
+            if d.follow is not None:
+                try:
+                    out[path] = d.follow.scale * float(out[d.follow.path]) + d.follow.offset
+                except (TypeError, ValueError):
+                    raise CampaignError(f"{self.source}: dispersions.{path}: follows {d.follow.path}, whose value "
+                                        f"{out[d.follow.path]!r} is not a number") from None
         return out
 
     def raw_scenario(self, k: int, plant: str | None = None) -> tuple[dict, dict[str, Any]]:
@@ -319,8 +345,11 @@ Flyer = Callable[[Campaign, Sequence[int], str], list[dict]]
 
 
 def _py(v: Any) -> Any:
+    """A plain value for a table cell: numpy scalars unwrapped, lists and mappings as JSON text."""
     if isinstance(v, np.generic):
         return v.item()
+    if isinstance(v, (list, dict)):
+        return json.dumps(v, sort_keys=True)
     return v
 
 
