@@ -25,13 +25,15 @@ import json
 import math
 import os
 import sys
+import threading
 import time
 import traceback
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Annotated, Any, Callable, Literal, Sequence
+from typing import Annotated, Any, Callable, Iterator, Literal, Sequence
 
 import numpy as np
 import yaml
@@ -375,9 +377,77 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
     return rows
 
 
+_READS: dict[tuple, Any] = {}
+_SAVED: list = []
+_LOCK = threading.Lock()
+_depth = 0
+
+
+@contextmanager
+def _reuse_file_reads() -> Iterator[None]:
+    """Within the block, each aircraft data file and SNAC critic is read once per process (keyed by its
+    path and modification time, so an edited file is read again), not once per sample: those reads
+    (~6 ms a YAML aircraft file, ~5 ms a checked critic, several per sample) were most of a sample's
+    overhead. The loaders are swapped only inside the block and restored after it; their modules are
+    unchanged. INTEGRATOR: a cache inside ``load_aircraft`` and ``read_artifact`` makes this redundant."""
+    import copy
+
+    from aircraft_models import aircraft as ac
+    from controllers import snac
+
+    from . import run, scenario
+
+    load, read = ac.load_aircraft, snac.read_artifact
+
+    def load_aircraft(name_or_path):
+        p = Path(name_or_path)
+        if p.suffix not in (".yaml", ".yml"):
+            p = ac.DATA_DIR / f"{name_or_path}.yaml"
+        try:
+            key = ("aircraft", str(name_or_path), str(p), p.stat().st_mtime_ns)
+        except OSError:
+            return load(name_or_path)  # let the loader give its own error
+        if key not in _READS:
+            _READS[key] = load(name_or_path)
+        return _READS[key]  # frozen: safe to share
+
+    def read_artifact(json_path, aircraft, settings):
+        json_path = Path(json_path)
+        try:
+            key = ("critic", str(json_path), json_path.stat().st_mtime_ns,
+                   json_path.with_suffix(".npz").stat().st_mtime_ns, aircraft.content_hash(), settings.content_hash())
+        except OSError:
+            return read(json_path, aircraft, settings)
+        if key not in _READS:
+            _READS[key] = read(json_path, aircraft, settings)
+        return copy.deepcopy(_READS[key])  # a critic has scratch buffers: one per controller
+
+    global _depth
+    with _LOCK:  # threads of one dask worker: the first in installs, the last out restores
+        if _depth == 0:
+            _SAVED[:] = [(m, "load_aircraft", m.load_aircraft) for m in (ac, scenario, run)]
+            _SAVED.append((snac, "read_artifact", read))
+            for m, name, _ in _SAVED:
+                setattr(m, name, load_aircraft if name == "load_aircraft" else read_artifact)
+        _depth += 1
+    try:
+        yield
+    finally:
+        with _LOCK:
+            _depth -= 1
+            if _depth == 0:
+                for m, name, f in _SAVED:
+                    setattr(m, name, f)
+
+
 def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     """Fly samples ``indices`` one after the other; a sample that raises gives ``failed`` rows with the
     reason, so the others still fly. Pure in (campaign, indices, plant)."""
+    with _reuse_file_reads():
+        return _fly(c, indices, plant)
+
+
+def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     from .run import run_scenario
 
     out = []
@@ -429,15 +499,33 @@ def finished(out: Path, c: Campaign) -> set[int]:
     d = out / "samples"
     if d.is_dir():
         for p in d.glob("*.json"):
-            if p.stem.isdigit() and int(p.stem) < c.n_samples:
+            if p.stem.isdigit() and int(p.stem) < c.n_samples and _read_sample(p) is not None:
                 done.add(int(p.stem))
     return done
 
 
-def _write_sample(out: Path, k: int, rows: list[dict]) -> None:
-    from .results import write_atomic
+def _read_sample(p: Path) -> list[dict] | None:
+    """A sample file's rows, or None for one a crash left unreadable (it is flown again)."""
+    try:
+        rows = json.loads(p.read_text())["rows"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return rows if isinstance(rows, list) and rows else None
 
-    write_atomic(_sample_file(out, k), json.dumps({"sample": k, "rows": rows}).encode())
+
+def _write_sample(out: Path, k: int, rows: list[dict]) -> None:
+    """Through a temporary file and a rename, so a killed campaign leaves whole files or none. Without the
+    fsync of results.write_atomic (20 ms a sample on a busy disk): after a power cut, rerunning re-flies
+    what the disk lost, while the atomic rename still never exposes a half-written file."""
+    path = _sample_file(out, k)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(json.dumps({"sample": k, "rows": rows}))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def collect(out: Path, c: Campaign):
@@ -446,9 +534,7 @@ def collect(out: Path, c: Campaign):
 
     rows = []
     for k in range(c.n_samples):
-        p = _sample_file(out, k)
-        if p.exists():
-            rows += json.loads(p.read_text())["rows"]
+        rows += _read_sample(_sample_file(out, k)) or []
     df = pd.DataFrame(rows)
     if df.empty:
         return df
