@@ -255,7 +255,8 @@ class Campaign:
         except ScenarioError as exc:
             msg = str(exc).removeprefix(": ")
             field = msg.split(":", 1)[0]
-            blamed = [p for p in values if field.startswith(p) or p.startswith(field)] or list(values)
+            blamed = [p for p in values if field.startswith(p) or p.startswith(field) or p in msg] or list(values)
+            msg = msg.removeprefix("(top level): ")
             given = ", ".join(f"{p} = {values[p]!r}" for p in blamed)
             raise CampaignError(f"{self.source}: sample {k} ({given}) is not a valid scenario: {msg}") from None
 
