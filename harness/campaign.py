@@ -330,7 +330,7 @@ def load_campaign(path: str | Path) -> Campaign:
         msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
         more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
         raise CampaignError(f"{path}: {_field(err['loc'])}: {msg}{more}") from None
-    scenario_path = path.parent / spec.scenario
+    scenario_path = Path(os.path.normpath(path.parent / spec.scenario))
     _, base = _read_yaml(scenario_path, ScenarioError)
     parse_scenario(base, str(scenario_path))  # the base must be a valid scenario by itself
     return Campaign(spec, base, str(path), str(scenario_path), text)
@@ -338,8 +338,9 @@ def load_campaign(path: str | Path) -> Campaign:
 
 def validate_samples(c: Campaign, plant: str | None = None) -> None:
     """Refuse the campaign before anything flies if any sample is not a valid scenario."""
-    for k in range(c.n_samples):
-        c.scenario(k, plant)
+    with _reuse_file_reads():
+        for k in range(c.n_samples):
+            c.scenario(k, plant)
 
 
 # ---------------------------------------------------------------- flying samples (runs in the workers)
@@ -584,13 +585,20 @@ def _process_pool(c, todo, plant, workers, on_rows, flyer) -> None:
                     break
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
-        for k in sorted(suspects):
-            with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as alone:
+        alone = None
+        try:
+            for k in sorted(suspects):  # one at a time in a one-worker pool, replaced when it breaks
+                alone = alone or ProcessPoolExecutor(max_workers=1, mp_context=ctx)
                 try:
                     rows = alone.submit(flyer, c, [k], plant).result()
                 except BrokenProcessPool:
                     rows = _rows(c, k, plant, reason="the worker process died flying this sample (killed or crashed)")
-            on_rows(k, rows)
+                    alone.shutdown(wait=True)
+                    alone = None
+                on_rows(k, rows)
+        finally:
+            if alone is not None:
+                alone.shutdown(wait=True, cancel_futures=True)
 
 
 def _dask(c, todo, plant, scheduler, workers, on_rows, flyer) -> str:
@@ -694,7 +702,7 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
     write_atomic(out / "results.parquet", buf.getvalue())
     doc = {"campaign": c.spec.name, "file": c.source, "file_sha256": hashlib.sha256(c.text.encode()).hexdigest(),
            "identity": c.identity(plant), "plant": plant, "samples": c.n_samples, "rows": len(df),
-           "campaign_text": c.text, "definition": c.spec.model_dump(mode="json"), "base_scenario": c.scenario_path,
+           "campaign_text": c.text, "definition": c.spec.model_dump(mode="json", exclude_unset=True), "base_scenario": c.scenario_path,
            **run_info, "versions": versions()}
     write_atomic(out / "campaign.json", (json.dumps(doc, indent=2, default=str) + "\n").encode())
     if report:
@@ -733,7 +741,12 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         return 0
     if not args.out:
         raise UserError("--out DIR is required (or --sample K --export PATH)")
-    df = run_campaign(args.file, args.out, plant=args.plant, workers=args.workers, scheduler=args.scheduler)
+    try:
+        df = run_campaign(args.file, args.out, plant=args.plant, workers=args.workers, scheduler=args.scheduler)
+    except KeyboardInterrupt:
+        print(f"harness: interrupted; the finished samples are kept in {args.out}/samples/, rerun the same command "
+              "to fly the rest", file=sys.stderr)
+        return 130
     from .campaign_report import pass_table
 
     for line in pass_table(df):
