@@ -36,7 +36,7 @@ def small_copy(campaign: Path, samples: int, tmp: Path) -> Path:
 
 
 def _import_harness(_: int) -> None:
-    import harness.campaign  # noqa: F401
+    import harness.campaign
     import harness.run  # noqa: F401
 
 

@@ -29,11 +29,12 @@ import threading
 import time
 import traceback
 from collections import deque
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated, Any, Callable, Iterator, Literal, Sequence
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -61,7 +62,7 @@ class NormalSpec(_Model):
     high: float | None = Field(None, description="truncation: upper bound (optional)")
 
     @model_validator(mode="after")
-    def _bounds(self) -> "NormalSpec":
+    def _bounds(self) -> NormalSpec:
         if self.low is not None and self.high is not None and not self.low < self.high:
             raise ValueError("low must be below high")
         return self
@@ -94,7 +95,7 @@ class Distribution(_Model):
     follow: FollowSpec | None = None
 
     @model_validator(mode="after")
-    def _one(self) -> "Distribution":
+    def _one(self) -> Distribution:
         given = sorted(self.model_fields_set)
         if len(given) != 1:
             raise ValueError("give exactly one of uniform, normal, lognormal, choice, constant, follow "
@@ -160,7 +161,7 @@ class CampaignSpec(_Model):
         return v
 
     @model_validator(mode="after")
-    def _disjoint(self) -> "CampaignSpec":
+    def _disjoint(self) -> CampaignSpec:
         both = set(self.dispersions) & set(self.grid)
         if both:
             raise ValueError(f"paths both dispersed and on the grid: {sorted(both)}")
@@ -684,8 +685,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     df = collect(out, c)
     _write_outputs(out, c, df, plant, {
         "executor": executor,
-        "timing": {"started_utc": datetime.fromtimestamp(started, timezone.utc).isoformat(timespec="seconds"),
-                   "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "timing": {"started_utc": datetime.fromtimestamp(started, UTC).isoformat(timespec="seconds"),
+                   "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
                    "flying_wall_s": wall, "samples_flown_now": len(todo), "samples_already_done": len(done),
                    "samples_failed_now": failed_now},
     }, report)

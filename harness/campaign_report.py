@@ -185,9 +185,9 @@ def _cell(v) -> str:
 
 def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
     paths = c.paths
-    lines = [f"# Campaign {c.spec.name}", "", c.spec.description, "",
-             f"{c.n_samples} samples of `{c.scenario_path}` on the **{plant}** plant ({c.spec.sampling} sampling, "
-             f"seed {c.spec.seed}), {len(df)} runs.", ""]
+    lines = [f"# Campaign {c.spec.name}", "", *([c.spec.description, ""] if c.spec.description else []),
+             (f"{c.n_samples} samples of `{c.scenario_path}` on the **{plant}** plant ({c.spec.sampling} sampling, "
+              f"seed {c.spec.seed}), {len(df)} runs."), ""]
     if not judged(df):
         lines += ["No verdicts recorded: a run counts as passing when its status is `ok`.", ""]
     lines += ["## Pass rate", "", "| controller | passed | samples | pass rate | 95% CI (Wilson) | failed to fly |",
@@ -235,8 +235,8 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str
 
     paths = c.paths
     body = [f"<h1>Campaign {esc(c.spec.name)}</h1><p>{esc(c.spec.description)}</p>",
-            f"<p>{c.n_samples} samples of <code>{esc(c.scenario_path)}</code> on the <b>{esc(plant)}</b> plant "
-            f"({esc(c.spec.sampling)} sampling, seed {c.spec.seed}), {len(df)} runs.</p>"]
+            (f"<p>{c.n_samples} samples of <code>{esc(c.scenario_path)}</code> on the <b>{esc(plant)}</b> plant "
+             f"({esc(c.spec.sampling)} sampling, seed {c.spec.seed}), {len(df)} runs.</p>")]
     if not judged(df):
         body.append("<p>No verdicts recorded: a run counts as passing when its status is <code>ok</code>.</p>")
     body.append("<h2>Pass rate</h2><table><tr><th>controller</th><th>passed</th><th>samples</th><th>pass rate</th>"

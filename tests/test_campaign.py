@@ -344,3 +344,18 @@ def test_200_samples_killed_half_way_and_resumed_equal_an_uninterrupted_run(tmp_
     assert len(resumed) == 200 and resumed["sample"].tolist() == list(range(200))
     assert json.loads((out / "campaign.json").read_text())["timing"]["samples_flown_now"] == 200 - n_done
     pd.testing.assert_frame_equal(rows(resumed), rows(whole))
+
+
+@pytest.mark.jsbsim
+def test_jsbsim_campaign_sample_re_flies_to_its_row(tmp_path):
+    p = write_campaign(tmp_path, samples=2)
+    df = run_campaign(p, tmp_path / "out", plant="jsbsim", workers=0, progress=False, report=False)
+    assert (df["plant"] == "jsbsim").all() and (df["status"] == "ok").all()
+    dest = tmp_path / "s1.yaml"
+    assert main(["campaign", str(p), "--plant", "jsbsim", "--sample", "1", "--export", str(dest)]) == 0
+    assert yaml.safe_load(dest.read_text())["plant"] == "jsbsim"
+    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    row = df[df["sample"] == 1].set_index("controller")
+    for ctrl, res in summary["controllers"].items():
+        assert res["jperf"] == pytest.approx(row.loc[ctrl, "jperf"], rel=1e-9)
