@@ -97,6 +97,8 @@ class Distribution(_Model):
     @model_validator(mode="after")
     def _one(self) -> Distribution:
         given = sorted(self.model_fields_set)
+        if len(given) == 1 and given[0] != "constant" and getattr(self, given[0]) is None:
+            raise ValueError(f"{given[0]}: a value is required")
         if len(given) != 1:
             raise ValueError("give exactly one of uniform, normal, lognormal, choice, constant, follow "
                              f"(got {given or 'none'})")
@@ -114,11 +116,10 @@ class Distribution(_Model):
         from scipy.special import ndtr, ndtri
 
         u = np.asarray(u, dtype=float)
-        if self.kind == "uniform":
-            lo, hi = self.uniform
+        if (uni := self.uniform) is not None:
+            lo, hi = uni
             return [float(v) for v in lo + u * (hi - lo)]
-        if self.kind == "normal":
-            n = self.normal
+        if (n := self.normal) is not None:
             a = ndtr((n.low - n.mean) / n.sigma) if n.low is not None else 0.0
             b = ndtr((n.high - n.mean) / n.sigma) if n.high is not None else 1.0
             q = np.clip(a + u * (b - a), 1e-300, 1 - 1e-16)
@@ -126,13 +127,12 @@ class Distribution(_Model):
             if n.low is not None or n.high is not None:  # rounding at far tails must not leave the bounds
                 v = np.clip(v, n.low if n.low is not None else -np.inf, n.high if n.high is not None else np.inf)
             return [float(x) for x in v]
-        if self.kind == "lognormal":
-            ln = self.lognormal
+        if (ln := self.lognormal) is not None:
             return [float(x) for x in np.exp(ln.mu + ln.sigma * ndtri(np.clip(u, 1e-300, 1 - 1e-16)))]
-        if self.kind == "choice":
-            idx = np.minimum((u * len(self.choice)).astype(int), len(self.choice) - 1)
-            return [self.choice[i] for i in idx]
-        if self.kind == "follow":
+        if (ch := self.choice) is not None:
+            idx = np.minimum((u * len(ch)).astype(int), len(ch) - 1)
+            return [ch[i] for i in idx]
+        if self.follow is not None:
             return [None] * len(u)  # resolved from the followed value by Campaign.values
         return [self.constant] * len(u)
 
@@ -334,6 +334,7 @@ def load_campaign(path: str | Path) -> Campaign:
     scenario_path = Path(os.path.normpath(path.parent / spec.scenario))
     _, base = _read_yaml(scenario_path, ScenarioError)
     parse_scenario(base, str(scenario_path))  # the base must be a valid scenario by itself
+    assert isinstance(base, dict)  # parse_scenario refuses anything else
     return Campaign(spec, base, str(path), str(scenario_path), text)
 
 
@@ -667,6 +668,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
         bar.update(1)
 
     t0 = time.perf_counter()
+    executor: dict[str, Any]
     try:
         if scheduler:
             address = _dask(c, todo, plant, scheduler, workers or (os.cpu_count() or 1), on_rows, flyer) if todo \
