@@ -12,9 +12,9 @@ the same draws; the scenario's own ``seed`` (sensor noise, turbulence) is the fi
 ``SeedSequence([seed, k])``. Nothing depends on the worker, the executor or the order of completion.
 
 Results are written per sample as they finish (``DIR/samples/NNNNNN.json``, atomically), so a killed
-campaign rerun with the same command flies only the missing samples. The executor is a function of
-(campaign, sample indices, plant) -> rows (:func:`fly_samples`): a batched or compiled core that
-flies many samples at once drops in by passing another such function to :func:`run_campaign`.
+campaign rerun with the same command flies only the missing samples. What the executors run is a
+function of (campaign, sample indices, plant) -> rows (:func:`fly_samples`): a batched or compiled core
+that flies many samples at once drops in as ``run_campaign(..., flyer=core, batch=64)``.
 """
 from __future__ import annotations
 
@@ -551,21 +551,26 @@ def collect(out: Path, c: Campaign):
 
 # ---------------------------------------------------------------- executors
 
-def _in_process(c, todo, plant, on_rows, flyer) -> None:
-    for k in todo:
-        on_rows(k, flyer(c, [k], plant))
+# Each executor flies "batches" (tuples of sample indices; one sample each unless run_campaign is given
+# batch > 1 for a core that flies many samples at once) and hands each batch's rows to on_rows.
+DIED = "the worker process died flying this sample (killed or crashed)"
 
 
-def _process_pool(c, todo, plant, workers, on_rows, flyer) -> None:
-    """A spawn-context process pool. At most two samples per worker are in flight, so when a worker dies
-    (the pool breaks) only those few are suspects: each is flown again alone, and the one that kills its
-    worker again is recorded failed. The rest go on in a new pool."""
+def _in_process(c, batches, plant, on_rows, flyer) -> None:
+    for b in batches:
+        on_rows(b, flyer(c, list(b), plant))
+
+
+def _process_pool(c, batches, plant, workers, on_rows, flyer) -> None:
+    """A spawn-context process pool. At most two batches per worker are in flight, so when a worker dies
+    (the pool breaks) only those few are suspects: each of their samples is flown again alone, and one that
+    kills its worker again is recorded failed. The rest go on in a new pool."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     ctx = multiprocessing.get_context("spawn")
-    pending = deque(todo)
+    pending = deque(batches)
     while pending:
         suspects: list[int] = []
         ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
@@ -573,17 +578,17 @@ def _process_pool(c, todo, plant, workers, on_rows, flyer) -> None:
         try:
             while pending or inflight:
                 while pending and len(inflight) < 2 * workers:
-                    k = pending.popleft()
-                    inflight[ex.submit(flyer, c, [k], plant)] = k
+                    b = pending.popleft()
+                    inflight[ex.submit(flyer, c, list(b), plant)] = b
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 for f in done:
-                    k = inflight.pop(f)
+                    b = inflight.pop(f)
                     try:
-                        on_rows(k, f.result())
+                        on_rows(b, f.result())
                     except BrokenProcessPool:
-                        suspects.append(k)
+                        suspects += b
                 if suspects:
-                    suspects += list(inflight.values())
+                    suspects += [k for b in inflight.values() for k in b]
                     break
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
@@ -594,16 +599,16 @@ def _process_pool(c, todo, plant, workers, on_rows, flyer) -> None:
                 try:
                     rows = alone.submit(flyer, c, [k], plant).result()
                 except BrokenProcessPool:
-                    rows = _rows(c, k, plant, reason="the worker process died flying this sample (killed or crashed)")
+                    rows = _rows(c, k, plant, reason=DIED)
                     alone.shutdown(wait=True)
                     alone = None
-                on_rows(k, rows)
+                on_rows((k,), rows)
         finally:
             if alone is not None:
                 alone.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(c, todo, plant, scheduler, workers, on_rows, flyer) -> str:
+def _dask(c, batches, plant, scheduler, workers, on_rows, flyer) -> str:
     from dask.distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -618,14 +623,15 @@ def _dask(c, todo, plant, scheduler, workers, on_rows, flyer) -> str:
     try:
         address = client.scheduler.address
         tag = c.identity(plant)[:12]
-        futures = {client.submit(flyer, c, [k], plant, key=f"harness-campaign-{tag}-{k}"): k for k in todo}
+        futures = {client.submit(flyer, c, list(b), plant, key=f"harness-campaign-{tag}-{b[0]}-{len(b)}"): b
+                   for b in batches}
         for f in as_completed(futures):
-            k = futures[f]
+            b = futures[f]
             try:
                 rows = f.result()
-            except Exception as exc:  # KilledWorker: the sample took down its worker(s)
-                rows = _rows(c, k, plant, reason=f"{type(exc).__name__}: {exc}")
-            on_rows(k, rows)
+            except Exception as exc:  # KilledWorker: the batch took down its worker(s)
+                rows = [r for k in b for r in _rows(c, k, plant, reason=f"{type(exc).__name__}: {exc}")]
+            on_rows(b, rows)
             f.release()
     finally:
         client.close()
@@ -636,12 +642,14 @@ def _dask(c, todo, plant, scheduler, workers, on_rows, flyer) -> str:
 
 def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = None, workers: int | None = None,
                  scheduler: str | None = None, progress: bool = True, flyer: Flyer = fly_samples,
-                 report: bool = True):
+                 batch: int = 1, report: bool = True):
     """Fly every missing sample of the campaign at ``path`` into ``out_dir`` and write the results table,
     ``campaign.json`` and the report; returns the table (pandas), one row per sample and controller.
 
     ``workers``: processes of the local pool (default all cores; 0 flies in this process), or of the
     LocalCluster with ``scheduler="local"``; ``scheduler="tcp://host:port"`` uses that dask cluster.
+    ``flyer(campaign, indices, plant) -> rows`` flies the samples (default :func:`fly_samples`); each call
+    gets up to ``batch`` samples, so a core that flies many samples at once drops in here.
     """
     started = time.time()
     c = load_campaign(path)
@@ -654,6 +662,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 0:
         raise CampaignError(f"--workers {workers}: must be 0 or more")
+    batches = [tuple(todo[i:i + batch]) for i in range(0, len(todo), max(1, batch))]
     from tqdm import tqdm
 
     bar = tqdm(total=c.n_samples, initial=len(done), desc=f"{c.spec.name} ({plant})", unit="sample",
@@ -661,25 +670,30 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
                smoothing=0.1, dynamic_ncols=True)
     failed_now = 0
 
-    def on_rows(k: int, rows: list[dict]) -> None:
+    def on_rows(batch: tuple[int, ...], rows: list[dict]) -> None:
         nonlocal failed_now
-        _write_sample(out, k, rows)
-        failed_now += any(r["status"] == "failed" for r in rows)
-        bar.update(1)
+        by_sample: dict[int, list[dict]] = {k: [] for k in batch}
+        for r in rows:
+            by_sample.setdefault(r["sample"], []).append(r)
+        for k in batch:
+            got = by_sample[k] or _rows(c, k, plant, reason="the flyer returned no rows for this sample")
+            _write_sample(out, k, got)
+            failed_now += any(r["status"] == "failed" for r in got)
+        bar.update(len(batch))
 
     t0 = time.perf_counter()
     executor: dict[str, Any]
     try:
         if scheduler:
-            address = _dask(c, todo, plant, scheduler, workers or (os.cpu_count() or 1), on_rows, flyer) if todo \
-                else scheduler
+            address = _dask(c, batches, plant, scheduler, workers or (os.cpu_count() or 1), on_rows, flyer) \
+                if todo else scheduler
             executor = {"kind": "dask.distributed", "scheduler": scheduler, "address": address}
         elif workers == 0:
-            _in_process(c, todo, plant, on_rows, flyer)
+            _in_process(c, batches, plant, on_rows, flyer)
             executor = {"kind": "in-process"}
         else:
             if todo:
-                _process_pool(c, todo, plant, workers, on_rows, flyer)
+                _process_pool(c, batches, plant, workers, on_rows, flyer)
             executor = {"kind": "process pool", "workers": workers}
     finally:
         bar.close()

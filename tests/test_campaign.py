@@ -234,11 +234,12 @@ def test_a_sample_that_cannot_fly_is_recorded_failed_and_the_campaign_goes_on(tm
     assert "failed to fly" in (tmp_path / "out" / "report.md").read_text()
 
 
-def test_process_pool_gives_the_rows_of_the_in_process_run(tmp_path):
+def test_process_pool_flying_batches_gives_the_rows_of_the_in_process_run(tmp_path):
     p = write_campaign(tmp_path, samples=3)
     inproc = run_campaign(p, tmp_path / "a", workers=0, progress=False, report=False)
-    pooled = run_campaign(p, tmp_path / "b", workers=2, progress=False, report=False)
+    pooled = run_campaign(p, tmp_path / "b", workers=2, batch=2, progress=False, report=False)  # batches (0, 1), (2,)
     pd.testing.assert_frame_equal(rows(pooled), rows(inproc))
+    assert sorted(f.name for f in (tmp_path / "b" / "samples").iterdir()) == [f"{k:07d}.json" for k in range(3)]
 
 
 def test_exported_sample_flies_to_its_row_through_harness_run(tmp_path, capsys):
