@@ -401,7 +401,7 @@ def _reuse_file_reads() -> Iterator[None]:
 
     from . import run, scenario
 
-    load, read = ac.load_aircraft, snac.read_artifact
+    load, read = ac.load_aircraft, getattr(snac, "read_artifact", None)
 
     def load_aircraft(name_or_path):
         p = Path(name_or_path)
@@ -429,8 +429,9 @@ def _reuse_file_reads() -> Iterator[None]:
     global _depth
     with _LOCK:  # threads of one dask worker: the first in installs, the last out restores
         if _depth == 0:
-            _SAVED[:] = [(m, "load_aircraft", m.load_aircraft) for m in (ac, scenario, run)]
-            _SAVED.append((snac, "read_artifact", read))
+            # only where the name is bound: a module that stops importing a loader is left alone
+            _SAVED[:] = [(m, "load_aircraft", m.load_aircraft) for m in (ac, scenario, run) if hasattr(m, "load_aircraft")]
+            _SAVED.extend([(snac, "read_artifact", read)] if read is not None else [])
             for m, name, _ in _SAVED:
                 setattr(m, name, load_aircraft if name == "load_aircraft" else read_artifact)
         _depth += 1
