@@ -28,7 +28,7 @@ def wilson(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
     d = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / d
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return (0.0 if passed == 0 else max(0.0, centre - half)), (1.0 if passed == n else min(1.0, centre + half))
 
 
 def judged(df: pd.DataFrame) -> bool:
@@ -68,7 +68,8 @@ def metric_columns(df: pd.DataFrame) -> list[str]:
 
 def worst(df: pd.DataFrame, n: int = 10) -> dict[str, pd.DataFrame]:
     """Per controller the ``n`` worst samples: failed to fly, then failing, then by Jperf (highest first)."""
-    key = df.assign(_fail=~passed(df), _flew=df["status"] != "failed", _j=df["jperf"].fillna(np.inf))
+    key = df.assign(_fail=~passed(df), _flew=df["status"] != "failed", _j=df["jperf"].fillna(np.inf),
+                    failing=failing(df))
     out = {}
     for ctrl, g in key.groupby("controller", sort=False):
         g = g.sort_values(["_fail", "_flew", "_j"], ascending=[False, True, False], kind="stable")
@@ -106,8 +107,9 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
     fig, ax = plt.subplots(figsize=(max(4, 1.3 * len(ctrls)), 3))
     x = np.arange(len(rates))
     ax.bar(x, rates["pass_rate"], color=[colour[c] for c in rates["controller"]])
-    ax.errorbar(x, rates["pass_rate"], yerr=[rates["pass_rate"] - rates["ci_low"], rates["ci_high"] - rates["pass_rate"]],
-                fmt="none", ecolor="k", capsize=4)
+    below = (rates["pass_rate"] - rates["ci_low"]).clip(lower=0)  # round-off at 0% and 100%
+    above = (rates["ci_high"] - rates["pass_rate"]).clip(lower=0)
+    ax.errorbar(x, rates["pass_rate"], yerr=[below, above], fmt="none", ecolor="k", capsize=4)
     ax.set_xticks(x, rates["controller"], rotation=20, ha="right")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("pass rate (95% Wilson CI)")
@@ -174,7 +176,60 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
 
 
 def _worst_columns(df: pd.DataFrame, paths: list[str]) -> list[str]:
-    return ["sample", "seed", *paths, "status", "verdict", "jperf", "reason"]
+    return ["sample", "seed", *paths, "status", "verdict", "failing", "jperf", "reason"]
+
+
+def criteria_columns(df: pd.DataFrame) -> list[str]:
+    return sorted(c for c in df if c.startswith("criteria.") and c.endswith(".passed"))
+
+
+def failing(df: pd.DataFrame) -> pd.Series:
+    """Per row, the criteria it fails, comma-separated."""
+    out = pd.Series([""] * len(df), index=df.index, dtype=object)
+    for col in criteria_columns(df):
+        name = col.removeprefix("criteria.").removesuffix(".passed")
+        bad = df[col].astype("boolean").eq(False).fillna(False).to_numpy(bool)
+        out[bad] = [f"{o}, {name}" if o else name for o in out[bad]]
+    return out
+
+
+def metric_summary(df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    """Rows: each metric; columns: median [5%, 95%] per controller."""
+    ctrls = list(dict.fromkeys(df["controller"]))
+    rows = []
+    for m in metric_columns(df):
+        cells = [m]
+        for ctrl in ctrls:
+            v = pd.to_numeric(df.loc[df["controller"] == ctrl, m], errors="coerce").to_numpy(float)
+            v = v[np.isfinite(v)]
+            cells.append(f"{_fmt(np.median(v))} [{_fmt(np.quantile(v, .05))}, {_fmt(np.quantile(v, .95))}]"
+                         if len(v) else "-")
+        rows.append(cells)
+    return ["metric", *ctrls], rows
+
+
+def criteria_summary(df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    """Rows: each criterion; columns: the fraction of judged runs failing it, per controller."""
+    ctrls = list(dict.fromkeys(df["controller"]))
+    rows = []
+    for col in criteria_columns(df):
+        cells = [col.removeprefix("criteria.").removesuffix(".passed")]
+        for ctrl in ctrls:
+            v = df.loc[df["controller"] == ctrl, col].dropna()
+            cells.append(f"{(~v.astype(bool)).mean():.3f} of {len(v)}" if len(v) else "-")
+        rows.append(cells)
+    return ["criterion (fraction failing)", *ctrls], rows
+
+
+def _md_table(head: list[str], rows: list[list[str]]) -> list[str]:
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
+            *("| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows)]
+
+
+def _html_table(head: list[str], rows: list[list[str]]) -> str:
+    esc = html.escape
+    return ("<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in head) + "</tr>"
+            + "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows) + "</table>")
 
 
 def _cell(v) -> str:
@@ -196,21 +251,12 @@ def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
         lines.append(f"| {r.controller} | {r.passed} | {r.samples} | {r.pass_rate:.3f} | "
                      f"[{r.ci_low:.3f}, {r.ci_high:.3f}] | {r.failed_to_fly} |")
     lines += ["", "![pass rate](figures/pass_rate.png)", ""]
-    metrics = metric_columns(df)
-    if metrics:
-        lines += ["## Metrics (median [5%, 95%])", "", "| controller | " + " | ".join(metrics) + " |",
-                  "|---|" + "---|" * len(metrics)]
-        for ctrl, g in df.groupby("controller", sort=False):
-            cells = []
-            for m in metrics:
-                v = pd.to_numeric(g[m], errors="coerce").to_numpy(float)
-                v = v[np.isfinite(v)]
-                cells.append(f"{_fmt(np.median(v))} [{_fmt(np.quantile(v, .05))}, {_fmt(np.quantile(v, .95))}]"
-                             if len(v) else "-")
-            lines.append(f"| {ctrl} | " + " | ".join(cells) + " |")
+    if metric_columns(df):
+        lines += ["## Metrics (median [5%, 95%])", "", *_md_table(*metric_summary(df)), ""]
         if "metrics" in figures:
-            lines += ["", "![metrics](figures/metrics.png)"]
-        lines.append("")
+            lines += ["![metrics](figures/metrics.png)", ""]
+    if criteria_columns(df):
+        lines += ["## Criteria", "", *_md_table(*criteria_summary(df)), ""]
     if paths:
         lines += ["## Verdict and cost against each dispersed parameter", ""]
         for i, p in enumerate(paths):
@@ -245,8 +291,10 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str
         body.append(f"<tr><td>{esc(r.controller)}</td><td>{r.passed}</td><td>{r.samples}</td><td>{r.pass_rate:.3f}</td>"
                     f"<td>[{r.ci_low:.3f}, {r.ci_high:.3f}]</td><td>{r.failed_to_fly}</td></tr>")
     body.append("</table>" + img("pass_rate", "pass rate"))
-    if "metrics" in figures:
-        body.append("<h2>Metrics per controller</h2>" + img("metrics", "metrics"))
+    if metric_columns(df):
+        body.append("<h2>Metrics (median [5%, 95%])</h2>" + _html_table(*metric_summary(df)) + img("metrics", "metrics"))
+    if criteria_columns(df):
+        body.append("<h2>Criteria</h2>" + _html_table(*criteria_summary(df)))
     if paths:
         body.append("<h2>Verdict and cost against each dispersed parameter</h2>")
         for i, p in enumerate(paths):

@@ -202,7 +202,10 @@ def test_campaign_writes_one_row_per_sample_and_controller_and_a_report(tmp_path
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") >= 3 and 'src="http' not in page
     md = (out / "report.md").read_text()
-    assert "| ndi | 3 | 3 | 1.000 |" in md and "--sample 0 --export" in md
+    for ctrl, g in table.groupby("controller"):  # a run passes on its verdict, or on status ok where none is given
+        n_pass = int((g["verdict"] == "pass").sum() if (g["verdict"] != "").all() else (g["status"] == "ok").sum())
+        assert f"| {ctrl} | {n_pass} | 3 | {n_pass / 3:.3f} |" in md
+    assert "--sample 0 --export" in md
 
 
 def test_resume_flies_only_the_missing_samples_and_gives_the_uninterrupted_rows(tmp_path):
@@ -249,12 +252,14 @@ def test_exported_sample_flies_to_its_row_through_harness_run(tmp_path, capsys):
     assert main(["campaign", str(p), "--sample", "2", "--export", str(dest)]) == 0
     assert main(["campaign", str(p), "--sample", "2", "--export", str(dest)]) == 2  # never overwritten
     assert "not overwritten" in capsys.readouterr().err
-    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) == 0
+    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) in (0, 1)  # 1: a verdict fails
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     row = df[df["sample"] == 2].set_index("controller")
+    assert set(summary["controllers"]) == set(row.index)
     for ctrl, res in summary["controllers"].items():
         assert res["jperf"] == pytest.approx(row.loc[ctrl, "jperf"], rel=1e-9)
-        assert res["status"] == row.loc[ctrl, "status"]
+        assert res["status"] == row.loc[ctrl, "status"] == "ok"
+        assert res.get("verdict", "") == row.loc[ctrl, "verdict"]
     assert summary["scenario_definition"]["seed"] == row["seed"].iloc[0]
     assert main(["campaign", str(p), "--sample", "3", "--export", str(tmp_path / "s3.yaml")]) == 2
     assert "sample 3 does not exist" in capsys.readouterr().err
@@ -355,7 +360,7 @@ def test_jsbsim_campaign_sample_re_flies_to_its_row(tmp_path):
     dest = tmp_path / "s1.yaml"
     assert main(["campaign", str(p), "--plant", "jsbsim", "--sample", "1", "--export", str(dest)]) == 0
     assert yaml.safe_load(dest.read_text())["plant"] == "jsbsim"
-    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) == 0
+    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) in (0, 1)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     row = df[df["sample"] == 1].set_index("controller")
     for ctrl, res in summary["controllers"].items():
