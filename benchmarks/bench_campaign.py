@@ -53,19 +53,24 @@ def main() -> None:
         steps = c.n_samples * len(c.controllers) * round(sc0.duration_s / sc0.dt_s)
         run_scenario(sc0)  # warm caches (critic files, imports) as a worker would have them
 
-        # the per-sample overhead: time outside the closed loop, in this process
-        in_loop = 0.0
-        simulate = run_mod.simulate
+        # the per-sample overhead: time outside the closed loop, in this process; the judging of each run
+        # (metrics and verdicts, harness.run.judge_run where the verdicts are built) is counted apart
+        spent = {"simulate": 0.0, "judge_run": 0.0}
+        originals = {name: getattr(run_mod, name) for name in spent if hasattr(run_mod, name)}
 
-        def timed(*a, **k):
-            nonlocal in_loop
-            t = time.perf_counter()
-            try:
-                return simulate(*a, **k)
-            finally:
-                in_loop += time.perf_counter() - t
+        def timed(name):
+            f = originals[name]
 
-        run_mod.simulate = timed
+            def call(*a, **k):
+                t = time.perf_counter()
+                try:
+                    return f(*a, **k)
+                finally:
+                    spent[name] += time.perf_counter() - t
+            return call
+
+        for name in originals:
+            setattr(run_mod, name, timed(name))
         try:
             t = time.perf_counter()
             run_campaign(path, tmp / "inproc", workers=0, progress=False, report=False)
@@ -73,7 +78,9 @@ def main() -> None:
             import json
             flying = json.loads((tmp / "inproc" / "campaign.json").read_text())["timing"]["flying_wall_s"]
         finally:
-            run_mod.simulate = simulate
+            for name, f in originals.items():
+                setattr(run_mod, name, f)
+        in_loop, judging = spent["simulate"], spent["judge_run"]
 
         t = time.perf_counter()
         for k in range(c.n_samples):
@@ -105,8 +112,13 @@ def main() -> None:
         print(f"scaling 1 -> 2 workers           : {pool[1] / pool[2]:.2f}x  (a 2-process spawn pool takes "
               f"{startup:.1f} s to start and import the harness; load average {os.getloadavg()[0]:.1f} "
               f"on {os.cpu_count()} cores)")
-        print(f"per-sample overhead              : {(flying - in_loop) / in_loop:.1%} of the flight time "
-              f"({(flying - in_loop) / c.n_samples * 1e3:.1f} ms per sample, flight {in_loop / c.n_samples * 1e3:.0f} ms)")
+        rest = flying - in_loop - judging
+        print(f"per-sample overhead              : {rest / in_loop:.1%} of the flight time "
+              f"({rest / c.n_samples * 1e3:.1f} ms per sample, flight {in_loop / c.n_samples * 1e3:.0f} ms): loading "
+              "and validating the sample, trim, models, controllers, Jperf, writing its rows")
+        if "judge_run" in originals:
+            print(f"judging the runs (metrics, verdicts): {judging / in_loop:.1%} of the flight time "
+                  f"({judging / c.n_samples * 1e3:.1f} ms per sample)")
 
 
 if __name__ == "__main__":
