@@ -34,11 +34,24 @@ class ControllerSettings:
 
 Factory = Callable[[ControllerSettings, bool, str], Controller]
 _FACTORIES: dict[str, Factory] = {}
+_NOT_ADAPTIVE: set[str] = set()
+_USES_CRITIC: set[str] = {"snac_ndi", "snac_ndi_sensed"}  # registered in snac_ndi.py, which loads a critic
 ADAPTIVE_SUFFIX = "+abc"
 
 
-def register(name: str, factory: Factory) -> None:
+def register(name: str, factory: Factory, *, adaptive: bool = True, critic: bool = False) -> None:
+    """Add a controller; ``adaptive=False`` if it has no '+abc' variant, ``critic=True`` if it flies
+    a trained SNAC critic (its file and hash are then recorded with every result)."""
     _FACTORIES[name] = factory
+    if not adaptive:
+        _NOT_ADAPTIVE.add(name)
+    if critic:
+        _USES_CRITIC.add(name)
+
+
+def uses_critic(entry: str) -> bool:
+    """Whether the controller ``entry`` names flies a trained SNAC critic."""
+    return parse(entry)[0] in _USES_CRITIC
 
 
 def available() -> list[str]:
@@ -53,6 +66,10 @@ def parse(entry: str) -> tuple[str, bool]:
     if base not in _FACTORIES:
         raise ValueError(f"unknown controller {entry!r}; known: {', '.join(sorted(_FACTORIES))} "
                          f"(append {ADAPTIVE_SUFFIX!r} for adaptation)")
+    if adaptive and base in _NOT_ADAPTIVE:
+        adaptable = sorted(set(_FACTORIES) - _NOT_ADAPTIVE)
+        raise ValueError(f"controller {entry!r} cannot be built: {base} has no adaptive variant "
+                         f"({ADAPTIVE_SUFFIX!r} applies to {', '.join(adaptable)})")
     return base, adaptive
 
 

@@ -24,11 +24,14 @@ refused with the reason; none is ever used silently.
 """
 from __future__ import annotations
 
+import ast
 import hashlib
 import io
 import json
 import math
 import os
+import tokenize
+from functools import lru_cache
 from pathlib import Path
 from typing import Annotated
 
@@ -171,6 +174,8 @@ class Critic:
         self.rc: tuple[float, float] = settings.rc
         self.dt: float = settings.dt_s
         self.metadata: dict = metadata or {}
+        #: where the critic was read from (file, sha256s); empty for one built in memory
+        self.source: dict = {}
         n_layers = len(settings.hidden_layers) + 1
         W = [np.asarray(weights[f"W{i}"], float) for i in range(n_layers)]
         b = [np.asarray(weights[f"b{i}"], float) for i in range(n_layers)]
@@ -226,7 +231,75 @@ def eq14(G, lam, rc) -> tuple[float, float]:
     return u1, u2
 
 
+# -- the fingerprint of the equations a critic was trained on ---------------------------------
+
+_ROOT = Path(__file__).resolve().parent.parent
+#: the code that defines what a critic learns: Eqs. (6)-(7) (F, G and the atmosphere they use) and
+#: the training equations (10)-(12) with the closed loop that applies them. (file, functions; () = all)
+FINGERPRINT_SOURCES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("aircraft_models/affine.py", ()),
+    ("aircraft_models/atmosphere.py", ()),
+    ("aircraft_models/normalisation.py", ()),
+    ("controllers/snac_training.py", ("_fg", "step", "optimal_control", "step_jacobian_vjp", "rollout",
+                                      "costate_targets")),
+)
+
+
+def _code_text(path: Path, names: tuple[str, ...]) -> str:
+    """The code of ``names`` in ``path`` (every top-level definition if empty), without docstrings,
+    comments, blank lines or indentation: a change of the code changes it, a reworded comment not.
+
+    Plain source text, not an AST dump, so that it is the same on every Python version."""
+    src = path.read_text(encoding="utf-8")
+    lines = src.splitlines()
+    drop: set[int] = set()  # 0-based docstring lines
+    cut: dict[int, int] = {}  # comment start column per 0-based line
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type == tokenize.COMMENT:
+            cut[tok.start[0] - 1] = tok.start[1]
+    tree = ast.parse(src)
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None), ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                drop.update(range(body[0].lineno - 1, body[0].end_lineno))
+    if names:
+        found = {n.name: n for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+        missing = [n for n in names if n not in found]
+        if missing:
+            raise CriticArtifactError(f"{path}: the fingerprinted functions {missing} are gone")
+        spans = [range(found[n].lineno - 1 - len(found[n].decorator_list), found[n].end_lineno) for n in names]
+    else:
+        spans = [range(len(lines))]
+    out = []
+    for span in spans:
+        for i in span:
+            if i in drop:
+                continue
+            text = lines[i][:cut[i]] if i in cut else lines[i]
+            if text.strip():
+                out.append(text.strip())
+    return "\n".join(out)
+
+
+@lru_cache(maxsize=1)
+def model_fingerprint() -> str:
+    """sha256 (16 hex) of the code of Eqs. (6)-(7) and (10)-(12) (:data:`FINGERPRINT_SOURCES`).
+
+    Recorded in every artifact; a critic trained on other equations is refused."""
+    h = hashlib.sha256()
+    for rel, names in FINGERPRINT_SOURCES:
+        h.update(rel.encode() + b"\0" + _code_text(_ROOT / rel, names).encode() + b"\0")
+    return h.hexdigest()[:16]
+
+
 # -- artifacts -----------------------------------------------------------------------------
+
+#: metadata keys a usable artifact must have; a missing one is a refused artifact, not a skipped check
+REQUIRED_KEYS = ("format_version", "key", "aircraft", "aircraft_hash", "settings", "settings_hash", "converged",
+                 "weights_sha256", "weight_shapes", "trim", "normalisation", "model_fingerprint")
+TRIM_KEYS = ("U_fps", "W_fps", "Q_rad_s", "theta_rad", "elevator_rad", "thrust_lbf", "altitude_ft")
 
 def cache_dir() -> Path:
     """Where newly trained critics go: ``$HARNESS_CACHE_DIR/snac`` or ``~/.cache/snac-ndi-harness/snac``."""
@@ -266,6 +339,7 @@ def artifact_payload(weights: dict[str, np.ndarray], aircraft: AircraftData, set
         "settings_hash": settings.content_hash(),
         "weights_sha256": hashlib.sha256(npz).hexdigest(),
         "weight_shapes": {k: list(v.shape) for k, v in sorted(weights.items())},
+        "model_fingerprint": model_fingerprint(),
         **metadata,
     }
     return npz, json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n"
@@ -283,6 +357,13 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
         raise refuse(f"unreadable metadata ({exc})") from None
     if not isinstance(doc, dict):
         raise refuse("metadata is not a JSON object")
+    missing = [k for k in REQUIRED_KEYS if k not in doc]
+    if missing:
+        raise refuse(f"metadata lacks {', '.join(missing)}")
+    if not isinstance(doc["trim"], dict) or any(k not in doc["trim"] for k in TRIM_KEYS):
+        raise refuse(f"metadata trim lacks one of {', '.join(TRIM_KEYS)}")
+    if not isinstance(doc["normalisation"], list) or len(doc["normalisation"]) != 6:
+        raise refuse("metadata normalisation is not the six scales of Eqs. (3)-(5)")
     if doc.get("format_version") != FORMAT_VERSION:
         raise refuse(f"format version {doc.get('format_version')!r}, this code reads {FORMAT_VERSION}")
     if doc.get("aircraft_hash") != aircraft.content_hash():
@@ -292,6 +373,9 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
         raise refuse("trained with different settings")
     if doc.get("converged") is not True:
         raise refuse("training did not converge")
+    if doc["model_fingerprint"] != model_fingerprint():
+        raise refuse(f"trained on model equations with fingerprint {doc['model_fingerprint']!r}, but the code of "
+                     f"Eqs. (6)-(7) and (10)-(12) now has {model_fingerprint()!r} (the model code changed)")
     npz_path = json_path.with_suffix(".npz")
     try:
         blob = npz_path.read_bytes()
@@ -312,7 +396,11 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
             raise refuse(f"weight {k} has shape {weights[k].shape}, the architecture needs {shape}")
         if not np.all(np.isfinite(weights[k])):
             raise refuse(f"weight {k} is not finite")
-    return Critic(weights, settings, doc)
+    critic = Critic(weights, settings, doc)
+    critic.source = {"file": str(json_path), "json_sha256": hashlib.sha256(json_path.read_bytes()).hexdigest(),
+                     "weights_file": str(npz_path), "weights_sha256": doc["weights_sha256"],
+                     "model_fingerprint": doc["model_fingerprint"]}
+    return critic
 
 
 def load_critic(aircraft: AircraftData, model: AffineModel | None = None,
@@ -346,13 +434,12 @@ def _check_trim(critic: Critic, model: AffineModel, where) -> None:
     tr = model.norm.trim
     mine = (tr.state.U, tr.state.W, tr.state.Q, tr.state.theta, tr.controls.elevator, tr.controls.thrust,
             tr.altitude_ft)
-    theirs = tuple(t.get(k, math.nan) for k in ("U_fps", "W_fps", "Q_rad_s", "theta_rad", "elevator_rad",
-                                                 "thrust_lbf", "altitude_ft"))
+    theirs = tuple(t.get(k, math.nan) for k in TRIM_KEYS)
     if not all(math.isclose(a, b, rel_tol=TRIM_MATCH_RTOL, abs_tol=1e-9) for a, b in zip(mine, theirs)):
         raise CriticArtifactError(f"SNAC critic {where}: trained about the trim {theirs}, but the controller's "
                                   f"model is about {mine}; SNAC regulates about its design trim only")
     scales = tuple(critic.metadata.get("normalisation", ()))
-    if scales and not np.allclose(scales, (*model.norm.x_scale, *model.norm.u_scale), rtol=TRIM_MATCH_RTOL):
+    if len(scales) != 6 or not np.allclose(scales, (*model.norm.x_scale, *model.norm.u_scale), rtol=TRIM_MATCH_RTOL):
         raise CriticArtifactError(f"SNAC critic {where}: trained with normalisation {scales}, the model's is "
                                   f"{(*model.norm.x_scale, *model.norm.u_scale)}")
 
@@ -438,6 +525,15 @@ def cached_critic(aircraft: AircraftData, settings: SNACSettings | None = None) 
     return _CRITICS[key]
 
 
+def critic_provenance(aircraft: AircraftData, settings: SNACSettings | None = None) -> dict:
+    """File, sha256 and equation fingerprint of the critic :func:`load_critic` gives ``aircraft``
+    (what a result records), or the reason there is none."""
+    try:
+        return dict(cached_critic(aircraft, settings).source)
+    except (CriticArtifactError, CriticNotFoundError) as exc:
+        return {"file": None, "error": str(exc)}
+
+
 def _no_adaptation(label: str, adaptive: bool) -> None:
     if adaptive:
         raise ValueError(f"{label}: the regulator has no adaptive variant (use snac_ndi+abc)")
@@ -453,5 +549,5 @@ def _lqr(settings: ControllerSettings, adaptive: bool, label: str) -> LQRControl
     return LQRController(name=label)
 
 
-register("snac", _snac)
-register("lqr", _lqr)
+register("snac", _snac, adaptive=False, critic=True)
+register("lqr", _lqr, adaptive=False)

@@ -1,5 +1,24 @@
+"""``python -m harness`` and the ``harness`` console script.
+
+Signals are handled from the first line, so an interruption during start-up (the imports
+of numpy, pydantic...) also ends with one line and exit 130/143.
+"""
 import sys
 
-from .cli import main
+from .interrupt import Interrupted, message, signals_raise
 
-sys.exit(main())
+
+def main() -> int:
+    try:
+        with signals_raise():
+            from .cli import main as cli_main
+
+            return cli_main()
+    except (Interrupted, KeyboardInterrupt) as exc:
+        line, code = message(exc)
+        print(line, file=sys.stderr)
+        return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

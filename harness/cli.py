@@ -1,13 +1,17 @@
 """The ``harness`` command line: ``run``, ``trim`` and the commands other modules add.
 
-User mistakes (a bad scenario, an unknown aircraft, an impossible trim) end with
-one line naming the cause and exit code 2; a run that diverges or fails still
-writes its results and exits 1.
+User mistakes (a bad scenario, an unknown aircraft, an impossible trim, an output
+location the tool may not write) end with one line naming the cause and exit code 2,
+before anything is flown; a run that diverges or fails still writes its results and
+exits 1. SIGINT/SIGTERM end with 130/143 and one line (:mod:`harness.interrupt`);
+output closed early by a reader (``| head``) ends quietly with 141.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import math
+import os
 import sys
 from pathlib import Path
 
@@ -15,6 +19,8 @@ from aircraft_models.aircraft import AircraftDataError, available_aircraft, load
 from aircraft_models.plant import PlantError
 from aircraft_models.trim import TrimError
 
+from .interrupt import Interrupted, message, signals_raise
+from .output import OutputError, StagedOutput, discard_pending
 from .scenario import ScenarioError, load_scenario
 
 EXIT_RUN_FAILED, EXIT_USAGE = 1, 2
@@ -26,7 +32,7 @@ class UserError(Exception):
     """A mistake in what the user asked for; printed as one line, exit code 2."""
 
 
-USER_ERRORS = (UserError, ScenarioError, AircraftDataError, TrimError, PlantError, FileNotFoundError)
+USER_ERRORS = (UserError, ScenarioError, AircraftDataError, TrimError, PlantError, FileNotFoundError, OutputError)
 
 
 def progress_bar(total: int, desc: str):
@@ -60,14 +66,40 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / sc.name
     plant = args.plant or sc.plant
+    target = StagedOutput(out)  # checked (ours or new, writable) and locked before anything is flown
     steps = len(sc.controllers) * int(round(sc.duration_s / sc.dt_s))
     with progress_bar(steps, f"{sc.name} ({plant})") as bar:
         outcome = run_scenario(sc, plant, progress=bar.update)
-    write_results(outcome, out, plots=not args.no_plots)
+    write_results(outcome, target, plots=not args.no_plots)
     print(f"{sc.name}: {plant} plant, {sc.duration_s:g} s at dt {sc.dt_s:g} s")
     print_table(outcome)
     print(f"results: {out}/")
     return 0 if all(r.status == "ok" for r in outcome.runs) else EXIT_RUN_FAILED
+
+
+#: the altitudes the atmosphere model covers (aircraft_models/atmosphere.py: ISA troposphere)
+ATMOSPHERE_FT = (-2000.0, 36089.0)
+
+
+def _trim_condition(V: float, h: float) -> None:
+    for name, v in (("--airspeed", V), ("--altitude", h)):
+        if not math.isfinite(v):
+            raise UserError(f"trim: {name} {v} is not a finite number")
+    if V <= 0:
+        raise UserError(f"trim: --airspeed {V:g} ft/s must be positive")
+    if not ATMOSPHERE_FT[0] <= h <= ATMOSPHERE_FT[1]:
+        raise UserError(f"trim: --altitude {h:g} ft is outside the atmosphere model "
+                        f"({ATMOSPHERE_FT[0]:g} to {ATMOSPHERE_FT[1]:g} ft, ISA troposphere)")
+
+
+def _explained(exc: TrimError) -> TrimError:
+    """The trim's "no solution (The solution converged.)" means the root found is not a level flight
+    the model accepts (angle of attack beyond 20 deg, or forces not closed): say so."""
+    text = str(exc)
+    if "(The solution converged.)" in text:
+        text = text.replace("(The solution converged.)", "(the solver's answer lies outside the model's range: "
+                            "|alpha| above 20 deg or forces not balanced to 1e-8; too slow or too fast to fly level)")
+    return TrimError(text)
 
 
 def cmd_trim(args: argparse.Namespace) -> int:
@@ -75,20 +107,27 @@ def cmd_trim(args: argparse.Namespace) -> int:
     cond = aircraft.design_condition
     V = args.airspeed if args.airspeed is not None else cond.airspeed_fps
     h = args.altitude if args.altitude is not None else cond.altitude_ft
-    if args.plant == "jsbsim":
-        from .run import make_plant
+    _trim_condition(V, h)
+    try:
+        if args.plant == "jsbsim":
+            from .run import make_plant
 
-        plant = make_plant("jsbsim", aircraft)
-        try:
-            tp = plant.trim(V, h)
-        finally:
-            plant.close()
-    else:
-        from aircraft_models.trim import trim_level_flight
+            plant = make_plant("jsbsim", aircraft)
+            try:
+                tp = plant.trim(V, h)
+            finally:
+                plant.close()
+            what = (f"trim of JSBSim's {plant.model} FDM (jsbsim plant, the FDM that aircraft data "
+                    f"{aircraft.name} flies on JSBSim)")
+        else:
+            from aircraft_models.trim import trim_level_flight
 
-        tp = trim_level_flight(aircraft, V, h)
+            tp = trim_level_flight(aircraft, V, h)
+            what = f"trim of {aircraft.name} (analytic plant)"
+    except TrimError as exc:
+        raise _explained(exc) from None
     d = tp.as_dict()
-    print(f"trim of {aircraft.name} ({args.plant} plant), level flight at {V:g} ft/s TAS, {h:g} ft")
+    print(f"{what}, level flight at {V:g} ft/s TAS, {h:g} ft")
     units = {"airspeed_fps": "ft/s", "altitude_ft": "ft", "U_fps": "ft/s", "W_fps": "ft/s", "Q_dps": "deg/s",
              "theta_deg": "deg", "alpha_deg": "deg", "elevator_deg": "deg", "thrust_lbf": "lbf", "residual": ""}
     for k, u in units.items():
@@ -116,16 +155,33 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer whose reader left
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with signals_raise():
+            try:
+                args = build_parser().parse_args(argv)
+                return args.func(args)
+            finally:
+                discard_pending()  # a staged result not committed: removed, the old one stays
     except USER_ERRORS as exc:
-        print(f"harness: error: {exc}", file=sys.stderr)
+        print(f"harness: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("harness: interrupted; nothing written for the unfinished scenario", file=sys.stderr)
-        return 130
+    except (Interrupted, KeyboardInterrupt) as exc:
+        line, code = message(exc)
+        print(line, file=sys.stderr)
+        return code
+    except BrokenPipeError:
+        # the reader (``| head``) closed the pipe: nothing more to say; keep Python's final flush quiet
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":

@@ -8,12 +8,12 @@ what the 3-DOF model leaves out of the FDM: engine dynamics, propeller effects, 
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 
 from .compare import REGRESSION_TOLERANCE, compare_traces
-from .results import atomic_dir, timeseries, versions
+from .output import StagedOutput, atomic_dir, strict_json
+from .results import timeseries, versions
 from .results import fmt as _fmt
 from .run import ScenarioOutcome, run_scenario
 from .scenario import CostReference, Scenario, load_scenario
@@ -56,13 +56,13 @@ def markdown(sc: Scenario, rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write_fidelity(sc: Scenario, analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, out_dir: Path) -> list[dict]:
+def write_fidelity(sc: Scenario, analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
+                   out_dir: "Path | StagedOutput") -> list[dict]:
     from .plots import plot_outcome
 
     rows = fidelity_rows(analytic, jsbsim)
     with atomic_dir(out_dir) as tmp:
-        (tmp / "fidelity.json").write_text(json.dumps({"scenario": sc.name, "rows": rows, "versions": versions()},
-                                                      indent=2) + "\n")
+        (tmp / "fidelity.json").write_text(strict_json({"scenario": sc.name, "rows": rows, "versions": versions()}))
         (tmp / "fidelity.md").write_text(markdown(sc, rows))
         overlay = [replace(r, controller=f"{r.controller} ({r.plant})") for o in (analytic, jsbsim) for r in o.runs]
         plot_outcome(ScenarioOutcome(sc, jsbsim.plant_trim, jsbsim.desired, overlay), tmp)
@@ -74,9 +74,10 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / f"{sc.name}_fidelity"
+    target = StagedOutput(out)  # checked and locked before anything is flown
     with progress_bar(2 * len(sc.controllers) * int(round(sc.duration_s / sc.dt_s)), f"{sc.name} fidelity") as bar:
         analytic, jsbsim = fly_both(sc, bar.update)
-    rows = write_fidelity(sc, analytic, jsbsim, out)
+    rows = write_fidelity(sc, analytic, jsbsim, target)
     for r in rows:
         worst = ", ".join(f"{c} {_fmt(w['jsbsim_minus_analytic'])}" for c, w in r["worst"].items())
         print(f"{r['controller']:<20} Jperf analytic {_fmt(r['jperf_analytic']):>10}  JSBSim {_fmt(r['jperf_jsbsim']):>10}"

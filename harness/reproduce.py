@@ -14,7 +14,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .results import atomic_dir, versions, write_results
+from .output import StagedOutput, atomic_dir
+from .results import versions, write_result_files
 from .results import fmt as _fmt
 from .run import ScenarioOutcome, run_scenario
 from .scenario import Scenario, load_scenario
@@ -103,43 +104,52 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 
 
-def reproduce(scenarios: list[Scenario], out_dir: Path, plant: str | None = None, progress=None,
+def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: str | None = None, progress=None,
               traces: bool = False) -> list[Row]:
     with atomic_dir(out_dir) as tmp:
         outcomes, rows = [], []
         for sc in scenarios:
             o = run_scenario(sc, plant, progress=progress)
-            write_results(o, tmp / "cases" / sc.name, traces=traces)
+            write_result_files(o, tmp / "cases" / sc.name, traces=traces)
             outcomes.append(o)
             rows += rows_of(o)
         plant_name = plant or (scenarios[0].plant if scenarios else "analytic")
-        (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name))
-        (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name))
+        (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name), encoding="utf-8")
+        (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name), encoding="utf-8")
     return rows
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .cli import UserError, progress_bar
 
-    paths = sorted(Path(args.scenarios).glob("*.yaml"))
+    from .scenario import shipped_scenarios_dir
+
+    root = Path(args.scenarios) if args.scenarios else shipped_scenarios_dir()
+    paths = sorted(root.glob("*.yaml"))
     scenarios = [s for s in (load_scenario(p) for p in paths) if s.paper_jperf]
     if not scenarios:
-        raise UserError(f"{args.scenarios}: no scenario with paper_jperf to reproduce")
+        raise UserError(f"{root}: no scenario with paper_jperf to reproduce")
+    out = Path(args.out) if args.out else Path("runs") / ("reproduction" if (args.plant or "analytic") == "analytic"
+                                                          else f"reproduction_{args.plant}")
+    target = StagedOutput(out)  # checked and locked before anything is flown
     total = sum(len(s.controllers) * int(round(s.duration_s / s.dt_s)) for s in scenarios)
     with progress_bar(total, "reproduce") as bar:
-        rows = reproduce(scenarios, Path(args.out), args.plant, progress=bar.update, traces=args.traces)
+        rows = reproduce(scenarios, target, args.plant, progress=bar.update, traces=args.traces)
     w = max(len(r.case) for r in rows)
     for r in rows:
         print(f"{r.case:<{w}}  {r.controller:<14} {r.status:<8} {_fmt(r.jperf):>10} {_fmt(r.paper):>10} "
               f"{_fmt(r.ratio, '.3f'):>7}  {r.note}")
-    print(f"report: {args.out}/report.md, {args.out}/report.html")
+    print(f"report: {out}/report.md, {out}/report.html")
     return 0 if all(r.status == "ok" for r in rows) else 1
 
 
 def register_cli(sub) -> None:
     p = sub.add_parser("reproduce", help="fly every paper case and write the reproduction report")
-    p.add_argument("--scenarios", default="scenarios", help="directory of scenario files (default scenarios/)")
-    p.add_argument("--out", default="docs/reproduction", help="report directory (default docs/reproduction)")
+    p.add_argument("--scenarios", help="directory of scenario files (default: the paper cases shipped with the "
+                                       "package, the repository's scenarios/)")
+    p.add_argument("--out", help="report directory (default runs/reproduction, or runs/reproduction_jsbsim with "
+                                 "--plant jsbsim; the tracked docs/reproduction is regenerated only on purpose, "
+                                 "with --out docs/reproduction)")
     p.add_argument("--plant", choices=("analytic", "jsbsim"), help="override every scenario's plant")
     p.add_argument("--traces", action="store_true", help="also write each case's timeseries.csv")
     p.set_defaults(func=cmd_reproduce)

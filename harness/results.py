@@ -1,25 +1,22 @@
 """Writing a scenario's results: summary.json, timeseries.csv and plots, all-or-nothing.
 
-Everything is written into a temporary sibling directory that replaces the target
-in one rename, so a crash never leaves half-written results.
+Everything is written into a staging directory that replaces the target only
+when complete (:mod:`harness.output`: manifest, lock, atomic swap), so a crash,
+a signal or a concurrent run never leaves half-written results or loses a user's file.
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import math
-import os
 import platform
-import shutil
 import subprocess
-import tempfile
-from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
-from typing import Iterator
 
 import pandas as pd
 
+from .output import StagedOutput, atomic_dir, strict_json, write_atomic  # noqa: F401  (write_atomic: re-export)
 from .run import ScenarioOutcome
 
 
@@ -36,6 +33,11 @@ def versions() -> dict[str, str]:
                                 text=True, timeout=5)
         if commit.returncode == 0:
             out["git_commit"] = commit.stdout.strip()
+            # uncommitted changes to tracked files: the commit alone does not say what ran
+            status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                    cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5)
+            if status.returncode == 0:
+                out["git_dirty"] = bool(status.stdout.strip())
     except (OSError, subprocess.SubprocessError):
         pass
     return out
@@ -84,52 +86,41 @@ def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"controller": [], "t_s": []})
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary sibling file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes it private; an artifact is meant to be shared
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-@contextmanager
-def atomic_dir(out_dir: Path) -> Iterator[Path]:
-    """Yield a fresh sibling of ``out_dir`` to write into; on success it replaces ``out_dir`` in one
-    rename, on any error it is removed and ``out_dir`` is left as it was."""
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
-    tmp.chmod(0o755)  # mkdtemp's 0700 would survive the rename
-    try:
-        yield tmp
-        if out_dir.exists():
-            old = out_dir.with_name(f".{out_dir.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(out_dir, old)
-            os.replace(tmp, out_dir)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def write_results(outcome: ScenarioOutcome, out_dir: Path, plots: bool = True, traces: bool = True) -> Path:
+def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plots: bool = True,
+                  traces: bool = True) -> Path:
+    """Write a scenario's results as one result directory (:mod:`harness.output`): ``out_dir`` is a
+    path, or a :class:`~harness.output.StagedOutput` opened (checked, locked) before the flight."""
     with atomic_dir(out_dir) as tmp:
-        (tmp / "summary.json").write_text(json.dumps(summary(outcome), indent=2) + "\n")
-        if traces:
-            timeseries(outcome).to_csv(tmp / "timeseries.csv", index=False, float_format="%.9g")
-        if plots:
-            from .plots import plot_outcome
+        write_result_files(outcome, tmp, plots=plots, traces=traces)
+    return out_dir.out if isinstance(out_dir, StagedOutput) else Path(out_dir)
 
-            plot_outcome(outcome, tmp)
-    return Path(out_dir)
+
+def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = True, traces: bool = True) -> None:
+    """The files of one result into ``directory``, which the caller stages (strict JSON throughout)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    doc = summary(outcome)
+    doc["provenance"] = provenance(outcome)
+    (directory / "summary.json").write_text(strict_json(doc), encoding="utf-8")
+    if traces:
+        timeseries(outcome).to_csv(directory / "timeseries.csv", index=False, float_format="%.9g")
+    if plots:
+        from .plots import plot_outcome
+
+        plot_outcome(outcome, directory)
+
+
+def provenance(outcome: ScenarioOutcome) -> dict:
+    """Which trained artifact (file and sha256) each controller used; {} entries for the ones that use none."""
+    from aircraft_models.aircraft import load_aircraft
+    from controllers import registry
+    from controllers.snac import critic_provenance
+
+    sc = outcome.scenario
+    out: dict[str, dict] = {}
+    for r in outcome.runs:
+        entry: dict = {}
+        if registry.uses_critic(r.controller):
+            model = sc.jsbsim_aircraft if r.plant == "jsbsim" else sc.aircraft
+            entry["critic"] = critic_provenance(load_aircraft(model))
+        out[r.controller] = entry
+    return {"controllers": out}

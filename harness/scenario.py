@@ -1,11 +1,15 @@
 """Scenario files: a frozen pydantic schema for the YAML a user writes.
 
-Unknown keys, missing keys, wrong types, non-physical numbers, unknown
-controllers, aircraft or failure kinds are all refused with a
-:class:`ScenarioError` that names the file and the field.
+Unknown keys, missing keys, wrong types, non-physical or non-finite numbers (NaN,
+infinity), unknown controllers, aircraft or failure kinds, controller combinations
+that cannot be built, and runs of more than :data:`MAX_STEPS` steps are all refused
+with a :class:`ScenarioError` that names the file and the field. The file itself
+must be UTF-8 text of at most :data:`MAX_FILE_BYTES`, YAML without duplicate keys or
+aliases, nested at most :data:`MAX_DEPTH` deep.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -17,9 +21,19 @@ from controllers import registry
 
 FailureKind = Literal["thrust_scale", "elevator_scale", "cm_alpha_estimate", "cm_alpha_true"]
 
+#: a scenario is a page of YAML; anything larger is a mistake (and would be copied into every summary.json)
+MAX_FILE_BYTES = 256 * 1024
+#: nesting deeper than this is not a scenario (the schema itself is four levels deep)
+MAX_DEPTH = 12
+#: steps per controller (duration_s / dt_s): 1e6 is 10000 s at 0.01 s, or 1000 s at 1 ms
+MAX_STEPS = 1_000_000
+#: memory the results of one step take, all channels and telemetry (for the estimate in the message)
+BYTES_PER_STEP = 400
+
 
 class _Model(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    # allow_inf_nan=False: NaN or infinity is refused for every float, so no run starts from one
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
 
 class TrimSpec(_Model):
@@ -97,7 +111,9 @@ class CostReference(_Model):
 
 
 class Scenario(_Model):
-    name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$",
+                               description="names the results directory: letters, digits, '_', '.', '-', not "
+                                           "starting with '.' or '-' (so never '.', '..' or a hidden file)")]
     description: str = ""
     aircraft: str = Field(description="aircraft data file name (aircraft_models/data) the controllers model")
     plant: Literal["analytic", "jsbsim"] = "analytic"
@@ -142,6 +158,12 @@ class Scenario(_Model):
     def _within_run(self) -> "Scenario":
         if self.dt_s > self.duration_s:
             raise ValueError("dt_s is longer than duration_s")
+        steps = self.duration_s / self.dt_s
+        if steps > MAX_STEPS:
+            total = steps * len(self.controllers)
+            raise ValueError(f"duration_s / dt_s is {steps:.3g} steps per controller ({total:.3g} for "
+                             f"{len(self.controllers)} controllers, about {total * BYTES_PER_STEP / 2**30:.3g} GiB of "
+                             f"results), above the limit of {MAX_STEPS:.0e}; use a larger dt_s or a shorter run")
         for i, c in enumerate(self.commands):
             if c.time_s > self.duration_s:
                 raise ValueError(f"commands.{i}.time_s {c.time_s} is after the end of the run")
@@ -187,16 +209,92 @@ def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(return_msg) from None
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    path = Path(path)
+class StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys (the last would silently win) and aliases (``*name``:
+    a few bytes can expand to an exponential tree)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.constructor.ConstructorError(None, None, "YAML aliases (*name) are not accepted in a "
+                                                    "scenario", event.start_mark)
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                raise yaml.constructor.ConstructorError(None, None, "a mapping key must be a plain value",
+                                                        key_node.start_mark) from None
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first at line {seen[key] + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
+def _depth(obj: object, limit: int) -> int:
+    """Nesting depth of ``obj``, stopping once above ``limit``."""
+    if limit < 0 or not isinstance(obj, (dict, list)):
+        return 0
+    children = obj.values() if isinstance(obj, dict) else obj
+    return 1 + max((_depth(c, limit - 1) for c in children), default=0)
+
+
+def shipped_scenarios_dir() -> Path:
+    """The paper's cases: installed with the package (``harness_scenarios``), else the checkout's scenarios/."""
     try:
-        text = path.read_text()
+        import harness_scenarios  # installed from scenarios/ (pyproject.toml: package-dir)
+
+        paths = list(getattr(harness_scenarios, "__path__", []))
+        if paths:
+            return Path(paths[0])
+    except ImportError:
+        pass
+    return Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def resolve_scenario(path: str | Path) -> Path:
+    """``path`` if it exists; else a shipped scenario of that name (``engine_fail``, ``engine_fail.yaml``
+    or ``scenarios/engine_fail.yaml``), so that the paper's cases run from any directory."""
+    p = Path(path)
+    if p.exists() or p.is_absolute() or len(p.parts) > 2 or (len(p.parts) == 2 and p.parts[0] != "scenarios"):
+        return p
+    shipped = shipped_scenarios_dir() / (p.name if p.suffix in (".yaml", ".yml") else f"{p.name}.yaml")
+    return shipped if shipped.is_file() else p
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    path = resolve_scenario(path)
+    try:
+        size = os.stat(path).st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{path}: {size} bytes, above the limit of {MAX_FILE_BYTES} bytes for a scenario "
+                                "file (a scenario is a page of YAML)")
+        with open(path, "rb") as f:
+            blob = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if len(blob) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: above the limit of {MAX_FILE_BYTES} bytes for a scenario file")
+    if b"\0" in blob:
+        raise ScenarioError(f"{path}: a binary file, not a YAML scenario")
     try:
-        raw = yaml.safe_load(text)
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = blob[:exc.start].count(b"\n") + 1
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}, line {line})") from None
+    try:
+        raw = yaml.load(text, Loader=StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+    except RecursionError:
+        raise ScenarioError(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
         raise ScenarioError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    if _depth(raw, MAX_DEPTH) > MAX_DEPTH:
+        raise ScenarioError(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)")
     return parse_scenario(raw, str(path))

@@ -18,7 +18,8 @@ from controllers.snac import (CACHE_ENV, CriticArtifactError, SNACSettings, arti
                               cache_dir, read_artifact, search_dirs)
 
 from .cli import UserError
-from .results import versions, write_atomic
+from .output import write_atomic
+from .results import versions
 
 
 def register_cli(subparsers) -> None:
