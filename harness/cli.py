@@ -163,7 +163,9 @@ def main(argv: list[str] | None = None) -> int:
         with signals_raise():
             try:
                 args = build_parser().parse_args(argv)
-                return args.func(args)
+                code = args.func(args)
+                sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
+                return code
             finally:
                 discard_pending()  # a staged result not committed: removed, the old one stays
     except USER_ERRORS as exc:
