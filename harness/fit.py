@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -321,11 +322,51 @@ def trim_comparison(aircraft: AircraftData, speeds_fps: list[float], altitude_ft
     return rows
 
 
-def cmd_fit(args: argparse.Namespace) -> int:
-    from .results import write_atomic
+#: the mark render_yaml puts on the first line: a file carrying it was written by this command
+FIT_MARK = "identified from the FDM by `harness fit-model"
+DATA_ENV = "HARNESS_DATA_DIR"
 
+
+def user_data_dir() -> Path:
+    """Where fitted aircraft go by default: ``$HARNESS_DATA_DIR``, else the XDG data directory
+    (``~/.local/share/snac-ndi-harness/aircraft``); never the package's shipped data."""
+    root = os.environ.get(DATA_ENV)
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(xdg) / "snac-ndi-harness" / "aircraft"
+
+
+def fit_output(out: str | None, model: str) -> Path:
+    """The file ``fit-model`` writes for JSBSim ``model``: named after the model, checked before the
+    (slow) identification. It replaces only a file this command wrote."""
+    from .cli import UserError
+
+    if out is None:
+        path = user_data_dir() / f"{model}.yaml"
+    else:
+        p = Path(out)
+        path = p / f"{model}.yaml" if p.is_dir() else p
+    if path.suffix not in (".yaml", ".yml") or path.stem != model:
+        raise UserError(f"{path}: the file must be named after the model it holds: {model}.yaml")
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise UserError(f"{path}: exists and is not a regular file; fit-model will not replace it")
+    if path.exists():
+        try:
+            head = path.read_text(encoding="utf-8", errors="replace")[:400]
+        except OSError as exc:
+            raise UserError(f"{path}: cannot read the existing file: {exc.strerror or exc}") from None
+        if FIT_MARK not in head.split("\n", 1)[0]:
+            raise UserError(f"{path}: exists and was not written by harness fit-model; it will not be replaced "
+                            "(choose another --out)")
+    return path
+
+
+def cmd_fit(args: argparse.Namespace) -> int:
+    from .output import write_atomic
+
+    out = fit_output(args.out, args.jsbsim_model)  # before the identification: a refusal costs nothing
     result = identify(args.jsbsim_model, args.airspeed, args.altitude)
-    out = Path(args.out)
     write_atomic(out, render_yaml(result).encode())
     check = load_aircraft(out)  # what was written is what the analytic plant will read
     d = result.diagnostics
@@ -341,7 +382,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
         print(f"  {r['airspeed_fps']:7.1f} {r['alpha_model']:9.4f} {r['alpha_jsbsim']:9.4f} "
               f"{r['elevator_model']:9.4f} {r['elevator_jsbsim']:9.4f} "
               f"{r['thrust_model']:9.2f} {r['thrust_jsbsim']:9.2f} {(r['thrust_model'] / r['thrust_jsbsim'] - 1) * 100:9.2f}%")
-    print(f"written: {out}")
+    print(f"written: {out} (use it as --aircraft {out} or `aircraft: {out}` in a scenario)")
     return 0
 
 
@@ -350,5 +391,8 @@ def register_cli(subparsers) -> None:
     p.add_argument("--jsbsim-model", default="c172p", help="JSBSim aircraft (c172p or c182)")
     p.add_argument("--airspeed", type=float, default=168.9, help="true airspeed of the trim, ft/s")
     p.add_argument("--altitude", type=float, default=1000.0, help="altitude of the trim, ft")
-    p.add_argument("--out", default=str(DATA_DIR / "c172p.yaml"), help="aircraft data file to write")
+    p.add_argument("--out", help=f"aircraft data file (named after the model, MODEL.yaml) or a directory to write "
+                                 f"it into (default: the user data directory, ${DATA_ENV} or "
+                                 "~/.local/share/snac-ndi-harness/aircraft; the shipped "
+                                 f"{DATA_DIR.name}/c172p.yaml is rewritten only when named explicitly)")
     p.set_defaults(func=cmd_fit)

@@ -112,3 +112,34 @@ def test_ndi_with_the_fitted_model_regulates_the_jsbsim_c172p(tmp_path):
     assert abs(run.info["final_U_error_fps"]) < 0.5
     assert abs(run.info["final_theta_error_deg"]) < 0.1
     assert abs(run.channels["plant_phi_deg"]).max() < 1.0  # the lateral hold keeps it longitudinal
+
+
+def test_cli_never_replaces_what_it_did_not_write(tmp_path, capsys, monkeypatch):
+    """Refused before the identification: a file of the user's, a file named after another model."""
+    import harness.fit
+
+    monkeypatch.setattr(harness.fit, "identify", lambda *a: pytest.fail("identified although refused"))
+    mine = tmp_path / "c172p.yaml"
+    mine.write_text("name: my own c172p\n")
+    for args, expected in ((["--out", str(mine)], "not written by harness fit-model"),
+                           (["--jsbsim-model", "c182", "--out", str(tmp_path / "c172p.yaml")], "named after the model"),
+                           (["--jsbsim-model", "c182", "--out", str(tmp_path)], None)):
+        if expected is None:  # a directory: the file is named after the model, and it is new
+            assert harness.fit.fit_output(args[-1], "c182") == tmp_path / "c182.yaml"
+            continue
+        assert main(["fit-model", *args]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and expected in err, err
+    assert mine.read_text() == "name: my own c172p\n"
+
+
+def test_cli_default_is_the_user_data_directory(tmp_path, monkeypatch):
+    from aircraft_models.aircraft import DATA_DIR
+    from harness.fit import DATA_ENV, fit_output
+
+    monkeypatch.setenv(DATA_ENV, str(tmp_path / "data"))
+    assert fit_output(None, "c182") == tmp_path / "data" / "c182.yaml"
+    monkeypatch.delenv(DATA_ENV)
+    monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
+    assert fit_output(None, "c172p").parent != DATA_DIR
+    assert fit_output(str(DATA_DIR / "c172p.yaml"), "c172p") == DATA_DIR / "c172p.yaml"  # ours, named: allowed

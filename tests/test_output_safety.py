@@ -22,7 +22,7 @@ import yaml
 
 from harness import output
 from harness.cli import main
-from harness.output import MANIFEST, OutputBusyError, OutputError, StagedOutput, atomic_dir, strict_json
+from harness.output import MANIFEST, OutputError, StagedOutput, atomic_dir, strict_json
 
 ROOT = Path(__file__).parents[1]
 MINI = {"name": "mini", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},
