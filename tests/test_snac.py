@@ -204,6 +204,52 @@ def test_artifact_key_changes_with_settings(c182):
         snac.load_critic(c182, settings=snac.SNACSettings(seed=1))
 
 
+@pytest.mark.parametrize("key", ["normalisation", "trim", "model_fingerprint", "converged", "weights_sha256"])
+def test_artifact_missing_metadata_key_refused(c182, key):
+    """A missing key is a refused artifact, never a skipped check."""
+    path = _copy_to_cache(c182)
+    doc = json.loads(path.read_text())
+    del doc[key]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(snac.CriticArtifactError, match=f"lacks {key}"):
+        snac.load_critic(c182)
+
+
+def test_artifact_refused_after_a_model_code_change(c182, monkeypatch):
+    """The shipped critic is refused once the code of Eqs. (6)-(7) or (10)-(12) changes."""
+    monkeypatch.setattr(snac, "model_fingerprint", lambda: "0123456789abcdef")
+    with pytest.raises(snac.CriticArtifactError, match="model code changed"):
+        snac.load_critic(c182)
+
+
+def test_fingerprint_follows_the_code_not_the_comments(tmp_path, monkeypatch):
+    """Changing a term of F(X) in affine.py changes the fingerprint; rewording a comment or a docstring,
+    or re-indenting, does not."""
+    src = snac._ROOT / "aircraft_models" / "affine.py"
+    text = src.read_text()
+    base = snac._code_text(src, ())
+    commented = tmp_path / "commented.py"
+    commented.write_text(text.replace('"""', '"""Reworded. ', 1).replace("# ", "# reworded: ", 1) + "\n# trailing\n")
+    assert snac._code_text(commented, ()) == base
+    assert "xp.cos(" in text
+    edited = tmp_path / "edited.py"
+    edited.write_text(text.replace("xp.cos(", "xp.sin(", 1))
+    assert snac._code_text(edited, ()) != base
+    monkeypatch.setattr(snac, "_ROOT", tmp_path)
+    (tmp_path / "aircraft_models").mkdir()
+    (tmp_path / "controllers").mkdir()
+    for rel, _ in snac.FINGERPRINT_SOURCES:
+        shutil.copy(Path(__file__).parents[1] / rel, tmp_path / rel)
+    snac.model_fingerprint.cache_clear()
+    try:
+        same = snac.model_fingerprint()
+        (tmp_path / "aircraft_models" / "affine.py").write_text(edited.read_text())
+        snac.model_fingerprint.cache_clear()
+        assert snac.model_fingerprint() != same
+    finally:
+        snac.model_fingerprint.cache_clear()
+
+
 def test_artifact_other_trim_refused(c182):
     with pytest.raises(snac.CriticArtifactError, match="trim"):
         snac.load_critic(c182, controller_model(c182, 180.0, 1000.0))
