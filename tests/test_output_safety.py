@@ -313,3 +313,20 @@ def test_run_writes_strict_json_with_provenance(tmp_path):
     assert crit["file"].endswith(".json") and len(crit["weights_sha256"]) == 64 and crit["model_fingerprint"]
     assert doc["provenance"]["controllers"]["ndi"] == {}
     assert sorted(json.loads((out / MANIFEST).read_text())["files"]) == ["summary.json", "timeseries.csv"]
+
+
+@pytest.mark.slow
+def test_reproduce_defaults_under_runs_and_replaces_its_own_report(tmp_path, capsys, monkeypatch):
+    cases = tmp_path / "cases"
+    cases.mkdir()
+    (cases / "a.yaml").write_text(yaml.safe_dump({**MINI, "name": "a", "duration_s": 0.3, "paper_jperf": {"ndi": 1.0}}))
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        assert main(["reproduce", "--scenarios", str(cases)]) == 0
+    out = tmp_path / "runs" / "reproduction"
+    files = json.loads((out / MANIFEST).read_text())["files"]
+    assert {"report.md", "report.html", "cases/a/summary.json"} <= set(files)
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["reproduction"]
+    (out / "cases" / "a" / "mine.txt").write_text("user")
+    assert main(["reproduce", "--scenarios", str(cases)]) == 2
+    assert "mine.txt" in capsys.readouterr().err and (out / "cases" / "a" / "mine.txt").exists()
