@@ -30,7 +30,9 @@ then telescopic training on S_i = {|X|_inf <= C_i}, C_i = 0.05 i up to 1.
 Each stage repeats (targets, L-BFGS fit) until the convergence test of
 :func:`_train_stage` passes on a held-out set, else it raises
 :class:`TrainingError`. Everything runs in float64 on one CPU thread with
-fixed seeds; see docs/snac.md for what is bit-identical.
+fixed seeds, deterministic algorithms: bit-identical when rerun on one machine; across machines
+(CPU vector kernels, BLAS) the weights differ and docs/snac.md gives the measured spread of what
+the critic computes, which is what tests/test_snac.py promises.
 """
 from __future__ import annotations
 
@@ -408,6 +410,10 @@ def _train(aircraft: AircraftData, settings: SNACSettings, progress, threads: in
         "seed": settings.seed,
         "threads": threads,
         "machine": platform.machine(),
+        # the vector kernels ATen dispatched to (avx512, avx2, default) and MKL: across machines these
+        # change the rounding of tanh and of matrix products, which training amplifies (docs/snac.md)
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "mkl": torch.backends.mkl.is_available(),
         "torch": torch.__version__,
         "numpy": np.__version__,
     }

@@ -340,8 +340,12 @@ def user_data_dir() -> Path:
 def fit_output(out: str | None, model: str) -> Path:
     """The file ``fit-model`` writes for JSBSim ``model``: named after the model, checked before the
     (slow) identification. It replaces only a file this command wrote."""
+    from aircraft_models.jsbsim_plant import SUPPORTED_MODELS
+
     from .cli import UserError
 
+    if model not in SUPPORTED_MODELS:
+        raise UserError(f"unknown JSBSim aircraft {model!r}; supported: {', '.join(SUPPORTED_MODELS)}")
     if out is None:
         path = user_data_dir() / f"{model}.yaml"
     else:

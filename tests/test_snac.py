@@ -8,17 +8,18 @@
 | costate_near_origin_* | critic = LQR costate P X within 2% on \\|X\\|_inf <= 0.01 |
 | optimal_control_* | Eq. (14) against explicit matrices |
 | artifact_* | refusal of corrupt / mismatched artifacts, each with its reason; keys change with data |
-| tiny_training_* | seeded training is bit-identical in-process; round trip through the CLI writer |
+| tiny_training_* | seeded training is bit-identical when rerun in one process; round trip through the CLI writer |
 | train_cli_* | reuse, --force, and failures (bad data, no convergence) that write nothing |
 | snac_flies_* (fast) | registered controller regulates toward trim over 5 s |
 | table3_* (slow) | Table 3 from the four initial conditions: Eq. 13 below LQR; Jperf vs the paper |
 | random_states_* (slow) | 200 states in \\|X\\|_inf <= 1 return to trim, Eq. 13 <= 1.01 x LQR |
-| retrain_* (slow) | default training reproduces the shipped artifact |
+| retrained_* (slow) | default training on this machine gives the shipped critic's costates and costs, within stated tolerances |
 """
 from __future__ import annotations
 
 import hashlib
 import io
+import itertools
 import json
 import math
 import shutil
@@ -409,17 +410,27 @@ def test_random_states_return_to_trim_no_worse_than_lqr(c182, c182_model, c182_t
     print(f"worst SNAC/LQR Eq. 13 ratio over 200 states: {worst:.4f}")
 
 
+#: what a retrain promises on any machine, against the shipped critic (docs/snac.md, "Determinism"):
+#: per costate, max over a 5^4 grid of |X|_inf <= 1 of |lambda - lambda_shipped| / max |lambda_shipped|
+COSTATE_TOL = 0.10
+#: SNAC's Jperf (Eq. 42) from each Table 3 initial condition, relative to the shipped critic's
+JPERF_RTOL = 0.03
+
+
 @pytest.mark.slow
-def test_retrain_reproduces_the_shipped_artifact(c182):
-    """Bit-identical on the machine, torch and thread count it was trained with; otherwise the
-    same to 1e-6 relative is the most that can be promised (float reassociation in BLAS)."""
-    shipped = snac.load_critic(c182)
+def test_retrained_critic_agrees_with_the_shipped_one(c182, c182_model, c182_trim, critic):
+    """Weights are not comparable across machines (CPU kernels change the rounding, training amplifies
+    it: 1-7% relative norm between this machine and the one that trained the shipped critic), but what
+    the critic computes is: its costates on a state grid and the cost of the closed loop it flies."""
     trained = st.train_critic(c182, snac.SNACSettings())
-    same_platform = (shipped.metadata["torch"], shipped.metadata["machine"]) == (torch.__version__,
-                                                                              trained.metadata["machine"])
-    weights = dict(np.load(_shipped_json(c182).with_suffix(".npz")))
-    for k, v in trained.weights.items():
-        if same_platform:
-            assert np.array_equal(v, weights[k]), k
-        else:
-            assert np.allclose(v, weights[k], rtol=1e-6, atol=1e-9), k
+    assert trained.metadata["converged"] is True
+    retrained = snac.Critic(trained.weights, snac.SNACSettings(), dict(trained.metadata))
+    grid = np.array(list(itertools.product(np.linspace(-1.0, 1.0, 5), repeat=4)))
+    ref = critic.costate_batch(grid)
+    dev = np.abs(retrained.costate_batch(grid) - ref).max(axis=0) / np.abs(ref).max(axis=0)
+    assert np.all(dev <= COSTATE_TOL), f"costate deviation per component {dev} > {COSTATE_TOL}"
+    for row in (1, 2, 3, 4):
+        x0 = table3_initial(c182_trim, row)
+        j_new = _fly(c182, c182_model, c182_trim, x0, snac.SNACController(retrained)).info["jperf"]
+        j_ref = _fly(c182, c182_model, c182_trim, x0, snac.SNACController(critic)).info["jperf"]
+        assert j_new == pytest.approx(j_ref, rel=JPERF_RTOL), f"row {row}"
