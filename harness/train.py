@@ -33,6 +33,17 @@ def register_cli(subparsers) -> None:
     p.set_defaults(func=cmd_train)
 
 
+def _check_writable(d: Path) -> None:
+    import tempfile
+
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=d):
+            pass
+    except OSError as exc:
+        raise UserError(f"{d}: cannot write the trained critic here: {exc.strerror or exc}; nothing trained") from None
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     aircraft = load_aircraft(args.aircraft)
     settings = SNACSettings() if args.seed is None else SNACSettings(seed=args.seed)
@@ -51,6 +62,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             print(f"reusing the trained critic {path} (same aircraft data and settings; --force retrains)")
             return 0
 
+    _check_writable(out_dir)  # before minutes of training, not after
     from controllers.snac_training import TrainingError, train_critic  # torch: only when training
 
     from .cli import progress_bar
