@@ -124,8 +124,10 @@ def cmd_trim(args: argparse.Namespace) -> int:
 
             tp = trim_level_flight(aircraft, V, h)
             what = f"trim of {aircraft.name} (analytic plant)"
-    except TrimError as exc:
-        raise _explained(exc) from None
+    except ValueError as exc:  # the atmosphere's own range check, should ours and its ever differ
+        if isinstance(exc, TrimError):
+            raise
+        raise UserError(f"trim: {exc}") from None
     d = tp.as_dict()
     print(f"{what}, level flight at {V:g} ft/s TAS, {h:g} ft")
     units = {"airspeed_fps": "ft/s", "altitude_ft": "ft", "U_fps": "ft/s", "W_fps": "ft/s", "Q_dps": "deg/s",
@@ -169,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 discard_pending()  # a staged result not committed: removed, the old one stays
     except USER_ERRORS as exc:
-        print(f"harness: error: {_one_line(exc)}", file=sys.stderr)
+        print(f"harness: error: {_one_line(_explained(exc) if isinstance(exc, TrimError) else exc)}",
+              file=sys.stderr)
         return EXIT_USAGE
     except (Interrupted, KeyboardInterrupt) as exc:
         line, code = message(exc)

@@ -34,14 +34,27 @@ def register_cli(subparsers) -> None:
 
 
 def _check_writable(d: Path) -> None:
+    """Refuse a cache the artifact could not be written to, before training: create the missing
+    folders and a temporary file as a probe, then remove what the probe created."""
     import tempfile
 
+    missing, p = [], d.absolute()
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
     try:
-        d.mkdir(parents=True, exist_ok=True)
+        for m in reversed(missing):
+            m.mkdir()
         with tempfile.TemporaryFile(dir=d):
             pass
     except OSError as exc:
-        raise UserError(f"{d}: cannot write the trained critic here: {exc.strerror or exc}; nothing trained") from None
+        raise UserError(f"{d}: cannot write the trained critic here ({exc.strerror or exc}); nothing trained") from None
+    finally:
+        for m in missing:
+            try:
+                m.rmdir()
+            except OSError:
+                pass
 
 
 def cmd_train(args: argparse.Namespace) -> int:

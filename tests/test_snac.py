@@ -434,3 +434,12 @@ def test_retrained_critic_agrees_with_the_shipped_one(c182, c182_model, c182_tri
         j_new = _fly(c182, c182_model, c182_trim, x0, snac.SNACController(retrained)).info["jperf"]
         j_ref = _fly(c182, c182_model, c182_trim, x0, snac.SNACController(critic)).info["jperf"]
         assert j_new == pytest.approx(j_ref, rel=JPERF_RTOL), f"row {row}"
+
+
+def test_train_cli_unwritable_cache_refused_before_training(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(st, "train_critic", lambda *a, **k: pytest.fail("trained although the cache is unwritable"))
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["train", "--aircraft", "cessna182", "--force", "--out-cache", str(blocker / "x")]) == 2
+    assert "nothing trained" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["file"]
