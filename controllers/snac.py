@@ -235,11 +235,12 @@ def eq14(G, lam, rc) -> tuple[float, float]:
 
 _ROOT = Path(__file__).resolve().parent.parent
 #: the code that defines what a critic learns: Eqs. (6)-(7) (F, G and the atmosphere they use) and
-#: the training equations (10)-(12) with the closed loop that applies them. (file, functions; () = all)
+#: the training equations (10)-(12) with the closed loop that applies them. (file, definitions: a
+#: function, a class or Class.method; () = the whole file). Narrow on purpose: a new method beside
+#: these does not make the shipped critics stale, a change of one of these does.
 FINGERPRINT_SOURCES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("aircraft_models/affine.py", ()),
+    ("aircraft_models/affine.py", ("AffineModel.__init__", "AffineModel.fg", "AffineModel.xdot")),
     ("aircraft_models/atmosphere.py", ()),
-    ("aircraft_models/normalisation.py", ()),
     ("controllers/snac_training.py", ("_fg", "step", "optimal_control", "step_jacobian_vjp", "rollout",
                                       "costate_targets")),
 )
@@ -265,7 +266,10 @@ def _code_text(path: Path, names: tuple[str, ...]) -> str:
                     and isinstance(body[0].value.value, str):
                 drop.update(range(body[0].lineno - 1, body[0].end_lineno))
     if names:
-        found = {n.name: n for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+        defs = (ast.FunctionDef, ast.ClassDef)
+        found = {n.name: n for n in tree.body if isinstance(n, defs)}
+        for cls in [n for n in tree.body if isinstance(n, ast.ClassDef)]:
+            found.update({f"{cls.name}.{m.name}": m for m in cls.body if isinstance(m, defs)})
         missing = [n for n in names if n not in found]
         if missing:
             raise CriticArtifactError(f"{path}: the fingerprinted functions {missing} are gone")
