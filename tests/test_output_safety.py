@@ -52,11 +52,14 @@ def _siblings(out: Path) -> list[str]:
 
 
 def _no_flight(monkeypatch):
+    import harness.fidelity
+    import harness.reproduce
     import harness.run
 
     def fly(*a, **k):
         raise AssertionError("flown although the output location was refused")
-    monkeypatch.setattr(harness.run, "run_scenario", fly)
+    for module in (harness.run, harness.reproduce, harness.fidelity):  # each binds its own name
+        monkeypatch.setattr(module, "run_scenario", fly)
 
 
 # -- refusals, before anything is flown ------------------------------------------------------
@@ -185,6 +188,51 @@ def test_replace_with_exchange_is_one_step(tmp_path, monkeypatch):
         pytest.skip("this system or filesystem has no RENAME_EXCHANGE")
     _result(out, "new")
     assert _complete(out, "new") and _siblings(out) == ["probe-a", "probe-b"]
+
+
+def test_reader_always_sees_a_complete_result(tmp_path):
+    """A reader polling the path while it is replaced 30 times always finds a directory there, and
+    never a mix of two versions or a partial new one (a reader that opened the old result just
+    before a swap may see it removed afterwards, as after any replacement)."""
+    import threading
+
+    a, b = tmp_path / "probe-a", tmp_path / "probe-b"
+    a.mkdir()
+    b.mkdir()
+    if not output._exchange(a, b):
+        pytest.skip("this system or filesystem has no RENAME_EXCHANGE")
+    out = tmp_path / "res"
+    _result(out, "v0")
+    seen, stop = [], threading.Event()
+
+    def read():
+        while not stop.is_set():
+            try:
+                fd = os.open(out, os.O_RDONLY | os.O_DIRECTORY)
+            except OSError as exc:
+                seen.append(f"missing: {exc}")
+                continue
+            try:
+                texts = []
+                for name in ("a.txt", "sub/b.txt"):
+                    f = os.open(name, os.O_RDONLY, dir_fd=fd)
+                    texts.append(os.read(f, 100))
+                    os.close(f)
+                seen.append(texts[0] == texts[1] and texts[0].startswith(b"v") or f"torn {texts}")
+            except FileNotFoundError:
+                seen.append("old")  # opened the old result just before the swap; it is removed after
+            finally:
+                os.close(fd)
+    t = threading.Thread(target=read)
+    t.start()
+    try:
+        for i in range(1, 31):
+            _result(out, f"v{i}")
+    finally:
+        stop.set()
+        t.join()
+    bad = [x for x in seen if x is not True and x != "old"]
+    assert seen.count(True) > 30 and not bad, bad[:3]
 
 
 def test_error_while_writing_keeps_the_old_result(tmp_path):
