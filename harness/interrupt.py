@@ -49,5 +49,5 @@ def signals_raise() -> Iterator[None]:
 def message(exc: BaseException) -> tuple[str, int]:
     """The one line and the exit code for an interruption (``Interrupted`` or ``KeyboardInterrupt``)."""
     name, code = (signal.Signals(exc.signum).name, exc.exit_code) if isinstance(exc, Interrupted) else ("SIGINT", 130)
-    return (f"harness: interrupted by {name}; no partial result was written and any earlier result is "
-            "unchanged"), code
+    return (f"harness: interrupted by {name}; no partial result was left (a result replaces the earlier "
+            "one only when complete)"), code

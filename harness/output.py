@@ -238,16 +238,16 @@ def _signals_blocked() -> Iterator[None]:
 
 
 def _swap_in(staging: Path, out: Path) -> None:
-    with _signals_blocked():
-        if not out.exists():
-            _rename(staging, out)
-        elif _exchange(staging, out):
-            shutil.rmtree(staging, ignore_errors=True)  # now the old result
-        else:
-            old = _sibling(out, "old")
-            _rename(out, old)
-            _rename(staging, out)  # a SIGKILL before this line: the next run renames old back
-            shutil.rmtree(old, ignore_errors=True)
+    """Put ``staging`` at ``out`` (the caller blocks SIGINT/SIGTERM around it)."""
+    if not out.exists():
+        _rename(staging, out)
+    elif _exchange(staging, out):
+        shutil.rmtree(staging, ignore_errors=True)  # now the old result
+    else:
+        old = _sibling(out, "old")
+        _rename(out, old)
+        _rename(staging, out)  # a SIGKILL before this line: the next run renames old back
+        shutil.rmtree(old, ignore_errors=True)
 
 
 def _why(exc: OSError) -> str:
@@ -319,8 +319,9 @@ class StagedOutput:
                     "versions": versions(), "files": files}
         (self.path / MANIFEST).write_text(strict_json(manifest), encoding="utf-8")
         (self.path / STAGING_MARK).unlink()  # the manifest now marks it as ours
-        _swap_in(self.path, self.out)
-        self.path = None
+        with _signals_blocked():  # a signal is delivered after this block, with the swap complete
+            _swap_in(self.path, self.out)
+            self.path = None
         self._release()
         return self.out
 
