@@ -19,11 +19,5 @@ dispersions:
   initial_offset.W_fps: {normal: {mean: 0, sigma: 1, low: -3, high: 3}}
   initial_offset.Q_dps: {normal: {mean: 0, sigma: 0.5, low: -2, high: 2}}
   initial_offset.theta_deg: {normal: {mean: 0, sigma: 0.5, low: -2, high: 2}}
-  # --- INTEGRATOR: enable once the failure/sensor/atmosphere layer (issue 9) is merged ---------
-  # The scenario schema of this branch refuses these fields; check the names against that branch's
-  # schema (docs and harness/scenario.py) and uncomment. Light Dryden turbulence and sensor noise:
-  # atmosphere.turbulence: {constant: {model: dryden, intensity: light}}
-  # sensors: {constant: [{signal: Q, noise_sigma: 0.05}, {signal: theta, noise_sigma: 0.02}]}
-  # sensors.0.noise_sigma: {uniform: [0.0, 0.1]}                # deg/s
-  # sensors.1.noise_sigma: {uniform: [0.0, 0.05]}               # deg
-  # ---------------------------------------------------------------------------------------------
+  sensors.2.noise_sigma: {uniform: [0.0, 0.1]}                 # Q noise, deg/s (light turbulence and the other sensors' noise: nominal_base.yaml)
+  sensors.3.noise_sigma: {uniform: [0.0, 0.05]}                # theta noise, deg

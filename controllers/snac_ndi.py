@@ -220,7 +220,7 @@ def _register() -> None:
     from . import registry
 
     for name, reading in NAMES.items():
-        registry.register(name, _factory(reading))
+        registry.register(name, _factory(reading), critic=True)
 
 
 _register()

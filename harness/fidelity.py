@@ -24,7 +24,6 @@ verdict: 0 pass, 1 fail, 2 bad input.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from .htmlpage import esc, figure_png, img, md_table, page, table
-from .results import atomic_dir, versions
+from .output import StagedOutput, atomic_dir, strict_json
+from .results import versions
 from .results import fmt as _fmt
 from .run import ScenarioOutcome, run_scenario
 from .scenario import CostReference, Scenario, load_scenario
@@ -337,7 +337,7 @@ def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) ->
     return body
 
 
-def write_report(out_dir: Path, title: str, verdict: str, sc: Scenario | None = None,
+def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: Scenario | None = None,
                  outcomes: tuple[ScenarioOutcome, ScenarioOutcome] | None = None, rows: list[dict] | None = None,
                  model: str | None = None, cases: list[dict] | None = None) -> None:
     """report.html (self-contained), report.md with the PNGs beside it, and fidelity.json."""
@@ -369,15 +369,9 @@ def write_report(out_dir: Path, title: str, verdict: str, sc: Scenario | None = 
             (tmp / f"{name}.png").write_bytes(png)
         (tmp / "report.md").write_text("\n".join(md))
         (tmp / "report.html").write_text(page(title, body))
-        (tmp / "fidelity.json").write_text(json.dumps(
+        (tmp / "fidelity.json").write_text(strict_json(
             {"scenario": sc.name if sc else None, "model": model, "verdict": verdict, "rows": rows,
-             "open_loop": cases, "versions": v}, indent=2, default=_json_default) + "\n")
-
-
-def _json_default(o):
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    raise TypeError(type(o).__name__)
+             "open_loop": cases, "versions": v}))
 
 
 def scenario_tolerances(sc: Scenario) -> dict[str, tuple[float, float]]:
@@ -432,6 +426,7 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
         from aircraft_models.aircraft import load_aircraft
 
         load_aircraft(model)  # an unknown aircraft is bad input, before anything flies
+    target = StagedOutput(out)  # checked and locked before anything is flown
     rows = outcomes = cases = None
     verdicts = []
     if sc is not None:
@@ -457,7 +452,7 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
                   + (f" ({', '.join(bad)})" if bad else ""))
     verdict = "pass" if all(v == "pass" for v in verdicts) else "fail"
     title = f"Plant fidelity: {sc.name}" if sc else f"Open-loop fidelity: {model}"
-    write_report(out, title, verdict, sc, outcomes, rows, model, cases)
+    write_report(target, title, verdict, sc, outcomes, rows, model, cases)
     print(f"verdict: {verdict}")
     print(f"report: {out}/report.html, {out}/report.md")
     return 0 if verdict == "pass" else 1

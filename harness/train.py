@@ -18,7 +18,8 @@ from controllers.snac import (CACHE_ENV, CriticArtifactError, SNACSettings, arti
                               cache_dir, read_artifact, search_dirs)
 
 from .cli import UserError
-from .results import versions, write_atomic
+from .output import write_atomic
+from .results import versions
 
 
 def register_cli(subparsers) -> None:
@@ -30,6 +31,30 @@ def register_cli(subparsers) -> None:
                    help=f"cache root to write to (default ${CACHE_ENV} or ~/.cache/snac-ndi-harness); "
                         "the artifact goes to DIR/snac/")
     p.set_defaults(func=cmd_train)
+
+
+def _check_writable(d: Path) -> None:
+    """Refuse a cache the artifact could not be written to, before training: create the missing
+    folders and a temporary file as a probe, then remove what the probe created."""
+    import tempfile
+
+    missing, p = [], d.absolute()
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    try:
+        for m in reversed(missing):
+            m.mkdir()
+        with tempfile.TemporaryFile(dir=d):
+            pass
+    except OSError as exc:
+        raise UserError(f"{d}: cannot write the trained critic here ({exc.strerror or exc}); nothing trained") from None
+    finally:
+        for m in missing:
+            try:
+                m.rmdir()
+            except OSError:
+                pass
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -50,6 +75,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             print(f"reusing the trained critic {path} (same aircraft data and settings; --force retrains)")
             return 0
 
+    _check_writable(out_dir)  # before minutes of training, not after
     from controllers.snac_training import TrainingError, train_critic  # torch: only when training
 
     from .cli import progress_bar

@@ -8,17 +8,18 @@
 | costate_near_origin_* | critic = LQR costate P X within 2% on \\|X\\|_inf <= 0.01 |
 | optimal_control_* | Eq. (14) against explicit matrices |
 | artifact_* | refusal of corrupt / mismatched artifacts, each with its reason; keys change with data |
-| tiny_training_* | seeded training is bit-identical in-process; round trip through the CLI writer |
+| tiny_training_* | seeded training is bit-identical when rerun in one process; round trip through the CLI writer |
 | train_cli_* | reuse, --force, and failures (bad data, no convergence) that write nothing |
 | snac_flies_* (fast) | registered controller regulates toward trim over 5 s |
 | table3_* (slow) | Table 3 from the four initial conditions: Eq. 13 below LQR; Jperf vs the paper |
 | random_states_* (slow) | 200 states in \\|X\\|_inf <= 1 return to trim, Eq. 13 <= 1.01 x LQR |
-| retrain_* (slow) | default training reproduces the shipped artifact |
+| retrained_* (slow) | default training on this machine gives the shipped critic's costates and costs, within stated tolerances |
 """
 from __future__ import annotations
 
 import hashlib
 import io
+import itertools
 import json
 import math
 import shutil
@@ -204,6 +205,52 @@ def test_artifact_key_changes_with_settings(c182):
         snac.load_critic(c182, settings=snac.SNACSettings(seed=1))
 
 
+@pytest.mark.parametrize("key", ["normalisation", "trim", "model_fingerprint", "converged", "weights_sha256"])
+def test_artifact_missing_metadata_key_refused(c182, key):
+    """A missing key is a refused artifact, never a skipped check."""
+    path = _copy_to_cache(c182)
+    doc = json.loads(path.read_text())
+    del doc[key]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(snac.CriticArtifactError, match=f"lacks {key}"):
+        snac.load_critic(c182)
+
+
+def test_artifact_refused_after_a_model_code_change(c182, monkeypatch):
+    """The shipped critic is refused once the code of Eqs. (6)-(7) or (10)-(12) changes."""
+    monkeypatch.setattr(snac, "model_fingerprint", lambda: "0123456789abcdef")
+    with pytest.raises(snac.CriticArtifactError, match="model code changed"):
+        snac.load_critic(c182)
+
+
+def test_fingerprint_follows_the_code_not_the_comments(tmp_path, monkeypatch):
+    """Changing a term of F(X) in affine.py changes the fingerprint; rewording a comment or a docstring,
+    or re-indenting, does not."""
+    src = snac._ROOT / "aircraft_models" / "affine.py"
+    text = src.read_text()
+    base = snac._code_text(src, ())
+    commented = tmp_path / "commented.py"
+    commented.write_text(text.replace('"""', '"""Reworded. ', 1).replace("# ", "# reworded: ", 1) + "\n# trailing\n")
+    assert snac._code_text(commented, ()) == base
+    assert "xp.cos(" in text
+    edited = tmp_path / "edited.py"
+    edited.write_text(text.replace("xp.cos(", "xp.sin(", 1))
+    assert snac._code_text(edited, ()) != base
+    monkeypatch.setattr(snac, "_ROOT", tmp_path)
+    (tmp_path / "aircraft_models").mkdir()
+    (tmp_path / "controllers").mkdir()
+    for rel, _ in snac.FINGERPRINT_SOURCES:
+        shutil.copy(Path(__file__).parents[1] / rel, tmp_path / rel)
+    snac.model_fingerprint.cache_clear()
+    try:
+        same = snac.model_fingerprint()
+        (tmp_path / "aircraft_models" / "affine.py").write_text(edited.read_text())
+        snac.model_fingerprint.cache_clear()
+        assert snac.model_fingerprint() != same
+    finally:
+        snac.model_fingerprint.cache_clear()
+
+
 def test_artifact_other_trim_refused(c182):
     with pytest.raises(snac.CriticArtifactError, match="trim"):
         snac.load_critic(c182, controller_model(c182, 180.0, 1000.0))
@@ -363,17 +410,36 @@ def test_random_states_return_to_trim_no_worse_than_lqr(c182, c182_model, c182_t
     print(f"worst SNAC/LQR Eq. 13 ratio over 200 states: {worst:.4f}")
 
 
+#: what a retrain promises on any machine, against the shipped critic (docs/snac.md, "Determinism"):
+#: per costate, max over a 5^4 grid of |X|_inf <= 1 of |lambda - lambda_shipped| / max |lambda_shipped|
+COSTATE_TOL = 0.10
+#: SNAC's Jperf (Eq. 42) from each Table 3 initial condition, relative to the shipped critic's
+JPERF_RTOL = 0.03
+
+
 @pytest.mark.slow
-def test_retrain_reproduces_the_shipped_artifact(c182):
-    """Bit-identical on the machine, torch and thread count it was trained with; otherwise the
-    same to 1e-6 relative is the most that can be promised (float reassociation in BLAS)."""
-    shipped = snac.load_critic(c182)
+def test_retrained_critic_agrees_with_the_shipped_one(c182, c182_model, c182_trim, critic):
+    """Weights are not comparable across machines (CPU kernels change the rounding, training amplifies
+    it: 1-7% relative norm between this machine and the one that trained the shipped critic), but what
+    the critic computes is: its costates on a state grid and the cost of the closed loop it flies."""
     trained = st.train_critic(c182, snac.SNACSettings())
-    same_platform = (shipped.metadata["torch"], shipped.metadata["machine"]) == (torch.__version__,
-                                                                              trained.metadata["machine"])
-    weights = dict(np.load(_shipped_json(c182).with_suffix(".npz")))
-    for k, v in trained.weights.items():
-        if same_platform:
-            assert np.array_equal(v, weights[k]), k
-        else:
-            assert np.allclose(v, weights[k], rtol=1e-6, atol=1e-9), k
+    assert trained.metadata["converged"] is True
+    retrained = snac.Critic(trained.weights, snac.SNACSettings(), dict(trained.metadata))
+    grid = np.array(list(itertools.product(np.linspace(-1.0, 1.0, 5), repeat=4)))
+    ref = critic.costate_batch(grid)
+    dev = np.abs(retrained.costate_batch(grid) - ref).max(axis=0) / np.abs(ref).max(axis=0)
+    assert np.all(dev <= COSTATE_TOL), f"costate deviation per component {dev} > {COSTATE_TOL}"
+    for row in (1, 2, 3, 4):
+        x0 = table3_initial(c182_trim, row)
+        j_new = _fly(c182, c182_model, c182_trim, x0, snac.SNACController(retrained)).info["jperf"]
+        j_ref = _fly(c182, c182_model, c182_trim, x0, snac.SNACController(critic)).info["jperf"]
+        assert j_new == pytest.approx(j_ref, rel=JPERF_RTOL), f"row {row}"
+
+
+def test_train_cli_unwritable_cache_refused_before_training(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(st, "train_critic", lambda *a, **k: pytest.fail("trained although the cache is unwritable"))
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["train", "--aircraft", "cessna182", "--force", "--out-cache", str(blocker / "x")]) == 2
+    assert "nothing trained" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["file"]
