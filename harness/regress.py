@@ -249,7 +249,7 @@ def fly_campaign(entry: Entry, plant: str, work_dir: Path) -> list[Case]:
     seconds = time.perf_counter() - t0
     groups = df.groupby("controller") if "controller" in df.columns else [("all", df)]
     cases = []
-    skip = {"sample", "seed", "index", "sample_index"}
+    skip = {"sample", "seed", "index", "sample_index", "wall_s"}  # identity and timing, not results
     for ctrl, g in groups:
         m: dict[str, float] = {"samples": float(len(g))}
         for col in g.columns:

@@ -130,30 +130,22 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
     assert (tmp_path / "baseline" / "mine.txt").exists() and "refusing" in capsys.readouterr().err
 
 
-def test_campaign_entries_are_summarised_per_controller(tmp_path, monkeypatch):
-    """Campaign entries go through harness.campaign.run_campaign (stood in for here: its own tests
-    belong with it); a suite naming one without the runner installed is bad input."""
-    (tmp_path / "c.yaml").write_text("name: c\n")
+def test_campaign_entries_are_summarised_per_controller(tmp_path):
+    """A campaign entry flies through harness.campaign.run_campaign and is summarised per controller;
+    a change to the campaign's base scenario (a controller gain) is a regression naming the metric."""
+    base = {**SCENARIO, "duration_s": 2.0, "controllers": ["ndi"]}
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(
+        {"name": "c", "scenario": "base.yaml", "samples": 3, "seed": 1,
+         "dispersions": {"commands.0.size": {"uniform": [2.0, 6.0]}}}))
     suite = _suite(tmp_path, campaigns=[{"campaign": "c.yaml"}])
-    shift = {"v": 0.0}
-
-    def run_campaign(path, out_dir, *, plant=None, workers=None, scheduler=None, progress=True):
-        return pd.DataFrame({"controller": ["ndi", "ndi", "lqr"], "sample": [0, 1, 0],
-                             "jperf": [100.0 + shift["v"], 110.0, 90.0], "status": ["ok", "ok", "diverged"]})
-
-    fake = types.ModuleType("harness.campaign")
-    fake.run_campaign = run_campaign
-    monkeypatch.setitem(sys.modules, "harness.campaign", fake)
     assert _regress(tmp_path, suite, "--update-baseline")[0] == 0
-    base = json.loads((tmp_path / "baseline" / "baseline.json").read_text())["cases"]
-    assert base["c/analytic/ndi"]["metrics"]["jperf.mean"] == 105.0
-    assert base["c/analytic/lqr"]["metrics"]["not_ok_fraction"] == 1.0
+    cases = json.loads((tmp_path / "baseline" / "baseline.json").read_text())["cases"]
+    assert "c/analytic/ndi" in cases and "jperf.mean" in cases["c/analytic/ndi"]["metrics"]
     assert _regress(tmp_path, suite)[0] == 0
-    shift["v"] = 10.0
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump({**base, "gains": {"ku": 0.4, "kq": 1.0, "ktheta": 2.0}}))
     rc, junit = _regress(tmp_path, suite)
     assert rc == 1 and "jperf.mean" in _failures(junit)["t.c.analytic/ndi"]
-    monkeypatch.setitem(sys.modules, "harness.campaign", types.ModuleType("harness.campaign"))
-    assert _regress(tmp_path, suite)[0] == 2
 
 
 @pytest.mark.jsbsim

@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 
 import pytest
+import yaml
 
 from harness.scenario import ScenarioError, load_scenario, parse_scenario
 from harness.verdicts import (
@@ -159,9 +160,10 @@ def test_reproduction_report_shows_verdicts_and_loosened_criteria(tmp_path):
     scenario loosened."""
     from harness.reproduce import reproduce
 
-    sc = load_scenario(SCENARIOS / "pitch_step_bad_gains.yaml")
-    sc = sc.model_copy(update={"duration_s": 25.0, "controllers": ["ndi"], "paper_jperf": {"ndi": 4.809e4},
-                               "paper_notes": {}})
+    raw = yaml.safe_load((SCENARIOS / "pitch_step_bad_gains.yaml").read_text())
+    raw.update(duration_s=25.0, controllers=["ndi"], paper_jperf={"ndi": 4.809e4}, paper_notes={},
+               criteria={"overshoot_theta_pct": {"max": 50, "reason": "a loosened criterion the report must show"}})
+    sc = parse_scenario(raw, "pitch_step_bad_gains.yaml")
     rows = reproduce([sc], tmp_path / "rep")
     assert [(r.controller, r.verdict) for r in rows] == [("ndi", "fail")]
     assert rows[0].failing[0].startswith("limit_cycle_theta_pp_deg")
