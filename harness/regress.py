@@ -43,7 +43,8 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .htmlpage import esc, figure_png, img, page, table
-from .results import atomic_dir, versions, write_atomic
+from .output import StagedOutput, atomic_dir, write_atomic
+from .results import versions
 from .results import fmt as _fmt
 
 BASELINE_FORMAT = 1
@@ -296,7 +297,8 @@ def baseline_trace(directory: Path, entry: str, plant: str, controller: str):
     return df[df.controller == controller].drop(columns="controller").reset_index(drop=True)
 
 
-def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all: bool) -> None:
+def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all: bool,
+                   target: StagedOutput | None = None) -> None:
     """baseline.json and traces/; with ``replace_all`` False the cases not flown now are kept."""
     import pandas as pd
 
@@ -317,7 +319,7 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
     }
     if not replace_all and old.get("versions") and old["versions"] != data["versions"]:
         data["kept_cases_versions"] = old["versions"]  # the cases kept were written by another run
-    with atomic_dir(directory) as tmp:
+    with atomic_dir(target or directory) as tmp:
         (tmp / "traces").mkdir()
         keep_files = {v["trace"] for v in kept.values() if v.get("trace")}
         for rel in keep_files:
@@ -607,9 +609,11 @@ def cmd_regress(args: argparse.Namespace) -> int:
     baseline = None
     if args.update_baseline:
         existing_baseline(baseline_dir)  # refuse a foreign directory before anything flies
+        target = StagedOutput(baseline_dir)  # checked (ours, writable) and locked before anything flies
     else:
         baseline = read_baseline(baseline_dir)
         _check_writable(out, junit)
+        target = StagedOutput(out)
         if baseline.get("decimate", suite.decimate) != suite.decimate:
             from .cli import UserError
 
@@ -627,7 +631,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
             else:
                 cases += fly_campaign(e, plant, Path(work))
     if args.update_baseline:
-        write_baseline(baseline_dir, suite, cases, replace_all=not (args.only or args.plant))
+        write_baseline(baseline_dir, suite, cases, replace_all=not (args.only or args.plant), target=target)
         for c in cases:
             print(f"{c.id:<50} {c.status:<8} {c.verdict or '-':<5} jperf {_fmt(c.metrics.get('jperf'))}")
         checked = ", ".join(f"{k} {versions().get(k)}" for k in CHECKED_VERSIONS)
@@ -656,7 +660,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
         if cid not in flown_ids and ((base["entry"], base["plant"]) in flown_pairs or unfiltered):
             gone = Case(base["entry"], base["plant"], base["controller"], "not flown", "", {})
             results.append(CaseResult(gone, [Moved("case", "in the baseline", "not flown", None, math.inf)]))
-    with atomic_dir(out) as tmp:
+    with atomic_dir(target) as tmp:
         (tmp / "report.html").write_text(html_report(suite.name, results, vdiff, baseline))
         (tmp / "regress.json").write_text(json.dumps({
             "suite": suite.name, "versions": now, "baseline_versions": baseline.get("versions", {}),
