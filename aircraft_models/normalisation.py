@@ -34,6 +34,22 @@ class Normalisation:
                    (data.U_max_fps, data.W_max_fps, math.radians(data.Q_max_dps), math.radians(data.theta_max_deg)),
                    (math.radians(data.elevator_max_deg), data.thrust_max_lbf))
 
+    # scalar forms, for the controllers' per-step work (each controller normalises here, once)
+    def normalised_state(self, s: LongitudinalState) -> tuple[float, float, float, float]:
+        """Eq. (5): X about the trim."""
+        t, xs = self.trim.state, self.x_scale
+        return ((s.U - t.U) / xs[0], (s.W - t.W) / xs[1], (s.Q - t.Q) / xs[2], (s.theta - t.theta) / xs[3])
+
+    def normalised_controls(self, c: Controls) -> tuple[float, float]:
+        """Eq. (5): U about the trim."""
+        t, us = self.trim.controls, self.u_scale
+        return (c.elevator - t.elevator) / us[0], (c.thrust - t.thrust) / us[1]
+
+    def physical_controls(self, u1: float, u2: float) -> Controls:
+        """Eq. (5) inverted: elevator (rad) and thrust (lbf) from normalised u1, u2."""
+        t, us = self.trim.controls, self.u_scale
+        return Controls(t.elevator + u1 * us[0], t.thrust + u2 * us[1])
+
     def state_to_normalised(self, s: LongitudinalState) -> np.ndarray:
         return (np.asarray(s, dtype=float) - np.asarray(self.trim.state)) / np.asarray(self.x_scale)
 

@@ -26,7 +26,6 @@ from aircraft_models.failures import PlantFaults
 from aircraft_models.aircraft import available_aircraft, load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.jsbsim_plant import JSBSimPlant
-from controllers.base import Gains
 from controllers import registry
 from harness.run import controller_model
 from aircraft_models.states import Controls
@@ -173,7 +172,12 @@ def main(argv: list[str] | None = None) -> None:
     model = controller_model(aircraft, aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
     ref = ReferenceSchedule(trim, [StepCommand("U", 5.0, 10.0)])
 
-    settings = registry.ControllerSettings(aircraft=aircraft, gains=Gains(0.2, 1.0, 2.0), dt_s=DT)
+    from harness.run import controller_settings
+    from harness.scenario import parse_scenario
+
+    sc = parse_scenario({"name": "bench", "aircraft": "cessna182", "trim": {"airspeed_fps": 1.0, "altitude_ft": 0.0},
+                         "duration_s": S, "controllers": ["ndi"]})
+    settings = controller_settings(sc, aircraft)
 
     def closed_loop(p, entry="ndi"):
         def go():

@@ -8,9 +8,11 @@ sees the plant or its failures.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple, Protocol, runtime_checkable
 
 from aircraft_models.affine import AffineModel
+from aircraft_models.aircraft import AircraftData
 from aircraft_models.states import Controls, Observation
 
 
@@ -43,3 +45,28 @@ class Controller(Protocol):
         """Replace the controller's model mid-run (a model-error failure)."""
 
     def telemetry(self) -> tuple[float, ...]: ...
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """What a factory may use: the scenario's gains and options, and the controller's
+    model of the aircraft (its data file, not the plant).
+
+    No defaults here: the scenario schema (harness/scenario.py) holds the only ones, and
+    ``harness.run.controller_settings`` is the one path from a scenario to these settings.
+    """
+
+    aircraft: AircraftData
+    gains: Gains
+    inverse: str
+    pitch_rate_feedback: str
+    learning_rate_velocity: float
+    learning_rate_pitch: float
+    sigma: float
+    r1: float
+    r2: float
+    gain_change_rule: str
+    max_gain_change: float
+    min_gains: Gains
+    max_weight_velocity: float
+    max_weight_pitch: float

@@ -27,7 +27,7 @@ from aircraft_models.affine import AffineModel
 from aircraft_models.atmosphere import isa_density
 from aircraft_models.states import Controls, Observation
 
-from .base import Gains, Reference
+from .base import ControllerSettings, Gains, Reference
 
 Inverse = Literal["exact", "approximate"]
 PitchRateFeedback = Literal["eq23", "eq34"]
@@ -36,15 +36,14 @@ PitchRateFeedback = Literal["eq23", "eq34"]
 class NDIInversion:
     """Pseudo-controls and their inversion for one model; shared by NDI and SNAC-NDI."""
 
-    def __init__(self, model: AffineModel, inverse: Inverse = "exact",
-                 pitch_rate_feedback: PitchRateFeedback = "eq23") -> None:
+    def __init__(self, model: AffineModel, inverse: Inverse, pitch_rate_feedback: PitchRateFeedback) -> None:
         self.inverse = inverse
         self.pitch_rate_feedback = pitch_rate_feedback
         self.set_model(model)
 
     def set_model(self, model: AffineModel) -> None:
         self.model = model
-        n = model.norm
+        self.norm = n = model.norm
         self.trim_state, self.trim_controls = n.trim.state, n.trim.controls
         self.xs, self.us = n.x_scale, n.u_scale
         self.q_over_th = self.xs[2] / self.xs[3]  # Q_max / theta_max
@@ -56,12 +55,11 @@ class NDIInversion:
 
     def normalised_state(self, obs: Observation) -> tuple[float, float, float, float]:
         """Eq. (5): X about the model's trim."""
-        s, t, xs = obs.state, self.trim_state, self.xs
-        return ((s.U - t.U) / xs[0], (s.W - t.W) / xs[1], (s.Q - t.Q) / xs[2], (s.theta - t.theta) / xs[3])
+        return self.norm.normalised_state(obs.state)
 
     def normalised_controls(self, c: Controls) -> tuple[float, float]:
         """Eq. (5): U about the model's trim."""
-        return (c.elevator - self.trim_controls.elevator) / self.us[0], (c.thrust - self.trim_controls.thrust) / self.us[1]
+        return self.norm.normalised_controls(c)
 
     def normalise(self, obs: Observation, ref: Reference) -> tuple[tuple[float, ...], float, float]:
         """Normalised state X and the output errors e1 = y1 - y1des, e2 = y2 - y2des."""
@@ -108,15 +106,15 @@ class NDIInversion:
         return (de - self.trim_controls.elevator) / self.us[0], (T - self.trim_controls.thrust) / self.us[1]
 
     def to_physical(self, u1: float, u2: float) -> Controls:
-        return Controls(self.trim_controls.elevator + u1 * self.us[0], self.trim_controls.thrust + u2 * self.us[1])
+        return self.norm.physical_controls(u1, u2)
 
 
 class NDIController:
     """NDI with constant gains (Eqs. 20-25, or 33-34 with ``inverse='approximate'``),
     optionally with an adaptive bias corrector adding to its pseudo-controls."""
 
-    def __init__(self, gains: Gains, inverse: Inverse = "exact",
-                 pitch_rate_feedback: PitchRateFeedback = "eq23", adaptation=None, name: str = "ndi") -> None:
+    def __init__(self, gains: Gains, inverse: Inverse, pitch_rate_feedback: PitchRateFeedback,
+                 adaptation=None, name: str = "ndi") -> None:
         self.name = name
         self.gains = gains
         self._inverse, self._prf = inverse, pitch_rate_feedback
@@ -154,3 +152,9 @@ class NDIController:
     def telemetry(self) -> tuple[float, ...]:
         g = self.gains
         return (g.ku, g.kq, g.ktheta) + (self.adaptation.telemetry() if self.adaptation else ())
+
+
+def from_settings(settings: ControllerSettings, adaptation, label: str) -> NDIController:
+    """The registry's factory for ``ndi`` (controllers/registry.py)."""
+    return NDIController(settings.gains, settings.inverse, settings.pitch_rate_feedback,  # type: ignore[arg-type]
+                         adaptation=adaptation, name=label)

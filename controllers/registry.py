@@ -1,4 +1,4 @@
-"""Controller names a scenario may list, and how each is built.
+"""Controller names a scenario may list, and how each is built: one explicit table.
 
 A scenario entry is a name, optionally with a suffix adding an adaptive bias corrector
 (Eqs. 38-39, :mod:`controllers.bias_corrector`):
@@ -11,68 +11,85 @@ suffix              corrector
 ``+abc_desired``    Eq. (39) as the paper writes it: previous desired minus measured acceleration
 ==================  ==========================================================================
 
-e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_desired``. New controllers register a factory here.
+e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_desired``.
+
+The built-in controllers are the rows of :data:`CONTROLLERS`; each names its factory as
+``"module:function"``, imported only when that controller is built (so this module imports no
+controller, and no controller imports it). Another installed package adds controllers through
+the entry-point group :data:`ENTRY_POINT_GROUP`: each entry point is named as the controller and
+loads a :class:`ControllerEntry` (or a bare factory, then adaptive and without a critic), e.g. in
+its pyproject.toml::
+
+    [project.entry-points."snac_ndi_harness.controllers"]
+    my_ctrl = "my_package.controllers:ENTRY"
+
+A factory is ``factory(settings, adaptation, label) -> Controller``: ``adaptation`` is the bias
+corrector the entry's suffix asks for (None without one), ``label`` the entry as listed.
 """
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
 
-from aircraft_models.aircraft import AircraftData
+from .base import Controller, ControllerSettings
 
-from .base import Controller, Gains
+__all__ = ["CONTROLLERS", "CORRECTORS", "ENTRY_POINT_GROUP", "ControllerEntry", "ControllerSettings",
+           "bias_corrector", "build", "corrector_kind", "parse", "uses_critic"]
+
+Factory = Callable[[ControllerSettings, Any, str], Controller]
 
 
 @dataclass(frozen=True)
-class ControllerSettings:
-    """What a factory may use: the scenario's gains and options, and the controller's
-    model of the aircraft (its data file, not the plant)."""
+class ControllerEntry:
+    """One row of the controller table."""
 
-    aircraft: AircraftData
-    gains: Gains
-    inverse: str = "exact"
-    pitch_rate_feedback: str = "eq34"
-    learning_rate_velocity: float = 0.01
-    learning_rate_pitch: float = 0.13
-    sigma: float = 1e-4
-    r1: float = 10.0
-    r2: float = 1.0
-    gain_change_rule: str = "clip"
-    max_gain_change: float = 0.5
-    min_gains: Gains = Gains(0.1, 0.5, 1.0)
-    reference_model: str = "commanded"
-    max_weight_velocity: float = 20.0
-    max_weight_pitch: float = 200.0
-    dt_s: float = 0.01
+    factory: str | Factory  #: ``"module:function"`` (imported when built) or the callable itself
+    adaptive: bool = True  #: False if it has no '+abc' variant
+    critic: bool = False  #: True if it flies a trained SNAC critic (its file and hash go with every result)
+
+    def load(self) -> Factory:
+        if callable(self.factory):
+            return self.factory
+        module, _, attr = self.factory.partition(":")
+        return getattr(importlib.import_module(module), attr)
 
 
-Factory = Callable[[ControllerSettings, bool, str], Controller]
-_FACTORIES: dict[str, Factory] = {}
-_NOT_ADAPTIVE: set[str] = set()
-_USES_CRITIC: set[str] = set()
-ADAPTIVE_SUFFIX = "+abc"
+#: the built-in controllers
+CONTROLLERS: dict[str, ControllerEntry] = {
+    "ndi": ControllerEntry("controllers.ndi:from_settings"),
+    "snac": ControllerEntry("controllers.snac:snac_from_settings", adaptive=False, critic=True),
+    "lqr": ControllerEntry("controllers.snac:lqr_from_settings", adaptive=False),
+    # the three readings of Sec. III.C step 3 (controllers/snac_ndi.py)
+    "snac_ndi": ControllerEntry("controllers.snac_ndi:commanded_from_settings", critic=True),
+    "snac_ndi_offset": ControllerEntry("controllers.snac_ndi:offset_from_settings", critic=True),
+    "snac_ndi_sensed": ControllerEntry("controllers.snac_ndi:sensed_from_settings", critic=True),
+}
+#: entry-point group through which other packages add controllers
+ENTRY_POINT_GROUP = "snac_ndi_harness.controllers"
 #: suffix -> modelling error of the bias corrector it adds (longest first, for parsing)
 CORRECTORS = {"+abc_desired": "desired_acceleration", "+abc": "achieved_controls"}
 
 
-def register(name: str, factory: Factory, *, adaptive: bool = True, critic: bool = False) -> None:
-    """Add a controller; ``adaptive=False`` if it has no '+abc' variant, ``critic=True`` if it flies
-    a trained SNAC critic (its file and hash are then recorded with every result)."""
-    _FACTORIES[name] = factory
-    if not adaptive:
-        _NOT_ADAPTIVE.add(name)
-    if critic:
-        _USES_CRITIC.add(name)
+@lru_cache(maxsize=1)
+def _table() -> dict[str, ControllerEntry]:
+    """The built-in table, then the installed entry points (a built-in name is not overridden)."""
+    from importlib.metadata import entry_points
+
+    table = dict(CONTROLLERS)
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in table:
+            continue
+        obj = ep.load()
+        table[ep.name] = obj if isinstance(obj, ControllerEntry) else ControllerEntry(obj)
+    return table
 
 
 def uses_critic(entry: str) -> bool:
     """Whether the controller ``entry`` names flies a trained SNAC critic."""
-    return parse(entry)[0] in _USES_CRITIC
-
-
-def available() -> list[str]:
-    _load_builtin()
-    return sorted(_FACTORIES)
+    return _table()[parse(entry)[0]].critic
 
 
 def corrector_kind(entry: str) -> str:
@@ -83,31 +100,25 @@ def corrector_kind(entry: str) -> str:
 
 def parse(entry: str) -> tuple[str, bool]:
     """'snac_ndi+abc' -> ('snac_ndi', True). Raises ValueError for an unknown name."""
-    _load_builtin()
+    table = _table()
     base, _, suffix = entry.partition("+")
-    if base not in _FACTORIES or (suffix and "+" + suffix not in CORRECTORS):
-        raise ValueError(f"unknown controller {entry!r}; known: {', '.join(sorted(_FACTORIES))} "
+    if base not in table or (suffix and "+" + suffix not in CORRECTORS):
+        raise ValueError(f"unknown controller {entry!r}; known: {', '.join(sorted(table))} "
                          f"(append {' or '.join(map(repr, reversed(CORRECTORS)))} for adaptation)")
-    if suffix and base in _NOT_ADAPTIVE:
-        adaptable = sorted(set(_FACTORIES) - _NOT_ADAPTIVE)
+    if suffix and not table[base].adaptive:
+        adaptable = sorted(n for n, e in table.items() if e.adaptive)
         raise ValueError(f"controller {entry!r} cannot be built: {base} has no adaptive variant "
                          f"({' or '.join(map(repr, reversed(CORRECTORS)))} apply to {', '.join(adaptable)})")
     return base, bool(suffix)
 
 
 def build(entry: str, settings: ControllerSettings) -> Controller:
+    """The controller ``entry`` names, with its bias corrector if the entry has a suffix."""
     base, adaptive = parse(entry)
-    return _FACTORIES[base](settings, adaptive, entry)
+    return _table()[base].load()(settings, bias_corrector(settings, entry) if adaptive else None, entry)
 
 
-def _ndi(settings: ControllerSettings, adaptive: bool, label: str) -> Controller:
-    from .ndi import NDIController
-
-    return NDIController(settings.gains, settings.inverse, settings.pitch_rate_feedback,
-                         adaptation=bias_corrector(settings, label) if adaptive else None, name=label)
-
-
-def bias_corrector(settings: ControllerSettings, entry: str = ADAPTIVE_SUFFIX):
+def bias_corrector(settings: ControllerSettings, entry: str):
     """The adaptive bias corrector named by ``entry``'s suffix (None without one)."""
     from .bias_corrector import AchievedControlsCorrector, DesiredAccelerationCorrector
 
@@ -122,17 +133,3 @@ def bias_corrector(settings: ControllerSettings, entry: str = ADAPTIVE_SUFFIX):
                                          settings.learning_rate_pitch, settings.sigma,
                                          settings.max_weight_velocity, settings.max_weight_pitch)
     return None
-
-
-_loaded = False
-
-
-def _load_builtin() -> None:
-    global _loaded
-    if _loaded:
-        return
-    _loaded = True
-    register("ndi", _ndi)
-    # controllers that live in their own modules register themselves on import (here, not at the
-    # top: they import this module)
-    from . import snac, snac_ndi  # noqa: F401

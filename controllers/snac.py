@@ -41,11 +41,10 @@ from scipy.linalg import block_diag, solve_continuous_are
 
 from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData
+from aircraft_models.normalisation import Normalisation
 from aircraft_models.states import Controls, Observation
 
-from .base import Reference
-from .ndi import NDIInversion
-from .registry import ControllerSettings, register
+from .base import ControllerSettings, Reference
 
 #: version of the artifact layout; bump when the npz/json content changes meaning
 FORMAT_VERSION = 1
@@ -463,23 +462,23 @@ class SNACController:
         self.name = name
         self.critic = critic
         self.telemetry_names = ("lambda1", "lambda2", "lambda3", "lambda4")
-        self._inv: NDIInversion | None = None
+        self._model: AffineModel | None = None
         self._lam = (0.0, 0.0, 0.0, 0.0)
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
         _check_trim(self.critic, model, self.critic.metadata.get("key", "(in memory)"))
-        self._inv = NDIInversion(model)
+        self._model = model
         self._lam = (0.0, 0.0, 0.0, 0.0)
 
     def set_model(self, model: AffineModel) -> None:
-        self._inv.set_model(model)
+        self._model = model
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
-        inv = self._inv
-        x, _, _ = inv.normalise(obs, ref)  # about the trim; the reference is not used
-        _, G = inv.model.fg(*x)
+        model = self._model
+        x = model.norm.normalised_state(obs.state)  # about the trim; the reference is not used
+        _, G = model.fg(*x)
         self._lam = self.critic.costate(*x)  # kept for telemetry
-        return inv.to_physical(*eq14(G, self._lam, self.critic.rc))
+        return model.norm.physical_controls(*eq14(G, self._lam, self.critic.rc))
 
     def telemetry(self) -> tuple[float, ...]:
         return self._lam
@@ -494,24 +493,24 @@ class LQRController:
         self.name = name
         self.qc, self.rc = tuple(qc), tuple(rc)
         self.telemetry_names = ()
-        self._inv: NDIInversion | None = None
+        self._norm: Normalisation | None = None
         self.K: np.ndarray | None = None
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
-        self._inv = NDIInversion(model)
+        self._norm = model.norm
         A, B = linearise(model)
         self.K = B.T @ lqr_costate_matrix(A, B, self.qc, self.rc) / np.array(self.rc)[:, None]
         self._k = self.K.tolist()
 
     def set_model(self, model: AffineModel) -> None:
-        self._inv.set_model(model)  # the gain stays as designed
+        self._norm = model.norm  # the gain stays as designed
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
-        x, _, _ = self._inv.normalise(obs, ref)
+        x = self._norm.normalised_state(obs.state)
         k1, k2 = self._k
         u1 = -(k1[0] * x[0] + k1[1] * x[1] + k1[2] * x[2] + k1[3] * x[3])
         u2 = -(k2[0] * x[0] + k2[1] * x[1] + k2[2] * x[2] + k2[3] * x[3])
-        return self._inv.to_physical(u1, u2)
+        return self._norm.physical_controls(u1, u2)
 
     def telemetry(self) -> tuple[float, ...]:
         return ()
@@ -538,20 +537,11 @@ def critic_provenance(aircraft: AircraftData, settings: SNACSettings | None = No
         return {"file": None, "error": str(exc)}
 
 
-def _no_adaptation(label: str, adaptive: bool) -> None:
-    if adaptive:
-        raise ValueError(f"{label}: the regulator has no adaptive variant (use snac_ndi+abc)")
-
-
-def _snac(settings: ControllerSettings, adaptive: bool, label: str) -> SNACController:
-    _no_adaptation(label, adaptive)
+def snac_from_settings(settings: ControllerSettings, adaptation, label: str) -> SNACController:
+    """The registry's factory for ``snac`` (a regulator: the registry gives it no corrector)."""
     return SNACController(cached_critic(settings.aircraft), name=label)
 
 
-def _lqr(settings: ControllerSettings, adaptive: bool, label: str) -> LQRController:
-    _no_adaptation(label, adaptive)
+def lqr_from_settings(settings: ControllerSettings, adaptation, label: str) -> LQRController:
+    """The registry's factory for ``lqr``."""
     return LQRController(name=label)
-
-
-register("snac", _snac, adaptive=False, critic=True)
-register("lqr", _lqr, adaptive=False)

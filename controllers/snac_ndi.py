@@ -59,7 +59,7 @@ from aircraft_models.affine import AffineModel
 from aircraft_models.states import Observation
 from aircraft_models.trim import steady_state
 
-from .base import Gains, Reference
+from .base import ControllerSettings, Gains, Reference
 from .ndi import Inverse, NDIController, PitchRateFeedback
 from .snac import eq14
 
@@ -102,11 +102,9 @@ def _toward(prev: float, new: float, lim: float) -> float:
 class SNACNDIController(NDIController):
     """Eq. (26): NDI with gains scheduled by the SNAC reference model (optionally with ABC)."""
 
-    def __init__(self, critic: CostateMap, gains: Gains, inverse: Inverse = "exact",
-                 pitch_rate_feedback: PitchRateFeedback = "eq34", r1: float = 10.0, r2: float = 1.0,
-                 max_gain_change: float = 0.5, reference_model: str = "commanded", adaptation=None,
-                 name: str = "snac_ndi", gain_change_rule: str = "clip",
-                 min_gains: Gains = Gains(0.1, 0.5, 1.0)) -> None:
+    def __init__(self, critic: CostateMap, gains: Gains, *, inverse: Inverse, pitch_rate_feedback: PitchRateFeedback,
+                 r1: float, r2: float, max_gain_change: float, gain_change_rule: str, min_gains: Gains,
+                 reference_model: str = "commanded", adaptation=None, name: str = "snac_ndi") -> None:
         super().__init__(gains, inverse, pitch_rate_feedback, adaptation, name)
         if reference_model not in REFERENCE_MODELS:
             raise ValueError(f"unknown reference_model {reference_model!r}; known: {', '.join(REFERENCE_MODELS)}")
@@ -198,29 +196,27 @@ class SNACNDIController(NDIController):
             self.adaptation.telemetry() if self.adaptation else ())
 
 
-def _factory(reference_model: str):
-    def build(settings, adaptive: bool, label: str) -> SNACNDIController:
-        from . import registry
-        from .snac import cached_critic
+def _from_settings(settings: ControllerSettings, adaptation, label: str, reference_model: str) -> SNACNDIController:
+    from .snac import cached_critic
 
-        return SNACNDIController(cached_critic(settings.aircraft), settings.gains, settings.inverse,
-                                 settings.pitch_rate_feedback, settings.r1, settings.r2, settings.max_gain_change,
-                                 reference_model, adaptation=registry.bias_corrector(settings, label) if adaptive
-                                 else None, name=label, gain_change_rule=settings.gain_change_rule,
-                                 min_gains=settings.min_gains)
-
-    return build
+    return SNACNDIController(cached_critic(settings.aircraft), settings.gains, inverse=settings.inverse,  # type: ignore[arg-type]
+                             pitch_rate_feedback=settings.pitch_rate_feedback,  # type: ignore[arg-type]
+                             r1=settings.r1, r2=settings.r2,
+                             max_gain_change=settings.max_gain_change, gain_change_rule=settings.gain_change_rule,
+                             min_gains=settings.min_gains, reference_model=reference_model, adaptation=adaptation,
+                             name=label)
 
 
-#: controller name -> reading of Sec. III.C step 3
-NAMES = {"snac_ndi": "commanded", "snac_ndi_offset": "offset", "snac_ndi_sensed": "sensed"}
+def commanded_from_settings(settings: ControllerSettings, adaptation, label: str) -> SNACNDIController:
+    """The registry's factory for ``snac_ndi`` (step 3 as written)."""
+    return _from_settings(settings, adaptation, label, "commanded")
 
 
-def _register() -> None:
-    from . import registry
-
-    for name, reading in NAMES.items():
-        registry.register(name, _factory(reading), critic=True)
+def offset_from_settings(settings: ControllerSettings, adaptation, label: str) -> SNACNDIController:
+    """The registry's factory for ``snac_ndi_offset``."""
+    return _from_settings(settings, adaptation, label, "offset")
 
 
-_register()
+def sensed_from_settings(settings: ControllerSettings, adaptation, label: str) -> SNACNDIController:
+    """The registry's factory for ``snac_ndi_sensed``."""
+    return _from_settings(settings, adaptation, label, "sensed")

@@ -54,6 +54,17 @@ def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: f
     return AffineModel(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
 
 
+def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.ControllerSettings:
+    """The one path from a scenario's controller options (and their schema defaults) to the factories."""
+    a, s = sc.adaptation, sc.snac_ndi
+    return registry.ControllerSettings(
+        aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
+        pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=a.learning_rate_velocity,
+        learning_rate_pitch=a.learning_rate_pitch, sigma=a.sigma, max_weight_velocity=a.max_weight_velocity,
+        max_weight_pitch=a.max_weight_pitch, r1=s.r1, r2=s.r2, gain_change_rule=s.gain_change.rule,
+        max_gain_change=s.gain_change.max_per_step, min_gains=Gains(s.min_gains.ku, s.min_gains.kq, s.min_gains.ktheta))
+
+
 def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
     o, s = sc.initial_offset, trim.state
     return LongitudinalState(s.U + o.U_fps, s.W + o.W_fps, s.Q + math.radians(o.Q_dps),
@@ -91,14 +102,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     reference = ReferenceSchedule(plant_trim, steps)
     final = reference.final()
     desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
-    settings = registry.ControllerSettings(
-        aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
-        pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=sc.adaptation.learning_rate_velocity,
-        learning_rate_pitch=sc.adaptation.learning_rate_pitch, sigma=sc.adaptation.sigma,
-        max_weight_velocity=sc.adaptation.max_weight_velocity, max_weight_pitch=sc.adaptation.max_weight_pitch,
-        r1=sc.snac_ndi.r1, r2=sc.snac_ndi.r2, gain_change_rule=sc.snac_ndi.gain_change.rule,
-        max_gain_change=sc.snac_ndi.gain_change.max_per_step, min_gains=Gains(*sc.snac_ndi.min_gains.model_dump().values()),
-        dt_s=sc.dt_s)
+    settings = controller_settings(sc, aircraft)
 
     def erroneous_model(believed: AircraftData) -> AffineModel:
         return AffineModel(believed, model.norm)  # the healthy model's normalisation, another aircraft

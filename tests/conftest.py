@@ -36,3 +36,29 @@ def table3_initial(trim, row: int):
 
 def pytest_addoption(parser):
     parser.addoption("--update-golden", action="store_true", help="rewrite tests/golden/*.csv.gz")
+
+
+def scenario_for(controller: str, aircraft: str = "cessna182", **fields):
+    """A scenario file's contents with everything else at the schema's defaults (what a user flies)."""
+    from harness.scenario import parse_scenario
+
+    return parse_scenario({"name": "t", "aircraft": aircraft, "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000.0},
+                           "duration_s": 1.0, "controllers": [controller], **fields})
+
+
+def build_controller(controller: str, aircraft: str = "cessna182", **fields):
+    """``controller`` built as `harness run` builds it: scenario -> settings -> registry."""
+    from controllers import registry
+    from harness.run import controller_settings
+
+    sc = scenario_for(controller, aircraft, **fields)
+    return registry.build(controller, controller_settings(sc, load_aircraft(sc.aircraft)))
+
+
+def default_inversion(model):
+    """NDI's inversion with the schema's default inverse and pitch-rate feedback."""
+    from controllers.ndi import NDIInversion
+    from harness.scenario import NDISpec
+
+    spec = NDISpec()
+    return NDIInversion(model, spec.inverse, spec.pitch_rate_feedback)

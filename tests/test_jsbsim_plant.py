@@ -383,13 +383,12 @@ def test_plant_error_mid_run_fails_the_run_keeping_the_log(trim):
                 raise PlantError("JSBSim raised at t = 0.500 s: boom")
             return super().step(command, dt)
 
-    from controllers.base import Gains
-    from controllers.ndi import NDIController
+    from .conftest import build_controller
 
     c182 = load_aircraft("cessna182")
     p = Breaking()
     try:
-        r = simulate(p, NDIController(Gains(0.2, 1.0, 2.0)), controller_model(c182, V0, H0), trim, trim.state,
+        r = simulate(p, build_controller("ndi"), controller_model(c182, V0, H0), trim, trim.state,
                      ReferenceSchedule(trim), 2.0, 0.01)
     finally:
         p.close()

@@ -6,11 +6,11 @@ import pytest
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.states import Observation
 from controllers.base import Gains, Reference
-from controllers.ndi import NDIController, NDIInversion
+from controllers.ndi import NDIInversion
 from harness.cost import jperf
 from harness.simulate import ReferenceSchedule, simulate
 
-from .conftest import table3_initial
+from .conftest import build_controller, table3_initial
 
 
 def _obs(state, trim):
@@ -46,7 +46,7 @@ def test_pitch_rate_conventions_differ_by_theta_over_q_max(c182_model, c182_trim
 def test_approximate_inverse_is_close_to_exact_near_trim(c182_model, c182_trim):
     obs = _obs(c182_trim.state._replace(U=c182_trim.state.U + 2.0), c182_trim)
     ref = Reference(c182_trim.state.U, c182_trim.state.theta)
-    exact, approx = NDIInversion(c182_model, "exact"), NDIInversion(c182_model, "approximate")
+    exact, approx = NDIInversion(c182_model, "exact", "eq34"), NDIInversion(c182_model, "approximate", "eq34")
     x, e1, e2 = exact.normalise(obs, ref)
     nu = exact.pseudo_controls(x, e1, e2, Gains(0.2, 1.0, 2.0))
     ue = exact.to_physical(*exact.invert(obs, x, *nu, (0.0, 0.0)))
@@ -55,8 +55,8 @@ def test_approximate_inverse_is_close_to_exact_near_trim(c182_model, c182_trim):
     assert ua.thrust == pytest.approx(ue.thrust, rel=0.03)
 
 
-def _fly(c182, model, trim, row, inverse="exact"):
-    res = simulate(AnalyticPlant(c182), NDIController(Gains(0.2, 1.0, 2.0), inverse), model, trim,
+def _fly(c182, model, trim, row):
+    res = simulate(AnalyticPlant(c182), build_controller("ndi"), model, trim,
                    table3_initial(trim, row), ReferenceSchedule(trim), 45.0, 0.01)
     assert res.status == "ok", res.reason
     return res, jperf(res.t, res.cost_signals(), trim)

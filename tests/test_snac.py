@@ -22,6 +22,7 @@ import io
 import itertools
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -34,11 +35,12 @@ from aircraft_models.analytic import AnalyticPlant
 from controllers import registry, snac
 from controllers import snac_training as st
 from controllers.base import Gains
+from aircraft_models.aircraft import load_aircraft
 from harness.cli import main
-from harness.run import controller_model, score
+from harness.run import controller_model, controller_settings, score
 from harness.simulate import ReferenceSchedule, simulate
 
-from .conftest import table3_initial
+from .conftest import scenario_for, table3_initial
 
 #: training settings small enough for the fast tests (plumbing, not quality)
 TINY = snac.SNACSettings(dt_s=0.05, stage_step=0.5, samples_per_stage=64, holdout_samples=32, target_steps=20,
@@ -335,7 +337,7 @@ def test_train_cli_no_convergence_writes_nothing(tmp_path, capsys, monkeypatch):
 # -- the regulator in closed loop ---------------------------------------------------------------
 
 def _settings(c182):
-    return registry.ControllerSettings(aircraft=c182, gains=Gains(0.2, 1.0, 2.0))
+    return controller_settings(scenario_for("snac"), c182)
 
 
 def _fly(c182, model, trim, x0, controller, duration=45.0):
@@ -443,3 +445,36 @@ def test_train_cli_unwritable_cache_refused_before_training(tmp_path, capsys, mo
     assert main(["train", "--aircraft", "cessna182", "--force", "--out-cache", str(blocker / "x")]) == 2
     assert "nothing trained" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["file"]
+
+
+def test_controller_table_has_no_import_cycle():
+    """The registry is a table: importing it imports no controller, and no controller imports it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, controllers.registry as r; assert 'controllers.snac' not in sys.modules; "
+            "assert 'controllers.ndi' not in sys.modules; import controllers.snac, controllers.snac_ndi, "
+            "controllers.ndi")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+    for mod in ("snac", "snac_ndi", "ndi"):
+        src = (Path(__file__).parents[1] / "controllers" / f"{mod}.py").read_text()
+        assert not re.search(r"^\s*(from \S*\s+)?import\s+.*registry|from \S*registry import", src, re.M), mod
+
+
+def test_an_entry_point_adds_a_controller(monkeypatch):
+    """Another package's entry point (group snac_ndi_harness.controllers) is built like a built-in."""
+    import importlib.metadata as md
+
+    def factory(settings, adaptation, label):
+        return snac.LQRController(name=label)
+
+    ep = md.EntryPoint("my_lqr", "x:y", registry.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(md.EntryPoint, "load", lambda self: registry.ControllerEntry(factory, adaptive=False))
+    monkeypatch.setattr(md, "entry_points", lambda group: [ep] if group == registry.ENTRY_POINT_GROUP else [])
+    registry._table.cache_clear()
+    try:
+        assert registry.build("my_lqr", controller_settings(scenario_for("lqr"), load_aircraft("cessna182"))).name == "my_lqr"
+        with pytest.raises(ValueError, match="no adaptive variant"):
+            registry.parse("my_lqr+abc")
+    finally:
+        registry._table.cache_clear()

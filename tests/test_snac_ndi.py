@@ -12,9 +12,10 @@ from controllers.base import Gains, Reference
 from controllers.bias_corrector import AchievedControlsCorrector
 from controllers.bias_corrector import DesiredAccelerationCorrector as BiasCorrector
 from controllers.ndi import NDIInversion
-from controllers.snac import cached_critic
-from controllers.snac_ndi import SNACNDIController, gain_ku, gains_kq_ktheta
+from controllers.snac_ndi import gain_ku, gains_kq_ktheta
 from harness.scenario import ScenarioError, parse_scenario
+
+from .conftest import build_controller, default_inversion
 
 RNG = np.random.default_rng(7)
 CASES = [tuple(RNG.normal(size=5)) for _ in range(20)]
@@ -56,7 +57,7 @@ def _obs(Udot, Qdot):
 
 def test_bias_corrector_update_law(c182_model):
     """One step of Eq. (38): W <- W + (-sigma W + eta E), E = desired - achieved (Eq. 39)."""
-    inv = NDIInversion(c182_model)
+    inv = default_inversion(c182_model)
     abc = BiasCorrector(0.01, 0.13, 1e-4)
     nu1, nu3 = 0.04, 0.5  # normalised x1', x3'
     Udot_des, Qdot_des = nu1 * inv.xs[0], math.degrees(nu3 * inv.xs[2])
@@ -73,7 +74,7 @@ def test_bias_corrector_update_law(c182_model):
 def test_bias_corrector_converges_to_the_shortfall_and_stays_bounded(c182_model):
     """Against a plant that delivers its command less a constant 1.5 ft/s^2, the weight converges
     to that shortfall; sigma-modification bounds it below eta E / sigma."""
-    inv = NDIInversion(c182_model)
+    inv = default_inversion(c182_model)
     abc = BiasCorrector(0.01, 0.13, 1e-4)
     nu1 = 0.02
     Udot = 0.0
@@ -94,7 +95,8 @@ def test_reference_model_restart_at_a_command(c182, c182_model, reading):
     """Sec. III.C step 3: at a new command the model's states are assigned to the commanded value
     (the commanded point's deviation from trim, +1 normalised here), not the aircraft's offset from it
     (-1, the earlier reading kept as 'offset')."""
-    ctrl = SNACNDIController(cached_critic(c182), Gains(0.2, 1.0, 2.0), reference_model=reading)
+    ctrl = build_controller({"commanded": "snac_ndi", "offset": "snac_ndi_offset"}[reading])
+    assert ctrl.reference_model == reading
     obs = _trim_obs(c182_model)
     ctrl.reset(c182_model, obs)
     t = c182_model.norm.trim
@@ -109,7 +111,7 @@ def test_reference_model_restart_at_a_command(c182, c182_model, reading):
 
 def test_regulation_starts_the_model_at_the_aircraft(c182, c182_model):
     """With no command (Table 3) the model starts where the aircraft is."""
-    ctrl = SNACNDIController(cached_critic(c182), Gains(0.2, 1.0, 2.0))
+    ctrl = build_controller("snac_ndi")
     t = c182_model.norm.trim
     obs = _trim_obs(c182_model, U=t.state.U + 12.5)
     ctrl.reset(c182_model, obs)
@@ -121,7 +123,7 @@ def test_regulation_starts_the_model_at_the_aircraft(c182, c182_model):
 def test_gain_change_rule_bounds_every_step(c182, c182_model, rule):
     """Far from trim Eq. (32) proposes large jumps: 'clip' moves each gain by at most the bound,
     'reject' keeps the previous gains; neither ever moves a gain by more than the bound."""
-    ctrl = SNACNDIController(cached_critic(c182), Gains(0.2, 1.0, 2.0), max_gain_change=0.1, gain_change_rule=rule)
+    ctrl = build_controller("snac_ndi", snac_ndi={"gain_change": {"rule": rule, "max_per_step": 0.1}})
     t = c182_model.norm.trim
     obs = _trim_obs(c182_model)
     ctrl.reset(c182_model, obs)
@@ -153,7 +155,7 @@ def test_achieved_controls_corrector_does_not_learn_actuator_lag(c182, c182_mode
     """Commanded and achieved elevator differ (rate limit, servo) but the model predicts the measured
     acceleration exactly for the achieved controls: nothing is learnt. The paper's Eq. (39) learns the
     difference between desired and achieved acceleration."""
-    inv = NDIInversion(c182_model)
+    inv = default_inversion(c182_model)
     t = c182_model.norm.trim
     abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13)
     paper = BiasCorrector(0.01, 0.13)
@@ -174,7 +176,7 @@ def test_achieved_controls_corrector_does_not_learn_actuator_lag(c182, c182_mode
 def test_achieved_controls_corrector_learns_a_thrust_shortfall_and_stays_bounded(c182, c182_model):
     """An engine giving 66% of the thrust the engine model expects: the velocity weight converges to the
     missing acceleration (per-sample rate 0.01, time constant 1 s) and never exceeds its bound."""
-    inv = NDIInversion(c182_model)
+    inv = default_inversion(c182_model)
     t = c182_model.norm.trim
     abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13, max_weight_velocity=5.0)
     x = (0.0, 0.0, 0.0, 0.0)
