@@ -104,7 +104,7 @@ def jsbsim_modes(model: str, airspeed_fps: float, altitude_ft: float) -> LinearM
     full trim; raises TrimError or PlantError as the JSBSim plant does."""
     import jsbsim
 
-    from .jsbsim_plant import JSBSimPlant
+    from .jsbsim.plant import JSBSimPlant
 
     plant = JSBSimPlant(model)
     try:

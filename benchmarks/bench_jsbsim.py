@@ -25,7 +25,7 @@ import time
 from aircraft_models.failures import PlantFaults
 from aircraft_models.aircraft import available_aircraft, load_aircraft
 from aircraft_models.analytic import AnalyticPlant
-from aircraft_models.jsbsim_plant import JSBSimPlant
+from aircraft_models.jsbsim.plant import JSBSimPlant
 from controllers import registry
 from harness.run import controller_model
 from aircraft_models.states import Controls

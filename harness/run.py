@@ -42,7 +42,7 @@ def make_plant(kind: str, aircraft: AircraftData) -> Plant:
 
         return AnalyticPlant(aircraft)
     if kind == "jsbsim":
-        from aircraft_models.jsbsim_plant import JSBSimPlant
+        from aircraft_models.jsbsim.plant import JSBSimPlant
 
         return JSBSimPlant.for_model(aircraft)
     raise ValueError(f"unknown plant {kind!r}")

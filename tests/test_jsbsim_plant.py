@@ -17,10 +17,10 @@ import jsbsim
 import numpy as np
 import pytest
 
-from aircraft_models import jsbsim_plant as jp
+from aircraft_models.jsbsim import properties as jp
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.failures import PlantFaults
-from aircraft_models.jsbsim_plant import JSBSimPlant
+from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.plant import Envelope, Plant, PlantError
 from aircraft_models.states import Controls
 from aircraft_models.trim import TrimError

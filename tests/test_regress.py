@@ -3,8 +3,6 @@ coefficient fails and the JUnit report names what moved; another-version baselin
 bad input exits 2 with nothing written."""
 import json
 import re
-import sys
-import types
 import xml.etree.ElementTree as ET
 from pathlib import Path
 

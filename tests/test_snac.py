@@ -34,7 +34,6 @@ import harness.train
 from aircraft_models.analytic import AnalyticPlant
 from controllers import registry, snac
 from controllers import snac_training as st
-from controllers.base import Gains
 from aircraft_models.aircraft import load_aircraft
 from harness.cli import main
 from harness.run import controller_model, controller_settings, score

@@ -8,10 +8,9 @@ from scipy.optimize import minimize
 
 from aircraft_models.actuators import Actuators
 from aircraft_models.states import Controls, LongitudinalState, Observation
-from controllers.base import Gains, Reference
+from controllers.base import Reference
 from controllers.bias_corrector import AchievedControlsCorrector
 from controllers.bias_corrector import DesiredAccelerationCorrector as BiasCorrector
-from controllers.ndi import NDIInversion
 from controllers.snac_ndi import gain_ku, gains_kq_ktheta
 from harness.scenario import ScenarioError, parse_scenario
 

@@ -1,5 +1,5 @@
 # JSBSim c172p, identified from the FDM by `harness fit-model --jsbsim-model c172p --airspeed 168.9 --altitude 1000`.
-# Do not edit by hand: rerun the command. How each number is found: harness/fit.py, docs/jsbsim.md.
+# Do not edit by hand: rerun the command. How each number is found: aircraft_models/jsbsim/identify.py, docs/jsbsim.md.
 # JSBSim's trim here: U 168.8938 ft/s, W 1.4503 ft/s, theta 0.4920 deg,
 # elevator 4.1493 deg, thrust 222.566 lbf (throttle 0.6896).
 name: c172p

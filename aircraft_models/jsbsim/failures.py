@@ -45,7 +45,7 @@ import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from .plant import PlantError
+from ..plant import PlantError
 
 #: :class:`~aircraft_models.failures.PlantFaults` field -> the property of the generated copy carrying it
 FAILURE_PROPERTIES: dict[str, str] = {

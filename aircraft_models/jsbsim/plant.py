@@ -1,7 +1,7 @@
 """JSBSim as a plant: the c172p (or c182) flown through the same interface as the analytic plant.
 
 One FDM instance per run, silent, loaded from a sandboxed copy of the aircraft
-definition that carries the failure properties (:mod:`.jsbsim_failures`).
+definition that carries the failure properties (:mod:`.failures`).
 What maps to what:
 
 - **Trim**: JSBSim's full trim (``simulation/do_simple_trim = 1``) at the
@@ -49,113 +49,28 @@ the FDM's catalog when an instance is built.
 from __future__ import annotations
 
 import math
-import os
 import tempfile
 import weakref
-import xml.etree.ElementTree as ET
-from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-os.environ["JSBSIM_DEBUG"] = "0"  # read when an FGFDMExec is built: no banner, no load/trim log
-import jsbsim  # noqa: E402
-
-from .aircraft import AircraftData  # noqa: E402
-from .jsbsim_failures import (  # noqa: E402
-    ALPHADOT_SWITCH,
-    CM_ALPHA_ARM,
-    FAILURE_PROPERTIES,
-    failure_copy,
-    pointmass_index,
-)
-from .failures import HEALTHY, PlantFaults  # noqa: E402
-from .plant import Envelope, PlantError, StepResult  # noqa: E402
-from .wind import JSBSIM_SEVERITY, KT_TO_FPS, W20_KT, AtmosphereSpec  # noqa: E402
-from .states import Controls, LongitudinalState, Observation  # noqa: E402
-from .trim import TrimError, TrimPoint  # noqa: E402
+from ..aircraft import AircraftData
+from ..failures import HEALTHY, PlantFaults
+from ..plant import Envelope, PlantError, StepResult
+from ..states import Controls, LongitudinalState, Observation
+from ..trim import TrimError, TrimPoint
+from ..wind import JSBSIM_SEVERITY, KT_TO_FPS, W20_KT, AtmosphereSpec
+from .elevator import ElevatorChain
+from .failures import FAILURE_PROPERTIES, failure_copy, pointmass_index
+from .fdm import ROOT_DIR, load_fdm, trim_fdm
+from .lateral import LateralHold
+from .log import jsbsim
+from .properties import DEFAULT_MODEL, GUST_FRAME_BODY, IYY_LEVER_IN, PROPERTIES, SUPPORTED_MODELS, TURB_TYPE_TUSTIN
+from .settings import SETTINGS, JSBSimSettings
+from .thrust import ThrustMap
 
 if TYPE_CHECKING:
     import numpy as np
-
-ROOT_DIR = Path(jsbsim.get_default_root_dir())
-#: JSBSim aircraft the adapter knows (elevator chain, single engine, failure edits checked)
-SUPPORTED_MODELS = ("c172p", "c182")
-DEFAULT_MODEL = "c172p"
-
-#: every JSBSim property the adapter reads or writes, by role
-PROPERTIES: dict[str, str] = {
-    # longitudinal state and accelerations (reads)
-    "U": "velocities/u-fps", "W": "velocities/w-fps", "Q": "velocities/q-rad_sec",
-    "theta": "attitude/theta-rad", "Udot": "accelerations/udot-ft_sec2", "Wdot": "accelerations/wdot-ft_sec2",
-    "Qdot": "accelerations/qdot-rad_sec2",
-    # lateral state (reads)
-    "V": "velocities/v-fps", "P": "velocities/p-rad_sec", "R": "velocities/r-rad_sec",
-    "phi": "attitude/phi-rad", "psi": "attitude/psi-rad", "beta": "aero/beta-rad",
-    "altitude": "position/h-sl-ft", "lat": "position/lat-geod-rad", "lon": "position/long-gc-rad",
-    # achieved controls (reads)
-    "elevator_pos": "fcs/elevator-pos-rad", "thrust": "propulsion/engine/thrust-lbs",
-    # commands (writes)
-    "elevator_cmd": "fcs/elevator-cmd-norm", "pitch_trim": "fcs/pitch-trim-cmd-norm",
-    "throttle_cmd": "fcs/throttle-cmd-norm", "aileron_cmd": "fcs/aileron-cmd-norm",
-    "rudder_cmd": "fcs/rudder-cmd-norm", "engine_running": "propulsion/set-running",
-    "do_trim": "simulation/do_simple_trim",
-    # initial conditions (writes)
-    "ic_h": "ic/h-sl-ft", "ic_lat": "ic/lat-geod-rad", "ic_lon": "ic/long-gc-rad",
-    "ic_vt": "ic/vt-fps", "ic_gamma": "ic/gamma-deg",
-    "ic_u": "ic/u-fps", "ic_v": "ic/v-fps", "ic_w": "ic/w-fps",
-    "ic_p": "ic/p-rad_sec", "ic_q": "ic/q-rad_sec", "ic_r": "ic/r-rad_sec",
-    "ic_phi": "ic/phi-rad", "ic_theta": "ic/theta-rad", "ic_psi": "ic/psi-true-rad",
-    # failures and switches of the generated copy (writes), and what measuring Cm_alpha's arm part reads
-    **{kind: prop for kind, prop in FAILURE_PROPERTIES.items()},
-    "cm_alpha_arm": CM_ALPHA_ARM, "alphadot_switch": ALPHADOT_SWITCH,
-    "m_aero": "moments/m-aero-lbsft", "qbar": "aero/qbar-psf", "area": "metrics/Sw-sqft", "chord": "metrics/cbarw-ft",
-    # atmosphere (writes) and the air-relative velocities (reads)
-    "wind_north": "atmosphere/wind-north-fps", "wind_east": "atmosphere/wind-east-fps",
-    "wind_down": "atmosphere/wind-down-fps", "turb_type": "atmosphere/turb-type",
-    "turb_severity": "atmosphere/turbulence/milspec/severity",
-    "turb_w20": "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps", "turb_seed": "atmosphere/randomseed",
-    "gust_startup": "atmosphere/cosine-gust/startup-duration-sec",
-    "gust_steady": "atmosphere/cosine-gust/steady-duration-sec",
-    "gust_end": "atmosphere/cosine-gust/end-duration-sec", "gust_magnitude": "atmosphere/cosine-gust/magnitude-ft_sec",
-    "gust_frame": "atmosphere/cosine-gust/frame", "gust_x": "atmosphere/cosine-gust/X-velocity-ft_sec",
-    "gust_y": "atmosphere/cosine-gust/Y-velocity-ft_sec", "gust_z": "atmosphere/cosine-gust/Z-velocity-ft_sec",
-    "gust_start": "atmosphere/cosine-gust/start",
-    "U_aero": "velocities/u-aero-fps", "W_aero": "velocities/w-aero-fps",
-    # mass properties (reads), for the mass and inertia faults
-    "weight": "inertia/weight-lbs", "iyy": "inertia/iyy-slugs_ft2",
-    "cg_x": "inertia/cg-x-in", "cg_y": "inertia/cg-y-in", "cg_z": "inertia/cg-z-in",
-}
-IYY_LEVER_IN = 120.0  # lever of the point-mass pair that changes Iyy, in
-TURB_TYPE_TUSTIN = 4  # FGWinds ttTustin: Dryden spectrum, MIL-F-8785C parameters
-GUST_FRAME_BODY = 1  # FGWinds gfBody
-
-
-@dataclass(frozen=True)
-class JSBSimSettings:
-    """The adapter's numbers, in one place (units in the names)."""
-
-    fdm_rate_hz: float = 120.0  # JSBSim's nominal rate; the FDM step is dt / ceil(dt * rate)
-    # thrust map grid: throttle 0..1 by this step, forward airspeed over this range by this step
-    map_throttle_step: float = 0.025
-    map_airspeed_min_fps: float = 100.0
-    map_airspeed_max_fps: float = 250.0
-    map_airspeed_step_fps: float = 10.0
-    map_thrust_step_lbf: float = 2.5  # grid of the inverted map
-    map_march_dt_s: float = 0.02  # engine marching step after JSBSim's steady-state guess
-    map_march_tol_lbf: float = 0.01  # steady when the thrust changes less than this per march step...
-    map_march_calm_steps: int = 3  # ...for this many steps in a row
-    map_march_max_steps: int = 400
-    # lateral hold, per unit of aileron / rudder command (norm) per rad or rad/s
-    k_phi: float = 4.0
-    k_phi_integral: float = 1.0  # per rad s: removes the bank a changed propeller torque leaves
-    k_p: float = 1.0
-    k_beta: float = 8.0
-    k_r: float = 2.0
-    reset_match_tol: float = 1e-9  # initial state within this of the trim: no re-initialisation
-
-
-SETTINGS = JSBSimSettings()
 
 # TrimPoint -> (requested airspeed, altitude): lets reset re-trim at exactly the trim's condition
 _TRIM_CONDITIONS: "weakref.WeakKeyDictionary[TrimPoint, tuple[float, float]]" = weakref.WeakKeyDictionary()
@@ -164,288 +79,6 @@ _THRUST_MAPS: dict[tuple[str, float], "ThrustMap"] = {}
 # (model, airspeed, altitude) -> the cg-arm part of Cm_alpha at that trim, per rad
 _CM_ALPHA_ARMS: dict[tuple[str, float, float], float] = {}
 
-
-# -- JSBSim's log -------------------------------------------------------------------
-class _CapturedLog(jsbsim.FGLogger):
-    """Keeps JSBSim's log records (it prints some, e.g. trim failures, even at debug level 0)."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.records: list[str] = []
-        self.count = 0  # records seen so far
-        self._parts: list[str] = []
-
-    def set_level(self, level) -> None:
-        self._parts = []
-
-    def file_location(self, filename: str, line: int) -> None:
-        pass
-
-    def message(self, message: str) -> None:
-        self._parts.append(message)
-
-    def format(self, format) -> None:
-        pass
-
-    def flush(self) -> None:
-        text = "".join(self._parts).strip()
-        self._parts = []
-        if text:
-            self.records = self.records[-19:] + [text]
-            self.count += 1
-
-    def since(self, count: int) -> str:
-        """The records logged after ``count`` records had been seen, joined (at most the last 20)."""
-        new = self.records[len(self.records) - min(self.count - count, len(self.records)):]
-        return "; ".join(new)
-
-
-_LOG = _CapturedLog()
-
-
-def _silence() -> None:
-    """Route JSBSim's log of this thread into :data:`_LOG`, unless the application set its own logger.
-
-    Done once per thread rather than per call: swapping loggers costs about 6 us.
-    """
-    current = jsbsim.get_logger()
-    if current is not _LOG and type(current) is jsbsim.DefaultLogger:
-        jsbsim.set_logger(_LOG)
-
-
-# -- elevator chain --------------------------------------------------------------
-@dataclass(frozen=True)
-class ElevatorChain:
-    """The definition's pitch channel: ``rad = gain * deg_per_unit * clip(cmd + trim, -1, 1)``,
-    with ``deg_per_unit`` = ``deg_max`` above zero and ``-deg_min`` below (a zero-centred
-    ``aerosurface_scale``)."""
-
-    gain: float  # rad per deg (c172p: 0.01745)
-    deg_min: float  # surface range at norm -1 (c172p: -28, trailing edge up)
-    deg_max: float  # surface range at norm +1 (c172p: +23, trailing edge down)
-
-    @cached_property
-    def rad_min(self) -> float:
-        return self.gain * self.deg_min
-
-    @cached_property
-    def rad_max(self) -> float:
-        return self.gain * self.deg_max
-
-    def norm(self, elevator_rad: float) -> float:
-        """The summed normalised command giving this surface deflection (clipped to the travel)."""
-        if elevator_rad >= 0.0:
-            return min(elevator_rad / self.rad_max, 1.0)
-        return max(elevator_rad / -self.rad_min, -1.0)
-
-    @classmethod
-    def from_definition(cls, xml_path: Path, model: str) -> "ElevatorChain":
-        """Read the chain from the aircraft XML, checking it has the expected form."""
-        root = ET.parse(xml_path).getroot()
-        comps = {(c.findtext("output") or "").strip() or f"fcs/{_prop_name(c.get('name', ''))}": c
-                 for c in root.iter() if c.tag in ("summer", "aerosurface_scale")}
-        surface = comps.get(PROPERTIES["elevator_pos"])
-        where = f"JSBSim aircraft {model!r}"
-        if surface is None or surface.tag != "aerosurface_scale":
-            raise PlantError(f"{where}: no aerosurface_scale writing {PROPERTIES['elevator_pos']}")
-        summer = comps.get((surface.findtext("input") or "").strip())
-        inputs = {(i.text or "").strip() for i in summer.findall("input")} if summer is not None else set()
-        if summer is None or summer.tag != "summer" or inputs != {PROPERTIES["elevator_cmd"], PROPERTIES["pitch_trim"]}:
-            raise PlantError(f"{where}: elevator surface is not fed by a summer of "
-                             f"{PROPERTIES['elevator_cmd']} and {PROPERTIES['pitch_trim']}")
-        if surface.find("domain") is not None or surface.get("zero_centered", "true").lower() != "true":
-            raise PlantError(f"{where}: elevator aerosurface_scale has an unsupported domain")
-        return cls(float(surface.findtext("gain", "1")), float(surface.findtext("range/min")),
-                   float(surface.findtext("range/max")))
-
-
-def _prop_name(component_name: str) -> str:
-    """JSBSim's default output property of an FCS component: lower case, spaces to dashes."""
-    return component_name.strip().lower().replace(" ", "-")
-
-
-# -- thrust map ------------------------------------------------------------------
-class ThrustMap:
-    """Steady thrust of the FDM over (throttle, forward airspeed), and its inverse.
-
-    Built from the FDM itself on a separate instance held at each airspeed (the
-    aircraft re-initialised every step, the engine left running): JSBSim's
-    steady-state solver gives a first guess, then the engine is marched until
-    its thrust stops changing. (The solver alone is 5-11% off at full throttle
-    above 160 ft/s.) For each airspeed the branch of rising thrust is inverted
-    on a regular thrust grid; :meth:`throttle` interpolates that bilinearly.
-    """
-
-    def __init__(self, throttles: list[float], speeds: list[float], thrust: list[list[float]],
-                 thrust_step: float) -> None:
-        self.throttles, self.speeds, self.thrust = throttles, speeds, thrust  # thrust[i_speed][i_throttle]
-        lo = min(min(col) for col in thrust)
-        hi = max(max(col) for col in thrust)
-        self.T0, self.dT = lo, thrust_step
-        n = int(math.ceil((hi - lo) / thrust_step)) + 1
-        grid = [lo + k * thrust_step for k in range(n)]
-        inv = [_invert_column(throttles, col, grid) for col in thrust]
-        self._rows = [[inv[j][k] for j in range(len(speeds))] for k in range(n)]  # rows[k_thrust][j_speed]
-        self.U0, self.dU = speeds[0], speeds[1] - speeds[0]
-        self._nk, self._nj = n, len(speeds)
-
-    def thrust_at(self, throttle: float, U: float) -> float:
-        """Steady thrust (lbf) by bilinear interpolation of the forward map."""
-        j, fj = _cell(U, self.U0, self.dU, self._nj)
-        i, fi = _cell(throttle, self.throttles[0], self.throttles[1] - self.throttles[0], len(self.throttles))
-        a = self.thrust[j][i] + fi * (self.thrust[j][i + 1] - self.thrust[j][i])
-        b = self.thrust[j + 1][i] + fi * (self.thrust[j + 1][i + 1] - self.thrust[j + 1][i])
-        return a + fj * (b - a)
-
-    def max_thrust(self, U: float) -> float:
-        j, fj = _cell(U, self.U0, self.dU, self._nj)
-        return max(self.thrust[j]) * (1 - fj) + max(self.thrust[j + 1]) * fj
-
-    def throttle(self, thrust: float, U: float) -> float:
-        """Throttle (0..1) whose steady thrust at forward airspeed U is ``thrust`` (saturating)."""
-        x = (U - self.U0) / self.dU
-        j = 0 if x < 0.0 else min(int(x), self._nj - 2)
-        fj = min(max(x - j, 0.0), 1.0)
-        y = (thrust - self.T0) / self.dT
-        k = 0 if y < 0.0 else min(int(y), self._nk - 2)
-        fk = min(max(y - k, 0.0), 1.0)
-        r0, r1 = self._rows[k], self._rows[k + 1]
-        a = r0[j] + fj * (r0[j + 1] - r0[j])
-        b = r1[j] + fj * (r1[j + 1] - r1[j])
-        return a + fk * (b - a)
-
-    @classmethod
-    def build(cls, fdm: "jsbsim.FGFDMExec", altitude_ft: float, s: JSBSimSettings = SETTINGS) -> "ThrustMap":
-        n_th = int(round(1.0 / s.map_throttle_step))
-        throttles = [k / n_th for k in range(n_th + 1)]
-        n_u = int(round((s.map_airspeed_max_fps - s.map_airspeed_min_fps) / s.map_airspeed_step_fps))
-        speeds = [s.map_airspeed_min_fps + k * s.map_airspeed_step_fps for k in range(n_u + 1)]
-        p = PROPERTIES
-        thrust_node = fdm.get_property_manager().get_node(p["thrust"])
-        fdm.set_dt(s.map_march_dt_s)
-        table = []
-        for U in speeds:
-            for key, value in (("ic_h", altitude_ft), ("ic_u", U), ("ic_v", 0.0), ("ic_w", 0.0),
-                               ("ic_theta", 0.0), ("ic_phi", 0.0)):
-                fdm[p[key]] = value
-            fdm.run_ic()
-            fdm[p["engine_running"]] = -1
-            col = []
-            for th in throttles:
-                fdm[p["throttle_cmd"]] = th
-                fdm.run_ic()  # evaluates the FCS, so the engine sees the new throttle
-                fdm.get_propulsion().get_steady_state()
-                fdm.run_ic()
-                last, calm = thrust_node.get_double_value(), 0
-                for _ in range(s.map_march_max_steps):
-                    fdm.run()
-                    fdm.run_ic()  # back to the held airspeed; the engine keeps its rpm
-                    T = thrust_node.get_double_value()
-                    calm = calm + 1 if abs(T - last) < s.map_march_tol_lbf else 0
-                    last = T
-                    if calm >= s.map_march_calm_steps:
-                        break
-                else:
-                    raise PlantError(f"thrust map: engine found no steady state at throttle {th:g}, "
-                                     f"{U:g} ft/s, {altitude_ft:g} ft")
-                col.append(last)
-            table.append(col)
-        return cls(throttles, speeds, table, s.map_thrust_step_lbf)
-
-
-def _cell(x: float, x0: float, dx: float, n: int) -> tuple[int, float]:
-    u = (x - x0) / dx
-    i = 0 if u < 0.0 else min(int(u), n - 2)
-    return i, min(max(u - i, 0.0), 1.0)
-
-
-def _invert_column(throttles: list[float], thrust: list[float], grid: list[float]) -> list[float]:
-    """Throttle for each grid thrust along the rising branch (from the minimum thrust up), clipped."""
-    i0 = min(range(len(thrust)), key=thrust.__getitem__)
-    th, T = [throttles[i0]], [thrust[i0]]
-    for i in range(i0 + 1, len(thrust)):
-        if thrust[i] > T[-1]:  # keep the branch strictly rising (a flat or falling top is saturation)
-            th.append(throttles[i])
-            T.append(thrust[i])
-    out = []
-    for g in grid:
-        if g <= T[0]:
-            out.append(th[0])
-        elif g >= T[-1]:
-            out.append(th[-1])
-        else:
-            k = next(k for k in range(1, len(T)) if T[k] >= g)
-            out.append(th[k - 1] + (g - T[k - 1]) / (T[k] - T[k - 1]) * (th[k] - th[k - 1]))
-    return out
-
-
-# -- lateral hold ------------------------------------------------------------------
-class LateralHold:
-    """Wings level, no sideslip: feedback about the trim's bank and sideslip, updated each control step.
-
-    aileron = aileron_trim - k_phi e - k_phi_integral int(e) - k_p p,  e = phi - phi_trim;
-    rudder  = rudder_trim  - k_beta (beta - beta_trim) + k_r r.
-    (c172p signs: positive aileron rolls right, positive rudder yaws left.)
-    """
-
-    __slots__ = ("ail0", "rud0", "phi0", "beta0", "k_phi", "k_i", "k_p", "k_beta", "k_r", "integral",
-                 "aileron", "rudder")
-
-    def __init__(self, aileron_trim: float, rudder_trim: float, phi_trim: float, beta_trim: float,
-                 s: JSBSimSettings = SETTINGS) -> None:
-        self.ail0, self.rud0, self.phi0, self.beta0 = aileron_trim, rudder_trim, phi_trim, beta_trim
-        self.k_phi, self.k_i, self.k_p, self.k_beta, self.k_r = s.k_phi, s.k_phi_integral, s.k_p, s.k_beta, s.k_r
-        self.integral = 0.0
-        self.aileron, self.rudder = aileron_trim, rudder_trim
-
-    def command(self, phi: float, p: float, beta: float, r: float, dt: float) -> tuple[float, float]:
-        e = phi - self.phi0
-        self.integral += e * dt
-        a = self.ail0 - self.k_phi * e - self.k_i * self.integral - self.k_p * p
-        d = self.rud0 - self.k_beta * (beta - self.beta0) + self.k_r * r
-        self.aileron = -1.0 if a < -1.0 else 1.0 if a > 1.0 else a
-        self.rudder = -1.0 if d < -1.0 else 1.0 if d > 1.0 else d
-        return self.aileron, self.rudder
-
-
-def load_fdm(model: str, aircraft_dir: Path, dt_s: float, properties: dict[str, str] | None = None
-             ) -> "jsbsim.FGFDMExec":
-    """A silent FDM of ``aircraft_dir/<model>/<model>.xml`` (installed engines and systems), at step
-    ``dt_s``; raises :class:`PlantError` if it does not load or lacks one of ``properties``
-    (default :data:`PROPERTIES`)."""
-    _silence()
-    seen = _LOG.count
-    fdm = jsbsim.FGFDMExec(None)
-    fdm.disable_output()
-    ok = fdm.load_model_with_paths(model, str(aircraft_dir), str(ROOT_DIR / "engine"), str(ROOT_DIR / "systems"),
-                                   True)
-    if not ok:
-        raise PlantError(f"JSBSim could not load aircraft {model!r}: {_LOG.since(seen) or 'no reason given'}")
-    catalog = {entry.split(" ")[0] for entry in fdm.get_property_catalog()}
-    missing = [p for p in (properties or PROPERTIES).values() if p not in catalog]
-    if missing:
-        raise PlantError(f"JSBSim aircraft {model!r} lacks propert{'y' if len(missing) == 1 else 'ies'} "
-                         f"{', '.join(missing)}")
-    fdm.set_dt(dt_s)
-    return fdm
-
-
-def trim_fdm(fdm: "jsbsim.FGFDMExec", airspeed_fps: float, altitude_ft: float, model: str = "") -> None:
-    """JSBSim's full trim, level flight at a true airspeed, engine running; raises :class:`TrimError`
-    with JSBSim's own reason."""
-    p = PROPERTIES
-    fdm[p["ic_h"]] = altitude_ft
-    fdm[p["ic_vt"]] = airspeed_fps
-    fdm[p["ic_gamma"]] = 0.0
-    fdm.run_ic()
-    fdm[p["engine_running"]] = -1
-    seen = _LOG.count
-    try:
-        fdm[p["do_trim"]] = 1  # full trim: longitudinal trim alone lets the c172p roll off
-    except jsbsim.BaseError as exc:
-        log = _LOG.since(seen)
-        raise TrimError(f"JSBSim trim of {model or 'the aircraft'} at {airspeed_fps:g} ft/s, {altitude_ft:g} ft: "
-                        f"JSBSim found no trim ({exc}{': ' + log if log else ''})") from None
 
 
 class _Stopped(Exception):

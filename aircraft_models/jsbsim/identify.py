@@ -1,0 +1,326 @@
+"""Model identification: the analytic model (Eqs. 1-2) of a JSBSim aircraft, identified from the FDM.
+
+The coefficients come from JSBSim's own outputs around its full trim at the
+design condition, on a sandboxed copy of the aircraft whose alpha-dot terms can
+be switched off (``ident/alphadot-scale``, see :mod:`.failures`):
+
+- **Static lift and pitching moment**: the state is set (initial conditions,
+  ``run_ic``, no time step) on a grid of angle of attack, pitch rate and
+  elevator about the trim at the trim airspeed, alpha-dot terms off; the
+  FDM's wind-axis lift and its aerodynamic pitching moment about the centre of
+  gravity give CL and Cm. Least squares on the deviations from the trim sample
+  gives the derivatives; CL0 and Cm0 then make the model exact at the trim.
+- **Alpha-dot derivatives**: the change in lift and moment when the switch is
+  turned on at a state with non-zero alpha-dot, over that alpha-dot.
+- **Drag polar**: CD0 + CDK (CL0 + CL_alpha alpha)^2 fitted to the FDM's drag at
+  its own trims over ``drag_speeds_fps``, anchored at the design trim. Along the
+  trim line the polar absorbs the elevator drag (c172p: 0.06 |de|), which Eq. (2)
+  lacks, so steady states match over the envelope and not only at one point.
+- **Mass and geometry**: mass, Iyy, wing area, chord from the FDM; the thrust
+  offset is -M_prop / T at the trim (the propeller's pitching moment per lbf);
+  the effective gravity is the one that balances the trim's vertical forces
+  (JSBSim's Earth rotates: about 0.11 ft/s^2 below the gravitation at the equator).
+- **Engine**: a first-order time constant fitted to the FDM's thrust after a
+  throttle step at the held trim airspeed; thrust_max is the full-throttle
+  thrust at the trim airspeed. The elevator follows its command within one FDM
+  step, so the servo is fast and the rate limit wide (no limiter in the c172p).
+- **Normalisation**: Table 2's scales, kept so gains and normalised costs stay
+  comparable with the paper (same flight condition, similar aircraft).
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from ..aircraft import AircraftData, load_aircraft
+from ..trim import TrimError, trim_level_flight
+from .elevator import ElevatorChain
+from .failures import failure_copy
+from .fdm import ROOT_DIR, load_fdm, trim_fdm
+from .plant import JSBSimPlant
+from .properties import PROPERTIES
+
+#: what the identification reads, beyond the plant's table
+FIT_PROPERTIES: dict[str, str] = {
+    **PROPERTIES,  # includes the alpha-dot switch and moments/m-aero-lbsft (about the cg)
+    "lift": "forces/fwz-aero-lbs",  # wind axes: +z is lift, +x is drag
+    "drag": "forces/fwx-aero-lbs",
+    "m_prop": "moments/m-prop-lbsft",
+    "fbz_aero": "forces/fbz-aero-lbs", "fbz_prop": "forces/fbz-prop-lbs", "fbx_prop": "forces/fbx-prop-lbs",
+    "alpha": "aero/alpha-rad", "alphadot": "aero/alphadot-rad_sec",
+    "q_aero": "velocities/q-aero-rad_sec", "vt": "velocities/vt-fps",
+    "mass": "inertia/mass-slugs", "iyy": "inertia/iyy-slugs_ft2",
+    "gravity": "accelerations/gravity-ft_sec2",
+}
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """The identification's sample grids (offsets from the trim)."""
+
+    alpha_offsets_deg: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
+    q_offsets_dps: tuple[float, ...] = (-2.0, 0.0, 2.0)
+    elevator_offsets_deg: tuple[float, ...] = (-2.0, 0.0, 2.0)
+    drag_speeds_fps: tuple[float, ...] = (140.0, 150.0, 160.0, 170.0, 180.0, 190.0, 200.0)
+    alphadot_probe_elevator_deg: float = 5.0  # an elevator offset whose accelerations give alpha-dot
+    engine_step_lbf: float = 60.0  # thrust step for the engine time constant
+    engine_step_s: float = 4.0
+    fdm_dt_s: float = 0.005
+    rate_limit_dps: float = 200.0  # "no limiter": the c172p FCS has none
+    servo_wn_rad_s: float = 114.98  # fast enough to be invisible
+    servo_zeta: float = 0.74
+
+
+@dataclass
+class FitResult:
+    aircraft: AircraftData
+    jsbsim_trim: dict[str, float]
+    settings: FitSettings
+    diagnostics: dict = field(default_factory=dict)
+
+
+def _sample(fdm, chain: ElevatorChain, pitch_trim: float, V: float, theta: float, alpha: float, q: float,
+            elevator: float, alphadot_on: float, repeat: int = 1) -> dict[str, float]:
+    """Set the state, evaluate the FDM without a time step, return coefficients and inputs."""
+    p = FIT_PROPERTIES
+    fdm[p["ic_theta"]] = theta
+    fdm[p["ic_u"]], fdm[p["ic_w"]], fdm[p["ic_q"]] = V * math.cos(alpha), V * math.sin(alpha), q
+    fdm[p["elevator_cmd"]] = chain.norm(elevator) - pitch_trim
+    fdm[p["alphadot_switch"]] = alphadot_on
+    for _ in range(repeat):  # a second pass makes alpha-dot consistent with this state's accelerations
+        fdm.run_ic()
+    qS = fdm[p["qbar"]] * fdm[p["area"]]
+    c, vt = fdm[p["chord"]], fdm[p["vt"]]
+    return {"alpha": fdm[p["alpha"]], "qhat": fdm[p["q_aero"]] * c / (2 * vt), "de": fdm[p["elevator_pos"]],
+            "CL": fdm[p["lift"]] / qS, "CD": fdm[p["drag"]] / qS, "Cm": fdm[p["m_aero"]] / (qS * c),
+            "alphadot": fdm[p["alphadot"]], "ci2vel": c / (2 * vt)}
+
+
+def _lsq(rows: list[dict[str, float]], ref: dict[str, float], key: str) -> tuple[np.ndarray, float]:
+    """Derivatives (alpha, qhat, de) of ``key`` from deviations about ``ref``; and the rms residual."""
+    A = np.array([[r["alpha"] - ref["alpha"], r["qhat"] - ref["qhat"], r["de"] - ref["de"]] for r in rows])
+    y = np.array([r[key] - ref[key] for r in rows])
+    coef = np.linalg.lstsq(A, y, rcond=None)[0]
+    return coef, float(np.sqrt(np.mean((A @ coef - y) ** 2)))
+
+
+def _engine_time_constant(fdm, plant: JSBSimPlant, altitude_ft: float, s: FitSettings) -> float:
+    """First-order time constant fitted to the thrust after a throttle step, airspeed held (re-initialised)."""
+    p = FIT_PROPERTIES
+    T0, U = fdm[p["thrust"]], fdm[p["U"]]
+    tmap = plant.thrust_map(altitude_ft)
+    bias = fdm[p["throttle_cmd"]] - tmap.throttle(T0, U)
+    fdm[p["ic_theta"]], fdm[p["ic_u"]], fdm[p["ic_w"]] = fdm[p["theta"]], U, fdm[p["W"]]  # the trim state
+    fdm[p["throttle_cmd"]] = tmap.throttle(T0 + s.engine_step_lbf, U) + bias
+    n = int(round(s.engine_step_s / s.fdm_dt_s))
+    T = np.empty(n)
+    for k in range(n):
+        fdm.run()
+        fdm.run_ic()  # back to the trim state; the engine keeps its rpm and manifold pressure
+        T[k] = fdm[p["thrust"]]
+    t = np.arange(1, n + 1) * s.fdm_dt_s
+    frac = (T - T0) / (T[-1] - T0)
+    res = minimize_scalar(lambda tau: float(np.sum((frac - (1 - np.exp(-t / tau))) ** 2)),
+                          bounds=(0.05, 5.0), method="bounded")
+    return float(res.x)
+
+
+def identify(jsbsim_model: str = "c172p", airspeed_fps: float = 168.9, altitude_ft: float = 1000.0,
+             settings: FitSettings = FitSettings()) -> FitResult:
+    """The analytic aircraft data of ``jsbsim_model``, identified about its trim at the condition."""
+    s = settings
+    plant = JSBSimPlant(jsbsim_model)  # validates the model name; supplies the thrust map
+    try:
+        with tempfile.TemporaryDirectory(prefix=f"jsbsim-fit-{jsbsim_model}-") as tmp:
+            aircraft_dir = failure_copy(ROOT_DIR, jsbsim_model, Path(tmp))
+            chain = ElevatorChain.from_definition(aircraft_dir / jsbsim_model / f"{jsbsim_model}.xml", jsbsim_model)
+
+            def trimmed(V: float):
+                f = load_fdm(jsbsim_model, aircraft_dir, s.fdm_dt_s, FIT_PROPERTIES)
+                trim_fdm(f, V, altitude_ft, jsbsim_model)
+                return f
+
+            fdm = trimmed(airspeed_fps)
+            return _identify(fdm, trimmed, chain, plant, jsbsim_model, airspeed_fps, altitude_ft, s)
+    finally:
+        plant.close()
+
+
+def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings) -> FitResult:
+    p = FIT_PROPERTIES
+    U1, W1, th1 = fdm[p["U"]], fdm[p["W"]], fdm[p["theta"]]
+    de1, T1, pitch_trim = fdm[p["elevator_pos"]], fdm[p["thrust"]], fdm[p["pitch_trim"]]
+    alpha1 = math.atan2(W1, U1)
+    jsb_trim = {"U_fps": U1, "W_fps": W1, "theta_deg": math.degrees(th1), "alpha_deg": math.degrees(alpha1),
+                "elevator_deg": math.degrees(de1), "thrust_lbf": T1, "throttle": fdm[p["throttle_cmd"]]}
+    m, iyy, S, c = fdm[p["mass"]], fdm[p["iyy"]], fdm[p["area"]], fdm[p["chord"]]
+    # effective gravity: what balances the trim's vertical forces (body z), wings level to 0.04 deg
+    g_eff = -(fdm[p["fbz_aero"]] + fdm[p["fbz_prop"]]) / (m * math.cos(th1) * math.cos(fdm[p["phi"]]))
+    dT = -fdm[p["m_prop"]] / T1  # nose-up propeller moment: thrust line below the cg is a negative offset
+    thrust_angle = math.degrees(math.atan2(-fdm[p["fbz_prop"]], fdm[p["fbx_prop"]]))
+    tau = _engine_time_constant(trimmed(V), plant, h, s)
+
+    def sample(da=0.0, dq=0.0, dde=0.0, on=0.0, repeat=1):
+        return _sample(fdm, chain, pitch_trim, V, th1, alpha1 + da, dq, de1 + dde, on, repeat)
+
+    ref = sample()
+    rows = [sample(math.radians(a), math.radians(q), math.radians(e))
+            for a in s.alpha_offsets_deg for q in s.q_offsets_dps for e in s.elevator_offsets_deg]
+    (CLa, CLq, CLde), rms_CL = _lsq(rows, ref, "CL")
+    (Cma, Cmq, Cmde), rms_Cm = _lsq(rows, ref, "Cm")
+    CL0 = ref["CL"] - CLa * ref["alpha"] - CLde * ref["de"]
+    Cm0 = ref["Cm"] - Cma * ref["alpha"] - Cmde * ref["de"]
+
+    # alpha-dot: the switch on minus off, at a state whose accelerations give alpha-dot
+    probe = math.radians(s.alphadot_probe_elevator_deg)
+    sample(dde=probe, on=1.0)
+    on = sample(dde=probe, on=1.0, repeat=2)
+    off = sample(dde=probe, on=0.0)
+    k = on["alphadot"] * c / (2 * U1)  # Eq. (2) scales alpha-dot by cbar / (2 U1)
+    CLad, Cmad = (on["CL"] - off["CL"]) / k, (on["Cm"] - off["Cm"]) / k
+
+    # drag polar along JSBSim's trim line, through the design trim
+    CLw1 = CL0 + CLa * ref["alpha"]
+    xs, ys, skipped = [], [], []
+    for Vi in s.drag_speeds_fps:
+        try:
+            f = trimmed(Vi)
+        except TrimError:
+            skipped.append(Vi)  # outside the model's trimmable range (c182: below about 150 ft/s)
+            continue
+        qS = f[p["qbar"]] * f[p["area"]]
+        xs.append((CL0 + CLa * f[p["alpha"]]) ** 2 - CLw1 ** 2)
+        ys.append(f[p["drag"]] / qS - ref["CD"])
+    if len(xs) < 3:
+        raise TrimError(f"drag polar of {model}: JSBSim trims at only {len(xs)} of the speeds "
+                        f"{', '.join(f'{v:g}' for v in s.drag_speeds_fps)} ft/s")
+    CDK = float(np.linalg.lstsq(np.array(xs)[:, None], np.array(ys), rcond=None)[0][0])
+    CD0 = ref["CD"] - CDK * CLw1 ** 2
+    rms_CD = float(np.sqrt(np.mean((CDK * np.array(xs) - np.array(ys)) ** 2)))
+
+    thrust_max = plant.thrust_map(h).max_thrust(U1)
+    paper = load_aircraft("cessna182")
+    data = {
+        "name": model,
+        "description": f"JSBSim {model}, identified about its trim at {V:g} ft/s, {h:g} ft (harness fit-model)",
+        "source": f"harness fit-model --jsbsim-model {model} --airspeed {V:g} --altitude {h:g}",
+        "mass": {"weight_lbf": m * g_eff, "g_fps2": g_eff, "iyy_slugft2": iyy},
+        "geometry": {"wing_area_ft2": S, "chord_ft": c, "thrust_offset_ft": dT, "thrust_angle_deg": thrust_angle + 0.0},
+        "aero": {"CL0": CL0, "CL_alpha": CLa, "CL_alphadot": CLad, "CL_q": CLq, "CL_de": CLde,
+                 "Cm0": Cm0, "Cm_alpha": Cma, "Cm_alphadot": Cmad, "Cm_q": Cmq, "Cm_de": Cmde,
+                 "CD0": CD0, "CDK": CDK},
+        "actuators": {"elevator_rate_limit_dps": s.rate_limit_dps, "elevator_servo_wn_rad_s": s.servo_wn_rad_s,
+                      "elevator_servo_zeta": s.servo_zeta,
+                      "elevator_min_deg": math.degrees(chain.rad_min), "elevator_max_deg": math.degrees(chain.rad_max),
+                      "engine_time_constant_s": tau, "thrust_min_lbf": 0.0, "thrust_max_lbf": thrust_max},
+        "normalisation": paper.normalisation.model_dump(),
+        "design_condition": {"airspeed_fps": V, "altitude_ft": h},
+        "jsbsim_model": model,
+    }
+    diag = {"rms_CL": rms_CL, "rms_Cm": rms_Cm, "rms_CD_trim_line": rms_CD, "alphadot_probe_rad_s": on["alphadot"],
+            "g_gravitation_fps2": fdm[p["gravity"]], "samples": len(rows),
+            "drag_speeds_used": [v for v in s.drag_speeds_fps if v not in skipped]}
+    return FitResult(AircraftData.model_validate(data), jsb_trim, s, diag)
+
+
+# -- output ---------------------------------------------------------------------------------
+def _g(v: float) -> str:
+    return f"{v:.7g}"
+
+
+def render_yaml(result: FitResult) -> str:
+    """The aircraft data file, in the layout of cessna182.yaml, with where each number comes from."""
+    a = result.aircraft
+    m, geo, ae, act, n, dc = a.mass, a.geometry, a.aero, a.actuators, a.normalisation, a.design_condition
+    t, speeds = result.jsbsim_trim, result.diagnostics["drag_speeds_used"]
+    g_grav = result.diagnostics["g_gravitation_fps2"]
+    return f"""\
+# JSBSim {a.jsbsim_model}, identified from the FDM by `{a.source}`.
+# Do not edit by hand: rerun the command. How each number is found: aircraft_models/jsbsim/identify.py, docs/jsbsim.md.
+# JSBSim's trim here: U {t['U_fps']:.4f} ft/s, W {t['W_fps']:.4f} ft/s, theta {t['theta_deg']:.4f} deg,
+# elevator {t['elevator_deg']:.4f} deg, thrust {t['thrust_lbf']:.3f} lbf (throttle {t['throttle']:.4f}).
+name: {a.name}
+description: "{a.description}"
+source: "{a.source}"
+jsbsim_model: {a.jsbsim_model}
+
+mass:
+  weight_lbf: {_g(m.weight_lbf)}          # mass (inertia/mass-slugs) times g_fps2
+  g_fps2: {_g(m.g_fps2)}              # effective gravity balancing the trim (Earth rotates; gravitation {g_grav:.4f})
+  iyy_slugft2: {_g(m.iyy_slugft2)}          # inertia/iyy-slugs_ft2 with the pilot and fuel
+
+geometry:
+  wing_area_ft2: {_g(geo.wing_area_ft2)}
+  chord_ft: {_g(geo.chord_ft)}
+  thrust_offset_ft: {_g(geo.thrust_offset_ft)}    # -M_prop/T: thrust line below the cg pitches nose up
+  thrust_angle_deg: {_g(geo.thrust_angle_deg)}
+
+aero:                          # per radian; CL, Cm from the FDM's lift and moment about the cg
+  CL0: {_g(ae.CL0)}                # intercepts make the model exact at the trim
+  CL_alpha: {_g(ae.CL_alpha)}
+  CL_alphadot: {_g(ae.CL_alphadot)}
+  CL_q: {_g(ae.CL_q)}
+  CL_de: {_g(ae.CL_de)}
+  Cm0: {_g(ae.Cm0)}
+  Cm_alpha: {_g(ae.Cm_alpha)}          # includes the lift's arm about the cg
+  Cm_alphadot: {_g(ae.Cm_alphadot)}
+  Cm_q: {_g(ae.Cm_q)}
+  Cm_de: {_g(ae.Cm_de)}              # includes prop wash at the trim thrust
+  # drag polar fitted along JSBSim's trim line {min(speeds):g}-{max(speeds):g} ft/s, through the design trim
+  CD0: {_g(ae.CD0)}
+  CDK: {_g(ae.CDK)}
+
+actuators:
+  elevator_rate_limit_dps: {_g(act.elevator_rate_limit_dps)}      # the c172p FCS has no rate limit: wide
+  elevator_servo_wn_rad_s: {_g(act.elevator_servo_wn_rad_s)}     # nor a servo: fast
+  elevator_servo_zeta: {_g(act.elevator_servo_zeta)}
+  elevator_min_deg: {_g(act.elevator_min_deg)}         # the FCS travel (28 deg up, 23 down, gain 0.01745)
+  elevator_max_deg: {_g(act.elevator_max_deg)}
+  engine_time_constant_s: {_g(act.engine_time_constant_s)}     # first-order fit to the FDM's thrust step response
+  thrust_min_lbf: {_g(act.thrust_min_lbf)}
+  thrust_max_lbf: {_g(act.thrust_max_lbf)}         # full throttle at the trim airspeed
+
+# Table 2's scales, as for cessna182 (same flight condition): gains stay comparable.
+normalisation:
+  U_max_fps: {_g(n.U_max_fps)}
+  W_max_fps: {_g(n.W_max_fps)}
+  Q_max_dps: {_g(n.Q_max_dps)}
+  theta_max_deg: {_g(n.theta_max_deg)}
+  elevator_max_deg: {_g(n.elevator_max_deg)}
+  thrust_max_lbf: {_g(n.thrust_max_lbf)}
+
+design_condition:
+  airspeed_fps: {_g(dc.airspeed_fps)}
+  altitude_ft: {_g(dc.altitude_ft)}
+"""
+
+
+def trim_comparison(aircraft: AircraftData, speeds_fps: list[float], altitude_ft: float) -> list[dict[str, float]]:
+    """Analytic trim of ``aircraft`` against JSBSim's at each speed (deg, lbf)."""
+    plant = JSBSimPlant.for_model(aircraft)
+    rows = []
+    try:
+        for V in speeds_fps:
+            try:
+                j = plant.trim(V, altitude_ft).as_dict()
+            except TrimError:
+                continue  # JSBSim cannot trim there: nothing to compare
+            try:
+                a = trim_level_flight(aircraft, V, altitude_ft).as_dict()
+            except TrimError:
+                a = {k: math.nan for k in j}
+            rows.append({"airspeed_fps": V, "alpha_jsbsim": j["alpha_deg"], "alpha_model": a["alpha_deg"],
+                         "elevator_jsbsim": j["elevator_deg"], "elevator_model": a["elevator_deg"],
+                         "thrust_jsbsim": j["thrust_lbf"], "thrust_model": a["thrust_lbf"]})
+    finally:
+        plant.close()
+    return rows
+
+
+#: the mark render_yaml puts on the first line: a file carrying it was written by this command
+FIT_MARK = "identified from the FDM by `harness fit-model"
