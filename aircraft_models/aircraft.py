@@ -87,6 +87,16 @@ class NormalisationData(_Frozen):
     thrust_max_lbf: Positive
 
 
+class EnvelopeData(_Frozen):
+    """A sane flight envelope for a plant flying this aircraft; leaving it ends a run as ``diverged``."""
+
+    airspeed_min_fps: Positive
+    airspeed_max_fps: Positive
+    alpha_max_deg: Positive
+    theta_max_deg: Positive
+    q_max_dps: Positive
+
+
 class FlightConditionData(_Frozen):
     airspeed_fps: Positive
     altitude_ft: Annotated[float, Field(ge=-1000, le=36000)]
@@ -102,6 +112,8 @@ class AircraftData(_Frozen):
     actuators: ActuatorData
     normalisation: NormalisationData
     design_condition: FlightConditionData
+    envelope: EnvelopeData = Field(exclude=True,  # kept out of content_hash: it bounds the plant, not the model
+                                   description="the analytic plant's sane envelope for this aircraft")
     jsbsim_model: str | None = Field(None, exclude=True,  # kept out of content_hash: it names the plant, not the model
                                      description="JSBSim aircraft the plant flies for this data (default c172p)")
 
@@ -120,7 +132,7 @@ class AircraftDataError(ValueError):
 
 
 def available_aircraft() -> list[str]:
-    return sorted(p.stem for p in DATA_DIR.glob("*.yaml"))
+    return sorted(p.stem for p in DATA_DIR.glob("*.yaml"))  # data/jsbsim/ holds the JSBSim adapter's files
 
 
 def load_aircraft(name_or_path: str | Path) -> AircraftData:

@@ -34,7 +34,7 @@ class AnalyticPlant:
     def __init__(self, aircraft: AircraftData, envelope: Envelope | None = None) -> None:
         self.aircraft = aircraft
         self.act = Actuators(aircraft.actuators)
-        self.envelope = envelope or Envelope()
+        self.envelope = envelope or Envelope.from_data(aircraft.envelope)
         self.dyn: LongitudinalDynamics | None = None
         self._x: list[float] = []
         self._de_limited = 0.0  # rate limiter output, rad

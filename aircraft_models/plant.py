@@ -18,6 +18,7 @@ from .trim import TrimPoint
 if TYPE_CHECKING:
     import numpy as np
 
+    from .aircraft import EnvelopeData
     from .failures import PlantFaults
     from .wind import AtmosphereSpec
 
@@ -33,13 +34,19 @@ class StepResult:
 
 @dataclass(frozen=True)
 class Envelope:
-    """A sane flight envelope; leaving it ends a run as ``diverged``."""
+    """A sane flight envelope; leaving it ends a run as ``diverged``. Its numbers are the aircraft's
+    (``envelope:`` of its data file, :class:`~aircraft_models.aircraft.EnvelopeData`)."""
 
-    airspeed_min_fps: float = 40.0
-    airspeed_max_fps: float = 450.0
-    alpha_max_deg: float = 30.0
-    theta_max_deg: float = 60.0
-    q_max_dps: float = 120.0
+    airspeed_min_fps: float
+    airspeed_max_fps: float
+    alpha_max_deg: float
+    theta_max_deg: float
+    q_max_dps: float
+
+    @classmethod
+    def from_data(cls, data: "EnvelopeData") -> "Envelope":
+        return cls(data.airspeed_min_fps, data.airspeed_max_fps, data.alpha_max_deg, data.theta_max_deg,
+                   data.q_max_dps)
 
     def violation(self, s: LongitudinalState) -> str:
         """Empty string inside the envelope, else the reason."""

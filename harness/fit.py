@@ -28,12 +28,12 @@ def fit_output(out: str | None, model: str) -> Path:
     """The file ``fit-model`` writes for JSBSim ``model``: named after the model, checked before the
     (slow) identification. It replaces only a file this command wrote."""
     from aircraft_models.jsbsim.identify import FIT_MARK
-    from aircraft_models.jsbsim.properties import SUPPORTED_MODELS
+    from aircraft_models.jsbsim.settings import available_jsbsim_models
 
     from .cli import UserError
 
-    if model not in SUPPORTED_MODELS:
-        raise UserError(f"unknown JSBSim aircraft {model!r}; supported: {', '.join(SUPPORTED_MODELS)}")
+    if model not in available_jsbsim_models():
+        raise UserError(f"unknown JSBSim aircraft {model!r}; supported: {', '.join(available_jsbsim_models())}")
     if out is None:
         path = user_data_dir() / f"{model}.yaml"
     else:

@@ -144,3 +144,25 @@ def test_cli_default_is_the_user_data_directory(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
     assert fit_output(None, "c172p").parent != DATA_DIR
     assert fit_output(str(DATA_DIR / "c172p.yaml"), "c172p") == DATA_DIR / "c172p.yaml"  # ours, named: allowed
+
+
+def test_a_jsbsim_aircraft_is_a_data_file(tmp_path, monkeypatch):
+    """The adapter's and identification's numbers are read from data/jsbsim/<model>.yaml: a file naming
+    another model, or lacking a field, is refused naming the file and the field."""
+    from aircraft_models.jsbsim import settings as js
+    from aircraft_models.plant import PlantError
+
+    data = js.load_jsbsim_data("c172p")
+    assert data.adapter.fdm_rate_hz == 120.0 and data.envelope.alpha_max_deg == 30.0
+    assert set(js.available_jsbsim_models()) >= {"c172p", "c182"}
+    bad = (js.JSBSIM_DATA_DIR / "c172p.yaml").read_text().replace("  k_beta: 8.0", "")
+    monkeypatch.setattr(js, "JSBSIM_DATA_DIR", tmp_path)
+    (tmp_path / "c172p.yaml").write_text(bad)
+    js.load_jsbsim_data.cache_clear()
+    try:
+        with pytest.raises(PlantError, match=r"c172p.yaml: adapter.k_beta: Field required"):
+            js.load_jsbsim_data("c172p")
+        with pytest.raises(PlantError, match="unknown JSBSim aircraft 'c999'"):
+            JSBSimPlant("c999")
+    finally:
+        js.load_jsbsim_data.cache_clear()

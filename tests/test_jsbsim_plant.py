@@ -325,7 +325,11 @@ def test_two_identical_runs_are_bit_identical(trim):
 
 
 def test_leaving_the_envelope_terminates(trim):
-    p = JSBSimPlant(envelope=Envelope(theta_max_deg=3.0))
+    import dataclasses
+
+    from aircraft_models.jsbsim.settings import load_jsbsim_data
+
+    p = JSBSimPlant(envelope=dataclasses.replace(Envelope.from_data(load_jsbsim_data("c172p").envelope), theta_max_deg=3.0))
     try:
         p.reset(trim, trim.state)
         for _ in range(500):

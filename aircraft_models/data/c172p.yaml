@@ -55,3 +55,11 @@ normalisation:
 design_condition:
   airspeed_fps: 168.9
   altitude_ft: 1000
+
+# The analytic plant's sane envelope (not part of the model: kept out of the content hash).
+envelope:
+  airspeed_min_fps: 40.0
+  airspeed_max_fps: 450.0
+  alpha_max_deg: 30.0
+  theta_max_deg: 60.0
+  q_max_dps: 120.0

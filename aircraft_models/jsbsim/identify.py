@@ -44,6 +44,7 @@ from .failures import failure_copy
 from .fdm import ROOT_DIR, load_fdm, trim_fdm
 from .plant import JSBSimPlant
 from .properties import PROPERTIES
+from .settings import FitSettings, load_jsbsim_data
 
 #: what the identification reads, beyond the plant's table
 FIT_PROPERTIES: dict[str, str] = {
@@ -57,23 +58,6 @@ FIT_PROPERTIES: dict[str, str] = {
     "mass": "inertia/mass-slugs", "iyy": "inertia/iyy-slugs_ft2",
     "gravity": "accelerations/gravity-ft_sec2",
 }
-
-
-@dataclass(frozen=True)
-class FitSettings:
-    """The identification's sample grids (offsets from the trim)."""
-
-    alpha_offsets_deg: tuple[float, ...] = (-1.0, -0.5, 0.0, 0.5, 1.0)
-    q_offsets_dps: tuple[float, ...] = (-2.0, 0.0, 2.0)
-    elevator_offsets_deg: tuple[float, ...] = (-2.0, 0.0, 2.0)
-    drag_speeds_fps: tuple[float, ...] = (140.0, 150.0, 160.0, 170.0, 180.0, 190.0, 200.0)
-    alphadot_probe_elevator_deg: float = 5.0  # an elevator offset whose accelerations give alpha-dot
-    engine_step_lbf: float = 60.0  # thrust step for the engine time constant
-    engine_step_s: float = 4.0
-    fdm_dt_s: float = 0.005
-    rate_limit_dps: float = 200.0  # "no limiter": the c172p FCS has none
-    servo_wn_rad_s: float = 114.98  # fast enough to be invisible
-    servo_zeta: float = 0.74
 
 
 @dataclass
@@ -131,9 +115,11 @@ def _engine_time_constant(fdm, plant: JSBSimPlant, altitude_ft: float, s: FitSet
 
 
 def identify(jsbsim_model: str = "c172p", airspeed_fps: float = 168.9, altitude_ft: float = 1000.0,
-             settings: FitSettings = FitSettings()) -> FitResult:
-    """The analytic aircraft data of ``jsbsim_model``, identified about its trim at the condition."""
-    s = settings
+             settings: FitSettings | None = None) -> FitResult:
+    """The analytic aircraft data of ``jsbsim_model``, identified about its trim at the condition
+    (sample grids: the ``identification`` of its JSBSim data file unless ``settings`` is given)."""
+    jdata = load_jsbsim_data(jsbsim_model)
+    s = settings or jdata.identification
     plant = JSBSimPlant(jsbsim_model)  # validates the model name; supplies the thrust map
     try:
         with tempfile.TemporaryDirectory(prefix=f"jsbsim-fit-{jsbsim_model}-") as tmp:
@@ -146,12 +132,12 @@ def identify(jsbsim_model: str = "c172p", airspeed_fps: float = 168.9, altitude_
                 return f
 
             fdm = trimmed(airspeed_fps)
-            return _identify(fdm, trimmed, chain, plant, jsbsim_model, airspeed_fps, altitude_ft, s)
+            return _identify(fdm, trimmed, chain, plant, jsbsim_model, airspeed_fps, altitude_ft, s, jdata.envelope)
     finally:
         plant.close()
 
 
-def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings) -> FitResult:
+def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope) -> FitResult:
     p = FIT_PROPERTIES
     U1, W1, th1 = fdm[p["U"]], fdm[p["W"]], fdm[p["theta"]]
     de1, T1, pitch_trim = fdm[p["elevator_pos"]], fdm[p["thrust"]], fdm[p["pitch_trim"]]
@@ -221,6 +207,7 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings) -> FitRes
         "normalisation": paper.normalisation.model_dump(),
         "design_condition": {"airspeed_fps": V, "altitude_ft": h},
         "jsbsim_model": model,
+        "envelope": envelope.model_dump(),  # the adapter's, for the analytic plant of this model
     }
     diag = {"rms_CL": rms_CL, "rms_Cm": rms_Cm, "rms_CD_trim_line": rms_CD, "alphadot_probe_rad_s": on["alphadot"],
             "g_gravitation_fps2": fdm[p["gravity"]], "samples": len(rows),
@@ -297,7 +284,15 @@ normalisation:
 design_condition:
   airspeed_fps: {_g(dc.airspeed_fps)}
   altitude_ft: {_g(dc.altitude_ft)}
+
+# The analytic plant's sane envelope (not part of the model: kept out of the content hash).
+envelope:
+{_block(a.envelope.model_dump())}
 """
+
+
+def _block(values: dict[str, float]) -> str:
+    return "\n".join(f"  {k}: {_g(v)}" for k, v in values.items())
 
 
 def trim_comparison(aircraft: AircraftData, speeds_fps: list[float], altitude_ft: float) -> list[dict[str, float]]:

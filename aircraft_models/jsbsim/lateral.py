@@ -1,7 +1,7 @@
 """Wings level, no sideslip: the lateral hold that keeps a JSBSim run longitudinal."""
 from __future__ import annotations
 
-from .settings import SETTINGS, JSBSimSettings
+from .settings import JSBSimSettings
 
 
 class LateralHold:
@@ -16,7 +16,7 @@ class LateralHold:
                  "aileron", "rudder")
 
     def __init__(self, aileron_trim: float, rudder_trim: float, phi_trim: float, beta_trim: float,
-                 s: JSBSimSettings = SETTINGS) -> None:
+                 s: JSBSimSettings) -> None:
         self.ail0, self.rud0, self.phi0, self.beta0 = aileron_trim, rudder_trim, phi_trim, beta_trim
         self.k_phi, self.k_i, self.k_p, self.k_beta, self.k_r = s.k_phi, s.k_phi_integral, s.k_p, s.k_beta, s.k_r
         self.integral = 0.0

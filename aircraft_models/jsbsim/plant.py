@@ -65,8 +65,8 @@ from .failures import FAILURE_PROPERTIES, failure_copy, pointmass_index
 from .fdm import ROOT_DIR, load_fdm, trim_fdm
 from .lateral import LateralHold
 from .log import jsbsim
-from .properties import DEFAULT_MODEL, GUST_FRAME_BODY, IYY_LEVER_IN, PROPERTIES, SUPPORTED_MODELS, TURB_TYPE_TUSTIN
-from .settings import SETTINGS, JSBSimSettings
+from .properties import DEFAULT_MODEL, GUST_FRAME_BODY, IYY_LEVER_IN, PROPERTIES, TURB_TYPE_TUSTIN
+from .settings import JSBSimSettings, load_jsbsim_data
 from .thrust import ThrustMap
 
 if TYPE_CHECKING:
@@ -96,14 +96,13 @@ class JSBSimPlant:
     name = "jsbsim"
 
     def __init__(self, model: str = DEFAULT_MODEL, envelope: Envelope | None = None,
-                 control_dt_s: float = 0.01, settings: JSBSimSettings = SETTINGS) -> None:
-        if model not in SUPPORTED_MODELS:
-            raise PlantError(f"unknown JSBSim aircraft {model!r}; supported: {', '.join(SUPPORTED_MODELS)}")
+                 control_dt_s: float = 0.01, settings: JSBSimSettings | None = None) -> None:
+        data = load_jsbsim_data(model)  # raises PlantError for a model without a data file
         if not (ROOT_DIR / "aircraft" / model / f"{model}.xml").is_file():
             raise PlantError(f"JSBSim aircraft {model!r} is not installed under {ROOT_DIR / 'aircraft'}")
         self.model = model
-        self.envelope = envelope or Envelope()
-        self.settings = settings
+        self.envelope = envelope or Envelope.from_data(data.envelope)
+        self.settings = settings or data.adapter
         self._sandbox = tempfile.TemporaryDirectory(prefix=f"jsbsim-{model}-")
         self._aircraft_dir = failure_copy(ROOT_DIR, model, Path(self._sandbox.name))
         self.chain = ElevatorChain.from_definition(self._aircraft_dir / model / f"{model}.xml", model)

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from .failures import ALPHADOT_SWITCH, CM_ALPHA_ARM, FAILURE_PROPERTIES
 
-#: JSBSim aircraft the adapter knows (elevator chain, single engine, failure edits checked)
-SUPPORTED_MODELS = ("c172p", "c182")
 DEFAULT_MODEL = "c172p"
 
 #: every JSBSim property the adapter reads or writes, by role

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 from ..plant import PlantError
 from .properties import PROPERTIES
-from .settings import SETTINGS, JSBSimSettings
+from .settings import JSBSimSettings
 
 if TYPE_CHECKING:
     import jsbsim
@@ -62,7 +62,7 @@ class ThrustMap:
         return a + fk * (b - a)
 
     @classmethod
-    def build(cls, fdm: "jsbsim.FGFDMExec", altitude_ft: float, s: JSBSimSettings = SETTINGS) -> "ThrustMap":
+    def build(cls, fdm: "jsbsim.FGFDMExec", altitude_ft: float, s: JSBSimSettings) -> "ThrustMap":
         n_th = int(round(1.0 / s.map_throttle_step))
         throttles = [k / n_th for k in range(n_th + 1)]
         n_u = int(round((s.map_airspeed_max_fps - s.map_airspeed_min_fps) / s.map_airspeed_step_fps))
