@@ -124,3 +124,18 @@ class AffineModel:
         X, U = np.asarray(X, float), np.asarray(U, float)
         F, G = self.fg(X[..., 0], X[..., 1], X[..., 2], X[..., 3], NUMPY)
         return np.stack([F[i] + G[i][0] * U[..., 0] + G[i][1] * U[..., 1] for i in range(4)], axis=-1)
+
+
+def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """A = d(F + G U)/dX and B = G at X = 0, U = 0 of Eq. (7), by central differences.
+
+    F is smooth: truncation O(h^2) is negligible, round-off about 1e-9 relative.
+    """
+    zero_u = np.zeros(2)
+    A = np.empty((4, 4))
+    for j in range(4):
+        e = np.zeros(4)
+        e[j] = h
+        A[:, j] = (model.xdot(e, zero_u) - model.xdot(-e, zero_u)) / (2.0 * h)
+    _, G = model.fg(0.0, 0.0, 0.0, 0.0)
+    return A, np.array(G, dtype=float)

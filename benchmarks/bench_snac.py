@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from aircraft_models.aircraft import load_aircraft
+from aircraft_models.affine import linearise
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.states import LongitudinalState
 from controllers import snac
@@ -70,7 +71,7 @@ def bench_evaluation(critic: snac.Critic, model) -> None:
 
 def lqr_agreement(critic: snac.Critic, model) -> None:
     """max |lambda_i - (P X)_i| / max |(P X)_i| on 2000 uniform states of |X|_inf <= c."""
-    A, B = snac.linearise(model)
+    A, B = linearise(model)
     P = snac.lqr_costate_matrix(A, B, critic.qc, critic.rc)
     for c in (0.01, 0.05, 0.1):
         X = np.random.default_rng(1).uniform(-c, c, (2000, 4))
@@ -127,7 +128,7 @@ def optimum(critic: snac.Critic, model, iterations: int = 2) -> None:
     torch.set_num_threads(1)
     h, n = 0.05, 900
     qc, rc = torch.tensor(critic.qc, dtype=DTYPE), torch.tensor(critic.rc, dtype=DTYPE)
-    A, B = snac.linearise(model)
+    A, B = linearise(model)
     K = torch.as_tensor(B.T @ snac.lqr_costate_matrix(A, B, critic.qc, critic.rc) / np.array(critic.rc)[:, None])
 
     def f(x, u):

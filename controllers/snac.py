@@ -39,12 +39,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.linalg import block_diag, solve_continuous_are
 
-from aircraft_models.affine import AffineModel
+from aircraft_models.affine import AffineModel, linearise
 from aircraft_models.aircraft import AircraftData
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.states import Controls, Observation
 
-from .base import ControllerSettings, Reference
+from .base import QC_PAPER, RC_PAPER, ControllerSettings, Reference
 
 #: version of the artifact layout; bump when the npz/json content changes meaning
 FORMAT_VERSION = 1
@@ -64,8 +64,8 @@ class SNACSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     dt_s: Annotated[float, Field(gt=0, le=0.1, description="sampling period of Eq. (10), s")] = 0.01
-    qc: tuple[float, float, float, float] = Field((2.5, 0.0, 0.0, 2.5), description="diag Qc of Eq. (13)")
-    rc: tuple[float, float] = Field((2.5, 2.5), description="diag Rc of Eq. (13)")
+    qc: tuple[float, float, float, float] = Field(QC_PAPER, description="diag Qc of Eq. (13)")
+    rc: tuple[float, float] = Field(RC_PAPER, description="diag Rc of Eq. (13)")
     hidden_layers: tuple[int, ...] = Field(
         (4, 6, 6), description="tanh layers of each of the four subnetworks; the paper's 4-6-6-1 with a "
                                "tanh 'input layer' of four neurons (MATLAB newff reading)")
@@ -112,25 +112,8 @@ class SNACSettings(BaseModel):
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
-_DEFAULTS = SNACSettings()
 
-
-# -- the linearised design (pre-training target and the LQR baseline) ------------------
-
-def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """A = d(F + G U)/dX and B = G at X = 0, U = 0 of Eq. (7), by central differences.
-
-    F is smooth: truncation O(h^2) is negligible, round-off about 1e-9 relative.
-    """
-    zero_u = np.zeros(2)
-    A = np.empty((4, 4))
-    for j in range(4):
-        e = np.zeros(4)
-        e[j] = h
-        A[:, j] = (model.xdot(e, zero_u) - model.xdot(-e, zero_u)) / (2.0 * h)
-    _, G = model.fg(0.0, 0.0, 0.0, 0.0)
-    return A, np.array(G, dtype=float)
-
+# -- the linearised design (pre-training target and the LQR baseline; A, B from affine.linearise) --
 
 def lqr_costate_matrix(A: np.ndarray, B: np.ndarray, qc, rc) -> np.ndarray:
     """P of the continuous algebraic Riccati equation: the LQR costate is lambda = P X."""
@@ -488,7 +471,7 @@ class LQRController:
     """The linear baseline SNAC is judged against: U = -K X, K = Rc^-1 B^T P (continuous ARE of
     the linearised Eq. 7 about trim, the cost of Eq. 13). A regulator; the reference is ignored."""
 
-    def __init__(self, qc: tuple[float, ...] = _DEFAULTS.qc, rc: tuple[float, ...] = _DEFAULTS.rc,
+    def __init__(self, qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER,
                  name: str = "lqr") -> None:
         self.name = name
         self.qc, self.rc = tuple(qc), tuple(rc)

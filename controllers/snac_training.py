@@ -47,12 +47,12 @@ import numpy as np
 import torch
 from scipy.linalg import solve_discrete_are
 
-from aircraft_models.affine import AffineModel
+from aircraft_models.affine import AffineModel, linearise
 from aircraft_models.aircraft import AircraftData
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.trim import TrimError, trim_level_flight
 
-from .snac import FORMAT_VERSION, SNACSettings, linearise, lqr_costate_matrix
+from .snac import FORMAT_VERSION, SNACSettings, lqr_costate_matrix
 
 TORCH = SimpleNamespace(sin=torch.sin, cos=torch.cos, atan2=torch.atan2, sqrt=torch.sqrt)
 DTYPE = torch.float64

@@ -14,9 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from aircraft_models.trim import TrimPoint
-
-QC_PAPER = (2.5, 0.0, 0.0, 2.5)
-RC_PAPER = (2.5, 2.5)
+from controllers.base import QC_PAPER, RC_PAPER  # declared once, for Eqs. (13) and (42)
 
 
 def desired_vector(desired: TrimPoint) -> np.ndarray:

@@ -142,12 +142,8 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
     result.info["jperf"] = J if result.status == "ok" else math.nan
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
-    n = model.norm
-    xs = np.array([n.x_scale[0], n.x_scale[1], math.degrees(n.x_scale[2]), math.degrees(n.x_scale[3])])
-    us = np.array([math.degrees(n.u_scale[0]), n.u_scale[1]])
-    d = desired_vector(desired)
-    sig = result.cost_signals()
-    result.info["j_normalised"] = normalised_cost(result.t, (sig[:, :4] - d[:4]) / xs, (sig[:, 4:] - d[4:]) / us)
+    X, U = model.norm.cost_deviations_to_normalised(result.cost_signals() - desired_vector(desired))
+    result.info["j_normalised"] = normalised_cost(result.t, X, U)
     result.info["final_U_error_fps"] = float(c["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 

@@ -31,6 +31,7 @@ import pytest
 import torch
 
 import harness.train
+from aircraft_models.affine import linearise
 from aircraft_models.analytic import AnalyticPlant
 from controllers import registry, snac
 from controllers import snac_training as st
@@ -89,7 +90,7 @@ def test_step_is_eq10(c182_model):
 
 
 def test_linearise_matches_autograd_at_trim(c182_model):
-    A, B = snac.linearise(c182_model)
+    A, B = linearise(c182_model)
     J = st.step_jacobian(c182_model, torch.zeros(1, 4, dtype=st.DTYPE), torch.zeros(1, 2, dtype=st.DTYPE), 1.0)
     assert np.abs(J[0].numpy() - np.eye(4) - A).max() <= 1e-7 * np.abs(A).max()
     _, G = c182_model.fg(0.0, 0.0, 0.0, 0.0)
@@ -120,7 +121,7 @@ def test_costate_near_origin_matches_lqr(critic, c182_model):
     """Metric: per costate, max |lambda_i - (P X)_i| / max |(P X)_i| over 2000 uniform states of
     |X|_inf <= 0.01, P the continuous ARE of the linearised model. Tolerance 2%; the discrete
     problem's own linear fixed point differs from P by O(dt), up to 1% (lambda_2) at dt = 0.01 s."""
-    A, B = snac.linearise(c182_model)
+    A, B = linearise(c182_model)
     P = snac.lqr_costate_matrix(A, B, critic.qc, critic.rc)
     X = np.random.default_rng(1).uniform(-0.01, 0.01, (2000, 4))
     lam, lqr = critic.costate_batch(X), X @ P.T
