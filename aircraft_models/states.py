@@ -32,7 +32,3 @@ class Observation(NamedTuple):
     Udot: float  # ft/s^2, body-axis forward acceleration
     Qdot: float  # rad/s^2
     controls: Controls  # achieved surface deflection and thrust
-
-
-STATE_NAMES = LongitudinalState._fields
-CONTROL_NAMES = Controls._fields

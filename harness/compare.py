@@ -1,9 +1,11 @@
 """Trace comparison: where two time series of the same channels differ beyond a tolerance.
 
-Used by the golden-trace regression tests and by plant-fidelity comparisons. The
-report names, per channel over tolerance, the time of the worst error, the
-difference, the reference value and the value found (after JSBSim's
-``FindDifferences``).
+Used by the golden-trace tests (tests/test_golden.py: every analytic scenario against
+tests/golden/*.csv.gz, within :data:`REGRESSION_TOLERANCE`). The report names, per
+channel over tolerance, the time of the worst error, the difference, the reference
+value and the value found (after JSBSim's ``FindDifferences``). ``harness regress``
+(harness/regress.py) compares its decimated traces with its own per-channel {abs, rel}
+tolerances, and ``harness fidelity`` compares metrics; neither uses this module.
 """
 from __future__ import annotations
 

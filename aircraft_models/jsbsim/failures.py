@@ -244,13 +244,3 @@ def failure_copy(root_dir: Path, model: str, sandbox: Path) -> Path:
     _add_pointmasses(root, where)
     tree.write(path, encoding="unicode", xml_declaration=True)
     return sandbox / "aircraft"
-
-
-def scaled_functions(aircraft_dir: Path, model: str) -> dict[str, list[str]]:
-    """Names of the functions each failure property multiplies in a generated copy (for docs/tests)."""
-    root = ET.parse(aircraft_dir / model / f"{model}.xml").getroot()
-    out: dict[str, list[str]] = {}
-    for kind, prop in FAILURE_PROPERTIES.items():
-        out[kind] = [f.get("name", "") for f in root.iter("function")
-                     if f.get("name") and _reads(f, (prop,))]
-    return out
