@@ -42,11 +42,18 @@ class AnalyticPlant:
         self._wind: BodyWind | None = None
         self._t = 0.0
         self._uw = (0.0, 0.0)
+        self._closed = False
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise PlantError("analytic plant used after close()")
 
     def trim(self, airspeed_fps: float, altitude_ft: float) -> TrimPoint:
+        self._check_open()
         return trim_level_flight(self.aircraft, airspeed_fps, altitude_ft)
 
     def reset(self, trim: TrimPoint, initial: LongitudinalState) -> Observation:
+        self._check_open()
         self.dyn = LongitudinalDynamics(self.aircraft, trim.altitude_ft, trim.state.U)
         de, T = trim.controls
         self._x = [*map(float, initial), de, 0.0, T]
@@ -72,6 +79,8 @@ class AnalyticPlant:
 
     def set_atmosphere(self, spec: AtmosphereSpec, airspeed_fps: float, altitude_ft: float, dt_s: float,
                        seed) -> None:
+        if self.dyn is None:
+            raise PlantError("set_atmosphere before reset()")
         self._wind = BodyWind(spec, airspeed_fps, altitude_ft, dt_s, seed) if spec.active else None
 
     def wind_body(self) -> tuple[float, float]:
@@ -81,7 +90,7 @@ class AnalyticPlant:
         return {}
 
     def close(self) -> None:
-        pass
+        self._closed, self.dyn = True, None
 
     # -- integration -------------------------------------------------------------
     def _rhs(self, x: list[float], de_cmd: float, T_cmd: float) -> tuple[float, ...]:
@@ -99,6 +108,11 @@ class AnalyticPlant:
         return (d[0], d[1], d[2], d[3], servo[0], servo[1], self.act.engine_rate(T_cmd, T))
 
     def step(self, command: Controls, dt: float) -> StepResult:
+        if self.dyn is None or not 0.0 < dt < math.inf:  # the same misuse JSBSim refuses, refused alike
+            self._check_open()
+            if self.dyn is None:
+                raise PlantError("analytic plant stepped before reset()")
+            raise PlantError(f"control step must be positive and finite, got {dt!r}")
         act = self.act
         f = self.faults
         if self._wind is not None:

@@ -7,7 +7,8 @@
 | thrust_map_matches_fdm_trims           | the (throttle, U) map reproduces JSBSim's trim thrust, 140-200 ft/s |
 | commanded_thrust_reproduced            | steady thrust within 2% of the command                             |
 | thrust_scale / elevator_scale / cm_alpha | failure factors measured from the FDM's own forces and moments   |
-| conformance_*                          | reset returns trim, held trim stays put, finite steps, determinism |
+| lateral hold, clock                    | wings level over 5 s; a perturbed reset restarts the FDM clock  |
+| (contract)                             | tests/test_plant_contract.py: reset, held trim, determinism, misuse |
 | bad input                              | unknown aircraft, untrimmable, missing property, JSBSim raising    |
 """
 import math
@@ -21,7 +22,7 @@ from aircraft_models.jsbsim import properties as jp
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.failures import PlantFaults
 from aircraft_models.jsbsim.plant import JSBSimPlant
-from aircraft_models.plant import Envelope, Plant, PlantError
+from aircraft_models.plant import PlantError
 from aircraft_models.states import Controls
 from aircraft_models.trim import TrimError
 
@@ -254,91 +255,6 @@ def test_reset_starts_healthy(plant, trim):
             fresh.set_faults(PlantFaults(thrust_scale=0.5))
     finally:
         fresh.close()
-
-
-# -- conformance (as for the analytic plant) ---------------------------------------------------
-def test_conforms_to_protocol(plant):
-    assert isinstance(plant, Plant)
-
-
-def test_reset_returns_the_trim(plant, trim):
-    obs = plant.reset(trim, trim.state)
-    assert obs.state == trim.state
-    assert obs.controls == trim.controls
-    assert abs(obs.Udot) < 1e-3 and abs(obs.Qdot) < 1e-6
-
-
-def test_held_trim_stays_put(plant, trim):
-    res = fly(plant, trim, trim.controls, 5.0)
-    s = res.observation.state
-    assert not res.terminated
-    assert s.U == pytest.approx(trim.state.U, abs=0.05)
-    assert math.degrees(s.theta - trim.state.theta) == pytest.approx(0.0, abs=0.01)
-    assert math.degrees(s.Q) == pytest.approx(0.0, abs=0.01)
-    assert res.observation.controls.thrust == pytest.approx(trim.controls.thrust, rel=1e-3)
-    tel = plant.telemetry()
-    assert abs(tel["phi_deg"]) < 0.1 and abs(tel["beta_deg"]) < 0.01
-
-
-def test_reset_to_a_perturbed_state(plant, trim):
-    x0 = trim.state._replace(U=trim.state.U + 12.5, W=trim.state.W + 0.8, Q=math.radians(0.03),
-                             theta=trim.state.theta + math.radians(0.3))
-    obs = plant.reset(trim, x0)
-    assert obs.state == pytest.approx(tuple(x0), abs=1e-9)
-    assert obs.controls.elevator == pytest.approx(trim.controls.elevator, abs=1e-12)
-    assert obs.controls.thrust == pytest.approx(trim.controls.thrust, rel=1e-2)  # engine steady at the trim thrust
-    assert plant._fdm.get_sim_time() == 0.0
-
-
-def test_steps_are_finite_and_logged(plant, trim):
-    plant.reset(trim, trim.state)
-    cmd = Controls(trim.controls.elevator - math.radians(1.0), trim.controls.thrust + 50.0)
-    for _ in range(100):
-        res = plant.step(cmd, 0.01)
-        o = res.observation
-        assert all(math.isfinite(v) for v in (*o.state, o.Udot, o.Qdot, *o.controls))
-    tel = plant.telemetry()
-    assert set(tel) == {"phi_deg", "beta_deg", "aileron_cmd", "rudder_cmd", "throttle", "altitude_ft"}
-    assert all(math.isfinite(v) for v in tel.values())
-
-
-def _trace(trim, initial):
-    p = JSBSimPlant()
-    try:
-        p.reset(trim, initial)
-        rows = []
-        for k in range(300):
-            if k == 100:
-                p.set_faults(PlantFaults(thrust_scale=0.66))
-            cmd = Controls(trim.controls.elevator + math.radians(0.5 * math.sin(0.05 * k)), trim.controls.thrust + k)
-            o = p.step(cmd, 0.01).observation
-            rows.append((*o.state, o.Udot, o.Qdot, *o.controls, *p.telemetry().values()))
-        return np.array(rows)
-    finally:
-        p.close()
-
-
-def test_two_identical_runs_are_bit_identical(trim):
-    x0 = trim.state._replace(U=trim.state.U + 5.0)
-    a, b = _trace(trim, x0), _trace(trim, x0)
-    assert np.array_equal(a, b)
-
-
-def test_leaving_the_envelope_terminates(trim):
-    import dataclasses
-
-    from aircraft_models.jsbsim.settings import load_jsbsim_data
-
-    p = JSBSimPlant(envelope=dataclasses.replace(Envelope.from_data(load_jsbsim_data("c172p").envelope), theta_max_deg=3.0))
-    try:
-        p.reset(trim, trim.state)
-        for _ in range(500):
-            res = p.step(Controls(math.radians(-15.0), trim.controls.thrust), 0.01)
-            if res.terminated:
-                break
-        assert res.terminated and "pitch angle" in res.reason
-    finally:
-        p.close()
 
 
 # -- bad input ------------------------------------------------------------------------------

@@ -1,4 +1,6 @@
-"""The analytic plant: Table 1 trim, Eq. (6)-(7) against Eq. (1), actuators, failures."""
+"""The analytic plant: Table 1 trim, Eq. (6)-(7) against Eq. (1), actuators, failures, exact held trim.
+
+The contract every plant meets is tests/test_plant_contract.py."""
 import math
 
 import numpy as np
@@ -7,7 +9,6 @@ import pytest
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.failures import PlantFaults
 from aircraft_models.longitudinal import LongitudinalDynamics
-from aircraft_models.plant import Plant
 from aircraft_models.states import Controls
 from aircraft_models.trim import TrimError, steady_state, trim_level_flight
 
@@ -81,21 +82,6 @@ def test_alpha_dot_is_solved_not_lagged(c182):
     assert Qdot - Qdot0 == pytest.approx(qS_c_over_I * cm_ad_share, rel=1e-9)
 
 
-def test_plant_conforms_to_protocol(c182):
-    assert isinstance(AnalyticPlant(c182), Plant)
-
-
-def test_held_trim_stays_put(c182, c182_trim):
-    plant = AnalyticPlant(c182)
-    plant.reset(c182_trim, c182_trim.state)
-    for _ in range(3000):  # 30 s
-        res = plant.step(c182_trim.controls, 0.01)
-    s = res.observation.state
-    assert not res.terminated
-    assert s.U == pytest.approx(c182_trim.state.U, abs=1e-6)
-    assert s.theta == pytest.approx(c182_trim.state.theta, abs=1e-9)
-
-
 def test_elevator_rate_limit_and_servo(c182, c182_trim):
     plant = AnalyticPlant(c182)
     plant.reset(c182_trim, c182_trim.state)
@@ -145,15 +131,25 @@ def test_thrust_and_elevator_failures_act_on_the_airframe(c182, c182_trim):
     assert accel("elevator_scale", 0.5).Qdot > 0.1
 
 
-def test_envelope_exit_terminates(c182, c182_trim):
-    plant = AnalyticPlant(c182)
-    plant.reset(c182_trim, c182_trim.state._replace(U=30.0))
-    res = plant.step(c182_trim.controls, 0.01)
-    assert res.terminated and "airspeed" in res.reason
-
-
 def test_impossible_trim_is_refused(c182):
     with pytest.raises(TrimError, match="thrust"):
         trim_level_flight(c182, 320.0, 1000.0)  # needs more thrust than the engine's ceiling
     with pytest.raises(TrimError):
         trim_level_flight(c182, 40.0, 1000.0)  # below stall: no level-flight solution
+
+
+def test_held_trim_is_exact(c182, c182_trim):
+    """The analytic plant's trim is exact: held 30 s, it stays to round-off (the contract allows 0.05 ft/s)."""
+    plant = AnalyticPlant(c182)
+    plant.reset(c182_trim, c182_trim.state)
+    for _ in range(3000):
+        res = plant.step(c182_trim.controls, 0.01)
+    assert res.observation.state.U == pytest.approx(c182_trim.state.U, abs=1e-6)
+    assert res.observation.state.theta == pytest.approx(c182_trim.state.theta, abs=1e-9)
+
+
+def test_envelope_exit_names_the_airspeed(c182, c182_trim):
+    plant = AnalyticPlant(c182)
+    plant.reset(c182_trim, c182_trim.state._replace(U=30.0))
+    res = plant.step(c182_trim.controls, 0.01)
+    assert res.terminated and "airspeed" in res.reason

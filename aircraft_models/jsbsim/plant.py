@@ -263,7 +263,8 @@ class JSBSimPlant:
     def step(self, command: Controls, dt: float) -> StepResult:
         fdm = self._fdm
         if fdm is None:
-            raise PlantError("JSBSim plant stepped before reset()")
+            raise PlantError("JSBSim plant used after close()" if self._sandbox is None
+                             else "JSBSim plant stepped before reset()")
         if dt != self._dt:
             self._set_substeps(dt)
         # hot path: cached node accessors, no dictionary look-ups
