@@ -43,6 +43,16 @@ class Envelope:
     theta_max_deg: float
     q_max_dps: float
 
+    def __post_init__(self) -> None:
+        # bounds of a cheap test that is true only well inside (by 1e-9 relative): the exact test
+        # below then runs only near an edge, so the answer is the exact test's everywhere
+        inner = 1.0 - 1e-9
+        a = math.radians(self.alpha_max_deg) * inner
+        fast = ((self.airspeed_min_fps / inner) ** 2, (self.airspeed_max_fps * inner) ** 2,
+                math.tan(a) if a < 0.5 * math.pi else math.inf,
+                math.radians(self.theta_max_deg) * inner, math.radians(self.q_max_dps) * inner)
+        object.__setattr__(self, "_fast", fast)
+
     @classmethod
     def from_data(cls, data: "EnvelopeData") -> "Envelope":
         return cls(data.airspeed_min_fps, data.airspeed_max_fps, data.alpha_max_deg, data.theta_max_deg,
@@ -51,6 +61,15 @@ class Envelope:
     def violation(self, s: LongitudinalState) -> str:
         """Empty string inside the envelope, else the reason."""
         U, W, Q, th = s
+        v2min, v2max, tan_a, th_max, q_max = self._fast
+        V2 = U * U + W * W  # NaN and inf fail every comparison below: the exact test names them
+        if v2min < V2 < v2max and U > 0.0 and -tan_a * U < W < tan_a * U and -th_max < th < th_max \
+                and -q_max < Q < q_max:
+            return ""
+        return self._exact_violation(U, W, Q, th)
+
+    def _exact_violation(self, U: float, W: float, Q: float, th: float) -> str:
+        s = (U, W, Q, th)
         if not (math.isfinite(U) and math.isfinite(W) and math.isfinite(Q) and math.isfinite(th)):
             return f"non-finite state {tuple(s)}"
         V = math.hypot(U, W)

@@ -35,8 +35,8 @@ class ScenarioOutcome:
     runs: list[RunResult]
 
 
-def make_plant(kind: str, aircraft: AircraftData) -> Plant:
-    """A fresh plant of the scenario's kind."""
+def make_plant(kind: str, aircraft: AircraftData, sc: Scenario | None = None) -> Plant:
+    """A fresh plant of the scenario's kind; JSBSim steps at the scenario's ``jsbsim.fdm_rate_hz``."""
     if kind == "analytic":
         from aircraft_models.analytic import AnalyticPlant
 
@@ -44,7 +44,9 @@ def make_plant(kind: str, aircraft: AircraftData) -> Plant:
     if kind == "jsbsim":
         from aircraft_models.jsbsim.plant import JSBSimPlant
 
-        return JSBSimPlant.for_model(aircraft)
+        if sc is None:
+            return JSBSimPlant.for_model(aircraft)
+        return JSBSimPlant.for_model(aircraft, control_dt_s=sc.dt_s, fdm_rate_hz=sc.jsbsim.fdm_rate_hz)
     raise ValueError(f"unknown plant {kind!r}")
 
 
@@ -91,7 +93,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
     plant_kind = plant_kind or sc.plant
     aircraft = load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft)
-    probe = make_plant(plant_kind, aircraft)
+    probe = make_plant(plant_kind, aircraft, sc)
     try:
         plant_trim = probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
     finally:
@@ -114,7 +116,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures))
     x0 = initial_state(plant_trim, sc)
     for entry in sc.controllers:
-        plant = make_plant(plant_kind, aircraft)
+        plant = make_plant(plant_kind, aircraft, sc)
         try:
             controller = registry.build(entry, settings)
             result = simulate(plant, controller, model, plant_trim, x0, reference, sc.duration_s, sc.dt_s,

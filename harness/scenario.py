@@ -122,6 +122,16 @@ class SNACNDISpec(_Model):
         return raw
 
 
+class JSBSimSpec(_Model):
+    """How the JSBSim plant steps. The controller runs every ``dt_s`` (control rate 1/dt_s) and its
+    commands are held (zero-order hold) over the FDM steps between; the FDM steps at its own rate."""
+
+    fdm_rate_hz: Annotated[float, Field(gt=0, le=10000, description=(
+        "FDM rate, Hz: a whole multiple of the control rate 1/dt_s (e.g. 200 with dt_s 0.01). Unset: the "
+        "JSBSim aircraft's nominal rate rounded up to a whole multiple (aircraft_models/data/jsbsim, 120 Hz: "
+        "200 Hz at dt_s 0.01)"))] | None = None
+
+
 class CostReference(_Model):
     """Override of the desired outputs of Eq. (42) on the analytic plant (absolute values for the
     scenario's aircraft); defaults to the final command, and is ignored on JSBSim."""
@@ -164,6 +174,7 @@ class Scenario(_Model):
     ndi: NDISpec = NDISpec()
     adaptation: AdaptationSpec = AdaptationSpec()
     snac_ndi: SNACNDISpec = SNACNDISpec()
+    jsbsim: JSBSimSpec = Field(default_factory=JSBSimSpec, description="how the JSBSim plant steps (plant: jsbsim)")
     failures: list[FailureSpec] = Field(default_factory=list, description="failures, by kind (aircraft_models.failures)")
     sensors: list[SensorSpec] = Field(default_factory=list, description="sensor errors per signal (harness.sensors)")
     atmosphere: AtmosphereSpec = Field(default_factory=AtmosphereSpec,
@@ -209,6 +220,11 @@ class Scenario(_Model):
     def _within_run(self) -> "Scenario":
         if self.dt_s > self.duration_s:
             raise ValueError("dt_s is longer than duration_s")
+        rate = self.jsbsim.fdm_rate_hz
+        if rate is not None and abs(rate * self.dt_s - round(rate * self.dt_s)) > 1e-6 * rate * self.dt_s \
+                or rate is not None and round(rate * self.dt_s) < 1:
+            raise ValueError(f"jsbsim.fdm_rate_hz {rate:g} is not a whole multiple of the control rate "
+                             f"1/dt_s = {1 / self.dt_s:g} Hz")
         steps = self.duration_s / self.dt_s
         if steps > MAX_STEPS:
             total = steps * len(self.controllers)

@@ -370,3 +370,50 @@ def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
         assert (out / png).exists()
     # the adaptive SNAC-NDI holds the command through the engine failure inside the FDM
     assert abs(summary["controllers"]["snac_ndi+abc"]["final_U_error_fps"]) < 0.5
+
+
+# -- the FDM at its own rate ------------------------------------------------------------------
+def _rate_runs(fdm_rate_hz):
+    from harness.run import run_scenario
+    from harness.scenario import parse_scenario
+
+    sc = parse_scenario({"name": "rate", "aircraft": "c172p", "plant": "jsbsim", "duration_s": 10.0, "dt_s": 0.01,
+                         "trim": {"airspeed_fps": V0, "altitude_ft": H0}, "controllers": ["ndi", "snac_ndi+abc"],
+                         "commands": [{"channel": "U", "time_s": 1.0, "size": 5.0},
+                                      {"channel": "theta", "time_s": 4.0, "size": 1.0}],
+                         "jsbsim": {"fdm_rate_hz": fdm_rate_hz}})
+    runs = run_scenario(sc).runs
+    assert all(r.status == "ok" for r in runs), [r.reason for r in runs]
+    return runs
+
+
+def test_fdm_at_its_own_rate():
+    """Control at 100 Hz, the FDM at 200 Hz (commands held between) against the FDM at the control rate:
+    the same flight within U 0.02 ft/s, theta 0.02 deg, Q 0.1 deg/s, elevator 0.02 deg, thrust 0.5 lbf and
+    Jperf 0.5% (measured: 0.0023 ft/s, 0.0053 deg, 0.015 deg/s, 0.0033 deg, 0.13 lbf, 0.06%). Unset, the
+    rate is the nominal one rounded up to a whole multiple: 200 Hz at dt 0.01 s, today's runs."""
+    at_200, at_100, unset = _rate_runs(200.0), _rate_runs(100.0), _rate_runs(None)
+    tol = {"U_fps": 0.02, "theta_deg": 0.02, "Q_dps": 0.1, "elevator_deg": 0.02, "thrust_lbf": 0.5}
+    for a, b, c in zip(at_200, at_100, unset):
+        for ch, t in tol.items():
+            assert np.max(np.abs(a.channels[ch] - b.channels[ch])) < t, (a.controller, ch)
+            np.testing.assert_allclose(a.channels[ch], c.channels[ch], rtol=0, atol=1e-9)
+        assert a.info["jperf"] == pytest.approx(b.info["jperf"], rel=5e-3)
+
+
+def test_fdm_rate_must_be_a_multiple_of_the_control_rate():
+    from harness.scenario import ScenarioError, parse_scenario
+
+    base = {"name": "x", "aircraft": "c172p", "plant": "jsbsim", "duration_s": 1.0, "dt_s": 0.01,
+            "trim": {"airspeed_fps": V0, "altitude_ft": H0}, "controllers": ["ndi"]}
+    with pytest.raises(ScenarioError, match=r"jsbsim.fdm_rate_hz 150 is not a whole multiple .* 100 Hz"):
+        parse_scenario({**base, "jsbsim": {"fdm_rate_hz": 150.0}})
+    p = JSBSimPlant(fdm_rate_hz=150.0, control_dt_s=0.02)  # 3 FDM steps per control step
+    try:
+        tp = p.trim(V0, H0)
+        p.reset(tp, tp.state)
+        p.step(tp.controls, 0.02)
+        with pytest.raises(PlantError, match="150 Hz is not a whole multiple of the control rate 100 Hz"):
+            p.step(tp.controls, 0.01)  # realigning to another control step checks again
+    finally:
+        p.close()

@@ -96,13 +96,15 @@ class JSBSimPlant:
     name = "jsbsim"
 
     def __init__(self, model: str = DEFAULT_MODEL, envelope: Envelope | None = None,
-                 control_dt_s: float = 0.01, settings: JSBSimSettings | None = None) -> None:
+                 control_dt_s: float = 0.01, settings: JSBSimSettings | None = None,
+                 fdm_rate_hz: float | None = None) -> None:
         data = load_jsbsim_data(model)  # raises PlantError for a model without a data file
         if not (ROOT_DIR / "aircraft" / model / f"{model}.xml").is_file():
             raise PlantError(f"JSBSim aircraft {model!r} is not installed under {ROOT_DIR / 'aircraft'}")
         self.model = model
         self.envelope = envelope or Envelope.from_data(data.envelope)
         self.settings = settings or data.adapter
+        self.fdm_rate_hz = fdm_rate_hz  # None: the nominal rate, rounded up to a whole multiple of the control rate
         self._sandbox = tempfile.TemporaryDirectory(prefix=f"jsbsim-{model}-")
         self._aircraft_dir = failure_copy(ROOT_DIR, model, Path(self._sandbox.name))
         self.chain = ElevatorChain.from_definition(self._aircraft_dir / model / f"{model}.xml", model)
@@ -155,8 +157,15 @@ class JSBSimPlant:
     def _set_substeps(self, dt: float) -> None:
         if not (dt > 0 and math.isfinite(dt)):
             raise PlantError(f"control step must be positive, got {dt!r}")
+        if self.fdm_rate_hz is None:
+            n = max(1, math.ceil(dt * self.settings.fdm_rate_hz - 1e-9))
+        else:  # the FDM at its own rate: a whole number of FDM steps per control step (zero-order hold)
+            n = round(dt * self.fdm_rate_hz)
+            if n < 1 or abs(dt * self.fdm_rate_hz - n) > 1e-6 * n:
+                raise PlantError(f"FDM rate {self.fdm_rate_hz:g} Hz is not a whole multiple of the control "
+                                 f"rate {1 / dt:g} Hz")
         self._dt = dt
-        self._n = max(1, math.ceil(dt * self.settings.fdm_rate_hz - 1e-9))
+        self._n = n
         self._h = dt / self._n
         self._substeps = range(self._n)
         if self._fdm is not None:
@@ -250,6 +259,7 @@ class JSBSimPlant:
         self._w_ail = node["aileron_cmd"].set_double_value
         self._w_rud = node["rudder_cmd"].set_double_value
         self._throttle = node["throttle_cmd"].get_double_value()
+        self._chain_norm, self._map_throttle = self.chain.norm, self._map.throttle
 
     def _observe(self) -> Observation:
         state = LongitudinalState(self._rU(), self._rW(), self._rQ(), self._rth())
@@ -277,8 +287,11 @@ class JSBSimPlant:
         if self._atmosphere is not None:
             self._atmosphere_step()
         self._t += dt
-        self._w_elev(self.chain.norm(de) - self._pitch_trim)
-        self._throttle = th = self._throttle_for(command.thrust, self._rU())
+        # the writes and reads the step must do, through cached nodes; the commands are then held
+        # over the FDM steps of this control step (zero-order hold)
+        self._w_elev(self._chain_norm(de) - self._pitch_trim)
+        th = self._map_throttle(command.thrust, self._rU()) + self._throttle_bias
+        self._throttle = th = 0.0 if th < 0.0 else 1.0 if th > 1.0 else th
         self._w_throttle(th)
         ail, rud = self._hold.command(self._rphi(), self._rP(), self._rbeta(), self._rR(), dt)
         self._w_ail(ail)
