@@ -22,13 +22,13 @@ import argparse
 import math
 import time
 
-from aircraft_models.failures import PlantFaults
 from aircraft_models.aircraft import available_aircraft, load_aircraft
 from aircraft_models.analytic import AnalyticPlant
+from aircraft_models.failures import PlantFaults
 from aircraft_models.jsbsim.plant import JSBSimPlant
+from aircraft_models.states import Controls
 from controllers import registry
 from harness.run import controller_model
-from aircraft_models.states import Controls
 from harness.simulate import ReferenceSchedule, StepCommand, simulate
 
 DT = 0.01
@@ -104,7 +104,8 @@ def fidelity() -> None:
     for _ in range(500):
         obs = p.step(tp.controls, DT).observation
     print(f"  held trim, 5 s: dU {obs.state.U - tp.state.U:+.4f} ft/s, dtheta "
-          f"{math.degrees(obs.state.theta - tp.state.theta):+.4f} deg, thrust {obs.controls.thrust - tp.controls.thrust:+.3f} lbf")
+          f"{math.degrees(obs.state.theta - tp.state.theta):+.4f} deg, "
+          f"thrust {obs.controls.thrust - tp.controls.thrust:+.3f} lbf")
     p.reset(tp, tp.state)
     p.step(tp.controls, DT)
     p.set_faults(PlantFaults(thrust_scale=0.66))

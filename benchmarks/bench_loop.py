@@ -33,7 +33,8 @@ def main() -> None:
     runs = 5
     t0 = time.perf_counter()
     for _ in range(runs):
-        simulate(AnalyticPlant(ac), NDIController(Gains(0.2, 1.0, 2.0), "exact", "eq34"), model, trim, x0, ReferenceSchedule(trim),
+        simulate(AnalyticPlant(ac), NDIController(Gains(0.2, 1.0, 2.0), "exact", "eq34"), model, trim, x0,
+                 ReferenceSchedule(trim),
                  45.0, 0.01)
     per_run = (time.perf_counter() - t0) / runs
     loop = (n + 1) / per_run

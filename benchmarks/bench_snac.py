@@ -14,16 +14,15 @@ optimum of Eq. (13) on the design model from the Table 3 initial conditions
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 import timeit
 
-import math
-
 import numpy as np
 
-from aircraft_models.aircraft import load_aircraft
 from aircraft_models.affine import linearise
+from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.states import LongitudinalState
 from controllers import snac
@@ -102,7 +101,8 @@ def table3(critic: snac.Critic, aircraft, model) -> None:
         breakdown.append((row, parts))
     print("  per term, SNAC minus LQR (U, theta, elevator, thrust; W and Q carry no weight):")
     for row, ((jp_s, n_s), (jp_l, n_l)) in breakdown:
-        print(f"  {row}    Jperf {np.array2string(jp_s - jp_l, precision=4)}  Eq. 13 {np.array2string(n_s - n_l, precision=4)}"
+        print(f"  {row}    Jperf {np.array2string(jp_s - jp_l, precision=4)}  "
+              f"Eq. 13 {np.array2string(n_s - n_l, precision=4)}"
               f"  (thrust share of SNAC Jperf {jp_s[3] / jp_s.sum():.1%})")
 
 

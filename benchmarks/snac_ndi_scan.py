@@ -28,10 +28,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from aircraft_models.aircraft import load_aircraft
-from harness.cost import jperf
-from harness.run import desired_point, run_scenario
-from harness.scenario import parse_scenario
+from aircraft_models.aircraft import load_aircraft  # noqa: E402  (after the sys.path entry above)
+from harness.cost import jperf  # noqa: E402
+from harness.run import desired_point, run_scenario  # noqa: E402
+from harness.scenario import parse_scenario  # noqa: E402
 
 PAPER = ["table3_row1", "table3_row2", "table3_row3", "table3_row4", "velocity_step", "pitch_step_bad_gains",
          "engine_fail", "elevator_fail", "cm_alpha_error"]
@@ -104,7 +104,8 @@ def fmt(J: float, o: dict) -> str:
 
 
 def gain_rule(args) -> None:
-    rules = [("reject", 0.5), ("reject", 2.0), ("clip", 0.1), ("clip", 0.2), ("clip", 0.5), ("clip", 1.0), ("clip", 2.0)]
+    rules = [("reject", 0.5), ("reject", 2.0), ("clip", 0.1), ("clip", 0.2), ("clip", 0.5), ("clip", 1.0),
+             ("clip", 2.0)]
     floor = args.floor
     print("Jperf of SNAC-NDI (adaptive '+abc' on the failure cases; tracking Jperf on doublets) per gain-change rule; "
           "(theta p2p deg / elevator cmd p2p deg / crossings) over the last 10 s\n")
@@ -152,7 +153,8 @@ def correctors(args) -> None:
 
 
 def table(args) -> None:
-    print("| case | controller | paper | Jperf | tracking Jperf | theta p2p deg | elev cmd p2p deg | crossings | sustained |")
+    print("| case | controller | paper | Jperf | tracking Jperf | theta p2p deg | elev cmd p2p deg | crossings "
+          "| sustained |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name in PAPER + NOMINAL:
         base = raw(name)
@@ -161,7 +163,8 @@ def table(args) -> None:
         res = fly(base, args.plant)
         for c, (J, o, r, Jt) in res.items():
             paper = base.get("paper_jperf", {}).get(c) if args.plant != "jsbsim" else None
-            print(f"| {name} | {c} | {paper or '-'} | {J:.4g} | {Jt:.4g} | {o['theta_p2p']:.3g} | {o['elev_p2p']:.3g} | "
+            print(f"| {name} | {c} | {paper or '-'} | {J:.4g} | {Jt:.4g} | {o['theta_p2p']:.3g} | "
+                  f"{o['elev_p2p']:.3g} | "
                   f"{o['crossings']} | {'YES' if o['osc'] else 'no'}{'' if r.status == 'ok' else ' ' + r.status} |",
                   flush=True)
 
@@ -188,7 +191,7 @@ def dispersed(args) -> None:
                         "paper_jperf": {}, "paper_notes": {}})
         sc["name"] = "dispersed"
         res = fly(sc, args.plant)
-        for c, (J, o, r, _) in res.items():
+        for c, (_J, o, r, _) in res.items():
             tally[c][0] += 1
             tally[c][1] += int(o["osc"] or r.status != "ok")
         if "snac_ndi" in res:

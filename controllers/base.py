@@ -15,7 +15,6 @@ from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData
 from aircraft_models.states import Controls, Observation
 
-
 #: the weights of Sec. V: diag Qc (U, W, Q, theta) and diag Rc (elevator, thrust), the same numbers for
 #: the normalised cost SNAC minimises (Eq. 13) and the physical cost every run is scored by (Eq. 42)
 QC_PAPER: tuple[float, float, float, float] = (2.5, 0.0, 0.0, 2.5)

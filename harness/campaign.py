@@ -430,7 +430,8 @@ def _reuse_file_reads() -> Iterator[None]:
     with _LOCK:  # threads of one dask worker: the first in installs, the last out restores
         if _depth == 0:
             # only where the name is bound: a module that stops importing a loader is left alone
-            _SAVED[:] = [(m, "load_aircraft", m.load_aircraft) for m in (ac, scenario, run) if hasattr(m, "load_aircraft")]
+            _SAVED[:] = [(m, "load_aircraft", m.load_aircraft) for m in (ac, scenario, run)
+                         if hasattr(m, "load_aircraft")]
             _SAVED.extend([(snac, "read_artifact", read)] if read is not None else [])
             for m, name, _ in _SAVED:
                 setattr(m, name, load_aircraft if name == "load_aircraft" else read_artifact)
@@ -488,7 +489,8 @@ def prepare_out_dir(out: Path, c: Campaign, plant: str) -> None:
         except (OSError, json.JSONDecodeError) as exc:
             raise CampaignError(f"{out}: unreadable {MARKER} ({exc}); choose another --out") from None
         if doc.get("identity") != ident:
-            raise CampaignError(f"{out}: holds campaign {doc.get('campaign')!r} on plant {doc.get('plant')!r} with other "
+            raise CampaignError(f"{out}: holds campaign {doc.get('campaign')!r} on plant {doc.get('plant')!r} "
+                                f"with other "
                                 "settings (its samples would not match this campaign); choose another --out")
         return
     if out.exists() and any(out.iterdir()):
@@ -720,7 +722,8 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
     write_atomic(out / "results.parquet", buf.getvalue())
     doc = {"campaign": c.spec.name, "file": c.source, "file_sha256": hashlib.sha256(c.text.encode()).hexdigest(),
            "identity": c.identity(plant), "plant": plant, "samples": c.n_samples, "rows": len(df),
-           "campaign_text": c.text, "definition": c.spec.model_dump(mode="json", exclude_unset=True), "base_scenario": c.scenario_path,
+           "campaign_text": c.text, "definition": c.spec.model_dump(mode="json", exclude_unset=True),
+           "base_scenario": c.scenario_path,
            **run_info, "versions": versions()}
     write_atomic(out / "campaign.json", (json.dumps(doc, indent=2, default=str) + "\n").encode())
     if report:

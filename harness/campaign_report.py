@@ -292,7 +292,8 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str
                     f"<td>[{r.ci_low:.3f}, {r.ci_high:.3f}]</td><td>{r.failed_to_fly}</td></tr>")
     body.append("</table>" + img("pass_rate", "pass rate"))
     if metric_columns(df):
-        body.append("<h2>Metrics (median [5%, 95%])</h2>" + _html_table(*metric_summary(df)) + img("metrics", "metrics"))
+        body.append("<h2>Metrics (median [5%, 95%])</h2>" + _html_table(*metric_summary(df))
+                    + img("metrics", "metrics"))
     if criteria_columns(df):
         body.append("<h2>Criteria</h2>" + _html_table(*criteria_summary(df)))
     if paths:

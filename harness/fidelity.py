@@ -32,8 +32,8 @@ import numpy as np
 
 from .htmlpage import esc, figure_png, img, md_table, page, table
 from .output import StagedOutput, atomic_dir, strict_json
-from .results import versions
 from .results import fmt as _fmt
+from .results import versions
 from .run import ScenarioOutcome, run_scenario
 from .scenario import CostReference, Scenario, load_scenario
 from .simulate import RunResult

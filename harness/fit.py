@@ -75,7 +75,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
     for r in trim_comparison(check, speeds, args.altitude):
         print(f"  {r['airspeed_fps']:7.1f} {r['alpha_model']:9.4f} {r['alpha_jsbsim']:9.4f} "
               f"{r['elevator_model']:9.4f} {r['elevator_jsbsim']:9.4f} "
-              f"{r['thrust_model']:9.2f} {r['thrust_jsbsim']:9.2f} {(r['thrust_model'] / r['thrust_jsbsim'] - 1) * 100:9.2f}%")
+              f"{r['thrust_model']:9.2f} {r['thrust_jsbsim']:9.2f} "
+              f"{(r['thrust_model'] / r['thrust_jsbsim'] - 1) * 100:9.2f}%")
     print(f"written: {out} (use it as --aircraft {out} or `aircraft: {out}` in a scenario)")
     return 0
 

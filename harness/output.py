@@ -41,9 +41,10 @@ import signal
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 MANIFEST = ".harness-manifest.json"
 STAGING_MARK = ".harness-staging"

@@ -82,7 +82,9 @@ def _events(ax, outcome: ScenarioOutcome, label: bool) -> None:
     for f in sc.failures:
         ax.axvline(f.after_s, color="#c00000", ls="--", lw=0.9, zorder=0)
         if label:
-            ax.annotate(f"{f.kind} x{f.factor:g}", (f.after_s, 1.0), xycoords=("data", "axes fraction"),
+            factor = getattr(f, "factor", None)  # not every kind has one (elevator_stuck, engine_out, ...)
+            text = f.kind if factor is None else f"{f.kind} x{factor:g}"
+            ax.annotate(text, (f.after_s, 1.0), xycoords=("data", "axes fraction"),
                         xytext=(2, 2), textcoords="offset points", fontsize=7, color="#c00000")
 
 

@@ -35,7 +35,7 @@ import math
 import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -149,7 +149,7 @@ def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
         msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
         raise UserError(f"{path}: {where}: {msg}") from None
     entries: list[Entry] = []
-    for i, e in enumerate(suite.scenarios):
+    for e in suite.scenarios:
         sc = load_scenario(path.parent / e.scenario)
         entries.append(Entry(sc.name, "scenario", path.parent / e.scenario, e.plants or suite.plants,
                              suite.tolerances.merged(e.tolerances), sc))
@@ -228,9 +228,9 @@ def _decimated(r, n: int):
 
 
 def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
-    from .run import run_scenario
-
     import hashlib
+
+    from .run import run_scenario
 
     t0 = time.perf_counter()
     outcome = run_scenario(entry.scenario, plant, progress)
@@ -307,7 +307,7 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
                                    if (v["entry"], v["plant"]) not in flown}
     data = {
         "format": BASELINE_FORMAT, "suite": suite.name, "decimate": suite.decimate,
-        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "versions": versions(),
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"), "versions": versions(),
         "cases": {**kept, **{c.id: {"entry": c.entry, "plant": c.plant, "controller": c.controller,
                                     "status": c.status, "verdict": c.verdict,
                                     "metrics": {k: (v if math.isfinite(v) else None) for k, v in c.metrics.items()},

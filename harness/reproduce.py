@@ -17,8 +17,8 @@ from pathlib import Path
 
 from .output import StagedOutput, atomic_dir
 from .plots import FIGURES
-from .results import versions, write_result_files
 from .results import fmt as _fmt
+from .results import versions, write_result_files
 from .run import ScenarioOutcome, run_scenario
 from .scenario import Scenario, load_scenario
 
@@ -98,7 +98,8 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
 def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str) -> str:
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
-            "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. Cases more than 10% apart carry a note.</p>",
+            "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. "
+            "Cases more than 10% apart carry a note.</p>",
             ("<p>The verdict judges each run against the acceptance criteria of harness/verdicts.py; a failing run "
              "lists every criterion it failed.</p>"),
             ("<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th><th>failing criteria</th>"
@@ -142,7 +143,6 @@ def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from .cli import UserError, progress_bar
-
     from .scenario import shipped_scenarios_dir
 
     root = Path(args.scenarios) if args.scenarios else shipped_scenarios_dir()

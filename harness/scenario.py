@@ -80,7 +80,8 @@ class AdaptationSpec(_Model):
     learning_rate_velocity: Annotated[float, Field(ge=0, description="eta of the velocity loop, per sample")] = 0.01
     learning_rate_pitch: Annotated[float, Field(ge=0, description="eta of the pitch loop, per sample")] = 0.13
     sigma: Annotated[float, Field(ge=0, description="sigma-modification, per sample")] = 1e-4
-    max_weight_velocity: Annotated[float, Field(gt=0, description="bound on the velocity weight of '+abc', ft/s^2")] = 20.0
+    max_weight_velocity: Annotated[float, Field(gt=0, description="bound on the velocity weight of '+abc', "
+                                                                  "ft/s^2")] = 20.0
     max_weight_pitch: Annotated[float, Field(gt=0, description="bound on the pitch weight of '+abc', deg/s^2")] = 200.0
 
 
@@ -175,7 +176,8 @@ class Scenario(_Model):
     adaptation: AdaptationSpec = AdaptationSpec()
     snac_ndi: SNACNDISpec = SNACNDISpec()
     jsbsim: JSBSimSpec = Field(default_factory=JSBSimSpec, description="how the JSBSim plant steps (plant: jsbsim)")
-    failures: list[FailureSpec] = Field(default_factory=list, description="failures, by kind (aircraft_models.failures)")
+    failures: list[FailureSpec] = Field(default_factory=list,
+                                        description="failures, by kind (aircraft_models.failures)")
     sensors: list[SensorSpec] = Field(default_factory=list, description="sensor errors per signal (harness.sensors)")
     atmosphere: AtmosphereSpec = Field(default_factory=AtmosphereSpec,
                                        description="wind, gusts, turbulence (aircraft_models.wind)")

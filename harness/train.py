@@ -14,8 +14,16 @@ import sys
 from pathlib import Path
 
 from aircraft_models.aircraft import available_aircraft, load_aircraft
-from controllers.snac import (CACHE_ENV, CriticArtifactError, SNACSettings, artifact_key, artifact_payload,
-                              cache_dir, read_artifact, search_dirs)
+from controllers.snac import (
+    CACHE_ENV,
+    CriticArtifactError,
+    SNACSettings,
+    artifact_key,
+    artifact_payload,
+    cache_dir,
+    read_artifact,
+    search_dirs,
+)
 
 from .cli import UserError
 from .output import write_atomic

@@ -39,7 +39,8 @@ BAD = {
     "unknown failure kind": (_bad(failures=[{"kind": "wing_off", "factor": 1, "after_s": 1}]), "failures.0.kind"),
     "failure after the end": (_bad(failures=[{"kind": "thrust_scale", "factor": 0.5, "after_s": 9}]), "after_s"),
     "nested unknown key": (_bad(trim={"airspeed_fps": 168.9, "altitude_ft": 1000, "mach": 0.2}), "trim.mach"),
-    "unknown criterion metric": (_bad(criteria={"settle_time_s": {"max": 5}}), "criteria: unknown metric 'settle_time_s'"),
+    "unknown criterion metric": (_bad(criteria={"settle_time_s": {"max": 5}}),
+                                 "criteria: unknown metric 'settle_time_s'"),
     "not YAML": ("name: [unclosed\n  - x: : :", "not valid YAML"),
     "not a mapping": ("- just\n- a list\n", "expected a mapping"),
 }

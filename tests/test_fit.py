@@ -14,10 +14,10 @@ import pytest
 
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
+from aircraft_models.jsbsim.identify import identify, trim_comparison
 from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.trim import trim_level_flight
 from harness.cli import main
-from aircraft_models.jsbsim.identify import identify, trim_comparison
 
 pytestmark = pytest.mark.jsbsim
 
@@ -119,7 +119,8 @@ def test_cli_never_replaces_what_it_did_not_write(tmp_path, capsys, monkeypatch)
     import aircraft_models.jsbsim.identify
     import harness.fit
 
-    monkeypatch.setattr(aircraft_models.jsbsim.identify, "identify", lambda *a: pytest.fail("identified although refused"))
+    monkeypatch.setattr(aircraft_models.jsbsim.identify, "identify",
+                        lambda *a: pytest.fail("identified although refused"))
     mine = tmp_path / "c172p.yaml"
     mine.write_text("name: my own c172p\n")
     for args, expected in ((["--out", str(mine)], "not written by harness fit-model"),

@@ -18,9 +18,9 @@ import jsbsim
 import numpy as np
 import pytest
 
-from aircraft_models.jsbsim import properties as jp
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.failures import PlantFaults
+from aircraft_models.jsbsim import properties as jp
 from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.plant import PlantError
 from aircraft_models.states import Controls

@@ -248,3 +248,17 @@ def test_jsbsim_turbulence_sigma_within_its_model(intensity):
     par = np.array([dryden_parameters(intensity, h) for h in run.channels["plant_altitude_ft"]])
     assert np.std(run.channels["wind_u_fps"] / par[:, 0]) == pytest.approx(1.0, abs=0.2)
     assert np.std(run.channels["wind_w_fps"] / par[:, 1]) == pytest.approx(1.0, abs=0.2)
+
+
+def test_results_with_plots_for_a_failure_without_a_factor(tmp_path):
+    """The plots label each failure; a kind without a factor (elevator_stuck) is labelled by its kind
+    (it used to raise AttributeError and leave no results)."""
+    from harness.results import write_results
+    from harness.run import run_scenario
+    from harness.scenario import parse_scenario
+
+    sc = parse_scenario({"name": "stuck", "aircraft": "cessna182", "duration_s": 1.0, "controllers": ["ndi"],
+                         "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000.0},
+                         "failures": [{"kind": "elevator_stuck", "after_s": 0.5}]})
+    out = write_results(run_scenario(sc), tmp_path / "out")
+    assert (out / "response.png").is_file() and (out / "summary.json").is_file()

@@ -92,7 +92,8 @@ def test_shipped_scenarios_fly_the_exact_inverse_and_reproduce_table3():
         sc = load_scenario(root / f"table3_row{row}.yaml")
         assert sc.ndi.inverse == "exact"
         exact = run_scenario(sc.model_copy(update={"controllers": ["ndi"]})).runs[0].info["jperf"]
-        approx_sc = sc.model_copy(update={"controllers": ["ndi"], "ndi": sc.ndi.model_copy(update={"inverse": "approximate"})})
+        approx_sc = sc.model_copy(update={"controllers": ["ndi"],
+                                          "ndi": sc.ndi.model_copy(update={"inverse": "approximate"})})
         approx = run_scenario(approx_sc).runs[0].info["jperf"]
         assert exact == pytest.approx(paper, rel=0.05)
         assert abs(approx - paper) > abs(exact - paper)

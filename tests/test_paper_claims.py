@@ -75,7 +75,8 @@ def test_readme_main_job_every_run_settles():
 @pytest.mark.parametrize("case", ["pitch_doublet", "velocity_doublet", "offset_regulation"])
 def test_adaptive_controllers_settle_in_ordinary_flight(case):
     """No failure: every shipped controller, adaptive or not, ends settled (no sustained oscillation), and
-    the adaptive ones hold the final command within 1 ft/s (19 s after a 10 ft/s step; ku 0.2 is a 5 s time constant) and 0.05 deg. On the analytic plant the
+    the adaptive ones hold the final command within 1 ft/s (19 s after a 10 ft/s step; ku 0.2 is a 5 s time
+    constant) and 0.05 deg. On the analytic plant the
     controllers' model is exact, so the achieved-controls corrector has nothing to learn: its weights stay
     below 1e-3."""
     runs = _fly(case)
@@ -83,7 +84,8 @@ def test_adaptive_controllers_settle_in_ordinary_flight(case):
     for c, r in runs.items():
         if "+abc" in c:
             assert abs(r.info["final_U_error_fps"]) < 1.0 and abs(r.info["final_theta_error_deg"]) < 0.05, c
-            assert np.abs(r.telemetry["abc_w_pitch"]).max() < 1e-3 and np.abs(r.telemetry["abc_w_velocity"]).max() < 1e-3
+            assert np.abs(r.telemetry["abc_w_pitch"]).max() < 1e-3
+            assert np.abs(r.telemetry["abc_w_velocity"]).max() < 1e-3
 
 
 @pytest.mark.slow

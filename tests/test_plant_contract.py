@@ -12,7 +12,7 @@ each to its own numbers.
 | reset_returns_the_trim       | the first observation is the trim, accelerations near zero        |
 | held_trim_stays_put          | the trim controls held 5 s keep U within 0.05 ft/s, theta 0.01 deg |
 | reset_to_a_perturbed_state   | the first observation is the requested state                      |
-| steps_and_telemetry_finite   | 1 s of steps: finite observations; telemetry a dict of finite floats with the same keys |
+| steps_and_telemetry_finite   | 1 s of steps: finite observations; telemetry finite floats, same keys |
 | reset_starts_healthy         | faults set in one run are gone after the next reset               |
 | faults_and_atmosphere_act    | a thrust failure reduces the achieved thrust; a headwind is the body wind |
 | identical_runs_identical     | the same run twice gives the same trace (same process)            |

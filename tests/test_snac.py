@@ -13,7 +13,7 @@
 | snac_flies_* (fast) | registered controller regulates toward trim over 5 s |
 | table3_* (slow) | Table 3 from the four initial conditions: Eq. 13 below LQR; Jperf vs the paper |
 | random_states_* (slow) | 200 states in \\|X\\|_inf <= 1 return to trim, Eq. 13 <= 1.01 x LQR |
-| retrained_* (slow) | default training on this machine gives the shipped critic's costates and costs, within stated tolerances |
+| retrained_* (slow) | default training here gives the shipped critic's costates and costs, within stated tolerances |
 """
 from __future__ import annotations
 
@@ -32,10 +32,10 @@ import torch
 
 import harness.train
 from aircraft_models.affine import linearise
+from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from controllers import registry, snac
 from controllers import snac_training as st
-from aircraft_models.aircraft import load_aircraft
 from harness.cli import main
 from harness.run import controller_model, controller_settings, score
 from harness.simulate import ReferenceSchedule, simulate
@@ -473,7 +473,8 @@ def test_an_entry_point_adds_a_controller(monkeypatch):
     monkeypatch.setattr(md, "entry_points", lambda group: [ep] if group == registry.ENTRY_POINT_GROUP else [])
     registry._table.cache_clear()
     try:
-        assert registry.build("my_lqr", controller_settings(scenario_for("lqr"), load_aircraft("cessna182"))).name == "my_lqr"
+        settings = controller_settings(scenario_for("lqr"), load_aircraft("cessna182"))
+        assert registry.build("my_lqr", settings).name == "my_lqr"
         with pytest.raises(ValueError, match="no adaptive variant"):
             registry.parse("my_lqr+abc")
     finally:

@@ -19,7 +19,8 @@ from harness.verdicts import (
 )
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
-SETTLED = {"limit_cycle_theta_pp_deg": 0.0, "limit_cycle_elevator_cmd_pp_deg": 0.0, "steady_state_error_theta_deg": 0.01,
+SETTLED = {"limit_cycle_theta_pp_deg": 0.0, "limit_cycle_elevator_cmd_pp_deg": 0.0,
+           "steady_state_error_theta_deg": 0.01,
            "settling_time_theta_s": 8.0, "overshoot_theta_pct": 5.0, "max_load_factor_g": 1.1}
 
 

@@ -8,7 +8,7 @@ such file (and its fitted analytic data).
 """
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from typing import Annotated
 
 import yaml
@@ -79,7 +79,7 @@ def available_jsbsim_models() -> list[str]:
     return sorted(p.stem for p in JSBSIM_DATA_DIR.glob("*.yaml"))
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_jsbsim_data(model: str) -> JSBSimData:
     """The data file of JSBSim aircraft ``model``; raises :class:`PlantError` naming the file and field."""
     path = JSBSIM_DATA_DIR / f"{model}.yaml"
