@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Annotated, ClassVar, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -200,7 +200,10 @@ FAILURE_CLASSES: tuple[type[_Failure], ...] = (
     ThrustScale, ThrustRamp, EngineOut, ElevatorScale, ElevatorStuck, ElevatorRateLimit, ElevatorOffset,
     CmAlphaTrue, CmAlphaEstimate, ClAlphaTrue, ClAlphaEstimate, CmQTrue, CmQEstimate,
     MassTrue, MassEstimate, IyyTrue, IyyEstimate)
-FailureSpec = Annotated[Union[tuple(FAILURE_CLASSES)], Field(discriminator="kind")]  # type: ignore[valid-type]  # noqa: UP007
+if TYPE_CHECKING:  # a union built at run time: the type checker sees any failure
+    FailureSpec = Any
+else:
+    FailureSpec = Annotated[Union[tuple(FAILURE_CLASSES)], Field(discriminator="kind")]  # noqa: UP007
 FAILURE_KINDS: tuple[str, ...] = tuple(c.model_fields["kind"].annotation.__args__[0] for c in FAILURE_CLASSES)
 
 

@@ -87,7 +87,8 @@ def analytic_jacobian(aircraft: AircraftData, trim: TrimPoint) -> np.ndarray:
         xp, xm = x0.copy(), x0.copy()
         xp[j] += h
         xm[j] -= h
-        A[:, j] = (np.array(dyn.derivatives(*xp, de, T)) - np.array(dyn.derivatives(*xm, de, T))) / (2.0 * h)
+        A[:, j] = (np.array(dyn.derivatives(xp[0], xp[1], xp[2], xp[3], de, T))
+                   - np.array(dyn.derivatives(xm[0], xm[1], xm[2], xm[3], de, T))) / (2.0 * h)
     return A
 
 

@@ -9,7 +9,7 @@ the controller never sees either except through the sensed states.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 from .states import Controls, LongitudinalState, Observation
@@ -52,6 +52,8 @@ class Envelope:
                 math.tan(a) if a < 0.5 * math.pi else math.inf,
                 math.radians(self.theta_max_deg) * inner, math.radians(self.q_max_dps) * inner)
         object.__setattr__(self, "_fast", fast)
+
+    _fast: tuple[float, float, float, float, float] = field(init=False, repr=False, compare=False)
 
     @classmethod
     def from_data(cls, data: "EnvelopeData") -> "Envelope":

@@ -244,8 +244,9 @@ def _code_text(path: Path, names: tuple[str, ...]) -> str:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
             body = node.body
-            if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None), ast.Constant) \
-                    and isinstance(body[0].value.value, str):
+            first = body[0] if body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+                    and isinstance(first.value.value, str):
                 drop.update(range(body[0].lineno - 1, body[0].end_lineno))
     if names:
         defs = (ast.FunctionDef, ast.ClassDef)
@@ -308,7 +309,7 @@ def artifact_key(aircraft: AircraftData, settings: SNACSettings) -> str:
 
 def _npz_bytes(weights: dict[str, np.ndarray]) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(v, dtype=np.float64) for k, v in sorted(weights.items())})
+    np.savez(buf, **{k: np.asarray(v, dtype=np.float64) for k, v in sorted(weights.items())})  # type: ignore[arg-type]
     return buf.getvalue()
 
 

@@ -116,6 +116,9 @@ class CriticNet(torch.nn.Module):
     trim an equilibrium of the closed loop (U = 0 at X = 0).
     """
 
+    scale: torch.Tensor  # buffers (register_buffer), declared for the type checker
+    in_scale: torch.Tensor
+
     def __init__(self, hidden: tuple[int, ...], scale: np.ndarray, in_scale: np.ndarray,
                  generator: torch.Generator) -> None:
         super().__init__()

@@ -129,7 +129,7 @@ def cmd_trim(args: argparse.Namespace) -> int:
                 tp = plant.trim(V, h)
             finally:
                 plant.close()
-            what = (f"trim of JSBSim's {plant.model} FDM (jsbsim plant, the FDM that aircraft data "
+            what = (f"trim of JSBSim's {getattr(plant, 'model', '')} FDM (jsbsim plant, the FDM that aircraft data "
                     f"{aircraft.name} flies on JSBSim)")
         else:
             from aircraft_models.trim import trim_level_flight

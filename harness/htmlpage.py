@@ -4,6 +4,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+from collections.abc import Sequence
 
 STYLE = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em}table{border-collapse:collapse;"
          "margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%;text-align:left}"
@@ -29,7 +30,7 @@ def img(png: bytes, alt: str) -> str:
     return f'<img alt="{esc(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
-def table(header: list[str], rows: list[list[object]], classes: list[str] | None = None) -> str:
+def table(header: Sequence[str], rows: Sequence[Sequence[object]], classes: Sequence[str] | None = None) -> str:
     """An HTML table; ``classes`` gives each row a CSS class ("pass", "fail", "warn" or "")."""
     out = ["<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr>"]
     for i, row in enumerate(rows):

@@ -348,7 +348,7 @@ def discard_pending() -> None:
 
 
 @contextmanager
-def atomic_dir(out_dir: Path | str, command: list[str] | None = None) -> Iterator[Path]:
+def atomic_dir(out_dir: Path | str | StagedOutput, command: list[str] | None = None) -> Iterator[Path]:
     """Yield a staging directory; on success it replaces ``out_dir`` (see :class:`StagedOutput`),
     on any error or signal it is removed and ``out_dir`` is left as it was."""
     staged = out_dir if isinstance(out_dir, StagedOutput) else StagedOutput(out_dir, command)

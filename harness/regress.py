@@ -34,10 +34,11 @@ import json
 import math
 import time
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -123,9 +124,9 @@ class Entry:
     name: str
     kind: str  # "scenario" | "campaign"
     path: Path
-    plants: list[str]
+    plants: Sequence[str]
     tolerances: Tolerances
-    scenario: object = None  # the loaded Scenario
+    scenario: Any = None  # the loaded Scenario
 
 
 def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
@@ -153,11 +154,11 @@ def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
         sc = load_scenario(path.parent / e.scenario)
         entries.append(Entry(sc.name, "scenario", path.parent / e.scenario, e.plants or suite.plants,
                              suite.tolerances.merged(e.tolerances), sc))
-    for i, e in enumerate(suite.campaigns):
-        p = path.parent / e.campaign
+    for i, c in enumerate(suite.campaigns):
+        p = path.parent / c.campaign
         if not p.is_file():
             raise UserError(f"{path}: campaigns.{i}.campaign: no file {p}")
-        entries.append(Entry(p.stem, "campaign", p, e.plants or suite.plants, suite.tolerances.merged(e.tolerances)))
+        entries.append(Entry(p.stem, "campaign", p, c.plants or suite.plants, suite.tolerances.merged(c.tolerances)))
     names = [e.name for e in entries]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -191,7 +192,7 @@ class Case:
     verdict: str
     metrics: dict[str, float]
     seconds: float = 0.0
-    trace: object = None  # pandas DataFrame of the decimated core channels, or None
+    trace: Any = None  # pandas DataFrame of the decimated core channels, or None
     definition_sha256: str = ""  # of the scenario as flown: tells a changed input from changed code
 
     @property
@@ -362,8 +363,8 @@ class Moved:
     """One compared quantity: a metric or a trace channel, its baseline, its value and the tolerance."""
 
     what: str  # metric name, or "trace:<channel>", or "status" / "verdict"
-    baseline: object
-    value: object
+    baseline: Any
+    value: Any
     limit: float | None
     ratio: float  # |difference| / limit (inf if the limit is 0 and they differ)
     t_s: float | None = None  # for a trace: when the largest difference occurs
@@ -439,7 +440,7 @@ class CaseResult:
     case: Case
     moved: list[Moved]
     missing_baseline: bool = False
-    base_trace: object = None
+    base_trace: Any = None
     notes: list[str] = field(default_factory=list)
 
     @property

@@ -20,9 +20,9 @@ from .output import StagedOutput, atomic_dir, strict_json, write_atomic  # noqa:
 from .run import ScenarioOutcome
 
 
-def versions() -> dict[str, str]:
+def versions() -> dict[str, object]:
     """Library versions and the project's git commit, recorded with every result."""
-    out = {"python": platform.python_version()}
+    out: dict[str, object] = {"python": platform.python_version()}
     for pkg in ("snac-ndi-harness", "numpy", "scipy", "pandas", "torch", "jsbsim", "pydantic"):
         try:
             out[pkg] = metadata.version(pkg)
