@@ -226,6 +226,7 @@ def render_yaml(result: FitResult) -> str:
     m, geo, ae, act, n, dc = a.mass, a.geometry, a.aero, a.actuators, a.normalisation, a.design_condition
     t, speeds = result.jsbsim_trim, result.diagnostics["drag_speeds_used"]
     g_grav = result.diagnostics["g_gravitation_fps2"]
+    travel = f"{-act.elevator_min_deg:.4g} deg up, {act.elevator_max_deg:.4g} down"
     return f"""\
 # JSBSim {a.jsbsim_model}, identified from the FDM by `{a.source}`.
 # Do not edit by hand: rerun the command. How each number is found: aircraft_models/jsbsim/identify.py, docs/jsbsim.md.
@@ -263,10 +264,10 @@ aero:                          # per radian; CL, Cm from the FDM's lift and mome
   CDK: {_g(ae.CDK)}
 
 actuators:
-  elevator_rate_limit_dps: {_g(act.elevator_rate_limit_dps)}      # the c172p FCS has no rate limit: wide
+  elevator_rate_limit_dps: {_g(act.elevator_rate_limit_dps)}      # the {a.jsbsim_model} FCS has no rate limit: wide
   elevator_servo_wn_rad_s: {_g(act.elevator_servo_wn_rad_s)}     # nor a servo: fast
   elevator_servo_zeta: {_g(act.elevator_servo_zeta)}
-  elevator_min_deg: {_g(act.elevator_min_deg)}         # the FCS travel (28 deg up, 23 down, gain 0.01745)
+  elevator_min_deg: {_g(act.elevator_min_deg)}         # the FCS travel ({travel})
   elevator_max_deg: {_g(act.elevator_max_deg)}
   engine_time_constant_s: {_g(act.engine_time_constant_s)}     # first-order fit to the FDM's thrust step response
   thrust_min_lbf: {_g(act.thrust_min_lbf)}
