@@ -87,7 +87,8 @@ def analytic_jacobian(aircraft: AircraftData, trim: TrimPoint) -> np.ndarray:
         xp, xm = x0.copy(), x0.copy()
         xp[j] += h
         xm[j] -= h
-        A[:, j] = (np.array(dyn.derivatives(*xp, de, T)) - np.array(dyn.derivatives(*xm, de, T))) / (2.0 * h)
+        A[:, j] = (np.array(dyn.derivatives(xp[0], xp[1], xp[2], xp[3], de, T))
+                   - np.array(dyn.derivatives(xm[0], xm[1], xm[2], xm[3], de, T))) / (2.0 * h)
     return A
 
 
@@ -104,7 +105,7 @@ def jsbsim_modes(model: str, airspeed_fps: float, altitude_ft: float) -> LinearM
     full trim; raises TrimError or PlantError as the JSBSim plant does."""
     import jsbsim
 
-    from .jsbsim_plant import JSBSimPlant
+    from .jsbsim.plant import JSBSimPlant
 
     plant = JSBSimPlant(model)
     try:

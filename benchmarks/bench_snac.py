@@ -14,14 +14,14 @@ optimum of Eq. (13) on the design model from the Table 3 initial conditions
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 import timeit
 
-import math
-
 import numpy as np
 
+from aircraft_models.affine import linearise
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.states import LongitudinalState
@@ -70,7 +70,7 @@ def bench_evaluation(critic: snac.Critic, model) -> None:
 
 def lqr_agreement(critic: snac.Critic, model) -> None:
     """max |lambda_i - (P X)_i| / max |(P X)_i| on 2000 uniform states of |X|_inf <= c."""
-    A, B = snac.linearise(model)
+    A, B = linearise(model)
     P = snac.lqr_costate_matrix(A, B, critic.qc, critic.rc)
     for c in (0.01, 0.05, 0.1):
         X = np.random.default_rng(1).uniform(-c, c, (2000, 4))
@@ -101,7 +101,8 @@ def table3(critic: snac.Critic, aircraft, model) -> None:
         breakdown.append((row, parts))
     print("  per term, SNAC minus LQR (U, theta, elevator, thrust; W and Q carry no weight):")
     for row, ((jp_s, n_s), (jp_l, n_l)) in breakdown:
-        print(f"  {row}    Jperf {np.array2string(jp_s - jp_l, precision=4)}  Eq. 13 {np.array2string(n_s - n_l, precision=4)}"
+        print(f"  {row}    Jperf {np.array2string(jp_s - jp_l, precision=4)}  "
+              f"Eq. 13 {np.array2string(n_s - n_l, precision=4)}"
               f"  (thrust share of SNAC Jperf {jp_s[3] / jp_s.sum():.1%})")
 
 
@@ -127,7 +128,7 @@ def optimum(critic: snac.Critic, model, iterations: int = 2) -> None:
     torch.set_num_threads(1)
     h, n = 0.05, 900
     qc, rc = torch.tensor(critic.qc, dtype=DTYPE), torch.tensor(critic.rc, dtype=DTYPE)
-    A, B = snac.linearise(model)
+    A, B = linearise(model)
     K = torch.as_tensor(B.T @ snac.lqr_costate_matrix(A, B, critic.qc, critic.rc) / np.array(critic.rc)[:, None])
 
     def f(x, u):

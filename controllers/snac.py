@@ -39,13 +39,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.linalg import block_diag, solve_continuous_are
 
-from aircraft_models.affine import AffineModel
+from aircraft_models.affine import AffineModel, linearise
 from aircraft_models.aircraft import AircraftData
+from aircraft_models.normalisation import Normalisation
 from aircraft_models.states import Controls, Observation
 
-from .base import Reference
-from .ndi import NDIInversion
-from .registry import ControllerSettings, register
+from .base import QC_PAPER, RC_PAPER, ControllerSettings, Reference
 
 #: version of the artifact layout; bump when the npz/json content changes meaning
 FORMAT_VERSION = 1
@@ -65,8 +64,8 @@ class SNACSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     dt_s: Annotated[float, Field(gt=0, le=0.1, description="sampling period of Eq. (10), s")] = 0.01
-    qc: tuple[float, float, float, float] = Field((2.5, 0.0, 0.0, 2.5), description="diag Qc of Eq. (13)")
-    rc: tuple[float, float] = Field((2.5, 2.5), description="diag Rc of Eq. (13)")
+    qc: tuple[float, float, float, float] = Field(QC_PAPER, description="diag Qc of Eq. (13)")
+    rc: tuple[float, float] = Field(RC_PAPER, description="diag Rc of Eq. (13)")
     hidden_layers: tuple[int, ...] = Field(
         (4, 6, 6), description="tanh layers of each of the four subnetworks; the paper's 4-6-6-1 with a "
                                "tanh 'input layer' of four neurons (MATLAB newff reading)")
@@ -113,25 +112,8 @@ class SNACSettings(BaseModel):
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
-_DEFAULTS = SNACSettings()
 
-
-# -- the linearised design (pre-training target and the LQR baseline) ------------------
-
-def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """A = d(F + G U)/dX and B = G at X = 0, U = 0 of Eq. (7), by central differences.
-
-    F is smooth: truncation O(h^2) is negligible, round-off about 1e-9 relative.
-    """
-    zero_u = np.zeros(2)
-    A = np.empty((4, 4))
-    for j in range(4):
-        e = np.zeros(4)
-        e[j] = h
-        A[:, j] = (model.xdot(e, zero_u) - model.xdot(-e, zero_u)) / (2.0 * h)
-    _, G = model.fg(0.0, 0.0, 0.0, 0.0)
-    return A, np.array(G, dtype=float)
-
+# -- the linearised design (pre-training target and the LQR baseline; A, B from affine.linearise) --
 
 def lqr_costate_matrix(A: np.ndarray, B: np.ndarray, qc, rc) -> np.ndarray:
     """P of the continuous algebraic Riccati equation: the LQR costate is lambda = P X."""
@@ -262,8 +244,9 @@ def _code_text(path: Path, names: tuple[str, ...]) -> str:
     for node in ast.walk(tree):
         if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
             body = node.body
-            if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None), ast.Constant) \
-                    and isinstance(body[0].value.value, str):
+            first = body[0] if body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+                    and isinstance(first.value.value, str):
                 drop.update(range(body[0].lineno - 1, body[0].end_lineno))
     if names:
         defs = (ast.FunctionDef, ast.ClassDef)
@@ -326,7 +309,7 @@ def artifact_key(aircraft: AircraftData, settings: SNACSettings) -> str:
 
 def _npz_bytes(weights: dict[str, np.ndarray]) -> bytes:
     buf = io.BytesIO()
-    np.savez(buf, **{k: np.asarray(v, dtype=np.float64) for k, v in sorted(weights.items())})
+    np.savez(buf, **{k: np.asarray(v, dtype=np.float64) for k, v in sorted(weights.items())})  # type: ignore[arg-type]
     return buf.getvalue()
 
 
@@ -463,23 +446,23 @@ class SNACController:
         self.name = name
         self.critic = critic
         self.telemetry_names = ("lambda1", "lambda2", "lambda3", "lambda4")
-        self._inv: NDIInversion | None = None
+        self._model: AffineModel | None = None
         self._lam = (0.0, 0.0, 0.0, 0.0)
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
         _check_trim(self.critic, model, self.critic.metadata.get("key", "(in memory)"))
-        self._inv = NDIInversion(model)
+        self._model = model
         self._lam = (0.0, 0.0, 0.0, 0.0)
 
     def set_model(self, model: AffineModel) -> None:
-        self._inv.set_model(model)
+        self._model = model
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
-        inv = self._inv
-        x, _, _ = inv.normalise(obs, ref)  # about the trim; the reference is not used
-        _, G = inv.model.fg(*x)
+        model = self._model
+        x = model.norm.normalised_state(obs.state)  # about the trim; the reference is not used
+        _, G = model.fg(*x)
         self._lam = self.critic.costate(*x)  # kept for telemetry
-        return inv.to_physical(*eq14(G, self._lam, self.critic.rc))
+        return model.norm.physical_controls(*eq14(G, self._lam, self.critic.rc))
 
     def telemetry(self) -> tuple[float, ...]:
         return self._lam
@@ -489,29 +472,29 @@ class LQRController:
     """The linear baseline SNAC is judged against: U = -K X, K = Rc^-1 B^T P (continuous ARE of
     the linearised Eq. 7 about trim, the cost of Eq. 13). A regulator; the reference is ignored."""
 
-    def __init__(self, qc: tuple[float, ...] = _DEFAULTS.qc, rc: tuple[float, ...] = _DEFAULTS.rc,
+    def __init__(self, qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER,
                  name: str = "lqr") -> None:
         self.name = name
         self.qc, self.rc = tuple(qc), tuple(rc)
         self.telemetry_names = ()
-        self._inv: NDIInversion | None = None
+        self._norm: Normalisation | None = None
         self.K: np.ndarray | None = None
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
-        self._inv = NDIInversion(model)
+        self._norm = model.norm
         A, B = linearise(model)
         self.K = B.T @ lqr_costate_matrix(A, B, self.qc, self.rc) / np.array(self.rc)[:, None]
         self._k = self.K.tolist()
 
     def set_model(self, model: AffineModel) -> None:
-        self._inv.set_model(model)  # the gain stays as designed
+        self._norm = model.norm  # the gain stays as designed
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
-        x, _, _ = self._inv.normalise(obs, ref)
+        x = self._norm.normalised_state(obs.state)
         k1, k2 = self._k
         u1 = -(k1[0] * x[0] + k1[1] * x[1] + k1[2] * x[2] + k1[3] * x[3])
         u2 = -(k2[0] * x[0] + k2[1] * x[1] + k2[2] * x[2] + k2[3] * x[3])
-        return self._inv.to_physical(u1, u2)
+        return self._norm.physical_controls(u1, u2)
 
     def telemetry(self) -> tuple[float, ...]:
         return ()
@@ -538,20 +521,11 @@ def critic_provenance(aircraft: AircraftData, settings: SNACSettings | None = No
         return {"file": None, "error": str(exc)}
 
 
-def _no_adaptation(label: str, adaptive: bool) -> None:
-    if adaptive:
-        raise ValueError(f"{label}: the regulator has no adaptive variant (use snac_ndi+abc)")
-
-
-def _snac(settings: ControllerSettings, adaptive: bool, label: str) -> SNACController:
-    _no_adaptation(label, adaptive)
+def snac_from_settings(settings: ControllerSettings, adaptation, label: str) -> SNACController:
+    """The registry's factory for ``snac`` (a regulator: the registry gives it no corrector)."""
     return SNACController(cached_critic(settings.aircraft), name=label)
 
 
-def _lqr(settings: ControllerSettings, adaptive: bool, label: str) -> LQRController:
-    _no_adaptation(label, adaptive)
+def lqr_from_settings(settings: ControllerSettings, adaptation, label: str) -> LQRController:
+    """The registry's factory for ``lqr``."""
     return LQRController(name=label)
-
-
-register("snac", _snac, adaptive=False, critic=True)
-register("lqr", _lqr, adaptive=False)

@@ -39,20 +39,20 @@ from __future__ import annotations
 import math
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import SimpleNamespace
-from typing import Callable
 
 import numpy as np
 import torch
 from scipy.linalg import solve_discrete_are
 
-from aircraft_models.affine import AffineModel
+from aircraft_models.affine import AffineModel, linearise
 from aircraft_models.aircraft import AircraftData
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.trim import TrimError, trim_level_flight
 
-from .snac import FORMAT_VERSION, SNACSettings, linearise, lqr_costate_matrix
+from .snac import FORMAT_VERSION, SNACSettings, lqr_costate_matrix
 
 TORCH = SimpleNamespace(sin=torch.sin, cos=torch.cos, atan2=torch.atan2, sqrt=torch.sqrt)
 DTYPE = torch.float64
@@ -115,6 +115,9 @@ class CriticNet(torch.nn.Module):
     exactly zero at trim: lambda(X) = scale * (N(X) - N(0)). The shift keeps the
     trim an equilibrium of the closed loop (U = 0 at X = 0).
     """
+
+    scale: torch.Tensor  # buffers (register_buffer), declared for the type checker
+    in_scale: torch.Tensor
 
     def __init__(self, hidden: tuple[int, ...], scale: np.ndarray, in_scale: np.ndarray,
                  generator: torch.Generator) -> None:

@@ -41,9 +41,10 @@ import signal
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 MANIFEST = ".harness-manifest.json"
 STAGING_MARK = ".harness-staging"
@@ -347,7 +348,7 @@ def discard_pending() -> None:
 
 
 @contextmanager
-def atomic_dir(out_dir: Path | str, command: list[str] | None = None) -> Iterator[Path]:
+def atomic_dir(out_dir: Path | str | StagedOutput, command: list[str] | None = None) -> Iterator[Path]:
     """Yield a staging directory; on success it replaces ``out_dir`` (see :class:`StagedOutput`),
     on any error or signal it is removed and ``out_dir`` is left as it was."""
     staged = out_dir if isinstance(out_dir, StagedOutput) else StagedOutput(out_dir, command)

@@ -34,10 +34,11 @@ import json
 import math
 import time
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -124,9 +125,9 @@ class Entry:
     name: str
     kind: str  # "scenario" | "campaign"
     path: Path
-    plants: list[str]
+    plants: Sequence[str]
     tolerances: Tolerances
-    scenario: object = None  # the loaded Scenario
+    scenario: Any = None  # the loaded Scenario
 
 
 def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
@@ -150,15 +151,15 @@ def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
         msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
         raise UserError(f"{path}: {where}: {msg}") from None
     entries: list[Entry] = []
-    for i, e in enumerate(suite.scenarios):
+    for e in suite.scenarios:
         sc = load_scenario(path.parent / e.scenario)
         entries.append(Entry(sc.name, "scenario", path.parent / e.scenario, e.plants or suite.plants,
                              suite.tolerances.merged(e.tolerances), sc))
-    for i, e in enumerate(suite.campaigns):
-        p = path.parent / e.campaign
+    for i, c in enumerate(suite.campaigns):
+        p = path.parent / c.campaign
         if not p.is_file():
             raise UserError(f"{path}: campaigns.{i}.campaign: no file {p}")
-        entries.append(Entry(p.stem, "campaign", p, e.plants or suite.plants, suite.tolerances.merged(e.tolerances)))
+        entries.append(Entry(p.stem, "campaign", p, c.plants or suite.plants, suite.tolerances.merged(c.tolerances)))
     names = [e.name for e in entries]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -192,7 +193,7 @@ class Case:
     verdict: str
     metrics: dict[str, float]
     seconds: float = 0.0
-    trace: object = None  # pandas DataFrame of the decimated core channels, or None
+    trace: Any = None  # pandas DataFrame of the decimated core channels, or None
     definition_sha256: str = ""  # of the scenario as flown: tells a changed input from changed code
 
     @property
@@ -229,9 +230,9 @@ def _decimated(r, n: int):
 
 
 def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
-    from .run import run_scenario
-
     import hashlib
+
+    from .run import run_scenario
 
     t0 = time.perf_counter()
     outcome = run_scenario(entry.scenario, plant, progress)
@@ -309,7 +310,7 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
                                    if (v["entry"], v["plant"]) not in flown}
     data = {
         "format": BASELINE_FORMAT, "suite": suite.name, "decimate": suite.decimate,
-        "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"), "versions": versions(),
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"), "versions": versions(),
         "cases": {**kept, **{c.id: {"entry": c.entry, "plant": c.plant, "controller": c.controller,
                                     "status": c.status, "verdict": c.verdict,
                                     "metrics": {k: (v if math.isfinite(v) else None) for k, v in c.metrics.items()},
@@ -364,8 +365,8 @@ class Moved:
     """One compared quantity: a metric or a trace channel, its baseline, its value and the tolerance."""
 
     what: str  # metric name, or "trace:<channel>", or "status" / "verdict"
-    baseline: object
-    value: object
+    baseline: Any
+    value: Any
     limit: float | None
     ratio: float  # |difference| / limit (inf if the limit is 0 and they differ)
     t_s: float | None = None  # for a trace: when the largest difference occurs
@@ -441,7 +442,7 @@ class CaseResult:
     case: Case
     moved: list[Moved]
     missing_baseline: bool = False
-    base_trace: object = None
+    base_trace: Any = None
     notes: list[str] = field(default_factory=list)
 
     @property

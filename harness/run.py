@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import math
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -35,16 +35,18 @@ class ScenarioOutcome:
     runs: list[RunResult]
 
 
-def make_plant(kind: str, aircraft: AircraftData) -> Plant:
-    """A fresh plant of the scenario's kind."""
+def make_plant(kind: str, aircraft: AircraftData, sc: Scenario | None = None) -> Plant:
+    """A fresh plant of the scenario's kind; JSBSim steps at the scenario's ``jsbsim.fdm_rate_hz``."""
     if kind == "analytic":
         from aircraft_models.analytic import AnalyticPlant
 
         return AnalyticPlant(aircraft)
     if kind == "jsbsim":
-        from aircraft_models.jsbsim_plant import JSBSimPlant
+        from aircraft_models.jsbsim.plant import JSBSimPlant
 
-        return JSBSimPlant.for_model(aircraft)
+        if sc is None:
+            return JSBSimPlant.for_model(aircraft)
+        return JSBSimPlant.for_model(aircraft, control_dt_s=sc.dt_s, fdm_rate_hz=sc.jsbsim.fdm_rate_hz)
     raise ValueError(f"unknown plant {kind!r}")
 
 
@@ -52,6 +54,17 @@ def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: f
     """The controllers' model: Eq. (7) about the model's own trim at the scenario's condition."""
     trim = trim_level_flight(aircraft, airspeed_fps, altitude_ft)
     return AffineModel(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
+
+
+def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.ControllerSettings:
+    """The one path from a scenario's controller options (and their schema defaults) to the factories."""
+    a, s = sc.adaptation, sc.snac_ndi
+    return registry.ControllerSettings(
+        aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
+        pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=a.learning_rate_velocity,
+        learning_rate_pitch=a.learning_rate_pitch, sigma=a.sigma, max_weight_velocity=a.max_weight_velocity,
+        max_weight_pitch=a.max_weight_pitch, r1=s.r1, r2=s.r2, gain_change_rule=s.gain_change.rule,
+        max_gain_change=s.gain_change.max_per_step, min_gains=Gains(s.min_gains.ku, s.min_gains.kq, s.min_gains.ktheta))
 
 
 def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
@@ -80,7 +93,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
     plant_kind = plant_kind or sc.plant
     aircraft = load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft)
-    probe = make_plant(plant_kind, aircraft)
+    probe = make_plant(plant_kind, aircraft, sc)
     try:
         plant_trim = probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
     finally:
@@ -91,14 +104,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     reference = ReferenceSchedule(plant_trim, steps)
     final = reference.final()
     desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
-    settings = registry.ControllerSettings(
-        aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
-        pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=sc.adaptation.learning_rate_velocity,
-        learning_rate_pitch=sc.adaptation.learning_rate_pitch, sigma=sc.adaptation.sigma,
-        max_weight_velocity=sc.adaptation.max_weight_velocity, max_weight_pitch=sc.adaptation.max_weight_pitch,
-        r1=sc.snac_ndi.r1, r2=sc.snac_ndi.r2, gain_change_rule=sc.snac_ndi.gain_change.rule,
-        max_gain_change=sc.snac_ndi.gain_change.max_per_step, min_gains=Gains(*sc.snac_ndi.min_gains.model_dump().values()),
-        dt_s=sc.dt_s)
+    settings = controller_settings(sc, aircraft)
 
     def erroneous_model(believed: AircraftData) -> AffineModel:
         return AffineModel(believed, model.norm)  # the healthy model's normalisation, another aircraft
@@ -110,7 +116,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures))
     x0 = initial_state(plant_trim, sc)
     for entry in sc.controllers:
-        plant = make_plant(plant_kind, aircraft)
+        plant = make_plant(plant_kind, aircraft, sc)
         try:
             controller = registry.build(entry, settings)
             result = simulate(plant, controller, model, plant_trim, x0, reference, sc.duration_s, sc.dt_s,
@@ -138,12 +144,8 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
     result.info["jperf"] = J if result.status == "ok" else math.nan
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
-    n = model.norm
-    xs = np.array([n.x_scale[0], n.x_scale[1], math.degrees(n.x_scale[2]), math.degrees(n.x_scale[3])])
-    us = np.array([math.degrees(n.u_scale[0]), n.u_scale[1]])
-    d = desired_vector(desired)
-    sig = result.cost_signals()
-    result.info["j_normalised"] = normalised_cost(result.t, (sig[:, :4] - d[:4]) / xs, (sig[:, 4:] - d[4:]) / us)
+    X, U = model.norm.cost_deviations_to_normalised(result.cost_signals() - desired_vector(desired))
+    result.info["j_normalised"] = normalised_cost(result.t, X, U)
     result.info["final_U_error_fps"] = float(c["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 

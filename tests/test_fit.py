@@ -14,10 +14,10 @@ import pytest
 
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
-from aircraft_models.jsbsim_plant import JSBSimPlant
+from aircraft_models.jsbsim.identify import identify, trim_comparison
+from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.trim import trim_level_flight
 from harness.cli import main
-from harness.fit import identify, trim_comparison
 
 pytestmark = pytest.mark.jsbsim
 
@@ -116,9 +116,11 @@ def test_ndi_with_the_fitted_model_regulates_the_jsbsim_c172p(tmp_path):
 
 def test_cli_never_replaces_what_it_did_not_write(tmp_path, capsys, monkeypatch):
     """Refused before the identification: a file of the user's, a file named after another model."""
+    import aircraft_models.jsbsim.identify
     import harness.fit
 
-    monkeypatch.setattr(harness.fit, "identify", lambda *a: pytest.fail("identified although refused"))
+    monkeypatch.setattr(aircraft_models.jsbsim.identify, "identify",
+                        lambda *a: pytest.fail("identified although refused"))
     mine = tmp_path / "c172p.yaml"
     mine.write_text("name: my own c172p\n")
     for args, expected in ((["--out", str(mine)], "not written by harness fit-model"),
@@ -143,3 +145,25 @@ def test_cli_default_is_the_user_data_directory(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_DATA_HOME", str(tmp_path))
     assert fit_output(None, "c172p").parent != DATA_DIR
     assert fit_output(str(DATA_DIR / "c172p.yaml"), "c172p") == DATA_DIR / "c172p.yaml"  # ours, named: allowed
+
+
+def test_a_jsbsim_aircraft_is_a_data_file(tmp_path, monkeypatch):
+    """The adapter's and identification's numbers are read from data/jsbsim/<model>.yaml: a file naming
+    another model, or lacking a field, is refused naming the file and the field."""
+    from aircraft_models.jsbsim import settings as js
+    from aircraft_models.plant import PlantError
+
+    data = js.load_jsbsim_data("c172p")
+    assert data.adapter.fdm_rate_hz == 120.0 and data.envelope.alpha_max_deg == 30.0
+    assert set(js.available_jsbsim_models()) >= {"c172p", "c182"}
+    bad = (js.JSBSIM_DATA_DIR / "c172p.yaml").read_text().replace("  k_beta: 8.0", "")
+    monkeypatch.setattr(js, "JSBSIM_DATA_DIR", tmp_path)
+    (tmp_path / "c172p.yaml").write_text(bad)
+    js.load_jsbsim_data.cache_clear()
+    try:
+        with pytest.raises(PlantError, match=r"c172p.yaml: adapter.k_beta: Field required"):
+            js.load_jsbsim_data("c172p")
+        with pytest.raises(PlantError, match="unknown JSBSim aircraft 'c999'"):
+            JSBSimPlant("c999")
+    finally:
+        js.load_jsbsim_data.cache_clear()

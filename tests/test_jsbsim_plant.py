@@ -7,7 +7,8 @@
 | thrust_map_matches_fdm_trims           | the (throttle, U) map reproduces JSBSim's trim thrust, 140-200 ft/s |
 | commanded_thrust_reproduced            | steady thrust within 2% of the command                             |
 | thrust_scale / elevator_scale / cm_alpha | failure factors measured from the FDM's own forces and moments   |
-| conformance_*                          | reset returns trim, held trim stays put, finite steps, determinism |
+| lateral hold, clock                    | wings level over 5 s; a perturbed reset restarts the FDM clock  |
+| (contract)                             | tests/test_plant_contract.py: reset, held trim, determinism, misuse |
 | bad input                              | unknown aircraft, untrimmable, missing property, JSBSim raising    |
 """
 import math
@@ -17,11 +18,11 @@ import jsbsim
 import numpy as np
 import pytest
 
-from aircraft_models import jsbsim_plant as jp
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.failures import PlantFaults
-from aircraft_models.jsbsim_plant import JSBSimPlant
-from aircraft_models.plant import Envelope, Plant, PlantError
+from aircraft_models.jsbsim import properties as jp
+from aircraft_models.jsbsim.plant import JSBSimPlant
+from aircraft_models.plant import PlantError
 from aircraft_models.states import Controls
 from aircraft_models.trim import TrimError
 
@@ -256,87 +257,6 @@ def test_reset_starts_healthy(plant, trim):
         fresh.close()
 
 
-# -- conformance (as for the analytic plant) ---------------------------------------------------
-def test_conforms_to_protocol(plant):
-    assert isinstance(plant, Plant)
-
-
-def test_reset_returns_the_trim(plant, trim):
-    obs = plant.reset(trim, trim.state)
-    assert obs.state == trim.state
-    assert obs.controls == trim.controls
-    assert abs(obs.Udot) < 1e-3 and abs(obs.Qdot) < 1e-6
-
-
-def test_held_trim_stays_put(plant, trim):
-    res = fly(plant, trim, trim.controls, 5.0)
-    s = res.observation.state
-    assert not res.terminated
-    assert s.U == pytest.approx(trim.state.U, abs=0.05)
-    assert math.degrees(s.theta - trim.state.theta) == pytest.approx(0.0, abs=0.01)
-    assert math.degrees(s.Q) == pytest.approx(0.0, abs=0.01)
-    assert res.observation.controls.thrust == pytest.approx(trim.controls.thrust, rel=1e-3)
-    tel = plant.telemetry()
-    assert abs(tel["phi_deg"]) < 0.1 and abs(tel["beta_deg"]) < 0.01
-
-
-def test_reset_to_a_perturbed_state(plant, trim):
-    x0 = trim.state._replace(U=trim.state.U + 12.5, W=trim.state.W + 0.8, Q=math.radians(0.03),
-                             theta=trim.state.theta + math.radians(0.3))
-    obs = plant.reset(trim, x0)
-    assert obs.state == pytest.approx(tuple(x0), abs=1e-9)
-    assert obs.controls.elevator == pytest.approx(trim.controls.elevator, abs=1e-12)
-    assert obs.controls.thrust == pytest.approx(trim.controls.thrust, rel=1e-2)  # engine steady at the trim thrust
-    assert plant._fdm.get_sim_time() == 0.0
-
-
-def test_steps_are_finite_and_logged(plant, trim):
-    plant.reset(trim, trim.state)
-    cmd = Controls(trim.controls.elevator - math.radians(1.0), trim.controls.thrust + 50.0)
-    for _ in range(100):
-        res = plant.step(cmd, 0.01)
-        o = res.observation
-        assert all(math.isfinite(v) for v in (*o.state, o.Udot, o.Qdot, *o.controls))
-    tel = plant.telemetry()
-    assert set(tel) == {"phi_deg", "beta_deg", "aileron_cmd", "rudder_cmd", "throttle", "altitude_ft"}
-    assert all(math.isfinite(v) for v in tel.values())
-
-
-def _trace(trim, initial):
-    p = JSBSimPlant()
-    try:
-        p.reset(trim, initial)
-        rows = []
-        for k in range(300):
-            if k == 100:
-                p.set_faults(PlantFaults(thrust_scale=0.66))
-            cmd = Controls(trim.controls.elevator + math.radians(0.5 * math.sin(0.05 * k)), trim.controls.thrust + k)
-            o = p.step(cmd, 0.01).observation
-            rows.append((*o.state, o.Udot, o.Qdot, *o.controls, *p.telemetry().values()))
-        return np.array(rows)
-    finally:
-        p.close()
-
-
-def test_two_identical_runs_are_bit_identical(trim):
-    x0 = trim.state._replace(U=trim.state.U + 5.0)
-    a, b = _trace(trim, x0), _trace(trim, x0)
-    assert np.array_equal(a, b)
-
-
-def test_leaving_the_envelope_terminates(trim):
-    p = JSBSimPlant(envelope=Envelope(theta_max_deg=3.0))
-    try:
-        p.reset(trim, trim.state)
-        for _ in range(500):
-            res = p.step(Controls(math.radians(-15.0), trim.controls.thrust), 0.01)
-            if res.terminated:
-                break
-        assert res.terminated and "pitch angle" in res.reason
-    finally:
-        p.close()
-
-
 # -- bad input ------------------------------------------------------------------------------
 def test_unknown_aircraft_is_refused():
     with pytest.raises(PlantError, match="unknown JSBSim aircraft 'c999'.*c172p"):
@@ -383,13 +303,12 @@ def test_plant_error_mid_run_fails_the_run_keeping_the_log(trim):
                 raise PlantError("JSBSim raised at t = 0.500 s: boom")
             return super().step(command, dt)
 
-    from controllers.base import Gains
-    from controllers.ndi import NDIController
+    from .conftest import build_controller
 
     c182 = load_aircraft("cessna182")
     p = Breaking()
     try:
-        r = simulate(p, NDIController(Gains(0.2, 1.0, 2.0)), controller_model(c182, V0, H0), trim, trim.state,
+        r = simulate(p, build_controller("ndi"), controller_model(c182, V0, H0), trim, trim.state,
                      ReferenceSchedule(trim), 2.0, 0.01)
     finally:
         p.close()
@@ -451,3 +370,50 @@ def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
         assert (out / png).exists()
     # the adaptive SNAC-NDI holds the command through the engine failure inside the FDM
     assert abs(summary["controllers"]["snac_ndi+abc"]["final_U_error_fps"]) < 0.5
+
+
+# -- the FDM at its own rate ------------------------------------------------------------------
+def _rate_runs(fdm_rate_hz):
+    from harness.run import run_scenario
+    from harness.scenario import parse_scenario
+
+    sc = parse_scenario({"name": "rate", "aircraft": "c172p", "plant": "jsbsim", "duration_s": 10.0, "dt_s": 0.01,
+                         "trim": {"airspeed_fps": V0, "altitude_ft": H0}, "controllers": ["ndi", "snac_ndi+abc"],
+                         "commands": [{"channel": "U", "time_s": 1.0, "size": 5.0},
+                                      {"channel": "theta", "time_s": 4.0, "size": 1.0}],
+                         "jsbsim": {"fdm_rate_hz": fdm_rate_hz}})
+    runs = run_scenario(sc).runs
+    assert all(r.status == "ok" for r in runs), [r.reason for r in runs]
+    return runs
+
+
+def test_fdm_at_its_own_rate():
+    """Control at 100 Hz, the FDM at 200 Hz (commands held between) against the FDM at the control rate:
+    the same flight within U 0.02 ft/s, theta 0.02 deg, Q 0.1 deg/s, elevator 0.02 deg, thrust 0.5 lbf and
+    Jperf 0.5% (measured: 0.0023 ft/s, 0.0053 deg, 0.015 deg/s, 0.0033 deg, 0.13 lbf, 0.06%). Unset, the
+    rate is the nominal one rounded up to a whole multiple: 200 Hz at dt 0.01 s, today's runs."""
+    at_200, at_100, unset = _rate_runs(200.0), _rate_runs(100.0), _rate_runs(None)
+    tol = {"U_fps": 0.02, "theta_deg": 0.02, "Q_dps": 0.1, "elevator_deg": 0.02, "thrust_lbf": 0.5}
+    for a, b, c in zip(at_200, at_100, unset):
+        for ch, t in tol.items():
+            assert np.max(np.abs(a.channels[ch] - b.channels[ch])) < t, (a.controller, ch)
+            np.testing.assert_allclose(a.channels[ch], c.channels[ch], rtol=0, atol=1e-9)
+        assert a.info["jperf"] == pytest.approx(b.info["jperf"], rel=5e-3)
+
+
+def test_fdm_rate_must_be_a_multiple_of_the_control_rate():
+    from harness.scenario import ScenarioError, parse_scenario
+
+    base = {"name": "x", "aircraft": "c172p", "plant": "jsbsim", "duration_s": 1.0, "dt_s": 0.01,
+            "trim": {"airspeed_fps": V0, "altitude_ft": H0}, "controllers": ["ndi"]}
+    with pytest.raises(ScenarioError, match=r"jsbsim.fdm_rate_hz 150 is not a whole multiple .* 100 Hz"):
+        parse_scenario({**base, "jsbsim": {"fdm_rate_hz": 150.0}})
+    p = JSBSimPlant(fdm_rate_hz=150.0, control_dt_s=0.02)  # 3 FDM steps per control step
+    try:
+        tp = p.trim(V0, H0)
+        p.reset(tp, tp.state)
+        p.step(tp.controls, 0.02)
+        with pytest.raises(PlantError, match="150 Hz is not a whole multiple of the control rate 100 Hz"):
+            p.step(tp.controls, 0.01)  # realigning to another control step checks again
+    finally:
+        p.close()

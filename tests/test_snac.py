@@ -13,7 +13,7 @@
 | snac_flies_* (fast) | registered controller regulates toward trim over 5 s |
 | table3_* (slow) | Table 3 from the four initial conditions: Eq. 13 below LQR; Jperf vs the paper |
 | random_states_* (slow) | 200 states in \\|X\\|_inf <= 1 return to trim, Eq. 13 <= 1.01 x LQR |
-| retrained_* (slow) | default training on this machine gives the shipped critic's costates and costs, within stated tolerances |
+| retrained_* (slow) | default training here gives the shipped critic's costates and costs, within stated tolerances |
 """
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ import io
 import itertools
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -30,15 +31,16 @@ import pytest
 import torch
 
 import harness.train
+from aircraft_models.affine import linearise
+from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from controllers import registry, snac
 from controllers import snac_training as st
-from controllers.base import Gains
 from harness.cli import main
-from harness.run import controller_model, score
+from harness.run import controller_model, controller_settings, score
 from harness.simulate import ReferenceSchedule, simulate
 
-from .conftest import table3_initial
+from .conftest import scenario_for, table3_initial
 
 #: training settings small enough for the fast tests (plumbing, not quality)
 TINY = snac.SNACSettings(dt_s=0.05, stage_step=0.5, samples_per_stage=64, holdout_samples=32, target_steps=20,
@@ -88,7 +90,7 @@ def test_step_is_eq10(c182_model):
 
 
 def test_linearise_matches_autograd_at_trim(c182_model):
-    A, B = snac.linearise(c182_model)
+    A, B = linearise(c182_model)
     J = st.step_jacobian(c182_model, torch.zeros(1, 4, dtype=st.DTYPE), torch.zeros(1, 2, dtype=st.DTYPE), 1.0)
     assert np.abs(J[0].numpy() - np.eye(4) - A).max() <= 1e-7 * np.abs(A).max()
     _, G = c182_model.fg(0.0, 0.0, 0.0, 0.0)
@@ -119,7 +121,7 @@ def test_costate_near_origin_matches_lqr(critic, c182_model):
     """Metric: per costate, max |lambda_i - (P X)_i| / max |(P X)_i| over 2000 uniform states of
     |X|_inf <= 0.01, P the continuous ARE of the linearised model. Tolerance 2%; the discrete
     problem's own linear fixed point differs from P by O(dt), up to 1% (lambda_2) at dt = 0.01 s."""
-    A, B = snac.linearise(c182_model)
+    A, B = linearise(c182_model)
     P = snac.lqr_costate_matrix(A, B, critic.qc, critic.rc)
     X = np.random.default_rng(1).uniform(-0.01, 0.01, (2000, 4))
     lam, lqr = critic.costate_batch(X), X @ P.T
@@ -335,7 +337,7 @@ def test_train_cli_no_convergence_writes_nothing(tmp_path, capsys, monkeypatch):
 # -- the regulator in closed loop ---------------------------------------------------------------
 
 def _settings(c182):
-    return registry.ControllerSettings(aircraft=c182, gains=Gains(0.2, 1.0, 2.0))
+    return controller_settings(scenario_for("snac"), c182)
 
 
 def _fly(c182, model, trim, x0, controller, duration=45.0):
@@ -443,3 +445,37 @@ def test_train_cli_unwritable_cache_refused_before_training(tmp_path, capsys, mo
     assert main(["train", "--aircraft", "cessna182", "--force", "--out-cache", str(blocker / "x")]) == 2
     assert "nothing trained" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["file"]
+
+
+def test_controller_table_has_no_import_cycle():
+    """The registry is a table: importing it imports no controller, and no controller imports it."""
+    import subprocess
+    import sys
+
+    code = ("import sys, controllers.registry as r; assert 'controllers.snac' not in sys.modules; "
+            "assert 'controllers.ndi' not in sys.modules; import controllers.snac, controllers.snac_ndi, "
+            "controllers.ndi")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+    for mod in ("snac", "snac_ndi", "ndi"):
+        src = (Path(__file__).parents[1] / "controllers" / f"{mod}.py").read_text()
+        assert not re.search(r"^\s*(from \S*\s+)?import\s+.*registry|from \S*registry import", src, re.M), mod
+
+
+def test_an_entry_point_adds_a_controller(monkeypatch):
+    """Another package's entry point (group snac_ndi_harness.controllers) is built like a built-in."""
+    import importlib.metadata as md
+
+    def factory(settings, adaptation, label):
+        return snac.LQRController(name=label)
+
+    ep = md.EntryPoint("my_lqr", "x:y", registry.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(md.EntryPoint, "load", lambda self: registry.ControllerEntry(factory, adaptive=False))
+    monkeypatch.setattr(md, "entry_points", lambda group: [ep] if group == registry.ENTRY_POINT_GROUP else [])
+    registry._table.cache_clear()
+    try:
+        settings = controller_settings(scenario_for("lqr"), load_aircraft("cessna182"))
+        assert registry.build("my_lqr", settings).name == "my_lqr"
+        with pytest.raises(ValueError, match="no adaptive variant"):
+            registry.parse("my_lqr+abc")
+    finally:
+        registry._table.cache_clear()

@@ -1,5 +1,5 @@
 # JSBSim c172p, identified from the FDM by `harness fit-model --jsbsim-model c172p --airspeed 168.9 --altitude 1000`.
-# Do not edit by hand: rerun the command. How each number is found: harness/fit.py, docs/jsbsim.md.
+# Do not edit by hand: rerun the command. How each number is found: aircraft_models/jsbsim/identify.py, docs/jsbsim.md.
 # JSBSim's trim here: U 168.8938 ft/s, W 1.4503 ft/s, theta 0.4920 deg,
 # elevator 4.1493 deg, thrust 222.566 lbf (throttle 0.6896).
 name: c172p
@@ -55,3 +55,11 @@ normalisation:
 design_condition:
   airspeed_fps: 168.9
   altitude_ft: 1000
+
+# The analytic plant's sane envelope (not part of the model: kept out of the content hash).
+envelope:
+  airspeed_min_fps: 40.0
+  airspeed_max_fps: 450.0
+  alpha_max_deg: 30.0
+  theta_max_deg: 60.0
+  q_max_dps: 120.0
