@@ -8,6 +8,26 @@ from __future__ import annotations
 import math
 
 from .aircraft import ActuatorData
+from .jit import kernel
+
+
+@kernel
+def rate_limit_kernel(previous, command, step):
+    """The rate limiter: ``command`` reached from ``previous`` by at most ``step`` (rate x dt)."""
+    d = command - previous
+    return previous + (step if d > step else -step if d < -step else d)
+
+
+@kernel
+def servo_accel_kernel(wn2, two_zeta_wn, de_cmd, de, de_rate):
+    """Eq. (40): the servo's surface acceleration, rad/s^2."""
+    return wn2 * (de_cmd - de) - two_zeta_wn * de_rate
+
+
+@kernel
+def engine_rate_kernel(inv_tau, thrust_cmd, thrust):
+    """Eq. (41): dT/dt = (T_c - T)/tau, lbf/s."""
+    return (thrust_cmd - thrust) * inv_tau
 
 
 class Actuators:
@@ -32,17 +52,15 @@ class Actuators:
     def rate_limit(self, previous: float, command: float, dt: float, rate: float | None = None) -> float:
         """The rate limiter's output after ``dt`` (rad), starting from ``previous``; ``rate`` (rad/s)
         replaces the healthy limit (a rate-limit failure)."""
-        step = (self.rate if rate is None else rate) * dt
-        d = command - previous
-        return previous + (step if d > step else -step if d < -step else d)
+        return rate_limit_kernel(previous, command, (self.rate if rate is None else rate) * dt)
 
     def clip_thrust(self, thrust_cmd: float) -> float:
         return min(max(thrust_cmd, self.T_min), self.T_max)
 
     def servo_accel(self, de_cmd: float, de: float, de_rate: float) -> float:
         """Eq. (40)."""
-        return self.wn2 * (de_cmd - de) - self.two_zeta_wn * de_rate
+        return servo_accel_kernel(self.wn2, self.two_zeta_wn, de_cmd, de, de_rate)
 
     def engine_rate(self, thrust_cmd: float, thrust: float) -> float:
         """Eq. (41), in lbf/s."""
-        return (thrust_cmd - thrust) * self.inv_tau
+        return engine_rate_kernel(self.inv_tau, thrust_cmd, thrust)

@@ -28,12 +28,14 @@ implementation of Eq. (6).
 from __future__ import annotations
 
 import math
+import types
 from types import SimpleNamespace
 
 import numpy as np
 
 from .aircraft import AircraftData
 from .atmosphere import isa_density
+from .jit import kernel
 from .normalisation import Normalisation
 
 MATH = SimpleNamespace(sin=math.sin, cos=math.cos, atan2=math.atan2, sqrt=math.sqrt)
@@ -65,62 +67,93 @@ class AffineModel:
         self.c2 = geo.chord_ft / 2.0
         self.kad = geo.chord_ft / (2.0 * self.Ut)  # c / (2 U1), U1 = trim U
         self.a = a
+        #: the constants of Eq. (6), in the order :func:`fg_terms` reads them
+        self.c = tuple(float(v) for v in (
+            self.Ut, self.Wt, self.Qt, self.tht, self.det, self.Tt, self.Um, self.Wm, self.Qm, self.thm,
+            self.dem, self.Tm, self.g, self.k1, self.k3, self.om7, self.om8, self.om9, self.c2, self.kad,
+            a.CL0, a.CL_alpha, a.CL_q, a.CL_de, a.CL_alphadot, a.CD0, a.CDK,
+            a.Cm0, a.Cm_alpha, a.Cm_q, a.Cm_de, a.Cm_alphadot))
 
     def fg(self, x1, x2, x3, x4, xp=MATH):
-        """Return F as ``(f1, f2, f3, f4)`` and G as ``((g11, g12), ..., (g41, g42))``.
+        """Return F as ``(f1, f2, f3, f4)`` and G as ``((g11, g12), ..., (g41, g42))``: :func:`fg_terms`.
 
-        Inputs are scalars (``xp=MATH``) or equally shaped arrays (``xp=NUMPY`` or torch).
+        Inputs are scalars (``xp=MATH``: the compiled kernel) or equally shaped arrays (``xp=NUMPY``
+        or torch's namespace: the same function body run with that namespace's functions).
         """
-        a = self.a
-        U = self.Ut + x1 * self.Um
-        W = self.Wt + x2 * self.Wm
-        Q = self.Qt + x3 * self.Qm
-        th = self.tht + x4 * self.thm
-        V2 = U * U + W * W
-        V = xp.sqrt(V2)
-        al = xp.atan2(W, U)  # Omega_10
-        sa, ca = xp.sin(al), xp.cos(al)
-        om1, om3 = self.k1 * V2, self.k3 * V2
-        CLw = a.CL0 + a.CL_alpha * al
-        om2 = CLw * CLw
-        qhat = Q * self.c2 / V
-        CLp = CLw + a.CL_q * qhat  # C_L' without its alpha-dot share
-        om5 = CLp * sa - a.CD0 * ca
-        om6 = CLp * ca + a.CD0 * sa
-        om4 = a.Cm_q * qhat
-        de_t, T_t = self.det, self.Tt
-        # Eq. (6) at U = 0 (controls at trim), alpha-dot terms split off
-        f1 = (-W * Q - self.g * xp.sin(th) + om1 * (om5 - a.CDK * om2 * ca + a.CL_de * de_t * sa)
-              + self.om7 * T_t) / self.Um
-        f2 = (U * Q + self.g * xp.cos(th) - om1 * (om6 + a.CDK * om2 * sa + a.CL_de * de_t * ca)
-              - self.om8 * T_t) / self.Wm
-        f3 = (om3 * (a.Cm0 + a.Cm_alpha * al + om4 + a.Cm_de * de_t) - self.om9 * T_t) / self.Qm
-        f4 = Q / self.thm
-        g11 = om1 * a.CL_de * self.dem * sa / self.Um
-        g12 = self.om7 * self.Tm / self.Um
-        g21 = -om1 * a.CL_de * self.dem * ca / self.Wm
-        g22 = -self.om8 * self.Tm / self.Wm
-        g31 = om3 * a.Cm_de * self.dem / self.Qm
-        g32 = -self.Tm * self.om9 / self.Qm
-        # alpha-dot = kU x1' + kW x2' and x_i' gains s_i * alpha-dot; solve for alpha-dot
-        kU, kW = -W * self.Um / V2, U * self.Wm / V2
-        s1 = om1 * a.CL_alphadot * self.kad * sa / self.Um
-        s2 = -om1 * a.CL_alphadot * self.kad * ca / self.Wm
-        s3 = om3 * a.Cm_alphadot * self.kad / self.Qm
-        inv = 1.0 / (1.0 - kU * s1 - kW * s2)
-        ad_f = (kU * f1 + kW * f2) * inv
-        ad_g1 = (kU * g11 + kW * g21) * inv
-        ad_g2 = (kU * g12 + kW * g22) * inv
-        zero = x1 * 0.0
-        F = (f1 + s1 * ad_f, f2 + s2 * ad_f, f3 + s3 * ad_f, f4)
-        G = ((g11 + s1 * ad_g1, g12 + s1 * ad_g2),
-             (g21 + s2 * ad_g1, g22 + s2 * ad_g2),
-             (g31 + s3 * ad_g1, g32 + s3 * ad_g2),
-             (zero, zero))
-        return F, G
+        if xp is MATH:
+            return fg_kernel(self.c, x1, x2, x3, x4)
+        return _fg_for(xp)(self.c, x1, x2, x3, x4)
 
     def xdot(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
         """X' = F(X) + G(X) U for arrays ``X`` (..., 4) and ``U`` (..., 2): Eq. (7)."""
         X, U = np.asarray(X, float), np.asarray(U, float)
         F, G = self.fg(X[..., 0], X[..., 1], X[..., 2], X[..., 3], NUMPY)
         return np.stack([F[i] + G[i][0] * U[..., 0] + G[i][1] * U[..., 1] for i in range(4)], axis=-1)
+
+
+def fg_terms(c, x1, x2, x3, x4):
+    """Eqs. (6)-(7): F(X) and G(X) from the model constants ``c`` (:attr:`AffineModel.c`).
+
+    The one implementation of Eq. (6). ``sqrt``, ``atan2``, ``sin``, ``cos`` are this module's
+    globals (``math``'s): compiled as :data:`fg_kernel`; :func:`_fg_for` runs the same body with
+    numpy's or torch's functions for arrays.
+    """
+    (Ut, Wt, Qt, tht, de_t, T_t, Um, Wm, Qm, thm, dem, Tm, g, k1, k3, om7, om8, om9, c2, kad,
+     CL0, CL_alpha, CL_q, CL_de, CL_alphadot, CD0, CDK, Cm0, Cm_alpha, Cm_q, Cm_de, Cm_alphadot) = c
+    U = Ut + x1 * Um
+    W = Wt + x2 * Wm
+    Q = Qt + x3 * Qm
+    th = tht + x4 * thm
+    V2 = U * U + W * W
+    V = sqrt(V2)
+    al = atan2(W, U)  # Omega_10
+    sa, ca = sin(al), cos(al)
+    om1, om3 = k1 * V2, k3 * V2
+    CLw = CL0 + CL_alpha * al
+    om2 = CLw * CLw
+    qhat = Q * c2 / V
+    CLp = CLw + CL_q * qhat  # C_L' without its alpha-dot share
+    om5 = CLp * sa - CD0 * ca
+    om6 = CLp * ca + CD0 * sa
+    om4 = Cm_q * qhat
+    # Eq. (6) at U = 0 (controls at trim), alpha-dot terms split off
+    f1 = (-W * Q - g * sin(th) + om1 * (om5 - CDK * om2 * ca + CL_de * de_t * sa) + om7 * T_t) / Um
+    f2 = (U * Q + g * cos(th) - om1 * (om6 + CDK * om2 * sa + CL_de * de_t * ca) - om8 * T_t) / Wm
+    f3 = (om3 * (Cm0 + Cm_alpha * al + om4 + Cm_de * de_t) - om9 * T_t) / Qm
+    f4 = Q / thm
+    g11 = om1 * CL_de * dem * sa / Um
+    g12 = om7 * Tm / Um
+    g21 = -om1 * CL_de * dem * ca / Wm
+    g22 = -om8 * Tm / Wm
+    g31 = om3 * Cm_de * dem / Qm
+    g32 = -Tm * om9 / Qm
+    # alpha-dot = kU x1' + kW x2' and x_i' gains s_i * alpha-dot; solve for alpha-dot
+    kU, kW = -W * Um / V2, U * Wm / V2
+    s1 = om1 * CL_alphadot * kad * sa / Um
+    s2 = -om1 * CL_alphadot * kad * ca / Wm
+    s3 = om3 * Cm_alphadot * kad / Qm
+    inv = 1.0 / (1.0 - kU * s1 - kW * s2)
+    ad_f = (kU * f1 + kW * f2) * inv
+    ad_g1 = (kU * g11 + kW * g21) * inv
+    ad_g2 = (kU * g12 + kW * g22) * inv
+    zero = x1 * 0.0
+    F = (f1 + s1 * ad_f, f2 + s2 * ad_f, f3 + s3 * ad_f, f4)
+    G = ((g11 + s1 * ad_g1, g12 + s1 * ad_g2),
+         (g21 + s2 * ad_g1, g22 + s2 * ad_g2),
+         (g31 + s3 * ad_g1, g32 + s3 * ad_g2),
+         (zero, zero))
+    return F, G
+
+
+sqrt, atan2, sin, cos = math.sqrt, math.atan2, math.sin, math.cos
+fg_kernel = kernel(fg_terms)
+_VARIANTS: dict[int, object] = {}
+
+
+def _fg_for(xp):
+    """:func:`fg_terms` with ``xp``'s sqrt/atan2/sin/cos (numpy or torch arrays)."""
+    fn = _VARIANTS.get(id(xp))
+    if fn is None:
+        env = dict(globals(), sqrt=xp.sqrt, atan2=xp.atan2, sin=xp.sin, cos=xp.cos)
+        fn = _VARIANTS[id(xp)] = types.FunctionType(fg_terms.__code__, env, "fg_terms")
+    return fn

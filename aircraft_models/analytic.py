@@ -16,10 +16,13 @@ from __future__ import annotations
 
 import math
 
-from .actuators import Actuators
+import numpy as np
+
+from .actuators import Actuators, engine_rate_kernel, servo_accel_kernel
 from .aircraft import AircraftData
 from .failures import HEALTHY, PlantFaults
-from .longitudinal import LongitudinalDynamics
+from .jit import kernel
+from .longitudinal import LongitudinalDynamics, derivatives_kernel
 from .plant import Envelope, PlantError, StepResult
 from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint, trim_level_flight
@@ -36,7 +39,7 @@ class AnalyticPlant:
         self.act = Actuators(aircraft.actuators)
         self.envelope = envelope or Envelope()
         self.dyn: LongitudinalDynamics | None = None
-        self._x: list[float] = []
+        self._x = np.zeros(7)
         self._de_limited = 0.0  # rate limiter output, rad
         self.faults = HEALTHY
         self._wind: BodyWind | None = None
@@ -49,7 +52,7 @@ class AnalyticPlant:
     def reset(self, trim: TrimPoint, initial: LongitudinalState) -> Observation:
         self.dyn = LongitudinalDynamics(self.aircraft, trim.altitude_ft, trim.state.U)
         de, T = trim.controls
-        self._x = [*map(float, initial), de, 0.0, T]
+        self._x = np.array([*map(float, initial), de, 0.0, T])
         self._de_limited = de
         self.faults, self._wind, self._t, self._uw = HEALTHY, None, 0.0, (0.0, 0.0)
         return self._observe(self._x)
@@ -84,20 +87,6 @@ class AnalyticPlant:
         pass
 
     # -- integration -------------------------------------------------------------
-    def _rhs(self, x: list[float], de_cmd: float, T_cmd: float) -> tuple[float, ...]:
-        U, W, Q, th, de, de_rate, T = x
-        d = self.dyn.derivatives(U, W, Q, th, de, T)
-        return (d[0], d[1], d[2], d[3], de_rate, self.act.servo_accel(de_cmd, de, de_rate),
-                self.act.engine_rate(T_cmd, T))
-
-    def _rhs_faulty(self, x: list[float], de_cmd: float, T_cmd: float) -> tuple[float, ...]:
-        """:meth:`_rhs` with the elevator faults: surface offset, stuck servo."""
-        U, W, Q, th, de, de_rate, T = x
-        f = self.faults
-        d = self.dyn.derivatives(U, W, Q, th, de + f.elevator_offset_rad, T)
-        servo = (0.0, 0.0) if f.elevator_stuck else (de_rate, self.act.servo_accel(de_cmd, de, de_rate))
-        return (d[0], d[1], d[2], d[3], servo[0], servo[1], self.act.engine_rate(T_cmd, T))
-
     def step(self, command: Controls, dt: float) -> StepResult:
         act = self.act
         f = self.faults
@@ -106,35 +95,63 @@ class AnalyticPlant:
         self._t += dt
         self._de_limited = act.rate_limit(self._de_limited, command.elevator, dt,
                                           min(act.rate, f.elevator_rate_limit_rad_s))
-        de_cmd, T_cmd = self._de_limited, act.clip_thrust(command.thrust)
-        n = max(1, math.ceil(dt * act.wn / 0.5))
-        h = dt / n
-        x = self._x
-        rhs = self._rhs if f is HEALTHY or not (f.elevator_stuck or f.elevator_offset_rad) else self._rhs_faulty
         try:
-            for _ in range(n):
-                k1 = rhs(x, de_cmd, T_cmd)
-                k2 = rhs([a + 0.5 * h * b for a, b in zip(x, k1)], de_cmd, T_cmd)
-                k3 = rhs([a + 0.5 * h * b for a, b in zip(x, k2)], de_cmd, T_cmd)
-                k4 = rhs([a + h * b for a, b in zip(x, k3)], de_cmd, T_cmd)
-                x = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-                if x[4] > act.de_max or x[4] < act.de_min:  # surface against its stop
-                    x[4] = min(max(x[4], act.de_min), act.de_max)
-                    x[5] = 0.0
-        except (OverflowError, ValueError, ZeroDivisionError) as exc:
+            x = step_kernel(self.dyn.p, self._x, self._de_limited, act.clip_thrust(command.thrust), dt,
+                            substeps(dt, act.wn), act.wn2, act.two_zeta_wn, act.inv_tau, act.de_min, act.de_max,
+                            f.elevator_stuck, f.elevator_offset_rad)
+        except (OverflowError, ValueError, ZeroDivisionError) as exc:  # only without the JIT
             return StepResult(self._observe(self._x), True, f"plant arithmetic failed: {exc}")
         self._x = x
-        state = LongitudinalState(x[0], x[1], x[2], x[3])
+        state = LongitudinalState(*x[:4].tolist())
         reason = self.envelope.violation(state)
         if reason:
             return StepResult(Observation(state, math.nan, math.nan,
-                                          Controls(x[4] + f.elevator_offset_rad, x[6] * self.dyn.thrust_scale)),
+                                          Controls(float(x[4]) + f.elevator_offset_rad,
+                                                   float(x[6]) * self.dyn.thrust_scale)),
                               True, reason)
         return StepResult(self._observe(x))
 
-    def _observe(self, x: list[float]) -> Observation:
-        state = LongitudinalState(x[0], x[1], x[2], x[3])
-        de = x[4] + self.faults.elevator_offset_rad  # the surface the air sees
-        Udot, _, Qdot, _ = self.dyn.derivatives(x[0], x[1], x[2], x[3], de, x[6])
+    def _observe(self, x: np.ndarray) -> Observation:
+        U, W, Q, th, de, _, T = x.tolist()
+        de += self.faults.elevator_offset_rad  # the surface the air sees
+        Udot, _, Qdot, _ = self.dyn.derivatives(U, W, Q, th, de, T)
         # achieved thrust is what acts on the airframe: the engine's output times its failure factor
-        return Observation(state, Udot, Qdot, Controls(de, x[6] * self.dyn.thrust_scale))
+        return Observation(LongitudinalState(U, W, Q, th), Udot, Qdot, Controls(de, T * self.dyn.thrust_scale))
+
+
+def substeps(dt: float, wn: float) -> int:
+    """RK4 sub-steps per control step, short enough for the elevator servo (wn h <= 0.5)."""
+    return max(1, math.ceil(dt * wn / 0.5))
+
+
+@kernel
+def rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset):
+    """d/dt of the plant state (U, W, Q, theta, elevator, elevator rate, thrust): Eqs. (1)-(2) with
+    the surface offset ``offset`` and Eqs. (40)-(41); a ``stuck`` elevator servo does not move."""
+    d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, x[6])
+    out = np.empty(7)
+    out[0], out[1], out[2], out[3] = d[0], d[1], d[2], d[3]
+    if stuck:
+        out[4] = out[5] = 0.0
+    else:
+        out[4] = x[5]
+        out[5] = servo_accel_kernel(wn2, two_zeta_wn, de_cmd, x[4], x[5])
+    out[6] = engine_rate_kernel(inv_tau, T_cmd, x[6])
+    return out
+
+
+@kernel
+def step_kernel(p, x, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, de_min, de_max, stuck, offset):
+    """One control step: ``n`` RK4 sub-steps holding the rate-limited elevator command ``de_cmd`` and
+    the clipped thrust command ``T_cmd``; the surface stops at its travel limits. Returns the new state."""
+    h = dt / n
+    for _ in range(n):
+        k1 = rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
+        k2 = rhs_kernel(p, x + 0.5 * h * k1, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
+        k3 = rhs_kernel(p, x + 0.5 * h * k2, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
+        k4 = rhs_kernel(p, x + h * k3, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if x[4] > de_max or x[4] < de_min:  # surface against its stop
+            x[4] = min(max(x[4], de_min), de_max)
+            x[5] = 0.0
+    return x

@@ -30,12 +30,63 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .aircraft import AircraftData
 from .atmosphere import isa_density
+from .jit import kernel
+
+
+#: the plant constants, in the order :func:`derivatives_kernel` reads them (LongitudinalDynamics.p)
+PARAMS = ("g", "m", "iyy", "S", "cbar", "dT", "cos_phiT", "sin_phiT", "rho", "U1",
+          "CL0", "CLa", "CLad", "CLq", "CLde", "Cm0", "Cma", "Cmad", "Cmq", "Cmde", "CD0", "CDK",
+          "thrust_scale", "elevator_scale", "cm_alpha_scale", "u_wind", "w_wind")
+N_PARAMS = len(PARAMS)
+
+
+@kernel
+def derivatives_kernel(p, U, W, Q, theta, de, T):
+    """Eqs. (1)-(2): (Udot, Wdot, Qdot, thetadot) for surface ``de`` (rad), engine thrust ``T`` (lbf);
+    ``p`` the float array of :data:`PARAMS` (failure factors and wind included)."""
+    (g, m, iyy, S, cbar, dT, cos_phiT, sin_phiT, rho, U1, CL0, CLa, CLad, CLq, CLde, Cm0, Cma, Cmad, Cmq,
+     Cmde, CD0, CDK, thrust_scale, elevator_scale, cm_alpha_scale) = (
+        p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14],
+        p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23], p[24])
+    Ui, Wi = U, W  # inertial, for the kinematic terms
+    U = U - p[25]  # air-relative from here on (exactly U, W without wind)
+    W = W - p[26]
+    V2 = U * U + W * W
+    V = math.sqrt(V2)
+    alpha = math.atan2(W, U)
+    sa, ca = math.sin(alpha), math.cos(alpha)
+    qS_m = 0.5 * rho * V2 * S / m
+    T = T * thrust_scale
+    de = de * elevator_scale
+    qhat = Q * cbar / (2.0 * V)
+    kad = cbar / (2.0 * U1)  # multiplies alpha-dot in CL and CM
+    CLw = CL0 + CLa * alpha
+    CL_static = CLw + CLq * qhat + CLde * de  # CL without the alpha-dot term
+    CD = CD0 + CDK * CLw * CLw
+    # Udot, Wdot as a + b * alphadot
+    aU = -Wi * Q - g * math.sin(theta) + qS_m * (CL_static * sa - CD * ca) + T * cos_phiT / m
+    aW = Q * Ui + g * math.cos(theta) + qS_m * (-CL_static * ca - CD * sa) - T * sin_phiT / m
+    bU = qS_m * CLad * kad * sa
+    bW = -qS_m * CLad * kad * ca
+    # alphadot = (U Wdot - W Udot) / V^2, solved for alphadot
+    alphadot = (U * aW - W * aU) / (V2 - (U * bW - W * bU))
+    Udot = aU + bU * alphadot
+    Wdot = aW + bW * alphadot
+    Cm = (Cm0 + Cma * cm_alpha_scale * alpha + Cmq * qhat + Cmad * alphadot * kad + Cmde * de)
+    Qdot = (0.5 * rho * V2 * S * cbar * Cm - T * dT) / iyy
+    return Udot, Wdot, Qdot, Q
+
+
+def _param(i: int) -> property:
+    return property(lambda self: float(self.p[i]), lambda self, v: self.p.__setitem__(i, v))
 
 
 class LongitudinalDynamics:
-    """Eqs. (1)-(2) for one aircraft at one altitude, as a fast scalar function.
+    """Eqs. (1)-(2) for one aircraft at one altitude (:func:`derivatives_kernel`).
 
     ``thrust_scale``, ``elevator_scale`` and ``cm_alpha_scale`` are the plant-side
     failure factors (1 = healthy): the first multiplies the engine's thrust, the
@@ -43,15 +94,13 @@ class LongitudinalDynamics:
     ``u_wind``, ``w_wind`` (ft/s, body axes) are the wind: the aerodynamics
     (airspeed, alpha, qbar) use the air-relative velocity ``(U - u_wind, W - w_wind)``;
     alpha-dot is taken from the inertial accelerations (the wind is held over a step).
+    Every named constant is a view of one entry of the array ``p`` the kernel reads.
     """
 
-    __slots__ = (
-        "g", "m", "iyy", "S", "cbar", "dT", "cos_phiT", "sin_phiT", "rho", "U1",
-        "CL0", "CLa", "CLad", "CLq", "CLde", "Cm0", "Cma", "Cmad", "Cmq", "Cmde", "CD0", "CDK",
-        "thrust_scale", "elevator_scale", "cm_alpha_scale", "u_wind", "w_wind",
-    )
+    __slots__ = ("p",)
 
     def __init__(self, aircraft: AircraftData, altitude_ft: float, U1_fps: float) -> None:
+        self.p = np.zeros(N_PARAMS)
         a, geo = aircraft.aero, aircraft.geometry
         self.g = aircraft.mass.g_fps2
         self.m = aircraft.mass.mass_slug
@@ -70,31 +119,8 @@ class LongitudinalDynamics:
     def derivatives(self, U: float, W: float, Q: float, theta: float, de: float, T: float
                     ) -> tuple[float, float, float, float]:
         """(Udot, Wdot, Qdot, thetadot) for surface deflection ``de`` (rad) and engine thrust ``T`` (lbf)."""
-        Ui, Wi = U, W  # inertial, for the kinematic terms
-        U = U - self.u_wind  # air-relative from here on (exactly U, W without wind)
-        W = W - self.w_wind
-        V2 = U * U + W * W
-        V = math.sqrt(V2)
-        alpha = math.atan2(W, U)
-        sa, ca = math.sin(alpha), math.cos(alpha)
-        qS_m = 0.5 * self.rho * V2 * self.S / self.m
-        T = T * self.thrust_scale
-        de = de * self.elevator_scale
-        qhat = Q * self.cbar / (2.0 * V)
-        kad = self.cbar / (2.0 * self.U1)  # multiplies alpha-dot in CL and CM
-        CLw = self.CL0 + self.CLa * alpha
-        CL_static = CLw + self.CLq * qhat + self.CLde * de  # CL without the alpha-dot term
-        CD = self.CD0 + self.CDK * CLw * CLw
-        # Udot, Wdot as a + b * alphadot
-        aU = -Wi * Q - self.g * math.sin(theta) + qS_m * (CL_static * sa - CD * ca) + T * self.cos_phiT / self.m
-        aW = Q * Ui + self.g * math.cos(theta) + qS_m * (-CL_static * ca - CD * sa) - T * self.sin_phiT / self.m
-        bU = qS_m * self.CLad * kad * sa
-        bW = -qS_m * self.CLad * kad * ca
-        # alphadot = (U Wdot - W Udot) / V^2, solved for alphadot
-        alphadot = (U * aW - W * aU) / (V2 - (U * bW - W * bU))
-        Udot = aU + bU * alphadot
-        Wdot = aW + bW * alphadot
-        Cm = (self.Cm0 + self.Cma * self.cm_alpha_scale * alpha + self.Cmq * qhat
-              + self.Cmad * alphadot * kad + self.Cmde * de)
-        Qdot = (0.5 * self.rho * V2 * self.S * self.cbar * Cm - T * self.dT) / self.iyy
-        return Udot, Wdot, Qdot, Q
+        return derivatives_kernel(self.p, U, W, Q, theta, de, T)
+
+
+for _i, _name in enumerate(PARAMS):
+    setattr(LongitudinalDynamics, _name, _param(_i))

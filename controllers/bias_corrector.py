@@ -36,7 +36,46 @@ from __future__ import annotations
 import math
 
 from aircraft_models.actuators import Actuators
+from aircraft_models.affine import fg_kernel
+from aircraft_models.jit import kernel
 from aircraft_models.states import Controls, Observation
+
+
+@kernel
+def apply_bias_kernel(nu1, nu3, xs0, xs2, w_u, w_q):
+    """Eq. (38): upsilon_ADD = W added to the pseudo-controls; in (ft/s^2, deg/s^2), back to normalised."""
+    return (nu1 * xs0 + w_u) / xs0, math.radians(math.degrees(nu3 * xs2) + w_q) / xs2
+
+
+@kernel
+def desired_update_kernel(w_u, w_q, last_u, last_q, Udot, Qdot, sigma, eta_u, eta_q):
+    """Eqs. (38)-(39) as written: E = previous desired acceleration - measured one (ft/s^2, deg/s^2)."""
+    w_u += -sigma * w_u + eta_u * (last_u - Udot)
+    w_q += -sigma * w_q + eta_q * (last_q - math.degrees(Qdot))
+    return w_u, w_q
+
+
+@kernel
+def engine_model_kernel(thrust, thrust_cmd_clipped, dt, inv_tau):
+    """Eq. (41) over one step (exact for a held command): the engine model's thrust, lbf."""
+    return thrust + (1.0 - math.exp(-dt * inv_tau)) * (thrust_cmd_clipped - thrust)
+
+
+@kernel
+def achieved_update_kernel(c, trim4, xs, trim_u, us, w_u, w_q, x1, x2, x3, x4, de_achieved, thrust_model,
+                           Udot, Qdot, sigma, eta_u, eta_q, w_max_u, w_max_q):
+    """Eqs. (38)-(39) with the hedged error E = model acceleration (Eq. 6) for the achieved controls
+    - measured acceleration - W. Returns (w_u, w_q, e_u, e_q) in ft/s^2, deg/s^2."""
+    u1 = (de_achieved - trim_u[0]) / us[0]
+    u2 = (thrust_model - trim_u[1]) / us[1]
+    F, G = fg_kernel(c, x1, x2, x3, x4)
+    Udot_model = (F[0] + G[0][0] * u1 + G[0][1] * u2) * xs[0]
+    Qdot_model = math.degrees((F[2] + G[2][0] * u1 + G[2][1] * u2) * xs[2])
+    e_u = Udot_model - Udot - w_u
+    e_q = Qdot_model - math.degrees(Qdot) - w_q
+    w_u = min(max(w_u - sigma * w_u + eta_u * e_u, -w_max_u), w_max_u)
+    w_q = min(max(w_q - sigma * w_q + eta_q * e_q, -w_max_q), w_max_q)
+    return w_u, w_q, e_u, e_q
 
 
 class DesiredAccelerationCorrector:
@@ -45,7 +84,7 @@ class DesiredAccelerationCorrector:
     telemetry_names = ("abc_w_velocity", "abc_w_pitch")
 
     def __init__(self, learning_rate_velocity: float, learning_rate_pitch: float, sigma: float = 1e-4) -> None:
-        self.eta_u, self.eta_q, self.sigma = learning_rate_velocity, learning_rate_pitch, sigma
+        self.eta_u, self.eta_q, self.sigma = float(learning_rate_velocity), float(learning_rate_pitch), float(sigma)
         self.reset()
 
     def reset(self) -> None:
@@ -57,14 +96,11 @@ class DesiredAccelerationCorrector:
         """Update the weights from the acceleration the previous command achieved, and return the
         corrected normalised pseudo-controls (x1', x3')."""
         xs = inv.xs
-        Udot_des, Qdot_des = nu1 * xs[0], math.degrees(nu3 * xs[2])
         if self._last is not None and math.isfinite(obs.Udot):
-            e_u = self._last[0] - obs.Udot
-            e_q = self._last[1] - math.degrees(obs.Qdot)
-            self.w_u += -self.sigma * self.w_u + self.eta_u * e_u
-            self.w_q += -self.sigma * self.w_q + self.eta_q * e_q
-        self._last = (Udot_des, Qdot_des)
-        return (Udot_des + self.w_u) / xs[0], math.radians(Qdot_des + self.w_q) / xs[2]
+            self.w_u, self.w_q = desired_update_kernel(self.w_u, self.w_q, *self._last, obs.Udot, obs.Qdot,
+                                                       self.sigma, self.eta_u, self.eta_q)
+        self._last = (nu1 * xs[0], math.degrees(nu3 * xs[2]))
+        return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 
     def telemetry(self) -> tuple[float, float]:
         return self.w_u, self.w_q
@@ -78,8 +114,8 @@ class AchievedControlsCorrector:
     def __init__(self, actuators: Actuators, learning_rate_velocity: float, learning_rate_pitch: float,
                  sigma: float = 1e-4, max_weight_velocity: float = 20.0, max_weight_pitch: float = 200.0) -> None:
         self.act = actuators
-        self.eta_u, self.eta_q, self.sigma = learning_rate_velocity, learning_rate_pitch, sigma
-        self.w_max = (max_weight_velocity, max_weight_pitch)
+        self.eta_u, self.eta_q, self.sigma = float(learning_rate_velocity), float(learning_rate_pitch), float(sigma)
+        self.w_max = (float(max_weight_velocity), float(max_weight_pitch))
         self.reset()
 
     def reset(self) -> None:
@@ -92,8 +128,8 @@ class AchievedControlsCorrector:
         if self._thrust is None or last_command is None:
             self._thrust = obs.controls.thrust  # healthy at the start of a run
         else:
-            target = self.act.clip_thrust(last_command.thrust)
-            self._thrust += (1.0 - math.exp(-dt * self.act.inv_tau)) * (target - self._thrust)
+            self._thrust = engine_model_kernel(self._thrust, self.act.clip_thrust(last_command.thrust), dt,
+                                               self.act.inv_tau)
         return self._thrust
 
     def correct(self, obs: Observation, nu1: float, nu3: float, inv, dt: float,
@@ -102,20 +138,13 @@ class AchievedControlsCorrector:
         thrust = self._expected_thrust(obs, last_command, dt)
         if math.isfinite(obs.Udot) and last_command is not None:
             x = inv.normalised_state(obs)
-            u = inv.normalised_controls(Controls(obs.controls.elevator, thrust))
-            F, G = inv.model.fg(*x)
-            Udot_model = (F[0] + G[0][0] * u[0] + G[0][1] * u[1]) * xs[0]
-            Qdot_model = math.degrees((F[2] + G[2][0] * u[0] + G[2][1] * u[1]) * xs[2])
-            self.e_u = Udot_model - obs.Udot - self.w_u
-            self.e_q = Qdot_model - math.degrees(obs.Qdot) - self.w_q
-            self.w_u = _clip(self.w_u - self.sigma * self.w_u + self.eta_u * self.e_u, self.w_max[0])
-            self.w_q = _clip(self.w_q - self.sigma * self.w_q + self.eta_q * self.e_q, self.w_max[1])
-        Udot_des, Qdot_des = nu1 * xs[0], math.degrees(nu3 * xs[2])
-        return (Udot_des + self.w_u) / xs[0], math.radians(Qdot_des + self.w_q) / xs[2]
+            tc = inv.trim_controls
+            self.w_u, self.w_q, self.e_u, self.e_q = achieved_update_kernel(
+                inv.model.c, inv.trim4, xs, (float(tc.elevator), float(tc.thrust)), inv.us, self.w_u, self.w_q,
+                *x, obs.controls.elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
+                *self.w_max)
+        return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 
     def telemetry(self) -> tuple[float, float, float, float]:
         return self.w_u, self.w_q, self.e_u, self.e_q
 
-
-def _clip(v: float, bound: float) -> float:
-    return min(max(v, -bound), bound)

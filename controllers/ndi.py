@@ -23,14 +23,62 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from aircraft_models.affine import AffineModel
+from aircraft_models.affine import AffineModel, fg_kernel
 from aircraft_models.atmosphere import isa_density
+from aircraft_models.jit import kernel
 from aircraft_models.states import Controls, Observation
 
 from .base import Gains, Reference
 
 Inverse = Literal["exact", "approximate"]
 PitchRateFeedback = Literal["eq23", "eq34"]
+
+
+@kernel
+def normalised_state_kernel(trim, xs, U, W, Q, theta):
+    """Eq. (5): X about the trim ``trim`` (U, W, Q, theta) with the scales ``xs``."""
+    return (U - trim[0]) / xs[0], (W - trim[1]) / xs[1], (Q - trim[2]) / xs[2], (theta - trim[3]) / xs[3]
+
+
+@kernel
+def pseudo_controls_kernel(ku, kq, ktheta, x3, e1, e2, y2dot_trim, q_over_th, eq23):
+    """Eq. (20) and Eq. (23) (``eq23``: kq on dy2/dt = y2dot_trim + x3 Q_max/theta_max) or Eq. (34)
+    (kq on x3): the desired x1', x3', normalised; step commands, so zero reference derivatives."""
+    nu1 = -ku * e1
+    if eq23:
+        nu3 = (-kq * (y2dot_trim + x3 * q_over_th) - ktheta * e2) / q_over_th
+    else:
+        nu3 = (-kq * x3 - ktheta * e2) / q_over_th
+    return nu1, nu3
+
+
+@kernel
+def invert_exact_kernel(c, x1, x2, x3, x4, nu1, nu3, u1_prev):
+    """Eqs. (22) and (25): thrust from the x1' row with the elevator at its last command, then the
+    elevator from the x3' row with that thrust (F, G of Eq. 6 from the model constants ``c``)."""
+    F, G = fg_kernel(c, x1, x2, x3, x4)
+    u2 = (nu1 - F[0] - G[0][0] * u1_prev) / G[0][1]  # Eq. (22)
+    u1 = (nu3 - F[2] - G[2][1] * u2) / G[2][0]  # Eq. (25)
+    return u1, u2
+
+
+@kernel
+def invert_approximate_kernel(k, U, W, Q, th, Udot_des, Qdot_des):
+    """Eqs. (33)-(34), with C_D(delta_e) ~ 0 and W' ~ 0 (so alpha' ~ -W U'/V^2); ``k`` the constants
+    of :meth:`NDIInversion.set_model`. Returns normalised (u1, u2)."""
+    (rho, S, c, m, g, iyy, dT, phiT, U1, CD0, CDK, CL0, CLa, Cm0, Cma, Cmq, Cmad, Cmde,
+     de_t, T_t, de_s, T_s) = k
+    V2 = U * U + W * W
+    V = math.sqrt(V2)
+    alpha = math.atan2(W, U)
+    qS = 0.5 * rho * V2 * S
+    CD = CD0 + CDK * (CL0 + CLa * alpha) ** 2
+    T = (m * Udot_des + m * g * math.sin(th - alpha) + qS * CD) / math.cos(alpha + phiT)
+    alphadot = -W * Udot_des / V2
+    Cm_de0 = Cm0 + Cma * alpha + Cmq * Q * c / (2 * V) + Cmad * alphadot * c / (2 * U1)
+    qSc_Cmde = qS * c * Cmde
+    de = iyy * Qdot_des / qSc_Cmde + T * dT / qSc_Cmde - Cm_de0 / Cmde
+    return (de - de_t) / de_s, (T - T_t) / T_s
 
 
 class NDIInversion:
@@ -46,18 +94,25 @@ class NDIInversion:
         self.model = model
         n = model.norm
         self.trim_state, self.trim_controls = n.trim.state, n.trim.controls
-        self.xs, self.us = n.x_scale, n.u_scale
+        self.xs, self.us = tuple(map(float, n.x_scale)), tuple(map(float, n.u_scale))
         self.q_over_th = self.xs[2] / self.xs[3]  # Q_max / theta_max
         ac = model.aircraft
         self._m, self._g, self._iyy = ac.mass.mass_slug, ac.mass.g_fps2, ac.mass.iyy_slugft2
         self._S, self._c, self._dT = ac.geometry.wing_area_ft2, ac.geometry.chord_ft, ac.geometry.thrust_offset_ft
         self._phiT = math.radians(ac.geometry.thrust_angle_deg)
         self._rho = isa_density(n.trim.altitude_ft)
+        a = ac.aero
+        self.trim4 = tuple(float(v) for v in self.trim_state)
+        self.y2dot_trim = self.trim_state.Q / self.xs[3]
+        self.approx = tuple(float(v) for v in (
+            self._rho, self._S, self._c, self._m, self._g, self._iyy, self._dT, self._phiT, self.trim_state.U,
+            a.CD0, a.CDK, a.CL0, a.CL_alpha, a.Cm0, a.Cm_alpha, a.Cm_q, a.Cm_alphadot, a.Cm_de,
+            self.trim_controls.elevator, self.trim_controls.thrust, self.us[0], self.us[1]))
 
     def normalised_state(self, obs: Observation) -> tuple[float, float, float, float]:
         """Eq. (5): X about the model's trim."""
-        s, t, xs = obs.state, self.trim_state, self.xs
-        return ((s.U - t.U) / xs[0], (s.W - t.W) / xs[1], (s.Q - t.Q) / xs[2], (s.theta - t.theta) / xs[3])
+        s = obs.state
+        return normalised_state_kernel(self.trim4, self.xs, s.U, s.W, s.Q, s.theta)
 
     def normalised_controls(self, c: Controls) -> tuple[float, float]:
         """Eq. (5): U about the model's trim."""
@@ -72,40 +127,20 @@ class NDIInversion:
     def pseudo_controls(self, x: tuple[float, ...], e1: float, e2: float, gains: Gains) -> tuple[float, float]:
         """Desired x1' (Eq. 20) and x3' (Eq. 23 or 34), normalised; commands are steps, so
         the reference derivatives are zero."""
-        nu1 = -gains.ku * e1
-        if self.pitch_rate_feedback == "eq23":
-            y2dot = (self.trim_state.Q / self.xs[3]) + x[2] * self.q_over_th
-            nu3 = (-gains.kq * y2dot - gains.ktheta * e2) / self.q_over_th
-        else:
-            nu3 = (-gains.kq * x[2] - gains.ktheta * e2) / self.q_over_th
-        return nu1, nu3
+        return pseudo_controls_kernel(gains.ku, gains.kq, gains.ktheta, x[2], e1, e2, self.y2dot_trim,
+                                      self.q_over_th, self.pitch_rate_feedback == "eq23")
 
     def invert(self, obs: Observation, x: tuple[float, ...], nu1: float, nu3: float,
                u_prev: tuple[float, float]) -> tuple[float, float]:
         """Normalised controls (u1, u2) giving x1' = nu1 and x3' = nu3."""
         if self.inverse == "exact":
-            F, G = self.model.fg(*x)
-            u2 = (nu1 - F[0] - G[0][0] * u_prev[0]) / G[0][1]  # Eq. (22)
-            u1 = (nu3 - F[2] - G[2][1] * u2) / G[2][0]  # Eq. (25)
-            return u1, u2
+            return invert_exact_kernel(self.model.c, x[0], x[1], x[2], x[3], nu1, nu3, u_prev[0])
         return self._approximate(obs, nu1 * self.xs[0], nu3 * self.xs[2])
 
     def _approximate(self, obs: Observation, Udot_des: float, Qdot_des: float) -> tuple[float, float]:
-        """Eq. (33), with C_D(delta_e) ~ 0 and W' ~ 0 (so alpha' ~ -W U'/V^2)."""
-        a = self.model.aircraft.aero
-        U, W, Q, th = obs.state
-        V2 = U * U + W * W
-        V = math.sqrt(V2)
-        alpha = math.atan2(W, U)
-        qS = 0.5 * self._rho * V2 * self._S
-        CD = a.CD0 + a.CDK * (a.CL0 + a.CL_alpha * alpha) ** 2
-        T = (self._m * Udot_des + self._m * self._g * math.sin(th - alpha) + qS * CD) / math.cos(alpha + self._phiT)
-        alphadot = -W * Udot_des / V2
-        Cm_de0 = (a.Cm0 + a.Cm_alpha * alpha + a.Cm_q * Q * self._c / (2 * V)
-                  + a.Cm_alphadot * alphadot * self._c / (2 * self.trim_state.U))
-        qSc_Cmde = qS * self._c * a.Cm_de
-        de = self._iyy * Qdot_des / qSc_Cmde + T * self._dT / qSc_Cmde - Cm_de0 / a.Cm_de
-        return (de - self.trim_controls.elevator) / self.us[0], (T - self.trim_controls.thrust) / self.us[1]
+        """Eq. (33): :func:`invert_approximate_kernel`."""
+        s = obs.state
+        return invert_approximate_kernel(self.approx, s.U, s.W, s.Q, s.theta, Udot_des, Qdot_des)
 
     def to_physical(self, u1: float, u2: float) -> Controls:
         return Controls(self.trim_controls.elevator + u1 * self.us[0], self.trim_controls.thrust + u2 * self.us[1])

@@ -41,6 +41,7 @@ from scipy.linalg import block_diag, solve_continuous_are
 
 from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData
+from aircraft_models.jit import kernel
 from aircraft_models.states import Controls, Observation
 
 from .base import Reference
@@ -189,22 +190,19 @@ class Critic:
             mats.append(np.hstack([Wt, np.concatenate(b[i])[:, None]]))
         mats[-1] = mats[-1] * scale[:, None]
         self._mats = [np.ascontiguousarray(m) for m in mats]
-        self._bufs = [np.ones(m.shape[1]) for m in self._mats]  # each layer's input, last entry 1
-        self._buf0 = self._bufs[0]
-        self._out = np.empty(4)
+        self._pack()
         self._mats[-1][:, -1] -= self.costate(0.0, 0.0, 0.0, 0.0)  # lambda(0) = 0 exactly
+        self._pack()
         self._batch = [(np.ascontiguousarray(m[:, :-1].T), m[:, -1].copy()) for m in self._mats]
+
+    def _pack(self) -> None:
+        """The fused layers as one flat array and their shapes, for :func:`critic_kernel`."""
+        self.flat = np.concatenate([m.ravel() for m in self._mats])
+        self.shapes = np.array([m.shape for m in self._mats], dtype=np.int64)
 
     def costate(self, x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]:
         """lambda(X) for one normalised state: the fast path the closed loop calls every step."""
-        b = self._buf0
-        b[0], b[1], b[2], b[3] = x1, x2, x3, x4
-        mats, bufs = self._mats, self._bufs
-        for i in range(len(mats) - 1):
-            h = bufs[i + 1][:-1]
-            np.dot(mats[i], bufs[i], out=h)
-            np.tanh(h, out=h)
-        return tuple(np.dot(mats[-1], bufs[-1], out=self._out).tolist())
+        return critic_kernel(self.flat, self.shapes, x1, x2, x3, x4)
 
     def costate_batch(self, X: np.ndarray) -> np.ndarray:
         """lambda for states ``X`` (n, 4) -> (n, 4)."""
@@ -218,12 +216,36 @@ class Critic:
         return h @ Wt + b
 
 
+@kernel
+def critic_kernel(flat, shapes, x1, x2, x3, x4):
+    """The critic's forward pass lambda(X): fused layers ``[W^T | b]`` of shapes ``shapes`` stored one
+    after the other in ``flat``; tanh on every layer but the last (:class:`Critic`)."""
+    h = np.empty(5)
+    h[0], h[1], h[2], h[3], h[4] = x1, x2, x3, x4, 1.0
+    at = 0
+    n_layers = shapes.shape[0]
+    for i in range(n_layers):
+        n_out, n_in1 = shapes[i, 0], shapes[i, 1]
+        out = np.empty(n_out + 1)
+        for r in range(n_out):
+            acc = 0.0
+            row = at + r * n_in1
+            for j in range(n_in1):
+                acc += flat[row + j] * h[j]
+            out[r] = math.tanh(acc) if i < n_layers - 1 else acc
+        out[n_out] = 1.0
+        at += n_out * n_in1
+        h = out
+    return h[0], h[1], h[2], h[3]
+
+
 def optimal_control(critic: Critic, model: AffineModel, x) -> tuple[float, float]:
     """Eq. (14): U = -Rc^-1 G(X)^T lambda(X), normalised (u1 elevator, u2 thrust), X = ``x``."""
     _, G = model.fg(x[0], x[1], x[2], x[3])
     return eq14(G, critic.costate(x[0], x[1], x[2], x[3]), critic.rc)
 
 
+@kernel
 def eq14(G, lam, rc) -> tuple[float, float]:
     """U = -Rc^-1 G^T lambda for diagonal Rc, scalars (the fast path of Eq. 14)."""
     u1 = -(G[0][0] * lam[0] + G[1][0] * lam[1] + G[2][0] * lam[2] + G[3][0] * lam[3]) / rc[0]
@@ -239,7 +261,7 @@ _ROOT = Path(__file__).resolve().parent.parent
 #: function, a class or Class.method; () = the whole file). Narrow on purpose: a new method beside
 #: these does not make the shipped critics stale, a change of one of these does.
 FINGERPRINT_SOURCES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("aircraft_models/affine.py", ("AffineModel.__init__", "AffineModel.fg", "AffineModel.xdot")),
+    ("aircraft_models/affine.py", ("AffineModel.__init__", "AffineModel.fg", "AffineModel.xdot", "fg_terms")),
     ("aircraft_models/atmosphere.py", ()),
     ("controllers/snac_training.py", ("_fg", "step", "optimal_control", "step_jacobian_vjp", "rollout",
                                       "costate_targets")),

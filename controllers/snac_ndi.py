@@ -55,13 +55,14 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from aircraft_models.affine import AffineModel
+from aircraft_models.affine import AffineModel, fg_kernel
+from aircraft_models.jit import kernel
 from aircraft_models.states import Observation
 from aircraft_models.trim import steady_state
 
 from .base import Gains, Reference
 from .ndi import Inverse, NDIController, PitchRateFeedback
-from .snac import eq14
+from .snac import critic_kernel, eq14
 
 
 class CostateMap(Protocol):
@@ -72,11 +73,13 @@ class CostateMap(Protocol):
     rc: tuple[float, float]
 
 
+@kernel
 def gain_ku(ku_prev: float, y1: float, y1dot_star: float, r1: float, r2: float) -> float:
     """Eq. (29): the ku minimising Eq. (28)."""
     return (r2 * ku_prev - r1 * y1dot_star * y1) / (r1 * y1 * y1 + r2)
 
 
+@kernel
 def gains_kq_ktheta(kq_prev: float, kth_prev: float, s: float, y2: float, y2ddot_star: float,
                     r1: float, r2: float) -> tuple[float, float]:
     """Eq. (32), solved jointly: the (kq, ktheta) minimising Eq. (30).
@@ -94,9 +97,57 @@ REFERENCE_MODELS = ("commanded", "offset", "sensed")
 GAIN_CHANGE_RULES = ("clip", "reject")
 
 
+@kernel
 def _toward(prev: float, new: float, lim: float) -> float:
     """``new`` with its change from ``prev`` clipped to +-lim."""
     return prev + min(max(new - prev, -lim), lim)
+
+
+@kernel
+def snac_rates_kernel(c, flat, shapes, rc, x1, x2, x3, x4):
+    """X' = F + G U* of the reference model (Eq. 7) under the SNAC regulator (Eq. 14)."""
+    F, G = fg_kernel(c, x1, x2, x3, x4)
+    u1, u2 = eq14(G, critic_kernel(flat, shapes, x1, x2, x3, x4), rc)
+    return (F[0] + G[0][0] * u1 + G[0][1] * u2, F[1] + G[1][0] * u1 + G[1][1] * u2,
+            F[2] + G[2][0] * u1 + G[2][1] * u2, F[3] + G[3][0] * u1 + G[3][1] * u2)
+
+
+@kernel
+def select_gains_kernel(ku_p, kq_p, kth_p, y1, y1dot_star, s, y2, y2ddot_star, r1, r2, lim, clip,
+                        f_ku, f_kq, f_kth):
+    """Eqs. (29) and (32) with Sec. III.C step 4: the new (ku, kq, ktheta) from the previous ones and
+    the number of loops whose update was refused (0, 1 or 2).
+
+    ``clip``: each gain moves towards its optimum by at most ``lim`` and not below the floor
+    (f_ku, f_kq, f_kth); otherwise (``reject``) a loop's update moving a gain by more than ``lim`` is
+    refused whole. Then the Hurwitz test with the floor as margin keeps a loop's previous gains when
+    it fails."""
+    ku = gain_ku(ku_p, y1, y1dot_star, r1, r2)
+    kq, kth = gains_kq_ktheta(kq_p, kth_p, s, y2, y2ddot_star, r1, r2)
+    if clip:  # bounded variation: move at most lim towards the optimum, not below the floor
+        ku = max(_toward(ku_p, ku, lim), min(f_ku, ku_p))
+        kq = max(_toward(kq_p, kq, lim), min(f_kq, kq_p))
+        kth = max(_toward(kth_p, kth, lim), min(f_kth, kth_p))
+    rejected = 0
+    ku_n, kq_n, kth_n = ku_p, kq_p, kth_p
+    if ku > 0.0 and ku >= min(f_ku, ku_p) and abs(ku - ku_p) <= lim + 1e-12:
+        ku_n = ku
+    else:
+        rejected += 1
+    if (kq > 0.0 and kth > 0.0 and kq >= min(f_kq, kq_p) and kth >= min(f_kth, kth_p)
+            and abs(kq - kq_p) <= lim + 1e-12 and abs(kth - kth_p) <= lim + 1e-12):
+        kq_n, kth_n = kq, kth
+    else:
+        rejected += 1
+    return ku_n, kq_n, kth_n, rejected
+
+
+@kernel
+def advance_model_kernel(c, flat, shapes, rc, x1, x2, x3, x4, d1, d2, d3, d4, dt):
+    """The reference model one step on (RK2 from the rates ``d`` at X: smooth, short step)."""
+    m = snac_rates_kernel(c, flat, shapes, rc, x1 + 0.5 * dt * d1, x2 + 0.5 * dt * d2,
+                          x3 + 0.5 * dt * d3, x4 + 0.5 * dt * d4)
+    return x1 + dt * m[0], x2 + dt * m[1], x3 + dt * m[2], x4 + dt * m[3]
 
 
 class SNACNDIController(NDIController):
@@ -115,7 +166,8 @@ class SNACNDIController(NDIController):
         self.reference_model, self.rule = reference_model, gain_change_rule
         # Hurwitz test with a margin: no gain below min_gains (zeros: the paper's k > 0)
         self.floor = min_gains
-        self.critic, self.r1, self.r2, self.max_change = critic, r1, r2, max_gain_change
+        self.critic, self.r1, self.r2, self.max_change = critic, float(r1), float(r2), float(max_gain_change)
+        self.floor = Gains(*map(float, min_gains))
         self.initial_gains = gains
         self.telemetry_names = ("ku", "kq", "ktheta", "gain_rejections", "model_x1", "model_x4") + (
             adaptation.telemetry_names if adaptation else ())
@@ -139,9 +191,8 @@ class SNACNDIController(NDIController):
 
     def _snac_rates(self, xm: list[float]) -> tuple[float, ...]:
         """X' = F + G U* of the reference model under the SNAC regulator (Eq. 14)."""
-        F, G = self._snac_model.fg(*xm)
-        u1, u2 = eq14(G, self.critic.costate(*xm), self.critic.rc)
-        return tuple(F[i] + G[i][0] * u1 + G[i][1] * u2 for i in range(4))
+        c = self.critic
+        return snac_rates_kernel(self._snac_model.c, c.flat, c.shapes, c.rc, xm[0], xm[1], xm[2], xm[3])
 
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
@@ -166,30 +217,15 @@ class SNACNDIController(NDIController):
         y1, y1dot_star = xm[0], xdot[0]
         y2, y2ddot_star = xm[3], xdot[2] * q_over_th
         s = xm[2] * q_over_th if self._prf == "eq23" else xm[2]
-        g = self.gains
-        ku = gain_ku(g.ku, y1, y1dot_star, self.r1, self.r2)
-        kq, kth = gains_kq_ktheta(g.kq, g.ktheta, s, y2, y2ddot_star, self.r1, self.r2)
-        lim = self.max_change
-        if self.rule == "clip":  # bounded variation: move at most lim towards the optimum, not below the floor
-            f = self.floor
-            ku = max(_toward(g.ku, ku, lim), min(f.ku, g.ku))
-            kq = max(_toward(g.kq, kq, lim), min(f.kq, g.kq))
-            kth = max(_toward(g.ktheta, kth, lim), min(f.ktheta, g.ktheta))
-        # step 4: Hurwitz and bounded-variation checks; keep the previous gains when one fails
-        f = self.floor
-        if ku > 0.0 and ku >= min(f.ku, g.ku) and abs(ku - g.ku) <= lim + 1e-12:
-            g = g._replace(ku=ku)
-        else:
-            self.rejections += 1
-        if (kq > 0.0 and kth > 0.0 and kq >= min(f.kq, g.kq) and kth >= min(f.ktheta, g.ktheta)
-                and abs(kq - g.kq) <= lim + 1e-12 and abs(kth - g.ktheta) <= lim + 1e-12):
-            g = g._replace(kq=kq, ktheta=kth)
-        else:
-            self.rejections += 1
-        self.gains = g
-        if self.reference_model != "sensed":  # advance the reference model (RK2: smooth, short step)
-            mid = [a + 0.5 * dt * b for a, b in zip(xm, xdot)]
-            self._xm = [a + dt * b for a, b in zip(xm, self._snac_rates(mid))]
+        g, f = self.gains, self.floor
+        ku, kq, kth, rejected = select_gains_kernel(g.ku, g.kq, g.ktheta, y1, y1dot_star, s, y2, y2ddot_star,
+                                                    self.r1, self.r2, self.max_change, self.rule == "clip",
+                                                    f.ku, f.kq, f.ktheta)
+        self.rejections += rejected
+        g = self.gains = Gains(ku, kq, kth)
+        if self.reference_model != "sensed":
+            c = self.critic
+            self._xm = list(advance_model_kernel(self._snac_model.c, c.flat, c.shapes, c.rc, *xm, *xdot, dt))
         return g
 
     def telemetry(self) -> tuple[float, ...]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from aircraft_models.jit import kernel
 from aircraft_models.trim import TrimPoint
 
 QC_PAPER = (2.5, 0.0, 0.0, 2.5)
@@ -31,10 +32,25 @@ def jperf(t: np.ndarray, signals: np.ndarray, desired: TrimPoint,
 
     ``signals`` is (n, 6): U, W, Q, theta, elevator, thrust in the cost's units.
     """
-    e = signals - desired_vector(desired)
-    w = np.array([*qc, *rc])
-    integrand = 0.5 * (e * e) @ w
-    return float(np.trapezoid(integrand, t))
+    return float(jperf_kernel(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(signals, dtype=float),
+                              desired_vector(desired), np.array([*qc, *rc], dtype=float)))
+
+
+@kernel
+def jperf_kernel(t, signals, desired, w):
+    """Eq. (42): trapezoidal integral of (1/2) sum_j w_j (signal_j - desired_j)^2 over the samples."""
+    total = 0.0
+    prev = 0.0
+    for k in range(t.shape[0]):
+        f = 0.0
+        for j in range(signals.shape[1]):
+            e = signals[k, j] - desired[j]
+            f += e * e * w[j]
+        f *= 0.5
+        if k > 0:
+            total += 0.5 * (t[k] - t[k - 1]) * (f + prev)
+        prev = f
+    return total
 
 
 def normalised_cost(t: np.ndarray, X: np.ndarray, U: np.ndarray,

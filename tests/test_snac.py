@@ -232,9 +232,9 @@ def test_fingerprint_follows_the_code_not_the_comments(tmp_path, monkeypatch):
     commented = tmp_path / "commented.py"
     commented.write_text(text.replace('"""', '"""Reworded. ', 1).replace("# ", "# reworded: ", 1) + "\n# trailing\n")
     assert snac._code_text(commented, ()) == base
-    assert "xp.cos(" in text
+    assert "g * cos(th)" in text
     edited = tmp_path / "edited.py"
-    edited.write_text(text.replace("xp.cos(", "xp.sin(", 1))
+    edited.write_text(text.replace("g * cos(th)", "g * sin(th)", 1))
     assert snac._code_text(edited, ()) != base
     monkeypatch.setattr(snac, "_ROOT", tmp_path)
     (tmp_path / "aircraft_models").mkdir()
