@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
+from .jit import kernel
 from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint
 
@@ -31,6 +32,24 @@ class StepResult:
     reason: str = ""
 
 
+@kernel
+def violation_kernel(limits, U, W, Q, theta):
+    """Which bound of the envelope ``limits`` (V min, V max, alpha max deg, theta max deg, q max deg/s)
+    the state breaks: 0 none, 1 non-finite, 2 airspeed, 3 angle of attack, 4 pitch angle, 5 pitch rate."""
+    if not (math.isfinite(U) and math.isfinite(W) and math.isfinite(Q) and math.isfinite(theta)):
+        return 1
+    V = math.hypot(U, W)
+    if not limits[0] <= V <= limits[1]:
+        return 2
+    if abs(math.degrees(math.atan2(W, U))) > limits[2]:
+        return 3
+    if abs(math.degrees(theta)) > limits[3]:
+        return 4
+    if abs(math.degrees(Q)) > limits[4]:
+        return 5
+    return 0
+
+
 @dataclass(frozen=True)
 class Envelope:
     """A sane flight envelope; leaving it ends a run as ``diverged``."""
@@ -42,20 +61,25 @@ class Envelope:
     q_max_dps: float = 120.0
 
     def violation(self, s: LongitudinalState) -> str:
-        """Empty string inside the envelope, else the reason."""
-        U, W, Q, th = s
-        if not (math.isfinite(U) and math.isfinite(W) and math.isfinite(Q) and math.isfinite(th)):
+        """Empty string inside the envelope, else the reason (:func:`violation_kernel`)."""
+        U, W, Q, th = (float(v) for v in s)
+        code = violation_kernel(self.limits, U, W, Q, th)
+        if code == 0:
+            return ""
+        if code == 1:
             return f"non-finite state {tuple(s)}"
-        V = math.hypot(U, W)
-        if not self.airspeed_min_fps <= V <= self.airspeed_max_fps:
-            return f"airspeed {V:.1f} ft/s outside [{self.airspeed_min_fps}, {self.airspeed_max_fps}]"
-        if abs(math.degrees(math.atan2(W, U))) > self.alpha_max_deg:
+        if code == 2:
+            return f"airspeed {math.hypot(U, W):.1f} ft/s outside [{self.airspeed_min_fps}, {self.airspeed_max_fps}]"
+        if code == 3:
             return f"angle of attack {math.degrees(math.atan2(W, U)):.1f} deg beyond {self.alpha_max_deg}"
-        if abs(math.degrees(th)) > self.theta_max_deg:
+        if code == 4:
             return f"pitch angle {math.degrees(th):.1f} deg beyond {self.theta_max_deg}"
-        if abs(math.degrees(Q)) > self.q_max_dps:
-            return f"pitch rate {math.degrees(Q):.1f} deg/s beyond {self.q_max_dps}"
-        return ""
+        return f"pitch rate {math.degrees(Q):.1f} deg/s beyond {self.q_max_dps}"
+
+    @property
+    def limits(self) -> tuple[float, float, float, float, float]:
+        return (float(self.airspeed_min_fps), float(self.airspeed_max_fps), float(self.alpha_max_deg),
+                float(self.theta_max_deg), float(self.q_max_dps))
 
 
 class PlantError(RuntimeError):

@@ -10,6 +10,7 @@ status ``diverged``, its time and reason; what was logged up to then is kept.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Sequence
 
@@ -27,6 +28,11 @@ if TYPE_CHECKING:
 #: logged channels, in physical display units
 CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf",
             "elevator_cmd_deg", "thrust_cmd_lbf", "U_ref_fps", "theta_ref_deg", "Udot_fps2", "Qdot_dps2")
+
+
+#: set to "0" to fly every run through the Python loop below (the compiled fast path of
+#: :mod:`harness.fastloop` takes the analytic plant with NDI/SNAC-NDI otherwise)
+FAST_PATH_ENV = "HARNESS_FAST_PATH"
 
 
 @dataclass(frozen=True)
@@ -89,8 +95,22 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
 
     ``layer`` holds the run's failures, sensors and atmosphere; the log keeps the true
     state and adds the layer's channels (sensed signals, wind). ``progress(n)`` is called
-    with the steps done since the last call.
+    with the steps done since the last call. A run :func:`harness.fastloop.plan` accepts is
+    flown by the compiled loop (same kernels, same order of operations).
     """
+    if os.environ.get(FAST_PATH_ENV, "1") != "0":
+        from .fastloop import fly, plan, result
+
+        try:
+            fast = plan(plant, controller, model, trim, initial, reference, duration_s, dt_s, layer)
+        except PlantError:
+            fast = None  # the loop below reports it as it always does
+        if fast is not None:
+            res = result(fast, fly(fast), controller.name, plant, dt_s)
+            if progress:
+                k = int(round(res.t_end / dt_s))
+                progress(fast.n if res.status == "ok" else 500 * (k // 500))
+            return res
     n = int(round(duration_s / dt_s))
     t = np.arange(n + 1) * dt_s
     log = np.full((n + 1, len(CHANNELS)), np.nan)
