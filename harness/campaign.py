@@ -446,10 +446,16 @@ def _reuse_file_reads() -> Iterator[None]:
 
 
 def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
-    """Fly samples ``indices`` one after the other; a sample that raises gives ``failed`` rows with the
-    reason, so the others still fly. Pure in (campaign, indices, plant)."""
+    """Fly samples ``indices``; a sample that raises gives ``failed`` rows with the reason, so the others
+    still fly. Pure in (campaign, indices, plant). Analytic samples fly as one batch: each sample in
+    its own thread, their compiled closed loops stepping together (:func:`harness.fastloop.batched`,
+    each row the same computation as the sample flown alone)."""
     with _reuse_file_reads():
-        return _fly(c, indices, plant)
+        if plant != "analytic" or len(indices) < 2:
+            return _fly(c, indices, plant)
+        from .fastloop import batched
+
+        return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
 
 
 def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
@@ -641,16 +647,22 @@ def _dask(c, batches, plant, scheduler, workers, on_rows, flyer) -> str:
     return address
 
 
+#: analytic samples per batch by default: long enough that the compiled batch dominates its overhead
+ANALYTIC_BATCH = 50
+
+
 def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = None, workers: int | None = None,
                  scheduler: str | None = None, progress: bool = True, flyer: Flyer = fly_samples,
-                 batch: int = 1, report: bool = True):
+                 batch: int | None = None, report: bool = True):
     """Fly every missing sample of the campaign at ``path`` into ``out_dir`` and write the results table,
     ``campaign.json`` and the report; returns the table (pandas), one row per sample and controller.
 
     ``workers``: processes of the local pool (default all cores; 0 flies in this process), or of the
     LocalCluster with ``scheduler="local"``; ``scheduler="tcp://host:port"`` uses that dask cluster.
     ``flyer(campaign, indices, plant) -> rows`` flies the samples (default :func:`fly_samples`); each call
-    gets up to ``batch`` samples, so a core that flies many samples at once drops in here.
+    gets up to ``batch`` samples, so a core that flies many samples at once drops in here. The default
+    ``batch`` is 1 on JSBSim and, on the analytic plant, enough samples per worker to keep the compiled
+    batches long (:data:`ANALYTIC_BATCH`, fewer when there are fewer samples).
     """
     started = time.time()
     c = load_campaign(path)
@@ -663,6 +675,9 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 0:
         raise CampaignError(f"--workers {workers}: must be 0 or more")
+    if batch is None:
+        per = max(1, -(-len(todo) // max(1, workers or 1)))
+        batch = min(ANALYTIC_BATCH, per) if plant == "analytic" else 1
     batches = [tuple(todo[i:i + batch]) for i in range(0, len(todo), max(1, batch))]
     from tqdm import tqdm
 

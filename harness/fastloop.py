@@ -15,6 +15,7 @@ same computation as the run flown alone.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -332,3 +333,88 @@ def fly_batch(plans: list[Plan]):
     status, k_end = np.empty(b, np.int64), np.empty(b, np.int64)
     _batch_kernel(*cols, n, n_tel, logs, tels, status, k_end)
     return [(logs[i], tels[i], int(status[i]), int(k_end[i])) for i in range(b)]
+
+
+class BatchCollector:
+    """Steps the fast-path runs of several threads together: each thread flies its samples through
+    the ordinary :func:`harness.run.run_scenario`; its :func:`harness.simulate.simulate` hands the
+    plan here (:func:`fly`) and waits; once every live thread is waiting (or done), the waiting plans
+    fly as one :func:`fly_batch` and every thread goes on with its own row."""
+
+    def __init__(self, threads: int) -> None:
+        self._cv = threading.Condition()
+        self._active = threads
+        self._pending: list[list] = []
+        self.batches: list[int] = []  # sizes of the batches flown, for the benchmark and tests
+
+    def submit(self, p: Plan):
+        with self._cv:
+            slot = [p, None, None]
+            self._pending.append(slot)
+            self._maybe_fly()
+            while slot[1] is None and slot[2] is None:
+                self._cv.wait()
+        if slot[2] is not None:
+            raise slot[2]
+        return slot[1]
+
+    def leave(self) -> None:
+        """A thread has finished its samples."""
+        with self._cv:
+            self._active -= 1
+            self._maybe_fly()
+
+    def _maybe_fly(self) -> None:
+        if not self._pending or len(self._pending) < self._active:
+            return
+        pending, self._pending = self._pending, []
+        groups: dict[tuple, list[list]] = {}
+        for slot in pending:
+            p = slot[0]
+            groups.setdefault((p.n, p.n_tel, p.args[15].shape), []).append(slot)
+        for slots in groups.values():
+            try:
+                outs = fly_batch([s[0] for s in slots]) if len(slots) > 1 else [fly(slots[0][0])]
+                for s, o in zip(slots, outs):
+                    s[1] = o
+            except Exception as exc:  # every waiting thread sees it, none hangs
+                for s in slots:
+                    s[2] = exc
+            self.batches.append(len(slots))
+        self._cv.notify_all()
+
+
+_COLLECTOR: BatchCollector | None = None
+
+
+def fly_or_submit(p: Plan):
+    """:func:`fly`, or through the active :class:`BatchCollector` (see :func:`batched`)."""
+    c = _COLLECTOR
+    return c.submit(p) if c is not None else fly(p)
+
+
+def batched(jobs: list, work) -> list:
+    """Run ``work(job)`` for every job in its own thread, their fast-path runs stepping together;
+    returns the results in order."""
+    global _COLLECTOR
+    if len(jobs) < 2:
+        return [work(j) for j in jobs]
+    collector = BatchCollector(len(jobs))
+    results: list = [None] * len(jobs)
+
+    def run(i: int) -> None:
+        try:
+            results[i] = work(jobs[i])
+        finally:
+            collector.leave()
+
+    _COLLECTOR = collector
+    try:
+        threads = [threading.Thread(target=run, args=(i,)) for i in range(len(jobs))]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        _COLLECTOR = None
+    return results

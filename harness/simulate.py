@@ -99,14 +99,14 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
     flown by the compiled loop (same kernels, same order of operations).
     """
     if os.environ.get(FAST_PATH_ENV, "1") != "0":
-        from .fastloop import fly, plan, result
+        from .fastloop import fly_or_submit, plan, result
 
         try:
             fast = plan(plant, controller, model, trim, initial, reference, duration_s, dt_s, layer)
         except PlantError:
             fast = None  # the loop below reports it as it always does
         if fast is not None:
-            res = result(fast, fly(fast), controller.name, plant, dt_s)
+            res = result(fast, fly_or_submit(fast), controller.name, plant, dt_s)
             if progress:
                 k = int(round(res.t_end / dt_s))
                 progress(fast.n if res.status == "ok" else 500 * (k // 500))

@@ -1,0 +1,134 @@
+"""The compiled core: the kernels compiled and as plain Python (NUMBA_DISABLE_JIT=1) fly the same
+trajectories; the compiled fast loop equals the Python loop; a batch row equals its run flown alone."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness import fastloop
+from harness.run import run_scenario
+from harness.scenario import load_scenario
+
+ROOT = Path(__file__).parents[1]
+#: relative tolerance (scaled by max(1, |value|)) for runs that must be the same computation
+RTOL = 1e-12
+
+
+def _scenario(duration_s: float = 8.0):
+    """engine_fail, short: a velocity step, then a thrust failure, under NDI/SNAC-NDI with both correctors."""
+    sc = load_scenario(ROOT / "scenarios" / "engine_fail.yaml")
+    return sc.model_copy(update={"duration_s": duration_s})
+
+
+def _traces(outcome) -> dict[str, np.ndarray]:
+    out = {}
+    for r in outcome.runs:
+        for c, v in {**r.channels, **r.telemetry}.items():
+            out[f"{r.controller}/{c}"] = np.asarray(v, float)
+    return out
+
+
+def _assert_same(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].shape == b[k].shape, k
+        scale = np.maximum(1.0, np.abs(a[k]))
+        err = np.nanmax(np.abs(a[k] - b[k]) / scale) if a[k].size else 0.0
+        assert err <= RTOL, f"{k}: relative difference {err:.3g}"
+        assert np.array_equal(np.isnan(a[k]), np.isnan(b[k])), k
+
+
+def test_fast_loop_equals_python_loop(monkeypatch):
+    sc = _scenario()
+    fast = _traces(run_scenario(sc))
+    monkeypatch.setenv("HARNESS_FAST_PATH", "0")
+    _assert_same(_traces(run_scenario(sc)), fast)
+
+
+def test_fast_path_taken_only_where_it_is_exact(monkeypatch):
+    """The analytic NDI/SNAC-NDI runs take the compiled loop; a run with sensors does not."""
+    taken = []
+    real = fastloop.plan
+    monkeypatch.setattr(fastloop, "plan", lambda *a, **k: taken.append(real(*a, **k) is not None) or real(*a, **k))
+    run_scenario(_scenario(1.0))
+    assert taken and all(taken)
+    taken.clear()
+    noisy = load_scenario(ROOT / "scenarios" / "sensor_noise.yaml")
+    run_scenario(noisy.model_copy(update={"duration_s": 1.0}))
+    assert taken and not any(taken)
+
+
+@pytest.mark.slow
+def test_jit_disabled_flies_the_same_trajectories(tmp_path):
+    """One implementation: the kernels run as plain Python give the compiled trajectories.
+
+    Not asserted bit-identical: compiled code calls libm through LLVM and may differ from CPython's
+    math in the last bit of a transcendental; over these runs that stays below RTOL."""
+    out = tmp_path / "plain.npz"
+    code = ("import sys, numpy as np; sys.path.insert(0, sys.argv[2]); from tests.test_compiled_core import "
+            "_scenario, _traces; from harness.run import run_scenario; "
+            "np.savez(sys.argv[1], **_traces(run_scenario(_scenario(3.0))))")
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONPATH=str(ROOT))
+    subprocess.run([sys.executable, "-c", code, str(out), str(ROOT)], check=True, env=env, cwd=ROOT, timeout=600)
+    with np.load(out) as plain:
+        _assert_same(dict(plain), _traces(run_scenario(_scenario(3.0))))
+
+
+def test_batch_rows_equal_runs_flown_alone():
+    """fly_batch steps several runs (different failures and commands) together over the cores."""
+    from aircraft_models.failures import ThrustScale
+    from harness import run as run_mod
+
+    sc = _scenario(4.0)
+    plans, singles = [], []
+    for i, factor in enumerate((1.0, 0.5, 0.8)):
+        s = sc.model_copy(update={"failures": [ThrustScale(kind="thrust_scale", factor=factor, after_s=1.0 + i)],
+                                  "controllers": ["snac_ndi+abc"]})
+        captured = []
+        real = fastloop.plan
+
+        def spy(*a, **k):
+            p = real(*a, **k)
+            captured.append(p)
+            return p
+
+        fastloop.plan = spy
+        try:
+            outcome = run_mod.run_scenario(s)
+        finally:
+            fastloop.plan = real
+        plans.append(captured[0])
+        singles.append(fastloop.fly(captured[0]))
+        assert outcome.runs[0].status == "ok"
+    batch = fastloop.fly_batch(plans)
+    for one, row in zip(singles, batch):
+        assert row[2:] == one[2:]
+        _assert_same({"log": row[0], "tel": row[1]}, {"log": one[0], "tel": one[1]})
+
+
+def test_threads_stepping_together_give_each_run_flown_alone():
+    """harness.fastloop.batched (the campaign executor's batch): runs of several threads fly as one
+    compiled batch, each run as it flies alone."""
+    from aircraft_models.failures import ThrustScale
+
+    scs = [_scenario(3.0).model_copy(update={"failures": [ThrustScale(kind="thrust_scale", factor=f, after_s=1.0)]})
+           for f in (1.0, 0.6, 0.8)]
+    alone = [_traces(run_scenario(s)) for s in scs]
+    seen = []
+    real = fastloop.BatchCollector._maybe_fly
+
+    def spy(self):
+        real(self)
+        seen.extend(self.batches)
+
+    fastloop.BatchCollector._maybe_fly = spy
+    try:
+        together = fastloop.batched(scs, lambda s: _traces(run_scenario(s)))
+    finally:
+        fastloop.BatchCollector._maybe_fly = real
+    assert max(seen) == 3  # all three samples' runs stepped in one batch
+    for a, b in zip(alone, together):
+        _assert_same(a, b)
