@@ -196,9 +196,18 @@ class Critic:
         self._batch = [(np.ascontiguousarray(m[:, :-1].T), m[:, -1].copy()) for m in self._mats]
 
     def _pack(self) -> None:
-        """The fused layers as one flat array and their shapes, for :func:`critic_kernel`."""
+        """The fused layers as one flat array, their shapes, and each row's span of non-zero weights
+        (the block-diagonal layers are mostly zeros), for :func:`critic_kernel`."""
         self.flat = np.concatenate([m.ravel() for m in self._mats])
-        self.shapes = np.array([m.shape for m in self._mats], dtype=np.int64)
+        spans = []
+        for m in self._mats:
+            for row in m[:, :-1]:
+                nz = np.flatnonzero(row)
+                spans.append((nz[0], nz[-1] + 1) if nz.size else (0, 0))
+        # rows: (n_out, n_in + 1) per layer, then every row's [first, last + 1) non-zero input column
+        self.shapes = np.vstack([np.array([m.shape for m in self._mats], dtype=np.int64),
+                                 np.array(spans, dtype=np.int64)])
+        self.n_layers = len(self._mats)
 
     def costate(self, x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]:
         """lambda(X) for one normalised state: the fast path the closed loop calls every step."""
@@ -218,24 +227,33 @@ class Critic:
 
 @kernel
 def critic_kernel(flat, shapes, x1, x2, x3, x4):
-    """The critic's forward pass lambda(X): fused layers ``[W^T | b]`` of shapes ``shapes`` stored one
-    after the other in ``flat``; tanh on every layer but the last (:class:`Critic`)."""
-    h = np.empty(5)
-    h[0], h[1], h[2], h[3], h[4] = x1, x2, x3, x4, 1.0
+    """The critic's forward pass lambda(X): fused layers ``[W^T | b]`` stored one after the other in
+    ``flat``; ``shapes`` holds each layer's (n_out, n_in + 1), then each row's span of non-zero weights
+    (:meth:`Critic._pack`); tanh on every layer but the last (:class:`Critic`)."""
+    n_layers = 0
+    total = 0  # rows of all layers
+    width = 4
+    while total + n_layers < shapes.shape[0]:
+        total += shapes[n_layers, 0]
+        width = max(width, shapes[n_layers, 0])
+        n_layers += 1
+    h = np.empty(width)
+    out = np.empty(width)
+    h[0], h[1], h[2], h[3] = x1, x2, x3, x4
     at = 0
-    n_layers = shapes.shape[0]
+    span = n_layers
     for i in range(n_layers):
         n_out, n_in1 = shapes[i, 0], shapes[i, 1]
-        out = np.empty(n_out + 1)
         for r in range(n_out):
-            acc = 0.0
             row = at + r * n_in1
-            for j in range(n_in1):
+            acc = 0.0
+            for j in range(shapes[span, 0], shapes[span, 1]):
                 acc += flat[row + j] * h[j]
+            acc += flat[row + n_in1 - 1]  # the bias, fed by a constant 1
             out[r] = math.tanh(acc) if i < n_layers - 1 else acc
-        out[n_out] = 1.0
+            span += 1
         at += n_out * n_in1
-        h = out
+        h, out = out, h
     return h[0], h[1], h[2], h[3]
 
 

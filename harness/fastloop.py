@@ -27,12 +27,15 @@ from aircraft_models.jit import kernel, parallel_kernel, prange
 from aircraft_models.longitudinal import derivatives_kernel
 from aircraft_models.plant import violation_kernel
 from aircraft_models.states import LongitudinalState
+from controllers.base import Reference
 from controllers.bias_corrector import (AchievedControlsCorrector, DesiredAccelerationCorrector,
                                         achieved_update_kernel, apply_bias_kernel, desired_update_kernel,
                                         engine_model_kernel)
 from controllers.ndi import (NDIController, NDIInversion, invert_approximate_kernel, invert_exact_kernel,
                              normalised_state_kernel, pseudo_controls_kernel)
 from controllers.snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kernel, snac_rates_kernel
+
+from .simulate import ReferenceSchedule
 
 # indices into the scalar vector ``cp`` of fly_kernel
 (_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _DT, _NSUB, _EQ23, _EXACT, _KU, _KQ, _KTH,
@@ -76,7 +79,16 @@ def plan(plant, controller, model, trim, initial, reference, duration_s: float, 
         shadow = AnalyticPlant(plant.aircraft, plant.envelope)
         shadow.reset(trim, initial)
         schedule = FailureSchedule(layer.failures, layer.aircraft)
-        for k in range(n + 1):
+        onsets = [f.after_s for f in schedule.failures]
+        k = 0
+        while k <= n:
+            if not schedule._timed:  # nothing changes before the next onset: skip to it
+                nxt = schedule._n_due
+                k2 = n + 1 if nxt >= len(onsets) else max(k, int(np.searchsorted(t + 1e-9, onsets[nxt])))
+                pidx[k:k2], midx[k:k2] = len(p_rows) - 1, len(c_rows) - 1
+                k = k2
+                if k > n:
+                    break
             faults, aircraft = schedule.update(float(t[k]))
             if aircraft is not None:
                 m = layer.model_for(aircraft)
@@ -92,17 +104,18 @@ def plan(plant, controller, model, trim, initial, reference, duration_s: float, 
                                min(act.rate, faults.elevator_rate_limit_rad_s), stick,
                                float(faults.elevator_stuck_rad or 0.0)))
             pidx[k], midx[k] = len(p_rows) - 1, len(c_rows) - 1
-    refs = np.array([tuple(reference(float(tk))) for tk in t], dtype=float)
+            k += 1
+    refs = _references(reference, t)
     snac = type(controller) is SNACNDIController
     mode = MODES[controller.reference_model] if snac else 0
     eq = np.zeros((n + 1, 4))
     if mode in (1, 3):
         cache: dict = {}
-        for k in range(n + 1):
-            r = reference(float(t[k]))
+        for k in [0, *np.flatnonzero(np.any(refs[1:] != refs[:-1], axis=1)) + 1, n + 1][:-1]:
+            r = Reference(*refs[k].tolist())
             if r not in cache:
                 cache[r] = controller._commanded_equilibrium(r)
-            eq[k] = cache[r]
+            eq[k:] = cache[r]
     cp = np.zeros(_N_CP)
     g = controller.gains
     cp[[_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _DT, _NSUB]] = (
@@ -131,6 +144,17 @@ def plan(plant, controller, model, trim, initial, reference, duration_s: float, 
             np.array(c_rows), np.array(a_rows), midx, np.array(inv.trim4), np.array(inv.xs), refs, eq,
             snac_c, flat, shapes, rc, n, n_tel)
     return Plan(args, n, n_tel, tuple(controller.telemetry_names))
+
+
+def _references(reference, t: np.ndarray) -> np.ndarray:
+    """(U, theta) of every step; a ReferenceSchedule summed as its __call__ sums (same order)."""
+    if type(reference) is not ReferenceSchedule:
+        return np.array([tuple(reference(float(tk))) for tk in t], dtype=float)
+    refs = np.empty((len(t), 2))
+    refs[:] = tuple(reference.base)
+    for s in reference.steps:
+        refs[s.time_s <= t + 1e-9, 0 if s.channel == "U" else 1] += s.size
+    return refs
 
 
 @kernel

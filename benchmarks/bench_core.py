@@ -1,0 +1,168 @@
+"""The compiled core's targets (issue 12), each printed as a ratio to its yardstick measured in this run.
+
+    python benchmarks/bench_core.py [--samples 1000] [--workers 2] [--repeat 5] [--no-jsbsim] [--no-campaign]
+
+1. One 45 s analytic run at dt 0.01 s in-process (plant + controller built, ``simulate`` and Eq. 42
+   scored), NDI and SNAC-NDI+ABC, against the minimal compiled loop of the same closed loop (the
+   compiled :func:`harness.fastloop.fly_kernel` on its prepared arrays, nothing else). Target: within 2x.
+2. ``harness campaign`` of ``--samples`` 45 s SNAC-NDI+ABC analytic samples on ``--workers`` processes,
+   writing the results (table, report), against one compiled single run x samples. Target: under 10 s
+   wall for 1000 samples on an idle 2-core machine.
+3. JSBSim closed loop with SNAC-NDI+ABC (control 100 Hz, FDM 200 Hz) against bare ``fdm.run()`` at
+   200 Hz over the same simulated time. Target: at least 0.5. (Control at 50 Hz with the FDM at 200 Hz
+   needs the control-rate option of the other branch, issue 9b; not measured here.)
+
+Wall times are the best of ``--repeat``. Not collected by pytest.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SECONDS, DT = 45.0, 0.01
+
+
+def best(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def scenario(controller: str):
+    from harness.scenario import load_scenario
+
+    sc = load_scenario(ROOT / "scenarios" / "engine_fail.yaml")
+    return sc.model_copy(update={"duration_s": SECONDS, "dt_s": DT, "controllers": [controller]})
+
+
+def single_runs(repeat: int) -> dict[str, tuple[float, float]]:
+    """controller -> (in-process run s, compiled loop s)."""
+    import harness.fastloop as fl
+    from controllers import registry
+    from controllers.base import Gains
+    from harness import run as run_mod
+    from harness.simulate import simulate
+
+    out = {}
+    for entry in ("ndi", "snac_ndi+abc"):
+        sc = scenario(entry)
+        outcome = run_mod.run_scenario(sc)  # warms the caches (critic, compiled kernels)
+        assert outcome.runs[0].status == "ok", outcome.runs[0].reason
+        aircraft = run_mod.load_aircraft(sc.aircraft)
+        plant = run_mod.make_plant("analytic", aircraft)
+        trim = plant.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
+        model = run_mod.controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft)
+        ref = run_mod.ReferenceSchedule(trim, [run_mod.StepCommand("U", 1.0, 16.8)])
+        settings = registry.ControllerSettings(aircraft=aircraft, gains=Gains(0.2, 1.0, 2.0), dt_s=DT)
+        layer = run_mod.Layer(sc.failures, aircraft=aircraft, model_for=lambda a: run_mod.AffineModel(a, model.norm))
+        x0 = trim.state
+
+        def in_process():
+            r = simulate(run_mod.make_plant("analytic", aircraft), registry.build(entry, settings), model, trim, x0,
+                         ref, SECONDS, DT, layer)
+            run_mod.score(r, trim, model)
+
+        p = fl.plan(run_mod.make_plant("analytic", aircraft), registry.build(entry, settings), model, trim, x0, ref,
+                    SECONDS, DT, layer)
+        out[entry] = (best(in_process, repeat), best(lambda: fl.fly(p), repeat))
+    return out
+
+
+def campaign(samples: int, workers: int, tmp: Path) -> float:
+    base = yaml.safe_load((ROOT / "scenarios" / "engine_fail.yaml").read_text())
+    base.update(name="bench_core_base", duration_s=SECONDS, dt_s=DT, controllers=["snac_ndi+abc"])
+    base.pop("paper_jperf", None)
+    base.pop("paper_notes", None)
+    (tmp / "base.yaml").write_text(yaml.safe_dump(base, sort_keys=False))
+    (tmp / "c.yaml").write_text(yaml.safe_dump({
+        "name": "bench_core", "description": "engine failure of dispersed severity, command and time",
+        "scenario": str(tmp / "base.yaml"), "samples": samples, "seed": 1, "sampling": "random",
+        "dispersions": {"failures.0.factor": {"uniform": [0.5, 1.0]}, "failures.0.after_s": {"uniform": [3, 20]},
+                        "commands.0.size": {"uniform": [-15, 15]}}}, sort_keys=False))
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "harness", "campaign", str(tmp / "c.yaml"), "--out", str(tmp / "out"),
+                    "--workers", str(workers)], check=True, env=env, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def jsbsim(repeat: int) -> tuple[float, float]:
+    """(bare fdm.run() at 200 Hz s, harness SNAC-NDI+ABC at control 100 Hz s) over SECONDS."""
+    from aircraft_models.aircraft import load_aircraft
+    from aircraft_models.jsbsim_plant import JSBSimPlant
+    from controllers import registry
+    from controllers.base import Gains
+    from harness.run import controller_model
+    from harness.simulate import ReferenceSchedule, StepCommand, simulate
+
+    aircraft = load_aircraft("c172p")
+    plant = JSBSimPlant.for_model(aircraft)
+    dc = aircraft.design_condition
+    trim = plant.trim(dc.airspeed_fps, dc.altitude_ft)
+    plant.reset(trim, trim.state)
+    fdm = plant._fdm
+    fdm.set_dt(0.005)
+    n = int(round(SECONDS / 0.005))
+
+    def bare():
+        for _ in range(n):
+            fdm.run()
+    t_bare = best(bare, repeat)
+    model = controller_model(aircraft, dc.airspeed_fps, dc.altitude_ft)
+    ref = ReferenceSchedule(trim, [StepCommand("U", 5.0, 10.0)])
+    settings = registry.ControllerSettings(aircraft=aircraft, gains=Gains(0.2, 1.0, 2.0), dt_s=DT)
+    status = []
+
+    def loop():
+        status.append(simulate(plant, registry.build("snac_ndi+abc", settings), model, trim, trim.state, ref,
+                               SECONDS, DT).status)
+    t_loop = best(loop, repeat)
+    plant.close()
+    assert status[-1] == "ok", status
+    return t_bare, t_loop
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=1000)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--no-jsbsim", action="store_true")
+    ap.add_argument("--no-campaign", action="store_true")
+    a = ap.parse_args(argv)
+    print(f"{SECONDS:g} s simulated at dt {DT} s; best of {a.repeat}; {os.cpu_count()} cores")
+    singles = single_runs(a.repeat)
+    for entry, (t_run, t_core) in singles.items():
+        r = t_run / t_core
+        print(f"1. single analytic run {entry:13s}: in-process {1e3 * t_run:7.2f} ms, compiled loop "
+              f"{1e3 * t_core:6.2f} ms: ratio {r:5.2f} (target <= 2): {'met' if r <= 2 else 'NOT met'}")
+    if not a.no_campaign:
+        with tempfile.TemporaryDirectory() as tmp:
+            wall = campaign(a.samples, a.workers, Path(tmp))
+        yard = singles["snac_ndi+abc"][1] * a.samples
+        scaled = wall * 1000 / a.samples
+        print(f"2. harness campaign, {a.samples} x {SECONDS:g} s SNAC-NDI+ABC, {a.workers} workers, with writing: "
+              f"{wall:.1f} s; one compiled run x {a.samples}: {yard:.2f} s: ratio {wall / yard:.1f} "
+              f"(target: under 10 s for 1000: {'met' if scaled < 10 else 'NOT met'}, {scaled:.1f} s per 1000)")
+    if not a.no_jsbsim:
+        t_bare, t_loop = jsbsim(max(1, a.repeat // 2))
+        r = t_bare / t_loop
+        print(f"3. JSBSim SNAC-NDI+ABC, control 100 Hz, FDM 200 Hz: {t_loop:.2f} s; bare fdm.run() 200 Hz "
+              f"{t_bare:.2f} s: ratio {r:.2f} (target >= 0.5): {'met' if r >= 0.5 else 'NOT met'}")
+        print("   control 50 Hz / FDM 200 Hz: needs the control-rate option of issue 9b's branch; not measured here")
+
+
+if __name__ == "__main__":
+    main()
