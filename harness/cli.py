@@ -17,25 +17,38 @@ import os
 import sys
 from pathlib import Path
 
-from aircraft_models.aircraft import AircraftDataError, available_aircraft, load_aircraft
-from aircraft_models.plant import PlantError
-from aircraft_models.trim import TrimError
-
 from .interrupt import Interrupted, message, signals_raise
 from .output import OutputError, StagedOutput, discard_pending
-from .scenario import ScenarioError, load_scenario
 
 EXIT_RUN_FAILED, EXIT_USAGE = 1, 2
 #: modules that add their own subcommand through ``register_cli(subparsers)``
 PLUGIN_MODULES = ("harness.train", "harness.fit", "harness.reproduce", "harness.fidelity",
                   "harness.regress", "harness.campaign")
+#: the command each plugin registers, so that ``harness --help`` lists it and another command runs without
+#: importing the plugin (each command imports only what it uses); a plugin missing here is imported as before
+PLUGIN_COMMANDS = {"harness.train": "train", "harness.fit": "fit-model", "harness.reproduce": "reproduce",
+                   "harness.fidelity": "fidelity", "harness.regress": "regress", "harness.campaign": "campaign"}
 
 
 class UserError(Exception):
     """A mistake in what the user asked for; printed as one line, exit code 2."""
 
 
-USER_ERRORS = (UserError, ScenarioError, AircraftDataError, TrimError, PlantError, FileNotFoundError, OutputError)
+#: (module, class) of the user mistakes besides UserError, FileNotFoundError and OutputError; looked up only
+#: in modules already imported (an exception of a module never imported cannot have been raised)
+USER_ERROR_CLASSES = (("harness.scenario", "ScenarioError"), ("aircraft_models.aircraft", "AircraftDataError"),
+                      ("aircraft_models.trim", "TrimError"), ("aircraft_models.plant", "PlantError"))
+
+
+def _is_user_error(exc: BaseException) -> bool:
+    if isinstance(exc, (UserError, FileNotFoundError, OutputError)):
+        return True
+    return any(isinstance(exc, getattr(sys.modules[m], c)) for m, c in USER_ERROR_CLASSES if m in sys.modules)
+
+
+def _is_trim_error(exc: BaseException) -> bool:
+    m = sys.modules.get("aircraft_models.trim")
+    return m is not None and isinstance(exc, m.TrimError)
 
 
 def progress_bar(total: int, desc: str):
@@ -74,6 +87,7 @@ def print_table(outcome) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     from .results import write_results
     from .run import run_scenario
+    from .scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / sc.name
@@ -104,9 +118,11 @@ def _trim_condition(V: float, h: float) -> None:
                         f"({ATMOSPHERE_FT[0]:g} to {ATMOSPHERE_FT[1]:g} ft, ISA troposphere)")
 
 
-def _explained(exc: TrimError) -> TrimError:
+def _explained(exc):
     """The trim's "no solution (The solution converged.)" means the root found is not a level flight
     the model accepts (angle of attack beyond 20 deg, or forces not closed): say so."""
+    from aircraft_models.trim import TrimError
+
     text = str(exc)
     if "(The solution converged.)" in text:
         text = text.replace("(The solution converged.)", "(the solver's answer lies outside the model's range: "
@@ -115,6 +131,9 @@ def _explained(exc: TrimError) -> TrimError:
 
 
 def cmd_trim(args: argparse.Namespace) -> int:
+    from aircraft_models.aircraft import load_aircraft
+    from aircraft_models.trim import TrimError
+
     aircraft = load_aircraft(args.aircraft)
     cond = aircraft.design_condition
     V = args.airspeed if args.airspeed is not None else cond.airspeed_fps
@@ -149,7 +168,11 @@ def cmd_trim(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``argv``, only the plugin of the command asked for is imported (the others are
+    listed by name), without it every plugin registers."""
+    from aircraft_models.aircraft import available_aircraft
+
     p = argparse.ArgumentParser(prog="harness", description="Validation harness for SNAC-aided NDI flight controllers")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="fly every controller of a scenario and write results")
@@ -164,8 +187,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--altitude", type=float, help="altitude, ft")
     t.add_argument("--plant", choices=("analytic", "jsbsim"), default="analytic")
     t.set_defaults(func=cmd_trim)
+    asked = next((a for a in argv if not a.startswith("-")), None) if argv is not None else None
     for name in PLUGIN_MODULES:
-        importlib.import_module(name).register_cli(sub)
+        command = PLUGIN_COMMANDS.get(name)
+        if argv is None or command is None or command == asked:
+            importlib.import_module(name).register_cli(sub)
+        else:
+            sub.add_parser(command, help=f"see `harness {command} --help`", add_help=False)
     return p
 
 
@@ -176,16 +204,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with signals_raise():
             try:
-                args = build_parser().parse_args(argv)
+                argv = sys.argv[1:] if argv is None else argv
+                args = build_parser(argv).parse_args(argv)
                 code = args.func(args)
                 sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
                 return code
             finally:
                 discard_pending()  # a staged result not committed: removed, the old one stays
-    except USER_ERRORS as exc:
-        print(f"harness: error: {_one_line(_explained(exc) if isinstance(exc, TrimError) else exc)}",
-              file=sys.stderr)
-        return EXIT_USAGE
     except (Interrupted, KeyboardInterrupt) as exc:
         line, code = message(exc)
         print(line, file=sys.stderr)
@@ -195,6 +220,11 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
+    except Exception as exc:
+        if not _is_user_error(exc):
+            raise
+        print(f"harness: error: {_one_line(_explained(exc) if _is_trim_error(exc) else exc)}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,30 @@
+"""`harness --help` imports none of the heavy packages; each command imports what it uses."""
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+HEAVY = ("scipy", "pandas", "matplotlib", "torch", "jsbsim", "numba", "pyarrow", "dask")
+
+
+def _imported_after(argv: list[str]) -> set[str]:
+    code = ("import sys\nfrom harness.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)")
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT,
+                         env={"PYTHONPATH": str(ROOT), "PATH": ""}, timeout=120)
+    return set(out.stderr.strip().splitlines()[-1].split()) if out.stderr.strip() else set()
+
+
+def test_help_imports_no_heavy_package():
+    assert _imported_after(["--help"]) == set()
+
+
+def test_a_command_imports_only_its_plugin():
+    """`harness regress --help` registers regress alone: the campaign or training modules stay unimported."""
+    code = ("import sys\nfrom harness.cli import main\ntry:\n    main(['regress', '--help'])\nexcept SystemExit:\n"
+            "    pass\nprint(' '.join(m for m in ('harness.campaign', 'harness.train', 'harness.fit') "
+            "if m in sys.modules), file=sys.stderr)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         env={"PYTHONPATH": str(ROOT), "PATH": ""}, timeout=120)
+    assert "usage: harness regress" in out.stdout
+    assert out.stderr.strip().splitlines()[-1:] in ([], [""])
