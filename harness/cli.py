@@ -96,7 +96,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     steps = len(sc.controllers) * int(round(sc.duration_s / sc.dt_s))
     with progress_bar(steps, f"{sc.name} ({plant})") as bar:
         outcome = run_scenario(sc, plant, progress=bar.update)
-    write_results(outcome, target, plots=not args.no_plots)
+    write_results(outcome, target, plots=not args.no_plots, fmt=args.format)
     print(f"{sc.name}: {plant} plant, {sc.duration_s:g} s at dt {sc.dt_s:g} s")
     print_table(outcome)
     print(f"results: {out}/")
@@ -180,6 +180,8 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     r.add_argument("--out", help="results directory (default runs/<scenario name>)")
     r.add_argument("--plant", choices=("analytic", "jsbsim"), help="override the scenario's plant")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    r.add_argument("--format", choices=("csv", "parquet"), default="csv",
+                   help="time-series file: timeseries.csv (default) or timeseries.parquet (faster to write and read)")
     r.set_defaults(func=cmd_run)
     t = sub.add_parser("trim", help="print the level-flight trim of an aircraft")
     t.add_argument("--aircraft", default="cessna182", help=f"one of {', '.join(available_aircraft())}, or a path")

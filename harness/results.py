@@ -92,27 +92,47 @@ def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"controller": [], "t_s": []})
 
 
+#: time-series file formats: ``csv`` (the default, every reader's) and ``parquet`` (pyarrow: ~10x faster to write)
+TIMESERIES_FORMATS = ("csv", "parquet")
+
+
 def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plots: bool = True,
-                  traces: bool = True) -> Path:
+                  traces: bool = True, fmt: str = "csv") -> Path:
     """Write a scenario's results as one result directory (:mod:`harness.output`): ``out_dir`` is a
     path, or a :class:`~harness.output.StagedOutput` opened (checked, locked) before the flight."""
     with atomic_dir(out_dir) as tmp:
-        write_result_files(outcome, tmp, plots=plots, traces=traces)
+        write_result_files(outcome, tmp, plots=plots, traces=traces, fmt=fmt)
     return out_dir.out if isinstance(out_dir, StagedOutput) else Path(out_dir)
 
 
-def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = True, traces: bool = True) -> None:
-    """The files of one result into ``directory``, which the caller stages (strict JSON throughout)."""
+def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = True, traces: bool = True,
+                       fmt: str = "csv") -> None:
+    """The files of one result into ``directory``, which the caller stages (strict JSON throughout);
+    the time series as ``timeseries.csv`` or ``timeseries.parquet`` (``fmt``)."""
+    if fmt not in TIMESERIES_FORMATS:
+        raise ValueError(f"time-series format {fmt!r}: one of {', '.join(TIMESERIES_FORMATS)}")
     directory.mkdir(parents=True, exist_ok=True)
     doc = summary(outcome)
     doc["provenance"] = provenance(outcome)
     (directory / "summary.json").write_text(strict_json(doc), encoding="utf-8")
-    if traces:
+    if traces and fmt == "parquet":
+        timeseries(outcome).to_parquet(directory / "timeseries.parquet", index=False)
+    elif traces:
         timeseries(outcome).to_csv(directory / "timeseries.csv", index=False, float_format="%.9g")
     if plots:
         from .plots import plot_outcome
 
         plot_outcome(outcome, directory)
+
+
+def read_timeseries(directory: Path):
+    """The time series of a result directory, whichever format it was written in (pandas)."""
+    import pandas as pd
+
+    directory = Path(directory)
+    if (directory / "timeseries.parquet").exists():
+        return pd.read_parquet(directory / "timeseries.parquet")
+    return pd.read_csv(directory / "timeseries.csv")
 
 
 def provenance(outcome: ScenarioOutcome) -> dict:

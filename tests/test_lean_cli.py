@@ -28,3 +28,25 @@ def test_a_command_imports_only_its_plugin():
                          env={"PYTHONPATH": str(ROOT), "PATH": ""}, timeout=120)
     assert "usage: harness regress" in out.stdout
     assert out.stderr.strip().splitlines()[-1:] in ([], [""])
+
+
+def test_run_writes_the_time_series_as_parquet_on_request(tmp_path):
+    """`--format parquet` writes timeseries.parquet with the same table the CSV holds."""
+    from harness.cli import main
+    from harness.results import read_timeseries
+
+    import yaml
+
+    raw = yaml.safe_load((ROOT / "scenarios" / "velocity_step.yaml").read_text())
+    raw.update(duration_s=2, controllers=["ndi"])
+    for key in ("paper_jperf", "paper_notes"):
+        raw.pop(key, None)
+    sc = tmp_path / "s.yaml"
+    sc.write_text(yaml.safe_dump(raw))
+    for fmt in ("csv", "parquet"):
+        main(["run", str(sc), "--out", str(tmp_path / fmt), "--no-plots", "--format", fmt])
+        assert (tmp_path / fmt / f"timeseries.{fmt}").exists()
+    a, b = read_timeseries(tmp_path / "csv"), read_timeseries(tmp_path / "parquet")
+    assert list(a.columns) == list(b.columns) and len(a) == len(b) == 201
+    num = a.select_dtypes("number").columns
+    assert (abs(a[num] - b[num]) <= 1e-8 * (1 + abs(b[num]))).all().all()  # CSV keeps 9 significant digits
