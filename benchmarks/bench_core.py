@@ -17,7 +17,6 @@ Wall times are the best of ``--repeat``. Not collected by pytest.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import subprocess
 import sys

@@ -28,12 +28,28 @@ from aircraft_models.longitudinal import derivatives_kernel
 from aircraft_models.plant import violation_kernel
 from aircraft_models.states import LongitudinalState
 from controllers.base import Reference
-from controllers.bias_corrector import (AchievedControlsCorrector, DesiredAccelerationCorrector,
-                                        achieved_update_kernel, apply_bias_kernel, desired_update_kernel,
-                                        engine_model_kernel)
-from controllers.ndi import (NDIController, NDIInversion, invert_approximate_kernel, invert_exact_kernel,
-                             normalised_state_kernel, pseudo_controls_kernel)
-from controllers.snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kernel, snac_rates_kernel
+from controllers.bias_corrector import (
+    AchievedControlsCorrector,
+    DesiredAccelerationCorrector,
+    achieved_update_kernel,
+    apply_bias_kernel,
+    desired_update_kernel,
+    engine_model_kernel,
+)
+from controllers.ndi import (
+    NDIController,
+    NDIInversion,
+    invert_approximate_kernel,
+    invert_exact_kernel,
+    normalised_state_kernel,
+    pseudo_controls_kernel,
+)
+from controllers.snac_ndi import (
+    SNACNDIController,
+    advance_model_kernel,
+    select_gains_kernel,
+    snac_rates_kernel,
+)
 
 from .simulate import ReferenceSchedule
 

@@ -32,10 +32,10 @@ def test_a_command_imports_only_its_plugin():
 
 def test_run_writes_the_time_series_as_parquet_on_request(tmp_path):
     """`--format parquet` writes timeseries.parquet with the same table the CSV holds."""
+    import yaml
+
     from harness.cli import main
     from harness.results import read_timeseries
-
-    import yaml
 
     raw = yaml.safe_load((ROOT / "scenarios" / "velocity_step.yaml").read_text())
     raw.update(duration_s=2, controllers=["ndi"])
