@@ -18,8 +18,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from .aircraft import NormalisationData
+from .jit import kernel
 from .states import Controls, LongitudinalState
 from .trim import TrimPoint
+
+
+@kernel
+def normalised_state_kernel(trim, xs, U, W, Q, theta):
+    """Eq. (5): X about the trim ``trim`` (U, W, Q, theta) with the scales ``xs``."""
+    return (U - trim[0]) / xs[0], (W - trim[1]) / xs[1], (Q - trim[2]) / xs[2], (theta - trim[3]) / xs[3]
 
 
 @dataclass(frozen=True)
@@ -36,9 +43,10 @@ class Normalisation:
 
     # scalar forms, for the controllers' per-step work (each controller normalises here, once)
     def normalised_state(self, s: LongitudinalState) -> tuple[float, float, float, float]:
-        """Eq. (5): X about the trim."""
-        t, xs = self.trim.state, self.x_scale
-        return ((s.U - t.U) / xs[0], (s.W - t.W) / xs[1], (s.Q - t.Q) / xs[2], (s.theta - t.theta) / xs[3])
+        """Eq. (5): X about the trim (:func:`normalised_state_kernel`)."""
+        t = self.trim.state
+        return normalised_state_kernel((t.U, t.W, t.Q, t.theta), tuple(map(float, self.x_scale)),
+                                       s.U, s.W, s.Q, s.theta)
 
     def normalised_controls(self, c: Controls) -> tuple[float, float]:
         """Eq. (5): U about the trim."""

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
+from .jit import kernel
 from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint
 
@@ -30,6 +31,24 @@ class StepResult:
     observation: Observation
     terminated: bool = False
     reason: str = ""
+
+
+@kernel
+def violation_kernel(limits, U, W, Q, theta):
+    """Which bound of the envelope ``limits`` (V min, V max, alpha max deg, theta max deg, q max deg/s)
+    the state breaks: 0 none, 1 non-finite, 2 airspeed, 3 angle of attack, 4 pitch angle, 5 pitch rate."""
+    if not (math.isfinite(U) and math.isfinite(W) and math.isfinite(Q) and math.isfinite(theta)):
+        return 1
+    V = math.hypot(U, W)
+    if not limits[0] <= V <= limits[1]:
+        return 2
+    if abs(math.degrees(math.atan2(W, U))) > limits[2]:
+        return 3
+    if abs(math.degrees(theta)) > limits[3]:
+        return 4
+    if abs(math.degrees(Q)) > limits[4]:
+        return 5
+    return 0
 
 
 @dataclass(frozen=True)
@@ -61,29 +80,30 @@ class Envelope:
                    data.q_max_dps)
 
     def violation(self, s: LongitudinalState) -> str:
-        """Empty string inside the envelope, else the reason."""
-        U, W, Q, th = s
+        """Empty string inside the envelope, else the reason (:func:`violation_kernel`)."""
+        U, W, Q, th = (float(v) for v in s)
         v2min, v2max, tan_a, th_max, q_max = self._fast
         V2 = U * U + W * W  # NaN and inf fail every comparison below: the exact test names them
         if v2min < V2 < v2max and U > 0.0 and -tan_a * U < W < tan_a * U and -th_max < th < th_max \
                 and -q_max < Q < q_max:
+            return ""  # well inside: the exact test only near an edge
+        code = violation_kernel(self.limits, U, W, Q, th)
+        if code == 0:
             return ""
-        return self._exact_violation(U, W, Q, th)
-
-    def _exact_violation(self, U: float, W: float, Q: float, th: float) -> str:
-        s = (U, W, Q, th)
-        if not (math.isfinite(U) and math.isfinite(W) and math.isfinite(Q) and math.isfinite(th)):
+        if code == 1:
             return f"non-finite state {tuple(s)}"
-        V = math.hypot(U, W)
-        if not self.airspeed_min_fps <= V <= self.airspeed_max_fps:
-            return f"airspeed {V:.1f} ft/s outside [{self.airspeed_min_fps}, {self.airspeed_max_fps}]"
-        if abs(math.degrees(math.atan2(W, U))) > self.alpha_max_deg:
+        if code == 2:
+            return f"airspeed {math.hypot(U, W):.1f} ft/s outside [{self.airspeed_min_fps}, {self.airspeed_max_fps}]"
+        if code == 3:
             return f"angle of attack {math.degrees(math.atan2(W, U)):.1f} deg beyond {self.alpha_max_deg}"
-        if abs(math.degrees(th)) > self.theta_max_deg:
+        if code == 4:
             return f"pitch angle {math.degrees(th):.1f} deg beyond {self.theta_max_deg}"
-        if abs(math.degrees(Q)) > self.q_max_dps:
-            return f"pitch rate {math.degrees(Q):.1f} deg/s beyond {self.q_max_dps}"
-        return ""
+        return f"pitch rate {math.degrees(Q):.1f} deg/s beyond {self.q_max_dps}"
+
+    @property
+    def limits(self) -> tuple[float, float, float, float, float]:
+        return (float(self.airspeed_min_fps), float(self.airspeed_max_fps), float(self.alpha_max_deg),
+                float(self.theta_max_deg), float(self.q_max_dps))
 
 
 class PlantError(RuntimeError):

@@ -45,8 +45,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .htmlpage import esc, figure_png, img, page, table
 from .output import StagedOutput, atomic_dir, write_atomic
-from .results import versions
 from .results import fmt as _fmt
+from .results import versions
 
 BASELINE_FORMAT = 1
 #: versions whose change is reported against a baseline (the physics depends on them)
