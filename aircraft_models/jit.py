@@ -38,7 +38,7 @@ def _cache_dir() -> str:
     return str(Path(base) / h.hexdigest()[:16])
 
 
-numba.config.CACHE_DIR = _cache_dir()
+numba.config.CACHE_DIR = _cache_dir()  # type: ignore[attr-defined]
 
 
 def kernel(fn):

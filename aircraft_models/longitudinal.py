@@ -96,7 +96,7 @@ class LongitudinalDynamics:
     Every named constant is a view of one entry of the array ``p`` the kernel reads.
     """
 
-    __slots__ = ("p",)
+    p: np.ndarray
 
     def __init__(self, aircraft: AircraftData, altitude_ft: float, U1_fps: float) -> None:
         self.p = np.zeros(N_PARAMS)

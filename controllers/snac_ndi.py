@@ -53,7 +53,10 @@ docs/reproduction/report.md sets them beside the paper.
 """
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    import numpy as np
 
 from aircraft_models.affine import AffineModel, fg_kernel
 from aircraft_models.jit import kernel
@@ -71,6 +74,8 @@ class CostateMap(Protocol):
     def costate(self, x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]: ...
 
     rc: tuple[float, float]
+    flat: np.ndarray  # the weights as one array, and their layout, for the compiled forward pass
+    shapes: np.ndarray
 
 
 @kernel

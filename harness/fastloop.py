@@ -394,8 +394,9 @@ class BatchCollector:
             self._maybe_fly()
             while slot[1] is None and slot[2] is None:
                 self._cv.wait()
-        if slot[2] is not None:
-            raise slot[2]
+        err = slot[2]
+        if isinstance(err, BaseException):
+            raise err
         return slot[1]
 
     def leave(self) -> None:
