@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import hashlib
 import os
+import signal
+import threading
 from pathlib import Path
 
 import numba
+import numba.core.event
 from numba import njit, prange  # noqa: F401  (prange re-exported for the batch loop)
 
 _ROOT = Path(__file__).resolve().parent.parent
@@ -39,6 +42,33 @@ def _cache_dir() -> str:
 
 
 numba.config.CACHE_DIR = _cache_dir()  # type: ignore[attr-defined]
+
+
+class _SignalsHeldWhileCompiling(numba.core.event.Listener):
+    """SIGINT/SIGTERM are held (blocked, not lost) while numba compiles: a Python signal handler run
+    inside LLVM's callbacks loses its exception or crashes the process (seen: SIGSEGV on a signal
+    during a cold-cache compile). The held signal is delivered the moment the compile ends."""
+
+    _HELD = {signal.SIGINT, signal.SIGTERM}
+
+    def __init__(self) -> None:
+        self._depth = threading.local()
+
+    def on_start(self, event) -> None:
+        d = getattr(self._depth, "n", 0)
+        if d == 0:
+            signal.pthread_sigmask(signal.SIG_BLOCK, self._HELD)
+        self._depth.n = d + 1
+
+    def on_end(self, event) -> None:
+        self._depth.n = getattr(self._depth, "n", 1) - 1
+        if self._depth.n == 0:
+            signal.pthread_sigmask(signal.SIG_UNBLOCK, self._HELD)
+
+
+_held = _SignalsHeldWhileCompiling()  # one depth count over both locks: they nest
+for _kind in ("numba:compiler_lock", "numba:llvm_lock"):
+    numba.core.event.register(_kind, _held)
 
 
 def kernel(fn):

@@ -8,6 +8,7 @@ before anything heavy is imported.
 """
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Iterator
@@ -26,7 +27,21 @@ class Interrupted(BaseException):
         return 128 + self.signum
 
 
+def _in_jit(frame) -> bool:
+    """Whether the handler runs inside numba's compiler or llvmlite (a ctypes callback of LLVM)."""
+    while frame is not None:
+        name = frame.f_code.co_filename
+        if "/numba/" in name or "/llvmlite/" in name:
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _raise(signum: int, frame) -> None:
+    if _in_jit(frame):
+        # an exception raised there is lost, or crashes the process: ask again in 50 ms
+        threading.Timer(0.05, os.kill, (os.getpid(), signum)).start()
+        return
     for s in (signal.SIGINT, signal.SIGTERM):  # the first signal wins; clean-up is not interrupted again
         signal.signal(s, signal.SIG_IGN)
     raise Interrupted(signum)
