@@ -82,8 +82,13 @@ def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: 
     sol = root(residual, [0.03, 0.0, T_guess], method="hybr", options={"xtol": 1e-13})
     alpha, de, T = (float(v) for v in sol.x)
     res = float(np.max(np.abs(residual(sol.x))))
-    if not sol.success or res > 1e-8 or abs(alpha) > math.radians(20):
-        raise TrimError(f"{what}: no level-flight solution ({sol.message.strip()})")
+    if not sol.success:
+        raise TrimError(f"{what}: no level-flight solution (the solver: {sol.message.strip()})")
+    if abs(alpha) > math.radians(20):
+        raise TrimError(f"{what}: no level-flight solution within the model's range: it needs an angle of "
+                        f"attack of {math.degrees(alpha):.1f} deg (beyond 20 deg: too slow to fly level)")
+    if res > 1e-8:
+        raise TrimError(f"{what}: no level-flight solution: the forces do not balance (residual {res:.2e})")
     _check_limits(aircraft, de, T, what)
     state = LongitudinalState(V * math.cos(alpha), V * math.sin(alpha), 0.0, alpha)
     return TrimPoint(state, Controls(de, T), altitude_ft, res)
@@ -107,8 +112,10 @@ def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft
     z0 = [guess.state.W, guess.controls.elevator, guess.controls.thrust] if guess else [U_fps * theta, 0.0, 200.0]
     sol = root(residual, z0, method="hybr", options={"xtol": 1e-13})
     res = float(np.max(np.abs(residual(sol.x))))
-    if not sol.success or res > 1e-8:
-        raise TrimError(f"{what}: no solution ({sol.message.strip()})")
+    if not sol.success:
+        raise TrimError(f"{what}: no solution (the solver: {sol.message.strip()})")
+    if res > 1e-8:
+        raise TrimError(f"{what}: no steady state: the forces do not balance (residual {res:.2e})")
     W, de, T = (float(v) for v in sol.x)
     _check_limits(aircraft, de, T, what)
     return TrimPoint(LongitudinalState(U_fps, W, 0.0, theta), Controls(de, T), altitude_ft, res)

@@ -118,18 +118,6 @@ def _trim_condition(V: float, h: float) -> None:
                         f"({ATMOSPHERE_FT[0]:g} to {ATMOSPHERE_FT[1]:g} ft, ISA troposphere)")
 
 
-def _explained(exc):
-    """The trim's "no solution (The solution converged.)" means the root found is not a level flight
-    the model accepts (angle of attack beyond 20 deg, or forces not closed): say so."""
-    from aircraft_models.trim import TrimError
-
-    text = str(exc)
-    if "(The solution converged.)" in text:
-        text = text.replace("(The solution converged.)", "(the solver's answer lies outside the model's range: "
-                            "|alpha| above 20 deg or forces not balanced to 1e-8; too slow or too fast to fly level)")
-    return TrimError(text)
-
-
 def cmd_trim(args: argparse.Namespace) -> int:
     from aircraft_models.aircraft import load_aircraft
     from aircraft_models.trim import TrimError
@@ -225,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         if not _is_user_error(exc):
             raise
-        print(f"harness: error: {_one_line(_explained(exc) if _is_trim_error(exc) else exc)}", file=sys.stderr)
+        print(f"harness: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
 
 
