@@ -3,7 +3,7 @@ description: "Nominal flight, no failure: a velocity doublet then a pitch double
 aircraft: cessna182
 plant: analytic
 trim: {airspeed_fps: 168.9, altitude_ft: 1000}
-duration_s: 30
+duration_s: 40                 # the last command is at most at 20 s: a 10 s final window after 10 s to settle
 dt_s: 0.01
 initial_offset: {U_fps: 0, W_fps: 0, Q_dps: 0, theta_deg: 0}
 commands:                      # each doublet is two opposite steps; campaigns/nominal.yaml disperses them

@@ -23,7 +23,7 @@ from aircraft_models.states import Observation
 from aircraft_models.wind import AtmosphereSpec
 from controllers.base import Controller
 
-from .sensors import SensorSpec, SensorStage
+from .sensors import SensorSpec, SensorStage, air_data
 
 
 class Layer:
@@ -51,6 +51,7 @@ class Layer:
         """After the plant's reset: fresh schedules and generators for this run."""
         self._schedule = FailureSchedule(self.failures, self.aircraft) if self.failures else None
         self._sensors = SensorStage(self.sensor_specs, dt_s, self.seed)
+        self._plant = plant
         if self.atmosphere is not None:
             plant.set_atmosphere(self.atmosphere, self.airspeed_fps, self.altitude_ft, dt_s,
                                  np.random.SeedSequence(self.seed, spawn_key=(0,)))
@@ -66,6 +67,9 @@ class Layer:
             plant.set_faults(faults)
 
     def sense(self, t: float, obs: Observation) -> Observation:
+        """What the controller gets: U, W air-relative in wind (air data), then the sensor errors."""
+        if self.atmosphere is not None:
+            obs = air_data(obs, self._plant.wind_body())
         return self._sensors.sense(t, obs) if self._sensors else obs
 
     def record(self, plant: Plant) -> dict[str, float]:

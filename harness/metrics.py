@@ -12,12 +12,19 @@ Step responses
     band of 5 % of the step or :data:`SETTLING_FLOOR` (whichever is wider), overshoot in % of
     the step. A channel's unsuffixed metric (``settling_time_theta_s``) is the worst of its
     steps; with several steps each also has ``..._step<k>_...``. A step whose response has not
-    settled when the run ends has settling time NaN (it fails a settling criterion); one cut
-    short by the next command is left out of the worst-of.
+    settled when the run ends has settling time NaN and ``settling_observed_<ch>[_step<k>]_s``,
+    the time it was watched (step to end of run): :mod:`harness.verdicts` fails it only when that
+    exceeds the limit (a run that ends sooner has not shown whether it settles). One cut short by
+    the next command is left out of the worst-of.
+
+Air-relative velocity
+    The controllers track airspeed (they sense U, W air-relative: :func:`harness.sensors.air_data`),
+    so with wind logged (``wind_u_fps``, ``wind_w_fps``) the U metrics and the angle of attack are
+    measured on ``U - u_wind``, ``W - w_wind``; without wind these are the logged U, W.
 
 Final window and oscillation
     Over the final window (:func:`final_window`: the last ``window_s`` seconds, starting no
-    earlier than ``settle_s`` after the last command or failure) the peak to peak and RMS
+    earlier than ``settle_s`` after the last command, failure or discrete gust) the peak to peak and RMS
     (about the mean) of theta, U, Q the elevator command and the normal load factor, the steady-state tracking errors,
     and :func:`detect_oscillation`: the sustained periodic component of each signal, which
     sensor noise and turbulence do not mimic.
@@ -301,6 +308,10 @@ def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[s
             band = max(SETTLING_BAND * abs(yf - y0), SETTLING_FLOOR[ch])
             resp = step_response(t, c[y_name], ts, y0, yf, band, later[0] if later else None)
             responses.append(resp)
+            if math.isnan(resp.settling_time_s) and not resp.interrupted:
+                observed = float(t[-1]) - ts  # watched this long without settling
+                out[f"settling_observed_{ch}{f'_step{k}' if len(mine) > 1 else ''}_s"] = observed
+                out[f"settling_observed_{ch}_s"] = observed
             if len(mine) > 1:
                 out.update({f"rise_time_{ch}_step{k}_s": resp.rise_time_s,
                             f"settling_time_{ch}_step{k}_s": resp.settling_time_s,
@@ -316,29 +327,45 @@ def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[s
     return out
 
 
+def air_relative(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The channels with ``U_fps``, ``W_fps`` air-relative when the wind is logged (module docstring)."""
+    if "wind_u_fps" not in channels:
+        return channels
+    out = dict(channels)
+    out["U_fps"] = channels["U_fps"] - np.nan_to_num(channels["wind_u_fps"])
+    out["W_fps"] = channels["W_fps"] - np.nan_to_num(channels["wind_w_fps"])
+    return out
+
+
 def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), initial_offset=None,
                 actuators=None, trim=None, g_fps2: float = 32.174, window_s: float = WINDOW_S,
-                settle_s: float = SETTLE_S) -> dict[str, float]:
+                settle_s: float = SETTLE_S, gusts: Sequence = (),
+                weight_limits: tuple[float, float] | None = None) -> dict[str, float]:
     """Every metric of one run (a :class:`~harness.simulate.RunResult`), physical units.
 
     ``commands`` and ``failures`` are the scenario's (``time_s``/``after_s``, sizes in ft/s and
     deg); ``actuators`` the aircraft's :class:`~aircraft_models.aircraft.ActuatorData` (limits);
-    ``trim`` the plant's trim (alpha_trim). Costs are copied from ``result.info`` (Eq. 42, Eq. 13,
-    computed by :func:`harness.run.score`).
+    ``trim`` the plant's trim (alpha_trim); ``gusts`` the atmosphere's discrete gusts (``time_s``,
+    ``length_s``: events for the final window like commands and failures); ``weight_limits`` the bias
+    corrector's clip (velocity ft/s^2, pitch deg/s^2). Costs are copied from ``result.info`` (Eq. 42,
+    Eq. 13, computed by :func:`harness.run.score`).
     """
-    t, c, tel = result.t, result.channels, result.telemetry
+    t, tel = result.t, result.telemetry
+    inertial = result.channels
+    c = air_relative(inertial)
     m: dict[str, float] = {}
     for key, name in (("jperf", "jperf"), ("j_normalised", "j_eq13_normalised")):
         if key in result.info:
             m[name] = float(result.info[key])
     if len(t) < 3:
         return m
-    m.update(step_metrics(result, commands, initial_offset))
+    m.update(step_metrics(_Channels(result, c), commands, initial_offset))
 
-    nz = normal_load_factor(t, c["U_fps"], c["W_fps"], c["Q_dps"], c["theta_deg"], g_fps2)
+    # the load factor is an inertial quantity (Eq. 1's W equation on the ground-relative W)
+    nz = normal_load_factor(t, inertial["U_fps"], inertial["W_fps"], c["Q_dps"], c["theta_deg"], g_fps2)
     signals = {**c, "normal load factor": nz}
-    window = final_window(float(t[-1]), float(t[0]), [x.time_s for x in commands] + [f.after_s for f in failures],
-                          window_s, settle_s)
+    events = [x.time_s for x in commands] + [f.after_s for f in failures] + [g.time_s + g.length_s for g in gusts]
+    window = final_window(float(t[-1]), float(t[0]), events, window_s, settle_s)
     if window is not None and result.status == "ok":
         sel = t >= window[0] - 1e-9
         m["final_window_start_s"] = window[0]
@@ -375,14 +402,32 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     m["min_airspeed_fps"] = float(np.nanmin(np.hypot(c["U_fps"], c["W_fps"])))
     m["max_load_factor_g"] = float(np.nanmax(nz))
     m["min_load_factor_g"] = float(np.nanmin(nz))
-    m.update(internals_metrics(tel))
+    m.update(internals_metrics(tel, weight_limits))
     return m
 
 
-def internals_metrics(tel: dict[str, np.ndarray]) -> dict[str, float]:
+class _Channels:
+    """A run's time and (air-relative) channels, as :func:`step_metrics` reads them."""
+
+    def __init__(self, result, channels: dict[str, np.ndarray]) -> None:
+        self.t, self.channels = result.t, channels
+
+
+#: a weight within this fraction of the corrector's clip is held by the clip, not by sigma-modification
+WEIGHT_BOUND_FRACTION = 0.9
+#: drift: the weight's mean over the last quarter of the run moved from that over the quarter before by
+#: more than this fraction of the clip (weights following gusts move about a mean; a drift walks away)
+WEIGHT_DRIFT_FRACTION = 0.1
+
+
+def internals_metrics(tel: dict[str, np.ndarray], weight_limits: tuple[float, float] | None = None
+                      ) -> dict[str, float]:
     """SNAC-NDI's gain ranges and rejections; the bias corrector's weight ranges and whether they
-    stayed bounded (finite, and no larger in the last quarter of the run than before it, 5 % slack
-    for a weight still converging)."""
+    stayed bounded: finite, below :data:`WEIGHT_BOUND_FRACTION` of the corrector's own clip
+    (``weight_limits``, velocity ft/s^2 and pitch deg/s^2), and not drifting (the last quarter's mean
+    within :data:`WEIGHT_DRIFT_FRACTION` of the clip of the third quarter's). Weights that move with
+    gusts or sensor noise about a steady mean are bounded; constancy is not asked. Without the limits
+    (an old caller) the older test applies: no larger in the last quarter than before it, 5 % slack."""
     m: dict[str, float] = {}
     if "gain_rejections" in tel:
         for k in ("ku", "kq", "ktheta"):
@@ -390,22 +435,30 @@ def internals_metrics(tel: dict[str, np.ndarray]) -> dict[str, float]:
             m[f"gain_{k}_min_nd"], m[f"gain_{k}_max_nd"] = float(np.nanmin(v)), float(np.nanmax(v))
         m["gain_rejections_count"] = float(tel["gain_rejections"][-1])
     bounded = []
-    for name, unit in (("abc_w_velocity", "fps2"), ("abc_w_pitch", "dps2")):
+    for i, (name, unit) in enumerate((("abc_w_velocity", "fps2"), ("abc_w_pitch", "dps2"))):
         if name not in tel:
             continue
         w = tel[name]
         m[f"{name}_min_{unit}"], m[f"{name}_max_{unit}"] = float(np.nanmin(w)), float(np.nanmax(w))
         n = len(w)
+        finite = bool(np.all(np.isfinite(w)))
+        if weight_limits is not None:
+            lim = float(weight_limits[i])
+            q3, q4 = w[n // 2: 3 * n // 4], w[3 * n // 4:]
+            drift = abs(float(np.mean(q4)) - float(np.mean(q3))) if len(q3) and len(q4) else 0.0
+            m[f"{name}_drift_{unit}"] = drift
+            bounded.append(finite and float(np.max(np.abs(w))) < WEIGHT_BOUND_FRACTION * lim
+                           and drift <= WEIGHT_DRIFT_FRACTION * lim)
+            continue
         early, late = np.abs(w[: 3 * n // 4]), np.abs(w[3 * n // 4:])
         peak_early = float(early.max()) if len(early) else 0.0
-        bounded.append(bool(np.all(np.isfinite(w))) and (len(late) == 0 or float(late.max()) <= 1.05 * peak_early
-                                                         + 1e-9))
+        bounded.append(finite and (len(late) == 0 or float(late.max()) <= 1.05 * peak_early + 1e-9))
     if bounded:
         m["abc_weights_bounded_bool"] = float(all(bounded))
     return m
 
 
-_STEP_NAME = re.compile(r"^((rise_time|settling_time)_(U|theta)(_step\d+)?_s|overshoot_(U|theta)(_step\d+)?_pct"
+_STEP_NAME = re.compile(r"^((rise_time|settling_time|settling_observed)_(U|theta)(_step\d+)?_s|overshoot_(U|theta)(_step\d+)?_pct"
                         r"|steady_state_error_(U(_step\d+)?_fps|theta(_step\d+)?_deg))$")
 
 
@@ -423,7 +476,7 @@ STATIC_NAMES = frozenset(
      "min_airspeed_fps", "max_load_factor_g", "min_load_factor_g", "gain_rejections_count",
      "abc_weights_bounded_bool"]
     + [f"gain_{k}_{e}_nd" for k in ("ku", "kq", "ktheta") for e in ("min", "max")]
-    + [f"abc_w_{w}_{e}_{u}" for w, u in (("velocity", "fps2"), ("pitch", "dps2")) for e in ("min", "max")]
+    + [f"abc_w_{w}_{e}_{u}" for w, u in (("velocity", "fps2"), ("pitch", "dps2")) for e in ("min", "max", "drift")]
     + [f"{kind}_{stem}_{q}_{unit}" for stem, _, unit in OSCILLATION_SIGNALS
        for kind, q in (("oscillation", "pp"), ("oscillation", "rms"), ("oscillation", "periodic_pp"),
                        ("limit_cycle", "pp"))]

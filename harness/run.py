@@ -21,7 +21,7 @@ from controllers.base import Gains
 
 from .cost import desired_vector, jperf, normalised_cost
 from .layer import Layer
-from .metrics import run_metrics
+from .metrics import air_relative, run_metrics
 from .scenario import Scenario
 from .simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 from .verdicts import CriteriaSet, judge, scenario_criteria
@@ -107,7 +107,8 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
                   airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
 
     runs = []
-    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures))
+    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures),
+                                 continuous_turbulence=sc.atmosphere is not None and sc.atmosphere.turbulence is not None)
     x0 = initial_state(plant_trim, sc)
     for entry in sc.controllers:
         plant = make_plant(plant_kind, aircraft)
@@ -144,7 +145,8 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
     d = desired_vector(desired)
     sig = result.cost_signals()
     result.info["j_normalised"] = normalised_cost(result.t, (sig[:, :4] - d[:4]) / xs, (sig[:, 4:] - d[4:]) / us)
-    result.info["final_U_error_fps"] = float(c["U_fps"][-1] - c["U_ref_fps"][-1])
+    air = air_relative(c)  # the controllers track airspeed: in wind the error is air-relative
+    result.info["final_U_error_fps"] = float(air["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 
 
@@ -153,5 +155,6 @@ def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: 
     """Fill the run's metrics (harness/metrics.py), evaluated criteria and verdict (harness/verdicts.py)."""
     result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
-                                 g_fps2=aircraft.mass.g_fps2)
+                                 g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
+                                 weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch))
     result.criteria, result.verdict = judge(result.status, result.metrics, criteria)

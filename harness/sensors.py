@@ -9,6 +9,11 @@ own units (U, W ft/s; Q deg/s; theta deg; Udot ft/s^2; Qdot deg/s^2):
 step); before the run has that much history the first sample is held. ``n`` is
 white, unit-variance, drawn from the run's seeded generator for this signal.
 The plant keeps the true state; only the controller sees the sensed one.
+
+Air data (:func:`air_data`): in wind the controllers sense U and W air-relative, as an
+aircraft's air-data system measures airspeed and angle of attack, and Q, theta, Udot, Qdot
+inertially (rate gyros, attitude reference, accelerometers). The sensor errors above act on
+those air-relative values. Without wind air-relative and inertial are the same.
 """
 from __future__ import annotations
 
@@ -72,6 +77,20 @@ class _Channel:
             if s.quantum > 0:
                 v = s.quantum * round(v / s.quantum)
         return v
+
+
+def air_data(obs: Observation, wind_body: tuple[float, float]) -> Observation:
+    """``obs`` with U, W air-relative: ``U - u_wind``, ``W - w_wind`` (body axes, ft/s).
+
+    The controllers' model (Eqs. 6-7) computes airspeed, angle of attack and dynamic pressure
+    from the U, W it is given, and the plant's aerodynamics (Eqs. 1-2) use the air-relative
+    velocity; fed the inertial U, W in a vertical gust the inversion works at the wrong alpha.
+    """
+    u, w = wind_body
+    if u == 0.0 and w == 0.0:
+        return obs
+    s = obs.state
+    return Observation(LongitudinalState(s.U - u, s.W - w, s.Q, s.theta), obs.Udot, obs.Qdot, obs.controls)
 
 
 class SensorStage:

@@ -10,7 +10,18 @@ evaluated entry then says so (``source: scenario``, ``default_limit``, ``loosene
 The verdict is ``"pass"`` when the run ended ``ok`` and every evaluated criterion passed,
 ``"fail"`` otherwise. A criterion whose metric the run does not have (no commanded step, a
 run too short for a settled final window) is not evaluated; a metric that is NaN (a
-response that never settled, a run that diverged) fails.
+response that never settled, a run that diverged) fails, with two exceptions that are
+undetermined (``passed: None`` and a note), not failed:
+
+- a settling time whose step was watched for less than its limit (``settling_observed_*``: the
+  run ended before the step could have settled within the limit);
+- a step-shape criterion (settling time, overshoot, rise time) in continuous turbulence: a 5 %
+  band and an overshoot are calm-air measures of a step (MIL-F-8785C states its damping and
+  residual-oscillation requirements in calm air); under Dryden turbulence the response moves
+  with the gusts for the whole run and never "settles" in that sense. Those runs are judged on
+  the criteria that stay defined there: the limit-cycle detector (which separates a sustained
+  periodic component from turbulence), steady-state error, loads, alpha, surface saturation,
+  and the corrector's weights. A scenario that sets such a criterion itself is judged on it.
 """
 from __future__ import annotations
 
@@ -117,11 +128,20 @@ class CriteriaSet:
     criteria: dict[str, Criterion]
     from_scenario: frozenset[str] = frozenset()
     replaced: Mapping[str, Criterion] = field(default_factory=dict)
+    not_judged: Mapping[str, str] = field(default_factory=dict)  # default name -> why it is not judged here
 
 
-def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failures: bool = False) -> CriteriaSet:
+#: step-shape metrics (prefixes) that continuous turbulence leaves undefined (module docstring)
+STEP_SHAPE = ("settling_time_", "overshoot_", "rise_time_")
+TURBULENCE_NOTE = ("not judged: continuous turbulence (a settling band and an overshoot are calm-air measures of "
+                   "a step; the response moves with the gusts to the end of the run)")
+
+
+def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failures: bool = False,
+                      continuous_turbulence: bool = False) -> CriteriaSet:
     """The defaults with a scenario's ``criteria:`` applied. ``overrides`` maps a metric name to an
-    object with ``min``, ``max`` and ``reason``; one with neither bound waives that criterion."""
+    object with ``min``, ``max`` and ``reason``; one with neither bound waives that criterion.
+    ``continuous_turbulence``: the default step-shape criteria are not judged (module docstring)."""
     defaults = default_criteria(has_failures)
     criteria, replaced = dict(defaults), {}
     for name, spec in (overrides or {}).items():
@@ -129,7 +149,10 @@ def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failure
         if name in defaults:
             replaced[name] = defaults[name]
         criteria[name] = c
-    return CriteriaSet(criteria, frozenset(overrides or ()), replaced)
+    mine = frozenset(overrides or ())
+    skip = {n: TURBULENCE_NOTE for n in criteria if continuous_turbulence and n.startswith(STEP_SHAPE)
+            and n not in mine}
+    return CriteriaSet(criteria, mine, replaced, skip)
 
 
 def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet) -> tuple[dict[str, dict], str]:
@@ -148,8 +171,17 @@ def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet) -> tuple[d
                 continue
             entry = {"value": None, "limit": c.limit(), "passed": None, "margin": None,
                      "note": "not measured on this run"}
+        elif name in cs.not_judged:
+            entry = {"value": _finite(metrics[name]), "limit": c.limit(), "passed": None, "margin": None,
+                     "note": cs.not_judged[name]}
         else:
             entry = c.evaluate(metrics[name])
+            if entry["passed"] is False and entry["value"] is None and name.startswith("settling_time_"):
+                observed = metrics.get(name.replace("settling_time_", "settling_observed_", 1))
+                if observed is not None and c.max is not None and observed < c.max:
+                    entry.update(passed=None, observed_s=observed,
+                                 note=f"undetermined: the run ended {observed:.3g} s after the step, before "
+                                      f"the {c.max:g} s limit, without the response settling")
         entry["source"] = "scenario" if mine else "default"
         entry["reason"] = c.reason
         if name in cs.replaced:
