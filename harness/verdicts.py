@@ -15,13 +15,18 @@ undetermined (``passed: None`` and a note), not failed:
 
 - a settling time whose step was watched for less than its limit (``settling_observed_*``: the
   run ended before the step could have settled within the limit);
-- a step-shape criterion (settling time, overshoot, rise time) in continuous turbulence: a 5 %
-  band and an overshoot are calm-air measures of a step (MIL-F-8785C states its damping and
-  residual-oscillation requirements in calm air); under Dryden turbulence the response moves
-  with the gusts for the whole run and never "settles" in that sense. Those runs are judged on
-  the criteria that stay defined there: the limit-cycle detector (which separates a sustained
-  periodic component from turbulence), steady-state error, loads, alpha, surface saturation,
-  and the corrector's weights. A scenario that sets such a criterion itself is judged on it.
+- a calm-air criterion in continuous turbulence (:data:`CALM_AIR`: settling time, overshoot,
+  rise time, steady-state error, limit cycles): a 5 % band, an overshoot, a final-window mean
+  and a residual oscillation are calm-air measures (MIL-F-8785C 3.1.11 states its residual-
+  oscillation requirement "in calm air"); under Dryden turbulence the response moves with the
+  gusts to the end of the run. Measured: in light turbulence (campaigns/nominal_base.yaml) every
+  controller, NDI with the paper's gains included, shows a 3.7-4.3 s gust response in theta and
+  the load factor that the limit-cycle detector takes as sustained over a 10 s window (theta
+  0.07-0.13 deg, nz 0.13 g peak to peak), and no controller's 5 % band is ever held. Those runs
+  are judged on what stays defined in turbulence: status (divergence), loads, alpha, surface
+  saturation and the corrector's weights; the calm-air criteria are judged on the same commands
+  in calm air with sensor noise (campaigns/nominal_calm.yaml). A scenario that sets such a
+  criterion itself is judged on it.
 """
 from __future__ import annotations
 
@@ -131,17 +136,18 @@ class CriteriaSet:
     not_judged: Mapping[str, str] = field(default_factory=dict)  # default name -> why it is not judged here
 
 
-#: step-shape metrics (prefixes) that continuous turbulence leaves undefined (module docstring)
-STEP_SHAPE = ("settling_time_", "overshoot_", "rise_time_")
-TURBULENCE_NOTE = ("not judged: continuous turbulence (a settling band and an overshoot are calm-air measures of "
-                   "a step; the response moves with the gusts to the end of the run)")
+#: calm-air metrics (prefixes) that continuous turbulence leaves undefined (module docstring)
+CALM_AIR = ("settling_time_", "overshoot_", "rise_time_", "steady_state_error_", "limit_cycle_")
+TURBULENCE_NOTE = ("not judged: continuous turbulence (a settling band, an overshoot, a final-window mean and a "
+                   "residual oscillation are calm-air measures; the response moves with the gusts to the end "
+                   "of the run)")
 
 
 def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failures: bool = False,
                       continuous_turbulence: bool = False) -> CriteriaSet:
     """The defaults with a scenario's ``criteria:`` applied. ``overrides`` maps a metric name to an
     object with ``min``, ``max`` and ``reason``; one with neither bound waives that criterion.
-    ``continuous_turbulence``: the default step-shape criteria are not judged (module docstring)."""
+    ``continuous_turbulence``: the default calm-air criteria are not judged (module docstring)."""
     defaults = default_criteria(has_failures)
     criteria, replaced = dict(defaults), {}
     for name, spec in (overrides or {}).items():
@@ -150,7 +156,7 @@ def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failure
             replaced[name] = defaults[name]
         criteria[name] = c
     mine = frozenset(overrides or ())
-    skip = {n: TURBULENCE_NOTE for n in criteria if continuous_turbulence and n.startswith(STEP_SHAPE)
+    skip = {n: TURBULENCE_NOTE for n in criteria if continuous_turbulence and n.startswith(CALM_AIR)
             and n not in mine}
     return CriteriaSet(criteria, mine, replaced, skip)
 
