@@ -374,8 +374,9 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
         for key in ("final_U_error_fps", "final_theta_error_deg"):
             row[key] = _py(r.info.get(key, math.nan))
         row.update({f"metrics.{name}": _py(v) for name, v in r.metrics.items()})
-        row.update({f"criteria.{name}.passed": bool(v.get("passed")) for name, v in r.criteria.items()
-                    if isinstance(v, dict) and "passed" in v})
+        # None: not judged on this run (undetermined, waived, not defined in turbulence), not a failure
+        row.update({f"criteria.{name}.passed": None if v.get("passed") is None else bool(v.get("passed"))
+                    for name, v in r.criteria.items() if isinstance(v, dict) and "passed" in v})
         row["wall_s"] = wall_s
         rows.append(row)
     return rows
