@@ -276,13 +276,13 @@ def test_wilson_interval():
 def test_shipped_campaigns_validate_on_both_plants():
     files = sorted((ROOT / "campaigns").glob("*.yaml"))
     names = {f.stem for f in files}
-    assert {"nominal", "thrust_scale", "elevator_scale", "cm_alpha_estimate"} <= names
+    assert {"nominal", "nominal_calm", "thrust_scale", "elevator_scale", "cm_alpha_estimate"} <= names
     for f in files:
         if f.stem.endswith("_base"):
             continue
         c = load_campaign(f)
         kinds = {c.base.get("failures", [{}])[0].get("kind")} if c.base.get("failures") else set()
-        assert f.stem == "nominal" and not kinds or kinds == {f.stem}
+        assert f.stem.startswith("nominal") and not kinds or kinds == {f.stem}
         for plant in ("analytic", "jsbsim"):
             for k in (0, c.n_samples - 1):
                 c.scenario(k, plant)
