@@ -62,6 +62,7 @@ class StepResponse:
     overshoot_pct: float
     steady_state_error: float  # |mean error| over the last quarter of the segment, channel units
     interrupted: bool          # the next command came before the run's end
+    unsettled_start: bool = False  # the response was outside the band about y0 when the step came
 
 
 def _crossing(t: np.ndarray, r: np.ndarray, level: float, start: int = 0) -> tuple[float, int]:
@@ -77,10 +78,12 @@ def _crossing(t: np.ndarray, r: np.ndarray, level: float, start: int = 0) -> tup
 
 
 def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y_final: float, band: float,
-                  t_stop: float | None = None) -> StepResponse:
+                  t_stop: float | None = None, resolution: float = 0.0) -> StepResponse:
     """Rise time (10-90 %), settling time into ``|y - y_final| <= band``, overshoot (% of the step)
     and steady-state error of the response ``y(t)`` to a step from ``y0`` to ``y_final`` at
-    ``t_step``, over ``t_step <= t < t_stop`` (default: to the end of ``t``)."""
+    ``t_step``, over ``t_step <= t < t_stop`` (default: to the end of ``t``). A peak beyond
+    ``y_final`` of at most ``resolution`` (channel units) is no overshoot: on a step a few
+    resolutions tall, a percentage of it would grade what the channel cannot resolve."""
     interrupted = t_stop is not None and t_stop < t[-1]
     sel = (t >= t_step - 1e-9) & ((t < t_stop - 1e-9) if interrupted else True)
     ts, ys = t[sel], y[sel]
@@ -101,8 +104,10 @@ def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y_fina
         f = (e0 - band) / (e0 - e1) if e0 != e1 else 1.0
         settling = float(ts[k] + f * (ts[k + 1] - ts[k]) - t_step)
     tail = ts >= ts[-1] - 0.25 * (ts[-1] - ts[0])
-    return StepResponse(t90 - t10, settling, 100.0 * max(0.0, float(r.max()) - 1.0),
-                        abs(float(np.mean(ys[tail] - y_final))), interrupted)
+    excess = max(0.0, float(r.max()) - 1.0)
+    overshoot = 100.0 * excess if excess * abs(size) > resolution else 0.0
+    return StepResponse(t90 - t10, settling, overshoot, abs(float(np.mean(ys[tail] - y_final))), interrupted,
+                        bool(abs(ys[0] - y0) > band))
 
 
 @dataclass(frozen=True)
@@ -306,22 +311,26 @@ def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[s
         for k, (_, ts, y0, yf) in enumerate(mine, 1):
             later = [s[1] for s in mine if s[1] > ts + 1e-9]
             band = max(SETTLING_BAND * abs(yf - y0), SETTLING_FLOOR[ch])
-            resp = step_response(t, c[y_name], ts, y0, yf, band, later[0] if later else None)
+            resp = step_response(t, c[y_name], ts, y0, yf, band, later[0] if later else None, SETTLING_FLOOR[ch])
             responses.append(resp)
             if math.isnan(resp.settling_time_s) and not resp.interrupted:
                 observed = float(t[-1]) - ts  # watched this long without settling
                 out[f"settling_observed_{ch}{f'_step{k}' if len(mine) > 1 else ''}_s"] = observed
                 out[f"settling_observed_{ch}_s"] = observed
             if len(mine) > 1:
-                out.update({f"rise_time_{ch}_step{k}_s": resp.rise_time_s,
-                            f"settling_time_{ch}_step{k}_s": resp.settling_time_s,
-                            f"overshoot_{ch}_step{k}_pct": resp.overshoot_pct,
+                shape = {} if resp.unsettled_start else {f"rise_time_{ch}_step{k}_s": resp.rise_time_s,
+                                                         f"overshoot_{ch}_step{k}_pct": resp.overshoot_pct}
+                out.update({**shape, f"settling_time_{ch}_step{k}_s": resp.settling_time_s,
                             f"steady_state_error_{ch}_step{k}_{unit}": resp.steady_state_error})
         cut = [r.interrupted for r in responses]
-        for name, values in ((f"rise_time_{ch}_s", [r.rise_time_s for r in responses]),
-                             (f"settling_time_{ch}_s", [r.settling_time_s for r in responses]),
-                             (f"overshoot_{ch}_pct", [r.overshoot_pct for r in responses])):
-            w = _worst(values, cut)
+        # a step that began before the last one settled has no step shape to grade (rise, overshoot
+        # from a y0 the response was not at), only its settling
+        shaped = [r for r in responses if not r.unsettled_start]
+        for name, values, excluded in (
+                (f"rise_time_{ch}_s", [r.rise_time_s for r in shaped], [r.interrupted for r in shaped]),
+                (f"settling_time_{ch}_s", [r.settling_time_s for r in responses], cut),
+                (f"overshoot_{ch}_pct", [r.overshoot_pct for r in shaped], [r.interrupted for r in shaped])):
+            w = _worst(values, excluded)
             if w is not None:
                 out[name] = w
     return out

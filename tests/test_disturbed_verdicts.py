@@ -156,3 +156,38 @@ def test_air_data_makes_a_steady_wind_invisible(plant):
     assert c["theta_deg"][-1] == pytest.approx(calm.channels["theta_deg"][-1], abs=0.02)
     air_u = c["U_fps"][-1] - c["wind_u_fps"][-1]
     assert air_u == pytest.approx(calm.channels["U_fps"][-1], abs=0.1)
+
+
+def test_overshoot_below_the_channel_resolution_is_none():
+    """A 0.1 deg step whose peak passes the final value by 0.03 deg (30 %, within the 0.05 deg floor)
+    has no overshoot; by 0.08 deg it has 80 %."""
+    t = _t(20.0)
+    for peak, expected in ((0.03, 0.0), (0.08, 80.0)):
+        y = np.minimum(t, 1.0) * 0.1 + peak * np.exp(-((t - 3.0) ** 2))  # ramp to 0.1 by 1 s, a bump at 3 s
+        r = step_response(t, y, 0.0, 0.0, 0.1, band=0.05, resolution=0.05)
+        assert r.overshoot_pct == pytest.approx(expected, abs=1.0)
+
+
+def test_a_step_from_an_unsettled_response_has_no_shape():
+    """A 2 ft/s step at 1 s while the response still regulates a 4 ft/s initial offset: its rise and
+    overshoot are not those of a step (left out); its settling time is measured."""
+    from harness.metrics import step_metrics
+    from harness.simulate import CHANNELS, RunResult
+
+    t = _t(40.0)
+    ref = np.where(t >= 1.0, 171.0, 169.0)
+    U = np.where(t >= 1.0, 171.0 + (169.0 + 4.0 * math.exp(-0.2) - 171.0) * np.exp(-(t - 1.0) / 5.0),
+                 169.0 + 4.0 * np.exp(-t / 5.0))
+    ch = {c: np.zeros(len(t)) for c in CHANNELS}
+    ch.update(U_fps=U, U_ref_fps=ref)
+    run = RunResult("x", "analytic", t, ch, {}, "ok", t_end=40.0)
+
+    class Off:
+        U_fps, theta_deg = 4.0, 0.0
+
+    class Cmd:
+        channel, time_s, size = "U", 1.0, 2.0
+
+    m = step_metrics(run, [Cmd()], Off())
+    assert "overshoot_U_step2_pct" not in m and "settling_time_U_step2_s" in m
+    assert m["settling_time_U_step2_s"] == pytest.approx(5.0 * math.log(1.2757 / 0.5), abs=0.1)
