@@ -300,32 +300,41 @@ def _worst(values: list[float], interrupted: list[bool]) -> float | None:
 
 def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[str, float]:
     """Rise, settling, overshoot and steady-state error per channel and step (module docstring). A step's
-    response is measured until the next command on the same channel (a command on the other channel is
-    a disturbance it must ride out) or the end of the run."""
+    settling and steady-state error are measured until the next command on the same channel (a command
+    on the other channel is a disturbance it must ride out) or the end of the run; its shape (rise time,
+    overshoot) until the next command on any channel: what the other channel's command does to this one
+    (on JSBSim a speed step pitches the c172p by up to a degree) is coupling, graded by the settling and
+    the steady-state error, not an overshoot of this step."""
     t, c = result.t, result.channels
     steps = _step_list(result, commands, initial_offset)
     out: dict[str, float] = {}
     for ch, (y_name, _, unit) in CHANNEL.items():
         mine = [s for s in steps if s[0] == ch]
-        responses = []
+        responses, shapes = [], []
         for k, (_, ts, y0, yf) in enumerate(mine, 1):
             later = [s[1] for s in mine if s[1] > ts + 1e-9]
+            any_later = [s[1] for s in steps if s[1] > ts + 1e-9]
             band = max(SETTLING_BAND * abs(yf - y0), SETTLING_FLOOR[ch])
             resp = step_response(t, c[y_name], ts, y0, yf, band, later[0] if later else None, SETTLING_FLOOR[ch])
             responses.append(resp)
+            if any_later and (not later or any_later[0] < later[0]):
+                shape_resp = step_response(t, c[y_name], ts, y0, yf, band, any_later[0], SETTLING_FLOOR[ch])
+            else:
+                shape_resp = resp
+            shapes.append(shape_resp)
             if math.isnan(resp.settling_time_s) and not resp.interrupted:
                 observed = float(t[-1]) - ts  # watched this long without settling
                 out[f"settling_observed_{ch}{f'_step{k}' if len(mine) > 1 else ''}_s"] = observed
                 out[f"settling_observed_{ch}_s"] = observed
             if len(mine) > 1:
-                shape = {} if resp.unsettled_start else {f"rise_time_{ch}_step{k}_s": resp.rise_time_s,
-                                                         f"overshoot_{ch}_step{k}_pct": resp.overshoot_pct}
+                shape = {} if resp.unsettled_start else {f"rise_time_{ch}_step{k}_s": shape_resp.rise_time_s,
+                                                         f"overshoot_{ch}_step{k}_pct": shape_resp.overshoot_pct}
                 out.update({**shape, f"settling_time_{ch}_step{k}_s": resp.settling_time_s,
                             f"steady_state_error_{ch}_step{k}_{unit}": resp.steady_state_error})
         cut = [r.interrupted for r in responses]
         # a step that began before the last one settled has no step shape to grade (rise, overshoot
         # from a y0 the response was not at), only its settling
-        shaped = [r for r in responses if not r.unsettled_start]
+        shaped = [r for r in shapes if not r.unsettled_start]
         for name, values, excluded in (
                 (f"rise_time_{ch}_s", [r.rise_time_s for r in shaped], [r.interrupted for r in shaped]),
                 (f"settling_time_{ch}_s", [r.settling_time_s for r in responses], cut),

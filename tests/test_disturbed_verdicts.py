@@ -191,3 +191,26 @@ def test_a_step_from_an_unsettled_response_has_no_shape():
     m = step_metrics(run, [Cmd()], Off())
     assert "overshoot_U_step2_pct" not in m and "settling_time_U_step2_s" in m
     assert m["settling_time_U_step2_s"] == pytest.approx(5.0 * math.log(1.2757 / 0.5), abs=0.1)
+
+
+def test_coupling_from_the_other_channel_is_not_overshoot():
+    """A 1 deg pitch step at 1 s that has settled when a speed step at 10 s knocks theta 0.5 deg
+    above its command: the step's overshoot is 0 (its own response), the excursion delays its settling."""
+    from harness.metrics import step_metrics
+    from harness.simulate import CHANNELS, RunResult
+
+    t = _t(40.0)
+    theta = np.where(t >= 1.0, 1.0 - np.exp(-(t - 1.0) / 1.0), 0.0) + 0.5 * np.where(
+        t >= 10.0, (t - 10.0) * np.exp(1 - (t - 10.0)), 0.0)  # a 0.5 deg bump peaking at 11 s
+    ch = {c: np.zeros(len(t)) for c in CHANNELS}
+    ch.update(theta_deg=theta, theta_ref_deg=np.where(t >= 1.0, 1.0, 0.0), U_fps=169.0 + 0 * t,
+              U_ref_fps=np.where(t >= 10.0, 179.0, 169.0))
+    run = RunResult("x", "analytic", t, ch, {}, "ok", t_end=40.0)
+
+    class Step:
+        def __init__(self, channel, time_s, size):
+            self.channel, self.time_s, self.size = channel, time_s, size
+
+    m = step_metrics(run, [Step("theta", 1.0, 1.0), Step("U", 10.0, 10.0)])
+    assert m["overshoot_theta_pct"] == 0.0
+    assert m["settling_time_theta_s"] > 10.0  # back in the 0.05 deg band only after the bump
