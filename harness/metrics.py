@@ -372,7 +372,7 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     inertial = result.channels
     c = air_relative(inertial)
     m: dict[str, float] = {}
-    for key, name in (("jperf", "jperf"), ("j_normalised", "j_eq13_normalised")):
+    for key, name in (("jperf", "jperf"), ("j_normalised", "j_eq13_normalised"), ("jperf_tracking", "jperf_tracking")):
         if key in result.info:
             m[name] = float(result.info[key])
     if len(t) < 3:
@@ -488,7 +488,7 @@ def known_metric(name: str) -> bool:
 
 
 STATIC_NAMES = frozenset(
-    ["jperf", "j_eq13_normalised", "final_window_start_s", "peak_elevator_rate_dps",
+    ["jperf", "j_eq13_normalised", "jperf_tracking", "final_window_start_s", "peak_elevator_rate_dps",
      "elevator_rate_limited_fraction", "elevator_position_limited_fraction", "elevator_cmd_beyond_travel_fraction",
      "thrust_at_ceiling_fraction", "thrust_at_zero_fraction", "peak_abs_Q_dps", "peak_alpha_excursion_deg",
      "min_airspeed_fps", "max_load_factor_g", "min_load_factor_g", "gain_rejections_count",

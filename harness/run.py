@@ -75,6 +75,23 @@ def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_the
     return steady_state(aircraft, U, th, trim.altitude_ft, trim.state.U, guess=trim)
 
 
+def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: ReferenceSchedule, times: list[float],
+                     altitude_ft: float) -> list[tuple[float, TrimPoint]]:
+    """(start, desired point) of each stretch between commands: the steady state at the command in
+    force (the trim before the first). Jperf against these (``jperf_tracking``) grades tracking of a
+    command sequence; Eq. (42) as the paper scores it (every sample against the final command) grades
+    a doublet, whose final command is the trim, as if following it were an error."""
+    out: list[tuple[float, TrimPoint]] = []
+    for t0 in [0.0, *sorted(set(times))]:
+        ref = reference(t0)
+        if abs(ref.U - trim.state.U) < 1e-9 and abs(ref.theta - trim.state.theta) < 1e-12:
+            point = trim
+        else:
+            point = steady_state(aircraft, ref.U, ref.theta, altitude_ft, trim.state.U, guess=trim)
+        out.append((t0, point))
+    return out
+
+
 def run_scenario(sc: Scenario, plant_kind: str | None = None,
                  progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
     """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
@@ -91,6 +108,11 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     reference = ReferenceSchedule(plant_trim, steps)
     final = reference.final()
     desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
+    try:
+        segments = tracking_desired(aircraft, plant_trim, reference, [c.time_s for c in sc.commands],
+                                    sc.trim.altitude_ft)
+    except Exception:  # a commanded point without a steady state: no tracking cost, the paper's Jperf stands
+        segments = []
     settings = registry.ControllerSettings(
         aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
         pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=sc.adaptation.learning_rate_velocity,
@@ -122,14 +144,16 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
                                f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
         finally:
             plant.close()
-        score(result, desired, model)
+        score(result, desired, model, segments)
         judge_run(result, sc, criteria, aircraft, plant_trim)
         runs.append(result)
     return ScenarioOutcome(sc, plant_trim, desired, runs)
 
 
-def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
-    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), and final tracking errors."""
+def score(result: RunResult, desired: TrimPoint, model: AffineModel,
+          segments: list[tuple[float, TrimPoint]] | None = None) -> None:
+    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), final tracking errors, and Eq. (42)
+    against the command in force (``jperf_tracking``, :func:`tracking_desired`)."""
     if len(result.t) < 2:
         result.info.update(jperf=math.nan, j_normalised=math.nan)
         return
@@ -137,6 +161,12 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
     J = jperf(result.t, result.cost_signals(), desired)
     # a cost over a run that ended early is not comparable: keep it apart
     result.info["jperf"] = J if result.status == "ok" else math.nan
+    if segments and result.status == "ok":
+        t, sig = result.t, result.cost_signals()
+        ends = [s[0] for s in segments[1:]] + [math.inf]
+        result.info["jperf_tracking"] = sum(
+            jperf(t[sel], sig[sel], point) for (t0, point), t1 in zip(segments, ends)
+            if (sel := (t >= t0 - 1e-9) & (t <= t1 + 1e-9)).sum() >= 2)
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
     n = model.norm

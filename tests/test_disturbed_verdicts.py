@@ -214,3 +214,18 @@ def test_coupling_from_the_other_channel_is_not_overshoot():
     m = step_metrics(run, [Step("theta", 1.0, 1.0), Step("U", 10.0, 10.0)])
     assert m["overshoot_theta_pct"] == 0.0
     assert m["settling_time_theta_s"] > 10.0  # back in the 0.05 deg band only after the bump
+
+
+def test_tracking_jperf_scores_against_the_command_in_force():
+    """Without commands, or with one step at t = 0, it is Eq. (42) itself (one desired point); on a
+    doublet it differs from Eq. (42) as the paper scores it (the final command, the trim, from t = 0)."""
+    calm = parse_scenario({**BASE, "duration_s": 6.0, "commands": [], "initial_offset": {"theta_deg": 0.5}})
+    (run,) = run_scenario(calm).runs
+    assert run.metrics["jperf_tracking"] == pytest.approx(run.metrics["jperf"], rel=1e-9)
+    step = parse_scenario({**BASE, "duration_s": 6.0, "commands": [{"channel": "theta", "time_s": 0.0, "size": 1.0}]})
+    (run,) = run_scenario(step).runs
+    assert run.metrics["jperf_tracking"] == pytest.approx(run.metrics["jperf"], rel=1e-6)
+    doublet = parse_scenario({**BASE, "duration_s": 12.0, "commands": [{"channel": "theta", "time_s": 1.0, "size": 2.0},
+                                                                      {"channel": "theta", "time_s": 6.0, "size": -2.0}]})
+    (run,) = run_scenario(doublet).runs
+    assert abs(run.metrics["jperf_tracking"] / run.metrics["jperf"] - 1.0) > 0.1
