@@ -321,13 +321,16 @@ def step_metrics(result, commands: Sequence = (), initial_offset=None) -> dict[s
                 shape_resp = step_response(t, c[y_name], ts, y0, yf, band, any_later[0], SETTLING_FLOOR[ch])
             else:
                 shape_resp = resp
+            if abs(yf - y0) <= SETTLING_FLOOR[ch]:  # a step within the channel's resolution has no shape to grade
+                shape_resp = StepResponse(shape_resp.rise_time_s, shape_resp.settling_time_s, shape_resp.overshoot_pct,
+                                          shape_resp.steady_state_error, shape_resp.interrupted, True)
             shapes.append(shape_resp)
             if math.isnan(resp.settling_time_s) and not resp.interrupted:
                 observed = float(t[-1]) - ts  # watched this long without settling
                 out[f"settling_observed_{ch}{f'_step{k}' if len(mine) > 1 else ''}_s"] = observed
                 out[f"settling_observed_{ch}_s"] = observed
             if len(mine) > 1:
-                shape = {} if resp.unsettled_start else {f"rise_time_{ch}_step{k}_s": shape_resp.rise_time_s,
+                shape = {} if shape_resp.unsettled_start else {f"rise_time_{ch}_step{k}_s": shape_resp.rise_time_s,
                                                          f"overshoot_{ch}_step{k}_pct": shape_resp.overshoot_pct}
                 out.update({**shape, f"settling_time_{ch}_step{k}_s": resp.settling_time_s,
                             f"steady_state_error_{ch}_step{k}_{unit}": resp.steady_state_error})

@@ -229,3 +229,21 @@ def test_tracking_jperf_scores_against_the_command_in_force():
                                                                       {"channel": "theta", "time_s": 6.0, "size": -2.0}]})
     (run,) = run_scenario(doublet).runs
     assert abs(run.metrics["jperf_tracking"] / run.metrics["jperf"] - 1.0) > 0.1
+
+
+def test_a_step_within_the_resolution_has_no_shape():
+    """A 0.001 deg pitch command (a dispersed doublet near zero) with a 0.06 deg bump: no overshoot graded."""
+    from harness.metrics import step_metrics
+    from harness.simulate import CHANNELS, RunResult
+
+    t = _t(30.0)
+    ch = {c: np.zeros(len(t)) for c in CHANNELS}
+    ch.update(theta_deg=0.06 * np.exp(-((t - 3.0) ** 2)), theta_ref_deg=np.where(t >= 1.0, 0.001, 0.0),
+              U_fps=169.0 + 0 * t, U_ref_fps=169.0 + 0 * t)
+    run = RunResult("x", "analytic", t, ch, {}, "ok", t_end=30.0)
+
+    class Cmd:
+        channel, time_s, size = "theta", 1.0, 0.001
+
+    m = step_metrics(run, [Cmd()])
+    assert "overshoot_theta_pct" not in m and m["settling_time_theta_s"] == pytest.approx(3.0, abs=1.0)
