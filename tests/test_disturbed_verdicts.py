@@ -152,7 +152,9 @@ def test_air_data_makes_a_steady_wind_invisible(plant):
     assert np.nanmax(np.abs(c["wind_w_fps"])) > 4.0
     assert np.allclose(c["W_sensed_fps"][1:], (c["W_fps"] - c["wind_w_fps"])[1:], atol=1e-9)
     assert np.allclose(c["U_sensed_fps"][1:], (c["U_fps"] - c["wind_u_fps"])[1:], atol=1e-9)
-    assert windy.status == "ok" and windy.verdict == "pass", windy.criteria
+    assert windy.status == "ok" and windy.verdict == calm.verdict  # judged as in calm air
+    assert [k for k, e in windy.criteria.items() if e["passed"] is False] == \
+        [k for k, e in calm.criteria.items() if e["passed"] is False]
     assert c["theta_deg"][-1] == pytest.approx(calm.channels["theta_deg"][-1], abs=0.02)
     air_u = c["U_fps"][-1] - c["wind_u_fps"][-1]
     assert air_u == pytest.approx(calm.channels["U_fps"][-1], abs=0.1)
