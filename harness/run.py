@@ -21,7 +21,7 @@ from controllers.base import Gains
 
 from .cost import desired_vector, jperf, normalised_cost
 from .layer import Layer
-from .metrics import run_metrics
+from .metrics import air_relative, run_metrics
 from .scenario import Scenario
 from .simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 from .verdicts import CriteriaSet, judge, scenario_criteria
@@ -88,6 +88,23 @@ def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_the
     return steady_state(aircraft, U, th, trim.altitude_ft, trim.state.U, guess=trim)
 
 
+def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: ReferenceSchedule, times: list[float],
+                     altitude_ft: float) -> list[tuple[float, TrimPoint]]:
+    """(start, desired point) of each stretch between commands: the steady state at the command in
+    force (the trim before the first). Jperf against these (``jperf_tracking``) grades tracking of a
+    command sequence; Eq. (42) as the paper scores it (every sample against the final command) grades
+    a doublet, whose final command is the trim, as if following it were an error."""
+    out: list[tuple[float, TrimPoint]] = []
+    for t0 in [0.0, *sorted(set(times))]:
+        ref = reference(t0)
+        if abs(ref.U - trim.state.U) < 1e-9 and abs(ref.theta - trim.state.theta) < 1e-12:
+            point = trim
+        else:
+            point = steady_state(aircraft, ref.U, ref.theta, altitude_ft, trim.state.U, guess=trim)
+        out.append((t0, point))
+    return out
+
+
 def run_scenario(sc: Scenario, plant_kind: str | None = None,
                  progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
     """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
@@ -104,6 +121,11 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     reference = ReferenceSchedule(plant_trim, steps)
     final = reference.final()
     desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
+    try:
+        segments = tracking_desired(aircraft, plant_trim, reference, [c.time_s for c in sc.commands],
+                                    sc.trim.altitude_ft)
+    except Exception:  # a commanded point without a steady state: no tracking cost, the paper's Jperf stands
+        segments = []
     settings = controller_settings(sc, aircraft)
 
     def erroneous_model(believed: AircraftData) -> AffineModel:
@@ -113,7 +135,8 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
                   airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
 
     runs = []
-    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures))
+    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures),
+                                 continuous_turbulence=sc.atmosphere is not None and sc.atmosphere.turbulence is not None)
     x0 = initial_state(plant_trim, sc)
     for entry in sc.controllers:
         plant = make_plant(plant_kind, aircraft, sc)
@@ -127,14 +150,16 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
                                f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
         finally:
             plant.close()
-        score(result, desired, model)
+        score(result, desired, model, segments)
         judge_run(result, sc, criteria, aircraft, plant_trim)
         runs.append(result)
     return ScenarioOutcome(sc, plant_trim, desired, runs)
 
 
-def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
-    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), and final tracking errors."""
+def score(result: RunResult, desired: TrimPoint, model: AffineModel,
+          segments: list[tuple[float, TrimPoint]] | None = None) -> None:
+    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), final tracking errors, and Eq. (42)
+    against the command in force (``jperf_tracking``, :func:`tracking_desired`)."""
     if len(result.t) < 2:
         result.info.update(jperf=math.nan, j_normalised=math.nan)
         return
@@ -142,11 +167,18 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel) -> None:
     J = jperf(result.t, result.cost_signals(), desired)
     # a cost over a run that ended early is not comparable: keep it apart
     result.info["jperf"] = J if result.status == "ok" else math.nan
+    if segments and result.status == "ok":
+        t, sig = result.t, result.cost_signals()
+        ends = [s[0] for s in segments[1:]] + [math.inf]
+        result.info["jperf_tracking"] = sum(
+            jperf(t[sel], sig[sel], point) for (t0, point), t1 in zip(segments, ends)
+            if (sel := (t >= t0 - 1e-9) & (t <= t1 + 1e-9)).sum() >= 2)
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
     X, U = model.norm.cost_deviations_to_normalised(result.cost_signals() - desired_vector(desired))
     result.info["j_normalised"] = normalised_cost(result.t, X, U)
-    result.info["final_U_error_fps"] = float(c["U_fps"][-1] - c["U_ref_fps"][-1])
+    air = air_relative(c)  # the controllers track airspeed: in wind the error is air-relative
+    result.info["final_U_error_fps"] = float(air["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 
 
@@ -155,5 +187,6 @@ def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: 
     """Fill the run's metrics (harness/metrics.py), evaluated criteria and verdict (harness/verdicts.py)."""
     result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
-                                 g_fps2=aircraft.mass.g_fps2)
+                                 g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
+                                 weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch))
     result.criteria, result.verdict = judge(result.status, result.metrics, criteria)
