@@ -479,7 +479,8 @@ def internals_metrics(tel: dict[str, np.ndarray], weight_limits: tuple[float, fl
     return m
 
 
-_STEP_NAME = re.compile(r"^((rise_time|settling_time|settling_observed)_(U|theta)(_step\d+)?_s|overshoot_(U|theta)(_step\d+)?_pct"
+_STEP_NAME = re.compile(r"^((rise_time|settling_time|settling_observed)_(U|theta)(_step\d+)?_s"
+                        r"|overshoot_(U|theta)(_step\d+)?_pct"
                         r"|steady_state_error_(U(_step\d+)?_fps|theta(_step\d+)?_deg))$")
 
 

@@ -135,8 +135,8 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
                   airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
 
     runs = []
-    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures),
-                                 continuous_turbulence=sc.atmosphere is not None and sc.atmosphere.turbulence is not None)
+    turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
+    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures), continuous_turbulence=turbulent)
     x0 = initial_state(plant_trim, sc)
     for entry in sc.controllers:
         plant = make_plant(plant_kind, aircraft, sc)

@@ -2,7 +2,7 @@
 
 | test | what it shows |
 |---|---|
-| short_run_settling_is_undetermined | a step watched less than its settling limit is not failed; one watched longer is |
+| short_run_settling_is_undetermined | a step watched less than its settling limit is not failed; longer, it is |
 | a_short_run_of_a_step_is_not_failed | the same through run_scenario (0.5 s of the velocity step) |
 | step_metrics_with_sensor_noise | settling and overshoot of a first-order step with white noise well inside the band |
 | band_cannot_hold_a_disturbance_larger_than_it | why turbulence leaves the 5 % band undefined (never settles) |
@@ -227,8 +227,8 @@ def test_tracking_jperf_scores_against_the_command_in_force():
     step = parse_scenario({**BASE, "duration_s": 6.0, "commands": [{"channel": "theta", "time_s": 0.0, "size": 1.0}]})
     (run,) = run_scenario(step).runs
     assert run.metrics["jperf_tracking"] == pytest.approx(run.metrics["jperf"], rel=1e-6)
-    doublet = parse_scenario({**BASE, "duration_s": 12.0, "commands": [{"channel": "theta", "time_s": 1.0, "size": 2.0},
-                                                                      {"channel": "theta", "time_s": 6.0, "size": -2.0}]})
+    steps = [{"channel": "theta", "time_s": 1.0, "size": 2.0}, {"channel": "theta", "time_s": 6.0, "size": -2.0}]
+    doublet = parse_scenario({**BASE, "duration_s": 12.0, "commands": steps})
     (run,) = run_scenario(doublet).runs
     assert abs(run.metrics["jperf_tracking"] / run.metrics["jperf"] - 1.0) > 0.1
 

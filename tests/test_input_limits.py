@@ -98,7 +98,7 @@ def test_names_that_leave_or_hide_in_the_output_root_refused(tmp_path, capsys, n
     (["--altitude", "-10000"], "outside the atmosphere model"),
     (["--altitude", "nan"], "not a finite number"),
     (["--airspeed", "inf"], "not a finite number"),
-    (["--airspeed", "30"], "outside the model's range"),
+    (["--airspeed", "30"], "too slow to fly level"),
 ])
 def test_trim_bad_condition_one_line(capsys, args, expected):
     assert main(["trim", *args]) == 2
