@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -131,15 +132,34 @@ class AircraftDataError(ValueError):
     """An aircraft name or data file that cannot be used."""
 
 
+#: environment variable naming the user's aircraft directory (where ``harness fit-model`` writes)
+DATA_ENV = "HARNESS_DATA_DIR"
+
+
+def user_data_dir() -> Path:
+    """The user's aircraft: ``$HARNESS_DATA_DIR``, else the XDG data directory
+    (``~/.local/share/snac-ndi-harness/aircraft``); never the package's shipped data."""
+    root = os.environ.get(DATA_ENV)
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(xdg) / "snac-ndi-harness" / "aircraft"
+
+
 def available_aircraft() -> list[str]:
-    return sorted(p.stem for p in DATA_DIR.glob("*.yaml"))  # data/jsbsim/ holds the JSBSim adapter's files
+    """Shipped aircraft, then the user's (data/jsbsim/ holds the JSBSim adapter's files, not aircraft)."""
+    shipped = {p.stem for p in DATA_DIR.glob("*.yaml")}
+    return sorted(shipped) + sorted({p.stem for p in user_data_dir().glob("*.yaml")} - shipped)
 
 
 def load_aircraft(name_or_path: str | Path) -> AircraftData:
-    """Load an aircraft by name (a file in ``aircraft_models/data``) or by path."""
+    """Load an aircraft by name (a file in ``aircraft_models/data``, else in :func:`user_data_dir`) or
+    by path. A shipped name is never shadowed by a user's file of the same name."""
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
         path = DATA_DIR / f"{name_or_path}.yaml"
+        if not path.exists():
+            path = user_data_dir() / f"{name_or_path}.yaml"
         if not path.exists():
             raise AircraftDataError(
                 f"unknown aircraft {str(name_or_path)!r}; available: {', '.join(available_aircraft())}"

@@ -6,22 +6,9 @@ user data directory or ``--out``, and never replaces a file it did not write.
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
-from aircraft_models.aircraft import DATA_DIR, load_aircraft
-
-DATA_ENV = "HARNESS_DATA_DIR"
-
-
-def user_data_dir() -> Path:
-    """Where fitted aircraft go by default: ``$HARNESS_DATA_DIR``, else the XDG data directory
-    (``~/.local/share/snac-ndi-harness/aircraft``); never the package's shipped data."""
-    root = os.environ.get(DATA_ENV)
-    if root:
-        return Path(root)
-    xdg = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(xdg) / "snac-ndi-harness" / "aircraft"
+from aircraft_models.aircraft import DATA_DIR, DATA_ENV, load_aircraft, user_data_dir
 
 
 def fit_output(out: str | None, model: str) -> Path:
@@ -77,7 +64,9 @@ def cmd_fit(args: argparse.Namespace) -> int:
               f"{r['elevator_model']:9.4f} {r['elevator_jsbsim']:9.4f} "
               f"{r['thrust_model']:9.2f} {r['thrust_jsbsim']:9.2f} "
               f"{(r['thrust_model'] / r['thrust_jsbsim'] - 1) * 100:9.2f}%")
-    print(f"written: {out} (use it as --aircraft {out} or `aircraft: {out}` in a scenario)")
+    by_name = out.parent.resolve() == user_data_dir().resolve()
+    ref = out.stem if by_name else str(out)
+    print(f"written: {out} (use it as --aircraft {ref} or `aircraft: {ref}` in a scenario)")
     return 0
 
 

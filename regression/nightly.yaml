@@ -4,7 +4,7 @@
 #   harness regress regression/nightly.yaml --baseline regression/baseline --update-baseline
 # and say why in the commit.
 name: nightly
-description: every paper scenario on the analytic plant and on JSBSim, plus the seeded campaigns
+description: every shipped scenario on the analytic plant and on JSBSim, plus small seeded campaigns
 plants: [analytic, jsbsim]
 decimate: 20                 # baseline traces keep every 20th sample (0.2 s at dt 0.01 s)
 
@@ -42,12 +42,23 @@ scenarios:
   - scenario: ../scenarios/engine_fail.yaml
   - scenario: ../scenarios/elevator_fail.yaml
   - scenario: ../scenarios/cm_alpha_error.yaml
+  # ordinary flight beyond the paper's cases, and the failure/sensor/atmosphere layer's examples
+  - scenario: ../scenarios/pitch_doublet.yaml
+  - scenario: ../scenarios/velocity_doublet.yaml
+  - scenario: ../scenarios/offset_regulation.yaml
+  - scenario: ../scenarios/sensor_noise.yaml
+  - scenario: ../scenarios/stuck_elevator.yaml
+  - scenario: ../scenarios/turbulence.yaml
 
-# Seeded campaigns (harness.campaign, a few dozen samples each) are flown through
-# harness.campaign.run_campaign and compared per controller (mean and max of every numeric
-# column of the results table, the fraction not ok and the fraction failing their verdict).
-# Add them here once the campaign files ship, e.g.:
-#   - campaign: ../campaigns/engine_fail_dispersion.yaml
-#     plants: [analytic]
-#     tolerances: {metrics: {"*": {abs: 1.0e-6, rel: 1.0e-2}}}
-campaigns: []
+# Seeded campaigns, a dozen samples each, flown through harness.campaign.run_campaign and compared
+# per controller (mean and max of every numeric column of the results table, the fraction not ok and
+# the fraction failing their verdict). Analytic plant only: the compiled core flies them in seconds.
+campaigns:
+  - campaign: campaigns/nominal_small.yaml
+    plants: [analytic]
+  - campaign: campaigns/thrust_scale_small.yaml
+    plants: [analytic]
+  - campaign: campaigns/elevator_scale_small.yaml
+    plants: [analytic]
+  - campaign: campaigns/cm_alpha_estimate_small.yaml
+    plants: [analytic]

@@ -167,3 +167,16 @@ def test_a_jsbsim_aircraft_is_a_data_file(tmp_path, monkeypatch):
             JSBSimPlant("c999")
     finally:
         js.load_jsbsim_data.cache_clear()
+
+
+def test_an_aircraft_in_the_user_data_directory_is_found_by_name(tmp_path, monkeypatch):
+    """What fit-model writes by default is found by name; a shipped name is never shadowed."""
+    from aircraft_models.aircraft import DATA_DIR, DATA_ENV, available_aircraft, load_aircraft
+
+    monkeypatch.setenv(DATA_ENV, str(tmp_path))
+    (tmp_path / "my182.yaml").write_text((DATA_DIR / "cessna182.yaml").read_text().replace(
+        "name: cessna182", "name: my182"))
+    (tmp_path / "cessna182.yaml").write_text("not: an aircraft\n")
+    assert load_aircraft("my182").name == "my182"
+    assert load_aircraft("cessna182").name == "cessna182"  # the shipped file wins
+    assert "my182" in available_aircraft()
