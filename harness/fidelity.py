@@ -381,7 +381,7 @@ def scenario_tolerances(sc: Scenario) -> dict[str, tuple[float, float]]:
 
     tol = dict(CHANNEL_TOLERANCE)
     for ch, t in (getattr(sc, "fidelity_tolerance", None) or {}).items():
-        t = t if isinstance(t, dict) else {}
+        t = t.model_dump(exclude_none=True) if hasattr(t, "model_dump") else (t if isinstance(t, dict) else {})
         mx, rms = t.get("max"), t.get("rms", t.get("max"))
         if not all(isinstance(v, (int, float)) and v >= 0 for v in (mx, rms)):
             raise UserError(f"{sc.name}: fidelity_tolerance.{ch}: expected {{max, rms}}, non-negative numbers")

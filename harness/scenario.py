@@ -158,6 +158,13 @@ class CriterionSpec(_Model):
         return self
 
 
+class FidelityTolerance(_Model):
+    """Accepted difference between the plants on one channel, in its units (``rms`` defaults to ``max``)."""
+
+    max: Annotated[float, Field(ge=0)]
+    rms: Annotated[float, Field(ge=0)] | None = None
+
+
 class Scenario(_Model):
     name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$",
                                description="names the results directory: letters, digits, '_', '.', '-', not "
@@ -188,6 +195,9 @@ class Scenario(_Model):
     criteria: dict[str, CriterionSpec] = Field(
         default_factory=dict, description="acceptance criteria by metric name, {min, max, reason}: set, tighten, "
         "loosen or waive the defaults of harness/verdicts.py")
+    fidelity_tolerance: dict[str, FidelityTolerance] = Field(
+        default_factory=dict, description="harness fidelity: per channel (U_fps, thrust_lbf, ku, ...) the largest "
+        "and RMS analytic-JSBSim difference accepted, over the defaults of harness/fidelity.py")
     paper_jperf: dict[str, float] = Field(default_factory=dict,
                                           description="the paper's printed Jperf per controller, for reports")
     paper_notes: dict[str, str] = Field(default_factory=dict,

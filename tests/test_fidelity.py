@@ -128,3 +128,15 @@ def test_tolerances_come_from_defaults_then_the_scenario_then_the_command_line()
     assert scenario_tolerances(SimpleNamespace(name="s")) == CHANNEL_TOLERANCE  # a schema without the field
     with pytest.raises(UserError, match="fidelity_tolerance.U_fps"):
         scenario_tolerances(SimpleNamespace(name="s", fidelity_tolerance={"U_fps": {"max": -1}}))
+
+
+def test_a_scenario_sets_its_own_fidelity_tolerances(tmp_path):
+    """`fidelity_tolerance:` in a scenario file overrides the defaults per channel; bad values are refused."""
+    from harness.fidelity import scenario_tolerances
+    from harness.scenario import ScenarioError, parse_scenario
+
+    sc = parse_scenario({**BASE, "fidelity_tolerance": {"thrust_lbf": {"max": 60, "rms": 20}, "theta_deg": {"max": 1}}})
+    tol = scenario_tolerances(sc)
+    assert tol["thrust_lbf"] == (60.0, 20.0) and tol["theta_deg"] == (1.0, 1.0)
+    with pytest.raises(ScenarioError, match="fidelity_tolerance"):
+        parse_scenario({**BASE, "fidelity_tolerance": {"U_fps": {"max": -1}}})
