@@ -25,18 +25,12 @@ import time
 from pathlib import Path
 
 import yaml
+from _timing import best  # a sibling module: the scripts run as python benchmarks/X.py
 
 ROOT = Path(__file__).resolve().parents[1]
 SECONDS, DT = 45.0, 0.01
 
 
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def scenario(controller: str):

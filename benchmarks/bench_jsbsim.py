@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
+
+from _timing import best  # a sibling module: the scripts run as python benchmarks/X.py
 
 from aircraft_models.aircraft import available_aircraft, load_aircraft
 from aircraft_models.analytic import AnalyticPlant
@@ -34,13 +35,6 @@ from harness.simulate import ReferenceSchedule, StepCommand, simulate
 DT = 0.01
 
 
-def best(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def bare(plant: JSBSimPlant, trim, fdm_dt: float, seconds: float) -> float:

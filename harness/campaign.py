@@ -40,7 +40,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .scenario import ScenarioError, parse_scenario
+from .scenario import ScenarioError, first_error, parse_scenario
 
 MARKER = ".harness-campaign.json"
 #: fields a dispersion may not set: the campaign owns them
@@ -172,10 +172,6 @@ class CampaignSpec(_Model):
                     raise ValueError(f"{path}: follow.path {d.follow.path!r} is not a dispersed (non-follow) or "
                                      "grid path")
         return self
-
-
-def _field(loc: tuple) -> str:
-    return ".".join(str(p) for p in loc) or "(top level)"
 
 
 @dataclass(frozen=True)
@@ -327,10 +323,7 @@ def load_campaign(path: str | Path) -> Campaign:
     try:
         spec = CampaignSpec.model_validate(raw)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
-        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
-        raise CampaignError(f"{path}: {_field(err['loc'])}: {msg}{more}") from None
+        raise CampaignError(f"{path}: {first_error(exc)}") from None
     scenario_path = Path(os.path.normpath(path.parent / spec.scenario))
     _, base = _read_yaml(scenario_path, ScenarioError)
     parse_scenario(base, str(scenario_path))  # the base must be a valid scenario by itself

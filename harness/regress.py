@@ -47,6 +47,7 @@ from .htmlpage import esc, figure_png, img, page, table
 from .output import StagedOutput, atomic_dir, write_atomic
 from .results import fmt as _fmt
 from .results import versions
+from .scenario import first_error
 
 BASELINE_FORMAT = 1
 #: versions whose change is reported against a baseline (the physics depends on them)
@@ -146,10 +147,7 @@ def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
     try:
         suite = Suite.model_validate(raw)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        where = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"].removeprefix("Value error, ")
-        raise UserError(f"{path}: {where}: {msg}") from None
+        raise UserError(f"{path}: {first_error(exc)}") from None
     entries: list[Entry] = []
     for e in suite.scenarios:
         sc = load_scenario(path.parent / e.scenario)

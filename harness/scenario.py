@@ -285,25 +285,29 @@ def _field(loc: tuple) -> str:
     return ".".join(str(p) for p in loc if p not in FAILURE_KINDS) or "(top level)"
 
 
+def first_error(exc: ValidationError) -> str:
+    """``field: what is wrong`` of a validation error's first problem, ``(and N more)`` after it: the one
+    line every schema of the harness (scenarios, campaigns, suites) gives."""
+    err = exc.errors()[0]
+    msg = err["msg"].removeprefix("Value error, ")
+    loc = tuple(err["loc"])
+    if err["type"] == "extra_forbidden":
+        msg = "unknown key"
+    if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        loc += ("kind",)
+        msg = f"unknown failure kind; known: {', '.join(FAILURE_KINDS)}" if err["type"] == "union_tag_invalid" \
+            else "missing; known kinds: " + ", ".join(FAILURE_KINDS)
+    more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+    return f"{_field(loc)}: {msg}{more}"
+
+
 def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
     if not isinstance(raw, dict):
         raise ScenarioError(f"{source}: expected a mapping of scenario fields, got {type(raw).__name__}")
     try:
         return Scenario.model_validate(raw)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        msg = err["msg"].removeprefix("Value error, ")
-        loc = tuple(err["loc"])
-        if err["type"] == "extra_forbidden":
-            msg = "unknown key"
-        if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
-            loc += ("kind",)
-            msg = f"unknown failure kind; known: {', '.join(FAILURE_KINDS)}" if err["type"] == "union_tag_invalid" \
-                else "missing; known kinds: " + ", ".join(FAILURE_KINDS)
-        return_msg = f"{source}: {_field(loc)}: {msg}"
-        if len(exc.errors()) > 1:
-            return_msg += f" (and {len(exc.errors()) - 1} more)"
-        raise ScenarioError(return_msg) from None
+        raise ScenarioError(f"{source}: {first_error(exc)}") from None
 
 
 class StrictLoader(yaml.SafeLoader):
