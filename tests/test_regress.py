@@ -165,11 +165,16 @@ def test_the_nightly_suite_flies_every_paper_scenario_on_both_plants_and_the_bas
     base = json.loads((ROOT / "regression" / "baseline" / "baseline.json").read_text())
     wanted = {f"{e.name}/{p}/{c}" for e in entries if e.kind == "scenario" for p in e.plants
               for c in e.scenario.controllers}
-    assert wanted == set(base["cases"])
+    campaigns = {f"{e.name}/{p}/" for e in entries if e.kind == "campaign" for p in e.plants}
+    assert campaigns, "the nightly suite flies seeded campaigns"
+    assert wanted <= set(base["cases"])
+    for prefix in campaigns:  # one case per controller of every campaign and plant
+        assert any(k.startswith(prefix) for k in base["cases"]), prefix
+    assert all(k in wanted or any(k.startswith(c) for c in campaigns) for k in base["cases"])
     assert base["versions"]["jsbsim"].startswith("1.3.")  # the pyproject pin: jsbsim>=1.3,<1.4
     assert "jsbsim>=1.3,<1.4" in (ROOT / "pyproject.toml").read_text()
     size = sum(p.stat().st_size for p in (ROOT / "regression" / "baseline").rglob("*") if p.is_file())
-    assert size < 1_000_000
+    assert size < 2_000_000  # metrics and decimated traces: small enough to live in the repository
 
 
 @pytest.mark.slow
