@@ -72,20 +72,24 @@ def _limits(series: list[np.ndarray], floor: float) -> tuple[float, float] | Non
 
 
 def _events(ax, outcome: ScenarioOutcome, label: bool) -> None:
+    """Commands (grey dotted) and failure onsets (red dashed); labels close in time are stacked."""
     sc = outcome.scenario
+    events = []
     for c in sc.commands:
-        ax.axvline(c.time_s, color="0.45", ls=":", lw=0.9, zorder=0)
-        if label:
-            unit = "ft/s" if c.channel == "U" else "deg"
-            ax.annotate(f"{c.channel} {c.size:+g} {unit}", (c.time_s, 1.0), xycoords=("data", "axes fraction"),
-                        xytext=(2, 2), textcoords="offset points", fontsize=7, color="0.3")
+        unit = "ft/s" if c.channel == "U" else "deg"
+        events.append((c.time_s, ":", "0.45", "0.3", f"{c.channel} {c.size:+g} {unit}"))
     for f in sc.failures:
-        ax.axvline(f.after_s, color="#c00000", ls="--", lw=0.9, zorder=0)
+        factor = getattr(f, "factor", None)  # not every kind has one (elevator_stuck, engine_out, ...)
+        events.append((f.after_s, "--", "#c00000", "#c00000", f.kind if factor is None else f"{f.kind} x{factor:g}"))
+    near = 0.12 * sc.duration_s  # labels this close in time would overlap at 7 pt
+    last_t, level = -float("inf"), 0
+    for t, ls, line_colour, text_colour, text in sorted(events, key=lambda e: e[0]):
+        ax.axvline(t, color=line_colour, ls=ls, lw=0.9, zorder=0)
         if label:
-            factor = getattr(f, "factor", None)  # not every kind has one (elevator_stuck, engine_out, ...)
-            text = f.kind if factor is None else f"{f.kind} x{factor:g}"
-            ax.annotate(text, (f.after_s, 1.0), xycoords=("data", "axes fraction"),
-                        xytext=(2, 2), textcoords="offset points", fontsize=7, color="#c00000")
+            level = (level + 1) % 3 if t - last_t < near else 0
+            last_t = t
+            ax.annotate(text, (t, 1.0), xycoords=("data", "axes fraction"), xytext=(2, 2 + 8 * level),
+                        textcoords="offset points", fontsize=7, color=text_colour)
 
 
 def _legend(fig, outcome: ScenarioOutcome, extra: list) -> None:
