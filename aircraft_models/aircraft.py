@@ -6,6 +6,7 @@ derivatives are per radian.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -164,6 +165,18 @@ def load_aircraft(name_or_path: str | Path) -> AircraftData:
             raise AircraftDataError(
                 f"unknown aircraft {str(name_or_path)!r}; available: {', '.join(available_aircraft())}"
             )
+    try:
+        st = path.stat()
+    except OSError as exc:
+        raise AircraftDataError(f"{path}: cannot read aircraft data: {exc}") from None
+    return _read_aircraft(str(path.resolve()), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _read_aircraft(path_str: str, mtime_ns: int, size: int) -> AircraftData:
+    """One parse per file version (keyed by its modification time and size): the data are frozen, so
+    every caller may share them; a parse is about 10 ms, a whole compiled flight 13-23 ms."""
+    path = Path(path_str)
     try:
         raw = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as exc:
