@@ -28,6 +28,13 @@ PLUGIN_MODULES = ("harness.train", "harness.fit", "harness.reproduce", "harness.
 #: importing the plugin (each command imports only what it uses); a plugin missing here is imported as before
 PLUGIN_COMMANDS = {"harness.train": "train", "harness.fit": "fit-model", "harness.reproduce": "reproduce",
                    "harness.fidelity": "fidelity", "harness.regress": "regress", "harness.campaign": "campaign"}
+#: their one-line help for ``harness --help``, which imports none of them
+PLUGIN_HELP = {"train": "train the SNAC critic offline (torch)",
+               "fit-model": "identify the analytic model's coefficients from JSBSim",
+               "reproduce": "fly every paper case and write the reproduction report",
+               "fidelity": "compare the analytic plant with JSBSim, closed and open loop, with verdicts",
+               "regress": "fly a regression suite against its stored baseline (JUnit, HTML)",
+               "campaign": "fly a Monte Carlo or grid campaign of a scenario (process pool or dask)"}
 
 
 class UserError(Exception):
@@ -183,7 +190,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         if argv is None or command is None or command == asked:
             importlib.import_module(name).register_cli(sub)
         else:
-            sub.add_parser(command, help=f"see `harness {command} --help`", add_help=False)
+            sub.add_parser(command, help=PLUGIN_HELP.get(command, f"see `harness {command} --help`"), add_help=False)
     return p
 
 
