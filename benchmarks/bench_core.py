@@ -44,7 +44,6 @@ def single_runs(repeat: int) -> dict[str, tuple[float, float]]:
     """controller -> (in-process run s, compiled loop s)."""
     import harness.fastloop as fl
     from controllers import registry
-    from controllers.base import Gains
     from harness import run as run_mod
     from harness.simulate import simulate
 
@@ -58,7 +57,7 @@ def single_runs(repeat: int) -> dict[str, tuple[float, float]]:
         trim = plant.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
         model = run_mod.controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft)
         ref = run_mod.ReferenceSchedule(trim, [run_mod.StepCommand("U", 1.0, 16.8)])
-        settings = registry.ControllerSettings(aircraft=aircraft, gains=Gains(0.2, 1.0, 2.0), dt_s=DT)
+        settings = run_mod.controller_settings(sc, aircraft)  # the one path harness run takes
         layer = run_mod.Layer(sc.failures, aircraft=aircraft, model_for=lambda a: run_mod.AffineModel(a, model.norm))
         x0 = trim.state
 
@@ -94,10 +93,10 @@ def campaign(samples: int, workers: int, tmp: Path) -> float:
 def jsbsim(repeat: int) -> tuple[float, float]:
     """(bare fdm.run() at 200 Hz s, harness SNAC-NDI+ABC at control 100 Hz s) over SECONDS."""
     from aircraft_models.aircraft import load_aircraft
-    from aircraft_models.jsbsim_plant import JSBSimPlant
+    from aircraft_models.jsbsim.plant import JSBSimPlant
     from controllers import registry
-    from controllers.base import Gains
-    from harness.run import controller_model
+    from harness.run import controller_model, controller_settings
+    from harness.scenario import parse_scenario
     from harness.simulate import ReferenceSchedule, StepCommand, simulate
 
     aircraft = load_aircraft("c172p")
@@ -115,7 +114,10 @@ def jsbsim(repeat: int) -> tuple[float, float]:
     t_bare = best(bare, repeat)
     model = controller_model(aircraft, dc.airspeed_fps, dc.altitude_ft)
     ref = ReferenceSchedule(trim, [StepCommand("U", 5.0, 10.0)])
-    settings = registry.ControllerSettings(aircraft=aircraft, gains=Gains(0.2, 1.0, 2.0), dt_s=DT)
+    sc = parse_scenario({"name": "bench", "aircraft": "c172p", "duration_s": SECONDS, "dt_s": DT,
+                         "trim": {"airspeed_fps": dc.airspeed_fps, "altitude_ft": dc.altitude_ft},
+                         "controllers": ["snac_ndi+abc"]})
+    settings = controller_settings(sc, aircraft)
     status = []
 
     def loop():
