@@ -73,7 +73,9 @@ def main() -> None:
             setattr(run_mod, name, timed(name))
         try:
             t = time.perf_counter()
-            run_campaign(path, tmp / "inproc", workers=0, progress=False, report=False)
+            # batch=1: one sample at a time, so the time inside simulate is that sample's flight alone (in a
+            # batch, the threads' simulate calls wait for the whole batch's compiled flight)
+            run_campaign(path, tmp / "inproc", workers=0, progress=False, report=False, batch=1)
             inproc = time.perf_counter() - t
             import json
             flying = json.loads((tmp / "inproc" / "campaign.json").read_text())["timing"]["flying_wall_s"]
