@@ -40,7 +40,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from .scenario import ScenarioError, first_error, parse_scenario
+from .scenario import ScenarioError, first_error, parse_scenario, read_yaml
 
 MARKER = ".harness-campaign.json"
 #: fields a dispersion may not set: the campaign owns them
@@ -301,23 +301,10 @@ def _set_path(raw: dict, path: str, value: Any, source: str) -> None:
             raise CampaignError(f"{source}: {path}: {'.'.join(parts[:i])} is a value, not a mapping or a list")
 
 
-def _read_yaml(path: Path, error: type[ScenarioError]) -> tuple[str, object]:
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
-        return text, yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark else ""
-        raise error(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
-
-
 def load_campaign(path: str | Path) -> Campaign:
     """Read and validate a campaign file and its base scenario (not yet the samples)."""
     path = Path(path)
-    text, raw = _read_yaml(path, CampaignError)
+    text, raw = read_yaml(path, CampaignError, "campaign")
     if not isinstance(raw, dict):
         raise CampaignError(f"{path}: expected a mapping of campaign fields, got {type(raw).__name__}")
     try:
@@ -325,7 +312,7 @@ def load_campaign(path: str | Path) -> Campaign:
     except ValidationError as exc:
         raise CampaignError(f"{path}: {first_error(exc)}") from None
     scenario_path = Path(os.path.normpath(path.parent / spec.scenario))
-    _, base = _read_yaml(scenario_path, ScenarioError)
+    _, base = read_yaml(scenario_path)
     parse_scenario(base, str(scenario_path))  # the base must be a valid scenario by itself
     assert isinstance(base, dict)  # parse_scenario refuses anything else
     return Campaign(spec, base, str(path), str(scenario_path), text)
@@ -383,31 +370,15 @@ _depth = 0
 
 @contextmanager
 def _reuse_file_reads() -> Iterator[None]:
-    """Within the block, each aircraft data file and SNAC critic is read once per process (keyed by its
-    path and modification time, so an edited file is read again), not once per sample: those reads
-    (~6 ms a YAML aircraft file, ~5 ms a checked critic, several per sample) were most of a sample's
-    overhead. The loaders are swapped only inside the block and restored after it; their modules are
-    unchanged. INTEGRATOR: a cache inside ``load_aircraft`` and ``read_artifact`` makes this redundant."""
+    """Within the block, each SNAC critic is read once per process (keyed by its files' modification
+    times and what it is checked against), not once per sample: a checked read costs about 5 ms, a
+    compiled flight 13-23 ms. (Aircraft files are parsed once per version by ``load_aircraft`` itself.)
+    The loader is swapped only inside the block and restored after it; its module is unchanged."""
     import copy
 
-    from aircraft_models import aircraft as ac
     from controllers import snac
 
-    from . import run, scenario
-
-    load, read = ac.load_aircraft, getattr(snac, "read_artifact", None)
-
-    def load_aircraft(name_or_path):
-        p = Path(name_or_path)
-        if p.suffix not in (".yaml", ".yml"):
-            p = ac.DATA_DIR / f"{name_or_path}.yaml"
-        try:
-            key = ("aircraft", str(name_or_path), str(p), p.stat().st_mtime_ns)
-        except OSError:
-            return load(name_or_path)  # let the loader give its own error
-        if key not in _READS:
-            _READS[key] = load(name_or_path)
-        return _READS[key]  # frozen: safe to share
+    read = getattr(snac, "read_artifact", None)
 
     def read_artifact(json_path, aircraft, settings):
         json_path = Path(json_path)
@@ -423,12 +394,9 @@ def _reuse_file_reads() -> Iterator[None]:
     global _depth
     with _LOCK:  # threads of one dask worker: the first in installs, the last out restores
         if _depth == 0:
-            # only where the name is bound: a module that stops importing a loader is left alone
-            _SAVED[:] = [(m, "load_aircraft", m.load_aircraft) for m in (ac, scenario, run)
-                         if hasattr(m, "load_aircraft")]
-            _SAVED.extend([(snac, "read_artifact", read)] if read is not None else [])
+            _SAVED[:] = [(snac, "read_artifact", read)] if read is not None else []
             for m, name, _ in _SAVED:
-                setattr(m, name, load_aircraft if name == "load_aircraft" else read_artifact)
+                setattr(m, name, read_artifact)
         _depth += 1
     try:
         yield

@@ -40,7 +40,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .htmlpage import esc, figure_png, img, page, table
@@ -133,15 +132,10 @@ class Entry:
 
 def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
     from .cli import UserError
-    from .scenario import load_scenario
+    from .scenario import load_scenario, read_yaml
 
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read suite: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise UserError(f"{path}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    _, raw = read_yaml(path, UserError, "suite")
     if not isinstance(raw, dict):
         raise UserError(f"{path}: expected a mapping of suite fields")
     try:

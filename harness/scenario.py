@@ -368,34 +368,42 @@ def resolve_scenario(path: str | Path) -> Path:
     return shipped if shipped.is_file() else p
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    path = resolve_scenario(path)
+def read_yaml(path: Path, error: type[Exception] = ScenarioError, what: str = "scenario") -> tuple[str, object]:
+    """The text and the data of a YAML file the user wrote (a scenario, a campaign, a suite), read strictly:
+    UTF-8 text of at most :data:`MAX_FILE_BYTES`, no duplicate keys or aliases, nesting at most
+    :data:`MAX_DEPTH` levels; anything else raises ``error`` with one line naming the file."""
     try:
         size = os.stat(path).st_size
         if size > MAX_FILE_BYTES:
-            raise ScenarioError(f"{path}: {size} bytes, above the limit of {MAX_FILE_BYTES} bytes for a scenario "
-                                "file (a scenario is a page of YAML)")
+            raise error(f"{path}: {size} bytes, above the limit of {MAX_FILE_BYTES} bytes for a {what} "
+                        f"file (a {what} is a page of YAML)")
         with open(path, "rb") as f:
             blob = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
     if len(blob) > MAX_FILE_BYTES:
-        raise ScenarioError(f"{path}: above the limit of {MAX_FILE_BYTES} bytes for a scenario file")
+        raise error(f"{path}: above the limit of {MAX_FILE_BYTES} bytes for a {what} file")
     if b"\0" in blob:
-        raise ScenarioError(f"{path}: a binary file, not a YAML scenario")
+        raise error(f"{path}: a binary file, not a YAML {what}")
     try:
         text = blob.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = blob[:exc.start].count(b"\n") + 1
-        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}, line {line})") from None
+        raise error(f"{path}: not UTF-8 text (byte {exc.start}, line {line})") from None
     try:
         raw = yaml.load(text, Loader=StrictLoader)  # noqa: S506 (a SafeLoader subclass)
     except RecursionError:
-        raise ScenarioError(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)") from None
+        raise error(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark else ""
-        raise ScenarioError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+        raise error(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', exc)}") from None
     if _depth(raw, MAX_DEPTH) > MAX_DEPTH:
-        raise ScenarioError(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)")
+        raise error(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)")
+    return text, raw
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    path = resolve_scenario(path)
+    _, raw = read_yaml(path)
     return parse_scenario(raw, str(path))

@@ -112,3 +112,17 @@ def test_shipped_scenario_from_anywhere(tmp_path, monkeypatch):
         assert load_scenario(spelling).name == "engine_fail"
     with pytest.raises(ScenarioError, match="cannot read"):
         load_scenario("no_such_case")
+
+
+@pytest.mark.parametrize("command", [["campaign"], ["regress"]])
+def test_campaign_and_suite_files_are_read_as_strictly_as_scenarios(tmp_path, capsys, command):
+    """One strict reader (harness.scenario.read_yaml) for every YAML file a user writes: a duplicate key
+    in a campaign or a regression suite is refused with one line, exit 2, nothing written."""
+    path = tmp_path / "f.yaml"
+    path.write_text("name: a\nsamples: 2\nname: b\n")
+    out = tmp_path / "out"
+    extra = ["--baseline", str(tmp_path / "base")] if command == ["regress"] else []
+    assert main([*command, str(path), "--out", str(out), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "duplicate key 'name'" in err, err
+    assert not out.exists()
