@@ -119,3 +119,11 @@ def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft
     W, de, T = (float(v) for v in sol.x)
     _check_limits(aircraft, de, T, what)
     return TrimPoint(LongitudinalState(U_fps, W, 0.0, theta), Controls(de, T), altitude_ft, res)
+
+
+def steady_point(aircraft: AircraftData, trim: TrimPoint, U: float, theta: float, altitude_ft: float) -> TrimPoint:
+    """The steady state at (U, theta) solved from ``trim`` (:func:`steady_state`); the trim itself, with no
+    solve, when (U, theta) is the trim's."""
+    if abs(U - trim.state.U) < 1e-9 and abs(theta - trim.state.theta) < 1e-12:
+        return trim
+    return steady_state(aircraft, U, theta, altitude_ft, trim.state.U, guess=trim)

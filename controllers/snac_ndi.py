@@ -61,7 +61,7 @@ if TYPE_CHECKING:
 from aircraft_models.affine import AffineModel, fg_kernel
 from aircraft_models.jit import kernel
 from aircraft_models.states import Observation
-from aircraft_models.trim import steady_state
+from aircraft_models.trim import steady_point
 
 from .base import ControllerSettings, Gains, Reference
 from .ndi import Inverse, NDIController, PitchRateFeedback
@@ -187,10 +187,8 @@ class SNACNDIController(NDIController):
         """The model's steady state at the commanded (U, theta), normalised about its trim."""
         n = self._snac_model.norm
         t = n.trim
-        if abs(ref.U - t.state.U) < 1e-9 and abs(ref.theta - t.state.theta) < 1e-12:
-            return (0.0, 0.0, 0.0, 0.0)
-        ss = steady_state(self._snac_model.aircraft, ref.U, ref.theta, t.altitude_ft, t.state.U, guess=t)
-        return tuple(n.state_to_normalised(ss.state).tolist())
+        ss = steady_point(self._snac_model.aircraft, t, ref.U, ref.theta, t.altitude_ft)
+        return tuple(n.state_to_normalised(ss.state).tolist())  # zeros at the trim
 
     def _snac_rates(self, xm: list[float]) -> tuple[float, ...]:
         """X' = F + G U* of the reference model under the SNAC regulator (Eq. 14)."""

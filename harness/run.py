@@ -15,7 +15,7 @@ from aircraft_models.aircraft import AircraftData, load_aircraft
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.plant import Plant
 from aircraft_models.states import LongitudinalState
-from aircraft_models.trim import TrimPoint, steady_state, trim_level_flight
+from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
 from controllers import registry
 from controllers.base import Gains
 
@@ -83,9 +83,7 @@ def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_the
     cr = sc.cost_reference if plant_kind == "analytic" else type(sc.cost_reference)()
     U = cr.U_fps if cr.U_fps is not None else ref_U
     th = math.radians(cr.theta_deg) if cr.theta_deg is not None else ref_theta
-    if abs(U - trim.state.U) < 1e-9 and abs(th - trim.state.theta) < 1e-12:
-        return trim
-    return steady_state(aircraft, U, th, trim.altitude_ft, trim.state.U, guess=trim)
+    return steady_point(aircraft, trim, U, th, trim.altitude_ft)
 
 
 def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: ReferenceSchedule, times: list[float],
@@ -97,11 +95,7 @@ def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: Referen
     out: list[tuple[float, TrimPoint]] = []
     for t0 in [0.0, *sorted(set(times))]:
         ref = reference(t0)
-        if abs(ref.U - trim.state.U) < 1e-9 and abs(ref.theta - trim.state.theta) < 1e-12:
-            point = trim
-        else:
-            point = steady_state(aircraft, ref.U, ref.theta, altitude_ft, trim.state.U, guess=trim)
-        out.append((t0, point))
+        out.append((t0, steady_point(aircraft, trim, ref.U, ref.theta, altitude_ft)))
     return out
 
 
@@ -124,7 +118,8 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     try:
         segments = tracking_desired(aircraft, plant_trim, reference, [c.time_s for c in sc.commands],
                                     sc.trim.altitude_ft)
-    except Exception:  # a commanded point without a steady state: no tracking cost, the paper's Jperf stands
+    except (ValueError, ArithmeticError):  # TrimError: a commanded point without a steady state, so no
+        # tracking cost; the paper's Jperf stands
         segments = []
     settings = controller_settings(sc, aircraft)
 
