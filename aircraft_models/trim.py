@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import root
@@ -60,6 +61,10 @@ def _check_limits(aircraft: AircraftData, de: float, T: float, what: str) -> Non
                         f"[{act.elevator_min_deg}, {act.elevator_max_deg}] deg of {aircraft.name}")
 
 
+# Trims are pure functions of frozen data and floats, asked again for every run of a campaign at one
+# condition (the plant's trim, the controllers' model, the desired values, SNAC-NDI's commanded
+# equilibrium): each solve is cached. A TrimError is not cached; it is raised again.
+@lru_cache(maxsize=1024)
 def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float,
                       U1_fps: float | None = None) -> TrimPoint:
     """Wings-level, constant-altitude flight (gamma = 0, Q = 0) at a true airspeed.
@@ -94,6 +99,7 @@ def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: 
     return TrimPoint(state, Controls(de, T), altitude_ft, res)
 
 
+@lru_cache(maxsize=1024)
 def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft: float,
                  U1_fps: float, guess: TrimPoint | None = None) -> TrimPoint:
     """Steady state with U and theta held at given values (the commanded outputs).

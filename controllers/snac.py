@@ -146,8 +146,8 @@ class Critic:
     The subnetworks' layers are stacked (first layer) and block-diagonal (the
     rest), the input and output scales and the zero-at-trim shift are folded
     into the first and last layers, and each layer's bias is an extra column fed
-    by a constant 1, so a call is one ``dot`` and one ``tanh`` per layer into
-    preallocated buffers (so one instance must not be shared between threads).
+    by a constant 1, so a call is one ``dot`` and one ``tanh`` per layer. Read-only after
+    construction: one instance serves every controller and thread of a process.
     Agrees with :class:`controllers.snac_training.CriticNet` to round-off.
     """
 
@@ -219,9 +219,9 @@ def critic_kernel(flat, shapes, x1, x2, x3, x4):
         total += shapes[n_layers, 0]
         width = max(width, shapes[n_layers, 0])
         n_layers += 1
-    h = np.empty(width)
-    out = np.empty(width)
-    h[0], h[1], h[2], h[3] = x1, x2, x3, x4
+    buf = np.empty(2 * width)  # the layer's input in one half, its output in the other (one allocation)
+    h, o = 0, width
+    buf[0], buf[1], buf[2], buf[3] = x1, x2, x3, x4
     at = 0
     span = n_layers
     for i in range(n_layers):
@@ -230,13 +230,20 @@ def critic_kernel(flat, shapes, x1, x2, x3, x4):
             row = at + r * n_in1
             acc = 0.0
             for j in range(shapes[span, 0], shapes[span, 1]):
-                acc += flat[row + j] * h[j]
+                acc += flat[row + j] * buf[h + j]
             acc += flat[row + n_in1 - 1]  # the bias, fed by a constant 1
-            out[r] = math.tanh(acc) if i < n_layers - 1 else acc
+            buf[o + r] = _tanh(acc) if i < n_layers - 1 else acc
             span += 1
         at += n_out * n_in1
-        h, out = out, h
-    return h[0], h[1], h[2], h[3]
+        h, o = o, h
+    return buf[h], buf[h + 1], buf[h + 2], buf[h + 3]
+
+
+@kernel
+def _tanh(a: float) -> float:
+    """tanh(a) as 1 - 2 / (exp(2a) + 1): half the time of libm's tanh, within 4e-16 of it (absolute), and
+    +-1 without overflow at the tails. The critic's 64 tanh a call were two thirds of its time."""
+    return 1.0 - 2.0 / (math.exp(2.0 * a) + 1.0)
 
 
 def optimal_control(critic: Critic, model: AffineModel, x) -> tuple[float, float]:
@@ -430,6 +437,23 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
     return critic
 
 
+_READS: dict[tuple, Critic] = {}
+
+
+def _read_once(json_path: Path, aircraft: AircraftData, settings: SNACSettings) -> Critic:
+    """:func:`read_artifact`, once per process for each version of the files (modification time and
+    size), aircraft data, settings and equation code: a checked read is about 5 ms, a compiled flight
+    13-23 ms, and a campaign builds a controller per sample."""
+    try:
+        key = tuple((st.st_mtime_ns, st.st_size) for st in (json_path.stat(), json_path.with_suffix(".npz").stat()))
+    except OSError:
+        return read_artifact(json_path, aircraft, settings)  # it names what is missing
+    key = (str(json_path), key, aircraft.content_hash(), settings.content_hash(), model_fingerprint())
+    if key not in _READS:
+        _READS[key] = read_artifact(json_path, aircraft, settings)
+    return _READS[key]
+
+
 def load_critic(aircraft: AircraftData, model: AffineModel | None = None,
                 settings: SNACSettings | None = None) -> Critic:
     """The trained critic for ``aircraft`` (its data hash) and ``settings`` (default: the defaults).
@@ -443,7 +467,7 @@ def load_critic(aircraft: AircraftData, model: AffineModel | None = None,
     for d in search_dirs():
         path = d / f"{key}.json"
         if path.exists():
-            critic = read_artifact(path, aircraft, settings)
+            critic = _read_once(path, aircraft, settings)
             if model is not None:
                 _check_trim(critic, model, path)
             return critic

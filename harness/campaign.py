@@ -25,13 +25,11 @@ import json
 import math
 import os
 import sys
-import threading
 import time
 import traceback
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -183,6 +181,7 @@ class Campaign:
     source: str  # the campaign file as the user named it
     scenario_path: str
     text: str  # the campaign file's text
+    _identities: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def paths(self) -> list[str]:
@@ -202,8 +201,10 @@ class Campaign:
 
     def identity(self, plant: str) -> str:
         """What the rows of an output directory depend on: the campaign, its base scenario, the plant."""
-        doc = {"spec": self.spec.model_dump(mode="json"), "base": self.base, "plant": plant}
-        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+        if plant not in self._identities:  # asked for every sample; the campaign is frozen
+            doc = {"spec": self.spec.model_dump(mode="json"), "base": self.base, "plant": plant}
+            self._identities[plant] = hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+        return self._identities[plant]
 
     def sample_seed(self, k: int) -> int:
         return int(np.random.SeedSequence([self.spec.seed, k]).generate_state(1)[0])
@@ -320,9 +321,8 @@ def load_campaign(path: str | Path) -> Campaign:
 
 def validate_samples(c: Campaign, plant: str | None = None) -> None:
     """Refuse the campaign before anything flies if any sample is not a valid scenario."""
-    with _reuse_file_reads():
-        for k in range(c.n_samples):
-            c.scenario(k, plant)
+    for k in range(c.n_samples):
+        c.scenario(k, plant)
 
 
 # ---------------------------------------------------------------- flying samples (runs in the workers)
@@ -362,63 +362,16 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
     return rows
 
 
-_READS: dict[tuple, Any] = {}
-_SAVED: list = []
-_LOCK = threading.Lock()
-_depth = 0
-
-
-@contextmanager
-def _reuse_file_reads() -> Iterator[None]:
-    """Within the block, each SNAC critic is read once per process (keyed by its files' modification
-    times and what it is checked against), not once per sample: a checked read costs about 5 ms, a
-    compiled flight 13-23 ms. (Aircraft files are parsed once per version by ``load_aircraft`` itself.)
-    The loader is swapped only inside the block and restored after it; its module is unchanged."""
-    import copy
-
-    from controllers import snac
-
-    read = getattr(snac, "read_artifact", None)
-
-    def read_artifact(json_path, aircraft, settings):
-        json_path = Path(json_path)
-        try:
-            key = ("critic", str(json_path), json_path.stat().st_mtime_ns,
-                   json_path.with_suffix(".npz").stat().st_mtime_ns, aircraft.content_hash(), settings.content_hash())
-        except OSError:
-            return read(json_path, aircraft, settings)
-        if key not in _READS:
-            _READS[key] = read(json_path, aircraft, settings)
-        return copy.deepcopy(_READS[key])  # a critic has scratch buffers: one per controller
-
-    global _depth
-    with _LOCK:  # threads of one dask worker: the first in installs, the last out restores
-        if _depth == 0:
-            _SAVED[:] = [(snac, "read_artifact", read)] if read is not None else []
-            for m, name, _ in _SAVED:
-                setattr(m, name, read_artifact)
-        _depth += 1
-    try:
-        yield
-    finally:
-        with _LOCK:
-            _depth -= 1
-            if _depth == 0:
-                for m, name, f in _SAVED:
-                    setattr(m, name, f)
-
-
 def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     """Fly samples ``indices``; a sample that raises gives ``failed`` rows with the reason, so the others
     still fly. Pure in (campaign, indices, plant). Analytic samples fly as one batch: each sample in
     its own thread, their compiled closed loops stepping together (:func:`harness.fastloop.batched`,
     each row the same computation as the sample flown alone)."""
-    with _reuse_file_reads():
-        if plant != "analytic" or len(indices) < 2:
-            return _fly(c, indices, plant)
-        from .fastloop import batched
+    if plant != "analytic" or len(indices) < 2:
+        return _fly(c, indices, plant)
+    from .fastloop import batched
 
-        return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
+    return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
 
 
 def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
@@ -503,13 +456,15 @@ def _write_sample(out: Path, k: int, rows: list[dict]) -> None:
         raise
 
 
-def collect(out: Path, c: Campaign):
-    """The results table from the per-sample files: one row per sample and controller, in order."""
+def collect(out: Path, c: Campaign, fresh: dict[int, list[dict]] | None = None):
+    """The results table from the per-sample files (or ``fresh``, the rows just written to them): one row
+    per sample and controller, in order."""
     import pandas as pd
 
+    fresh = fresh or {}
     rows = []
     for k in range(c.n_samples):
-        rows += _read_sample(_sample_file(out, k)) or []
+        rows += fresh[k] if k in fresh else _read_sample(_sample_file(out, k)) or []
     df = pd.DataFrame(rows)
     if df.empty:
         return df
@@ -649,6 +604,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
                disable=not progress, file=sys.stderr, mininterval=0.5 if sys.stderr.isatty() else 5.0,
                smoothing=0.1, dynamic_ncols=True)
     failed_now = 0
+    fresh: dict[int, list[dict]] = {}  # the rows written now, so the table is not read back from disk
 
     def on_rows(batch: tuple[int, ...], rows: list[dict]) -> None:
         nonlocal failed_now
@@ -658,6 +614,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
         for k in batch:
             got = by_sample[k] or _rows(c, k, plant, reason="the flyer returned no rows for this sample")
             _write_sample(out, k, got)
+            fresh[k] = got
             failed_now += any(r["status"] == "failed" for r in got)
         bar.update(len(batch))
 
@@ -678,7 +635,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    df = collect(out, c)
+    df = collect(out, c, fresh)
     _write_outputs(out, c, df, plant, {
         "executor": executor,
         "timing": {"started_utc": datetime.fromtimestamp(started, UTC).isoformat(timespec="seconds"),

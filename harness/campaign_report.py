@@ -99,12 +99,24 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
 
     def save(name: str, fig) -> None:
         buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+        fig.savefig(buf, format="png", dpi=110)  # fixed margins (grid): one draw, no tight-layout passes
         plt.close(fig)
         figs[name] = buf.getvalue()
 
+    def grid(nrow: int, ncol: int, w: float, h: float, *, left=0.75, right=0.2, top=0.35, bottom=0.75,
+             hgap=0.95, wgap=0.65):
+        """``nrow`` x ``ncol`` panels of w x h inches with margins and gaps in inches (room for the
+        titles, the rotated controller names and the labels), so no layout pass measures the text."""
+        W = left + right + ncol * w + (ncol - 1) * wgap
+        H = top + bottom + nrow * h + (nrow - 1) * hgap
+        fig, axes = plt.subplots(nrow, ncol, figsize=(W, H), squeeze=False)
+        fig.subplots_adjust(left=left / W, right=1 - right / W, top=1 - top / H, bottom=bottom / H,
+                            wspace=wgap / w, hspace=hgap / h)
+        return fig, axes
+
     rates = pass_rates(df)
-    fig, ax = plt.subplots(figsize=(max(4, 1.3 * len(ctrls)), 3))
+    fig, axes = grid(1, 1, max(3.0, 1.0 * len(ctrls)), 2.2, left=0.9, bottom=1.0)
+    ax = axes[0, 0]
     x = np.arange(len(rates))
     ax.bar(x, rates["pass_rate"], color=[colour[c] for c in rates["controller"]])
     below = (rates["pass_rate"] - rates["ci_low"]).clip(lower=0)  # round-off at 0% and 100%
@@ -117,25 +129,49 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
 
     metrics = [m for m in metric_columns(df) if _numeric(df[m]) and np.isfinite(df[m].to_numpy(float)).any()]
     if metrics:
-        ncol = min(3, len(metrics))
-        nrow = math.ceil(len(metrics) / ncol)
-        fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 2.8 * nrow), squeeze=False)
-        for ax, m in zip(axes.flat, metrics):
-            data = [df.loc[(df["controller"] == c), m].to_numpy(float) for c in ctrls]
-            data = [d[np.isfinite(d)] for d in data]
-            ax.boxplot([d if len(d) else [np.nan] for d in data], showfliers=True)
-            ax.set_xticks(range(1, len(ctrls) + 1), ctrls, rotation=20, ha="right", fontsize=7)
-            ax.set_title(m, fontsize=9)
-            pos = np.concatenate(data) if data else np.zeros(0)
-            if m in ("jperf", "j_normalised") and len(pos) and (pos > 0).all() and pos.max() / pos.min() > 100:
-                ax.set_yscale("log")
-        for ax in list(axes.flat)[len(metrics):]:
-            ax.axis("off")
-        fig.tight_layout()
+        # every metric's distribution in one panel (one row each, a box per controller), each scaled to
+        # its range over the campaign, printed beside it: one axes instead of one per metric, which
+        # cost seconds a report (matplotlib builds and draws every axes' ticks)
+        fig, axes = grid(1, 1, 6.0, 0.32 * len(metrics) * max(1.0, 0.6 * len(ctrls)), left=2.3, right=1.6,
+                         bottom=0.5, top=0.3)
+        ax = axes[0, 0]
+        nc = len(ctrls)
+        width = 0.8 / nc
+        ranges = []  # per metric: (log scale?, min, max) over the campaign
+        for m in metrics:
+            fin = df[m].to_numpy(float)
+            fin = fin[np.isfinite(fin)]
+            log = m in ("jperf", "j_normalised") and bool((fin > 0).all()) and fin.max() / fin.min() > 100
+            ranges.append((log, fin.min(), fin.max()))
+        for j, c in enumerate(ctrls):
+            rows = []
+            for m, (log, lo, hi) in zip(metrics, ranges):
+                d = df.loc[df["controller"] == c, m].to_numpy(float)
+                d = d[np.isfinite(d)]
+                if log:
+                    d, lo, hi = np.log10(d), math.log10(lo), math.log10(hi)
+                rows.append((d - lo) / (hi - lo) if hi > lo else np.full(len(d), 0.5))
+            bp = ax.boxplot([r if len(r) else [np.nan] for r in rows],
+                            positions=np.arange(len(metrics)) + (j - (nc - 1) / 2) * width, widths=0.9 * width,
+                            orientation="horizontal", whis=(5, 95), patch_artist=True, manage_ticks=False,
+                            flierprops={"markersize": 2, "markeredgecolor": colour[c]})
+            for box in bp["boxes"]:
+                box.set(facecolor=colour[c], alpha=0.5)
+            ax.plot([], [], color=colour[c], lw=6, alpha=0.5, label=c)
+        ax.set_yticks(range(len(metrics)), [m.removeprefix("metrics.") for m in metrics], fontsize=7)
+        for i, (log, lo, hi) in enumerate(ranges):
+            ax.text(1.02, i, f"{lo:.3g} .. {hi:.3g}{' (log)' if log else ''}", fontsize=6, va="center",
+                    transform=ax.get_yaxis_transform())
+        ax.set_ylim(len(metrics) - 0.5, -0.5)
+        ax.set_xlim(-0.05, 1.05)
+        ax.set_xlabel("each metric scaled to its range over the campaign (printed right); whiskers 5-95%",
+                      fontsize=8)
+        ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=min(4, nc), frameon=False)
         save("metrics", fig)
 
     for i, p in enumerate(paths):
-        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3))
+        fig, axes = grid(1, 2, 4.1, 2.3, left=0.9, wgap=0.9, bottom=0.6)
+        a1, a2 = axes[0]
         col = df[p]
         numeric = _numeric(col)
         if numeric:
@@ -170,7 +206,6 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
             for a in (a1, a2):
                 a.set_xticks(range(len(cats)), cats)
         a2.legend(fontsize=7)
-        fig.tight_layout()
         save(f"param_{i}", fig)
     return figs
 

@@ -53,6 +53,8 @@ def jperf_kernel(t, signals, desired, w):
 
 def normalised_cost(t: np.ndarray, X: np.ndarray, U: np.ndarray,
                     qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER) -> float:
-    """The cost SNAC minimises, Eq. (13): (1/2) int X^T Qc X + U^T Rc U dt, normalised variables."""
-    integrand = 0.5 * ((X * X) @ np.array(qc) + (U * U) @ np.array(rc))
-    return float(np.trapezoid(integrand, t))
+    """The cost SNAC minimises, Eq. (13): (1/2) int X^T Qc X + U^T Rc U dt, normalised variables, by the
+    trapezoidal rule (the integral of :func:`jperf_kernel` with zero desired values)."""
+    S = np.ascontiguousarray(np.hstack([X, U]), dtype=float)
+    return float(jperf_kernel(np.ascontiguousarray(t, dtype=float), S, np.zeros(S.shape[1]),
+                              np.array([*qc, *rc], dtype=float)))

@@ -177,11 +177,11 @@ def _references(reference, t: np.ndarray) -> np.ndarray:
 def fly_kernel(cp, x0, limits, P, FT, pidx, C, A, midx, trim4, xs, refs, eq, snac_c, flat, shapes, rc, n, n_tel):
     """One closed loop of :func:`harness.simulate.simulate` on the analytic plant, compiled.
 
-    Returns the log (n+1, 12) in :data:`harness.simulate.CHANNELS` order, the controller
-    telemetry (n+1, n_tel), the status (0 ok, 1 envelope left, 2 non-finite command) and the last
+    Returns the log (12, n+1) in :data:`harness.simulate.CHANNELS` order, the controller
+    telemetry (n_tel, n+1) (a channel per row: contiguous, as the scoring and metrics read them), the status (0 ok, 1 envelope left, 2 non-finite command) and the last
     logged step."""
-    log = np.full((n + 1, 12), np.nan)
-    tel = np.full((n + 1, n_tel), np.nan)
+    log = np.full((12, n + 1), np.nan)
+    tel = np.full((n_tel, n + 1), np.nan)
     dt, nsub, mode, abc = cp[_DT], int(cp[_NSUB]), int(cp[_MODE]), int(cp[_ABC])
     eq23, exact = cp[_EQ23] != 0.0, cp[_EXACT] != 0.0
     x = x0.copy()
@@ -279,14 +279,14 @@ def fly_kernel(cp, x0, limits, P, FT, pidx, C, A, midx, trim4, xs, refs, eq, sna
         have_cmd = True
         _record(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
         j = 3
-        tel[k, 0], tel[k, 1], tel[k, 2] = ku, kq, kth
+        tel[0, k], tel[1, k], tel[2, k] = ku, kq, kth
         if mode != 0:
-            tel[k, 3], tel[k, 4], tel[k, 5] = rejections, xm[0], xm[3]
+            tel[3, k], tel[4, k], tel[5, k] = rejections, xm[0], xm[3]
             j = 6
         if abc == 1:
-            tel[k, j], tel[k, j + 1], tel[k, j + 2], tel[k, j + 3] = w_u, w_q, e_u, e_q
+            tel[j, k], tel[j + 1, k], tel[j + 2, k], tel[j + 3, k] = w_u, w_q, e_u, e_q
         elif abc == 2:
-            tel[k, j], tel[k, j + 1] = w_u, w_q
+            tel[j, k], tel[j + 1, k] = w_u, w_q
         if k == n:
             break
         if not (math.isfinite(cmd_de) and math.isfinite(cmd_T)):
@@ -310,9 +310,9 @@ def fly_kernel(cp, x0, limits, P, FT, pidx, C, A, midx, trim4, xs, refs, eq, sna
 @kernel
 def _record(log, k, U, W, Q, th, de, T, cmd_de, cmd_T, rU, rth, Udot, Qdot):
     """One row of :data:`harness.simulate.CHANNELS` (display units)."""
-    log[k, 0], log[k, 1], log[k, 2], log[k, 3] = U, W, math.degrees(Q), math.degrees(th)
-    log[k, 4], log[k, 5], log[k, 6], log[k, 7] = math.degrees(de), T, math.degrees(cmd_de), cmd_T
-    log[k, 8], log[k, 9], log[k, 10], log[k, 11] = rU, math.degrees(rth), Udot, math.degrees(Qdot)
+    log[0, k], log[1, k], log[2, k], log[3, k] = U, W, math.degrees(Q), math.degrees(th)
+    log[4, k], log[5, k], log[6, k], log[7, k] = math.degrees(de), T, math.degrees(cmd_de), cmd_T
+    log[8, k], log[9, k], log[10, k], log[11, k] = rU, math.degrees(rth), Udot, math.degrees(Qdot)
 
 
 def result(p: Plan, out, controller_name: str, plant, dt_s: float):
@@ -324,14 +324,14 @@ def result(p: Plan, out, controller_name: str, plant, dt_s: float):
     t = np.arange(n + 1) * dt_s
     reason = ""
     if status == 1:
-        s = LongitudinalState(*(float(v) for v in log[k_end, :4]))
+        s = LongitudinalState(*(float(v) for v in log[:4, k_end]))
         s = LongitudinalState(s.U, s.W, math.radians(s.Q), math.radians(s.theta))
         reason = f"t = {t[k_end]:.2f} s: {plant.envelope.violation(s)}"
     elif status == 2:
         reason = f"controller gave a non-finite command at t = {t[k_end]:.2f} s"
     m = k_end + 1
-    return RunResult(controller_name, plant.name, t[:m], {c: log[:m, i] for i, c in enumerate(CHANNELS)},
-                     {c: tel[:m, i] for i, c in enumerate(p.telemetry_names)}, STATUS[status], reason,
+    return RunResult(controller_name, plant.name, t[:m], {c: log[i, :m] for i, c in enumerate(CHANNELS)},
+                     {c: tel[i, :m] for i, c in enumerate(p.telemetry_names)}, STATUS[status], reason,
                      float(t[max(k_end, 0)]))
 
 
@@ -369,7 +369,7 @@ def fly_batch(plans: list[Plan]):
         raise ValueError("a batch needs critics of one shape")
     cols = [stack(i) for i in range(17)]
     b = len(plans)
-    logs, tels = np.empty((b, n + 1, 12)), np.empty((b, n + 1, n_tel))
+    logs, tels = np.empty((b, 12, n + 1)), np.empty((b, n_tel, n + 1))
     status, k_end = np.empty(b, np.int64), np.empty(b, np.int64)
     _batch_kernel(*cols, n, n_tel, logs, tels, status, k_end)
     return [(logs[i], tels[i], int(status[i]), int(k_end[i])) for i in range(b)]

@@ -159,19 +159,22 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
         result.info.update(jperf=math.nan, j_normalised=math.nan)
         return
     c = result.channels
-    J = jperf(result.t, result.cost_signals(), desired)
+    t, sig = result.t, result.cost_signals()
+    J = jperf(t, sig, desired)
     # a cost over a run that ended early is not comparable: keep it apart
     result.info["jperf"] = J if result.status == "ok" else math.nan
     if segments and result.status == "ok":
-        t, sig = result.t, result.cost_signals()
         ends = [s[0] for s in segments[1:]] + [math.inf]
-        result.info["jperf_tracking"] = sum(
-            jperf(t[sel], sig[sel], point) for (t0, point), t1 in zip(segments, ends)
-            if (sel := (t >= t0 - 1e-9) & (t <= t1 + 1e-9)).sum() >= 2)
+        total = 0.0
+        for (t0, point), t1 in zip(segments, ends):  # the samples t0 <= t <= t1 (t ascending)
+            i0, i1 = np.searchsorted(t, t0 - 1e-9, "left"), np.searchsorted(t, t1 + 1e-9, "right")
+            if i1 - i0 >= 2:
+                total += jperf(t[i0:i1], sig[i0:i1], point)
+        result.info["jperf_tracking"] = total
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
-    X, U = model.norm.cost_deviations_to_normalised(result.cost_signals() - desired_vector(desired))
-    result.info["j_normalised"] = normalised_cost(result.t, X, U)
+    X, U = model.norm.cost_deviations_to_normalised(sig - desired_vector(desired))
+    result.info["j_normalised"] = normalised_cost(t, X, U)
     air = air_relative(c)  # the controllers track airspeed: in wind the error is air-relative
     result.info["final_U_error_fps"] = float(air["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
