@@ -445,10 +445,10 @@ def _read_once(json_path: Path, aircraft: AircraftData, settings: SNACSettings) 
     size), aircraft data, settings and equation code: a checked read is about 5 ms, a compiled flight
     13-23 ms, and a campaign builds a controller per sample."""
     try:
-        key = tuple((st.st_mtime_ns, st.st_size) for st in (json_path.stat(), json_path.with_suffix(".npz").stat()))
+        files = tuple((st.st_mtime_ns, st.st_size) for st in (json_path.stat(), json_path.with_suffix(".npz").stat()))
     except OSError:
         return read_artifact(json_path, aircraft, settings)  # it names what is missing
-    key = (str(json_path), key, aircraft.content_hash(), settings.content_hash(), model_fingerprint())
+    key = (str(json_path), files, aircraft.content_hash(), settings.content_hash(), model_fingerprint())
     if key not in _READS:
         _READS[key] = read_artifact(json_path, aircraft, settings)
     return _READS[key]

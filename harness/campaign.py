@@ -364,14 +364,37 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
 
 def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     """Fly samples ``indices``; a sample that raises gives ``failed`` rows with the reason, so the others
-    still fly. Pure in (campaign, indices, plant). Analytic samples fly as one batch: each sample in
-    its own thread, their compiled closed loops stepping together (:func:`harness.fastloop.batched`,
-    each row the same computation as the sample flown alone)."""
+    still fly. Pure in (campaign, indices, plant). Analytic samples fly as one batch when this process
+    has cores to spare (in-process, one worker): each sample in its own thread, their compiled closed
+    loops stepping together over the cores (:func:`harness.fastloop.batched`, each row the same
+    computation as the sample flown alone). A pool that already has a process per core flies them one
+    after another (:func:`_worker_init`): threads would only contend for the interpreter."""
     if plant != "analytic" or len(indices) < 2:
+        return _fly(c, indices, plant)
+    from aircraft_models.jit import numba
+
+    if numba.get_num_threads() < 2:
         return _fly(c, indices, plant)
     from .fastloop import batched
 
     return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
+
+
+def _worker_init(threads: int, c: Campaign | None = None, plant: str = "") -> None:
+    """A pool worker's compiled batches use ``threads`` cores (its share), so workers x threads = cores.
+    Given the campaign, the worker flies sample 0 for two steps: its first real sample then starts at
+    full speed (kernels loaded from numba's cache, the critic read), while the parent is still busy."""
+    from aircraft_models.jit import numba
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+    if c is not None:
+        from .run import run_scenario
+
+        try:
+            sc = c.scenario(0, plant)
+            run_scenario(sc.model_copy(update={"duration_s": 2 * sc.dt_s}), plant)
+        except Exception:  # noqa: BLE001  a warm-up only: the real flight reports what is wrong
+            pass
 
 
 def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
@@ -487,19 +510,34 @@ def _in_process(c, batches, plant, on_rows, flyer) -> None:
         on_rows(b, flyer(c, list(b), plant))
 
 
-def _process_pool(c, batches, plant, workers, on_rows, flyer) -> None:
-    """A spawn-context process pool. At most two batches per worker are in flight, so when a worker dies
-    (the pool breaks) only those few are suspects: each of their samples is flown again alone, and one that
-    kills its worker again is recorded failed. The rest go on in a new pool."""
+def _new_pool(workers: int, c: Campaign | None = None, plant: str = ""):
+    """A spawn-context pool of ``workers`` processes, each with its share of the cores; given the campaign,
+    its processes start now (importing the harness, loading the compiled kernels and the critic by flying
+    sample 0 for two steps) while this process goes on, e.g. validating the samples."""
     import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
+
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_worker_init, initargs=(threads, c, plant))
+    if c is not None:
+        for _ in range(workers):  # a process is spawned per submitted task, up to max_workers
+            ex.submit(int)
+    return ex
+
+
+def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None) -> None:
+    """A spawn-context process pool (``first``: one already started by :func:`_new_pool`). At most two
+    batches per worker are in flight, so when a worker dies (the pool breaks) only those few are
+    suspects: each of their samples is flown again alone, and one that kills its worker again is
+    recorded failed. The rest go on in a new pool."""
+    from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    ctx = multiprocessing.get_context("spawn")
     pending = deque(batches)
     while pending:
         suspects: list[int] = []
-        ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+        ex, first = first or _new_pool(workers), None
         inflight: dict = {}
         try:
             while pending or inflight:
@@ -521,7 +559,7 @@ def _process_pool(c, batches, plant, workers, on_rows, flyer) -> None:
         alone = None
         try:
             for k in sorted(suspects):  # one at a time in a one-worker pool, replaced when it breaks
-                alone = alone or ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+                alone = alone or _new_pool(1)
                 try:
                     rows = alone.submit(flyer, c, [k], plant).result()
                 except BrokenProcessPool:
@@ -586,14 +624,20 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     started = time.time()
     c = load_campaign(path)
     plant = plant or c.base.get("plant", "analytic")
-    validate_samples(c, plant)
-    out = Path(out_dir)
-    prepare_out_dir(out, c, plant)
-    done = finished(out, c)
-    todo = [k for k in range(c.n_samples) if k not in done]
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 0:
         raise CampaignError(f"--workers {workers}: must be 0 or more")
+    pool = _new_pool(workers, c, plant) if workers and not scheduler and flyer is fly_samples else None
+    try:
+        validate_samples(c, plant)
+        out = Path(out_dir)
+        prepare_out_dir(out, c, plant)
+        done = finished(out, c)
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    todo = [k for k in range(c.n_samples) if k not in done]
     if batch is None:
         per = max(1, -(-len(todo) // max(1, workers or 1)))
         batch = min(ANALYTIC_BATCH, per) if plant == "analytic" else 1
@@ -630,10 +674,13 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
             executor = {"kind": "in-process"}
         else:
             if todo:
-                _process_pool(c, batches, plant, workers, on_rows, flyer)
+                _process_pool(c, batches, plant, workers, on_rows, flyer, pool)
+                pool = None
             executor = {"kind": "process pool", "workers": workers}
     finally:
         bar.close()
+        if pool is not None:  # nothing left to fly, or another executor flew it
+            pool.shutdown(wait=False, cancel_futures=True)
     wall = time.perf_counter() - t0
     df = collect(out, c, fresh)
     _write_outputs(out, c, df, plant, {

@@ -178,8 +178,8 @@ def fly_kernel(cp, x0, limits, P, FT, pidx, C, A, midx, trim4, xs, refs, eq, sna
     """One closed loop of :func:`harness.simulate.simulate` on the analytic plant, compiled.
 
     Returns the log (12, n+1) in :data:`harness.simulate.CHANNELS` order, the controller
-    telemetry (n_tel, n+1) (a channel per row: contiguous, as the scoring and metrics read them), the status (0 ok, 1 envelope left, 2 non-finite command) and the last
-    logged step."""
+    telemetry (n_tel, n+1) (a channel per row: contiguous, as the scoring and metrics read them),
+    the status (0 ok, 1 envelope left, 2 non-finite command) and the last logged step."""
     log = np.full((12, n + 1), np.nan)
     tel = np.full((n_tel, n + 1), np.nan)
     dt, nsub, mode, abc = cp[_DT], int(cp[_NSUB]), int(cp[_MODE]), int(cp[_ABC])
