@@ -464,18 +464,23 @@ def _read_sample(p: Path) -> list[dict] | None:
     return rows if isinstance(rows, list) and rows else None
 
 
-def _write_sample(out: Path, k: int, rows: list[dict]) -> None:
+def _write_sample(samples_fd: int, k: int, rows: list[dict]) -> None:
     """Through a temporary file and a rename, so a killed campaign leaves whole files or none. Without the
     fsync of results.write_atomic (20 ms a sample on a busy disk): after a power cut, rerunning re-flies
-    what the disk lost, while the atomic rename still never exposes a half-written file."""
-    path = _sample_file(out, k)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    what the disk lost, while the atomic rename still never exposes a half-written file. Both calls are
+    relative to ``samples_fd``, the open samples directory (a quarter of the cost of path calls)."""
+    name = f"{k:07d}.json"
+    tmp = f".{name}.{os.getpid()}.tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644, dir_fd=samples_fd)
     try:
-        tmp.write_text(json.dumps({"sample": k, "rows": rows}))
-        os.replace(tmp, path)
+        with os.fdopen(fd, "wb") as f:
+            f.write(json.dumps({"sample": k, "rows": rows}).encode())
+        os.replace(tmp, name, src_dir_fd=samples_fd, dst_dir_fd=samples_fd)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        try:
+            os.unlink(tmp, dir_fd=samples_fd)
+        except FileNotFoundError:
+            pass
         raise
 
 
@@ -628,43 +633,41 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     if workers < 0:
         raise CampaignError(f"--workers {workers}: must be 0 or more")
     pool = _new_pool(workers, c, plant) if workers and not scheduler and flyer is fly_samples else None
-    try:
+    samples_fd, bar = None, None
+    try:  # from here on the pool, the samples directory and the progress bar are released on any exit
         validate_samples(c, plant)
         out = Path(out_dir)
         prepare_out_dir(out, c, plant)
         done = finished(out, c)
-    except BaseException:
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    todo = [k for k in range(c.n_samples) if k not in done]
-    if batch is None:
-        per = max(1, -(-len(todo) // max(1, workers or 1)))
-        batch = min(ANALYTIC_BATCH, per) if plant == "analytic" else 1
-    batches = [tuple(todo[i:i + batch]) for i in range(0, len(todo), max(1, batch))]
-    from tqdm import tqdm
+        todo = [k for k in range(c.n_samples) if k not in done]
+        if batch is None:
+            per = max(1, -(-len(todo) // max(1, workers or 1)))
+            batch = min(ANALYTIC_BATCH, per) if plant == "analytic" else 1
+        batches = [tuple(todo[i:i + batch]) for i in range(0, len(todo), max(1, batch))]
+        (out / "samples").mkdir(exist_ok=True)
+        samples_fd = os.open(out / "samples", os.O_RDONLY | os.O_DIRECTORY)
+        from tqdm import tqdm
 
-    bar = tqdm(total=c.n_samples, initial=len(done), desc=f"{c.spec.name} ({plant})", unit="sample",
-               disable=not progress, file=sys.stderr, mininterval=0.5 if sys.stderr.isatty() else 5.0,
-               smoothing=0.1, dynamic_ncols=True)
-    failed_now = 0
-    fresh: dict[int, list[dict]] = {}  # the rows written now, so the table is not read back from disk
+        bar = tqdm(total=c.n_samples, initial=len(done), desc=f"{c.spec.name} ({plant})", unit="sample",
+                   disable=not progress, file=sys.stderr, mininterval=0.5 if sys.stderr.isatty() else 5.0,
+                   smoothing=0.1, dynamic_ncols=True)
+        failed_now = 0
+        fresh: dict[int, list[dict]] = {}  # the rows written now, so the table is not read back from disk
 
-    def on_rows(batch: tuple[int, ...], rows: list[dict]) -> None:
-        nonlocal failed_now
-        by_sample: dict[int, list[dict]] = {k: [] for k in batch}
-        for r in rows:
-            by_sample.setdefault(r["sample"], []).append(r)
-        for k in batch:
-            got = by_sample[k] or _rows(c, k, plant, reason="the flyer returned no rows for this sample")
-            _write_sample(out, k, got)
-            fresh[k] = got
-            failed_now += any(r["status"] == "failed" for r in got)
-        bar.update(len(batch))
+        def on_rows(batch: tuple[int, ...], rows: list[dict]) -> None:
+            nonlocal failed_now
+            by_sample: dict[int, list[dict]] = {k: [] for k in batch}
+            for r in rows:
+                by_sample.setdefault(r["sample"], []).append(r)
+            for k in batch:
+                got = by_sample[k] or _rows(c, k, plant, reason="the flyer returned no rows for this sample")
+                _write_sample(samples_fd, k, got)
+                fresh[k] = got
+                failed_now += any(r["status"] == "failed" for r in got)
+            bar.update(len(batch))
 
-    t0 = time.perf_counter()
-    executor: dict[str, Any]
-    try:
+        t0 = time.perf_counter()
+        executor: dict[str, Any]
         if scheduler:
             address = _dask(c, batches, plant, scheduler, workers or (os.cpu_count() or 1), on_rows, flyer) \
                 if todo else scheduler
@@ -678,8 +681,11 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
                 pool = None
             executor = {"kind": "process pool", "workers": workers}
     finally:
-        bar.close()
-        if pool is not None:  # nothing left to fly, or another executor flew it
+        if bar is not None:
+            bar.close()
+        if samples_fd is not None:
+            os.close(samples_fd)
+        if pool is not None:  # refused, nothing left to fly, or interrupted before it flew
             pool.shutdown(wait=False, cancel_futures=True)
     wall = time.perf_counter() - t0
     df = collect(out, c, fresh)
