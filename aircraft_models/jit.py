@@ -29,7 +29,8 @@ CORE_FILES = ("aircraft_models/jit.py", "aircraft_models/affine.py", "aircraft_m
               "aircraft_models/actuators.py", "aircraft_models/normalisation.py", "aircraft_models/analytic.py",
               "aircraft_models/plant.py",
               "controllers/ndi.py", "controllers/snac.py", "controllers/snac_ndi.py", "controllers/bias_corrector.py",
-              "harness/cost.py", "harness/fastloop.py")
+              "controllers/compiled.py", "aircraft_models/jsbsim/elevator.py", "aircraft_models/jsbsim/lateral.py",
+              "aircraft_models/jsbsim/thrust.py", "harness/cost.py", "harness/fastloop.py", "harness/jsbloop.py")
 
 
 def _cache_dir() -> str:

@@ -97,7 +97,9 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
     ``layer`` holds the run's failures, sensors and atmosphere; the log keeps the true
     state and adds the layer's channels (sensed signals, wind). ``progress(n)`` is called
     with the steps done since the last call. A run :func:`harness.fastloop.plan` accepts is
-    flown by the compiled loop (same kernels, same order of operations).
+    flown by the compiled loop (same kernels, same order of operations); a JSBSim run
+    :func:`harness.jsbloop.plan` accepts, by its loop of property reads, one compiled call
+    and the FDM's sub-steps per control step.
     """
     if os.environ.get(FAST_PATH_ENV, "1") != "0":
         from .fastloop import fly_or_submit, plan, result
@@ -145,6 +147,12 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
     except PlantError as exc:
         return RunResult(controller.name, plant.name, t[:1], {c: log[:1, i] for i, c in enumerate(CHANNELS)},
                          {c: tel[:1, i] for i, c in enumerate(names)}, "failed", str(exc), 0.0)
+    if plant.name == "jsbsim" and os.environ.get(FAST_PATH_ENV, "1") != "0":
+        from . import jsbloop  # the FDM's own loop: property nodes, one compiled call per control step
+
+        jp = jsbloop.plan(plant, controller, reference, duration_s, dt_s, layer)
+        if jp is not None:
+            return jsbloop.fly(jp, plant, controller.name, layer, progress)
     cmd = Controls(*trim.controls)
     for k in range(n + 1):
         tk = t[k]

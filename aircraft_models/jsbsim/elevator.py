@@ -1,13 +1,37 @@
 """The definition's pitch channel, read from the FCS XML: elevator rad <-> normalised command."""
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
+from ..jit import kernel
 from ..plant import PlantError
 from .properties import PROPERTIES
+
+
+@kernel
+def norm_kernel(rad_min, rad_max, elevator_rad):
+    """The summed normalised command of the pitch chain giving this surface deflection, clipped to the
+    travel ``rad_min`` (negative, trailing edge up) .. ``rad_max`` (:class:`ElevatorChain`)."""
+    if elevator_rad >= 0.0:
+        return min(elevator_rad / rad_max, 1.0)
+    return max(elevator_rad / -rad_min, -1.0)
+
+
+@kernel
+def faulty_elevator_kernel(de, de_prev, stuck, stuck_at, rate_limit, offset, dt):
+    """The surface command under the elevator faults (rad): held at ``stuck_at`` when stuck, else moved
+    from ``de_prev`` by at most ``rate_limit`` dt (inf: no extra limit); then the offset added.
+    Returns (surface command, the new de_prev: the command before the offset)."""
+    if stuck:
+        de = stuck_at
+    elif rate_limit < math.inf:
+        step = rate_limit * dt
+        de = min(max(de, de_prev - step), de_prev + step)
+    return de + offset, de
 
 
 @dataclass(frozen=True)
@@ -30,9 +54,7 @@ class ElevatorChain:
 
     def norm(self, elevator_rad: float) -> float:
         """The summed normalised command giving this surface deflection (clipped to the travel)."""
-        if elevator_rad >= 0.0:
-            return min(elevator_rad / self.rad_max, 1.0)
-        return max(elevator_rad / -self.rad_min, -1.0)
+        return norm_kernel(self.rad_min, self.rad_max, float(elevator_rad))
 
     @classmethod
     def from_definition(cls, xml_path: Path, model: str) -> "ElevatorChain":

@@ -1,7 +1,18 @@
 """Wings level, no sideslip: the lateral hold that keeps a JSBSim run longitudinal."""
 from __future__ import annotations
 
+from ..jit import kernel
 from .settings import JSBSimSettings
+
+
+@kernel
+def hold_kernel(ail0, rud0, phi0, beta0, k_phi, k_i, k_p, k_beta, k_r, integral, phi, p, beta, r, dt):
+    """One control step of :class:`LateralHold`: (aileron, rudder, the bank error's new integral)."""
+    e = phi - phi0
+    integral += e * dt
+    a = ail0 - k_phi * e - k_i * integral - k_p * p
+    d = rud0 - k_beta * (beta - beta0) + k_r * r
+    return -1.0 if a < -1.0 else 1.0 if a > 1.0 else a, -1.0 if d < -1.0 else 1.0 if d > 1.0 else d, integral
 
 
 class LateralHold:
@@ -22,13 +33,12 @@ class LateralHold:
         self.integral = 0.0
         self.aileron, self.rudder = aileron_trim, rudder_trim
 
+    def gains(self) -> tuple[float, ...]:
+        """The constants of :func:`hold_kernel`, in its order."""
+        return (self.ail0, self.rud0, self.phi0, self.beta0, self.k_phi, self.k_i, self.k_p, self.k_beta, self.k_r)
+
     def command(self, phi: float, p: float, beta: float, r: float, dt: float) -> tuple[float, float]:
-        e = phi - self.phi0
-        self.integral += e * dt
-        a = self.ail0 - self.k_phi * e - self.k_i * self.integral - self.k_p * p
-        d = self.rud0 - self.k_beta * (beta - self.beta0) + self.k_r * r
-        self.aileron = -1.0 if a < -1.0 else 1.0 if a > 1.0 else a
-        self.rudder = -1.0 if d < -1.0 else 1.0 if d > 1.0 else d
+        self.aileron, self.rudder, self.integral = hold_kernel(*self.gains(), self.integral, phi, p, beta, r, dt)
         return self.aileron, self.rudder
 
 

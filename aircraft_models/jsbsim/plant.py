@@ -60,7 +60,7 @@ from ..plant import Envelope, PlantError, StepResult
 from ..states import Controls, LongitudinalState, Observation
 from ..trim import TrimError, TrimPoint
 from ..wind import JSBSIM_SEVERITY, KT_TO_FPS, W20_KT, AtmosphereSpec
-from .elevator import ElevatorChain
+from .elevator import ElevatorChain, faulty_elevator_kernel
 from .failures import FAILURE_PROPERTIES, failure_copy, pointmass_index
 from .fdm import ROOT_DIR, load_fdm, trim_fdm
 from .lateral import LateralHold
@@ -341,13 +341,11 @@ class JSBSimPlant:
     def _faulty_elevator(self, de: float, dt: float) -> float:
         """The surface command under the elevator faults: stuck, extra rate limit, offset (rad)."""
         f = self.faults
-        if f.elevator_stuck:
-            de = self._stuck_at
-        elif f.elevator_rate_limit_rad_s < math.inf:
-            step = f.elevator_rate_limit_rad_s * dt
-            de = min(max(de, self._de_prev - step), self._de_prev + step)
-        self._de_prev = de
-        return de + f.elevator_offset_rad
+        surface, self._de_prev = faulty_elevator_kernel(float(de), self._de_prev, f.elevator_stuck,
+                                                        self._stuck_at if f.elevator_stuck else 0.0,
+                                                        float(f.elevator_rate_limit_rad_s),
+                                                        float(f.elevator_offset_rad), float(dt))
+        return surface
 
     def set_atmosphere(self, spec: AtmosphereSpec, airspeed_fps: float, altitude_ft: float, dt_s: float,
                        seed: "np.random.SeedSequence") -> None:

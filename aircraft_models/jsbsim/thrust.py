@@ -4,6 +4,9 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from ..jit import kernel
 from ..plant import PlantError
 from .properties import PROPERTIES
 from .settings import JSBSimSettings
@@ -32,8 +35,10 @@ class ThrustMap:
         n = int(math.ceil((hi - lo) / thrust_step)) + 1
         grid = [lo + k * thrust_step for k in range(n)]
         inv = [_invert_column(throttles, col, grid) for col in thrust]
-        self._rows = [[inv[j][k] for j in range(len(speeds))] for k in range(n)]  # rows[k_thrust][j_speed]
-        self.U0, self.dU = speeds[0], speeds[1] - speeds[0]
+        # rows[k_thrust, j_speed]: the inverse on the (thrust, speed) grid, as the compiled loop reads it
+        self.rows = np.array([[inv[j][k] for j in range(len(speeds))] for k in range(n)], dtype=float)
+        self.U0, self.dU = float(speeds[0]), float(speeds[1] - speeds[0])
+        self.T0, self.dT = float(self.T0), float(self.dT)
         self._nk, self._nj = n, len(speeds)
 
     def thrust_at(self, throttle: float, U: float) -> float:
@@ -49,17 +54,9 @@ class ThrustMap:
         return max(self.thrust[j]) * (1 - fj) + max(self.thrust[j + 1]) * fj
 
     def throttle(self, thrust: float, U: float) -> float:
-        """Throttle (0..1) whose steady thrust at forward airspeed U is ``thrust`` (saturating)."""
-        x = (U - self.U0) / self.dU
-        j = 0 if x < 0.0 else min(int(x), self._nj - 2)
-        fj = min(max(x - j, 0.0), 1.0)
-        y = (thrust - self.T0) / self.dT
-        k = 0 if y < 0.0 else min(int(y), self._nk - 2)
-        fk = min(max(y - k, 0.0), 1.0)
-        r0, r1 = self._rows[k], self._rows[k + 1]
-        a = r0[j] + fj * (r0[j + 1] - r0[j])
-        b = r1[j] + fj * (r1[j + 1] - r1[j])
-        return a + fk * (b - a)
+        """Throttle (0..1) whose steady thrust at forward airspeed U is ``thrust`` (saturating):
+        :func:`throttle_kernel`."""
+        return throttle_kernel(self.rows, self.T0, self.dT, self.U0, self.dU, float(thrust), float(U))
 
     @classmethod
     def build(cls, fdm: "jsbsim.FGFDMExec", altitude_ft: float, s: JSBSimSettings) -> "ThrustMap":
@@ -98,6 +95,22 @@ class ThrustMap:
                 col.append(last)
             table.append(col)
         return cls(throttles, speeds, table, s.map_thrust_step_lbf)
+
+
+@kernel
+def throttle_kernel(rows, T0, dT, U0, dU, thrust, U):
+    """The inverted thrust map: bilinear in (thrust, forward airspeed) on the grid ``rows[k_thrust, j_speed]``
+    (``T0 + k dT``, ``U0 + j dU``), clamped to its edges; the throttle 0..1 (:class:`ThrustMap`)."""
+    nk, nj = rows.shape[0], rows.shape[1]
+    x = (U - U0) / dU
+    j = 0 if x < 0.0 else min(int(x), nj - 2)
+    fj = min(max(x - j, 0.0), 1.0)
+    y = (thrust - T0) / dT
+    k = 0 if y < 0.0 else min(int(y), nk - 2)
+    fk = min(max(y - k, 0.0), 1.0)
+    a = rows[k, j] + fj * (rows[k, j + 1] - rows[k, j])
+    b = rows[k + 1, j] + fj * (rows[k + 1, j + 1] - rows[k + 1, j])
+    return a + fk * (b - a)
 
 
 def _cell(x: float, x0: float, dx: float, n: int) -> tuple[int, float]:

@@ -1,0 +1,274 @@
+"""The JSBSim closed loop at the FDM's own rate: the fast path of :func:`harness.simulate.simulate` on JSBSim.
+
+JSBSim steps in C++ and cannot be called from compiled code, so the loop stays in Python, but
+each control step does only what it must there: read the properties the step needs through cached
+property nodes into one array, make one compiled call (:func:`step_kernel`), write the four
+commands, and run the FDM's sub-steps (the commands held between them). The compiled call holds
+everything else, in the order :func:`harness.simulate.simulate` and
+:meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.step` do it: the envelope check, the log row,
+the controller (:func:`controllers.compiled.step_kernel`), its telemetry and the plant's, and the
+plant's side of the command (the elevator faults, the pitch chain, the thrust-map inversion at the
+current U, the lateral hold), each an equation kernel the Python path calls too.
+
+:func:`plan` takes a run after the loop's reset (plant, layer, controller reset, the failures due at
+the start applied): NDI/SNAC-NDI of this package (with either corrector) on
+:class:`~aircraft_models.jsbsim.plant.JSBSimPlant`, failures allowed (applied when they fall due,
+through the run's :class:`~harness.layer.Layer`), no sensors and no atmosphere (those fly the Python
+loop). :func:`fly` flies it and builds the :class:`~harness.simulate.RunResult` that loop builds.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from aircraft_models.jit import kernel
+from aircraft_models.jsbsim.elevator import faulty_elevator_kernel, norm_kernel
+from aircraft_models.jsbsim.lateral import hold_kernel
+from aircraft_models.jsbsim.thrust import throttle_kernel
+from aircraft_models.plant import PlantError, violation_kernel
+from aircraft_models.states import LongitudinalState
+from controllers import compiled
+from controllers.compiled import N_CP, N_ST, step_kernel, telemetry_kernel
+
+from .fastloop import _record, _references
+
+# the loop's float array ``st``: the controller's state (controllers.compiled.ST_*) first, then the plant's
+# (the last elevator command before faults, the bank integral, the last lateral and throttle commands),
+# the thrust scale the plant's observation applies to the thrust read (the faults of the FDM step that
+# produced it), the properties read after each FDM step, and the four commands to write
+(S_DE_PREV, S_INTEGRAL, S_AIL, S_RUD, S_THROTTLE, S_OBS_SCALE,
+ R_U, R_W, R_Q, R_TH, R_UDOT, R_QDOT, R_DE, R_T, R_PHI, R_P, R_BETA, R_R, R_ALT,
+ O_ELEV, O_THROTTLE, O_AIL, O_RUD, N_S) = range(N_ST, N_ST + 24)
+#: the property read into each R_* slot, by PROPERTIES role, in slot order
+READS = ("U", "W", "Q", "theta", "Udot", "Qdot", "elevator_pos", "thrust", "phi", "P", "beta", "R", "altitude")
+# the plant's constants, after the controller's (controllers.compiled.CP_*) in ``params``
+(P_PITCH_TRIM, P_RAD_MIN, P_RAD_MAX, P_THROTTLE_BIAS, P_MAP_T0, P_MAP_DT, P_MAP_U0, P_MAP_DU,
+ P_AIL0, P_RUD0, P_PHI0, P_BETA0, P_K_PHI, P_K_I, P_K_P, P_K_BETA, P_K_R,
+ P_THRUST_SCALE, P_STUCK, P_STUCK_AT, P_RATE_LIMIT, P_OFFSET, P_DT,
+ P_V_MIN, P_V_MAX, P_ALPHA_MAX, P_THETA_MAX, P_Q_MAX, N_P) = range(N_CP, N_CP + 29)
+#: the plant's telemetry channels (JSBSimPlant.telemetry), in its order
+PLANT_TELEMETRY = ("phi_deg", "beta_deg", "aileron_cmd", "rudder_cmd", "throttle", "altitude_ft")
+# step_kernel's answers
+GO, END, DIVERGED, NON_FINITE = 0, 1, 2, 3
+# offsets into ``consts``: the controllers' model (54), trim (4), scales (4), SNAC model (32), critic Rc (2)
+_M, _TRIM4, _XS, _SNAC_C, _RC, _N_CONSTS = 0, 54, 58, 62, 94, 96
+
+
+@kernel
+def step_kernel_jsbsim(k, n, st, params, consts, flat, shapes, rows, sched, rec, n_tel):
+    """Control step ``k`` on the properties just read into ``st``: GO with the commands in ``st``'s
+    O_* slots, END after the last row, DIVERGED (the state read has left the envelope; its row logged
+    with the last command and reference) or NON_FINITE (the controller's command)."""
+    cp, cst = params[:N_CP], st[:N_ST]
+    U, W, Q, th = st[R_U], st[R_W], st[R_Q], st[R_TH]
+    Udot, Qdot, de_a, T_a = st[R_UDOT], st[R_QDOT], st[R_DE], st[R_T] * st[S_OBS_SCALE]
+    if k > 0 and violation_kernel((params[P_V_MIN], params[P_V_MAX], params[P_ALPHA_MAX], params[P_THETA_MAX],
+                                   params[P_Q_MAX]), U, W, Q, th) != 0:
+        _record(rec, k, U, W, Q, th, de_a, T_a, cst[compiled.ST_CMD_DE], cst[compiled.ST_CMD_T],
+                sched[k - 1, 0], sched[k - 1, 1], Udot, Qdot)
+        return DIVERGED
+    rU, rth = sched[k, 0], sched[k, 1]
+    dt = params[P_DT]
+    cmd_de, cmd_T = step_kernel(cp, cst, consts[_M:_TRIM4], consts[_TRIM4:_XS], consts[_XS:_SNAC_C],
+                                consts[_SNAC_C:_RC], flat, shapes, consts[_RC:_N_CONSTS], sched[k, 2:6],
+                                U, W, Q, th, Udot, Qdot, de_a, T_a, rU, rth, k == 0, dt)
+    _record(rec, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
+    telemetry_kernel(cp, cst, rec[:, 12:12 + n_tel], k)
+    j = 12 + n_tel
+    rec[k, j], rec[k, j + 1] = math.degrees(st[R_PHI]), math.degrees(st[R_BETA])
+    rec[k, j + 2], rec[k, j + 3], rec[k, j + 4], rec[k, j + 5] = st[S_AIL], st[S_RUD], st[S_THROTTLE], st[R_ALT]
+    if k == n:
+        return END
+    if not (math.isfinite(cmd_de) and math.isfinite(cmd_T)):
+        return NON_FINITE
+    # the plant's side (JSBSimPlant.step): elevator faults, pitch chain, thrust map at the current U, lateral hold
+    surface, st[S_DE_PREV] = faulty_elevator_kernel(cmd_de, st[S_DE_PREV], params[P_STUCK] != 0.0,
+                                                    params[P_STUCK_AT], params[P_RATE_LIMIT], params[P_OFFSET], dt)
+    st[O_ELEV] = norm_kernel(params[P_RAD_MIN], params[P_RAD_MAX], surface) - params[P_PITCH_TRIM]
+    thr = throttle_kernel(rows, params[P_MAP_T0], params[P_MAP_DT], params[P_MAP_U0], params[P_MAP_DU], cmd_T,
+                          U) + params[P_THROTTLE_BIAS]
+    st[S_THROTTLE] = st[O_THROTTLE] = 0.0 if thr < 0.0 else 1.0 if thr > 1.0 else thr
+    ail, rud, st[S_INTEGRAL] = hold_kernel(params[P_AIL0], params[P_RUD0], params[P_PHI0], params[P_BETA0],
+                                           params[P_K_PHI], params[P_K_I], params[P_K_P], params[P_K_BETA],
+                                           params[P_K_R], st[S_INTEGRAL], st[R_PHI], st[R_P], st[R_BETA], st[R_R],
+                                           dt)
+    st[S_AIL] = st[O_AIL] = ail
+    st[S_RUD] = st[O_RUD] = rud
+    st[S_OBS_SCALE] = params[P_THRUST_SCALE]  # the faults the next observation is made under
+    return GO
+
+
+@dataclass
+class JSBPlan:
+    """A reset JSBSim run as :func:`step_kernel_jsbsim`'s arrays."""
+
+    n: int
+    dt_s: float
+    st: np.ndarray
+    params: np.ndarray
+    consts: np.ndarray
+    controller: compiled.CompiledController
+    sched: np.ndarray
+    rec: np.ndarray
+    rows: np.ndarray
+
+
+class _ModelSink:
+    """What :meth:`harness.layer.Layer.update` calls on a model-error failure: the compiled controller's model."""
+
+    def __init__(self, p: JSBPlan) -> None:
+        self._p = p
+
+    def set_model(self, model) -> None:
+        self._p.controller.set_model(model)
+        self._p.consts[_M:_TRIM4] = self._p.controller.model
+
+
+def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=None) -> JSBPlan | None:
+    """The reset run as arrays, or None when this path cannot fly it exactly (see the module docstring)."""
+    from aircraft_models.jsbsim.plant import JSBSimPlant
+
+    if type(plant) is not JSBSimPlant or plant._fdm is None:
+        return None
+    if layer and (layer.sensor_specs or layer.atmosphere is not None):
+        return None
+    cc = compiled.prepare(controller)
+    if cc is None:
+        return None
+    n = int(round(duration_s / dt_s))
+    t = np.arange(n + 1) * dt_s
+    refs = _references(reference, t)
+    sched = np.zeros((n + 1, 6))
+    sched[:, :2] = refs
+    if int(cc.cp[compiled.CP_MODE]) in (1, 3):  # SNAC-NDI's commanded equilibria, at each new reference
+        from controllers.base import Reference
+
+        seen: dict = {}
+        try:
+            for k in [0, *np.flatnonzero(np.any(refs[1:] != refs[:-1], axis=1)) + 1]:
+                r = Reference(*refs[k].tolist())
+                if r not in seen:
+                    seen[r] = cc.commanded_equilibrium(r)  # type: ignore[operator]
+                sched[k:, 2:] = seen[r]
+        except (ArithmeticError, ValueError):
+            return None  # the Python loop reports the controller's failure at its time
+    if dt_s != plant._dt:
+        plant._set_substeps(dt_s)
+    params = np.zeros(N_P)
+    params[:N_CP] = cc.cp
+    tmap, hold, chain, env = plant._map, plant._hold, plant.chain, plant.envelope
+    params[P_PITCH_TRIM:P_MAP_DU + 1] = (plant._pitch_trim, chain.rad_min, chain.rad_max, plant._throttle_bias,
+                                         tmap.T0, tmap.dT, tmap.U0, tmap.dU)
+    params[P_AIL0:P_K_R + 1] = hold.gains()
+    params[P_DT] = dt_s
+    params[P_V_MIN:P_Q_MAX + 1] = env.limits
+    st = np.zeros(N_S)
+    st[:N_ST] = cc.state
+    st[[S_DE_PREV, S_INTEGRAL, S_AIL, S_RUD, S_THROTTLE]] = (plant._de_prev, hold.integral, hold.aileron,
+                                                            hold.rudder, plant._throttle)
+    st[S_OBS_SCALE] = 1.0  # the reset's observation: every run starts healthy
+    consts = np.concatenate([cc.model, cc.trim4, cc.xs, cc.snac_c, cc.rc])
+    n_tel = len(cc.telemetry_names)
+    rec = np.full((n + 1, 12 + n_tel + len(PLANT_TELEMETRY)), np.nan)
+    p = JSBPlan(n, dt_s, st, params, consts, cc, sched, rec, tmap.rows)
+    _faults_into(p, plant)
+    return p
+
+
+def _faults_into(p: JSBPlan, plant) -> None:
+    """The plant's fault state, as the kernel reads it."""
+    f = plant.faults
+    p.params[[P_THRUST_SCALE, P_STUCK, P_STUCK_AT, P_RATE_LIMIT, P_OFFSET]] = (
+        f.thrust_scale, f.elevator_stuck, plant._stuck_at if f.elevator_stuck else 0.0, f.elevator_rate_limit_rad_s,
+        f.elevator_offset_rad)
+
+
+def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[[int], None] | None = None):
+    """Fly a plan; the RunResult :func:`harness.simulate.simulate`'s Python loop builds for the same run."""
+    from .simulate import CHANNELS, RunResult
+
+    n, dt_s, st, params, consts, rows, sched, rec = p.n, p.dt_s, p.st, p.params, p.consts, p.rows, p.sched, p.rec
+    cc = p.controller
+    flat, shapes, n_tel = cc.flat, cc.shapes, len(cc.telemetry_names)
+    t = np.arange(n + 1) * dt_s
+    fdm = plant._fdm
+    pm = fdm.get_property_manager()
+    from aircraft_models.jsbsim.properties import PROPERTIES
+
+    reads = [pm.get_node(PROPERTIES[role]).get_double_value for role in READS]
+    rU, rW, rQ, rth, rUdot, rQdot, rde, rT, rphi, rP, rbeta, rR, ralt = reads
+    w_elev, w_throttle, w_ail, w_rud = plant._w_elev, plant._w_throttle, plant._w_ail, plant._w_rud
+    run, substeps = fdm.run, plant._substeps
+    schedule = layer._schedule if layer else None
+    onsets = [f.after_s for f in schedule.failures] if schedule is not None else []
+    sink = _ModelSink(p)
+    step = step_kernel_jsbsim
+    status, reason, k_end = "ok", "", n
+    stopped, error, k = False, "", 0
+    try:
+        for k in range(n + 1):
+            if k > 0:
+                st[R_U], st[R_W], st[R_Q], st[R_TH] = rU(), rW(), rQ(), rth()
+                st[R_UDOT], st[R_QDOT], st[R_DE], st[R_T] = rUdot(), rQdot(), rde(), rT()
+                st[R_PHI], st[R_P], st[R_BETA], st[R_R], st[R_ALT] = rphi(), rP(), rbeta(), rR(), ralt()
+                if schedule is not None and (schedule._timed or (schedule._n_due < len(onsets) and
+                                                                  onsets[schedule._n_due] <= t[k] + 1e-9)):
+                    s = LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])
+                    if not plant.envelope.violation(s):  # a run that has left the envelope ends first
+                        try:
+                            layer.update(t[k], plant, sink)
+                        except PlantError as exc:
+                            status, reason, k_end = "failed", f"plant failed at t = {t[k]:.2f} s: {exc}", k - 1
+                            break
+                        _faults_into(p, plant)
+            else:
+                st[R_U], st[R_W], st[R_Q], st[R_TH] = rU(), rW(), rQ(), rth()
+                st[R_UDOT], st[R_QDOT], st[R_DE], st[R_T] = rUdot(), rQdot(), rde(), rT()
+                st[R_PHI], st[R_P], st[R_BETA], st[R_R], st[R_ALT] = rphi(), rP(), rbeta(), rR(), ralt()
+            code = step(k, n, st, params, consts, flat, shapes, rows, sched, rec, n_tel)
+            if code:
+                if code == DIVERGED:
+                    s = LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])
+                    status, reason, k_end = "diverged", f"t = {t[k]:.2f} s: {plant.envelope.violation(s)}", k
+                elif code == NON_FINITE:
+                    status, reason, k_end = "diverged", f"controller gave a non-finite command at t = {t[k]:.2f} s", k
+                break
+            w_elev(st[O_ELEV])
+            w_throttle(st[O_THROTTLE])
+            w_ail(st[O_AIL])
+            w_rud(st[O_RUD])
+            try:
+                for _ in substeps:
+                    if not run():  # False when JSBSim ends the simulation
+                        stopped = True
+                        break
+            except Exception as exc:  # the binding raises jsbsim.BaseError and plain RuntimeErrors
+                error = f"JSBSim raised at t = {fdm.get_sim_time():.3f} s: {type(exc).__name__}: {exc}"
+            if stopped or error:
+                error = error or f"JSBSim stopped the simulation at t = {fdm.get_sim_time():.3f} s"
+                status, reason, k_end = "failed", f"plant failed at t = {t[k]:.2f} s: {error}", k
+                break
+            if progress and k % 500 == 499:
+                progress(500)
+    finally:
+        _sync_plant(p, plant, k)
+    if progress:
+        progress(n % 500 if status == "ok" else 0)
+    m = k_end + 1
+    channels = {c: rec[:m, i] for i, c in enumerate(CHANNELS)}
+    channels.update({f"plant_{c}": rec[:m, 12 + n_tel + i] for i, c in enumerate(PLANT_TELEMETRY)})
+    return RunResult(controller_name, plant.name, t[:m], channels,
+                     {c: rec[:m, 12 + i] for i, c in enumerate(cc.telemetry_names)}, status, reason,
+                     float(t[max(k_end, 0)]))
+
+
+def _sync_plant(p: JSBPlan, plant, k: int) -> None:
+    """The plant's own record of the commands it holds, as its step would have left it."""
+    st = p.st
+    plant._de_prev, plant._throttle = float(st[S_DE_PREV]), float(st[S_THROTTLE])
+    plant._hold.integral, plant._hold.aileron, plant._hold.rudder = (float(st[S_INTEGRAL]), float(st[S_AIL]),
+                                                                     float(st[S_RUD]))
+    plant._t = k * p.dt_s
