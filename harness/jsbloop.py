@@ -48,32 +48,38 @@ READS = ("U", "W", "Q", "theta", "Udot", "Qdot", "elevator_pos", "thrust", "phi"
 (P_PITCH_TRIM, P_RAD_MIN, P_RAD_MAX, P_THROTTLE_BIAS, P_MAP_T0, P_MAP_DT, P_MAP_U0, P_MAP_DU,
  P_AIL0, P_RUD0, P_PHI0, P_BETA0, P_K_PHI, P_K_I, P_K_P, P_K_BETA, P_K_R,
  P_THRUST_SCALE, P_STUCK, P_STUCK_AT, P_RATE_LIMIT, P_OFFSET, P_DT,
- P_V_MIN, P_V_MAX, P_ALPHA_MAX, P_THETA_MAX, P_Q_MAX, N_P) = range(N_CP, N_CP + 29)
+ P_V_MIN, P_V_MAX, P_ALPHA_MAX, P_THETA_MAX, P_Q_MAX, P_N, P_N_TEL, P_MAP_NK, P_MAP_NJ, N_P) = range(N_CP, N_CP + 33)
 #: the plant's telemetry channels (JSBSimPlant.telemetry), in its order
 PLANT_TELEMETRY = ("phi_deg", "beta_deg", "aileron_cmd", "rudder_cmd", "throttle", "altitude_ft")
 # step_kernel's answers
 GO, END, DIVERGED, NON_FINITE = 0, 1, 2, 3
-# offsets into ``consts``: the controllers' model (54), trim (4), scales (4), SNAC model (32), critic Rc (2)
-_M, _TRIM4, _XS, _SNAC_C, _RC, _N_CONSTS = 0, 54, 58, 62, 94, 96
+# then, in ``params`` from N_P on: the controllers' model (54: Eq. 6's constants, the approximate inverse's),
+# trim (4), scales (4), the SNAC reference model (32), the critic's Rc (2), then the inverted thrust map's grid
+_M, _TRIM4, _XS, _SNAC_C, _RC, _MAP = (N_P + i for i in (0, 54, 58, 62, 94, 96))
+# ``rec``'s columns: the log (simulate.CHANNELS, 12), the controller's telemetry, the plant's, then the
+# schedule the kernel reads: the reference (U, theta) and SNAC-NDI's commanded equilibrium (4)
 
 
 @kernel
-def step_kernel_jsbsim(k, n, st, params, consts, flat, shapes, rows, sched, rec, n_tel):
+def step_kernel_jsbsim(k, st, params, flat, shapes, rec):
     """Control step ``k`` on the properties just read into ``st``: GO with the commands in ``st``'s
     O_* slots, END after the last row, DIVERGED (the state read has left the envelope; its row logged
-    with the last command and reference) or NON_FINITE (the controller's command)."""
+    with the last command and reference) or NON_FINITE (the controller's command). Few arguments:
+    each costs the call from Python about 0.1 us."""
     cp, cst = params[:N_CP], st[:N_ST]
+    n, n_tel = int(params[P_N]), int(params[P_N_TEL])
+    js = 18 + n_tel  # the schedule's columns in rec
     U, W, Q, th = st[R_U], st[R_W], st[R_Q], st[R_TH]
     Udot, Qdot, de_a, T_a = st[R_UDOT], st[R_QDOT], st[R_DE], st[R_T] * st[S_OBS_SCALE]
     if k > 0 and violation_kernel((params[P_V_MIN], params[P_V_MAX], params[P_ALPHA_MAX], params[P_THETA_MAX],
                                    params[P_Q_MAX]), U, W, Q, th) != 0:
         _record(rec, k, U, W, Q, th, de_a, T_a, cst[compiled.ST_CMD_DE], cst[compiled.ST_CMD_T],
-                sched[k - 1, 0], sched[k - 1, 1], Udot, Qdot)
+                rec[k - 1, js], rec[k - 1, js + 1], Udot, Qdot)
         return DIVERGED
-    rU, rth = sched[k, 0], sched[k, 1]
+    rU, rth = rec[k, js], rec[k, js + 1]
     dt = params[P_DT]
-    cmd_de, cmd_T = step_kernel(cp, cst, consts[_M:_TRIM4], consts[_TRIM4:_XS], consts[_XS:_SNAC_C],
-                                consts[_SNAC_C:_RC], flat, shapes, consts[_RC:_N_CONSTS], sched[k, 2:6],
+    cmd_de, cmd_T = step_kernel(cp, cst, params[_M:_TRIM4], params[_TRIM4:_XS], params[_XS:_SNAC_C],
+                                params[_SNAC_C:_RC], flat, shapes, params[_RC:_MAP], rec[k, js + 2:js + 6],
                                 U, W, Q, th, Udot, Qdot, de_a, T_a, rU, rth, k == 0, dt)
     _record(rec, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
     telemetry_kernel(cp, cst, rec[:, 12:12 + n_tel], k)
@@ -88,6 +94,8 @@ def step_kernel_jsbsim(k, n, st, params, consts, flat, shapes, rows, sched, rec,
     surface, st[S_DE_PREV] = faulty_elevator_kernel(cmd_de, st[S_DE_PREV], params[P_STUCK] != 0.0,
                                                     params[P_STUCK_AT], params[P_RATE_LIMIT], params[P_OFFSET], dt)
     st[O_ELEV] = norm_kernel(params[P_RAD_MIN], params[P_RAD_MAX], surface) - params[P_PITCH_TRIM]
+    rows = params[_MAP:_MAP + int(params[P_MAP_NK]) * int(params[P_MAP_NJ])].reshape(
+        (int(params[P_MAP_NK]), int(params[P_MAP_NJ])))
     thr = throttle_kernel(rows, params[P_MAP_T0], params[P_MAP_DT], params[P_MAP_U0], params[P_MAP_DU], cmd_T,
                           U) + params[P_THROTTLE_BIAS]
     st[S_THROTTLE] = st[O_THROTTLE] = 0.0 if thr < 0.0 else 1.0 if thr > 1.0 else thr
@@ -109,11 +117,8 @@ class JSBPlan:
     dt_s: float
     st: np.ndarray
     params: np.ndarray
-    consts: np.ndarray
     controller: compiled.CompiledController
-    sched: np.ndarray
     rec: np.ndarray
-    rows: np.ndarray
 
 
 class _ModelSink:
@@ -124,7 +129,7 @@ class _ModelSink:
 
     def set_model(self, model) -> None:
         self._p.controller.set_model(model)
-        self._p.consts[_M:_TRIM4] = self._p.controller.model
+        self._p.params[_M:_TRIM4] = self._p.controller.model
 
 
 def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=None) -> JSBPlan | None:
@@ -141,8 +146,11 @@ def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=Non
     n = int(round(duration_s / dt_s))
     t = np.arange(n + 1) * dt_s
     refs = _references(reference, t)
-    sched = np.zeros((n + 1, 6))
+    n_tel = len(cc.telemetry_names)
+    rec = np.full((n + 1, 18 + n_tel + 6), np.nan)
+    sched = rec[:, 18 + n_tel:]
     sched[:, :2] = refs
+    sched[:, 2:] = 0.0
     if int(cc.cp[compiled.CP_MODE]) in (1, 3):  # SNAC-NDI's commanded equilibria, at each new reference
         from controllers.base import Reference
 
@@ -157,23 +165,23 @@ def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=Non
             return None  # the Python loop reports the controller's failure at its time
     if dt_s != plant._dt:
         plant._set_substeps(dt_s)
-    params = np.zeros(N_P)
-    params[:N_CP] = cc.cp
     tmap, hold, chain, env = plant._map, plant._hold, plant.chain, plant.envelope
+    params = np.zeros(_MAP + tmap.rows.size)
+    params[:N_CP] = cc.cp
     params[P_PITCH_TRIM:P_MAP_DU + 1] = (plant._pitch_trim, chain.rad_min, chain.rad_max, plant._throttle_bias,
                                          tmap.T0, tmap.dT, tmap.U0, tmap.dU)
     params[P_AIL0:P_K_R + 1] = hold.gains()
     params[P_DT] = dt_s
     params[P_V_MIN:P_Q_MAX + 1] = env.limits
+    params[[P_N, P_N_TEL, P_MAP_NK, P_MAP_NJ]] = n, n_tel, *tmap.rows.shape
+    params[_M:_MAP] = np.concatenate([cc.model, cc.trim4, cc.xs, cc.snac_c, cc.rc])
+    params[_MAP:] = tmap.rows.ravel()
     st = np.zeros(N_S)
     st[:N_ST] = cc.state
     st[[S_DE_PREV, S_INTEGRAL, S_AIL, S_RUD, S_THROTTLE]] = (plant._de_prev, hold.integral, hold.aileron,
                                                             hold.rudder, plant._throttle)
     st[S_OBS_SCALE] = 1.0  # the reset's observation: every run starts healthy
-    consts = np.concatenate([cc.model, cc.trim4, cc.xs, cc.snac_c, cc.rc])
-    n_tel = len(cc.telemetry_names)
-    rec = np.full((n + 1, 12 + n_tel + len(PLANT_TELEMETRY)), np.nan)
-    p = JSBPlan(n, dt_s, st, params, consts, cc, sched, rec, tmap.rows)
+    p = JSBPlan(n, dt_s, st, params, cc, rec)
     _faults_into(p, plant)
     return p
 
@@ -190,7 +198,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     """Fly a plan; the RunResult :func:`harness.simulate.simulate`'s Python loop builds for the same run."""
     from .simulate import CHANNELS, RunResult
 
-    n, dt_s, st, params, consts, rows, sched, rec = p.n, p.dt_s, p.st, p.params, p.consts, p.rows, p.sched, p.rec
+    n, dt_s, st, params, rec = p.n, p.dt_s, p.st, p.params, p.rec
     cc = p.controller
     flat, shapes, n_tel = cc.flat, cc.shapes, len(cc.telemetry_names)
     t = np.arange(n + 1) * dt_s
@@ -198,37 +206,35 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     pm = fdm.get_property_manager()
     from aircraft_models.jsbsim.properties import PROPERTIES
 
-    reads = [pm.get_node(PROPERTIES[role]).get_double_value for role in READS]
-    rU, rW, rQ, rth, rUdot, rQdot, rde, rT, rphi, rP, rbeta, rR, ralt = reads
+    rU, rW, rQ, rth, rUdot, rQdot, rde, rT, rphi, rP, rbeta, rR, ralt = (
+        pm.get_node(PROPERTIES[role]).get_double_value for role in READS)
     w_elev, w_throttle, w_ail, w_rud = plant._w_elev, plant._w_throttle, plant._w_ail, plant._w_rud
     run, substeps = fdm.run, plant._substeps
     schedule = layer._schedule if layer else None
-    onsets = [f.after_s for f in schedule.failures] if schedule is not None else []
     sink = _ModelSink(p)
     step = step_kernel_jsbsim
+    # the slots as locals: the loop below is the per-step Python cost
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12 = range(R_U, R_ALT + 1)
+    o0, o1, o2, o3 = O_ELEV, O_THROTTLE, O_AIL, O_RUD
     status, reason, k_end = "ok", "", n
     stopped, error, k = False, "", 0
+    k_due = _next_due(schedule, t, 1)
+    st[a0], st[a1], st[a2], st[a3] = rU(), rW(), rQ(), rth()
+    st[a4], st[a5], st[a6], st[a7] = rUdot(), rQdot(), rde(), rT()
+    st[a8], st[a9], st[a10], st[a11], st[a12] = rphi(), rP(), rbeta(), rR(), ralt()
     try:
         for k in range(n + 1):
-            if k > 0:
-                st[R_U], st[R_W], st[R_Q], st[R_TH] = rU(), rW(), rQ(), rth()
-                st[R_UDOT], st[R_QDOT], st[R_DE], st[R_T] = rUdot(), rQdot(), rde(), rT()
-                st[R_PHI], st[R_P], st[R_BETA], st[R_R], st[R_ALT] = rphi(), rP(), rbeta(), rR(), ralt()
-                if schedule is not None and (schedule._timed or (schedule._n_due < len(onsets) and
-                                                                  onsets[schedule._n_due] <= t[k] + 1e-9)):
-                    s = LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])
-                    if not plant.envelope.violation(s):  # a run that has left the envelope ends first
-                        try:
-                            layer.update(t[k], plant, sink)
-                        except PlantError as exc:
-                            status, reason, k_end = "failed", f"plant failed at t = {t[k]:.2f} s: {exc}", k - 1
-                            break
-                        _faults_into(p, plant)
-            else:
-                st[R_U], st[R_W], st[R_Q], st[R_TH] = rU(), rW(), rQ(), rth()
-                st[R_UDOT], st[R_QDOT], st[R_DE], st[R_T] = rUdot(), rQdot(), rde(), rT()
-                st[R_PHI], st[R_P], st[R_BETA], st[R_R], st[R_ALT] = rphi(), rP(), rbeta(), rR(), ralt()
-            code = step(k, n, st, params, consts, flat, shapes, rows, sched, rec, n_tel)
+            if k == k_due:  # failures fall due (or a timed one changes): the layer applies them
+                s = LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])
+                if not plant.envelope.violation(s):  # a run that has left the envelope ends first
+                    try:
+                        layer.update(t[k], plant, sink)
+                    except PlantError as exc:
+                        status, reason, k_end = "failed", f"plant failed at t = {t[k]:.2f} s: {exc}", k - 1
+                        break
+                    _faults_into(p, plant)
+                k_due = _next_due(schedule, t, k + 1)
+            code = step(k, st, params, flat, shapes, rec)
             if code:
                 if code == DIVERGED:
                     s = LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])
@@ -236,10 +242,10 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                 elif code == NON_FINITE:
                     status, reason, k_end = "diverged", f"controller gave a non-finite command at t = {t[k]:.2f} s", k
                 break
-            w_elev(st[O_ELEV])
-            w_throttle(st[O_THROTTLE])
-            w_ail(st[O_AIL])
-            w_rud(st[O_RUD])
+            w_elev(st[o0])
+            w_throttle(st[o1])
+            w_ail(st[o2])
+            w_rud(st[o3])
             try:
                 for _ in substeps:
                     if not run():  # False when JSBSim ends the simulation
@@ -251,6 +257,9 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                 error = error or f"JSBSim stopped the simulation at t = {fdm.get_sim_time():.3f} s"
                 status, reason, k_end = "failed", f"plant failed at t = {t[k]:.2f} s: {error}", k
                 break
+            st[a0], st[a1], st[a2], st[a3] = rU(), rW(), rQ(), rth()
+            st[a4], st[a5], st[a6], st[a7] = rUdot(), rQdot(), rde(), rT()
+            st[a8], st[a9], st[a10], st[a11], st[a12] = rphi(), rP(), rbeta(), rR(), ralt()
             if progress and k % 500 == 499:
                 progress(500)
     finally:
@@ -263,6 +272,18 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     return RunResult(controller_name, plant.name, t[:m], channels,
                      {c: rec[:m, 12 + i] for i, c in enumerate(cc.telemetry_names)}, status, reason,
                      float(t[max(k_end, 0)]))
+
+
+def _next_due(schedule, t: np.ndarray, k: int) -> int:
+    """The first step from ``k`` on at which the failure schedule has something to apply (past the end: none)."""
+    if schedule is None:
+        return len(t)
+    if schedule._timed:
+        return k
+    i = schedule._n_due
+    if i >= len(schedule.failures):
+        return len(t)
+    return max(k, int(np.searchsorted(t + 1e-9, schedule.failures[i].after_s)))
 
 
 def _sync_plant(p: JSBPlan, plant, k: int) -> None:
