@@ -417,3 +417,100 @@ def test_fdm_rate_must_be_a_multiple_of_the_control_rate():
             p.step(tp.controls, 0.01)  # realigning to another control step checks again
     finally:
         p.close()
+
+
+# -- the fast loop (harness/jsbloop.py) --------------------------------------------------------
+def _fast_and_python(monkeypatch, spec):
+    """The scenario's runs through the fast JSBSim loop and through simulate()'s Python loop."""
+    import harness.jsbloop
+    from harness.run import run_scenario
+    from harness.scenario import parse_scenario
+    from harness.simulate import FAST_PATH_ENV
+
+    sc = parse_scenario({"name": "fast", "aircraft": "c172p", "plant": "jsbsim", "dt_s": 0.01,
+                         "trim": {"airspeed_fps": V0, "altitude_ft": H0}, **spec})
+    flown = []
+    fly = harness.jsbloop.fly
+    monkeypatch.setattr(harness.jsbloop, "fly", lambda p, *a, **k: flown.append(p) or fly(p, *a, **k))
+    fast = run_scenario(sc).runs
+    assert len(flown) == len(sc.controllers)  # every run took the fast loop
+    monkeypatch.setenv(FAST_PATH_ENV, "0")
+    slow = run_scenario(sc).runs
+    return fast, slow
+
+
+def _assert_same_runs(fast, slow):
+    for a, b in zip(fast, slow):
+        assert (a.status, a.reason, a.t_end, list(a.channels), list(a.telemetry)) == \
+            (b.status, b.reason, b.t_end, list(b.channels), list(b.telemetry)), a.controller
+        for c in a.channels:
+            np.testing.assert_allclose(a.channels[c], b.channels[c], rtol=0, atol=1e-9, err_msg=f"{a.controller} {c}")
+        for c in a.telemetry:
+            np.testing.assert_allclose(a.telemetry[c], b.telemetry[c], rtol=0, atol=1e-9, err_msg=f"{a.controller} {c}")
+        assert a.info["jperf"] == pytest.approx(b.info["jperf"], rel=1e-9, nan_ok=True)
+
+
+def test_fast_loop_flies_as_the_python_loop_through_every_failure(monkeypatch):
+    """The fast loop (property reads, one compiled call, the FDM's sub-steps) against simulate()'s Python loop
+    (the plant's step, the controller classes): every channel and telemetry within 1e-9 (measured: equal),
+    through plant failures of every elevator kind and thrust, a ramp (a failure changing with time) and a model
+    error, for every controller and corrector reading it flies; same status, reason and end."""
+    fast, slow = _fast_and_python(monkeypatch, {
+        "duration_s": 6.0, "jsbsim": {"fdm_rate_hz": 200.0},
+        "controllers": ["ndi", "ndi+abc_desired", "snac_ndi+abc", "snac_ndi_offset", "snac_ndi_sensed+abc"],
+        "commands": [{"channel": "U", "time_s": 0.5, "size": 5.0}, {"channel": "theta", "time_s": 2.0, "size": 1.0}],
+        "failures": [{"kind": "thrust_ramp", "factor": 0.6, "duration_s": 1.0, "after_s": 0.0},
+                     {"kind": "elevator_rate_limit", "rate_dps": 2.0, "after_s": 1.5},
+                     {"kind": "elevator_offset", "offset_deg": 0.5, "after_s": 2.5},
+                     {"kind": "cm_q_estimate", "factor": 0.5, "after_s": 3.0},
+                     {"kind": "elevator_stuck", "after_s": 4.5}]})
+    assert {r.status for r in fast} == {"ok"}
+    _assert_same_runs(fast, slow)
+
+
+def test_fast_loop_ends_a_run_as_the_python_loop_does(monkeypatch):
+    """A run leaving the envelope (the elevator stuck at 20 deg down: theta passes -60 deg) with the approximate
+    inverse at control 50 Hz, FDM 200 Hz: the same end, reason and last logged row on both loops."""
+    fast, slow = _fast_and_python(monkeypatch, {
+        "duration_s": 8.0, "dt_s": 0.02, "jsbsim": {"fdm_rate_hz": 200.0}, "ndi": {"inverse": "approximate"},
+        "controllers": ["ndi", "snac_ndi+abc"],
+        "failures": [{"kind": "elevator_stuck", "position_deg": 20.0, "after_s": 1.0}]})
+    assert [r.status for r in fast] == ["diverged", "diverged"], [r.reason for r in fast]
+    _assert_same_runs(fast, slow)
+
+
+def test_fast_loop_reports_jsbsim_raising_as_a_failed_run(monkeypatch, trim):
+    """JSBSim raising inside the fast loop's sub-steps fails the run with the plant's message, the log kept."""
+    from harness.run import controller_model
+    from harness.simulate import ReferenceSchedule, simulate
+
+    from .conftest import build_controller
+
+    class Breaking(_Raising):
+        def run(self):
+            if self._fdm.get_sim_time() >= 0.5 - 1e-9:
+                raise RuntimeError("integration failed")
+            return self._fdm.run()
+
+    p = JSBSimPlant()
+    real = JSBSimPlant.reset
+
+    def reset(self, *a):
+        obs = real(self, *a)
+        self._fdm = Breaking(self._fdm)
+        return obs
+    monkeypatch.setattr(JSBSimPlant, "reset", reset)
+    import harness.jsbloop
+
+    flown = []
+    fly = harness.jsbloop.fly
+    monkeypatch.setattr(harness.jsbloop, "fly", lambda jp, *a, **k: flown.append(jp) or fly(jp, *a, **k))
+    try:
+        c172 = load_aircraft("c172p")
+        r = simulate(p, build_controller("snac_ndi+abc", "c172p"), controller_model(c172, V0, H0), trim, trim.state,
+                     ReferenceSchedule(trim), 2.0, 0.01)
+    finally:
+        p.close()
+    assert flown and r.status == "failed"
+    assert "JSBSim raised at t = 0.500 s: RuntimeError: integration failed" in r.reason
+    assert len(r.t) == 51 and np.isfinite(r.channels["U_fps"]).all() and "plant_phi_deg" in r.channels
