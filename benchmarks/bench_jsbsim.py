@@ -4,22 +4,27 @@
 
 Prints simulated seconds per wall-clock second ("x real time") for:
 
-1. bare JSBSim: the trimmed c172p stepped with ``fdm.run()`` and nothing else,
-   at the plant's FDM step (0.005 s for the 0.01 s control step) and at JSBSim's
-   default 1/120 s;
+1. bare JSBSim: the trimmed c172p stepped with ``fdm.run()`` and nothing else, from the same
+   trimmed state each timing (reset outside it), at the FDM step of 200 Hz (0.005 s) and at
+   JSBSim's default 1/120 s;
 2. the plant alone: :class:`JSBSimPlant` stepped at 0.01 s with the trim controls;
-3. the harness: :func:`harness.simulate.simulate` flying NDI on the JSBSim plant
-   (and, as a diagnostic, the same with the plant's telemetry channels not logged);
+3. the harness: :func:`harness.simulate.simulate` (its fresh trimmed FDM included) flying SNAC-NDI+ABC
+   with the FDM at 200 Hz and control at 100 Hz and at 50 Hz (the fast loop, harness/jsbloop.py), the
+   same at 100 Hz through simulate's Python loop (``HARNESS_FAST_PATH=0``, the plant's and
+   controllers' own ``step``/``update``), and NDI at 100 Hz;
 4. the same harness loop on the analytic plant, for scale.
 
-Ratios are to bare stepping at the same FDM step (the target: the harness at no
-less than 0.5). The best of ``--repeat`` timings is used for each. ``--fidelity``
-first prints the mapping and failure figures quoted in docs/jsbsim.md. Not collected by pytest.
+Ratios are to bare stepping at 200 Hz (issue 12's targets: SNAC-NDI+ABC at control 100 Hz no less
+than 0.5, at 50 Hz no less than 0.65; ``benchmarks/bench_core.py`` item 3 measures the same). The best of
+``--repeat`` timings is used for each. ``--fidelity`` first prints the mapping and failure figures quoted
+in docs/jsbsim.md. Not collected by pytest.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import time
 
 from _timing import best  # a sibling module: the scripts run as python benchmarks/X.py
 
@@ -33,21 +38,27 @@ from harness.run import controller_model
 from harness.simulate import ReferenceSchedule, StepCommand, simulate
 
 DT = 0.01
+FDM_HZ = 200.0
+BASE = "bare JSBSim, fdm.run() only, FDM 200 Hz"
+AT_100 = "harness: SNAC-NDI + ABC, control 100 Hz, FDM 200 Hz"
+AT_50 = "harness: SNAC-NDI + ABC, control 50 Hz, FDM 200 Hz"
 
 
-
-
-def bare(plant: JSBSimPlant, trim, fdm_dt: float, seconds: float) -> float:
-    plant.reset(trim, trim.state)
-    fdm = plant._fdm  # the trimmed instance, stepped directly
-    fdm.set_dt(fdm_dt)
-    run = fdm.run
+def bare(plant: JSBSimPlant, trim, fdm_dt: float, seconds: float, repeat: int) -> float:
+    """Best wall time of ``fdm.run()`` alone over ``seconds``, each timing from the freshly reset trimmed FDM."""
+    walls = []
     n = int(round(seconds / fdm_dt))
-
-    def go():
+    for _ in range(repeat):
+        plant.reset(trim, trim.state)
+        fdm = plant._fdm  # the trimmed instance, stepped directly
+        fdm.set_dt(fdm_dt)
+        run = fdm.run
+        t0 = time.perf_counter()
         for _ in range(n):
             run()
-    return go
+        walls.append(time.perf_counter() - t0)
+        assert abs(fdm.get_sim_time() - seconds) < 1e-6  # it flew the whole time
+    return min(walls)
 
 
 def fidelity() -> None:
@@ -148,15 +159,14 @@ def main(argv: list[str] | None = None) -> None:
     if a.fidelity:
         fidelity()
     aircraft = load_aircraft(a.aircraft)
-    plant = JSBSimPlant.for_model(aircraft)
+    plant = JSBSimPlant.for_model(aircraft, fdm_rate_hz=FDM_HZ)
     trim = plant.trim(aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
     plant.reset(trim, trim.state)  # builds the thrust map once, outside the timings
     S = a.seconds
 
     rates: dict[str, float] = {}
-    for label, h in (("bare JSBSim, FDM step 0.005 s", DT / math.ceil(DT * 120)),
-                     ("bare JSBSim, FDM step 1/120 s", 1 / 120)):
-        rates[label] = S / best(bare(plant, trim, h, S), a.repeat)
+    for label, h in ((BASE, 1.0 / FDM_HZ), ("bare JSBSim, FDM step 1/120 s", 1 / 120)):
+        rates[label] = S / bare(plant, trim, h, S, a.repeat)
 
     def plant_only():
         plant.reset(trim, trim.state)
@@ -169,24 +179,28 @@ def main(argv: list[str] | None = None) -> None:
 
     from harness.run import controller_settings
     from harness.scenario import parse_scenario
+    from harness.simulate import FAST_PATH_ENV
 
     sc = parse_scenario({"name": "bench", "aircraft": "cessna182", "trim": {"airspeed_fps": 1.0, "altitude_ft": 0.0},
                          "duration_s": S, "controllers": ["ndi"]})
     settings = controller_settings(sc, aircraft)
 
-    def closed_loop(p, entry="ndi"):
+    def closed_loop(p, entry="ndi", dt=DT):
         def go():
-            r = simulate(p, registry.build(entry, settings), model, trim, trim.state, ref, S, DT)
+            r = simulate(p, registry.build(entry, settings), model, trim, trim.state, ref, S, dt)
             go.status = r.status
         return go
 
     target = closed_loop(plant, "snac_ndi+abc")
-    rates["harness: SNAC-NDI + ABC on JSBSim, dt 0.01 s"] = S / best(target, a.repeat)
+    rates[AT_100] = S / best(target, a.repeat)
+    rates[AT_50] = S / best(closed_loop(plant, "snac_ndi+abc", 2 * DT), a.repeat)
+    os.environ[FAST_PATH_ENV] = "0"
+    try:
+        rates["  same, control 100 Hz, simulate's Python loop"] = S / best(target, a.repeat)
+    finally:
+        del os.environ[FAST_PATH_ENV]
     jsb_loop = closed_loop(plant)
-    rates["harness: NDI on JSBSim, dt 0.01 s"] = S / best(jsb_loop, a.repeat)
-    plant.telemetry = lambda: {}  # diagnostic: what logging the plant's channels costs in simulate()
-    rates["  same, plant telemetry not logged"] = S / best(closed_loop(plant), a.repeat)
-    del plant.telemetry
+    rates["harness: NDI on JSBSim, control 100 Hz"] = S / best(jsb_loop, a.repeat)
     analytic = AnalyticPlant(aircraft)
     an_trim = analytic.trim(aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
     an_ref = ReferenceSchedule(an_trim, [StepCommand("U", 5.0, 10.0)])
@@ -196,16 +210,17 @@ def main(argv: list[str] | None = None) -> None:
     rates["harness: NDI on the analytic plant, dt 0.01 s"] = S / best(analytic_loop, a.repeat)
     plant.close()
 
-    base = rates["bare JSBSim, FDM step 0.005 s"]
+    base = rates[BASE]
     print(f"aircraft data {aircraft.name} on JSBSim {plant.model}; {S:g} s simulated, best of {a.repeat}")
-    print(f"{'':48} {'x real time':>12} {'ratio to bare (0.005 s)':>24}")
+    print(f"{'':52} {'x real time':>12} {'ratio to bare (200 Hz)':>23}")
     for label, r in rates.items():
-        print(f"{label:48} {r:12.0f} {r / base:24.2f}")
+        print(f"{label:52} {r:12.0f} {r / base:23.2f}")
     print(f"closed-loop run status: NDI {getattr(jsb_loop, 'status', '?')}, "
           f"SNAC-NDI + ABC {getattr(target, 'status', '?')}")
-    loop = rates["harness: SNAC-NDI + ABC on JSBSim, dt 0.01 s"] / base
-    print(f"harness / bare stepping = {loop:.2f} (target >= 0.5): {'met' if loop >= 0.5 else 'NOT met'}")
-
+    for label, goal in ((AT_100, 0.5), (AT_50, 0.65)):
+        r = rates[label] / base
+        print(f"{label.split(', ', 1)[1]}: harness / bare stepping = {r:.2f} (target >= {goal}): "
+              f"{'met' if r >= goal else 'NOT met'}")
 
 if __name__ == "__main__":
     main()
