@@ -260,7 +260,8 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
             st[a0], st[a1], st[a2], st[a3] = rU(), rW(), rQ(), rth()
             st[a4], st[a5], st[a6], st[a7] = rUdot(), rQdot(), rde(), rT()
             st[a8], st[a9], st[a10], st[a11], st[a12] = rphi(), rP(), rbeta(), rR(), ralt()
-            if progress and k % 500 == 499:
+            if progress and k % 500 == 499 and not plant.envelope.violation(
+                    LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])):  # as the Python loop: a step kept
                 progress(500)
     finally:
         _sync_plant(p, plant, k)

@@ -10,6 +10,9 @@
 | lateral hold, clock                    | wings level over 5 s; a perturbed reset restarts the FDM clock  |
 | (contract)                             | tests/test_plant_contract.py: reset, held trim, determinism, misuse |
 | bad input                              | unknown aircraft, untrimmable, missing property, JSBSim raising    |
+| fdm_at_its_own_rate                    | control 100 Hz / FDM 200 Hz against 100/100 Hz, stated tolerances  |
+| fast_loop_*                            | harness/jsbloop.py against simulate()'s Python loop (1e-9): every  |
+|                                        | failure kind and controller, leaving the envelope, JSBSim raising  |
 """
 import math
 from pathlib import Path
@@ -432,10 +435,12 @@ def _fast_and_python(monkeypatch, spec):
     flown = []
     fly = harness.jsbloop.fly
     monkeypatch.setattr(harness.jsbloop, "fly", lambda p, *a, **k: flown.append(p) or fly(p, *a, **k))
-    fast = run_scenario(sc).runs
+    steps: dict[str, list[int]] = {"fast": [], "python": []}
+    fast = run_scenario(sc, progress=steps["fast"].append).runs
     assert len(flown) == len(sc.controllers)  # every run took the fast loop
     monkeypatch.setenv(FAST_PATH_ENV, "0")
-    slow = run_scenario(sc).runs
+    slow = run_scenario(sc, progress=steps["python"].append).runs
+    assert steps["fast"] == steps["python"]  # the progress reported, call by call
     return fast, slow
 
 
@@ -472,10 +477,11 @@ def test_fast_loop_ends_a_run_as_the_python_loop_does(monkeypatch):
     """A run leaving the envelope (the elevator stuck at 20 deg down: theta passes -60 deg) with the approximate
     inverse at control 50 Hz, FDM 200 Hz: the same end, reason and last logged row on both loops."""
     fast, slow = _fast_and_python(monkeypatch, {
-        "duration_s": 8.0, "dt_s": 0.02, "jsbsim": {"fdm_rate_hz": 200.0}, "ndi": {"inverse": "approximate"},
+        "duration_s": 14.0, "dt_s": 0.02, "jsbsim": {"fdm_rate_hz": 200.0}, "ndi": {"inverse": "approximate"},
         "controllers": ["ndi", "snac_ndi+abc"],
-        "failures": [{"kind": "elevator_stuck", "position_deg": 20.0, "after_s": 1.0}]})
+        "failures": [{"kind": "elevator_stuck", "position_deg": 20.0, "after_s": 7.0}]})
     assert [r.status for r in fast] == ["diverged", "diverged"], [r.reason for r in fast]
+    assert all(r.t_end > 10.0 for r in fast)  # past step 500: a progress report on the way
     _assert_same_runs(fast, slow)
 
 
