@@ -2,7 +2,7 @@
 
 JSBSim steps in C++ and cannot be called from compiled code, so the loop stays in Python, but
 each control step does only what it must there: read the properties the step needs through cached
-property nodes into one array, make one compiled call (:func:`step_kernel`), write the four
+property nodes into one array, make one compiled call (:func:`step_kernel_jsbsim`), write the four
 commands, and run the FDM's sub-steps (the commands held between them). The compiled call holds
 everything else, in the order :func:`harness.simulate.simulate` and
 :meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.step` do it: the envelope check, the log row,
