@@ -73,7 +73,7 @@ def step_kernel_jsbsim(k, st, params, flat, shapes, rec):
     Udot, Qdot, de_a, T_a = st[R_UDOT], st[R_QDOT], st[R_DE], st[R_T] * st[S_OBS_SCALE]
     if k > 0 and violation_kernel((params[P_V_MIN], params[P_V_MAX], params[P_ALPHA_MAX], params[P_THETA_MAX],
                                    params[P_Q_MAX]), U, W, Q, th) != 0:
-        _record(rec, k, U, W, Q, th, de_a, T_a, cst[compiled.ST_CMD_DE], cst[compiled.ST_CMD_T],
+        _record(rec.T, k, U, W, Q, th, de_a, T_a, cst[compiled.ST_CMD_DE], cst[compiled.ST_CMD_T],
                 rec[k - 1, js], rec[k - 1, js + 1], Udot, Qdot)
         return DIVERGED
     rU, rth = rec[k, js], rec[k, js + 1]
@@ -81,7 +81,7 @@ def step_kernel_jsbsim(k, st, params, flat, shapes, rec):
     cmd_de, cmd_T = step_kernel(cp, cst, params[_M:_TRIM4], params[_TRIM4:_XS], params[_XS:_SNAC_C],
                                 params[_SNAC_C:_RC], flat, shapes, params[_RC:_MAP], rec[k, js + 2:js + 6],
                                 U, W, Q, th, Udot, Qdot, de_a, T_a, rU, rth, k == 0, dt)
-    _record(rec, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
+    _record(rec.T, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)  # rec: a row a step
     telemetry_kernel(cp, cst, rec[:, 12:12 + n_tel], k)
     j = 12 + n_tel
     rec[k, j], rec[k, j + 1] = math.degrees(st[R_PHI]), math.degrees(st[R_BETA])
