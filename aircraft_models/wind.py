@@ -36,6 +36,8 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from .jit import kernel
+
 KT_TO_FPS = 1.6878099
 #: MIL-F-8785C low-altitude wind speed at 20 ft, kt, by intensity
 W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
@@ -71,11 +73,34 @@ class Gust(_Model):
     w_fps: float = Field(0.0, ge=-100, le=100, description="peak body-z gust velocity (positive down), ft/s")
 
     def at(self, t: float) -> tuple[float, float]:
-        x = (t - self.time_s) / self.length_s
-        if not 0.0 <= x <= 1.0:
-            return 0.0, 0.0
-        f = 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
-        return f * self.u_fps, f * self.w_fps
+        return gust_kernel(t, self.time_s, self.length_s, self.u_fps, self.w_fps)
+
+
+@kernel
+def gust_kernel(t, time_s, length_s, u_fps, w_fps):
+    """The 1-cosine gust (:class:`Gust`) at ``t``: body (u, w), ft/s."""
+    x = (t - time_s) / length_s
+    if not 0.0 <= x <= 1.0:
+        return 0.0, 0.0
+    f = 0.5 * (1.0 - math.cos(2.0 * math.pi * x))
+    return f * u_fps, f * w_fps
+
+
+@kernel
+def steady_wind_kernel(headwind_fps, vertical_fps, theta):
+    """The steady earth wind (:class:`SteadyWind`) in body axes at pitch ``theta``: (u, w), ft/s."""
+    xe, ze = -headwind_fps, -vertical_fps  # earth frame: -headwind forward, -vertical down
+    c, sn = math.cos(theta), math.sin(theta)
+    return c * xe - sn * ze, sn * xe + c * ze
+
+
+@kernel
+def dryden_step_kernel(u, x0, x1, a_u, b_u, Ad, Ld, C, n0, n1, n2):
+    """One step of :class:`DrydenGenerator` from its state (u, x) with unit draws (n0, n1, n2): the
+    current turbulence (u, w) = (u, C x), then the next state (u, x0, x1)."""
+    w = C[0] * x0 + C[1] * x1
+    return (u, w, a_u * u + b_u * n0, (Ad[0, 0] * x0 + Ad[0, 1] * x1) + (Ld[0, 0] * n1 + Ld[0, 1] * n2),
+            (Ad[1, 0] * x0 + Ad[1, 1] * x1) + (Ld[1, 0] * n1 + Ld[1, 1] * n2))
 
 
 class Turbulence(_Model):
@@ -162,11 +187,11 @@ class DrydenGenerator:
             else np.zeros(n)
 
     def sample(self) -> tuple[float, float]:
-        """The current (u, w), ft/s; then advance one step."""
-        u, w = self.u, float(self.C @ self.x)
+        """The current (u, w), ft/s; then advance one step (three unit draws a step)."""
         n = self.rng.standard_normal(3)
-        self.u = self.a_u * self.u + self.b_u * float(n[0])
-        self.x = self.Ad @ self.x + self.Ld @ n[1:]
+        u, w, self.u, x0, x1 = dryden_step_kernel(self.u, self.x[0], self.x[1], self.a_u, self.b_u, self.Ad,
+                                                  self.Ld, self.C, n[0], n[1], n[2])
+        self.x = np.array([x0, x1])
         return u, w
 
 
@@ -201,11 +226,9 @@ class BodyWind:
         u = w = 0.0
         s = self.spec
         if s.wind is not None:
-            # earth wind (-headwind forward, -vertical down) into body axes
-            xe, ze = -s.wind.headwind_fps, -s.wind.vertical_fps
-            c, sn = math.cos(theta), math.sin(theta)
-            u += c * xe - sn * ze
-            w += sn * xe + c * ze
+            su, sw = steady_wind_kernel(s.wind.headwind_fps, s.wind.vertical_fps, theta)
+            u += su
+            w += sw
         for g in s.gusts:
             gu, gw = g.at(t)
             u += gu

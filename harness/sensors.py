@@ -18,13 +18,13 @@ those air-relative values. Without wind air-relative and inertial are the same.
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Sequence
 from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from aircraft_models.jit import kernel
 from aircraft_models.states import LongitudinalState, Observation
 
 #: signal -> (unit of the scenario entry, factor from the harness's internal unit to it, logged channel)
@@ -51,33 +51,56 @@ class SensorSpec(BaseModel):
     after_s: Annotated[float, Field(ge=0, description="onset, s")] = 0.0
 
 
+#: a sensor entry as :func:`sensor_chain_kernel` reads it: one row per entry of a signal, in order
+SPEC_COLUMNS = ("bias", "noise_sigma", "delay_steps", "quantum", "after_s")
+
+
+@kernel
+def sensor_chain_kernel(t, ring, count, specs, noise):
+    """The sensed value of one signal at ``t`` (module docstring): its entries ``specs`` (rows of
+    :data:`SPEC_COLUMNS`) applied in order to the true values, ``ring`` holding the last ``count``
+    (signal units; element ``i`` at ``i % len(ring)``, the newest is this step's), ``noise`` this
+    step's unit draw of each entry. An entry before its onset changes nothing; a delay reads the true
+    signal ``delay_steps`` samples back (the first sample until there are that many)."""
+    size = ring.shape[0]
+    v = ring[(count - 1) % size]
+    for i in range(specs.shape[0]):
+        if t + 1e-9 < specs[i, 4]:
+            continue
+        delay = int(specs[i, 2])
+        if delay > 0:
+            v = ring[(count - 1 - delay if count > delay else 0) % size]
+        v = v + specs[i, 0] + specs[i, 1] * noise[i]
+        if specs[i, 3] > 0:
+            v = specs[i, 3] * round(v / specs[i, 3])
+    return v
+
+
 class _Channel:
-    __slots__ = ("specs", "history", "rngs", "scale", "index")
+    __slots__ = ("specs", "ring", "count", "rngs", "noise", "scale", "index")
 
     def __init__(self, specs: list[SensorSpec], scale: float, index: int, dt_s: float,
                  seeds: list[np.random.SeedSequence]) -> None:
-        self.specs = [(s, int(round(s.delay_s / dt_s))) for s in specs]
-        depth = max((d for _, d in self.specs), default=0)
-        self.history: deque[float] = deque(maxlen=depth + 1)
+        self.specs = spec_rows(specs, dt_s)
+        self.ring = np.zeros(int(self.specs[:, 2].max()) + 1)  # the deepest delay's history
+        self.count = 0
         self.rngs = [np.random.default_rng(sd) for sd in seeds]
+        self.noise = np.zeros(len(specs))
         self.scale, self.index = scale, index
 
     def sense(self, t: float, true_value: float) -> float:
         """The sensed value in signal units, from the true one in harness units."""
-        v_true = true_value * self.scale
-        h = self.history
-        h.append(v_true)
-        v = v_true
-        for (s, delay), rng in zip(self.specs, self.rngs):
-            noise = rng.standard_normal() if s.noise_sigma > 0 else 0.0  # drawn every step: onset-independent
-            if t + 1e-9 < s.after_s:
-                continue
-            if delay:
-                v = h[-1 - delay] if len(h) > delay else h[0]
-            v = v + s.bias + s.noise_sigma * noise
-            if s.quantum > 0:
-                v = s.quantum * round(v / s.quantum)
-        return v
+        self.ring[self.count % len(self.ring)] = true_value * self.scale
+        self.count += 1
+        for i, rng in enumerate(self.rngs):  # drawn every step: onset-independent
+            self.noise[i] = rng.standard_normal() if self.specs[i, 1] > 0 else 0.0
+        return sensor_chain_kernel(t, self.ring, self.count, self.specs, self.noise)
+
+
+def spec_rows(specs: Sequence[SensorSpec], dt_s: float) -> np.ndarray:
+    """A signal's entries as :func:`sensor_chain_kernel`'s rows; delays rounded to whole control steps."""
+    return np.array([(s.bias, s.noise_sigma, int(round(s.delay_s / dt_s)), s.quantum, s.after_s) for s in specs],
+                    dtype=float)
 
 
 def air_data(obs: Observation, wind_body: tuple[float, float]) -> Observation:
