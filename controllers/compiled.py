@@ -1,7 +1,8 @@
-"""One control step of NDI / SNAC-NDI (with either bias corrector), compiled, for loops that step a plant
-the compiler cannot see (JSBSim: :mod:`harness.jsbloop`).
+"""One control step of NDI / SNAC-NDI (with either bias corrector), compiled: the controller of both
+compiled loops, :func:`harness.fastloop.fly_kernel` (the analytic plant) and :mod:`harness.jsbloop`
+(JSBSim, a plant the compiler cannot see).
 
-:func:`step_kernel` is the controller part of :func:`harness.fastloop.fly_kernel` as one call: the
+:func:`step_kernel` is :meth:`controllers.ndi.NDIController.update` as one call: the
 same equation kernels (Eq. 5 normalisation, Eqs. 20/23/34 pseudo-controls, Eqs. 26-32 gain selection
 and the SNAC reference model of Eq. 14, Eqs. 38-39 bias correctors, Eqs. 22/25 or 33 inversion) in the
 order :meth:`controllers.ndi.NDIController.update` calls them. Its state lives in one float array
@@ -45,7 +46,7 @@ from .snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kern
 (CP_EQ23, CP_EXACT, CP_MODE, CP_R1, CP_R2, CP_LIM, CP_CLIP, CP_F_KU, CP_F_KQ, CP_F_KTH, CP_ABC, CP_ETA_U,
  CP_ETA_Q, CP_SIGMA, CP_WMAX_U, CP_WMAX_Q, CP_TRIM_DE, CP_TRIM_T, CP_US0, CP_US1, CP_Y2DOT_TRIM, CP_Q_OVER_TH,
  CP_T_MIN, CP_T_MAX, CP_INV_TAU, N_CP) = range(26)
-#: SNAC-NDI's reference-model readings (0: plain NDI, constant gains), as :data:`harness.fastloop.MODES`
+#: SNAC-NDI's reference-model readings (0: plain NDI, constant gains)
 MODES = {"commanded": 1, "offset": 2, "sensed": 3}
 
 

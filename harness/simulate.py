@@ -32,7 +32,7 @@ CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf"
 
 
 #: set to "0" to fly every run through the Python loop below (the compiled fast path of
-#: :mod:`harness.fastloop` takes the analytic plant with NDI/SNAC-NDI otherwise)
+#: :mod:`harness.fastloop` takes the analytic plant with NDI/SNAC-NDI, :mod:`harness.jsbloop` JSBSim)
 FAST_PATH_ENV = "HARNESS_FAST_PATH"
 
 

@@ -48,17 +48,39 @@ def test_fast_loop_equals_python_loop(monkeypatch):
     _assert_same(_traces(run_scenario(sc)), fast)
 
 
-def test_fast_path_taken_only_where_it_is_exact(monkeypatch):
-    """The analytic NDI/SNAC-NDI runs take the compiled loop; a run with sensors does not."""
+def test_fast_path_taken_for_the_analytic_controllers_with_any_layer(monkeypatch):
+    """The analytic NDI/SNAC-NDI runs take the compiled loop, with failures, sensors or atmosphere; a
+    controller it does not fly (SNAC alone) takes the Python loop."""
     taken = []
     real = fastloop.plan
     monkeypatch.setattr(fastloop, "plan", lambda *a, **k: taken.append(real(*a, **k) is not None) or real(*a, **k))
     run_scenario(_scenario(1.0))
+    for name in ("sensor_noise", "turbulence"):
+        sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+        run_scenario(sc.model_copy(update={"duration_s": 1.0}))
     assert taken and all(taken)
     taken.clear()
-    noisy = load_scenario(ROOT / "scenarios" / "sensor_noise.yaml")
-    run_scenario(noisy.model_copy(update={"duration_s": 1.0}))
-    assert taken and not any(taken)
+    run_scenario(_scenario(1.0).model_copy(update={"controllers": ["snac"]}))
+    assert taken == [False]
+
+
+def _layered(name: str, **update):
+    return load_scenario(ROOT / "scenarios" / f"{name}.yaml").model_copy(update={"duration_s": 8.0, **update})
+
+
+@pytest.mark.parametrize("case", ["sensor_noise", "turbulence", "everything"])
+def test_fast_loop_equals_python_loop_with_sensors_and_atmosphere(monkeypatch, case):
+    """The layer inside the compiled loop: sensors (noise, bias, delay, quantum, onset), air data in
+    wind, steady wind, a gust and Dryden turbulence, with failures and SNAC-NDI: the Python loop's run."""
+    if case == "everything":
+        noisy, windy, failing = _layered("sensor_noise"), _layered("turbulence"), _scenario()
+        sc = failing.model_copy(update={"sensors": noisy.sensors, "atmosphere": windy.atmosphere, "seed": 7})
+    else:
+        sc = _layered(case, controllers=["ndi", "ndi+abc", "snac_ndi+abc", "snac_ndi_sensed+abc_desired"])
+    fast = _traces(run_scenario(sc))
+    assert any("sensed" in k for k in fast) or any("wind" in k for k in fast)
+    monkeypatch.setenv("HARNESS_FAST_PATH", "0")
+    _assert_same(_traces(run_scenario(sc)), fast)
 
 
 @pytest.mark.slow
