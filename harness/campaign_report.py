@@ -144,27 +144,28 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
             log = m in ("jperf", "j_normalised") and bool((fin > 0).all()) and fin.max() / fin.min() > 100
             ranges.append((log, fin.min(), fin.max()))
         for j, c in enumerate(ctrls):
-            rows = []
-            for m, (log, lo, hi) in zip(metrics, ranges):
+            q = np.full((len(metrics), 5), np.nan)  # 5, 25, 50, 75, 95 % of each metric, scaled
+            for i, (m, (log, lo, hi)) in enumerate(zip(metrics, ranges)):
                 d = df.loc[df["controller"] == c, m].to_numpy(float)
                 d = d[np.isfinite(d)]
                 if log:
                     d, lo, hi = np.log10(d), math.log10(lo), math.log10(hi)
-                rows.append((d - lo) / (hi - lo) if hi > lo else np.full(len(d), 0.5))
-            bp = ax.boxplot([r if len(r) else [np.nan] for r in rows],
-                            positions=np.arange(len(metrics)) + (j - (nc - 1) / 2) * width, widths=0.9 * width,
-                            orientation="horizontal", whis=(5, 95), patch_artist=True, manage_ticks=False,
-                            flierprops={"markersize": 2, "markeredgecolor": colour[c]})
-            for box in bp["boxes"]:
-                box.set(facecolor=colour[c], alpha=0.5)
-            ax.plot([], [], color=colour[c], lw=6, alpha=0.5, label=c)
+                if len(d):
+                    q[i] = (np.percentile(d, (5, 25, 50, 75, 95)) - lo) / (hi - lo) if hi > lo else 0.5
+            y = np.arange(len(metrics)) + (j - (nc - 1) / 2) * width
+            # three collections a controller (a box plot draws seven artists a box: seconds per report)
+            ax.hlines(y, q[:, 0], q[:, 4], color=colour[c], lw=0.8)
+            ax.hlines(y, q[:, 1], q[:, 3], color=colour[c], lw=max(1.5, 40 * width / len(ctrls)), alpha=0.5,
+                      label=c)
+            ax.scatter(q[:, 2], y, marker="|", s=30, color="k", lw=1)
         ax.set_yticks(range(len(metrics)), [m.removeprefix("metrics.") for m in metrics], fontsize=7)
         for i, (log, lo, hi) in enumerate(ranges):
             ax.text(1.02, i, f"{lo:.3g} .. {hi:.3g}{' (log)' if log else ''}", fontsize=6, va="center",
                     transform=ax.get_yaxis_transform())
         ax.set_ylim(len(metrics) - 0.5, -0.5)
         ax.set_xlim(-0.05, 1.05)
-        ax.set_xlabel("each metric scaled to its range over the campaign (printed right); whiskers 5-95%",
+        ax.set_xlabel("each metric scaled to its range over the campaign (printed right): 5-95% (line), "
+                      "25-75% (bar), median (tick)",
                       fontsize=8)
         ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=min(4, nc), frameon=False)
         save("metrics", fig)
