@@ -13,8 +13,9 @@ current U, the lateral hold), each an equation kernel the Python path calls too.
 :func:`plan` takes a run after the loop's reset (plant, layer, controller reset, the failures due at
 the start applied): NDI/SNAC-NDI of this package (with either corrector) on
 :class:`~aircraft_models.jsbsim.plant.JSBSimPlant`, failures allowed (applied when they fall due,
-through the run's :class:`~harness.layer.Layer`), no sensors and no atmosphere (those fly the Python
-loop). :func:`fly` flies it and builds the :class:`~harness.simulate.RunResult` that loop builds.
+through the run's :class:`~harness.layer.Layer`), sensors and atmosphere (the FDM's own: gusts and
+turbulence started by the plant's method at the start of each step, as its step does). :func:`fly`
+flies it and builds the :class:`~harness.simulate.RunResult` that loop builds.
 """
 from __future__ import annotations
 
@@ -33,22 +34,26 @@ from aircraft_models.states import LongitudinalState
 from controllers import compiled
 from controllers.compiled import N_CP, N_ST, step_kernel, telemetry_kernel
 
-from .fastloop import _record, _references
+from .fastloop import _record, _references, _sensors
+from .sensors import sensor_chain_kernel
 
 # the loop's float array ``st``: the controller's state (controllers.compiled.ST_*) first, then the plant's
 # (the last elevator command before faults, the bank integral, the last lateral and throttle commands),
 # the thrust scale the plant's observation applies to the thrust read (the faults of the FDM step that
 # produced it), the properties read after each FDM step, and the four commands to write
 (S_DE_PREV, S_INTEGRAL, S_AIL, S_RUD, S_THROTTLE, S_OBS_SCALE,
- R_U, R_W, R_Q, R_TH, R_UDOT, R_QDOT, R_DE, R_T, R_PHI, R_P, R_BETA, R_R, R_ALT,
- O_ELEV, O_THROTTLE, O_AIL, O_RUD, N_S) = range(N_ST, N_ST + 24)
-#: the property read into each R_* slot, by PROPERTIES role, in slot order
-READS = ("U", "W", "Q", "theta", "Udot", "Qdot", "elevator_pos", "thrust", "phi", "P", "beta", "R", "altitude")
+ R_U, R_W, R_Q, R_TH, R_UDOT, R_QDOT, R_DE, R_T, R_PHI, R_P, R_BETA, R_R, R_ALT, R_UA, R_WA,
+ O_ELEV, O_THROTTLE, O_AIL, O_RUD, N_S) = range(N_ST, N_ST + 26)
+#: the property read into each R_* slot, by PROPERTIES role, in slot order (the aero velocities give the
+#: wind, JSBSimPlant.wind_body)
+READS = ("U", "W", "Q", "theta", "Udot", "Qdot", "elevator_pos", "thrust", "phi", "P", "beta", "R", "altitude",
+         "U_aero", "W_aero")
 # the plant's constants, after the controller's (controllers.compiled.CP_*) in ``params``
 (P_PITCH_TRIM, P_RAD_MIN, P_RAD_MAX, P_THROTTLE_BIAS, P_MAP_T0, P_MAP_DT, P_MAP_U0, P_MAP_DU,
  P_AIL0, P_RUD0, P_PHI0, P_BETA0, P_K_PHI, P_K_I, P_K_P, P_K_BETA, P_K_R,
  P_THRUST_SCALE, P_STUCK, P_STUCK_AT, P_RATE_LIMIT, P_OFFSET, P_DT,
- P_V_MIN, P_V_MAX, P_ALPHA_MAX, P_THETA_MAX, P_Q_MAX, P_N, P_N_TEL, P_MAP_NK, P_MAP_NJ, N_P) = range(N_CP, N_CP + 33)
+ P_V_MIN, P_V_MAX, P_ALPHA_MAX, P_THETA_MAX, P_Q_MAX, P_N, P_N_TEL, P_MAP_NK, P_MAP_NJ, P_ATM, N_P) = range(
+    N_CP, N_CP + 34)
 #: the plant's telemetry channels (JSBSimPlant.telemetry), in its order
 PLANT_TELEMETRY = ("phi_deg", "beta_deg", "aileron_cmd", "rudder_cmd", "throttle", "altitude_ft")
 # step_kernel's answers
@@ -56,16 +61,19 @@ GO, END, DIVERGED, NON_FINITE = 0, 1, 2, 3
 # then, in ``params`` from N_P on: the controllers' model (54: Eq. 6's constants, the approximate inverse's),
 # trim (4), scales (4), the SNAC reference model (32), the critic's Rc (2), then the inverted thrust map's grid
 _M, _TRIM4, _XS, _SNAC_C, _RC, _MAP = (N_P + i for i in (0, 54, 58, 62, 94, 96))
-# ``rec``'s columns: the log (simulate.CHANNELS, 12), the controller's telemetry, the plant's, then the
-# schedule the kernel reads: the reference (U, theta) and SNAC-NDI's commanded equilibrium (4)
+# ``rec``'s columns: the log (simulate.CHANNELS, 12), the controller's telemetry, the plant's, the
+# schedule the kernel reads (the reference (U, theta) and SNAC-NDI's commanded equilibrium (4)), then
+# the layer's channels (the sensed signals, the wind: JSBPlan.layer_channels)
 
 
 @kernel
-def step_kernel_jsbsim(k, st, params, flat, shapes, rec):
+def step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hist):
     """Control step ``k`` on the properties just read into ``st``: GO with the commands in ``st``'s
     O_* slots, END after the last row, DIVERGED (the state read has left the envelope; its row logged
-    with the last command and reference) or NON_FINITE (the controller's command). Few arguments:
-    each costs the call from Python about 0.1 us."""
+    with the last command and reference) or NON_FINITE (the controller's command). The controller
+    sees the state through the layer (Layer.sense: air data in wind, then the sensors' tables of
+    :func:`harness.fastloop._sensors`, ``hist`` their true values). Few arguments: each costs the call
+    from Python about 0.1 us."""
     cp, cst = params[:N_CP], st[:N_ST]
     n, n_tel = int(params[P_N]), int(params[P_N_TEL])
     js = 18 + n_tel  # the schedule's columns in rec
@@ -78,9 +86,27 @@ def step_kernel_jsbsim(k, st, params, flat, shapes, rec):
         return DIVERGED
     rU, rth = rec[k, js], rec[k, js + 1]
     dt = params[P_DT]
+    # what the controller sees (Layer.sense): U, W air-relative in wind, then the sensors
+    sU, sW, sQ, sth, sUd, sQd = U, W, Q, th, Udot, Qdot
+    jl = js + 6  # the layer's columns
+    n_ch = chans.shape[0]
+    if params[P_ATM] != 0.0:
+        wu, ww = U - st[R_UA], W - st[R_WA]
+        if not (wu == 0.0 and ww == 0.0):
+            sU, sW = U - wu, W - ww
+        rec[k, jl + n_ch], rec[k, jl + n_ch + 1] = wu, ww
+    if n_ch:
+        vals = np.array((sU, sW, sQ, sth, sUd, sQd))
+        for c in range(n_ch):
+            i, scale, ns = int(chans[c, 0]), chans[c, 1], int(chans[c, 2])
+            hist[c, k] = vals[i] * scale
+            v = sensor_chain_kernel(k * dt, hist[c], k + 1, specs[c, :ns], noise[c, :ns, k])
+            rec[k, jl + c] = v
+            vals[i] = v / scale
+        sU, sW, sQ, sth, sUd, sQd = vals[0], vals[1], vals[2], vals[3], vals[4], vals[5]
     cmd_de, cmd_T = step_kernel(cp, cst, params[_M:_TRIM4], params[_TRIM4:_XS], params[_XS:_SNAC_C],
                                 params[_SNAC_C:_RC], flat, shapes, params[_RC:_MAP], rec[k, js + 2:js + 6],
-                                U, W, Q, th, Udot, Qdot, de_a, T_a, rU, rth, k == 0, dt)
+                                sU, sW, sQ, sth, sUd, sQd, de_a, T_a, rU, rth, k == 0, dt)
     _record(rec.T, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)  # rec: a row a step
     telemetry_kernel(cp, cst, rec[:, 12:12 + n_tel], k)
     j = 12 + n_tel
@@ -119,6 +145,8 @@ class JSBPlan:
     params: np.ndarray
     controller: compiled.CompiledController
     rec: np.ndarray
+    sensors: tuple  # harness.fastloop._sensors's tables (channels, entries, draws) and a history per channel
+    layer_channels: tuple[str, ...]
 
 
 class _ModelSink:
@@ -138,8 +166,6 @@ def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=Non
 
     if type(plant) is not JSBSimPlant or plant._fdm is None:
         return None
-    if layer and (layer.sensor_specs or layer.atmosphere is not None):
-        return None
     cc = compiled.prepare(controller)
     if cc is None:
         return None
@@ -147,8 +173,12 @@ def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=Non
     t = np.arange(n + 1) * dt_s
     refs = _references(reference, t)
     n_tel = len(cc.telemetry_names)
-    rec = np.full((n + 1, 18 + n_tel + 6), np.nan)
-    sched = rec[:, 18 + n_tel:]
+    chans, specs, noise, names = _sensors(layer, dt_s, n)
+    atm = layer is not None and layer.atmosphere is not None
+    if atm:
+        names += ("wind_u_fps", "wind_w_fps")
+    rec = np.full((n + 1, 18 + n_tel + 6 + len(names)), np.nan)
+    sched = rec[:, 18 + n_tel:24 + n_tel]
     sched[:, :2] = refs
     sched[:, 2:] = 0.0
     if int(cc.cp[compiled.CP_MODE]) in (1, 3):  # SNAC-NDI's commanded equilibria, at each new reference
@@ -173,7 +203,7 @@ def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=Non
     params[P_AIL0:P_K_R + 1] = hold.gains()
     params[P_DT] = dt_s
     params[P_V_MIN:P_Q_MAX + 1] = env.limits
-    params[[P_N, P_N_TEL, P_MAP_NK, P_MAP_NJ]] = n, n_tel, *tmap.rows.shape
+    params[[P_N, P_N_TEL, P_MAP_NK, P_MAP_NJ, P_ATM]] = n, n_tel, *tmap.rows.shape, atm
     params[_M:_MAP] = np.concatenate([cc.model, cc.trim4, cc.xs, cc.snac_c, cc.rc])
     params[_MAP:] = tmap.rows.ravel()
     st = np.zeros(N_S)
@@ -181,7 +211,7 @@ def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=Non
     st[[S_DE_PREV, S_INTEGRAL, S_AIL, S_RUD, S_THROTTLE]] = (plant._de_prev, hold.integral, hold.aileron,
                                                             hold.rudder, plant._throttle)
     st[S_OBS_SCALE] = 1.0  # the reset's observation: every run starts healthy
-    p = JSBPlan(n, dt_s, st, params, cc, rec)
+    p = JSBPlan(n, dt_s, st, params, cc, rec, (chans, specs, noise, np.zeros((len(chans), n + 1))), names)
     _faults_into(p, plant)
     return p
 
@@ -206,15 +236,18 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     pm = fdm.get_property_manager()
     from aircraft_models.jsbsim.properties import PROPERTIES
 
-    rU, rW, rQ, rth, rUdot, rQdot, rde, rT, rphi, rP, rbeta, rR, ralt = (
+    rU, rW, rQ, rth, rUdot, rQdot, rde, rT, rphi, rP, rbeta, rR, ralt, rUa, rWa = (
         pm.get_node(PROPERTIES[role]).get_double_value for role in READS)
+    chans, specs, noise, hist = p.sensors
+    atmosphere = plant._atmosphere_step if layer is not None and layer.atmosphere is not None else None
+    t_plant = plant._t  # the plant's clock, accumulated as its step keeps it (the gusts' and turbulence's onsets)
     w_elev, w_throttle, w_ail, w_rud = plant._w_elev, plant._w_throttle, plant._w_ail, plant._w_rud
     run, substeps = fdm.run, plant._substeps
     schedule = layer._schedule if layer else None
     sink = _ModelSink(p)
     step = step_kernel_jsbsim
     # the slots as locals: the loop below is the per-step Python cost
-    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12 = range(R_U, R_ALT + 1)
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13, a14 = range(R_U, R_WA + 1)
     o0, o1, o2, o3 = O_ELEV, O_THROTTLE, O_AIL, O_RUD
     status, reason, k_end = "ok", "", n
     stopped, error, k = False, "", 0
@@ -222,6 +255,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     st[a0], st[a1], st[a2], st[a3] = rU(), rW(), rQ(), rth()
     st[a4], st[a5], st[a6], st[a7] = rUdot(), rQdot(), rde(), rT()
     st[a8], st[a9], st[a10], st[a11], st[a12] = rphi(), rP(), rbeta(), rR(), ralt()
+    st[a13], st[a14] = rUa(), rWa()
     try:
         for k in range(n + 1):
             if k == k_due:  # failures fall due (or a timed one changes): the layer applies them
@@ -234,7 +268,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                         break
                     _faults_into(p, plant)
                 k_due = _next_due(schedule, t, k + 1)
-            code = step(k, st, params, flat, shapes, rec)
+            code = step(k, st, params, flat, shapes, rec, chans, specs, noise, hist)
             if code:
                 if code == DIVERGED:
                     s = LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])
@@ -242,6 +276,10 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                 elif code == NON_FINITE:
                     status, reason, k_end = "diverged", f"controller gave a non-finite command at t = {t[k]:.2f} s", k
                 break
+            if atmosphere is not None:  # gusts and turbulence due at the start of this step (JSBSimPlant.step)
+                plant._t = t_plant
+                atmosphere()
+                t_plant += dt_s
             w_elev(st[o0])
             w_throttle(st[o1])
             w_ail(st[o2])
@@ -260,6 +298,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
             st[a0], st[a1], st[a2], st[a3] = rU(), rW(), rQ(), rth()
             st[a4], st[a5], st[a6], st[a7] = rUdot(), rQdot(), rde(), rT()
             st[a8], st[a9], st[a10], st[a11], st[a12] = rphi(), rP(), rbeta(), rR(), ralt()
+            st[a13], st[a14] = rUa(), rWa()
             if progress and k % 500 == 499 and not plant.envelope.violation(
                     LongitudinalState(st[R_U], st[R_W], st[R_Q], st[R_TH])):  # as the Python loop: a step kept
                 progress(500)
@@ -269,6 +308,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
         progress(n % 500 if status == "ok" else 0)
     m = k_end + 1
     channels = {c: rec[:m, i] for i, c in enumerate(CHANNELS)}
+    channels.update({c: rec[:m, 24 + n_tel + i] for i, c in enumerate(p.layer_channels)})
     channels.update({f"plant_{c}": rec[:m, 12 + n_tel + i] for i, c in enumerate(PLANT_TELEMETRY)})
     return RunResult(controller_name, plant.name, t[:m], channels,
                      {c: rec[:m, 12 + i] for i, c in enumerate(cc.telemetry_names)}, status, reason,

@@ -473,6 +473,22 @@ def test_fast_loop_flies_as_the_python_loop_through_every_failure(monkeypatch):
     _assert_same_runs(fast, slow)
 
 
+def test_fast_loop_flies_sensors_and_atmosphere_as_the_python_loop(monkeypatch):
+    """The layer on the fast loop: noisy, biased, delayed, quantised sensors (with an onset), air data in the
+    FDM's steady wind, a 1-cosine gust and its Dryden turbulence started at their times: the Python loop's runs."""
+    fast, slow = _fast_and_python(monkeypatch, {
+        "duration_s": 5.0, "seed": 3, "jsbsim": {"fdm_rate_hz": 200.0},
+        "controllers": ["ndi+abc", "snac_ndi+abc", "snac_ndi_sensed+abc_desired"],
+        "commands": [{"channel": "theta", "time_s": 0.5, "size": 1.0}],
+        "sensors": [{"signal": "U", "noise_sigma": 0.2, "quantum": 0.1}, {"signal": "Q", "bias": 0.1, "noise_sigma": 0.05},
+                    {"signal": "theta", "delay_s": 0.03}, {"signal": "Qdot", "noise_sigma": 0.2, "after_s": 2.0}],
+        "atmosphere": {"wind": {"headwind_fps": 10.0}, "gusts": [{"time_s": 1.0, "length_s": 1.0, "w_fps": 4.0}],
+                       "turbulence": {"intensity": "light", "after_s": 2.5}}})
+    assert {r.status for r in fast} == {"ok"}
+    assert "theta_sensed_deg" in fast[0].channels and "wind_w_fps" in fast[0].channels
+    _assert_same_runs(fast, slow)
+
+
 def test_fast_loop_ends_a_run_as_the_python_loop_does(monkeypatch):
     """A run leaving the envelope (the elevator stuck at 20 deg down: theta passes -60 deg) with the approximate
     inverse at control 50 Hz, FDM 200 Hz: the same end, reason and last logged row on both loops."""
