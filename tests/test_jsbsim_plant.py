@@ -480,8 +480,9 @@ def test_fast_loop_flies_sensors_and_atmosphere_as_the_python_loop(monkeypatch):
         "duration_s": 5.0, "seed": 3, "jsbsim": {"fdm_rate_hz": 200.0},
         "controllers": ["ndi+abc", "snac_ndi+abc", "snac_ndi_sensed+abc_desired"],
         "commands": [{"channel": "theta", "time_s": 0.5, "size": 1.0}],
-        "sensors": [{"signal": "U", "noise_sigma": 0.2, "quantum": 0.1}, {"signal": "Q", "bias": 0.1, "noise_sigma": 0.05},
-                    {"signal": "theta", "delay_s": 0.03}, {"signal": "Qdot", "noise_sigma": 0.2, "after_s": 2.0}],
+        "sensors": [{"signal": "U", "noise_sigma": 0.2, "quantum": 0.1},
+                    {"signal": "Q", "bias": 0.1, "noise_sigma": 0.05}, {"signal": "theta", "delay_s": 0.03},
+                    {"signal": "Qdot", "noise_sigma": 0.2, "after_s": 2.0}],
         "atmosphere": {"wind": {"headwind_fps": 10.0}, "gusts": [{"time_s": 1.0, "length_s": 1.0, "w_fps": 4.0}],
                        "turbulence": {"intensity": "light", "after_s": 2.5}}})
     assert {r.status for r in fast} == {"ok"}
