@@ -516,14 +516,14 @@ def _in_process(c, batches, plant, on_rows, flyer) -> None:
 
 
 def _new_pool(workers: int, c: Campaign | None = None, plant: str = ""):
-    """A spawn-context pool of ``workers`` processes, each with its share of the cores; given the campaign,
+    """A pool of ``workers`` processes, each with its share of the cores; given the campaign,
     its processes start now (importing the harness, loading the compiled kernels and the critic by flying
     sample 0 for two steps) while this process goes on, e.g. validating the samples."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     threads = max(1, (os.cpu_count() or 1) // workers)
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(_start_method()),
                              initializer=_worker_init, initargs=(threads, c, plant))
     if c is not None:
         for _ in range(workers):  # a process is spawned per submitted task, up to max_workers
@@ -531,8 +531,24 @@ def _new_pool(workers: int, c: Campaign | None = None, plant: str = ""):
     return ex
 
 
+def _start_method() -> str:
+    """``fork`` where it is safe and available: one thread in this process and numba's thread pool not
+    started (a forked worker has the harness imported: about a second less per worker than a spawned one,
+    which imports it again); else ``spawn``."""
+    import multiprocessing
+    import threading
+
+    if "fork" not in multiprocessing.get_all_start_methods() or threading.active_count() > 1:
+        return "spawn"
+    try:
+        from numba.np.ufunc import parallel
+    except ImportError:
+        return "spawn"
+    return "spawn" if getattr(parallel, "_is_initialized", True) else "fork"
+
+
 def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None) -> None:
-    """A spawn-context process pool (``first``: one already started by :func:`_new_pool`). At most two
+    """A process pool (``first``: one already started by :func:`_new_pool`). At most two
     batches per worker are in flight, so when a worker dies (the pool breaks) only those few are
     suspects: each of their samples is flown again alone, and one that kills its worker again is
     recorded failed. The rest go on in a new pool."""
@@ -740,6 +756,7 @@ def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
     from .cli import UserError
+    from .interrupt import Interrupted, message
 
     if args.sample is not None or args.export:
         if args.sample is None or not args.export:
@@ -751,10 +768,11 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         raise UserError("--out DIR is required (or --sample K --export PATH)")
     try:
         df = run_campaign(args.file, args.out, plant=args.plant, workers=args.workers, scheduler=args.scheduler)
-    except KeyboardInterrupt:
-        print(f"harness: interrupted; the finished samples are kept in {args.out}/samples/, rerun the same command "
-              "to fly the rest", file=sys.stderr)
-        return 130
+    except (Interrupted, KeyboardInterrupt) as exc:
+        line, code = message(exc)
+        print(f"{line.split(';')[0]}; the finished samples are kept in {args.out}/samples/, rerun the same command to fly the "
+              "rest", file=sys.stderr)
+        return code
     from .campaign_report import pass_table
 
     for line in pass_table(df):
