@@ -770,8 +770,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         df = run_campaign(args.file, args.out, plant=args.plant, workers=args.workers, scheduler=args.scheduler)
     except (Interrupted, KeyboardInterrupt) as exc:
         line, code = message(exc)
-        print(f"{line.split(';')[0]}; the finished samples are kept in {args.out}/samples/, rerun the same command to fly the "
-              "rest", file=sys.stderr)
+        print(f"{line.split(';')[0]}; the finished samples are kept in {args.out}/samples/, rerun the same "
+              "command to fly the rest", file=sys.stderr)
         return code
     from .campaign_report import pass_table
 
