@@ -1,0 +1,115 @@
+"""The judging (harness.run.judge_run: harness/metrics.py and harness/verdicts.py) gives the values it
+gave before it was made fast, on stored runs and synthetic signals.
+
+tests/data/judge_runs.npz holds the logged channels the metrics read of a few analytic runs (a sustained
+limit cycle, sensor noise, turbulence, failures, initial offsets, doublets, a stuck surface, one run cut
+short as diverged); tests/data/judge_runs.json the metrics, evaluated criteria and verdicts that the
+implementation at commit 624d62c computed from exactly those stored channels
+(tests/data/make_judge_fixture.py). Inputs are stored, not re-flown, so the comparison is of the judging
+arithmetic alone.
+
+Tolerance: :data:`RTOL` relative (with :data:`ATOL` absolute for values that are zero up to rounding).
+Where the arithmetic is the same the values agree to the last bits; the oscillation detector's least-squares
+fits and frequency refinement are computed in a different order (harmonics by angle-addition recurrences,
+the normal equations summed in one pass), which moves their results by about 1e-12 relative of the fitted
+amplitude. Counts, flags and verdicts are compared exactly.
+"""
+from __future__ import annotations
+
+import json
+import math
+from functools import cache
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from aircraft_models.aircraft import load_aircraft
+from harness.metrics import detect_oscillation
+from harness.run import judge_run
+from harness.scenario import load_scenario
+from harness.simulate import RunResult
+from harness.verdicts import scenario_criteria
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = Path(__file__).parent / "data"
+RTOL, ATOL = 1e-9, 1e-12
+
+
+@cache
+def _fixture() -> tuple[dict, dict[str, np.ndarray]]:
+    with np.load(DATA / "judge_runs.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    return json.loads((DATA / "judge_runs.json").read_text()), arrays
+
+
+def stored_run(i: int, record: dict, arrays: dict[str, np.ndarray]) -> RunResult:
+    """Run ``i`` of the fixture as a RunResult (the stored channels in float64)."""
+    def group(prefix: str) -> dict[str, np.ndarray]:
+        return {k[len(prefix):]: np.asarray(v, dtype=float) for k, v in arrays.items() if k.startswith(prefix)}
+
+    info = {k: (float(v) if not isinstance(v, str) else float(v)) for k, v in record["info"].items()}
+    return RunResult(record["controller"], "analytic", np.asarray(arrays[f"{i}/t"], dtype=float),
+                     group(f"{i}/channels/"), group(f"{i}/telemetry/"), record["status"], info=info)
+
+
+def rejudge(result: RunResult, scenario: str, alpha_trim: float) -> RunResult:
+    """Judge ``result`` as harness.run.run_scenario judges a run of ``scenario`` (its criteria, aircraft)."""
+    sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
+    turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
+    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures), continuous_turbulence=turbulent)
+    judge_run(result, sc, criteria, load_aircraft(sc.aircraft), SimpleNamespace(alpha=alpha_trim))
+    return result
+
+
+def _value(v) -> float:
+    return float(v)  # JSON holds non-finite values as their repr ('nan', 'inf')
+
+
+def _same(new: float, old: float) -> bool:
+    if math.isnan(old):
+        return math.isnan(new)
+    return math.isclose(new, old, rel_tol=RTOL, abs_tol=ATOL)
+
+
+def _runs():
+    data, _ = _fixture()
+    return [(i, r) for i, r in enumerate(data["runs"])]
+
+
+@pytest.mark.parametrize("i, record", _runs(), ids=[f"{r['scenario']}-{r['controller']}-{r['status']}"
+                                                    for _, r in _runs()])
+def test_metrics_and_verdict_as_before(i, record):
+    _, arrays = _fixture()
+    result = rejudge(stored_run(i, record, arrays), record["scenario"], record["alpha_trim"])
+    old = {k: _value(v) for k, v in record["metrics"].items()}
+    assert sorted(result.metrics) == sorted(old)
+    bad = {k: (result.metrics[k], v) for k, v in old.items() if not _same(result.metrics[k], v)}
+    assert not bad, bad
+    assert result.verdict == record["verdict"]
+    assert {k: e["passed"] for k, e in result.criteria.items()} == record["passed"]
+
+
+def synthetic() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Closed-form signals over a 10 s window at 100 Hz (what detect_oscillation sees in a run)."""
+    t = 30.0 + 0.01 * np.arange(1001)
+    w = 2.0 * math.pi / 1.7
+    x = t - t[0]
+    return {"sine": (t, 0.3 * np.sin(w * x) + 0.01 * x),
+            "triangle": (t, 0.2 * (2.0 / math.pi) * np.arcsin(np.sin(w * x + 0.3))),
+            "decaying": (t, np.exp(-0.4 * x) * np.cos(w * x)),
+            "two_tones": (t, np.sin(2.0 * math.pi * 0.45 * x) + 0.8 * np.sin(2.0 * math.pi * 0.55 * x)),
+            "ramp": (t, 1.0 + 0.02 * x + 0.001 * x * x),
+            "short": (t[:12], np.sin(t[:12]))}
+
+
+@pytest.mark.parametrize("name", sorted(synthetic()))
+def test_oscillation_as_before(name):
+    data, _ = _fixture()
+    old = data["oscillation"][name]
+    new = detect_oscillation(*synthetic()[name])
+    assert new.sustained == old["sustained"]
+    assert new.crossings == old["crossings"]
+    for k in ("pp", "rms", "periodic_pp", "period_s", "persistence", "explained"):
+        assert _same(getattr(new, k), _value(old[k])), (k, getattr(new, k), old[k])
