@@ -40,6 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aircraft_models.actuators import rate_limit_kernel
+from aircraft_models.jit import kernel
+
 #: settling band floor per channel, channel units: about the resolution a pilot or an
 #: autopilot holds airspeed (0.5 ft/s, 0.3 kt) and attitude (0.05 deg) to (engineering judgement)
 SETTLING_FLOOR = {"U": 0.5, "theta": 0.05}
@@ -135,25 +138,145 @@ class Oscillation:
 #: turbulence response spread over many frequencies); seven harmonics rebuild a triangle wave's peak
 #: to 95 % and a square wave's to within its Gibbs overshoot
 MIN_CYCLES, MIN_PERSISTENCE, MIN_EXPLAINED, HARMONICS = 2, 0.7, 0.5, 7
+#: frequencies tried within one periodogram bin of the peak
+REFINE_POINTS = 41
+#: samples between exact evaluations of cos and sin: between them a phasor is rotated by its per-sample
+#: increment (uniform sampling), which drifts by about 1e-16 per sample
+ANCHOR = 128
 
 
-def _design(tau: np.ndarray, f: float, harmonics: int) -> np.ndarray:
-    cols = [np.ones_like(tau), tau, tau * tau]
-    for k in range(1, harmonics + 1):
-        w = 2.0 * math.pi * k * f * tau
-        cols += [np.cos(w), np.sin(w)]
-    return np.column_stack(cols)
+@kernel
+def _refine_kernel(tt, r, lo, hi, points, stride):
+    """The frequency of ``lo, ..., hi`` (``points`` equally spaced, as np.linspace spaces them) whose
+    Fourier sum ``|sum_i r_i exp(-2 pi j f tt_i)|`` over the detrended signal is largest."""
+    n = len(tt)
+    step = (hi - lo) / (points - 1)
+    g = np.empty(points)
+    for j in range(points):
+        g[j] = j * step + lo
+    g[points - 1] = hi
+    h = (tt[n - 1] - tt[0]) / (n - 1)
+    two_pi = 2.0 * math.pi
+    ec, es = np.cos(two_pi * g * h), np.sin(two_pi * g * h)  # per-sample rotation of each frequency
+    pc, ps = np.empty(points), np.empty(points)
+    sc, ss = np.zeros(points), np.zeros(points)
+    for i in range(n):
+        if i % stride == 0:
+            for j in range(points):
+                a = two_pi * (g[j] * tt[i])
+                pc[j], ps[j] = math.cos(a), math.sin(a)
+        else:
+            for j in range(points):
+                c = pc[j] * ec[j] - ps[j] * es[j]
+                ps[j] = ps[j] * ec[j] + pc[j] * es[j]
+                pc[j] = c
+        ri = r[i]
+        for j in range(points):
+            sc[j] += ri * pc[j]
+            ss[j] += ri * ps[j]
+    best, f = -1.0, lo
+    for j in range(points):
+        m = math.hypot(sc[j], ss[j])
+        if m > best:
+            best, f = m, g[j]
+    return f
 
 
-def _periodic_fit(tau: np.ndarray, y: np.ndarray, f: float, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares quadratic trend plus ``harmonics`` harmonics of ``f``: (periodic part, trend).
-    Normal equations: the columns are near orthogonal over whole cycles, and an SVD costs ten times more."""
-    A = _design(tau, f, harmonics)
-    try:
-        coef = np.linalg.solve(A.T @ A, A.T @ y)
-    except np.linalg.LinAlgError:
-        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    return A[:, 3:] @ coef[3:], A[:, :3] @ coef[:3]
+@kernel
+def _normals_kernel(x, y, f, harmonics, stride):
+    """The design matrix of :func:`detect_oscillation`'s fit (columns 1, x, x^2, then cos and sin of
+    ``2 pi k f x`` for k = 1..harmonics) and its normal equations over the window's two halves:
+    (A, G, b) with G[0], b[0] the whole window's ``A^T A``, ``A^T y`` and [1], [2] the halves'."""
+    n, m = len(x), 3 + 2 * harmonics
+    A = np.empty((n, m))
+    w = 2.0 * math.pi * f
+    h = (x[n - 1] - x[0]) / (n - 1)
+    ec, es = math.cos(w * h), math.sin(w * h)
+    c1 = s1 = 0.0
+    for i in range(n):
+        if i % stride == 0:
+            c1, s1 = math.cos(w * x[i]), math.sin(w * x[i])
+        else:
+            c1, s1 = c1 * ec - s1 * es, s1 * ec + c1 * es
+        xi = x[i]
+        A[i, 0], A[i, 1], A[i, 2] = 1.0, xi, xi * xi
+        c, s = c1, s1
+        for k in range(harmonics):  # harmonic k + 1 by angle addition
+            A[i, 3 + 2 * k], A[i, 4 + 2 * k] = c, s
+            c, s = c * c1 - s * s1, s * c1 + c * s1
+    half = n // 2
+    A1, A2 = A[:half], A[half:]
+    G = np.empty((3, m, m))
+    b = np.empty((3, m))
+    G[1], G[2] = np.dot(A1.T, A1), np.dot(A2.T, A2)
+    b[1], b[2] = np.dot(y[:half], A1), np.dot(y[half:], A2)
+    G[0] = G[1] + G[2]
+    b[0] = b[1] + b[2]
+    return A, G, b
+
+
+@kernel
+def _components_kernel(A, y, coef):
+    """From the fits' coefficients (``coef[0]`` whole window, [1], [2] its halves): the periodic part's
+    peak to peak, the variance fraction it explains, the halves' periodic peak to peak and the crossings
+    of the detrended signal (:func:`_crossings`, hysteresis a quarter of the peak to peak)."""
+    n, m = A.shape
+    half = n // 2
+    p = np.empty(n)
+    d = np.empty(n)
+    lo1 = lo2 = math.inf
+    hi1 = hi2 = -math.inf
+    for i in range(n):
+        tr = A[i, 0] * coef[0, 0] + A[i, 1] * coef[0, 1] + A[i, 2] * coef[0, 2]
+        pi = 0.0
+        ph = 0.0
+        q = 1 if i < half else 2
+        for a in range(3, m):
+            pi += A[i, a] * coef[0, a]
+            ph += A[i, a] * coef[q, a]
+        p[i] = pi
+        d[i] = y[i] - tr
+        if q == 1:
+            lo1, hi1 = min(lo1, ph), max(hi1, ph)
+        else:
+            lo2, hi2 = min(lo2, ph), max(hi2, ph)
+    periodic_pp = p.max() - p.min()
+    resid = d - p
+    vp, vr = np.var(p), np.var(resid)
+    return periodic_pp, vp / (vp + vr), hi1 - lo1, hi2 - lo2, _crossings(d, 0.25 * periodic_pp)
+
+
+@kernel
+def _fits_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride):
+    """Per row of ``Y`` (detrended ``R``, periodogram interval ``lo[k], hi[k]``): the refined frequency
+    (:func:`_refine_kernel`) and the normal equations of its fit (:func:`_normals_kernel`)."""
+    k, n = Y.shape
+    m = 3 + 2 * harmonics
+    f = np.empty(k)
+    A = np.empty((k, n, m))
+    G = np.empty((k, 3, m, m))
+    b = np.empty((k, 3, m))
+    for q in range(k):
+        f[q] = _refine_kernel(tt, R[q], lo[q], hi[q], points, stride)
+        A[q], G[q], b[q] = _normals_kernel(x, Y[q], f[q], harmonics, stride)
+    return f, A, G, b
+
+
+@kernel
+def _all_components_kernel(A, Y, coef):
+    """:func:`_components_kernel` per row: (periodic_pp, explained, first and second halves' periodic
+    peak to peak, crossings) as the columns of a float array."""
+    k = Y.shape[0]
+    out = np.empty((k, 5))
+    for q in range(k):
+        out[q, 0], out[q, 1], out[q, 2], out[q, 3], out[q, 4] = _components_kernel(A[q], Y[q], coef[q])
+    return out
+
+
+def _uniform(t: np.ndarray) -> bool:
+    dt = np.diff(t)
+    h = (t[-1] - t[0]) / (len(t) - 1)
+    return bool(np.max(np.abs(dt - h)) <= 1e-6 * h)
 
 
 def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
@@ -171,48 +294,75 @@ def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
     fitted component of only about sigma * sqrt(8 * harmonics / N) peak to peak.
     """
     y = np.asarray(y, dtype=float)
+    return detect_oscillations(t, y.reshape(1, -1), max_freq_hz, harmonics)[0]
+
+
+def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
+                        harmonics: int = HARMONICS) -> list[Oscillation]:
+    """:func:`detect_oscillation` of each row of ``Y`` (signals sampled at the same ``t``): what the
+    signals share (the trend's least squares, the window, the FFT) is computed once, the fits compiled."""
+    Y = np.asarray(Y, dtype=float)
     t = np.asarray(t, dtype=float)
-    n = len(y)
-    pp = float(np.ptp(y)) if n else math.nan
-    rms = float(np.std(y)) if n else math.nan
-    none = Oscillation(pp, rms, 0.0, math.nan, 0, 0.0, 0.0, False)
-    if n < 16 or not np.all(np.isfinite(y)):
-        return none
+    k, n = Y.shape
+    pp = np.ptp(Y, axis=1) if n else np.full(k, math.nan)
+    rms = np.std(Y, axis=1) if n else np.full(k, math.nan)
+    out = [Oscillation(float(pp[i]), float(rms[i]), 0.0, math.nan, 0, 0.0, 0.0, False) for i in range(k)]
+    if n < 16:
+        return out
+    rows = np.nonzero(np.all(np.isfinite(Y), axis=1))[0]
+    if not len(rows):
+        return out
     T = float(t[-1] - t[0])
     dt = T / (n - 1)
     tau = (t - t[0]) / T - 0.5  # well-conditioned trend columns
-    trend = np.polynomial.polynomial.polyval(tau, np.polynomial.polynomial.polyfit(tau, y, 2))
-    r = y - trend
-    var = float(np.var(r))
-    if var <= 1e-18 * max(1.0, float(np.mean(y * y))):
-        return none
+    Yr = Y[rows]
+    Q = np.linalg.qr(np.column_stack([np.ones(n), tau, tau * tau]))[0]
+    R = Yr - (Yr @ Q) @ Q.T  # the quadratic trend removed (least squares, by the trend columns' QR)
+    var = np.var(R, axis=1)
+    keep = var > 1e-18 * np.maximum(1.0, np.mean(Yr * Yr, axis=1))
+    rows, Yr, R = rows[keep], Yr[keep], R[keep]
+    if not len(rows):
+        return out
     nfft = 8 * (1 << math.ceil(math.log2(n)))
-    spec = np.abs(np.fft.rfft(r * np.hanning(n), nfft))
     freqs = np.fft.rfftfreq(nfft, dt)
-    band = (freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt))
-    if not band.any():
-        return none
-    f0 = float(freqs[band][np.argmax(spec[band])])
-    # refine within one periodogram bin: the frequency whose Fourier sum over the detrended signal is largest
+    band = np.nonzero((freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt)))[0]
+    if not len(band):
+        return out
+    spec = np.abs(np.fft.rfft(R * np.hanning(n), nfft, axis=1)[:, band[0]:band[-1] + 1])
+    f0 = freqs[band[0] + np.argmax(spec, axis=1)]
     df = 1.0 / (n * dt)
-    grid = np.linspace(max(f0 - df, MIN_CYCLES / T), f0 + df, 41)
-    phase = 2.0 * math.pi * np.outer(grid, t - t[0])
-    sums = np.hypot(np.cos(phase) @ r, np.sin(phase) @ r)  # real arithmetic: complex exp costs 5x more
-    f = float(grid[np.argmax(sums)])
-    p, trend = _periodic_fit(tau * T, y, f, harmonics)
-    periodic_pp = float(np.ptp(p))
-    resid = y - trend - p
-    explained = float(np.var(p) / (np.var(p) + np.var(resid)))
-    half = n // 2
-    pp_halves = [float(np.ptp(_periodic_fit(tau[s] * T, y[s], f, harmonics)[0])) for s in
-                 (slice(0, half), slice(half, n))]
-    persistence = pp_halves[1] / pp_halves[0] if pp_halves[0] > 0 else 0.0
-    crossings = _crossings(y - trend, 0.25 * periodic_pp)
-    sustained = (crossings >= 2 * MIN_CYCLES and persistence >= MIN_PERSISTENCE and explained >= MIN_EXPLAINED
-                 and periodic_pp > 0.0)
-    return Oscillation(pp, rms, periodic_pp, 1.0 / f, crossings, persistence, explained, sustained)
+    stride = ANCHOR if _uniform(t) else 1
+    # refine within one periodogram bin: the frequency whose Fourier sum over the detrended signal is largest
+    f, A, G, b = _fits_kernel(t - t[0], tau * T, Yr, R, np.maximum(f0 - df, MIN_CYCLES / T), f0 + df,
+                              REFINE_POINTS, harmonics, stride)
+    try:
+        coef = np.linalg.solve(G, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # one of the systems is singular: solve them one by one
+        coef = np.stack([_solve(G[q], b[q], A[q], Yr[q]) for q in range(len(rows))])
+    for i, fk, (periodic_pp, explained, pp1, pp2, crossings) in zip(rows, f, _all_components_kernel(A, Yr, coef)):
+        persistence = pp2 / pp1 if pp1 > 0 else 0.0
+        sustained = (crossings >= 2 * MIN_CYCLES and persistence >= MIN_PERSISTENCE
+                     and explained >= MIN_EXPLAINED and periodic_pp > 0.0)
+        out[i] = Oscillation(out[i].pp, out[i].rms, float(periodic_pp), 1.0 / float(fk), int(crossings),
+                             float(persistence), float(explained), bool(sustained))
+    return out
 
 
+def _solve(G: np.ndarray, b: np.ndarray, A: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The least-squares coefficients of the whole window and its halves from their normal equations
+    (the columns are near orthogonal over whole cycles, and an SVD costs ten times more); a singular
+    system falls back to the SVD of its rows of ``A``."""
+    half = len(y) // 2
+    out = np.empty_like(b)
+    for q, s in enumerate((slice(0, len(y)), slice(0, half), slice(half, len(y)))):
+        try:
+            out[q] = np.linalg.solve(G[q], b[q])
+        except np.linalg.LinAlgError:
+            out[q] = np.linalg.lstsq(A[s], y[s], rcond=None)[0]
+    return out
+
+
+@kernel
 def _crossings(x: np.ndarray, hysteresis: float) -> int:
     """Crossings of zero by ``x`` that go from below -h/2 to above +h/2 or back."""
     h = 0.5 * hysteresis
@@ -239,19 +389,18 @@ def final_window(t_end: float, t_start: float, events_s: Iterable[float], window
 def rate_limited(command: np.ndarray, start: float, rate_per_step: float) -> np.ndarray:
     """Boolean per sample: the rate limiter ahead of the servo (Eq. 40's input) is active, i.e. the
     command moved further than ``rate_per_step`` from the limiter's previous output."""
-    out = np.zeros(len(command), dtype=bool)
-    prev = start
-    for k, c in enumerate(command):
-        d = c - prev
-        if d > rate_per_step:
-            prev += rate_per_step
-            out[k] = True
-        elif d < -rate_per_step:
-            prev -= rate_per_step
-            out[k] = True
-        else:
-            prev = c
+    out = np.zeros(len(command), dtype=np.bool_)
+    _rate_limited_kernel(np.asarray(command, dtype=float), float(start), float(rate_per_step), out)
     return out
+
+
+@kernel
+def _rate_limited_kernel(command, start, step, out):
+    prev = start
+    for k in range(len(command)):
+        d = command[k] - prev
+        out[k] = d > step or d < -step
+        prev = rate_limit_kernel(prev, command[k], step)  # the plant's own limiter (aircraft_models.actuators)
 
 
 def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.ndarray, theta_deg: np.ndarray,
@@ -390,8 +539,8 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     if window is not None and result.status == "ok":
         sel = t >= window[0] - 1e-9
         m["final_window_start_s"] = window[0]
-        for stem, name, unit in OSCILLATION_SIGNALS:
-            osc = detect_oscillation(t[sel], signals[name][sel])
+        found = detect_oscillations(t[sel], np.stack([signals[name][sel] for _, name, _ in OSCILLATION_SIGNALS]))
+        for (stem, _, unit), osc in zip(OSCILLATION_SIGNALS, found):
             m[f"oscillation_{stem}_pp_{unit}"] = osc.pp
             m[f"oscillation_{stem}_rms_{unit}"] = osc.rms
             m[f"oscillation_{stem}_periodic_pp_{unit}"] = osc.periodic_pp
