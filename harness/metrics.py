@@ -183,12 +183,11 @@ def _refine_kernel(tt, r, lo, hi, points, stride):
 
 
 @kernel
-def _normals_kernel(x, y, f, harmonics, stride):
-    """The design matrix of :func:`detect_oscillation`'s fit (columns 1, x, x^2, then cos and sin of
-    ``2 pi k f x`` for k = 1..harmonics) and its normal equations over the window's two halves:
-    (A, G, b) with G[0], b[0] the whole window's ``A^T A``, ``A^T y`` and [1], [2] the halves'."""
-    n, m = len(x), 3 + 2 * harmonics
-    A = np.empty((n, m))
+def _design_kernel(x, f, harmonics, stride, A):
+    """Fill ``A`` (columns by rows: ``A[k]`` is column k) with the design matrix of :func:`detect_oscillation`'s fit: columns 1, x, x^2, then cos
+    and sin of ``2 pi k f x`` for k = 1..harmonics (the harmonics by angle addition from the first; the
+    first exact every ``stride`` samples and rotated by one sample's angle between)."""
+    n = len(x)
     w = 2.0 * math.pi * f
     h = (x[n - 1] - x[0]) / (n - 1)
     ec, es = math.cos(w * h), math.sin(w * h)
@@ -199,20 +198,90 @@ def _normals_kernel(x, y, f, harmonics, stride):
         else:
             c1, s1 = c1 * ec - s1 * es, s1 * ec + c1 * es
         xi = x[i]
-        A[i, 0], A[i, 1], A[i, 2] = 1.0, xi, xi * xi
+        A[0, i], A[1, i], A[2, i] = 1.0, xi, xi * xi
         c, s = c1, s1
-        for k in range(harmonics):  # harmonic k + 1 by angle addition
-            A[i, 3 + 2 * k], A[i, 4 + 2 * k] = c, s
+        for k in range(harmonics):
+            A[3 + 2 * k, i], A[4 + 2 * k, i] = c, s
             c, s = c * c1 - s * s1, s * c1 + c * s1
+
+
+@kernel
+def _normals_kernel(A, y):
+    """The fit's normal equations over the window and its two halves: (G, b), [0] the window's
+    ``A^T A``, ``A^T y``, [1] and [2] the halves'. Loops, not BLAS: a threaded BLAS on products this
+    small costs more in waking its threads than the products (measured: twice as long with the other
+    core busy)."""
+    m, n = A.shape
     half = n // 2
-    A1, A2 = A[:half], A[half:]
-    G = np.empty((3, m, m))
-    b = np.empty((3, m))
-    G[1], G[2] = np.dot(A1.T, A1), np.dot(A2.T, A2)
-    b[1], b[2] = np.dot(y[:half], A1), np.dot(y[half:], A2)
+    G = np.zeros((3, m, m))
+    b = np.zeros((3, m))
+    row = np.empty(m)
+    for q, i0, i1 in ((1, 0, half), (2, half, n)):
+        Gq, bq = G[q], b[q]
+        for i in range(i0, i1):
+            for u in range(m):
+                row[u] = A[u, i]
+            yi = y[i]
+            for u in range(m):
+                au = row[u]
+                bq[u] += au * yi
+                for v in range(m):
+                    Gq[u, v] += au * row[v]
     G[0] = G[1] + G[2]
     b[0] = b[1] + b[2]
-    return A, G, b
+    return G, b
+
+
+@kernel
+def _detrend_kernel(tau, Y):
+    """``Y`` (rows) less its least-squares quadratic trend in ``tau``: projection on the trend columns
+    1, tau, tau^2 made orthonormal by modified Gram-Schmidt."""
+    n = len(tau)
+    Q = np.empty((3, n))
+    Q[0] = 1.0
+    Q[1] = tau
+    Q[2] = tau * tau
+    for j in range(3):
+        for k in range(j):
+            Q[j] -= np.dot(Q[k], Q[j]) * Q[k]
+        Q[j] /= math.sqrt(np.dot(Q[j], Q[j]))
+    R = Y.copy()
+    for r in range(Y.shape[0]):
+        for j in range(3):
+            R[r] -= np.dot(Q[j], Y[r]) * Q[j]
+    return R
+
+
+@kernel
+def _cholesky_solve(G, b, out):
+    """``G out = b`` for a symmetric positive definite ``G`` (normal equations); False, ``out`` untouched,
+    when ``G`` is not numerically positive definite (then :func:`_solve` decides)."""
+    m = len(b)
+    L = np.zeros((m, m))
+    for j in range(m):
+        d = G[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            v = G[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    z = np.empty(m)
+    for i in range(m):
+        v = b[i]
+        for k in range(i):
+            v -= L[i, k] * z[k]
+        z[i] = v / L[i, i]
+    for i in range(m - 1, -1, -1):
+        v = z[i]
+        for k in range(i + 1, m):
+            v -= L[k, i] * out[k]
+        out[i] = v / L[i, i]
+    return True
 
 
 @kernel
@@ -220,56 +289,61 @@ def _components_kernel(A, y, coef):
     """From the fits' coefficients (``coef[0]`` whole window, [1], [2] its halves): the periodic part's
     peak to peak, the variance fraction it explains, the halves' periodic peak to peak and the crossings
     of the detrended signal (:func:`_crossings`, hysteresis a quarter of the peak to peak)."""
-    n, m = A.shape
+    m, n = A.shape
     half = n // 2
-    p = np.empty(n)
-    d = np.empty(n)
-    lo1 = lo2 = math.inf
-    hi1 = hi2 = -math.inf
+    d = np.empty(n)  # the signal less the fitted trend
+    p = np.zeros(n)  # the fitted periodic component
+    ph = np.zeros(n)  # the same from the fit of the sample's half of the window
+    c00, c01, c02 = coef[0, 0], coef[0, 1], coef[0, 2]
     for i in range(n):
-        tr = A[i, 0] * coef[0, 0] + A[i, 1] * coef[0, 1] + A[i, 2] * coef[0, 2]
-        pi = 0.0
-        ph = 0.0
-        q = 1 if i < half else 2
-        for a in range(3, m):
-            pi += A[i, a] * coef[0, a]
-            ph += A[i, a] * coef[q, a]
-        p[i] = pi
-        d[i] = y[i] - tr
-        if q == 1:
-            lo1, hi1 = min(lo1, ph), max(hi1, ph)
-        else:
-            lo2, hi2 = min(lo2, ph), max(hi2, ph)
+        d[i] = y[i] - (A[0, i] * c00 + A[1, i] * c01 + A[2, i] * c02)
+    for a in range(3, m):  # column by column: vectorised over the samples
+        c0, c1, c2 = coef[0, a], coef[1, a], coef[2, a]
+        for i in range(half):
+            p[i] += A[a, i] * c0
+            ph[i] += A[a, i] * c1
+        for i in range(half, n):
+            p[i] += A[a, i] * c0
+            ph[i] += A[a, i] * c2
+    lo1, hi1 = ph[:half].min(), ph[:half].max()
+    lo2, hi2 = ph[half:].min(), ph[half:].max()
     periodic_pp = p.max() - p.min()
-    resid = d - p
-    vp, vr = np.var(p), np.var(resid)
+    mp = p.mean()
+    mr = 0.0
+    for i in range(n):
+        mr += d[i] - p[i]
+    mr /= n
+    vp = vr = 0.0
+    for i in range(n):
+        vp += (p[i] - mp) ** 2
+        vr += (d[i] - p[i] - mr) ** 2
+    vp /= n
+    vr /= n
     return periodic_pp, vp / (vp + vr), hi1 - lo1, hi2 - lo2, _crossings(d, 0.25 * periodic_pp)
 
 
 @kernel
-def _fits_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride):
+def _oscillations_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride):
     """Per row of ``Y`` (detrended ``R``, periodogram interval ``lo[k], hi[k]``): the refined frequency
-    (:func:`_refine_kernel`) and the normal equations of its fit (:func:`_normals_kernel`)."""
+    (:func:`_refine_kernel`), the fit of the window and its halves and what :func:`_components_kernel`
+    reads from it, as the columns (f, periodic_pp, explained, pp first half, pp second half, crossings,
+    solved); a row whose normal equations are not positive definite has solved 0 and is left to
+    :func:`_solve` (detect_oscillations)."""
     k, n = Y.shape
     m = 3 + 2 * harmonics
-    f = np.empty(k)
-    A = np.empty((k, n, m))
-    G = np.empty((k, 3, m, m))
-    b = np.empty((k, 3, m))
+    A = np.empty((m, n))
+    coef = np.empty((3, m))
+    out = np.zeros((k, 7))
     for q in range(k):
-        f[q] = _refine_kernel(tt, R[q], lo[q], hi[q], points, stride)
-        A[q], G[q], b[q] = _normals_kernel(x, Y[q], f[q], harmonics, stride)
-    return f, A, G, b
-
-
-@kernel
-def _all_components_kernel(A, Y, coef):
-    """:func:`_components_kernel` per row: (periodic_pp, explained, first and second halves' periodic
-    peak to peak, crossings) as the columns of a float array."""
-    k = Y.shape[0]
-    out = np.empty((k, 5))
-    for q in range(k):
-        out[q, 0], out[q, 1], out[q, 2], out[q, 3], out[q, 4] = _components_kernel(A[q], Y[q], coef[q])
+        f = _refine_kernel(tt, R[q], lo[q], hi[q], points, stride)
+        out[q, 0] = f
+        _design_kernel(x, f, harmonics, stride, A)
+        G, b = _normals_kernel(A, Y[q])
+        if not (_cholesky_solve(G[0], b[0], coef[0]) and _cholesky_solve(G[1], b[1], coef[1])
+                and _cholesky_solve(G[2], b[2], coef[2])):
+            continue
+        out[q, 1], out[q, 2], out[q, 3], out[q, 4], out[q, 5] = _components_kernel(A, Y[q], coef)
+        out[q, 6] = 1.0
     return out
 
 
@@ -316,8 +390,7 @@ def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
     dt = T / (n - 1)
     tau = (t - t[0]) / T - 0.5  # well-conditioned trend columns
     Yr = Y[rows]
-    Q = np.linalg.qr(np.column_stack([np.ones(n), tau, tau * tau]))[0]
-    R = Yr - (Yr @ Q) @ Q.T  # the quadratic trend removed (least squares, by the trend columns' QR)
+    R = _detrend_kernel(tau, Yr)
     var = np.var(R, axis=1)
     keep = var > 1e-18 * np.maximum(1.0, np.mean(Yr * Yr, axis=1))
     rows, Yr, R = rows[keep], Yr[keep], R[keep]
@@ -333,17 +406,18 @@ def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
     df = 1.0 / (n * dt)
     stride = ANCHOR if _uniform(t) else 1
     # refine within one periodogram bin: the frequency whose Fourier sum over the detrended signal is largest
-    f, A, G, b = _fits_kernel(t - t[0], tau * T, Yr, R, np.maximum(f0 - df, MIN_CYCLES / T), f0 + df,
-                              REFINE_POINTS, harmonics, stride)
-    try:
-        coef = np.linalg.solve(G, b[..., None])[..., 0]
-    except np.linalg.LinAlgError:  # one of the systems is singular: solve them one by one
-        coef = np.stack([_solve(G[q], b[q], A[q], Yr[q]) for q in range(len(rows))])
-    for i, fk, (periodic_pp, explained, pp1, pp2, crossings) in zip(rows, f, _all_components_kernel(A, Yr, coef)):
+    x = tau * T
+    res = _oscillations_kernel(t - t[0], x, Yr, R, np.maximum(f0 - df, MIN_CYCLES / T), f0 + df,
+                               REFINE_POINTS, harmonics, stride)
+    for i, y, (f, periodic_pp, explained, pp1, pp2, crossings, solved) in zip(rows, Yr, res):
+        if not solved:  # singular or nearly so: LAPACK, then the SVD (rare)
+            A = np.empty((3 + 2 * harmonics, n))
+            _design_kernel(x, f, harmonics, stride, A)
+            periodic_pp, explained, pp1, pp2, crossings = _components_kernel(A, y, _solve(*_normals_kernel(A, y), A, y))
         persistence = pp2 / pp1 if pp1 > 0 else 0.0
         sustained = (crossings >= 2 * MIN_CYCLES and persistence >= MIN_PERSISTENCE
                      and explained >= MIN_EXPLAINED and periodic_pp > 0.0)
-        out[i] = Oscillation(out[i].pp, out[i].rms, float(periodic_pp), 1.0 / float(fk), int(crossings),
+        out[i] = Oscillation(out[i].pp, out[i].rms, float(periodic_pp), 1.0 / float(f), int(crossings),
                              float(persistence), float(explained), bool(sustained))
     return out
 
@@ -358,7 +432,7 @@ def _solve(G: np.ndarray, b: np.ndarray, A: np.ndarray, y: np.ndarray) -> np.nda
         try:
             out[q] = np.linalg.solve(G[q], b[q])
         except np.linalg.LinAlgError:
-            out[q] = np.linalg.lstsq(A[s], y[s], rcond=None)[0]
+            out[q] = np.linalg.lstsq(A[:, s].T, y[s], rcond=None)[0]
     return out
 
 
