@@ -208,25 +208,72 @@ def _design_kernel(x, f, harmonics, stride, A):
 @kernel
 def _normals_kernel(A, y):
     """The fit's normal equations over the window and its two halves: (G, b), [0] the window's
-    ``A^T A``, ``A^T y``, [1] and [2] the halves'. Loops, not BLAS: a threaded BLAS on products this
-    small costs more in waking its threads than the products (measured: twice as long with the other
-    core busy)."""
+    ``A^T A``, ``A^T y``, [1] and [2] the halves'. The harmonic products are formed from sums of single
+    harmonics up to twice the highest (cos a cos b = (cos(a - b) + cos(a + b)) / 2 and the like): 80
+    sums a sample instead of the 289 products (loops, not BLAS: a threaded BLAS on products this small
+    costs more in waking its threads than the products)."""
     m, n = A.shape
+    H = (m - 3) // 2
     half = n // 2
     G = np.zeros((3, m, m))
     b = np.zeros((3, m))
-    row = np.empty(m)
     for q, i0, i1 in ((1, 0, half), (2, half, n)):
-        Gq, bq = G[q], b[q]
+        C = np.zeros(2 * H + 1)  # sums of cos(j theta), sin(j theta), j = 0..2H
+        S = np.zeros(2 * H + 1)
+        XC = np.zeros((2, H + 1))  # sums of x^p cos(k theta), x^p sin(k theta), p = 1, 2
+        XS = np.zeros((2, H + 1))
+        YC = np.zeros(H + 1)  # sums of y cos(k theta), y sin(k theta)
+        YS = np.zeros(H + 1)
+        X = np.zeros(5)  # sums of x^p, p = 0..4
+        Y = np.zeros(3)  # sums of y x^p, p = 0..2
         for i in range(i0, i1):
-            for u in range(m):
-                row[u] = A[u, i]
-            yi = y[i]
-            for u in range(m):
-                au = row[u]
-                bq[u] += au * yi
-                for v in range(m):
-                    Gq[u, v] += au * row[v]
+            x, x2, yi = A[1, i], A[2, i], y[i]
+            X[0] += 1.0
+            X[1] += x
+            X[2] += x2
+            X[3] += x2 * x
+            X[4] += x2 * x2
+            Y[0] += yi
+            Y[1] += yi * x
+            Y[2] += yi * x2
+            for k in range(1, H + 1):
+                c, s = A[1 + 2 * k, i], A[2 + 2 * k, i]
+                C[k] += c
+                S[k] += s
+                XC[0, k] += x * c
+                XS[0, k] += x * s
+                XC[1, k] += x2 * c
+                XS[1, k] += x2 * s
+                YC[k] += yi * c
+                YS[k] += yi * s
+            c1, s1 = A[3, i], A[4, i]
+            c, s = A[1 + 2 * H, i], A[2 + 2 * H, i]
+            for k in range(H + 1, 2 * H + 1):
+                c, s = c * c1 - s * s1, s * c1 + c * s1
+                C[k] += c
+                S[k] += s
+        C[0] = X[0]
+        Gq, bq = G[q], b[q]
+        for u in range(3):
+            bq[u] = Y[u]
+            for v in range(3):
+                Gq[u, v] = X[u + v]
+        for k in range(1, H + 1):
+            ck, sk = 1 + 2 * k, 2 + 2 * k
+            bq[ck], bq[sk] = YC[k], YS[k]
+            Gq[0, ck] = Gq[ck, 0] = C[k]
+            Gq[0, sk] = Gq[sk, 0] = S[k]
+            for p in range(2):
+                Gq[1 + p, ck] = Gq[ck, 1 + p] = XC[p, k]
+                Gq[1 + p, sk] = Gq[sk, 1 + p] = XS[p, k]
+            for j in range(1, H + 1):
+                cj, sj = 1 + 2 * j, 2 + 2 * j
+                d = abs(k - j)
+                sd = S[d] if k >= j else -S[d]
+                Gq[ck, cj] = 0.5 * (C[d] + C[k + j])
+                Gq[sk, sj] = 0.5 * (C[d] - C[k + j])
+                Gq[sk, cj] = 0.5 * (S[k + j] + sd)  # sin(k t) cos(j t)
+                Gq[cj, sk] = Gq[sk, cj]
     G[0] = G[1] + G[2]
     b[0] = b[1] + b[2]
     return G, b
@@ -477,6 +524,53 @@ def _rate_limited_kernel(command, start, step, out):
         prev = rate_limit_kernel(prev, command[k], step)  # the plant's own limiter (aircraft_models.actuators)
 
 
+@kernel
+def _gradient_kernel(f, t):
+    """``np.gradient(f, t)`` (second-order central differences inside, first-order at the ends), the same
+    arithmetic in the same order, in one pass."""
+    n = len(f)
+    out = np.empty(n)
+    h = t[1] - t[0]
+    uniform = True
+    for i in range(1, n - 1):
+        if t[i + 1] - t[i] != h:
+            uniform = False
+            break
+    if uniform:
+        for i in range(1, n - 1):
+            out[i] = (f[i + 1] - f[i - 1]) / (2.0 * h)
+    else:
+        for i in range(1, n - 1):
+            dx1, dx2 = t[i] - t[i - 1], t[i + 1] - t[i]
+            a = -dx2 / (dx1 * (dx1 + dx2))
+            b = (dx2 - dx1) / (dx1 * dx2)
+            c = dx1 / (dx2 * (dx1 + dx2))
+            out[i] = a * f[i - 1] + b * f[i] + c * f[i + 1]
+    out[0] = (f[1] - f[0]) / (t[1] - t[0])
+    out[n - 1] = (f[n - 1] - f[n - 2]) / (t[n - 1] - t[n - 2])
+    return out
+
+
+@kernel
+def _nanminmax(v):
+    """``(np.nanmin(v), np.nanmax(v))``; NaN, NaN when every value is NaN."""
+    lo, hi = math.inf, -math.inf
+    seen = False
+    for x in v:
+        if x == x:
+            seen = True
+            if x < lo:
+                lo = x
+            if x > hi:
+                hi = x
+    return (lo, hi) if seen else (math.nan, math.nan)
+
+
+def _minmax(v: np.ndarray) -> tuple[float, float]:
+    lo, hi = _nanminmax(np.asarray(v, dtype=float))
+    return float(lo), float(hi)
+
+
 def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.ndarray, theta_deg: np.ndarray,
                        g: float) -> np.ndarray:
     """Normal load factor n = -a_z / g, in g, from the body-axis W equation (Eq. 1):
@@ -485,7 +579,7 @@ def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.nd
     logged W (the plant's Wdot is not logged)."""
     if len(t) < 3:
         return np.full(len(t), math.nan)
-    Wdot = np.gradient(W, t)
+    Wdot = _gradient_kernel(np.asarray(W, dtype=float), np.asarray(t, dtype=float))
     return (np.radians(Q_dps) * U + g * np.cos(np.radians(theta_deg)) - Wdot) / g
 
 
@@ -624,8 +718,8 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
             m[f"steady_state_error_{ch}_{unit}"] = abs(float(np.mean(c[y_name][sel] - c[ref_name][sel])))
 
     de, de_cmd = c["elevator_deg"], c["elevator_cmd_deg"]
-    rate = np.abs(np.gradient(de, t))
-    m["peak_elevator_rate_dps"] = float(np.nanmax(rate))
+    rate = np.abs(_gradient_kernel(np.asarray(de, dtype=float), np.asarray(t, dtype=float)))
+    m["peak_elevator_rate_dps"] = _minmax(rate)[1]
     if actuators is not None:
         dt = float(np.median(np.diff(t)))
         limited = rate_limited(de_cmd[:-1], float(de[0]), actuators.elevator_rate_limit_dps * dt * (1 + 1e-9))
@@ -639,13 +733,12 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
         m["thrust_at_ceiling_fraction"] = float(np.mean(T >= actuators.thrust_max_lbf))
         m["thrust_at_zero_fraction"] = float(np.mean(T <= actuators.thrust_min_lbf))
 
-    m["peak_abs_Q_dps"] = float(np.nanmax(np.abs(c["Q_dps"])))
+    m["peak_abs_Q_dps"] = _minmax(np.abs(c["Q_dps"]))[1]
     alpha = np.degrees(np.arctan2(c["W_fps"], c["U_fps"]))
     alpha_trim = math.degrees(trim.alpha) if trim is not None else float(alpha[0])
-    m["peak_alpha_excursion_deg"] = float(np.nanmax(np.abs(alpha - alpha_trim)))
-    m["min_airspeed_fps"] = float(np.nanmin(np.hypot(c["U_fps"], c["W_fps"])))
-    m["max_load_factor_g"] = float(np.nanmax(nz))
-    m["min_load_factor_g"] = float(np.nanmin(nz))
+    m["peak_alpha_excursion_deg"] = _minmax(np.abs(alpha - alpha_trim))[1]
+    m["min_airspeed_fps"] = _minmax(np.hypot(c["U_fps"], c["W_fps"]))[0]
+    m["min_load_factor_g"], m["max_load_factor_g"] = _minmax(nz)
     m.update(internals_metrics(tel, weight_limits))
     return m
 
@@ -676,14 +769,14 @@ def internals_metrics(tel: dict[str, np.ndarray], weight_limits: tuple[float, fl
     if "gain_rejections" in tel:
         for k in ("ku", "kq", "ktheta"):
             v = tel[k]
-            m[f"gain_{k}_min_nd"], m[f"gain_{k}_max_nd"] = float(np.nanmin(v)), float(np.nanmax(v))
+            m[f"gain_{k}_min_nd"], m[f"gain_{k}_max_nd"] = _minmax(v)
         m["gain_rejections_count"] = float(tel["gain_rejections"][-1])
     bounded = []
     for i, (name, unit) in enumerate((("abc_w_velocity", "fps2"), ("abc_w_pitch", "dps2"))):
         if name not in tel:
             continue
         w = tel[name]
-        m[f"{name}_min_{unit}"], m[f"{name}_max_{unit}"] = float(np.nanmin(w)), float(np.nanmax(w))
+        m[f"{name}_min_{unit}"], m[f"{name}_max_{unit}"] = _minmax(w)
         n = len(w)
         finite = bool(np.all(np.isfinite(w)))
         if weight_limits is not None:
