@@ -579,8 +579,38 @@ def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.nd
     logged W (the plant's Wdot is not logged)."""
     if len(t) < 3:
         return np.full(len(t), math.nan)
-    Wdot = _gradient_kernel(np.asarray(W, dtype=float), np.asarray(t, dtype=float))
-    return (np.radians(Q_dps) * U + g * np.cos(np.radians(theta_deg)) - Wdot) / g
+    f = [np.asarray(v, dtype=float) for v in (t, U, W, Q_dps, theta_deg)]
+    return _load_factor_kernel(*f, float(g))
+
+
+@kernel
+def _load_factor_kernel(t, U, W, Q_dps, theta_deg, g):
+    Wdot = _gradient_kernel(W, t)
+    out = np.empty(len(t))
+    rad = math.pi / 180.0
+    for i in range(len(t)):
+        out[i] = (Q_dps[i] * rad * U[i] + g * math.cos(theta_deg[i] * rad) - Wdot[i]) / g
+    return out
+
+
+@kernel
+def _envelope_kernel(U, W, alpha_trim_deg, have_trim):
+    """(peak |alpha - alpha_trim| in deg, minimum airspeed) of the air-relative U, W, NaNs ignored;
+    alpha_trim is alpha[0] without ``have_trim``."""
+    deg = 180.0 / math.pi
+    a0 = alpha_trim_deg if have_trim else math.atan2(W[0], U[0]) * deg
+    peak, vmin = -math.inf, math.inf
+    seen_a = seen_v = False
+    for i in range(len(U)):
+        e = abs(math.atan2(W[i], U[i]) * deg - a0)
+        if e == e:
+            seen_a = True
+            peak = max(peak, e)
+        v = math.hypot(U[i], W[i])
+        if v == v:
+            seen_v = True
+            vmin = min(vmin, v)
+    return (peak if seen_a else math.nan), (vmin if seen_v else math.nan)
 
 
 def _step_list(result, commands: Sequence, initial_offset) -> list[tuple[str, float, float, float]]:
@@ -688,8 +718,11 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     corrector's clip (velocity ft/s^2, pitch deg/s^2). Costs are copied from ``result.info`` (Eq. 42,
     Eq. 13, computed by :func:`harness.run.score`).
     """
-    t, tel = result.t, result.telemetry
-    inertial = result.channels
+    # contiguous copies, once: a compiled loop logs its channels as columns of one array, and every
+    # reduction over a strided column costs two to three times as much
+    t = np.ascontiguousarray(result.t, dtype=float)
+    tel = {k: np.ascontiguousarray(v) for k, v in result.telemetry.items() if k in INTERNALS}
+    inertial = {k: np.ascontiguousarray(v) for k, v in result.channels.items()}
     c = air_relative(inertial)
     m: dict[str, float] = {}
     for key, name in (("jperf", "jperf"), ("j_normalised", "j_eq13_normalised"), ("jperf_tracking", "jperf_tracking")):
@@ -734,10 +767,9 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
         m["thrust_at_zero_fraction"] = float(np.mean(T <= actuators.thrust_min_lbf))
 
     m["peak_abs_Q_dps"] = _minmax(np.abs(c["Q_dps"]))[1]
-    alpha = np.degrees(np.arctan2(c["W_fps"], c["U_fps"]))
-    alpha_trim = math.degrees(trim.alpha) if trim is not None else float(alpha[0])
-    m["peak_alpha_excursion_deg"] = _minmax(np.abs(alpha - alpha_trim))[1]
-    m["min_airspeed_fps"] = _minmax(np.hypot(c["U_fps"], c["W_fps"]))[0]
+    peak_alpha, v_min = _envelope_kernel(c["U_fps"], c["W_fps"], math.degrees(trim.alpha) if trim is not None
+                                         else 0.0, trim is not None)
+    m["peak_alpha_excursion_deg"], m["min_airspeed_fps"] = float(peak_alpha), float(v_min)
     m["min_load_factor_g"], m["max_load_factor_g"] = _minmax(nz)
     m.update(internals_metrics(tel, weight_limits))
     return m
@@ -750,6 +782,8 @@ class _Channels:
         self.t, self.channels = result.t, channels
 
 
+#: the telemetry :func:`internals_metrics` reads
+INTERNALS = ("gain_rejections", "ku", "kq", "ktheta", "abc_w_velocity", "abc_w_pitch")
 #: a weight within this fraction of the corrector's clip is held by the clip, not by sigma-modification
 WEIGHT_BOUND_FRACTION = 0.9
 #: drift: the weight's mean over the last quarter of the run moved from that over the quarter before by
