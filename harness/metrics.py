@@ -140,9 +140,13 @@ class Oscillation:
 MIN_CYCLES, MIN_PERSISTENCE, MIN_EXPLAINED, HARMONICS = 2, 0.7, 0.5, 7
 #: frequencies tried within one periodogram bin of the peak
 REFINE_POINTS = 41
-#: samples between exact evaluations of cos and sin: between them a phasor is rotated by its per-sample
-#: increment (uniform sampling), which drifts by about 1e-16 per sample
+#: samples between exact evaluations of cos and sin in the compiled fits: between them a phasor is rotated
+#: by one sample's angle (uniform sampling), which drifts by about 1e-16 a sample
 ANCHOR = 128
+#: sampling this close to uniform (largest deviation from t0 + i h, in steps h) is rotated, other
+#: sampling evaluated exactly at every sample (slower): the phase error is then below 2e-10 rad at the
+#: seventh harmonic of 5 Hz, and for t = k dt in floating point about 1e-12 rad (rounding of t)
+UNIFORM = 1e-10
 
 
 @kernel
@@ -184,9 +188,9 @@ def _refine_kernel(tt, r, lo, hi, points, stride):
 
 @kernel
 def _design_kernel(x, f, harmonics, stride, A):
-    """Fill ``A`` (columns by rows: ``A[k]`` is column k) with the design matrix of :func:`detect_oscillation`'s fit: columns 1, x, x^2, then cos
-    and sin of ``2 pi k f x`` for k = 1..harmonics (the harmonics by angle addition from the first; the
-    first exact every ``stride`` samples and rotated by one sample's angle between)."""
+    """Fill ``A`` (by columns: ``A[k]`` is column k) with the design matrix of :func:`detect_oscillation`'s
+    fit: 1, x, x^2, then cos and sin of ``2 pi k f x`` for k = 1..harmonics (the harmonics by angle
+    addition from the first; the first exact every ``stride`` samples and rotated by one sample between)."""
     n = len(x)
     w = 2.0 * math.pi * f
     h = (x[n - 1] - x[0]) / (n - 1)
@@ -395,14 +399,13 @@ def _oscillations_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride):
 
 
 def _uniform(t: np.ndarray) -> bool:
-    dt = np.diff(t)
     h = (t[-1] - t[0]) / (len(t) - 1)
-    return bool(np.max(np.abs(dt - h)) <= 1e-6 * h)
+    return bool(np.max(np.abs(t - (t[0] + h * np.arange(len(t))))) <= UNIFORM * h)
 
 
 def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
                        harmonics: int = HARMONICS) -> Oscillation:
-    """The sustained periodic component of ``y(t)`` (uniformly sampled).
+    """The sustained periodic component of ``y(t)`` (uniformly sampled: see :data:`UNIFORM`).
 
     A quadratic trend (a slow settling or a phugoid arc) is removed; the dominant frequency
     with at least :data:`MIN_CYCLES` cycles in the window is found from the periodogram and
@@ -413,6 +416,10 @@ def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
     window (:data:`MIN_PERSISTENCE`) and explains most of the detrended signal
     (:data:`MIN_EXPLAINED`). White noise of standard deviation sigma over N samples gives a
     fitted component of only about sigma * sqrt(8 * harmonics / N) peak to peak.
+
+    The refinement, the fits and the crossings run compiled (:func:`_oscillations_kernel`); they give
+    what the numpy formulation they replaced gave within about 1e-13 of the signal's scale
+    (tests/test_judge_fixture.py).
     """
     y = np.asarray(y, dtype=float)
     return detect_oscillations(t, y.reshape(1, -1), max_freq_hz, harmonics)[0]
@@ -460,7 +467,8 @@ def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
         if not solved:  # singular or nearly so: LAPACK, then the SVD (rare)
             A = np.empty((3 + 2 * harmonics, n))
             _design_kernel(x, f, harmonics, stride, A)
-            periodic_pp, explained, pp1, pp2, crossings = _components_kernel(A, y, _solve(*_normals_kernel(A, y), A, y))
+            G, b = _normals_kernel(A, y)
+            periodic_pp, explained, pp1, pp2, crossings = _components_kernel(A, y, _solve(G, b, A, y))
         persistence = pp2 / pp1 if pp1 > 0 else 0.0
         sustained = (crossings >= 2 * MIN_CYCLES and persistence >= MIN_PERSISTENCE
                      and explained >= MIN_EXPLAINED and periodic_pp > 0.0)

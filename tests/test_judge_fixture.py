@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 
 from aircraft_models.aircraft import load_aircraft
+from harness import metrics
 from harness.metrics import detect_oscillation
 from harness.run import judge_run
 from harness.scenario import load_scenario
@@ -113,3 +114,62 @@ def test_oscillation_as_before(name):
     assert new.crossings == old["crossings"]
     for k in ("pp", "rms", "periodic_pp", "period_s", "persistence", "explained"):
         assert _same(getattr(new, k), _value(old[k])), (k, getattr(new, k), old[k])
+
+
+def _window(i: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The final 10 s of fixture run ``i``: its time and the five signals the detector reads."""
+    data, arrays = _fixture()
+    r = stored_run(i, data["runs"][i], arrays)
+    sel = r.t >= r.t[-1] - 10.0 - 1e-9
+    return r.t[sel], np.stack([r.channels[k][sel] for k in ("theta_deg", "U_fps", "Q_dps", "elevator_cmd_deg",
+                                                            "W_fps")])
+
+
+def test_batch_equals_one_signal_at_a_time():
+    t, Y = _window()
+    assert metrics.detect_oscillations(t, Y) == [metrics.detect_oscillation(t, y) for y in Y]
+
+
+def test_rotated_phasors_equal_exact_evaluation(monkeypatch):
+    """Rotating cos and sin from sample to sample (ANCHOR) against evaluating them at every sample."""
+    t, Y = _window()
+    rotated = metrics.detect_oscillations(t, Y)
+    monkeypatch.setattr(metrics, "ANCHOR", 1)
+    exact = metrics.detect_oscillations(t, Y)
+    for a, b, y in zip(rotated, exact, Y):
+        assert (a.sustained, a.crossings, a.period_s) == (b.sustained, b.crossings, b.period_s)
+        for k in ("periodic_pp", "persistence", "explained"):  # RTOL, and ATOL of the signal's magnitude
+            assert math.isclose(getattr(a, k), getattr(b, k), rel_tol=RTOL, abs_tol=ATOL * float(np.max(np.abs(y)))), k
+
+
+def test_irregular_sampling_is_evaluated_exactly():
+    """Jittered sample times (beyond metrics.UNIFORM) take the exact path and still find the limit cycle."""
+    t = 0.01 * np.arange(1001) + 1e-4 * np.sin(np.arange(1001))
+    assert not metrics._uniform(t)
+    osc = metrics.detect_oscillation(t, 0.2 * np.sin(2.0 * math.pi * t / 1.3))
+    assert osc.sustained and osc.period_s == pytest.approx(1.3, rel=2e-3)
+    assert osc.periodic_pp == pytest.approx(0.4, rel=1e-3)
+
+
+def test_singular_normal_equations_fall_back_to_least_squares():
+    """At f = 0 the harmonic columns repeat the constant (cos) or vanish (sin): the compiled Cholesky and
+    LAPACK refuse the normal equations, the SVD answers (numpy's least squares, minimum norm)."""
+    x = np.linspace(-5.0, 5.0, 101)
+    y = np.random.default_rng(3).standard_normal(101)
+    A = np.empty((3 + 2 * 2, 101))
+    metrics._design_kernel(x, 0.0, 2, metrics.ANCHOR, A)
+    G, b = metrics._normals_kernel(A, y)
+    assert not metrics._cholesky_solve(G[0], b[0], np.empty(7))
+    coef = metrics._solve(G, b, A, y)
+    for c, s in zip(coef, (slice(0, 101), slice(0, 50), slice(50, 101))):
+        assert np.allclose(c, np.linalg.lstsq(A[:, s].T, y[s], rcond=None)[0], rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("jitter", [0.0, 1e-3])
+def test_gradient_and_nan_extrema_as_numpy(jitter):
+    t = 0.01 * np.arange(500) + jitter * np.cos(np.arange(500))
+    f = np.sin(3.0 * t) + t * t
+    assert np.allclose(metrics._gradient_kernel(f, t), np.gradient(f, t), rtol=1e-14, atol=0.0)
+    f[[3, 70]] = np.nan
+    assert metrics._minmax(f) == (float(np.nanmin(f)), float(np.nanmax(f)))
+    assert all(math.isnan(v) for v in metrics._minmax(np.full(4, np.nan)))
