@@ -30,6 +30,14 @@ Final window and oscillation
     sensor noise and turbulence do not mimic.
 
 Actuators, loads, controller internals and costs: see :func:`run_metrics`.
+
+Speed
+    Judging a run costs a small fraction of its compiled flight (``benchmarks/bench_judge.py`` prints the
+    ratio): the five oscillation signals share one trend removal and one FFT, and the frequency refinement,
+    the harmonic fits, the rate limiter, the load factor and the reductions over the run are compiled
+    (:func:`aircraft_models.jit.kernel`; plain Python with ``NUMBA_DISABLE_JIT=1``). The values equal those
+    of the numpy formulation they replaced within 1e-9 relative, or 1e-12 of the signal's magnitude for a
+    component that small (tests/test_judge_fixture.py, on stored runs).
 """
 from __future__ import annotations
 
