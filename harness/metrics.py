@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import re
+import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -382,15 +383,14 @@ def _components_kernel(A, y, coef):
 
 
 @kernel
-def _oscillations_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride):
+def _oscillations_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride, A):
     """Per row of ``Y`` (detrended ``R``, periodogram interval ``lo[k], hi[k]``): the refined frequency
     (:func:`_refine_kernel`), the fit of the window and its halves and what :func:`_components_kernel`
     reads from it, as the columns (f, periodic_pp, explained, pp first half, pp second half, crossings,
     solved); a row whose normal equations are not positive definite has solved 0 and is left to
-    :func:`_solve` (detect_oscillations)."""
+    :func:`_solve` (detect_oscillations). ``A``: room for the design matrix, (3 + 2 harmonics, n)."""
     k, n = Y.shape
     m = 3 + 2 * harmonics
-    A = np.empty((m, n))
     coef = np.empty((3, m))
     out = np.zeros((k, 7))
     for q in range(k):
@@ -404,6 +404,20 @@ def _oscillations_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride):
         out[q, 1], out[q, 2], out[q, 3], out[q, 4], out[q, 5] = _components_kernel(A, Y[q], coef)
         out[q, 6] = 1.0
     return out
+
+
+_work = threading.local()
+
+
+def _workspace(name: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
+    """A scratch array of this thread, kept from one call to the next: the detector's large temporaries
+    (the padded FFT, its spectrum, the design matrix, about 0.8 MB) freshly allocated for every run cost
+    some 180 page faults, as much as a third of the detector's time after a flight."""
+    a = getattr(_work, name, None)
+    if a is None or a.shape != shape or a.dtype != dtype:
+        a = np.empty(shape, dtype)
+        setattr(_work, name, a)
+    return a
 
 
 def _uniform(t: np.ndarray) -> bool:
@@ -463,16 +477,18 @@ def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
     band = np.nonzero((freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt)))[0]
     if not len(band):
         return out
-    from scipy import fft  # the same pocketfft transform as numpy.fft (bit-identical here), 20% sooner
-
-    spec = np.abs(fft.rfft(R * np.hanning(n), nfft, axis=1)[:, band[0]:band[-1] + 1])
+    padded = _workspace("padded", (len(rows), nfft))
+    np.multiply(R, np.hanning(n), out=padded[:, :n])
+    padded[:, n:] = 0.0
+    spectrum = np.fft.rfft(padded, axis=1, out=_workspace("spectrum", (len(rows), nfft // 2 + 1), complex))
+    spec = np.abs(spectrum[:, band[0]:band[-1] + 1])
     f0 = freqs[band[0] + np.argmax(spec, axis=1)]
     df = 1.0 / (n * dt)
     stride = ANCHOR if _uniform(t) else 1
     # refine within one periodogram bin: the frequency whose Fourier sum over the detrended signal is largest
     x = tau * T
     res = _oscillations_kernel(t - t[0], x, Yr, R, np.maximum(f0 - df, MIN_CYCLES / T), f0 + df,
-                               REFINE_POINTS, harmonics, stride)
+                               REFINE_POINTS, harmonics, stride, _workspace("design", (3 + 2 * harmonics, n)))
     for i, y, (f, periodic_pp, explained, pp1, pp2, crossings, solved) in zip(rows, Yr, res):
         if not solved:  # singular or nearly so: LAPACK, then the SVD (rare)
             A = np.empty((3 + 2 * harmonics, n))
@@ -614,12 +630,32 @@ def _load_factor_kernel(t, U, W, Q_dps, theta_deg, g):
 @kernel
 def _envelope_kernel(U, W, alpha_trim_deg, have_trim):
     """(peak |alpha - alpha_trim| in deg, minimum airspeed) of the air-relative U, W, NaNs ignored;
-    alpha_trim is alpha[0] without ``have_trim``."""
+    alpha_trim is alpha[0] without ``have_trim``. With U > 0 throughout, alpha = atan2(W, U) rises with
+    W / U and the airspeed with U^2 + W^2, so atan2 and hypot are evaluated at the extremes only (the
+    same values but for a tie within rounding, where the neighbour's differs by an ulp)."""
     deg = 180.0 / math.pi
     a0 = alpha_trim_deg if have_trim else math.atan2(W[0], U[0]) * deg
-    peak, vmin = -math.inf, math.inf
+    n = len(U)
+    lo = hi = q = 0
+    r_lo = r_hi = sq_lo = math.nan
+    regular = n > 0
+    for i in range(n):
+        if not (0.0 < U[i] < math.inf and math.isfinite(W[i])):
+            regular = False
+            break
+        ratio, sq = W[i] / U[i], U[i] * U[i] + W[i] * W[i]
+        if i == 0 or ratio < r_lo:
+            lo, r_lo = i, ratio
+        if i == 0 or ratio > r_hi:
+            hi, r_hi = i, ratio
+        if i == 0 or sq < sq_lo:
+            q, sq_lo = i, sq
+    if regular:
+        peak = max(abs(math.atan2(W[lo], U[lo]) * deg - a0), abs(math.atan2(W[hi], U[hi]) * deg - a0))
+        return peak, math.hypot(U[q], W[q])
+    peak, vmin = -math.inf, math.inf  # a run that tumbled or diverged: every sample
     seen_a = seen_v = False
-    for i in range(len(U)):
+    for i in range(n):
         e = abs(math.atan2(W[i], U[i]) * deg - a0)
         if e == e:
             seen_a = True

@@ -173,3 +173,21 @@ def test_gradient_and_nan_extrema_as_numpy(jitter):
     f[[3, 70]] = np.nan
     assert metrics._minmax(f) == (float(np.nanmin(f)), float(np.nanmax(f)))
     assert all(math.isnan(v) for v in metrics._minmax(np.full(4, np.nan)))
+
+
+@pytest.mark.parametrize("case", ["flight", "tumbling", "nan"])
+def test_envelope_as_numpy(case):
+    """Peak alpha excursion and minimum airspeed from the extremes of W/U and U^2 + W^2 against every sample."""
+    data, arrays = _fixture()
+    c = stored_run(5, data["runs"][5], arrays).channels
+    U, W = c["U_fps"].copy(), c["W_fps"].copy()
+    if case == "tumbling":
+        U[1000:1100] *= -1.0
+    elif case == "nan":
+        W[2000] = np.nan
+    alpha = np.degrees(np.arctan2(W, U))
+    for trim in (0.03, None):
+        a0 = math.degrees(trim) if trim is not None else float(alpha[0])
+        peak, v_min = metrics._envelope_kernel(U, W, a0 if trim is not None else 0.0, trim is not None)
+        assert math.isclose(peak, float(np.nanmax(np.abs(alpha - a0))), rel_tol=1e-15)
+        assert math.isclose(v_min, float(np.nanmin(np.hypot(U, W))), rel_tol=1e-15)
