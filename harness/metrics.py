@@ -294,22 +294,56 @@ def _normals_kernel(A, y):
 
 @kernel
 def _detrend_kernel(tau, Y):
-    """``Y`` (rows) less its least-squares quadratic trend in ``tau``: projection on the trend columns
-    1, tau, tau^2 made orthonormal by modified Gram-Schmidt."""
-    n = len(tau)
+    """``Y`` (rows) less its least-squares quadratic trend in ``tau`` (projection on the trend columns
+    1, tau, tau^2 made orthonormal by modified Gram-Schmidt), and each row's variance after it."""
+    k, n = Y.shape
     Q = np.empty((3, n))
-    Q[0] = 1.0
-    Q[1] = tau
-    Q[2] = tau * tau
+    for i in range(n):
+        Q[0, i], Q[1, i], Q[2, i] = 1.0, tau[i], tau[i] * tau[i]
     for j in range(3):
-        for k in range(j):
-            Q[j] -= np.dot(Q[k], Q[j]) * Q[k]
-        Q[j] /= math.sqrt(np.dot(Q[j], Q[j]))
+        for p in range(j):
+            d = 0.0
+            for i in range(n):
+                d += Q[p, i] * Q[j, i]
+            for i in range(n):
+                Q[j, i] -= d * Q[p, i]
+        d = 0.0
+        for i in range(n):
+            d += Q[j, i] * Q[j, i]
+        d = math.sqrt(d)
+        for i in range(n):
+            Q[j, i] /= d
     R = Y.copy()
-    for r in range(Y.shape[0]):
+    var = np.empty(k)
+    for r in range(k):
         for j in range(3):
-            R[r] -= np.dot(Q[j], Y[r]) * Q[j]
-    return R
+            d = 0.0
+            for i in range(n):
+                d += Q[j, i] * Y[r, i]
+            for i in range(n):
+                R[r, i] -= d * Q[j, i]
+        var[r] = np.var(R[r])
+    return R, var
+
+
+@kernel
+def _signal_stats_kernel(Y):
+    """Per row: peak to peak, RMS about the mean, all finite (1.0 or 0.0), mean square."""
+    k, n = Y.shape
+    out = np.empty((k, 4))
+    for r in range(k):
+        y = Y[r]
+        out[r, 0] = y.max() - y.min()
+        out[r, 1] = np.std(y)
+        finite = 1.0
+        sq = 0.0
+        for i in range(n):
+            if not math.isfinite(y[i]):
+                finite = 0.0
+            sq += y[i] * y[i]
+        out[r, 2] = finite
+        out[r, 3] = sq / n
+    return out
 
 
 @kernel
@@ -454,21 +488,19 @@ def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
     Y = np.asarray(Y, dtype=float)
     t = np.asarray(t, dtype=float)
     k, n = Y.shape
-    pp = np.ptp(Y, axis=1) if n else np.full(k, math.nan)
-    rms = np.std(Y, axis=1) if n else np.full(k, math.nan)
-    out = [Oscillation(float(pp[i]), float(rms[i]), 0.0, math.nan, 0, 0.0, 0.0, False) for i in range(k)]
+    stats = _signal_stats_kernel(Y) if n else np.full((k, 4), math.nan)
+    out = [Oscillation(float(pp), float(rms), 0.0, math.nan, 0, 0.0, 0.0, False) for pp, rms, _, _ in stats]
     if n < 16:
         return out
-    rows = np.nonzero(np.all(np.isfinite(Y), axis=1))[0]
+    rows = np.nonzero(stats[:, 2] == 1.0)[0]
     if not len(rows):
         return out
     T = float(t[-1] - t[0])
     dt = T / (n - 1)
     tau = (t - t[0]) / T - 0.5  # well-conditioned trend columns
     Yr = Y[rows]
-    R = _detrend_kernel(tau, Yr)
-    var = np.var(R, axis=1)
-    keep = var > 1e-18 * np.maximum(1.0, np.mean(Yr * Yr, axis=1))
+    R, var = _detrend_kernel(tau, Yr)
+    keep = var > 1e-18 * np.maximum(1.0, stats[rows, 3])
     rows, Yr, R = rows[keep], Yr[keep], R[keep]
     if not len(rows):
         return out

@@ -191,3 +191,16 @@ def test_envelope_as_numpy(case):
         peak, v_min = metrics._envelope_kernel(U, W, a0 if trim is not None else 0.0, trim is not None)
         assert math.isclose(peak, float(np.nanmax(np.abs(alpha - a0))), rel_tol=1e-15)
         assert math.isclose(v_min, float(np.nanmin(np.hypot(U, W))), rel_tol=1e-15)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_non_finite_signal_as_numpy(bad):
+    """A signal with a non-finite sample has numpy's peak to peak and RMS and no oscillation."""
+    t = 0.01 * np.arange(1001)
+    y = np.sin(2.0 * t)
+    y[[0, 500]] = bad
+    osc = metrics.detect_oscillation(t, y)
+    with np.errstate(invalid="ignore"):
+        expected = (float(np.ptp(y)), float(np.std(y)))
+    assert np.array_equal([osc.pp, osc.rms], expected, equal_nan=True)
+    assert (osc.periodic_pp, osc.sustained) == (0.0, False)
