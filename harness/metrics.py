@@ -77,16 +77,62 @@ class StepResponse:
     unsettled_start: bool = False  # the response was outside the band about y0 when the step came
 
 
-def _crossing(t: np.ndarray, r: np.ndarray, level: float, start: int = 0) -> tuple[float, int]:
-    """First time from index ``start`` that ``r`` reaches ``level`` (linear interpolation)."""
-    idx = np.nonzero(r[start:] >= level)[0]
-    if len(idx) == 0:
-        return math.nan, -1
-    i = start + int(idx[0])
-    if i == 0 or r[i - 1] >= level:
-        return float(t[i]), i
-    f = (level - r[i - 1]) / (r[i] - r[i - 1])
-    return float(t[i - 1] + f * (t[i] - t[i - 1])), i
+@kernel
+def _crossing(t, r, level, start=0):
+    """First time from index ``start`` that ``r`` reaches ``level`` (linear interpolation), and its index;
+    NaN, -1 if it never does."""
+    for i in range(start, len(r)):
+        if r[i] >= level:
+            if i == 0 or r[i - 1] >= level:
+                return float(t[i]), i
+            f = (level - r[i - 1]) / (r[i] - r[i - 1])
+            return float(t[i - 1] + f * (t[i] - t[i - 1])), i
+    return math.nan, -1
+
+
+@kernel
+def _step_kernel(t, y, t_step, t_stop, interrupted, y0, y_final, band):
+    """The samples' part of :func:`step_response`: (samples in the segment, t10, t90, settling, max of the
+    normalised response (NaN if any is), mean error over the last quarter, the first sample)."""
+    n = len(t)
+    ts, ys = np.empty(n), np.empty(n)
+    m = 0
+    for i in range(n):
+        if t[i] >= t_step - 1e-9 and (not interrupted or t[i] < t_stop - 1e-9):
+            ts[m], ys[m] = t[i], y[i]
+            m += 1
+    size = y_final - y0
+    if m < 2 or size == 0.0:
+        return m, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan
+    ts, ys = ts[:m], ys[:m]
+    r = (ys - y0) / size
+    t10, i10 = _crossing(ts, r, 0.1, 0)
+    t90 = _crossing(ts, r, 0.9, i10)[0] if i10 >= 0 else math.nan
+    k = -1
+    for i in range(m):
+        if abs(ys[i] - y_final) > band:
+            k = i
+    if k < 0:
+        settling = 0.0
+    elif k == m - 1:
+        settling = math.nan  # still outside the band when the segment ends
+    else:  # last sample outside; interpolate the re-entry
+        e0, e1 = abs(ys[k] - y_final), abs(ys[k + 1] - y_final)
+        f = (e0 - band) / (e0 - e1) if e0 != e1 else 1.0
+        settling = ts[k] + f * (ts[k + 1] - ts[k]) - t_step
+    rmax = -math.inf
+    for v in r:
+        if v != v:
+            rmax = math.nan
+            break
+        rmax = max(rmax, v)
+    edge = ts[m - 1] - 0.25 * (ts[m - 1] - ts[0])
+    total, count = 0.0, 0
+    for i in range(m):
+        if ts[i] >= edge:
+            total += ys[i] - y_final
+            count += 1
+    return m, t10, t90, settling, rmax, total / count, ys[0]
 
 
 def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y_final: float, band: float,
@@ -96,30 +142,17 @@ def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y_fina
     ``t_step``, over ``t_step <= t < t_stop`` (default: to the end of ``t``). A peak beyond
     ``y_final`` of at most ``resolution`` (channel units) is no overshoot: on a step a few
     resolutions tall, a percentage of it would grade what the channel cannot resolve."""
-    interrupted = t_stop is not None and t_stop < t[-1]
-    sel = (t >= t_step - 1e-9) & ((t < t_stop - 1e-9) if interrupted else True)
-    ts, ys = t[sel], y[sel]
+    interrupted = bool(t_stop is not None and t_stop < t[-1])
+    m, t10, t90, settling, rmax, tail_error, ys0 = _step_kernel(
+        np.asarray(t, dtype=float), np.asarray(y, dtype=float), float(t_step),
+        float(t_stop) if t_stop is not None else math.inf, interrupted, float(y0), float(y_final), float(band))
     size = y_final - y0
-    if len(ts) < 2 or size == 0.0:
+    if m < 2 or size == 0.0:
         return StepResponse(math.nan, math.nan, math.nan, math.nan, interrupted)
-    r = (ys - y0) / size
-    t10, i10 = _crossing(ts, r, 0.1)
-    t90, _ = _crossing(ts, r, 0.9, max(i10, 0)) if i10 >= 0 else (math.nan, -1)
-    outside = np.nonzero(np.abs(ys - y_final) > band)[0]
-    if len(outside) == 0:
-        settling = 0.0
-    elif outside[-1] == len(ys) - 1:
-        settling = math.nan  # still outside the band when the segment ends
-    else:
-        k = int(outside[-1])  # last sample outside; interpolate the re-entry
-        e0, e1 = abs(ys[k] - y_final), abs(ys[k + 1] - y_final)
-        f = (e0 - band) / (e0 - e1) if e0 != e1 else 1.0
-        settling = float(ts[k] + f * (ts[k + 1] - ts[k]) - t_step)
-    tail = ts >= ts[-1] - 0.25 * (ts[-1] - ts[0])
-    excess = max(0.0, float(r.max()) - 1.0)
+    excess = max(0.0, float(rmax) - 1.0)
     overshoot = 100.0 * excess if excess * abs(size) > resolution else 0.0
-    return StepResponse(t90 - t10, settling, overshoot, abs(float(np.mean(ys[tail] - y_final))), interrupted,
-                        bool(abs(ys[0] - y0) > band))
+    return StepResponse(t90 - t10, float(settling), overshoot, abs(float(tail_error)), interrupted,
+                        bool(abs(ys0 - y0) > band))
 
 
 @dataclass(frozen=True)
