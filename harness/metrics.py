@@ -477,12 +477,12 @@ _work = threading.local()
 
 
 def _workspace(name: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
-    """A scratch array of this thread, kept from one call to the next: the detector's large temporaries
+    """A scratch array of this thread (zeros when new), kept from one call to the next: the detector's large temporaries
     (the padded FFT, its spectrum, the design matrix, about 0.8 MB) freshly allocated for every run cost
     some 180 page faults, as much as a third of the detector's time after a flight."""
     a = getattr(_work, name, None)
     if a is None or a.shape != shape or a.dtype != dtype:
-        a = np.empty(shape, dtype)
+        a = np.zeros(shape, dtype)
         setattr(_work, name, a)
     return a
 
@@ -543,8 +543,10 @@ def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
     if not len(band):
         return out
     padded = _workspace("padded", (len(rows), nfft))
+    if getattr(_work, "padded_n", None) != (n, id(padded)):  # zeros beyond n, written once per buffer and n
+        padded[:, n:] = 0.0
+        _work.padded_n = (n, id(padded))
     np.multiply(R, np.hanning(n), out=padded[:, :n])
-    padded[:, n:] = 0.0
     spectrum = np.fft.rfft(padded, axis=1, out=_workspace("spectrum", (len(rows), nfft // 2 + 1), complex))
     spec = np.abs(spectrum[:, band[0]:band[-1] + 1])
     f0 = freqs[band[0] + np.argmax(spec, axis=1)]

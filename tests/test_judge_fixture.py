@@ -204,3 +204,12 @@ def test_non_finite_signal_as_numpy(bad):
         expected = (float(np.ptp(y)), float(np.std(y)))
     assert np.array_equal([osc.pp, osc.rms], expected, equal_nan=True)
     assert (osc.periodic_pp, osc.sustained) == (0.0, False)
+
+
+def test_windows_of_other_lengths_in_turn():
+    """The detector's scratch buffers (kept per thread) give each window the answer it gives alone."""
+    t, Y = _window()
+    alone = [metrics.detect_oscillations(t[:m], Y[:, :m]) for m in (1001, 700, 1001, 513)]
+    again = [metrics.detect_oscillations(t[:m], Y[:, :m]) for m in (513, 1001, 700, 1001)]
+    assert alone[0] == alone[2] == again[1] == again[3]
+    assert alone[1] == again[2] and alone[3] == again[0]
