@@ -875,25 +875,39 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     rate = np.abs(_gradient_kernel(np.asarray(de, dtype=float), np.asarray(t, dtype=float)))
     m["peak_elevator_rate_dps"] = _minmax(rate)[1]
     if actuators is not None:
-        dt = float(np.median(np.diff(t)))
+        steps = np.diff(t)  # their median, as np.median takes it (the mean of the middle two)
+        mid = np.partition(steps, [(len(steps) - 1) // 2, len(steps) // 2])
+        dt = float((mid[(len(steps) - 1) // 2] + mid[len(steps) // 2]) / 2)
         limited = rate_limited(de_cmd[:-1], float(de[0]), actuators.elevator_rate_limit_dps * dt * (1 + 1e-9))
         m["elevator_rate_limited_fraction"] = float(limited.mean()) if len(limited) else 0.0
         tol = 0.01  # deg: the plant clamps the surface exactly at its stop
-        m["elevator_position_limited_fraction"] = float(np.mean((de >= actuators.elevator_max_deg - tol)
-                                                                | (de <= actuators.elevator_min_deg + tol)))
-        m["elevator_cmd_beyond_travel_fraction"] = float(np.mean((de_cmd > actuators.elevator_max_deg)
-                                                                 | (de_cmd < actuators.elevator_min_deg)))
-        T = c["thrust_cmd_lbf"]
-        m["thrust_at_ceiling_fraction"] = float(np.mean(T >= actuators.thrust_max_lbf))
-        m["thrust_at_zero_fraction"] = float(np.mean(T <= actuators.thrust_min_lbf))
+        (m["elevator_position_limited_fraction"], m["elevator_cmd_beyond_travel_fraction"],
+         m["thrust_at_ceiling_fraction"], m["thrust_at_zero_fraction"]) = _limit_fractions_kernel(
+            de, de_cmd, c["thrust_cmd_lbf"], actuators.elevator_min_deg, actuators.elevator_max_deg, tol,
+            actuators.thrust_min_lbf, actuators.thrust_max_lbf)
 
     m["peak_abs_Q_dps"] = _minmax(np.abs(c["Q_dps"]))[1]
     peak_alpha, v_min = _envelope_kernel(c["U_fps"], c["W_fps"], math.degrees(trim.alpha) if trim is not None
                                          else 0.0, trim is not None)
     m["peak_alpha_excursion_deg"], m["min_airspeed_fps"] = float(peak_alpha), float(v_min)
-    m["min_load_factor_g"], m["max_load_factor_g"] = _minmax(nz)
+    nz_min, nz_max = _minmax(nz)
+    m["max_load_factor_g"], m["min_load_factor_g"] = nz_max, nz_min
     m.update(internals_metrics(tel, weight_limits))
     return m
+
+
+@kernel
+def _limit_fractions_kernel(de, de_cmd, thrust_cmd, de_min, de_max, tol, thrust_min, thrust_max):
+    """Fractions of the samples with the surface on a stop (within ``tol``), its command beyond travel,
+    the thrust command at the engine's ceiling and at zero."""
+    stop = beyond = ceiling = zero = 0
+    for i in range(len(de)):
+        stop += de[i] >= de_max - tol or de[i] <= de_min + tol
+        beyond += de_cmd[i] > de_max or de_cmd[i] < de_min
+    for i in range(len(thrust_cmd)):
+        ceiling += thrust_cmd[i] >= thrust_max
+        zero += thrust_cmd[i] <= thrust_min
+    return stop / len(de), beyond / len(de_cmd), ceiling / len(thrust_cmd), zero / len(thrust_cmd)
 
 
 class _Channels:

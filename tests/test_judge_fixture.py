@@ -213,3 +213,11 @@ def test_windows_of_other_lengths_in_turn():
     again = [metrics.detect_oscillations(t[:m], Y[:, :m]) for m in (513, 1001, 700, 1001)]
     assert alone[0] == alone[2] == again[1] == again[3]
     assert alone[1] == again[2] and alone[3] == again[0]
+
+
+def test_metric_order_as_before():
+    """The metrics come in the order they did (results tables take their columns from it)."""
+    data, arrays = _fixture()
+    for i, record in enumerate(data["runs"]):
+        result = rejudge(stored_run(i, record, arrays), record["scenario"], record["alpha_trim"])
+        assert list(result.metrics) == list(record["metrics"])
