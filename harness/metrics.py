@@ -41,6 +41,7 @@ Speed
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 import threading
@@ -487,9 +488,34 @@ def _workspace(name: str, shape: tuple[int, ...], dtype: type = float) -> np.nda
     return a
 
 
+@functools.lru_cache(maxsize=16)
+def _periodogram_grid(n: int, T: float, max_freq_hz: float) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The periodogram's length (8x zero padding), frequencies, band searched (at least MIN_CYCLES in
+    the window, at most ``max_freq_hz`` or a quarter of the sampling rate) and Hann window, for ``n``
+    samples over ``T`` seconds: the same for every run of a campaign, so kept (read-only)."""
+    dt = T / (n - 1)
+    nfft = 8 * (1 << math.ceil(math.log2(n)))
+    freqs = np.fft.rfftfreq(nfft, dt)
+    band = np.nonzero((freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt)))[0]
+    window = np.hanning(n)
+    for a in (freqs, band, window):
+        a.flags.writeable = False
+    return nfft, freqs, band, window
+
+
+@kernel
+def _uniform_kernel(t, tolerance):
+    n = len(t)
+    h = (t[n - 1] - t[0]) / (n - 1)
+    for i in range(n):
+        if abs(t[i] - (t[0] + h * i)) > tolerance * h:
+            return False
+    return True
+
+
 def _uniform(t: np.ndarray) -> bool:
-    h = (t[-1] - t[0]) / (len(t) - 1)
-    return bool(np.max(np.abs(t - (t[0] + h * np.arange(len(t))))) <= UNIFORM * h)
+    """Whether ``t`` is uniform within :data:`UNIFORM` of its step."""
+    return bool(_uniform_kernel(np.asarray(t, dtype=float), UNIFORM))
 
 
 def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
@@ -537,16 +563,14 @@ def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
     rows, Yr, R = rows[keep], Yr[keep], R[keep]
     if not len(rows):
         return out
-    nfft = 8 * (1 << math.ceil(math.log2(n)))
-    freqs = np.fft.rfftfreq(nfft, dt)
-    band = np.nonzero((freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt)))[0]
+    nfft, freqs, band, window = _periodogram_grid(n, T, float(max_freq_hz))
     if not len(band):
         return out
     padded = _workspace("padded", (len(rows), nfft))
     if getattr(_work, "padded_n", None) != (n, id(padded)):  # zeros beyond n, written once per buffer and n
         padded[:, n:] = 0.0
         _work.padded_n = (n, id(padded))
-    np.multiply(R, np.hanning(n), out=padded[:, :n])
+    np.multiply(R, window, out=padded[:, :n])
     spectrum = np.fft.rfft(padded, axis=1, out=_workspace("spectrum", (len(rows), nfft // 2 + 1), complex))
     spec = np.abs(spectrum[:, band[0]:band[-1] + 1])
     f0 = freqs[band[0] + np.argmax(spec, axis=1)]
