@@ -273,28 +273,35 @@ def _normals_kernel(A, y):
         YS = np.zeros(H + 1)
         X = np.zeros(5)  # sums of x^p, p = 0..4
         Y = np.zeros(3)  # sums of y x^p, p = 0..2
+        # one sum per loop, over the samples, several independent sums in each (no serial dependency)
+        x, x2 = A[1], A[2]
         for i in range(i0, i1):
-            x, x2, yi = A[1, i], A[2, i], y[i]
             X[0] += 1.0
-            X[1] += x
-            X[2] += x2
-            X[3] += x2 * x
-            X[4] += x2 * x2
-            Y[0] += yi
-            Y[1] += yi * x
-            Y[2] += yi * x2
-            for k in range(1, H + 1):
-                c, s = A[1 + 2 * k, i], A[2 + 2 * k, i]
-                C[k] += c
-                S[k] += s
-                XC[0, k] += x * c
-                XS[0, k] += x * s
-                XC[1, k] += x2 * c
-                XS[1, k] += x2 * s
-                YC[k] += yi * c
-                YS[k] += yi * s
-            c1, s1 = A[3, i], A[4, i]
-            c, s = A[1 + 2 * H, i], A[2 + 2 * H, i]
+            X[1] += x[i]
+            X[2] += x2[i]
+            X[3] += x2[i] * x[i]
+            X[4] += x2[i] * x2[i]
+            Y[0] += y[i]
+            Y[1] += y[i] * x[i]
+            Y[2] += y[i] * x2[i]
+        for k in range(1, H + 1):
+            ck, sk = A[1 + 2 * k], A[2 + 2 * k]
+            c0 = s0 = c1 = s1 = c2 = s2 = cy = sy = 0.0
+            for i in range(i0, i1):
+                c, s = ck[i], sk[i]
+                c0 += c
+                s0 += s
+                c1 += x[i] * c
+                s1 += x[i] * s
+                c2 += x2[i] * c
+                s2 += x2[i] * s
+                cy += y[i] * c
+                sy += y[i] * s
+            C[k], S[k], XC[0, k], XS[0, k], XC[1, k], XS[1, k], YC[k], YS[k] = c0, s0, c1, s1, c2, s2, cy, sy
+        hc, hs, fc, fs = A[1 + 2 * H], A[2 + 2 * H], A[3], A[4]
+        for i in range(i0, i1):  # harmonics H + 1 .. 2H by angle addition from the H-th
+            c, s = hc[i], hs[i]
+            c1, s1 = fc[i], fs[i]
             for k in range(H + 1, 2 * H + 1):
                 c, s = c * c1 - s * s1, s * c1 + c * s1
                 C[k] += c
