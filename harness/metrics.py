@@ -30,15 +30,28 @@ Final window and oscillation
     sensor noise and turbulence do not mimic.
 
 Actuators, loads, controller internals and costs: see :func:`run_metrics`.
+
+Speed
+    Judging a run costs a small fraction of its compiled flight (``benchmarks/bench_judge.py`` prints the
+    ratio): the five oscillation signals share one trend removal and one FFT, and the frequency refinement,
+    the harmonic fits, the rate limiter, the load factor and the reductions over the run are compiled
+    (:func:`aircraft_models.jit.kernel`; plain Python with ``NUMBA_DISABLE_JIT=1``). The values equal those
+    of the numpy formulation they replaced within 1e-9 relative, or 1e-12 of the signal's magnitude for a
+    component that small (tests/test_judge_fixture.py, on stored runs).
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
+import threading
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
+from aircraft_models.actuators import rate_limit_kernel
+from aircraft_models.jit import kernel
 
 #: settling band floor per channel, channel units: about the resolution a pilot or an
 #: autopilot holds airspeed (0.5 ft/s, 0.3 kt) and attitude (0.05 deg) to (engineering judgement)
@@ -65,16 +78,62 @@ class StepResponse:
     unsettled_start: bool = False  # the response was outside the band about y0 when the step came
 
 
-def _crossing(t: np.ndarray, r: np.ndarray, level: float, start: int = 0) -> tuple[float, int]:
-    """First time from index ``start`` that ``r`` reaches ``level`` (linear interpolation)."""
-    idx = np.nonzero(r[start:] >= level)[0]
-    if len(idx) == 0:
-        return math.nan, -1
-    i = start + int(idx[0])
-    if i == 0 or r[i - 1] >= level:
-        return float(t[i]), i
-    f = (level - r[i - 1]) / (r[i] - r[i - 1])
-    return float(t[i - 1] + f * (t[i] - t[i - 1])), i
+@kernel
+def _crossing(t, r, level, start=0):
+    """First time from index ``start`` that ``r`` reaches ``level`` (linear interpolation), and its index;
+    NaN, -1 if it never does."""
+    for i in range(start, len(r)):
+        if r[i] >= level:
+            if i == 0 or r[i - 1] >= level:
+                return float(t[i]), i
+            f = (level - r[i - 1]) / (r[i] - r[i - 1])
+            return float(t[i - 1] + f * (t[i] - t[i - 1])), i
+    return math.nan, -1
+
+
+@kernel
+def _step_kernel(t, y, t_step, t_stop, interrupted, y0, y_final, band):
+    """The samples' part of :func:`step_response`: (samples in the segment, t10, t90, settling, max of the
+    normalised response (NaN if any is), mean error over the last quarter, the first sample)."""
+    n = len(t)
+    ts, ys = np.empty(n), np.empty(n)
+    m = 0
+    for i in range(n):
+        if t[i] >= t_step - 1e-9 and (not interrupted or t[i] < t_stop - 1e-9):
+            ts[m], ys[m] = t[i], y[i]
+            m += 1
+    size = y_final - y0
+    if m < 2 or size == 0.0:
+        return m, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan
+    ts, ys = ts[:m], ys[:m]
+    r = (ys - y0) / size
+    t10, i10 = _crossing(ts, r, 0.1, 0)
+    t90 = _crossing(ts, r, 0.9, i10)[0] if i10 >= 0 else math.nan
+    k = -1
+    for i in range(m):
+        if abs(ys[i] - y_final) > band:
+            k = i
+    if k < 0:
+        settling = 0.0
+    elif k == m - 1:
+        settling = math.nan  # still outside the band when the segment ends
+    else:  # last sample outside; interpolate the re-entry
+        e0, e1 = abs(ys[k] - y_final), abs(ys[k + 1] - y_final)
+        f = (e0 - band) / (e0 - e1) if e0 != e1 else 1.0
+        settling = ts[k] + f * (ts[k + 1] - ts[k]) - t_step
+    rmax = -math.inf
+    for v in r:
+        if v != v:
+            rmax = math.nan
+            break
+        rmax = max(rmax, v)
+    edge = ts[m - 1] - 0.25 * (ts[m - 1] - ts[0])
+    total, count = 0.0, 0
+    for i in range(m):
+        if ts[i] >= edge:
+            total += ys[i] - y_final
+            count += 1
+    return m, t10, t90, settling, rmax, total / count, ys[0]
 
 
 def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y_final: float, band: float,
@@ -84,30 +143,17 @@ def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y_fina
     ``t_step``, over ``t_step <= t < t_stop`` (default: to the end of ``t``). A peak beyond
     ``y_final`` of at most ``resolution`` (channel units) is no overshoot: on a step a few
     resolutions tall, a percentage of it would grade what the channel cannot resolve."""
-    interrupted = t_stop is not None and t_stop < t[-1]
-    sel = (t >= t_step - 1e-9) & ((t < t_stop - 1e-9) if interrupted else True)
-    ts, ys = t[sel], y[sel]
+    interrupted = bool(t_stop is not None and t_stop < t[-1])
+    m, t10, t90, settling, rmax, tail_error, ys0 = _step_kernel(
+        np.asarray(t, dtype=float), np.asarray(y, dtype=float), float(t_step),
+        float(t_stop) if t_stop is not None else math.inf, interrupted, float(y0), float(y_final), float(band))
     size = y_final - y0
-    if len(ts) < 2 or size == 0.0:
+    if m < 2 or size == 0.0:
         return StepResponse(math.nan, math.nan, math.nan, math.nan, interrupted)
-    r = (ys - y0) / size
-    t10, i10 = _crossing(ts, r, 0.1)
-    t90, _ = _crossing(ts, r, 0.9, max(i10, 0)) if i10 >= 0 else (math.nan, -1)
-    outside = np.nonzero(np.abs(ys - y_final) > band)[0]
-    if len(outside) == 0:
-        settling = 0.0
-    elif outside[-1] == len(ys) - 1:
-        settling = math.nan  # still outside the band when the segment ends
-    else:
-        k = int(outside[-1])  # last sample outside; interpolate the re-entry
-        e0, e1 = abs(ys[k] - y_final), abs(ys[k + 1] - y_final)
-        f = (e0 - band) / (e0 - e1) if e0 != e1 else 1.0
-        settling = float(ts[k] + f * (ts[k + 1] - ts[k]) - t_step)
-    tail = ts >= ts[-1] - 0.25 * (ts[-1] - ts[0])
-    excess = max(0.0, float(r.max()) - 1.0)
+    excess = max(0.0, float(rmax) - 1.0)
     overshoot = 100.0 * excess if excess * abs(size) > resolution else 0.0
-    return StepResponse(t90 - t10, settling, overshoot, abs(float(np.mean(ys[tail] - y_final))), interrupted,
-                        bool(abs(ys[0] - y0) > band))
+    return StepResponse(t90 - t10, float(settling), overshoot, abs(float(tail_error)), interrupted,
+                        bool(abs(ys0 - y0) > band))
 
 
 @dataclass(frozen=True)
@@ -135,30 +181,353 @@ class Oscillation:
 #: turbulence response spread over many frequencies); seven harmonics rebuild a triangle wave's peak
 #: to 95 % and a square wave's to within its Gibbs overshoot
 MIN_CYCLES, MIN_PERSISTENCE, MIN_EXPLAINED, HARMONICS = 2, 0.7, 0.5, 7
+#: frequencies tried within one periodogram bin of the peak
+REFINE_POINTS = 41
+#: samples between exact evaluations of cos and sin in the compiled fits: between them a phasor is rotated
+#: by one sample's angle (uniform sampling), which drifts by about 1e-16 a sample
+ANCHOR = 128
+#: sampling this close to uniform (largest deviation from t0 + i h, in steps h) is rotated, other
+#: sampling evaluated exactly at every sample (slower): the phase error is then below 2e-10 rad at the
+#: seventh harmonic of 5 Hz, and for t = k dt in floating point about 1e-12 rad (rounding of t)
+UNIFORM = 1e-10
 
 
-def _design(tau: np.ndarray, f: float, harmonics: int) -> np.ndarray:
-    cols = [np.ones_like(tau), tau, tau * tau]
-    for k in range(1, harmonics + 1):
-        w = 2.0 * math.pi * k * f * tau
-        cols += [np.cos(w), np.sin(w)]
-    return np.column_stack(cols)
+@kernel
+def _refine_kernel(tt, r, lo, hi, points, stride):
+    """The frequency of ``lo, ..., hi`` (``points`` equally spaced, as np.linspace spaces them) whose
+    Fourier sum ``|sum_i r_i exp(-2 pi j f tt_i)|`` over the detrended signal is largest."""
+    n = len(tt)
+    step = (hi - lo) / (points - 1)
+    g = np.empty(points)
+    for j in range(points):
+        g[j] = j * step + lo
+    g[points - 1] = hi
+    h = (tt[n - 1] - tt[0]) / (n - 1)
+    two_pi = 2.0 * math.pi
+    ec, es = np.cos(two_pi * g * h), np.sin(two_pi * g * h)  # per-sample rotation of each frequency
+    pc, ps = np.empty(points), np.empty(points)
+    sc, ss = np.zeros(points), np.zeros(points)
+    for i in range(n):
+        if i % stride == 0:
+            for j in range(points):
+                a = two_pi * (g[j] * tt[i])
+                pc[j], ps[j] = math.cos(a), math.sin(a)
+        else:
+            for j in range(points):
+                c = pc[j] * ec[j] - ps[j] * es[j]
+                ps[j] = ps[j] * ec[j] + pc[j] * es[j]
+                pc[j] = c
+        ri = r[i]
+        for j in range(points):
+            sc[j] += ri * pc[j]
+            ss[j] += ri * ps[j]
+    best, f = -1.0, lo
+    for j in range(points):
+        m = math.hypot(sc[j], ss[j])
+        if m > best:
+            best, f = m, g[j]
+    return f
 
 
-def _periodic_fit(tau: np.ndarray, y: np.ndarray, f: float, harmonics: int) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares quadratic trend plus ``harmonics`` harmonics of ``f``: (periodic part, trend).
-    Normal equations: the columns are near orthogonal over whole cycles, and an SVD costs ten times more."""
-    A = _design(tau, f, harmonics)
-    try:
-        coef = np.linalg.solve(A.T @ A, A.T @ y)
-    except np.linalg.LinAlgError:
-        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    return A[:, 3:] @ coef[3:], A[:, :3] @ coef[:3]
+@kernel
+def _design_kernel(x, f, harmonics, stride, A):
+    """Fill ``A`` (by columns: ``A[k]`` is column k) with the design matrix of :func:`detect_oscillation`'s
+    fit: 1, x, x^2, then cos and sin of ``2 pi k f x`` for k = 1..harmonics (the harmonics by angle
+    addition from the first; the first exact every ``stride`` samples and rotated by one sample between)."""
+    n = len(x)
+    w = 2.0 * math.pi * f
+    h = (x[n - 1] - x[0]) / (n - 1)
+    ec, es = math.cos(w * h), math.sin(w * h)
+    c1 = s1 = 0.0
+    for i in range(n):
+        if i % stride == 0:
+            c1, s1 = math.cos(w * x[i]), math.sin(w * x[i])
+        else:
+            c1, s1 = c1 * ec - s1 * es, s1 * ec + c1 * es
+        xi = x[i]
+        A[0, i], A[1, i], A[2, i] = 1.0, xi, xi * xi
+        c, s = c1, s1
+        for k in range(harmonics):
+            A[3 + 2 * k, i], A[4 + 2 * k, i] = c, s
+            c, s = c * c1 - s * s1, s * c1 + c * s1
+
+
+@kernel
+def _normals_kernel(A, y):
+    """The fit's normal equations over the window and its two halves: (G, b), [0] the window's
+    ``A^T A``, ``A^T y``, [1] and [2] the halves'. The harmonic products are formed from sums of single
+    harmonics up to twice the highest (cos a cos b = (cos(a - b) + cos(a + b)) / 2 and the like): 80
+    sums a sample instead of the 289 products (loops, not BLAS: a threaded BLAS on products this small
+    costs more in waking its threads than the products)."""
+    m, n = A.shape
+    H = (m - 3) // 2
+    half = n // 2
+    G = np.zeros((3, m, m))
+    b = np.zeros((3, m))
+    for q, i0, i1 in ((1, 0, half), (2, half, n)):
+        C = np.zeros(2 * H + 1)  # sums of cos(j theta), sin(j theta), j = 0..2H
+        S = np.zeros(2 * H + 1)
+        XC = np.zeros((2, H + 1))  # sums of x^p cos(k theta), x^p sin(k theta), p = 1, 2
+        XS = np.zeros((2, H + 1))
+        YC = np.zeros(H + 1)  # sums of y cos(k theta), y sin(k theta)
+        YS = np.zeros(H + 1)
+        X = np.zeros(5)  # sums of x^p, p = 0..4
+        Y = np.zeros(3)  # sums of y x^p, p = 0..2
+        # one sum per loop, over the samples, several independent sums in each (no serial dependency)
+        x, x2 = A[1], A[2]
+        for i in range(i0, i1):
+            X[0] += 1.0
+            X[1] += x[i]
+            X[2] += x2[i]
+            X[3] += x2[i] * x[i]
+            X[4] += x2[i] * x2[i]
+            Y[0] += y[i]
+            Y[1] += y[i] * x[i]
+            Y[2] += y[i] * x2[i]
+        for k in range(1, H + 1):
+            ck, sk = A[1 + 2 * k], A[2 + 2 * k]
+            c0 = s0 = c1 = s1 = c2 = s2 = cy = sy = 0.0
+            for i in range(i0, i1):
+                c, s = ck[i], sk[i]
+                c0 += c
+                s0 += s
+                c1 += x[i] * c
+                s1 += x[i] * s
+                c2 += x2[i] * c
+                s2 += x2[i] * s
+                cy += y[i] * c
+                sy += y[i] * s
+            C[k], S[k], XC[0, k], XS[0, k], XC[1, k], XS[1, k], YC[k], YS[k] = c0, s0, c1, s1, c2, s2, cy, sy
+        hc, hs, fc, fs = A[1 + 2 * H], A[2 + 2 * H], A[3], A[4]
+        for i in range(i0, i1):  # harmonics H + 1 .. 2H by angle addition from the H-th
+            c, s = hc[i], hs[i]
+            c1, s1 = fc[i], fs[i]
+            for k in range(H + 1, 2 * H + 1):
+                c, s = c * c1 - s * s1, s * c1 + c * s1
+                C[k] += c
+                S[k] += s
+        C[0] = X[0]
+        Gq, bq = G[q], b[q]
+        for u in range(3):
+            bq[u] = Y[u]
+            for v in range(3):
+                Gq[u, v] = X[u + v]
+        for k in range(1, H + 1):
+            ck, sk = 1 + 2 * k, 2 + 2 * k
+            bq[ck], bq[sk] = YC[k], YS[k]
+            Gq[0, ck] = Gq[ck, 0] = C[k]
+            Gq[0, sk] = Gq[sk, 0] = S[k]
+            for p in range(2):
+                Gq[1 + p, ck] = Gq[ck, 1 + p] = XC[p, k]
+                Gq[1 + p, sk] = Gq[sk, 1 + p] = XS[p, k]
+            for j in range(1, H + 1):
+                cj, sj = 1 + 2 * j, 2 + 2 * j
+                d = abs(k - j)
+                sd = S[d] if k >= j else -S[d]
+                Gq[ck, cj] = 0.5 * (C[d] + C[k + j])
+                Gq[sk, sj] = 0.5 * (C[d] - C[k + j])
+                Gq[sk, cj] = 0.5 * (S[k + j] + sd)  # sin(k t) cos(j t)
+                Gq[cj, sk] = Gq[sk, cj]
+    G[0] = G[1] + G[2]
+    b[0] = b[1] + b[2]
+    return G, b
+
+
+@kernel
+def _detrend_kernel(tau, Y):
+    """``Y`` (rows) less its least-squares quadratic trend in ``tau`` (projection on the trend columns
+    1, tau, tau^2 made orthonormal by modified Gram-Schmidt), and each row's variance after it."""
+    k, n = Y.shape
+    Q = np.empty((3, n))
+    for i in range(n):
+        Q[0, i], Q[1, i], Q[2, i] = 1.0, tau[i], tau[i] * tau[i]
+    for j in range(3):
+        for p in range(j):
+            d = 0.0
+            for i in range(n):
+                d += Q[p, i] * Q[j, i]
+            for i in range(n):
+                Q[j, i] -= d * Q[p, i]
+        d = 0.0
+        for i in range(n):
+            d += Q[j, i] * Q[j, i]
+        d = math.sqrt(d)
+        for i in range(n):
+            Q[j, i] /= d
+    R = Y.copy()
+    var = np.empty(k)
+    for r in range(k):
+        for j in range(3):
+            d = 0.0
+            for i in range(n):
+                d += Q[j, i] * Y[r, i]
+            for i in range(n):
+                R[r, i] -= d * Q[j, i]
+        var[r] = np.var(R[r])
+    return R, var
+
+
+@kernel
+def _signal_stats_kernel(Y):
+    """Per row: peak to peak, RMS about the mean, all finite (1.0 or 0.0), mean square."""
+    k, n = Y.shape
+    out = np.empty((k, 4))
+    for r in range(k):
+        y = Y[r]
+        out[r, 0] = y.max() - y.min()
+        out[r, 1] = np.std(y)
+        finite = 1.0
+        sq = 0.0
+        for i in range(n):
+            if not math.isfinite(y[i]):
+                finite = 0.0
+            sq += y[i] * y[i]
+        out[r, 2] = finite
+        out[r, 3] = sq / n
+    return out
+
+
+@kernel
+def _cholesky_solve(G, b, out):
+    """``G out = b`` for a symmetric positive definite ``G`` (normal equations); False, ``out`` untouched,
+    when ``G`` is not numerically positive definite (then :func:`_solve` decides)."""
+    m = len(b)
+    L = np.zeros((m, m))
+    for j in range(m):
+        d = G[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            v = G[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / L[j, j]
+    z = np.empty(m)
+    for i in range(m):
+        v = b[i]
+        for k in range(i):
+            v -= L[i, k] * z[k]
+        z[i] = v / L[i, i]
+    for i in range(m - 1, -1, -1):
+        v = z[i]
+        for k in range(i + 1, m):
+            v -= L[k, i] * out[k]
+        out[i] = v / L[i, i]
+    return True
+
+
+@kernel
+def _components_kernel(A, y, coef):
+    """From the fits' coefficients (``coef[0]`` whole window, [1], [2] its halves): the periodic part's
+    peak to peak, the variance fraction it explains, the halves' periodic peak to peak and the crossings
+    of the detrended signal (:func:`_crossings`, hysteresis a quarter of the peak to peak)."""
+    m, n = A.shape
+    half = n // 2
+    d = np.empty(n)  # the signal less the fitted trend
+    p = np.zeros(n)  # the fitted periodic component
+    ph = np.zeros(n)  # the same from the fit of the sample's half of the window
+    c00, c01, c02 = coef[0, 0], coef[0, 1], coef[0, 2]
+    for i in range(n):
+        d[i] = y[i] - (A[0, i] * c00 + A[1, i] * c01 + A[2, i] * c02)
+    for a in range(3, m):  # column by column: vectorised over the samples
+        c0, c1, c2 = coef[0, a], coef[1, a], coef[2, a]
+        for i in range(half):
+            p[i] += A[a, i] * c0
+            ph[i] += A[a, i] * c1
+        for i in range(half, n):
+            p[i] += A[a, i] * c0
+            ph[i] += A[a, i] * c2
+    lo1, hi1 = ph[:half].min(), ph[:half].max()
+    lo2, hi2 = ph[half:].min(), ph[half:].max()
+    periodic_pp = p.max() - p.min()
+    mp = p.mean()
+    mr = 0.0
+    for i in range(n):
+        mr += d[i] - p[i]
+    mr /= n
+    vp = vr = 0.0
+    for i in range(n):
+        vp += (p[i] - mp) ** 2
+        vr += (d[i] - p[i] - mr) ** 2
+    vp /= n
+    vr /= n
+    return periodic_pp, vp / (vp + vr), hi1 - lo1, hi2 - lo2, _crossings(d, 0.25 * periodic_pp)
+
+
+@kernel
+def _oscillations_kernel(tt, x, Y, R, lo, hi, points, harmonics, stride, A):
+    """Per row of ``Y`` (detrended ``R``, periodogram interval ``lo[k], hi[k]``): the refined frequency
+    (:func:`_refine_kernel`), the fit of the window and its halves and what :func:`_components_kernel`
+    reads from it, as the columns (f, periodic_pp, explained, pp first half, pp second half, crossings,
+    solved); a row whose normal equations are not positive definite has solved 0 and is left to
+    :func:`_solve` (detect_oscillations). ``A``: room for the design matrix, (3 + 2 harmonics, n)."""
+    k, n = Y.shape
+    m = 3 + 2 * harmonics
+    coef = np.empty((3, m))
+    out = np.zeros((k, 7))
+    for q in range(k):
+        f = _refine_kernel(tt, R[q], lo[q], hi[q], points, stride)
+        out[q, 0] = f
+        _design_kernel(x, f, harmonics, stride, A)
+        G, b = _normals_kernel(A, Y[q])
+        if not (_cholesky_solve(G[0], b[0], coef[0]) and _cholesky_solve(G[1], b[1], coef[1])
+                and _cholesky_solve(G[2], b[2], coef[2])):
+            continue
+        out[q, 1], out[q, 2], out[q, 3], out[q, 4], out[q, 5] = _components_kernel(A, Y[q], coef)
+        out[q, 6] = 1.0
+    return out
+
+
+_work = threading.local()
+
+
+def _workspace(name: str, shape: tuple[int, ...], dtype: type = float) -> np.ndarray:
+    """A scratch array of this thread (zeros when new), kept from one call to the next: the detector's large temporaries
+    (the padded FFT, its spectrum, the design matrix, about 0.8 MB) freshly allocated for every run cost
+    some 180 page faults, as much as a third of the detector's time after a flight."""
+    a = getattr(_work, name, None)
+    if a is None or a.shape != shape or a.dtype != dtype:
+        a = np.zeros(shape, dtype)
+        setattr(_work, name, a)
+    return a
+
+
+@functools.lru_cache(maxsize=16)
+def _periodogram_grid(n: int, T: float, max_freq_hz: float) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """The periodogram's length (8x zero padding), frequencies, band searched (at least MIN_CYCLES in
+    the window, at most ``max_freq_hz`` or a quarter of the sampling rate) and Hann window, for ``n``
+    samples over ``T`` seconds: the same for every run of a campaign, so kept (read-only)."""
+    dt = T / (n - 1)
+    nfft = 8 * (1 << math.ceil(math.log2(n)))
+    freqs = np.fft.rfftfreq(nfft, dt)
+    band = np.nonzero((freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt)))[0]
+    window = np.hanning(n)
+    for a in (freqs, band, window):
+        a.flags.writeable = False
+    return nfft, freqs, band, window
+
+
+@kernel
+def _uniform_kernel(t, tolerance):
+    n = len(t)
+    h = (t[n - 1] - t[0]) / (n - 1)
+    for i in range(n):
+        if abs(t[i] - (t[0] + h * i)) > tolerance * h:
+            return False
+    return True
+
+
+def _uniform(t: np.ndarray) -> bool:
+    """Whether ``t`` is uniform within :data:`UNIFORM` of its step."""
+    return bool(_uniform_kernel(np.asarray(t, dtype=float), UNIFORM))
 
 
 def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
                        harmonics: int = HARMONICS) -> Oscillation:
-    """The sustained periodic component of ``y(t)`` (uniformly sampled).
+    """The sustained periodic component of ``y(t)`` (uniformly sampled: see :data:`UNIFORM`).
 
     A quadratic trend (a slow settling or a phugoid arc) is removed; the dominant frequency
     with at least :data:`MIN_CYCLES` cycles in the window is found from the periodogram and
@@ -169,50 +538,84 @@ def detect_oscillation(t: np.ndarray, y: np.ndarray, max_freq_hz: float = 5.0,
     window (:data:`MIN_PERSISTENCE`) and explains most of the detrended signal
     (:data:`MIN_EXPLAINED`). White noise of standard deviation sigma over N samples gives a
     fitted component of only about sigma * sqrt(8 * harmonics / N) peak to peak.
+
+    The refinement, the fits and the crossings run compiled (:func:`_oscillations_kernel`); they give
+    what the numpy formulation they replaced gave within about 1e-13 of the signal's scale
+    (tests/test_judge_fixture.py).
     """
     y = np.asarray(y, dtype=float)
+    return detect_oscillations(t, y.reshape(1, -1), max_freq_hz, harmonics)[0]
+
+
+def detect_oscillations(t: np.ndarray, Y: np.ndarray, max_freq_hz: float = 5.0,
+                        harmonics: int = HARMONICS) -> list[Oscillation]:
+    """:func:`detect_oscillation` of each row of ``Y`` (signals sampled at the same ``t``): what the
+    signals share (the trend's least squares, the window, the FFT) is computed once, the fits compiled."""
+    Y = np.asarray(Y, dtype=float)
     t = np.asarray(t, dtype=float)
-    n = len(y)
-    pp = float(np.ptp(y)) if n else math.nan
-    rms = float(np.std(y)) if n else math.nan
-    none = Oscillation(pp, rms, 0.0, math.nan, 0, 0.0, 0.0, False)
-    if n < 16 or not np.all(np.isfinite(y)):
-        return none
+    k, n = Y.shape
+    stats = _signal_stats_kernel(Y) if n else np.full((k, 4), math.nan)
+    out = [Oscillation(float(pp), float(rms), 0.0, math.nan, 0, 0.0, 0.0, False) for pp, rms, _, _ in stats]
+    if n < 16:
+        return out
+    rows = np.nonzero(stats[:, 2] == 1.0)[0]
+    if not len(rows):
+        return out
     T = float(t[-1] - t[0])
     dt = T / (n - 1)
     tau = (t - t[0]) / T - 0.5  # well-conditioned trend columns
-    trend = np.polynomial.polynomial.polyval(tau, np.polynomial.polynomial.polyfit(tau, y, 2))
-    r = y - trend
-    var = float(np.var(r))
-    if var <= 1e-18 * max(1.0, float(np.mean(y * y))):
-        return none
-    nfft = 8 * (1 << math.ceil(math.log2(n)))
-    spec = np.abs(np.fft.rfft(r * np.hanning(n), nfft))
-    freqs = np.fft.rfftfreq(nfft, dt)
-    band = (freqs >= MIN_CYCLES / T) & (freqs <= min(max_freq_hz, 0.25 / dt))
-    if not band.any():
-        return none
-    f0 = float(freqs[band][np.argmax(spec[band])])
-    # refine within one periodogram bin: the frequency whose Fourier sum over the detrended signal is largest
+    Yr = Y[rows]
+    R, var = _detrend_kernel(tau, Yr)
+    keep = var > 1e-18 * np.maximum(1.0, stats[rows, 3])
+    rows, Yr, R = rows[keep], Yr[keep], R[keep]
+    if not len(rows):
+        return out
+    nfft, freqs, band, window = _periodogram_grid(n, T, float(max_freq_hz))
+    if not len(band):
+        return out
+    padded = _workspace("padded", (len(rows), nfft))
+    if getattr(_work, "padded_n", None) != (n, id(padded)):  # zeros beyond n, written once per buffer and n
+        padded[:, n:] = 0.0
+        _work.padded_n = (n, id(padded))
+    np.multiply(R, window, out=padded[:, :n])
+    spectrum = np.fft.rfft(padded, axis=1, out=_workspace("spectrum", (len(rows), nfft // 2 + 1), complex))
+    spec = np.abs(spectrum[:, band[0]:band[-1] + 1])
+    f0 = freqs[band[0] + np.argmax(spec, axis=1)]
     df = 1.0 / (n * dt)
-    grid = np.linspace(max(f0 - df, MIN_CYCLES / T), f0 + df, 41)
-    phase = 2.0 * math.pi * np.outer(grid, t - t[0])
-    sums = np.hypot(np.cos(phase) @ r, np.sin(phase) @ r)  # real arithmetic: complex exp costs 5x more
-    f = float(grid[np.argmax(sums)])
-    p, trend = _periodic_fit(tau * T, y, f, harmonics)
-    periodic_pp = float(np.ptp(p))
-    resid = y - trend - p
-    explained = float(np.var(p) / (np.var(p) + np.var(resid)))
-    half = n // 2
-    pp_halves = [float(np.ptp(_periodic_fit(tau[s] * T, y[s], f, harmonics)[0])) for s in
-                 (slice(0, half), slice(half, n))]
-    persistence = pp_halves[1] / pp_halves[0] if pp_halves[0] > 0 else 0.0
-    crossings = _crossings(y - trend, 0.25 * periodic_pp)
-    sustained = (crossings >= 2 * MIN_CYCLES and persistence >= MIN_PERSISTENCE and explained >= MIN_EXPLAINED
-                 and periodic_pp > 0.0)
-    return Oscillation(pp, rms, periodic_pp, 1.0 / f, crossings, persistence, explained, sustained)
+    stride = ANCHOR if _uniform(t) else 1
+    # refine within one periodogram bin: the frequency whose Fourier sum over the detrended signal is largest
+    x = tau * T
+    res = _oscillations_kernel(t - t[0], x, Yr, R, np.maximum(f0 - df, MIN_CYCLES / T), f0 + df,
+                               REFINE_POINTS, harmonics, stride, _workspace("design", (3 + 2 * harmonics, n)))
+    for i, y, (f, periodic_pp, explained, pp1, pp2, crossings, solved) in zip(rows, Yr, res):
+        if not solved:  # singular or nearly so: LAPACK, then the SVD (rare)
+            A = np.empty((3 + 2 * harmonics, n))
+            _design_kernel(x, f, harmonics, stride, A)
+            G, b = _normals_kernel(A, y)
+            periodic_pp, explained, pp1, pp2, crossings = _components_kernel(A, y, _solve(G, b, A, y))
+        persistence = pp2 / pp1 if pp1 > 0 else 0.0
+        sustained = (crossings >= 2 * MIN_CYCLES and persistence >= MIN_PERSISTENCE
+                     and explained >= MIN_EXPLAINED and periodic_pp > 0.0)
+        out[i] = Oscillation(out[i].pp, out[i].rms, float(periodic_pp), 1.0 / float(f), int(crossings),
+                             float(persistence), float(explained), bool(sustained))
+    return out
 
 
+def _solve(G: np.ndarray, b: np.ndarray, A: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The least-squares coefficients of the whole window and its halves from their normal equations
+    (the columns are near orthogonal over whole cycles, and an SVD costs ten times more); a singular
+    system falls back to the SVD of its rows of ``A``."""
+    half = len(y) // 2
+    out = np.empty_like(b)
+    for q, s in enumerate((slice(0, len(y)), slice(0, half), slice(half, len(y)))):
+        try:
+            out[q] = np.linalg.solve(G[q], b[q])
+        except np.linalg.LinAlgError:
+            out[q] = np.linalg.lstsq(A[:, s].T, y[s], rcond=None)[0]
+    return out
+
+
+@kernel
 def _crossings(x: np.ndarray, hysteresis: float) -> int:
     """Crossings of zero by ``x`` that go from below -h/2 to above +h/2 or back."""
     h = 0.5 * hysteresis
@@ -239,19 +642,65 @@ def final_window(t_end: float, t_start: float, events_s: Iterable[float], window
 def rate_limited(command: np.ndarray, start: float, rate_per_step: float) -> np.ndarray:
     """Boolean per sample: the rate limiter ahead of the servo (Eq. 40's input) is active, i.e. the
     command moved further than ``rate_per_step`` from the limiter's previous output."""
-    out = np.zeros(len(command), dtype=bool)
-    prev = start
-    for k, c in enumerate(command):
-        d = c - prev
-        if d > rate_per_step:
-            prev += rate_per_step
-            out[k] = True
-        elif d < -rate_per_step:
-            prev -= rate_per_step
-            out[k] = True
-        else:
-            prev = c
+    out = np.zeros(len(command), dtype=np.bool_)
+    _rate_limited_kernel(np.asarray(command, dtype=float), float(start), float(rate_per_step), out)
     return out
+
+
+@kernel
+def _rate_limited_kernel(command, start, step, out):
+    prev = start
+    for k in range(len(command)):
+        d = command[k] - prev
+        out[k] = d > step or d < -step
+        prev = rate_limit_kernel(prev, command[k], step)  # the plant's own limiter (aircraft_models.actuators)
+
+
+@kernel
+def _gradient_kernel(f, t):
+    """``np.gradient(f, t)`` (second-order central differences inside, first-order at the ends), the same
+    arithmetic in the same order, in one pass."""
+    n = len(f)
+    out = np.empty(n)
+    h = t[1] - t[0]
+    uniform = True
+    for i in range(1, n - 1):
+        if t[i + 1] - t[i] != h:
+            uniform = False
+            break
+    if uniform:
+        for i in range(1, n - 1):
+            out[i] = (f[i + 1] - f[i - 1]) / (2.0 * h)
+    else:
+        for i in range(1, n - 1):
+            dx1, dx2 = t[i] - t[i - 1], t[i + 1] - t[i]
+            a = -dx2 / (dx1 * (dx1 + dx2))
+            b = (dx2 - dx1) / (dx1 * dx2)
+            c = dx1 / (dx2 * (dx1 + dx2))
+            out[i] = a * f[i - 1] + b * f[i] + c * f[i + 1]
+    out[0] = (f[1] - f[0]) / (t[1] - t[0])
+    out[n - 1] = (f[n - 1] - f[n - 2]) / (t[n - 1] - t[n - 2])
+    return out
+
+
+@kernel
+def _nanminmax(v):
+    """``(np.nanmin(v), np.nanmax(v))``; NaN, NaN when every value is NaN."""
+    lo, hi = math.inf, -math.inf
+    seen = False
+    for x in v:
+        if x == x:
+            seen = True
+            if x < lo:
+                lo = x
+            if x > hi:
+                hi = x
+    return (lo, hi) if seen else (math.nan, math.nan)
+
+
+def _minmax(v: np.ndarray) -> tuple[float, float]:
+    lo, hi = _nanminmax(np.asarray(v, dtype=float))
+    return float(lo), float(hi)
 
 
 def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.ndarray, theta_deg: np.ndarray,
@@ -262,8 +711,58 @@ def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.nd
     logged W (the plant's Wdot is not logged)."""
     if len(t) < 3:
         return np.full(len(t), math.nan)
-    Wdot = np.gradient(W, t)
-    return (np.radians(Q_dps) * U + g * np.cos(np.radians(theta_deg)) - Wdot) / g
+    f = [np.asarray(v, dtype=float) for v in (t, U, W, Q_dps, theta_deg)]
+    return _load_factor_kernel(*f, float(g))
+
+
+@kernel
+def _load_factor_kernel(t, U, W, Q_dps, theta_deg, g):
+    Wdot = _gradient_kernel(W, t)
+    out = np.empty(len(t))
+    rad = math.pi / 180.0
+    for i in range(len(t)):
+        out[i] = (Q_dps[i] * rad * U[i] + g * math.cos(theta_deg[i] * rad) - Wdot[i]) / g
+    return out
+
+
+@kernel
+def _envelope_kernel(U, W, alpha_trim_deg, have_trim):
+    """(peak |alpha - alpha_trim| in deg, minimum airspeed) of the air-relative U, W, NaNs ignored;
+    alpha_trim is alpha[0] without ``have_trim``. With U > 0 throughout, alpha = atan2(W, U) rises with
+    W / U and the airspeed with U^2 + W^2, so atan2 and hypot are evaluated at the extremes only (the
+    same values but for a tie within rounding, where the neighbour's differs by an ulp)."""
+    deg = 180.0 / math.pi
+    a0 = alpha_trim_deg if have_trim else math.atan2(W[0], U[0]) * deg
+    n = len(U)
+    lo = hi = q = 0
+    r_lo = r_hi = sq_lo = math.nan
+    regular = n > 0
+    for i in range(n):
+        if not (0.0 < U[i] < math.inf and math.isfinite(W[i])):
+            regular = False
+            break
+        ratio, sq = W[i] / U[i], U[i] * U[i] + W[i] * W[i]
+        if i == 0 or ratio < r_lo:
+            lo, r_lo = i, ratio
+        if i == 0 or ratio > r_hi:
+            hi, r_hi = i, ratio
+        if i == 0 or sq < sq_lo:
+            q, sq_lo = i, sq
+    if regular:
+        peak = max(abs(math.atan2(W[lo], U[lo]) * deg - a0), abs(math.atan2(W[hi], U[hi]) * deg - a0))
+        return peak, math.hypot(U[q], W[q])
+    peak, vmin = -math.inf, math.inf  # a run that tumbled or diverged: every sample
+    seen_a = seen_v = False
+    for i in range(n):
+        e = abs(math.atan2(W[i], U[i]) * deg - a0)
+        if e == e:
+            seen_a = True
+            peak = max(peak, e)
+        v = math.hypot(U[i], W[i])
+        if v == v:
+            seen_v = True
+            vmin = min(vmin, v)
+    return (peak if seen_a else math.nan), (vmin if seen_v else math.nan)
 
 
 def _step_list(result, commands: Sequence, initial_offset) -> list[tuple[str, float, float, float]]:
@@ -371,8 +870,11 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     corrector's clip (velocity ft/s^2, pitch deg/s^2). Costs are copied from ``result.info`` (Eq. 42,
     Eq. 13, computed by :func:`harness.run.score`).
     """
-    t, tel = result.t, result.telemetry
-    inertial = result.channels
+    # contiguous copies, once: a compiled loop logs its channels as columns of one array, and every
+    # reduction over a strided column costs two to three times as much
+    t = np.ascontiguousarray(result.t, dtype=float)
+    tel = {k: np.ascontiguousarray(v) for k, v in result.telemetry.items() if k in INTERNALS}
+    inertial = {k: np.ascontiguousarray(v) for k, v in result.channels.items()}
     c = air_relative(inertial)
     m: dict[str, float] = {}
     for key, name in (("jperf", "jperf"), ("j_normalised", "j_eq13_normalised"), ("jperf_tracking", "jperf_tracking")):
@@ -390,8 +892,8 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     if window is not None and result.status == "ok":
         sel = t >= window[0] - 1e-9
         m["final_window_start_s"] = window[0]
-        for stem, name, unit in OSCILLATION_SIGNALS:
-            osc = detect_oscillation(t[sel], signals[name][sel])
+        found = detect_oscillations(t[sel], np.stack([signals[name][sel] for _, name, _ in OSCILLATION_SIGNALS]))
+        for (stem, _, unit), osc in zip(OSCILLATION_SIGNALS, found):
             m[f"oscillation_{stem}_pp_{unit}"] = osc.pp
             m[f"oscillation_{stem}_rms_{unit}"] = osc.rms
             m[f"oscillation_{stem}_periodic_pp_{unit}"] = osc.periodic_pp
@@ -401,30 +903,42 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
             m[f"steady_state_error_{ch}_{unit}"] = abs(float(np.mean(c[y_name][sel] - c[ref_name][sel])))
 
     de, de_cmd = c["elevator_deg"], c["elevator_cmd_deg"]
-    rate = np.abs(np.gradient(de, t))
-    m["peak_elevator_rate_dps"] = float(np.nanmax(rate))
+    rate = np.abs(_gradient_kernel(np.asarray(de, dtype=float), np.asarray(t, dtype=float)))
+    m["peak_elevator_rate_dps"] = _minmax(rate)[1]
     if actuators is not None:
-        dt = float(np.median(np.diff(t)))
+        steps = np.diff(t)  # their median, as np.median takes it (the mean of the middle two)
+        mid = np.partition(steps, [(len(steps) - 1) // 2, len(steps) // 2])
+        dt = float((mid[(len(steps) - 1) // 2] + mid[len(steps) // 2]) / 2)
         limited = rate_limited(de_cmd[:-1], float(de[0]), actuators.elevator_rate_limit_dps * dt * (1 + 1e-9))
         m["elevator_rate_limited_fraction"] = float(limited.mean()) if len(limited) else 0.0
         tol = 0.01  # deg: the plant clamps the surface exactly at its stop
-        m["elevator_position_limited_fraction"] = float(np.mean((de >= actuators.elevator_max_deg - tol)
-                                                                | (de <= actuators.elevator_min_deg + tol)))
-        m["elevator_cmd_beyond_travel_fraction"] = float(np.mean((de_cmd > actuators.elevator_max_deg)
-                                                                 | (de_cmd < actuators.elevator_min_deg)))
-        T = c["thrust_cmd_lbf"]
-        m["thrust_at_ceiling_fraction"] = float(np.mean(T >= actuators.thrust_max_lbf))
-        m["thrust_at_zero_fraction"] = float(np.mean(T <= actuators.thrust_min_lbf))
+        (m["elevator_position_limited_fraction"], m["elevator_cmd_beyond_travel_fraction"],
+         m["thrust_at_ceiling_fraction"], m["thrust_at_zero_fraction"]) = _limit_fractions_kernel(
+            de, de_cmd, c["thrust_cmd_lbf"], actuators.elevator_min_deg, actuators.elevator_max_deg, tol,
+            actuators.thrust_min_lbf, actuators.thrust_max_lbf)
 
-    m["peak_abs_Q_dps"] = float(np.nanmax(np.abs(c["Q_dps"])))
-    alpha = np.degrees(np.arctan2(c["W_fps"], c["U_fps"]))
-    alpha_trim = math.degrees(trim.alpha) if trim is not None else float(alpha[0])
-    m["peak_alpha_excursion_deg"] = float(np.nanmax(np.abs(alpha - alpha_trim)))
-    m["min_airspeed_fps"] = float(np.nanmin(np.hypot(c["U_fps"], c["W_fps"])))
-    m["max_load_factor_g"] = float(np.nanmax(nz))
-    m["min_load_factor_g"] = float(np.nanmin(nz))
+    m["peak_abs_Q_dps"] = _minmax(np.abs(c["Q_dps"]))[1]
+    peak_alpha, v_min = _envelope_kernel(c["U_fps"], c["W_fps"], math.degrees(trim.alpha) if trim is not None
+                                         else 0.0, trim is not None)
+    m["peak_alpha_excursion_deg"], m["min_airspeed_fps"] = float(peak_alpha), float(v_min)
+    nz_min, nz_max = _minmax(nz)
+    m["max_load_factor_g"], m["min_load_factor_g"] = nz_max, nz_min
     m.update(internals_metrics(tel, weight_limits))
     return m
+
+
+@kernel
+def _limit_fractions_kernel(de, de_cmd, thrust_cmd, de_min, de_max, tol, thrust_min, thrust_max):
+    """Fractions of the samples with the surface on a stop (within ``tol``), its command beyond travel,
+    the thrust command at the engine's ceiling and at zero."""
+    stop = beyond = ceiling = zero = 0
+    for i in range(len(de)):
+        stop += de[i] >= de_max - tol or de[i] <= de_min + tol
+        beyond += de_cmd[i] > de_max or de_cmd[i] < de_min
+    for i in range(len(thrust_cmd)):
+        ceiling += thrust_cmd[i] >= thrust_max
+        zero += thrust_cmd[i] <= thrust_min
+    return stop / len(de), beyond / len(de_cmd), ceiling / len(thrust_cmd), zero / len(thrust_cmd)
 
 
 class _Channels:
@@ -434,6 +948,8 @@ class _Channels:
         self.t, self.channels = result.t, channels
 
 
+#: the telemetry :func:`internals_metrics` reads
+INTERNALS = ("gain_rejections", "ku", "kq", "ktheta", "abc_w_velocity", "abc_w_pitch")
 #: a weight within this fraction of the corrector's clip is held by the clip, not by sigma-modification
 WEIGHT_BOUND_FRACTION = 0.9
 #: drift: the weight's mean over the last quarter of the run moved from that over the quarter before by
@@ -453,14 +969,14 @@ def internals_metrics(tel: dict[str, np.ndarray], weight_limits: tuple[float, fl
     if "gain_rejections" in tel:
         for k in ("ku", "kq", "ktheta"):
             v = tel[k]
-            m[f"gain_{k}_min_nd"], m[f"gain_{k}_max_nd"] = float(np.nanmin(v)), float(np.nanmax(v))
+            m[f"gain_{k}_min_nd"], m[f"gain_{k}_max_nd"] = _minmax(v)
         m["gain_rejections_count"] = float(tel["gain_rejections"][-1])
     bounded = []
     for i, (name, unit) in enumerate((("abc_w_velocity", "fps2"), ("abc_w_pitch", "dps2"))):
         if name not in tel:
             continue
         w = tel[name]
-        m[f"{name}_min_{unit}"], m[f"{name}_max_{unit}"] = float(np.nanmin(w)), float(np.nanmax(w))
+        m[f"{name}_min_{unit}"], m[f"{name}_max_{unit}"] = _minmax(w)
         n = len(w)
         finite = bool(np.all(np.isfinite(w)))
         if weight_limits is not None:
