@@ -30,7 +30,8 @@ CORE_FILES = ("aircraft_models/jit.py", "aircraft_models/affine.py", "aircraft_m
               "aircraft_models/plant.py", "aircraft_models/wind.py", "harness/sensors.py",
               "controllers/ndi.py", "controllers/snac.py", "controllers/snac_ndi.py", "controllers/bias_corrector.py",
               "controllers/compiled.py", "aircraft_models/jsbsim/elevator.py", "aircraft_models/jsbsim/lateral.py",
-              "aircraft_models/jsbsim/thrust.py", "harness/cost.py", "harness/fastloop.py", "harness/jsbloop.py")
+              "aircraft_models/jsbsim/thrust.py", "harness/cost.py", "harness/fastloop.py", "harness/jsbloop.py",
+              "harness/metrics.py")
 
 
 def _cache_dir() -> str:
