@@ -421,7 +421,7 @@ def _sample_file(out: Path, k: int) -> Path:
 
 def prepare_out_dir(out: Path, c: Campaign, plant: str) -> None:
     """Claim ``out`` for this campaign: new or empty, or already ours for the same campaign and plant."""
-    from .results import write_atomic
+    from .output import write_atomic
 
     marker = out / MARKER
     ident = c.identity(plant)
@@ -625,8 +625,9 @@ def _dask(c, batches, plant, scheduler, workers, on_rows, flyer) -> str:
     return address
 
 
-#: analytic samples per batch by default: long enough that the compiled batch dominates its overhead
-ANALYTIC_BATCH = 50
+#: analytic samples per batch by default: enough to keep a batch's compiled flights stepping together in one
+#: process, few enough that the pool's last batches end together (1000 samples, 2 workers: 8.7 s, 9.2 s at 50)
+ANALYTIC_BATCH = 20
 
 
 def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = None, workers: int | None = None,
@@ -739,7 +740,7 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
 
 def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None = None) -> Path:
     """Write sample ``k`` as a scenario file that ``harness run`` flies to the same result. Never overwrites."""
-    from .results import write_atomic
+    from .output import write_atomic
 
     c = load_campaign(path)
     plant = plant or c.base.get("plant", "analytic")
