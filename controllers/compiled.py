@@ -75,10 +75,11 @@ class CompiledController:
 
     def set_model(self, model: AffineModel) -> None:
         """A model-error failure: the controllers' model from now on."""
-        self.model[:] = _model_row(model, self.inverse, self.pitch_rate_feedback)
+        self.model[:] = model_row(model, self.inverse, self.pitch_rate_feedback)
 
 
-def _model_row(model: AffineModel, inverse: str, prf: str) -> np.ndarray:
+def model_row(model: AffineModel, inverse: str, prf: str) -> np.ndarray:
+    """The controllers' model as :func:`step_kernel` reads it (:attr:`CompiledController.model`)."""
     approx = NDIInversion(model, inverse, prf).approx  # type: ignore[arg-type]
     return np.array([*model.c, *approx], dtype=float)
 
@@ -120,10 +121,31 @@ def prepare(controller) -> CompiledController | None:
         if abc == 1:
             cp[[CP_WMAX_U, CP_WMAX_Q, CP_T_MIN, CP_T_MAX, CP_INV_TAU]] = (*ad.w_max, ad.act.T_min, ad.act.T_max,
                                                                          ad.act.inv_tau)
-    return CompiledController(cp, st, _model_row(inv.model, inv.inverse, inv.pitch_rate_feedback),
+    return CompiledController(cp, st, model_row(inv.model, inv.inverse, inv.pitch_rate_feedback),
                               np.array(inv.trim4, dtype=float), np.array(inv.xs, dtype=float), snac_c, flat, shapes,
                               rc, tuple(controller.telemetry_names), inv.inverse, inv.pitch_rate_feedback,
                               equilibrium)
+
+
+def commanded_equilibria(cc: CompiledController, refs: np.ndarray) -> np.ndarray | None:
+    """SNAC-NDI's normalised commanded equilibrium at every step of the references ``refs`` (n, 2) (zeros
+    for a controller that reads none), or None when a command has no steady state: the Python loop then
+    reports the controller's failure at its time."""
+    from .base import Reference
+
+    eq = np.zeros((len(refs), 4))
+    if int(cc.cp[CP_MODE]) not in (1, 3):
+        return eq
+    seen: dict = {}
+    try:
+        for k in [0, *np.flatnonzero(np.any(refs[1:] != refs[:-1], axis=1)) + 1]:  # at each new reference
+            r = Reference(*refs[k].tolist())
+            if r not in seen:
+                seen[r] = cc.commanded_equilibrium(r)  # type: ignore[operator]
+            eq[k:] = seen[r]
+    except (ArithmeticError, ValueError):
+        return None
+    return eq
 
 
 @kernel

@@ -31,7 +31,6 @@ from aircraft_models.plant import violation_kernel
 from aircraft_models.states import LongitudinalState
 from aircraft_models.wind import BodyWind, dryden_step_kernel, gust_kernel, steady_wind_kernel
 from controllers import compiled
-from controllers.base import Reference
 from controllers.ndi import NDIInversion
 
 from .sensors import SIGNALS, SensorStage, sensor_chain_kernel
@@ -91,7 +90,7 @@ def plan(plant, controller, model, trim, initial, reference, duration_s: float, 
                     break
             faults, aircraft = schedule.update(float(t[k]))
             if aircraft is not None:
-                m_rows.append(compiled._model_row(layer.model_for(aircraft), inv.inverse, inv.pitch_rate_feedback))
+                m_rows.append(compiled.model_row(layer.model_for(aircraft), inv.inverse, inv.pitch_rate_feedback))
             if faults is not None:
                 was = shadow.faults.elevator_stuck
                 shadow.set_faults(faults)
@@ -104,14 +103,9 @@ def plan(plant, controller, model, trim, initial, reference, duration_s: float, 
             pidx[k], midx[k] = len(p_rows) - 1, len(m_rows) - 1
             k += 1
     refs = _references(reference, t)
-    eq = np.zeros((n + 1, 4))
-    if int(cc.cp[compiled.CP_MODE]) in (1, 3):
-        cache: dict = {}
-        for k in [0, *np.flatnonzero(np.any(refs[1:] != refs[:-1], axis=1)) + 1, n + 1][:-1]:
-            r = Reference(*refs[k].tolist())
-            if r not in cache:
-                cache[r] = cc.commanded_equilibrium(r)  # type: ignore[operator]
-            eq[k:] = cache[r]
+    eq = compiled.commanded_equilibria(cc, refs)
+    if eq is None:
+        return None
     pc = np.zeros(_N_PC)
     pc[[_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _DT, _NSUB]] = (
         act.wn2, act.two_zeta_wn, act.inv_tau, act.de_min, act.de_max, act.T_min, act.T_max, act.rate, dt_s,

@@ -180,19 +180,10 @@ def plan(plant, controller, reference, duration_s: float, dt_s: float, layer=Non
     rec = np.full((n + 1, 18 + n_tel + 6 + len(names)), np.nan)
     sched = rec[:, 18 + n_tel:24 + n_tel]
     sched[:, :2] = refs
-    sched[:, 2:] = 0.0
-    if int(cc.cp[compiled.CP_MODE]) in (1, 3):  # SNAC-NDI's commanded equilibria, at each new reference
-        from controllers.base import Reference
-
-        seen: dict = {}
-        try:
-            for k in [0, *np.flatnonzero(np.any(refs[1:] != refs[:-1], axis=1)) + 1]:
-                r = Reference(*refs[k].tolist())
-                if r not in seen:
-                    seen[r] = cc.commanded_equilibrium(r)  # type: ignore[operator]
-                sched[k:, 2:] = seen[r]
-        except (ArithmeticError, ValueError):
-            return None  # the Python loop reports the controller's failure at its time
+    eq = compiled.commanded_equilibria(cc, refs)
+    if eq is None:
+        return None
+    sched[:, 2:] = eq
     if dt_s != plant._dt:
         plant._set_substeps(dt_s)
     tmap, hold, chain, env = plant._map, plant._hold, plant.chain, plant.envelope
