@@ -453,23 +453,6 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
     return critic
 
 
-_READS: dict[tuple, Critic] = {}
-
-
-def _read_once(json_path: Path, aircraft: AircraftData, settings: SNACSettings) -> Critic:
-    """:func:`read_artifact`, once per process for each version of the files (modification time and
-    size), aircraft data, settings and equation code: a checked read is about 5 ms, a compiled flight
-    13-23 ms, and a campaign builds a controller per sample."""
-    try:
-        files = tuple((st.st_mtime_ns, st.st_size) for st in (json_path.stat(), json_path.with_suffix(".npz").stat()))
-    except OSError:
-        return read_artifact(json_path, aircraft, settings)  # it names what is missing
-    key = (str(json_path), files, aircraft.content_hash(), settings.content_hash(), model_fingerprint())
-    if key not in _READS:
-        _READS[key] = read_artifact(json_path, aircraft, settings)
-    return _READS[key]
-
-
 def load_critic(aircraft: AircraftData, model: AffineModel | None = None,
                 settings: SNACSettings | None = None) -> Critic:
     """The trained critic for ``aircraft`` (its data hash) and ``settings`` (default: the defaults).
@@ -483,7 +466,7 @@ def load_critic(aircraft: AircraftData, model: AffineModel | None = None,
     for d in search_dirs():
         path = d / f"{key}.json"
         if path.exists():
-            critic = _read_once(path, aircraft, settings)
+            critic = read_artifact(path, aircraft, settings)
             if model is not None:
                 _check_trim(critic, model, path)
             return critic
