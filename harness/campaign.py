@@ -36,9 +36,9 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .scenario import ScenarioError, first_error, parse_scenario, read_yaml
+from .scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
 
 MARKER = ".harness-campaign.json"
 #: fields a dispersion may not set: the campaign owns them
@@ -306,12 +306,7 @@ def load_campaign(path: str | Path) -> Campaign:
     """Read and validate a campaign file and its base scenario (not yet the samples)."""
     path = Path(path)
     text, raw = read_yaml(path, CampaignError, "campaign")
-    if not isinstance(raw, dict):
-        raise CampaignError(f"{path}: expected a mapping of campaign fields, got {type(raw).__name__}")
-    try:
-        spec = CampaignSpec.model_validate(raw)
-    except ValidationError as exc:
-        raise CampaignError(f"{path}: {first_error(exc)}") from None
+    spec = validate_fields(CampaignSpec, raw, str(path), CampaignError, "campaign")
     scenario_path = Path(os.path.normpath(path.parent / spec.scenario))
     _, base = read_yaml(scenario_path)
     parse_scenario(base, str(scenario_path))  # the base must be a valid scenario by itself

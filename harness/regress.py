@@ -40,13 +40,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from .htmlpage import esc, figure_png, img, page, table
 from .output import StagedOutput, atomic_dir, write_atomic
 from .results import fmt as _fmt
 from .results import versions
-from .scenario import first_error
 
 BASELINE_FORMAT = 1
 #: versions whose change is reported against a baseline (the physics depends on them)
@@ -132,16 +131,11 @@ class Entry:
 
 def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
     from .cli import UserError
-    from .scenario import load_scenario, read_yaml
+    from .scenario import load_scenario, read_yaml, validate_fields
 
     path = Path(path)
     _, raw = read_yaml(path, UserError, "suite")
-    if not isinstance(raw, dict):
-        raise UserError(f"{path}: expected a mapping of suite fields")
-    try:
-        suite = Suite.model_validate(raw)
-    except ValidationError as exc:
-        raise UserError(f"{path}: {first_error(exc)}") from None
+    suite = validate_fields(Suite, raw, str(path), UserError, "suite")
     entries: list[Entry] = []
     for e in suite.scenarios:
         sc = load_scenario(path.parent / e.scenario)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Literal, TypeVar
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -301,13 +301,22 @@ def first_error(exc: ValidationError) -> str:
     return f"{_field(loc)}: {msg}{more}"
 
 
-def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
+M = TypeVar("M", bound=BaseModel)
+
+
+def validate_fields(model: type[M], raw: object, source: str, error: type[Exception], what: str) -> M:
+    """``raw`` (a file's YAML data) validated as ``model``: anything but a mapping, or the schema's first
+    problem (:func:`first_error`), raises ``error`` with one line naming ``source``."""
     if not isinstance(raw, dict):
-        raise ScenarioError(f"{source}: expected a mapping of scenario fields, got {type(raw).__name__}")
+        raise error(f"{source}: expected a mapping of {what} fields, got {type(raw).__name__}")
     try:
-        return Scenario.model_validate(raw)
+        return model.model_validate(raw)
     except ValidationError as exc:
-        raise ScenarioError(f"{source}: {first_error(exc)}") from None
+        raise error(f"{source}: {first_error(exc)}") from None
+
+
+def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
+    return validate_fields(Scenario, raw, source, ScenarioError, "scenario")
 
 
 class StrictLoader(yaml.SafeLoader):
