@@ -55,9 +55,9 @@ def _resolve(module: str, name: str):
     return obj, attr
 
 
-def timed_campaign(path: Path, out: Path) -> tuple[float, float, float, float, dict[str, float]]:
+def timed_campaign(path: Path, out: Path) -> tuple[float, float, float, dict[str, float]]:
     """run_campaign in this process, one sample at a time (batch=1: the time inside the compiled loop is
-    that sample's flight alone): (wall s, flying wall s, compiled loop s, judging s, parts s)."""
+    that sample's flight alone): (wall s, compiled loop s, judging s, parts s)."""
     spent: dict[str, float] = {}
     wraps = [(fastloop, "fly_kernel", "fly_kernel"), (run_mod, "judge_run", "judge_run")]
     wraps += [(*_resolve(m, n), n) for m, n in PARTS]
@@ -81,11 +81,8 @@ def timed_campaign(path: Path, out: Path) -> tuple[float, float, float, float, d
     finally:
         for obj, attr, f in saved:
             setattr(obj, attr, f)
-    import json
-
-    flying = json.loads((out / "campaign.json").read_text())["timing"]["flying_wall_s"]
     loop, judging = spent.pop("fly_kernel"), spent.pop("judge_run")
-    return wall, flying, loop, judging, spent
+    return wall, loop, judging, spent
 
 
 def pooled(path: Path, out: Path, workers: int) -> float:
@@ -114,7 +111,7 @@ def main() -> None:
         run_scenario(sc0)  # warm caches (critic files, compiled kernels) as a worker would have them
         run_campaign(path, tmp / "warm", workers=0, progress=False, report=False, batch=1)
 
-        wall, flying, loop, judging, parts = timed_campaign(path, tmp / "inproc")
+        wall, loop, judging, parts = timed_campaign(path, tmp / "inproc")
         t = time.perf_counter()
         for k in range(c.n_samples):
             run_scenario(c.scenario(k))
