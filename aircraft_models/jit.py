@@ -27,11 +27,11 @@ _ROOT = Path(__file__).resolve().parent.parent
 #: the files holding kernels or calling them from compiled code
 CORE_FILES = ("aircraft_models/jit.py", "aircraft_models/affine.py", "aircraft_models/longitudinal.py",
               "aircraft_models/actuators.py", "aircraft_models/normalisation.py", "aircraft_models/analytic.py",
-              "aircraft_models/plant.py", "aircraft_models/wind.py", "harness/sensors.py",
+              "aircraft_models/plant.py", "aircraft_models/wind.py", "harness/loop/sensors.py",
               "controllers/ndi.py", "controllers/snac.py", "controllers/snac_ndi.py", "controllers/bias_corrector.py",
               "controllers/compiled.py", "aircraft_models/jsbsim/elevator.py", "aircraft_models/jsbsim/lateral.py",
-              "aircraft_models/jsbsim/thrust.py", "harness/cost.py", "harness/fastloop.py", "harness/jsbloop.py",
-              "harness/metrics.py")
+              "aircraft_models/jsbsim/thrust.py", "harness/judge/cost.py", "harness/loop/fastloop.py",
+              "harness/loop/jsbloop.py", "harness/judge/metrics.py")
 
 
 def _cache_dir() -> str:

@@ -60,7 +60,7 @@ class Normalisation:
 
     def cost_deviations_to_normalised(self, dev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. (5) for deviations in the cost's units, (n, 6): U, W ft/s, Q deg/s, theta deg, elevator deg,
-        thrust lbf (harness/cost.py) -> normalised X (n, 4) and U (n, 2)."""
+        thrust lbf (harness/judge/cost.py) -> normalised X (n, 4) and U (n, 2)."""
         xs, us = self.x_scale, self.u_scale
         x_div = np.array([xs[0], xs[1], math.degrees(xs[2]), math.degrees(xs[3])])
         u_div = np.array([math.degrees(us[0]), us[1]])

@@ -5,7 +5,7 @@
   process);
 - the scaling from 1 to 2 workers;
 - the per-sample overhead as a fraction of the sample's flight time, in this process: the flight is
-  the compiled closed loop itself (`harness.fastloop.fly_kernel`), the overhead everything else a
+  the compiled closed loop itself (`harness.loop.fastloop.fly_kernel`), the overhead everything else a
   sample costs (loading and validating it, trim, models, controllers, the loop's preparation and
   result, Jperf, its rows and file) but the judging (metrics and verdicts, `harness.run.judge_run`),
   which is printed apart. Issue 11's target for the overhead is under 5%.
@@ -24,16 +24,17 @@ from pathlib import Path
 
 import yaml
 
-import harness.fastloop as fastloop
+import harness.loop.fastloop as fastloop
 import harness.run as run_mod
-from harness.campaign import load_campaign, run_campaign
+from harness.campaign.runner import load_campaign, run_campaign
 from harness.run import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the parts of a sample's overhead printed, by where they are timed (module, function)
-PARTS = (("harness.campaign", "Campaign.scenario"), ("harness.fastloop", "plan"), ("harness.fastloop", "result"),
-         ("harness.run", "score"), ("controllers.registry", "build"), ("harness.campaign", "_rows"),
-         ("harness.campaign", "_write_sample"))
+PARTS = (("harness.campaign.runner", "Campaign.scenario"), ("harness.loop.fastloop", "plan"),
+         ("harness.loop.fastloop", "result"),
+         ("harness.run", "score"), ("controllers.registry", "build"), ("harness.campaign.runner", "_rows"),
+         ("harness.campaign.runner", "_write_sample"))
 
 
 def small_copy(campaign: Path, samples: int, tmp: Path) -> Path:
@@ -88,7 +89,7 @@ def timed_campaign(path: Path, out: Path) -> tuple[float, float, float, dict[str
 def pooled(path: Path, out: Path, workers: int) -> float:
     """run_campaign on a pool of ``workers``, in a fresh process as the command line runs it (so the pool
     forks its workers; this process has started numba's threads), less that process's own start-up."""
-    code = ("import sys, time; from harness.campaign import run_campaign; t = time.perf_counter(); "
+    code = ("import sys, time; from harness.campaign.runner import run_campaign; t = time.perf_counter(); "
             "run_campaign(sys.argv[1], sys.argv[2], workers=int(sys.argv[3]), progress=False, report=False); "
             "print(time.perf_counter() - t)")
     env = dict(os.environ, PYTHONPATH=str(ROOT))

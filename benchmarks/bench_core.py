@@ -5,7 +5,7 @@
 
 1. One 45 s analytic run at dt 0.01 s in-process (plant + controller built, ``simulate`` and Eq. 42
    scored), NDI and SNAC-NDI+ABC, against the minimal compiled loop of the same closed loop (the
-   compiled :func:`harness.fastloop.fly_kernel` on its prepared arrays, nothing else). Target: within 2x.
+   compiled :func:`harness.loop.fastloop.fly_kernel` on its prepared arrays, nothing else). Target: within 2x.
 2. ``harness campaign`` of ``--samples`` 45 s SNAC-NDI+ABC analytic samples on ``--workers`` processes,
    writing the results (table, report), against one compiled single run x samples. Target: under 10 s
    wall for 1000 samples on an idle 2-core machine.
@@ -44,10 +44,10 @@ def scenario(controller: str):
 
 def single_runs(repeat: int) -> dict[str, tuple[float, float]]:
     """controller -> (in-process run s, compiled loop s)."""
-    import harness.fastloop as fl
+    import harness.loop.fastloop as fl
     from controllers import registry
     from harness import run as run_mod
-    from harness.simulate import simulate
+    from harness.loop.simulate import simulate
 
     out = {}
     for entry in ("ndi", "snac_ndi+abc"):
@@ -99,9 +99,9 @@ def jsbsim(repeat: int) -> dict[str, float]:
     from aircraft_models.aircraft import load_aircraft
     from aircraft_models.jsbsim.plant import JSBSimPlant
     from controllers import registry
+    from harness.loop.simulate import ReferenceSchedule, StepCommand, simulate
     from harness.run import controller_model, controller_settings
     from harness.scenario import parse_scenario
-    from harness.simulate import ReferenceSchedule, StepCommand, simulate
 
     aircraft = load_aircraft("c172p")
     dc = aircraft.design_condition

@@ -8,8 +8,8 @@ Prints simulated seconds per wall-clock second ("x real time") for:
    trimmed state each timing (reset outside it), at the FDM step of 200 Hz (0.005 s) and at
    JSBSim's default 1/120 s;
 2. the plant alone: :class:`JSBSimPlant` stepped at 0.01 s with the trim controls;
-3. the harness: :func:`harness.simulate.simulate` (its fresh trimmed FDM included) flying SNAC-NDI+ABC
-   with the FDM at 200 Hz and control at 100 Hz and at 50 Hz (the fast loop, harness/jsbloop.py), the
+3. the harness: :func:`harness.loop.simulate.simulate` (its fresh trimmed FDM included) flying SNAC-NDI+ABC
+   with the FDM at 200 Hz and control at 100 Hz and at 50 Hz (the fast loop, harness/loop/jsbloop.py), the
    same at 100 Hz through simulate's Python loop (``HARNESS_FAST_PATH=0``, the plant's and
    controllers' own ``step``/``update``), and NDI at 100 Hz;
 4. the same harness loop on the analytic plant, for scale.
@@ -34,8 +34,8 @@ from aircraft_models.failures import PlantFaults
 from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.states import Controls
 from controllers import registry
+from harness.loop.simulate import ReferenceSchedule, StepCommand, simulate
 from harness.run import controller_model
-from harness.simulate import ReferenceSchedule, StepCommand, simulate
 
 DT = 0.01
 FDM_HZ = 200.0
@@ -177,9 +177,9 @@ def main(argv: list[str] | None = None) -> None:
     model = controller_model(aircraft, aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
     ref = ReferenceSchedule(trim, [StepCommand("U", 5.0, 10.0)])
 
+    from harness.loop.simulate import FAST_PATH_ENV
     from harness.run import controller_settings
     from harness.scenario import parse_scenario
-    from harness.simulate import FAST_PATH_ENV
 
     sc = parse_scenario({"name": "bench", "aircraft": "cessna182", "trim": {"airspeed_fps": 1.0, "altitude_ft": 0.0},
                          "duration_s": S, "controllers": ["ndi"]})

@@ -1,5 +1,5 @@
-"""Judging speed (harness.run.judge_run: the metrics of harness/metrics.py and the verdicts of
-harness/verdicts.py) as a ratio to the flight it judges, in one run:
+"""Judging speed (harness.run.judge_run: the metrics of harness/judge/metrics.py and the verdicts of
+harness/judge/verdicts.py) as a ratio to the flight it judges, in one run:
 
 an in-process campaign (campaigns/thrust_scale.yaml, fewer samples, one sample at a time) with the time
 inside ``simulate`` (the compiled flight), ``run_metrics`` and ``judge`` summed over its runs; best of
@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import harness.run as run_mod
-from harness.campaign import load_campaign, run_campaign
+from harness.campaign.runner import load_campaign, run_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -12,8 +12,8 @@ from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from controllers.base import Gains
 from controllers.ndi import NDIController
+from harness.loop.simulate import ReferenceSchedule, simulate
 from harness.run import controller_model
-from harness.simulate import ReferenceSchedule, simulate
 
 
 def main() -> None:

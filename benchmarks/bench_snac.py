@@ -26,8 +26,8 @@ from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.states import LongitudinalState
 from controllers import snac
+from harness.loop.simulate import ReferenceSchedule, simulate
 from harness.run import controller_model, score
-from harness.simulate import ReferenceSchedule, simulate
 
 #: Table 3 initial offsets from trim (ft/s, ft/s, deg/s, deg) and the paper's SNAC Jperf
 TABLE3 = {1: ((12.5, 0.0, 0.0, 0.0), 2.443e4), 2: ((-25.0, 0.0, 0.0, 0.0), 9.2e4),
@@ -108,7 +108,7 @@ def table3(critic: snac.Critic, aircraft, model) -> None:
 
 def _cost_terms(res, trim, model, critic: snac.Critic) -> tuple[np.ndarray, np.ndarray]:
     """The U, theta, elevator and thrust terms of Eq. (42) (physical) and Eq. (13) (normalised)."""
-    from harness.cost import desired_vector
+    from harness.judge.cost import desired_vector
 
     e = (res.cost_signals() - desired_vector(trim))[:, [0, 3, 4, 5]]
     n = model.norm

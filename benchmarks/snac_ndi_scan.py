@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from aircraft_models.aircraft import load_aircraft  # noqa: E402  (after the sys.path entry above)
-from harness.cost import jperf  # noqa: E402
+from harness.judge.cost import jperf  # noqa: E402
 from harness.run import desired_point, run_scenario  # noqa: E402
 from harness.scenario import parse_scenario  # noqa: E402
 

@@ -1,5 +1,5 @@
 """One control step of NDI / SNAC-NDI (with either bias corrector), compiled: the controller of both
-compiled loops, :func:`harness.fastloop.fly_kernel` (the analytic plant) and :mod:`harness.jsbloop`
+compiled loops, :func:`harness.loop.fastloop.fly_kernel` (the analytic plant) and :mod:`harness.loop.jsbloop`
 (JSBSim, a plant the compiler cannot see).
 
 :func:`step_kernel` is :meth:`controllers.ndi.NDIController.update` as one call: the

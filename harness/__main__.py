@@ -5,13 +5,13 @@ of numpy, pydantic...) also ends with one line and exit 130/143.
 """
 import sys
 
-from .interrupt import Interrupted, message, signals_raise
+from harness.interrupt import Interrupted, message, signals_raise
 
 
 def main() -> int:
     try:
         with signals_raise():
-            from .cli import main as cli_main
+            from harness.cli.main import main as cli_main
 
             return cli_main()
     except (Interrupted, KeyboardInterrupt) as exc:

@@ -2,7 +2,7 @@
 
 Both signals raise :class:`Interrupted` (a ``BaseException``, so no ``except Exception``
 swallows it), which unwinds through every ``finally``: staged results are removed
-(:mod:`harness.output`), JSBSim sandboxes closed. A repeated signal during that
+(:mod:`harness.report.output`), JSBSim sandboxes closed. A repeated signal during that
 unwinding is ignored, so the clean-up finishes. Standard library only: installed
 before anything heavy is imported.
 """

@@ -1,6 +1,6 @@
 """From a scenario to results: build the plant, trim, the controllers' model and the
 controllers; fly each controller in a fresh plant; score each run with Eq. (42), measure it
-(harness/metrics.py) and judge it against the scenario's criteria (harness/verdicts.py)."""
+(harness/judge/metrics.py) and judge it against the scenario's criteria (harness/judge/verdicts.py)."""
 from __future__ import annotations
 
 import math
@@ -18,13 +18,12 @@ from aircraft_models.states import LongitudinalState
 from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
 from controllers import registry
 from controllers.base import Gains
-
-from .cost import desired_vector, jperf, normalised_cost
-from .layer import Layer
-from .metrics import air_relative, run_metrics
-from .scenario import Scenario
-from .simulate import ReferenceSchedule, RunResult, StepCommand, simulate
-from .verdicts import CriteriaSet, judge, scenario_criteria
+from harness.judge.cost import desired_vector, jperf, normalised_cost
+from harness.judge.metrics import air_relative, run_metrics
+from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria
+from harness.loop.layer import Layer
+from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
+from harness.scenario import Scenario
 
 
 @dataclass
@@ -182,7 +181,7 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
 
 def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: AircraftData,
               trim: TrimPoint) -> None:
-    """Fill the run's metrics (harness/metrics.py), evaluated criteria and verdict (harness/verdicts.py)."""
+    """Fill the run's metrics (harness/judge/metrics.py), evaluated criteria and verdict (harness/judge/verdicts.py)."""
     result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
                                  g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),

@@ -20,8 +20,7 @@ from aircraft_models.aircraft import AircraftDataError, load_aircraft
 from aircraft_models.failures import FAILURE_KINDS, FailureSpec
 from aircraft_models.wind import AtmosphereSpec
 from controllers import registry
-
-from .sensors import SensorSpec
+from harness.loop.sensors import SensorSpec
 
 #: a scenario is a page of YAML; anything larger is a mistake (and would be copied into every summary.json)
 MAX_FILE_BYTES = 256 * 1024
@@ -145,7 +144,7 @@ class CostReference(_Model):
 
 
 class CriterionSpec(_Model):
-    """A limit on one metric of harness/metrics.py; neither bound waives the criterion."""
+    """A limit on one metric of harness/judge/metrics.py; neither bound waives the criterion."""
 
     min: float | None = None
     max: float | None = None
@@ -188,16 +187,17 @@ class Scenario(_Model):
     jsbsim: JSBSimSpec = Field(default_factory=JSBSimSpec, description="how the JSBSim plant steps (plant: jsbsim)")
     failures: list[FailureSpec] = Field(default_factory=list,
                                         description="failures, by kind (aircraft_models.failures)")
-    sensors: list[SensorSpec] = Field(default_factory=list, description="sensor errors per signal (harness.sensors)")
+    sensors: list[SensorSpec] = Field(default_factory=list,
+                                     description="sensor errors per signal (harness.loop.sensors)")
     atmosphere: AtmosphereSpec = Field(default_factory=AtmosphereSpec,
                                        description="wind, gusts, turbulence (aircraft_models.wind)")
     cost_reference: CostReference = CostReference()
     criteria: dict[str, CriterionSpec] = Field(
         default_factory=dict, description="acceptance criteria by metric name, {min, max, reason}: set, tighten, "
-        "loosen or waive the defaults of harness/verdicts.py")
+        "loosen or waive the defaults of harness/judge/verdicts.py")
     fidelity_tolerance: dict[str, FidelityTolerance] = Field(
         default_factory=dict, description="harness fidelity: per channel (U_fps, thrust_lbf, ku, ...) the largest "
-        "and RMS analytic-JSBSim difference accepted, over the defaults of harness/fidelity.py")
+        "and RMS analytic-JSBSim difference accepted, over the defaults of harness/studies/fidelity.py")
     paper_jperf: dict[str, float] = Field(default_factory=dict,
                                           description="the paper's printed Jperf per controller, for reports")
     paper_notes: dict[str, str] = Field(default_factory=dict,
@@ -215,11 +215,11 @@ class Scenario(_Model):
     @field_validator("criteria")
     @classmethod
     def _known_metrics(cls, v: dict[str, CriterionSpec]) -> dict[str, CriterionSpec]:
-        from .metrics import known_metric
+        from harness.judge.metrics import known_metric
 
         unknown = sorted(k for k in v if not known_metric(k))
         if unknown:
-            raise ValueError(f"unknown metric {unknown[0]!r} (metric names: harness/metrics.py)")
+            raise ValueError(f"unknown metric {unknown[0]!r} (metric names: harness/judge/metrics.py)")
         return v
 
     @field_validator("controllers")

@@ -1,5 +1,5 @@
 # What a night flies: `harness regress regression/nightly.yaml --baseline regression/baseline ...`
-# (harness/regress.py documents the format). Paths are relative to this file.
+# (harness/studies/regress.py documents the format). Paths are relative to this file.
 # After an intended change of behaviour, regenerate the baseline with the one command
 #   harness regress regression/nightly.yaml --baseline regression/baseline --update-baseline
 # and say why in the commit.
@@ -50,7 +50,7 @@ scenarios:
   - scenario: ../scenarios/stuck_elevator.yaml
   - scenario: ../scenarios/turbulence.yaml
 
-# Seeded campaigns, a dozen samples each, flown through harness.campaign.run_campaign and compared
+# Seeded campaigns, a dozen samples each, flown through harness.campaign.runner.run_campaign and compared
 # per controller (mean and max of every numeric column of the results table, the fraction not ok and
 # the fraction failing their verdict). Analytic plant only: the compiled core flies them in seconds.
 campaigns:

@@ -15,9 +15,9 @@ import pytest
 import yaml
 from scipy import stats
 
-from harness.campaign import CampaignError, load_campaign, run_campaign, validate_samples
-from harness.campaign_report import wilson
-from harness.cli import main
+from harness.campaign.report import wilson
+from harness.campaign.runner import CampaignError, load_campaign, run_campaign, validate_samples
+from harness.cli.main import main
 
 ROOT = Path(__file__).parents[1]
 BASE = {
@@ -292,7 +292,7 @@ def test_shipped_campaigns_validate_on_both_plants():
 
 def die_on_sample_one(c, indices, plant):
     """A flyer whose worker process dies (SIGKILL) on sample 1."""
-    from harness.campaign import fly_samples
+    from harness.campaign.runner import fly_samples
 
     if 1 in indices:
         os.kill(os.getpid(), signal.SIGKILL)

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from harness.cli import main
+from harness.cli.main import main
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 GOOD = {

@@ -1,7 +1,7 @@
 import numpy as np
 import pandas as pd
 
-from harness.compare import compare_traces
+from harness.judge.compare import compare_traces
 
 
 def _df(theta):

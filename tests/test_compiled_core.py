@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness import fastloop
+from harness.loop import fastloop
 from harness.run import run_scenario
 from harness.scenario import load_scenario
 
@@ -132,7 +132,7 @@ def test_batch_rows_equal_runs_flown_alone():
 
 
 def test_threads_stepping_together_give_each_run_flown_alone():
-    """harness.fastloop.batched (the campaign executor's batch): runs of several threads fly as one
+    """harness.loop.fastloop.batched (the campaign executor's batch): runs of several threads fly as one
     compiled batch, each run as it flies alone."""
     from aircraft_models.failures import ThrustScale
 

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 from aircraft_models.states import Controls, LongitudinalState, Observation
-from harness.metrics import final_window, internals_metrics, step_response
+from harness.judge.metrics import final_window, internals_metrics, step_response
+from harness.judge.verdicts import judge, scenario_criteria
+from harness.loop.sensors import air_data
 from harness.run import run_scenario
 from harness.scenario import parse_scenario
-from harness.sensors import air_data
-from harness.verdicts import judge, scenario_criteria
 
 DT = 0.01
 BASE = {"name": "d", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},
@@ -173,8 +173,8 @@ def test_overshoot_below_the_channel_resolution_is_none():
 def test_a_step_from_an_unsettled_response_has_no_shape():
     """A 2 ft/s step at 1 s while the response still regulates a 4 ft/s initial offset: its rise and
     overshoot are not those of a step (left out); its settling time is measured."""
-    from harness.metrics import step_metrics
-    from harness.simulate import CHANNELS, RunResult
+    from harness.judge.metrics import step_metrics
+    from harness.loop.simulate import CHANNELS, RunResult
 
     t = _t(40.0)
     ref = np.where(t >= 1.0, 171.0, 169.0)
@@ -198,8 +198,8 @@ def test_a_step_from_an_unsettled_response_has_no_shape():
 def test_coupling_from_the_other_channel_is_not_overshoot():
     """A 1 deg pitch step at 1 s that has settled when a speed step at 10 s knocks theta 0.5 deg
     above its command: the step's overshoot is 0 (its own response), the excursion delays its settling."""
-    from harness.metrics import step_metrics
-    from harness.simulate import CHANNELS, RunResult
+    from harness.judge.metrics import step_metrics
+    from harness.loop.simulate import CHANNELS, RunResult
 
     t = _t(40.0)
     theta = np.where(t >= 1.0, 1.0 - np.exp(-(t - 1.0) / 1.0), 0.0) + 0.5 * np.where(
@@ -235,8 +235,8 @@ def test_tracking_jperf_scores_against_the_command_in_force():
 
 def test_a_step_within_the_resolution_has_no_shape():
     """A 0.001 deg pitch command (a dispersed doublet near zero) with a 0.06 deg bump: no overshoot graded."""
-    from harness.metrics import step_metrics
-    from harness.simulate import CHANNELS, RunResult
+    from harness.judge.metrics import step_metrics
+    from harness.loop.simulate import CHANNELS, RunResult
 
     t = _t(30.0)
     ch = {c: np.zeros(len(t)) for c in CHANNELS}

@@ -5,7 +5,7 @@ import json
 import pytest
 import yaml
 
-from harness.cli import main
+from harness.cli.main import main
 
 BASE = {"name": "fid", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},
         "duration_s": 6.0, "dt_s": 0.01, "controllers": ["ndi", "ndi+abc"]}
@@ -88,8 +88,8 @@ def test_channel_differences_and_each_runs_own_verdict():
 
     import numpy as np
 
-    from harness.fidelity import _closed_loop_md, closed_loop_rows
-    from harness.simulate import CHANNELS, RunResult
+    from harness.loop.simulate import CHANNELS, RunResult
+    from harness.studies.fidelity import _closed_loop_md, closed_loop_rows
 
     t = np.arange(4) * 0.1
 
@@ -118,8 +118,8 @@ def test_channel_differences_and_each_runs_own_verdict():
 def test_tolerances_come_from_defaults_then_the_scenario_then_the_command_line():
     from types import SimpleNamespace
 
-    from harness.cli import UserError
-    from harness.fidelity import CHANNEL_TOLERANCE, parse_tolerances, scenario_tolerances
+    from harness.errors import UserError
+    from harness.studies.fidelity import CHANNEL_TOLERANCE, parse_tolerances, scenario_tolerances
 
     sc = SimpleNamespace(name="s", fidelity_tolerance={"thrust_lbf": {"max": 60, "rms": 20}, "ku": {"max": 0.1}})
     tol = parse_tolerances(["ku=0.05"], scenario_tolerances(sc))
@@ -132,8 +132,8 @@ def test_tolerances_come_from_defaults_then_the_scenario_then_the_command_line()
 
 def test_a_scenario_sets_its_own_fidelity_tolerances(tmp_path):
     """`fidelity_tolerance:` in a scenario file overrides the defaults per channel; bad values are refused."""
-    from harness.fidelity import scenario_tolerances
     from harness.scenario import ScenarioError, parse_scenario
+    from harness.studies.fidelity import scenario_tolerances
 
     sc = parse_scenario({**BASE, "fidelity_tolerance": {"thrust_lbf": {"max": 60, "rms": 20}, "theta_deg": {"max": 1}}})
     tol = scenario_tolerances(sc)

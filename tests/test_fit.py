@@ -17,7 +17,7 @@ from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.jsbsim.identify import identify, trim_comparison
 from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.trim import trim_level_flight
-from harness.cli import main
+from harness.cli.main import main
 
 pytestmark = pytest.mark.jsbsim
 
@@ -117,7 +117,7 @@ def test_ndi_with_the_fitted_model_regulates_the_jsbsim_c172p(tmp_path):
 def test_cli_never_replaces_what_it_did_not_write(tmp_path, capsys, monkeypatch):
     """Refused before the identification: a file of the user's, a file named after another model."""
     import aircraft_models.jsbsim.identify
-    import harness.fit
+    import harness.cli.fit
 
     monkeypatch.setattr(aircraft_models.jsbsim.identify, "identify",
                         lambda *a: pytest.fail("identified although refused"))
@@ -127,7 +127,7 @@ def test_cli_never_replaces_what_it_did_not_write(tmp_path, capsys, monkeypatch)
                            (["--jsbsim-model", "c182", "--out", str(tmp_path / "c172p.yaml")], "named after the model"),
                            (["--jsbsim-model", "c182", "--out", str(tmp_path)], None)):
         if expected is None:  # a directory: the file is named after the model, and it is new
-            assert harness.fit.fit_output(args[-1], "c182") == tmp_path / "c182.yaml"
+            assert harness.cli.fit.fit_output(args[-1], "c182") == tmp_path / "c182.yaml"
             continue
         assert main(["fit-model", *args]) == 2
         err = capsys.readouterr().err.strip()
@@ -137,7 +137,7 @@ def test_cli_never_replaces_what_it_did_not_write(tmp_path, capsys, monkeypatch)
 
 def test_cli_default_is_the_user_data_directory(tmp_path, monkeypatch):
     from aircraft_models.aircraft import DATA_DIR
-    from harness.fit import DATA_ENV, fit_output
+    from harness.cli.fit import DATA_ENV, fit_output
 
     monkeypatch.setenv(DATA_ENV, str(tmp_path / "data"))
     assert fit_output(None, "c182") == tmp_path / "data" / "c182.yaml"

@@ -9,8 +9,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from harness.compare import REGRESSION_TOLERANCE, compare_traces
-from harness.results import timeseries
+from harness.judge.compare import REGRESSION_TOLERANCE, compare_traces
+from harness.report.results import timeseries
 from harness.run import run_scenario
 from harness.scenario import load_scenario
 

@@ -13,7 +13,7 @@
 import pytest
 import yaml
 
-from harness.cli import main
+from harness.cli.main import main
 from harness.scenario import MAX_FILE_BYTES, MAX_STEPS, ScenarioError, load_scenario
 
 GOOD = {"name": "mini", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},

@@ -11,7 +11,7 @@
 | (contract)                             | tests/test_plant_contract.py: reset, held trim, determinism, misuse |
 | bad input                              | unknown aircraft, untrimmable, missing property, JSBSim raising    |
 | fdm_at_its_own_rate                    | control 100 Hz / FDM 200 Hz against 100/100 Hz, stated tolerances  |
-| fast_loop_*                            | harness/jsbloop.py against simulate()'s Python loop (1e-9): every  |
+| fast_loop_*                            | harness/loop/jsbloop.py against simulate()'s Python loop (1e-9): every  |
 |                                        | failure kind and controller, leaving the envelope, JSBSim raising  |
 """
 import math
@@ -297,8 +297,8 @@ def test_jsbsim_raising_mid_run_is_a_plant_error(plant, trim):
 
 
 def test_plant_error_mid_run_fails_the_run_keeping_the_log(trim):
+    from harness.loop.simulate import ReferenceSchedule, simulate
     from harness.run import controller_model
-    from harness.simulate import ReferenceSchedule, simulate
 
     class Breaking(JSBSimPlant):
         def step(self, command, dt):
@@ -353,7 +353,7 @@ def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
 
     import pandas as pd
 
-    from harness.cli import main
+    from harness.cli.main import main
 
     scenario = Path(__file__).parents[1] / "scenarios" / "engine_fail.yaml"
     out = tmp_path / "res"
@@ -422,19 +422,19 @@ def test_fdm_rate_must_be_a_multiple_of_the_control_rate():
         p.close()
 
 
-# -- the fast loop (harness/jsbloop.py) --------------------------------------------------------
+# -- the fast loop (harness/loop/jsbloop.py) --------------------------------------------------------
 def _fast_and_python(monkeypatch, spec):
     """The scenario's runs through the fast JSBSim loop and through simulate()'s Python loop."""
-    import harness.jsbloop
+    import harness.loop.jsbloop
+    from harness.loop.simulate import FAST_PATH_ENV
     from harness.run import run_scenario
     from harness.scenario import parse_scenario
-    from harness.simulate import FAST_PATH_ENV
 
     sc = parse_scenario({"name": "fast", "aircraft": "c172p", "plant": "jsbsim", "dt_s": 0.01,
                          "trim": {"airspeed_fps": V0, "altitude_ft": H0}, **spec})
     flown = []
-    fly = harness.jsbloop.fly
-    monkeypatch.setattr(harness.jsbloop, "fly", lambda p, *a, **k: flown.append(p) or fly(p, *a, **k))
+    fly = harness.loop.jsbloop.fly
+    monkeypatch.setattr(harness.loop.jsbloop, "fly", lambda p, *a, **k: flown.append(p) or fly(p, *a, **k))
     steps: dict[str, list[int]] = {"fast": [], "python": []}
     fast = run_scenario(sc, progress=steps["fast"].append).runs
     assert len(flown) == len(sc.controllers)  # every run took the fast loop
@@ -504,8 +504,8 @@ def test_fast_loop_ends_a_run_as_the_python_loop_does(monkeypatch):
 
 def test_fast_loop_reports_jsbsim_raising_as_a_failed_run(monkeypatch, trim):
     """JSBSim raising inside the fast loop's sub-steps fails the run with the plant's message, the log kept."""
+    from harness.loop.simulate import ReferenceSchedule, simulate
     from harness.run import controller_model
-    from harness.simulate import ReferenceSchedule, simulate
 
     from .conftest import build_controller
 
@@ -523,11 +523,11 @@ def test_fast_loop_reports_jsbsim_raising_as_a_failed_run(monkeypatch, trim):
         self._fdm = Breaking(self._fdm)
         return obs
     monkeypatch.setattr(JSBSimPlant, "reset", reset)
-    import harness.jsbloop
+    import harness.loop.jsbloop
 
     flown = []
-    fly = harness.jsbloop.fly
-    monkeypatch.setattr(harness.jsbloop, "fly", lambda jp, *a, **k: flown.append(jp) or fly(jp, *a, **k))
+    fly = harness.loop.jsbloop.fly
+    monkeypatch.setattr(harness.loop.jsbloop, "fly", lambda jp, *a, **k: flown.append(jp) or fly(jp, *a, **k))
     try:
         c172 = load_aircraft("c172p")
         r = simulate(p, build_controller("snac_ndi+abc", "c172p"), controller_model(c172, V0, H0), trim, trim.state,

@@ -1,4 +1,4 @@
-"""The judging (harness.run.judge_run: harness/metrics.py and harness/verdicts.py) gives the values it
+"""The judging (harness.run.judge_run: harness/judge/metrics.py and harness/judge/verdicts.py) gives the values it
 gave before it was made fast, on stored runs and synthetic signals.
 
 tests/data/judge_runs.npz holds the logged channels the metrics read of a few analytic runs (a sustained
@@ -26,12 +26,12 @@ import numpy as np
 import pytest
 
 from aircraft_models.aircraft import load_aircraft
-from harness import metrics
-from harness.metrics import detect_oscillation
+from harness.judge import detector, metrics
+from harness.judge.detector import detect_oscillation
+from harness.judge.verdicts import scenario_criteria
+from harness.loop.simulate import RunResult
 from harness.run import judge_run
 from harness.scenario import load_scenario
-from harness.simulate import RunResult
-from harness.verdicts import scenario_criteria
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).parent / "data"
@@ -127,15 +127,15 @@ def _window(i: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 def test_batch_equals_one_signal_at_a_time():
     t, Y = _window()
-    assert metrics.detect_oscillations(t, Y) == [metrics.detect_oscillation(t, y) for y in Y]
+    assert detector.detect_oscillations(t, Y) == [detector.detect_oscillation(t, y) for y in Y]
 
 
 def test_rotated_phasors_equal_exact_evaluation(monkeypatch):
     """Rotating cos and sin from sample to sample (ANCHOR) against evaluating them at every sample."""
     t, Y = _window()
-    rotated = metrics.detect_oscillations(t, Y)
-    monkeypatch.setattr(metrics, "ANCHOR", 1)
-    exact = metrics.detect_oscillations(t, Y)
+    rotated = detector.detect_oscillations(t, Y)
+    monkeypatch.setattr(detector, "ANCHOR", 1)
+    exact = detector.detect_oscillations(t, Y)
     for a, b, y in zip(rotated, exact, Y):
         assert (a.sustained, a.crossings, a.period_s) == (b.sustained, b.crossings, b.period_s)
         for k in ("periodic_pp", "persistence", "explained"):  # RTOL, and ATOL of the signal's magnitude
@@ -143,10 +143,10 @@ def test_rotated_phasors_equal_exact_evaluation(monkeypatch):
 
 
 def test_irregular_sampling_is_evaluated_exactly():
-    """Jittered sample times (beyond metrics.UNIFORM) take the exact path and still find the limit cycle."""
+    """Jittered sample times (beyond detector.UNIFORM) take the exact path and still find the limit cycle."""
     t = 0.01 * np.arange(1001) + 1e-4 * np.sin(np.arange(1001))
-    assert not metrics._uniform(t)
-    osc = metrics.detect_oscillation(t, 0.2 * np.sin(2.0 * math.pi * t / 1.3))
+    assert not detector._uniform(t)
+    osc = detector.detect_oscillation(t, 0.2 * np.sin(2.0 * math.pi * t / 1.3))
     assert osc.sustained and osc.period_s == pytest.approx(1.3, rel=2e-3)
     assert osc.periodic_pp == pytest.approx(0.4, rel=1e-3)
 
@@ -157,10 +157,10 @@ def test_singular_normal_equations_fall_back_to_least_squares():
     x = np.linspace(-5.0, 5.0, 101)
     y = np.random.default_rng(3).standard_normal(101)
     A = np.empty((3 + 2 * 2, 101))
-    metrics._design_kernel(x, 0.0, 2, metrics.ANCHOR, A)
-    G, b = metrics._normals_kernel(A, y)
-    assert not metrics._cholesky_solve(G[0], b[0], np.empty(7))
-    coef = metrics._solve(G, b, A, y)
+    detector._design_kernel(x, 0.0, 2, detector.ANCHOR, A)
+    G, b = detector._normals_kernel(A, y)
+    assert not detector._cholesky_solve(G[0], b[0], np.empty(7))
+    coef = detector._solve(G, b, A, y)
     for c, s in zip(coef, (slice(0, 101), slice(0, 50), slice(50, 101))):
         assert np.allclose(c, np.linalg.lstsq(A[:, s].T, y[s], rcond=None)[0], rtol=1e-10, atol=1e-12)
 
@@ -199,7 +199,7 @@ def test_non_finite_signal_as_numpy(bad):
     t = 0.01 * np.arange(1001)
     y = np.sin(2.0 * t)
     y[[0, 500]] = bad
-    osc = metrics.detect_oscillation(t, y)
+    osc = detector.detect_oscillation(t, y)
     with np.errstate(invalid="ignore"):
         expected = (float(np.ptp(y)), float(np.std(y)))
     assert np.array_equal([osc.pp, osc.rms], expected, equal_nan=True)
@@ -209,8 +209,8 @@ def test_non_finite_signal_as_numpy(bad):
 def test_windows_of_other_lengths_in_turn():
     """The detector's scratch buffers (kept per thread) give each window the answer it gives alone."""
     t, Y = _window()
-    alone = [metrics.detect_oscillations(t[:m], Y[:, :m]) for m in (1001, 700, 1001, 513)]
-    again = [metrics.detect_oscillations(t[:m], Y[:, :m]) for m in (513, 1001, 700, 1001)]
+    alone = [detector.detect_oscillations(t[:m], Y[:, :m]) for m in (1001, 700, 1001, 513)]
+    again = [detector.detect_oscillations(t[:m], Y[:, :m]) for m in (513, 1001, 700, 1001)]
     assert alone[0] == alone[2] == again[1] == again[3]
     assert alone[1] == again[2] and alone[3] == again[0]
 

@@ -253,7 +253,7 @@ def test_jsbsim_turbulence_sigma_within_its_model(intensity):
 def test_results_with_plots_for_a_failure_without_a_factor(tmp_path):
     """The plots label each failure; a kind without a factor (elevator_stuck) is labelled by its kind
     (it used to raise AttributeError and leave no results)."""
-    from harness.results import write_results
+    from harness.report.results import write_results
     from harness.run import run_scenario
     from harness.scenario import parse_scenario
 

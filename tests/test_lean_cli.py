@@ -8,7 +8,8 @@ HEAVY = ("scipy", "pandas", "matplotlib", "torch", "jsbsim", "numba", "pyarrow",
 
 
 def _imported_after(argv: list[str]) -> set[str]:
-    code = ("import sys\nfrom harness.cli import main\ntry:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+    code = ("import sys\nfrom harness.cli.main import main\ntry:\n    main(sys.argv[1:])\n"
+            "except SystemExit:\n    pass\n"
             f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)")
     out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT,
                          env={"PYTHONPATH": str(ROOT), "PATH": ""}, timeout=120)
@@ -21,8 +22,8 @@ def test_help_imports_no_heavy_package():
 
 def test_a_command_imports_only_its_plugin():
     """`harness regress --help` registers regress alone: the campaign or training modules stay unimported."""
-    code = ("import sys\nfrom harness.cli import main\ntry:\n    main(['regress', '--help'])\nexcept SystemExit:\n"
-            "    pass\nprint(' '.join(m for m in ('harness.campaign', 'harness.train', 'harness.fit') "
+    code = ("import sys\nfrom harness.cli.main import main\ntry:\n    main(['regress', '--help'])\nexcept SystemExit:\n"
+            "    pass\nprint(' '.join(m for m in ('harness.campaign.runner', 'harness.cli.train', 'harness.cli.fit') "
             "if m in sys.modules), file=sys.stderr)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                          env={"PYTHONPATH": str(ROOT), "PATH": ""}, timeout=120)
@@ -34,8 +35,8 @@ def test_run_writes_the_time_series_as_parquet_on_request(tmp_path):
     """`--format parquet` writes timeseries.parquet with the same table the CSV holds."""
     import yaml
 
-    from harness.cli import main
-    from harness.results import read_timeseries
+    from harness.cli.main import main
+    from harness.report.results import read_timeseries
 
     raw = yaml.safe_load((ROOT / "scenarios" / "velocity_step.yaml").read_text())
     raw.update(duration_s=2, controllers=["ndi"])

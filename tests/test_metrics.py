@@ -1,12 +1,12 @@
-"""Each metric of harness/metrics.py on synthetic signals whose answer is known in closed form."""
+"""Each metric of harness/judge/metrics.py on synthetic signals whose answer is known in closed form."""
 import math
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from harness.metrics import (
-    detect_oscillation,
+from harness.judge.detector import detect_oscillation
+from harness.judge.metrics import (
     final_window,
     known_metric,
     normal_load_factor,
@@ -14,7 +14,7 @@ from harness.metrics import (
     run_metrics,
     step_response,
 )
-from harness.simulate import CHANNELS, RunResult
+from harness.loop.simulate import CHANNELS, RunResult
 
 DT = 0.01
 

@@ -7,8 +7,8 @@ from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.states import Observation
 from controllers.base import Gains, Reference
 from controllers.ndi import NDIInversion
-from harness.cost import jperf
-from harness.simulate import ReferenceSchedule, simulate
+from harness.judge.cost import jperf
+from harness.loop.simulate import ReferenceSchedule, simulate
 
 from .conftest import build_controller, table3_initial
 

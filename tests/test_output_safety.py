@@ -20,9 +20,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from harness import output
-from harness.cli import main
-from harness.output import MANIFEST, OutputError, StagedOutput, atomic_dir, strict_json
+from harness.cli.main import main
+from harness.report import output
+from harness.report.output import MANIFEST, OutputError, StagedOutput, atomic_dir, strict_json
 
 ROOT = Path(__file__).parents[1]
 MINI = {"name": "mini", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},
@@ -52,13 +52,13 @@ def _siblings(out: Path) -> list[str]:
 
 
 def _no_flight(monkeypatch):
-    import harness.fidelity
-    import harness.reproduce
     import harness.run
+    import harness.studies.fidelity
+    import harness.studies.reproduce
 
     def fly(*a, **k):
         raise AssertionError("flown although the output location was refused")
-    for module in (harness.run, harness.reproduce, harness.fidelity):  # each binds its own name
+    for module in (harness.run, harness.studies.reproduce, harness.studies.fidelity):  # each binds its own name
         monkeypatch.setattr(module, "run_scenario", fly)
 
 
@@ -263,7 +263,7 @@ def test_stale_staging_removed_lookalike_kept(tmp_path):
 HOLDER = """
 import sys, time
 from pathlib import Path
-from harness.output import StagedOutput
+from harness.report.output import StagedOutput
 s = StagedOutput(sys.argv[1], command=["holder"])
 (s.path / "a.txt").write_text("first")
 Path(sys.argv[2]).write_text("staged")

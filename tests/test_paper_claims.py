@@ -117,7 +117,7 @@ def test_marginal_gains_ndi_keeps_oscillating_snac_ndi_settles():
 def test_snac_ndi_tracks_ordinary_commands_at_lower_cost_than_ndi(case):
     """Scored against the command schedule (each segment's steady state; the harness's Jperf scores a
     doublet against its final command, trim, which charges tracking), SNAC-NDI costs less than NDI."""
-    from harness.cost import jperf
+    from harness.judge.cost import jperf
     from harness.run import desired_point
 
     sc = load_scenario(SCENARIOS / f"{case}.yaml").model_copy(update={"controllers": ["ndi", "snac_ndi"]})

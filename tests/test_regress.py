@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from harness.cli import main
+from harness.cli.main import main
 from harness.scenario import load_scenario
 
 ROOT = Path(__file__).parents[1]
@@ -129,7 +129,7 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
 
 
 def test_campaign_entries_are_summarised_per_controller(tmp_path):
-    """A campaign entry flies through harness.campaign.run_campaign and is summarised per controller;
+    """A campaign entry flies through harness.campaign.runner.run_campaign and is summarised per controller;
     a change to the campaign's base scenario (a controller gain) is a regression naming the metric."""
     base = {**SCENARIO, "duration_s": 2.0, "controllers": ["ndi"]}
     (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
@@ -156,7 +156,7 @@ def test_jsbsim_cases_pass_against_their_baseline(tmp_path):
 
 
 def test_the_nightly_suite_flies_every_paper_scenario_on_both_plants_and_the_baseline_covers_it():
-    from harness.regress import load_suite
+    from harness.studies.regress import load_suite
 
     _, entries = load_suite(ROOT / "regression" / "nightly.yaml")
     paper = {load_scenario(p).name for p in (ROOT / "scenarios").glob("*.yaml") if load_scenario(p).paper_jperf}

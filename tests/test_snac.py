@@ -30,15 +30,15 @@ import numpy as np
 import pytest
 import torch
 
-import harness.train
+import harness.cli.train
 from aircraft_models.affine import linearise
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from controllers import registry, snac
 from controllers import snac_training as st
-from harness.cli import main
+from harness.cli.main import main
+from harness.loop.simulate import ReferenceSchedule, simulate
 from harness.run import controller_model, controller_settings, score
-from harness.simulate import ReferenceSchedule, simulate
 
 from .conftest import scenario_for, table3_initial
 
@@ -309,7 +309,7 @@ def test_train_cli_reuses_the_shipped_artifact(tmp_path, capsys):
 
 
 def test_train_cli_writes_reuses_and_forces(tmp_path, capsys, monkeypatch, c182):
-    monkeypatch.setattr(harness.train, "SNACSettings", lambda **kw: TINY.model_copy(update=kw))
+    monkeypatch.setattr(harness.cli.train, "SNACSettings", lambda **kw: TINY.model_copy(update=kw))
     out = tmp_path / "out"
     assert main(["train", "--aircraft", "cessna182", "--out-cache", str(out)]) == 0
     files = sorted(p.name for p in (out / "snac").iterdir())
@@ -326,7 +326,7 @@ def test_train_cli_writes_reuses_and_forces(tmp_path, capsys, monkeypatch, c182)
 
 
 def test_train_cli_no_convergence_writes_nothing(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(harness.train, "SNACSettings",
+    monkeypatch.setattr(harness.cli.train, "SNACSettings",
                         lambda **kw: TINY.model_copy(update={"max_iterations": 1, **kw}))
     out = tmp_path / "out"
     assert main(["train", "--aircraft", "cessna182", "--out-cache", str(out), "--force"]) == 2

@@ -1,4 +1,4 @@
-"""The verdict logic of harness/verdicts.py, the scenario's criteria: field, and the verdicts the paper's
+"""The verdict logic of harness/judge/verdicts.py, the scenario's criteria: field, and the verdicts the paper's
 cases must get (Fig. 7's limit cycle fails, the Table 3 regulators pass)."""
 import math
 from pathlib import Path
@@ -6,8 +6,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from harness.scenario import ScenarioError, load_scenario, parse_scenario
-from harness.verdicts import (
+from harness.judge.verdicts import (
     DEFAULT_CRITERIA,
     Criterion,
     default_criteria,
@@ -17,6 +16,7 @@ from harness.verdicts import (
     loosened,
     scenario_criteria,
 )
+from harness.scenario import ScenarioError, load_scenario, parse_scenario
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 SETTLED = {"limit_cycle_theta_pp_deg": 0.0, "limit_cycle_elevator_cmd_pp_deg": 0.0,
@@ -90,7 +90,7 @@ def test_failures_accept_level_2_overshoot():
 
 
 def test_every_default_has_a_reason_and_a_known_metric():
-    from harness.metrics import known_metric
+    from harness.judge.metrics import known_metric
 
     for c in DEFAULT_CRITERIA:
         assert c.reason and known_metric(c.metric) and (c.min is not None or c.max is not None), c
@@ -159,7 +159,7 @@ def test_table3_regulators_pass(row):
 def test_reproduction_report_shows_verdicts_and_loosened_criteria(tmp_path):
     """The report puts each run's verdict and failing criteria beside its cost, and says which criteria the
     scenario loosened."""
-    from harness.reproduce import reproduce
+    from harness.studies.reproduce import reproduce
 
     raw = yaml.safe_load((SCENARIOS / "pitch_step_bad_gains.yaml").read_text())
     raw.update(duration_s=25.0, controllers=["ndi"], paper_jperf={"ndi": 4.809e4}, paper_notes={},

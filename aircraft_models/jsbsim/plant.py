@@ -46,7 +46,7 @@ What maps to what:
 Every property the adapter touches is in :data:`PROPERTIES`, checked against
 the FDM's catalog when an instance is built.
 
-:meth:`JSBSimPlant.step` is the plant's own step; :mod:`harness.jsbloop` flies the closed loop
+:meth:`JSBSimPlant.step` is the plant's own step; :mod:`harness.loop.jsbloop` flies the closed loop
 around the same FDM with the same kernels (pitch chain, thrust map, lateral hold, elevator faults)
 and one compiled call per control step.
 """

@@ -4,7 +4,7 @@ float64) and the metrics, criteria and verdicts the installed code computes from
 values, plus detect_oscillation on the test's synthetic signals.
 
 It was run once, at commit 624d62c (before the judging was made fast), so that the test compares the
-current implementation against that one's values. Re-running it after a change to harness/metrics.py
+current implementation against that one's values. Re-running it after a change to harness/judge/metrics.py
 makes the test compare the code with itself: do it only for an intended change of a metric's meaning.
 
     PYTHONPATH=$PWD python tests/data/make_judge_fixture.py
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from harness.metrics import detect_oscillation
+from harness.judge.detector import detect_oscillation
 from harness.run import run_scenario
 from harness.scenario import load_scenario
 from tests.test_judge_fixture import rejudge, stored_run, synthetic

@@ -22,8 +22,7 @@ from aircraft_models.plant import Plant
 from aircraft_models.states import Observation
 from aircraft_models.wind import AtmosphereSpec
 from controllers.base import Controller
-
-from .sensors import SensorSpec, SensorStage, air_data
+from harness.loop.sensors import SensorSpec, SensorStage, air_data
 
 
 class Layer:

@@ -1,10 +1,10 @@
-"""The analytic closed loop in one compiled loop: the fast path of :func:`harness.simulate.simulate`.
+"""The analytic closed loop in one compiled loop: the fast path of :func:`harness.loop.simulate.simulate`.
 
 :func:`fly_kernel` flies the analytic plant (:func:`aircraft_models.analytic.step_kernel`) with NDI
 or SNAC-NDI, optionally with either bias corrector (one :func:`controllers.compiled.step_kernel` a
-step), and the run's layer: failures, sensors (:func:`harness.sensors.sensor_chain_kernel`, air
+step), and the run's layer: failures, sensors (:func:`harness.loop.sensors.sensor_chain_kernel`, air
 data in wind) and atmosphere (:mod:`aircraft_models.wind`'s kernels), each the kernel the Python
-loop calls too, in the order :func:`harness.simulate.simulate` calls them. What is not state of the
+loop calls too, in the order :func:`harness.loop.simulate.simulate` calls them. What is not state of the
 loop is prepared in Python from the existing objects (after their ``reset``): the references of
 every step, SNAC-NDI's commanded equilibria, the failure schedule flown on a shadow plant (per-step
 indices into small tables of plant constants, fault state and the controllers' model), and the
@@ -32,9 +32,8 @@ from aircraft_models.states import LongitudinalState
 from aircraft_models.wind import BodyWind, dryden_step_kernel, gust_kernel, steady_wind_kernel
 from controllers import compiled
 from controllers.ndi import NDIInversion
-
-from .sensors import SIGNALS, SensorStage, sensor_chain_kernel
-from .simulate import ReferenceSchedule
+from harness.loop.sensors import SIGNALS, SensorStage, sensor_chain_kernel
+from harness.loop.simulate import ReferenceSchedule
 
 # indices into the loop's constants ``pc``: the plant's actuators and step, then the layer's sizes and
 # the steady wind and turbulence onset
@@ -136,8 +135,8 @@ def plan(plant, controller, model, trim, initial, reference, duration_s: float, 
 
 def _sensors(layer, dt_s: float, n: int):
     """The layer's sensors as fly_kernel's tables: per channel (signal index, scale, entries), the
-    entries (:func:`harness.sensors.spec_rows`), every sense call's unit draws (n + 1 calls, from the
-    generators :class:`~harness.sensors.SensorStage` makes), and the logged channel names."""
+    entries (:func:`harness.loop.sensors.spec_rows`), every sense call's unit draws (n + 1 calls, from the
+    generators :class:`~harness.loop.sensors.SensorStage` makes), and the logged channel names."""
     stage = SensorStage(layer.sensor_specs if layer else (), dt_s, layer.seed if layer else 0)
     chs = list(stage.channels.items())
     width = max((len(ch.rngs) for _, ch in chs), default=0)
@@ -165,9 +164,9 @@ def _references(reference, t: np.ndarray) -> np.ndarray:
 @kernel
 def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c, flat, shapes, rc, refs, eq,
                chans, specs, noise, gusts, turb, tnoise, n, n_tel):
-    """One closed loop of :func:`harness.simulate.simulate` on the analytic plant, compiled.
+    """One closed loop of :func:`harness.loop.simulate.simulate` on the analytic plant, compiled.
 
-    Returns the log (12 + layer channels, n+1): :data:`harness.simulate.CHANNELS`, then the sensed
+    Returns the log (12 + layer channels, n+1): :data:`harness.loop.simulate.CHANNELS`, then the sensed
     signals and the wind (:attr:`Plan.layer_channels`); the controller telemetry (n_tel, n+1) (a
     channel per row: contiguous, as the scoring and metrics read them); the status (0 ok, 1 envelope
     left, 2 non-finite command) and the last logged step."""
@@ -260,15 +259,15 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
 
 @kernel
 def _record(log, k, U, W, Q, th, de, T, cmd_de, cmd_T, rU, rth, Udot, Qdot):
-    """Step ``k`` of :data:`harness.simulate.CHANNELS` (display units) into ``log`` (a channel a row)."""
+    """Step ``k`` of :data:`harness.loop.simulate.CHANNELS` (display units) into ``log`` (a channel a row)."""
     log[0, k], log[1, k], log[2, k], log[3, k] = U, W, math.degrees(Q), math.degrees(th)
     log[4, k], log[5, k], log[6, k], log[7, k] = math.degrees(de), T, math.degrees(cmd_de), cmd_T
     log[8, k], log[9, k], log[10, k], log[11, k] = rU, math.degrees(rth), Udot, math.degrees(Qdot)
 
 
 def result(p: Plan, out, controller_name: str, plant, dt_s: float):
-    """The RunResult of a flown plan, as :func:`harness.simulate.simulate` builds it."""
-    from .simulate import CHANNELS, RunResult
+    """The RunResult of a flown plan, as :func:`harness.loop.simulate.simulate` builds it."""
+    from harness.loop.simulate import CHANNELS, RunResult
 
     log, tel, status, k_end = out
     n = p.n
@@ -331,7 +330,7 @@ def fly_batch(plans: list[Plan]):
 
 class BatchCollector:
     """Steps the fast-path runs of several threads together: each thread flies its samples through
-    the ordinary :func:`harness.run.run_scenario`; its :func:`harness.simulate.simulate` hands the
+    the ordinary :func:`harness.run.run_scenario`; its :func:`harness.loop.simulate.simulate` hands the
     plan here (:func:`fly`) and waits; once every live thread is waiting (or done), the waiting plans
     fly as one :func:`fly_batch` and every thread goes on with its own row."""
 

@@ -3,7 +3,7 @@
 User mistakes (a bad scenario, an unknown aircraft, an impossible trim, an output
 location the tool may not write) end with one line naming the cause and exit code 2,
 before anything is flown. ``harness run`` exits 0 only when every run ended ok and
-passed its criteria (harness/verdicts.py); a run that diverged, failed or failed a
+passed its criteria (harness/judge/verdicts.py); a run that diverged, failed or failed a
 criterion still writes its results and exits 1. SIGINT/SIGTERM end with 130/143 and
 one line (:mod:`harness.interrupt`); output closed early by a reader (``| head``) ends
 quietly with 141.
@@ -17,28 +17,24 @@ import os
 import sys
 from pathlib import Path
 
-from .interrupt import Interrupted, message, signals_raise
-from .output import OutputError, StagedOutput, discard_pending
+from harness.errors import UserError
+from harness.interrupt import Interrupted, message, signals_raise
+from harness.progress import progress_bar
+from harness.report.output import OutputError, StagedOutput, discard_pending
 
 EXIT_RUN_FAILED, EXIT_USAGE = 1, 2
-#: modules that add their own subcommand through ``register_cli(subparsers)``
-PLUGIN_MODULES = ("harness.train", "harness.fit", "harness.reproduce", "harness.fidelity",
-                  "harness.regress", "harness.campaign")
-#: the command each plugin registers, so that ``harness --help`` lists it and another command runs without
-#: importing the plugin (each command imports only what it uses); a plugin missing here is imported as before
-PLUGIN_COMMANDS = {"harness.train": "train", "harness.fit": "fit-model", "harness.reproduce": "reproduce",
-                   "harness.fidelity": "fidelity", "harness.regress": "regress", "harness.campaign": "campaign"}
-#: their one-line help for ``harness --help``, which imports none of them
-PLUGIN_HELP = {"train": "train the SNAC critic offline (torch)",
-               "fit-model": "identify the analytic model's coefficients from JSBSim",
-               "reproduce": "fly every paper case and write the reproduction report",
-               "fidelity": "compare the analytic plant with JSBSim, closed and open loop, with verdicts",
-               "regress": "fly a regression suite against its stored baseline (JUnit, HTML)",
-               "campaign": "fly a Monte Carlo or grid campaign of a scenario (process pool or dask)"}
-
-
-class UserError(Exception):
-    """A mistake in what the user asked for; printed as one line, exit code 2."""
+#: the commands other modules add, by name: (module, one-line help). The module's ``register_cli(subparsers)``
+#: adds the subcommand; ``harness --help`` lists every command and a command imports only its own module
+PLUGINS = {
+    "train": ("harness.cli.train", "train the SNAC critic offline (torch)"),
+    "fit-model": ("harness.cli.fit", "identify the analytic model's coefficients from JSBSim"),
+    "reproduce": ("harness.studies.reproduce", "fly every paper case and write the reproduction report"),
+    "fidelity": ("harness.studies.fidelity",
+                 "compare the analytic plant with JSBSim, closed and open loop, with verdicts"),
+    "regress": ("harness.studies.regress", "fly a regression suite against its stored baseline (JUnit, HTML)"),
+    "campaign": ("harness.campaign.runner",
+                 "fly a Monte Carlo or grid campaign of a scenario (process pool or dask)"),
+}
 
 
 #: (module, class) of the user mistakes besides UserError, FileNotFoundError and OutputError; looked up only
@@ -53,23 +49,11 @@ def _is_user_error(exc: BaseException) -> bool:
     return any(isinstance(exc, getattr(sys.modules[m], c)) for m, c in USER_ERROR_CLASSES if m in sys.modules)
 
 
-def _is_trim_error(exc: BaseException) -> bool:
-    m = sys.modules.get("aircraft_models.trim")
-    return m is not None and isinstance(exc, m.TrimError)
-
-
-def progress_bar(total: int, desc: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="step", delay=0.5, mininterval=0.5 if sys.stderr.isatty() else 5.0,
-                file=sys.stderr, leave=False)
-
-
 def print_table(outcome) -> None:
     """One row per run: status, verdict, costs, final errors and, for a failing run, its first failing
     criterion; then the reason of every run that did not end ok, and every criterion the scenario loosened."""
-    from .results import fmt as _fmt
-    from .verdicts import describe_failure, failing, loosened
+    from harness.judge.verdicts import describe_failure, failing, loosened
+    from harness.report.results import fmt as _fmt
 
     rows = [("controller", "status", "verdict", "Jperf", "paper", "J(Eq.13)", "U err ft/s", "theta err deg",
              "first failing criterion")]
@@ -92,9 +76,9 @@ def print_table(outcome) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .results import write_results
-    from .run import run_scenario
-    from .scenario import load_scenario
+    from harness.report.results import write_results
+    from harness.run import run_scenario
+    from harness.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / sc.name
@@ -136,7 +120,7 @@ def cmd_trim(args: argparse.Namespace) -> int:
     _trim_condition(V, h)
     try:
         if args.plant == "jsbsim":
-            from .run import make_plant
+            from harness.run import make_plant
 
             plant = make_plant("jsbsim", aircraft)
             try:
@@ -185,12 +169,11 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     t.add_argument("--plant", choices=("analytic", "jsbsim"), default="analytic")
     t.set_defaults(func=cmd_trim)
     asked = next((a for a in argv if not a.startswith("-")), None) if argv is not None else None
-    for name in PLUGIN_MODULES:
-        command = PLUGIN_COMMANDS.get(name)
-        if argv is None or command is None or command == asked:
-            importlib.import_module(name).register_cli(sub)
+    for command, (module, help_line) in PLUGINS.items():
+        if argv is None or command == asked:
+            importlib.import_module(module).register_cli(sub)
         else:
-            sub.add_parser(command, help=PLUGIN_HELP.get(command, f"see `harness {command} --help`"), add_help=False)
+            sub.add_parser(command, help=help_line, add_help=False)
     return p
 
 

@@ -313,7 +313,7 @@ class StagedOutput:
         if self.path is None:
             raise RuntimeError("commit of a discarded output")
         files = [f for f in _files_under(self.path) if f not in (STAGING_MARK, MANIFEST)]
-        from .results import versions
+        from harness.provenance import versions
 
         manifest = {"tool": TOOL, "command": self.command, "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                                      time.gmtime()),

@@ -2,7 +2,7 @@
 
 A **suite** (``regression/nightly.yaml``) lists scenario entries (each flown on the plants it
 names, every controller of the scenario) and campaign entries (run through
-``harness.campaign.run_campaign``, summarised per controller), with tolerances:
+``harness.campaign.runner.run_campaign``, summarised per controller), with tolerances:
 
 - ``metrics``: per metric name (exact, then shell-style patterns such as ``metrics.*``, then
   ``"*"``, else :data:`FALLBACK_TOLERANCE`), ``{abs, rel}``: a value passes if
@@ -16,7 +16,7 @@ names, every controller of the scenario) and campaign entries (run through
 Suite defaults apply to every entry; an entry's ``tolerances`` override them key by key.
 
 A **baseline** directory holds ``baseline.json`` (every case's status, verdict and metrics, the
-suite's decimation, and :func:`harness.results.versions` of the run that wrote it) and
+suite's decimation, and :func:`harness.provenance.versions` of the run that wrote it) and
 ``traces/<entry>__<plant>.csv.gz`` (every ``decimate``-th sample of the core channels).
 ``--update-baseline`` writes it (with ``--only``/``--plant``, only those cases are replaced).
 A baseline written with another jsbsim or numpy is reported as a version mismatch with the
@@ -42,10 +42,10 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from .htmlpage import esc, figure_png, img, page, table
-from .output import StagedOutput, atomic_dir, write_atomic
-from .results import fmt as _fmt
-from .results import versions
+from harness.provenance import versions
+from harness.report.htmlpage import esc, figure_png, img, page, table
+from harness.report.output import StagedOutput, atomic_dir, write_atomic
+from harness.report.results import fmt as _fmt
 
 BASELINE_FORMAT = 1
 #: versions whose change is reported against a baseline (the physics depends on them)
@@ -102,7 +102,7 @@ class ScenarioEntry(_Model):
 
 
 class CampaignEntry(_Model):
-    campaign: str = Field(description="campaign file, relative to the suite file (harness.campaign)")
+    campaign: str = Field(description="campaign file, relative to the suite file (harness.campaign.runner)")
     plants: list[Plant] | None = None
     tolerances: Tolerances | None = None
 
@@ -130,8 +130,8 @@ class Entry:
 
 
 def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
-    from .cli import UserError
-    from .scenario import load_scenario, read_yaml, validate_fields
+    from harness.errors import UserError
+    from harness.scenario import load_scenario, read_yaml, validate_fields
 
     path = Path(path)
     _, raw = read_yaml(path, UserError, "suite")
@@ -156,13 +156,13 @@ def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
 
 
 def _run_campaign_api():
-    """``harness.campaign.run_campaign``, imported only when a suite has campaign entries."""
-    from .cli import UserError
+    """``harness.campaign.runner.run_campaign``, imported only when a suite has campaign entries."""
+    from harness.errors import UserError
 
     try:
-        from .campaign import run_campaign  # type: ignore[import-not-found]
+        from harness.campaign.runner import run_campaign  # type: ignore[import-not-found]
     except ImportError as exc:
-        raise UserError("campaign entries need harness.campaign.run_campaign (the campaign runner), which this "
+        raise UserError("campaign entries need harness.campaign.runner.run_campaign (the campaign runner), which this "
                         f"installation lacks ({exc})") from None
     return run_campaign
 
@@ -218,7 +218,7 @@ def _decimated(r, n: int):
 def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
     import hashlib
 
-    from .run import run_scenario
+    from harness.run import run_scenario
 
     t0 = time.perf_counter()
     outcome = run_scenario(entry.scenario, plant, progress)
@@ -260,7 +260,7 @@ def _trace_file(entry: str, plant: str) -> str:
 
 
 def read_baseline(directory: Path) -> dict:
-    from .cli import UserError
+    from harness.errors import UserError
 
     path = Path(directory) / "baseline.json"
     if not path.is_file():
@@ -327,7 +327,7 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
 
 def existing_baseline(directory: Path) -> dict:
     """The baseline already in ``directory`` (empty if none); refuses a directory holding anything else."""
-    from .cli import UserError
+    from harness.errors import UserError
 
     directory = Path(directory)
     if directory.exists() and (not directory.is_dir() or any(directory.iterdir())):
@@ -558,7 +558,7 @@ def html_report(suite: str, results: list[CaseResult], version_diff: list[str], 
 # -- command -----------------------------------------------------------------------------------
 def _check_writable(out: Path, junit: Path) -> None:
     """The tool writes only into a report directory it made (or an empty one) and a JUnit file it wrote."""
-    from .cli import UserError
+    from harness.errors import UserError
 
     if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / "regress.json").is_file())):
         raise UserError(f"--out {out}: exists and was not written by harness regress; refusing to overwrite it")
@@ -569,7 +569,7 @@ def _check_writable(out: Path, junit: Path) -> None:
 
 
 def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> list[tuple[Entry, str]]:
-    from .cli import UserError
+    from harness.errors import UserError
 
     if only:
         unknown = sorted(set(only) - {e.name for e in entries})
@@ -584,7 +584,7 @@ def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> l
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
-    from .cli import progress_bar
+    from harness.progress import progress_bar
 
     suite, entries = load_suite(args.suite)
     pairs = select(entries, args.only, args.plant)
@@ -602,7 +602,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
         _check_writable(out, junit)
         target = StagedOutput(out)
         if baseline.get("decimate", suite.decimate) != suite.decimate:
-            from .cli import UserError
+            from harness.errors import UserError
 
             raise UserError(f"{baseline_dir}: baseline decimated by {baseline.get('decimate')}, the suite by "
                             f"{suite.decimate}; regenerate the baseline with --update-baseline")

@@ -1,10 +1,10 @@
-"""The JSBSim closed loop at the FDM's own rate: the fast path of :func:`harness.simulate.simulate` on JSBSim.
+"""The JSBSim closed loop at the FDM's own rate: the fast path of :func:`harness.loop.simulate.simulate` on JSBSim.
 
 JSBSim steps in C++ and cannot be called from compiled code, so the loop stays in Python, but
 each control step does only what it must there: read the properties the step needs through cached
 property nodes into one array, make one compiled call (:func:`step_kernel_jsbsim`), write the four
 commands, and run the FDM's sub-steps (the commands held between them). The compiled call holds
-everything else, in the order :func:`harness.simulate.simulate` and
+everything else, in the order :func:`harness.loop.simulate.simulate` and
 :meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.step` do it: the envelope check, the log row,
 the controller (:func:`controllers.compiled.step_kernel`), its telemetry and the plant's, and the
 plant's side of the command (the elevator faults, the pitch chain, the thrust-map inversion at the
@@ -13,9 +13,9 @@ current U, the lateral hold), each an equation kernel the Python path calls too.
 :func:`plan` takes a run after the loop's reset (plant, layer, controller reset, the failures due at
 the start applied): NDI/SNAC-NDI of this package (with either corrector) on
 :class:`~aircraft_models.jsbsim.plant.JSBSimPlant`, failures allowed (applied when they fall due,
-through the run's :class:`~harness.layer.Layer`), sensors and atmosphere (the FDM's own: gusts and
+through the run's :class:`~harness.loop.layer.Layer`), sensors and atmosphere (the FDM's own: gusts and
 turbulence started by the plant's method at the start of each step, as its step does). :func:`fly`
-flies it and builds the :class:`~harness.simulate.RunResult` that loop builds.
+flies it and builds the :class:`~harness.loop.simulate.RunResult` that loop builds.
 """
 from __future__ import annotations
 
@@ -33,9 +33,8 @@ from aircraft_models.plant import PlantError, violation_kernel
 from aircraft_models.states import LongitudinalState
 from controllers import compiled
 from controllers.compiled import N_CP, N_ST, step_kernel, telemetry_kernel
-
-from .fastloop import _record, _references, _sensors
-from .sensors import sensor_chain_kernel
+from harness.loop.fastloop import _record, _references, _sensors
+from harness.loop.sensors import sensor_chain_kernel
 
 # the loop's float array ``st``: the controller's state (controllers.compiled.ST_*) first, then the plant's
 # (the last elevator command before faults, the bank integral, the last lateral and throttle commands),
@@ -72,7 +71,7 @@ def step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hi
     O_* slots, END after the last row, DIVERGED (the state read has left the envelope; its row logged
     with the last command and reference) or NON_FINITE (the controller's command). The controller
     sees the state through the layer (Layer.sense: air data in wind, then the sensors' tables of
-    :func:`harness.fastloop._sensors`, ``hist`` their true values). Few arguments: each costs the call
+    :func:`harness.loop.fastloop._sensors`, ``hist`` their true values). Few arguments: each costs the call
     from Python about 0.1 us."""
     cp, cst = params[:N_CP], st[:N_ST]
     n, n_tel = int(params[P_N]), int(params[P_N_TEL])
@@ -145,12 +144,12 @@ class JSBPlan:
     params: np.ndarray
     controller: compiled.CompiledController
     rec: np.ndarray
-    sensors: tuple  # harness.fastloop._sensors's tables (channels, entries, draws) and a history per channel
+    sensors: tuple  # harness.loop.fastloop._sensors's tables (channels, entries, draws) and a history per channel
     layer_channels: tuple[str, ...]
 
 
 class _ModelSink:
-    """What :meth:`harness.layer.Layer.update` calls on a model-error failure: the compiled controller's model."""
+    """What :meth:`harness.loop.layer.Layer.update` calls on a model-error failure: the compiled controller's model."""
 
     def __init__(self, p: JSBPlan) -> None:
         self._p = p
@@ -216,8 +215,8 @@ def _faults_into(p: JSBPlan, plant) -> None:
 
 
 def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[[int], None] | None = None):
-    """Fly a plan; the RunResult :func:`harness.simulate.simulate`'s Python loop builds for the same run."""
-    from .simulate import CHANNELS, RunResult
+    """Fly a plan; the RunResult :func:`harness.loop.simulate.simulate`'s Python loop builds for the same run."""
+    from harness.loop.simulate import CHANNELS, RunResult
 
     n, dt_s, st, params, rec = p.n, p.dt_s, p.st, p.params, p.rec
     cc = p.controller

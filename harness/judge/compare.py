@@ -4,7 +4,7 @@ Used by the golden-trace tests (tests/test_golden.py: every analytic scenario ag
 tests/golden/*.csv.gz, within :data:`REGRESSION_TOLERANCE`). The report names, per
 channel over tolerance, the time of the worst error, the difference, the reference
 value and the value found (after JSBSim's ``FindDifferences``). ``harness regress``
-(harness/regress.py) compares its decimated traces with its own per-channel {abs, rel}
+(harness/studies/regress.py) compares its decimated traces with its own per-channel {abs, rel}
 tolerances, and ``harness fidelity`` compares metrics; neither uses this module.
 """
 from __future__ import annotations

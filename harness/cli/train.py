@@ -24,10 +24,9 @@ from controllers.snac import (
     read_artifact,
     search_dirs,
 )
-
-from .cli import UserError
-from .output import write_atomic
-from .results import versions
+from harness.errors import UserError
+from harness.provenance import versions
+from harness.report.output import write_atomic
 
 
 def register_cli(subparsers) -> None:
@@ -85,8 +84,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     _check_writable(out_dir)  # before minutes of training, not after
     from controllers.snac_training import TrainingError, train_critic  # torch: only when training
-
-    from .cli import progress_bar
+    from harness.progress import progress_bar
 
     stages = settings.stages
     with progress_bar(len(stages) + 1, f"SNAC {aircraft.name}") as bar:

@@ -30,13 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .htmlpage import esc, figure_png, img, md_table, page, table
-from .output import StagedOutput, atomic_dir, strict_json
-from .results import fmt as _fmt
-from .results import versions
-from .run import ScenarioOutcome, run_scenario
-from .scenario import CostReference, Scenario, load_scenario
-from .simulate import RunResult
+from harness.loop.simulate import RunResult
+from harness.provenance import versions
+from harness.report.htmlpage import esc, figure_png, img, md_table, page, table
+from harness.report.output import StagedOutput, atomic_dir, strict_json
+from harness.report.results import fmt as _fmt
+from harness.run import ScenarioOutcome, run_scenario
+from harness.scenario import CostReference, Scenario, load_scenario
 
 #: closed-loop tolerances, JSBSim minus analytic: (largest |difference|, RMS difference), channel units
 CHANNEL_TOLERANCE: dict[str, tuple[float, float]] = {
@@ -377,7 +377,7 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
 def scenario_tolerances(sc: Scenario) -> dict[str, tuple[float, float]]:
     """:data:`CHANNEL_TOLERANCE` updated by the scenario's own ``fidelity_tolerance`` (channel ->
     ``{max, rms}``), read generically: the field is for the scenario schema to carry."""
-    from .cli import UserError
+    from harness.errors import UserError
 
     tol = dict(CHANNEL_TOLERANCE)
     for ch, t in (getattr(sc, "fidelity_tolerance", None) or {}).items():
@@ -393,7 +393,7 @@ def parse_tolerances(items: list[str], base: dict[str, tuple[float, float]] | No
                      ) -> dict[str, tuple[float, float]]:
     """``CHANNEL=MAX`` or ``CHANNEL=MAX/RMS`` (RMS defaults to MAX) over ``base`` (default
     :data:`CHANNEL_TOLERANCE`)."""
-    from .cli import UserError
+    from harness.errors import UserError
 
     tol = dict(CHANNEL_TOLERANCE if base is None else base)
     for item in items:
@@ -409,7 +409,8 @@ def parse_tolerances(items: list[str], base: dict[str, tuple[float, float]] | No
 
 
 def cmd_fidelity(args: argparse.Namespace) -> int:
-    from .cli import UserError, progress_bar
+    from harness.errors import UserError
+    from harness.progress import progress_bar
 
     if not args.scenario and not args.model:
         raise UserError("fidelity: give a SCENARIO file, --model NAME, or both")

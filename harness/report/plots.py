@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .run import ScenarioOutcome
+from harness.run import ScenarioOutcome
 
 DPI = 150
 #: figures plot_outcome writes (PNG stems), for the reports that embed them

@@ -1,7 +1,7 @@
 """Writing a scenario's results: summary.json, timeseries.csv and plots, all-or-nothing.
 
 Everything is written into a staging directory that replaces the target only
-when complete (:mod:`harness.output`: manifest, lock, atomic swap), so a crash,
+when complete (:mod:`harness.report.output`: manifest, lock, atomic swap), so a crash,
 a signal or a concurrent run never leaves half-written results or loses a user's file.
 """
 from __future__ import annotations
@@ -9,38 +9,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import platform
-import subprocess
-from importlib import metadata
 from pathlib import Path
 
 import pandas as pd
 
-from .output import StagedOutput, atomic_dir, strict_json, write_atomic  # noqa: F401  (write_atomic: re-export)
-from .run import ScenarioOutcome
-
-
-def versions() -> dict[str, object]:
-    """Library versions and the project's git commit, recorded with every result."""
-    out: dict[str, object] = {"python": platform.python_version()}
-    for pkg in ("snac-ndi-harness", "numpy", "scipy", "pandas", "torch", "jsbsim", "pydantic"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            pass
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                                text=True, timeout=5)
-        if commit.returncode == 0:
-            out["git_commit"] = commit.stdout.strip()
-            # uncommitted changes to tracked files: the commit alone does not say what ran
-            status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                    cwd=Path(__file__).parent, capture_output=True, text=True, timeout=5)
-            if status.returncode == 0:
-                out["git_dirty"] = bool(status.stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return out
+from harness.provenance import versions
+from harness.report.output import StagedOutput, atomic_dir, strict_json
+from harness.run import ScenarioOutcome
 
 
 def fmt(v: float | None, spec: str = ".4g") -> str:
@@ -55,7 +30,7 @@ def _clean(v):
 
 
 def summary(outcome: ScenarioOutcome) -> dict:
-    from .verdicts import failing
+    from harness.judge.verdicts import failing
 
     sc = outcome.scenario
     scenario_json = sc.model_dump(mode="json")
@@ -98,8 +73,8 @@ TIMESERIES_FORMATS = ("csv", "parquet")
 
 def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plots: bool = True,
                   traces: bool = True, fmt: str = "csv") -> Path:
-    """Write a scenario's results as one result directory (:mod:`harness.output`): ``out_dir`` is a
-    path, or a :class:`~harness.output.StagedOutput` opened (checked, locked) before the flight."""
+    """Write a scenario's results as one result directory (:mod:`harness.report.output`): ``out_dir`` is a
+    path, or a :class:`~harness.report.output.StagedOutput` opened (checked, locked) before the flight."""
     with atomic_dir(out_dir) as tmp:
         write_result_files(outcome, tmp, plots=plots, traces=traces, fmt=fmt)
     return out_dir.out if isinstance(out_dir, StagedOutput) else Path(out_dir)
@@ -120,7 +95,7 @@ def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = 
     elif traces:
         timeseries(outcome).to_csv(directory / "timeseries.csv", index=False, float_format="%.9g")
     if plots:
-        from .plots import plot_outcome
+        from harness.report.plots import plot_outcome
 
         plot_outcome(outcome, directory)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .results import fmt as _fmt
+from harness.report.results import fmt as _fmt
 
 Z95 = 1.959963984540054
 
@@ -352,7 +352,7 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str
 
 
 def write_report(out: Path, c, df: pd.DataFrame, plant: str) -> None:
-    from .results import write_atomic
+    from harness.report.output import write_atomic
 
     if df.empty:
         return

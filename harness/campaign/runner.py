@@ -38,7 +38,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
+from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
 
 MARKER = ".harness-campaign.json"
 #: fields a dispersion may not set: the campaign owns them
@@ -361,7 +361,7 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     """Fly samples ``indices``; a sample that raises gives ``failed`` rows with the reason, so the others
     still fly. Pure in (campaign, indices, plant). Analytic samples fly as one batch when this process
     has cores to spare (in-process, one worker): each sample in its own thread, their compiled closed
-    loops stepping together over the cores (:func:`harness.fastloop.batched`, each row the same
+    loops stepping together over the cores (:func:`harness.loop.fastloop.batched`, each row the same
     computation as the sample flown alone). A pool that already has a process per core flies them one
     after another (:func:`_worker_init`): threads would only contend for the interpreter."""
     if plant != "analytic" or len(indices) < 2:
@@ -370,7 +370,7 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
 
     if numba.get_num_threads() < 2:
         return _fly(c, indices, plant)
-    from .fastloop import batched
+    from harness.loop.fastloop import batched
 
     return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
 
@@ -383,7 +383,7 @@ def _worker_init(threads: int, c: Campaign | None = None, plant: str = "") -> No
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     if c is not None:
-        from .run import run_scenario
+        from harness.run import run_scenario
 
         try:
             sc = c.scenario(0, plant)
@@ -393,7 +393,7 @@ def _worker_init(threads: int, c: Campaign | None = None, plant: str = "") -> No
 
 
 def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
-    from .run import run_scenario
+    from harness.run import run_scenario
 
     out = []
     for k in indices:
@@ -416,7 +416,7 @@ def _sample_file(out: Path, k: int) -> Path:
 
 def prepare_out_dir(out: Path, c: Campaign, plant: str) -> None:
     """Claim ``out`` for this campaign: new or empty, or already ours for the same campaign and plant."""
-    from .output import write_atomic
+    from harness.report.output import write_atomic
 
     marker = out / MARKER
     ident = c.identity(plant)
@@ -714,7 +714,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
 def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, report: bool) -> None:
     import io
 
-    from .results import versions, write_atomic
+    from harness.provenance import versions
+    from harness.report.output import write_atomic
 
     buf = io.BytesIO()
     df.to_parquet(buf, index=False)
@@ -726,7 +727,7 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
            **run_info, "versions": versions()}
     write_atomic(out / "campaign.json", (json.dumps(doc, indent=2, default=str) + "\n").encode())
     if report:
-        from .campaign_report import write_report
+        from harness.campaign.report import write_report
 
         write_report(out, c, df, plant)
 
@@ -735,7 +736,7 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
 
 def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None = None) -> Path:
     """Write sample ``k`` as a scenario file that ``harness run`` flies to the same result. Never overwrites."""
-    from .output import write_atomic
+    from harness.report.output import write_atomic
 
     c = load_campaign(path)
     plant = plant or c.base.get("plant", "analytic")
@@ -751,8 +752,8 @@ def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None 
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    from .cli import UserError
-    from .interrupt import Interrupted, message
+    from harness.errors import UserError
+    from harness.interrupt import Interrupted, message
 
     if args.sample is not None or args.export:
         if args.sample is None or not args.export:
@@ -769,7 +770,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         print(f"{line.split(';')[0]}; the finished samples are kept in {args.out}/samples/, rerun the same "
               "command to fly the rest", file=sys.stderr)
         return code
-    from .campaign_report import pass_table
+    from harness.campaign.report import pass_table
 
     for line in pass_table(df):
         print(line)

@@ -2,7 +2,7 @@
 
 One function, :func:`simulate`, flies one controller on one plant. The loop knows
 neither which plant nor which controller it runs, nor which failures, sensors or
-disturbances the :class:`~harness.layer.Layer` holds. Each step: apply what falls
+disturbances the :class:`~harness.loop.layer.Layer` holds. Each step: apply what falls
 due (failures), sense, command, log, step the plant. A plant step that leaves the
 envelope (or a controller producing a non-finite command) ends the run with
 status ``diverged``, its time and reason; what was logged up to then is kept.
@@ -24,7 +24,7 @@ from aircraft_models.trim import TrimPoint
 from controllers.base import Controller, Reference
 
 if TYPE_CHECKING:
-    from .layer import Layer
+    from harness.loop.layer import Layer
 
 #: logged channels, in physical display units
 CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf",
@@ -32,7 +32,7 @@ CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf"
 
 
 #: set to "0" to fly every run through the Python loop below (the compiled fast path of
-#: :mod:`harness.fastloop` takes the analytic plant with NDI/SNAC-NDI, :mod:`harness.jsbloop` JSBSim)
+#: :mod:`harness.loop.fastloop` takes the analytic plant with NDI/SNAC-NDI, :mod:`harness.loop.jsbloop` JSBSim)
 FAST_PATH_ENV = "HARNESS_FAST_PATH"
 
 
@@ -96,13 +96,13 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
 
     ``layer`` holds the run's failures, sensors and atmosphere; the log keeps the true
     state and adds the layer's channels (sensed signals, wind). ``progress(n)`` is called
-    with the steps done since the last call. A run :func:`harness.fastloop.plan` accepts is
+    with the steps done since the last call. A run :func:`harness.loop.fastloop.plan` accepts is
     flown by the compiled loop (same kernels, same order of operations); a JSBSim run
-    :func:`harness.jsbloop.plan` accepts, by its loop of property reads, one compiled call
+    :func:`harness.loop.jsbloop.plan` accepts, by its loop of property reads, one compiled call
     and the FDM's sub-steps per control step.
     """
     if os.environ.get(FAST_PATH_ENV, "1") != "0":
-        from .fastloop import fly_or_submit, plan, result
+        from harness.loop.fastloop import fly_or_submit, plan, result
 
         try:
             fast = plan(plant, controller, model, trim, initial, reference, duration_s, dt_s, layer)
@@ -148,7 +148,7 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
         return RunResult(controller.name, plant.name, t[:1], {c: log[:1, i] for i, c in enumerate(CHANNELS)},
                          {c: tel[:1, i] for i, c in enumerate(names)}, "failed", str(exc), 0.0)
     if plant.name == "jsbsim" and os.environ.get(FAST_PATH_ENV, "1") != "0":
-        from . import jsbloop  # the FDM's own loop: property nodes, one compiled call per control step
+        from harness.loop import jsbloop  # the FDM's own loop: property nodes, one compiled call per control step
 
         jp = jsbloop.plan(plant, controller, reference, duration_s, dt_s, layer)
         if jp is not None:

@@ -16,8 +16,7 @@ def fit_output(out: str | None, model: str) -> Path:
     (slow) identification. It replaces only a file this command wrote."""
     from aircraft_models.jsbsim.identify import FIT_MARK
     from aircraft_models.jsbsim.settings import available_jsbsim_models
-
-    from .cli import UserError
+    from harness.errors import UserError
 
     if model not in available_jsbsim_models():
         raise UserError(f"unknown JSBSim aircraft {model!r}; supported: {', '.join(available_jsbsim_models())}")
@@ -43,8 +42,7 @@ def fit_output(out: str | None, model: str) -> Path:
 
 def cmd_fit(args: argparse.Namespace) -> int:
     from aircraft_models.jsbsim.identify import identify, render_yaml, trim_comparison
-
-    from .output import write_atomic
+    from harness.report.output import write_atomic
 
     out = fit_output(args.out, args.jsbsim_model)  # before the identification: a refusal costs nothing
     result = identify(args.jsbsim_model, args.airspeed, args.altitude)

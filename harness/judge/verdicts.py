@@ -1,6 +1,6 @@
 """Acceptance criteria and the verdict of a run.
 
-A :class:`Criterion` is a limit on one metric of :mod:`harness.metrics` (``min`` and/or
+A :class:`Criterion` is a limit on one metric of :mod:`harness.judge.metrics` (``min`` and/or
 ``max``), evaluated to ``{value, limit, passed, margin, source, reason}``; the margin is
 in the metric's units and positive when the limit is met (how far from failing a run was,
 so that campaigns and regressions can sort by it). :data:`DEFAULT_CRITERIA` apply to every
