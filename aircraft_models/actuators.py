@@ -10,6 +10,8 @@ import math
 from .aircraft import ActuatorData
 from .jit import kernel
 
+__all__ = ["Actuators", "engine_rate_kernel", "rate_limit_kernel", "servo_accel_kernel"]
+
 
 @kernel
 def rate_limit_kernel(previous, command, step):
@@ -55,6 +57,7 @@ class Actuators:
         return rate_limit_kernel(previous, command, (self.rate if rate is None else rate) * dt)
 
     def clip_thrust(self, thrust_cmd: float) -> float:
+        """A thrust command clipped to the engine's range, lbf."""
         return min(max(thrust_cmd, self.T_min), self.T_max)
 
     def servo_accel(self, de_cmd: float, de: float, de_rate: float) -> float:

@@ -38,6 +38,8 @@ from .atmosphere import isa_density
 from .jit import kernel
 from .normalisation import Normalisation
 
+__all__ = ["AffineModel", "MATH", "NUMPY", "fg_kernel", "fg_terms", "linearise"]
+
 MATH = SimpleNamespace(sin=math.sin, cos=math.cos, atan2=math.atan2, sqrt=math.sqrt)
 NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, atan2=np.arctan2, sqrt=np.sqrt)
 

@@ -16,6 +16,10 @@ from typing import Annotated
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+__all__ = ["ActuatorData", "AeroData", "AircraftData", "AircraftDataError", "DATA_DIR", "DATA_ENV", "EnvelopeData",
+           "FlightConditionData", "GeometryData", "MassData", "NormalisationData", "available_aircraft",
+           "load_aircraft", "user_data_dir"]
+
 DATA_DIR = Path(__file__).parent / "data"
 
 Positive = Annotated[float, Field(gt=0)]
@@ -26,16 +30,21 @@ class _Frozen(BaseModel):
 
 
 class MassData(_Frozen):
+    """Weight (lbf), gravity (ft/s^2) and pitch moment of inertia (slug ft^2)."""
+
     weight_lbf: Positive
     g_fps2: Positive = 32.174
     iyy_slugft2: Positive
 
     @property
     def mass_slug(self) -> float:
+        """Mass, slug: weight over gravity."""
         return self.weight_lbf / self.g_fps2
 
 
 class GeometryData(_Frozen):
+    """Wing area (ft^2), mean chord (ft), and the thrust line's offset (ft) and angle (deg) of Eq. 1."""
+
     wing_area_ft2: Positive
     chord_ft: Positive
     thrust_offset_ft: float = 0.0
@@ -60,6 +69,10 @@ class AeroData(_Frozen):
 
 
 class ActuatorData(_Frozen):
+    """The actuators of Eqs. 40-41: the elevator's rate limit (deg/s), second-order servo (natural
+    frequency rad/s, damping) and stops (deg); the engine's first-order lag (s) and thrust range (lbf).
+    """
+
     elevator_rate_limit_dps: Positive
     elevator_servo_wn_rad_s: Positive
     elevator_servo_zeta: Positive
@@ -100,11 +113,18 @@ class EnvelopeData(_Frozen):
 
 
 class FlightConditionData(_Frozen):
+    """A flight condition: true airspeed (ft/s) and pressure altitude (ft)."""
+
     airspeed_fps: Positive
     altitude_ft: Annotated[float, Field(ge=-1000, le=36000)]
 
 
 class AircraftData(_Frozen):
+    """An aircraft data file (``aircraft_models/data/NAME.yaml``), validated: mass, geometry, the
+    coefficients of Eq. 2, actuators, the normalisation of Table 2, the design condition, and the plant's
+    sane envelope. Frozen; :func:`load_aircraft` reads one by name.
+    """
+
     name: str
     description: str = ""
     source: str = ""
@@ -155,7 +175,23 @@ def available_aircraft() -> list[str]:
 
 def load_aircraft(name_or_path: str | Path) -> AircraftData:
     """Load an aircraft by name (a file in ``aircraft_models/data``, else in :func:`user_data_dir`) or
-    by path. A shipped name is never shadowed by a user's file of the same name."""
+    by path. A shipped name is never shadowed by a user's file of the same name.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        ``cessna182``, or a ``.yaml`` file.
+
+    Returns
+    -------
+    AircraftData
+        The validated data (frozen).
+
+    Raises
+    ------
+    AircraftDataError
+        No such aircraft, or a file the schema refuses.
+    """
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
         path = DATA_DIR / f"{name_or_path}.yaml"

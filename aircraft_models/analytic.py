@@ -28,6 +28,8 @@ from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint, trim_level_flight
 from .wind import AtmosphereSpec, BodyWind
 
+__all__ = ["AnalyticPlant", "rhs_kernel", "step_kernel", "substeps"]
+
 
 class AnalyticPlant:
     """3-DOF longitudinal plant of the paper; implements :class:`~aircraft_models.plant.Plant`."""
@@ -52,10 +54,12 @@ class AnalyticPlant:
             raise PlantError("analytic plant used after close()")
 
     def trim(self, airspeed_fps: float, altitude_ft: float) -> TrimPoint:
+        """Level-flight trim of the aircraft's equations (:func:`~aircraft_models.trim.trim_level_flight`)."""
         self._check_open()
         return trim_level_flight(self.aircraft, airspeed_fps, altitude_ft)
 
     def reset(self, trim: TrimPoint, initial: LongitudinalState) -> Observation:
+        """Start a run from ``initial`` with the actuators at the trim's controls (:meth:`Plant.reset`)."""
         self._check_open()
         self.dyn = LongitudinalDynamics(self.aircraft, trim.altitude_ft, trim.state.U)
         de, T = trim.controls
@@ -65,6 +69,7 @@ class AnalyticPlant:
         return self._observe(self._x)
 
     def set_faults(self, faults: PlantFaults) -> None:
+        """Fly in the fault state ``faults`` from now on (:meth:`Plant.set_faults`)."""
         if self.dyn is None:
             raise PlantError("set_faults before reset(): a run starts healthy, failures act during it")
         d, a, base = self.dyn, self.aircraft, self.faults
@@ -82,21 +87,26 @@ class AnalyticPlant:
 
     def set_atmosphere(self, spec: AtmosphereSpec, airspeed_fps: float, altitude_ft: float, dt_s: float,
                        seed) -> None:
+        """Fly the rest of the run in this atmosphere (:meth:`Plant.set_atmosphere`)."""
         if self.dyn is None:
             raise PlantError("set_atmosphere before reset()")
         self._wind = BodyWind(spec, airspeed_fps, altitude_ft, dt_s, seed) if spec.active else None
 
     def wind_body(self) -> tuple[float, float]:
+        """The body-axis wind (u, w), ft/s, over the last step."""
         return self._uw
 
     def telemetry(self) -> dict[str, float]:
+        """Nothing beyond the logged channels: an empty mapping."""
         return {}
 
     def close(self) -> None:
+        """Release the plant; using it afterwards raises PlantError."""
         self._closed, self.dyn = True, None
 
     # -- integration -------------------------------------------------------------
     def step(self, command: Controls, dt: float) -> StepResult:
+        """Advance ``dt`` s holding the command (RK4 of Eqs. 1-2 with the actuators of Eqs. 40-41)."""
         if self.dyn is None or not 0.0 < dt < math.inf:  # the same misuse JSBSim refuses, refused alike
             self._check_open()
             if self.dyn is None:

@@ -23,6 +23,11 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from .aircraft import AircraftData
 
+__all__ = ["ClAlphaEstimate", "ClAlphaTrue", "CmAlphaEstimate", "CmAlphaTrue", "CmQEstimate", "CmQTrue",
+           "ElevatorOffset", "ElevatorRateLimit", "ElevatorScale", "ElevatorStuck", "EngineOut", "FAILURE_CLASSES",
+           "FAILURE_KINDS", "FailureSchedule", "HEALTHY", "IyyEstimate", "IyyTrue", "MassEstimate", "MassTrue",
+           "PlantFaults", "ThrustRamp", "ThrustScale"]
+
 
 @dataclass(frozen=True)
 class PlantFaults:
@@ -77,6 +82,7 @@ class ThrustScale(_Scale):
     kind: Literal["thrust_scale"]
 
     def act(self, elapsed_s, faults):
+        """Thrust times ``factor``."""
         return replace(faults, thrust_scale=faults.thrust_scale * self.factor)
 
 
@@ -88,6 +94,7 @@ class ThrustRamp(_Scale):
     timed: ClassVar[bool] = True
 
     def act(self, elapsed_s, faults):
+        """Thrust scaled from 1 to ``factor`` linearly over ``duration_s`` after onset."""
         frac = min(max(elapsed_s / self.duration_s, 0.0), 1.0)
         return replace(faults, thrust_scale=faults.thrust_scale * (1.0 + (self.factor - 1.0) * frac))
 
@@ -98,6 +105,7 @@ class EngineOut(_Failure):
     kind: Literal["engine_out"]
 
     def act(self, elapsed_s, faults):
+        """No thrust."""
         return replace(faults, thrust_scale=0.0)
 
 
@@ -107,6 +115,7 @@ class ElevatorScale(_Scale):
     kind: Literal["elevator_scale"]
 
     def act(self, elapsed_s, faults):
+        """The elevator's effectiveness times ``factor``."""
         return replace(faults, elevator_scale=faults.elevator_scale * self.factor)
 
 
@@ -117,6 +126,7 @@ class ElevatorStuck(_Failure):
     position_deg: float | None = Field(None, ge=-45, le=45, description="stuck position, deg (default: where it is)")
 
     def act(self, elapsed_s, faults):
+        """The elevator stuck (at ``position_deg``, or where it is)."""
         pos = None if self.position_deg is None else math.radians(self.position_deg)
         return replace(faults, elevator_stuck=True, elevator_stuck_rad=pos)
 
@@ -128,6 +138,7 @@ class ElevatorRateLimit(_Failure):
     rate_dps: Annotated[float, Field(gt=0, description="rate limit, deg/s")]
 
     def act(self, elapsed_s, faults):
+        """The elevator's rate limit lowered to ``rate_dps``."""
         return replace(faults, elevator_rate_limit_rad_s=min(faults.elevator_rate_limit_rad_s,
                                                               math.radians(self.rate_dps)))
 
@@ -139,6 +150,7 @@ class ElevatorOffset(_Failure):
     offset_deg: Annotated[float, Field(ge=-30, le=30, description="surface bias, deg (trailing edge down +)")]
 
     def act(self, elapsed_s, faults):
+        """The elevator offset by ``offset_deg``."""
         return replace(faults, elevator_offset_rad=faults.elevator_offset_rad + math.radians(self.offset_deg))
 
 
@@ -223,6 +235,7 @@ class FailureSchedule:
         self._timed = False  # a due failure changes with time
 
     def update(self, t: float) -> tuple[PlantFaults | None, AircraftData | None]:
+        """What changed by ``t``: (the plant's new faults, or None; the controllers' new aircraft data, or None)."""
         n = self._n_due
         while n < len(self.failures) and self.failures[n].after_s <= t + 1e-9:
             n += 1

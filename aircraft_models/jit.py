@@ -23,6 +23,8 @@ import numba
 import numba.core.event
 from numba import njit, prange  # noqa: F401  (prange re-exported for the batch loop)
 
+__all__ = ["CORE_FILES", "kernel", "parallel_kernel"]
+
 _ROOT = Path(__file__).resolve().parent.parent
 #: the files holding kernels or calling them from compiled code
 CORE_FILES = ("aircraft_models/jit.py", "aircraft_models/affine.py", "aircraft_models/longitudinal.py",

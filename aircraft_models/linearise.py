@@ -24,6 +24,8 @@ from .aircraft import AircraftData
 from .longitudinal import LongitudinalDynamics
 from .trim import TrimPoint, trim_level_flight
 
+__all__ = ["LinearModes", "Mode", "analytic_jacobian", "analytic_modes", "jsbsim_modes", "modes_of"]
+
 #: relative step of the central differences (per state, scaled by a typical size of the state)
 _FD_SCALE = np.array([1.0, 1.0, 0.01, 0.01])  # ft/s, ft/s, rad/s, rad
 _FD_STEP = 1e-4

@@ -36,6 +36,8 @@ from .aircraft import AircraftData
 from .atmosphere import isa_density
 from .jit import kernel
 
+__all__ = ["LongitudinalDynamics", "N_PARAMS", "PARAMS", "derivatives_kernel"]
+
 #: the plant constants, in the order :func:`derivatives_kernel` reads them (LongitudinalDynamics.p)
 PARAMS = ("g", "m", "iyy", "S", "cbar", "dT", "cos_phiT", "sin_phiT", "rho", "U1",
           "CL0", "CLa", "CLad", "CLq", "CLde", "Cm0", "Cma", "Cmad", "Cmq", "Cmde", "CD0", "CDK",

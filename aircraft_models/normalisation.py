@@ -22,6 +22,8 @@ from .jit import kernel
 from .states import Controls, LongitudinalState
 from .trim import TrimPoint
 
+__all__ = ["Normalisation", "normalised_state_kernel"]
+
 
 @kernel
 def normalised_state_kernel(trim, xs, U, W, Q, theta):
@@ -31,12 +33,15 @@ def normalised_state_kernel(trim, xs, U, W, Q, theta):
 
 @dataclass(frozen=True)
 class Normalisation:
+    """The normalised deviations of Eqs. 3-5 about a trim: states over ``x_scale``, controls over ``u_scale``."""
+
     trim: TrimPoint
     x_scale: tuple[float, float, float, float]  # U_max ft/s, W_max ft/s, Q_max rad/s, theta_max rad
     u_scale: tuple[float, float]  # elevator_max rad, thrust_max lbf
 
     @classmethod
     def from_data(cls, trim: TrimPoint, data: NormalisationData) -> "Normalisation":
+        """The normalisation about ``trim`` with an aircraft's Table 2 scales (deg converted to rad)."""
         return cls(trim,
                    (data.U_max_fps, data.W_max_fps, math.radians(data.Q_max_dps), math.radians(data.theta_max_deg)),
                    (math.radians(data.elevator_max_deg), data.thrust_max_lbf))
@@ -67,13 +72,17 @@ class Normalisation:
         return dev[:, :4] / x_div, dev[:, 4:] / u_div
 
     def state_to_normalised(self, s: LongitudinalState) -> np.ndarray:
+        """X = (state - trim state) / x_scale (Eq. 3)."""
         return (np.asarray(s, dtype=float) - np.asarray(self.trim.state)) / np.asarray(self.x_scale)
 
     def state_to_physical(self, x: np.ndarray) -> LongitudinalState:
+        """The state of normalised deviation ``x``: trim state + x * x_scale."""
         return LongitudinalState(*(np.asarray(self.trim.state) + np.asarray(x) * np.asarray(self.x_scale)).tolist())
 
     def controls_to_normalised(self, c: Controls) -> np.ndarray:
+        """U = (controls - trim controls) / u_scale (Eq. 4)."""
         return (np.asarray(c, dtype=float) - np.asarray(self.trim.controls)) / np.asarray(self.u_scale)
 
     def controls_to_physical(self, u: np.ndarray) -> Controls:
+        """The controls of normalised deviation ``u``: trim controls + u * u_scale."""
         return Controls(*(np.asarray(self.trim.controls) + np.asarray(u) * np.asarray(self.u_scale)).tolist())

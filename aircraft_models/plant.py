@@ -23,6 +23,8 @@ if TYPE_CHECKING:
     from .failures import PlantFaults
     from .wind import AtmosphereSpec
 
+__all__ = ["Envelope", "Plant", "PlantError", "StepResult", "violation_kernel"]
+
 
 @dataclass(frozen=True)
 class StepResult:
@@ -76,6 +78,7 @@ class Envelope:
 
     @classmethod
     def from_data(cls, data: "EnvelopeData") -> "Envelope":
+        """The envelope of an aircraft's data file (its ``envelope:``)."""
         return cls(data.airspeed_min_fps, data.airspeed_max_fps, data.alpha_max_deg, data.theta_max_deg,
                    data.q_max_dps)
 
@@ -102,6 +105,8 @@ class Envelope:
 
     @property
     def limits(self) -> tuple[float, float, float, float, float]:
+        """The bounds as :func:`violation_kernel` takes them: V min, V max (ft/s), alpha and theta max (deg),
+        q max (deg/s)."""
         return (float(self.airspeed_min_fps), float(self.airspeed_max_fps), float(self.alpha_max_deg),
                 float(self.theta_max_deg), float(self.q_max_dps))
 

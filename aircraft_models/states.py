@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+__all__ = ["Controls", "LongitudinalState", "Observation"]
+
 
 class LongitudinalState(NamedTuple):
     """Rigid-body longitudinal state, body axes (W positive down)."""

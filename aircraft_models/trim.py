@@ -17,6 +17,8 @@ from .aircraft import AircraftData
 from .longitudinal import LongitudinalDynamics
 from .states import Controls, LongitudinalState
 
+__all__ = ["TrimError", "TrimPoint", "steady_point", "steady_state", "trim_level_flight"]
+
 
 class TrimError(ValueError):
     """No steady state exists (or the solver found none) at the requested condition."""
@@ -33,10 +35,12 @@ class TrimPoint:
 
     @property
     def airspeed_fps(self) -> float:
+        """True airspeed, ft/s: the norm of (U, W)."""
         return math.hypot(self.state.U, self.state.W)
 
     @property
     def alpha(self) -> float:
+        """Angle of attack, rad: atan2(W, U)."""
         return math.atan2(self.state.W, self.state.U)
 
     def as_dict(self) -> dict[str, float]:
@@ -71,6 +75,27 @@ def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: 
 
     Unknowns: alpha (= theta), elevator, thrust. ``U1_fps`` is the reference speed of
     the alpha-dot terms; it does not affect a steady state.
+
+    Parameters
+    ----------
+    aircraft : AircraftData
+        The aircraft whose equations (Eqs. 1-2) are trimmed.
+    airspeed_fps : float
+        True airspeed, ft/s.
+    altitude_ft : float
+        Pressure altitude, ft.
+    U1_fps : float, optional
+        Reference speed of the alpha-dot terms (default ``airspeed_fps``).
+
+    Returns
+    -------
+    TrimPoint
+        The steady state and controls (Table 1 for the paper's aircraft).
+
+    Raises
+    ------
+    TrimError
+        No steady state, or one outside the thrust or elevator range.
     """
     what = f"trim of {aircraft.name} at {airspeed_fps:g} ft/s, {altitude_ft:g} ft"
     if airspeed_fps <= 0:

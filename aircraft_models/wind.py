@@ -38,6 +38,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .jit import kernel
 
+__all__ = ["AtmosphereSpec", "BodyWind", "DrydenGenerator", "Gust", "JSBSIM_SEVERITY", "KT_TO_FPS", "SteadyWind",
+           "Turbulence", "W20_KT", "dryden_parameters", "dryden_psd", "dryden_step_kernel", "gust_kernel",
+           "steady_wind_kernel"]
+
 KT_TO_FPS = 1.6878099
 #: MIL-F-8785C low-altitude wind speed at 20 ft, kt, by intensity
 W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
@@ -59,6 +63,8 @@ class _Model(BaseModel):
 
 
 class SteadyWind(_Model):
+    """A steady wind: headwind (ft/s, against the flight direction) and vertical wind (ft/s, positive up)."""
+
     headwind_fps: float = Field(0.0, ge=-100, le=100, description="horizontal wind against the flight direction, ft/s")
     vertical_fps: float = Field(0.0, ge=-50, le=50, description="vertical wind, ft/s, positive up")
 
@@ -73,6 +79,7 @@ class Gust(_Model):
     w_fps: float = Field(0.0, ge=-100, le=100, description="peak body-z gust velocity (positive down), ft/s")
 
     def at(self, t: float) -> tuple[float, float]:
+        """The gust's (u, w), ft/s, at ``t`` (1-cosine over ``length_s`` from ``time_s``; zero outside)."""
         return gust_kernel(t, self.time_s, self.length_s, self.u_fps, self.w_fps)
 
 
@@ -204,6 +211,7 @@ class AtmosphereSpec(_Model):
 
     @property
     def active(self) -> bool:
+        """Whether there is any wind, gust or turbulence."""
         return self.wind is not None or bool(self.gusts) or self.turbulence is not None
 
 
@@ -223,6 +231,7 @@ class BodyWind:
             self.turb = DrydenGenerator(su, sw, Lu, Lw, airspeed_fps, dt_s, np.random.default_rng(seed))
 
     def at(self, t: float, theta: float) -> tuple[float, float]:
+        """The body-axis wind (u, w), ft/s, at ``t`` for pitch angle ``theta``: steady wind, gusts and turbulence."""
         u = w = 0.0
         s = self.spec
         if s.wind is not None:

@@ -15,6 +15,8 @@ from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData
 from aircraft_models.states import Controls, Observation
 
+__all__ = ["Controller", "ControllerSettings", "Gains", "QC_PAPER", "RC_PAPER", "Reference"]
+
 #: the weights of Sec. V: diag Qc (U, W, Q, theta) and diag Rc (elevator, thrust), the same numbers for
 #: the normalised cost SNAC minimises (Eq. 13) and the physical cost every run is scored by (Eq. 42)
 QC_PAPER: tuple[float, float, float, float] = (2.5, 0.0, 0.0, 2.5)
@@ -38,18 +40,44 @@ class Gains(NamedTuple):
 
 @runtime_checkable
 class Controller(Protocol):
+    """What the simulation loop needs from a controller (module docstring): ``reset`` once per run,
+    ``update`` every control step, ``telemetry`` logged after it.
+    """
+
     name: str
     #: names of the values :meth:`telemetry` returns, logged every step
     telemetry_names: tuple[str, ...]
 
-    def reset(self, model: AffineModel, observation: Observation) -> None: ...
+    def reset(self, model: AffineModel, observation: Observation) -> None:
+        """Start a run believing ``model`` (the controllers' :class:`~aircraft_models.affine.AffineModel`
+        about the trim), from the first sensed ``observation``; clears every adaptive state.
+        """
 
-    def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls: ...
+    def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        """The command for this control step.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        obs : Observation
+            The sensed state, accelerations and achieved controls after the last plant step.
+        ref : Reference
+            The commanded outputs in force at ``t``.
+        dt : float
+            The control step, s.
+
+        Returns
+        -------
+        Controls
+            Elevator (rad) and thrust (lbf) commands.
+        """
 
     def set_model(self, model: AffineModel) -> None:
         """Replace the controller's model mid-run (a model-error failure)."""
 
-    def telemetry(self) -> tuple[float, ...]: ...
+    def telemetry(self) -> tuple[float, ...]:
+        """The values named by :attr:`telemetry_names` after the last :meth:`update` (gains, weights...)."""
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,9 @@ from aircraft_models.affine import fg_kernel
 from aircraft_models.jit import kernel
 from aircraft_models.states import Controls, Observation
 
+__all__ = ["AchievedControlsCorrector", "DesiredAccelerationCorrector", "achieved_update_kernel", "apply_bias_kernel",
+           "desired_update_kernel", "engine_model_kernel"]
+
 
 @kernel
 def apply_bias_kernel(nu1, nu3, xs0, xs2, w_u, w_q):
@@ -88,6 +91,7 @@ class DesiredAccelerationCorrector:
         self.reset()
 
     def reset(self) -> None:
+        """Zero the weights for a new run."""
         self.w_u = self.w_q = 0.0  # ft/s^2, deg/s^2
         self._last: tuple[float, float] | None = None  # desired accelerations of the previous step
 
@@ -103,6 +107,7 @@ class DesiredAccelerationCorrector:
         return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 
     def telemetry(self) -> tuple[float, float]:
+        """The weights: (w_u ft/s^2, w_q deg/s^2)."""
         return self.w_u, self.w_q
 
 
@@ -119,6 +124,7 @@ class AchievedControlsCorrector:
         self.reset()
 
     def reset(self) -> None:
+        """Zero the weights and errors for a new run."""
         self.w_u = self.w_q = 0.0  # ft/s^2, deg/s^2
         self.e_u = self.e_q = 0.0
         self._thrust: float | None = None  # the engine model's thrust, lbf
@@ -134,6 +140,9 @@ class AchievedControlsCorrector:
 
     def correct(self, obs: Observation, nu1: float, nu3: float, inv, dt: float,
                 last_command: Controls | None = None) -> tuple[float, float]:
+        """Update the weights from the acceleration the model predicts for the achieved controls minus the
+        measured one, and return the corrected normalised pseudo-controls (x1', x3').
+        """
         xs = inv.xs
         thrust = self._expected_thrust(obs, last_command, dt)
         if math.isfinite(obs.Udot) and last_command is not None:
@@ -146,5 +155,6 @@ class AchievedControlsCorrector:
         return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 
     def telemetry(self) -> tuple[float, float, float, float]:
+        """The weights and modelling errors: (w_u ft/s^2, w_q deg/s^2, e_u, e_q)."""
         return self.w_u, self.w_q, self.e_u, self.e_q
 

@@ -31,6 +31,9 @@ from aircraft_models.states import Controls, Observation
 
 from .base import ControllerSettings, Gains, Reference
 
+__all__ = ["Inverse", "NDIController", "NDIInversion", "PitchRateFeedback", "from_settings",
+           "invert_approximate_kernel", "invert_exact_kernel", "pseudo_controls_kernel"]
+
 Inverse = Literal["exact", "approximate"]
 PitchRateFeedback = Literal["eq23", "eq34"]
 
@@ -85,6 +88,7 @@ class NDIInversion:
         self.set_model(model)
 
     def set_model(self, model: AffineModel) -> None:
+        """Invert ``model`` (its normalisation and trim) from now on."""
         self.model = model
         self.norm = n = model.norm
         self.trim_state, self.trim_controls = n.trim.state, n.trim.controls
@@ -137,6 +141,7 @@ class NDIInversion:
         return invert_approximate_kernel(self.approx, s.U, s.W, s.Q, s.theta, Udot_des, Qdot_des)
 
     def to_physical(self, u1: float, u2: float) -> Controls:
+        """Normalised controls (u1, u2) as physical ones (elevator rad, thrust lbf)."""
         return self.norm.physical_controls(u1, u2)
 
 
@@ -156,6 +161,7 @@ class NDIController:
         self._cmd: Controls | None = None
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
+        """Start a run with ``model`` (:meth:`Controller.reset`). The bias corrector, if any, starts from zero."""
         self._inv = NDIInversion(model, self._inverse, self._prf)
         self._u = (0.0, 0.0)
         self._cmd = None
@@ -163,6 +169,7 @@ class NDIController:
             self.adaptation.reset()
 
     def set_model(self, model: AffineModel) -> None:
+        """Invert ``model`` from now on (a model-error failure)."""
         self._inv.set_model(model)
 
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
@@ -171,6 +178,7 @@ class NDIController:
         return self.gains
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        """Eqs. 20-25 (or 33-34): the command for this step, with the bias correction of Eqs. 38-39 when adaptive."""
         inv = self._inv
         x, e1, e2 = inv.normalise(obs, ref)
         nu1, nu3 = inv.pseudo_controls(x, e1, e2, self.current_gains(t, x, e1, e2, ref, dt))
@@ -181,6 +189,7 @@ class NDIController:
         return self._cmd
 
     def telemetry(self) -> tuple[float, ...]:
+        """The gains (ku, kq, ktheta), then the bias corrector's telemetry."""
         g = self.gains
         return (g.ku, g.kq, g.ktheta) + (self.adaptation.telemetry() if self.adaptation else ())
 

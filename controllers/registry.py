@@ -51,6 +51,7 @@ class ControllerEntry:
     critic: bool = False  #: True if it flies a trained SNAC critic (its file and hash go with every result)
 
     def load(self) -> Factory:
+        """The factory: the callable itself, or ``"module:function"`` imported now."""
         if callable(self.factory):
             return self.factory
         module, _, attr = self.factory.partition(":")
@@ -113,7 +114,20 @@ def parse(entry: str) -> tuple[str, bool]:
 
 
 def build(entry: str, settings: ControllerSettings) -> Controller:
-    """The controller ``entry`` names, with its bias corrector if the entry has a suffix."""
+    """The controller ``entry`` names, with its bias corrector if the entry has a suffix.
+
+    Parameters
+    ----------
+    entry : str
+        A scenario's controller entry (``ndi``, ``snac_ndi+abc``...).
+    settings : ControllerSettings
+        The scenario's options (:func:`harness.run.controller_settings`).
+
+    Returns
+    -------
+    Controller
+        A new controller, not yet reset.
+    """
     base, adaptive = parse(entry)
     return _table()[base].load()(settings, bias_corrector(settings, entry) if adaptive else None, entry)
 

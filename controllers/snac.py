@@ -47,6 +47,12 @@ from aircraft_models.states import Controls, Observation
 
 from .base import QC_PAPER, RC_PAPER, ControllerSettings, Reference
 
+__all__ = ["CACHE_ENV", "Critic", "CriticArtifactError", "CriticNotFoundError", "FINGERPRINT_SOURCES", "FORMAT_VERSION",
+           "LQRController", "REQUIRED_KEYS", "SHIPPED_DIR", "SNACController", "SNACSettings", "TRIM_KEYS",
+           "TRIM_MATCH_RTOL", "artifact_key", "artifact_payload", "cache_dir", "cached_critic", "critic_kernel",
+           "critic_provenance", "eq14", "load_critic", "lqr_costate_matrix", "lqr_from_settings", "model_fingerprint",
+           "optimal_control", "read_artifact", "search_dirs", "snac_from_settings"]
+
 #: version of the artifact layout; bump when the npz/json content changes meaning
 FORMAT_VERSION = 1
 SHIPPED_DIR = Path(__file__).parent / "artifacts"
@@ -109,6 +115,7 @@ class SNACSettings(BaseModel):
         return tuple(c)
 
     def content_hash(self) -> str:
+        """Stable hash of the settings (keys sorted): trained critics key on it."""
         blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -513,14 +520,17 @@ class SNACController:
         self._lam = (0.0, 0.0, 0.0, 0.0)
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
+        """Start a run with ``model`` (:meth:`Controller.reset`). Refuses a critic trained about another trim."""
         _check_trim(self.critic, model, self.critic.metadata.get("key", "(in memory)"))
         self._model = model
         self._lam = (0.0, 0.0, 0.0, 0.0)
 
     def set_model(self, model: AffineModel) -> None:
+        """Use ``model`` from now on (a model-error failure)."""
         self._model = model
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        """Eq. 14: the optimal control of the critic's costate at the normalised state (the reference is not used)."""
         model = self._model
         x = model.norm.normalised_state(obs.state)  # about the trim; the reference is not used
         _, G = model.fg(*x)
@@ -528,6 +538,7 @@ class SNACController:
         return model.norm.physical_controls(*eq14(G, self._lam, self.critic.rc))
 
     def telemetry(self) -> tuple[float, ...]:
+        """The critic's costate lambda (4 values) of the last step."""
         return self._lam
 
 
@@ -544,15 +555,18 @@ class LQRController:
         self.K: np.ndarray | None = None
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
+        """Start a run with ``model`` (:meth:`Controller.reset`). K is designed here, about its trim."""
         self._norm = model.norm
         A, B = linearise(model)
         self.K = B.T @ lqr_costate_matrix(A, B, self.qc, self.rc) / np.array(self.rc)[:, None]
         self._k = self.K.tolist()
 
     def set_model(self, model: AffineModel) -> None:
+        """Use ``model``'s normalisation from now on; the gain stays as designed."""
         self._norm = model.norm  # the gain stays as designed
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        """U = -K X, X the normalised deviation from trim (the reference is not used)."""
         x = self._norm.normalised_state(obs.state)
         k1, k2 = self._k
         u1 = -(k1[0] * x[0] + k1[1] * x[1] + k1[2] * x[2] + k1[3] * x[3])
@@ -560,6 +574,7 @@ class LQRController:
         return self._norm.physical_controls(u1, u2)
 
     def telemetry(self) -> tuple[float, ...]:
+        """Nothing: the LQR logs no telemetry."""
         return ()
 
 

@@ -67,11 +67,16 @@ from .base import ControllerSettings, Gains, Reference
 from .ndi import Inverse, NDIController, PitchRateFeedback
 from .snac import critic_kernel, eq14
 
+__all__ = ["CostateMap", "GAIN_CHANGE_RULES", "REFERENCE_MODELS", "SNACNDIController", "advance_model_kernel",
+           "commanded_from_settings", "gain_ku", "gains_kq_ktheta", "offset_from_settings", "select_gains_kernel",
+           "sensed_from_settings", "snac_rates_kernel"]
+
 
 class CostateMap(Protocol):
     """What SNAC-NDI needs of the trained critic (:class:`controllers.snac.Critic`)."""
 
-    def costate(self, x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]: ...
+    def costate(self, x1: float, x2: float, x3: float, x4: float) -> tuple[float, float, float, float]:
+        """lambda(X), the costate of Eq. 14, for one normalised state."""
 
     rc: tuple[float, float]
     flat: np.ndarray  # the weights as one array, and their layout, for the compiled forward pass
@@ -176,6 +181,7 @@ class SNACNDIController(NDIController):
             adaptation.telemetry_names if adaptation else ())
 
     def reset(self, model: AffineModel, observation: Observation) -> None:
+        """Start a run with ``model`` (:meth:`Controller.reset`). The gains restart from the initial ones."""
         super().reset(model, observation)
         self.gains = self.initial_gains
         self.rejections = 0
@@ -197,6 +203,7 @@ class SNACNDIController(NDIController):
 
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
+        """The gains of this step, from the SNAC reference model (Eqs. 26-32), clipped or rejected and floored."""
         new_command = ref != self._ref
         first = self._ref is None
         self._ref = ref
@@ -230,6 +237,7 @@ class SNACNDIController(NDIController):
         return g
 
     def telemetry(self) -> tuple[float, ...]:
+        """(ku, kq, ktheta, gain rejections so far, the reference model's x1 and x4), then the bias corrector's."""
         g = self.gains
         return (g.ku, g.kq, g.ktheta, float(self.rejections), self._xm[0], self._xm[3]) + (
             self.adaptation.telemetry() if self.adaptation else ())

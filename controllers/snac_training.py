@@ -54,6 +54,10 @@ from aircraft_models.trim import TrimError, trim_level_flight
 
 from .snac import FORMAT_VERSION, SNACSettings, lqr_costate_matrix
 
+__all__ = ["CriticNet", "DTYPE", "LinearDesign", "StageRecord", "TORCH", "TrainedCritic", "TrainingError",
+           "costate_targets", "linear_design", "optimal_control", "rollout", "sample_set", "step", "step_jacobian",
+           "step_jacobian_vjp", "train_critic", "trajectory_states"]
+
 TORCH = SimpleNamespace(sin=torch.sin, cos=torch.cos, atan2=torch.atan2, sqrt=torch.sqrt)
 DTYPE = torch.float64
 

@@ -9,6 +9,7 @@ from harness.interrupt import Interrupted, message, signals_raise
 
 
 def main() -> int:
+    """Run the command line with SIGINT/SIGTERM raising from the first line; returns the exit code."""
     try:
         with signals_raise():
             from harness.cli.main import main as cli_main

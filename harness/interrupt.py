@@ -14,6 +14,8 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+__all__ = ["Interrupted", "message", "signals_raise"]
+
 
 class Interrupted(BaseException):
     """The process received SIGINT or SIGTERM."""
@@ -24,6 +26,7 @@ class Interrupted(BaseException):
 
     @property
     def exit_code(self) -> int:
+        """The shell's exit code for the signal: 128 + its number (130 SIGINT, 143 SIGTERM)."""
         return 128 + self.signum
 
 

@@ -25,9 +25,17 @@ from harness.loop.layer import Layer
 from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 from harness.scenario import Scenario
 
+__all__ = ["ScenarioOutcome", "controller_model", "controller_settings", "desired_point", "initial_state", "judge_run",
+           "make_plant", "run_scenario", "score", "tracking_desired"]
+
 
 @dataclass
 class ScenarioOutcome:
+    """What :func:`run_scenario` produced: the scenario, the plant's trim, the desired point of Eq. 42
+    (``desired``: the steady state at the final command, or the scenario's ``cost_reference``) and one
+    :class:`~harness.loop.simulate.RunResult` per controller, in the scenario's order.
+    """
+
     scenario: Scenario
     plant_trim: TrimPoint
     desired: TrimPoint
@@ -67,6 +75,20 @@ def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.Contro
 
 
 def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
+    """The state a run starts from: the plant's trim plus the scenario's ``initial_offset``.
+
+    Parameters
+    ----------
+    trim : TrimPoint
+        The plant's trim.
+    sc : Scenario
+        Its ``initial_offset`` is in ft/s and deg, deg/s.
+
+    Returns
+    -------
+    LongitudinalState
+        U, W (ft/s), Q (rad/s), theta (rad).
+    """
     o, s = sc.initial_offset, trim.state
     return LongitudinalState(s.U + o.U_fps, s.W + o.W_fps, s.Q + math.radians(o.Q_dps),
                              s.theta + math.radians(o.theta_deg))
@@ -100,7 +122,30 @@ def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: Referen
 
 def run_scenario(sc: Scenario, plant_kind: str | None = None,
                  progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
-    """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
+    """Fly every controller of ``sc``, each in a fresh plant from the same trim, then score (Eqs. 42, 13),
+    measure and judge each run.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (:func:`harness.scenario.load_scenario`).
+    plant_kind : str, optional
+        ``"analytic"`` or ``"jsbsim"``; default the scenario's ``plant``.
+    progress : callable, optional
+        Called with the number of steps flown since its last call.
+
+    Returns
+    -------
+    ScenarioOutcome
+        The trim, the desired point and one judged RunResult per controller, in the scenario's order.
+        A controller that cannot be built or raises while flying gives a run of status ``failed`` with
+        the reason; the others still fly.
+
+    Raises
+    ------
+    TrimError, PlantError
+        The plant cannot trim at the scenario's condition (or cannot be built).
+    """
     plant_kind = plant_kind or sc.plant
     aircraft = load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft)
     probe = make_plant(plant_kind, aircraft, sc)

@@ -22,6 +22,12 @@ from aircraft_models.wind import AtmosphereSpec
 from controllers import registry
 from harness.loop.sensors import SensorSpec
 
+__all__ = ["AdaptationSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec", "FidelityTolerance",
+           "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_STEPS",
+           "MinGainsSpec", "NDISpec", "SNACNDISpec", "Scenario", "ScenarioError", "StrictLoader", "TrimSpec",
+           "first_error", "load_scenario", "parse_scenario", "read_yaml", "resolve_scenario", "shipped_scenarios_dir",
+           "validate_fields"]
+
 #: a scenario is a page of YAML; anything larger is a mistake (and would be copied into every summary.json)
 MAX_FILE_BYTES = 256 * 1024
 #: nesting deeper than this is not a scenario (the schema itself is four levels deep)
@@ -38,6 +44,8 @@ class _Model(BaseModel):
 
 
 class TrimSpec(_Model):
+    """The trim condition every run starts from: true airspeed (ft/s) and pressure altitude (ft)."""
+
     airspeed_fps: Annotated[float, Field(gt=0, description="true airspeed, ft/s")]
     altitude_ft: Annotated[float, Field(ge=-1000, le=36000, description="pressure altitude, ft")]
 
@@ -52,6 +60,8 @@ class InitialOffset(_Model):
 
 
 class CommandStep(_Model):
+    """A step of the reference on one channel at ``time_s``: ``size`` in ft/s for U, deg for theta."""
+
     channel: Literal["U", "theta"] = Field(description="forward velocity (ft/s) or pitch angle (deg)")
     time_s: Annotated[float, Field(ge=0)]
     size: float = Field(description="step size: ft/s for U, deg for theta")
@@ -66,6 +76,10 @@ class GainsSpec(_Model):
 
 
 class NDISpec(_Model):
+    """NDI's options: the exact inverse of Eq. 6 (Eqs. 22, 25) or the approximate one (Eqs. 33-34), and
+    which pitch-rate feedback ``kq`` multiplies (Eq. 23 or Eq. 34).
+    """
+
     inverse: Literal["exact", "approximate"] = Field(
         "exact", description="exact inversion of Eq. (6) (Eqs. 22, 25) or the approximate Eq. (33)")
     pitch_rate_feedback: Literal["eq23", "eq34"] = Field(
@@ -165,6 +179,14 @@ class FidelityTolerance(_Model):
 
 
 class Scenario(_Model):
+    """One scenario file, validated: the aircraft and plant, the trim, the run's length and step, the
+    commands, the controllers flown side by side and their options, failures, sensors and atmosphere, the
+    acceptance criteria, and the paper's numbers for reports.
+
+    Frozen; every field is described in the schema (``Scenario.model_json_schema()``) and shown in the
+    README's example. A changed copy that is validated again: :func:`harness.api.scenario_with`.
+    """
+
     name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$",
                                description="names the results directory: letters, digits, '_', '.', '-', not "
                                            "starting with '.' or '-' (so never '.', '..' or a hidden file)")]
@@ -316,6 +338,25 @@ def validate_fields(model: type[M], raw: object, source: str, error: type[Except
 
 
 def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
+    """A scenario from the mapping of a YAML file (or one built in code), validated by the schema.
+
+    Parameters
+    ----------
+    raw : object
+        The scenario's fields, as plain data (a mapping; anything else is refused).
+    source : str
+        Where it came from, the start of every error message (a file name).
+
+    Returns
+    -------
+    Scenario
+        The validated, frozen scenario.
+
+    Raises
+    ------
+    ScenarioError
+        Not a mapping, or the schema's first problem, in one line naming ``source`` and the field.
+    """
     return validate_fields(Scenario, raw, source, ScenarioError, "scenario")
 
 
@@ -324,6 +365,7 @@ class StrictLoader(yaml.SafeLoader):
     a few bytes can expand to an exponential tree)."""
 
     def compose_node(self, parent, index):
+        """Refuse an alias (``*name``), else compose the node as SafeLoader does."""
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise yaml.constructor.ConstructorError(None, None, "YAML aliases (*name) are not accepted in a "
@@ -331,6 +373,7 @@ class StrictLoader(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
+        """Refuse a duplicate or unhashable key, naming its line, else build the mapping as SafeLoader does."""
         seen: dict = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=True)
@@ -413,6 +456,25 @@ def read_yaml(path: Path, error: type[Exception] = ScenarioError, what: str = "s
 
 
 def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file, or a shipped scenario by name.
+
+    Parameters
+    ----------
+    path : str or Path
+        A scenario file, or the name of a shipped one (``engine_fail``, ``engine_fail.yaml``,
+        ``scenarios/engine_fail.yaml``) when no such file exists (:func:`resolve_scenario`).
+
+    Returns
+    -------
+    Scenario
+        The validated, frozen scenario.
+
+    Raises
+    ------
+    ScenarioError
+        The file cannot be read, is not strict YAML (:func:`read_yaml`) or is refused by the schema;
+        one line naming the file and the field.
+    """
     path = resolve_scenario(path)
     _, raw = read_yaml(path)
     return parse_scenario(raw, str(path))

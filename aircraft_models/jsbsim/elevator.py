@@ -11,6 +11,8 @@ from ..jit import kernel
 from ..plant import PlantError
 from .properties import PROPERTIES
 
+__all__ = ["ElevatorChain", "faulty_elevator_kernel", "norm_kernel"]
+
 
 @kernel
 def norm_kernel(rad_min, rad_max, elevator_rad):
@@ -46,10 +48,12 @@ class ElevatorChain:
 
     @cached_property
     def rad_min(self) -> float:
+        """The surface's lower stop, rad."""
         return self.gain * self.deg_min
 
     @cached_property
     def rad_max(self) -> float:
+        """The surface's upper stop, rad."""
         return self.gain * self.deg_max
 
     def norm(self, elevator_rad: float) -> float:

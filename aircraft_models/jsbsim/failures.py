@@ -47,6 +47,10 @@ from pathlib import Path
 
 from ..plant import PlantError
 
+__all__ = ["ALPHADOT_INPUT", "ALPHADOT_SWITCH", "ALPHA_INPUT", "ALPHA_ZERO", "CL_ALPHA_FUNCTION", "CM_ALPHA_ARM",
+           "CM_ALPHA_ARM_FUNCTION", "ELEVATOR_INPUTS", "FAILURE_POINTMASSES", "FAILURE_PROPERTIES", "PITCH_RATE_INPUT",
+           "THRUST_LOSS_FORCE", "failure_copy", "pointmass_index"]
+
 #: :class:`~aircraft_models.failures.PlantFaults` field -> the property of the generated copy carrying it
 FAILURE_PROPERTIES: dict[str, str] = {
     "thrust_scale": "failures/thrust-scale",

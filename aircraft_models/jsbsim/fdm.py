@@ -8,6 +8,8 @@ from ..trim import TrimError
 from .log import _LOG, _silence, jsbsim
 from .properties import PROPERTIES
 
+__all__ = ["ROOT_DIR", "load_fdm", "trim_fdm"]
+
 ROOT_DIR = Path(jsbsim.get_default_root_dir())
 
 

@@ -46,6 +46,8 @@ from .plant import JSBSimPlant
 from .properties import PROPERTIES
 from .settings import FitSettings, load_jsbsim_data
 
+__all__ = ["FIT_MARK", "FIT_PROPERTIES", "FitResult", "identify", "render_yaml", "trim_comparison"]
+
 #: what the identification reads, beyond the plant's table
 FIT_PROPERTIES: dict[str, str] = {
     **PROPERTIES,  # includes the alpha-dot switch and moments/m-aero-lbsft (about the cg)
@@ -62,6 +64,8 @@ FIT_PROPERTIES: dict[str, str] = {
 
 @dataclass
 class FitResult:
+    """An identified model: its aircraft data, the JSBSim trim it was fitted at, the settings and diagnostics."""
+
     aircraft: AircraftData
     jsbsim_trim: dict[str, float]
     settings: FitSettings

@@ -4,6 +4,8 @@ from __future__ import annotations
 from ..jit import kernel
 from .settings import JSBSimSettings
 
+__all__ = ["LateralHold", "hold_kernel"]
+
 
 @kernel
 def hold_kernel(ail0, rud0, phi0, beta0, k_phi, k_i, k_p, k_beta, k_r, integral, phi, p, beta, r, dt):
@@ -38,6 +40,7 @@ class LateralHold:
         return (self.ail0, self.rud0, self.phi0, self.beta0, self.k_phi, self.k_i, self.k_p, self.k_beta, self.k_r)
 
     def command(self, phi: float, p: float, beta: float, r: float, dt: float) -> tuple[float, float]:
+        """The aileron and rudder commands of this step, holding wings level and zero sideslip."""
         self.aileron, self.rudder, self.integral = hold_kernel(*self.gains(), self.integral, phi, p, beta, r, dt)
         return self.aileron, self.rudder
 

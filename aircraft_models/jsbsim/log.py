@@ -6,6 +6,8 @@ import os
 os.environ["JSBSIM_DEBUG"] = "0"  # read when an FGFDMExec is built: no banner, no load/trim log
 import jsbsim  # noqa: E402
 
+__all__: list[str] = []  # the adapter's own: aircraft_models.jsbsim.fdm routes JSBSim's log here
+
 
 class _CapturedLog(jsbsim.FGLogger):
     """Keeps JSBSim's log records (it prints some, e.g. trim failures, even at debug level 0)."""

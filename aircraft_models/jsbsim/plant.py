@@ -76,6 +76,8 @@ from .thrust import ThrustMap
 if TYPE_CHECKING:
     import numpy as np
 
+__all__ = ["JSBSimPlant"]
+
 # TrimPoint -> (requested airspeed, altitude): lets reset re-trim at exactly the trim's condition
 _TRIM_CONDITIONS: "weakref.WeakKeyDictionary[TrimPoint, tuple[float, float]]" = weakref.WeakKeyDictionary()
 # (model, altitude) -> ThrustMap, built once per process
@@ -133,6 +135,7 @@ class JSBSimPlant:
         return load_fdm(self.model, self._aircraft_dir, self._h)
 
     def thrust_map(self, altitude_ft: float) -> ThrustMap:
+        """The steady thrust over throttle and airspeed at ``altitude_ft``, built once per model and altitude."""
         key = (self.model, float(altitude_ft))
         if key not in _THRUST_MAPS:
             _THRUST_MAPS[key] = ThrustMap.build(self._new_fdm(), altitude_ft, self.settings)
@@ -185,6 +188,7 @@ class JSBSimPlant:
         return fdm
 
     def trim(self, airspeed_fps: float, altitude_ft: float) -> TrimPoint:
+        """JSBSim's own level-flight trim at the condition (:meth:`Plant.trim`)."""
         fdm = self._trimmed(airspeed_fps, altitude_ft)
         tp = self._trim_point(fdm, altitude_ft)
         _TRIM_CONDITIONS[tp] = (float(airspeed_fps), float(altitude_ft))
@@ -275,6 +279,7 @@ class JSBSimPlant:
         return 0.0 if th < 0.0 else 1.0 if th > 1.0 else th
 
     def step(self, command: Controls, dt: float) -> StepResult:
+        """Advance ``dt`` s at the FDM's rate holding the command (:meth:`Plant.step`)."""
         fdm = self._fdm
         if fdm is None:
             raise PlantError("JSBSim plant used after close()" if self._sandbox is None
@@ -314,6 +319,7 @@ class JSBSimPlant:
         return StepResult(obs, True, reason) if reason else StepResult(obs)
 
     def set_faults(self, faults: PlantFaults) -> None:
+        """Put the FDM in the fault state ``faults`` (:meth:`Plant.set_faults`)."""
         if self._fdm is None:
             raise PlantError("set_faults before reset(): a run starts healthy, failures act during it")
         for name, prop in FAILURE_PROPERTIES.items():
@@ -353,6 +359,7 @@ class JSBSimPlant:
 
     def set_atmosphere(self, spec: AtmosphereSpec, airspeed_fps: float, altitude_ft: float, dt_s: float,
                        seed: "np.random.SeedSequence") -> None:
+        """Fly the rest of the run in this atmosphere (:meth:`Plant.set_atmosphere`)."""
         if self._fdm is None:
             raise PlantError("set_atmosphere before reset()")
         if not spec.active:
@@ -399,10 +406,12 @@ class JSBSimPlant:
                 fdm[p["gust_start"]] = 1
 
     def wind_body(self) -> tuple[float, float]:
+        """The body-axis wind (u, w), ft/s, over the last step."""
         r = self._r
         return r["U"]() - r["U_aero"](), r["W"]() - r["W_aero"]()
 
     def telemetry(self) -> dict[str, float]:
+        """Bank and sideslip angles (deg), the lateral commands, the throttle and the altitude after the last step."""
         if self._fdm is None:
             return {}
         r, hold = self._r, self._hold
@@ -415,6 +424,7 @@ class JSBSimPlant:
         self._r = {}
 
     def close(self) -> None:
+        """Release the FDM and remove its sandbox; using the plant afterwards raises PlantError."""
         self._close_fdm()
         if self._sandbox is not None:
             self._sandbox.cleanup()

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from .failures import ALPHADOT_SWITCH, CM_ALPHA_ARM, FAILURE_PROPERTIES
 
+__all__ = ["DEFAULT_MODEL", "GUST_FRAME_BODY", "IYY_LEVER_IN", "PROPERTIES", "TURB_TYPE_TUSTIN"]
+
 DEFAULT_MODEL = "c172p"
 
 #: every JSBSim property the adapter reads or writes, by role

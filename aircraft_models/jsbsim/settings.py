@@ -17,6 +17,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from ..aircraft import DATA_DIR, EnvelopeData
 from ..plant import PlantError
 
+__all__ = ["FitSettings", "JSBSIM_DATA_DIR", "JSBSimData", "JSBSimSettings", "available_jsbsim_models",
+           "load_jsbsim_data"]
+
 JSBSIM_DATA_DIR = DATA_DIR / "jsbsim"
 
 Positive = Annotated[float, Field(gt=0)]
@@ -76,6 +79,7 @@ class JSBSimData(_Frozen):
 
 
 def available_jsbsim_models() -> list[str]:
+    """The JSBSim aircraft with adapter numbers (``aircraft_models/data/jsbsim/*.yaml``), sorted."""
     return sorted(p.stem for p in JSBSIM_DATA_DIR.glob("*.yaml"))
 
 

@@ -14,6 +14,8 @@ from .settings import JSBSimSettings
 if TYPE_CHECKING:
     import jsbsim
 
+__all__ = ["ThrustMap", "throttle_kernel"]
+
 
 class ThrustMap:
     """Steady thrust of the FDM over (throttle, forward airspeed), and its inverse.
@@ -50,6 +52,7 @@ class ThrustMap:
         return a + fj * (b - a)
 
     def max_thrust(self, U: float) -> float:
+        """The largest steady thrust at forward airspeed ``U``, lbf (full throttle, interpolated)."""
         j, fj = _cell(U, self.U0, self.dU, self._nj)
         return max(self.thrust[j]) * (1 - fj) + max(self.thrust[j + 1]) * fj
 
@@ -60,6 +63,7 @@ class ThrustMap:
 
     @classmethod
     def build(cls, fdm: "jsbsim.FGFDMExec", altitude_ft: float, s: JSBSimSettings) -> "ThrustMap":
+        """Measure the map on ``fdm`` at ``altitude_ft`` over the settings' throttle and airspeed grid."""
         n_th = int(round(1.0 / s.map_throttle_step))
         throttles = [k / n_th for k in range(n_th + 1)]
         n_u = int(round((s.map_airspeed_max_fps - s.map_airspeed_min_fps) / s.map_airspeed_step_fps))

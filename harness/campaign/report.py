@@ -17,6 +17,10 @@ import pandas as pd
 
 from harness.report.results import fmt as _fmt
 
+__all__ = ["Z95", "criteria_columns", "criteria_summary", "failing", "html_page", "judged", "markdown",
+           "metric_columns", "metric_summary", "pass_rates", "pass_table", "passed", "refly_command", "wilson", "worst",
+           "write_report"]
+
 Z95 = 1.959963984540054
 
 
@@ -32,16 +36,32 @@ def wilson(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 
 def judged(df: pd.DataFrame) -> bool:
+    """Whether every row of the results table has a verdict."""
     return bool(len(df)) and bool((df["verdict"].fillna("") != "").all())
 
 
 def passed(df: pd.DataFrame) -> pd.Series:
+    """Per row, whether the run passed: verdict ``pass``, or status ``ok`` for a table without verdicts."""
     if judged(df):
         return df["verdict"] == "pass"
     return df["status"] == "ok"
 
 
 def pass_rates(df: pd.DataFrame) -> pd.DataFrame:
+    """Per controller, how many samples passed (verdict ``pass``, or status ``ok`` for a table without
+    verdicts) and the Wilson 95% interval of the rate.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A campaign's results table (:func:`harness.campaign.runner.run_campaign`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per controller: ``controller``, ``samples``, ``passed``, ``pass_rate``, ``ci_low``,
+        ``ci_high``, ``failed_to_fly`` (rows with status ``failed``).
+    """
     ok = passed(df)
     rows = []
     for ctrl, g in df.groupby("controller", sort=False):
@@ -53,6 +73,7 @@ def pass_rates(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def pass_table(df: pd.DataFrame) -> list[str]:
+    """The pass rates as text lines (what ``harness campaign`` prints)."""
     if df.empty:
         return ["no results"]
     lines = [f"{'controller':<24} {'pass rate':>9}  95% CI           passed/samples"]
@@ -63,6 +84,7 @@ def pass_table(df: pd.DataFrame) -> list[str]:
 
 
 def metric_columns(df: pd.DataFrame) -> list[str]:
+    """The cost and ``metrics.*`` columns of a results table."""
     return [c for c in ("jperf", "j_normalised") if c in df] + sorted(c for c in df if c.startswith("metrics."))
 
 
@@ -78,6 +100,7 @@ def worst(df: pd.DataFrame, n: int = 10) -> dict[str, pd.DataFrame]:
 
 
 def refly_command(source: str, k: int, plant: str) -> str:
+    """The shell command that exports sample ``k`` and flies it alone."""
     return (f"harness campaign {source} --sample {k} --export sample_{k}.yaml && "
             f"harness run sample_{k}.yaml --plant {plant}")
 
@@ -216,6 +239,7 @@ def _worst_columns(df: pd.DataFrame, paths: list[str]) -> list[str]:
 
 
 def criteria_columns(df: pd.DataFrame) -> list[str]:
+    """The ``criteria.NAME.passed`` columns of a results table, sorted."""
     return sorted(c for c in df if c.startswith("criteria.") and c.endswith(".passed"))
 
 
@@ -275,6 +299,7 @@ def _cell(v) -> str:
 
 
 def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
+    """The campaign report in Markdown (figures in ``figures/``)."""
     paths = c.paths
     lines = [f"# Campaign {c.spec.name}", "", *([c.spec.description, ""] if c.spec.description else []),
              (f"{c.n_samples} samples of `{c.scenario_path}` on the **{plant}** plant ({c.spec.sampling} sampling, "
@@ -309,6 +334,7 @@ def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
 
 
 def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
+    """The campaign report as one self-contained HTML page (figures embedded)."""
     esc = html.escape
 
     def img(name: str, alt: str) -> str:
@@ -352,6 +378,9 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str
 
 
 def write_report(out: Path, c, df: pd.DataFrame, plant: str) -> None:
+    """Write ``report.md``, ``report.html`` and the figures into the campaign directory ``out`` (nothing for
+    an empty table).
+    """
     from harness.report.output import write_atomic
 
     if df.empty:

@@ -40,6 +40,10 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
 
+__all__ = ["ANALYTIC_BATCH", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Flyer", "FollowSpec",
+           "LognormalSpec", "MARKER", "NormalSpec", "RESERVED", "collect", "export_sample", "finished", "fly_samples",
+           "load_campaign", "prepare_out_dir", "run_campaign", "validate_samples"]
+
 MARKER = ".harness-campaign.json"
 #: fields a dispersion may not set: the campaign owns them
 RESERVED = ("seed", "controllers")
@@ -54,6 +58,8 @@ class _Model(BaseModel):
 
 
 class NormalSpec(_Model):
+    """A normal distribution, optionally truncated to [``low``, ``high``]."""
+
     mean: float
     sigma: Annotated[float, Field(gt=0)]
     low: float | None = Field(None, description="truncation: lower bound (optional)")
@@ -106,6 +112,7 @@ class Distribution(_Model):
 
     @property
     def kind(self) -> str:
+        """The distribution's key: ``uniform``, ``normal``, ``lognormal``, ``choice``, ``constant`` or ``follow``."""
         return next(iter(self.model_fields_set))
 
     def ppf(self, u: np.ndarray) -> list:
@@ -136,6 +143,10 @@ class Distribution(_Model):
 
 
 class CampaignSpec(_Model):
+    """A campaign file, validated: the base scenario, the samples per grid cell, the seed and sampling, the
+    dispersions and the grid by dotted path (module docstring).
+    """
+
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: str = ""
     scenario: str = Field(description="the base scenario file, relative to the campaign file")
@@ -185,18 +196,22 @@ class Campaign:
 
     @property
     def paths(self) -> list[str]:
+        """The dispersed, then the grid paths (dotted), in the file's order: the value columns of the results."""
         return list(self.spec.dispersions) + list(self.spec.grid)
 
     @property
     def n_cells(self) -> int:
+        """Grid cells: the product of the grid's lengths (1 without a grid)."""
         return math.prod(len(v) for v in self.spec.grid.values())
 
     @property
     def n_samples(self) -> int:
+        """Samples in all: ``samples`` per grid cell."""
         return self.spec.samples * self.n_cells
 
     @property
     def controllers(self) -> list[str]:
+        """The controllers each sample flies: the campaign's ``controllers``, else the base scenario's."""
         return list(self.spec.controllers or self.base.get("controllers") or [])
 
     def identity(self, plant: str) -> str:
@@ -207,6 +222,7 @@ class Campaign:
         return self._identities[plant]
 
     def sample_seed(self, k: int) -> int:
+        """The scenario ``seed`` of sample ``k`` (sensor noise, turbulence): from ``SeedSequence([seed, k])``."""
         return int(np.random.SeedSequence([self.spec.seed, k]).generate_state(1)[0])
 
     def values(self, k: int) -> dict[str, Any]:
@@ -303,7 +319,23 @@ def _set_path(raw: dict, path: str, value: Any, source: str) -> None:
 
 
 def load_campaign(path: str | Path) -> Campaign:
-    """Read and validate a campaign file and its base scenario (not yet the samples)."""
+    """Read and validate a campaign file and its base scenario (not yet the samples).
+
+    Parameters
+    ----------
+    path : str or Path
+        The campaign file; its ``scenario`` is relative to it.
+
+    Returns
+    -------
+    Campaign
+        Its samples as scenarios: :meth:`Campaign.scenario`.
+
+    Raises
+    ------
+    CampaignError, ScenarioError
+        One line naming the file and the field.
+    """
     path = Path(path)
     text, raw = read_yaml(path, CampaignError, "campaign")
     spec = validate_fields(CampaignSpec, raw, str(path), CampaignError, "campaign")
@@ -637,6 +669,25 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     gets up to ``batch`` samples, so a core that flies many samples at once drops in here. The default
     ``batch`` is 1 on JSBSim and, on the analytic plant, enough samples per worker to keep the compiled
     batches long (:data:`ANALYTIC_BATCH`, fewer when there are fewer samples).
+
+    Parameters
+    ----------
+    path : str or Path
+        The campaign file.
+    out_dir : str or Path
+        The campaign directory: new, empty, or one this campaign (same definition, base scenario, plant) wrote,
+        which is resumed; anything else raises CampaignError.
+    plant : str, optional
+        ``"analytic"`` or ``"jsbsim"``; default the base scenario's.
+    progress : bool
+        Show a progress bar on stderr.
+    report : bool
+        Write ``report.html``, ``report.md`` and the figures (imports matplotlib).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per sample and controller, in order (:func:`collect`); also in ``out_dir/results.parquet``.
     """
     started = time.time()
     c = load_campaign(path)
@@ -752,6 +803,9 @@ def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None 
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
+    """``harness campaign``: fly the campaign into ``--out`` and print the pass rates, or export one sample;
+    returns the exit code.
+    """
     from harness.errors import UserError
     from harness.interrupt import Interrupted, message
 
@@ -782,6 +836,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def register_cli(sub) -> None:
+    """Add the ``campaign`` subcommand to the command line's subparsers."""
     p = sub.add_parser("campaign", help="fly a Monte Carlo / grid campaign of a scenario, resumably, and report")
     p.add_argument("file", help="campaign YAML file")
     p.add_argument("--out", help="campaign directory (created; a rerun resumes it)")

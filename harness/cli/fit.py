@@ -10,6 +10,8 @@ from pathlib import Path
 
 from aircraft_models.aircraft import DATA_DIR, DATA_ENV, load_aircraft, user_data_dir
 
+__all__ = ["fit_output"]
+
 
 def fit_output(out: str | None, model: str) -> Path:
     """The file ``fit-model`` writes for JSBSim ``model``: named after the model, checked before the
@@ -41,6 +43,7 @@ def fit_output(out: str | None, model: str) -> Path:
 
 
 def cmd_fit(args: argparse.Namespace) -> int:
+    """``harness fit-model``: identify the model from JSBSim and write its YAML; returns the exit code."""
     from aircraft_models.jsbsim.identify import identify, render_yaml, trim_comparison
     from harness.report.output import write_atomic
 
@@ -69,6 +72,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
 
 
 def register_cli(subparsers) -> None:
+    """Add the ``fit-model`` subcommand to the command line's subparsers."""
     p = subparsers.add_parser("fit-model", help="identify the analytic model of a JSBSim aircraft from the FDM")
     p.add_argument("--jsbsim-model", default="c172p", help="JSBSim aircraft (c172p or c182)")
     p.add_argument("--airspeed", type=float, default=168.9, help="true airspeed of the trim, ft/s")

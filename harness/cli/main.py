@@ -22,6 +22,9 @@ from harness.interrupt import Interrupted, message, signals_raise
 from harness.progress import progress_bar
 from harness.report.output import OutputError, StagedOutput, discard_pending
 
+__all__ = ["ATMOSPHERE_FT", "EXIT_BROKEN_PIPE", "EXIT_RUN_FAILED", "EXIT_USAGE", "PLUGINS", "USER_ERROR_CLASSES",
+           "build_parser", "main", "print_table"]
+
 EXIT_RUN_FAILED, EXIT_USAGE = 1, 2
 #: the commands other modules add, by name: (module, one-line help). The module's ``register_cli(subparsers)``
 #: adds the subcommand; ``harness --help`` lists every command and a command imports only its own module
@@ -76,6 +79,7 @@ def print_table(outcome) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``harness run``: fly the scenario, write its results, print the table; returns the exit code."""
     from harness.report.results import write_results
     from harness.run import run_scenario
     from harness.scenario import load_scenario
@@ -110,6 +114,7 @@ def _trim_condition(V: float, h: float) -> None:
 
 
 def cmd_trim(args: argparse.Namespace) -> int:
+    """``harness trim``: print the level-flight trim; returns the exit code."""
     from aircraft_models.aircraft import load_aircraft
     from aircraft_models.trim import TrimError
 
@@ -181,6 +186,7 @@ EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer whose
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``harness`` command line on ``argv`` (default ``sys.argv[1:]``); returns the exit code (module docstring)."""
     try:
         with signals_raise():
             try:

@@ -28,8 +28,11 @@ from harness.errors import UserError
 from harness.provenance import versions
 from harness.report.output import write_atomic
 
+__all__: list[str] = []  # the command line (harness train) only
+
 
 def register_cli(subparsers) -> None:
+    """Add the ``train`` subcommand to the command line's subparsers."""
     p = subparsers.add_parser("train", help="train the SNAC critic of an aircraft (offline, Sec. III.A)")
     p.add_argument("--aircraft", required=True, help=f"one of {', '.join(available_aircraft())}, or a path")
     p.add_argument("--force", action="store_true", help="retrain even if a matching artifact exists")
@@ -65,6 +68,7 @@ def _check_writable(d: Path) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    """``harness train``: train (or reuse) the SNAC critic of an aircraft; returns the exit code."""
     aircraft = load_aircraft(args.aircraft)
     settings = SNACSettings() if args.seed is None else SNACSettings(seed=args.seed)
     key = artifact_key(aircraft, settings)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+__all__ = ["Difference", "REGRESSION_TOLERANCE", "compare_traces"]
+
 #: absolute tolerances per channel for a rerun of the same physics (units of the channel)
 REGRESSION_TOLERANCE = {
     "U_fps": 1e-3, "W_fps": 1e-3, "Q_dps": 1e-3, "theta_deg": 1e-4, "elevator_deg": 1e-3, "thrust_lbf": 1e-2,
@@ -22,6 +24,8 @@ REGRESSION_TOLERANCE = {
 
 @dataclass(frozen=True)
 class Difference:
+    """The worst difference on one channel of one controller's trace: when, by how much, and both values."""
+
     controller: str
     channel: str
     t_s: float

@@ -17,6 +17,8 @@ from aircraft_models.jit import kernel
 from aircraft_models.trim import TrimPoint
 from controllers.base import QC_PAPER, RC_PAPER  # declared once, for Eqs. (13) and (42)
 
+__all__ = ["desired_vector", "jperf", "jperf_kernel", "normalised_cost"]
+
 
 def desired_vector(desired: TrimPoint) -> np.ndarray:
     """(U, W, Q, theta, elevator, thrust) in the cost's units: ft/s, ft/s, deg/s, deg, deg, lbf."""

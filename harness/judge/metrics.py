@@ -52,6 +52,11 @@ from aircraft_models.actuators import rate_limit_kernel
 from aircraft_models.jit import kernel
 from harness.judge.detector import detect_oscillations
 
+__all__ = ["CHANNEL", "INTERNALS", "MIN_WINDOW_S", "OSCILLATION_SIGNALS", "SETTLE_S", "SETTLING_BAND", "SETTLING_FLOOR",
+           "STATIC_NAMES", "StepResponse", "WEIGHT_BOUND_FRACTION", "WEIGHT_DRIFT_FRACTION", "WINDOW_S", "air_relative",
+           "final_window", "internals_metrics", "known_metric", "normal_load_factor", "rate_limited", "run_metrics",
+           "step_metrics", "step_response"]
+
 #: settling band floor per channel, channel units: about the resolution a pilot or an
 #: autopilot holds airspeed (0.5 ft/s, 0.3 kt) and attitude (0.05 deg) to (engineering judgement)
 SETTLING_FLOOR = {"U": 0.5, "theta": 0.05}

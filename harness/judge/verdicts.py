@@ -34,6 +34,10 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+__all__ = ["CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAILURE_STATE_DEFAULTS", "STATUS",
+           "TURBULENCE_NOTE", "default_criteria", "describe_failure", "failing", "judge", "loosened",
+           "scenario_criteria"]
+
 #: name of the pseudo-criterion on the run's status, evaluated first
 STATUS = "status"
 
@@ -48,6 +52,7 @@ class Criterion:
     reason: str = ""
 
     def limit(self) -> dict[str, float]:
+        """The bounds that are set, ``{"min": ..., "max": ...}`` (an empty mapping when waived)."""
         return {k: v for k, v in (("min", self.min), ("max", self.max)) if v is not None}
 
     def evaluate(self, value: float) -> dict:

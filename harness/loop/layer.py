@@ -24,6 +24,8 @@ from aircraft_models.wind import AtmosphereSpec
 from controllers.base import Controller
 from harness.loop.sensors import SensorSpec, SensorStage, air_data
 
+__all__ = ["Layer"]
+
 
 class Layer:
     """Failures, sensors and atmosphere of one run (see the module docstring).

@@ -27,6 +27,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from aircraft_models.jit import kernel
 from aircraft_models.states import LongitudinalState, Observation
 
+__all__ = ["SIGNALS", "SPEC_COLUMNS", "SensorSpec", "SensorStage", "air_data", "sensor_chain_kernel", "spec_rows"]
+
 #: signal -> (unit of the scenario entry, factor from the harness's internal unit to it, logged channel)
 SIGNALS: dict[str, tuple[str, float, str]] = {
     "U": ("ft/s", 1.0, "U_sensed_fps"),
@@ -139,6 +141,9 @@ class SensorStage:
         return bool(self.channels)
 
     def sense(self, t: float, obs: Observation) -> Observation:
+        """The observation as the controllers see it: each configured signal through its sensor chain (the
+        accelerations too); the others as they are.
+        """
         s = obs.state
         values = [s.U, s.W, s.Q, s.theta, obs.Udot, obs.Qdot]
         for sig, ch in self.channels.items():

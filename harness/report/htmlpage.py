@@ -6,6 +6,8 @@ import html
 import io
 from collections.abc import Sequence
 
+__all__ = ["STYLE", "esc", "figure_png", "img", "md_table", "page", "table"]
+
 STYLE = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em}table{border-collapse:collapse;"
          "margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%;text-align:left}"
          ".pass{background:#e8f5e9}.fail{background:#ffebee}.warn{background:#fff3e0}img{max-width:100%}"
@@ -13,6 +15,7 @@ STYLE = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em}t
 
 
 def esc(v: object) -> str:
+    """``v`` as HTML-escaped text."""
     return html.escape(str(v))
 
 
@@ -27,6 +30,7 @@ def figure_png(fig, dpi: int = 90) -> bytes:
 
 
 def img(png: bytes, alt: str) -> str:
+    """An ``<img>`` element with the PNG embedded (base64)."""
     return f'<img alt="{esc(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
@@ -40,10 +44,12 @@ def table(header: Sequence[str], rows: Sequence[Sequence[object]], classes: Sequ
 
 
 def md_table(header: list[str], rows: list[list[object]]) -> list[str]:
+    """A Markdown table as lines ('|' in a cell written as '/')."""
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
             *("| " + " | ".join(str(c).replace("|", "/") for c in r) + " |" for r in rows)]
 
 
 def page(title: str, body: list[str]) -> str:
+    """A whole HTML page: ``title`` and the ``body`` fragments, with :data:`STYLE`."""
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>{esc(title)}</title>"
             f"<style>{STYLE}</style></head><body>{''.join(body)}</body></html>\n")

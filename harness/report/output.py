@@ -46,6 +46,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+__all__ = ["MANIFEST", "OutputBusyError", "OutputError", "STAGING_MARK", "STALE_FILE_AGE_S", "StagedOutput", "TOOL",
+           "atomic_dir", "check_replaceable", "discard_pending", "foreign_entries", "read_manifest", "strict_json",
+           "write_atomic"]
+
 MANIFEST = ".harness-manifest.json"
 STAGING_MARK = ".harness-staging"
 TOOL = "snac-ndi-harness"

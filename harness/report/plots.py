@@ -19,6 +19,9 @@ import numpy as np
 
 from harness.run import ScenarioOutcome
 
+__all__ = ["COLOURS", "DPI", "FIGURES", "MAX_POINTS", "RESPONSE_PANELS", "colour", "plot_outcome", "plot_response",
+           "plot_telemetry"]
+
 DPI = 150
 #: figures plot_outcome writes (PNG stems), for the reports that embed them
 FIGURES = ("response", "telemetry")

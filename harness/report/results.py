@@ -17,6 +17,9 @@ from harness.provenance import versions
 from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.run import ScenarioOutcome
 
+__all__ = ["TIMESERIES_FORMATS", "fmt", "provenance", "read_timeseries", "summary", "timeseries", "write_result_files",
+           "write_results"]
+
 
 def fmt(v: float | None, spec: str = ".4g") -> str:
     """A number for a table, "-" for a missing or non-finite one."""
@@ -30,6 +33,20 @@ def _clean(v):
 
 
 def summary(outcome: ScenarioOutcome) -> dict:
+    """The content of ``summary.json`` (without ``provenance``): scenario name and hash, plant, trim,
+    desired point, and per controller its status, costs, the paper's Jperf, verdict, failing criteria,
+    metrics and evaluated criteria, then the library versions and the scenario's definition.
+
+    Parameters
+    ----------
+    outcome : ScenarioOutcome
+        What :func:`harness.run.run_scenario` returned.
+
+    Returns
+    -------
+    dict
+        Non-finite numbers of the runs as None (strict JSON).
+    """
     from harness.judge.verdicts import failing
 
     sc = outcome.scenario
@@ -57,6 +74,21 @@ def summary(outcome: ScenarioOutcome) -> dict:
 
 
 def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
+    """Every run's logged channels and telemetry as one table, the runs one after another.
+
+    Parameters
+    ----------
+    outcome : ScenarioOutcome
+        What :func:`harness.run.run_scenario` returned.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per controller and logged step: ``controller``, ``t_s``, the channels of
+        :data:`harness.loop.simulate.CHANNELS` (physical display units) and the telemetry of the controller,
+        the layer and the plant (NaN where a run does not log a column). A run that logged nothing (it
+        failed before its first step) has no rows.
+    """
     frames = []
     for r in outcome.runs:
         if len(r.t) == 0:
@@ -74,7 +106,26 @@ TIMESERIES_FORMATS = ("csv", "parquet")
 def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plots: bool = True,
                   traces: bool = True, fmt: str = "csv") -> Path:
     """Write a scenario's results as one result directory (:mod:`harness.report.output`): ``out_dir`` is a
-    path, or a :class:`~harness.report.output.StagedOutput` opened (checked, locked) before the flight."""
+    path, or a :class:`~harness.report.output.StagedOutput` opened (checked, locked) before the flight.
+
+    Parameters
+    ----------
+    outcome : ScenarioOutcome
+        What :func:`harness.run.run_scenario` returned.
+    out_dir : Path or StagedOutput
+        The result directory; an existing one is replaced only if the tool wrote it (OutputError otherwise).
+    plots : bool
+        Write the PNG figures (imports matplotlib).
+    traces : bool
+        Write the time series.
+    fmt : str
+        The time series' format, ``"csv"`` or ``"parquet"`` (:data:`TIMESERIES_FORMATS`).
+
+    Returns
+    -------
+    Path
+        The result directory.
+    """
     with atomic_dir(out_dir) as tmp:
         write_result_files(outcome, tmp, plots=plots, traces=traces, fmt=fmt)
     return out_dir.out if isinstance(out_dir, StagedOutput) else Path(out_dir)
@@ -101,7 +152,18 @@ def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = 
 
 
 def read_timeseries(directory: Path):
-    """The time series of a result directory, whichever format it was written in (pandas)."""
+    """The time series of a result directory, whichever format it was written in.
+
+    Parameters
+    ----------
+    directory : Path
+        A result directory (``harness run --out``, :func:`write_results`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table :func:`timeseries` wrote (``timeseries.parquet`` if present, else ``timeseries.csv``).
+    """
     import pandas as pd
 
     directory = Path(directory)

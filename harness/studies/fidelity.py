@@ -38,6 +38,10 @@ from harness.report.results import fmt as _fmt
 from harness.run import ScenarioOutcome, run_scenario
 from harness.scenario import CostReference, Scenario, load_scenario
 
+__all__ = ["CHANNEL_TOLERANCE", "CONTROL_CHANNELS", "ChannelDiff", "ENVELOPE", "OPEN_LOOP_TOLERANCE", "STATE_CHANNELS",
+           "UNITS", "channel_diffs", "closed_loop_rows", "fly_both", "open_loop_cases", "parse_tolerances",
+           "scenario_tolerances", "write_report"]
+
 #: closed-loop tolerances, JSBSim minus analytic: (largest |difference|, RMS difference), channel units
 CHANNEL_TOLERANCE: dict[str, tuple[float, float]] = {
     "U_fps": (2.0, 1.0), "W_fps": (1.0, 0.5), "Q_dps": (1.0, 0.3), "theta_deg": (0.5, 0.25),
@@ -64,6 +68,10 @@ OPEN_LOOP_TOLERANCE: dict[str, dict] = {
 
 @dataclass(frozen=True)
 class ChannelDiff:
+    """The analytic-JSBSim difference of one controller's run on one channel: RMS, largest, when, and the
+    tolerance (max, rms) it is judged against.
+    """
+
     controller: str
     channel: str
     rms: float
@@ -74,6 +82,7 @@ class ChannelDiff:
 
     @property
     def verdict(self) -> str:
+        """``pass`` within both tolerances, ``fail`` beyond one (or a non-finite difference), ``-`` not judged."""
         if self.tolerance is None:
             return "-"
         ok = math.isfinite(self.max_abs) and self.max_abs <= self.tolerance[0] and self.rms <= self.tolerance[1]
@@ -82,6 +91,9 @@ class ChannelDiff:
 
 # -- closed loop -------------------------------------------------------------------------
 def fly_both(sc: Scenario, progress=None) -> tuple[ScenarioOutcome, ScenarioOutcome]:
+    """The scenario flown on the analytic plant (with the JSBSim aircraft's identified model, without the
+    paper's cost reference) and on JSBSim: (analytic outcome, JSBSim outcome).
+    """
     # the analytic plant flies the JSBSim aircraft's model; the paper's absolute cost reference is not for it
     as_model = sc.model_copy(update={"aircraft": sc.jsbsim_aircraft, "cost_reference": CostReference()})
     analytic = run_scenario(as_model, "analytic", progress)
@@ -124,6 +136,9 @@ def _run_verdict(r: RunResult) -> str:
 
 def closed_loop_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
                      tolerance: dict[str, tuple[float, float]]) -> list[dict]:
+    """One row per controller of the closed-loop comparison: its verdict, both statuses, and per channel
+    the RMS and largest difference (:func:`channel_diffs`).
+    """
     rows = []
     for a, j in zip(analytic.runs, jsbsim.runs):
         diffs = channel_diffs(a, j, tolerance)
@@ -409,6 +424,7 @@ def parse_tolerances(items: list[str], base: dict[str, tuple[float, float]] | No
 
 
 def cmd_fidelity(args: argparse.Namespace) -> int:
+    """``harness fidelity``: compare the plants closed and open loop and write the report; returns the exit code."""
     from harness.errors import UserError
     from harness.progress import progress_bar
 
@@ -460,6 +476,7 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
 
 
 def register_cli(sub) -> None:
+    """Add the ``fidelity`` subcommand to the command line's subparsers."""
     p = sub.add_parser("fidelity", help="compare the analytic plant with JSBSim: closed loop on a scenario, "
                                         "open loop (trim and modes) over the envelope; exit 1 if over tolerance")
     p.add_argument("scenario", nargs="?", help="scenario YAML file (closed-loop comparison)")

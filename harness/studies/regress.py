@@ -47,6 +47,11 @@ from harness.report.htmlpage import esc, figure_png, img, page, table
 from harness.report.output import StagedOutput, atomic_dir, write_atomic
 from harness.report.results import fmt as _fmt
 
+__all__ = ["BASELINE_FORMAT", "CHECKED_VERSIONS", "CampaignEntry", "Case", "CaseResult", "Entry", "FALLBACK_TOLERANCE",
+           "Moved", "ScenarioEntry", "Suite", "TRACE_CHANNELS", "Tolerance", "Tolerances", "UNITS", "baseline_trace",
+           "compare_case", "existing_baseline", "fly_campaign", "fly_scenario", "html_report", "junit_xml",
+           "load_suite", "read_baseline", "run_metrics", "select", "version_differences", "write_baseline"]
+
 BASELINE_FORMAT = 1
 #: versions whose change is reported against a baseline (the physics depends on them)
 CHECKED_VERSIONS = ("jsbsim", "numpy")
@@ -63,23 +68,32 @@ class _Model(BaseModel):
 
 
 class Tolerance(_Model):
+    """An accepted difference: ``abs`` plus ``rel`` times a scale (:meth:`limit`)."""
+
     abs: Annotated[float, Field(ge=0, description="absolute tolerance, the metric's or channel's units")] = 0.0
     rel: Annotated[float, Field(ge=0, description="relative tolerance (of |baseline|, or of a trace's range)")] = 0.0
 
     def limit(self, scale: float) -> float:
+        """The accepted difference for a quantity of size ``scale`` (a metric's baseline, a trace's range)."""
         return self.abs + self.rel * abs(scale)
 
 
 class Tolerances(_Model):
+    """Tolerances by metric name (or fnmatch pattern, ``*`` for the rest) and by trace channel."""
+
     metrics: dict[str, Tolerance] = Field(default_factory=dict, description="metric name or pattern -> tolerance")
     traces: dict[str, Tolerance] = Field(default_factory=dict, description="channel -> tolerance")
 
     def merged(self, over: "Tolerances | None") -> "Tolerances":
+        """These tolerances with ``over``'s entries taking precedence (an entry's over the suite's)."""
         if over is None:
             return self
         return Tolerances(metrics={**self.metrics, **over.metrics}, traces={**self.traces, **over.traces})
 
     def for_metric(self, name: str) -> Tolerance:
+        """The tolerance of metric ``name``: its own, else the first pattern it matches, else ``*``, else
+        :data:`FALLBACK_TOLERANCE`.
+        """
         if name in self.metrics:
             return self.metrics[name]
         for pattern, tol in self.metrics.items():
@@ -88,6 +102,7 @@ class Tolerances(_Model):
         return self.metrics.get("*", FALLBACK_TOLERANCE)
 
     def for_channel(self, channel: str) -> Tolerance:
+        """The tolerance of trace channel ``channel``, else :data:`FALLBACK_TOLERANCE`."""
         return self.traces.get(channel, FALLBACK_TOLERANCE)
 
 
@@ -96,18 +111,26 @@ FALLBACK_TOLERANCE = Tolerance(abs=1e-9, rel=1e-6)
 
 
 class ScenarioEntry(_Model):
+    """A scenario of a suite: its file (relative to the suite), and plants and tolerances over the suite's."""
+
     scenario: str = Field(description="scenario file, relative to the suite file")
     plants: list[Plant] | None = None
     tolerances: Tolerances | None = None
 
 
 class CampaignEntry(_Model):
+    """A campaign of a suite: its file (relative to the suite), and plants and tolerances over the suite's."""
+
     campaign: str = Field(description="campaign file, relative to the suite file (harness.campaign.runner)")
     plants: list[Plant] | None = None
     tolerances: Tolerances | None = None
 
 
 class Suite(_Model):
+    """A regression suite file, validated: its plants, the trace decimation, the tolerances, and the
+    scenarios and campaigns it flies.
+    """
+
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: str = ""
     plants: Annotated[list[Plant], Field(min_length=1)] = ["analytic"]
@@ -130,6 +153,9 @@ class Entry:
 
 
 def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
+    """Read and validate a suite file and every scenario it names: (the suite, its entries); a campaign
+    file is only checked to exist. Raises UserError naming the file and the field.
+    """
     from harness.errors import UserError
     from harness.scenario import load_scenario, read_yaml, validate_fields
 
@@ -184,6 +210,7 @@ class Case:
 
     @property
     def id(self) -> str:
+        """``entry/plant/controller``: the case's key in the baseline."""
         return f"{self.entry}/{self.plant}/{self.controller}"
 
 
@@ -216,6 +243,9 @@ def _decimated(r, n: int):
 
 
 def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
+    """Fly an entry's scenario on ``plant``: one :class:`Case` per controller, with its metrics, its trace
+    (every ``decimate``-th sample) and the hash of the scenario as flown.
+    """
     import hashlib
 
     from harness.run import run_scenario
@@ -260,6 +290,9 @@ def _trace_file(entry: str, plant: str) -> str:
 
 
 def read_baseline(directory: Path) -> dict:
+    """The ``baseline.json`` of a baseline directory; raises UserError if it is missing, unreadable or of
+    another format.
+    """
     from harness.errors import UserError
 
     path = Path(directory) / "baseline.json"
@@ -275,6 +308,7 @@ def read_baseline(directory: Path) -> dict:
 
 
 def baseline_trace(directory: Path, entry: str, plant: str, controller: str):
+    """The decimated baseline trace of one case (pandas, without the controller column), or None if absent."""
     import pandas as pd
 
     p = Path(directory) / _trace_file(entry, plant)
@@ -359,9 +393,11 @@ class Moved:
 
     @property
     def failed(self) -> bool:
+        """Beyond its tolerance (``ratio`` above 1)."""
         return self.ratio > 1.0
 
     def message(self) -> str:
+        """One line: the baseline, the value now, and (when judged) the difference, its time and the tolerance."""
         if self.limit is None:
             return f"{self.what}: baseline {self.baseline!r}, now {self.value!r}"
         at = f" at t = {self.t_s:.2f} s" if self.t_s is not None else ""
@@ -381,6 +417,10 @@ def _ratio(diff: float, limit: float) -> float:
 
 
 def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Moved]:
+    """Every compared quantity of ``case`` against its baseline entry ``base``: status and verdict (equal or
+    not), each metric within ``tol`` (a metric on one side only moves), and each trace channel's largest
+    difference within its tolerance of the baseline's range.
+    """
     out: list[Moved] = []
     for key in ("status", "verdict"):
         b, v = base.get(key, ""), getattr(case, key)
@@ -425,6 +465,8 @@ def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Mo
 
 @dataclass
 class CaseResult:
+    """A case compared with its baseline: every compared quantity, whether the baseline lacks it, its notes."""
+
     case: Case
     moved: list[Moved]
     missing_baseline: bool = False
@@ -433,14 +475,17 @@ class CaseResult:
 
     @property
     def failures(self) -> list[Moved]:
+        """The quantities that moved beyond their tolerance."""
         return [m for m in self.moved if m.failed]
 
     @property
     def passed(self) -> bool:
+        """Within tolerance: in the baseline and nothing moved beyond its tolerance."""
         return not self.missing_baseline and not self.failures
 
     @property
     def worst(self) -> Moved | None:
+        """The judged quantity closest to (or furthest beyond) its tolerance, or None."""
         judged = [m for m in self.moved if m.limit is not None]
         return max(judged, key=lambda m: m.ratio) if judged else None
 
@@ -448,6 +493,7 @@ class CaseResult:
 # -- reports ---------------------------------------------------------------------------------
 def junit_xml(suite: str, results: list[CaseResult], version_diff: list[str], accept_versions: bool,
               baseline_versions: dict) -> bytes:
+    """A JUnit XML report of a comparison: one test case per case, and one for the library versions."""
     n_fail = sum(not r.passed for r in results) + (1 if version_diff and not accept_versions else 0)
     total = len(results) + 1
     seconds = sum(r.case.seconds for r in results)
@@ -516,6 +562,7 @@ def _overlay(r: CaseResult):
 
 
 def html_report(suite: str, results: list[CaseResult], version_diff: list[str], baseline: dict) -> str:
+    """The single-file HTML page of a comparison: what moved, per case, with the version differences."""
     n_fail = sum(not r.passed for r in results)
     body = [f"<h1>Regression: {esc(suite)}</h1>",
             f"<p class='{'fail' if n_fail or version_diff else 'pass'}'>{len(results) - n_fail} of {len(results)} "
@@ -569,6 +616,9 @@ def _check_writable(out: Path, junit: Path) -> None:
 
 
 def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> list[tuple[Entry, str]]:
+    """The (entry, plant) pairs to fly: the entries named by ``--only`` (all by default) on each of their
+    plants, or on ``plant`` only; raises UserError for an unknown entry or an empty selection.
+    """
     from harness.errors import UserError
 
     if only:
@@ -584,6 +634,9 @@ def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> l
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
+    """``harness regress``: fly the suite, compare with the baseline (or rewrite it), write JUnit and HTML;
+    returns the exit code.
+    """
     from harness.progress import progress_bar
 
     suite, entries = load_suite(args.suite)
@@ -670,6 +723,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
 
 
 def register_cli(sub) -> None:
+    """Add the ``regress`` subcommand to the command line's subparsers."""
     p = sub.add_parser("regress", help="fly a regression suite and compare with a stored baseline "
                                        "(exit 1 on a regression)")
     p.add_argument("suite", help="suite YAML file (e.g. regression/nightly.yaml)")

@@ -23,11 +23,17 @@ from harness.report.results import write_result_files
 from harness.run import ScenarioOutcome, run_scenario
 from harness.scenario import Scenario, load_scenario
 
+__all__ = ["GAP", "Row", "html_page", "markdown", "reproduce", "rows_of"]
+
 GAP = 0.10
 
 
 @dataclass
 class Row:
+    """One line of the reproduction report: a case's controller, status, Jperf beside the paper's, note,
+    verdict and failing criteria.
+    """
+
     case: str
     controller: str
     status: str
@@ -39,10 +45,12 @@ class Row:
 
     @property
     def ratio(self) -> float | None:
+        """Our Jperf over the paper's, or None without a paper value or a finite Jperf."""
         return self.jperf / self.paper if self.paper and math.isfinite(self.jperf) else None
 
 
 def rows_of(outcome: ScenarioOutcome) -> list[Row]:
+    """The report's rows of one outcome, with a note on every run not ``ok`` and every gap over 10%."""
     from harness.judge.verdicts import describe_failure, failing
 
     sc = outcome.scenario
@@ -65,6 +73,7 @@ def _loosened(outcome: ScenarioOutcome) -> list[str]:
 
 
 def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> str:
+    """The reproduction report in Markdown."""
     lines = [
         "# Reproduction report",
         "",
@@ -97,6 +106,7 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
 
 
 def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str) -> str:
+    """The reproduction report as one self-contained HTML page (figures embedded)."""
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. "
@@ -129,6 +139,10 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
 
 def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: str | None = None, progress=None,
               traces: bool = False) -> list[Row]:
+    """Fly ``scenarios`` (on ``plant``, default each one's) and write the reproduction report into
+    ``out_dir`` atomically: each case's result files under ``cases/``, ``report.md`` and ``report.html``;
+    returns the report's rows.
+    """
     with atomic_dir(out_dir) as tmp:
         outcomes, rows = [], []
         for sc in scenarios:
@@ -143,6 +157,7 @@ def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: 
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``harness reproduce``: fly every paper case and write the reproduction report; returns the exit code."""
     from harness.errors import UserError
     from harness.progress import progress_bar
     from harness.scenario import shipped_scenarios_dir
@@ -167,6 +182,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def register_cli(sub) -> None:
+    """Add the ``reproduce`` subcommand to the command line's subparsers."""
     p = sub.add_parser("reproduce", help="fly every paper case and write the reproduction report")
     p.add_argument("--scenarios", help="directory of scenario files (default: the paper cases shipped with the "
                                        "package, the repository's scenarios/)")
