@@ -16,6 +16,8 @@ from typing import Annotated
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .constants import G_FPS2
+
 DATA_DIR = Path(__file__).parent / "data"
 
 Positive = Annotated[float, Field(gt=0)]
@@ -27,7 +29,7 @@ class _Frozen(BaseModel):
 
 class MassData(_Frozen):
     weight_lbf: Positive
-    g_fps2: Positive = 32.174
+    g_fps2: Positive = G_FPS2
     iyy_slugft2: Positive
 
     @property

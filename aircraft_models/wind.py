@@ -36,9 +36,9 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from .constants import KT_TO_FPS
 from .jit import kernel
 
-KT_TO_FPS = 1.6878099
 #: MIL-F-8785C low-altitude wind speed at 20 ft, kt, by intensity
 W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
 #: MIL-F-8785C Fig. 7 curve (probability of exceedance) by intensity; JSBSim's severity index of that curve

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from aircraft_models.constants import G_FPS2
 from harness.judge.detector import detect_oscillation
 from harness.judge.metrics import (
     final_window,
@@ -139,7 +140,7 @@ def test_normal_load_factor():
     """Level flight: 1 g. A steady pull-up at Q with U, W constant: n = cos(theta) + Q U / g."""
     t = _t(2.0)
     one = np.ones(len(t))
-    g = 32.174
+    g = G_FPS2
     level = normal_load_factor(t, 169.0 * one, 5.0 * one, 0.0 * one, 0.0 * one, g)
     assert np.allclose(level, 1.0)
     pull = normal_load_factor(t, 169.0 * one, 5.0 * one, 5.0 * one, 0.0 * one, g)

@@ -59,11 +59,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..aircraft import AircraftData
+from ..constants import KT_TO_FPS
 from ..failures import HEALTHY, PlantFaults
 from ..plant import Envelope, PlantError, StepResult
 from ..states import Controls, LongitudinalState, Observation
 from ..trim import TrimError, TrimPoint
-from ..wind import JSBSIM_SEVERITY, KT_TO_FPS, W20_KT, AtmosphereSpec
+from ..wind import JSBSIM_SEVERITY, W20_KT, AtmosphereSpec
 from .elevator import ElevatorChain, faulty_elevator_kernel
 from .failures import FAILURE_PROPERTIES, failure_copy, pointmass_index
 from .fdm import ROOT_DIR, load_fdm, trim_fdm

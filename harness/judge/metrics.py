@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aircraft_models.actuators import rate_limit_kernel
+from aircraft_models.constants import G_FPS2
 from aircraft_models.jit import kernel
 from harness.judge.detector import detect_oscillations
 
@@ -245,9 +246,8 @@ def normal_load_factor(t: np.ndarray, U: np.ndarray, W: np.ndarray, Q_dps: np.nd
 def _load_factor_kernel(t, U, W, Q_dps, theta_deg, g):
     Wdot = _gradient_kernel(W, t)
     out = np.empty(len(t))
-    rad = math.pi / 180.0
     for i in range(len(t)):
-        out[i] = (Q_dps[i] * rad * U[i] + g * math.cos(theta_deg[i] * rad) - Wdot[i]) / g
+        out[i] = (math.radians(Q_dps[i]) * U[i] + g * math.cos(math.radians(theta_deg[i])) - Wdot[i]) / g
     return out
 
 
@@ -257,8 +257,7 @@ def _envelope_kernel(U, W, alpha_trim_deg, have_trim):
     alpha_trim is alpha[0] without ``have_trim``. With U > 0 throughout, alpha = atan2(W, U) rises with
     W / U and the airspeed with U^2 + W^2, so atan2 and hypot are evaluated at the extremes only (the
     same values but for a tie within rounding, where the neighbour's differs by an ulp)."""
-    deg = 180.0 / math.pi
-    a0 = alpha_trim_deg if have_trim else math.atan2(W[0], U[0]) * deg
+    a0 = alpha_trim_deg if have_trim else math.degrees(math.atan2(W[0], U[0]))
     n = len(U)
     lo = hi = q = 0
     r_lo = r_hi = sq_lo = math.nan
@@ -275,12 +274,13 @@ def _envelope_kernel(U, W, alpha_trim_deg, have_trim):
         if i == 0 or sq < sq_lo:
             q, sq_lo = i, sq
     if regular:
-        peak = max(abs(math.atan2(W[lo], U[lo]) * deg - a0), abs(math.atan2(W[hi], U[hi]) * deg - a0))
+        peak = max(abs(math.degrees(math.atan2(W[lo], U[lo])) - a0),
+                   abs(math.degrees(math.atan2(W[hi], U[hi])) - a0))
         return peak, math.hypot(U[q], W[q])
     peak, vmin = -math.inf, math.inf  # a run that tumbled or diverged: every sample
     seen_a = seen_v = False
     for i in range(n):
-        e = abs(math.atan2(W[i], U[i]) * deg - a0)
+        e = abs(math.degrees(math.atan2(W[i], U[i])) - a0)
         if e == e:
             seen_a = True
             peak = max(peak, e)
@@ -384,7 +384,7 @@ def air_relative(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), initial_offset=None,
-                actuators=None, trim=None, g_fps2: float = 32.174, window_s: float = WINDOW_S,
+                actuators=None, trim=None, g_fps2: float = G_FPS2, window_s: float = WINDOW_S,
                 settle_s: float = SETTLE_S, gusts: Sequence = (),
                 weight_limits: tuple[float, float] | None = None) -> dict[str, float]:
     """Every metric of one run (a :class:`~harness.loop.simulate.RunResult`), physical units.
