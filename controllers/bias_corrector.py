@@ -83,7 +83,9 @@ class DesiredAccelerationCorrector:
 
     telemetry_names = ("abc_w_velocity", "abc_w_pitch")
 
-    def __init__(self, learning_rate_velocity: float, learning_rate_pitch: float, sigma: float = 1e-4) -> None:
+    def __init__(self, learning_rate_velocity: float, learning_rate_pitch: float, *, sigma: float) -> None:
+        """Per-sample learning rates and sigma-modification of Eq. 38; no defaults: the scenario schema's
+        ``adaptation`` holds them (harness/scenario.py)."""
         self.eta_u, self.eta_q, self.sigma = float(learning_rate_velocity), float(learning_rate_pitch), float(sigma)
         self.reset()
 
@@ -111,8 +113,10 @@ class AchievedControlsCorrector:
 
     telemetry_names = ("abc_w_velocity", "abc_w_pitch", "abc_e_velocity", "abc_e_pitch")
 
-    def __init__(self, actuators: Actuators, learning_rate_velocity: float, learning_rate_pitch: float,
-                 sigma: float = 1e-4, max_weight_velocity: float = 20.0, max_weight_pitch: float = 200.0) -> None:
+    def __init__(self, actuators: Actuators, learning_rate_velocity: float, learning_rate_pitch: float, *,
+                 sigma: float, max_weight_velocity: float, max_weight_pitch: float) -> None:
+        """``actuators`` the engine model's (Eq. 41); learning rates, sigma and the weights' bounds
+        (ft/s^2, deg/s^2) per Eq. 38, without defaults: the scenario schema's ``adaptation`` holds them."""
         self.act = actuators
         self.eta_u, self.eta_q, self.sigma = float(learning_rate_velocity), float(learning_rate_pitch), float(sigma)
         self.w_max = (float(max_weight_velocity), float(max_weight_pitch))

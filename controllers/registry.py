@@ -125,11 +125,12 @@ def bias_corrector(settings: ControllerSettings, entry: str):
     kind = corrector_kind(entry)
     if kind == "desired_acceleration":
         return DesiredAccelerationCorrector(settings.learning_rate_velocity, settings.learning_rate_pitch,
-                                            settings.sigma)
+                                            sigma=settings.sigma)
     if kind == "achieved_controls":
         from aircraft_models.actuators import Actuators
 
         return AchievedControlsCorrector(Actuators(settings.aircraft.actuators), settings.learning_rate_velocity,
-                                         settings.learning_rate_pitch, settings.sigma,
-                                         settings.max_weight_velocity, settings.max_weight_pitch)
+                                         settings.learning_rate_pitch, sigma=settings.sigma,
+                                         max_weight_velocity=settings.max_weight_velocity,
+                                         max_weight_pitch=settings.max_weight_pitch)
     return None

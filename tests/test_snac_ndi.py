@@ -57,7 +57,7 @@ def _obs(Udot, Qdot):
 def test_bias_corrector_update_law(c182_model):
     """One step of Eq. (38): W <- W + (-sigma W + eta E), E = desired - achieved (Eq. 39)."""
     inv = default_inversion(c182_model)
-    abc = BiasCorrector(0.01, 0.13, 1e-4)
+    abc = BiasCorrector(0.01, 0.13, sigma=1e-4)
     nu1, nu3 = 0.04, 0.5  # normalised x1', x3'
     Udot_des, Qdot_des = nu1 * inv.xs[0], math.degrees(nu3 * inv.xs[2])
     out = abc.correct(_obs(0.0, 0.0), nu1, nu3, inv, 0.01)
@@ -74,7 +74,7 @@ def test_bias_corrector_converges_to_the_shortfall_and_stays_bounded(c182_model)
     """Against a plant that delivers its command less a constant 1.5 ft/s^2, the weight converges
     to that shortfall; sigma-modification bounds it below eta E / sigma."""
     inv = default_inversion(c182_model)
-    abc = BiasCorrector(0.01, 0.13, 1e-4)
+    abc = BiasCorrector(0.01, 0.13, sigma=1e-4)
     nu1 = 0.02
     Udot = 0.0
     for _ in range(5000):
@@ -156,8 +156,9 @@ def test_achieved_controls_corrector_does_not_learn_actuator_lag(c182, c182_mode
     difference between desired and achieved acceleration."""
     inv = default_inversion(c182_model)
     t = c182_model.norm.trim
-    abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13)
-    paper = BiasCorrector(0.01, 0.13)
+    abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13, sigma=1e-4, max_weight_velocity=20.0,
+                                    max_weight_pitch=200.0)
+    paper = BiasCorrector(0.01, 0.13, sigma=1e-4)
     x = (0.1, 0.0, 0.2, 0.1)
     state = t.state._replace(U=t.state.U + 0.1 * inv.xs[0], Q=t.state.Q + 0.2 * inv.xs[2],
                              theta=t.state.theta + 0.1 * inv.xs[3])
@@ -177,7 +178,8 @@ def test_achieved_controls_corrector_learns_a_thrust_shortfall_and_stays_bounded
     missing acceleration (per-sample rate 0.01, time constant 1 s) and never exceeds its bound."""
     inv = default_inversion(c182_model)
     t = c182_model.norm.trim
-    abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13, max_weight_velocity=5.0)
+    abc = AchievedControlsCorrector(Actuators(c182.actuators), 0.01, 0.13, sigma=1e-4, max_weight_velocity=5.0,
+                                    max_weight_pitch=200.0)
     x = (0.0, 0.0, 0.0, 0.0)
     healthy = c182_model.xdot(x, (0.0, 0.0))[0] * inv.xs[0]
     failed = t.controls._replace(thrust=0.66 * t.controls.thrust)
