@@ -56,11 +56,3 @@ class Actuators:
 
     def clip_thrust(self, thrust_cmd: float) -> float:
         return min(max(thrust_cmd, self.T_min), self.T_max)
-
-    def servo_accel(self, de_cmd: float, de: float, de_rate: float) -> float:
-        """Eq. (40)."""
-        return servo_accel_kernel(self.wn2, self.two_zeta_wn, de_cmd, de, de_rate)
-
-    def engine_rate(self, thrust_cmd: float, thrust: float) -> float:
-        """Eq. (41), in lbf/s."""
-        return engine_rate_kernel(self.inv_tau, thrust_cmd, thrust)

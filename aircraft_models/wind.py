@@ -41,8 +41,8 @@ from .jit import kernel
 
 #: MIL-F-8785C low-altitude wind speed at 20 ft, kt, by intensity
 W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
-#: MIL-F-8785C Fig. 7 curve (probability of exceedance) by intensity; JSBSim's severity index of that curve
-EXCEEDANCE = {"light": 1e-2, "moderate": 1e-3, "severe": 1e-5}
+#: JSBSim's severity index of the MIL-F-8785C Fig. 7 curve of each intensity (probability of exceedance
+#: 1e-2 light, 1e-3 moderate, 1e-5 severe)
 JSBSIM_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
 # MIL-F-8785C Fig. 7, sigma (ft/s) against altitude (ft), the three curves used (as tabulated in JSBSim's FGWinds)
 _FIG7_ALT_FT = (500.0, 1750.0, 3750.0, 7500.0, 15000.0, 25000.0, 35000.0, 45000.0, 55000.0, 65000.0, 75000.0,

@@ -66,11 +66,6 @@ class Criterion:
         hi = other.max is not None and (self.max is None or self.max > other.max)
         return lo or hi
 
-    def describe(self) -> str:
-        parts = ([f">= {self.min:g}"] if self.min is not None else []) + (
-            [f"<= {self.max:g}"] if self.max is not None else [])
-        return " and ".join(parts) or "waived"
-
 
 _LC = ("a sustained oscillation (limit cycle) in the final window; MIL-F-8785C 3.1.11 asks that residual "
        "oscillations in calm air not interfere with the pilot's task")
