@@ -20,21 +20,21 @@ def rate_limit_kernel(previous, command, step):
 
 @kernel
 def servo_accel_kernel(wn2, two_zeta_wn, de_cmd, de, de_rate):
-    """Eq. (40): the servo's surface acceleration, rad/s^2."""
+    """Eq. 40: the servo's surface acceleration, rad/s^2."""
     return wn2 * (de_cmd - de) - two_zeta_wn * de_rate
 
 
 @kernel
 def engine_rate_kernel(inv_tau, thrust_cmd, thrust):
-    """Eq. (41): dT/dt = (T_c - T)/tau, lbf/s."""
+    """Eq. 41: dT/dt = (T_c - T)/tau, lbf/s."""
     return (thrust_cmd - thrust) * inv_tau
 
 
 class Actuators:
     """Elevator: rate limiter -> second-order servo -> travel limits. Engine: first-order lag.
 
-    Eq. (40): :math:`\\ddot\\delta_e = \\omega_n^2(\\delta_{e,c} - \\delta_e) - 2\\zeta\\omega_n\\dot\\delta_e`;
-    Eq. (41): :math:`\\dot T = (T_c - T)/\\tau_{engine}`, with the thrust command clipped to the
+    Eq. 40: :math:`\\ddot\\delta_e = \\omega_n^2(\\delta_{e,c} - \\delta_e) - 2\\zeta\\omega_n\\dot\\delta_e`;
+    Eq. 41: :math:`\\dot T = (T_c - T)/\\tau_{engine}`, with the thrust command clipped to the
     engine's [min, max].
     """
 

@@ -1,4 +1,4 @@
-"""The normalised, control-affine longitudinal model of Eqs. (6)-(7): X' = F(X) + G(X) U.
+"""The normalised, control-affine longitudinal model of Eqs. 6-7: X' = F(X) + G(X) U.
 
 The controllers (NDI's f_y/g_y of Eqs. 21 and 24, the SNAC critic's training and
 optimal control, Eqs. 10-15) all use this form. With the paper's Omegas
@@ -16,14 +16,14 @@ optimal control, Eqs. 10-15) all use this form. With the paper's Omegas
 
 where :math:`C_L' = C_{L0}+C_{L\\alpha}\\alpha + C_{Lq}Q\\bar c/2V + C_{L\\dot\\alpha}\\dot\\alpha\\bar c/2U_1`
 is the lift without the elevator term. The printed Omega_6 drops the q and alpha-dot
-lift terms that Omega_5 keeps; Eq. (2) has them in both, so they are kept in both
+lift terms that Omega_5 keeps; Eq. 2 has them in both, so they are kept in both
 (docs/interpretation.md). The paper leaves alpha-dot as a signal; here it is
 eliminated exactly (Eq. 1 is linear in it), which adds an alpha-dot share to
 every row of F and G, so that F(X) + G(X)U equals the full plant to round-off.
 
 Functions take an array namespace (``MATH`` for scalars in the closed loop,
 ``NUMPY`` for batches; the SNAC trainer passes torch's) so that this is the only
-implementation of Eq. (6).
+implementation of Eq. 6.
 """
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, atan2=np.arctan2, sqrt=np.sqrt)
 
 
 class AffineModel:
-    """F(X), G(X) of Eq. (7) for one aircraft model about one trim.
+    """F(X), G(X) of Eq. 7 for one aircraft model about one trim.
 
     ``aircraft`` is the controller's model of the aircraft: a Cm_alpha estimate error
     is a model built from data with a changed Cm_alpha.
@@ -67,7 +67,7 @@ class AffineModel:
         self.c2 = geo.chord_ft / 2.0
         self.kad = geo.chord_ft / (2.0 * self.Ut)  # c / (2 U1), U1 = trim U
         self.a = a
-        #: the constants of Eq. (6), in the order :func:`fg_terms` reads them
+        #: the constants of Eq. 6, in the order :func:`fg_terms` reads them
         self.c = tuple(float(v) for v in (
             self.Ut, self.Wt, self.Qt, self.tht, self.det, self.Tt, self.Um, self.Wm, self.Qm, self.thm,
             self.dem, self.Tm, self.g, self.k1, self.k3, self.om7, self.om8, self.om9, self.c2, self.kad,
@@ -85,14 +85,14 @@ class AffineModel:
         return _fg_for(xp)(self.c, x1, x2, x3, x4)
 
     def xdot(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """X' = F(X) + G(X) U for arrays ``X`` (..., 4) and ``U`` (..., 2): Eq. (7)."""
+        """X' = F(X) + G(X) U for arrays ``X`` (..., 4) and ``U`` (..., 2): Eq. 7."""
         X, U = np.asarray(X, float), np.asarray(U, float)
         F, G = self.fg(X[..., 0], X[..., 1], X[..., 2], X[..., 3], NUMPY)
         return np.stack([F[i] + G[i][0] * U[..., 0] + G[i][1] * U[..., 1] for i in range(4)], axis=-1)
 
 
 def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
-    """A = d(F + G U)/dX and B = G at X = 0, U = 0 of Eq. (7), by central differences.
+    """A = d(F + G U)/dX and B = G at X = 0, U = 0 of Eq. 7, by central differences.
 
     F is smooth: truncation O(h^2) is negligible, round-off about 1e-9 relative.
     """
@@ -107,9 +107,9 @@ def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarr
 
 
 def fg_terms(c, x1, x2, x3, x4):
-    """Eqs. (6)-(7): F(X) and G(X) from the model constants ``c`` (:attr:`AffineModel.c`).
+    """Eqs. 6-7: F(X) and G(X) from the model constants ``c`` (:attr:`AffineModel.c`).
 
-    The one implementation of Eq. (6). ``sqrt``, ``atan2``, ``sin``, ``cos`` are this module's
+    The one implementation of Eq. 6. ``sqrt``, ``atan2``, ``sin``, ``cos`` are this module's
     globals (``math``'s): compiled as :data:`fg_kernel`; :func:`_fg_for` runs the same body with
     numpy's or torch's functions for arrays.
     """
@@ -131,7 +131,7 @@ def fg_terms(c, x1, x2, x3, x4):
     om5 = CLp * sa - CD0 * ca
     om6 = CLp * ca + CD0 * sa
     om4 = Cm_q * qhat
-    # Eq. (6) at U = 0 (controls at trim), alpha-dot terms split off
+    # Eq. 6 at U = 0 (controls at trim), alpha-dot terms split off
     f1 = (-W * Q - g * sin(th) + om1 * (om5 - CDK * om2 * ca + CL_de * de_t * sa) + om7 * T_t) / Um
     f2 = (U * Q + g * cos(th) - om1 * (om6 + CDK * om2 * sa + CL_de * de_t * ca) - om8 * T_t) / Wm
     f3 = (om3 * (Cm0 + Cm_alpha * al + om4 + Cm_de * de_t) - om9 * T_t) / Qm

@@ -45,7 +45,7 @@ class GeometryData(_Frozen):
 
 
 class AeroData(_Frozen):
-    """Coefficients of Eq. (2), per radian."""
+    """Coefficients of Eq. 2, per radian."""
 
     CL0: float
     CL_alpha: Positive
@@ -81,7 +81,7 @@ class ActuatorData(_Frozen):
 
 
 class NormalisationData(_Frozen):
-    """Table 2: the scales of the normalised deviations of Eqs. (3)-(5)."""
+    """Table 2: the scales of the normalised deviations of Eqs. 3-5."""
 
     U_max_fps: Positive
     W_max_fps: Positive

@@ -1,11 +1,11 @@
-"""The paper's analytic plant: Eqs. (1)-(2) with the actuators of Eqs. (40)-(41), RK4.
+"""The paper's analytic plant: Eqs. 1-2 with the actuators of Eqs. 40-41, RK4.
 
 The integrated state is (U, W, Q, theta, elevator, elevator rate, thrust). The
 elevator command passes the rate limiter once per step and is held over it; the
 step is split into RK4 sub-steps short enough for the elevator servo
 (``wn * h <= 0.5``), so the servo stays accurate at the scenario's control rate.
 
-Faults (:class:`~aircraft_models.failures.PlantFaults`): scales act in Eqs. (1)-(2)
+Faults (:class:`~aircraft_models.failures.PlantFaults`): scales act in Eqs. 1-2
 (:class:`~aircraft_models.longitudinal.LongitudinalDynamics`); a stuck elevator
 freezes the servo state (surface and rate), an extra rate limit lowers the rate
 limiter's, an offset is added to the surface the aerodynamics see. Wind
@@ -140,8 +140,8 @@ def substeps(dt: float, wn: float) -> int:
 
 @kernel
 def rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset):
-    """d/dt of the plant state (U, W, Q, theta, elevator, elevator rate, thrust): Eqs. (1)-(2) with
-    the surface offset ``offset`` and Eqs. (40)-(41); a ``stuck`` elevator servo does not move."""
+    """d/dt of the plant state (U, W, Q, theta, elevator, elevator rate, thrust): Eqs. 1-2 with
+    the surface offset ``offset`` and Eqs. 40-41; a ``stuck`` elevator servo does not move."""
     d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, x[6])
     out = np.empty(7)
     out[0], out[1], out[2], out[3] = d[0], d[1], d[2], d[3]

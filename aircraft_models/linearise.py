@@ -1,6 +1,6 @@
 """Open-loop linear modes: the short-period and phugoid of a plant linearised about level-flight trim.
 
-The analytic model is linearised numerically: the 4-state Jacobian of Eqs. (1)-(2)
+The analytic model is linearised numerically: the 4-state Jacobian of Eqs. 1-2
 (:class:`~aircraft_models.longitudinal.LongitudinalDynamics`, state U, W, Q, theta) by central
 differences about :func:`~aircraft_models.trim.trim_level_flight`, elevator and thrust held at
 their trim values. JSBSim is linearised by its own ``FGLinearization`` about its full trim; the
@@ -77,7 +77,7 @@ def modes_of(A: np.ndarray) -> tuple[Mode, Mode]:
 
 
 def analytic_jacobian(aircraft: AircraftData, trim: TrimPoint) -> np.ndarray:
-    """d(Udot, Wdot, Qdot, thetadot)/d(U, W, Q, theta) of Eqs. (1)-(2) at ``trim``, controls held."""
+    """d(Udot, Wdot, Qdot, thetadot)/d(U, W, Q, theta) of Eqs. 1-2 at ``trim``, controls held."""
     dyn = LongitudinalDynamics(aircraft, trim.altitude_ft, trim.state.U)
     x0 = np.array(trim.state, dtype=float)
     de, T = trim.controls

@@ -1,4 +1,4 @@
-"""The paper's 3-DOF longitudinal equations of motion, Eqs. (1)-(2), physical units.
+"""The paper's 3-DOF longitudinal equations of motion, Eqs. 1-2, physical units.
 
 .. math::
 
@@ -45,7 +45,7 @@ N_PARAMS = len(PARAMS)
 
 @kernel
 def derivatives_kernel(p, U, W, Q, theta, de, T):
-    """Eqs. (1)-(2): (Udot, Wdot, Qdot, thetadot) for surface ``de`` (rad), engine thrust ``T`` (lbf);
+    """Eqs. 1-2: (Udot, Wdot, Qdot, thetadot) for surface ``de`` (rad), engine thrust ``T`` (lbf);
     ``p`` the float array of :data:`PARAMS` (failure factors and wind included)."""
     (g, m, iyy, S, cbar, dT, cos_phiT, sin_phiT, rho, U1, CL0, CLa, CLad, CLq, CLde, Cm0, Cma, Cmad, Cmq,
      Cmde, CD0, CDK, thrust_scale, elevator_scale, cm_alpha_scale) = (
@@ -85,7 +85,7 @@ def _param(i: int) -> property:
 
 
 class LongitudinalDynamics:
-    """Eqs. (1)-(2) for one aircraft at one altitude (:func:`derivatives_kernel`).
+    """Eqs. 1-2 for one aircraft at one altitude (:func:`derivatives_kernel`).
 
     ``thrust_scale``, ``elevator_scale`` and ``cm_alpha_scale`` are the plant-side
     failure factors (1 = healthy): the first multiplies the engine's thrust, the

@@ -1,4 +1,4 @@
-"""Normalised deviation variables about a trim, Eqs. (3)-(5), with the scales of Table 2.
+"""Normalised deviation variables about a trim, Eqs. 3-5, with the scales of Table 2.
 
 .. math::
 
@@ -25,7 +25,7 @@ from .trim import TrimPoint
 
 @kernel
 def normalised_state_kernel(trim, xs, U, W, Q, theta):
-    """Eq. (5): X about the trim ``trim`` (U, W, Q, theta) with the scales ``xs``."""
+    """Eq. 5: X about the trim ``trim`` (U, W, Q, theta) with the scales ``xs``."""
     return (U - trim[0]) / xs[0], (W - trim[1]) / xs[1], (Q - trim[2]) / xs[2], (theta - trim[3]) / xs[3]
 
 
@@ -43,23 +43,23 @@ class Normalisation:
 
     # scalar forms, for the controllers' per-step work (each controller normalises here, once)
     def normalised_state(self, s: LongitudinalState) -> tuple[float, float, float, float]:
-        """Eq. (5): X about the trim (:func:`normalised_state_kernel`)."""
+        """Eq. 5: X about the trim (:func:`normalised_state_kernel`)."""
         t = self.trim.state
         return normalised_state_kernel((t.U, t.W, t.Q, t.theta), tuple(map(float, self.x_scale)),
                                        s.U, s.W, s.Q, s.theta)
 
     def normalised_controls(self, c: Controls) -> tuple[float, float]:
-        """Eq. (5): U about the trim."""
+        """Eq. 5: U about the trim."""
         t, us = self.trim.controls, self.u_scale
         return (c.elevator - t.elevator) / us[0], (c.thrust - t.thrust) / us[1]
 
     def physical_controls(self, u1: float, u2: float) -> Controls:
-        """Eq. (5) inverted: elevator (rad) and thrust (lbf) from normalised u1, u2."""
+        """Eq. 5 inverted: elevator (rad) and thrust (lbf) from normalised u1, u2."""
         t, us = self.trim.controls, self.u_scale
         return Controls(t.elevator + u1 * us[0], t.thrust + u2 * us[1])
 
     def cost_deviations_to_normalised(self, dev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. (5) for deviations in the cost's units, (n, 6): U, W ft/s, Q deg/s, theta deg, elevator deg,
+        """Eq. 5 for deviations in the cost's units, (n, 6): U, W ft/s, Q deg/s, theta deg, elevator deg,
         thrust lbf (harness/judge/cost.py) -> normalised X (n, 4) and U (n, 2)."""
         xs, us = self.x_scale, self.u_scale
         x_div = np.array([xs[0], xs[1], math.degrees(xs[2]), math.degrees(xs[3])])

@@ -104,8 +104,8 @@ def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft
                  U1_fps: float, guess: TrimPoint | None = None) -> TrimPoint:
     """Steady state with U and theta held at given values (the commanded outputs).
 
-    Solves Eq. (1) with all derivatives zero for W, elevator and thrust: the
-    "desired values" the paper's cost, Eq. (42), uses after a command.
+    Solves Eq. 1 with all derivatives zero for W, elevator and thrust: the
+    "desired values" the paper's cost, Eq. 42, uses after a command.
     """
     what = f"steady state of {aircraft.name} at U {U_fps:g} ft/s, theta {math.degrees(theta):g} deg"
     dyn = LongitudinalDynamics(aircraft, altitude_ft, U1_fps)

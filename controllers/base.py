@@ -29,7 +29,7 @@ class Reference(NamedTuple):
 
 
 class Gains(NamedTuple):
-    """NDI gains of Eqs. (20) and (23)."""
+    """NDI gains of Eqs. 20, 23."""
 
     ku: float
     kq: float

@@ -1,4 +1,4 @@
-"""Adaptive bias correctors, Eqs. (38)-(39): one bias neuron per loop, added to NDI's pseudo-controls.
+"""Adaptive bias correctors, Eqs. 38-39: one bias neuron per loop, added to NDI's pseudo-controls.
 
 .. math::
 
@@ -6,7 +6,7 @@
 
 Two modelling errors ``E`` are implemented; they differ in what they blame on the model:
 
-- :class:`DesiredAccelerationCorrector` (suffix ``+abc_desired``), Eq. (39) as the paper
+- :class:`DesiredAccelerationCorrector` (suffix ``+abc_desired``), Eq. 39 as the paper
   writes it: :math:`E = \\dot X^{des} - \\dot X^{act}`, the previous step's desired acceleration
   (before correction) minus the measured one. Behind the 4 deg/s elevator rate limit, the servo
   and the engine lag, the achieved acceleration lags the desired one in every manoeuvre, so
@@ -18,7 +18,7 @@ Two modelling errors ``E`` are implemented; they differ in what they blame on th
   controllers' model (Eq. 6) predicts for the achieved surface deflection and the thrust the
   engine is delivering, minus the measured acceleration, less what the weight already
   corrects. This is pseudo-control hedging (Johnson and Calise) applied to the bias neuron:
-  Eq. (39)'s error is exactly this one plus the hedge :math:`\\hat{\\dot X}(X, u_{cmd}) - \\hat{\\dot X}(X,
+  Eq. 39's error is exactly this one plus the hedge :math:`\\hat{\\dot X}(X, u_{cmd}) - \\hat{\\dot X}(X,
   u_{ach})`, the part the actuators explain, which it drops. The elevator is the sensed surface
   position (``observation.controls``); thrust is not sensed on an aircraft, and the plants'
   achieved thrust already contains an engine failure (it is what acts on the airframe), so
@@ -43,13 +43,13 @@ from aircraft_models.states import Controls, Observation
 
 @kernel
 def apply_bias_kernel(nu1, nu3, xs0, xs2, w_u, w_q):
-    """Eq. (38): upsilon_ADD = W added to the pseudo-controls; in (ft/s^2, deg/s^2), back to normalised."""
+    """Eq. 38: upsilon_ADD = W added to the pseudo-controls; in (ft/s^2, deg/s^2), back to normalised."""
     return (nu1 * xs0 + w_u) / xs0, math.radians(math.degrees(nu3 * xs2) + w_q) / xs2
 
 
 @kernel
 def desired_update_kernel(w_u, w_q, last_u, last_q, Udot, Qdot, sigma, eta_u, eta_q):
-    """Eqs. (38)-(39) as written: E = previous desired acceleration - measured one (ft/s^2, deg/s^2)."""
+    """Eqs. 38-39 as written: E = previous desired acceleration - measured one (ft/s^2, deg/s^2)."""
     w_u += -sigma * w_u + eta_u * (last_u - Udot)
     w_q += -sigma * w_q + eta_q * (last_q - math.degrees(Qdot))
     return w_u, w_q
@@ -57,14 +57,14 @@ def desired_update_kernel(w_u, w_q, last_u, last_q, Udot, Qdot, sigma, eta_u, et
 
 @kernel
 def engine_model_kernel(thrust, thrust_cmd_clipped, dt, inv_tau):
-    """Eq. (41) over one step (exact for a held command): the engine model's thrust, lbf."""
+    """Eq. 41 over one step (exact for a held command): the engine model's thrust, lbf."""
     return thrust + (1.0 - math.exp(-dt * inv_tau)) * (thrust_cmd_clipped - thrust)
 
 
 @kernel
 def achieved_update_kernel(c, trim4, xs, trim_u, us, w_u, w_q, x1, x2, x3, x4, de_achieved, thrust_model,
                            Udot, Qdot, sigma, eta_u, eta_q, w_max_u, w_max_q):
-    """Eqs. (38)-(39) with the hedged error E = model acceleration (Eq. 6) for the achieved controls
+    """Eqs. 38-39 with the hedged error E = model acceleration (Eq. 6) for the achieved controls
     - measured acceleration - W. Returns (w_u, w_q, e_u, e_q) in ft/s^2, deg/s^2."""
     u1 = (de_achieved - trim_u[0]) / us[0]
     u2 = (thrust_model - trim_u[1]) / us[1]
@@ -79,7 +79,7 @@ def achieved_update_kernel(c, trim4, xs, trim_u, us, w_u, w_q, x1, x2, x3, x4, d
 
 
 class DesiredAccelerationCorrector:
-    """Eqs. (38)-(39) as written: E = previous desired acceleration - measured acceleration."""
+    """Eqs. 38-39 as written: E = previous desired acceleration - measured acceleration."""
 
     telemetry_names = ("abc_w_velocity", "abc_w_pitch")
 
@@ -128,7 +128,7 @@ class AchievedControlsCorrector:
         self._thrust: float | None = None  # the engine model's thrust, lbf
 
     def _expected_thrust(self, obs: Observation, last_command: Controls | None, dt: float) -> float:
-        """Eq. (41) run on the controller's own commands: what a healthy engine would deliver now."""
+        """Eq. 41 run on the controller's own commands: what a healthy engine would deliver now."""
         if self._thrust is None or last_command is None:
             self._thrust = obs.controls.thrust  # healthy at the start of a run
         else:

@@ -1,7 +1,7 @@
-"""Nonlinear dynamic inversion, Eqs. (20)-(25), and the approximate inverse, Eqs. (33)-(34).
+"""Nonlinear dynamic inversion, Eqs. 20-25, and the approximate inverse, Eqs. 33-34.
 
 Outputs y1 = x1 (forward velocity, relative degree 1) and y2 = x4 (pitch angle,
-relative degree 2), in the normalised variables of Eq. (5). The desired
+relative degree 2), in the normalised variables of Eq. 5. The desired
 dynamics (pseudo-controls) are
 
 .. math::
@@ -10,11 +10,11 @@ dynamics (pseudo-controls) are
 
     \\ddot y_2 = \\ddot y_2^{des} - k_q(\\dot y_2 - \\dot y_2^{des}) - k_\\theta (y_2 - y_2^{des})  \\quad (23)
 
-and the inversions of Eqs. (22) and (25) solve the rows of Eq. (6) for thrust and
+and the inversions of Eqs. 22, 25 solve the rows of Eq. 6 for thrust and
 elevator, each with the other control held at its last command, as the paper does.
 
-The paper states the pitch-rate feedback two ways: Eq. (23) multiplies ``kq`` by
-the output rate dy2/dt = Q/theta_max, Eq. (34) by the normalised pitch rate
+The paper states the pitch-rate feedback two ways: Eq. 23 multiplies ``kq`` by
+the output rate dy2/dt = Q/theta_max, Eq. 34 by the normalised pitch rate
 x3 = Q/Q_max, a factor theta_max/Q_max (about 9.7) apart. ``pitch_rate_feedback``
 selects one; see docs/interpretation.md for which reproduces the paper.
 """
@@ -37,7 +37,7 @@ PitchRateFeedback = Literal["eq23", "eq34"]
 
 @kernel
 def pseudo_controls_kernel(ku, kq, ktheta, x3, e1, e2, y2dot_trim, q_over_th, eq23):
-    """Eq. (20) and Eq. (23) (``eq23``: kq on dy2/dt = y2dot_trim + x3 Q_max/theta_max) or Eq. (34)
+    """Eq. 20 and Eq. 23 (``eq23``: kq on dy2/dt = y2dot_trim + x3 Q_max/theta_max) or Eq. 34
     (kq on x3): the desired x1', x3', normalised; step commands, so zero reference derivatives."""
     nu1 = -ku * e1
     if eq23:
@@ -49,17 +49,17 @@ def pseudo_controls_kernel(ku, kq, ktheta, x3, e1, e2, y2dot_trim, q_over_th, eq
 
 @kernel
 def invert_exact_kernel(c, x1, x2, x3, x4, nu1, nu3, u1_prev):
-    """Eqs. (22) and (25): thrust from the x1' row with the elevator at its last command, then the
+    """Eqs. 22, 25: thrust from the x1' row with the elevator at its last command, then the
     elevator from the x3' row with that thrust (F, G of Eq. 6 from the model constants ``c``)."""
     F, G = fg_kernel(c, x1, x2, x3, x4)
-    u2 = (nu1 - F[0] - G[0][0] * u1_prev) / G[0][1]  # Eq. (22)
-    u1 = (nu3 - F[2] - G[2][1] * u2) / G[2][0]  # Eq. (25)
+    u2 = (nu1 - F[0] - G[0][0] * u1_prev) / G[0][1]  # Eq. 22
+    u1 = (nu3 - F[2] - G[2][1] * u2) / G[2][0]  # Eq. 25
     return u1, u2
 
 
 @kernel
 def invert_approximate_kernel(k, U, W, Q, th, Udot_des, Qdot_des):
-    """Eqs. (33)-(34), with C_D(delta_e) ~ 0 and W' ~ 0 (so alpha' ~ -W U'/V^2); ``k`` the constants
+    """Eqs. 33-34, with C_D(delta_e) ~ 0 and W' ~ 0 (so alpha' ~ -W U'/V^2); ``k`` the constants
     of :meth:`NDIInversion.set_model`. Returns normalised (u1, u2)."""
     (rho, S, c, m, g, iyy, dT, phiT, U1, CD0, CDK, CL0, CLa, Cm0, Cma, Cmq, Cmad, Cmde,
      de_t, T_t, de_s, T_s) = k
@@ -104,12 +104,12 @@ class NDIInversion:
             self.trim_controls.elevator, self.trim_controls.thrust, self.us[0], self.us[1]))
 
     def normalised_state(self, obs: Observation) -> tuple[float, float, float, float]:
-        """Eq. (5): X about the model's trim."""
+        """Eq. 5: X about the model's trim."""
         s = obs.state
         return normalised_state_kernel(self.trim4, self.xs, s.U, s.W, s.Q, s.theta)
 
     def normalised_controls(self, c: Controls) -> tuple[float, float]:
-        """Eq. (5): U about the model's trim."""
+        """Eq. 5: U about the model's trim."""
         return self.norm.normalised_controls(c)
 
     def normalise(self, obs: Observation, ref: Reference) -> tuple[tuple[float, ...], float, float]:
@@ -132,7 +132,7 @@ class NDIInversion:
         return self._approximate(obs, nu1 * self.xs[0], nu3 * self.xs[2])
 
     def _approximate(self, obs: Observation, Udot_des: float, Qdot_des: float) -> tuple[float, float]:
-        """Eq. (33): :func:`invert_approximate_kernel`."""
+        """Eq. 33: :func:`invert_approximate_kernel`."""
         s = obs.state
         return invert_approximate_kernel(self.approx, s.U, s.W, s.Q, s.theta, Udot_des, Qdot_des)
 

@@ -8,7 +8,7 @@ suffix              corrector
 ==================  ==========================================================================
 ``+abc``            the default: modelling error from the accelerations the controllers' model
                     predicts for the achieved elevator and the engine's expected thrust (hedged)
-``+abc_desired``    Eq. (39) as the paper writes it: previous desired minus measured acceleration
+``+abc_desired``    Eq. 39 as the paper writes it: previous desired minus measured acceleration
 ==================  ==========================================================================
 
 e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_desired``.

@@ -1,16 +1,16 @@
-"""SNAC regulator online: critic evaluator, trained-artifact loading, Eqs. (13)-(15).
+"""SNAC regulator online: critic evaluator, trained-artifact loading, Eqs. 13-15.
 
 A trained critic maps the normalised state X (Eq. 5) to the costate lambda.
 With the discrete cost of Sec. III.A (the sampling period inside the sum), the
 network's output lambda_{k+1} is directly the continuous-time costate of
-Eqs. (13)-(15) (to O(dt): 1 % at dt = 0.01 s, docs/snac.md), so online the
+Eqs. 13-15 (to O(dt): 1 % at dt = 0.01 s, docs/snac.md), so online the
 optimal control is
 
 .. math::
 
     U = -R_c^{-1} G(X)^T \\lambda(X)                                       \\quad (14)
 
-denormalised by Eq. (9). Training (torch) lives in :mod:`controllers.snac_training`;
+denormalised by Eq. 9. Training (torch) lives in :mod:`controllers.snac_training`;
 this module has no torch import, so that the closed loop, SNAC-NDI and the
 harness load a critic with numpy only.
 
@@ -64,9 +64,9 @@ class SNACSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    dt_s: Annotated[float, Field(gt=0, le=0.1, description="sampling period of Eq. (10), s")] = 0.01
-    qc: tuple[float, float, float, float] = Field(QC_PAPER, description="diag Qc of Eq. (13)")
-    rc: tuple[float, float] = Field(RC_PAPER, description="diag Rc of Eq. (13)")
+    dt_s: Annotated[float, Field(gt=0, le=0.1, description="sampling period of Eq. 10, s")] = 0.01
+    qc: tuple[float, float, float, float] = Field(QC_PAPER, description="diag Qc of Eq. 13")
+    rc: tuple[float, float] = Field(RC_PAPER, description="diag Rc of Eq. 13")
     hidden_layers: tuple[int, ...] = Field(
         (4, 6, 6), description="tanh layers of each of the four subnetworks; the paper's 4-6-6-1 with a "
                                "tanh 'input layer' of four neurons (MATLAB newff reading)")
@@ -75,7 +75,7 @@ class SNACSettings(BaseModel):
     samples_per_stage: Annotated[int, Field(ge=16)] = 1024
     holdout_samples: Annotated[int, Field(ge=16)] = 256
     target_steps: Annotated[int, Field(ge=1)] = Field(
-        100, description="applications of Eq. (12) along the critic's own trajectory per target (1 = paper)")
+        100, description="applications of Eq. 12 along the critic's own trajectory per target (1 = paper)")
     max_iterations: Annotated[int, Field(ge=1)] = Field(40, description="target/fit cycles allowed per stage")
     tolerance: Annotated[float, Field(gt=0)] = Field(
         1e-2, description="converged when the estimated relative fixed-point error on the held-out set is below")
@@ -263,7 +263,7 @@ def _tanh(a: float) -> float:
 
 
 def optimal_control(critic: Critic, model: AffineModel, x) -> tuple[float, float]:
-    """Eq. (14): U = -Rc^-1 G(X)^T lambda(X), normalised (u1 elevator, u2 thrust), X = ``x``."""
+    """Eq. 14: U = -Rc^-1 G(X)^T lambda(X), normalised (u1 elevator, u2 thrust), X = ``x``."""
     _, G = model.fg(x[0], x[1], x[2], x[3])
     return eq14(G, critic.costate(x[0], x[1], x[2], x[3]), critic.rc)
 
@@ -279,8 +279,8 @@ def eq14(G, lam, rc) -> tuple[float, float]:
 # -- the fingerprint of the equations a critic was trained on ---------------------------------
 
 _ROOT = Path(__file__).resolve().parent.parent
-#: the code that defines what a critic learns: Eqs. (6)-(7) (F, G and the atmosphere they use) and
-#: the training equations (10)-(12) with the closed loop that applies them. (file, definitions: a
+#: the code that defines what a critic learns: Eqs. 6-7 (F, G and the atmosphere they use) and
+#: the training equations, Eqs. 10-12, with the closed loop that applies them. (file, definitions: a
 #: function, a class or Class.method; () = the whole file). Narrow on purpose: a new method beside
 #: these does not make the shipped critics stale, a change of one of these does.
 FINGERPRINT_SOURCES: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -335,7 +335,7 @@ def _code_text(path: Path, names: tuple[str, ...]) -> str:
 
 @lru_cache(maxsize=1)
 def model_fingerprint() -> str:
-    """sha256 (16 hex) of the code of Eqs. (6)-(7) and (10)-(12) (:data:`FINGERPRINT_SOURCES`).
+    """sha256 (16 hex) of the code of Eqs. 6-7, 10-12 (:data:`FINGERPRINT_SOURCES`).
 
     Recorded in every artifact; a critic trained on other equations is refused."""
     h = hashlib.sha256()
@@ -413,7 +413,7 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
     if not isinstance(doc["trim"], dict) or any(k not in doc["trim"] for k in TRIM_KEYS):
         raise refuse(f"metadata trim lacks one of {', '.join(TRIM_KEYS)}")
     if not isinstance(doc["normalisation"], list) or len(doc["normalisation"]) != 6:
-        raise refuse("metadata normalisation is not the six scales of Eqs. (3)-(5)")
+        raise refuse("metadata normalisation is not the six scales of Eqs. 3-5")
     if doc.get("format_version") != FORMAT_VERSION:
         raise refuse(f"format version {doc.get('format_version')!r}, this code reads {FORMAT_VERSION}")
     if doc.get("aircraft_hash") != aircraft.content_hash():
@@ -425,7 +425,7 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
         raise refuse("training did not converge")
     if doc["model_fingerprint"] != model_fingerprint():
         raise refuse(f"trained on model equations with fingerprint {doc['model_fingerprint']!r}, but the code of "
-                     f"Eqs. (6)-(7) and (10)-(12) now has {model_fingerprint()!r} (the model code changed)")
+                     f"Eqs. 6-7, 10-12 now has {model_fingerprint()!r} (the model code changed)")
     npz_path = json_path.with_suffix(".npz")
     try:
         blob = npz_path.read_bytes()
@@ -497,7 +497,7 @@ def _check_trim(critic: Critic, model: AffineModel, where) -> None:
 # -- controllers ------------------------------------------------------------------------------
 
 class SNACController:
-    """The SNAC regulator (Fig. 2): lambda = critic(X), U by Eq. (14), denormalised by Eq. (9).
+    """The SNAC regulator (Fig. 2): lambda = critic(X), U by Eq. 14, denormalised by Eq. 9.
 
     A regulator about the critic's design trim: the reference is ignored (SNAC
     has no command input; command following is SNAC-NDI's job). The model is

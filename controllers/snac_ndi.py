@@ -1,4 +1,4 @@
-"""SNAC-aided NDI, Eqs. (26)-(32) and Sec. III.C steps 1-7.
+"""SNAC-aided NDI, Eqs. 26-32 and Sec. III.C steps 1-7.
 
 NDI whose gains ku(t), kq(t), ktheta(t) are chosen online so that its output
 dynamics mimic the optimal SNAC regulator. An online reference model (the
@@ -16,8 +16,8 @@ to trim; along its trajectory each step the gains minimise
 
 with NDI's output dynamics :math:`\\dot y_1 = -k_u y_1`, :math:`\\ddot y_2 = -k_q s - k_\\theta y_2`
 (Eqs. 27, 31) and the SNAC model's :math:`\\dot y_1^*, \\ddot y_2^*`. ``s`` is the signal kq
-multiplies: dy2/dt (Eq. 23) or x3 (Eq. 34), as in :mod:`controllers.ndi`. Eq. (29) is
-the exact minimiser of Eq. (28); Eq. (32) gives each of kq, ktheta in terms of the
+multiplies: dy2/dt (Eq. 23) or x3 (Eq. 34), as in :mod:`controllers.ndi`. Eq. 29 is
+the exact minimiser of Eq. 28; Eq. 32 gives each of kq, ktheta in terms of the
 other, and is solved here as the 2x2 linear system it is, which is its exact
 minimiser. Before an update the gains must pass the Hurwitz test (ku > 0; kq > 0,
 ktheta > 0 for s^2 + kq s + ktheta), here with a margin (no gain below ``min_gains``, default
@@ -25,7 +25,7 @@ ktheta > 0 for s^2 + kq s + ktheta), here with a margin (no gain below ``min_gai
 bounded-variation rule (the paper: the change must be
 "bounded and small", else ku(t - dt) is used), a scenario setting ``snac_ndi.gain_change``:
 
-- ``clip`` (default): each gain moves towards its Eq. (29)/(32) value by at most ``max_per_step``;
+- ``clip`` (default): each gain moves towards its Eqs. 29/32 value by at most ``max_per_step``;
 - ``reject``: an update that would move any gain of a loop by more than ``max_per_step`` is
   refused whole and the previous gains kept (counted in ``gain_rejections``).
 
@@ -80,14 +80,14 @@ class CostateMap(Protocol):
 
 @kernel
 def gain_ku(ku_prev: float, y1: float, y1dot_star: float, r1: float, r2: float) -> float:
-    """Eq. (29): the ku minimising Eq. (28)."""
+    """Eq. 29: the ku minimising Eq. 28."""
     return (r2 * ku_prev - r1 * y1dot_star * y1) / (r1 * y1 * y1 + r2)
 
 
 @kernel
 def gains_kq_ktheta(kq_prev: float, kth_prev: float, s: float, y2: float, y2ddot_star: float,
                     r1: float, r2: float) -> tuple[float, float]:
-    """Eq. (32), solved jointly: the (kq, ktheta) minimising Eq. (30).
+    """Eq. 32, solved jointly: the (kq, ktheta) minimising Eq. 30.
 
     Stationarity gives  (r1 s^2 + r2) kq + r1 s y2 kth = r2 kq_prev - r1 y2ddot* s  and
     r1 s y2 kq + (r1 y2^2 + r2) kth = r2 kth_prev - r1 y2ddot* y2.
@@ -120,7 +120,7 @@ def snac_rates_kernel(c, flat, shapes, rc, x1, x2, x3, x4):
 @kernel
 def select_gains_kernel(ku_p, kq_p, kth_p, y1, y1dot_star, s, y2, y2ddot_star, r1, r2, lim, clip,
                         f_ku, f_kq, f_kth):
-    """Eqs. (29) and (32) with Sec. III.C step 4: the new (ku, kq, ktheta) from the previous ones and
+    """Eqs. 29, 32 with Sec. III.C step 4: the new (ku, kq, ktheta) from the previous ones and
     the number of loops whose update was refused (0, 1 or 2).
 
     ``clip``: each gain moves towards its optimum by at most ``lim`` and not below the floor
@@ -156,7 +156,7 @@ def advance_model_kernel(c, flat, shapes, rc, x1, x2, x3, x4, d1, d2, d3, d4, dt
 
 
 class SNACNDIController(NDIController):
-    """Eq. (26): NDI with gains scheduled by the SNAC reference model (optionally with ABC)."""
+    """Eq. 26: NDI with gains scheduled by the SNAC reference model (optionally with ABC)."""
 
     def __init__(self, critic: CostateMap, gains: Gains, *, inverse: Inverse, pitch_rate_feedback: PitchRateFeedback,
                  r1: float, r2: float, max_gain_change: float, gain_change_rule: str, min_gains: Gains,

@@ -1,4 +1,4 @@
-"""Offline SNAC critic training in torch: Sec. III.A, Eqs. (8)-(12).
+"""Offline SNAC critic training in torch: Sec. III.A, Eqs. 8-12.
 
 Discrete-time problem (normalised variables of Eq. 8, sampling period dt):
 
@@ -12,16 +12,16 @@ Discrete-time problem (normalised variables of Eq. 8, sampling period dt):
 
     \\lambda_k = Q_c X_k \\Delta t + (\\partial X_{k+1}/\\partial X_k)^T \\lambda_{k+1}  \\quad (12)
 
-The critic maps X_k to lambda_{k+1}. Its targets come from Eqs. (10)-(12)
+The critic maps X_k to lambda_{k+1}. Its targets come from Eqs. 10-12
 with the critic itself supplying lambda at the next state (Fig. 1). One
-application of Eq. (12) advances the fixed-point iteration by one sampling
+application of Eq. 12 advances the fixed-point iteration by one sampling
 period, so the slowest closed-loop mode (about 0.15 /s here) would need
-thousands of cycles; ``target_steps`` = n applies Eq. (12) n times backwards
+thousands of cycles; ``target_steps`` = n applies Eq. 12 n times backwards
 along the critic's own closed-loop trajectory from X_k (n = 1 is the paper's
 Fig. 1). T^n has the same fixed point as T; it only converges in fewer cycles.
 
 F and G come from :meth:`aircraft_models.affine.AffineModel.fg` with torch's
-namespace: there is one implementation of Eq. (6). The Jacobian of Eq. (12) is
+namespace: there is one implementation of Eq. 6. The Jacobian of Eq. 12 is
 by autograd with U_k held (Eq. 12 is the partial derivative; the stationarity
 condition Eq. 11 removes the dU/dX term).
 
@@ -62,30 +62,30 @@ class TrainingError(ValueError):
     """Training did not converge, or the aircraft data give no usable problem; nothing is written."""
 
 
-# -- Eqs. (10)-(12) ----------------------------------------------------------------------
+# -- Eqs. 10-12 ----------------------------------------------------------------------
 
 def _fg(model: AffineModel, X: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """F (n, 4) and G (n, 4, 2) of Eq. (7) for a batch, from the single Eq. (6) implementation."""
+    """F (n, 4) and G (n, 4, 2) of Eq. 7 for a batch, from the single Eq. 6 implementation."""
     F, G = model.fg(X[:, 0], X[:, 1], X[:, 2], X[:, 3], TORCH)
     return torch.stack(F, dim=1), torch.stack([torch.stack(row, dim=1) for row in G], dim=1)
 
 
 def step(model: AffineModel, X: torch.Tensor, U: torch.Tensor, dt: float) -> torch.Tensor:
-    """Eq. (10): X_{k+1} = X_k + dt (F(X_k) + G(X_k) U_k), batched (n, 4), (n, 2)."""
+    """Eq. 10: X_{k+1} = X_k + dt (F(X_k) + G(X_k) U_k), batched (n, 4), (n, 2)."""
     F, G = _fg(model, X)
     return X + dt * (F + torch.einsum("nij,nj->ni", G, U))
 
 
 def optimal_control(model: AffineModel, X: torch.Tensor, lam_next: torch.Tensor,
                     rc: torch.Tensor) -> torch.Tensor:
-    """Eq. (11): U_k = -Rc^-1 G(X_k)^T lambda_{k+1}, with ``rc`` the diagonal of Rc."""
+    """Eq. 11: U_k = -Rc^-1 G(X_k)^T lambda_{k+1}, with ``rc`` the diagonal of Rc."""
     _, G = _fg(model, X)
     return -torch.einsum("nij,ni->nj", G, lam_next) / rc
 
 
 def step_jacobian_vjp(model: AffineModel, X: torch.Tensor, U: torch.Tensor, lam: torch.Tensor,
                       dt: float) -> torch.Tensor:
-    """(dX_{k+1}/dX_k)^T lambda of Eq. (12), U_k held, one backward pass for the batch.
+    """(dX_{k+1}/dX_k)^T lambda of Eq. 12, U_k held, one backward pass for the batch.
 
     Each sample's X_{k+1} depends only on its own X_k, so the vector-Jacobian
     product of the batch is the per-sample product.
@@ -194,9 +194,9 @@ class LinearDesign:
 
 
 def linear_design(model: AffineModel, settings: SNACSettings) -> LinearDesign:
-    """LQR of the linearised Eq. (10) with the cost of Eq. (10)'s sum (Qc dt, Rc dt).
+    """LQR of the linearised Eq. 10 with the cost of Eq. 10's sum (Qc dt, Rc dt).
 
-    Eq. (11) with lambda_{k+1} = Pd X_{k+1} is the discrete LQR law, so the
+    Eq. 11 with lambda_{k+1} = Pd X_{k+1} is the discrete LQR law, so the
     critic's linear fixed point is lambda_{k+1} = Pd (Ad - Bd Kd) X_k.
     """
     A, B = linearise(model)
@@ -263,7 +263,7 @@ def _fit(net: CriticNet, X: torch.Tensor, target_n: torch.Tensor, w: torch.Tenso
 @torch.no_grad()
 def rollout(net: CriticNet, model: AffineModel, X: torch.Tensor, settings: SNACSettings
             ) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
-    """The critic's closed loop from X_k: U_j by Eq. (11), X_{j+1} by Eq. (10), n steps.
+    """The critic's closed loop from X_k: U_j by Eq. 11, X_{j+1} by Eq. 10, n steps.
 
     Returns the states X_k ... X_{k+n} and the controls U_k ... U_{k+n}.
     """
@@ -284,7 +284,7 @@ def costate_targets(net: CriticNet, model: AffineModel, X: torch.Tensor, setting
     """Targets lambda^t_{k+1} for inputs X_k (Fig. 1), and the trajectory they came from.
 
     Along the critic's closed loop from X_k (:func:`rollout`), start from the
-    critic's lambda_{k+n+1} = N(X_{k+n}) and apply Eq. (12) backwards down to
+    critic's lambda_{k+n+1} = N(X_{k+n}) and apply Eq. 12 backwards down to
     lambda_{k+1}. With n = ``target_steps`` = 1 this is the paper's target
     lambda_{k+1} = Qc X_{k+1} dt + (dX_{k+2}/dX_{k+1})^T N(X_{k+1}).
     """
@@ -439,7 +439,7 @@ def _with_linear_trajectories(X: torch.Tensor, lin: LinearDesign, rng: np.random
 
 
 def _design_model(aircraft: AircraftData) -> AffineModel:
-    """Eq. (7) about the aircraft's design trim; bad data end here with a TrainingError."""
+    """Eq. 7 about the aircraft's design trim; bad data end here with a TrainingError."""
     cond = aircraft.design_condition
     try:
         trim = trim_level_flight(aircraft, cond.airspeed_fps, cond.altitude_ft)

@@ -1,5 +1,5 @@
 """From a scenario to results: build the plant, trim, the controllers' model and the
-controllers; fly each controller in a fresh plant; score each run with Eq. (42), measure it
+controllers; fly each controller in a fresh plant; score each run with Eq. 42, measure it
 (harness/judge/metrics.py) and judge it against the scenario's criteria (harness/judge/verdicts.py)."""
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def make_plant(kind: str, aircraft: AircraftData, sc: Scenario | None = None) ->
 
 
 def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> AffineModel:
-    """The controllers' model: Eq. (7) about the model's own trim at the scenario's condition."""
+    """The controllers' model: Eq. 7 about the model's own trim at the scenario's condition."""
     trim = trim_level_flight(aircraft, airspeed_fps, altitude_ft)
     return AffineModel(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
 
@@ -74,7 +74,7 @@ def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
 
 def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_theta: float,
                   sc: Scenario, plant_kind: str) -> TrimPoint:
-    """The desired values of Eq. (42): the steady state at the commanded outputs.
+    """The desired values of Eq. 42: the steady state at the commanded outputs.
 
     A scenario's ``cost_reference`` holds absolute values for its analytic aircraft (the
     paper's printed desired values); on JSBSim, another aircraft with another trim, it is ignored.
@@ -89,7 +89,7 @@ def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: Referen
                      altitude_ft: float) -> list[tuple[float, TrimPoint]]:
     """(start, desired point) of each stretch between commands: the steady state at the command in
     force (the trim before the first). Jperf against these (``jperf_tracking``) grades tracking of a
-    command sequence; Eq. (42) as the paper scores it (every sample against the final command) grades
+    command sequence; Eq. 42 as the paper scores it (every sample against the final command) grades
     a doublet, whose final command is the trim, as if following it were an error."""
     out: list[tuple[float, TrimPoint]] = []
     for t0 in [0.0, *sorted(set(times))]:
@@ -152,7 +152,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
 
 def score(result: RunResult, desired: TrimPoint, model: AffineModel,
           segments: list[tuple[float, TrimPoint]] | None = None) -> None:
-    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), final tracking errors, and Eq. (42)
+    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), final tracking errors, and Eq. 42
     against the command in force (``jperf_tracking``, :func:`tracking_desired`)."""
     if len(result.t) < 2:
         result.info.update(jperf=math.nan, j_normalised=math.nan)

@@ -67,13 +67,13 @@ class GainsSpec(_Model):
 
 class NDISpec(_Model):
     inverse: Literal["exact", "approximate"] = Field(
-        "exact", description="exact inversion of Eq. (6) (Eqs. 22, 25) or the approximate Eq. (33)")
+        "exact", description="exact inversion of Eq. 6 (Eqs. 22, 25) or the approximate Eq. 33")
     pitch_rate_feedback: Literal["eq23", "eq34"] = Field(
         "eq34", description="kq multiplies x3 = Q/Q_max (Eq. 34) or dy2/dt = Q/theta_max (Eq. 23)")
 
 
 class AdaptationSpec(_Model):
-    """Adaptive bias correctors of Eqs. (38)-(39), used by controllers listed with '+abc' (modelling error
+    """Adaptive bias correctors of Eqs. 38-39, used by controllers listed with '+abc' (modelling error
     from the achieved controls) or '+abc_desired' (the paper's desired-minus-measured acceleration)."""
 
     learning_rate_velocity: Annotated[float, Field(ge=0, description="eta of the velocity loop, per sample")] = 0.01
@@ -97,7 +97,7 @@ class MinGainsSpec(_Model):
 
 class GainChangeSpec(_Model):
     """SNAC-NDI's bounded-variation rule (Sec. III.C step 4): ``clip`` moves each gain at most
-    ``max_per_step`` towards its Eq. (29)/(32) value; ``reject`` keeps the previous gains of a loop
+    ``max_per_step`` towards its Eqs. 29/32 value; ``reject`` keeps the previous gains of a loop
     when any would move further."""
 
     rule: Literal["reject", "clip"] = "clip"
@@ -105,7 +105,7 @@ class GainChangeSpec(_Model):
 
 
 class SNACNDISpec(_Model):
-    """Online gain selection of SNAC-NDI, Eqs. (28)-(32)."""
+    """Online gain selection of SNAC-NDI, Eqs. 28-32."""
 
     r1: Annotated[float, Field(gt=0, description="weight on matching the SNAC output dynamics")] = 10.0
     r2: Annotated[float, Field(gt=0, description="weight on the change of the gains")] = 1.0
@@ -136,7 +136,7 @@ class JSBSimSpec(_Model):
 
 
 class CostReference(_Model):
-    """Override of the desired outputs of Eq. (42) on the analytic plant (absolute values for the
+    """Override of the desired outputs of Eq. 42 on the analytic plant (absolute values for the
     scenario's aircraft); defaults to the final command, and is ignored on JSBSim."""
 
     U_fps: float | None = None

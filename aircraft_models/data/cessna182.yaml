@@ -35,15 +35,15 @@ aero:                          # all derivatives per radian
 
 actuators:
   elevator_rate_limit_dps: 4.0        # rate limiter ahead of the servo (paper Sec. V)
-  elevator_servo_wn_rad_s: 18.3       # Eq. (40): the paper prints "18.3 Hz"; read as rad/s (interpretation)
-  elevator_servo_zeta: 0.74           # Eq. (40)
+  elevator_servo_wn_rad_s: 18.3       # Eq. 40: the paper prints "18.3 Hz"; read as rad/s (interpretation)
+  elevator_servo_zeta: 0.74           # Eq. 40
   elevator_min_deg: -25.0             # travel limits (Roskam Airplane A: about +/-25 deg)
   elevator_max_deg: 25.0
-  engine_time_constant_s: 0.25        # Eq. (41)
+  engine_time_constant_s: 0.25        # Eq. 41
   thrust_min_lbf: 0.0                 # a propeller engine produces no negative thrust here
   thrust_max_lbf: 500.0               # interpretation: reproduces the Fig. 6 NDI saturation
 
-# Table 2: the normalisation of Eqs. (3)-(5), about the design trim.
+# Table 2: the normalisation of Eqs. 3-5, about the design trim.
 normalisation:
   U_max_fps: 25.0
   W_max_fps: 4.17

@@ -14,7 +14,7 @@ be switched off (``ident/alphadot-scale``, see :mod:`.failures`):
   turned on at a state with non-zero alpha-dot, over that alpha-dot.
 - **Drag polar**: CD0 + CDK (CL0 + CL_alpha alpha)^2 fitted to the FDM's drag at
   its own trims over ``drag_speeds_fps``, anchored at the design trim. Along the
-  trim line the polar absorbs the elevator drag (c172p: 0.06 |de|), which Eq. (2)
+  trim line the polar absorbs the elevator drag (c172p: 0.06 |de|), which Eq. 2
   lacks, so steady states match over the envelope and not only at one point.
 - **Mass and geometry**: mass, Iyy, wing area, chord from the FDM; the thrust
   offset is -M_prop / T at the trim (the propeller's pitching moment per lbf);
@@ -167,7 +167,7 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope)
     sample(dde=probe, on=1.0)
     on = sample(dde=probe, on=1.0, repeat=2)
     off = sample(dde=probe, on=0.0)
-    k = on["alphadot"] * c / (2 * U1)  # Eq. (2) scales alpha-dot by cbar / (2 U1)
+    k = on["alphadot"] * c / (2 * U1)  # Eq. 2 scales alpha-dot by cbar / (2 U1)
     CLad, Cmad = (on["CL"] - off["CL"]) / k, (on["Cm"] - off["Cm"]) / k
 
     # drag polar along JSBSim's trim line, through the design trim

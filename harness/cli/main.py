@@ -55,7 +55,7 @@ def print_table(outcome) -> None:
     from harness.judge.verdicts import describe_failure, failing, loosened
     from harness.report.results import fmt as _fmt
 
-    rows = [("controller", "status", "verdict", "Jperf", "paper", "J(Eq.13)", "U err ft/s", "theta err deg",
+    rows = [("controller", "status", "verdict", "Jperf", "paper", "J (Eq. 13)", "U err ft/s", "theta err deg",
              "first failing criterion")]
     for r in outcome.runs:
         i = r.info

@@ -1,4 +1,4 @@
-"""The performance cost of Eq. (42), in physical units.
+"""The performance cost of Eq. 42, in physical units.
 
 .. math::
 
@@ -15,7 +15,7 @@ import numpy as np
 
 from aircraft_models.jit import kernel
 from aircraft_models.trim import TrimPoint
-from controllers.base import QC_PAPER, RC_PAPER  # declared once, for Eqs. (13) and (42)
+from controllers.base import QC_PAPER, RC_PAPER  # declared once, for Eqs. 13, 42
 
 
 def desired_vector(desired: TrimPoint) -> np.ndarray:
@@ -26,7 +26,7 @@ def desired_vector(desired: TrimPoint) -> np.ndarray:
 
 def jperf(t: np.ndarray, signals: np.ndarray, desired: TrimPoint,
           qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER) -> float:
-    """Eq. (42) by the trapezoidal rule over the logged samples.
+    """Eq. 42 by the trapezoidal rule over the logged samples.
 
     ``signals`` is (n, 6): U, W, Q, theta, elevator, thrust in the cost's units.
     """
@@ -36,7 +36,7 @@ def jperf(t: np.ndarray, signals: np.ndarray, desired: TrimPoint,
 
 @kernel
 def jperf_kernel(t, signals, desired, w):
-    """Eq. (42): trapezoidal integral of (1/2) sum_j w_j (signal_j - desired_j)^2 over the samples."""
+    """Eq. 42: trapezoidal integral of (1/2) sum_j w_j (signal_j - desired_j)^2 over the samples."""
     total = 0.0
     prev = 0.0
     for k in range(t.shape[0]):
@@ -53,7 +53,7 @@ def jperf_kernel(t, signals, desired, w):
 
 def normalised_cost(t: np.ndarray, X: np.ndarray, U: np.ndarray,
                     qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER) -> float:
-    """The cost SNAC minimises, Eq. (13): (1/2) int X^T Qc X + U^T Rc U dt, normalised variables, by the
+    """The cost SNAC minimises, Eq. 13: (1/2) int X^T Qc X + U^T Rc U dt, normalised variables, by the
     trapezoidal rule (the integral of :func:`jperf_kernel` with zero desired values)."""
     S = np.ascontiguousarray(np.hstack([X, U]), dtype=float)
     return float(jperf_kernel(np.ascontiguousarray(t, dtype=float), S, np.zeros(S.shape[1]),

@@ -68,7 +68,7 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
     lines = [
         "# Reproduction report",
         "",
-        f"Every case of the paper flown on the **{plant}** plant by `harness reproduce`; Jperf is Eq. (42) in",
+        f"Every case of the paper flown on the **{plant}** plant by `harness reproduce`; Jperf is Eq. 42 in",
         "physical units. The ratio is ours over the paper's; every case more than 10% apart carries a note."
         if plant == "analytic" else
         "physical units. The paper's costs are for its analytic aircraft, not for JSBSim's c172p, so none are shown.",
@@ -99,7 +99,7 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
 def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str) -> str:
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
-            "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. "
+            "<p>Jperf is Eq. 42 in physical units; ratio = ours / paper's. "
             "Cases more than 10% apart carry a note.</p>",
             ("<p>The verdict judges each run against the acceptance criteria of harness/judge/verdicts.py; a failing "
              "run lists every criterion it failed.</p>"),
