@@ -13,7 +13,6 @@ import numpy as np
 from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData, load_aircraft
 from aircraft_models.normalisation import Normalisation
-from aircraft_models.plant import Plant
 from aircraft_models.states import LongitudinalState
 from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
 from controllers import registry
@@ -23,6 +22,8 @@ from harness.judge.metrics import air_relative, run_metrics
 from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria
 from harness.loop.layer import Layer
 from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
+from harness.plants import entry as plant_entry
+from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
 
@@ -32,21 +33,6 @@ class ScenarioOutcome:
     plant_trim: TrimPoint
     desired: TrimPoint
     runs: list[RunResult]
-
-
-def make_plant(kind: str, aircraft: AircraftData, sc: Scenario | None = None) -> Plant:
-    """A fresh plant of the scenario's kind; JSBSim steps at the scenario's ``jsbsim.fdm_rate_hz``."""
-    if kind == "analytic":
-        from aircraft_models.analytic import AnalyticPlant
-
-        return AnalyticPlant(aircraft)
-    if kind == "jsbsim":
-        from aircraft_models.jsbsim.plant import JSBSimPlant
-
-        if sc is None:
-            return JSBSimPlant.for_model(aircraft)
-        return JSBSimPlant.for_model(aircraft, control_dt_s=sc.dt_s, fdm_rate_hz=sc.jsbsim.fdm_rate_hz)
-    raise ValueError(f"unknown plant {kind!r}")
 
 
 def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> AffineModel:
@@ -79,7 +65,7 @@ def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_the
     A scenario's ``cost_reference`` holds absolute values for its analytic aircraft (the
     paper's printed desired values); on JSBSim, another aircraft with another trim, it is ignored.
     """
-    cr = sc.cost_reference if plant_kind == "analytic" else type(sc.cost_reference)()
+    cr = sc.cost_reference if plant_entry(plant_kind).paper else type(sc.cost_reference)()
     U = cr.U_fps if cr.U_fps is not None else ref_U
     th = math.radians(cr.theta_deg) if cr.theta_deg is not None else ref_theta
     return steady_point(aircraft, trim, U, th, trim.altitude_ft)
@@ -102,7 +88,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
                  progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
     """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
     plant_kind = plant_kind or sc.plant
-    aircraft = load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft)
+    aircraft = load_aircraft(model_aircraft(sc, plant_kind))
     probe = make_plant(plant_kind, aircraft, sc)
     try:
         plant_trim = probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)

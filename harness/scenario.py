@@ -21,6 +21,8 @@ from aircraft_models.failures import FAILURE_KINDS, FailureSpec
 from aircraft_models.wind import AtmosphereSpec
 from controllers import registry
 from harness.loop.sensors import SensorSpec
+from harness.plants import DEFAULT_PLANT, PlantName
+from harness.plants import entry as plant_entry
 
 #: a scenario is a page of YAML; anything larger is a mistake (and would be copied into every summary.json)
 MAX_FILE_BYTES = 256 * 1024
@@ -170,7 +172,7 @@ class Scenario(_Model):
                                            "starting with '.' or '-' (so never '.', '..' or a hidden file)")]
     description: str = ""
     aircraft: str = Field(description="aircraft data file name (aircraft_models/data) the controllers model")
-    plant: Literal["analytic", "jsbsim"] = "analytic"
+    plant: PlantName = DEFAULT_PLANT
     jsbsim_aircraft: str = Field("c172p", description="the controllers' model when the plant is JSBSim; its "
                                  "jsbsim_model names the FDM (a model of the Cessna 182 would not fly the c172p)")
     trim: TrimSpec
@@ -271,7 +273,7 @@ class Scenario(_Model):
     def paper(self, controller: str, plant: str) -> tuple[float | None, str]:
         """The paper's printed Jperf and our note on it for ``controller``, or (None, "") on a plant
         they do not concern: they are for the paper's analytic aircraft only."""
-        if plant != "analytic":
+        if not plant_entry(plant).paper:
             return None, ""
         return self.paper_jperf.get(controller), self.paper_notes.get(controller, "")
 

@@ -1,6 +1,6 @@
 """The plant contract (aircraft_models/plant.py), one suite that every plant passes.
 
-Each test runs on the analytic plant and on JSBSim (and on any plant added to ``PLANTS``).
+Each test runs on every plant of harness/plants.py: the analytic plant, JSBSim, and any plant added there.
 Tolerances are the looser plant's: JSBSim's trim leaves residual accelerations of about
 1e-3 ft/s^2 and its engine settles within 0.1 %, where the analytic plant is exact to
 round-off; the plant-specific tests (tests/test_plant.py, tests/test_jsbsim_plant.py) hold
@@ -29,19 +29,19 @@ from aircraft_models.failures import HEALTHY, PlantFaults
 from aircraft_models.plant import Plant, PlantError
 from aircraft_models.states import Controls
 from aircraft_models.wind import AtmosphereSpec
+from harness import plants
+
+from .conftest import scenario_for
 
 V0, H0 = 168.9, 1000.0
-PLANTS = ["analytic", pytest.param("jsbsim", marks=pytest.mark.jsbsim)]
+#: every plant of harness/plants.py (JSBSim's tests carry the jsbsim mark)
+PLANTS = [pytest.param(n, marks=pytest.mark.jsbsim) if n == "jsbsim" else n for n in plants.names()]
 
 
 def make(kind: str) -> Plant:
-    if kind == "analytic":
-        from aircraft_models.analytic import AnalyticPlant
-
-        return AnalyticPlant(load_aircraft("cessna182"))
-    from aircraft_models.jsbsim.plant import JSBSimPlant
-
-    return JSBSimPlant()
+    """Plant ``kind`` as a scenario with the defaults flies it (cessna182 analytic, c172p on JSBSim)."""
+    sc = scenario_for("ndi")
+    return plants.make_plant(kind, load_aircraft(plants.model_aircraft(sc, kind)))
 
 
 @pytest.fixture(scope="module", params=PLANTS)

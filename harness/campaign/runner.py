@@ -38,6 +38,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from harness.plants import names as plant_names
 from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
 
 MARKER = ".harness-campaign.json"
@@ -787,7 +788,7 @@ def register_cli(sub) -> None:
     p.add_argument("--out", help="campaign directory (created; a rerun resumes it)")
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores; 0: this process)")
     p.add_argument("--scheduler", help="tcp://HOST:PORT of a dask.distributed scheduler, or 'local' for a LocalCluster")
-    p.add_argument("--plant", choices=("analytic", "jsbsim"), help="override the base scenario's plant")
+    p.add_argument("--plant", choices=plant_names(), help="override the base scenario's plant")
     p.add_argument("--sample", type=int, metavar="K", help="with --export: the sample to write out")
     p.add_argument("--export", metavar="PATH", help="write sample K as a scenario YAML file and stop")
     p.set_defaults(func=cmd_campaign)

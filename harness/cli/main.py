@@ -119,16 +119,17 @@ def cmd_trim(args: argparse.Namespace) -> int:
     h = args.altitude if args.altitude is not None else cond.altitude_ft
     _trim_condition(V, h)
     try:
-        if args.plant == "jsbsim":
-            from harness.run import make_plant
+        if args.plant != "analytic":  # the plant's own trim
+            from harness.plants import make_plant
 
-            plant = make_plant("jsbsim", aircraft)
+            plant = make_plant(args.plant, aircraft)
             try:
                 tp = plant.trim(V, h)
             finally:
                 plant.close()
             what = (f"trim of JSBSim's {getattr(plant, 'model', '')} FDM (jsbsim plant, the FDM that aircraft data "
-                    f"{aircraft.name} flies on JSBSim)")
+                    f"{aircraft.name} flies on JSBSim)" if args.plant == "jsbsim"
+                    else f"trim of {aircraft.name} ({args.plant} plant)")
         else:
             from aircraft_models.trim import trim_level_flight
 
@@ -151,13 +152,14 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser; with ``argv``, only the plugin of the command asked for is imported (the others are
     listed by name), without it every plugin registers."""
     from aircraft_models.aircraft import available_aircraft
+    from harness import plants
 
     p = argparse.ArgumentParser(prog="harness", description="Validation harness for SNAC-aided NDI flight controllers")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="fly every controller of a scenario and write results")
     r.add_argument("scenario", help="scenario YAML file")
     r.add_argument("--out", help="results directory (default runs/<scenario name>)")
-    r.add_argument("--plant", choices=("analytic", "jsbsim"), help="override the scenario's plant")
+    r.add_argument("--plant", choices=plants.names(), help="override the scenario's plant")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     r.add_argument("--format", choices=("csv", "parquet"), default="csv",
                    help="time-series file: timeseries.csv (default) or timeseries.parquet (faster to write and read)")
@@ -166,7 +168,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     t.add_argument("--aircraft", default="cessna182", help=f"one of {', '.join(available_aircraft())}, or a path")
     t.add_argument("--airspeed", type=float, help="true airspeed, ft/s (default: the aircraft's design condition)")
     t.add_argument("--altitude", type=float, help="altitude, ft")
-    t.add_argument("--plant", choices=("analytic", "jsbsim"), default="analytic")
+    t.add_argument("--plant", choices=plants.names(), default=plants.DEFAULT_PLANT)
     t.set_defaults(func=cmd_trim)
     asked = next((a for a in argv if not a.startswith("-")), None) if argv is not None else None
     for command, (module, help_line) in PLUGINS.items():

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from harness.plants import model_aircraft
 from harness.provenance import versions
 from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.run import ScenarioOutcome
@@ -121,7 +122,7 @@ def provenance(outcome: ScenarioOutcome) -> dict:
     for r in outcome.runs:
         entry: dict = {}
         if registry.uses_critic(r.controller):
-            model = sc.jsbsim_aircraft if r.plant == "jsbsim" else sc.aircraft
+            model = model_aircraft(sc, r.plant)
             entry["critic"] = critic_provenance(load_aircraft(model))
         out[r.controller] = entry
     return {"controllers": out}

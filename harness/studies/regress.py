@@ -38,10 +38,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from harness.plants import PlantName
+from harness.plants import names as plant_names
 from harness.provenance import versions
 from harness.report.htmlpage import esc, figure_png, img, page, table
 from harness.report.output import StagedOutput, atomic_dir, write_atomic
@@ -54,7 +56,7 @@ CHECKED_VERSIONS = ("jsbsim", "numpy")
 TRACE_CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf")
 UNITS = {"U_fps": "ft/s", "W_fps": "ft/s", "Q_dps": "deg/s", "theta_deg": "deg", "elevator_deg": "deg",
          "thrust_lbf": "lbf"}
-Plant = Literal["analytic", "jsbsim"]
+Plant = PlantName
 
 
 # -- the suite file -----------------------------------------------------------------------
@@ -678,7 +680,7 @@ def register_cli(sub) -> None:
     p.add_argument("--junit", help="JUnit XML report file (default <out>.junit.xml)")
     p.add_argument("--update-baseline", action="store_true",
                    help="write the baseline from this run instead of comparing (with its versions and commit)")
-    p.add_argument("--plant", choices=("analytic", "jsbsim"), help="only the cases on this plant")
+    p.add_argument("--plant", choices=plant_names(), help="only the cases on this plant")
     p.add_argument("--only", action="append", metavar="NAME", help="only this suite entry (repeatable)")
     p.add_argument("--accept-versions", action="store_true",
                    help="report a baseline of other jsbsim/numpy versions without failing on it")

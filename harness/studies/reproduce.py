@@ -15,6 +15,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from harness.plants import entry
+from harness.plants import names as plant_names
 from harness.provenance import versions
 from harness.report.output import StagedOutput, atomic_dir
 from harness.report.plots import FIGURES
@@ -70,7 +72,7 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
         "",
         f"Every case of the paper flown on the **{plant}** plant by `harness reproduce`; Jperf is Eq. 42 in",
         "physical units. The ratio is ours over the paper's; every case more than 10% apart carries a note."
-        if plant == "analytic" else
+        if entry(plant).paper else
         "physical units. The paper's costs are for its analytic aircraft, not for JSBSim's c172p, so none are shown.",
         "Interpretation choices behind these numbers: [interpretation.md](../interpretation.md).",
         "",
@@ -173,6 +175,6 @@ def register_cli(sub) -> None:
     p.add_argument("--out", help="report directory (default runs/reproduction, or runs/reproduction_jsbsim with "
                                  "--plant jsbsim; the tracked docs/reproduction is regenerated only on purpose, "
                                  "with --out docs/reproduction)")
-    p.add_argument("--plant", choices=("analytic", "jsbsim"), help="override every scenario's plant")
+    p.add_argument("--plant", choices=plant_names(), help="override every scenario's plant")
     p.add_argument("--traces", action="store_true", help="also write each case's timeseries.csv")
     p.set_defaults(func=cmd_reproduce)
