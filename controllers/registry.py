@@ -8,7 +8,7 @@ suffix              corrector
 ==================  ==========================================================================
 ``+abc``            the default: modelling error from the accelerations the controllers' model
                     predicts for the achieved elevator and the engine's expected thrust (hedged)
-``+abc_desired``    Eq. (39) as the paper writes it: previous desired minus measured acceleration
+``+abc_desired``    Eq. 39 as the paper writes it: previous desired minus measured acceleration
 ==================  ==========================================================================
 
 e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_desired``.
@@ -139,11 +139,12 @@ def bias_corrector(settings: ControllerSettings, entry: str):
     kind = corrector_kind(entry)
     if kind == "desired_acceleration":
         return DesiredAccelerationCorrector(settings.learning_rate_velocity, settings.learning_rate_pitch,
-                                            settings.sigma)
+                                            sigma=settings.sigma)
     if kind == "achieved_controls":
         from aircraft_models.actuators import Actuators
 
         return AchievedControlsCorrector(Actuators(settings.aircraft.actuators), settings.learning_rate_velocity,
-                                         settings.learning_rate_pitch, settings.sigma,
-                                         settings.max_weight_velocity, settings.max_weight_pitch)
+                                         settings.learning_rate_pitch, sigma=settings.sigma,
+                                         max_weight_velocity=settings.max_weight_velocity,
+                                         max_weight_pitch=settings.max_weight_pitch)
     return None
