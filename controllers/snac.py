@@ -30,6 +30,7 @@ import io
 import json
 import math
 import os
+import threading
 import tokenize
 from functools import lru_cache
 from pathlib import Path
@@ -53,6 +54,11 @@ SHIPPED_DIR = Path(__file__).parent / "artifacts"
 CACHE_ENV = "HARNESS_CACHE_DIR"
 #: how close (relative) a model's trim must be to the one a critic was trained about
 TRIM_MATCH_RTOL = 1e-6
+#: held while a critic is read or the equations fingerprinted. Both parse with :mod:`ast` (the fingerprint
+#: its sources, ``np.load`` every .npy header), and CPython 3.11's AST constructor keeps its recursion depth
+#: in interpreter-wide state: two threads parsing at once raise "SystemError: AST constructor recursion
+#: depth mismatch". A campaign's batched samples build their controllers in threads (harness.fastloop).
+_READ_LOCK = threading.RLock()
 
 
 class SNACSettings(BaseModel):
@@ -339,8 +345,9 @@ def model_fingerprint() -> str:
 
     Recorded in every artifact; a critic trained on other equations is refused."""
     h = hashlib.sha256()
-    for rel, names in FINGERPRINT_SOURCES:
-        h.update(rel.encode() + b"\0" + _code_text(_ROOT / rel, names).encode() + b"\0")
+    with _READ_LOCK:  # lru_cache does not serialise a first call made from several threads
+        for rel, names in FINGERPRINT_SOURCES:
+            h.update(rel.encode() + b"\0" + _code_text(_ROOT / rel, names).encode() + b"\0")
     return h.hexdigest()[:16]
 
 
@@ -397,6 +404,11 @@ def artifact_payload(weights: dict[str, np.ndarray], aircraft: AircraftData, set
 
 def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSettings) -> Critic:
     """Load and verify one artifact; :class:`CriticArtifactError` gives the first mismatch."""
+    with _READ_LOCK:
+        return _read_artifact(json_path, aircraft, settings)
+
+
+def _read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSettings) -> Critic:
     def refuse(why: str) -> CriticArtifactError:
         return CriticArtifactError(f"SNAC critic {json_path}: {why}; retrain with "
                                    f"`harness train --aircraft {aircraft.name} --force`")
@@ -570,9 +582,13 @@ def cached_critic(aircraft: AircraftData, settings: SNACSettings | None = None) 
     """:func:`load_critic`, read once per process for each (aircraft data, settings)."""
     settings = settings or SNACSettings()
     key = (aircraft.content_hash(), settings.content_hash())
-    if key not in _CRITICS:
-        _CRITICS[key] = load_critic(aircraft, settings=settings)
-    return _CRITICS[key]
+    critic = _CRITICS.get(key)
+    if critic is None:
+        with _READ_LOCK:  # the other threads wait for the one reading it, then share its critic
+            critic = _CRITICS.get(key)
+            if critic is None:
+                critic = _CRITICS[key] = load_critic(aircraft, settings=settings)
+    return critic
 
 
 def critic_provenance(aircraft: AircraftData, settings: SNACSettings | None = None) -> dict:

@@ -379,37 +379,35 @@ class BatchCollector:
         self._cv.notify_all()
 
 
-_COLLECTOR: BatchCollector | None = None
+#: the BatchCollector of the batch this thread flies in, if any. Per thread, not one global: two batches
+#: flown at once (a dask worker with several threads) must each step only their own threads' runs.
+_LOCAL = threading.local()
 
 
 def fly_or_submit(p: Plan):
-    """:func:`fly`, or through the active :class:`BatchCollector` (see :func:`batched`)."""
-    c = _COLLECTOR
+    """:func:`fly`, or through the :class:`BatchCollector` of this thread's batch (see :func:`batched`)."""
+    c: BatchCollector | None = getattr(_LOCAL, "collector", None)
     return c.submit(p) if c is not None else fly(p)
 
 
 def batched(jobs: list, work) -> list:
     """Run ``work(job)`` for every job in its own thread, their fast-path runs stepping together;
     returns the results in order."""
-    global _COLLECTOR
     if len(jobs) < 2:
         return [work(j) for j in jobs]
     collector = BatchCollector(len(jobs))
     results: list = [None] * len(jobs)
 
     def run(i: int) -> None:
+        _LOCAL.collector = collector
         try:
             results[i] = work(jobs[i])
         finally:
             collector.leave()
 
-    _COLLECTOR = collector
-    try:
-        threads = [threading.Thread(target=run, args=(i,)) for i in range(len(jobs))]
-        for th in threads:
-            th.start()
-        for th in threads:
-            th.join()
-    finally:
-        _COLLECTOR = None
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(len(jobs))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
     return results
