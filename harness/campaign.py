@@ -12,19 +12,25 @@ the same draws; the scenario's own ``seed`` (sensor noise, turbulence) is the fi
 ``SeedSequence([seed, k])``. Nothing depends on the worker, the executor or the order of completion.
 
 Results are written per sample as they finish (``DIR/samples/NNNNNN.json``, atomically), so a killed
-campaign rerun with the same command flies only the missing samples. What the executors run is a
+campaign rerun with the same command flies only the missing samples. A resume is refused when anything a
+sample depends on changed since the directory was started (:func:`campaign_inputs`: the aircraft data,
+the critics, the code), so its rows never mix two versions of an input. What the executors run is a
 function of (campaign, sample indices, plant) -> rows (:func:`fly_samples`): a batched or compiled core
 that flies many samples at once drops in as ``run_campaign(..., flyer=core, batch=64)``.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
+import importlib.util
 import itertools
 import json
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections import deque
@@ -236,14 +242,23 @@ class Campaign:
             _set_path(raw, path, v, self.source)
         if self.spec.controllers:
             raw["controllers"] = list(self.spec.controllers)
-            for key in ("paper_jperf", "paper_notes"):
-                if isinstance(raw.get(key), dict):
-                    raw[key] = {c: x for c, x in raw[key].items() if c in self.spec.controllers}
-        raw["name"] = f"{raw.get('name', self.spec.name)}_s{k}"
+        base_name = raw.get("name", self.spec.name)
+        raw["name"] = f"{base_name}_s{k}"
         raw["seed"] = self.sample_seed(k)
+        # the base's description and the paper's costs are about the base case ("the engine gives 66% of its
+        # thrust"), not about this sample's dispersed values: a sample says what it is instead
+        raw["description"] = self.describe(k, base_name, values, raw["seed"])
+        for key in ("paper_jperf", "paper_notes"):
+            raw.pop(key, None)
         if plant:
             raw["plant"] = plant
         return raw, values
+
+    def describe(self, k: int, base_name: str, values: dict[str, Any], seed: int) -> str:
+        """The description of sample ``k``: the campaign, the base scenario and the sample's own values."""
+        given = ", ".join(f"{p} = {_show(v)}" for p, v in values.items()) or "no dispersed values"
+        return (f"sample {k} of campaign {self.spec.name} ({self.source}): the base scenario {base_name} "
+                f"({self.scenario_path}) with {given}; scenario seed {seed}")
 
     def scenario(self, k: int, plant: str | None = None):
         """Sample ``k`` validated by the scenario schema; refused naming the dispersed path and value."""
@@ -259,17 +274,25 @@ class Campaign:
             raise CampaignError(f"{self.source}: sample {k} ({given}) is not a valid scenario: {msg}") from None
 
 
+def _show(v: Any) -> str:
+    """A dispersed value for a sentence: numbers to six digits (the file's fields hold them exactly)."""
+    return f"{v:.6g}" if isinstance(v, float) else repr(v)
+
+
 _DESIGNS: dict[str, list[list]] = {}
 
 
-def _design(c: Campaign) -> list[list]:
-    """Every draw's values (samples x dispersions), computed once per process."""
+def _design(c: Campaign, progress: Callable[[int], Any] | None = None) -> list[list]:
+    """Every draw's values (samples x dispersions), computed once per process; ``progress(n)`` is told
+    of every 10000 draws made (a campaign of millions takes minutes here)."""
     key = c.identity("")
     if key not in _DESIGNS:
         n, dists = c.spec.samples, list(c.spec.dispersions.values())
         u = np.empty((n, len(dists)))
         for r in range(n):
             u[r] = np.random.default_rng([c.spec.seed, r, 1]).random(len(dists))
+            if progress is not None and ((r + 1) % 10_000 == 0 or r + 1 == n):
+                progress((r % 10_000) + 1)
         if c.spec.sampling == "latin_hypercube":
             perm_rng = np.random.default_rng([c.spec.seed])
             for j in range(len(dists)):  # one draw per stratum of width 1/n in each dimension
@@ -314,10 +337,127 @@ def load_campaign(path: str | Path) -> Campaign:
     return Campaign(spec, base, str(path), str(scenario_path), text)
 
 
-def validate_samples(c: Campaign, plant: str | None = None) -> None:
-    """Refuse the campaign before anything flies if any sample is not a valid scenario."""
-    for k in range(c.n_samples):
-        c.scenario(k, plant)
+#: below this many samples validation is quick enough to need no progress bar
+_QUIET_SAMPLES = 10_000
+
+
+def validate_samples(c: Campaign, plant: str | None = None, progress: bool = False) -> set[str]:
+    """Refuse the campaign before anything flies if any sample is not a valid scenario; returns the
+    aircraft the samples' controllers model (what :func:`campaign_inputs` fingerprints). With
+    ``progress``, a campaign of many samples shows the drawing and the validation as progress bars."""
+    from .cli import progress_bar
+
+    names: set[str] = set()
+    loud = progress and c.n_samples >= _QUIET_SAMPLES
+    if loud and c.identity("") not in _DESIGNS:
+        with progress_bar(c.spec.samples, f"{c.spec.name}: drawing the samples") as bar:
+            bar.unit = "sample"
+            _design(c, bar.update)
+    bar = progress_bar(c.n_samples, f"{c.spec.name}: validating the samples") if loud else None
+    try:
+        if bar is not None:
+            bar.unit = "sample"
+        for k in range(c.n_samples):
+            sc = c.scenario(k, plant)
+            names.add(sc.jsbsim_aircraft if (plant or sc.plant) == "jsbsim" else sc.aircraft)
+            if bar is not None and ((k + 1) % 1000 == 0 or k + 1 == c.n_samples):
+                bar.update((k % 1000) + 1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return names
+
+
+# ---------------------------------------------------------------- what the samples depend on
+
+#: the packages whose source is the code a sample runs, and the libraries whose version changes its numbers
+CODE_PACKAGES = ("aircraft_models", "controllers", "harness")
+LIBRARIES = ("numpy", "scipy", "numba", "llvmlite", "jsbsim")
+
+
+@functools.cache
+def code_version() -> str:
+    """sha256 of every source file of :data:`CODE_PACKAGES` and the versions of Python and
+    :data:`LIBRARIES`: what the code of a sample is (a few milliseconds; a git commit would miss an
+    uncommitted edit and an installed package has none)."""
+    import platform
+    from importlib import metadata
+
+    h = hashlib.sha256(platform.python_version().encode())
+    for lib in LIBRARIES:
+        try:
+            h.update(f"\0{lib}={metadata.version(lib)}".encode())
+        except metadata.PackageNotFoundError:
+            h.update(f"\0{lib}=none".encode())
+    for pkg in CODE_PACKAGES:
+        spec = importlib.util.find_spec(pkg)
+        for root in (spec.submodule_search_locations or []) if spec else []:
+            for f in sorted(Path(root).rglob("*.py")):
+                if "__pycache__" not in f.parts:
+                    h.update(f"\0{pkg}/{f.relative_to(root).as_posix()}\0".encode() + f.read_bytes())
+    return h.hexdigest()
+
+
+def _aircraft_file(name: str) -> Path | None:
+    """The file :func:`aircraft_models.aircraft.load_aircraft` reads for ``name``: a path as given, else
+    the shipped data, else the user's data directory (the same lookup)."""
+    from aircraft_models.aircraft import DATA_DIR, user_data_dir
+
+    if Path(name).suffix in (".yaml", ".yml"):
+        return Path(name)
+    for d in (DATA_DIR, user_data_dir()):
+        if (d / f"{name}.yaml").is_file():
+            return d / f"{name}.yaml"
+    return None
+
+
+def _digest(*paths: Path) -> str:
+    """sha256 of the files' bytes; "missing" or "unreadable" says why there is none."""
+    h = hashlib.sha256()
+    for p in paths:
+        try:
+            h.update(p.read_bytes())
+        except FileNotFoundError:
+            return "missing"
+        except OSError as exc:
+            return f"unreadable ({exc.strerror or exc})"
+    return h.hexdigest()
+
+
+def campaign_inputs(c: Campaign, plant: str, aircraft: set[str]) -> dict[str, dict[str, str]]:
+    """Everything outside the campaign and scenario files that enters its samples, each with the sha256
+    of what it is now: ``{key: {"sha256": ..., "what": ...}}``. ``aircraft``: the models the samples'
+    controllers fly (:func:`validate_samples`). Keys: ``code``; ``aircraft NAME`` (the data file, shipped
+    or the user's in $HARNESS_DATA_DIR); ``jsbsim NAME`` (the JSBSim adapter's file); ``critic NAME`` (the
+    SNAC critic artifact a critic controller would load, or "none")."""
+    from aircraft_models.aircraft import AircraftDataError, load_aircraft
+    from controllers.registry import uses_critic
+
+    out = {"code": {"sha256": code_version(), "what": "the harness code (its source files or library versions)"}}
+    critic = any(uses_critic(ctrl) for ctrl in c.controllers)
+    for name in sorted(aircraft):
+        path = _aircraft_file(name)
+        out[f"aircraft {name}"] = {"sha256": _digest(path) if path else "missing",
+                                   "what": f"the aircraft data {name} ({path or 'not found'})"}
+        if plant != "jsbsim" and not critic:
+            continue
+        try:
+            data = load_aircraft(name)
+        except AircraftDataError:
+            continue  # its samples fail to fly, saying why; the file's digest above covers a repaired file
+        if plant == "jsbsim":
+            from aircraft_models.jsbsim.settings import JSBSIM_DATA_DIR
+
+            jpath = JSBSIM_DATA_DIR / f"{data.jsbsim_model or 'c172p'}.yaml"
+            out[f"jsbsim {name}"] = {"sha256": _digest(jpath), "what": f"the JSBSim adapter's data ({jpath})"}
+        if critic:
+            from controllers.snac import SNACSettings, artifact_key, search_dirs
+
+            key = artifact_key(data, SNACSettings())
+            found = next((d / f"{key}.json" for d in search_dirs() if (d / f"{key}.json").is_file()), None)
+            out[f"critic {name}"] = {"sha256": _digest(found, found.with_suffix(".npz")) if found else "none",
+                                     "what": f"the SNAC critic for {name} ({found or 'none found'})"}
+    return out
 
 
 # ---------------------------------------------------------------- flying samples (runs in the workers)
@@ -375,10 +515,13 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
 
 
-def _worker_init(threads: int, c: Campaign | None = None, plant: str = "") -> None:
+def _worker_init(threads: int, c: Campaign | None = None, plant: str = "", parent: int = 0) -> None:
     """A pool worker's compiled batches use ``threads`` cores (its share), so workers x threads = cores.
     Given the campaign, the worker flies sample 0 for two steps: its first real sample then starts at
-    full speed (kernels loaded from numba's cache, the critic read), while the parent is still busy."""
+    full speed (kernels loaded from numba's cache, the critic read), while the parent is still busy.
+    The worker dies with ``parent``, the campaign's process (:func:`_die_with_parent`)."""
+    if parent:
+        _die_with_parent(parent)
     from aircraft_models.jit import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
@@ -390,6 +533,36 @@ def _worker_init(threads: int, c: Campaign | None = None, plant: str = "") -> No
             run_scenario(sc.model_copy(update={"duration_s": 2 * sc.dt_s}), plant)
         except Exception:  # noqa: BLE001  a warm-up only: the real flight reports what is wrong
             pass
+
+
+#: prctl(2) option: the signal the kernel sends this process when the thread that forked it ends
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent: int) -> None:
+    """End this worker when process ``parent`` ends, however it ends (a SIGKILL runs no clean-up in it, and
+    an orphan worker would fly on for minutes). On Linux the kernel sends SIGKILL (PR_SET_PDEATHSIG);
+    elsewhere a daemon thread polls the parent's pid. Either way a parent gone before this ran is caught
+    by the first check of ``os.getppid()`` (an orphan is adopted by another process)."""
+    armed = False
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+    if os.getppid() != parent:
+        os._exit(1)
+    if armed:
+        return
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="harness-parent-watch", daemon=True).start()
 
 
 def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
@@ -414,49 +587,87 @@ def _sample_file(out: Path, k: int) -> Path:
     return out / "samples" / f"{k:07d}.json"
 
 
-def prepare_out_dir(out: Path, c: Campaign, plant: str) -> None:
-    """Claim ``out`` for this campaign: new or empty, or already ours for the same campaign and plant."""
+def _read_marker(out: Path) -> dict | None:
+    """The campaign marker of ``out``, None if there is none; refused if damaged."""
+    marker = out / MARKER
+    if not marker.exists():
+        return None
+    try:
+        doc = json.loads(marker.read_bytes())
+    except (OSError, ValueError) as exc:  # ValueError: a JSONDecodeError or a UnicodeDecodeError
+        raise CampaignError(f"{out}: unreadable {MARKER} ({exc}); choose another --out") from None
+    if not isinstance(doc, dict):
+        raise CampaignError(f"{out}: {MARKER} is not a campaign marker; choose another --out")
+    return doc
+
+
+def prepare_out_dir(out: Path, c: Campaign, plant: str, inputs: dict[str, dict[str, str]] | None = None) -> None:
+    """Claim ``out`` for this campaign: new or empty, or already ours for the same campaign and plant and
+    the same ``inputs`` (:func:`campaign_inputs`; a resume with any of them changed is refused, naming it)."""
     from .output import write_atomic
 
-    marker = out / MARKER
     ident = c.identity(plant)
     if out.exists() and not out.is_dir():
         raise CampaignError(f"{out}: exists and is not a directory")
-    if marker.exists():
-        try:
-            doc = json.loads(marker.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise CampaignError(f"{out}: unreadable {MARKER} ({exc}); choose another --out") from None
+    doc = _read_marker(out)
+    if doc is not None:
         if doc.get("identity") != ident:
             raise CampaignError(f"{out}: holds campaign {doc.get('campaign')!r} on plant {doc.get('plant')!r} "
                                 f"with other "
                                 "settings (its samples would not match this campaign); choose another --out")
+        if inputs is not None:
+            _check_inputs(out, doc.get("inputs"), inputs)
         return
     if out.exists() and any(out.iterdir()):
         raise CampaignError(f"{out}: exists, is not empty and was not written by `harness campaign`; "
                             "choose another --out")
-    doc = {"tool": "harness campaign", "campaign": c.spec.name, "plant": plant, "identity": ident}
-    write_atomic(marker, (json.dumps(doc, indent=1) + "\n").encode())
+    doc = {"tool": "harness campaign", "campaign": c.spec.name, "plant": plant, "identity": ident,
+           "inputs": inputs or {}}
+    write_atomic(out / MARKER, (json.dumps(doc, indent=1) + "\n").encode())
+
+
+def _check_inputs(out: Path, old: Any, new: dict[str, dict[str, str]]) -> None:
+    """Refuse a resume whose inputs are not those the directory's samples were flown with."""
+    again = f"its samples would mix two versions; rerun with another --out (or remove {out} to start over)"
+    if not isinstance(old, dict) or not all(isinstance(v, dict) for v in old.values()):
+        raise CampaignError(f"{out}: resume refused: written by an earlier harness that did not record the "
+                            f"inputs of its samples (aircraft data, critics, code); rerun with another --out")
+    def digest(d: dict, k: str) -> Any:
+        return (d.get(k) or {}).get("sha256")
+
+    changed = [k for k in sorted(set(old) | set(new)) if digest(old, k) != digest(new, k)]
+    if changed:
+        what = "; ".join((new.get(k) or old.get(k) or {}).get("what", k) for k in changed)
+        raise CampaignError(f"{out}: resume refused: changed since its first samples were flown: {what}; {again}")
 
 
 def finished(out: Path, c: Campaign) -> set[int]:
-    """Samples whose rows are on disk."""
+    """Samples whose rows are on disk, complete (:func:`_read_sample`)."""
     done = set()
     d = out / "samples"
     if d.is_dir():
         for p in d.glob("*.json"):
-            if p.stem.isdigit() and int(p.stem) < c.n_samples and _read_sample(p) is not None:
+            if p.stem.isdigit() and int(p.stem) < c.n_samples and _read_sample(p, c, int(p.stem)) is not None:
                 done.add(int(p.stem))
     return done
 
 
-def _read_sample(p: Path) -> list[dict] | None:
-    """A sample file's rows, or None for one a crash left unreadable (it is flown again)."""
+def _read_sample(p: Path, c: Campaign, k: int) -> list[dict] | None:
+    """Sample ``k``'s rows from its file, or None for a file that is not sample ``k`` complete (one a crash
+    left unreadable, or damaged: a row missing, a controller twice, another sample's rows): it is flown
+    again. Complete: one row per controller of the campaign, each of sample ``k``."""
     try:
-        rows = json.loads(p.read_text())["rows"]
+        doc = json.loads(p.read_bytes())
+        rows = doc["rows"]
     except (OSError, ValueError, KeyError, TypeError):
         return None
-    return rows if isinstance(rows, list) and rows else None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        return None
+    if doc.get("sample") != k or any(r.get("sample") != k for r in rows):
+        return None
+    if sorted(str(r.get("controller")) for r in rows) != sorted(c.controllers):
+        return None
+    return rows
 
 
 def _write_sample(samples_fd: int, k: int, rows: list[dict]) -> None:
@@ -487,7 +698,11 @@ def collect(out: Path, c: Campaign, fresh: dict[int, list[dict]] | None = None):
     fresh = fresh or {}
     rows = []
     for k in range(c.n_samples):
-        rows += fresh[k] if k in fresh else _read_sample(_sample_file(out, k)) or []
+        got = fresh[k] if k in fresh else _read_sample(_sample_file(out, k), c, k)
+        if got is None:  # gone or damaged since it was counted done: never a table with rows missing
+            raise CampaignError(f"{_sample_file(out, k)}: missing or incomplete (changed by another process while "
+                                "the campaign ran?); rerun the same command to fly it again")
+        rows += got
     df = pd.DataFrame(rows)
     if df.empty:
         return df
@@ -503,6 +718,25 @@ def collect(out: Path, c: Campaign, fresh: dict[int, list[dict]] | None = None):
 # Each executor flies "batches" (tuples of sample indices; one sample each unless run_campaign is given
 # batch > 1 for a core that flies many samples at once) and hands each batch's rows to on_rows.
 DIED = "the worker process died flying this sample (killed or crashed)"
+#: --workers above this many per core is refused: more processes only contend for the cores, and a
+#: mistyped count (--workers 10000) would fork until the system refuses
+MAX_WORKERS_PER_CORE = 4
+#: seconds a dask scheduler has to accept the connection and answer, so an address that never replies ends
+CONNECT_TIMEOUT_S = 10.0
+DASK_EXTRA = "pip install 'snac-ndi-harness[dask]'"
+
+
+def check_workers(workers: int | None) -> int:
+    """``workers`` (default: the cores), refused when negative or above :data:`MAX_WORKERS_PER_CORE` x cores."""
+    cores = os.cpu_count() or 1
+    if workers is None:
+        return cores
+    if workers < 0:
+        raise CampaignError(f"--workers {workers}: must be 0 or more")
+    if workers > MAX_WORKERS_PER_CORE * cores:
+        raise CampaignError(f"--workers {workers}: more than {MAX_WORKERS_PER_CORE} x the {cores} cores of this "
+                            f"machine ({MAX_WORKERS_PER_CORE * cores}); more workers than cores only contend for them")
+    return workers
 
 
 def _in_process(c, batches, plant, on_rows, flyer) -> None:
@@ -510,19 +744,28 @@ def _in_process(c, batches, plant, on_rows, flyer) -> None:
         on_rows(b, flyer(c, list(b), plant))
 
 
+def _cannot_start(workers: int, exc: OSError) -> CampaignError:
+    return CampaignError(f"cannot start {workers} worker processes: {exc.strerror or exc}; ask for fewer with "
+                         "--workers (the finished samples are kept)")
+
+
 def _new_pool(workers: int, c: Campaign | None = None, plant: str = ""):
-    """A pool of ``workers`` processes, each with its share of the cores; given the campaign,
-    its processes start now (importing the harness, loading the compiled kernels and the critic by flying
-    sample 0 for two steps) while this process goes on, e.g. validating the samples."""
+    """A pool of ``workers`` processes, each with its share of the cores and dying with this process;
+    given the campaign, its processes start now (importing the harness, loading the compiled kernels and
+    the critic by flying sample 0 for two steps) while this process goes on, e.g. validating the samples."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     threads = max(1, (os.cpu_count() or 1) // workers)
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(_start_method()),
-                             initializer=_worker_init, initargs=(threads, c, plant))
+                             initializer=_worker_init, initargs=(threads, c, plant, os.getpid()))
     if c is not None:
-        for _ in range(workers):  # a process is spawned per submitted task, up to max_workers
-            ex.submit(int)
+        try:
+            for _ in range(workers):  # a process is spawned per submitted task, up to max_workers
+                ex.submit(int)
+        except OSError as exc:  # fork refused (EAGAIN: the process limit)
+            ex.shutdown(wait=False, cancel_futures=True)
+            raise _cannot_start(workers, exc) from None
     return ex
 
 
@@ -531,7 +774,6 @@ def _start_method() -> str:
     started (a forked worker has the harness imported: about a second less per worker than a spawned one,
     which imports it again); else ``spawn``."""
     import multiprocessing
-    import threading
 
     if "fork" not in multiprocessing.get_all_start_methods() or threading.active_count() > 1:
         return "spawn"
@@ -557,9 +799,15 @@ def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None) -> Non
         inflight: dict = {}
         try:
             while pending or inflight:
-                while pending and len(inflight) < 2 * workers:
-                    b = pending.popleft()
-                    inflight[ex.submit(flyer, c, list(b), plant)] = b
+                try:
+                    while pending and len(inflight) < 2 * workers:
+                        inflight[ex.submit(flyer, c, list(pending[0]), plant)] = pending[0]
+                        pending.popleft()
+                except BrokenProcessPool:  # broke since the last wait: its futures in flight say so below
+                    if not inflight:
+                        break
+                except OSError as exc:  # a process could not be started (EAGAIN)
+                    raise _cannot_start(workers, exc) from None
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 for f in done:
                     b = inflight.pop(f)
@@ -582,41 +830,112 @@ def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None) -> Non
                     rows = _rows(c, k, plant, reason=DIED)
                     alone.shutdown(wait=True)
                     alone = None
+                except OSError as exc:
+                    raise _cannot_start(1, exc) from None
                 on_rows((k,), rows)
         finally:
             if alone is not None:
                 alone.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(c, batches, plant, scheduler, workers, on_rows, flyer) -> str:
-    from dask.distributed import Client, LocalCluster, as_completed
+def _require_dask(scheduler: str) -> None:
+    """Refuse ``--scheduler`` in one line, before anything is written, when dask.distributed is missing."""
+    try:
+        import dask.distributed  # noqa: F401
+        import distributed  # noqa: F401
+    except ImportError as exc:
+        raise CampaignError(f"--scheduler {scheduler}: needs dask.distributed, which is not installed ({exc}); "
+                            f"install the [dask] extra: {DASK_EXTRA}") from None
+
+
+def _short(exc: BaseException, limit: int = 200) -> str:
+    text = " ".join(str(exc).split()) or "no answer"
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _probe(address: str) -> None:
+    """Connect to ``address`` and read the dask handshake within :data:`CONNECT_TIMEOUT_S`, or raise.
+    distributed's own ``connect`` bounds the TCP connection but then awaits the handshake without a bound,
+    so a server that accepts and never replies would hang ``Client`` for ever. Run in a thread of its own
+    (an event loop of its own, whatever the caller's) and cancelled at the timeout."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def probe() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=CONNECT_TIMEOUT_S), CONNECT_TIMEOUT_S)
+        await comm.close()
+
+    failed: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            asyncio.run(probe())
+        except BaseException as exc:  # noqa: BLE001  handed to the caller
+            failed.append(exc)
+
+    t = threading.Thread(target=run, name="harness-dask-probe", daemon=True)
+    t.start()
+    t.join(CONNECT_TIMEOUT_S + 5.0)  # the cancellation itself should never hang; if it does, do not wait on it
+    if t.is_alive():
+        raise TimeoutError("no answer")
+    if failed:
+        raise failed[0]
+
+
+def _dask_connect(scheduler: str, workers: int):
+    """(client, cluster): a client of the scheduler at ``scheduler``, or of a new LocalCluster of ``workers``
+    processes on 127.0.0.1 for "local" (cluster None for a remote scheduler). An address that does not
+    answer within :data:`CONNECT_TIMEOUT_S`, or answers with something that is not dask (its bytes read
+    as a frame length: "Unable to allocate 3.07 EiB"), is refused in one line."""
+    import logging
+
+    import dask
+    from dask.distributed import Client, LocalCluster
 
     cluster = None
-    if scheduler == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=30)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise CampaignError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+    log = logging.getLogger("distributed")  # its own lines about a failed connection would follow ours
+    level = log.level
+    log.setLevel(logging.CRITICAL)
     try:
-        address = client.scheduler.address
-        tag = c.identity(plant)[:12]
-        futures = {client.submit(flyer, c, list(b), plant, key=f"harness-campaign-{tag}-{b[0]}-{len(b)}"): b
-                   for b in batches}
-        for f in as_completed(futures):
-            b = futures[f]
-            try:
-                rows = f.result()
-            except Exception as exc:  # KilledWorker: the batch took down its worker(s)
-                rows = [r for k in b for r in _rows(c, k, plant, reason=f"{type(exc).__name__}: {exc}")]
-            on_rows(b, rows)
-            f.release()
-    finally:
-        client.close()
+        with dask.config.set({"distributed.comm.timeouts.connect": f"{CONNECT_TIMEOUT_S}s"}):
+            if scheduler == "local":
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address=None)
+                return Client(cluster, timeout=CONNECT_TIMEOUT_S), cluster
+            _probe(scheduler)
+            return Client(scheduler, timeout=CONNECT_TIMEOUT_S), None
+    except Exception as exc:  # noqa: BLE001  OSError, TimeoutError, ValueError, MemoryError, CommClosedError...
         if cluster is not None:
             cluster.close()
+        what = "cannot start a local dask cluster" if scheduler == "local" else \
+            f"no dask scheduler answered there within {CONNECT_TIMEOUT_S:g} s"
+        raise CampaignError(f"--scheduler {scheduler}: {what} ({type(exc).__name__}: {_short(exc)})") from None
+    finally:
+        log.setLevel(level)
+
+
+def _dask_close(client, cluster) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _dask(client, c, batches, plant, on_rows, flyer) -> str:
+    from dask.distributed import as_completed
+
+    address = client.scheduler.address
+    tag = c.identity(plant)[:12]
+    futures = {client.submit(flyer, c, list(b), plant, key=f"harness-campaign-{tag}-{b[0]}-{len(b)}"): b
+               for b in batches}
+    for f in as_completed(futures):
+        b = futures[f]
+        try:
+            rows = f.result()
+        except Exception as exc:  # KilledWorker: the batch took down its worker(s)
+            rows = [r for k in b for r in _rows(c, k, plant, reason=f"{type(exc).__name__}: {exc}")]
+        on_rows(b, rows)
+        f.release()
     return address
 
 
@@ -625,37 +944,54 @@ def _dask(c, batches, plant, scheduler, workers, on_rows, flyer) -> str:
 ANALYTIC_BATCH = 20
 
 
+def _batch_size(batch: int | None, todo: int, workers: int, plant: str) -> int:
+    if batch is not None:
+        return max(1, batch)
+    per = max(1, -(-todo // max(1, workers)))
+    return min(ANALYTIC_BATCH, per) if plant == "analytic" else 1
+
+
 def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = None, workers: int | None = None,
                  scheduler: str | None = None, progress: bool = True, flyer: Flyer = fly_samples,
                  batch: int | None = None, report: bool = True):
     """Fly every missing sample of the campaign at ``path`` into ``out_dir`` and write the results table,
     ``campaign.json`` and the report; returns the table (pandas), one row per sample and controller.
 
-    ``workers``: processes of the local pool (default all cores; 0 flies in this process), or of the
+    ``workers``: processes of the local pool (default all cores; 0 flies in this process; at most
+    :data:`MAX_WORKERS_PER_CORE` per core, and never more than there are batches to fly), or of the
     LocalCluster with ``scheduler="local"``; ``scheduler="tcp://host:port"`` uses that dask cluster.
     ``flyer(campaign, indices, plant) -> rows`` flies the samples (default :func:`fly_samples`); each call
     gets up to ``batch`` samples, so a core that flies many samples at once drops in here. The default
     ``batch`` is 1 on JSBSim and, on the analytic plant, enough samples per worker to keep the compiled
     batches long (:data:`ANALYTIC_BATCH`, fewer when there are fewer samples).
+
+    Nothing is written before the campaign, every sample, the output directory and (with ``scheduler``)
+    the connection to dask have been checked.
     """
     started = time.time()
     c = load_campaign(path)
     plant = plant or c.base.get("plant", "analytic")
-    workers = (os.cpu_count() or 1) if workers is None else workers
-    if workers < 0:
-        raise CampaignError(f"--workers {workers}: must be 0 or more")
-    pool = _new_pool(workers, c, plant) if workers and not scheduler and flyer is fly_samples else None
-    samples_fd, bar = None, None
-    try:  # from here on the pool, the samples directory and the progress bar are released on any exit
-        validate_samples(c, plant)
-        out = Path(out_dir)
-        prepare_out_dir(out, c, plant)
+    workers, cores = check_workers(workers), os.cpu_count() or 1
+    if scheduler:
+        _require_dask(scheduler)
+    out = Path(out_dir)
+    # what is left to fly sizes the pool: read only here, the directory is claimed after the validation
+    left = c.n_samples - (len(finished(out, c)) if (out / MARKER).is_file() else 0)
+    batch = _batch_size(batch, left, workers, plant)
+    n_workers = min(workers, -(-left // batch))  # no more processes than batches to fly
+    pool = _new_pool(n_workers, c, plant) if n_workers and not scheduler and flyer is fly_samples else None
+    samples_fd, bar, client, cluster = None, None, None, None
+    try:  # from here on the pool, the dask client, the samples directory and the progress bar are released
+        aircraft = validate_samples(c, plant, progress)
+        inputs = campaign_inputs(c, plant, aircraft)
+        if scheduler and left:  # before anything is written: an unreachable scheduler leaves nothing behind
+            client, cluster = _dask_connect(scheduler, min(workers or cores, -(-left // batch)))
+        prepare_out_dir(out, c, plant, inputs)
         done = finished(out, c)
         todo = [k for k in range(c.n_samples) if k not in done]
-        if batch is None:
-            per = max(1, -(-len(todo) // max(1, workers or 1)))
-            batch = min(ANALYTIC_BATCH, per) if plant == "analytic" else 1
-        batches = [tuple(todo[i:i + batch]) for i in range(0, len(todo), max(1, batch))]
+        batches = [tuple(todo[i:i + batch]) for i in range(0, len(todo), batch)]
+        if scheduler and todo and client is None:  # samples lost since they were counted above
+            client, cluster = _dask_connect(scheduler, min(workers or cores, len(batches)))
         (out / "samples").mkdir(exist_ok=True)
         samples_fd = os.open(out / "samples", os.O_RDONLY | os.O_DIRECTORY)
         from tqdm import tqdm
@@ -673,7 +1009,13 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
                 by_sample.setdefault(r["sample"], []).append(r)
             for k in batch:
                 got = by_sample[k] or _rows(c, k, plant, reason="the flyer returned no rows for this sample")
-                _write_sample(samples_fd, k, got)
+                try:
+                    _write_sample(samples_fd, k, got)
+                except OSError as exc:  # a full disk: the samples written so far stay, complete
+                    n = len(done) + len(fresh)
+                    raise CampaignError(f"{out / 'samples'}: cannot write sample {k}: {exc.strerror or exc}; "
+                                        f"{n} finished sample{' is' if n == 1 else 's are'} kept there, rerun the "
+                                        "same command to fly the rest") from None
                 fresh[k] = got
                 failed_now += any(r["status"] == "failed" for r in got)
             bar.update(len(batch))
@@ -681,15 +1023,14 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
         t0 = time.perf_counter()
         executor: dict[str, Any]
         if scheduler:
-            address = _dask(c, batches, plant, scheduler, workers or (os.cpu_count() or 1), on_rows, flyer) \
-                if todo else scheduler
+            address = _dask(client, c, batches, plant, on_rows, flyer) if todo else scheduler
             executor = {"kind": "dask.distributed", "scheduler": scheduler, "address": address}
         elif workers == 0:
             _in_process(c, batches, plant, on_rows, flyer)
             executor = {"kind": "in-process"}
         else:
             if todo:
-                _process_pool(c, batches, plant, workers, on_rows, flyer, pool)
+                _process_pool(c, batches, plant, min(workers, len(batches)), on_rows, flyer, pool)
                 pool = None
             executor = {"kind": "process pool", "workers": workers}
     finally:
@@ -699,15 +1040,21 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
             os.close(samples_fd)
         if pool is not None:  # refused, nothing left to fly, or interrupted before it flew
             pool.shutdown(wait=False, cancel_futures=True)
+        if client is not None:
+            _dask_close(client, cluster)
     wall = time.perf_counter() - t0
     df = collect(out, c, fresh)
-    _write_outputs(out, c, df, plant, {
-        "executor": executor,
-        "timing": {"started_utc": datetime.fromtimestamp(started, UTC).isoformat(timespec="seconds"),
-                   "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-                   "flying_wall_s": wall, "samples_flown_now": len(todo), "samples_already_done": len(done),
-                   "samples_failed_now": failed_now},
-    }, report)
+    try:
+        _write_outputs(out, c, df, plant, {
+            "executor": executor, "inputs": inputs,
+            "timing": {"started_utc": datetime.fromtimestamp(started, UTC).isoformat(timespec="seconds"),
+                       "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+                       "flying_wall_s": wall, "samples_flown_now": len(todo), "samples_already_done": len(done),
+                       "samples_failed_now": failed_now},
+        }, report)
+    except OSError as exc:  # each file is replaced whole or not at all (write_atomic): nothing earlier is lost
+        raise CampaignError(f"{out}: cannot write the results: {exc.strerror or exc}; every sample is kept in "
+                            f"{out / 'samples'}, rerun the same command to write them") from None
     return df
 
 
@@ -766,8 +1113,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         df = run_campaign(args.file, args.out, plant=args.plant, workers=args.workers, scheduler=args.scheduler)
     except (Interrupted, KeyboardInterrupt) as exc:
         line, code = message(exc)
-        print(f"{line.split(';')[0]}; the finished samples are kept in {args.out}/samples/, rerun the same "
-              "command to fly the rest", file=sys.stderr)
+        print(f"{line.split(';')[0]}; {kept(Path(args.out))}", file=sys.stderr)
         return code
     from .campaign_report import pass_table
 
@@ -780,11 +1126,29 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
+def kept(out: Path) -> str:
+    """What an interrupted campaign leaves in ``out``, said truthfully: the finished samples (each file is
+    written whole or not at all) and where, or that none had finished."""
+    d = out / "samples"
+    try:
+        n = sum(1 for e in os.scandir(d) if e.name.endswith(".json") and e.name[:-5].isdigit()) if d.is_dir() else 0
+    except OSError:
+        n = 0
+    if n:
+        return f"{n} finished sample{'s' if n != 1 else ''} kept in {d}/, rerun the same command to fly the rest"
+    if (out / MARKER).is_file():
+        return f"no sample had finished, none is kept ({out} holds only what starts the campaign); rerun the same " \
+               "command to start it"
+    return f"no sample had finished and nothing was written ({out} was not created)" if not out.exists() else \
+        f"no sample had finished and nothing was written to {out}"
+
+
 def register_cli(sub) -> None:
     p = sub.add_parser("campaign", help="fly a Monte Carlo / grid campaign of a scenario, resumably, and report")
     p.add_argument("file", help="campaign YAML file")
     p.add_argument("--out", help="campaign directory (created; a rerun resumes it)")
-    p.add_argument("--workers", type=int, help="local worker processes (default: all cores; 0: this process)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: all cores; 0: this process; "
+                   f"at most {MAX_WORKERS_PER_CORE} per core)")
     p.add_argument("--scheduler", help="tcp://HOST:PORT of a dask.distributed scheduler, or 'local' for a LocalCluster")
     p.add_argument("--plant", choices=("analytic", "jsbsim"), help="override the base scenario's plant")
     p.add_argument("--sample", type=int, metavar="K", help="with --export: the sample to write out")
