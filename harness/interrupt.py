@@ -2,7 +2,7 @@
 
 Both signals raise :class:`Interrupted` (a ``BaseException``, so no ``except Exception``
 swallows it), which unwinds through every ``finally``: staged results are removed
-(:mod:`harness.output`), JSBSim sandboxes closed. A repeated signal during that
+(:mod:`harness.report.output`), JSBSim sandboxes closed. A repeated signal during that
 unwinding is ignored, so the clean-up finishes. Standard library only: installed
 before anything heavy is imported.
 """
@@ -14,6 +14,8 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+__all__ = ["Interrupted", "message", "signals_raise"]
+
 
 class Interrupted(BaseException):
     """The process received SIGINT or SIGTERM."""
@@ -24,6 +26,7 @@ class Interrupted(BaseException):
 
     @property
     def exit_code(self) -> int:
+        """The shell's exit code for the signal: 128 + its number (130 SIGINT, 143 SIGTERM)."""
         return 128 + self.signum
 
 

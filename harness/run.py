@@ -1,6 +1,6 @@
 """From a scenario to results: build the plant, trim, the controllers' model and the
 controllers; fly each controller in a fresh plant; score each run with Eq. (42), measure it
-(harness/metrics.py) and judge it against the scenario's criteria (harness/verdicts.py)."""
+(harness/judge/metrics.py) and judge it against the scenario's criteria (harness/judge/verdicts.py)."""
 from __future__ import annotations
 
 import math
@@ -18,17 +18,24 @@ from aircraft_models.states import LongitudinalState
 from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
 from controllers import registry
 from controllers.base import Gains
+from harness.judge.cost import desired_vector, jperf, normalised_cost
+from harness.judge.metrics import air_relative, run_metrics
+from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria
+from harness.loop.layer import Layer
+from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
+from harness.scenario import Scenario
 
-from .cost import desired_vector, jperf, normalised_cost
-from .layer import Layer
-from .metrics import air_relative, run_metrics
-from .scenario import Scenario
-from .simulate import ReferenceSchedule, RunResult, StepCommand, simulate
-from .verdicts import CriteriaSet, judge, scenario_criteria
+__all__ = ["ScenarioOutcome", "controller_model", "controller_settings", "desired_point", "initial_state", "judge_run",
+           "make_plant", "run_scenario", "score", "tracking_desired"]
 
 
 @dataclass
 class ScenarioOutcome:
+    """What :func:`run_scenario` produced: the scenario, the plant's trim, the desired point of Eq. 42
+    (``desired``: the steady state at the final command, or the scenario's ``cost_reference``) and one
+    :class:`~harness.loop.simulate.RunResult` per controller, in the scenario's order.
+    """
+
     scenario: Scenario
     plant_trim: TrimPoint
     desired: TrimPoint
@@ -68,6 +75,20 @@ def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.Contro
 
 
 def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
+    """The state a run starts from: the plant's trim plus the scenario's ``initial_offset``.
+
+    Parameters
+    ----------
+    trim : TrimPoint
+        The plant's trim.
+    sc : Scenario
+        Its ``initial_offset`` is in ft/s and deg, deg/s.
+
+    Returns
+    -------
+    LongitudinalState
+        U, W (ft/s), Q (rad/s), theta (rad).
+    """
     o, s = sc.initial_offset, trim.state
     return LongitudinalState(s.U + o.U_fps, s.W + o.W_fps, s.Q + math.radians(o.Q_dps),
                              s.theta + math.radians(o.theta_deg))
@@ -101,7 +122,30 @@ def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: Referen
 
 def run_scenario(sc: Scenario, plant_kind: str | None = None,
                  progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
-    """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
+    """Fly every controller of ``sc``, each in a fresh plant from the same trim, then score (Eqs. 42, 13),
+    measure and judge each run.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (:func:`harness.scenario.load_scenario`).
+    plant_kind : str, optional
+        ``"analytic"`` or ``"jsbsim"``; default the scenario's ``plant``.
+    progress : callable, optional
+        Called with the number of steps flown since its last call.
+
+    Returns
+    -------
+    ScenarioOutcome
+        The trim, the desired point and one judged RunResult per controller, in the scenario's order.
+        A controller that cannot be built or raises while flying gives a run of status ``failed`` with
+        the reason; the others still fly.
+
+    Raises
+    ------
+    TrimError, PlantError
+        The plant cannot trim at the scenario's condition (or cannot be built).
+    """
     plant_kind = plant_kind or sc.plant
     aircraft = load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft)
     probe = make_plant(plant_kind, aircraft, sc)
@@ -182,7 +226,7 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
 
 def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: AircraftData,
               trim: TrimPoint) -> None:
-    """Fill the run's metrics (harness/metrics.py), evaluated criteria and verdict (harness/verdicts.py)."""
+    """Fill the run's metrics (harness/judge/metrics.py), evaluated criteria and verdict (harness/judge/verdicts.py)."""
     result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
                                  g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),

@@ -20,8 +20,13 @@ from aircraft_models.aircraft import AircraftDataError, load_aircraft
 from aircraft_models.failures import FAILURE_KINDS, FailureSpec
 from aircraft_models.wind import AtmosphereSpec
 from controllers import registry
+from harness.loop.sensors import SensorSpec
 
-from .sensors import SensorSpec
+__all__ = ["AdaptationSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec", "FidelityTolerance",
+           "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_STEPS",
+           "MinGainsSpec", "NDISpec", "SNACNDISpec", "Scenario", "ScenarioError", "StrictLoader", "TrimSpec",
+           "first_error", "load_scenario", "parse_scenario", "read_yaml", "resolve_scenario", "shipped_scenarios_dir",
+           "validate_fields"]
 
 #: a scenario is a page of YAML; anything larger is a mistake (and would be copied into every summary.json)
 MAX_FILE_BYTES = 256 * 1024
@@ -39,6 +44,8 @@ class _Model(BaseModel):
 
 
 class TrimSpec(_Model):
+    """The trim condition every run starts from: true airspeed (ft/s) and pressure altitude (ft)."""
+
     airspeed_fps: Annotated[float, Field(gt=0, description="true airspeed, ft/s")]
     altitude_ft: Annotated[float, Field(ge=-1000, le=36000, description="pressure altitude, ft")]
 
@@ -53,6 +60,8 @@ class InitialOffset(_Model):
 
 
 class CommandStep(_Model):
+    """A step of the reference on one channel at ``time_s``: ``size`` in ft/s for U, deg for theta."""
+
     channel: Literal["U", "theta"] = Field(description="forward velocity (ft/s) or pitch angle (deg)")
     time_s: Annotated[float, Field(ge=0)]
     size: float = Field(description="step size: ft/s for U, deg for theta")
@@ -67,6 +76,10 @@ class GainsSpec(_Model):
 
 
 class NDISpec(_Model):
+    """NDI's options: the exact inverse of Eq. 6 (Eqs. 22, 25) or the approximate one (Eqs. 33-34), and
+    which pitch-rate feedback ``kq`` multiplies (Eq. 23 or Eq. 34).
+    """
+
     inverse: Literal["exact", "approximate"] = Field(
         "exact", description="exact inversion of Eq. (6) (Eqs. 22, 25) or the approximate Eq. (33)")
     pitch_rate_feedback: Literal["eq23", "eq34"] = Field(
@@ -145,7 +158,7 @@ class CostReference(_Model):
 
 
 class CriterionSpec(_Model):
-    """A limit on one metric of harness/metrics.py; neither bound waives the criterion."""
+    """A limit on one metric of harness/judge/metrics.py; neither bound waives the criterion."""
 
     min: float | None = None
     max: float | None = None
@@ -166,6 +179,14 @@ class FidelityTolerance(_Model):
 
 
 class Scenario(_Model):
+    """One scenario file, validated: the aircraft and plant, the trim, the run's length and step, the
+    commands, the controllers flown side by side and their options, failures, sensors and atmosphere, the
+    acceptance criteria, and the paper's numbers for reports.
+
+    Frozen; every field is described in the schema (``Scenario.model_json_schema()``) and shown in the
+    README's example. A changed copy that is validated again: :func:`harness.api.scenario_with`.
+    """
+
     name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$",
                                description="names the results directory: letters, digits, '_', '.', '-', not "
                                            "starting with '.' or '-' (so never '.', '..' or a hidden file)")]
@@ -188,16 +209,17 @@ class Scenario(_Model):
     jsbsim: JSBSimSpec = Field(default_factory=JSBSimSpec, description="how the JSBSim plant steps (plant: jsbsim)")
     failures: list[FailureSpec] = Field(default_factory=list,
                                         description="failures, by kind (aircraft_models.failures)")
-    sensors: list[SensorSpec] = Field(default_factory=list, description="sensor errors per signal (harness.sensors)")
+    sensors: list[SensorSpec] = Field(default_factory=list,
+                                     description="sensor errors per signal (harness.loop.sensors)")
     atmosphere: AtmosphereSpec = Field(default_factory=AtmosphereSpec,
                                        description="wind, gusts, turbulence (aircraft_models.wind)")
     cost_reference: CostReference = CostReference()
     criteria: dict[str, CriterionSpec] = Field(
         default_factory=dict, description="acceptance criteria by metric name, {min, max, reason}: set, tighten, "
-        "loosen or waive the defaults of harness/verdicts.py")
+        "loosen or waive the defaults of harness/judge/verdicts.py")
     fidelity_tolerance: dict[str, FidelityTolerance] = Field(
         default_factory=dict, description="harness fidelity: per channel (U_fps, thrust_lbf, ku, ...) the largest "
-        "and RMS analytic-JSBSim difference accepted, over the defaults of harness/fidelity.py")
+        "and RMS analytic-JSBSim difference accepted, over the defaults of harness/studies/fidelity.py")
     paper_jperf: dict[str, float] = Field(default_factory=dict,
                                           description="the paper's printed Jperf per controller, for reports")
     paper_notes: dict[str, str] = Field(default_factory=dict,
@@ -215,11 +237,11 @@ class Scenario(_Model):
     @field_validator("criteria")
     @classmethod
     def _known_metrics(cls, v: dict[str, CriterionSpec]) -> dict[str, CriterionSpec]:
-        from .metrics import known_metric
+        from harness.judge.metrics import known_metric
 
         unknown = sorted(k for k in v if not known_metric(k))
         if unknown:
-            raise ValueError(f"unknown metric {unknown[0]!r} (metric names: harness/metrics.py)")
+            raise ValueError(f"unknown metric {unknown[0]!r} (metric names: harness/judge/metrics.py)")
         return v
 
     @field_validator("controllers")
@@ -316,6 +338,25 @@ def validate_fields(model: type[M], raw: object, source: str, error: type[Except
 
 
 def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
+    """A scenario from the mapping of a YAML file (or one built in code), validated by the schema.
+
+    Parameters
+    ----------
+    raw : object
+        The scenario's fields, as plain data (a mapping; anything else is refused).
+    source : str
+        Where it came from, the start of every error message (a file name).
+
+    Returns
+    -------
+    Scenario
+        The validated, frozen scenario.
+
+    Raises
+    ------
+    ScenarioError
+        Not a mapping, or the schema's first problem, in one line naming ``source`` and the field.
+    """
     return validate_fields(Scenario, raw, source, ScenarioError, "scenario")
 
 
@@ -324,6 +365,7 @@ class StrictLoader(yaml.SafeLoader):
     a few bytes can expand to an exponential tree)."""
 
     def compose_node(self, parent, index):
+        """Refuse an alias (``*name``), else compose the node as SafeLoader does."""
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise yaml.constructor.ConstructorError(None, None, "YAML aliases (*name) are not accepted in a "
@@ -331,6 +373,7 @@ class StrictLoader(yaml.SafeLoader):
         return super().compose_node(parent, index)
 
     def construct_mapping(self, node, deep=False):
+        """Refuse a duplicate or unhashable key, naming its line, else build the mapping as SafeLoader does."""
         seen: dict = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=True)
@@ -413,6 +456,25 @@ def read_yaml(path: Path, error: type[Exception] = ScenarioError, what: str = "s
 
 
 def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file, or a shipped scenario by name.
+
+    Parameters
+    ----------
+    path : str or Path
+        A scenario file, or the name of a shipped one (``engine_fail``, ``engine_fail.yaml``,
+        ``scenarios/engine_fail.yaml``) when no such file exists (:func:`resolve_scenario`).
+
+    Returns
+    -------
+    Scenario
+        The validated, frozen scenario.
+
+    Raises
+    ------
+    ScenarioError
+        The file cannot be read, is not strict YAML (:func:`read_yaml`) or is refused by the schema;
+        one line naming the file and the field.
+    """
     path = resolve_scenario(path)
     _, raw = read_yaml(path)
     return parse_scenario(raw, str(path))

@@ -23,9 +23,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from aircraft_models.aircraft import DATA_DIR
-from harness import campaign
-from harness.campaign import load_campaign, run_campaign
-from harness.cli import main
+from harness.campaign import runner as campaign
+from harness.campaign.runner import load_campaign, run_campaign
+from harness.cli.main import main
 
 from .test_campaign import BASE, rows, write_campaign
 
@@ -152,9 +152,9 @@ def test_validating_many_samples_reports_progress(tmp_path, monkeypatch):
         def __exit__(self, *exc) -> None:
             self.close()
 
-    import harness.cli
+    import harness.progress
 
-    monkeypatch.setattr(harness.cli, "progress_bar", Bar)
+    monkeypatch.setattr(harness.progress, "progress_bar", Bar)
     monkeypatch.setattr(campaign, "_QUIET_SAMPLES", 100)
     c = load_campaign(write_campaign(tmp_path, samples=2500, seed=12345))
     campaign.validate_samples(c, "analytic", progress=True)
@@ -303,7 +303,7 @@ def test_a_critic_is_read_once_and_never_by_two_threads_at_once(monkeypatch):
 def test_two_batches_flown_at_once_each_step_only_their_own_runs(monkeypatch):
     """A dask worker with two threads flies two batches at once: each batch's runs step together, never
     with the other batch's (one global collector would take both)."""
-    from harness import fastloop
+    from harness.loop import fastloop
 
     flown_together: list[list[str]] = []
     monkeypatch.setattr(fastloop, "fly", lambda p: p)
@@ -380,7 +380,10 @@ def loopback_server(reply: bytes | None):
     return srv, held
 
 
-@pytest.mark.parametrize("reply", [None, b"SSH-2.0-OpenSSH_9.6\r\n" + bytes(range(256)) * 4], ids=["silent", "not dask"])
+NOT_DASK = b"SSH-2.0-OpenSSH_9.6\r\n" + bytes(range(256)) * 4  # read by dask as an absurd frame length
+
+
+@pytest.mark.parametrize("reply", [None, NOT_DASK], ids=["silent", "not dask"])
 def test_a_scheduler_that_does_not_answer_is_one_line_and_nothing_is_written(tmp_path, monkeypatch, capsys, reply):
     pytest.importorskip("distributed")
     monkeypatch.setattr(campaign, "CONNECT_TIMEOUT_S", 2.0)

@@ -17,7 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .run import ScenarioOutcome
+from harness.run import ScenarioOutcome
+
+__all__ = ["COLOURS", "DPI", "FIGURES", "MAX_POINTS", "RESPONSE_PANELS", "colour", "plot_outcome", "plot_response",
+           "plot_telemetry"]
 
 DPI = 150
 #: figures plot_outcome writes (PNG stems), for the reports that embed them

@@ -22,8 +22,9 @@ from aircraft_models.plant import Plant
 from aircraft_models.states import Observation
 from aircraft_models.wind import AtmosphereSpec
 from controllers.base import Controller
+from harness.loop.sensors import SensorSpec, SensorStage, air_data
 
-from .sensors import SensorSpec, SensorStage, air_data
+__all__ = ["Layer"]
 
 
 class Layer:

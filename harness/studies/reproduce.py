@@ -1,5 +1,5 @@
 """``harness reproduce``: fly every paper case and set the project's costs beside the paper's,
-with each run's verdict and failing criteria (harness/verdicts.py).
+with each run's verdict and failing criteria (harness/judge/verdicts.py).
 
 Writes ``report.md`` (with PNG plots beside it) and ``report.html`` (one file, plots
 embedded) into the output directory, plus each case's results under ``cases/``.
@@ -15,18 +15,25 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from .output import StagedOutput, atomic_dir
-from .plots import FIGURES
-from .results import fmt as _fmt
-from .results import versions, write_result_files
-from .run import ScenarioOutcome, run_scenario
-from .scenario import Scenario, load_scenario
+from harness.provenance import versions
+from harness.report.output import StagedOutput, atomic_dir
+from harness.report.plots import FIGURES
+from harness.report.results import fmt as _fmt
+from harness.report.results import write_result_files
+from harness.run import ScenarioOutcome, run_scenario
+from harness.scenario import Scenario, load_scenario
+
+__all__ = ["GAP", "Row", "html_page", "markdown", "reproduce", "rows_of"]
 
 GAP = 0.10
 
 
 @dataclass
 class Row:
+    """One line of the reproduction report: a case's controller, status, Jperf beside the paper's, note,
+    verdict and failing criteria.
+    """
+
     case: str
     controller: str
     status: str
@@ -38,11 +45,13 @@ class Row:
 
     @property
     def ratio(self) -> float | None:
+        """Our Jperf over the paper's, or None without a paper value or a finite Jperf."""
         return self.jperf / self.paper if self.paper and math.isfinite(self.jperf) else None
 
 
 def rows_of(outcome: ScenarioOutcome) -> list[Row]:
-    from .verdicts import describe_failure, failing
+    """The report's rows of one outcome, with a note on every run not ``ok`` and every gap over 10%."""
+    from harness.judge.verdicts import describe_failure, failing
 
     sc = outcome.scenario
     out = []
@@ -58,12 +67,13 @@ def rows_of(outcome: ScenarioOutcome) -> list[Row]:
 
 
 def _loosened(outcome: ScenarioOutcome) -> list[str]:
-    from .verdicts import loosened
+    from harness.judge.verdicts import loosened
 
     return loosened(*(r.criteria for r in outcome.runs))
 
 
 def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> str:
+    """The reproduction report in Markdown."""
     lines = [
         "# Reproduction report",
         "",
@@ -73,8 +83,8 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
         "physical units. The paper's costs are for its analytic aircraft, not for JSBSim's c172p, so none are shown.",
         "Interpretation choices behind these numbers: [interpretation.md](../interpretation.md).",
         "",
-        "The verdict judges each run against the acceptance criteria of `harness/verdicts.py` (README, Verdicts);",
-        "a failing run lists every criterion it failed.",
+        "The verdict judges each run against the acceptance criteria of `harness/judge/verdicts.py` (README,",
+        "Verdicts); a failing run lists every criterion it failed.",
         "",
         "| case | controller | status | verdict | failing criteria | Jperf here | Jperf paper | ratio | note |",
         "|---|---|---|---|---|---|---|---|---|",
@@ -96,12 +106,13 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
 
 
 def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str) -> str:
+    """The reproduction report as one self-contained HTML page (figures embedded)."""
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. (42) in physical units; ratio = ours / paper's. "
             "Cases more than 10% apart carry a note.</p>",
-            ("<p>The verdict judges each run against the acceptance criteria of harness/verdicts.py; a failing run "
-             "lists every criterion it failed.</p>"),
+            ("<p>The verdict judges each run against the acceptance criteria of harness/judge/verdicts.py; a failing "
+             "run lists every criterion it failed.</p>"),
             ("<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th><th>failing criteria</th>"
              "<th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>note</th></tr>")]
     for r in md_rows:
@@ -128,6 +139,10 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
 
 def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: str | None = None, progress=None,
               traces: bool = False) -> list[Row]:
+    """Fly ``scenarios`` (on ``plant``, default each one's) and write the reproduction report into
+    ``out_dir`` atomically: each case's result files under ``cases/``, ``report.md`` and ``report.html``;
+    returns the report's rows.
+    """
     with atomic_dir(out_dir) as tmp:
         outcomes, rows = [], []
         for sc in scenarios:
@@ -142,8 +157,10 @@ def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: 
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    from .cli import UserError, progress_bar
-    from .scenario import shipped_scenarios_dir
+    """``harness reproduce``: fly every paper case and write the reproduction report; returns the exit code."""
+    from harness.errors import UserError
+    from harness.progress import progress_bar
+    from harness.scenario import shipped_scenarios_dir
 
     root = Path(args.scenarios) if args.scenarios else shipped_scenarios_dir()
     paths = sorted(root.glob("*.yaml"))
@@ -165,6 +182,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def register_cli(sub) -> None:
+    """Add the ``reproduce`` subcommand to the command line's subparsers."""
     p = sub.add_parser("reproduce", help="fly every paper case and write the reproduction report")
     p.add_argument("--scenarios", help="directory of scenario files (default: the paper cases shipped with the "
                                        "package, the repository's scenarios/)")

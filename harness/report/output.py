@@ -46,6 +46,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+__all__ = ["MANIFEST", "OutputBusyError", "OutputError", "STAGING_MARK", "STALE_FILE_AGE_S", "StagedOutput", "TOOL",
+           "atomic_dir", "check_replaceable", "discard_pending", "foreign_entries", "read_manifest", "strict_json",
+           "write_atomic"]
+
 MANIFEST = ".harness-manifest.json"
 STAGING_MARK = ".harness-staging"
 TOOL = "snac-ndi-harness"
@@ -313,7 +317,7 @@ class StagedOutput:
         if self.path is None:
             raise RuntimeError("commit of a discarded output")
         files = [f for f in _files_under(self.path) if f not in (STAGING_MARK, MANIFEST)]
-        from .results import versions
+        from harness.provenance import versions
 
         manifest = {"tool": TOOL, "command": self.command, "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ",
                                                                                      time.gmtime()),

@@ -44,7 +44,12 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
+from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
+
+__all__ = ["ANALYTIC_BATCH", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Flyer", "FollowSpec",
+           "LognormalSpec", "MARKER", "NormalSpec", "RESERVED", "collect", "export_sample", "finished", "fly_samples",
+           "load_campaign", "prepare_out_dir", "run_campaign", "validate_samples", "campaign_inputs", "code_version",
+           "check_workers", "MAX_WORKERS_PER_CORE", "CONNECT_TIMEOUT_S"]
 
 MARKER = ".harness-campaign.json"
 #: fields a dispersion may not set: the campaign owns them
@@ -60,6 +65,8 @@ class _Model(BaseModel):
 
 
 class NormalSpec(_Model):
+    """A normal distribution, optionally truncated to [``low``, ``high``]."""
+
     mean: float
     sigma: Annotated[float, Field(gt=0)]
     low: float | None = Field(None, description="truncation: lower bound (optional)")
@@ -112,6 +119,7 @@ class Distribution(_Model):
 
     @property
     def kind(self) -> str:
+        """The distribution's key: ``uniform``, ``normal``, ``lognormal``, ``choice``, ``constant`` or ``follow``."""
         return next(iter(self.model_fields_set))
 
     def ppf(self, u: np.ndarray) -> list:
@@ -142,6 +150,10 @@ class Distribution(_Model):
 
 
 class CampaignSpec(_Model):
+    """A campaign file, validated: the base scenario, the samples per grid cell, the seed and sampling, the
+    dispersions and the grid by dotted path (module docstring).
+    """
+
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: str = ""
     scenario: str = Field(description="the base scenario file, relative to the campaign file")
@@ -191,18 +203,22 @@ class Campaign:
 
     @property
     def paths(self) -> list[str]:
+        """The dispersed, then the grid paths (dotted), in the file's order: the value columns of the results."""
         return list(self.spec.dispersions) + list(self.spec.grid)
 
     @property
     def n_cells(self) -> int:
+        """Grid cells: the product of the grid's lengths (1 without a grid)."""
         return math.prod(len(v) for v in self.spec.grid.values())
 
     @property
     def n_samples(self) -> int:
+        """Samples in all: ``samples`` per grid cell."""
         return self.spec.samples * self.n_cells
 
     @property
     def controllers(self) -> list[str]:
+        """The controllers each sample flies: the campaign's ``controllers``, else the base scenario's."""
         return list(self.spec.controllers or self.base.get("controllers") or [])
 
     def identity(self, plant: str) -> str:
@@ -213,6 +229,7 @@ class Campaign:
         return self._identities[plant]
 
     def sample_seed(self, k: int) -> int:
+        """The scenario ``seed`` of sample ``k`` (sensor noise, turbulence): from ``SeedSequence([seed, k])``."""
         return int(np.random.SeedSequence([self.spec.seed, k]).generate_state(1)[0])
 
     def values(self, k: int) -> dict[str, Any]:
@@ -326,7 +343,23 @@ def _set_path(raw: dict, path: str, value: Any, source: str) -> None:
 
 
 def load_campaign(path: str | Path) -> Campaign:
-    """Read and validate a campaign file and its base scenario (not yet the samples)."""
+    """Read and validate a campaign file and its base scenario (not yet the samples).
+
+    Parameters
+    ----------
+    path : str or Path
+        The campaign file; its ``scenario`` is relative to it.
+
+    Returns
+    -------
+    Campaign
+        Its samples as scenarios: :meth:`Campaign.scenario`.
+
+    Raises
+    ------
+    CampaignError, ScenarioError
+        One line naming the file and the field.
+    """
     path = Path(path)
     text, raw = read_yaml(path, CampaignError, "campaign")
     spec = validate_fields(CampaignSpec, raw, str(path), CampaignError, "campaign")
@@ -345,7 +378,7 @@ def validate_samples(c: Campaign, plant: str | None = None, progress: bool = Fal
     """Refuse the campaign before anything flies if any sample is not a valid scenario; returns the
     aircraft the samples' controllers model (what :func:`campaign_inputs` fingerprints). With
     ``progress``, a campaign of many samples shows the drawing and the validation as progress bars."""
-    from .cli import progress_bar
+    from harness.progress import progress_bar
 
     names: set[str] = set()
     loud = progress and c.n_samples >= _QUIET_SAMPLES
@@ -501,7 +534,7 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     """Fly samples ``indices``; a sample that raises gives ``failed`` rows with the reason, so the others
     still fly. Pure in (campaign, indices, plant). Analytic samples fly as one batch when this process
     has cores to spare (in-process, one worker): each sample in its own thread, their compiled closed
-    loops stepping together over the cores (:func:`harness.fastloop.batched`, each row the same
+    loops stepping together over the cores (:func:`harness.loop.fastloop.batched`, each row the same
     computation as the sample flown alone). A pool that already has a process per core flies them one
     after another (:func:`_worker_init`): threads would only contend for the interpreter."""
     if plant != "analytic" or len(indices) < 2:
@@ -510,7 +543,7 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
 
     if numba.get_num_threads() < 2:
         return _fly(c, indices, plant)
-    from .fastloop import batched
+    from harness.loop.fastloop import batched
 
     return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
 
@@ -526,7 +559,7 @@ def _worker_init(threads: int, c: Campaign | None = None, plant: str = "", paren
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
     if c is not None:
-        from .run import run_scenario
+        from harness.run import run_scenario
 
         try:
             sc = c.scenario(0, plant)
@@ -552,21 +585,25 @@ def _die_with_parent(parent: int) -> None:
             armed = ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
         except (OSError, AttributeError):
             armed = False
+
+    def die() -> None:  # at once, as the kernel would: nothing of the campaign is left to clean up here
+        os.kill(os.getpid(), getattr(signal, "SIGKILL", signal.SIGTERM))
+
     if os.getppid() != parent:
-        os._exit(1)
+        die()
     if armed:
         return
 
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(0.5)
-        os._exit(1)
+        die()
 
     threading.Thread(target=watch, name="harness-parent-watch", daemon=True).start()
 
 
 def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
-    from .run import run_scenario
+    from harness.run import run_scenario
 
     out = []
     for k in indices:
@@ -604,7 +641,7 @@ def _read_marker(out: Path) -> dict | None:
 def prepare_out_dir(out: Path, c: Campaign, plant: str, inputs: dict[str, dict[str, str]] | None = None) -> None:
     """Claim ``out`` for this campaign: new or empty, or already ours for the same campaign and plant and
     the same ``inputs`` (:func:`campaign_inputs`; a resume with any of them changed is refused, naming it)."""
-    from .output import write_atomic
+    from harness.report.output import write_atomic
 
     ident = c.identity(plant)
     if out.exists() and not out.is_dir():
@@ -967,6 +1004,26 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
 
     Nothing is written before the campaign, every sample, the output directory and (with ``scheduler``)
     the connection to dask have been checked.
+
+    Parameters
+    ----------
+    path : str or Path
+        The campaign file.
+    out_dir : str or Path
+        The campaign directory: new, empty, or one this campaign (same definition, base scenario, plant) wrote,
+        which is resumed if its samples' inputs (aircraft data, critics, code) are unchanged; anything else
+        raises CampaignError.
+    plant : str, optional
+        ``"analytic"`` or ``"jsbsim"``; default the base scenario's.
+    progress : bool
+        Show a progress bar on stderr.
+    report : bool
+        Write ``report.html``, ``report.md`` and the figures (imports matplotlib).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per sample and controller, in order (:func:`collect`); also in ``out_dir/results.parquet``.
     """
     started = time.time()
     c = load_campaign(path)
@@ -1061,7 +1118,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
 def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, report: bool) -> None:
     import io
 
-    from .results import versions, write_atomic
+    from harness.provenance import versions
+    from harness.report.output import write_atomic
 
     buf = io.BytesIO()
     df.to_parquet(buf, index=False)
@@ -1073,7 +1131,7 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
            **run_info, "versions": versions()}
     write_atomic(out / "campaign.json", (json.dumps(doc, indent=2, default=str) + "\n").encode())
     if report:
-        from .campaign_report import write_report
+        from harness.campaign.report import write_report
 
         write_report(out, c, df, plant)
 
@@ -1082,7 +1140,7 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
 
 def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None = None) -> Path:
     """Write sample ``k`` as a scenario file that ``harness run`` flies to the same result. Never overwrites."""
-    from .output import write_atomic
+    from harness.report.output import write_atomic
 
     c = load_campaign(path)
     plant = plant or c.base.get("plant", "analytic")
@@ -1098,8 +1156,11 @@ def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None 
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:
-    from .cli import UserError
-    from .interrupt import Interrupted, message
+    """``harness campaign``: fly the campaign into ``--out`` and print the pass rates, or export one sample;
+    returns the exit code.
+    """
+    from harness.errors import UserError
+    from harness.interrupt import Interrupted, message
 
     if args.sample is not None or args.export:
         if args.sample is None or not args.export:
@@ -1113,9 +1174,9 @@ def cmd_campaign(args: argparse.Namespace) -> int:
         df = run_campaign(args.file, args.out, plant=args.plant, workers=args.workers, scheduler=args.scheduler)
     except (Interrupted, KeyboardInterrupt) as exc:
         line, code = message(exc)
-        print(f"{line.split(';')[0]}; {kept(Path(args.out))}", file=sys.stderr)
+        print(f"{line.split(';')[0]}; {_kept(Path(args.out))}", file=sys.stderr)
         return code
-    from .campaign_report import pass_table
+    from harness.campaign.report import pass_table
 
     for line in pass_table(df):
         print(line)
@@ -1126,7 +1187,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     return 0
 
 
-def kept(out: Path) -> str:
+def _kept(out: Path) -> str:
     """What an interrupted campaign leaves in ``out``, said truthfully: the finished samples (each file is
     written whole or not at all) and where, or that none had finished."""
     d = out / "samples"
@@ -1144,6 +1205,7 @@ def kept(out: Path) -> str:
 
 
 def register_cli(sub) -> None:
+    """Add the ``campaign`` subcommand to the command line's subparsers."""
     p = sub.add_parser("campaign", help="fly a Monte Carlo / grid campaign of a scenario, resumably, and report")
     p.add_argument("file", help="campaign YAML file")
     p.add_argument("--out", help="campaign directory (created; a rerun resumes it)")

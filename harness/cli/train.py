@@ -24,13 +24,15 @@ from controllers.snac import (
     read_artifact,
     search_dirs,
 )
+from harness.errors import UserError
+from harness.provenance import versions
+from harness.report.output import write_atomic
 
-from .cli import UserError
-from .output import write_atomic
-from .results import versions
+__all__: list[str] = []  # the command line (harness train) only
 
 
 def register_cli(subparsers) -> None:
+    """Add the ``train`` subcommand to the command line's subparsers."""
     p = subparsers.add_parser("train", help="train the SNAC critic of an aircraft (offline, Sec. III.A)")
     p.add_argument("--aircraft", required=True, help=f"one of {', '.join(available_aircraft())}, or a path")
     p.add_argument("--force", action="store_true", help="retrain even if a matching artifact exists")
@@ -66,6 +68,7 @@ def _check_writable(d: Path) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    """``harness train``: train (or reuse) the SNAC critic of an aircraft; returns the exit code."""
     aircraft = load_aircraft(args.aircraft)
     settings = SNACSettings() if args.seed is None else SNACSettings(seed=args.seed)
     key = artifact_key(aircraft, settings)
@@ -85,8 +88,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     _check_writable(out_dir)  # before minutes of training, not after
     from controllers.snac_training import TrainingError, train_critic  # torch: only when training
-
-    from .cli import progress_bar
+    from harness.progress import progress_bar
 
     stages = settings.stages
     with progress_bar(len(stages) + 1, f"SNAC {aircraft.name}") as bar:

@@ -1,6 +1,6 @@
 """Acceptance criteria and the verdict of a run.
 
-A :class:`Criterion` is a limit on one metric of :mod:`harness.metrics` (``min`` and/or
+A :class:`Criterion` is a limit on one metric of :mod:`harness.judge.metrics` (``min`` and/or
 ``max``), evaluated to ``{value, limit, passed, margin, source, reason}``; the margin is
 in the metric's units and positive when the limit is met (how far from failing a run was,
 so that campaigns and regressions can sort by it). :data:`DEFAULT_CRITERIA` apply to every
@@ -34,6 +34,10 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+__all__ = ["CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAILURE_STATE_DEFAULTS", "STATUS",
+           "TURBULENCE_NOTE", "default_criteria", "describe_failure", "failing", "judge", "loosened",
+           "scenario_criteria"]
+
 #: name of the pseudo-criterion on the run's status, evaluated first
 STATUS = "status"
 
@@ -48,6 +52,7 @@ class Criterion:
     reason: str = ""
 
     def limit(self) -> dict[str, float]:
+        """The bounds that are set, ``{"min": ..., "max": ...}`` (an empty mapping when waived)."""
         return {k: v for k, v in (("min", self.min), ("max", self.max)) if v is not None}
 
     def evaluate(self, value: float) -> dict:
