@@ -5,7 +5,7 @@ from pathlib import Path
 
 from ..plant import PlantError
 from ..trim import TrimError
-from .log import _LOG, _silence, jsbsim
+from .log import LOG, jsbsim, silence
 from .properties import PROPERTIES
 
 ROOT_DIR = Path(jsbsim.get_default_root_dir())
@@ -16,14 +16,14 @@ def load_fdm(model: str, aircraft_dir: Path, dt_s: float, properties: dict[str, 
     """A silent FDM of ``aircraft_dir/<model>/<model>.xml`` (installed engines and systems), at step
     ``dt_s``; raises :class:`PlantError` if it does not load or lacks one of ``properties``
     (default :data:`PROPERTIES`)."""
-    _silence()
-    seen = _LOG.count
+    silence()
+    seen = LOG.count
     fdm = jsbsim.FGFDMExec(None)
     fdm.disable_output()
     ok = fdm.load_model_with_paths(model, str(aircraft_dir), str(ROOT_DIR / "engine"), str(ROOT_DIR / "systems"),
                                    True)
     if not ok:
-        raise PlantError(f"JSBSim could not load aircraft {model!r}: {_LOG.since(seen) or 'no reason given'}")
+        raise PlantError(f"JSBSim could not load aircraft {model!r}: {LOG.since(seen) or 'no reason given'}")
     catalog = {entry.split(" ")[0] for entry in fdm.get_property_catalog()}
     missing = [p for p in (properties or PROPERTIES).values() if p not in catalog]
     if missing:
@@ -42,10 +42,10 @@ def trim_fdm(fdm: "jsbsim.FGFDMExec", airspeed_fps: float, altitude_ft: float, m
     fdm[p["ic_gamma"]] = 0.0
     fdm.run_ic()
     fdm[p["engine_running"]] = -1
-    seen = _LOG.count
+    seen = LOG.count
     try:
         fdm[p["do_trim"]] = 1  # full trim: longitudinal trim alone lets the c172p roll off
     except jsbsim.BaseError as exc:
-        log = _LOG.since(seen)
+        log = LOG.since(seen)
         raise TrimError(f"JSBSim trim of {model or 'the aircraft'} at {airspeed_fps:g} ft/s, {altitude_ft:g} ft: "
                         f"JSBSim found no trim ({exc}{': ' + log if log else ''})") from None

@@ -41,16 +41,16 @@ class _CapturedLog(jsbsim.FGLogger):
         return "; ".join(new)
 
 
-_LOG = _CapturedLog()
+LOG = _CapturedLog()
 
 
-def _silence() -> None:
-    """Route JSBSim's log of this thread into :data:`_LOG`, unless the application set its own logger.
+def silence() -> None:
+    """Route JSBSim's log of this thread into :data:`LOG`, unless the application set its own logger.
 
     Done once per thread rather than per call: swapping loggers costs about 6 us.
     """
     current = jsbsim.get_logger()
-    if current is not _LOG and type(current) is jsbsim.DefaultLogger:
-        jsbsim.set_logger(_LOG)
+    if current is not LOG and type(current) is jsbsim.DefaultLogger:
+        jsbsim.set_logger(LOG)
 
 
