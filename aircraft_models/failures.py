@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, Union
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .aircraft import AircraftData
@@ -212,7 +213,8 @@ class FailureSchedule:
 
     ``update(t)`` returns ``(faults, aircraft)``: the plant's new :class:`PlantFaults` if they
     changed since the last call, else None; the controllers' new aircraft data if a model error
-    fell due, else None.
+    fell due, else None. :meth:`next_due_step` says at which step of a run ``update`` next has
+    something to apply: every loop applies failures at those steps only.
     """
 
     def __init__(self, failures: Sequence[_Failure], aircraft: AircraftData) -> None:
@@ -221,6 +223,25 @@ class FailureSchedule:
         self._faults = HEALTHY
         self._n_due = 0  # failures due so far
         self._timed = False  # a due failure changes with time
+
+    def next_due_step(self, t: np.ndarray, k: int) -> int:
+        """The first step from ``k`` on at which :meth:`update` may return something new.
+
+        Parameters
+        ----------
+        t : the run's step times, s (ascending)
+        k : the first step to consider
+
+        Returns
+        -------
+        ``k`` while a due failure changes with time, else the step of the next onset
+        (``len(t)``: nothing more in the run)
+        """
+        if self._timed:
+            return k
+        if self._n_due >= len(self.failures):
+            return len(t)
+        return max(k, int(np.searchsorted(t + 1e-9, self.failures[self._n_due].after_s)))
 
     def update(self, t: float) -> tuple[PlantFaults | None, AircraftData | None]:
         n = self._n_due

@@ -2,7 +2,8 @@
 
 Declared once in the scenario (``failures``, ``sensors``, ``atmosphere``, ``seed``) and
 built per run by :func:`harness.run.run_scenario`; the simulation loop only calls
-:meth:`Layer.start`, :meth:`Layer.update`, :meth:`Layer.sense` and :meth:`Layer.record`,
+:meth:`Layer.start`, :meth:`Layer.update` (at the steps :meth:`Layer.next_failure_step` names),
+:meth:`Layer.sense` and :meth:`Layer.record`, and a compiled loop :meth:`Layer.sensor_tables`,
 so a new failure kind, sensor effect or disturbance never touches the loop.
 
 Random streams: ``SeedSequence(seed, spawn_key=(0,))`` for the atmosphere,
@@ -22,7 +23,7 @@ from aircraft_models.plant import Plant
 from aircraft_models.states import Observation
 from aircraft_models.wind import AtmosphereSpec
 from controllers.base import Controller
-from harness.loop.sensors import SensorSpec, SensorStage, air_data
+from harness.loop.sensors import SensorSpec, SensorStage, SensorTables, air_data
 
 
 class Layer:
@@ -64,6 +65,34 @@ class Layer:
             controller.set_model(self.model_for(aircraft))  # type: ignore[misc]
         if faults is not None:
             plant.set_faults(faults)
+
+    def next_failure_step(self, t: np.ndarray, k: int) -> int:
+        """The first step from ``k`` on at which :meth:`update` may change something (after :meth:`start`).
+
+        Parameters
+        ----------
+        t : the run's step times, s
+        k : the first step to consider
+
+        Returns
+        -------
+        that step, or ``len(t)`` when no failure changes anything in the rest of the run
+        """
+        return self._schedule.next_due_step(t, k) if self._schedule is not None else len(t)
+
+    def sensor_tables(self, dt_s: float, n: int) -> SensorTables:
+        """The run's sensors, with the draws of a fresh stage, for a compiled loop of ``n`` steps.
+
+        Parameters
+        ----------
+        dt_s : the control step, s
+        n : the run's number of steps
+
+        Returns
+        -------
+        the :class:`~harness.loop.sensors.SensorTables` (empty without sensors)
+        """
+        return SensorStage(self.sensor_specs, dt_s, self.seed).tables(n)
 
     def sense(self, t: float, obs: Observation) -> Observation:
         """What the controller gets: U, W air-relative in wind (air data), then the sensor errors."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Annotated, Literal
 
 import numpy as np
@@ -117,6 +118,22 @@ def air_data(obs: Observation, wind_body: tuple[float, float]) -> Observation:
     return Observation(LongitudinalState(s.U - u, s.W - w, s.Q, s.theta), obs.Udot, obs.Qdot, obs.controls)
 
 
+@dataclass(frozen=True)
+class SensorTables:
+    """A run's sensors as a compiled loop reads them (:func:`sensor_chain_kernel` per channel).
+
+    ``channels`` (c, 3): per sensed signal its index in (U, W, Q, theta, Udot, Qdot), the factor
+    to the signal's units and its number of entries; ``entries`` (c, width, 5): each channel's
+    rows of :data:`SPEC_COLUMNS`; ``draws`` (c, width, n + 1): every sense call's unit draw of
+    each entry; ``names``: the logged channel of each, in order.
+    """
+
+    channels: np.ndarray
+    entries: np.ndarray
+    draws: np.ndarray
+    names: tuple[str, ...]
+
+
 class SensorStage:
     """The sensors of one run: ``sense(t, obs)`` is the observation the controller gets.
 
@@ -150,3 +167,27 @@ class SensorStage:
     def record(self) -> dict[str, float]:
         """The last sensed values, by logged channel name (signal units)."""
         return dict(self.sensed)
+
+    def tables(self, n: int) -> SensorTables:
+        """This fresh stage's sensors for a compiled loop of ``n`` steps (n + 1 sense calls): the draws
+        are those its generators would give :meth:`sense`, call by call.
+
+        Parameters
+        ----------
+        n : the run's number of steps
+
+        Returns
+        -------
+        the :class:`SensorTables`
+        """
+        chs = list(self.channels.items())
+        width = max((len(ch.rngs) for _, ch in chs), default=0)
+        chans, specs = np.zeros((len(chs), 3)), np.zeros((len(chs), width, 5))
+        noise = np.zeros((len(chs), width, n + 1))
+        for c, (_, ch) in enumerate(chs):
+            chans[c] = ch.index, ch.scale, len(ch.rngs)
+            specs[c, :len(ch.rngs)] = ch.specs
+            for i, rng in enumerate(ch.rngs):
+                if ch.specs[i, 1] > 0:
+                    noise[c, i] = rng.standard_normal(n + 1)
+        return SensorTables(chans, specs, noise, tuple(SIGNALS[sig][2] for sig, _ in chs))
