@@ -1,6 +1,6 @@
 """One control step of NDI / SNAC-NDI (with either bias corrector), compiled: the controller of both
-compiled loops, :func:`harness.loop.fastloop.fly_kernel` (the analytic plant) and :mod:`harness.loop.jsbloop`
-(JSBSim, a plant the compiler cannot see).
+compiled loops through their one control step, :func:`harness.loop.step.control_step_kernel`
+(:mod:`harness.loop.fastloop` on the analytic plant, :mod:`harness.loop.jsbloop` on JSBSim).
 
 :func:`step_kernel` is :meth:`controllers.ndi.NDIController.update` as one call: the
 same equation kernels (Eq. 5 normalisation, Eqs. 20/23/34 pseudo-controls, Eqs. 26-32 gain selection
@@ -48,6 +48,12 @@ from .snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kern
  CP_T_MIN, CP_T_MAX, CP_INV_TAU, N_CP) = range(26)
 #: SNAC-NDI's reference-model readings (0: plain NDI, constant gains)
 MODES = {"commanded": 1, "offset": 2, "sensed": 3}
+#: the sizes of :class:`CompiledController`'s arrays, for a loop that packs them: the model (Eq. (6)'s 32
+#: constants, then the approximate inverse's 22), the trim (U, W, Q, theta), the scales, the SNAC
+#: reference model's Eq. (6) constants, the critic's Rc, and one step's commanded equilibrium
+N_MODEL_C, N_APPROX = 32, 22
+N_MODEL = N_MODEL_C + N_APPROX
+N_TRIM4, N_XS, N_SNAC_C, N_RC, N_EQ = 4, 4, N_MODEL_C, 2, 4
 
 
 @dataclass
@@ -75,7 +81,11 @@ class CompiledController:
 
     def set_model(self, model: AffineModel) -> None:
         """A model-error failure: the controllers' model from now on."""
-        self.model[:] = model_row(model, self.inverse, self.pitch_rate_feedback)
+        self.model[:] = self.model_row(model)
+
+    def model_row(self, model: AffineModel) -> np.ndarray:
+        """``model`` as :attr:`model` holds it, for this controller's inverse and pitch-rate feedback."""
+        return model_row(model, self.inverse, self.pitch_rate_feedback)
 
 
 def model_row(model: AffineModel, inverse: str, prf: str) -> np.ndarray:
@@ -92,7 +102,7 @@ def prepare(controller) -> CompiledController | None:
     ad = controller.adaptation
     if ad is not None and type(ad) not in (AchievedControlsCorrector, DesiredAccelerationCorrector):
         return None
-    inv: NDIInversion = controller._inv
+    inv: NDIInversion = controller.inversion
     snac = type(controller) is SNACNDIController
     cp = np.zeros(N_CP)
     cp[[CP_EQ23, CP_EXACT, CP_MODE]] = (inv.pitch_rate_feedback == "eq23", inv.inverse == "exact",
@@ -109,11 +119,11 @@ def prepare(controller) -> CompiledController | None:
         cp[[CP_R1, CP_R2, CP_LIM, CP_CLIP, CP_F_KU, CP_F_KQ, CP_F_KTH]] = (
             controller.r1, controller.r2, controller.max_change, controller.rule == "clip", f.ku, f.kq, f.ktheta)
         critic = controller.critic
-        snac_c, flat, shapes, rc = (np.array(controller._snac_model.c, dtype=float), critic.flat, critic.shapes,
+        snac_c, flat, shapes, rc = (np.array(controller.snac_model.c, dtype=float), critic.flat, critic.shapes,
                                     np.array(critic.rc, dtype=float))
-        equilibrium = controller._commanded_equilibrium
+        equilibrium = controller.commanded_equilibrium
     else:
-        snac_c, flat, shapes, rc = np.zeros(32), np.zeros(1), np.zeros((0, 2), np.int64), np.ones(2)
+        snac_c, flat, shapes, rc = np.zeros(N_SNAC_C), np.zeros(1), np.zeros((0, 2), np.int64), np.ones(N_RC)
         equilibrium = None
     if ad is not None:
         abc = 1 if type(ad) is AchievedControlsCorrector else 2
@@ -133,7 +143,7 @@ def commanded_equilibria(cc: CompiledController, refs: np.ndarray) -> np.ndarray
     reports the controller's failure at its time."""
     from .base import Reference
 
-    eq = np.zeros((len(refs), 4))
+    eq = np.zeros((len(refs), N_EQ))
     if int(cc.cp[CP_MODE]) not in (1, 3):
         return eq
     seen: dict = {}

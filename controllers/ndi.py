@@ -165,6 +165,13 @@ class NDIController:
     def set_model(self, model: AffineModel) -> None:
         self._inv.set_model(model)
 
+    @property
+    def inversion(self) -> NDIInversion:
+        """The pseudo-controls and inversion of the current model (after :meth:`reset`)."""
+        if self._inv is None:
+            raise RuntimeError(f"{self.name}: no inversion before reset()")
+        return self._inv
+
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
         """The gains of this step: constant for NDI; SNAC-NDI schedules them online."""

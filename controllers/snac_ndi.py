@@ -181,19 +181,20 @@ class SNACNDIController(NDIController):
         self.rejections = 0
         self._xm: list[float] | None = None
         self._ref: Reference | None = None
-        self._snac_model = model  # the reference model stays nominal when the controller's model changes
+        #: the SNAC reference model's model: nominal, it stays when the controller's model changes
+        self.snac_model = model
 
-    def _commanded_equilibrium(self, ref: Reference) -> tuple[float, float, float, float]:
+    def commanded_equilibrium(self, ref: Reference) -> tuple[float, float, float, float]:
         """The model's steady state at the commanded (U, theta), normalised about its trim."""
-        n = self._snac_model.norm
+        n = self.snac_model.norm
         t = n.trim
-        ss = steady_point(self._snac_model.aircraft, t, ref.U, ref.theta, t.altitude_ft)
+        ss = steady_point(self.snac_model.aircraft, t, ref.U, ref.theta, t.altitude_ft)
         return tuple(n.state_to_normalised(ss.state).tolist())  # zeros at the trim
 
     def _snac_rates(self, xm: list[float]) -> tuple[float, ...]:
         """X' = F + G U* of the reference model under the SNAC regulator (Eq. 14)."""
         c = self.critic
-        return snac_rates_kernel(self._snac_model.c, c.flat, c.shapes, c.rc, xm[0], xm[1], xm[2], xm[3])
+        return snac_rates_kernel(self.snac_model.c, c.flat, c.shapes, c.rc, xm[0], xm[1], xm[2], xm[3])
 
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
@@ -203,7 +204,7 @@ class SNACNDIController(NDIController):
         if self.reference_model == "sensed":
             # SNAC evaluated at the aircraft's deviation from the commanded equilibrium
             if new_command:
-                self._x_ss = self._commanded_equilibrium(ref)
+                self._x_ss = self.commanded_equilibrium(ref)
             self._xm = [a - b for a, b in zip(x, self._x_ss)]
         elif new_command and self.reference_model == "offset":
             self._xm = [e1, x[1], x[2], e2]  # the aircraft's offset from the command
@@ -211,7 +212,7 @@ class SNACNDIController(NDIController):
             # step 3: the model's states are assigned to the commanded value, and SNAC regulates them to
             # trim; at the start of a run with no command (regulation) the model starts where the aircraft is
             trimmed = abs(e1 - x[0]) < 1e-12 and abs(e2 - x[3]) < 1e-12
-            self._xm = list(x) if first and trimmed else list(self._commanded_equilibrium(ref))
+            self._xm = list(x) if first and trimmed else list(self.commanded_equilibrium(ref))
         xm = self._xm
         xdot = self._snac_rates(xm)
         q_over_th = self._inv.q_over_th
@@ -226,7 +227,7 @@ class SNACNDIController(NDIController):
         g = self.gains = Gains(ku, kq, kth)
         if self.reference_model != "sensed":
             c = self.critic
-            self._xm = list(advance_model_kernel(self._snac_model.c, c.flat, c.shapes, c.rc, *xm, *xdot, dt))
+            self._xm = list(advance_model_kernel(self.snac_model.c, c.flat, c.shapes, c.rc, *xm, *xdot, dt))
         return g
 
     def telemetry(self) -> tuple[float, ...]:
