@@ -11,10 +11,15 @@ freezes the servo state (surface and rate), an extra rate limit lowers the rate
 limiter's, an offset is added to the surface the aerodynamics see. Wind
 (:class:`~aircraft_models.wind.BodyWind`) is evaluated once per control step and
 held over it.
+
+:meth:`AnalyticPlant.compiled_view` gives the plant to a compiled loop
+(:mod:`harness.loop.fastloop`) as arrays: the state, the actuators' and the envelope's constants, the
+constants of Eqs. (1)-(2) and the fault state as :func:`step_kernel` reads them, and the wind's tables.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,6 +32,53 @@ from .plant import Envelope, PlantError, StepResult
 from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint, trim_level_flight
 from .wind import AtmosphereSpec, BodyWind
+
+#: the actuators' constants in :attr:`AnalyticView.actuators`, in order
+ACTUATOR_COLUMNS = ("wn2", "two_zeta_wn", "inv_tau", "de_min", "de_max", "T_min", "T_max", "rate")
+#: the fault state as a compiled step reads it (:meth:`AnalyticPlant.fault_rows`): the elevator stuck (0/1),
+#: its offset (rad), the rate limit in force (rad/s), whether a stuck position is given (0/1) and which (rad)
+FAULT_COLUMNS = ("elevator_stuck", "elevator_offset_rad", "rate_limit_rad_s", "stuck_at_given", "stuck_at_rad")
+
+
+@dataclass(frozen=True)
+class AnalyticWind:
+    """:class:`~aircraft_models.wind.BodyWind` as a compiled loop evaluates it (:meth:`BodyWind.at`'s terms).
+
+    ``steady``: (headwind, vertical) ft/s, or None; ``gusts`` (g, 4): time, length s, u, w ft/s;
+    ``turbulence``: the Dryden generator's state and matrices (u, x (2), a_u, b_u, Ad (4), Ld (4), C (2)),
+    or None, acting from ``turbulence_after_s``.
+    """
+
+    steady: tuple[float, float] | None
+    gusts: np.ndarray
+    turbulence: np.ndarray | None
+    turbulence_after_s: float
+    _body: BodyWind
+
+    def draws(self, n: int) -> np.ndarray:
+        """The turbulence's unit draws of ``n`` steps (n, 3), as :meth:`DrydenGenerator.sample` takes them
+        from the plant's generator (an empty array without turbulence)."""
+        g = self._body.turb
+        return g.rng.standard_normal((n, 3)) if g is not None else np.zeros((0, 3))
+
+
+@dataclass(frozen=True)
+class AnalyticView:
+    """The analytic plant after :meth:`AnalyticPlant.reset` (and ``set_atmosphere``), as a compiled loop
+    flies it: ``x`` the integrated state (see the module docstring), ``actuators``
+    (:data:`ACTUATOR_COLUMNS`), ``substeps`` RK4 sub-steps a control step, ``limits`` the envelope
+    (:attr:`Envelope.limits`), ``faults`` the fault state that ``p`` (the constants of Eqs. (1)-(2),
+    :attr:`LongitudinalDynamics.p`) and ``fault_row`` (:data:`FAULT_COLUMNS`) are for, ``wind`` None in still air.
+    """
+
+    x: np.ndarray
+    actuators: np.ndarray
+    substeps: int
+    limits: np.ndarray
+    faults: PlantFaults
+    p: np.ndarray
+    fault_row: np.ndarray
+    wind: AnalyticWind | None
 
 
 class AnalyticPlant:
@@ -91,6 +143,45 @@ class AnalyticPlant:
 
     def telemetry(self) -> dict[str, float]:
         return {}
+
+    def fault_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The current fault state as a compiled step reads it (after :meth:`reset`).
+
+        Returns
+        -------
+        (the constants of Eqs. (1)-(2) under it, its row of :data:`FAULT_COLUMNS`)
+        """
+        if self.dyn is None:
+            raise PlantError("fault_rows before reset()")
+        f = self.faults
+        row = (float(f.elevator_stuck), float(f.elevator_offset_rad), min(self.act.rate, f.elevator_rate_limit_rad_s),
+               float(f.elevator_stuck_rad is not None), float(f.elevator_stuck_rad or 0.0))
+        return self.dyn.p.copy(), np.array(row)
+
+    def compiled_view(self, dt_s: float) -> AnalyticView:
+        """The plant as reset, in its atmosphere, for a compiled loop at control step ``dt_s``.
+
+        Parameters
+        ----------
+        dt_s : the control step, s
+
+        Returns
+        -------
+        the :class:`AnalyticView`
+        """
+        p, row = self.fault_rows()
+        a = self.act
+        wind = None
+        if self._wind is not None:
+            spec, g = self._wind.spec, self._wind.turb
+            wind = AnalyticWind(
+                None if spec.wind is None else (spec.wind.headwind_fps, spec.wind.vertical_fps),
+                np.array([(q.time_s, q.length_s, q.u_fps, q.w_fps) for q in spec.gusts]).reshape(-1, 4),
+                None if g is None else np.array([g.u, *g.x, g.a_u, g.b_u, *g.Ad.ravel(), *g.Ld.ravel(), *g.C]),
+                spec.turbulence.after_s if spec.turbulence is not None else math.inf, self._wind)
+        return AnalyticView(self._x.copy(), np.array([a.wn2, a.two_zeta_wn, a.inv_tau, a.de_min, a.de_max, a.T_min,
+                                                      a.T_max, a.rate]), substeps(dt_s, a.wn),
+                            np.array(self.envelope.limits), self.faults, p, row, wind)
 
     def close(self) -> None:
         self._closed, self.dyn = True, None

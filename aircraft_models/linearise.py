@@ -109,8 +109,8 @@ def jsbsim_modes(model: str, airspeed_fps: float, altitude_ft: float) -> LinearM
 
     plant = JSBSimPlant(model)
     try:
-        fdm = plant._trimmed(airspeed_fps, altitude_ft)
-        trim = plant._trim_point(fdm, altitude_ft)
+        fdm = plant.trimmed_fdm(airspeed_fps, altitude_ft)
+        trim = plant.trim_point(fdm, altitude_ft)
         lin = jsbsim.FGLinearization(fdm)
         names = tuple(lin.x_names)
         keep = [names.index(n) for n in ("Vt", "Alpha", "Theta", "Q")]

@@ -90,7 +90,7 @@ def fidelity() -> None:
     tmap = p.thrust_map(1000.0)
     rows = []
     for V in (140.0, 150.0, 160.0, 170.0, 180.0, 190.0, 200.0):
-        f = p._trimmed(V, 1000.0)  # JSBSim's trim: its throttle and thrust
+        f = p.trimmed_fdm(V, 1000.0)  # JSBSim's trim: its throttle and thrust
         T = f["propulsion/engine/thrust-lbs"]
         rows.append(100 * (tmap.thrust_at(f["fcs/throttle-cmd-norm"], f["velocities/u-fps"]) / T - 1))
     print(f"  thrust map at JSBSim's trims 140..200 ft/s: errors {', '.join(f'{e:+.2f}' for e in rows)} %")

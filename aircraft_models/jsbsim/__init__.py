@@ -11,6 +11,7 @@ module             job
 ``elevator``       the pitch channel of the definition's FCS XML
 ``thrust``         the thrust map and its inverse
 ``lateral``        the lateral hold
+``compiled``       the plant's half of a compiled control step: its arrays, kernels and view
 ``failures``       the failure-ready copy of the aircraft definition
 ``identify``       model identification (``harness fit-model`` is its command line)
 =================  ================================================================================

@@ -56,7 +56,8 @@ import math
 import tempfile
 import weakref
 from pathlib import Path
-from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..aircraft import AircraftData
 from ..failures import HEALTHY, PlantFaults
@@ -64,6 +65,7 @@ from ..plant import Envelope, PlantError, StepResult
 from ..states import Controls, LongitudinalState, Observation
 from ..trim import TrimError, TrimPoint
 from ..wind import JSBSIM_SEVERITY, KT_TO_FPS, W20_KT, AtmosphereSpec
+from . import compiled as view
 from .elevator import ElevatorChain, faulty_elevator_kernel
 from .failures import FAILURE_PROPERTIES, failure_copy, pointmass_index
 from .fdm import ROOT_DIR, load_fdm, trim_fdm
@@ -72,9 +74,6 @@ from .log import jsbsim
 from .properties import DEFAULT_MODEL, GUST_FRAME_BODY, IYY_LEVER_IN, PROPERTIES, TURB_TYPE_TUSTIN
 from .settings import JSBSimSettings, load_jsbsim_data
 from .thrust import ThrustMap
-
-if TYPE_CHECKING:
-    import numpy as np
 
 # TrimPoint -> (requested airspeed, altitude): lets reset re-trim at exactly the trim's condition
 _TRIM_CONDITIONS: "weakref.WeakKeyDictionary[TrimPoint, tuple[float, float]]" = weakref.WeakKeyDictionary()
@@ -147,7 +146,7 @@ class JSBSimPlant:
         """
         key = (self.model, float(airspeed_fps), float(altitude_ft))
         if key not in _CM_ALPHA_ARMS:
-            fdm, p = self._trimmed(airspeed_fps, altitude_ft), PROPERTIES
+            fdm, p = self.trimmed_fdm(airspeed_fps, altitude_ft), PROPERTIES
             fdm[p["alphadot_switch"]], fdm[p["cm_alpha_scale"]] = 0.0, 0.0
             alpha, V, cm = math.atan2(fdm[p["W"]], fdm[p["U"]]), airspeed_fps, []
             fdm[p["ic_theta"]] = fdm[p["theta"]]
@@ -176,7 +175,17 @@ class JSBSimPlant:
             self._fdm.set_dt(self._h)
 
     # -- trim -------------------------------------------------------------------------
-    def _trimmed(self, airspeed_fps: float, altitude_ft: float) -> "jsbsim.FGFDMExec":
+    def trimmed_fdm(self, airspeed_fps: float, altitude_ft: float) -> "jsbsim.FGFDMExec":
+        """A fresh FDM in JSBSim's full trim at ``airspeed_fps`` (true, ft/s) and ``altitude_ft``; raises TrimError.
+
+        Parameters
+        ----------
+        airspeed_fps, altitude_ft : the trim's condition
+
+        Returns
+        -------
+        the trimmed ``jsbsim.FGFDMExec`` (the caller's, unbound from this plant)
+        """
         if not (airspeed_fps > 0 and math.isfinite(airspeed_fps) and math.isfinite(altitude_ft)):
             raise TrimError(f"JSBSim trim of {self.model} at {airspeed_fps:g} ft/s, {altitude_ft:g} ft: "
                             "airspeed must be positive and finite")
@@ -185,12 +194,23 @@ class JSBSimPlant:
         return fdm
 
     def trim(self, airspeed_fps: float, altitude_ft: float) -> TrimPoint:
-        fdm = self._trimmed(airspeed_fps, altitude_ft)
-        tp = self._trim_point(fdm, altitude_ft)
+        fdm = self.trimmed_fdm(airspeed_fps, altitude_ft)
+        tp = self.trim_point(fdm, altitude_ft)
         _TRIM_CONDITIONS[tp] = (float(airspeed_fps), float(altitude_ft))
         return tp
 
-    def _trim_point(self, fdm: "jsbsim.FGFDMExec", altitude_ft: float) -> TrimPoint:
+    def trim_point(self, fdm: "jsbsim.FGFDMExec", altitude_ft: float) -> TrimPoint:
+        """The trim point a trimmed FDM holds (:meth:`trimmed_fdm`), its residual the largest of udot, wdot, qdot.
+
+        Parameters
+        ----------
+        fdm : a trimmed FDM
+        altitude_ft : the trim's altitude
+
+        Returns
+        -------
+        the :class:`~aircraft_models.trim.TrimPoint`
+        """
         p = PROPERTIES
         state = LongitudinalState(fdm[p["U"]], fdm[p["W"]], fdm[p["Q"]], fdm[p["theta"]])
         residual = max(abs(fdm[p["Udot"]]), abs(fdm[p["Wdot"]]), abs(fdm[p["Qdot"]]))
@@ -210,7 +230,7 @@ class JSBSimPlant:
         """
         V, h = _TRIM_CONDITIONS.get(trim, (trim.airspeed_fps, trim.altitude_ft))
         self._close_fdm()
-        fdm = self._trimmed(V, h)
+        fdm = self.trimmed_fdm(V, h)
         self._map = self.thrust_map(h)
         p = PROPERTIES
         self._pitch_trim = fdm[p["pitch_trim"]]
@@ -352,7 +372,7 @@ class JSBSimPlant:
         return surface
 
     def set_atmosphere(self, spec: AtmosphereSpec, airspeed_fps: float, altitude_ft: float, dt_s: float,
-                       seed: "np.random.SeedSequence") -> None:
+                       seed: np.random.SeedSequence) -> None:
         if self._fdm is None:
             raise PlantError("set_atmosphere before reset()")
         if not spec.active:
@@ -397,6 +417,62 @@ class JSBSimPlant:
                 fdm[p[key]] = value
             if mag > 0:
                 fdm[p["gust_start"]] = 1
+
+    # -- the compiled loop's view --------------------------------------------------------
+    def compiled_view(self, dt_s: float) -> view.JSBSimView:
+        """The reset plant, in its atmosphere, for a compiled loop at control step ``dt_s``
+        (:mod:`aircraft_models.jsbsim.compiled`): its constants and state as arrays, its property nodes
+        and FDM steps, and what keeps the plant's own record in step with the loop.
+
+        Parameters
+        ----------
+        dt_s : the control step, s (the FDM's sub-steps are realigned to it)
+
+        Returns
+        -------
+        the :class:`~aircraft_models.jsbsim.compiled.JSBSimView`
+        """
+        if self._fdm is None:
+            raise PlantError("compiled_view before reset()")
+        if dt_s != self._dt:
+            self._set_substeps(dt_s)
+        tmap, hold, chain = self._map, self._hold, self.chain
+        c = np.zeros(view.C_MAP + tmap.rows.size)
+        c[view.C_PITCH_TRIM:view.C_MAP_DU + 1] = (self._pitch_trim, chain.rad_min, chain.rad_max, self._throttle_bias,
+                                                  tmap.T0, tmap.dT, tmap.U0, tmap.dU)
+        c[view.C_AIL0:view.C_K_R + 1] = hold.gains()
+        c[view.C_V_MIN:view.C_Q_MAX + 1] = self.envelope.limits
+        c[[view.C_MAP_NK, view.C_MAP_NJ]] = tmap.rows.shape
+        c[view.C_MAP:] = tmap.rows.ravel()
+        self._fault_constants(c)
+        s = np.zeros(view.N_STATE)
+        s[[view.S_DE_PREV, view.S_INTEGRAL, view.S_AIL, view.S_RUD, view.S_THROTTLE, view.S_OBS_SCALE]] = (
+            self._de_prev, hold.integral, hold.aileron, hold.rudder, self._throttle, self.faults.thrust_scale)
+        fdm = self._fdm
+        return view.JSBSimView(c, s, view.reader([self._r[role] for role in view.READS]),
+                               view.writer([self._w_elev, self._w_throttle, self._w_ail, self._w_rud]), fdm.run,
+                               self._substeps, fdm.get_sim_time,
+                               self._disturb if self._atmosphere is not None else None, self._fault_constants,
+                               self._adopt, self.envelope)
+
+    def _fault_constants(self, c: np.ndarray) -> None:
+        """The fault state into a compiled view's constants (its C_* fault slots)."""
+        f = self.faults
+        c[[view.C_THRUST_SCALE, view.C_STUCK, view.C_STUCK_AT, view.C_RATE_LIMIT, view.C_OFFSET]] = (
+            f.thrust_scale, f.elevator_stuck, self._stuck_at if f.elevator_stuck else 0.0, f.elevator_rate_limit_rad_s,
+            f.elevator_offset_rad)
+
+    def _disturb(self, t: float) -> None:
+        """The gusts and turbulence due at the start of a compiled loop's step at plant time ``t``."""
+        self._t = t
+        self._atmosphere_step()
+
+    def _adopt(self, s: np.ndarray, k: int) -> None:
+        """The commands a compiled loop's state ``s`` holds after its step ``k``, as :meth:`step` would leave them."""
+        self._de_prev, self._throttle = float(s[view.S_DE_PREV]), float(s[view.S_THROTTLE])
+        self._hold.integral, self._hold.aileron, self._hold.rudder = (float(s[view.S_INTEGRAL]), float(s[view.S_AIL]),
+                                                                      float(s[view.S_RUD]))
+        self._t = k * self._dt
 
     def wind_body(self) -> tuple[float, float]:
         r = self._r
