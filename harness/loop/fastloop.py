@@ -1,45 +1,56 @@
 """The analytic closed loop in one compiled loop: the fast path of :func:`harness.loop.simulate.simulate`.
 
-:func:`fly_kernel` flies the analytic plant (:func:`aircraft_models.analytic.step_kernel`) with NDI
-or SNAC-NDI, optionally with either bias corrector (one :func:`controllers.compiled.step_kernel` a
-step), and the run's layer: failures, sensors (:func:`harness.loop.sensors.sensor_chain_kernel`, air
-data in wind) and atmosphere (:mod:`aircraft_models.wind`'s kernels), each the kernel the Python
-loop calls too, in the order :func:`harness.loop.simulate.simulate` calls them. What is not state of the
-loop is prepared in Python from the existing objects (after their ``reset``): the references of
-every step, SNAC-NDI's commanded equilibria, the failure schedule flown on a shadow plant (per-step
-indices into small tables of plant constants, fault state and the controllers' model), and the
-random draws of the sensors and the turbulence, from the generators the Python layer would use.
+:func:`fly_kernel` flies the analytic plant (:func:`aircraft_models.analytic.step_kernel`, the wind of
+:mod:`aircraft_models.wind`'s kernels) with NDI or SNAC-NDI, optionally with either bias corrector,
+through the one control step of both compiled loops (:func:`harness.loop.step.control_step_kernel`:
+air data, sensors, controller, record, telemetry), in the order :func:`harness.loop.pyloop.fly` calls
+them. What is not state of the loop is prepared in Python by :func:`plan` from the started run (the
+plant's :meth:`~aircraft_models.analytic.AnalyticPlant.compiled_view`, the reset controller's arrays,
+:func:`controllers.compiled.prepare`): the references of every step, SNAC-NDI's commanded equilibria,
+the failures applied by the run's layer at the steps it names (per-step indices into small tables of
+plant constants, fault state and the controllers' model), and the random draws of the sensors and
+the turbulence, from the generators the Python loop would use.
 
-:func:`plan` says whether a run can take this path (the analytic plant, NDI/SNAC-NDI of this
-package); anything else flies the Python loop. :func:`fly_batch` steps many planned runs together,
-``prange`` over the cores; each row is the same computation as the run flown alone.
+:func:`plan` says whether a run can take this path (NDI/SNAC-NDI of this package); anything else
+flies the Python loop. :func:`fly_batch` steps many planned runs together, ``prange`` over the cores;
+each row is the same computation as the run flown alone.
 """
 from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from aircraft_models.actuators import rate_limit_kernel
-from aircraft_models.analytic import AnalyticPlant, step_kernel, substeps
-from aircraft_models.failures import FailureSchedule
+from aircraft_models.analytic import AnalyticPlant, AnalyticView, step_kernel
 from aircraft_models.jit import kernel, parallel_kernel, prange
-from aircraft_models.longitudinal import derivatives_kernel
+from aircraft_models.longitudinal import PARAMS, derivatives_kernel
 from aircraft_models.plant import violation_kernel
 from aircraft_models.states import LongitudinalState
-from aircraft_models.wind import BodyWind, dryden_step_kernel, gust_kernel, steady_wind_kernel
+from aircraft_models.wind import dryden_step_kernel, gust_kernel, steady_wind_kernel
 from controllers import compiled
-from controllers.ndi import NDIInversion
-from harness.loop.sensors import SIGNALS, SensorStage, sensor_chain_kernel
-from harness.loop.simulate import ReferenceSchedule
+from harness.loop.records import (
+    CHANNELS,
+    Progress,
+    RunResult,
+    left_envelope_reason,
+    non_finite_reason,
+    reference_table,
+    run_result,
+)
+from harness.loop.sensors import SensorStage
+from harness.loop.step import END, NON_FINITE, control_step_kernel, record_kernel
 
-# indices into the loop's constants ``pc``: the plant's actuators and step, then the layer's sizes and
-# the steady wind and turbulence onset
+# indices into the loop's constants ``pc``: the plant's actuators (analytic.ACTUATOR_COLUMNS) and step, then
+# the layer's sizes and the steady wind and turbulence onset
 (_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _DT, _NSUB, _N_CH, _N_GUST, _ATM, _STEADY,
  _HEADWIND, _VERTICAL, _TURB, _TURB_AFTER, _N_PC) = range(19)
-# the turbulence generator's state and matrices in ``turb``: u, x (2), a_u, b_u, Ad (4), Ld (4), C (2)
+# the wind and the thrust's failure factor among the plant constants (aircraft_models.longitudinal.PARAMS)
+_U_WIND, _W_WIND, _THRUST_SCALE = PARAMS.index("u_wind"), PARAMS.index("w_wind"), PARAMS.index("thrust_scale")
+# the turbulence generator's state and matrices in ``turb`` (AnalyticWind.turbulence)
 _N_TURB = 14
 _SHAPES = 14  # the critic's shapes among fly_kernel's arguments (a batch shares one critic shape)
 STATUS = ("ok", "diverged", "diverged")  # 1: the envelope, 2: a non-finite command
@@ -53,120 +64,109 @@ class Plan:
     n: int
     n_tel: int
     telemetry_names: tuple[str, ...]
-    layer_channels: tuple[str, ...]  # the logged rows after simulate.CHANNELS: sensed signals, then the wind
+    layer_channels: tuple[str, ...]  # the logged rows after records.CHANNELS: sensed signals, then the wind
 
 
-def plan(plant, controller, model, trim, initial, reference, duration_s: float, dt_s: float,
+class _ModelRows:
+    """What :meth:`harness.loop.layer.Layer.update` calls on a model-error failure: a new row of the
+    controllers' model table."""
+
+    def __init__(self, cc: compiled.CompiledController) -> None:
+        self.cc, self.rows = cc, [cc.model.copy()]
+
+    def set_model(self, model) -> None:
+        self.rows.append(self.cc.model_row(model))
+
+
+def plan(view: AnalyticView, plant: AnalyticPlant, controller, reference, duration_s: float, dt_s: float,
          layer=None) -> Plan | None:
-    """The run as fly_kernel's arguments, or None when this path cannot fly it exactly."""
-    if type(plant) is not AnalyticPlant:
-        return None
-    n = int(round(duration_s / dt_s))
-    t = np.arange(n + 1) * dt_s
-    plant.reset(trim, initial)
-    controller.reset(model, plant._observe(plant._x))  # reset reads nothing of the observation's state
+    """The started run (plant reset, layer started, controller reset, failures due at 0 applied; ``view``
+    the plant's view before those) as fly_kernel's arguments, or None when this path cannot fly it
+    exactly. Past the None answers it applies the run's failures to ``plant`` and ``controller``'s model
+    table through ``layer``: the run is then this path's.
+
+    Parameters
+    ----------
+    view : ``plant.compiled_view(dt_s)`` taken after the layer's start, before the failures due at 0
+    plant, controller, reference, duration_s, dt_s, layer : the run
+
+    Returns
+    -------
+    the :class:`Plan`, or None
+    """
     cc = compiled.prepare(controller)
     if cc is None:
         return None
-    inv: NDIInversion = controller._inv
-    act, dyn = plant.act, plant.dyn
-    # the failure schedule on a shadow plant: plant constants and fault state per step, the controllers' model
-    p_rows, f_rows, pidx = [dyn.p.copy()], [(0.0, 0.0, act.rate, 0.0, 0.0)], np.zeros(n + 1, np.int64)
-    m_rows, midx = [cc.model.copy()], np.zeros(n + 1, np.int64)
-    if layer and layer.failures:
-        shadow = AnalyticPlant(plant.aircraft, plant.envelope)
-        shadow.reset(trim, initial)
-        schedule = FailureSchedule(layer.failures, layer.aircraft)
-        onsets = [f.after_s for f in schedule.failures]
-        k = 0
-        while k <= n:
-            if not schedule._timed:  # nothing changes before the next onset: skip to it
-                nxt = schedule._n_due
-                k2 = n + 1 if nxt >= len(onsets) else max(k, int(np.searchsorted(t + 1e-9, onsets[nxt])))
-                pidx[k:k2], midx[k:k2] = len(p_rows) - 1, len(m_rows) - 1
-                k = k2
-                if k > n:
-                    break
-            faults, aircraft = schedule.update(float(t[k]))
-            if aircraft is not None:
-                m_rows.append(compiled.model_row(layer.model_for(aircraft), inv.inverse, inv.pitch_rate_feedback))
-            if faults is not None:
-                was = shadow.faults.elevator_stuck
-                shadow.set_faults(faults)
-                stick = 0.0 if was or not faults.elevator_stuck else (
-                    1.0 if faults.elevator_stuck_rad is None else 2.0)
-                p_rows.append(shadow.dyn.p.copy())
-                f_rows.append((float(faults.elevator_stuck), float(faults.elevator_offset_rad),
-                               min(act.rate, faults.elevator_rate_limit_rad_s), stick,
-                               float(faults.elevator_stuck_rad or 0.0)))
-            pidx[k], midx[k] = len(p_rows) - 1, len(m_rows) - 1
-            k += 1
-    refs = _references(reference, t)
+    n = int(round(duration_s / dt_s))
+    t = np.arange(n + 1) * dt_s
+    refs = reference_table(reference, t)
     eq = compiled.commanded_equilibria(cc, refs)
     if eq is None:
         return None
+    # the failures: the plant's rows from the view's on, each applied where the layer applies it
+    p_rows, f_rows, p_at = [view.p], [view.fault_row], [0]
+    models = _ModelRows(cc)
+    m_at = [0]
+    faults = view.faults
+
+    def take(k: int) -> None:
+        nonlocal faults
+        if plant.faults is not faults:
+            faults = plant.faults
+            p, f = plant.fault_rows()
+            p_rows.append(p)
+            f_rows.append(f)
+            p_at.append(k)
+        if len(models.rows) > len(m_at):
+            m_at.append(k)
+
+    take(0)  # what fell due at 0, applied at the start
+    if layer:
+        k = layer.next_failure_step(t, 1)
+        while k <= n:
+            layer.update(float(t[k]), plant, models)
+            take(k)
+            k = layer.next_failure_step(t, k + 1)
+    pidx, midx = _indices(p_at, n), _indices(m_at, n)
+    a = view.actuators
     pc = np.zeros(_N_PC)
-    pc[[_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _DT, _NSUB]] = (
-        act.wn2, act.two_zeta_wn, act.inv_tau, act.de_min, act.de_max, act.T_min, act.T_max, act.rate, dt_s,
-        substeps(dt_s, act.wn))
-    chans, specs, noise, names = _sensors(layer, dt_s, n)
+    pc[[_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE]] = a
+    pc[[_DT, _NSUB]] = dt_s, view.substeps
+    sensors = layer.sensor_tables(dt_s, n) if layer else SensorStage((), dt_s, 0).tables(n)
+    names = sensors.names
     gusts, turb, tnoise = np.zeros((0, 4)), np.zeros(_N_TURB), np.zeros((0, 3))
-    atm = layer.atmosphere if layer else None
-    if atm is not None:  # as Layer.start gives it the plant: its seed, the trim's airspeed and altitude
-        wind = BodyWind(atm, layer.airspeed_fps, layer.altitude_ft, dt_s,
-                        np.random.SeedSequence(layer.seed, spawn_key=(0,)))
+    w = view.wind
+    if w is not None:
         pc[_ATM] = 1.0
-        if atm.wind is not None:
-            pc[[_STEADY, _HEADWIND, _VERTICAL]] = 1.0, atm.wind.headwind_fps, atm.wind.vertical_fps
-        gusts = np.array([(g.time_s, g.length_s, g.u_fps, g.w_fps) for g in atm.gusts]).reshape(-1, 4)
-        if wind.turb is not None:
-            g = wind.turb
-            pc[[_TURB, _TURB_AFTER]] = 1.0, atm.turbulence.after_s  # type: ignore[union-attr]
-            turb = np.array([g.u, *g.x, g.a_u, g.b_u, *g.Ad.ravel(), *g.Ld.ravel(), *g.C])
-            tnoise = g.rng.standard_normal((n, 3))  # three draws a plant step, as DrydenGenerator.sample
+        if w.steady is not None:
+            pc[[_STEADY, _HEADWIND, _VERTICAL]] = 1.0, *w.steady
+        gusts = w.gusts
+        if w.turbulence is not None:
+            pc[[_TURB, _TURB_AFTER]] = 1.0, w.turbulence_after_s
+            turb, tnoise = w.turbulence, w.draws(n)
         names += ("wind_u_fps", "wind_w_fps")
-    pc[[_N_CH, _N_GUST]] = len(chans), len(gusts)
+    pc[[_N_CH, _N_GUST]] = len(sensors.channels), len(gusts)
     n_tel = len(cc.telemetry_names)
-    args = (pc, plant._x.copy(), np.array(plant.envelope.limits), np.array(p_rows), np.array(f_rows), pidx,
-            cc.cp, cc.state, np.array(m_rows), midx, cc.trim4, cc.xs, cc.snac_c, cc.flat, cc.shapes, cc.rc, refs,
-            eq, chans, specs, noise, gusts, turb, tnoise, n, n_tel)
+    args = (pc, view.x, view.limits, np.array(p_rows), np.array(f_rows), pidx, cc.cp, cc.state,
+            np.array(models.rows), midx, cc.trim4, cc.xs, cc.snac_c, cc.flat, cc.shapes, cc.rc, refs, eq,
+            sensors.channels, sensors.entries, sensors.draws, gusts, turb, tnoise, n, n_tel)
     return Plan(args, n, n_tel, cc.telemetry_names, names)
 
 
-def _sensors(layer, dt_s: float, n: int):
-    """The layer's sensors as fly_kernel's tables: per channel (signal index, scale, entries), the
-    entries (:func:`harness.loop.sensors.spec_rows`), every sense call's unit draws (n + 1 calls, from the
-    generators :class:`~harness.loop.sensors.SensorStage` makes), and the logged channel names."""
-    stage = SensorStage(layer.sensor_specs if layer else (), dt_s, layer.seed if layer else 0)
-    chs = list(stage.channels.items())
-    width = max((len(ch.rngs) for _, ch in chs), default=0)
-    chans, specs, noise = np.zeros((len(chs), 3)), np.zeros((len(chs), width, 5)), np.zeros((len(chs), width, n + 1))
-    for c, (_, ch) in enumerate(chs):
-        chans[c] = ch.index, ch.scale, len(ch.rngs)
-        specs[c, :len(ch.rngs)] = ch.specs
-        for i, rng in enumerate(ch.rngs):
-            if ch.specs[i, 1] > 0:
-                noise[c, i] = rng.standard_normal(n + 1)
-    return chans, specs, noise, tuple(SIGNALS[sig][2] for sig, _ in chs)
-
-
-def _references(reference, t: np.ndarray) -> np.ndarray:
-    """(U, theta) of every step; a ReferenceSchedule summed as its __call__ sums (same order)."""
-    if type(reference) is not ReferenceSchedule:
-        return np.array([tuple(reference(float(tk))) for tk in t], dtype=float)
-    refs = np.empty((len(t), 2))
-    refs[:] = tuple(reference.base)
-    for s in reference.steps:
-        refs[s.time_s <= t + 1e-9, 0 if s.channel == "U" else 1] += s.size
-    return refs
+def _indices(starts: list[int], n: int) -> np.ndarray:
+    """Per step 0..n the index of the last table row whose first step (``starts``, ascending) it has reached."""
+    idx = np.zeros(n + 1, np.int64)
+    for i, k in enumerate(starts):
+        idx[k:] = i
+    return idx
 
 
 @kernel
 def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c, flat, shapes, rc, refs, eq,
                chans, specs, noise, gusts, turb, tnoise, n, n_tel):
-    """One closed loop of :func:`harness.loop.simulate.simulate` on the analytic plant, compiled.
+    """One closed loop of :func:`harness.loop.pyloop.fly` on the analytic plant, compiled.
 
-    Returns the log (12 + layer channels, n+1): :data:`harness.loop.simulate.CHANNELS`, then the sensed
+    Returns the log (12 + layer channels, n+1): :data:`harness.loop.records.CHANNELS`, then the sensed
     signals and the wind (:attr:`Plan.layer_channels`); the controller telemetry (n_tel, n+1) (a
     channel per row: contiguous, as the scoring and metrics read them); the status (0 ok, 1 envelope
     left, 2 non-finite command) and the last logged step."""
@@ -183,44 +183,29 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
     p = P[0].copy()  # the plant constants in force, with the wind of the step
     stuck, offset, rate = FT[0, 0] != 0.0, FT[0, 1], FT[0, 2]
     d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, x[6])
-    U, W, Q, th, Udot, Qdot, de_a, T_a = x[0], x[1], x[2], x[3], d[0], d[2], x[4] + offset, x[6] * P[pi, 22]
+    U, W, Q, th, Udot, Qdot = x[0], x[1], x[2], x[3], d[0], d[2]
+    de_a, T_a = x[4] + offset, x[6] * P[pi, _THRUST_SCALE]
     wu, ww = 0.0, 0.0  # the wind of the last plant step (none before the first), body axes
     tu, tx0, tx1 = turb[0], turb[1], turb[2]
     t_plant = 0.0  # the plant's own clock, accumulated step by step as AnalyticPlant keeps it
-    vals = np.empty(6)
     status, k_end = 0, n
     for k in range(n + 1):
-        if pidx[k] != pi:  # a failure acts from this step on the plant
-            pi = pidx[k]
-            if FT[pi, 3] != 0.0:
-                if FT[pi, 3] == 2.0:
-                    x[4] = FT[pi, 4]
+        if pidx[k] != pi:  # a failure acts from this step on the plant (AnalyticPlant.set_faults)
+            if FT[pidx[k], 0] != 0.0 and FT[pi, 0] == 0.0:  # the elevator sticks now: where it is, or there
+                if FT[pidx[k], 3] != 0.0:
+                    x[4] = FT[pidx[k], 4]
                 x[5] = 0.0
+            pi = pidx[k]
             stuck, offset, rate = FT[pi, 0] != 0.0, FT[pi, 1], FT[pi, 2]
             p[:] = P[pi]
-            p[25], p[26] = wu, ww
-        tk = k * dt
-        # what the controller sees (Layer.sense): U, W air-relative in wind, then the sensors
-        vals[0], vals[1], vals[2], vals[3], vals[4], vals[5] = U, W, Q, th, Udot, Qdot
-        if atm:
-            vals[0], vals[1] = U - wu, W - ww
-        for c in range(n_ch):
-            i, scale, ns = int(chans[c, 0]), chans[c, 1], int(chans[c, 2])
-            hist[c, k] = vals[i] * scale
-            v = sensor_chain_kernel(tk, hist[c], k + 1, specs[c, :ns], noise[c, :ns, k])
-            log[12 + c, k] = v
-            vals[i] = v / scale
-        if atm:
-            log[12 + n_ch, k], log[13 + n_ch, k] = wu, ww
-        rU, rth = refs[k, 0], refs[k, 1]
-        cmd_de, cmd_T = compiled.step_kernel(cp, st, M[midx[k]], trim4, xs, snac_c, flat, shapes, rc, eq[k],
-                                             vals[0], vals[1], vals[2], vals[3], vals[4], vals[5], de_a, T_a,
-                                             rU, rth, k == 0, dt)
-        _record(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
-        compiled.telemetry_kernel(cp, st, tel.T, k)
-        if k == n:
+            p[_U_WIND], p[_W_WIND] = wu, ww
+        code, cmd_de, cmd_T = control_step_kernel(
+            k, n, dt, U, W, Q, th, Udot, Qdot, de_a, T_a, atm, wu, ww, refs[k, 0], refs[k, 1],
+            cp, st, M[midx[k]], trim4, xs, snac_c, flat, shapes, rc, eq[k],
+            chans, specs, noise, hist, log[:12], log[12:], tel)
+        if code == END:
             break
-        if not (math.isfinite(cmd_de) and math.isfinite(cmd_T)):
+        if code == NON_FINITE:
             status, k_end = 2, k
             break
         if atm:  # BodyWind.at: the wind of this step, from the plant's clock and pitch
@@ -240,51 +225,51 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
                 if t_plant + 1e-9 >= pc[_TURB_AFTER]:
                     wu += ut
                     ww += wt
-            p[25], p[26] = wu, ww
+            p[_U_WIND], p[_W_WIND] = wu, ww
         t_plant += dt
         # the plant step: rate limiter, clipped thrust, RK4 with servo sub-steps (Eqs. 1-2, 40-41)
         de_lim = rate_limit_kernel(de_lim, cmd_de, rate * dt)
         x = step_kernel(p, x, de_lim, min(max(cmd_T, pc[_T_MIN]), pc[_T_MAX]), dt, nsub, pc[_WN2], pc[_TZW],
                         pc[_INV_TAU], pc[_DE_MIN], pc[_DE_MAX], stuck, offset)
         U, W, Q, th = x[0], x[1], x[2], x[3]
-        de_a, T_a = x[4] + offset, x[6] * P[pi, 22]
+        de_a, T_a = x[4] + offset, x[6] * P[pi, _THRUST_SCALE]
         if violation_kernel((limits[0], limits[1], limits[2], limits[3], limits[4]), U, W, Q, th) != 0:
             status, k_end = 1, k + 1
-            _record(log, k + 1, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, np.nan, np.nan)
+            record_kernel(log, k + 1, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, refs[k, 0], refs[k, 1], np.nan, np.nan)
             break
         d = derivatives_kernel(p, U, W, Q, th, de_a, x[6])
         Udot, Qdot = d[0], d[2]
     return log, tel, status, k_end
 
 
-@kernel
-def _record(log, k, U, W, Q, th, de, T, cmd_de, cmd_T, rU, rth, Udot, Qdot):
-    """Step ``k`` of :data:`harness.loop.simulate.CHANNELS` (display units) into ``log`` (a channel a row)."""
-    log[0, k], log[1, k], log[2, k], log[3, k] = U, W, math.degrees(Q), math.degrees(th)
-    log[4, k], log[5, k], log[6, k], log[7, k] = math.degrees(de), T, math.degrees(cmd_de), cmd_T
-    log[8, k], log[9, k], log[10, k], log[11, k] = rU, math.degrees(rth), Udot, math.degrees(Qdot)
+def result(p: Plan, out, controller_name: str, plant, dt_s: float,
+           progress: Callable[[int], None] | None = None) -> RunResult:
+    """The RunResult of a flown plan (:func:`harness.loop.records.run_result`); the run's progress reported.
 
+    Parameters
+    ----------
+    p : the flown plan
+    out : what :func:`fly` returned for it
+    controller_name, plant, dt_s : the run's
+    progress : the run's progress callback, or None
 
-def result(p: Plan, out, controller_name: str, plant, dt_s: float):
-    """The RunResult of a flown plan, as :func:`harness.loop.simulate.simulate` builds it."""
-    from harness.loop.simulate import CHANNELS, RunResult
-
+    Returns
+    -------
+    the :class:`~harness.loop.records.RunResult`
+    """
     log, tel, status, k_end = out
-    n = p.n
-    t = np.arange(n + 1) * dt_s
     reason = ""
     if status == 1:
         s = LongitudinalState(*(float(v) for v in log[:4, k_end]))
         s = LongitudinalState(s.U, s.W, math.radians(s.Q), math.radians(s.theta))
-        reason = f"t = {t[k_end]:.2f} s: {plant.envelope.violation(s)}"
+        reason = left_envelope_reason(k_end * dt_s, plant.envelope.violation(s))
     elif status == 2:
-        reason = f"controller gave a non-finite command at t = {t[k_end]:.2f} s"
-    m = k_end + 1
-    channels = {c: log[i, :m] for i, c in enumerate(CHANNELS)}
-    channels.update({c: log[12 + i, :m] for i, c in enumerate(p.layer_channels)})
-    return RunResult(controller_name, plant.name, t[:m], channels,
-                     {c: tel[i, :m] for i, c in enumerate(p.telemetry_names)}, STATUS[status], reason,
-                     float(t[max(k_end, 0)]))
+        reason = non_finite_reason(k_end * dt_s)
+    channels = {c: log[i] for i, c in enumerate(CHANNELS)}
+    channels.update({c: log[12 + i] for i, c in enumerate(p.layer_channels)})
+    Progress(progress, p.n).flown(STATUS[status], k_end - 1 if status == 1 else k_end)
+    return run_result(controller_name, plant.name, dt_s, k_end, channels,
+                      {c: tel[i] for i, c in enumerate(p.telemetry_names)}, STATUS[status], reason)
 
 
 def fly(p: Plan):

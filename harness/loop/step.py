@@ -1,0 +1,77 @@
+"""One control step, compiled: what both compiled loops do between two plant steps.
+
+:func:`control_step_kernel` is the controller's side of a step of :func:`harness.loop.pyloop.fly`, in its
+order: the controller's view of the state (air data in wind, then the sensor chain,
+:meth:`harness.loop.layer.Layer.sense`), the controller's step
+(:func:`controllers.compiled.step_kernel`), the record of the logged channels
+(:data:`harness.loop.records.CHANNELS`) and of what the layer logs (the sensed signals, the wind), the
+controller's telemetry and the finiteness check of the command. The plant's side is each plant's
+own: :func:`harness.loop.fastloop.fly_kernel` steps the analytic plant (RK4 and the wind) in the same
+compiled call; :mod:`harness.loop.jsbloop` maps the command onto JSBSim's controls in a kernel of
+:mod:`aircraft_models.jsbsim.compiled` and runs the FDM from Python.
+
+Logs are a channel a row, a column a step: a loop passes views of its own arrays (JSBSim's loop keeps a
+row a step, and passes the transposes).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from aircraft_models.jit import kernel
+from controllers.compiled import step_kernel, telemetry_kernel
+from harness.loop.sensors import sensor_chain_kernel
+
+#: what :func:`control_step_kernel` says of the step: fly on (GO), the run's last step logged (END), or the
+#: command is not finite (NON_FINITE: the run has diverged, this step logged)
+GO, END, NON_FINITE = 0, 1, 2
+
+
+@kernel
+def record_kernel(log, k, U, W, Q, th, de, T, cmd_de, cmd_T, rU, rth, Udot, Qdot):
+    """Step ``k`` of :data:`harness.loop.records.CHANNELS` (display units) into ``log`` (a channel a row)."""
+    log[0, k], log[1, k], log[2, k], log[3, k] = U, W, math.degrees(Q), math.degrees(th)
+    log[4, k], log[5, k], log[6, k], log[7, k] = math.degrees(de), T, math.degrees(cmd_de), cmd_T
+    log[8, k], log[9, k], log[10, k], log[11, k] = rU, math.degrees(rth), Udot, math.degrees(Qdot)
+
+
+@kernel
+def control_step_kernel(k, n, dt, U, W, Q, th, Udot, Qdot, de_a, T_a, atm, wu, ww, rU, rth,
+                        cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq,
+                        chans, specs, noise, hist, log, layer_log, tel):
+    """Control step ``k`` of ``n`` (step ``dt`` s) on the true state and accelerations (U, W ft/s, Q rad/s,
+    theta rad, Udot ft/s^2, Qdot rad/s^2) and achieved controls (elevator rad, thrust lbf).
+
+    The controller sees U, W air-relative when the run has an atmosphere (``atm``; the body wind
+    ``wu``, ``ww`` ft/s of the last plant step), then through the sensors (``chans``, ``specs``,
+    ``noise``: :class:`harness.loop.sensors.SensorTables`; ``hist`` each channel's true values so far).
+    ``cp`` ... ``eq`` are the controller's arrays (:class:`controllers.compiled.CompiledController`, the
+    model row and the commanded equilibrium of this step), (``rU`` ft/s, ``rth`` rad) the reference.
+    Writes column ``k`` of ``log`` (the 12 channels), ``layer_log`` (the sensed signals, then the wind
+    when ``atm``) and ``tel`` (the controller's telemetry). Returns (GO, END or NON_FINITE, the
+    elevator command rad, the thrust command lbf)."""
+    sU, sW, sQ, sth, sUd, sQd = U, W, Q, th, Udot, Qdot
+    n_ch = chans.shape[0]
+    if atm:  # air data (harness.loop.sensors.air_data)
+        sU, sW = U - wu, W - ww
+        layer_log[n_ch, k], layer_log[n_ch + 1, k] = wu, ww
+    if n_ch:
+        vals = np.empty(6)
+        vals[0], vals[1], vals[2], vals[3], vals[4], vals[5] = sU, sW, sQ, sth, sUd, sQd
+        for c in range(n_ch):
+            i, scale, ns = int(chans[c, 0]), chans[c, 1], int(chans[c, 2])
+            hist[c, k] = vals[i] * scale
+            v = sensor_chain_kernel(k * dt, hist[c], k + 1, specs[c, :ns], noise[c, :ns, k])
+            layer_log[c, k] = v
+            vals[i] = v / scale
+        sU, sW, sQ, sth, sUd, sQd = vals[0], vals[1], vals[2], vals[3], vals[4], vals[5]
+    cmd_de, cmd_T = step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, sU, sW, sQ, sth, sUd, sQd,
+                                de_a, T_a, rU, rth, k == 0, dt)
+    record_kernel(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
+    telemetry_kernel(cp, st, tel.T, k)
+    if k == n:
+        return END, cmd_de, cmd_T
+    if not (math.isfinite(cmd_de) and math.isfinite(cmd_T)):
+        return NON_FINITE, cmd_de, cmd_T
+    return GO, cmd_de, cmd_T
