@@ -68,8 +68,13 @@ def single_runs(repeat: int) -> dict[str, tuple[float, float]]:
                          ref, SECONDS, DT, layer)
             run_mod.score(r, trim, model)
 
-        p = fl.plan(run_mod.make_plant("analytic", aircraft), registry.build(entry, settings), model, trim, x0, ref,
-                    SECONDS, DT, layer)
+        plans, real = [], fl.plan  # the plan simulate makes for the run, captured as it plans it
+        fl.plan = lambda *a, **k: plans.append(real(*a, **k)) or plans[-1]  # type: ignore[assignment]
+        try:
+            in_process()
+        finally:
+            fl.plan = real
+        p = plans[0]
         out[entry] = (best(in_process, repeat), best(lambda: fl.fly(p), repeat))
     return out
 
