@@ -78,6 +78,12 @@ def kernel(fn):
     return njit(cache=True, error_model="numpy")(fn)
 
 
+def inline_kernel(fn):
+    """:func:`kernel` inlined into its compiled callers (numba ``inline='always'``): for a step called once per
+    loop iteration with many arrays, whose call would cost as much as its work."""
+    return njit(cache=True, error_model="numpy", inline="always")(fn)
+
+
 def parallel_kernel(fn):
     """:func:`kernel` with ``parallel=True``: ``prange`` loops run over the cores."""
     return njit(cache=True, error_model="numpy", parallel=True)(fn)

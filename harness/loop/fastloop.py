@@ -28,7 +28,7 @@ from aircraft_models.actuators import rate_limit_kernel
 from aircraft_models.analytic import AnalyticPlant, AnalyticView, step_kernel
 from aircraft_models.jit import kernel, parallel_kernel, prange
 from aircraft_models.longitudinal import PARAMS, derivatives_kernel
-from aircraft_models.plant import violation_kernel
+from aircraft_models.plant import Plant, violation_kernel
 from aircraft_models.states import LongitudinalState
 from aircraft_models.wind import dryden_step_kernel, gust_kernel, steady_wind_kernel
 from controllers import compiled
@@ -78,7 +78,7 @@ class _ModelRows:
         self.rows.append(self.cc.model_row(model))
 
 
-def plan(view: AnalyticView, plant: AnalyticPlant, controller, reference, duration_s: float, dt_s: float,
+def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: float, dt_s: float,
          layer=None) -> Plan | None:
     """The started run (plant reset, layer started, controller reset, failures due at 0 applied; ``view``
     the plant's view before those) as fly_kernel's arguments, or None when this path cannot fly it
@@ -94,6 +94,7 @@ def plan(view: AnalyticView, plant: AnalyticPlant, controller, reference, durati
     -------
     the :class:`Plan`, or None
     """
+    assert isinstance(plant, AnalyticPlant), "an AnalyticView is an AnalyticPlant's"
     cc = compiled.prepare(controller)
     if cc is None:
         return None
@@ -174,6 +175,7 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
     atm, steady, turbulent = pc[_ATM] != 0.0, pc[_STEADY] != 0.0, pc[_TURB] != 0.0
     log = np.full((12 + n_ch + (2 if atm else 0), n + 1), np.nan)
     tel = np.full((n_tel, n + 1), np.nan)
+    tel_steps = tel.T  # the controller's telemetry writes a step a row
     hist = np.zeros((n_ch, n + 1))  # every true value each sensor saw, signal units
     st = st0.copy()
     dt, nsub = pc[_DT], int(pc[_NSUB])
@@ -200,9 +202,9 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
             p[:] = P[pi]
             p[_U_WIND], p[_W_WIND] = wu, ww
         code, cmd_de, cmd_T = control_step_kernel(
-            k, n, dt, U, W, Q, th, Udot, Qdot, de_a, T_a, atm, wu, ww, refs[k, 0], refs[k, 1],
-            cp, st, M[midx[k]], trim4, xs, snac_c, flat, shapes, rc, eq[k],
-            chans, specs, noise, hist, log[:12], log[12:], tel)
+            k, n, dt, (U, W, Q, th, Udot, Qdot, de_a, T_a), atm, (wu, ww), (refs[k, 0], refs[k, 1]),
+            cp, st, M[midx[k]], trim4, xs, snac_c, flat, shapes, rc, eq[k], chans, specs, noise, hist, log, 12,
+            tel_steps)
         if code == END:
             break
         if code == NON_FINITE:

@@ -82,10 +82,9 @@ def step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hi
                       rec[k - 1, js + 1], Udot, Qdot)
         return DIVERGED
     code, cmd_de, cmd_T = control_step_kernel(
-        k, n, dt, U, W, Q, th, Udot, Qdot, de_a, T_a, atm, wu, ww, rec[k, js], rec[k, js + 1],
+        k, n, dt, (U, W, Q, th, Udot, Qdot, de_a, T_a), atm, (wu, ww), (rec[k, js], rec[k, js + 1]),
         params[_CP:_M], cst, params[_M:_TRIM4], params[_TRIM4:_XS], params[_XS:_SNAC_C], params[_SNAC_C:_RC], flat,
-        shapes, params[_RC:_PC], rec[k, js + 2:js + 6], chans, specs, noise, hist, log[:12], log[js + 6:],
-        log[12:12 + n_tel])
+        shapes, params[_RC:_PC], rec[k, js + 2:js + 6], chans, specs, noise, hist, log, js + 6, rec[:, 12:12 + n_tel])
     jsb.telemetry_kernel(ps, log[12 + n_tel:js], k)
     if code != GO:
         return code

@@ -79,7 +79,7 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
         return run_result(controller.name, plant.name, dt_s, 0, {c: np.full(1, np.nan) for c in CHANNELS},
                           {c: np.full(1, np.nan) for c in controller.telemetry_names}, "failed", str(exc))
     if isinstance(view, AnalyticView):
-        fp = fastloop.plan(view, plant, controller, reference, duration_s, dt_s, layer)  # type: ignore[arg-type]
+        fp = fastloop.plan(view, plant, controller, reference, duration_s, dt_s, layer)
         if fp is not None:
             return fastloop.result(fp, fastloop.fly_or_submit(fp), controller.name, plant, dt_s, progress)
     elif isinstance(view, JSBSimView):

@@ -10,8 +10,9 @@ own: :func:`harness.loop.fastloop.fly_kernel` steps the analytic plant (RK4 and 
 compiled call; :mod:`harness.loop.jsbloop` maps the command onto JSBSim's controls in a kernel of
 :mod:`aircraft_models.jsbsim.compiled` and runs the FDM from Python.
 
-Logs are a channel a row, a column a step: a loop passes views of its own arrays (JSBSim's loop keeps a
-row a step, and passes the transposes).
+The log is a channel a row, a column a step, the telemetry a step a row (the layout
+:func:`controllers.compiled.telemetry_kernel` writes): a loop passes its own arrays or views of them
+(JSBSim's loop keeps a row a step, and passes the log's transpose).
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ import math
 
 import numpy as np
 
-from aircraft_models.jit import kernel
+from aircraft_models.jit import inline_kernel, kernel
 from controllers.compiled import step_kernel, telemetry_kernel
 from harness.loop.sensors import sensor_chain_kernel
 
@@ -36,26 +37,30 @@ def record_kernel(log, k, U, W, Q, th, de, T, cmd_de, cmd_T, rU, rth, Udot, Qdot
     log[8, k], log[9, k], log[10, k], log[11, k] = rU, math.degrees(rth), Udot, math.degrees(Qdot)
 
 
-@kernel
-def control_step_kernel(k, n, dt, U, W, Q, th, Udot, Qdot, de_a, T_a, atm, wu, ww, rU, rth,
-                        cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq,
-                        chans, specs, noise, hist, log, layer_log, tel):
-    """Control step ``k`` of ``n`` (step ``dt`` s) on the true state and accelerations (U, W ft/s, Q rad/s,
-    theta rad, Udot ft/s^2, Qdot rad/s^2) and achieved controls (elevator rad, thrust lbf).
+@inline_kernel
+def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq,
+                        chans, specs, noise, hist, log, jl, tel):
+    """Control step ``k`` of ``n`` (step ``dt`` s) on the plant's observation ``obs``: the true state and
+    accelerations (U, W ft/s, Q rad/s, theta rad, Udot ft/s^2, Qdot rad/s^2) and achieved controls
+    (elevator rad, thrust lbf), a tuple in that order.
 
-    The controller sees U, W air-relative when the run has an atmosphere (``atm``; the body wind
-    ``wu``, ``ww`` ft/s of the last plant step), then through the sensors (``chans``, ``specs``,
-    ``noise``: :class:`harness.loop.sensors.SensorTables`; ``hist`` each channel's true values so far).
+    The controller sees U, W air-relative when the run has an atmosphere (``atm``; ``wind`` the body wind
+    (u, w) ft/s of the last plant step), then through the sensors (``chans``, ``specs``, ``noise``:
+    :class:`harness.loop.sensors.SensorTables`; ``hist`` each channel's true values so far).
     ``cp`` ... ``eq`` are the controller's arrays (:class:`controllers.compiled.CompiledController`, the
-    model row and the commanded equilibrium of this step), (``rU`` ft/s, ``rth`` rad) the reference.
-    Writes column ``k`` of ``log`` (the 12 channels), ``layer_log`` (the sensed signals, then the wind
-    when ``atm``) and ``tel`` (the controller's telemetry). Returns (GO, END or NON_FINITE, the
-    elevator command rad, the thrust command lbf)."""
+    model row and the commanded equilibrium of this step), ``ref`` the reference (U ft/s, theta rad).
+    Writes column ``k`` of ``log`` (the 12 channels in its first rows, the sensed signals from row ``jl``
+    on, then the wind when ``atm``) and row ``k`` of ``tel`` (the controller's telemetry, a step a row).
+    Returns (GO, END or NON_FINITE, the elevator command rad, the thrust command lbf). Inlined into the
+    loops, and fewer than 30 arguments: CPython passes a longer call as ``*args``, which numba cannot inline."""
+    U, W, Q, th, Udot, Qdot, de_a, T_a = obs
+    wu, ww = wind
+    rU, rth = ref
     sU, sW, sQ, sth, sUd, sQd = U, W, Q, th, Udot, Qdot
     n_ch = chans.shape[0]
     if atm:  # air data (harness.loop.sensors.air_data)
         sU, sW = U - wu, W - ww
-        layer_log[n_ch, k], layer_log[n_ch + 1, k] = wu, ww
+        log[jl + n_ch, k], log[jl + n_ch + 1, k] = wu, ww
     if n_ch:
         vals = np.empty(6)
         vals[0], vals[1], vals[2], vals[3], vals[4], vals[5] = sU, sW, sQ, sth, sUd, sQd
@@ -63,13 +68,13 @@ def control_step_kernel(k, n, dt, U, W, Q, th, Udot, Qdot, de_a, T_a, atm, wu, w
             i, scale, ns = int(chans[c, 0]), chans[c, 1], int(chans[c, 2])
             hist[c, k] = vals[i] * scale
             v = sensor_chain_kernel(k * dt, hist[c], k + 1, specs[c, :ns], noise[c, :ns, k])
-            layer_log[c, k] = v
+            log[jl + c, k] = v
             vals[i] = v / scale
         sU, sW, sQ, sth, sUd, sQd = vals[0], vals[1], vals[2], vals[3], vals[4], vals[5]
     cmd_de, cmd_T = step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, sU, sW, sQ, sth, sUd, sQd,
                                 de_a, T_a, rU, rth, k == 0, dt)
     record_kernel(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
-    telemetry_kernel(cp, st, tel.T, k)
+    telemetry_kernel(cp, st, tel, k)
     if k == n:
         return END, cmd_de, cmd_T
     if not (math.isfinite(cmd_de) and math.isfinite(cmd_T)):
