@@ -262,3 +262,21 @@ def test_results_with_plots_for_a_failure_without_a_factor(tmp_path):
                          "failures": [{"kind": "elevator_stuck", "after_s": 0.5}]})
     out = write_results(run_scenario(sc), tmp_path / "out")
     assert (out / "response.png").is_file() and (out / "summary.json").is_file()
+
+
+def test_failure_schedule_names_the_steps_it_changes_at():
+    """FailureSchedule.next_due_step, the one failure timing of every loop: the step of the next onset, every
+    step while a due failure changes with time, past the end once nothing more falls due."""
+    from aircraft_models.aircraft import load_aircraft
+    from aircraft_models.failures import ThrustScale
+
+    t = np.arange(11) * 0.1
+    onset = FailureSchedule([ThrustScale(kind="thrust_scale", factor=0.5, after_s=0.3)], load_aircraft("cessna182"))
+    assert onset.next_due_step(t, 1) == 3
+    assert onset.update(float(t[3]))[0] is not None
+    assert onset.next_due_step(t, 4) == len(t)
+    ramp = FailureSchedule([ThrustRamp(kind="thrust_ramp", factor=0.5, duration_s=0.2, after_s=0.6)],
+                           load_aircraft("cessna182"))
+    assert ramp.next_due_step(t, 0) == 6
+    ramp.update(float(t[6]))
+    assert [ramp.next_due_step(t, k) for k in (7, 8)] == [7, 8]
