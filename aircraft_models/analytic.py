@@ -14,7 +14,7 @@ held over it.
 
 :meth:`AnalyticPlant.compiled_view` gives the plant to a compiled loop
 (:mod:`harness.loop.fastloop`) as arrays: the state, the actuators' and the envelope's constants, the
-constants of Eqs. (1)-(2) and the fault state as :func:`step_kernel` reads them, and the wind's tables.
+constants of Eqs. 1-2 and the fault state as :func:`step_kernel` reads them, and the wind's tables.
 """
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ class AnalyticView:
     """The analytic plant after :meth:`AnalyticPlant.reset` (and ``set_atmosphere``), as a compiled loop
     flies it: ``x`` the integrated state (see the module docstring), ``actuators``
     (:data:`ACTUATOR_COLUMNS`), ``substeps`` RK4 sub-steps a control step, ``limits`` the envelope
-    (:attr:`Envelope.limits`), ``faults`` the fault state that ``p`` (the constants of Eqs. (1)-(2),
+    (:attr:`Envelope.limits`), ``faults`` the fault state that ``p`` (the constants of Eqs. 1-2,
     :attr:`LongitudinalDynamics.p`) and ``fault_row`` (:data:`FAULT_COLUMNS`) are for, ``wind`` None in still air.
     """
 
@@ -156,7 +156,7 @@ class AnalyticPlant:
 
         Returns
         -------
-        (the constants of Eqs. (1)-(2) under it, its row of :data:`FAULT_COLUMNS`)
+        (the constants of Eqs. 1-2 under it, its row of :data:`FAULT_COLUMNS`)
         """
         if self.dyn is None:
             raise PlantError("fault_rows before reset()")

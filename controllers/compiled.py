@@ -48,9 +48,9 @@ from .snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kern
  CP_T_MIN, CP_T_MAX, CP_INV_TAU, N_CP) = range(26)
 #: SNAC-NDI's reference-model readings (0: plain NDI, constant gains)
 MODES = {"commanded": 1, "offset": 2, "sensed": 3}
-#: the sizes of :class:`CompiledController`'s arrays, for a loop that packs them: the model (Eq. (6)'s 32
+#: the sizes of :class:`CompiledController`'s arrays, for a loop that packs them: the model (Eq. 6's 32
 #: constants, then the approximate inverse's 22), the trim (U, W, Q, theta), the scales, the SNAC
-#: reference model's Eq. (6) constants, the critic's Rc, and one step's commanded equilibrium
+#: reference model's Eq. 6 constants, the critic's Rc, and one step's commanded equilibrium
 N_MODEL_C, N_APPROX = 32, 22
 N_MODEL = N_MODEL_C + N_APPROX
 N_TRIM4, N_XS, N_SNAC_C, N_RC, N_EQ = 4, 4, N_MODEL_C, 2, 4
@@ -60,7 +60,7 @@ N_TRIM4, N_XS, N_SNAC_C, N_RC, N_EQ = 4, 4, N_MODEL_C, 2, 4
 class CompiledController:
     """A reset NDI/SNAC-NDI controller as :func:`step_kernel`'s arrays.
 
-    ``model`` holds the controllers' model as the kernel reads it: the 32 constants of Eq. (6)
+    ``model`` holds the controllers' model as the kernel reads it: the 32 constants of Eq. 6
     (:attr:`AffineModel.c`), then the 22 of the approximate inverse; :meth:`set_model` rewrites it
     when a model-error failure falls due (the SNAC reference model stays nominal, as in the class).
     """

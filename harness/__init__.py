@@ -34,7 +34,7 @@ if TYPE_CHECKING:  # the names as the type checker sees them; at run time __geta
     )
     from harness.campaign.report import pass_rates
     from harness.campaign.runner import Campaign, CampaignError, export_sample, load_campaign, run_campaign
-    from harness.loop.simulate import RunResult
+    from harness.loop.records import RunResult
     from harness.report.results import read_timeseries, timeseries, write_results
     from harness.run import ScenarioOutcome, run_scenario
     from harness.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
@@ -52,7 +52,7 @@ _HOMES: dict[str, str] = {
     # flying
     "run_scenario": "harness.run",
     "ScenarioOutcome": "harness.run",
-    "RunResult": "harness.loop.simulate",
+    "RunResult": "harness.loop.records",
     # results of a scenario
     "timeseries": "harness.report.results",
     "verdicts": "harness.api",

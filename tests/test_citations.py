@@ -7,10 +7,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 #: "Eq. (6)", "Eqs. (6)-(7)", "Eq.13": a parenthesised number or no space after the abbreviation
 OTHER_SPELLING = re.compile(r"\bEqs?\.\s*\(\d|\bEqs?\.\d")
-#: files rewritten in parallel work on the compiled loop (issue 18 item 1); their citations follow there
-ELSEWHERE = {"controllers/compiled.py"}
-
-
 def _sources() -> list[Path]:
     out = [p for pkg in ("harness", "controllers", "aircraft_models") for p in (ROOT / pkg).rglob("*")
            if p.suffix in (".py", ".yaml", ".md")]
@@ -24,7 +20,7 @@ def other_spellings(text: str) -> list[str]:
 
 def test_one_spelling():
     found = {str(p.relative_to(ROOT)): hits for p in _sources()
-             if str(p.relative_to(ROOT)) not in ELSEWHERE and (hits := other_spellings(p.read_text(encoding="utf-8")))}
+             if (hits := other_spellings(p.read_text(encoding="utf-8")))}
     assert found == {}
 
 

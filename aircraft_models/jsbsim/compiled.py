@@ -25,6 +25,9 @@ from .elevator import faulty_elevator_kernel, norm_kernel
 from .lateral import hold_kernel
 from .thrust import throttle_kernel
 
+__all__ = ["READS", "PLANT_TELEMETRY", "observed_kernel", "left_envelope_kernel",
+           "telemetry_kernel", "command_kernel", "reader", "writer", "JSBSimView"]
+
 #: the property read into each R_* slot, by PROPERTIES role, in slot order (the aero velocities give the
 #: wind, JSBSimPlant.wind_body)
 READS = ("U", "W", "Q", "theta", "Udot", "Qdot", "elevator_pos", "thrust", "phi", "P", "beta", "R", "altitude",

@@ -31,6 +31,8 @@ from harness.loop.records import (
     run_result,
 )
 
+__all__ = ["fly"]
+
 if TYPE_CHECKING:
     from harness.loop.layer import Layer
 

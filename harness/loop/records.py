@@ -16,6 +16,9 @@ import numpy as np
 from aircraft_models.trim import TrimPoint
 from controllers.base import Reference
 
+__all__ = ["CHANNELS", "PROGRESS_EVERY", "StepCommand", "ReferenceSchedule", "reference_table",
+           "RunResult", "run_result", "non_finite_reason", "plant_failed_reason", "left_envelope_reason", "Progress"]
+
 #: logged channels, in physical display units
 CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf",
             "elevator_cmd_deg", "thrust_cmd_lbf", "U_ref_fps", "theta_ref_deg", "Udot_fps2", "Qdot_dps2")
@@ -50,6 +53,7 @@ class ReferenceSchedule:
         return Reference(U, th)
 
     def final(self) -> Reference:
+        """The reference once every step has occurred (the command the run ends on)."""
         return self(math.inf)
 
     def table(self, t: np.ndarray) -> np.ndarray:
@@ -105,6 +109,13 @@ class RunResult:
     verdict: str = ""                                           # "pass" | "fail" once judged
 
     def cost_signals(self) -> np.ndarray:
+        """The signals Eq. 42 scores, as columns: U, W (ft/s), Q (deg/s), theta (deg), elevator (deg), thrust (lbf).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (len(t), 6), from :attr:`channels`.
+        """
         c = self.channels
         return np.column_stack([c["U_fps"], c["W_fps"], c["Q_dps"], c["theta_deg"], c["elevator_deg"],
                                 c["thrust_lbf"]])

@@ -24,6 +24,8 @@ from aircraft_models.jit import inline_kernel, kernel
 from controllers.compiled import step_kernel, telemetry_kernel
 from harness.loop.sensors import sensor_chain_kernel
 
+__all__ = ["record_kernel", "control_step_kernel"]
+
 #: what :func:`control_step_kernel` says of the step: fly on (GO), the run's last step logged (END), or the
 #: command is not finite (NON_FINITE: the run has diverged, this step logged)
 GO, END, NON_FINITE = 0, 1, 2
