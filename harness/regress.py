@@ -17,7 +17,11 @@ Suite defaults apply to every entry; an entry's ``tolerances`` override them key
 
 A **baseline** directory holds ``baseline.json`` (every case's status, verdict and metrics, the
 suite's decimation, and :func:`harness.results.versions` of the run that wrote it) and
-``traces/<entry>__<plant>.csv.gz`` (every ``decimate``-th sample of the core channels).
+``traces/<entry>__<plant>.parquet`` (every ``decimate``-th sample of the core channels, float64, so
+a baseline meets itself exactly; the ``traces/*.csv.gz`` of older baselines are still read). A trace
+that ``baseline.json`` names but that is missing or unreadable fails its cases, naming the file: it is
+never a silent pass. A ``baseline.json`` that is not one (not UTF-8 JSON, a field of the wrong type)
+is bad input.
 ``--update-baseline`` writes it (with ``--only``/``--plant``, only those cases are replaced).
 A baseline written with another jsbsim or numpy is reported as a version mismatch with the
 differences: a failing test case of its own (exit 1), so neither a pass nor a failure against it
@@ -40,7 +44,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .htmlpage import esc, figure_png, img, page, table
 from .output import StagedOutput, atomic_dir, write_atomic
@@ -180,7 +184,7 @@ class Case:
     metrics: dict[str, float]
     seconds: float = 0.0
     trace: Any = None  # pandas DataFrame of the decimated core channels, or None
-    definition_sha256: str = ""  # of the scenario as flown: tells a changed input from changed code
+    definition_sha256: str = ""  # :func:`definition_sha256` of the scenario: tells a changed input from changed code
 
     @property
     def id(self) -> str:
@@ -215,15 +219,30 @@ def _decimated(r, n: int):
     return pd.DataFrame({"t_s": r.t[idx], **{c: r.channels[c][idx] for c in TRACE_CHANNELS if c in r.channels}})
 
 
-def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
+#: scenario fields that do not enter what a case flies or how it is judged (texts, other commands' settings)
+NOT_DEFINITION = frozenset({"description", "paper_notes", "paper_jperf", "fidelity_tolerance"})
+
+
+def definition_sha256(scenario) -> str:
+    """sha256 of what the scenario sets: its fields that differ from the schema's defaults (canonical JSON),
+    without :data:`NOT_DEFINITION`.
+
+    Not the full dump: a field the schema gains later (with a default: ``fidelity_tolerance`` made every
+    shipped case read as changed), a reworded description or a file that spells out a default does not
+    change it, so "the scenario definition changed" is said only when it did."""
     import hashlib
 
+    data = scenario.model_dump(mode="json", exclude_defaults=True, exclude=set(NOT_DEFINITION))
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
     from .run import run_scenario
 
     t0 = time.perf_counter()
     outcome = run_scenario(entry.scenario, plant, progress)
     each = (time.perf_counter() - t0) / max(1, len(outcome.runs))
-    sha = hashlib.sha256(json.dumps(entry.scenario.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
+    sha = definition_sha256(entry.scenario)
     return [Case(entry.name, plant, r.controller, r.status, getattr(r, "verdict", "") or "", run_metrics(r), each,
                  _decimated(r, decimate), sha) for r in outcome.runs]
 
@@ -256,32 +275,105 @@ def fly_campaign(entry: Entry, plant: str, work_dir: Path) -> list[Case]:
 
 # -- the baseline --------------------------------------------------------------------------
 def _trace_file(entry: str, plant: str) -> str:
-    return f"traces/{entry}__{plant}.csv.gz"
+    return f"traces/{entry}__{plant}.parquet"
+
+
+#: the trace files a baseline may name: the current format and the gzipped CSV of older baselines
+TRACE_FILE = r"^traces/[A-Za-z0-9_.-]+__(analytic|jsbsim)\.(parquet|csv\.gz)$"
+#: a baseline.json larger than this is not one (the nightly suite's is about 1 MB)
+MAX_BASELINE_BYTES = 64 * 2**20
+
+
+class BaselineCase(BaseModel):
+    """One case of ``baseline.json``, checked when read so that a damaged file is one line, not a traceback."""
+
+    model_config = ConfigDict(extra="allow", strict=True)
+
+    entry: str
+    plant: str
+    controller: str
+    status: str
+    verdict: str
+    metrics: dict[str, float | None]
+    trace: Annotated[str, Field(pattern=TRACE_FILE)] | None = None
+    scenario_sha256: str = ""
+
+
+class BaselineFile(BaseModel):
+    model_config = ConfigDict(extra="allow", strict=True)
+
+    format: Literal[1]
+    cases: dict[str, BaselineCase]
+    decimate: Annotated[int, Field(ge=1)] | None = None
+    versions: dict[str, Any] = {}
+    created_utc: str = "?"
 
 
 def read_baseline(directory: Path) -> dict:
+    """``baseline.json`` of ``directory``, checked field by field; anything else is a :class:`UserError`."""
     from .cli import UserError
+    from .scenario import first_error
 
     path = Path(directory) / "baseline.json"
-    if not path.is_file():
-        raise UserError(f"{directory}: no baseline here (no baseline.json); write one with --update-baseline")
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        if not path.is_file():
+            raise UserError(f"{directory}: no baseline here (no baseline.json); write one with --update-baseline")
+        with open(path, "rb") as f:
+            blob = f.read(MAX_BASELINE_BYTES + 1)
+    except OSError as exc:
+        raise UserError(f"{path}: not a readable baseline: {exc.strerror or exc}") from None
+    if len(blob) > MAX_BASELINE_BYTES:
+        raise UserError(f"{path}: above {MAX_BASELINE_BYTES} bytes, not a baseline")
+    try:
+        data = json.loads(blob.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: not a baseline: not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
         raise UserError(f"{path}: not a readable baseline: {exc}") from None
-    if not isinstance(data, dict) or data.get("format") != BASELINE_FORMAT or not isinstance(data.get("cases"), dict):
+    except RecursionError:
+        raise UserError(f"{path}: not a readable baseline: nested too deeply") from None
+    if not isinstance(data, dict) or type(data.get("format")) is not int or data["format"] != BASELINE_FORMAT \
+            or not isinstance(data.get("cases"), dict):  # type(): True == 1, but ``format: true`` is not format 1
         raise UserError(f"{path}: not a baseline of format {BASELINE_FORMAT}")
+    try:
+        checked = BaselineFile.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(f"{path}: a damaged baseline: {first_error(exc)}") from None
+    for cid, case in checked.cases.items():
+        if cid != f"{case.entry}/{case.plant}/{case.controller}":
+            raise UserError(f"{path}: a damaged baseline: case {cid!r} holds {case.entry}/{case.plant}/"
+                            f"{case.controller}")
     return data
 
 
-def baseline_trace(directory: Path, entry: str, plant: str, controller: str):
+class BaselineTraceError(Exception):
+    """A trace the baseline names that is missing or cannot be read; fails the cases it belongs to."""
+
+
+def baseline_trace(directory: Path, rel: str, controller: str):
+    """The baseline trace of ``controller`` in ``directory/rel`` (Parquet, or the CSV.gz of older baselines);
+    :class:`BaselineTraceError` naming the file if it is missing, unreadable or lacks the controller."""
+    import numpy as np
     import pandas as pd
 
-    p = Path(directory) / _trace_file(entry, plant)
+    p = Path(directory) / rel
     if not p.is_file():
-        return None
-    df = pd.read_csv(p)
-    return df[df.controller == controller].drop(columns="controller").reset_index(drop=True)
+        raise BaselineTraceError(f"{p}: missing; baseline.json names it, so no trace was compared "
+                                 "(restore it, or regenerate the baseline with --update-baseline)")
+    try:
+        df = pd.read_parquet(p) if rel.endswith(".parquet") else pd.read_csv(p)
+    except Exception as exc:  # noqa: BLE001  a damaged file fails in gzip, zlib, the CSV parser or arrow alike
+        raise BaselineTraceError(f"{p}: unreadable ({type(exc).__name__}: {exc}); no trace was compared "
+                                 "(regenerate the baseline with --update-baseline)") from None
+    if "controller" not in df or "t_s" not in df:
+        raise BaselineTraceError(f"{p}: not a baseline trace (no controller or t_s column)")
+    df = df[df.controller == controller].drop(columns="controller").reset_index(drop=True)
+    if df.empty:
+        raise BaselineTraceError(f"{p}: holds no trace of {controller}")
+    bad = [c for c in df.columns if not np.issubdtype(df[c].dtype, np.number)]
+    if bad:
+        raise BaselineTraceError(f"{p}: column {bad[0]} is not numeric (a damaged trace)")
+    return df
 
 
 def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all: bool,
@@ -301,7 +393,9 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
                                     "status": c.status, "verdict": c.verdict,
                                     "metrics": {k: (v if math.isfinite(v) else None) for k, v in c.metrics.items()},
                                     "trace": _trace_file(c.entry, c.plant) if c.trace is not None else None,
-                                    "definition_sha256": c.definition_sha256}
+                                    # a new key: the "definition_sha256" of older baselines hashed the
+                                    # full dump, defaults included, and cannot be compared with this
+                                    "scenario_sha256": c.definition_sha256}
                              for c in cases}},
     }
     if not replace_all and old.get("versions") and old["versions"] != data["versions"]:
@@ -318,10 +412,8 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
             for c in cases:
                 if (c.entry, c.plant) == (entry, plant) and c.trace is not None:
                     frames.append(c.trace.assign(controller=c.controller)[["controller", *c.trace.columns]])
-            if frames:
-                pd.concat(frames, ignore_index=True).to_csv(
-                    tmp / _trace_file(entry, plant), index=False, float_format="%.8g",
-                    compression={"method": "gzip", "mtime": 0})
+            if frames:  # Parquet float64: the trace read back is the trace flown, bit for bit
+                pd.concat(frames, ignore_index=True).to_parquet(tmp / _trace_file(entry, plant), index=False)
         (tmp / "baseline.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
@@ -356,12 +448,15 @@ class Moved:
     limit: float | None
     ratio: float  # |difference| / limit (inf if the limit is 0 and they differ)
     t_s: float | None = None  # for a trace: when the largest difference occurs
+    text: str = ""  # the whole message, for a problem that is not a difference (a missing trace file)
 
     @property
     def failed(self) -> bool:
         return self.ratio > 1.0
 
     def message(self) -> str:
+        if self.text:
+            return self.text
         if self.limit is None:
             return f"{self.what}: baseline {self.baseline!r}, now {self.value!r}"
         at = f" at t = {self.t_s:.2f} s" if self.t_s is not None else ""
@@ -410,7 +505,11 @@ def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Mo
             out.append(Moved("trace:t_s", f"{len(base_trace)} samples", f"{len(cur)} samples", None, math.inf))
         else:
             for ch in TRACE_CHANNELS:
-                if ch not in base_trace or ch not in cur:
+                if (ch in base_trace) != (ch in cur):  # a channel not compared is not a pass
+                    out.append(Moved(f"trace:{ch}", "present" if ch in base_trace else "absent",
+                                     "present" if ch in cur else "absent", None, math.inf))
+                    continue
+                if ch not in cur:
                     continue
                 b, v = base_trace[ch].to_numpy(), cur[ch].to_numpy()
                 d = np.abs(v - b)
@@ -633,11 +732,22 @@ def cmd_regress(args: argparse.Namespace) -> int:
         if base is None:
             results.append(CaseResult(c, [], missing_baseline=True))
             continue
-        bt = baseline_trace(baseline_dir, c.entry, c.plant, c.controller) if base.get("trace") else None
-        r = CaseResult(c, compare_case(c, base, tol_of[c.entry], bt), base_trace=bt)
+        bt, trace_problem = None, ""
+        if base.get("trace"):
+            try:
+                bt = baseline_trace(baseline_dir, base["trace"], c.controller)
+            except BaselineTraceError as exc:
+                trace_problem = str(exc)
+        elif c.trace is not None:
+            trace_problem = ("the baseline holds no trace of this case, so none was compared (regenerate the "
+                             "baseline with --update-baseline)")
+        moved = compare_case(c, base, tol_of[c.entry], bt)
+        if trace_problem:  # a trace not compared fails the case: a deleted file must not read as a pass
+            moved.append(Moved("trace", "-", "-", None, math.inf, text=f"trace: {trace_problem}"))
+        r = CaseResult(c, moved, base_trace=bt)
         if vdiff and r.failures:
             r.notes.append("note: the baseline was written with other versions: " + "; ".join(vdiff))
-        if r.failures and base.get("definition_sha256") not in (None, "", c.definition_sha256):
+        if r.failures and base.get("scenario_sha256") not in (None, "", c.definition_sha256):
             r.notes.append("note: the scenario definition changed since the baseline was written")
         results.append(r)
     # a case in the baseline that is no longer flown (a controller or entry dropped) is a change too

@@ -48,7 +48,7 @@ def test_passes_against_the_baseline_it_just_wrote(tmp_path):
     base = json.loads((tmp_path / "baseline" / "baseline.json").read_text())
     assert set(base["cases"]) == {"short_step/analytic/ndi", "short_step/analytic/ndi+abc"}
     assert {"numpy", "jsbsim", "git_commit"} <= set(base["versions"])
-    trace = pd.read_csv(tmp_path / "baseline" / "traces" / "short_step__analytic.csv.gz")
+    trace = pd.read_parquet(tmp_path / "baseline" / "traces" / "short_step__analytic.parquet")
     assert len(trace) == 2 * 41  # 401 samples, every 10th
     rc, junit = _regress(tmp_path, suite)
     assert rc == 0
