@@ -31,6 +31,7 @@ import json
 import math
 import os
 import tokenize
+import zipfile
 from functools import lru_cache
 from pathlib import Path
 from typing import Annotated
@@ -350,6 +351,27 @@ def model_fingerprint() -> str:
 REQUIRED_KEYS = ("format_version", "key", "aircraft", "aircraft_hash", "settings", "settings_hash", "converged",
                  "weights_sha256", "weight_shapes", "trim", "normalisation", "model_fingerprint")
 TRIM_KEYS = ("U_fps", "W_fps", "Q_rad_s", "theta_rad", "elevator_rad", "thrust_lbf", "altitude_ft")
+#: what the six scales of ``normalisation`` are (Eqs. 3-5: x_scale then u_scale), for messages
+NORMALISATION_KEYS = ("U_fps", "W_fps", "Q_rad_s", "theta_rad", "elevator_rad", "thrust_lbf")
+#: a critic's metadata is a few kilobytes; a larger file is not one
+MAX_METADATA_BYTES = 4 * 2**20
+
+
+def _real(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def design_trim_metadata(aircraft: AircraftData) -> tuple[dict[str, float], list[float]]:
+    """The trim and the normalisation scales a critic of ``aircraft`` is trained about, recomputed from the
+    aircraft data as they are now (what :func:`controllers.snac_training.train_critic` records)."""
+    from aircraft_models.trim import trim_level_flight
+
+    cond = aircraft.design_condition
+    trim = trim_level_flight(aircraft, cond.airspeed_fps, cond.altitude_ft)
+    norm = Normalisation.from_data(trim, aircraft.normalisation)
+    st, u = trim.state, trim.controls
+    values = (st.U, st.W, st.Q, st.theta, u.elevator, u.thrust, trim.altitude_ft)
+    return dict(zip(TRIM_KEYS, map(float, values))), [float(x) for x in (*norm.x_scale, *norm.u_scale)]
 
 def cache_dir() -> Path:
     """Where newly trained critics go: ``$HARNESS_CACHE_DIR/snac`` or ``~/.cache/snac-ndi-harness/snac``."""
@@ -402,9 +424,18 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
                                    f"`harness train --aircraft {aircraft.name} --force`")
 
     try:
-        doc = json.loads(json_path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        with open(json_path, "rb") as f:
+            meta_blob = f.read(MAX_METADATA_BYTES + 1)
+    except OSError as exc:
+        raise refuse(f"unreadable metadata ({exc.strerror or exc})") from None
+    if len(meta_blob) > MAX_METADATA_BYTES:
+        raise refuse(f"metadata above {MAX_METADATA_BYTES} bytes")
+    try:
+        doc = json.loads(meta_blob.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise refuse(f"unreadable metadata ({exc})") from None
+    except RecursionError:
+        raise refuse("unreadable metadata (nested too deeply)") from None
     if not isinstance(doc, dict):
         raise refuse("metadata is not a JSON object")
     missing = [k for k in REQUIRED_KEYS if k not in doc]
@@ -412,9 +443,13 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
         raise refuse(f"metadata lacks {', '.join(missing)}")
     if not isinstance(doc["trim"], dict) or any(k not in doc["trim"] for k in TRIM_KEYS):
         raise refuse(f"metadata trim lacks one of {', '.join(TRIM_KEYS)}")
-    if not isinstance(doc["normalisation"], list) or len(doc["normalisation"]) != 6:
+    bad = [k for k in TRIM_KEYS if not _real(doc["trim"][k])]
+    if bad:
+        raise refuse(f"metadata trim.{bad[0]} is {doc['trim'][bad[0]]!r}, not a finite number")
+    if not isinstance(doc["normalisation"], list) or len(doc["normalisation"]) != 6 \
+            or not all(_real(x) and x > 0 for x in doc["normalisation"]):
         raise refuse("metadata normalisation is not the six scales of Eqs. (3)-(5)")
-    if doc.get("format_version") != FORMAT_VERSION:
+    if type(doc.get("format_version")) is not int or doc["format_version"] != FORMAT_VERSION:  # true == 1
         raise refuse(f"format version {doc.get('format_version')!r}, this code reads {FORMAT_VERSION}")
     if doc.get("aircraft_hash") != aircraft.content_hash():
         raise refuse(f"trained for aircraft data hash {doc.get('aircraft_hash')!r}, but {aircraft.name}'s data "
@@ -426,6 +461,19 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
     if doc["model_fingerprint"] != model_fingerprint():
         raise refuse(f"trained on model equations with fingerprint {doc['model_fingerprint']!r}, but the code of "
                      f"Eqs. (6)-(7) and (10)-(12) now has {model_fingerprint()!r} (the model code changed)")
+    # The metadata is not covered by a checksum (the weights are): what it claims about the design point is
+    # recomputed from the aircraft as it is now, so an edited or foreign critic cannot fly about another trim.
+    try:
+        trim_now, scales_now = design_trim_metadata(aircraft)
+    except (ValueError, ArithmeticError) as exc:  # TrimError: the aircraft has no design trim now
+        raise refuse(f"its aircraft {aircraft.name} no longer trims at its design condition ({exc})") from None
+    for k in TRIM_KEYS:
+        if not math.isclose(doc["trim"][k], trim_now[k], rel_tol=TRIM_MATCH_RTOL, abs_tol=1e-9):
+            raise refuse(f"metadata trim.{k} is {doc['trim'][k]!r}, but {aircraft.name} trims at {trim_now[k]!r} "
+                         "at its design condition now")
+    for k, theirs, mine in zip(NORMALISATION_KEYS, doc["normalisation"], scales_now):
+        if not math.isclose(theirs, mine, rel_tol=TRIM_MATCH_RTOL):
+            raise refuse(f"metadata normalisation {k} is {theirs!r}, but {aircraft.name}'s data give {mine!r} now")
     npz_path = json_path.with_suffix(".npz")
     try:
         blob = npz_path.read_bytes()
@@ -436,7 +484,7 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
     try:
         with np.load(io.BytesIO(blob), allow_pickle=False) as z:
             weights = {k: z[k] for k in z.files}
-    except (ValueError, OSError, EOFError) as exc:
+    except (ValueError, OSError, EOFError, KeyError, zipfile.BadZipFile) as exc:
         raise refuse(f"weights unreadable ({exc})") from None
     expected = _weight_shapes(settings.hidden_layers)
     if set(weights) != set(expected):
@@ -447,7 +495,7 @@ def read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSetting
         if not np.all(np.isfinite(weights[k])):
             raise refuse(f"weight {k} is not finite")
     critic = Critic(weights, settings, doc)
-    critic.source = {"file": str(json_path), "json_sha256": hashlib.sha256(json_path.read_bytes()).hexdigest(),
+    critic.source = {"file": str(json_path), "json_sha256": hashlib.sha256(meta_blob).hexdigest(),
                      "weights_file": str(npz_path), "weights_sha256": doc["weights_sha256"],
                      "model_fingerprint": doc["model_fingerprint"]}
     return critic

@@ -44,7 +44,8 @@ class UserError(Exception):
 #: (module, class) of the user mistakes besides UserError, FileNotFoundError and OutputError; looked up only
 #: in modules already imported (an exception of a module never imported cannot have been raised)
 USER_ERROR_CLASSES = (("harness.scenario", "ScenarioError"), ("aircraft_models.aircraft", "AircraftDataError"),
-                      ("aircraft_models.trim", "TrimError"), ("aircraft_models.plant", "PlantError"))
+                      ("aircraft_models.trim", "TrimError"), ("aircraft_models.plant", "PlantError"),
+                      ("controllers.snac", "CriticArtifactError"))
 
 
 def _is_user_error(exc: BaseException) -> bool:
@@ -93,12 +94,13 @@ def print_table(outcome) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .results import write_results
-    from .run import run_scenario
+    from .run import check_critics, run_scenario
     from .scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / sc.name
     plant = args.plant or sc.plant
+    check_critics(sc, plant)  # a bad critic is refused before anything flies or is written
     target = StagedOutput(out)  # checked (ours or new, writable) and locked before anything is flown
     steps = len(sc.controllers) * int(round(sc.duration_s / sc.dt_s))
     with progress_bar(steps, f"{sc.name} ({plant})") as bar:

@@ -426,6 +426,10 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
         from aircraft_models.aircraft import load_aircraft
 
         load_aircraft(model)  # an unknown aircraft is bad input, before anything flies
+    if sc is not None:
+        from .run import check_critics
+
+        check_critics(sc, "jsbsim")  # both plants fly the JSBSim aircraft's model: its critic, before flying
     target = StagedOutput(out)  # checked and locked before anything is flown
     rows = outcomes = cases = None
     verdicts = []

@@ -689,6 +689,11 @@ def cmd_regress(args: argparse.Namespace) -> int:
     pairs = select(entries, args.only, args.plant)
     if any(e.kind == "campaign" for e, _ in pairs):
         _run_campaign_api()  # fail now, before anything flies, if the campaign runner is missing
+    from .run import check_critics
+
+    for e, plant in pairs:  # every critic the suite's scenarios fly, before the first case flies
+        if e.kind == "scenario":
+            check_critics(e.scenario, plant)
     baseline_dir = Path(args.baseline)
     out = Path(args.out)
     junit = Path(args.junit) if args.junit else out.with_name(out.name + ".junit.xml")

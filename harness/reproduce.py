@@ -19,7 +19,7 @@ from .output import StagedOutput, atomic_dir
 from .plots import FIGURES
 from .results import fmt as _fmt
 from .results import versions, write_result_files
-from .run import ScenarioOutcome, run_scenario
+from .run import ScenarioOutcome, check_critics, run_scenario
 from .scenario import Scenario, load_scenario
 
 GAP = 0.10
@@ -152,6 +152,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         raise UserError(f"{root}: no scenario with paper_jperf to reproduce")
     out = Path(args.out) if args.out else Path("runs") / ("reproduction" if (args.plant or "analytic") == "analytic"
                                                           else f"reproduction_{args.plant}")
+    for sc in scenarios:  # every critic the report needs, before the first case flies
+        check_critics(sc, args.plant)
     target = StagedOutput(out)  # checked and locked before anything is flown
     total = sum(len(s.controllers) * int(round(s.duration_s / s.dt_s)) for s in scenarios)
     with progress_bar(total, "reproduce") as bar:

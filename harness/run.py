@@ -99,6 +99,19 @@ def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: Referen
     return out
 
 
+def check_critics(sc: Scenario, plant_kind: str | None = None) -> None:
+    """Read and verify every trained critic the scenario's controllers fly on ``plant_kind``, so that a
+    missing, damaged or foreign critic is refused (:class:`~controllers.snac.CriticArtifactError`,
+    :class:`~controllers.snac.CriticNotFoundError`) before anything flies, not after the other
+    controllers have. The critics stay in the process's cache, so the flight reads them no second time."""
+    if not any(registry.uses_critic(entry) for entry in sc.controllers):
+        return
+    from controllers.snac import cached_critic
+
+    plant_kind = plant_kind or sc.plant
+    cached_critic(load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft))
+
+
 def run_scenario(sc: Scenario, plant_kind: str | None = None,
                  progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
     """Fly every controller of ``sc``; raises TrimError or PlantError if the plant cannot trim."""
