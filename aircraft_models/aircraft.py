@@ -6,10 +6,12 @@ derivatives are per radian.
 """
 from __future__ import annotations
 
+import difflib
 import functools
 import hashlib
 import json
 import os
+import re
 from pathlib import Path
 from typing import Annotated
 
@@ -18,11 +20,23 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 DATA_DIR = Path(__file__).parent / "data"
 
+
+class NumberLoader(yaml.SafeLoader):
+    """SafeLoader that reads ``1e4`` and ``2.443e4`` as the numbers they are (YAML 1.2). PyYAML's YAML 1.1
+    makes them strings, which the lax schema used to convert; the strict schemas (a string is not a
+    number) would refuse them. A quoted ``"40"`` stays a string, and is refused where a number belongs."""
+
+
+NumberLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
 Positive = Annotated[float, Field(gt=0)]
 
 
 class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)  # strict: "2650" is not a number
 
 
 class MassData(_Frozen):
@@ -157,33 +171,72 @@ def load_aircraft(name_or_path: str | Path) -> AircraftData:
     """Load an aircraft by name (a file in ``aircraft_models/data``, else in :func:`user_data_dir`) or
     by path. A shipped name is never shadowed by a user's file of the same name."""
     path = Path(name_or_path)
-    if path.suffix not in (".yaml", ".yml"):
-        path = DATA_DIR / f"{name_or_path}.yaml"
-        if not path.exists():
-            path = user_data_dir() / f"{name_or_path}.yaml"
-        if not path.exists():
-            raise AircraftDataError(
-                f"unknown aircraft {str(name_or_path)!r}; available: {', '.join(available_aircraft())}"
-            )
     try:
+        if path.suffix not in (".yaml", ".yml"):
+            path = DATA_DIR / f"{name_or_path}.yaml"
+            if not path.exists():
+                path = user_data_dir() / f"{name_or_path}.yaml"
+            if not path.exists():
+                raise AircraftDataError(
+                    f"unknown aircraft {str(name_or_path)!r}; available: {', '.join(available_aircraft())}"
+                )
         st = path.stat()
-    except OSError as exc:
-        raise AircraftDataError(f"{path}: cannot read aircraft data: {exc}") from None
-    return _read_aircraft(str(path.resolve()), st.st_mtime_ns, st.st_size)
+        resolved = str(path.resolve())
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the name; OSError: a name too long, a loop
+        if isinstance(exc, AircraftDataError):
+            raise
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise AircraftDataError(f"{str(path)[:200]}: cannot read aircraft data: {why}") from None
+    return _read_aircraft(resolved, st.st_mtime_ns, st.st_size)
+
+
+#: an aircraft data file is a page of numbers; a larger file is not one (and is not read whole)
+MAX_FILE_BYTES = 256 * 1024
 
 
 @functools.lru_cache(maxsize=64)
 def _read_aircraft(path_str: str, mtime_ns: int, size: int) -> AircraftData:
     """One parse per file version (keyed by its modification time and size): the data are frozen, so
-    every caller may share them; a parse is about 10 ms, a whole compiled flight 13-23 ms."""
+    every caller may share them; a parse is about 10 ms, a whole compiled flight 13-23 ms.
+
+    A file that is not UTF-8 YAML of a mapping (a binary file, a damaged one) is an
+    :class:`AircraftDataError` naming it, never a decoding traceback."""
     path = Path(path_str)
     try:
-        raw = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise AircraftDataError(f"{path}: cannot read aircraft data: {exc}") from None
+        with open(path, "rb") as f:
+            blob = f.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise AircraftDataError(f"{path}: cannot read aircraft data: {exc.strerror or exc}") from None
+    if len(blob) > MAX_FILE_BYTES:
+        raise AircraftDataError(f"{path}: above {MAX_FILE_BYTES} bytes, not an aircraft data file")
+    if b"\0" in blob:
+        raise AircraftDataError(f"{path}: a binary file, not aircraft data (YAML)")
+    try:
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise AircraftDataError(f"{path}: not UTF-8 text (byte {exc.start}), not aircraft data (YAML)") from None
+    try:
+        raw = yaml.load(text, Loader=NumberLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise AircraftDataError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
+    except RecursionError:
+        raise AircraftDataError(f"{path}: nested too deeply for aircraft data") from None
+    if not isinstance(raw, dict):
+        raise AircraftDataError(f"{path}: expected a mapping of aircraft data fields, got {type(raw).__name__}")
     try:
         return AircraftData.model_validate(raw)
     except ValidationError as exc:
-        err = exc.errors()[0]
+        errors = exc.errors()
+        # an unknown key first, with the missing key it is close to: a misspelt key is also a missing one
+        err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
         field = ".".join(str(p) for p in err["loc"]) or "(top level)"
-        raise AircraftDataError(f"{path}: {field}: {err['msg']}") from None
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            missing = [str(e["loc"][-1]) for e in errors if e["type"] == "missing" and e["loc"][:-1] == err["loc"][:-1]]
+            close = difflib.get_close_matches(str(err["loc"][-1]), missing, n=1)
+            msg = "unknown key" + (f" (did you mean {close[0]}?)" if close else "")
+        raise AircraftDataError(f"{path}: {field}: {msg}") from None
+    except RecursionError:
+        raise AircraftDataError(f"{path}: nested too deeply for aircraft data") from None

@@ -50,7 +50,7 @@ HEALTHY = PlantFaults()
 
 
 class _Failure(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)  # strict: "0.5" is not a number
 
     after_s: Annotated[float, Field(ge=0, description="onset time, s")] = 0.0
     #: True if the failure acts on the controllers' model, not the plant

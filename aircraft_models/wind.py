@@ -55,7 +55,7 @@ _FIG7_SIGMA_FPS = {
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)  # strict: "0.5" is not a number
 
 
 class SteadyWind(_Model):

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from .interrupt import Interrupted, message, signals_raise
-from .output import OutputError, StagedOutput, discard_pending
+from .output import WRITE_FAILURES, OutputError, StagedOutput, discard_pending
 
 EXIT_RUN_FAILED, EXIT_USAGE = 1, 2
 #: modules that add their own subcommand through ``register_cli(subparsers)``
@@ -204,7 +204,9 @@ def main(argv: list[str] | None = None) -> int:
         with signals_raise():
             try:
                 argv = sys.argv[1:] if argv is None else argv
-                args = build_parser(argv).parse_args(argv)
+                parser = build_parser(argv)
+                args = parser.parse_args(argv)
+                _refuse_empty(parser, args)
                 code = args.func(args)
                 sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
                 return code
@@ -220,6 +222,10 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
     except Exception as exc:
+        if isinstance(exc, OSError) and exc.errno in WRITE_FAILURES:  # a full disk outside a staged result
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"harness: error: {where}cannot write: {exc.strerror or exc}", file=sys.stderr)
+            return EXIT_USAGE
         if not _is_user_error(exc):
             raise
         print(f"harness: error: {_one_line(exc)}", file=sys.stderr)
@@ -228,6 +234,21 @@ def main(argv: list[str] | None = None) -> int:
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
+
+
+def _refuse_empty(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """An empty string given for a path or name (``--out ""``) is a mistake, not a request for the default
+    (which ``if args.out`` would silently take): refused naming the option."""
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    command = sub.choices.get(getattr(args, "command", None)) if sub else None
+    for action in (command._actions if command else []):
+        value = getattr(args, action.dest, None)
+        values = value if isinstance(value, list) else [value]
+        if any(isinstance(v, str) and not v.strip() for v in values):
+            if action.option_strings:
+                raise UserError(f"{'/'.join(action.option_strings)}: an empty value; give a path or name (or leave "
+                                "the option out for its default)")
+            raise UserError(f"{action.dest.upper()}: an empty value; give a path or name")
 
 
 if __name__ == "__main__":

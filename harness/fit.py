@@ -6,6 +6,7 @@ user data directory or ``--out``, and never replaces a file it did not write.
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from aircraft_models.aircraft import DATA_DIR, DATA_ENV, load_aircraft, user_data_dir
@@ -25,7 +26,9 @@ def fit_output(out: str | None, model: str) -> Path:
         path = user_data_dir() / f"{model}.yaml"
     else:
         p = Path(out)
-        path = p / f"{model}.yaml" if p.is_dir() else p
+        # a trailing slash names a folder, also one that does not exist yet (Path() drops the slash)
+        folder = p.is_dir() or out.endswith(("/", os.sep))
+        path = p / f"{model}.yaml" if folder else p
     if path.suffix not in (".yaml", ".yml") or path.stem != model:
         raise UserError(f"{path}: the file must be named after the model it holds: {model}.yaml")
     if path.is_symlink() or (path.exists() and not path.is_file()):
@@ -75,8 +78,8 @@ def register_cli(subparsers) -> None:
     p.add_argument("--jsbsim-model", default="c172p", help="JSBSim aircraft (c172p or c182)")
     p.add_argument("--airspeed", type=float, default=168.9, help="true airspeed of the trim, ft/s")
     p.add_argument("--altitude", type=float, default=1000.0, help="altitude of the trim, ft")
-    p.add_argument("--out", help=f"aircraft data file (named after the model, MODEL.yaml) or a directory to write "
-                                 f"it into (default: the user data directory, ${DATA_ENV} or "
-                                 "~/.local/share/snac-ndi-harness/aircraft; the shipped "
+    p.add_argument("--out", help="aircraft data file (named after the model, MODEL.yaml) or a directory to write it "
+                                 "into (an existing one, or one ending in /; default: the user data directory, "
+                                 f"${DATA_ENV} or ~/.local/share/snac-ndi-harness/aircraft; the shipped "
                                  f"{DATA_DIR.name}/c172p.yaml is rewritten only when named explicitly)")
     p.set_defaults(func=cmd_fit)

@@ -56,6 +56,11 @@ STALE_FILE_AGE_S = 3600.0
 _PENDING: set["StagedOutput"] = set()
 
 
+#: errors of a write that the user's system, not the harness, must fix: full disk or quota, file too large,
+#: read-only or failing file system. Raised while a result is written, they are one line (OutputError).
+WRITE_FAILURES = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO})
+
+
 class OutputError(Exception):
     """An output location the harness must not or cannot write; one line, exit code 2."""
 
@@ -116,6 +121,12 @@ def write_atomic(path: Path, data: bytes) -> None:
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)  # mkstemp makes it private; an artifact is meant to be shared
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if exc.errno not in WRITE_FAILURES:
+            raise
+        kept = "the previous file is unchanged" if path.exists() else "nothing was written"
+        raise OutputError(f"{_short(path)}: cannot write: {exc.strerror or exc}; {kept}") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -165,7 +176,21 @@ def foreign_entries(d: Path) -> list[str]:
 
 
 def check_replaceable(out: Path) -> None:
-    """Refuse (:class:`OutputError`) a path the tool may not replace with a result directory."""
+    """Refuse (:class:`OutputError`) a path the tool may not replace with a result directory; a path the
+    system cannot even look at (a name too long, a loop of links) is refused the same way."""
+    try:
+        _check_replaceable(out)
+    except OSError as exc:
+        raise OutputError(f"{_short(out)}: not a usable results directory: {exc.strerror or exc}") from None
+
+
+def _short(p: Path) -> str:
+    """``p`` for a message: a path of hundreds of characters is cut in the middle."""
+    s = str(p)
+    return s if len(s) <= 160 else f"{s[:80]}...{s[-60:]}"
+
+
+def _check_replaceable(out: Path) -> None:
     if out.is_symlink():
         raise OutputError(f"{out}: is a symbolic link; the harness replaces only result directories it wrote "
                           "(choose another --out)")
@@ -257,6 +282,33 @@ def _why(exc: OSError) -> str:
     return f"{exc.strerror or exc}" + (f": {exc.filename}" if exc.filename else "")
 
 
+#: what the staging and aside names add to a result's name (``.NAME.harness-new-XXXXXXXX``)
+SIBLING_EXTRA = len(".") + len(".harness-new-") + 8
+
+
+def _check_name_length(out: Path) -> None:
+    """Refuse a results path the file system cannot hold (each name at most NAME_MAX, usually 255 bytes; the
+    results directory's own name with room for the staging suffix; the whole within PATH_MAX): one line,
+    before any folder is created."""
+    existing = out.parent
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    try:
+        name_max, path_max = os.pathconf(existing, "PC_NAME_MAX"), os.pathconf(existing, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        name_max, path_max = 255, 4096
+    for part in out.relative_to(existing).parts[:-1]:
+        if len(os.fsencode(part)) > name_max:
+            raise OutputError(f"{_short(out)}: a folder name is too long ({len(os.fsencode(part))} bytes, at most "
+                              f"{name_max} here; choose a shorter --out)")
+    n = len(os.fsencode(out.name))
+    if n + SIBLING_EXTRA > name_max:
+        raise OutputError(f"{_short(out)}: the name is too long ({n} bytes; a results directory's name may have "
+                          f"at most {name_max - SIBLING_EXTRA} here, choose a shorter --out)")
+    if len(os.fsencode(out)) + SIBLING_EXTRA >= path_max:
+        raise OutputError(f"{_short(out)}: the path is too long for this system (choose a shorter --out)")
+
+
 def _lock_path(out: Path) -> Path:
     """The lock of ``out``: in a private directory of the temp dir, named by the real path's hash, so
     that no lock file lands in the user's folders and two spellings of one path share a lock."""
@@ -277,6 +329,7 @@ class StagedOutput:
         self.command = ["harness", *sys.argv[1:]] if command is None else list(command)
         if not self.out.name or self.out.name in (".", "..") or self.out == self.out.parent:
             raise OutputError(f"{raw}: not a usable results directory")
+        _check_name_length(self.out)  # before a folder is created: the staging and aside names must fit too
         cwd = Path.cwd()
         if cwd == self.out or self.out in cwd.parents:
             raise OutputError(f"{raw}: is the current directory or contains it; the harness will not replace it")
@@ -295,14 +348,14 @@ class StagedOutput:
             except BlockingIOError:
                 raise OutputBusyError(f"{raw}: another harness process is writing this results directory; "
                                       "nothing was flown (wait for it, or choose another --out)") from None
-            _recover(self.out)
-            check_replaceable(self.out)
             try:
+                _recover(self.out)
+                check_replaceable(self.out)
                 self.path = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.harness-new-", dir=parent))
                 (self.path / STAGING_MARK).touch()
                 self.path.chmod(0o755)  # mkdtemp's 0700 would survive the rename
             except OSError as exc:
-                raise OutputError(f"{raw}: cannot write the results directory here: {_why(exc)}") from None
+                raise OutputError(f"{_short(raw)}: cannot write the results directory here: {_why(exc)}") from None
         except BaseException:
             self.discard()
             raise
@@ -355,5 +408,11 @@ def atomic_dir(out_dir: Path | str | StagedOutput, command: list[str] | None = N
     try:
         yield staged.path
         staged.commit()
+    except OSError as exc:
+        if exc.errno not in WRITE_FAILURES:
+            raise
+        kept = "the previous result is unchanged" if staged.out.exists() else "nothing was written"
+        raise OutputError(f"{_short(staged.out)}: cannot write the result: {exc.strerror or exc}"
+                          f"{f' ({exc.filename})' if exc.filename else ''}; {kept}") from None
     finally:
         staged.discard()

@@ -63,7 +63,7 @@ Plant = Literal["analytic", "jsbsim"]
 
 # -- the suite file -----------------------------------------------------------------------
 class _Model(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)  # strict: "20" is not a number
 
 
 class Tolerance(_Model):

@@ -9,14 +9,15 @@ aliases, nested at most :data:`MAX_DEPTH` deep.
 """
 from __future__ import annotations
 
+import difflib
 import os
 from pathlib import Path
-from typing import Annotated, Literal, TypeVar
+from typing import Annotated, Literal, TypeVar, get_args
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from aircraft_models.aircraft import AircraftDataError, load_aircraft
+from aircraft_models.aircraft import AircraftDataError, NumberLoader, load_aircraft
 from aircraft_models.failures import FAILURE_KINDS, FailureSpec
 from aircraft_models.wind import AtmosphereSpec
 from controllers import registry
@@ -34,8 +35,9 @@ BYTES_PER_STEP = 400
 
 
 class _Model(BaseModel):
-    # allow_inf_nan=False: NaN or infinity is refused for every float, so no run starts from one
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    # allow_inf_nan=False: NaN or infinity is refused for every float, so no run starts from one; strict: a
+    # string is not a number ("40" for duration_s is refused, not flown), nor a bool; an int is still a float
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=True)
 
 
 class TrimSpec(_Model):
@@ -285,19 +287,51 @@ def _field(loc: tuple) -> str:
     return ".".join(str(p) for p in loc if p not in FAILURE_KINDS) or "(top level)"
 
 
-def first_error(exc: ValidationError) -> str:
+def _models_in(tp: object) -> list[type[BaseModel]]:
+    """The schema classes an annotation holds (``list[X]``, ``dict[str, X]``, ``X | None``, a union)."""
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return [tp]
+    return [m for a in get_args(tp) for m in _models_in(a)]
+
+
+def _known_keys(model: type[BaseModel] | None, loc: tuple) -> list[str]:
+    """The keys the schema ``model`` accepts at ``loc`` (a mapping's location), for suggestions."""
+    if model is None:
+        return []
+    models = [model]
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        fields = [m.model_fields[part] for m in models if part in m.model_fields]
+        if fields:
+            models = [c for f in fields for c in _models_in(f.annotation)]
+        # else a mapping's key (a criterion name) or a union's tag (a failure kind): the same classes go on
+        if not models:
+            return []
+    return sorted({k for m in models for k in m.model_fields})
+
+
+def first_error(exc: ValidationError, model: type[BaseModel] | None = None) -> str:
     """``field: what is wrong`` of a validation error's first problem, ``(and N more)`` after it: the one
-    line every schema of the harness (scenarios, campaigns, suites) gives."""
-    err = exc.errors()[0]
+    line every schema of the harness (scenarios, campaigns, suites) gives.
+
+    An unknown key comes first, with the close match among the keys ``model`` accepts there: a misspelt
+    required key is also a missing one, and "duration_s: Field required" alone would hide the typo."""
+    errors = exc.errors()
+    unknown = [e for e in errors if e["type"] == "extra_forbidden"]
+    err = unknown[0] if unknown else errors[0]
     msg = err["msg"].removeprefix("Value error, ")
     loc = tuple(err["loc"])
     if err["type"] == "extra_forbidden":
-        msg = "unknown key"
+        missing = [str(e["loc"][-1]) for e in errors if e["type"] == "missing" and tuple(e["loc"][:-1]) == loc[:-1]]
+        close = difflib.get_close_matches(str(loc[-1]), missing, n=1) or \
+            difflib.get_close_matches(str(loc[-1]), _known_keys(model, loc[:-1]), n=1)
+        msg = "unknown key" + (f" (did you mean {close[0]}?)" if close else "")
     if err["type"] in ("union_tag_invalid", "union_tag_not_found"):
         loc += ("kind",)
         msg = f"unknown failure kind; known: {', '.join(FAILURE_KINDS)}" if err["type"] == "union_tag_invalid" \
             else "missing; known kinds: " + ", ".join(FAILURE_KINDS)
-    more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
     return f"{_field(loc)}: {msg}{more}"
 
 
@@ -312,16 +346,16 @@ def validate_fields(model: type[M], raw: object, source: str, error: type[Except
     try:
         return model.model_validate(raw)
     except ValidationError as exc:
-        raise error(f"{source}: {first_error(exc)}") from None
+        raise error(f"{source}: {first_error(exc, model)}") from None
 
 
 def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
     return validate_fields(Scenario, raw, source, ScenarioError, "scenario")
 
 
-class StrictLoader(yaml.SafeLoader):
+class StrictLoader(NumberLoader):
     """SafeLoader that refuses duplicate keys (the last would silently win) and aliases (``*name``:
-    a few bytes can expand to an exponential tree)."""
+    a few bytes can expand to an exponential tree), and reads ``2.443e4`` as a number (:class:`NumberLoader`)."""
 
     def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
@@ -371,7 +405,10 @@ def resolve_scenario(path: str | Path) -> Path:
     """``path`` if it exists; else a shipped scenario of that name (``engine_fail``, ``engine_fail.yaml``
     or ``scenarios/engine_fail.yaml``), so that the paper's cases run from any directory."""
     p = Path(path)
-    if p.exists() or p.is_absolute() or len(p.parts) > 2 or (len(p.parts) == 2 and p.parts[0] != "scenarios"):
+    try:
+        if p.exists() or p.is_absolute() or len(p.parts) > 2 or (len(p.parts) == 2 and p.parts[0] != "scenarios"):
+            return p
+    except (OSError, ValueError):  # a name too long, a NUL in it: read_yaml says so in one line
         return p
     shipped = shipped_scenarios_dir() / (p.name if p.suffix in (".yaml", ".yml") else f"{p.name}.yaml")
     return shipped if shipped.is_file() else p
@@ -389,7 +426,9 @@ def read_yaml(path: Path, error: type[Exception] = ScenarioError, what: str = "s
         with open(path, "rb") as f:
             blob = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+        raise error(f"{str(path)[:200]}: cannot read: {exc.strerror or exc}") from None
+    except ValueError as exc:  # a NUL byte in the path
+        raise error(f"{str(path)[:200]!r}: cannot read: {exc}") from None
     if len(blob) > MAX_FILE_BYTES:
         raise error(f"{path}: above the limit of {MAX_FILE_BYTES} bytes for a {what} file")
     if b"\0" in blob:

@@ -41,7 +41,7 @@ SIGNALS: dict[str, tuple[str, float, str]] = {
 class SensorSpec(BaseModel):
     """One signal's sensor errors, in the signal's units."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", strict=True)  # strict: "0.5" is not a number
 
     signal: Literal["U", "W", "Q", "theta", "Udot", "Qdot"]
     bias: float = Field(0.0, description="added offset, signal units")
