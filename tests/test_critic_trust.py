@@ -21,7 +21,7 @@ import yaml
 import harness.run
 from aircraft_models.aircraft import load_aircraft
 from controllers import snac
-from harness.cli import main
+from harness.cli.main import main
 
 ROOT = Path(__file__).parents[1]
 SCENARIO = {"name": "short", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},

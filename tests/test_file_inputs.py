@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from harness import output
-from harness.cli import main
-from harness.output import MANIFEST
+from harness.cli.main import main
+from harness.report import output
+from harness.report.output import MANIFEST
 
 ROOT = Path(__file__).parents[1]
 MINI = {"name": "mini", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000},
@@ -211,7 +211,7 @@ def test_a_misspelt_suite_key_is_named_with_its_close_match(tmp_path, capsys):
 
 def test_fit_model_out_with_a_trailing_slash_is_a_folder(tmp_path, monkeypatch):
     """``fit-model --out newdir/`` for a folder that does not exist yet was taken for a file name."""
-    from harness.fit import fit_output
+    from harness.cli.fit import fit_output
 
     monkeypatch.chdir(tmp_path)
     assert fit_output("newdir/", "c172p") == Path("newdir") / "c172p.yaml"

@@ -1,7 +1,7 @@
 """Fuzzing every reader of a user's or a damaged file (issue 19): scenario, regression suite, aircraft data
 file, critic metadata and ``baseline.json``. Random bytes and mutations of a valid file (bytes flipped,
 cut or inserted; values replaced by other types, keys deleted or added, numbers turned into strings) go
-through the in-process CLI (:func:`harness.cli.main`). Each either is refused with exit 2 and one line
+through the in-process CLI (:func:`harness.cli.main.main`). Each either is refused with exit 2 and one line
 ``harness: error: ...``, or is accepted and reaches the flight, which is replaced here by a stub (these
 tests are about reading, not flying). An exception out of ``main`` is a traceback: the test fails.
 
@@ -23,11 +23,11 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import harness.regress
 import harness.run
+import harness.studies.regress
 from aircraft_models.aircraft import load_aircraft
 from controllers import snac
-from harness.cli import main
+from harness.cli.main import main
 
 ROOT = Path(__file__).parents[1]
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True, database=None,
@@ -153,8 +153,8 @@ def no_flight(monkeypatch):
     def fly(*a, **k):
         raise Flew
     monkeypatch.setattr(harness.run, "run_scenario", fly)
-    monkeypatch.setattr(harness.regress, "fly_scenario", fly)
-    monkeypatch.setattr(harness.regress, "fly_campaign", fly)
+    monkeypatch.setattr(harness.studies.regress, "fly_scenario", fly)
+    monkeypatch.setattr(harness.studies.regress, "fly_campaign", fly)
 
 
 @pytest.fixture
@@ -223,20 +223,20 @@ def flown(tmp_path_factory):
     (d / "s.yaml").write_bytes(_yaml({**SCENARIO, "controllers": ["ndi"], "duration_s": 1.0}))
     (d / "suite.yaml").write_bytes(_yaml({**SUITE, "scenarios": [{"scenario": "s.yaml"}]}))
     cases: list = []
-    real = harness.regress.fly_scenario
+    real = harness.studies.regress.fly_scenario
 
     def recording(*a, **k):
         cases.extend(real(*a, **k))
         return cases
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(harness.regress, "fly_scenario", recording)
+        mp.setattr(harness.studies.regress, "fly_scenario", recording)
         assert main(["regress", str(d / "suite.yaml"), "--baseline", str(d / "baseline"), "--update-baseline"]) == 0
     return d, cases
 
 
 def test_the_baseline_fuzz_starts_from_a_baseline_that_passes(flown, monkeypatch):
     d, cases = flown
-    monkeypatch.setattr(harness.regress, "fly_scenario", lambda *a, **k: cases)
+    monkeypatch.setattr(harness.studies.regress, "fly_scenario", lambda *a, **k: cases)
     rc, err = _cli(["regress", str(d / "suite.yaml"), "--baseline", str(d / "baseline"), "--out", str(d / "o")])
     assert rc == 0, err
 
@@ -249,8 +249,8 @@ def test_baseline_json(flown, monkeypatch, data):
     d, cases = flown
     doc = json.loads((d / "baseline" / "baseline.json").read_text())
     blob = data.draw(file_contents(doc, _json))
-    monkeypatch.setattr(harness.regress, "fly_scenario", lambda *a, **k: cases)
-    monkeypatch.setattr(harness.regress, "figure_png", lambda fig: b"")  # the overlays: plotting, not reading
+    monkeypatch.setattr(harness.studies.regress, "fly_scenario", lambda *a, **k: cases)
+    monkeypatch.setattr(harness.studies.regress, "figure_png", lambda fig: b"")  # the overlays: plotting, not reading
     with tempfile.TemporaryDirectory() as w:
         base = Path(w) / "baseline"
         shutil.copytree(d / "baseline", base)

@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from harness.cli import main
-from harness.regress import TRACE_CHANNELS, baseline_trace, definition_sha256, read_baseline
+from harness.cli.main import main
 from harness.scenario import Scenario, parse_scenario
+from harness.studies.regress import TRACE_CHANNELS, baseline_trace, definition_sha256, read_baseline
 
 #: no trace tolerances: every channel must meet FALLBACK_TOLERANCE (1e-9 + 1e-6 of its range), which a
 #: trace stored with 8 significant digits does not
