@@ -171,6 +171,7 @@ def test_the_definition_hash_ignores_defaults_a_schema_gains_and_texts():
     assert definition_sha256(parse_scenario({**SCENARIO, "duration_s": 2.5})) != definition_sha256(base)
 
 
+@pytest.mark.slow
 def test_no_definition_note_against_a_baseline_whose_hash_cannot_be_compared(work, capsys):
     """Item 13, as the shipped baseline has it: only the older full-dump ``definition_sha256``. A failure
     caused by the code (here, a changed aircraft coefficient) says nothing about the scenario; a changed
