@@ -51,6 +51,13 @@ from harness.report.htmlpage import esc, figure_png, img, page, table
 from harness.report.output import StagedOutput, atomic_dir, write_atomic
 from harness.report.results import fmt as _fmt
 
+__all__ = ["BASELINE_FORMAT", "BaselineCase", "BaselineFile", "BaselineTraceError", "CHECKED_VERSIONS", "CampaignEntry",
+           "Case", "CaseResult", "Entry", "FALLBACK_TOLERANCE", "MAX_BASELINE_BYTES", "Moved", "NOT_DEFINITION",
+           "ScenarioEntry", "Suite", "TRACE_CHANNELS", "TRACE_FILE", "Tolerance", "Tolerances", "UNITS",
+           "baseline_trace", "compare_case", "definition_sha256", "existing_baseline", "fly_campaign", "fly_scenario",
+           "html_report", "junit_xml", "load_suite", "read_baseline", "run_metrics", "select", "version_differences",
+           "write_baseline"]
+
 BASELINE_FORMAT = 1
 #: versions whose change is reported against a baseline (the physics depends on them)
 CHECKED_VERSIONS = ("jsbsim", "numpy")
@@ -67,23 +74,32 @@ class _Model(BaseModel):
 
 
 class Tolerance(_Model):
+    """An accepted difference: ``abs`` plus ``rel`` times a scale (:meth:`limit`)."""
+
     abs: Annotated[float, Field(ge=0, description="absolute tolerance, the metric's or channel's units")] = 0.0
     rel: Annotated[float, Field(ge=0, description="relative tolerance (of |baseline|, or of a trace's range)")] = 0.0
 
     def limit(self, scale: float) -> float:
+        """The accepted difference for a quantity of size ``scale`` (a metric's baseline, a trace's range)."""
         return self.abs + self.rel * abs(scale)
 
 
 class Tolerances(_Model):
+    """Tolerances by metric name (or fnmatch pattern, ``*`` for the rest) and by trace channel."""
+
     metrics: dict[str, Tolerance] = Field(default_factory=dict, description="metric name or pattern -> tolerance")
     traces: dict[str, Tolerance] = Field(default_factory=dict, description="channel -> tolerance")
 
     def merged(self, over: "Tolerances | None") -> "Tolerances":
+        """These tolerances with ``over``'s entries taking precedence (an entry's over the suite's)."""
         if over is None:
             return self
         return Tolerances(metrics={**self.metrics, **over.metrics}, traces={**self.traces, **over.traces})
 
     def for_metric(self, name: str) -> Tolerance:
+        """The tolerance of metric ``name``: its own, else the first pattern it matches, else ``*``, else
+        :data:`FALLBACK_TOLERANCE`.
+        """
         if name in self.metrics:
             return self.metrics[name]
         for pattern, tol in self.metrics.items():
@@ -92,6 +108,7 @@ class Tolerances(_Model):
         return self.metrics.get("*", FALLBACK_TOLERANCE)
 
     def for_channel(self, channel: str) -> Tolerance:
+        """The tolerance of trace channel ``channel``, else :data:`FALLBACK_TOLERANCE`."""
         return self.traces.get(channel, FALLBACK_TOLERANCE)
 
 
@@ -100,18 +117,26 @@ FALLBACK_TOLERANCE = Tolerance(abs=1e-9, rel=1e-6)
 
 
 class ScenarioEntry(_Model):
+    """A scenario of a suite: its file (relative to the suite), and plants and tolerances over the suite's."""
+
     scenario: str = Field(description="scenario file, relative to the suite file")
     plants: list[Plant] | None = None
     tolerances: Tolerances | None = None
 
 
 class CampaignEntry(_Model):
+    """A campaign of a suite: its file (relative to the suite), and plants and tolerances over the suite's."""
+
     campaign: str = Field(description="campaign file, relative to the suite file (harness.campaign.runner)")
     plants: list[Plant] | None = None
     tolerances: Tolerances | None = None
 
 
 class Suite(_Model):
+    """A regression suite file, validated: its plants, the trace decimation, the tolerances, and the
+    scenarios and campaigns it flies.
+    """
+
     name: Annotated[str, Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")]
     description: str = ""
     plants: Annotated[list[Plant], Field(min_length=1)] = ["analytic"]
@@ -134,6 +159,9 @@ class Entry:
 
 
 def load_suite(path: str | Path) -> tuple[Suite, list[Entry]]:
+    """Read and validate a suite file and every scenario it names: (the suite, its entries); a campaign
+    file is only checked to exist. Raises UserError naming the file and the field.
+    """
     from harness.errors import UserError
     from harness.scenario import load_scenario, read_yaml, validate_fields
 
@@ -188,6 +216,7 @@ class Case:
 
     @property
     def id(self) -> str:
+        """``entry/plant/controller``: the case's key in the baseline."""
         return f"{self.entry}/{self.plant}/{self.controller}"
 
 
@@ -237,6 +266,9 @@ def definition_sha256(scenario) -> str:
 
 
 def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list[Case]:
+    """Fly an entry's scenario on ``plant``: one :class:`Case` per controller, with its metrics, its trace
+    (every ``decimate``-th sample) and the :func:`definition_sha256` of the scenario as flown.
+    """
     from harness.run import run_scenario
 
     t0 = time.perf_counter()
@@ -300,6 +332,8 @@ class BaselineCase(BaseModel):
 
 
 class BaselineFile(BaseModel):
+    """``baseline.json`` as read: its format, its cases and the suite's decimation, checked by type."""
+
     model_config = ConfigDict(extra="allow", strict=True)
 
     format: Literal[1]
@@ -310,7 +344,9 @@ class BaselineFile(BaseModel):
 
 
 def read_baseline(directory: Path) -> dict:
-    """``baseline.json`` of ``directory``, checked field by field; anything else is a :class:`UserError`."""
+    """The ``baseline.json`` of a baseline directory, checked field by field; raises UserError if it is
+    missing, unreadable, damaged or of another format.
+    """
     from harness.errors import UserError
     from harness.scenario import first_error
 
@@ -351,8 +387,9 @@ class BaselineTraceError(Exception):
 
 
 def baseline_trace(directory: Path, rel: str, controller: str):
-    """The baseline trace of ``controller`` in ``directory/rel`` (Parquet, or the CSV.gz of older baselines);
-    :class:`BaselineTraceError` naming the file if it is missing, unreadable or lacks the controller."""
+    """The decimated baseline trace of ``controller`` in ``directory/rel`` (pandas, without the controller
+    column; Parquet, or the CSV.gz of older baselines); :class:`BaselineTraceError` naming the file if it
+    is missing, unreadable or lacks the controller."""
     import numpy as np
     import pandas as pd
 
@@ -452,9 +489,12 @@ class Moved:
 
     @property
     def failed(self) -> bool:
+        """Beyond its tolerance (``ratio`` above 1)."""
         return self.ratio > 1.0
 
     def message(self) -> str:
+        """One line: the baseline, the value now, and (when judged) the difference, its time and the tolerance
+        (or the whole :attr:`text` of a problem that is not a difference)."""
         if self.text:
             return self.text
         if self.limit is None:
@@ -476,6 +516,10 @@ def _ratio(diff: float, limit: float) -> float:
 
 
 def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Moved]:
+    """Every compared quantity of ``case`` against its baseline entry ``base``: status and verdict (equal or
+    not), each metric within ``tol`` (a metric on one side only moves), and each trace channel's largest
+    difference within its tolerance of the baseline's range.
+    """
     out: list[Moved] = []
     for key in ("status", "verdict"):
         b, v = base.get(key, ""), getattr(case, key)
@@ -524,6 +568,8 @@ def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Mo
 
 @dataclass
 class CaseResult:
+    """A case compared with its baseline: every compared quantity, whether the baseline lacks it, its notes."""
+
     case: Case
     moved: list[Moved]
     missing_baseline: bool = False
@@ -532,14 +578,17 @@ class CaseResult:
 
     @property
     def failures(self) -> list[Moved]:
+        """The quantities that moved beyond their tolerance."""
         return [m for m in self.moved if m.failed]
 
     @property
     def passed(self) -> bool:
+        """Within tolerance: in the baseline and nothing moved beyond its tolerance."""
         return not self.missing_baseline and not self.failures
 
     @property
     def worst(self) -> Moved | None:
+        """The judged quantity closest to (or furthest beyond) its tolerance, or None."""
         judged = [m for m in self.moved if m.limit is not None]
         return max(judged, key=lambda m: m.ratio) if judged else None
 
@@ -547,6 +596,7 @@ class CaseResult:
 # -- reports ---------------------------------------------------------------------------------
 def junit_xml(suite: str, results: list[CaseResult], version_diff: list[str], accept_versions: bool,
               baseline_versions: dict) -> bytes:
+    """A JUnit XML report of a comparison: one test case per case, and one for the library versions."""
     n_fail = sum(not r.passed for r in results) + (1 if version_diff and not accept_versions else 0)
     total = len(results) + 1
     seconds = sum(r.case.seconds for r in results)
@@ -615,6 +665,7 @@ def _overlay(r: CaseResult):
 
 
 def html_report(suite: str, results: list[CaseResult], version_diff: list[str], baseline: dict) -> str:
+    """The single-file HTML page of a comparison: what moved, per case, with the version differences."""
     n_fail = sum(not r.passed for r in results)
     body = [f"<h1>Regression: {esc(suite)}</h1>",
             f"<p class='{'fail' if n_fail or version_diff else 'pass'}'>{len(results) - n_fail} of {len(results)} "
@@ -668,6 +719,9 @@ def _check_writable(out: Path, junit: Path) -> None:
 
 
 def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> list[tuple[Entry, str]]:
+    """The (entry, plant) pairs to fly: the entries named by ``--only`` (all by default) on each of their
+    plants, or on ``plant`` only; raises UserError for an unknown entry or an empty selection.
+    """
     from harness.errors import UserError
 
     if only:
@@ -683,6 +737,9 @@ def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> l
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
+    """``harness regress``: fly the suite, compare with the baseline (or rewrite it), write JUnit and HTML;
+    returns the exit code.
+    """
     from harness.progress import progress_bar
 
     suite, entries = load_suite(args.suite)
@@ -785,6 +842,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
 
 
 def register_cli(sub) -> None:
+    """Add the ``regress`` subcommand to the command line's subparsers."""
     p = sub.add_parser("regress", help="fly a regression suite and compare with a stored baseline "
                                        "(exit 1 on a regression)")
     p.add_argument("suite", help="suite YAML file (e.g. regression/nightly.yaml)")
