@@ -18,6 +18,8 @@ from typing import Annotated
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .constants import G_FPS2
+
 __all__ = ["ActuatorData", "AeroData", "AircraftData", "AircraftDataError", "DATA_DIR", "DATA_ENV", "EnvelopeData",
            "FlightConditionData", "GeometryData", "MAX_FILE_BYTES", "MassData", "NormalisationData", "NumberLoader",
            "available_aircraft", "load_aircraft", "user_data_dir"]
@@ -47,7 +49,7 @@ class MassData(_Frozen):
     """Weight (lbf), gravity (ft/s^2) and pitch moment of inertia (slug ft^2)."""
 
     weight_lbf: Positive
-    g_fps2: Positive = 32.174
+    g_fps2: Positive = G_FPS2
     iyy_slugft2: Positive
 
     @property
@@ -66,7 +68,7 @@ class GeometryData(_Frozen):
 
 
 class AeroData(_Frozen):
-    """Coefficients of Eq. (2), per radian."""
+    """Coefficients of Eq. 2, per radian."""
 
     CL0: float
     CL_alpha: Positive
@@ -106,7 +108,7 @@ class ActuatorData(_Frozen):
 
 
 class NormalisationData(_Frozen):
-    """Table 2: the scales of the normalised deviations of Eqs. (3)-(5)."""
+    """Table 2: the scales of the normalised deviations of Eqs. 3-5."""
 
     U_max_fps: Positive
     W_max_fps: Positive

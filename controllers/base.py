@@ -31,7 +31,7 @@ class Reference(NamedTuple):
 
 
 class Gains(NamedTuple):
-    """NDI gains of Eqs. (20) and (23)."""
+    """NDI gains of Eqs. 20, 23."""
 
     ku: float
     kq: float

@@ -1,5 +1,5 @@
 """From a scenario to results: build the plant, trim, the controllers' model and the
-controllers; fly each controller in a fresh plant; score each run with Eq. (42), measure it
+controllers; fly each controller in a fresh plant; score each run with Eq. 42, measure it
 (harness/judge/metrics.py) and judge it against the scenario's criteria (harness/judge/verdicts.py)."""
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ import numpy as np
 from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData, load_aircraft
 from aircraft_models.normalisation import Normalisation
-from aircraft_models.plant import Plant
 from aircraft_models.states import LongitudinalState
 from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
 from controllers import registry
@@ -23,6 +22,8 @@ from harness.judge.metrics import air_relative, run_metrics
 from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria
 from harness.loop.layer import Layer
 from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
+from harness.plants import entry as plant_entry
+from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
 __all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "desired_point",
@@ -42,23 +43,8 @@ class ScenarioOutcome:
     runs: list[RunResult]
 
 
-def make_plant(kind: str, aircraft: AircraftData, sc: Scenario | None = None) -> Plant:
-    """A fresh plant of the scenario's kind; JSBSim steps at the scenario's ``jsbsim.fdm_rate_hz``."""
-    if kind == "analytic":
-        from aircraft_models.analytic import AnalyticPlant
-
-        return AnalyticPlant(aircraft)
-    if kind == "jsbsim":
-        from aircraft_models.jsbsim.plant import JSBSimPlant
-
-        if sc is None:
-            return JSBSimPlant.for_model(aircraft)
-        return JSBSimPlant.for_model(aircraft, control_dt_s=sc.dt_s, fdm_rate_hz=sc.jsbsim.fdm_rate_hz)
-    raise ValueError(f"unknown plant {kind!r}")
-
-
 def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> AffineModel:
-    """The controllers' model: Eq. (7) about the model's own trim at the scenario's condition."""
+    """The controllers' model: Eq. 7 about the model's own trim at the scenario's condition."""
     trim = trim_level_flight(aircraft, airspeed_fps, altitude_ft)
     return AffineModel(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
 
@@ -96,12 +82,12 @@ def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
 
 def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_theta: float,
                   sc: Scenario, plant_kind: str) -> TrimPoint:
-    """The desired values of Eq. (42): the steady state at the commanded outputs.
+    """The desired values of Eq. 42: the steady state at the commanded outputs.
 
     A scenario's ``cost_reference`` holds absolute values for its analytic aircraft (the
     paper's printed desired values); on JSBSim, another aircraft with another trim, it is ignored.
     """
-    cr = sc.cost_reference if plant_kind == "analytic" else type(sc.cost_reference)()
+    cr = sc.cost_reference if plant_entry(plant_kind).paper else type(sc.cost_reference)()
     U = cr.U_fps if cr.U_fps is not None else ref_U
     th = math.radians(cr.theta_deg) if cr.theta_deg is not None else ref_theta
     return steady_point(aircraft, trim, U, th, trim.altitude_ft)
@@ -111,7 +97,7 @@ def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: Referen
                      altitude_ft: float) -> list[tuple[float, TrimPoint]]:
     """(start, desired point) of each stretch between commands: the steady state at the command in
     force (the trim before the first). Jperf against these (``jperf_tracking``) grades tracking of a
-    command sequence; Eq. (42) as the paper scores it (every sample against the final command) grades
+    command sequence; Eq. 42 as the paper scores it (every sample against the final command) grades
     a doublet, whose final command is the trim, as if following it were an error."""
     out: list[tuple[float, TrimPoint]] = []
     for t0 in [0.0, *sorted(set(times))]:
@@ -129,8 +115,7 @@ def check_critics(sc: Scenario, plant_kind: str | None = None) -> None:
         return
     from controllers.snac import cached_critic
 
-    plant_kind = plant_kind or sc.plant
-    cached_critic(load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft))
+    cached_critic(load_aircraft(model_aircraft(sc, plant_kind or sc.plant)))  # the aircraft run_scenario models
 
 
 def run_scenario(sc: Scenario, plant_kind: str | None = None,
@@ -160,7 +145,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         The plant cannot trim at the scenario's condition (or cannot be built).
     """
     plant_kind = plant_kind or sc.plant
-    aircraft = load_aircraft(sc.jsbsim_aircraft if plant_kind == "jsbsim" else sc.aircraft)
+    aircraft = load_aircraft(model_aircraft(sc, plant_kind))
     probe = make_plant(plant_kind, aircraft, sc)
     try:
         plant_trim = probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
@@ -210,7 +195,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
 
 def score(result: RunResult, desired: TrimPoint, model: AffineModel,
           segments: list[tuple[float, TrimPoint]] | None = None) -> None:
-    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), final tracking errors, and Eq. (42)
+    """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), final tracking errors, and Eq. 42
     against the command in force (``jperf_tracking``, :func:`tracking_desired`)."""
     if len(result.t) < 2:
         result.info.update(jperf=math.nan, j_normalised=math.nan)

@@ -22,6 +22,8 @@ from aircraft_models.failures import FAILURE_KINDS, FailureSpec
 from aircraft_models.wind import AtmosphereSpec
 from controllers import registry
 from harness.loop.sensors import SensorSpec
+from harness.plants import DEFAULT_PLANT, PlantName
+from harness.plants import entry as plant_entry
 
 __all__ = ["AdaptationSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec", "FidelityTolerance",
            "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_STEPS",
@@ -83,13 +85,13 @@ class NDISpec(_Model):
     """
 
     inverse: Literal["exact", "approximate"] = Field(
-        "exact", description="exact inversion of Eq. (6) (Eqs. 22, 25) or the approximate Eq. (33)")
+        "exact", description="exact inversion of Eq. 6 (Eqs. 22, 25) or the approximate Eq. 33")
     pitch_rate_feedback: Literal["eq23", "eq34"] = Field(
         "eq34", description="kq multiplies x3 = Q/Q_max (Eq. 34) or dy2/dt = Q/theta_max (Eq. 23)")
 
 
 class AdaptationSpec(_Model):
-    """Adaptive bias correctors of Eqs. (38)-(39), used by controllers listed with '+abc' (modelling error
+    """Adaptive bias correctors of Eqs. 38-39, used by controllers listed with '+abc' (modelling error
     from the achieved controls) or '+abc_desired' (the paper's desired-minus-measured acceleration)."""
 
     learning_rate_velocity: Annotated[float, Field(ge=0, description="eta of the velocity loop, per sample")] = 0.01
@@ -113,7 +115,7 @@ class MinGainsSpec(_Model):
 
 class GainChangeSpec(_Model):
     """SNAC-NDI's bounded-variation rule (Sec. III.C step 4): ``clip`` moves each gain at most
-    ``max_per_step`` towards its Eq. (29)/(32) value; ``reject`` keeps the previous gains of a loop
+    ``max_per_step`` towards its Eqs. 29/32 value; ``reject`` keeps the previous gains of a loop
     when any would move further."""
 
     rule: Literal["reject", "clip"] = "clip"
@@ -121,7 +123,7 @@ class GainChangeSpec(_Model):
 
 
 class SNACNDISpec(_Model):
-    """Online gain selection of SNAC-NDI, Eqs. (28)-(32)."""
+    """Online gain selection of SNAC-NDI, Eqs. 28-32."""
 
     r1: Annotated[float, Field(gt=0, description="weight on matching the SNAC output dynamics")] = 10.0
     r2: Annotated[float, Field(gt=0, description="weight on the change of the gains")] = 1.0
@@ -152,7 +154,7 @@ class JSBSimSpec(_Model):
 
 
 class CostReference(_Model):
-    """Override of the desired outputs of Eq. (42) on the analytic plant (absolute values for the
+    """Override of the desired outputs of Eq. 42 on the analytic plant (absolute values for the
     scenario's aircraft); defaults to the final command, and is ignored on JSBSim."""
 
     U_fps: float | None = None
@@ -194,7 +196,7 @@ class Scenario(_Model):
                                            "starting with '.' or '-' (so never '.', '..' or a hidden file)")]
     description: str = ""
     aircraft: str = Field(description="aircraft data file name (aircraft_models/data) the controllers model")
-    plant: Literal["analytic", "jsbsim"] = "analytic"
+    plant: PlantName = DEFAULT_PLANT
     jsbsim_aircraft: str = Field("c172p", description="the controllers' model when the plant is JSBSim; its "
                                  "jsbsim_model names the FDM (a model of the Cessna 182 would not fly the c172p)")
     trim: TrimSpec
@@ -295,7 +297,7 @@ class Scenario(_Model):
     def paper(self, controller: str, plant: str) -> tuple[float | None, str]:
         """The paper's printed Jperf and our note on it for ``controller``, or (None, "") on a plant
         they do not concern: they are for the paper's analytic aircraft only."""
-        if plant != "analytic":
+        if not plant_entry(plant).paper:
             return None, ""
         return self.paper_jperf.get(controller), self.paper_notes.get(controller, "")
 
