@@ -32,8 +32,8 @@ CORE_FILES = ("aircraft_models/jit.py", "aircraft_models/affine.py", "aircraft_m
               "aircraft_models/plant.py", "aircraft_models/wind.py", "harness/loop/sensors.py",
               "controllers/ndi.py", "controllers/snac.py", "controllers/snac_ndi.py", "controllers/bias_corrector.py",
               "controllers/compiled.py", "aircraft_models/jsbsim/elevator.py", "aircraft_models/jsbsim/lateral.py",
-              "aircraft_models/jsbsim/thrust.py", "harness/judge/cost.py", "harness/loop/fastloop.py",
-              "harness/loop/jsbloop.py", "harness/judge/metrics.py")
+              "aircraft_models/jsbsim/thrust.py", "aircraft_models/jsbsim/compiled.py", "harness/judge/cost.py",
+              "harness/loop/step.py", "harness/loop/fastloop.py", "harness/loop/jsbloop.py", "harness/judge/metrics.py")
 
 
 def _cache_dir() -> str:
@@ -78,6 +78,12 @@ for _kind in ("numba:compiler_lock", "numba:llvm_lock"):
 def kernel(fn):
     """Compile ``fn`` lazily on first call, cached on disk (see the module docstring)."""
     return njit(cache=True, error_model="numpy")(fn)
+
+
+def inline_kernel(fn):
+    """:func:`kernel` inlined into its compiled callers (numba ``inline='always'``): for a step called once per
+    loop iteration with many arrays, whose call would cost as much as its work."""
+    return njit(cache=True, error_model="numpy", inline="always")(fn)
 
 
 def parallel_kernel(fn):
