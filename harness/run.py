@@ -26,8 +26,8 @@ from harness.plants import entry as plant_entry
 from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
-__all__ = ["ScenarioOutcome", "controller_model", "controller_settings", "desired_point", "initial_state", "judge_run",
-           "make_plant", "run_scenario", "score", "tracking_desired"]
+__all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "desired_point",
+           "initial_state", "judge_run", "make_plant", "run_scenario", "score", "tracking_desired"]
 
 
 @dataclass
@@ -104,6 +104,18 @@ def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: Referen
         ref = reference(t0)
         out.append((t0, steady_point(aircraft, trim, ref.U, ref.theta, altitude_ft)))
     return out
+
+
+def check_critics(sc: Scenario, plant_kind: str | None = None) -> None:
+    """Read and verify every trained critic the scenario's controllers fly on ``plant_kind``, so that a
+    missing, damaged or foreign critic is refused (:class:`~controllers.snac.CriticArtifactError`,
+    :class:`~controllers.snac.CriticNotFoundError`) before anything flies, not after the other
+    controllers have. The critics stay in the process's cache, so the flight reads them no second time."""
+    if not any(registry.uses_critic(entry) for entry in sc.controllers):
+        return
+    from controllers.snac import cached_critic
+
+    cached_critic(load_aircraft(model_aircraft(sc, plant_kind or sc.plant)))  # the aircraft run_scenario models
 
 
 def run_scenario(sc: Scenario, plant_kind: str | None = None,

@@ -20,7 +20,7 @@ from pathlib import Path
 from harness.errors import UserError
 from harness.interrupt import Interrupted, message, signals_raise
 from harness.progress import progress_bar
-from harness.report.output import OutputError, StagedOutput, discard_pending
+from harness.report.output import WRITE_FAILURES, OutputError, StagedOutput, discard_pending
 
 __all__ = ["ATMOSPHERE_FT", "EXIT_BROKEN_PIPE", "EXIT_RUN_FAILED", "EXIT_USAGE", "PLUGINS", "USER_ERROR_CLASSES",
            "build_parser", "main", "print_table"]
@@ -43,7 +43,8 @@ PLUGINS = {
 #: (module, class) of the user mistakes besides UserError, FileNotFoundError and OutputError; looked up only
 #: in modules already imported (an exception of a module never imported cannot have been raised)
 USER_ERROR_CLASSES = (("harness.scenario", "ScenarioError"), ("aircraft_models.aircraft", "AircraftDataError"),
-                      ("aircraft_models.trim", "TrimError"), ("aircraft_models.plant", "PlantError"))
+                      ("aircraft_models.trim", "TrimError"), ("aircraft_models.plant", "PlantError"),
+                      ("controllers.snac", "CriticArtifactError"))
 
 
 def _is_user_error(exc: BaseException) -> bool:
@@ -81,12 +82,13 @@ def print_table(outcome) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     """``harness run``: fly the scenario, write its results, print the table; returns the exit code."""
     from harness.report.results import write_results
-    from harness.run import run_scenario
+    from harness.run import check_critics, run_scenario
     from harness.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / sc.name
     plant = args.plant or sc.plant
+    check_critics(sc, plant)  # a bad critic is refused before anything flies or is written
     target = StagedOutput(out)  # checked (ours or new, writable) and locked before anything is flown
     steps = len(sc.controllers) * int(round(sc.duration_s / sc.dt_s))
     with progress_bar(steps, f"{sc.name} ({plant})") as bar:
@@ -194,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 argv = sys.argv[1:] if argv is None else argv
                 args = build_parser(argv).parse_args(argv)
+                _refuse_empty(argv, args)
                 code = args.func(args)
                 sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
                 return code
@@ -209,6 +212,10 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
     except Exception as exc:
+        if isinstance(exc, OSError) and exc.errno in WRITE_FAILURES:  # a full disk outside a staged result
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"harness: error: {where}cannot write: {exc.strerror or exc}", file=sys.stderr)
+            return EXIT_USAGE
         if not _is_user_error(exc):
             raise
         print(f"harness: error: {_one_line(exc)}", file=sys.stderr)
@@ -217,6 +224,19 @@ def main(argv: list[str] | None = None) -> int:
 
 def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
+
+
+def _refuse_empty(argv: list[str], args: argparse.Namespace) -> None:
+    """An empty string given for a path or name (``--out ""``) is a mistake, not a request for the default
+    (which ``if args.out`` would silently take): refused naming the option (or the argument)."""
+    for dest, value in vars(args).items():
+        values = value if isinstance(value, list) else [value]
+        if not any(isinstance(v, str) and not v.strip() for v in values):
+            continue
+        flag = "--" + dest.replace("_", "-")
+        if any(a == flag or a.startswith(flag + "=") for a in argv):
+            raise UserError(f"{flag}: an empty value; give a path or name (or leave the option out for its default)")
+        raise UserError(f"{dest.upper()}: an empty value; give a path or name")
 
 
 if __name__ == "__main__":
