@@ -3,9 +3,12 @@
 Used by the golden-trace tests (tests/test_golden.py: every analytic scenario against
 tests/golden/*.csv.gz, within :data:`REGRESSION_TOLERANCE`). The report names, per
 channel over tolerance, the time of the worst error, the difference, the reference
-value and the value found (after JSBSim's ``FindDifferences``). ``harness regress``
-(harness/studies/regress.py) compares its decimated traces with its own per-channel {abs, rel}
-tolerances, and ``harness fidelity`` compares metrics; neither uses this module.
+value and the value found (after JSBSim's ``FindDifferences``). :func:`worst_difference` is the one
+channel comparison: the golden tests (through :func:`compare_traces`) and ``harness regress``
+(harness/studies/regress.py, with its per-channel {abs, rel} tolerances) both take it. ``harness
+fidelity`` asks another question (how far two plants' runs differ over the samples where both are
+finite, as an RMS and a largest difference) and keeps its own measure in
+harness/studies/fidelity.py ``channel_diffs``.
 """
 from __future__ import annotations
 
@@ -14,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-__all__ = ["Difference", "REGRESSION_TOLERANCE", "compare_traces"]
+__all__ = ["Difference", "REGRESSION_TOLERANCE", "compare_traces", "worst_difference"]
 
 #: absolute tolerances per channel for a rerun of the same physics (units of the channel)
 REGRESSION_TOLERANCE = {
@@ -38,6 +41,26 @@ class Difference:
                 f"(reference {self.reference:.6g}, value {self.value:.6g})")
 
 
+def worst_difference(reference: np.ndarray, value: np.ndarray) -> tuple[int, float]:
+    """The sample where ``value`` is furthest from ``reference``, and that distance.
+
+    NaN on both sides is agreement (a run that ended on both); NaN on one side only is an infinite
+    difference, so a channel that stops or goes non-finite on one side is never within tolerance.
+
+    Parameters
+    ----------
+    reference, value : the two series, of one length
+
+    Returns
+    -------
+    (index, absolute difference) of the worst sample
+    """
+    err = np.abs(value - reference)
+    err = np.where(np.isnan(reference) & np.isnan(value), 0.0, np.where(np.isnan(err), np.inf, err))
+    i = int(np.argmax(err))
+    return i, float(err[i])
+
+
 def compare_traces(reference: pd.DataFrame, candidate: pd.DataFrame,
                    tolerance: dict[str, float] = REGRESSION_TOLERANCE) -> list[Difference]:
     """Differences beyond ``tolerance`` between two long-format traces (columns controller, t_s, channels).
@@ -53,9 +76,7 @@ def compare_traces(reference: pd.DataFrame, candidate: pd.DataFrame,
         t = ref.t_s.to_numpy()
         for ch, tol in tolerance.items():
             a, b = ref[ch].to_numpy(), cand[ch].to_numpy()
-            err = np.abs(b - a)
-            err = np.where(np.isnan(a) & np.isnan(b), 0.0, np.where(np.isnan(err), np.inf, err))
-            i = int(np.argmax(err))
-            if err[i] > tol:
+            i, err = worst_difference(a, b)
+            if err > tol:
                 out.append(Difference(ctrl, ch, float(t[i]), float(b[i] - a[i]), float(a[i]), float(b[i])))
     return out

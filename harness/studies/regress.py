@@ -546,6 +546,8 @@ def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Mo
     if base_trace is not None and case.trace is not None:
         import numpy as np
 
+        from harness.judge.compare import worst_difference
+
         cur = case.trace
         if len(cur) != len(base_trace) or not np.allclose(cur.t_s.to_numpy(), base_trace.t_s.to_numpy()):
             out.append(Moved("trace:t_s", f"{len(base_trace)} samples", f"{len(cur)} samples", None, math.inf))
@@ -558,12 +560,10 @@ def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Mo
                 if ch not in cur:
                     continue
                 b, v = base_trace[ch].to_numpy(), cur[ch].to_numpy()
-                d = np.abs(v - b)
-                d = np.where(np.isnan(b) & np.isnan(v), 0.0, np.where(np.isnan(d), np.inf, d))
-                i = int(np.argmax(d))
+                i, d = worst_difference(b, v)
                 span = float(np.nanmax(b) - np.nanmin(b)) if np.isfinite(b).any() else 0.0
                 limit = tol.for_channel(ch).limit(span)
-                out.append(Moved(f"trace:{ch}", float(b[i]), float(v[i]), limit, _ratio(float(d[i]), limit),
+                out.append(Moved(f"trace:{ch}", float(b[i]), float(v[i]), limit, _ratio(d, limit),
                                  float(base_trace.t_s.iloc[i])))
     return out
 
