@@ -38,11 +38,10 @@ from harness.loop.records import (
     RunResult,
     left_envelope_reason,
     non_finite_reason,
-    reference_table,
     run_result,
 )
 from harness.loop.sensors import SensorStage
-from harness.loop.step import END, NON_FINITE, control_step_kernel, record_kernel
+from harness.loop.step import END, NON_FINITE, control_step_kernel, prepare_run, record_kernel
 
 # indices into the loop's constants ``pc``: the plant's actuators (analytic.ACTUATOR_COLUMNS) and step, then
 # the layer's sizes and the steady wind and turbulence onset
@@ -95,15 +94,10 @@ def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: fl
     the :class:`Plan`, or None
     """
     assert isinstance(plant, AnalyticPlant), "an AnalyticView is an AnalyticPlant's"
-    cc = compiled.prepare(controller)
-    if cc is None:
+    prepared = prepare_run(controller, reference, duration_s, dt_s)
+    if prepared is None:
         return None
-    n = int(round(duration_s / dt_s))
-    t = np.arange(n + 1) * dt_s
-    refs = reference_table(reference, t)
-    eq = compiled.commanded_equilibria(cc, refs)
-    if eq is None:
-        return None
+    cc, n, t, refs, eq = prepared
     # the failures: the plant's rows from the view's on, each applied where the layer applies it
     p_rows, f_rows, p_at = [view.p], [view.fault_row], [0]
     models = _ModelRows(cc)

@@ -37,11 +37,10 @@ from harness.loop.records import (
     left_envelope_reason,
     non_finite_reason,
     plant_failed_reason,
-    reference_table,
     run_result,
 )
 from harness.loop.sensors import SensorStage, SensorTables
-from harness.loop.step import GO, NON_FINITE, control_step_kernel, record_kernel
+from harness.loop.step import GO, NON_FINITE, control_step_kernel, prepare_run, record_kernel
 
 # the loop's float array ``st``: the controller's state (controllers.compiled.ST_*), then the plant's
 # (aircraft_models.jsbsim.compiled's S_*/R_*/O_* slots, from _PS on)
@@ -131,15 +130,10 @@ def plan(view: JSBSimView, controller, reference, duration_s: float, dt_s: float
     -------
     the :class:`JSBPlan`, or None
     """
-    cc = compiled.prepare(controller)
-    if cc is None:
+    prepared = prepare_run(controller, reference, duration_s, dt_s)
+    if prepared is None:
         return None
-    n = int(round(duration_s / dt_s))
-    t = np.arange(n + 1) * dt_s
-    refs = reference_table(reference, t)
-    eq = compiled.commanded_equilibria(cc, refs)
-    if eq is None:
-        return None
+    cc, n, t, refs, eq = prepared
     n_tel = len(cc.telemetry_names)
     sensors = layer.sensor_tables(dt_s, n) if layer else SensorStage((), dt_s, 0).tables(n)
     names = sensors.names

@@ -17,14 +17,18 @@ The log is a channel a row, a column a step, the telemetry a step a row (the lay
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 from aircraft_models.jit import inline_kernel, kernel
+from controllers import compiled
+from controllers.base import Reference
 from controllers.compiled import step_kernel, telemetry_kernel
+from harness.loop.records import reference_table
 from harness.loop.sensors import sensor_chain_kernel
 
-__all__ = ["record_kernel", "control_step_kernel"]
+__all__ = ["record_kernel", "control_step_kernel", "prepare_run"]
 
 #: what :func:`control_step_kernel` says of the step: fly on (GO), the run's last step logged (END), or the
 #: command is not finite (NON_FINITE: the run has diverged, this step logged)
@@ -82,3 +86,24 @@ def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, sna
     if not (math.isfinite(cmd_de) and math.isfinite(cmd_T)):
         return NON_FINITE, cmd_de, cmd_T
     return GO, cmd_de, cmd_T
+
+
+def prepare_run(controller, reference: Callable[[float], Reference], duration_s: float, dt_s: float):
+    """What both compiled loops take from a reset controller and the reference, or None when the
+    controller has no compiled form or a command has no steady state (the Python loop then flies it).
+
+    Returns
+    -------
+    (the :class:`~controllers.compiled.CompiledController`, the step count n, the times (n+1), the
+    references (n+1, 2), SNAC-NDI's commanded equilibria (n+1, 4)), or None
+    """
+    cc = compiled.prepare(controller)
+    if cc is None:
+        return None
+    n = int(round(duration_s / dt_s))
+    t = np.arange(n + 1) * dt_s
+    refs = reference_table(reference, t)
+    eq = compiled.commanded_equilibria(cc, refs)
+    if eq is None:
+        return None
+    return cc, n, t, refs, eq
