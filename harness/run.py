@@ -19,7 +19,7 @@ from controllers import registry
 from controllers.base import Gains
 from harness.judge.cost import desired_vector, jperf, normalised_cost
 from harness.judge.metrics import air_relative, run_metrics
-from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria
+from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria, verdict_reason
 from harness.loop.layer import Layer
 from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 from harness.plants import entry as plant_entry
@@ -230,3 +230,4 @@ def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: 
                                  g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
                                  weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch))
     result.criteria, result.verdict = judge(result.status, result.metrics, criteria)
+    result.verdict_reason = verdict_reason(result.criteria)

@@ -22,10 +22,10 @@ from harness.interrupt import Interrupted, message, signals_raise
 from harness.progress import progress_bar
 from harness.report.output import WRITE_FAILURES, OutputError, StagedOutput, discard_pending
 
-__all__ = ["ATMOSPHERE_FT", "EXIT_BROKEN_PIPE", "EXIT_RUN_FAILED", "EXIT_USAGE", "PLUGINS", "USER_ERROR_CLASSES",
+__all__ = ["ATMOSPHERE_FT", "EXIT_BROKEN_PIPE", "EXIT_RUN_FAILED", "EXIT_UNDETERMINED", "EXIT_USAGE", "PLUGINS", "USER_ERROR_CLASSES",
            "build_parser", "main", "print_table"]
 
-EXIT_RUN_FAILED, EXIT_USAGE = 1, 2
+EXIT_RUN_FAILED, EXIT_USAGE, EXIT_UNDETERMINED = 1, 2, 3
 #: the commands other modules add, by name: (module, one-line help). The module's ``register_cli(subparsers)``
 #: adds the subcommand; ``harness --help`` lists every command and a command imports only its own module
 PLUGINS = {

@@ -420,6 +420,8 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     signals = {**c, "normal load factor": nz}
     events = [x.time_s for x in commands] + [f.after_s for f in failures] + [g.time_s + g.length_s for g in gusts]
     window = final_window(float(t[-1]), float(t[0]), events, window_s, settle_s)
+    if window is None:  # the duration that would leave a final window of the minimum length
+        m["duration_for_final_window_s"] = max([float(t[0]), *events]) + settle_s + MIN_WINDOW_S - float(t[0])
     if window is not None and result.status == "ok":
         sel = t >= window[0] - 1e-9
         m["final_window_start_s"] = window[0]
@@ -539,7 +541,7 @@ def known_metric(name: str) -> bool:
 
 
 STATIC_NAMES = frozenset(
-    ["jperf", "j_eq13_normalised", "jperf_tracking", "final_window_start_s", "peak_elevator_rate_dps",
+    ["jperf", "j_eq13_normalised", "jperf_tracking", "final_window_start_s", "duration_for_final_window_s", "peak_elevator_rate_dps",
      "elevator_rate_limited_fraction", "elevator_position_limited_fraction", "elevator_cmd_beyond_travel_fraction",
      "thrust_at_ceiling_fraction", "thrust_at_zero_fraction", "peak_abs_Q_dps", "peak_alpha_excursion_deg",
      "min_airspeed_fps", "max_load_factor_g", "min_load_factor_g", "gain_rejections_count",

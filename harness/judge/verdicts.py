@@ -34,12 +34,16 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-__all__ = ["CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAILURE_STATE_DEFAULTS", "STATUS",
+__all__ = ["FAIL", "FINAL_WINDOW", "PASS", "UNDETERMINED", "VERDICTS", "CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAILURE_STATE_DEFAULTS", "STATUS",
            "TURBULENCE_NOTE", "default_criteria", "describe_failure", "failing", "judge", "loosened",
-           "scenario_criteria"]
+           "scenario_criteria", "verdict_of", "verdict_reason"]
 
 #: name of the pseudo-criterion on the run's status, evaluated first
 STATUS = "status"
+#: the three verdicts: every criterion judged and met; one failed (or the run did not end ``ok``); none
+#: failed but one that had to be judged could not be (no final window, a step watched too briefly)
+PASS, FAIL, UNDETERMINED = "pass", "fail", "undetermined"
+VERDICTS = (PASS, FAIL, UNDETERMINED)
 
 
 @dataclass(frozen=True)
@@ -185,7 +189,7 @@ def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet) -> tuple[d
             if entry["passed"] is False and entry["value"] is None and name.startswith("settling_time_"):
                 observed = metrics.get(name.replace("settling_time_", "settling_observed_", 1))
                 if observed is not None and c.max is not None and observed < c.max:
-                    entry.update(passed=None, observed_s=observed,
+                    entry.update(passed=None, observed_s=observed, undetermined=True,
                                  note=f"undetermined: the run ended {observed:.3g} s after the step, before "
                                       f"the {c.max:g} s limit, without the response settling")
         entry["source"] = "scenario" if mine else "default"
@@ -194,8 +198,37 @@ def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet) -> tuple[d
             entry["default_limit"] = cs.replaced[name].limit()
             entry["loosened"] = c.looser_than(cs.replaced[name])
         out[name] = entry
-    verdict = "pass" if all(e["passed"] is not False for e in out.values()) else "fail"
-    return out, verdict
+    if status == "ok" and "final_window_start_s" not in metrics and "duration_for_final_window_s" in metrics:
+        need = metrics["duration_for_final_window_s"]
+        out[FINAL_WINDOW] = {"value": None, "limit": {}, "passed": None, "margin": None, "source": "default",
+                             "undetermined": True, "duration_for_final_window_s": need,
+                             "reason": "the final-window criteria (oscillation, tracking, saturation) need a "
+                                       "settled final window",
+                             "note": f"undetermined: no final window (the last command, failure or gust leaves "
+                                     f"too little of the run); a duration of {need:g} s gives one"}
+    return out, verdict_of(out)
+
+
+#: name of the pseudo-criterion that says a run had no final window to judge
+FINAL_WINDOW = "final_window"
+
+
+def verdict_of(criteria: Mapping[str, dict]) -> str:
+    """``fail`` if an evaluated criterion failed, else ``undetermined`` if one that had to be judged
+    could not be (``undetermined: True``), else ``pass``."""
+    if any(e.get("passed") is False for e in criteria.values()):
+        return FAIL
+    return UNDETERMINED if any(e.get("undetermined") for e in criteria.values()) else PASS
+
+
+def verdict_reason(criteria: Mapping[str, dict]) -> str:
+    """Why a run's verdict is what it is, in one line: the undetermined entries' notes, or the first
+    failing criterion; empty for a pass."""
+    bad = failing(criteria)
+    if bad:
+        return describe_failure(bad[0], criteria[bad[0]])
+    return "; ".join(f"{k}: {e['note'].removeprefix('undetermined: ')}" for k, e in criteria.items()
+                     if e.get("undetermined") and e.get("note"))
 
 
 def _finite(v) -> float | None:

@@ -106,7 +106,8 @@ class RunResult:
     info: dict = field(default_factory=dict)
     metrics: dict[str, float] = field(default_factory=dict)
     criteria: dict[str, dict] = field(default_factory=dict)   # name -> {value, limit, passed, ...}
-    verdict: str = ""                                           # "pass" | "fail" once judged
+    verdict: str = ""                                # "pass" | "fail" | "undetermined" once judged
+    verdict_reason: str = ""                         # why "undetermined" (or the first failure)
 
     def cost_signals(self) -> np.ndarray:
         """The signals Eq. 42 scores, as columns: U, W (ft/s), Q (deg/s), theta (deg), elevator (deg), thrust (lbf).
