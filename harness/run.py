@@ -18,7 +18,7 @@ from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
 from controllers import registry
 from controllers.base import Gains
 from harness.judge.cost import desired_vector, jperf, normalised_cost
-from harness.judge.metrics import air_relative, run_metrics
+from harness.judge.metrics import GustIntensity, air_relative, run_metrics
 from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria, verdict_reason
 from harness.loop.layer import Layer
 from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
@@ -27,7 +27,7 @@ from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
 __all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "desired_point",
-           "initial_state", "judge_run", "make_plant", "run_scenario", "score", "tracking_desired"]
+           "gust_intensity", "initial_state", "judge_run", "make_plant", "run_scenario", "score", "tracking_desired"]
 
 
 @dataclass
@@ -222,12 +222,25 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 
 
+def gust_intensity(sc: Scenario, trim: TrimPoint) -> GustIntensity | None:
+    """The scenario's continuous turbulence as judging needs it (at the trim altitude and airspeed), or None in
+    calm air. The speed loop's bandwidth is the slowest a controller may fly: NDI's ku, or SNAC-NDI's floor
+    under it (a slower loop leaves more of the gust in the error)."""
+    turb = sc.atmosphere.turbulence if sc.atmosphere is not None else None
+    if turb is None:
+        return None
+    sigma_u, sigma_w, L_u, _ = turb.parameters(sc.trim.altitude_ft)
+    return GustIntensity(float(sigma_u), float(sigma_w), float(L_u), float(trim.airspeed_fps),
+                         float(min(sc.gains.ku, sc.snac_ndi.min_gains.ku)))
+
+
 def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: AircraftData,
               trim: TrimPoint) -> None:
     """Fill the run's metrics (harness/judge/metrics.py), evaluated criteria and verdict (harness/judge/verdicts.py)."""
     result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
                                  g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
-                                 weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch))
+                                 weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch),
+                                 turbulence=gust_intensity(sc, trim))
     result.criteria, result.verdict = judge(result.status, result.metrics, criteria)
     result.verdict_reason = verdict_reason(result.criteria)

@@ -3,7 +3,7 @@ description: "Holding trim in a 10 ft/s headwind, moderate Dryden turbulence (MI
 aircraft: cessna182
 plant: analytic
 trim: {airspeed_fps: 168.9, altitude_ft: 1000}
-duration_s: 20
+duration_s: 30
 dt_s: 0.01
 seed: 0
 controllers: [ndi, ndi+abc]

@@ -29,6 +29,25 @@ Final window and oscillation
     and :func:`harness.judge.detector.detect_oscillation`: the sustained periodic component of each signal, which
     sensor noise and turbulence do not mimic.
 
+Final window, whatever the detector says (:func:`final_window_metrics`)
+    ``final_swing_<theta|Q|elevator_cmd>_<unit>``: the peak to peak about the window's least-squares
+    line (a slow convergence is the line; a swing, periodic or not, is what is left);
+    ``mean_error_<ch>``, signed, with ``mean_error_se_<ch>``, its standard error by batch means
+    (:data:`BATCHES` batches), and ``tracking_offset_<ch>`` = max(0, |mean| - 3 se): the offset the
+    window's own fluctuation (turbulence, noise) cannot explain (in turbulence the airspeed's standard
+    error is at least the one the Dryden gust predicts, :func:`gust_mean_se`: a 10 s window holds too few
+    of its 6 s correlation times for batch means to see it); ``rms_error_<ch>`` about the command;
+    ``thrust_limited_final_fraction`` (thrust command at zero or the ceiling) and
+    ``elevator_limited_final_fraction`` (surface on a stop).
+    In turbulence (:class:`GustIntensity`) ``gust_rms_theta_ratio_nd`` is the pitch
+    error's RMS over the gust's own angle of attack sigma_w / V, and ``gust_rms_U_ratio_nd`` the airspeed
+    error's RMS over sigma_u.
+
+Surface chatter (:func:`chatter_time`)
+    ``elevator_chatter_s``: over the whole run, the time the elevator command, averaged over
+    :data:`CHATTER_SMOOTH_S`, spends reversing faster than :data:`CHATTER_HALF_PERIOD_S` per half cycle
+    by more than :data:`CHATTER_HYSTERESIS_DEG` (turning points counted with that hysteresis).
+
 Actuators, loads, controller internals and costs: see :func:`run_metrics`.
 
 Speed
@@ -41,6 +60,7 @@ Speed
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Iterable, Sequence
@@ -53,9 +73,9 @@ from aircraft_models.constants import G_FPS2
 from aircraft_models.jit import kernel
 from harness.judge.detector import detect_oscillations
 
-__all__ = ["CHANNEL", "INTERNALS", "MIN_WINDOW_S", "OSCILLATION_SIGNALS", "SETTLE_S", "SETTLING_BAND", "SETTLING_FLOOR",
+__all__ = ["BATCHES", "CHANNEL", "CHATTER_HALF_PERIOD_S", "CHATTER_HYSTERESIS_DEG", "CHATTER_SMOOTH_S", "GustIntensity", "INTERNALS", "MIN_WINDOW_S", "OSCILLATION_SIGNALS", "SETTLE_S", "SETTLING_BAND", "SETTLING_FLOOR",
            "STATIC_NAMES", "StepResponse", "WEIGHT_BOUND_FRACTION", "WEIGHT_DRIFT_FRACTION", "WINDOW_S", "air_relative",
-           "final_window", "internals_metrics", "known_metric", "normal_load_factor", "rate_limited", "run_metrics",
+           "chatter_time", "final_window", "final_window_metrics", "gust_mean_se", "internals_metrics", "known_metric", "normal_load_factor", "rate_limited", "run_metrics",
            "step_metrics", "step_response"]
 
 #: settling band floor per channel, channel units: about the resolution a pilot or an
@@ -69,6 +89,15 @@ OSCILLATION_SIGNALS = (("theta", "theta_deg", "deg"), ("U", "U_fps", "fps"), ("Q
 WINDOW_S = 10.0      # final window length
 SETTLE_S = 10.0      # time allowed after the last command or failure before the window may start
 MIN_WINDOW_S = 5.0   # shortest final window judged (two cycles of a 2.5 s oscillation)
+BATCHES = 5          # batch means for the standard error of a final-window mean (2 s batches of a 10 s window)
+#: chatter: a reversal of the elevator command by more than this (deg, turning points with hysteresis), ...
+CHATTER_HYSTERESIS_DEG = 0.1
+#: ... within this long of the previous one (a half cycle; 0.5 s is a 1 Hz reversal, faster than the short
+#: period of either aircraft, whose half period is about 1 s: the surface hunts rather than flies the aircraft)
+CHATTER_HALF_PERIOD_S = 0.5
+#: ... of the command averaged over this long: sensor noise (white, to the control rate) averages out, a 3 Hz
+#: hunt keeps 83 % of its swing (measured: noisy calm-air runs 0-0.15 s of chatter, a hunting one 7-13 s)
+CHATTER_SMOOTH_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -169,6 +198,153 @@ def final_window(t_end: float, t_start: float, events_s: Iterable[float], window
     last = max([t_start, *events_s])
     start = max(t_end - window_s, last + settle_s, t_start)
     return (start, t_end) if t_end - start >= min_window_s - 1e-9 else None
+
+
+@kernel
+def _detrended_pp(t, y, i0):
+    """Peak to peak of ``y[i0:]`` about its least-squares line in ``t``."""
+    n = len(t) - i0
+    tm = ym = 0.0
+    for i in range(i0, len(t)):
+        tm += t[i]
+        ym += y[i]
+    tm, ym = tm / n, ym / n
+    stt = sty = 0.0
+    for i in range(i0, len(t)):
+        stt += (t[i] - tm) * (t[i] - tm)
+        sty += (t[i] - tm) * (y[i] - ym)
+    b = sty / stt if stt > 0.0 else 0.0
+    lo, hi = math.inf, -math.inf
+    for i in range(i0, len(t)):
+        r = y[i] - ym - b * (t[i] - tm)
+        lo, hi = min(lo, r), max(hi, r)
+    return hi - lo
+
+
+@kernel
+def _error_stats(y, ref, i0, batches):
+    """(mean, standard error of the mean by ``batches`` batch means, RMS) of ``y - ref`` over ``i0:``."""
+    n = len(y) - i0
+    total = sq = 0.0
+    for i in range(i0, len(y)):
+        e = y[i] - ref[i]
+        total += e
+        sq += e * e
+    mean = total / n
+    size = n // batches
+    se = 0.0
+    if size > 0 and batches > 1:
+        var = 0.0
+        for b in range(batches):
+            s = 0.0
+            for i in range(i0 + b * size, i0 + (b + 1) * size):
+                s += y[i] - ref[i]
+            d = s / size - mean
+            var += d * d
+        se = math.sqrt(var / (batches - 1) / batches)
+    return mean, se, math.sqrt(sq / n)
+
+
+@kernel
+def _chatter_kernel(t, x, n, h, half_period):
+    """Seconds between consecutive turning points of ``x`` averaged over ``n`` samples (hysteresis ``h``)
+    that are closer than ``half_period``: the time spent reversing that fast."""
+    direction = 0
+    acc = 0.0
+    for i in range(n):
+        acc += x[i]
+    ext, t_ext, last = acc / n, t[n - 1], math.nan
+    total = 0.0
+    for i in range(n, len(x)):
+        acc += x[i] - x[i - n]
+        v = acc / n
+        if direction == 0:
+            if v - ext > h:
+                direction, ext, t_ext = 1, v, t[i]
+            elif ext - v > h:
+                direction, ext, t_ext = -1, v, t[i]
+        elif direction * (v - ext) > 0.0:  # further the same way: the extremum moves
+            ext, t_ext = v, t[i]
+        elif direction * (ext - v) > h:  # reversed by more than h: the extremum was a turning point
+            if last == last and t_ext - last < half_period:
+                total += t_ext - last
+            last = t_ext
+            direction, ext, t_ext = -direction, v, t[i]
+    return total
+
+
+def chatter_time(t: np.ndarray, x: np.ndarray, hysteresis: float = CHATTER_HYSTERESIS_DEG,
+                 half_period_s: float = CHATTER_HALF_PERIOD_S, smooth_s: float = CHATTER_SMOOTH_S) -> float:
+    """Seconds of the run that ``x``, averaged over ``smooth_s``, spends reversing by more than ``hysteresis``
+    within ``half_period_s`` of its previous reversal (module docstring)."""
+    if len(t) < 2:
+        return 0.0
+    n = max(1, min(len(t), round(smooth_s / float(t[1] - t[0]))))
+    return float(_chatter_kernel(np.asarray(t, dtype=float), np.asarray(x, dtype=float), n, float(hysteresis),
+                                 float(half_period_s)))
+
+
+@dataclass(frozen=True)
+class GustIntensity:
+    """What judging in continuous turbulence needs of it: the Dryden intensities and the u scale length at
+    the trim altitude (:meth:`aircraft_models.wind.Turbulence.parameters`), the airspeed, and the
+    bandwidth of the controllers' airspeed loop (rad/s; NDI's ku, Eq. 19)."""
+
+    sigma_u_fps: float
+    sigma_w_fps: float
+    L_u_ft: float
+    airspeed_fps: float
+    speed_bandwidth_rad_s: float
+
+
+@functools.lru_cache(maxsize=256)
+def gust_mean_se(sigma: float, L_ft: float, V_fps: float, corner_rad_s: float, T_s: float) -> float:
+    """The standard deviation of the ``T_s``-second mean of the airspeed error a Dryden u gust leaves behind
+    an airspeed loop of bandwidth ``corner_rad_s``: the loop follows the gust below its bandwidth, so the
+    error is the gust high-passed, e = s / (s + corner) u_g, and a window mean weighs its spectrum by
+    sinc^2(omega T / 2). Var = int_0^inf Phi_u(omega) omega^2 / (omega^2 + corner^2) sinc^2(omega T / 2)
+    d omega, Phi_u the one-sided Dryden PSD (:func:`aircraft_models.wind.dryden_psd`)."""
+    from scipy.integrate import quad
+
+    from aircraft_models.wind import dryden_psd
+
+    if sigma <= 0.0 or T_s <= 0.0:
+        return 0.0
+
+    def integrand(w: float) -> float:
+        x = 0.5 * w * T_s
+        sinc2 = (math.sin(x) / x) ** 2 if x > 0 else 1.0
+        phi = float(dryden_psd(np.array([w]), sigma, L_ft, V_fps, "u")[0])
+        return phi * w * w / (w * w + corner_rad_s ** 2) * sinc2
+
+    top = 200.0 / T_s  # sinc^2 is below 1e-4 of its peak long before
+    return math.sqrt(quad(integrand, 0.0, top, limit=400)[0])
+
+
+def final_window_metrics(t: np.ndarray, c: dict[str, np.ndarray], i0: int,
+                         turbulence: GustIntensity | None = None) -> dict[str, float]:
+    """The final window's swings, mean and RMS tracking errors and, in turbulence, the gust ratios, over
+    the samples ``i0:`` of the (air-relative) channels ``c`` (module docstring)."""
+    m: dict[str, float] = {}
+    for stem, name, unit in (("theta", "theta_deg", "deg"), ("Q", "Q_dps", "dps"),
+                             ("elevator_cmd", "elevator_cmd_deg", "deg")):
+        m[f"final_swing_{stem}_{unit}"] = float(_detrended_pp(t, c[name], i0))
+    for ch, (y_name, ref_name, unit) in CHANNEL.items():
+        mean, se, rms = _error_stats(c[y_name], c[ref_name], i0, BATCHES)
+        if ch == "U" and turbulence is not None:
+            g = turbulence
+            se = max(float(se), gust_mean_se(g.sigma_u_fps, g.L_u_ft, g.airspeed_fps, g.speed_bandwidth_rad_s,
+                                             round(float(t[-1] - t[i0]), 6)))
+        m[f"mean_error_{ch}_{unit}"], m[f"mean_error_se_{ch}_{unit}"] = float(mean), float(se)
+        m[f"tracking_offset_{ch}_{unit}"] = max(0.0, abs(float(mean)) - 3.0 * float(se))
+        m[f"rms_error_{ch}_{unit}"] = float(rms)
+    if turbulence is not None:
+        if turbulence.sigma_w_fps > 0:
+            alpha_gust_deg = math.degrees(turbulence.sigma_w_fps / turbulence.airspeed_fps)
+            m["gust_rms_theta_ratio_nd"] = m["rms_error_theta_deg"] / alpha_gust_deg
+        if turbulence.sigma_u_fps > 0:
+            m["gust_rms_U_ratio_nd"] = m["rms_error_U_fps"] / turbulence.sigma_u_fps
+    return m
 
 
 def rate_limited(command: np.ndarray, start: float, rate_per_step: float) -> np.ndarray:
@@ -391,15 +567,17 @@ def air_relative(channels: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), initial_offset=None,
                 actuators=None, trim=None, g_fps2: float = G_FPS2, window_s: float = WINDOW_S,
                 settle_s: float = SETTLE_S, gusts: Sequence = (),
-                weight_limits: tuple[float, float] | None = None) -> dict[str, float]:
+                weight_limits: tuple[float, float] | None = None,
+                turbulence: GustIntensity | None = None) -> dict[str, float]:
     """Every metric of one run (a :class:`~harness.loop.simulate.RunResult`), physical units.
 
     ``commands`` and ``failures`` are the scenario's (``time_s``/``after_s``, sizes in ft/s and
     deg); ``actuators`` the aircraft's :class:`~aircraft_models.aircraft.ActuatorData` (limits);
     ``trim`` the plant's trim (alpha_trim); ``gusts`` the atmosphere's discrete gusts (``time_s``,
     ``length_s``: events for the final window like commands and failures); ``weight_limits`` the bias
-    corrector's clip (velocity ft/s^2, pitch deg/s^2). Costs are copied from ``result.info`` (Eq. 42,
-    Eq. 13, computed by :func:`harness.run.score`).
+    corrector's clip (velocity ft/s^2, pitch deg/s^2); ``turbulence`` the continuous turbulence's
+    :class:`GustIntensity`. Costs are copied from
+    ``result.info`` (Eq. 42, Eq. 13, computed by :func:`harness.run.score`).
     """
     # contiguous copies, once: a compiled loop logs its channels as columns of one array, and every
     # reduction over a strided column costs two to three times as much
@@ -432,8 +610,10 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
             m[f"oscillation_{stem}_periodic_pp_{unit}"] = osc.periodic_pp
             m[f"limit_cycle_{stem}_pp_{unit}"] = osc.limit_cycle_pp
             m[f"limit_cycle_{stem}_period_s"] = osc.period_s if osc.sustained else math.nan
-        for ch, (y_name, ref_name, unit) in CHANNEL.items():
-            m[f"steady_state_error_{ch}_{unit}"] = abs(float(np.mean(c[y_name][sel] - c[ref_name][sel])))
+        i0 = int(np.argmax(sel))
+        m.update(final_window_metrics(t, c, i0, turbulence))
+        for ch, (_, _, unit) in CHANNEL.items():
+            m[f"steady_state_error_{ch}_{unit}"] = abs(m[f"mean_error_{ch}_{unit}"])
 
     de, de_cmd = c["elevator_deg"], c["elevator_cmd_deg"]
     rate = np.abs(_gradient_kernel(np.asarray(de, dtype=float), np.asarray(t, dtype=float)))
@@ -449,6 +629,14 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
          m["thrust_at_ceiling_fraction"], m["thrust_at_zero_fraction"]) = _limit_fractions_kernel(
             de, de_cmd, c["thrust_cmd_lbf"], actuators.elevator_min_deg, actuators.elevator_max_deg, tol,
             actuators.thrust_min_lbf, actuators.thrust_max_lbf)
+        if "final_window_start_s" in m:  # the same tests over the final window
+            i0 = int(np.searchsorted(t, m["final_window_start_s"] - 1e-9))
+            stop, _, ceiling, zero = _limit_fractions_kernel(
+                de[i0:], de_cmd[i0:], c["thrust_cmd_lbf"][i0:], actuators.elevator_min_deg,
+                actuators.elevator_max_deg, tol, actuators.thrust_min_lbf, actuators.thrust_max_lbf)
+            m["thrust_limited_final_fraction"] = ceiling + zero
+            m["elevator_limited_final_fraction"] = stop
+    m["elevator_chatter_s"] = chatter_time(t, de_cmd)
 
     m["peak_abs_Q_dps"] = _minmax(np.abs(c["Q_dps"]))[1]
     peak_alpha, v_min = _envelope_kernel(c["U_fps"], c["W_fps"], math.degrees(trim.alpha) if trim is not None
@@ -543,7 +731,9 @@ def known_metric(name: str) -> bool:
 STATIC_NAMES = frozenset(
     ["jperf", "j_eq13_normalised", "jperf_tracking", "final_window_start_s", "duration_for_final_window_s", "peak_elevator_rate_dps",
      "elevator_rate_limited_fraction", "elevator_position_limited_fraction", "elevator_cmd_beyond_travel_fraction",
-     "thrust_at_ceiling_fraction", "thrust_at_zero_fraction", "peak_abs_Q_dps", "peak_alpha_excursion_deg",
+     "thrust_at_ceiling_fraction", "thrust_at_zero_fraction", "thrust_limited_final_fraction",
+     "elevator_limited_final_fraction", "elevator_chatter_s", "gust_rms_theta_ratio_nd", "gust_rms_U_ratio_nd",
+     "final_swing_theta_deg", "final_swing_Q_dps", "final_swing_elevator_cmd_deg", "peak_abs_Q_dps", "peak_alpha_excursion_deg",
      "min_airspeed_fps", "max_load_factor_g", "min_load_factor_g", "gain_rejections_count",
      "abc_weights_bounded_bool"]
     + [f"gain_{k}_{e}_nd" for k in ("ku", "kq", "ktheta") for e in ("min", "max")]
@@ -551,4 +741,6 @@ STATIC_NAMES = frozenset(
     + [f"{kind}_{stem}_{q}_{unit}" for stem, _, unit in OSCILLATION_SIGNALS
        for kind, q in (("oscillation", "pp"), ("oscillation", "rms"), ("oscillation", "periodic_pp"),
                        ("limit_cycle", "pp"))]
-    + [f"limit_cycle_{stem}_period_s" for stem, _, _ in OSCILLATION_SIGNALS])
+    + [f"limit_cycle_{stem}_period_s" for stem, _, _ in OSCILLATION_SIGNALS]
+    + [f"{kind}_{ch}_{unit}" for ch, (_, _, unit) in CHANNEL.items()
+       for kind in ("mean_error", "mean_error_se", "tracking_offset", "rms_error")])

@@ -35,7 +35,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 __all__ = ["FAIL", "FINAL_WINDOW", "PASS", "UNDETERMINED", "VERDICTS", "CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAILURE_STATE_DEFAULTS", "STATUS",
-           "TURBULENCE_NOTE", "default_criteria", "describe_failure", "failing", "judge", "loosened",
+           "TURBULENCE_CRITERIA", "TURBULENCE_NOTE", "default_criteria", "describe_failure", "failing", "judge", "loosened",
            "scenario_criteria", "verdict_of", "verdict_reason"]
 
 #: name of the pseudo-criterion on the run's status, evaluated first
@@ -109,6 +109,28 @@ DEFAULT_CRITERIA: tuple[Criterion, ...] = (
               "(about 15 deg angle of attack for a light aeroplane's wing)"),
     Criterion("elevator_position_limited_fraction", max=0.1, reason="engineering judgement: a surface on its stop "
               "more than a tenth of the run has no control margin left"),
+    Criterion("final_swing_theta_deg", max=0.5, reason="no blind spot behind the limit-cycle detector: any swing "
+              "of pitch attitude over the final window, periodic or not, about its trend line; 0.5 deg is five "
+              "times the limit-cycle limit, about the smallest change an attitude indicator shows (engineering "
+              "judgement; the shipped calm-air runs that settle show at most 0.2, docs/verdicts.md)"),
+    Criterion("final_swing_Q_dps", max=2.0, reason="the same for pitch rate: 2 deg/s peak to peak is a 0.5 deg "
+              "swing at a 1.5 s period (the short period's), engineering judgement"),
+    Criterion("final_swing_elevator_cmd_deg", max=2.0, reason="the same for the elevator command: 2 deg peak to "
+              "peak is a tenth of the c182's travel spent hunting after the response has settled (engineering "
+              "judgement)"),
+    Criterion("elevator_chatter_s", max=5.0, reason="surface chatter over the whole run: the elevator command "
+              "(averaged over 0.1 s) reversing by more than 0.1 deg within 0.5 s of its last reversal (above "
+              "1 Hz, faster than the short period) hunts rather than flies the aircraft; a few such cycles "
+              "after a failure or a command are a transient, more than 5 s of them is not (engineering "
+              "judgement; measured: sensor noise 0-0.15 s, the sensed SNAC-NDI's gain hunt 7-13 s, "
+              "docs/verdicts.md)"),
+    Criterion("elevator_limited_final_fraction", max=0.1, reason="no control margin left: the surface on a stop "
+              "over more than a tenth of the final window (its rate limiter is not counted: in severe turbulence "
+              "every shipped controller rides it most of the time, and a rate-limited hunt is caught by the "
+              "swings and the chatter)"),
+    Criterion("thrust_limited_final_fraction", max=0.1, reason="no control margin left: the thrust command at "
+              "zero or the engine's ceiling over more than a tenth of the final window (a controller that "
+              "holds its command only at full throttle has nothing left for the next gust or command)"),
     Criterion("abc_weights_bounded_bool", min=1.0, reason="sigma-modification (Eq. 38) exists to keep the bias "
               "weights bounded: no larger in the last quarter of the run than before it"),
 )
@@ -141,7 +163,23 @@ class CriteriaSet:
 
 
 #: calm-air metrics (prefixes) that continuous turbulence leaves undefined (module docstring)
-CALM_AIR = ("settling_time_", "overshoot_", "rise_time_", "steady_state_error_", "limit_cycle_")
+CALM_AIR = ("settling_time_", "overshoot_", "rise_time_", "steady_state_error_", "limit_cycle_", "final_swing_",
+            "elevator_chatter_")
+#: what takes their place in continuous turbulence (module docstring; measured in docs/verdicts.md)
+TURBULENCE_CRITERIA: tuple[Criterion, ...] = (
+    Criterion("tracking_offset_theta_deg", max=0.1, reason="turbulence is zero-mean: the final window's mean "
+              "pitch error beyond three standard errors of its own batch means (what the gusts can explain) "
+              "is held to the calm-air steady-state limit, 0.1 deg"),
+    Criterion("tracking_offset_U_fps", max=1.0, reason="the same for airspeed (air-relative), held to the calm-air "
+              "1 ft/s: an airspeed lost to a failure is not turbulence"),
+    Criterion("gust_rms_theta_ratio_nd", max=0.25, reason="the final window's RMS pitch error over the gust's own "
+              "angle of attack, sigma_w / V: a pitch-attitude hold lets through at most a quarter of it. Measured "
+              "(light to severe, five seeds each): the shipped controllers 0.03-0.12, the aircraft with its "
+              "controls fixed at trim 1.3 (docs/verdicts.md)"),
+    Criterion("gust_rms_U_ratio_nd", max=2.0, reason="the final window's RMS airspeed error over sigma_u: a 10 s "
+              "window of a gust with a 6 s time scale; measured, the shipped controllers up to 1.6, the aircraft "
+              "with its controls fixed at trim up to 2.3 (docs/verdicts.md)"),
+)
 TURBULENCE_NOTE = ("not judged: continuous turbulence (a settling band, an overshoot, a final-window mean and a "
                    "residual oscillation are calm-air measures; the response moves with the gusts to the end "
                    "of the run)")
@@ -162,6 +200,8 @@ def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failure
     mine = frozenset(overrides or ())
     skip = {n: TURBULENCE_NOTE for n in criteria if continuous_turbulence and n.startswith(CALM_AIR)
             and n not in mine}
+    if continuous_turbulence:
+        criteria = {**criteria, **{c.metric: c for c in TURBULENCE_CRITERIA if c.metric not in mine}}
     return CriteriaSet(criteria, mine, replaced, skip)
 
 
