@@ -7,26 +7,33 @@ so that campaigns and regressions can sort by it). :data:`DEFAULT_CRITERIA` appl
 scenario; a scenario's ``criteria:`` sets, tightens, loosens or waives any of them, and the
 evaluated entry then says so (``source: scenario``, ``default_limit``, ``loosened``).
 
-The verdict is ``"pass"`` when the run ended ``ok`` and every evaluated criterion passed,
-``"fail"`` otherwise. A criterion whose metric the run does not have (no commanded step, a
-run too short for a settled final window) is not evaluated; a metric that is NaN (a
-response that never settled, a run that diverged) fails, with two exceptions that are
-undetermined (``passed: None`` and a note), not failed:
+Three verdicts (:data:`VERDICTS`): ``pass`` when the run ended ``ok`` and every evaluated criterion
+passed; ``fail`` when one failed or the run did not end ``ok``; ``undetermined`` when none failed but
+one that had to be judged could not be. A run is never passed without a judgement:
 
-- a settling time whose step was watched for less than its limit (``settling_observed_*``: the
-  run ended before the step could have settled within the limit);
-- a calm-air criterion in continuous turbulence (:data:`CALM_AIR`: settling time, overshoot,
-  rise time, steady-state error, limit cycles): a 5 % band, an overshoot, a final-window mean
-  and a residual oscillation are calm-air measures (MIL-F-8785C 3.1.11 states its residual-
-  oscillation requirement "in calm air"); under Dryden turbulence the response moves with the
-  gusts to the end of the run. Measured: in light turbulence (campaigns/nominal_base.yaml) every
-  controller, NDI with the paper's gains included, shows a 3.7-4.3 s gust response in theta and
-  the load factor that the limit-cycle detector takes as sustained over a 10 s window (theta
-  0.07-0.13 deg, nz 0.13 g peak to peak), and no controller's 5 % band is ever held. Those runs
-  are judged on what stays defined in turbulence: status (divergence), loads, alpha, surface
-  saturation and the corrector's weights; the calm-air criteria are judged on the same commands
-  in calm air with sensor noise (campaigns/nominal_calm.yaml). A scenario that sets such a
-  criterion itself is judged on it.
+- **no final window** (:data:`FINAL_WINDOW`): the last command, failure or discrete gust leaves less
+  than the minimum window before the end, so nothing says whether the run settled, oscillates, sits off
+  its command or saturates; the entry gives the duration that would give one;
+- **a step watched too briefly**: a settling time NaN whose step was watched for less than its limit
+  (``settling_observed_*``: the run ended before the step could have settled within the limit).
+
+A default criterion whose metric the run does not have (no step on that channel) is not evaluated; a
+metric that is NaN (a response that never settled, a run that diverged) fails.
+
+Blind spots closed: the limit-cycle detector grades periodic hunting, and beside it the final-window
+swings (peak to peak about the trend) bound theta, Q and the elevator command whatever their shape;
+the surface on a stop or the thrust at a limit over the final window fails (no control margin);
+elevator chatter is measured over the whole run, not only the final window.
+
+Continuous turbulence: a 5 % settling band, an overshoot, a residual oscillation, a swing bound and
+reversal counting are calm-air measures (MIL-F-8785C 3.1.11 states its residual-oscillation requirement
+"in calm air"; measured in light Dryden turbulence, every controller's gust response holds no 5 % band
+and reverses the elevator for most of the run). Those criteria (:data:`CALM_AIR`) are not judged there,
+and :data:`TURBULENCE_CRITERIA` take their place: the mean tracking error beyond what the gusts explain
+(turbulence is zero-mean; a 3 deg mean offset is not turbulence), and the RMS tracking errors against
+the turbulence's own intensity. Loads, alpha, saturation and the corrector's weights are judged in all
+air. docs/verdicts.md gives the measurements behind every limit and the labelled truth set they were
+checked on. A scenario that sets a criterion itself is judged on it.
 """
 from __future__ import annotations
 
