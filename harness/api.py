@@ -29,7 +29,7 @@ __all__ = ["VERDICT_COLUMNS", "campaign_results", "metrics", "overview", "save_s
 
 #: the columns of :func:`verdicts`, in order
 VERDICT_COLUMNS = ("controller", "criterion", "value", "min", "max", "passed", "margin", "source", "loosened",
-                   "note", "reason")
+                   "note", "reason", "verdict_reason")
 
 
 def shipped_scenarios() -> list[str]:
@@ -105,18 +105,21 @@ def save_scenario(sc: Scenario, path: str | Path, *, overwrite: bool = False) ->
 
 def _controllers(source: ScenarioOutcome | str | Path) -> dict[str, dict]:
     """Per controller, its entry as in ``summary.json`` (status, reason, t_end_s, the info values,
-    paper_jperf, verdict, failing_criteria, metrics, criteria) and its plant: from a scenario outcome, or
-    from a result directory (or its ``summary.json``)."""
+    paper_jperf, verdict, verdict_reason, failing_criteria, metrics, criteria) and its plant: from a scenario
+    outcome, or from a result directory (or its ``summary.json``)."""
     if isinstance(source, (str, Path)):
         p = Path(source)
         if p.is_dir():
             p = p / "summary.json"
         doc = json.loads(p.read_text(encoding="utf-8"))
-        return {name: {**entry, "plant": doc.get("plant")} for name, entry in doc["controllers"].items()}
+        # a summary.json written before verdict_reason existed: "" (its verdict is pass or fail)
+        return {name: {**entry, "plant": doc.get("plant"), "verdict_reason": entry.get("verdict_reason") or ""}
+                for name, entry in doc["controllers"].items()}
     sc = source.scenario
     return {r.controller: {"plant": r.plant, "status": r.status, "reason": r.reason, "t_end_s": r.t_end, **r.info,
                            "paper_jperf": sc.paper(r.controller, r.plant)[0], "verdict": r.verdict,
-                           "failing_criteria": failing(r.criteria), "metrics": r.metrics, "criteria": r.criteria}
+                           "verdict_reason": r.verdict_reason, "failing_criteria": failing(r.criteria),
+                           "metrics": r.metrics, "criteria": r.criteria}
             for r in source.runs}
 
 
@@ -144,7 +147,9 @@ def verdicts(source: ScenarioOutcome | str | Path) -> pd.DataFrame:
         missing for a criterion not judged on this run (waived, undetermined, not defined in
         turbulence: ``note`` says which); ``margin`` in the metric's units, positive when met;
         ``source`` ``default`` or ``scenario``; ``loosened`` whether the scenario loosened a default
-        (missing when it did not replace one); ``reason`` why this limit.
+        (missing when it did not replace one); ``reason`` why this limit; ``verdict_reason`` the run's
+        (the same on each of its rows): why it is undetermined, or its first failing criterion, "" for a
+        pass. A run with no final window has a ``final_window`` row (``passed`` missing, its ``note``).
     """
     import pandas as pd
 
@@ -156,7 +161,8 @@ def verdicts(source: ScenarioOutcome | str | Path) -> pd.DataFrame:
             rows.append({"controller": name, "criterion": crit, "value": value,
                          "min": _number(limit.get("min")), "max": _number(limit.get("max")),
                          "passed": e.get("passed"), "margin": _number(e.get("margin")), "source": e.get("source"),
-                         "loosened": e.get("loosened"), "note": e.get("note", ""), "reason": e.get("reason", "")})
+                         "loosened": e.get("loosened"), "note": e.get("note", ""), "reason": e.get("reason", ""),
+                         "verdict_reason": entry.get("verdict_reason", "")})
     df = pd.DataFrame(rows, columns=list(VERDICT_COLUMNS))
     df["passed"] = df["passed"].astype("boolean")
     df["loosened"] = df["loosened"].astype("boolean")
@@ -198,15 +204,16 @@ def overview(source: ScenarioOutcome | str | Path) -> pd.DataFrame:
     -------
     pandas.DataFrame
         Columns ``controller``, ``plant``, ``status`` (``ok``, ``diverged`` or ``failed``), ``verdict``
-        (``pass`` or ``fail``), ``failing_criteria`` (comma-separated, in reporting order), ``jperf``
+        (``pass``, ``fail`` or ``undetermined``), ``verdict_reason`` (why undetermined, or the first failing
+        criterion; "" for a pass), ``failing_criteria`` (comma-separated, in reporting order), ``jperf``
         (Eq. 42), ``paper_jperf`` (the paper's, on the analytic plant, else NaN), ``t_end_s``,
         ``reason``, then the run's other scores (``j_normalised`` (Eq. 13), ``jperf_tracking``,
         ``final_U_error_fps``, ``final_theta_error_deg``...; NaN where undefined).
     """
     import pandas as pd
 
-    head = ["controller", "plant", "status", "verdict", "failing_criteria", "jperf", "paper_jperf", "t_end_s",
-            "reason"]
+    head = ["controller", "plant", "status", "verdict", "verdict_reason", "failing_criteria", "jperf", "paper_jperf",
+            "t_end_s", "reason"]
     rows = []
     for c, e in _controllers(source).items():
         row = {k: v for k, v in e.items() if k not in ("metrics", "criteria")}
@@ -234,7 +241,8 @@ def campaign_results(directory: str | Path) -> pd.DataFrame:
     -------
     pandas.DataFrame
         One row per sample and controller: ``sample``, ``seed``, the dispersed and grid values by dotted
-        path, ``controller``, ``plant``, ``status``, ``reason``, ``verdict``, ``jperf``, ``j_normalised``,
+        path, ``controller``, ``plant``, ``status``, ``reason``, ``verdict``, ``verdict_reason`` (absent from a
+        table written before it existed), ``jperf``, ``j_normalised``,
         ``t_end_s``, the final errors, ``metrics.NAME`` and ``criteria.NAME.passed`` columns, ``wall_s``.
         :func:`harness.pass_rates` summarises it per controller.
     """

@@ -28,8 +28,8 @@ from harness.plants import entry as plant_entry
 __all__ = ["AdaptationSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec", "FidelityTolerance",
            "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_STEPS",
            "MinGainsSpec", "NDISpec", "SNACNDISpec", "Scenario", "ScenarioError", "StrictLoader", "TrimSpec",
-           "first_error", "load_scenario", "parse_scenario", "read_yaml", "resolve_scenario", "shipped_scenarios_dir",
-           "validate_fields"]
+           "final_window_warning", "first_error", "load_scenario", "parse_scenario", "read_yaml", "resolve_scenario",
+           "shipped_scenarios_dir", "validate_fields"]
 
 #: a scenario is a page of YAML; anything larger is a mistake (and would be copied into every summary.json)
 MAX_FILE_BYTES = 256 * 1024
@@ -519,3 +519,36 @@ def load_scenario(path: str | Path) -> Scenario:
     path = resolve_scenario(path)
     _, raw = read_yaml(path)
     return parse_scenario(raw, str(path))
+
+
+def final_window_warning(sc: Scenario) -> str | None:
+    """Why a scenario's runs will be ``undetermined`` before they fly, or None: its last event (command,
+    failure, end of a discrete gust; the start of the run when it has none) leaves no final window
+    (:func:`harness.judge.metrics.final_window`), so the final-window criteria cannot be judged.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario as loaded.
+
+    Returns
+    -------
+    str or None
+        One sentence naming the last event and the ``duration_s`` that gives a final window (the last
+        event + :data:`~harness.judge.metrics.SETTLE_S` + :data:`~harness.judge.metrics.MIN_WINDOW_S`);
+        None when the runs have one.
+    """
+    from harness.judge.metrics import MIN_WINDOW_S, SETTLE_S, WINDOW_S, final_window
+
+    events: list[tuple[float, str]] = [(c.time_s, f"the {c.channel} command at {c.time_s:g} s") for c in sc.commands]
+    events += [(f.after_s, f"the {f.kind} failure at {f.after_s:g} s") for f in sc.failures]
+    if sc.atmosphere is not None:
+        events += [(g.time_s + g.length_s, f"the end of the gust at {g.time_s:g} s ({g.time_s + g.length_s:g} s)")
+                   for g in sc.atmosphere.gusts]
+    if final_window(sc.duration_s, 0.0, [t for t, _ in events], WINDOW_S, SETTLE_S, MIN_WINDOW_S) is not None:
+        return None
+    last, what = max(events, key=lambda e: e[0], default=(0.0, "the start of the run (no command, failure or gust)"))
+    need = last + SETTLE_S + MIN_WINDOW_S
+    return (f"no final window: {what} leaves {sc.duration_s - last:g} s of the {sc.duration_s:g} s run, less than "
+            f"the {SETTLE_S:g} s to settle plus a {MIN_WINDOW_S:g} s window, so the final-window criteria cannot be "
+            f"judged (a run that fails no other criterion is undetermined); duration_s {need:g} gives a final window")

@@ -2,7 +2,11 @@
 in ``figures/``), both read from the results table only.
 
 A run passes when its verdict is ``pass``; on a branch without verdicts (an empty ``verdict``) a run
-counts as passing when its status is ``ok``, and the report says so.
+counts as passing when its status is ``ok``, and the report says so. A run whose verdict is
+``undetermined`` (no criterion failed, but one could not be judged: no final window, a step watched
+too briefly) is not a pass: its count and rate, with their Wilson interval, stand in a column of their
+own beside the pass rate, and its ``verdict_reason`` is shown among the worst samples. A results table
+written before ``verdict_reason`` existed (no such column) still reads.
 """
 from __future__ import annotations
 
@@ -18,8 +22,8 @@ import pandas as pd
 from harness.report.results import fmt as _fmt
 
 __all__ = ["Z95", "criteria_columns", "criteria_summary", "failing", "html_page", "judged", "markdown",
-           "metric_columns", "metric_summary", "pass_rates", "pass_table", "passed", "refly_command", "wilson", "worst",
-           "write_report"]
+           "metric_columns", "metric_summary", "pass_rates", "pass_table", "passed", "refly_command", "undetermined",
+           "wilson", "worst", "write_report"]
 
 Z95 = 1.959963984540054
 
@@ -37,7 +41,14 @@ def wilson(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 def judged(df: pd.DataFrame) -> bool:
     """Whether every row of the results table has a verdict."""
-    return bool(len(df)) and bool((df["verdict"].fillna("") != "").all())
+    return bool(len(df)) and "verdict" in df and bool((df["verdict"].fillna("") != "").all())
+
+
+def undetermined(df: pd.DataFrame) -> pd.Series:
+    """Per row, whether the run's verdict is ``undetermined`` (never for a table without verdicts)."""
+    if not judged(df):
+        return pd.Series(False, index=df.index)
+    return df["verdict"] == "undetermined"
 
 
 def passed(df: pd.DataFrame) -> pd.Series:
@@ -60,15 +71,20 @@ def pass_rates(df: pd.DataFrame) -> pd.DataFrame:
     -------
     pandas.DataFrame
         One row per controller: ``controller``, ``samples``, ``passed``, ``pass_rate``, ``ci_low``,
-        ``ci_high``, ``failed_to_fly`` (rows with status ``failed``).
+        ``ci_high``, ``failed_to_fly`` (rows with status ``failed``), then ``undetermined`` (rows whose
+        verdict is ``undetermined``: not passes), ``undetermined_rate`` and its Wilson interval
+        ``undetermined_ci_low``, ``undetermined_ci_high``.
     """
-    ok = passed(df)
+    ok, und = passed(df), undetermined(df)
     rows = []
     for ctrl, g in df.groupby("controller", sort=False):
-        n, x = len(g), int(ok[g.index].sum())
+        n, x, u = len(g), int(ok[g.index].sum()), int(und[g.index].sum())
         lo, hi = wilson(x, n)
+        ulo, uhi = wilson(u, n)
         rows.append({"controller": ctrl, "samples": n, "passed": x, "pass_rate": x / n if n else math.nan,
-                     "ci_low": lo, "ci_high": hi, "failed_to_fly": int((g["status"] == "failed").sum())})
+                     "ci_low": lo, "ci_high": hi, "failed_to_fly": int((g["status"] == "failed").sum()),
+                     "undetermined": u, "undetermined_rate": u / n if n else math.nan,
+                     "undetermined_ci_low": ulo, "undetermined_ci_high": uhi})
     return pd.DataFrame(rows)
 
 
@@ -76,10 +92,11 @@ def pass_table(df: pd.DataFrame) -> list[str]:
     """The pass rates as text lines (what ``harness campaign`` prints)."""
     if df.empty:
         return ["no results"]
-    lines = [f"{'controller':<24} {'pass rate':>9}  95% CI           passed/samples"]
+    lines = [f"{'controller':<24} {'pass rate':>9}  95% CI           passed/samples  undetermined (95% CI)"]
     for r in pass_rates(df).itertuples():
         lines.append(f"{r.controller:<24} {r.pass_rate:>9.3f}  [{r.ci_low:.3f}, {r.ci_high:.3f}]   "
-                     f"{r.passed}/{r.samples}")
+                     f"{f'{r.passed}/{r.samples}':<14}  {r.undetermined} ({r.undetermined_rate:.3f} "
+                     f"[{r.undetermined_ci_low:.3f}, {r.undetermined_ci_high:.3f}])")
     return lines
 
 
@@ -89,9 +106,12 @@ def metric_columns(df: pd.DataFrame) -> list[str]:
 
 
 def worst(df: pd.DataFrame, n: int = 10) -> dict[str, pd.DataFrame]:
-    """Per controller the ``n`` worst samples: failed to fly, then failing, then by Jperf (highest first)."""
-    key = df.assign(_fail=~passed(df), _flew=df["status"] != "failed", _j=df["jperf"].fillna(np.inf),
-                    failing=failing(df))
+    """Per controller the ``n`` worst samples: failing, then undetermined, then passing; within each, failed to
+    fly first, then by Jperf (highest first)."""
+    # failing before undetermined before passing
+    bad = ~passed(df)
+    key = df.assign(_fail=bad.astype(int) + (bad & ~undetermined(df)).astype(int),
+                    _flew=df["status"] != "failed", _j=df["jperf"].fillna(np.inf), failing=failing(df))
     out = {}
     for ctrl, g in key.groupby("controller", sort=False):
         g = g.sort_values(["_fail", "_flew", "_j"], ascending=[False, True, False], kind="stable")
@@ -235,7 +255,8 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
 
 
 def _worst_columns(df: pd.DataFrame, paths: list[str]) -> list[str]:
-    return ["sample", "seed", *paths, "status", "verdict", "failing", "jperf", "reason"]
+    return ["sample", "seed", *paths, "status", "verdict", "failing", *(["verdict_reason"] if "verdict_reason" in df
+                                                                       else []), "jperf", "reason"]
 
 
 def criteria_columns(df: pd.DataFrame) -> list[str]:
@@ -292,7 +313,14 @@ def _html_table(head: list[str], rows: list[list[str]]) -> str:
             + "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows) + "</table>")
 
 
+def _rate(r) -> str:
+    """The undetermined rate of a :func:`pass_rates` row with its Wilson interval."""
+    return f"{r.undetermined_rate:.3f} [{r.undetermined_ci_low:.3f}, {r.undetermined_ci_high:.3f}]"
+
+
 def _cell(v) -> str:
+    if v is None:  # a verdict_reason missing from rows flown before it existed
+        return ""
     if isinstance(v, float):
         return _fmt(v)
     return str(v)
@@ -306,11 +334,12 @@ def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
               f"seed {c.spec.seed}), {len(df)} runs."), ""]
     if not judged(df):
         lines += ["No verdicts recorded: a run counts as passing when its status is `ok`.", ""]
-    lines += ["## Pass rate", "", "| controller | passed | samples | pass rate | 95% CI (Wilson) | failed to fly |",
-              "|---|---|---|---|---|---|"]
+    lines += ["## Pass rate", "", "An undetermined run (no criterion failed, one could not be judged) is not a pass.",
+              "", "| controller | passed | samples | pass rate | 95% CI (Wilson) | undetermined | undetermined rate "
+              "(95% CI) | failed to fly |", "|---|---|---|---|---|---|---|---|"]
     for r in pass_rates(df).itertuples():
         lines.append(f"| {r.controller} | {r.passed} | {r.samples} | {r.pass_rate:.3f} | "
-                     f"[{r.ci_low:.3f}, {r.ci_high:.3f}] | {r.failed_to_fly} |")
+                     f"[{r.ci_low:.3f}, {r.ci_high:.3f}] | {r.undetermined} | {_rate(r)} | {r.failed_to_fly} |")
     lines += ["", "![pass rate](figures/pass_rate.png)", ""]
     if metric_columns(df):
         lines += ["## Metrics (median [5%, 95%])", "", *_md_table(*metric_summary(df)), ""]
@@ -347,11 +376,15 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str
              f"({esc(c.spec.sampling)} sampling, seed {c.spec.seed}), {len(df)} runs.</p>")]
     if not judged(df):
         body.append("<p>No verdicts recorded: a run counts as passing when its status is <code>ok</code>.</p>")
-    body.append("<h2>Pass rate</h2><table><tr><th>controller</th><th>passed</th><th>samples</th><th>pass rate</th>"
-                "<th>95% CI (Wilson)</th><th>failed to fly</th></tr>")
+    body.append("<h2>Pass rate</h2><p>An undetermined run (no criterion failed, one could not be judged) is not a "
+                "pass.</p><table><tr><th>controller</th><th>passed</th><th>samples</th><th>pass rate</th>"
+                "<th>95% CI (Wilson)</th><th>undetermined</th><th>undetermined rate (95% CI)</th>"
+                "<th>failed to fly</th></tr>")
     for r in pass_rates(df).itertuples():
+        cls = ' class="undetermined"' if r.undetermined else ""
         body.append(f"<tr><td>{esc(r.controller)}</td><td>{r.passed}</td><td>{r.samples}</td><td>{r.pass_rate:.3f}</td>"
-                    f"<td>[{r.ci_low:.3f}, {r.ci_high:.3f}]</td><td>{r.failed_to_fly}</td></tr>")
+                    f"<td>[{r.ci_low:.3f}, {r.ci_high:.3f}]</td><td{cls}>{r.undetermined}</td><td{cls}>{_rate(r)}</td>"
+                    f"<td>{r.failed_to_fly}</td></tr>")
     body.append("</table>" + img("pass_rate", "pass rate"))
     if metric_columns(df):
         body.append("<h2>Metrics (median [5%, 95%])</h2>" + _html_table(*metric_summary(df))
@@ -372,7 +405,8 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str
                         + f"<td><code>{esc(refly_command(c.source, int(r['sample']), plant))}</code></td></tr>")
         body.append("</table>")
     style = ("body{font-family:sans-serif;max-width:80em;margin:auto}table{border-collapse:collapse}"
-             "td,th{border:1px solid #ccc;padding:2px 6px;font-size:85%}img{max-width:100%}code{font-size:85%}")
+             "td,th{border:1px solid #ccc;padding:2px 6px;font-size:85%}img{max-width:100%}code{font-size:85%}"
+             ".undetermined{background:#fff8e1}")
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>Campaign {esc(c.spec.name)}</title>"
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 

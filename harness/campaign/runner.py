@@ -513,12 +513,13 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
     head = {"sample": k, "seed": c.sample_seed(k), **{p: _py(v) for p, v in c.values(k).items()}}
     if outcome is None:
         return [{**head, "controller": name, "plant": plant, "status": "failed", "reason": reason, "verdict": "fail",
-                 "jperf": math.nan, "j_normalised": math.nan, "t_end_s": 0.0, "wall_s": wall_s}
+                 "verdict_reason": "status failed", "jperf": math.nan, "j_normalised": math.nan, "t_end_s": 0.0,
+                 "wall_s": wall_s}
                 for name in c.controllers]
     rows = []
     for r in outcome.runs:
         row = {**head, "controller": r.controller, "plant": r.plant, "status": r.status, "reason": r.reason,
-               "verdict": r.verdict, "jperf": _py(r.info.get("jperf", math.nan)),
+               "verdict": r.verdict, "verdict_reason": r.verdict_reason, "jperf": _py(r.info.get("jperf", math.nan)),
                "j_normalised": _py(r.info.get("j_normalised", math.nan)), "t_end_s": r.t_end}
         for key in ("final_U_error_fps", "final_theta_error_deg"):
             row[key] = _py(r.info.get(key, math.nan))

@@ -2,11 +2,18 @@
 
 User mistakes (a bad scenario, an unknown aircraft, an impossible trim, an output
 location the tool may not write) end with one line naming the cause and exit code 2,
-before anything is flown. ``harness run`` exits 0 only when every run ended ok and
-passed its criteria (harness/judge/verdicts.py); a run that diverged, failed or failed a
-criterion still writes its results and exits 1. SIGINT/SIGTERM end with 130/143 and
-one line (:mod:`harness.interrupt`); output closed early by a reader (``| head``) ends
-quietly with 141.
+before anything is flown. ``harness run`` writes its results whatever the verdicts
+(harness/judge/verdicts.py) and exits with:
+
+- 0 (``pass``): every run ended ok and passed its criteria;
+- 1 (:data:`EXIT_RUN_FAILED`): a run diverged, failed or failed a criterion;
+- 3 (:data:`EXIT_UNDETERMINED`): no run failed, but one is ``undetermined`` (a criterion that had to
+  be judged could not be: no final window, a step watched less than its settling limit); the table
+  says why. A scenario whose last event leaves no final window is warned about on stderr
+  (``warning: FILE: ...``) before it flies.
+
+SIGINT/SIGTERM end with 130/143 and one line (:mod:`harness.interrupt`); output closed early
+by a reader (``| head``) ends quietly with 141.
 """
 from __future__ import annotations
 
@@ -22,8 +29,8 @@ from harness.interrupt import Interrupted, message, signals_raise
 from harness.progress import progress_bar
 from harness.report.output import WRITE_FAILURES, OutputError, StagedOutput, discard_pending
 
-__all__ = ["ATMOSPHERE_FT", "EXIT_BROKEN_PIPE", "EXIT_RUN_FAILED", "EXIT_UNDETERMINED", "EXIT_USAGE", "PLUGINS", "USER_ERROR_CLASSES",
-           "build_parser", "main", "print_table"]
+__all__ = ["ATMOSPHERE_FT", "EXIT_BROKEN_PIPE", "EXIT_RUN_FAILED", "EXIT_UNDETERMINED", "EXIT_USAGE", "PLUGINS",
+           "USER_ERROR_CLASSES", "build_parser", "exit_code", "main", "print_table", "run_reason", "warn_final_window"]
 
 EXIT_RUN_FAILED, EXIT_USAGE, EXIT_UNDETERMINED = 1, 2, 3
 #: the commands other modules add, by name: (module, one-line help). The module's ``register_cli(subparsers)``
@@ -55,20 +62,18 @@ def _is_user_error(exc: BaseException) -> bool:
 
 def print_table(outcome) -> None:
     """One row per run: status, verdict, costs, final errors and, for a failing run, its first failing
-    criterion; then the reason of every run that did not end ok, and every criterion the scenario loosened."""
-    from harness.judge.verdicts import describe_failure, failing, loosened
+    criterion, for an undetermined one why it is undetermined; then the reason of every run that did not
+    end ok, and every criterion the scenario loosened."""
+    from harness.judge.verdicts import loosened
     from harness.report.results import fmt as _fmt
 
     rows = [("controller", "status", "verdict", "Jperf", "paper", "J (Eq. 13)", "U err ft/s", "theta err deg",
-             "first failing criterion")]
+             "first failing criterion, or why undetermined")]
     for r in outcome.runs:
         i = r.info
-        bad = failing(r.criteria)
         rows.append((r.controller, r.status, r.verdict or "-", _fmt(i.get("jperf")),
                      _fmt(outcome.scenario.paper(r.controller, r.plant)[0]), _fmt(i.get("j_normalised")),
-                     _fmt(i.get("final_U_error_fps")), _fmt(i.get("final_theta_error_deg")),
-                     describe_failure(bad[0], r.criteria[bad[0]]) + (f" (+{len(bad) - 1} more)" if len(bad) > 1
-                                                                     else "") if bad else ""))
+                     _fmt(i.get("final_U_error_fps")), _fmt(i.get("final_theta_error_deg")), run_reason(r)))
     widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
     for row in rows:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
@@ -77,6 +82,27 @@ def print_table(outcome) -> None:
             print(f"{r.controller}: {r.status}: {r.reason}")
     for note in loosened(*(r.criteria for r in outcome.runs)):
         print(f"criterion set by the scenario: {note}")
+
+
+def run_reason(r) -> str:
+    """The table's last cell for a run: its first failing criterion (``+N more``), why it is
+    ``undetermined``, or "" for a pass."""
+    from harness.judge.verdicts import UNDETERMINED, describe_failure, failing
+
+    bad = failing(r.criteria)
+    if bad:
+        return describe_failure(bad[0], r.criteria[bad[0]]) + (f" (+{len(bad) - 1} more)" if len(bad) > 1 else "")
+    return (getattr(r, "verdict_reason", "") or "") if r.verdict == UNDETERMINED else ""
+
+
+def exit_code(runs) -> int:
+    """``harness run``'s exit code for its runs (module docstring): 0 every run ``ok`` and ``pass``;
+    1 one not ``ok``, failing or unjudged; else 3 one ``undetermined``."""
+    from harness.judge.verdicts import PASS, UNDETERMINED
+
+    if any(r.status != "ok" or r.verdict not in (PASS, UNDETERMINED) for r in runs):
+        return EXIT_RUN_FAILED
+    return EXIT_UNDETERMINED if any(r.verdict == UNDETERMINED for r in runs) else 0
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -90,6 +116,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     plant = args.plant or sc.plant
     check_critics(sc, plant)  # a bad critic is refused before anything flies or is written
     target = StagedOutput(out)  # checked (ours or new, writable) and locked before anything is flown
+    warn_final_window(args.scenario, sc)
     steps = len(sc.controllers) * int(round(sc.duration_s / sc.dt_s))
     with progress_bar(steps, f"{sc.name} ({plant})") as bar:
         outcome = run_scenario(sc, plant, progress=bar.update)
@@ -97,7 +124,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"{sc.name}: {plant} plant, {sc.duration_s:g} s at dt {sc.dt_s:g} s")
     print_table(outcome)
     print(f"results: {out}/")
-    return 0 if all(r.status == "ok" and r.verdict == "pass" for r in outcome.runs) else EXIT_RUN_FAILED
+    return exit_code(outcome.runs)
+
+
+def warn_final_window(source: object, sc) -> None:
+    """Print :func:`harness.scenario.final_window_warning` of ``sc`` to stderr as ``warning: SOURCE: ...``
+    (nothing when its runs have a final window); the run still proceeds."""
+    from harness.scenario import final_window_warning
+
+    text = final_window_warning(sc)
+    if text:
+        print(f"warning: {source}: {text}", file=sys.stderr, flush=True)
 
 
 #: the altitudes the atmosphere model covers (aircraft_models/atmosphere.py: ISA troposphere)

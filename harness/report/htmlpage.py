@@ -10,7 +10,8 @@ __all__ = ["STYLE", "esc", "figure_png", "img", "md_table", "page", "table"]
 
 STYLE = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em}table{border-collapse:collapse;"
          "margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%;text-align:left}"
-         ".pass{background:#e8f5e9}.fail{background:#ffebee}.warn{background:#fff3e0}img{max-width:100%}"
+         ".pass{background:#e8f5e9}.fail{background:#ffebee}.undetermined{background:#ffe082}.warn{background:#fff3e0}"
+         "img{max-width:100%}"
          "code{background:#f4f4f4}")
 
 
@@ -34,12 +35,17 @@ def img(png: bytes, alt: str) -> str:
     return f'<img alt="{esc(alt)}" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
-def table(header: Sequence[str], rows: Sequence[Sequence[object]], classes: Sequence[str] | None = None) -> str:
-    """An HTML table; ``classes`` gives each row a CSS class ("pass", "fail", "warn" or "")."""
+def table(header: Sequence[str], rows: Sequence[Sequence[object]], classes: Sequence[str] | None = None,
+          cell_classes: Sequence[Sequence[str]] | None = None) -> str:
+    """An HTML table; ``classes`` gives each row a CSS class ("pass", "fail", "undetermined", "warn" or "");
+    ``cell_classes`` each cell of a row one (a row's list may be shorter than the row)."""
     out = ["<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in header) + "</tr>"]
     for i, row in enumerate(rows):
-        cls = f' class="{classes[i]}"' if classes and classes[i] else ""
-        out.append(f"<tr{cls}>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>")
+        cls = f' class="{esc(classes[i])}"' if classes and classes[i] else ""
+        cells = cell_classes[i] if cell_classes else ()
+        out.append(f"<tr{cls}>" + "".join(
+            f'<td class="{esc(cells[j])}">{esc(c)}</td>' if j < len(cells) and cells[j] else f"<td>{esc(c)}</td>"
+            for j, c in enumerate(row)) + "</tr>")
     return "".join(out) + "</table>"
 
 

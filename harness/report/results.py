@@ -35,8 +35,9 @@ def _clean(v):
 
 def summary(outcome: ScenarioOutcome) -> dict:
     """The content of ``summary.json`` (without ``provenance``): scenario name and hash, plant, trim,
-    desired point, and per controller its status, costs, the paper's Jperf, verdict, failing criteria,
-    metrics and evaluated criteria, then the library versions and the scenario's definition.
+    desired point, and per controller its status, costs, the paper's Jperf, verdict (``pass``, ``fail`` or
+    ``undetermined``), ``verdict_reason`` (why undetermined, or the first failing criterion; "" for a pass),
+    failing criteria, metrics and evaluated criteria, then the library versions and the scenario's definition.
 
     Parameters
     ----------
@@ -64,6 +65,7 @@ def summary(outcome: ScenarioOutcome) -> dict:
                 **{k: _clean(v) for k, v in r.info.items()},
                 "paper_jperf": sc.paper(r.controller, r.plant)[0],
                 "verdict": r.verdict,
+                "verdict_reason": r.verdict_reason,
                 "failing_criteria": failing(r.criteria),
                 "metrics": {k: _clean(v) for k, v in r.metrics.items()},
                 "criteria": {k: {f: _clean(x) for f, x in e.items()} for k, e in r.criteria.items()},

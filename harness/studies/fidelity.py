@@ -20,6 +20,10 @@ units, :data:`CHANNEL_TOLERANCE`) are overridden by the scenario's ``fidelity_to
 ``--tolerance CHANNEL=MAX[/RMS]``, also for an internal channel (internals are reported but not
 judged unless given one). The exit code follows the overall
 verdict: 0 pass, 1 fail, 2 bad input.
+
+Each run's own verdict (harness/judge/verdicts.py) is shown beside its cost: ``pass``, ``fail`` with
+the criteria it failed, or ``undetermined`` with why (no final window, a step watched too briefly);
+it is the run's, not the plants' agreement, and does not enter the fidelity verdict.
 """
 from __future__ import annotations
 
@@ -30,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.judge.verdicts import UNDETERMINED, VERDICTS
 from harness.loop.simulate import RunResult
 from harness.provenance import versions
 from harness.report.htmlpage import esc, figure_png, img, md_table, page, table
@@ -127,11 +132,21 @@ def channel_diffs(a: RunResult, j: RunResult, tolerance: dict[str, tuple[float, 
 
 
 def _run_verdict(r: RunResult) -> str:
-    """A run's own verdict with the criteria it failed, e.g. "fail (theta_oscillation)"; "-" if unjudged."""
+    """A run's own verdict with the criteria it failed, e.g. "fail (theta_oscillation)", or why it is
+    undetermined, "undetermined (final_window: no final window ...)"; "-" if unjudged."""
     failed = sorted(k for k, c in (getattr(r, "criteria", None) or {}).items()
                     if isinstance(c, dict) and c.get("passed") is False)
     verdict = getattr(r, "verdict", "") or "-"
-    return f"{verdict} ({', '.join(failed)})" if failed else verdict
+    if failed:
+        return f"{verdict} ({', '.join(failed)})"
+    reason = getattr(r, "verdict_reason", "") or ""
+    return f"{verdict} ({reason})" if verdict == UNDETERMINED and reason else verdict
+
+
+def _verdict_class(text: str) -> str:
+    """The CSS class of a run-verdict cell ("pass", "fail", "undetermined"; "" for an unjudged run)."""
+    word = text.split(" ", 1)[0]
+    return word if word in VERDICTS else ""
 
 
 def closed_loop_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
@@ -338,7 +353,9 @@ def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) ->
                   [[r["controller"], r["verdict"], _fmt(r["jperf_analytic"]), r["run_verdict_analytic"],
                     _fmt(r["jperf_jsbsim"]), r["run_verdict_jsbsim"],
                     f"{r['status_analytic']} / {r['status_jsbsim']} {r['reason']}".strip()] for r in rows],
-                  [r["verdict"] for r in rows])]
+                  [r["verdict"] for r in rows],
+                  [["", "", "", _verdict_class(r["run_verdict_analytic"]), "", _verdict_class(r["run_verdict_jsbsim"])]
+                   for r in rows])]
     for name, png in figs.items():
         body.append(img(png, name))
     for r in rows:

@@ -27,8 +27,14 @@ A baseline written with another jsbsim or numpy is reported as a version mismatc
 differences: a failing test case of its own (exit 1), so neither a pass nor a failure against it
 goes unexplained.
 
-Exit codes: 0 every case within tolerance, 1 a regression (or a version mismatch, or a case with
-no baseline), 2 bad input (nothing written).
+A case whose run is ``undetermined`` (harness/judge/verdicts.py: no criterion failed, one could not be
+judged) and that is within tolerance of its baseline is reported as JUnit ``<skipped message="REASON">``
+and counted apart in the text summary and the HTML page; it does not fail the suite. Its verdict is
+compared like any other: a verdict that moved from ``pass`` to ``undetermined`` is a regression. A
+scenario whose last event leaves no final window is warned about on stderr before anything flies.
+
+Exit codes: 0 every case within tolerance (undetermined ones included), 1 a regression (or a version
+mismatch, or a case with no baseline), 2 bad input (nothing written).
 """
 from __future__ import annotations
 
@@ -46,6 +52,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from harness.judge.verdicts import UNDETERMINED
 from harness.plants import PlantName
 from harness.plants import names as plant_names
 from harness.provenance import versions
@@ -215,6 +222,7 @@ class Case:
     seconds: float = 0.0
     trace: Any = None  # pandas DataFrame of the decimated core channels, or None
     definition_sha256: str = ""  # :func:`definition_sha256` of the scenario: tells a changed input from changed code
+    verdict_reason: str = ""  # why the run is undetermined (or its first failing criterion); "" for a pass
 
     @property
     def id(self) -> str:
@@ -278,7 +286,7 @@ def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list
     each = (time.perf_counter() - t0) / max(1, len(outcome.runs))
     sha = definition_sha256(entry.scenario)
     return [Case(entry.name, plant, r.controller, r.status, getattr(r, "verdict", "") or "", run_metrics(r), each,
-                 _decimated(r, decimate), sha) for r in outcome.runs]
+                 _decimated(r, decimate), sha, getattr(r, "verdict_reason", "") or "") for r in outcome.runs]
 
 
 def fly_campaign(entry: Entry, plant: str, work_dir: Path) -> list[Case]:
@@ -430,6 +438,7 @@ def write_baseline(directory: Path, suite: Suite, cases: list[Case], replace_all
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"), "versions": versions(),
         "cases": {**kept, **{c.id: {"entry": c.entry, "plant": c.plant, "controller": c.controller,
                                     "status": c.status, "verdict": c.verdict,
+                                    "verdict_reason": c.verdict_reason,  # for the reader: not compared
                                     "metrics": {k: (v if math.isfinite(v) else None) for k, v in c.metrics.items()},
                                     "trace": _trace_file(c.entry, c.plant) if c.trace is not None else None,
                                     # a new key: the "definition_sha256" of older baselines hashed the
@@ -589,6 +598,11 @@ class CaseResult:
         return not self.missing_baseline and not self.failures
 
     @property
+    def undetermined(self) -> bool:
+        """Within tolerance, but the run's own verdict is ``undetermined``: skipped in JUnit."""
+        return self.passed and self.case.verdict == UNDETERMINED
+
+    @property
     def worst(self) -> Moved | None:
         """The judged quantity closest to (or furthest beyond) its tolerance, or None."""
         judged = [m for m in self.moved if m.limit is not None]
@@ -600,12 +614,13 @@ def junit_xml(suite: str, results: list[CaseResult], version_diff: list[str], ac
               baseline_versions: dict) -> bytes:
     """A JUnit XML report of a comparison: one test case per case, and one for the library versions."""
     n_fail = sum(not r.passed for r in results) + (1 if version_diff and not accept_versions else 0)
+    n_skip = sum(r.undetermined for r in results)
     total = len(results) + 1
     seconds = sum(r.case.seconds for r in results)
     root = ET.Element("testsuites", name=f"harness regress {suite}", tests=str(total), failures=str(n_fail),
-                      errors="0", time=f"{seconds:.3f}")
+                      errors="0", skipped=str(n_skip), time=f"{seconds:.3f}")
     ts = ET.SubElement(root, "testsuite", name=suite, tests=str(total), failures=str(n_fail), errors="0",
-                       skipped="0", time=f"{seconds:.3f}")
+                       skipped=str(n_skip), time=f"{seconds:.3f}")
     props = ET.SubElement(ts, "properties")
     for k, v in versions().items():
         ET.SubElement(props, "property", name=f"version.{k}", value=str(v))
@@ -632,12 +647,18 @@ def junit_xml(suite: str, results: list[CaseResult], version_diff: list[str], ac
             ET.SubElement(tc, "failure", type="Regression",
                           message=f"{len(msgs)} moved: " + ", ".join(m.what for m in r.failures)).text = (
                 "\n".join(msgs + r.notes))
+        elif r.undetermined:
+            ET.SubElement(tc, "skipped", message=_undetermined_message(c))
         worst = r.worst
         if worst is not None:
             ET.SubElement(tc, "system-out").text = (f"largest move relative to its tolerance: {worst.what} "
                                                     f"({_fmt(worst.ratio, '.3g')} of the tolerance)")
     ET.indent(root)
     return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+def _undetermined_message(c: Case) -> str:
+    return f"undetermined: {c.verdict_reason}" if c.verdict_reason else "undetermined"
 
 
 def _overlay(r: CaseResult):
@@ -669,9 +690,13 @@ def _overlay(r: CaseResult):
 def html_report(suite: str, results: list[CaseResult], version_diff: list[str], baseline: dict) -> str:
     """The single-file HTML page of a comparison: what moved, per case, with the version differences."""
     n_fail = sum(not r.passed for r in results)
+    n_und = sum(r.undetermined for r in results)
     body = [f"<h1>Regression: {esc(suite)}</h1>",
             f"<p class='{'fail' if n_fail or version_diff else 'pass'}'>{len(results) - n_fail} of {len(results)} "
             f"cases within tolerance; {n_fail} moved.</p>"]
+    if n_und:
+        body.append(f"<p class='undetermined'>{n_und} of the cases within tolerance are undetermined (their runs "
+                    "could not be judged on every criterion: skipped in JUnit).</p>")
     if version_diff:
         body.append("<p class='warn'><b>Baseline written with other versions:</b> "
                     + esc("; ".join(version_diff)) + "</p>")
@@ -682,13 +707,15 @@ def html_report(suite: str, results: list[CaseResult], version_diff: list[str], 
     rows, classes = [], []
     for r in results:
         w = r.worst
-        rows.append([r.case.entry, r.case.plant, r.case.controller,
-                     "no baseline" if r.missing_baseline else ("pass" if r.passed else "FAIL"),
-                     ", ".join(m.what for m in r.failures),
+        result = "no baseline" if r.missing_baseline else (
+            UNDETERMINED if r.undetermined else ("pass" if r.passed else "FAIL"))
+        rows.append([r.case.entry, r.case.plant, r.case.controller, result,
+                     _undetermined_message(r.case) if r.undetermined else ", ".join(m.what for m in r.failures),
                      f"{w.what}: {_fmt(w.ratio, '.3g')}" if w else "-"])
-        classes.append("pass" if r.passed else "fail")
+        classes.append(UNDETERMINED if r.undetermined else ("pass" if r.passed else "fail"))
     body.append("<h2>Cases</h2>")
-    body.append(table(["entry", "plant", "controller", "result", "moved", "largest move / tolerance"], rows, classes))
+    body.append(table(["entry", "plant", "controller", "result", "moved (or why undetermined)",
+                       "largest move / tolerance"], rows, classes))
     failed = [r for r in results if not r.passed]
     if failed:
         body.append("<h2>What moved</h2>")
@@ -753,6 +780,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
     for e, plant in pairs:  # every critic the suite's scenarios fly, before the first case flies
         if e.kind == "scenario":
             check_critics(e.scenario, plant)
+    _warn_final_window([e for e, _ in pairs])
     baseline_dir = Path(args.baseline)
     out = Path(args.out)
     junit = Path(args.junit) if args.junit else out.with_name(out.name + ".junit.xml")
@@ -783,7 +811,8 @@ def cmd_regress(args: argparse.Namespace) -> int:
     if args.update_baseline:
         write_baseline(baseline_dir, suite, cases, replace_all=not (args.only or args.plant), target=target)
         for c in cases:
-            print(f"{c.id:<50} {c.status:<8} {c.verdict or '-':<5} jperf {_fmt(c.metrics.get('jperf'))}")
+            print(f"{c.id:<50} {c.status:<8} {c.verdict or '-':<12} jperf {_fmt(c.metrics.get('jperf'))}"
+                  + (f"  ({c.verdict_reason})" if c.verdict == UNDETERMINED and c.verdict_reason else ""))
         checked = ", ".join(f"{k} {versions().get(k)}" for k in CHECKED_VERSIONS)
         print(f"baseline: {baseline_dir}/ ({len(cases)} cases, versions {checked})")
         return 0
@@ -827,6 +856,8 @@ def cmd_regress(args: argparse.Namespace) -> int:
             "suite": suite.name, "versions": now, "baseline_versions": baseline.get("versions", {}),
             "version_differences": vdiff,
             "cases": {r.case.id: {"passed": r.passed, "missing_baseline": r.missing_baseline,
+                                  "verdict": r.case.verdict, "verdict_reason": r.case.verdict_reason,
+                                  "undetermined": r.undetermined,
                                   "moved": [m.message() for m in r.failures]} for r in results}},
             indent=1) + "\n")
     write_atomic(junit, junit_xml(suite.name, results, vdiff, args.accept_versions, baseline.get("versions", {})))
@@ -834,13 +865,34 @@ def cmd_regress(args: argparse.Namespace) -> int:
         if not r.passed:
             print(f"FAIL {r.case.id}: " + ("no baseline" if r.missing_baseline
                                            else "; ".join([m.message() for m in r.failures] + r.notes)))
+        elif r.undetermined:
+            print(f"UNDETERMINED {r.case.id}: {r.case.verdict_reason or 'undetermined'} (within tolerance; skipped)")
     n_fail = sum(not r.passed for r in results)
+    n_und = sum(r.undetermined for r in results)
     if vdiff:
         print(("accepted: " if args.accept_versions else "VERSION MISMATCH: ")
               + "baseline written with other versions: " + "; ".join(vdiff))
-    print(f"{len(results) - n_fail} of {len(results)} cases within tolerance; report: {out}/report.html, "
-          f"junit: {junit}")
+    print(f"{len(results) - n_fail} of {len(results)} cases within tolerance"
+          + (f" ({n_und} of them undetermined, skipped in JUnit)" if n_und else "")
+          + f"; report: {out}/report.html, junit: {junit}")
     return 1 if n_fail or (vdiff and not args.accept_versions) else 0
+
+
+def _warn_final_window(entries: list[Entry]) -> None:
+    """``warning: FILE: ...`` on stderr, once per scenario entry whose last event leaves no final window
+    (:func:`harness.scenario.final_window_warning`); the suite still flies."""
+    import sys
+
+    from harness.scenario import final_window_warning
+
+    seen: set[str] = set()
+    for e in entries:
+        if e.kind != "scenario" or e.name in seen:
+            continue
+        seen.add(e.name)
+        text = final_window_warning(e.scenario)
+        if text:
+            print(f"warning: {e.path}: {text}", file=sys.stderr, flush=True)
 
 
 def register_cli(sub) -> None:

@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from harness.judge.verdicts import UNDETERMINED
 from harness.plants import entry
 from harness.plants import names as plant_names
 from harness.provenance import versions
@@ -44,6 +45,14 @@ class Row:
     note: str
     verdict: str = ""
     failing: tuple[str, ...] = ()  # "criterion value > limit" phrases, in reporting order
+    verdict_reason: str = ""  # why the run is undetermined (or its first failing criterion); "" for a pass
+
+    @property
+    def why(self) -> str:
+        """The report's failing-criteria cell: every failing criterion, or why the run is undetermined."""
+        if self.failing:
+            return "; ".join(self.failing)
+        return self.verdict_reason if self.verdict == UNDETERMINED else ""
 
     @property
     def ratio(self) -> float | None:
@@ -59,7 +68,8 @@ def rows_of(outcome: ScenarioOutcome) -> list[Row]:
     out = []
     for r in outcome.runs:
         row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), *sc.paper(r.controller, r.plant),
-                  r.verdict, tuple(describe_failure(k, r.criteria[k]) for k in failing(r.criteria)))
+                  r.verdict, tuple(describe_failure(k, r.criteria[k]) for k in failing(r.criteria)),
+                  getattr(r, "verdict_reason", "") or "")
         if r.status != "ok":
             row.note = f"{r.status}: {r.reason}. " + row.note
         elif row.ratio is not None and abs(row.ratio - 1) > GAP and not row.note:
@@ -86,13 +96,15 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
         "Interpretation choices behind these numbers: [interpretation.md](../interpretation.md).",
         "",
         "The verdict judges each run against the acceptance criteria of `harness/judge/verdicts.py` (README,",
-        "Verdicts); a failing run lists every criterion it failed.",
+        "Verdicts); a failing run lists every criterion it failed, an undetermined one (no criterion failed, one",
+        "could not be judged) why.",
         "",
-        "| case | controller | status | verdict | failing criteria | Jperf here | Jperf paper | ratio | note |",
+        "| case | controller | status | verdict | failing criteria (or why undetermined) | Jperf here | Jperf paper "
+        "| ratio | note |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {'; '.join(r.failing)} | "
+        lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {r.why} | "
                      f"{_fmt(r.jperf)} | {_fmt(r.paper)} | {_fmt(r.ratio, '.3f')} | {r.note} |")
     lines += ["", "## Cases", ""]
     for o in outcomes:
@@ -114,13 +126,15 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
             "<p>Jperf is Eq. 42 in physical units; ratio = ours / paper's. "
             "Cases more than 10% apart carry a note.</p>",
             ("<p>The verdict judges each run against the acceptance criteria of harness/judge/verdicts.py; a failing "
-             "run lists every criterion it failed.</p>"),
-            ("<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th><th>failing criteria</th>"
+             "run lists every criterion it failed, an undetermined one (no criterion failed, one could not be "
+             "judged) why.</p>"),
+            ("<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th>"
+             "<th>failing criteria (or why undetermined)</th>"
              "<th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>note</th></tr>")]
     for r in md_rows:
         flag = ' class="gap"' if r.ratio is not None and abs(r.ratio - 1) > GAP else ""
         body.append(f"<tr{flag}><td>{esc(r.case)}</td><td>{esc(r.controller)}</td><td>{esc(r.status)}</td>"
-                    f"<td class=\"{esc(r.verdict)}\">{esc(r.verdict)}</td><td>{esc('; '.join(r.failing))}</td>"
+                    f"<td class=\"{esc(r.verdict)}\">{esc(r.verdict)}</td><td>{esc(r.why)}</td>"
                     f"<td>{_fmt(r.jperf)}</td><td>{_fmt(r.paper)}</td><td>{_fmt(r.ratio, '.3f')}</td>"
                     f"<td>{esc(r.note)}</td></tr>")
     body.append("</table>")
@@ -134,7 +148,8 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
                 body.append(f'<img alt="{esc(o.scenario.name)} {png}" src="data:image/png;base64,{data}">')
     style = ("body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
              "td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%}tr.gap td{background:#fff3e0}"
-             "td.fail{color:#b00000;font-weight:bold}img{max-width:100%}")
+             "td.fail{color:#b00000;font-weight:bold}td.undetermined{color:#8a5a00;background:#ffe082;"
+             "font-weight:bold}img{max-width:100%}")
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>Reproduction report</title>"
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 
@@ -179,8 +194,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         rows = reproduce(scenarios, target, args.plant, progress=bar.update, traces=args.traces)
     w = max(len(r.case) for r in rows)
     for r in rows:
-        print(f"{r.case:<{w}}  {r.controller:<20} {r.status:<8} {r.verdict:<4} {_fmt(r.jperf):>10} "
-              f"{_fmt(r.paper):>10} {_fmt(r.ratio, '.3f'):>7}  {r.failing[0] if r.failing else ''}")
+        why = r.failing[0] if r.failing else (r.verdict_reason if r.verdict == UNDETERMINED else "")
+        print(f"{r.case:<{w}}  {r.controller:<20} {r.status:<8} {r.verdict:<12} {_fmt(r.jperf):>10} "
+              f"{_fmt(r.paper):>10} {_fmt(r.ratio, '.3f'):>7}  {why}")
     print(f"report: {out}/report.md, {out}/report.html")
     return 0 if all(r.status == "ok" for r in rows) else 1
 
