@@ -58,6 +58,7 @@ assert all(r.status == "ok" and len(r.t) == 1001 for r in outcome.runs)
 assert list(overview["controller"]) == short.controllers
 for r, row in zip(outcome.runs, overview.itertuples()):
     assert row.status == r.status and row.verdict == r.verdict and row.plant == "analytic"
+    assert row.verdict_reason == r.verdict_reason
     assert row.jperf == r.info["jperf"] and row.paper_jperf == short.paper_jperf[r.controller]
 
 # verdicts: status first, each run's verdict is "no criterion failed", the entries are the runs'
@@ -65,7 +66,9 @@ for r in outcome.runs:
     rows = table[table["controller"] == r.controller]
     assert rows["criterion"].iloc[0] == "status" and rows["value"].iloc[0] == "ok"
     assert list(rows["criterion"]) == list(r.criteria)
-    assert r.verdict == ("fail" if rows["passed"].eq(False).any() else "pass")
+    assert r.verdict == ("fail" if rows["passed"].eq(False).any() else
+                         "undetermined" if any(e.get("undetermined") for e in r.criteria.values()) else "pass")
+    assert (rows["verdict_reason"] == r.verdict_reason).all()
     for crit in rows.itertuples():
         e = r.criteria[crit.criterion]
         assert (crit.passed is pd.NA) == (e["passed"] is None)

@@ -252,7 +252,8 @@ def test_exported_sample_flies_to_its_row_through_harness_run(tmp_path, capsys):
     assert main(["campaign", str(p), "--sample", "2", "--export", str(dest)]) == 0
     assert main(["campaign", str(p), "--sample", "2", "--export", str(dest)]) == 2  # never overwritten
     assert "not overwritten" in capsys.readouterr().err
-    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) in (0, 1)  # 1: a verdict fails
+    # 1: a verdict fails; 3: undetermined (this 2 s base scenario leaves no final window)
+    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) in (0, 1, 3)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     row = df[df["sample"] == 2].set_index("controller")
     assert set(summary["controllers"]) == set(row.index)
@@ -260,6 +261,7 @@ def test_exported_sample_flies_to_its_row_through_harness_run(tmp_path, capsys):
         assert res["jperf"] == pytest.approx(row.loc[ctrl, "jperf"], rel=1e-9)
         assert res["status"] == row.loc[ctrl, "status"] == "ok"
         assert res.get("verdict", "") == row.loc[ctrl, "verdict"]
+        assert res["verdict_reason"] == row.loc[ctrl, "verdict_reason"]
     assert summary["scenario_definition"]["seed"] == row["seed"].iloc[0]
     assert main(["campaign", str(p), "--sample", "3", "--export", str(tmp_path / "s3.yaml")]) == 2
     assert "sample 3 does not exist" in capsys.readouterr().err
@@ -360,7 +362,7 @@ def test_jsbsim_campaign_sample_re_flies_to_its_row(tmp_path):
     dest = tmp_path / "s1.yaml"
     assert main(["campaign", str(p), "--plant", "jsbsim", "--sample", "1", "--export", str(dest)]) == 0
     assert yaml.safe_load(dest.read_text())["plant"] == "jsbsim"
-    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) in (0, 1)
+    assert main(["run", str(dest), "--out", str(tmp_path / "run"), "--no-plots"]) in (0, 1, 3)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     row = df[df["sample"] == 1].set_index("controller")
     for ctrl, res in summary["controllers"].items():

@@ -87,7 +87,7 @@ def test_a_cached_critic_whose_metadata_disagrees_with_its_aircraft_is_refused(t
 
 def test_an_unchanged_cached_critic_is_accepted_and_flown(tmp_path, capsys, flights):
     path = _copy_shipped(snac.cache_dir())
-    assert _run(tmp_path) == 0, capsys.readouterr()
+    assert _run(tmp_path) == 3, capsys.readouterr()  # flown; 0.2 s leaves no final window: undetermined
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["provenance"]["controllers"]["snac_ndi"]["critic"]["file"] == str(path)  # the cache copy flew
     assert flights == ["short"]

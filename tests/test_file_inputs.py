@@ -26,7 +26,8 @@ def _scenario(tmp_path: Path, **changes) -> Path:
 
 
 def _one_line(capsys) -> str:
-    err = capsys.readouterr().err
+    # a scenario that leaves no final window is warned about before it flies; the error is the one line after
+    err = "".join(ln for ln in capsys.readouterr().err.splitlines(keepends=True) if not ln.startswith("warning: "))
     assert err.count("\n") == 1 and err.startswith("harness: error: ") and "Traceback" not in err, err
     return err
 
@@ -96,7 +97,7 @@ def test_a_full_disk_is_one_line_and_keeps_the_earlier_result(tmp_path, capsys, 
     """Writes that fail with ENOSPC (what ``harness run`` met in a 200 KiB tmpfs), at each stage of writing a
     result: one line naming the cause, exit 2, the earlier result intact, no staging folder left beside it."""
     scenario, out = _scenario(tmp_path), tmp_path / "runs" / "mini"
-    assert main(["run", str(scenario), "--out", str(out), "--no-plots"]) == 0
+    assert main(["run", str(scenario), "--out", str(out), "--no-plots"]) == 3  # 0.5 s: no final window, undetermined
     before = _tree(out)
     capsys.readouterr()
     if where == "timeseries":  # the large file: part of it written, then the disk is full

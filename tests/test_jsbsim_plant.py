@@ -359,9 +359,10 @@ def test_engine_fail_flies_on_jsbsim_with_every_controller_ok(tmp_path, capsys):
     out = tmp_path / "res"
     code = main(["run", str(scenario), "--plant", "jsbsim", "--out", str(out)])
     summary = json.loads((out / "summary.json").read_text())
-    # exit 0 exactly when every run is ok and passes its criteria
+    # exit 0 exactly when every run is ok and passes its criteria, 3 when none fails but one is undetermined
     verdicts = {c: s["verdict"] for c, s in summary["controllers"].items()}
-    assert code == (0 if set(verdicts.values()) == {"pass"} else 1), verdicts
+    assert code == (0 if set(verdicts.values()) == {"pass"} else
+                    3 if set(verdicts.values()) <= {"pass", "undetermined"} else 1), verdicts
     assert summary["plant"] == "jsbsim"
     from harness.scenario import load_scenario
 

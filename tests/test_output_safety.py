@@ -353,7 +353,7 @@ def test_strict_json_has_no_nan_tokens_and_says_why():
 def test_run_writes_strict_json_with_provenance(tmp_path):
     out = tmp_path / "res"
     sc = _scenario(tmp_path, controllers=["ndi", "snac"], duration_s=0.5)
-    assert main(["run", str(sc), "--out", str(out), "--no-plots"]) in (0, 1)  # written whatever the verdict
+    assert main(["run", str(sc), "--out", str(out), "--no-plots"]) in (0, 1, 3)  # written whatever the verdict
     text = (out / "summary.json").read_text()
     doc = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict token {c}"))
     assert isinstance(doc["versions"].get("git_dirty", False), bool)

@@ -780,7 +780,6 @@ def cmd_regress(args: argparse.Namespace) -> int:
     for e, plant in pairs:  # every critic the suite's scenarios fly, before the first case flies
         if e.kind == "scenario":
             check_critics(e.scenario, plant)
-    _warn_final_window([e for e, _ in pairs])
     baseline_dir = Path(args.baseline)
     out = Path(args.out)
     junit = Path(args.junit) if args.junit else out.with_name(out.name + ".junit.xml")
@@ -799,6 +798,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
                             f"{suite.decimate}; regenerate the baseline with --update-baseline")
     import tempfile
 
+    _warn_final_window([e for e, _ in pairs])  # after every refusal, before the first case flies
     steps = sum(len(e.scenario.controllers) * int(round(e.scenario.duration_s / e.scenario.dt_s))
                 for e, _ in pairs if e.kind == "scenario")
     cases: list[Case] = []
