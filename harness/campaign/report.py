@@ -165,6 +165,10 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
     below = (rates["pass_rate"] - rates["ci_low"]).clip(lower=0)  # round-off at 0% and 100%
     above = (rates["ci_high"] - rates["pass_rate"]).clip(lower=0)
     ax.errorbar(x, rates["pass_rate"], yerr=[below, above], fmt="none", ecolor="k", capsize=4)
+    if rates["undetermined"].any():  # stacked above the passes: not passes, not failures either
+        ax.bar(x, rates["undetermined_rate"], bottom=rates["pass_rate"], color="#ffb300", alpha=0.5, hatch="//",
+               label="undetermined")
+        ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False)
     ax.set_xticks(x, rates["controller"], rotation=20, ha="right")
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("pass rate (95% Wilson CI)")
