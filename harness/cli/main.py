@@ -109,14 +109,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``harness run``: fly the scenario, write its results, print the table; returns the exit code."""
     from harness.report.results import write_results
     from harness.run import check_critics, run_scenario
-    from harness.scenario import load_scenario
+    from harness.scenario import load_scenario, resolve_scenario
 
     sc = load_scenario(args.scenario)
     out = Path(args.out) if args.out else Path("runs") / sc.name
     plant = args.plant or sc.plant
     check_critics(sc, plant)  # a bad critic is refused before anything flies or is written
     target = StagedOutput(out)  # checked (ours or new, writable) and locked before anything is flown
-    warn_final_window(args.scenario, sc)
+    warn_final_window(resolve_scenario(args.scenario), sc)  # the file read: a shipped case run by name too
     steps = len(sc.controllers) * int(round(sc.duration_s / sc.dt_s))
     with progress_bar(steps, f"{sc.name} ({plant})") as bar:
         outcome = run_scenario(sc, plant, progress=bar.update)
