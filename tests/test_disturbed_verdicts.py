@@ -47,7 +47,7 @@ def test_a_short_run_of_a_step_is_not_failed():
     (run,) = run_scenario(sc).runs
     assert run.metrics["settling_observed_U_s"] == pytest.approx(0.4)
     assert run.criteria["settling_time_U_s"]["passed"] is None
-    assert run.verdict == "pass", run.criteria
+    assert run.verdict == "undetermined", run.criteria  # not failed, and not passed without a judgement
 
 
 def test_step_metrics_with_sensor_noise():

@@ -60,7 +60,8 @@ def rejudge(result: RunResult, scenario: str, alpha_trim: float) -> RunResult:
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
     turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
     criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures), continuous_turbulence=turbulent)
-    judge_run(result, sc, criteria, load_aircraft(sc.aircraft), SimpleNamespace(alpha=alpha_trim))
+    judge_run(result, sc, criteria, load_aircraft(sc.aircraft),
+              SimpleNamespace(alpha=alpha_trim, airspeed_fps=sc.trim.airspeed_fps))
     return result
 
 
@@ -82,14 +83,37 @@ def _runs():
 @pytest.mark.parametrize("i, record", _runs(), ids=[f"{r['scenario']}-{r['controller']}-{r['status']}"
                                                     for _, r in _runs()])
 def test_metrics_and_verdict_as_before(i, record):
+    """Every stored metric as before; the metrics added since (:data:`ADDED`) besides; every stored
+    criterion judged as before, and the verdict as before unless a criterion added since decides it
+    (:data:`MOVED`)."""
     _, arrays = _fixture()
     result = rejudge(stored_run(i, record, arrays), record["scenario"], record["alpha_trim"])
     old = {k: _value(v) for k, v in record["metrics"].items()}
-    assert sorted(result.metrics) == sorted(old)
+    assert set(old) <= set(result.metrics)
+    assert all(_added(k) for k in set(result.metrics) - set(old)), sorted(set(result.metrics) - set(old))
     bad = {k: (result.metrics[k], v) for k, v in old.items() if not _same(result.metrics[k], v)}
     assert not bad, bad
-    assert result.verdict == record["verdict"]
-    assert {k: e["passed"] for k, e in result.criteria.items()} == record["passed"]
+    key = (record["scenario"], record["controller"], record["status"])
+    assert result.verdict == MOVED.get(key, (record["verdict"], None))[0], result.verdict_reason
+    if key in MOVED:
+        assert MOVED[key][1] in result.verdict_reason
+    assert {k: result.criteria[k]["passed"] for k in record["passed"]} == record["passed"]
+
+
+#: metric-name prefixes added to run_metrics after the fixture was recorded (issue 20: final-window swings,
+#: tracking offsets and RMS errors, saturation over the final window, chatter, gust ratios)
+ADDED = ("final_swing_", "mean_error_", "tracking_offset_", "rms_error_", "thrust_limited_final_",
+         "elevator_limited_final_", "elevator_chatter_", "gust_rms_", "duration_for_final_window_")
+#: fixture runs whose verdict a criterion added since decides: (scenario, controller, status) -> (verdict,
+#: the criterion in its reason)
+MOVED: dict[tuple[str, str, str], tuple[str, str]] = {
+    # the stored run is 20 s: its gust at 5-7 s leaves a 3 s window (the shipped scenario now flies 30 s)
+    ("turbulence", "ndi", "ok"): ("undetermined", "no final window"),
+}
+
+
+def _added(name: str) -> bool:
+    return name.startswith(ADDED)
 
 
 def synthetic() -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -220,4 +244,5 @@ def test_metric_order_as_before():
     data, arrays = _fixture()
     for i, record in enumerate(data["runs"]):
         result = rejudge(stored_run(i, record, arrays), record["scenario"], record["alpha_trim"])
-        assert list(result.metrics) == list(record["metrics"])
+        assert [k for k in result.metrics if not _added(k)] == list(record["metrics"])
+        assert list(result.metrics)[:len(record["metrics"])] == list(record["metrics"])  # the added ones last

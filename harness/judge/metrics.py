@@ -73,10 +73,11 @@ from aircraft_models.constants import G_FPS2
 from aircraft_models.jit import kernel
 from harness.judge.detector import detect_oscillations
 
-__all__ = ["BATCHES", "CHANNEL", "CHATTER_HALF_PERIOD_S", "CHATTER_HYSTERESIS_DEG", "CHATTER_SMOOTH_S", "GustIntensity", "INTERNALS", "MIN_WINDOW_S", "OSCILLATION_SIGNALS", "SETTLE_S", "SETTLING_BAND", "SETTLING_FLOOR",
+__all__ = ["BATCHES", "CHANNEL", "CHATTER_HALF_PERIOD_S", "CHATTER_HYSTERESIS_DEG", "CHATTER_SMOOTH_S", "GustIntensity",
+           "INTERNALS", "MIN_WINDOW_S", "OSCILLATION_SIGNALS", "SETTLE_S", "SETTLING_BAND", "SETTLING_FLOOR",
            "STATIC_NAMES", "StepResponse", "WEIGHT_BOUND_FRACTION", "WEIGHT_DRIFT_FRACTION", "WINDOW_S", "air_relative",
-           "chatter_time", "final_window", "final_window_metrics", "gust_mean_se", "internals_metrics", "known_metric", "normal_load_factor", "rate_limited", "run_metrics",
-           "step_metrics", "step_response"]
+           "chatter_time", "final_window", "final_window_metrics", "gust_mean_se", "internals_metrics", "known_metric",
+           "normal_load_factor", "rate_limited", "run_metrics", "step_metrics", "step_response"]
 
 #: settling band floor per channel, channel units: about the resolution a pilot or an
 #: autopilot holds airspeed (0.5 ft/s, 0.3 kt) and attitude (0.05 deg) to (engineering judgement)
@@ -598,8 +599,9 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     signals = {**c, "normal load factor": nz}
     events = [x.time_s for x in commands] + [f.after_s for f in failures] + [g.time_s + g.length_s for g in gusts]
     window = final_window(float(t[-1]), float(t[0]), events, window_s, settle_s)
+    late: dict[str, float] = {}  # metrics added since the results tables' columns were set: after the others
     if window is None:  # the duration that would leave a final window of the minimum length
-        m["duration_for_final_window_s"] = max([float(t[0]), *events]) + settle_s + MIN_WINDOW_S - float(t[0])
+        late["duration_for_final_window_s"] = max([float(t[0]), *events]) + settle_s + MIN_WINDOW_S - float(t[0])
     if window is not None and result.status == "ok":
         sel = t >= window[0] - 1e-9
         m["final_window_start_s"] = window[0]
@@ -610,10 +612,9 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
             m[f"oscillation_{stem}_periodic_pp_{unit}"] = osc.periodic_pp
             m[f"limit_cycle_{stem}_pp_{unit}"] = osc.limit_cycle_pp
             m[f"limit_cycle_{stem}_period_s"] = osc.period_s if osc.sustained else math.nan
-        i0 = int(np.argmax(sel))
-        m.update(final_window_metrics(t, c, i0, turbulence))
+        late.update(final_window_metrics(t, c, int(np.argmax(sel)), turbulence))
         for ch, (_, _, unit) in CHANNEL.items():
-            m[f"steady_state_error_{ch}_{unit}"] = abs(m[f"mean_error_{ch}_{unit}"])
+            m[f"steady_state_error_{ch}_{unit}"] = abs(late[f"mean_error_{ch}_{unit}"])
 
     de, de_cmd = c["elevator_deg"], c["elevator_cmd_deg"]
     rate = np.abs(_gradient_kernel(np.asarray(de, dtype=float), np.asarray(t, dtype=float)))
@@ -634,9 +635,9 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
             stop, _, ceiling, zero = _limit_fractions_kernel(
                 de[i0:], de_cmd[i0:], c["thrust_cmd_lbf"][i0:], actuators.elevator_min_deg,
                 actuators.elevator_max_deg, tol, actuators.thrust_min_lbf, actuators.thrust_max_lbf)
-            m["thrust_limited_final_fraction"] = ceiling + zero
-            m["elevator_limited_final_fraction"] = stop
-    m["elevator_chatter_s"] = chatter_time(t, de_cmd)
+            late["thrust_limited_final_fraction"] = ceiling + zero
+            late["elevator_limited_final_fraction"] = stop
+    late["elevator_chatter_s"] = chatter_time(t, de_cmd)
 
     m["peak_abs_Q_dps"] = _minmax(np.abs(c["Q_dps"]))[1]
     peak_alpha, v_min = _envelope_kernel(c["U_fps"], c["W_fps"], math.degrees(trim.alpha) if trim is not None
@@ -645,6 +646,7 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     nz_min, nz_max = _minmax(nz)
     m["max_load_factor_g"], m["min_load_factor_g"] = nz_max, nz_min
     m.update(internals_metrics(tel, weight_limits))
+    m.update(late)
     return m
 
 
@@ -729,11 +731,13 @@ def known_metric(name: str) -> bool:
 
 
 STATIC_NAMES = frozenset(
-    ["jperf", "j_eq13_normalised", "jperf_tracking", "final_window_start_s", "duration_for_final_window_s", "peak_elevator_rate_dps",
+    ["jperf", "j_eq13_normalised", "jperf_tracking", "final_window_start_s", "duration_for_final_window_s",
+     "peak_elevator_rate_dps",
      "elevator_rate_limited_fraction", "elevator_position_limited_fraction", "elevator_cmd_beyond_travel_fraction",
      "thrust_at_ceiling_fraction", "thrust_at_zero_fraction", "thrust_limited_final_fraction",
      "elevator_limited_final_fraction", "elevator_chatter_s", "gust_rms_theta_ratio_nd", "gust_rms_U_ratio_nd",
-     "final_swing_theta_deg", "final_swing_Q_dps", "final_swing_elevator_cmd_deg", "peak_abs_Q_dps", "peak_alpha_excursion_deg",
+     "final_swing_theta_deg", "final_swing_Q_dps", "final_swing_elevator_cmd_deg", "peak_abs_Q_dps",
+     "peak_alpha_excursion_deg",
      "min_airspeed_fps", "max_load_factor_g", "min_load_factor_g", "gain_rejections_count",
      "abc_weights_bounded_bool"]
     + [f"gain_{k}_{e}_nd" for k in ("ku", "kq", "ktheta") for e in ("min", "max")]

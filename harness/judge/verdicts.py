@@ -41,9 +41,9 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-__all__ = ["FAIL", "FINAL_WINDOW", "PASS", "UNDETERMINED", "VERDICTS", "CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAILURE_STATE_DEFAULTS", "STATUS",
-           "TURBULENCE_CRITERIA", "TURBULENCE_NOTE", "default_criteria", "describe_failure", "failing", "judge", "loosened",
-           "scenario_criteria", "verdict_of", "verdict_reason"]
+__all__ = ["CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAIL", "FAILURE_STATE_DEFAULTS", "FINAL_WINDOW",
+           "PASS", "STATUS", "TURBULENCE_CRITERIA", "TURBULENCE_NOTE", "UNDETERMINED", "VERDICTS", "default_criteria",
+           "describe_failure", "failing", "judge", "loosened", "scenario_criteria", "verdict_of", "verdict_reason"]
 
 #: name of the pseudo-criterion on the run's status, evaluated first
 STATUS = "status"
@@ -181,11 +181,13 @@ TURBULENCE_CRITERIA: tuple[Criterion, ...] = (
               "1 ft/s: an airspeed lost to a failure is not turbulence"),
     Criterion("gust_rms_theta_ratio_nd", max=0.25, reason="the final window's RMS pitch error over the gust's own "
               "angle of attack, sigma_w / V: a pitch-attitude hold lets through at most a quarter of it. Measured "
-              "(light to severe, five seeds each): the shipped controllers 0.03-0.12, the aircraft with its "
-              "controls fixed at trim 1.3 (docs/verdicts.md)"),
+              "(benchmarks/verdict_limits.py: light to severe, five seeds each): the shipped controllers at "
+              "most 0.12 holding trim and 0.18 flying the nominal campaign's doublets; the aircraft with its "
+              "controls held at trim 2.0-2.1 (docs/verdicts.md)"),
     Criterion("gust_rms_U_ratio_nd", max=2.0, reason="the final window's RMS airspeed error over sigma_u: a 10 s "
-              "window of a gust with a 6 s time scale; measured, the shipped controllers up to 1.6, the aircraft "
-              "with its controls fixed at trim up to 2.3 (docs/verdicts.md)"),
+              "window of a gust with a 6 s time scale holds few of its cycles, so the bound is loose: measured, "
+              "the shipped controllers at most 1.62, the aircraft with its controls held at trim 2.26-2.35 "
+              "(docs/verdicts.md)"),
 )
 TURBULENCE_NOTE = ("not judged: continuous turbulence (a settling band, an overshoot, a final-window mean and a "
                    "residual oscillation are calm-air measures; the response moves with the gusts to the end "
