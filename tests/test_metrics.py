@@ -1,4 +1,5 @@
 """Each metric of harness/judge/metrics.py on synthetic signals whose answer is known in closed form."""
+import functools
 import math
 
 import numpy as np
@@ -8,7 +9,11 @@ from scipy.optimize import brentq
 from aircraft_models.constants import G_FPS2
 from harness.judge.detector import detect_oscillation
 from harness.judge.metrics import (
+    GustIntensity,
+    chatter_time,
     final_window,
+    final_window_metrics,
+    gust_mean_se,
     known_metric,
     normal_load_factor,
     rate_limited,
@@ -173,3 +178,142 @@ def test_run_metrics_names_and_units():
     assert m["peak_abs_Q_dps"] == pytest.approx(0.1 * 2 * math.pi / 0.6, rel=0.01)
     assert m["jperf"] == 1.0 and m["elevator_rate_limited_fraction"] == 0.0
     assert not known_metric("settling_time_theta_fps") and not known_metric("colour")
+
+
+# ------------------------------------------------------------------------------------------------ chatter_time
+
+def _square(t, f_hz, amplitude, t0, duration):
+    on = (t >= t0) & (t < t0 + duration)
+    return np.where(on, amplitude * np.sign(np.sin(2 * math.pi * f_hz * (t - t0) + 1e-9)), 0.0)
+
+
+@pytest.mark.parametrize("f_hz", [2.0, 3.0, 5.0])
+def test_chatter_time_of_a_square_wave_is_its_duration(f_hz):
+    """A square wave of 0.3 deg amplitude for 8 s on a constant command: the time between its first and last
+    turning points, 8 s less at most one half period (tolerance: one half period and one sample)."""
+    t = _t(40.0)
+    x = 1.0 + _square(t, f_hz, 0.3, 16.0, 8.0)
+    half = 0.5 / f_hz
+    assert 8.0 - half - DT <= chatter_time(t, x) <= 8.0
+
+
+def test_chatter_time_needs_fast_reversals_beyond_the_hysteresis():
+    """A slow (0.3 Hz, half period 1.7 s > 0.5 s) 1 deg sine reverses too slowly: 0. A 3 Hz square wave of
+    0.04 deg amplitude (0.08 deg peak to peak, under the 0.1 deg hysteresis): 0. The same at 0.15 deg: 8 s less
+    a half period."""
+    t = _t(40.0)
+    assert chatter_time(t, np.sin(2 * math.pi * 0.3 * t)) == 0.0
+    assert chatter_time(t, _square(t, 3.0, 0.04, 16.0, 8.0)) == 0.0
+    assert chatter_time(t, _square(t, 3.0, 0.15, 16.0, 8.0)) == pytest.approx(8.0, abs=0.5 / 3.0)
+
+
+def test_chatter_time_of_white_noise_is_short():
+    """White noise of 0.05 deg sigma at the 100 Hz control rate averages to about 0.016 deg over 0.1 s: well
+    under a second of chatter in 40 s (five seeds)."""
+    t = _t(40.0)
+    for seed in range(5):
+        assert chatter_time(t, 0.05 * np.random.default_rng(seed).standard_normal(len(t))) < 1.0
+
+
+# -------------------------------------------------------------------------------------- final_window_metrics
+
+def _window_channels(t, theta, theta_ref=None, U=None, U_ref=None, elevator_cmd=None):
+    one = np.ones(len(t))
+    return {"theta_deg": theta, "Q_dps": np.gradient(theta, t),
+            "theta_ref_deg": theta if theta_ref is None else theta_ref,
+            "U_fps": 169.0 * one if U is None else U, "U_ref_fps": 169.0 * one if U_ref is None else U_ref,
+            "elevator_cmd_deg": one if elevator_cmd is None else elevator_cmd}
+
+
+def test_final_swing_of_a_ramp_is_zero():
+    """A slow convergence is the window's line: a linear ramp in theta and the elevator command swings 0
+    (within 1e-9 deg)."""
+    t = _t(40.0)
+    c = _window_channels(t, 2.0 + 0.05 * t, elevator_cmd=1.0 - 0.02 * t)
+    m = final_window_metrics(t, c, int(np.searchsorted(t, 30.0 - 1e-9)))
+    assert m["final_swing_theta_deg"] < 1e-9
+    assert m["final_swing_elevator_cmd_deg"] < 1e-9
+    assert m["final_swing_Q_dps"] < 1e-9
+
+
+def test_final_swing_of_a_sinusoid_is_twice_its_amplitude():
+    """A cosine of amplitude 0.4 deg, 1 s period, over a 10 s window (whole periods: orthogonal to the line, so
+    the line is flat) on a ramp: swing 0.8 deg within 0.1 %. Q, a sine over those periods, is not orthogonal to
+    the line: its swing is the peak to peak about numpy's least-squares line (within 1e-9 relative), above
+    2 A omega."""
+    t = _t(40.0)
+    A, w = 0.4, 2 * math.pi
+    c = _window_channels(t, 1.0 + 0.01 * t + A * np.cos(w * t))
+    m = final_window_metrics(t, c, int(np.searchsorted(t, 30.0 - 1e-9)))
+    assert m["final_swing_theta_deg"] == pytest.approx(2 * A, rel=1e-3)
+    sel = t >= 30.0 - 1e-9
+    q = c["Q_dps"][sel]
+    residual = q - np.polyval(np.polyfit(t[sel], q, 1), t[sel])
+    assert m["final_swing_Q_dps"] == pytest.approx(np.ptp(residual), rel=1e-9)
+    assert m["final_swing_Q_dps"] > 2 * A * w * 0.99
+
+
+def test_tracking_offset_of_a_constant_offset_is_the_offset():
+    """Constant errors with no noise: theta +0.3 deg, U -2 ft/s. The batch-means standard error is 0 (within
+    1e-12), so the tracking offset is the offset (within 1e-9), the mean is signed, the RMS is its size. In
+    turbulence the airspeed's standard error is the Dryden gust's (gust_mean_se), and the offset shrinks by
+    three of it; the gust ratios are the RMS errors over sigma_w / V (deg) and sigma_u."""
+    t = _t(40.0)
+    one = np.ones(len(t))
+    c = _window_channels(t, 2.3 * one, theta_ref=2.0 * one, U=167.0 * one, U_ref=169.0 * one)
+    i0 = int(np.searchsorted(t, 30.0 - 1e-9))
+    m = final_window_metrics(t, c, i0)
+    assert m["mean_error_theta_deg"] == pytest.approx(0.3, abs=1e-9)
+    assert m["mean_error_U_fps"] == pytest.approx(-2.0, abs=1e-9)
+    assert m["mean_error_se_theta_deg"] < 1e-12 and m["mean_error_se_U_fps"] < 1e-12
+    assert m["tracking_offset_theta_deg"] == pytest.approx(0.3, abs=1e-9)
+    assert m["tracking_offset_U_fps"] == pytest.approx(2.0, abs=1e-9)
+    assert m["rms_error_theta_deg"] == pytest.approx(0.3, abs=1e-9)
+    assert "gust_rms_theta_ratio_nd" not in m
+    g = GustIntensity(sigma_u_fps=2.0, sigma_w_fps=2.0, L_u_ft=1000.0, airspeed_fps=169.0, speed_bandwidth_rad_s=0.2)
+    mt = final_window_metrics(t, c, i0, g)
+    se = gust_mean_se(2.0, 1000.0, 169.0, 0.2, 10.0)
+    assert se > 0.1
+    assert mt["mean_error_se_U_fps"] == pytest.approx(se, rel=1e-9)
+    assert mt["tracking_offset_U_fps"] == pytest.approx(max(0.0, 2.0 - 3.0 * se), abs=1e-9)
+    assert mt["tracking_offset_theta_deg"] == pytest.approx(0.3, abs=1e-9)  # the theta error's own: no gust floor
+    assert mt["gust_rms_theta_ratio_nd"] == pytest.approx(0.3 / math.degrees(2.0 / 169.0), rel=1e-9)
+    assert mt["gust_rms_U_ratio_nd"] == pytest.approx(2.0 / 2.0, rel=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------- gust_mean_se
+
+def test_gust_mean_se_falls_with_the_window_and_the_bandwidth():
+    """The standard deviation of a window mean of the high-passed gust: smaller over a longer window, smaller
+    behind a faster loop (it follows more of the gust), proportional to sigma, 0 for no gust or no window."""
+    se = functools.partial(gust_mean_se, 2.5, 1000.0, 169.0)
+    by_window = [se(0.2, T) for T in (5.0, 10.0, 20.0, 40.0)]
+    assert all(a > b for a, b in zip(by_window, by_window[1:])), by_window
+    by_bandwidth = [se(k, 10.0) for k in (0.05, 0.2, 0.5, 1.0)]
+    assert all(a > b for a, b in zip(by_bandwidth, by_bandwidth[1:])), by_bandwidth
+    assert gust_mean_se(5.0, 1000.0, 169.0, 0.2, 10.0) == pytest.approx(2 * se(0.2, 10.0), rel=1e-6)
+    assert gust_mean_se(0.0, 1000.0, 169.0, 0.2, 10.0) == 0.0
+    assert gust_mean_se(2.5, 1000.0, 169.0, 0.2, 0.0) == 0.0
+
+
+def test_gust_mean_se_against_monte_carlo():
+    """Against 4000 realisations of the Dryden u gust (an Ornstein-Uhlenbeck process, sigma 2.5 ft/s, time
+    constant L / V = 5.9 s, exact discretisation at 0.02 s) high-passed by s / (s + 0.2) (exact for a
+    piecewise-linear input), 60 s of burn-in: the standard deviation of the 10 s window means agrees within
+    5 % (the Monte Carlo's own standard error is about 1.1 %)."""
+    sigma, L, V, k, T, dt = 2.5, 1000.0, 169.0, 0.2, 10.0, 0.02
+    rng = np.random.default_rng(11)
+    n_real, burn, n = 4000, round(60.0 / dt), round(T / dt)
+    a = math.exp(-V * dt / L)
+    u = sigma * rng.standard_normal(n_real)
+    y = np.zeros(n_real)  # the loop's low-passed following of the gust; the error is u - y
+    e_k = math.exp(-k * dt)
+    c1 = 1.0 - (1.0 - e_k) / (k * dt)  # first-order hold: y(t+dt) = e y + (1 - e) u_old + c1 (u_new - u_old)
+    total = np.zeros(n_real)
+    for i in range(burn + n + 1):
+        u_new = a * u + sigma * math.sqrt(1.0 - a * a) * rng.standard_normal(n_real)
+        y = e_k * y + (1.0 - e_k) * u + c1 * (u_new - u)
+        u = u_new
+        if i >= burn + 1:
+            total += u - y
+    assert float(np.std(total / n)) == pytest.approx(gust_mean_se(sigma, L, V, k, T), rel=0.05)
