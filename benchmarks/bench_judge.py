@@ -3,7 +3,8 @@ harness/judge/verdicts.py) as a ratio to the flight it judges, in one run:
 
 an in-process campaign (campaigns/thrust_scale.yaml, fewer samples, one sample at a time) with the time
 inside ``simulate`` (the compiled flight), ``run_metrics`` and ``judge`` summed over its runs; best of
-``--repeat`` campaigns for each. Target (issues 11, 12): judging at most 10% of the flight.
+``--repeat`` campaigns for each. Target (issue 20): judging within 20% of the flight (issues 11, 12 asked 10%,
+before the final-window swings, saturation, chatter and turbulence criteria were added).
 
     PYTHONPATH=$PWD python benchmarks/bench_judge.py [--samples 24] [--repeat 3]
 """
@@ -66,7 +67,7 @@ def main() -> None:
           f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"flight (simulate)              : {flight / runs * 1e3:7.3f} ms per run   (1.00)")
     print(f"judging the runs (metrics+verdicts): {(metrics + verdicts) / runs * 1e3:7.3f} ms per run   "
-          f"({(metrics + verdicts) / flight:.1%} of the flight time; target at most 10%)")
+          f"({(metrics + verdicts) / flight:.1%} of the flight time; target at most 20%)")
     print(f"  of which run_metrics         : {metrics / runs * 1e3:7.3f} ms   ({metrics / flight:.1%})")
     print(f"  of which judge (verdicts)    : {verdicts / runs * 1e3:7.3f} ms   ({verdicts / flight:.1%})")
 
