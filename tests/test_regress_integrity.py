@@ -203,12 +203,12 @@ def test_no_definition_note_against_a_baseline_whose_hash_cannot_be_compared(wor
     assert "scenario definition changed" in capsys.readouterr().out
 
 
-def test_the_shipped_baseline_reads_with_its_csv_gz_traces():
-    """The shipped baseline (older: CSV.gz traces, the full-dump hash) passes the checks of a read and its
-    traces load, so the nightly regression still compares against it."""
+def test_the_shipped_baseline_reads_with_its_traces():
+    """The shipped baseline passes the checks of a read and its traces load, so the nightly regression
+    compares against it (an older baseline's CSV.gz traces are read by the truncated-trace test above)."""
     shipped = Path(__file__).parents[1] / "regression" / "baseline"
     doc = read_baseline(shipped)
     traced = [c for c in doc["cases"].values() if c.get("trace")]
-    assert traced and all(c["trace"].endswith(".csv.gz") for c in traced)
+    assert traced and all(c["trace"].endswith(".parquet") for c in traced)
     trace = baseline_trace(shipped, traced[0]["trace"], traced[0]["controller"])
     assert {"t_s", *TRACE_CHANNELS} <= set(trace.columns) and len(trace) > 10
