@@ -11,3 +11,4 @@ sampling: latin_hypercube
 dispersions:
   failures.0.factor: {uniform: [0.2, 0.9]}
   failures.0.after_s: {uniform: [1.5, 10]}
+  duration_s: {constant: 32}   # the base flies 20 s: an onset after 5 s would leave no final window (undetermined)

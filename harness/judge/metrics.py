@@ -97,7 +97,7 @@ CHATTER_HYSTERESIS_DEG = 0.1
 #: period of either aircraft, whose half period is about 1 s: the surface hunts rather than flies the aircraft)
 CHATTER_HALF_PERIOD_S = 0.5
 #: ... of the command averaged over this long: sensor noise (white, to the control rate) averages out, a 3 Hz
-#: hunt keeps 83 % of its swing (measured: noisy calm-air runs 0-0.15 s of chatter, a hunting one 7-13 s)
+#: hunt keeps 83 % of its swing (measured: noisy calm-air runs under 0.5 s of chatter, a hunting one up to 13 s)
 CHATTER_SMOOTH_S = 0.1
 
 

@@ -129,7 +129,7 @@ DEFAULT_CRITERIA: tuple[Criterion, ...] = (
               "(averaged over 0.1 s) reversing by more than 0.1 deg within 0.5 s of its last reversal (above "
               "1 Hz, faster than the short period) hunts rather than flies the aircraft; a few such cycles "
               "after a failure or a command are a transient, more than 5 s of them is not (engineering "
-              "judgement; measured: sensor noise 0-0.15 s, the sensed SNAC-NDI's gain hunt 7-13 s, "
+              "judgement; measured: sensor noise under 0.5 s, the sensed SNAC-NDI's gain hunt up to 13 s, "
               "docs/verdicts.md)"),
     Criterion("elevator_limited_final_fraction", max=0.1, reason="no control margin left: the surface on a stop "
               "over more than a tenth of the final window (its rate limiter is not counted: in severe turbulence "
