@@ -346,3 +346,54 @@ def test_noise_on_the_elevator_command_is_not_chatter(clean):
     assert run.metrics["elevator_chatter_s"] < 1.0
     assert run.criteria["elevator_chatter_s"]["passed"] is True
     assert run.verdict == "pass", why(run)
+
+
+# ------------------------------------------------------------------------------ issue 20's two cases, as filed
+
+DATA = Path(__file__).parent / "data"
+
+
+def test_doublet_with_gusts_ending_late_passes_no_run():
+    """Issue 20, case 1 (tests/data/issue20_doublet_gusts.yaml, 36 s): the last gust ends at 22 s, so no final
+    window; every run is undetermined (ndi+abc_desired holds a 1.7 deg limit cycle that a pass would hide), and
+    at 50 s ndi+abc_desired fails on it."""
+    from harness.scenario import load_scenario
+
+    sc = load_scenario(DATA / "issue20_doublet_gusts.yaml")
+    runs = fly(sc)
+    assert {r.verdict for r in runs.values()} == {"undetermined"}, {k: why(r) for k, r in runs.items()}
+    assert runs["ndi"].criteria[FINAL_WINDOW]["duration_for_final_window_s"] == pytest.approx(37.0)
+    longer = fly(sc.model_copy(update={"duration_s": 50.0, "controllers": ["ndi", "ndi+abc_desired"]}))
+    assert longer["ndi"].verdict == "pass", why(longer["ndi"])
+    assert "limit_cycle_theta_pp_deg" in failing(longer["ndi+abc_desired"].criteria)
+    assert longer["ndi+abc_desired"].metrics["limit_cycle_theta_pp_deg"] > 1.0
+
+
+def _severe_engine(plant: str):
+    from harness.scenario import load_scenario
+
+    return {r.controller: r for r in run_scenario(load_scenario(DATA / "issue20_severe_engine.yaml"), plant).runs}
+
+
+def test_severe_turbulence_engine_failure_passes_no_run_analytic():
+    """Issue 20, case 2 (severe Dryden turbulence, the engine at 50 % from 5 s, +2 deg pitch step): the runs
+    that end 7-10 ft/s slow fail on the airspeed offset beyond the gusts or on the thrust at its ceiling."""
+    runs = _severe_engine("analytic")
+    assert set(runs) == {"ndi", "ndi+abc", "snac_ndi", "snac_ndi+abc"}
+    for r in runs.values():
+        assert r.verdict == "fail", why(r)
+        assert {"tracking_offset_U_fps", "thrust_limited_final_fraction"} & set(failing(r.criteria)), why(r)
+    for name in ("ndi+abc", "snac_ndi+abc"):  # the adaptive ones hold the speed only at full throttle
+        assert runs[name].metrics["thrust_limited_final_fraction"] > 0.5
+
+
+@pytest.mark.slow
+@pytest.mark.jsbsim
+def test_severe_turbulence_engine_failure_passes_no_run_jsbsim():
+    """The same on JSBSim: ndi and snac_ndi sit below their pitch command (tracking_offset_theta_deg), the
+    adaptive ones at the engine's ceiling."""
+    runs = _severe_engine("jsbsim")
+    for r in runs.values():
+        assert r.verdict == "fail", why(r)
+    for name in ("ndi", "snac_ndi"):
+        assert runs[name].metrics["tracking_offset_theta_deg"] > 0.5, why(runs[name])
