@@ -179,6 +179,17 @@ class NDIController:
             raise RuntimeError(f"{self.name}: no inversion before reset()")
         return self._inv
 
+    @property
+    def held_controls(self) -> tuple[float, float]:
+        """The normalised controls (u1, u2) of the last command: Eq. 22 solves for thrust with the elevator
+        held at its last command, a one-sample memory (a linearisation closes it as u_prev = u,
+        :mod:`harness.analysis.linear`)."""
+        return self._u
+
+    @held_controls.setter
+    def held_controls(self, u: tuple[float, float]) -> None:
+        self._u = (float(u[0]), float(u[1]))
+
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,
                       dt: float) -> Gains:
         """The gains of this step: constant for NDI; SNAC-NDI schedules them online."""

@@ -17,6 +17,7 @@ from aircraft_models.states import LongitudinalState
 from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
 from controllers import registry
 from controllers.base import Gains
+from harness.analysis import analyse_run
 from harness.judge.cost import desired_vector, jperf, normalised_cost
 from harness.judge.metrics import GustIntensity, air_relative, run_metrics
 from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria, verdict_reason
@@ -236,11 +237,15 @@ def gust_intensity(sc: Scenario, trim: TrimPoint) -> GustIntensity | None:
 
 def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: AircraftData,
               trim: TrimPoint) -> None:
-    """Fill the run's metrics (harness/judge/metrics.py), evaluated criteria and verdict (harness/judge/verdicts.py)."""
+    """Fill the run's metrics (harness/judge/metrics.py; with the stability margins of harness.analysis when the
+    scenario's ``analysis.margins`` is on), its analysis, evaluated criteria and verdict (harness/judge/verdicts.py)."""
     result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
                                  g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
                                  weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch),
                                  turbulence=gust_intensity(sc, trim))
+    analysis = analyse_run(sc, result, result.plant, trim)  # {} unless the scenario's analysis asks
+    result.metrics.update(analysis.pop("metrics", {}))
+    result.analysis.update(analysis)
     result.criteria, result.verdict = judge(result.status, result.metrics, criteria)
     result.verdict_reason = verdict_reason(result.criteria)

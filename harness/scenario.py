@@ -25,7 +25,7 @@ from harness.loop.sensors import SensorSpec
 from harness.plants import DEFAULT_PLANT, PlantName
 from harness.plants import entry as plant_entry
 
-__all__ = ["AdaptationSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec", "FidelityTolerance",
+__all__ = ["AdaptationSpec", "AnalysisSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec", "FidelityTolerance",
            "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_STEPS",
            "MinGainsSpec", "NDISpec", "SNACNDISpec", "Scenario", "ScenarioError", "StrictLoader", "TrimSpec",
            "final_window_warning", "first_error", "load_scenario", "parse_scenario", "read_yaml", "resolve_scenario",
@@ -153,6 +153,17 @@ class JSBSimSpec(_Model):
         "200 Hz at dt_s 0.01)"))] | None = None
 
 
+class AnalysisSpec(_Model):
+    """Frequency-domain analysis of every run (:mod:`harness.analysis`): the stability margins of the
+    closed loop linearised with the adaptation frozen, broken at the elevator and the throttle."""
+
+    margins: bool = Field(True, description="compute the margins (metrics margin_*, summary.json margins); a "
+                          "run that did not end ok, or a controller without a linearisable form, gets none")
+    at_s: Annotated[float, Field(ge=0, description=(
+        "linearise about the run's state, gains and bias weights at this time, s; unset: about the plant's "
+        "trim with the controller as it starts (the scenario's gains, zero weights)"))] | None = None
+
+
 class CostReference(_Model):
     """Override of the desired outputs of Eq. 42 on the analytic plant (absolute values for the
     scenario's aircraft); defaults to the final command, and is ignored on JSBSim."""
@@ -211,6 +222,8 @@ class Scenario(_Model):
     adaptation: AdaptationSpec = AdaptationSpec()
     snac_ndi: SNACNDISpec = SNACNDISpec()
     jsbsim: JSBSimSpec = Field(default_factory=JSBSimSpec, description="how the JSBSim plant steps (plant: jsbsim)")
+    analysis: AnalysisSpec = Field(default_factory=AnalysisSpec,
+                                   description="stability margins of each run (harness.analysis)")
     failures: list[FailureSpec] = Field(default_factory=list,
                                         description="failures, by kind (aircraft_models.failures)")
     sensors: list[SensorSpec] = Field(default_factory=list,

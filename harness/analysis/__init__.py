@@ -2,3 +2,69 @@
 qualities of the pitch-attitude response, by linearisation (:mod:`harness.analysis.linear`) and by
 frequency sweeps in the nonlinear simulation (:mod:`harness.analysis.sweep`); python-control holds the
 systems and computes the margins (:mod:`harness.analysis.margins`, :mod:`harness.analysis.handling`)."""
+from __future__ import annotations
+
+import math
+
+__all__ = ["MARGIN_BREAKS", "MARGIN_METRICS", "analyse_run"]
+
+#: the loops whose margins every run reports: broken at the plant's inputs, the other loop closed
+MARGIN_BREAKS = ("elevator", "throttle")
+#: metric name -> (break point, field of :class:`~harness.analysis.margins.LoopMargins`)
+MARGIN_METRICS = {
+    "margin_elevator_gain_db": ("elevator", "gain_margin_db"),
+    "margin_elevator_phase_deg": ("elevator", "phase_margin_deg"),
+    "margin_elevator_delay_s": ("elevator", "delay_margin_s"),
+    "margin_throttle_gain_db": ("throttle", "gain_margin_db"),
+    "margin_throttle_phase_deg": ("throttle", "phase_margin_deg"),
+}
+#: the fields of each break point in ``summary.json`` (``controllers.NAME.margins.BREAK``)
+SUMMARY_FIELDS = ("gain_margin_db", "phase_margin_deg", "gain_crossover_rad_s", "phase_crossover_rad_s",
+                  "delay_margin_s", "disk_margin_alpha", "disk_gain_margin_db", "disk_phase_margin_deg")
+
+
+def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
+    """The frequency-domain analysis of one flown run, as its scenario's ``analysis`` asks.
+
+    The closed loop is linearised (:func:`harness.analysis.linear.linearise_loop`) about the trim, or the
+    run's state at ``analysis.at_s``, with the adaptation frozen, and broken at the elevator and the
+    throttle (:data:`MARGIN_BREAKS`).
+
+    Parameters
+    ----------
+    sc : the scenario
+    result : the run (:class:`~harness.loop.simulate.RunResult`)
+    plant_kind : the plant it flew (default the run's)
+    trim : the plant's trim, if known (saves JSBSim a second trim)
+
+    Returns
+    -------
+    dict
+        ``{"metrics": {...}, "margins": {"elevator": {...}, "throttle": {...}}}`` (:data:`MARGIN_METRICS`,
+        :data:`SUMMARY_FIELDS`, non-finite values as None in ``margins``); ``{}`` when the scenario asks for
+        no margins; ``{"margins_skipped": reason}`` for a run that did not end ok or a controller that
+        cannot be linearised (never raises).
+    """
+    spec = getattr(sc, "analysis", None)
+    if spec is None or not spec.margins:
+        return {}
+    if result.status != "ok":
+        return {"margins_skipped": f"the run did not end ok ({result.status})"}
+    try:
+        from harness.analysis.linear import linearise_loop
+        from harness.analysis.margins import loop_margins
+
+        cl = linearise_loop(sc, result.controller, plant_kind or result.plant, at_s=spec.at_s,
+                            result=result if spec.at_s is not None else None, trim=trim)
+        margins = {b: loop_margins(cl.loop(b)) for b in MARGIN_BREAKS}
+    except Exception as exc:  # a controller without a linearisable form: no margins, the run stands
+        return {"margins_skipped": f"not linearisable: {type(exc).__name__}: {exc}"}
+    metrics = {name: float(getattr(margins[b], f)) for name, (b, f) in MARGIN_METRICS.items()}
+    out = {b: {f: v for f, v in m.as_dict().items() if f in SUMMARY_FIELDS} for b, m in margins.items()}
+    poles = cl.eigenvalues()
+    metrics = {k: v for k, v in metrics.items() if not math.isnan(v)}
+    return {"metrics": metrics, "margins": out,
+            "margins_linearised": {"at_s": spec.at_s, "closed_loop_stable": bool(poles.real.max() < 0),
+                                   "largest_pole_real_1_s": float(poles.real.max()),
+                                   "gains": list(cl.point.get("gains", ())) or None,
+                                   "sample_hold_delay_s": cl.hold_delay_s}}

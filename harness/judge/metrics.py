@@ -740,6 +740,9 @@ STATIC_NAMES = frozenset(
      "peak_alpha_excursion_deg",
      "min_airspeed_fps", "max_load_factor_g", "min_load_factor_g", "gain_rejections_count",
      "abc_weights_bounded_bool"]
+    # stability margins of the linearised loop (harness.analysis.MARGIN_METRICS)
+    + ["margin_elevator_gain_db", "margin_elevator_phase_deg", "margin_elevator_delay_s", "margin_throttle_gain_db",
+       "margin_throttle_phase_deg"]
     + [f"gain_{k}_{e}_nd" for k in ("ku", "kq", "ktheta") for e in ("min", "max")]
     + [f"abc_w_{w}_{e}_{u}" for w, u in (("velocity", "fps2"), ("pitch", "dps2")) for e in ("min", "max", "drift")]
     + [f"{kind}_{stem}_{q}_{unit}" for stem, _, unit in OSCILLATION_SIGNALS

@@ -69,6 +69,10 @@ class Criterion:
     def evaluate(self, value: float) -> dict:
         """``{value, limit, passed, margin}`` for one metric value."""
         v = float(value)
+        if math.isinf(v) and ((v > 0 and self.max is None and self.min is not None)
+                              or (v < 0 and self.min is None and self.max is not None)):
+            # beyond every bound on the side it must be (an infinite gain margin): met, by an unbounded margin
+            return {"value": None, "limit": self.limit(), "passed": True, "margin": None, "note": "infinite"}
         if not math.isfinite(v):
             return {"value": None, "limit": self.limit(), "passed": False, "margin": None}
         margins = ([v - self.min] if self.min is not None else []) + ([self.max - v] if self.max is not None else [])
@@ -85,6 +89,10 @@ class Criterion:
 
 _LC = ("a sustained oscillation (limit cycle) in the final window; MIL-F-8785C 3.1.11 asks that residual "
        "oscillations in calm air not interfere with the pilot's task")
+_MARGINS = ("MIL-F-9490D 3.1.3.6 (Table I), as commonly cited: 6 dB of gain margin and 45 deg of phase margin "
+            "in each loop, broken one at a time, at airspeeds from V0min to V0max for loop modes from 0.06 Hz to "
+            "the first aeroelastic mode (the table relaxes them to 4.5 dB / 30 deg below 0.06 Hz; the stricter "
+            "pair is applied)")
 #: Defaults, in the order a failing run reports them (the first failing one is shown in tables).
 DEFAULT_CRITERIA: tuple[Criterion, ...] = (
     Criterion("limit_cycle_theta_pp_deg", max=0.1, reason=f"{_LC}; 0.1 deg peak to peak of pitch attitude is "
@@ -140,6 +148,11 @@ DEFAULT_CRITERIA: tuple[Criterion, ...] = (
               "holds its command only at full throttle has nothing left for the next gust or command)"),
     Criterion("abc_weights_bounded_bool", min=1.0, reason="sigma-modification (Eq. 38) exists to keep the bias "
               "weights bounded: no larger in the last quarter of the run than before it"),
+    *(Criterion(f"margin_{loop}_{kind}", min=limit, reason=f"{_MARGINS}; {what} of the {loop} loop broken at the "
+                f"{'elevator' if loop == 'elevator' else 'throttle'} command, the other loop closed, the "
+                "adaptation frozen (harness.analysis)")
+      for loop in ("elevator", "throttle")
+      for kind, limit, what in (("gain_db", 6.0, "gain margin, dB"), ("phase_deg", 45.0, "phase margin, deg"))),
 )
 
 #: After a failure MIL-F-8785C 3.1.10 accepts Level 2 flying qualities: short-period damping 0.25

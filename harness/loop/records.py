@@ -108,6 +108,8 @@ class RunResult:
     criteria: dict[str, dict] = field(default_factory=dict)   # name -> {value, limit, passed, ...}
     verdict: str = ""                                # "pass" | "fail" | "undetermined" once judged
     verdict_reason: str = ""                         # why "undetermined" (or the first failure)
+    #: the frequency-domain analysis (harness.analysis): ``margins`` per break point, ... (summary.json)
+    analysis: dict = field(default_factory=dict)
 
     def cost_signals(self) -> np.ndarray:
         """The signals Eq. 42 scores, as columns: U, W (ft/s), Q (deg/s), theta (deg), elevator (deg), thrust (lbf).

@@ -69,6 +69,7 @@ def summary(outcome: ScenarioOutcome) -> dict:
                 "failing_criteria": failing(r.criteria),
                 "metrics": {k: _clean(v) for k, v in r.metrics.items()},
                 "criteria": {k: {f: _clean(x) for f, x in e.items()} for k, e in r.criteria.items()},
+                **r.analysis,  # margins (harness.analysis): strict JSON already
             } for r in outcome.runs
         },
         "versions": versions(),
