@@ -188,6 +188,7 @@ class NDIController:
 
     @held_controls.setter
     def held_controls(self, u: tuple[float, float]) -> None:
+        """Hold ``u`` (normalised) as the last command (a linearisation about a time of a run)."""
         self._u = (float(u[0]), float(u[1]))
 
     def current_gains(self, t: float, x: tuple[float, ...], e1: float, e2: float, ref: Reference,

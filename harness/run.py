@@ -12,12 +12,11 @@ import numpy as np
 
 from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData, load_aircraft
-from aircraft_models.normalisation import Normalisation
 from aircraft_models.states import LongitudinalState
-from aircraft_models.trim import TrimPoint, steady_point, trim_level_flight
+from aircraft_models.trim import TrimPoint, steady_point
 from controllers import registry
-from controllers.base import Gains
 from harness.analysis import analyse_run
+from harness.assembly import controller_model, controller_settings
 from harness.judge.cost import desired_vector, jperf, normalised_cost
 from harness.judge.metrics import GustIntensity, air_relative, run_metrics
 from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria, verdict_reason
@@ -42,23 +41,6 @@ class ScenarioOutcome:
     plant_trim: TrimPoint
     desired: TrimPoint
     runs: list[RunResult]
-
-
-def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> AffineModel:
-    """The controllers' model: Eq. 7 about the model's own trim at the scenario's condition."""
-    trim = trim_level_flight(aircraft, airspeed_fps, altitude_ft)
-    return AffineModel(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
-
-
-def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.ControllerSettings:
-    """The one path from a scenario's controller options (and their schema defaults) to the factories."""
-    a, s = sc.adaptation, sc.snac_ndi
-    return registry.ControllerSettings(
-        aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
-        pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=a.learning_rate_velocity,
-        learning_rate_pitch=a.learning_rate_pitch, sigma=a.sigma, max_weight_velocity=a.max_weight_velocity,
-        max_weight_pitch=a.max_weight_pitch, r1=s.r1, r2=s.r2, gain_change_rule=s.gain_change.rule,
-        max_gain_change=s.gain_change.max_per_step, min_gains=Gains(s.min_gains.ku, s.min_gains.kq, s.min_gains.ktheta))
 
 
 def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:

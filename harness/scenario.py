@@ -25,8 +25,9 @@ from harness.loop.sensors import SensorSpec
 from harness.plants import DEFAULT_PLANT, PlantName
 from harness.plants import entry as plant_entry
 
-__all__ = ["AdaptationSpec", "AnalysisSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec", "FidelityTolerance",
-           "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_STEPS",
+__all__ = ["AdaptationSpec", "AnalysisSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec",
+           "FidelityTolerance", "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH",
+           "MAX_FILE_BYTES", "MAX_STEPS",
            "MinGainsSpec", "NDISpec", "SNACNDISpec", "Scenario", "ScenarioError", "StrictLoader", "TrimSpec",
            "final_window_warning", "first_error", "load_scenario", "parse_scenario", "read_yaml", "resolve_scenario",
            "shipped_scenarios_dir", "validate_fields"]

@@ -46,9 +46,9 @@ from dataclasses import dataclass, field
 import control
 import numpy as np
 
+from aircraft_models.actuators import Actuators
 from aircraft_models.aircraft import AircraftData, load_aircraft
 from aircraft_models.analytic import rhs_kernel
-from aircraft_models.actuators import Actuators
 from aircraft_models.longitudinal import LongitudinalDynamics
 from aircraft_models.states import Controls, LongitudinalState, Observation
 from aircraft_models.trim import TrimPoint, trim_level_flight
@@ -269,22 +269,23 @@ def controller_gains(controller: Controller, t: float, y0: np.ndarray, ref: Refe
     from controllers.ndi import NDIController
 
     frozen = freeze(controller)
-    memory = isinstance(frozen, NDIController)
+    ndi = frozen if isinstance(frozen, NDIController) else None
 
     def command(y: np.ndarray, r: Reference, held: tuple[float, float] | None) -> np.ndarray:
         c = copy.deepcopy(frozen)
-        if held is not None:
+        if held is not None and isinstance(c, NDIController):
             c.held_controls = held
         cmd = c.update(t, _observation(y), r, dt)
         return np.array([cmd.elevator, cmd.thrust], dtype=float)
 
-    held = None
-    if memory:  # the fixed point of the held controls at the operating point (u_prev = u)
-        inv = frozen.inversion
-        held = frozen.held_controls
+    held: tuple[float, float] | None = None
+    if ndi is not None:  # the fixed point of the held controls at the operating point (u_prev = u)
+        inv = ndi.inversion
+        held = ndi.held_controls
         for _ in range(50):
             u = command(y0, ref, held)
-            new = tuple(float(v) for v in inv.normalised_controls(Controls(*u)))
+            n1, n2 = inv.normalised_controls(Controls(float(u[0]), float(u[1])))
+            new = (float(n1), float(n2))
             if max(abs(a - b) for a, b in zip(new, held)) < 1e-13:
                 held = new
                 break
@@ -301,14 +302,14 @@ def controller_gains(controller: Controller, t: float, y0: np.ndarray, ref: Refe
         rp[j] += h
         rm[j] -= h
         Kr[:, j] = (command(y0, Reference(*rp), held) - command(y0, Reference(*rm), held)) / (2 * h)
-    if memory:  # close u_prev = u: du = P dy + Jp du  ->  du = (I - Jp)^-1 P dy
-        us = np.asarray(frozen.inversion.us, dtype=float)
+    if ndi is not None and held is not None:  # close u_prev = u: du = P dy + Jp du  ->  du = (I - Jp)^-1 P dy
+        us = np.array(ndi.inversion.us, dtype=float)
         Jp = np.empty((2, 2))
         for j in range(2):
             hp, hm = list(held), list(held)
             hp[j] += 1e-6
             hm[j] -= 1e-6
-            Jp[:, j] = (command(y0, ref, tuple(hp)) - command(y0, ref, tuple(hm))) / 2e-6 / us[j]
+            Jp[:, j] = (command(y0, ref, (hp[0], hp[1])) - command(y0, ref, (hm[0], hm[1]))) / 2e-6 / us[j]
         M = np.linalg.inv(np.eye(2) - Jp)
         K, Kr = M @ K, M @ Kr
     return ControllerGains(K, Kr, (float(u0[0]), float(u0[1])), held)
@@ -430,7 +431,7 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
     """The closed loop of ``controller_entry`` in scenario ``sc`` on ``plant_kind``, linearised about the
     plant's trim (``at_s`` None: the controller reset there, its gains the scenario's, its weights zero, the
     reference the trim) or about the state of a flown run at ``at_s`` (its gains, weights, reference and
-    commands then; ``result`` the run, else the scenario is flown with that controller up to ``at_s``).
+    commands then; ``result`` the flown run, required with ``at_s``).
 
     The plant is healthy: a failure acting at ``at_s`` is not in the linearisation (its state is).
 
@@ -440,7 +441,7 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
     controller_entry : a controller of the registry (``ndi``, ``snac_ndi+abc``...)
     plant_kind : ``"analytic"`` or ``"jsbsim"``
     at_s : a time of the run, s, or None for the trim
-    result : the flown run (:class:`~harness.loop.simulate.RunResult`) when ``at_s`` is given
+    result : the flown run (:class:`~harness.loop.simulate.RunResult`), required when ``at_s`` is given
     hold : put the sample-and-hold's dt/2 delay at the plant inputs (module docstring)
     trim : the plant's trim at the scenario's condition, if known (default: trimmed here)
 
@@ -449,8 +450,9 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
     ClosedLoop
     """
     from controllers import registry
+    from controllers.ndi import NDIController
+    from harness.assembly import controller_model, controller_settings
     from harness.plants import model_aircraft
-    from harness.run import controller_model, controller_settings
 
     aircraft = load_aircraft(model_aircraft(sc, plant_kind))
     V, h = sc.trim.airspeed_fps, sc.trim.altitude_ft
@@ -465,14 +467,15 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
         state, controls, ref, t = trim.state, trim.controls, Reference(trim.state.U, trim.state.theta), 0.0
     else:
         if result is None:
-            result = _fly_to(sc, controller_entry, plant_kind, at_s)
+            raise ValueError(f"{controller_entry}: linearising at {at_s:g} s needs the flown run (result)")
         point = operating_point(result, at_s)
         state, controls, ref, t = point["state"], point["controls"], point["reference"], point["t_s"]
     if plant_kind == "analytic":
         x = np.array([*map(float, state), controls.elevator, 0.0, controls.thrust])
         plant = analytic_plant(aircraft, trim, x, tuple(point["command"]) if point else None)
         dyn = LongitudinalDynamics(aircraft, trim.altitude_ft, trim.state.U)
-        Udot, _, Qdot, _ = dyn.derivatives(*map(float, state), controls.elevator, controls.thrust)
+        Udot, _, Qdot, _ = dyn.derivatives(float(state.U), float(state.W), float(state.Q), float(state.theta),
+                                           controls.elevator, controls.thrust)
     else:
         plant = jsbsim_plant(aircraft, V, h, state if point else None, point.get("command") if point else None)
         Udot = Qdot = 0.0  # at the trim; a frozen controller does not read them
@@ -484,8 +487,9 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
     adaptation = getattr(controller, "adaptation", None)
     if point.get("weights") is not None and adaptation is not None:
         adaptation.w_u, adaptation.w_q = point["weights"]
-    if point and hasattr(controller, "held_controls"):
-        controller.held_controls = tuple(controller.inversion.normalised_controls(point["command"]))
+    if point and isinstance(controller, NDIController):
+        n1, n2 = controller.inversion.normalised_controls(point["command"])
+        controller.held_controls = (float(n1), float(n2))
     gains = controller_gains(controller, t, y0, ref, sc.dt_s)
     info = {"t_s": t, "state": tuple(map(float, state)), "reference": tuple(map(float, ref)),
             "command": gains.command, "gains": tuple(map(float, getattr(controller, "gains", ()) or ()))}
@@ -504,15 +508,3 @@ def _jsbsim_trim(aircraft: AircraftData, V: float, h: float) -> TrimPoint:
         finally:
             plant.close()
     return _JSBSIM_TRIMS[key]
-
-
-def _fly_to(sc, controller_entry: str, plant_kind: str, at_s: float):
-    """The run of one controller of ``sc`` up to ``at_s`` (its analysis off: no recursion)."""
-    from harness.run import run_scenario
-
-    short = sc.model_copy(update={"controllers": [controller_entry], "duration_s": max(at_s, sc.dt_s) + sc.dt_s,
-                                  "analysis": sc.analysis.model_copy(update={"margins": False})})
-    run = run_scenario(short, plant_kind).runs[0]
-    if run.status != "ok" and len(run.t) == 0:
-        raise ValueError(f"{controller_entry}: the run failed before {at_s:g} s: {run.reason}")
-    return run

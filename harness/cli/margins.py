@@ -162,10 +162,12 @@ def write_plots(systems: dict, loops: dict, name: str, directory: Path) -> None:
         ax.plot([-180.0], [0.0], "r+", ms=14, mew=2, label="-180 deg, 0 dB")
         gm, pm = m["gain_margin_db"], m["phase_margin_deg"]
         if pm is not None:
-            ax.annotate("", xy=(-180.0 + pm, 0.0), xytext=(-180.0, 0.0), arrowprops={"arrowstyle": "<->", "color": "C2"})
+            ax.annotate("", xy=(-180.0 + pm, 0.0), xytext=(-180.0, 0.0),
+                        arrowprops={"arrowstyle": "<->", "color": "C2"})
             ax.text(-180.0 + pm / 2, 1.0, f"PM {pm:.1f} deg", color="C2", ha="center")
         if gm is not None:
-            ax.annotate("", xy=(-180.0, -gm), xytext=(-180.0, 0.0), arrowprops={"arrowstyle": "<->", "color": "C3"})
+            ax.annotate("", xy=(-180.0, -gm), xytext=(-180.0, 0.0),
+                        arrowprops={"arrowstyle": "<->", "color": "C3"})
             ax.text(-178.0, -gm / 2, f"GM {gm:.1f} dB", color="C3")
         ax.set_xlabel("open-loop phase, deg")
         ax.set_ylabel("open-loop gain, dB")
