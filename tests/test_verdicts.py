@@ -123,13 +123,19 @@ def _fly(name, **changes):
 
 
 @pytest.mark.slow
-def test_fig7_ndi_fails_on_its_limit_cycle_snac_ndi_passes():
+def test_fig7_ndi_fails_on_its_limit_cycle_snac_ndi_settles():
+    """NDI fails on its limit cycle; SNAC-NDI settles and meets every time-domain criterion. Both fail the
+    stability margins (harness.analysis): linearised at the trim with the marginal gains they start from,
+    frozen, the loop is unstable (elevator gain margin about -1.2 dB), and only SNAC-NDI's adaptation moves
+    its gains away."""
     runs = _fly("pitch_step_bad_gains", controllers=["ndi", "snac_ndi"])
     ndi, sndi = runs["ndi"], runs["snac_ndi"]
     assert ndi.status == "ok" and ndi.verdict == "fail"
     assert failing(ndi.criteria)[0] == "limit_cycle_theta_pp_deg"
     assert 0.12 < ndi.metrics["limit_cycle_theta_pp_deg"] < 0.25
-    assert sndi.verdict == "pass", failing(sndi.criteria)
+    assert sndi.status == "ok"
+    assert [k for k in failing(sndi.criteria) if not k.startswith("margin_")] == [], failing(sndi.criteria)
+    assert "margin_elevator_gain_db" in failing(sndi.criteria) and sndi.metrics["margin_elevator_gain_db"] < 0
     for name in ("limit_cycle_theta_pp_deg", "limit_cycle_elevator_cmd_pp_deg"):
         assert sndi.criteria[name]["passed"] and sndi.criteria[name]["source"] == "default"
 
