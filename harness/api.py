@@ -105,8 +105,8 @@ def save_scenario(sc: Scenario, path: str | Path, *, overwrite: bool = False) ->
 
 def _controllers(source: ScenarioOutcome | str | Path) -> dict[str, dict]:
     """Per controller, its entry as in ``summary.json`` (status, reason, t_end_s, the info values,
-    paper_jperf, verdict, verdict_reason, failing_criteria, metrics, criteria) and its plant: from a scenario
-    outcome, or from a result directory (or its ``summary.json``)."""
+    paper_jperf, verdict, verdict_reason, failing_criteria, metrics, criteria, the analysis: margins...) and its
+    plant: from a scenario outcome, or from a result directory (or its ``summary.json``)."""
     if isinstance(source, (str, Path)):
         p = Path(source)
         if p.is_dir():
@@ -119,7 +119,7 @@ def _controllers(source: ScenarioOutcome | str | Path) -> dict[str, dict]:
     return {r.controller: {"plant": r.plant, "status": r.status, "reason": r.reason, "t_end_s": r.t_end, **r.info,
                            "paper_jperf": sc.paper(r.controller, r.plant)[0], "verdict": r.verdict,
                            "verdict_reason": r.verdict_reason, "failing_criteria": failing(r.criteria),
-                           "metrics": r.metrics, "criteria": r.criteria}
+                           "metrics": r.metrics, "criteria": r.criteria, **r.analysis}
             for r in source.runs}
 
 
@@ -216,7 +216,8 @@ def overview(source: ScenarioOutcome | str | Path) -> pd.DataFrame:
             "t_end_s", "reason"]
     rows = []
     for c, e in _controllers(source).items():
-        row = {k: v for k, v in e.items() if k not in ("metrics", "criteria")}
+        # the nested analysis (margins per break point: harness.analysis) is summary.json's, not a score
+        row = {k: v for k, v in e.items() if k not in ("metrics", "criteria") and not isinstance(v, dict)}
         row.update(controller=c, failing_criteria=", ".join(e["failing_criteria"]),
                    jperf=_number(e.get("jperf")), paper_jperf=_number(e.get("paper_jperf")))
         rows.append(row)

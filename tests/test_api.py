@@ -108,10 +108,12 @@ assert list(rates["passed"]) == [int((results[results["controller"] == c]["verdi
 assert sample2.failures[0].factor == results[results["sample"] == 2]["failures.0.factor"].iloc[0]
 assert sample2.duration_s == 10 and sample2.controllers == short.controllers
 
-# nothing heavy until the campaign's report (matplotlib) ran
+# nothing heavy until the campaign's report ran, but the matplotlib python-control imports itself: every judged
+# run's stability margins (harness.analysis) are python-control's
 flown = next(i for i, b in enumerate(BLOCKS) if "run_scenario(" in b)
 written_at = next(i for i, b in enumerate(BLOCKS) if "write_results(" in b)
-assert all(not HEAVY_AFTER[i] for i in range(written_at + 1)), HEAVY_AFTER
+assert all(not HEAVY_AFTER[i] for i in range(flown)), HEAVY_AFTER
+assert all(set(HEAVY_AFTER[i]) <= {"matplotlib"} for i in range(written_at + 1)), HEAVY_AFTER
 assert flown < written_at
 print("checked")
 '''
