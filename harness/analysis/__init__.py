@@ -4,6 +4,7 @@ frequency sweeps in the nonlinear simulation (:mod:`harness.analysis.sweep`); py
 systems and computes the margins (:mod:`harness.analysis.margins`, :mod:`harness.analysis.handling`)."""
 from __future__ import annotations
 
+import copy
 import math
 
 __all__ = ["MARGIN_BREAKS", "MARGIN_METRICS", "analyse_run"]
@@ -50,11 +51,17 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
         return {}
     if result.status != "ok":
         return {"margins_skipped": f"the run did not end ok ({result.status})"}
+    plant_kind = plant_kind or result.plant
+    # about the trim, the analysis depends on the aircraft, the condition, the step and the controller's
+    # settings only: every sample of a campaign that disperses commands, failures, offsets or the air shares it
+    key = None if spec.at_s is not None else (plant_kind, result.controller, sc.model_dump_json(include=_AT_TRIM))
+    if key is not None and key in _AT_TRIM_CACHE:
+        return copy.deepcopy(_AT_TRIM_CACHE[key])
     try:
         from harness.analysis.linear import linearise_loop
         from harness.analysis.margins import loop_margins
 
-        cl = linearise_loop(sc, result.controller, plant_kind or result.plant, at_s=spec.at_s,
+        cl = linearise_loop(sc, result.controller, plant_kind, at_s=spec.at_s,
                             result=result if spec.at_s is not None else None, trim=trim)
         margins = {b: loop_margins(cl.loop(b)) for b in MARGIN_BREAKS}
     except Exception as exc:  # a controller without a linearisable form: no margins, the run stands
@@ -63,8 +70,19 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
     out = {b: {f: v for f, v in m.as_dict().items() if f in SUMMARY_FIELDS} for b, m in margins.items()}
     poles = cl.eigenvalues()
     metrics = {k: v for k, v in metrics.items() if not math.isnan(v)}
-    return {"metrics": metrics, "margins": out,
-            "margins_linearised": {"at_s": spec.at_s, "closed_loop_stable": bool(poles.real.max() < 0),
-                                   "largest_pole_real_1_s": float(poles.real.max()),
-                                   "gains": list(cl.point.get("gains", ())) or None,
-                                   "sample_hold_delay_s": cl.hold_delay_s}}
+    analysis = {"metrics": metrics, "margins": out,
+                "margins_linearised": {"at_s": spec.at_s, "closed_loop_stable": bool(poles.real.max() < 0),
+                                       "largest_pole_real_1_s": float(poles.real.max()),
+                                       "gains": list(cl.point.get("gains", ())) or None,
+                                       "sample_hold_delay_s": cl.hold_delay_s}}
+    if key is not None:
+        if len(_AT_TRIM_CACHE) >= 256:
+            _AT_TRIM_CACHE.pop(next(iter(_AT_TRIM_CACHE)))
+        _AT_TRIM_CACHE[key] = copy.deepcopy(analysis)
+    return analysis
+
+
+#: the scenario fields the analysis about the trim depends on (the key of its per-process cache)
+_AT_TRIM = {"aircraft", "jsbsim_aircraft", "trim", "dt_s", "gains", "ndi", "adaptation", "snac_ndi", "jsbsim",
+            "analysis"}
+_AT_TRIM_CACHE: dict[tuple, dict] = {}
