@@ -143,9 +143,11 @@ def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft
     z0 = [guess.state.W, guess.controls.elevator, guess.controls.thrust] if guess else [U_fps * theta, 0.0, 200.0]
     sol = root(residual, z0, method="hybr", options={"xtol": 1e-13})
     res = float(np.max(np.abs(residual(sol.x))))
-    if not sol.success:
-        raise TrimError(f"{what}: no solution (the solver: {sol.message.strip()})")
+    # the residual decides: from a guess a hair off the answer (a command 1e-4 rad off the trim) hybr can
+    # stop "not making good progress" at a residual of 1e-15, a solution all the same
     if res > 1e-8:
+        if not sol.success:
+            raise TrimError(f"{what}: no solution (the solver: {sol.message.strip()})")
         raise TrimError(f"{what}: no steady state: the forces do not balance (residual {res:.2e})")
     W, de, T = (float(v) for v in sol.x)
     _check_limits(aircraft, de, T, what)
