@@ -27,7 +27,8 @@ from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
 __all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "desired_point",
-           "gust_intensity", "initial_state", "judge_run", "make_plant", "run_scenario", "score", "tracking_desired"]
+           "gust_intensity", "initial_state", "judge_run", "make_plant", "run_scenario", "scenario_layer", "score",
+           "tracking_desired", "trim_plant"]
 
 
 @dataclass
@@ -58,6 +59,32 @@ def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.Contro
         learning_rate_pitch=a.learning_rate_pitch, sigma=a.sigma, max_weight_velocity=a.max_weight_velocity,
         max_weight_pitch=a.max_weight_pitch, r1=s.r1, r2=s.r2, gain_change_rule=s.gain_change.rule,
         max_gain_change=s.gain_change.max_per_step, min_gains=Gains(s.min_gains.ku, s.min_gains.kq, s.min_gains.ktheta))
+
+
+def trim_plant(plant_kind: str, aircraft: AircraftData, sc: Scenario) -> TrimPoint:
+    """The trim of a fresh plant of kind ``plant_kind`` at the scenario's condition (the plant closed after).
+
+    Raises
+    ------
+    TrimError, PlantError
+        The plant cannot trim at the scenario's condition (or cannot be built).
+    """
+    probe = make_plant(plant_kind, aircraft, sc)
+    try:
+        return probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
+    finally:
+        probe.close()
+
+
+def scenario_layer(sc: Scenario, aircraft: AircraftData, model: AffineModel) -> Layer:
+    """The run's failures, sensors and atmosphere (:class:`~harness.loop.layer.Layer`); a model-error failure's
+    model keeps the healthy model's normalisation, for other aircraft data."""
+
+    def erroneous_model(believed: AircraftData) -> AffineModel:
+        return AffineModel(believed, model.norm)  # the healthy model's normalisation, another aircraft
+
+    return Layer(sc.failures, sc.sensors, sc.atmosphere, sc.seed, aircraft=aircraft, model_for=erroneous_model,
+                 airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
 
 
 def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
@@ -146,11 +173,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     """
     plant_kind = plant_kind or sc.plant
     aircraft = load_aircraft(model_aircraft(sc, plant_kind))
-    probe = make_plant(plant_kind, aircraft, sc)
-    try:
-        plant_trim = probe.trim(sc.trim.airspeed_fps, sc.trim.altitude_ft)
-    finally:
-        probe.close()
+    plant_trim = trim_plant(plant_kind, aircraft, sc)
     model = controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft)
     steps = [StepCommand(c.channel, c.time_s, c.size if c.channel == "U" else math.radians(c.size))
              for c in sc.commands]
@@ -164,12 +187,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         # tracking cost; the paper's Jperf stands
         segments = []
     settings = controller_settings(sc, aircraft)
-
-    def erroneous_model(believed: AircraftData) -> AffineModel:
-        return AffineModel(believed, model.norm)  # the healthy model's normalisation, another aircraft
-
-    layer = Layer(sc.failures, sc.sensors, sc.atmosphere, sc.seed, aircraft=aircraft, model_for=erroneous_model,
-                  airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
+    layer = scenario_layer(sc, aircraft, model)
 
     runs = []
     turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
