@@ -49,7 +49,8 @@ import numpy as np
 from scipy import optimize
 
 __all__ = ["BANDWIDTH_LIMITS", "CAP_LIMITS", "DAMPING_LIMITS", "Bandwidth", "HandlingQualities", "LoesFit",
-           "attitude_bandwidth", "flight_path_lag", "handling_qualities", "level_of", "levels", "loes_fit"]
+           "attitude_bandwidth", "flight_path_lag", "handling_qualities", "level_of", "levels", "loes_fit",
+           "loes_response"]
 
 #: MIL-F-8785C 3.2.2.1.2 (Table IV), short-period damping ratio: (min, max) for Levels 1, 2, 3, per Category
 DAMPING_LIMITS = {
@@ -146,7 +147,7 @@ class LoesFit:
 
     def __call__(self, omega: np.ndarray) -> np.ndarray:
         """The fitted response at ``omega`` (rad/s)."""
-        return _loes(np.asarray(omega, float), self.gain, self.inv_t_theta2, self.zeta, self.wn_rad_s,
+        return loes_response(np.asarray(omega, float), self.gain, self.inv_t_theta2, self.zeta, self.wn_rad_s,
                      self.tau_s, self.integrator)
 
     def tf(self, pade_order: int = 0) -> control.TransferFunction:
@@ -159,7 +160,9 @@ class LoesFit:
         return g
 
 
-def _loes(w, K, z, zeta, wn, tau, m):
+def loes_response(w, K, z, zeta, wn, tau, m):
+    """The LOES (module docstring) at ``w`` (rad/s): gain ``K``, zero ``z`` = 1/T_theta2 (1/s), damping
+    ``zeta``, frequency ``wn`` (rad/s), delay ``tau`` (s), ``m`` free integrators."""
     s = 1j * w
     return K * (s + z) * np.exp(-tau * s) / (s ** m * (s * s + 2 * zeta * wn * s + wn * wn))
 
@@ -204,7 +207,7 @@ def loes_fit(response, omega_range: tuple[float, float] = FIT_BAND, integrator: 
             for zeta0 in (0.3, 0.8, 2.0):
                 for z0 in ((None,) if fixed_z else (0.5, 2.0, 8.0)):
                     zz = inv_t_theta2 if fixed_z else z0
-                    shape = _loes(w, 1.0, zz, zeta0, wn0, 0.0, integrator)
+                    shape = loes_response(w, 1.0, zz, zeta0, wn0, 0.0, integrator)
                     lK0 = float(np.mean(np.log(np.abs(H) / np.abs(shape))))
                     p0 = [lK0] + ([] if fixed_z else [math.log(z0)]) + [zeta0, math.log(wn0), 0.02]
                     lb = [-50.0] + ([] if fixed_z else [math.log(1e-3)]) + [0.01, math.log(0.05), 0.0]
@@ -212,7 +215,7 @@ def loes_fit(response, omega_range: tuple[float, float] = FIT_BAND, integrator: 
 
                     def residuals(p, sign=sign):
                         K, z, zeta, wn, tau = unpack(p)
-                        ratio = sign * _loes(w, K, z, zeta, wn, tau, integrator) / H
+                        ratio = sign * loes_response(w, K, z, zeta, wn, tau, integrator) / H
                         return scale * np.concatenate([20 * np.log10(np.abs(ratio)),
                                                        math.sqrt(PHASE_WEIGHT) * np.degrees(np.angle(ratio))])
 

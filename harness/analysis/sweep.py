@@ -24,9 +24,10 @@ with ``r`` the returned signal (``u_c`` at the input, ``y`` at an output) and ``
 broken element; cross and auto spectra from :func:`scipy.signal.csd` and :func:`scipy.signal.welch`,
 and the coherence (:func:`scipy.signal.coherence`) the lower of d->e and d->r at each frequency.
 
-Excitations: a Schroeder-phased periodic :class:`Multisine` (the default: an integer number of periods on
-the DFT grid, so rectangular Welch segments one period long leave no leakage and the estimate is exact
-in periodic steady state) or a logarithmic :class:`Chirp`; both faded in and out.
+Excitations: a Schroeder-phased (crest-factor-minimised) periodic :class:`Multisine` (the default: an
+integer number of periods on the DFT grid, so rectangular Welch segments one period long leave no
+leakage and the estimate is exact in periodic steady state) or a logarithmic :class:`Chirp`; both faded
+in and out.
 """
 from __future__ import annotations
 
@@ -121,7 +122,7 @@ class Multisine:
 
     Its period is ``T = 2 pi / omega_min_rad_s`` rounded to the step, its lines up to ``n_lines``
     harmonics of ``2 pi / T`` spaced logarithmically over ``[omega_min, omega_max]``, equal amplitudes,
-    Schroeder phases ``phi_i = -pi i (i - 1) / N`` (low crest factor). It is faded in over ``fade_s``
+    Schroeder phases improved by clipping (:meth:`phases`: crest factors 1.5-2.2). It is faded in over ``fade_s``
     within the first ``settle_s`` (discarded: the transient; any stretch of one period of a periodic signal
     is a whole period, so the analysis needs no alignment with t = 0), holds for ``periods`` analysed
     periods, then fades out over ``fade_s``. Duration ``settle_s + periods T + fade_s``.
@@ -134,6 +135,7 @@ class Multisine:
     periods: int = 3
     settle_s: float = 30.0
     fade_s: float = 5.0
+    crest_iterations: int = 200
 
     def _settle_samples(self, dt: float) -> int:
         return int(round(max(self.settle_s, self.fade_s) / dt))
@@ -150,6 +152,27 @@ class Multisine:
         k_hi = min(k_hi, n_p // 2 - 1)  # below Nyquist
         return np.unique(np.round(np.geomspace(k_lo, k_hi, self.n_lines)).astype(int))
 
+    def phases(self, dt: float) -> np.ndarray:
+        """The lines' phases: Schroeder's, ``-pi i (i - 1) / N``, then (the lines being log-spaced, not
+        consecutive harmonics, for which Schroeder's alone leaves a crest factor over 3) ``crest_iterations``
+        of clipping at 85% of the peak and restoring the lines' amplitudes (Van der Ouderaa, Schoukens and
+        Renneboog, IEEE Trans. Instrum. Meas. 37(2), 1988), keeping the lowest crest factor met."""
+        n_p = self.period_samples(dt)
+        k = self.harmonics(dt)
+        i = np.arange(1, len(k) + 1)
+        phi = -math.pi * i * (i - 1) / len(k)
+        best, best_crest = phi, math.inf
+        for _ in range(self.crest_iterations + 1):
+            X = np.zeros(n_p // 2 + 1, complex)
+            X[k] = np.exp(1j * phi)
+            x = np.fft.irfft(X, n_p)
+            crest = float(np.max(np.abs(x)) / np.sqrt(np.mean(x * x)))
+            if crest < best_crest:
+                best, best_crest = phi, crest
+            c = 0.85 * np.max(np.abs(x))
+            phi = np.angle(np.fft.rfft(np.clip(x, -c, c))[k])
+        return best
+
     def duration_s(self, dt: float) -> float:
         return self._settle_samples(dt) * dt + self.periods * self.period_samples(dt) * dt + self.fade_s
 
@@ -159,8 +182,7 @@ class Multisine:
         n = int(round(self.duration_s(dt) / dt))
         t = np.arange(n + 1) * dt
         k = self.harmonics(dt)
-        i = np.arange(1, len(k) + 1)
-        phi = -math.pi * i * (i - 1) / len(k)
+        phi = self.phases(dt)
         w = 2 * math.pi * k / (n_p * dt)
         one = np.cos(np.outer(np.arange(n_p) * dt, w) + phi).sum(axis=1)
         periodic = np.cos(np.outer(t, w) + phi).sum(axis=1) / np.max(np.abs(one))
