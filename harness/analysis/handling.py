@@ -49,8 +49,8 @@ import numpy as np
 from scipy import optimize
 
 __all__ = ["BANDWIDTH_LIMITS", "CAP_LIMITS", "DAMPING_LIMITS", "Bandwidth", "HandlingQualities", "LoesFit",
-           "attitude_bandwidth", "flight_path_lag", "handling_qualities", "level_of", "levels", "loes_fit",
-           "loes_response"]
+           "WN_MIN", "attitude_bandwidth", "flight_path_lag", "handling_qualities", "level_of", "levels",
+           "loes_fit", "loes_response"]
 
 #: MIL-F-8785C 3.2.2.1.2 (Table IV), short-period damping ratio: (min, max) for Levels 1, 2, 3, per Category
 DAMPING_LIMITS = {
@@ -59,13 +59,14 @@ DAMPING_LIMITS = {
     "C": ((0.35, 1.30), (0.25, 2.00), (0.15, math.inf)),
 }
 #: MIL-F-8785C 3.2.2.1.1 (Figures 1-3, Class I), CAP (g^-1 s^-2): (min, max) for Levels 1 and 2 per
-#: Category, with the Figures' floor on omega_sp (rad/s) for Levels 1 and 2 (Category B has none); the
-#: Figures draw no Level 3 boundary in CAP, so outside Level 2 is Level 3
+#: Category; the Figures draw no Level 3 boundary in CAP, so outside Level 2 is Level 3
 CAP_LIMITS = {
-    "A": {"cap": ((0.28, 3.6), (0.16, 10.0)), "wn_min": (1.0, 0.6)},
-    "B": {"cap": ((0.085, 3.6), (0.038, 10.0)), "wn_min": (0.0, 0.0)},
-    "C": {"cap": ((0.16, 3.6), (0.096, 10.0)), "wn_min": (0.87, 0.6)},
+    "A": ((0.28, 3.6), (0.16, 10.0)),
+    "B": ((0.085, 3.6), (0.038, 10.0)),
+    "C": ((0.16, 3.6), (0.096, 10.0)),
 }
+#: the same Figures' floor on omega_sp (rad/s) for Levels 1 and 2 (Category B has none), part of the CAP Level
+WN_MIN = {"A": (1.0, 0.6), "B": (0.0, 0.0), "C": (0.87, 0.6)}
 #: MIL-STD-1797A 4.2.1.2 (the pitch-attitude bandwidth / phase delay figure): per Category, Levels 1, 2, 3 as
 #: (minimum bandwidth rad/s, maximum phase delay s); Category B has no published boundary (module
 #: docstring: Category C's apply)
@@ -300,10 +301,10 @@ def levels(zeta: float, wn: float, cap: float, bandwidth: float, phase_delay: fl
     """The Level of each figure for flight-phase ``category`` (module docstring), and ``overall``, the worst
     (0 where a figure is undetermined; the overall Level then is the worst of the others)."""
     out = {"short_period_zeta": level_of(zeta, DAMPING_LIMITS[category])}
-    c = CAP_LIMITS[category]
-    lc = level_of(cap, c["cap"])
+    lc = level_of(cap, CAP_LIMITS[category])
     if lc:
-        floor = next((i for i, m in enumerate(c["wn_min"], start=1) if wn >= m), len(c["wn_min"]) + 1)
+        floors = WN_MIN[category]
+        floor = next((i for i, m in enumerate(floors, start=1) if wn >= m), len(floors) + 1)
         lc = max(lc, floor)
     out["cap"] = lc
     b = BANDWIDTH_LIMITS[category]

@@ -40,7 +40,7 @@ import numpy as np
 from scipy import signal as sps
 
 from aircraft_models.aircraft import load_aircraft
-from aircraft_models.states import Controls, Observation
+from aircraft_models.states import Controls, LongitudinalState, Observation
 from controllers import registry
 from controllers.base import Controller, Reference
 from harness.loop.simulate import ReferenceSchedule, RunResult, simulate
@@ -309,8 +309,12 @@ class InjectedController:
         d = self.signal(t)
         s = obs.state
         if self.break_point == "theta":
-            return obs._replace(state=s._replace(theta=s.theta + d)), d, s.theta + d, s.theta
-        return obs._replace(state=s._replace(U=s.U + d)), d, s.U + d, s.U
+            seen = LongitudinalState(s.U, s.W, s.Q, s.theta + d)
+            sent, returned = seen.theta, s.theta
+        else:
+            seen = LongitudinalState(s.U + d, s.W, s.Q, s.theta)
+            sent, returned = seen.U, s.U
+        return Observation(seen, obs.Udot, obs.Qdot, obs.controls), d, sent, returned
 
     def reset(self, model, observation: Observation) -> None:
         if self.break_point in ("theta", "U"):
@@ -327,11 +331,11 @@ class InjectedController:
             d = self.signal(t)
             if self.break_point == "elevator":
                 returned = cmd.elevator
-                cmd = cmd._replace(elevator=cmd.elevator + d)
+                cmd = Controls(cmd.elevator + d, cmd.thrust)
                 sent = cmd.elevator
             else:
                 returned = cmd.thrust
-                cmd = cmd._replace(thrust=cmd.thrust + d)
+                cmd = Controls(cmd.elevator, cmd.thrust + d)
                 sent = cmd.thrust
         self._last = (d, sent, returned)
         return cmd
