@@ -25,6 +25,7 @@ from scipy import optimize
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.atmosphere import isa_density
 from aircraft_models.states import Controls
+from controllers import compiled
 from harness.analysis import handling, sweep
 from harness.loop import pyloop
 from harness.scenario import load_scenario
@@ -146,7 +147,7 @@ def test_chirp_sweep_matches_the_exact_margins():
     """The chirp: margins from its coherent points (>= 0.8; the spline python-control fits through an FRD
     finds spurious crossings among incoherent high-frequency points), within the same tolerances; its
     coarser Welch grid (100 s Hann segments) gives the bandwidth within 6% and the phase delay within
-    15 ms (measured worst 5.4% and 12 ms), looser than the multisine's."""
+    15 ms (measured worst 5.5% and 14.3 ms), looser than the multisine's."""
     chirp = sweep.Chirp(omega_min_rad_s=0.05, omega_max_rad_s=20.0, sweep_s=400.0, segment_s=100.0, amplitude=1.0)
     for i, (name, L) in enumerate(sorted(REFERENCES.items())):
         fr = simulated_loop(L, chirp, seed=i)
@@ -266,6 +267,8 @@ def ndi_elevator_sweep():
 def test_the_python_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
     result, calls, _ = ndi_elevator_sweep
     assert calls == ["InjectedController"]
+    wrapped = sweep.InjectedController(_Echo(), "elevator", sweep.SampledSignal(DT, np.zeros(1)))
+    assert compiled.prepare(wrapped) is None  # no compiled form, whatever it wraps
     run = result.run
     assert run.status == "ok" and run.t[-1] == pytest.approx(result.excitation.duration_s(DT))
     tel = run.telemetry
@@ -303,3 +306,23 @@ def test_the_pitch_command_sweep_reaches_the_controller():
     qbar = 0.5 * isa_density(sc.trim.altitude_ft) * V ** 2
     t_theta2 = a.mass.weight_lbf / a.mass.g_fps2 * V / (qbar * a.geometry.wing_area_ft2 * a.aero.CL_alpha)
     assert handling.flight_path_lag(ps.flight_path) == pytest.approx(t_theta2, rel=0.10)
+
+
+@pytest.mark.jsbsim
+def test_ndi_elevator_sweep_on_jsbsim():
+    """The same wrapper on JSBSim: the Python loop flies it (measured 3.9 s for 412 s simulated), coherent
+    around crossover, finite margins (measured 7.7 dB at 1.12 rad/s, 126 deg at 0.087 rad/s)."""
+    sc = load_scenario(ROOT / "scenarios" / "pitch_doublet.yaml")
+    calls = []
+    fly = pyloop.fly
+    mp = pytest.MonkeyPatch()
+    mp.setattr(pyloop, "fly", lambda *a, **k: calls.append(type(a[1]).__name__) or fly(*a, **k))
+    try:
+        result = sweep.sweep_loop(sc, "ndi", "jsbsim", "elevator")
+    finally:
+        mp.undo()
+    assert calls == ["InjectedController"] and result.run.plant == "jsbsim"
+    gm, pm, _, wpc, wgc, _ = control.stability_margins(result.response.to_frd())
+    assert 1 < gm < math.inf and 30 < pm < 180
+    near = result.response.band(wgc / 2, wgc * 2)
+    assert len(near.omega_rad_s) >= 3 and np.min(near.coherence) > 0.9

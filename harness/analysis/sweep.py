@@ -414,9 +414,11 @@ def sweep_loop(sc: Scenario, controller_entry: str, plant_kind: str | None = Non
     nonlinear simulation about the plant's trim.
 
     The plant, trim, controllers' model, controller and layer (the scenario's failures, sensors and
-    atmosphere) are built as :func:`harness.run.run_scenario` builds them; the scenario's commands are
-    not flown (the reference is the trim). The controller keeps adapting during the sweep (an adaptive
-    controller's response is then that of its adapting loop).
+    atmosphere) are built as :func:`harness.run.run_scenario` builds them, and the run starts where its
+    runs start (:func:`harness.run.initial_state`: the trim plus the scenario's ``initial_offset``, which
+    the settling time must outlast); the scenario's commands are not flown (the reference is the trim).
+    The controller keeps adapting during the sweep (an adaptive controller's response is then that of its
+    adapting loop; the adaptation is not frozen).
 
     Parameters
     ----------
@@ -430,8 +432,8 @@ def sweep_loop(sc: Scenario, controller_entry: str, plant_kind: str | None = Non
 
     Returns
     -------
-    the :class:`LoopSweep`; ``response`` is L(jw), L = -1 the critical point... in the negative-feedback
-    convention, so its margins are python-control's (``control.stability_margins(response.to_frd())``)
+    the :class:`LoopSweep`; ``response`` is L(jw) in the negative-feedback convention (-1 the critical
+    point), so its margins are python-control's (``control.stability_margins(response.to_frd())``)
 
     Raises
     ------
@@ -462,7 +464,10 @@ def sweep_pitch_response(sc: Scenario, controller_entry: str, plant_kind: str | 
 
     The controller is the registry's own (not wrapped), so a compiled loop flies it where one can. With
     SNAC-NDI's ``commanded`` and ``sensed`` readings every step of a swept command is a new command (its
-    reference model restarts at each); that is the controller's design, not the sweep's.
+    reference model restarts at each, and its commanded equilibrium is solved at each); that is the
+    controller's design, not the sweep's. Measured: ``snac_ndi`` fails at t = 0.81 s, its equilibrium
+    solve (:func:`aircraft_models.trim.steady_state`) reporting "not making good progress" for a command
+    1e-4 rad off the trim although its residual is 7e-15 (xtol 1e-13 cannot be met there).
 
     Parameters
     ----------
