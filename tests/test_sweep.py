@@ -326,3 +326,13 @@ def test_ndi_elevator_sweep_on_jsbsim():
     assert 1 < gm < math.inf and 30 < pm < 180
     near = result.response.band(wgc / 2, wgc * 2)
     assert len(near.omega_rad_s) >= 3 and np.min(near.coherence) > 0.9
+
+
+def test_coherence_falls_where_turbulence_swamps_the_injection():
+    """The coherence is no formality: in scenarios/turbulence.yaml's continuous turbulence a 0.5 deg elevator
+    injection is swamped around NDI's low crossover (measured: median 0.42 over the band, 0.001 near
+    crossover), where calm air gives 1.0."""
+    sc = load_scenario(ROOT / "scenarios" / "turbulence.yaml")
+    fr = sweep.sweep_loop(sc, "ndi", "analytic", "elevator").response
+    assert np.median(fr.coherence) < 0.8
+    assert np.min(fr.band(0.1, 0.3).coherence) < 0.5

@@ -203,7 +203,9 @@ def loes_fit(response, omega_range: tuple[float, float] = FIT_BAND, integrator: 
         return math.exp(lK), z, p[k], math.exp(p[k + 1]), p[k + 2]
 
     best = None
-    for sign in (1.0, -1.0):
+    # the gain's sign from the lowest frequency, below the modes: there the form is K z / wn^2 / (jw)^m
+    lowest = int(np.argmin(w))
+    for sign in ((1.0,) if np.real(H[lowest] * (1j * w[lowest]) ** integrator) >= 0 else (-1.0,)):
         for wn0 in (0.5, 1.5, 4.0):
             for zeta0 in (0.3, 0.8, 2.0):
                 for z0 in ((None,) if fixed_z else (0.5, 2.0, 8.0)):
