@@ -152,3 +152,20 @@ def test_ndi_pitch_response_handling_qualities():
     assert hq.short_period_zeta > 2.0 and hq.levels["short_period_zeta"] == 3
     assert hq.loes.cost < 10  # a good match (1797A: under 10-20 is hardly distinguishable)
     assert 0 < hq.phase_delay_s < 0.12 and hq.level == 3
+
+
+def test_the_swept_airframe_response_gives_the_linearised_short_period():
+    """theta/elevator, measured in the closed loop (the ratio of the two responses to the command sweep), is
+    the bare airframe's; its LOES (m = 1, 1797A's theta/Fes form) recovers the short period of the analytic
+    model linearised about the trim (aircraft_models/linearise.py: 4.38 rad/s, zeta 0.88) within 5%
+    (measured 1.5% and 2.3%: the fit's band 0.1-10 rad/s holds the phugoid's tail too)."""
+    from aircraft_models.aircraft import load_aircraft
+    from aircraft_models.linearise import analytic_modes
+
+    sc = load_scenario(ROOT / "scenarios" / "pitch_doublet.yaml")
+    ps = sweep.sweep_pitch_response(sc, "ndi", "analytic")
+    fit = handling.loes_fit(ps.theta_elevator, integrator=1)
+    sp = analytic_modes(load_aircraft("cessna182"), sc.trim.airspeed_fps, sc.trim.altitude_ft).short_period
+    assert fit.wn_rad_s == pytest.approx(sp.wn_rad_s, rel=0.05)
+    assert fit.zeta == pytest.approx(sp.zeta, rel=0.05)
+    assert fit.gain < 0  # trailing edge down pitches the nose down
