@@ -69,7 +69,9 @@ CAP_LIMITS = {
 WN_MIN = {"A": (1.0, 0.6), "B": (0.0, 0.0), "C": (0.87, 0.6)}
 #: MIL-STD-1797A 4.2.1.2 (the pitch-attitude bandwidth / phase delay figure): per Category, Levels 1, 2, 3 as
 #: (minimum bandwidth rad/s, maximum phase delay s); Category B has no published boundary (module
-#: docstring: Category C's apply)
+#: docstring: Category C's apply). Read as the boundaries are commonly quoted from the figure (Level 1
+#: corner 2.5 rad/s / 0.12 s for Category C, 6.5 rad/s / 0.12 s for A); not yet checked against a copy of
+#: the standard
 BANDWIDTH_LIMITS = {
     "A": ((6.5, 0.12), (4.0, 0.20), (0.0, 0.25)),
     "C": ((2.5, 0.12), (1.5, 0.17), (0.0, 0.25)),
