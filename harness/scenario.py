@@ -163,6 +163,9 @@ class AnalysisSpec(_Model):
     at_s: Annotated[float, Field(ge=0, description=(
         "linearise about the run's state, gains and bias weights at this time, s; unset: about the plant's "
         "trim with the controller as it starts (the scenario's gains, zero weights)"))] | None = None
+    handling_qualities: bool = Field(False, description="also the handling qualities of the linearised pitch-"
+                                     "attitude response (summary.json handling_qualities, metrics handling_*; "
+                                     "a lower-order equivalent-system fit, about 1 s a controller)")
 
 
 class CostReference(_Model):

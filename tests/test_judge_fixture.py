@@ -103,7 +103,8 @@ def test_metrics_and_verdict_as_before(i, record):
 #: metric-name prefixes added to run_metrics after the fixture was recorded (issue 20: final-window swings,
 #: tracking offsets and RMS errors, saturation over the final window, chatter, gust ratios)
 ADDED = ("final_swing_", "mean_error_", "tracking_offset_", "rms_error_", "thrust_limited_final_",
-         "elevator_limited_final_", "elevator_chatter_", "gust_rms_", "duration_for_final_window_")
+         "elevator_limited_final_", "elevator_chatter_", "gust_rms_", "duration_for_final_window_",
+         "margin_")  # issue 21: the stability margins (harness.analysis)
 #: fixture runs whose verdict a criterion added since decides: (scenario, controller, status) -> (verdict,
 #: the criterion in its reason)
 MOVED: dict[tuple[str, str, str], tuple[str, str]] = {

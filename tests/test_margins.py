@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from pathlib import Path
 
 import control
 import numpy as np
@@ -275,3 +276,41 @@ def test_jsbsim_ndi_and_snac_ndi_report_margins(doublet, bad_gains):
     outcome = run_scenario(parse_scenario({**STEP, "duration_s": 12.0}), "jsbsim")
     for r in outcome.runs:
         assert r.status == "ok" and math.isfinite(r.metrics["margin_elevator_gain_db"]), r.analysis
+
+
+# ------------------------------------------------------------- the gain margin predicts the nonlinear loop
+
+def _margin_check(plant: str):
+    """NDI's elevator gain margin (linearised, about the trim) against the nonlinear simulation of
+    scenarios/pitch_margins.yaml's 0.5 deg pitch step with a gain k at the elevator (harness.analysis.sweep.
+    GainAtBreak): 0.7 of the margin's factor settles, 1.4 of it oscillates or diverges."""
+    from harness.analysis.sweep import fly_with_gain
+    from harness.run import run_scenario
+    from harness.scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).parents[1] / "scenarios" / "pitch_margins.yaml")
+    sc = sc.model_copy(update={"controllers": ["ndi"],
+                               "analysis": sc.analysis.model_copy(update={"handling_qualities": False})})
+    gm_db = run_scenario(sc, plant).runs[0].metrics["margin_elevator_gain_db"]
+    k = 10.0 ** (gm_db / 20.0)
+    inside, outside = fly_with_gain(sc, "ndi", 0.7 * k, plant), fly_with_gain(sc, "ndi", 1.4 * k, plant)
+    assert inside.status == "ok", inside.reason
+    assert inside.metrics["limit_cycle_theta_pp_deg"] == 0.0 and inside.metrics["limit_cycle_Q_pp_dps"] == 0.0
+    assert inside.metrics["final_swing_Q_dps"] < 0.1, inside.metrics["final_swing_Q_dps"]
+    oscillates = outside.status == "ok" and (outside.metrics["limit_cycle_elevator_cmd_pp_deg"] > 0.5
+                                             or outside.metrics["final_swing_Q_dps"] > 1.0)
+    assert outside.status == "diverged" or oscillates, (outside.status, outside.metrics.get("final_swing_Q_dps"))
+    return gm_db
+
+
+def test_gain_margin_predicts_the_nonlinear_loop_analytic():
+    """Measured: 20.9 dB (k 11.0); at 0.7 k the step settles (51 % overshoot), at 1.4 k the elevator command
+    holds a 3.9 deg limit cycle (at k itself a 0.1 deg theta limit cycle begins)."""
+    assert _margin_check("analytic") == pytest.approx(20.85, abs=0.5)
+
+
+@pytest.mark.slow
+@pytest.mark.jsbsim
+def test_gain_margin_predicts_the_nonlinear_loop_jsbsim():
+    """Measured: 8.1 dB (k 2.5); at 0.7 k the step settles, at k a 2 deg theta limit cycle, at 1.4 k it diverges."""
+    assert _margin_check("jsbsim") == pytest.approx(8.06, abs=1.0)

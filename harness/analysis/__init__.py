@@ -7,7 +7,9 @@ from __future__ import annotations
 import copy
 import math
 
-__all__ = ["MARGIN_BREAKS", "MARGIN_METRICS", "analyse_run"]
+import numpy as np
+
+__all__ = ["HANDLING_METRICS", "MARGIN_BREAKS", "MARGIN_METRICS", "analyse_run"]
 
 #: the loops whose margins every run reports: broken at the plant's inputs, the other loop closed
 MARGIN_BREAKS = ("elevator", "throttle")
@@ -70,16 +72,53 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
     out = {b: {f: v for f, v in m.as_dict().items() if f in SUMMARY_FIELDS} for b, m in margins.items()}
     poles = cl.eigenvalues()
     metrics = {k: v for k, v in metrics.items() if not math.isnan(v)}
+    if spec.handling_qualities:
+        metrics.update(_handling(cl, analysis_hq := {}, trim, sc))
+    else:
+        analysis_hq = None
     analysis = {"metrics": metrics, "margins": out,
                 "margins_linearised": {"at_s": spec.at_s, "closed_loop_stable": bool(poles.real.max() < 0),
                                        "largest_pole_real_1_s": float(poles.real.max()),
                                        "gains": list(cl.point.get("gains", ())) or None,
                                        "sample_hold_delay_s": cl.hold_delay_s}}
+    if analysis_hq is not None:
+        analysis["handling_qualities"] = analysis_hq
     if key is not None:
         if len(_AT_TRIM_CACHE) >= 256:
             _AT_TRIM_CACHE.pop(next(iter(_AT_TRIM_CACHE)))
         _AT_TRIM_CACHE[key] = copy.deepcopy(analysis)
     return analysis
+
+
+#: metric name -> field of :meth:`harness.analysis.handling.HandlingQualities.as_dict`
+HANDLING_METRICS = {"handling_level_nd": "level", "handling_short_period_wn_rad_s": "short_period_wn_rad_s",
+                    "handling_short_period_zeta_nd": "short_period_zeta", "handling_cap_nd": "cap",
+                    "handling_bandwidth_rad_s": "bandwidth_rad_s", "handling_phase_delay_s": "phase_delay_s"}
+
+
+def _handling(cl, into: dict, trim, sc) -> dict[str, float]:
+    """The handling qualities of the linearised loop's theta/theta_cmd (:func:`harness.analysis.handling.
+    handling_qualities`, Category B) written into ``into`` (summary.json), and their metrics."""
+    import control
+
+    from harness.analysis.handling import handling_qualities
+
+    V = float(trim.airspeed_fps) if trim is not None else float(sc.trim.airspeed_fps)
+    try:
+        pitch = cl.pitch_response()
+        w = np.geomspace(0.05, 20.0, 60)
+        gamma_over_theta = control.frd(cl.flight_path_response()(1j * w) / pitch(1j * w), w)  # gamma/theta
+        hq = handling_qualities(pitch, V, flight_path=gamma_over_theta).as_dict()
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # no fit: no figures, the run stands
+        into["skipped"] = f"{type(exc).__name__}: {exc}"
+        return {}
+    into.update({k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in hq.items()})
+    out = {}
+    for name, field in HANDLING_METRICS.items():
+        v = hq.get(field)
+        if isinstance(v, (int, float)) and math.isfinite(float(v)):
+            out[name] = float(v)
+    return out
 
 
 #: the scenario fields the analysis about the trim depends on (the key of its per-process cache)

@@ -396,13 +396,26 @@ class ClosedLoop:
 
     def pitch_response(self) -> control.StateSpace:
         """The closed loop's pitch attitude over its pitch-attitude command, theta/theta_cmd (rad/rad)."""
+        return self._from_pitch_command(["theta"])
+
+    def flight_path_response(self) -> control.StateSpace:
+        """The closed loop's flight-path angle over its pitch-attitude command, gamma/theta_cmd (rad/rad):
+        gamma = theta - alpha, alpha = W / U at the operating point (small perturbations)."""
+        return self._from_pitch_command(["gamma"])
+
+    def _from_pitch_command(self, outputs: list[str]) -> control.StateSpace:
         self._check()
         A, B, C, D = self._plant()
         K, Kr = self.gains.K, self.gains.Kr[:, [1]]
         M = np.linalg.inv(np.eye(2) - K @ D)
-        th = SENSED.index("theta")
-        return control.ss(A + B @ M @ K @ C, B @ M @ Kr, C[[th]] + D[[th]] @ M @ K @ C, D[[th]] @ M @ Kr,
-                          inputs=["theta_cmd"], outputs=["theta"], name="theta/theta_cmd")
+        th, w = SENSED.index("theta"), SENSED.index("W")
+        if outputs == ["theta"]:
+            Cy, Dy = C[[th]], D[[th]]
+        else:
+            U0 = float(self.point["state"][0])  # (U, W, Q, theta) of the operating point
+            Cy, Dy = C[[th]] - C[[w]] / U0, D[[th]] - D[[w]] / U0
+        return control.ss(A + B @ M @ K @ C, B @ M @ Kr, Cy + Dy @ M @ K @ C, Dy @ M @ Kr,
+                          inputs=["theta_cmd"], outputs=outputs, name=f"{outputs[0]}/theta_cmd")
 
 
 def operating_point(result, at_s: float) -> dict:

@@ -43,14 +43,14 @@ from aircraft_models.aircraft import load_aircraft
 from aircraft_models.states import Controls, LongitudinalState, Observation
 from controllers import registry
 from controllers.base import Controller, Reference
-from harness.loop.simulate import ReferenceSchedule, RunResult, simulate
+from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 from harness.plants import model_aircraft
 from harness.run import controller_model, controller_settings, initial_state, make_plant, scenario_layer, trim_plant
 from harness.scenario import Scenario
 
-__all__ = ["BREAK_POINTS", "Chirp", "DEFAULT_AMPLITUDE", "FrequencyResponse", "InjectedController", "LoopSweep",
-           "Multisine", "PitchSweep", "SampledSignal", "SweepError", "SweptReference", "h1_response",
-           "sweep_loop", "sweep_pitch_response", "two_signal_response"]
+__all__ = ["BREAK_POINTS", "Chirp", "DEFAULT_AMPLITUDE", "FrequencyResponse", "GainAtBreak", "InjectedController",
+           "LoopSweep", "Multisine", "PitchSweep", "SampledSignal", "SweepError", "SweptReference", "fly_with_gain",
+           "h1_response", "sweep_loop", "sweep_pitch_response", "two_signal_response"]
 
 #: loop break points: at the plant input (the controller's command) or at an output (what it senses)
 BREAK_POINTS = ("elevator", "throttle", "theta", "U")
@@ -455,6 +455,60 @@ def sweep_loop(sc: Scenario, controller_entry: str, plant_kind: str | None = Non
     response = two_signal_response(tel["sweep_injection"], tel["sweep_sent"], tel["sweep_returned"], sc.dt_s,
                                    excitation)
     return LoopSweep(break_point, response, run, excitation, wall)
+
+
+class GainAtBreak:
+    """A :class:`~controllers.base.Controller` that flies ``inner`` with a gain ``k`` at a plant-input break
+    point: the command's deviation from the controllers' model trim times ``k`` (what a gain margin of
+    20 log10 k dB says the loop can take). Not a compiled controller: the Python loop flies it."""
+
+    def __init__(self, inner: Controller, break_point: str, k: float) -> None:
+        if break_point not in ("elevator", "throttle"):
+            raise ValueError(f"break point {break_point!r}: elevator or throttle")
+        self.inner, self.break_point, self.k = inner, break_point, float(k)
+        self.name, self.telemetry_names = inner.name, tuple(inner.telemetry_names)
+        self._trim = Controls(0.0, 0.0)
+
+    def __getattr__(self, name: str):
+        if name.startswith("_") or name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+    def reset(self, model, observation: Observation) -> None:
+        self._trim = Controls(model.det, model.Tt)
+        self.inner.reset(model, observation)
+
+    def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        c, k, tr = self.inner.update(t, obs, ref, dt), self.k, self._trim
+        if self.break_point == "elevator":
+            return Controls(tr.elevator + k * (c.elevator - tr.elevator), c.thrust)
+        return Controls(c.elevator, tr.thrust + k * (c.thrust - tr.thrust))
+
+    def telemetry(self) -> tuple[float, ...]:
+        return self.inner.telemetry()
+
+
+def fly_with_gain(sc: Scenario, controller_entry: str, k: float, plant_kind: str | None = None,
+                  break_point: str = "elevator") -> RunResult:
+    """The scenario's commands flown by ``controller_entry`` with the gain ``k`` at ``break_point``
+    (:class:`GainAtBreak`), measured and judged like a run of :func:`harness.run.run_scenario`: the
+    nonlinear check of a linear gain margin (tests/test_margins.py)."""
+    from harness.judge.verdicts import scenario_criteria
+    from harness.run import judge_run
+
+    plant_kind, aircraft, trim, model, settings, layer = _setup(sc, plant_kind)
+    controller = GainAtBreak(registry.build(controller_entry, settings), break_point, k)
+    steps = [StepCommand(c.channel, c.time_s, c.size if c.channel == "U" else math.radians(c.size))
+             for c in sc.commands]
+    plant = make_plant(plant_kind, aircraft, sc)
+    try:
+        run = simulate(plant, controller, model, trim, initial_state(trim, sc), ReferenceSchedule(trim, steps),
+                       sc.duration_s, sc.dt_s, layer)
+    finally:
+        plant.close()
+    judge_run(run, sc.model_copy(update={"analysis": sc.analysis.model_copy(update={"margins": False})}),
+              scenario_criteria(sc.criteria, has_failures=bool(sc.failures)), aircraft, trim)
+    return run
 
 
 def sweep_pitch_response(sc: Scenario, controller_entry: str, plant_kind: str | None = None,

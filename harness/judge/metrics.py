@@ -743,6 +743,9 @@ STATIC_NAMES = frozenset(
     # stability margins of the linearised loop (harness.analysis.MARGIN_METRICS)
     + ["margin_elevator_gain_db", "margin_elevator_phase_deg", "margin_elevator_delay_s", "margin_throttle_gain_db",
        "margin_throttle_phase_deg"]
+    # handling qualities of the linearised pitch-attitude response (harness.analysis.HANDLING_METRICS)
+    + ["handling_level_nd", "handling_short_period_wn_rad_s", "handling_short_period_zeta_nd", "handling_cap_nd",
+       "handling_bandwidth_rad_s", "handling_phase_delay_s"]
     + [f"gain_{k}_{e}_nd" for k in ("ku", "kq", "ktheta") for e in ("min", "max")]
     + [f"abc_w_{w}_{e}_{u}" for w, u in (("velocity", "fps2"), ("pitch", "dps2")) for e in ("min", "max", "drift")]
     + [f"{kind}_{stem}_{q}_{unit}" for stem, _, unit in OSCILLATION_SIGNALS

@@ -153,6 +153,10 @@ DEFAULT_CRITERIA: tuple[Criterion, ...] = (
                 "adaptation frozen (harness.analysis)")
       for loop in ("elevator", "throttle")
       for kind, limit, what in (("gain_db", 6.0, "gain margin, dB"), ("phase_deg", 45.0, "phase margin, deg"))),
+    Criterion("handling_level_nd", max=1.0, reason="Level 1 flying qualities of the pitch-attitude response "
+              "(when the scenario asks for them, analysis.handling_qualities): the worst of the short-period "
+              "damping (MIL-F-8785C 3.2.2.1.2, Category B), CAP (3.2.2.1.1) and the attitude bandwidth and phase "
+              "delay (MIL-STD-1797A 4.2.1.2, Category C's boundaries) of a lower-order equivalent-system fit"),
 )
 
 #: After a failure MIL-F-8785C 3.1.10 accepts Level 2 flying qualities: short-period damping 0.25
