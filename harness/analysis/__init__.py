@@ -72,10 +72,9 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
     out = {b: {f: v for f, v in m.as_dict().items() if f in SUMMARY_FIELDS} for b, m in margins.items()}
     poles = cl.eigenvalues()
     metrics = {k: v for k, v in metrics.items() if not math.isnan(v)}
-    if spec.handling_qualities:
-        metrics.update(_handling(cl, analysis_hq := {}, trim, sc))
-    else:
-        analysis_hq = None
+    analysis_hq: dict | None = {} if spec.handling_qualities else None
+    if analysis_hq is not None:
+        metrics.update(_handling(cl, analysis_hq, trim, sc))
     analysis = {"metrics": metrics, "margins": out,
                 "margins_linearised": {"at_s": spec.at_s, "closed_loop_stable": bool(poles.real.max() < 0),
                                        "largest_pole_real_1_s": float(poles.real.max()),

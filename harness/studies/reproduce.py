@@ -46,6 +46,7 @@ class Row:
     verdict: str = ""
     failing: tuple[str, ...] = ()  # "criterion value > limit" phrases, in reporting order
     verdict_reason: str = ""  # why the run is undetermined (or its first failing criterion); "" for a pass
+    margins: str = ""  # "GM dB / PM deg" of the elevator loop, linearised about the trim (harness.analysis)
 
     @property
     def why(self) -> str:
@@ -69,13 +70,92 @@ def rows_of(outcome: ScenarioOutcome) -> list[Row]:
     for r in outcome.runs:
         row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), *sc.paper(r.controller, r.plant),
                   r.verdict, tuple(describe_failure(k, r.criteria[k]) for k in failing(r.criteria)),
-                  getattr(r, "verdict_reason", "") or "")
+                  getattr(r, "verdict_reason", "") or "", _margins_cell(r.metrics))
         if r.status != "ok":
             row.note = f"{r.status}: {r.reason}. " + row.note
         elif row.ratio is not None and abs(row.ratio - 1) > GAP and not row.note:
             row.note = "differs by more than 10%; no explanation recorded"
         out.append(row)
     return out
+
+
+def _margins_cell(metrics: dict) -> str:
+    gm, pm = metrics.get("margin_elevator_gain_db"), metrics.get("margin_elevator_phase_deg")
+    if gm is None and pm is None:
+        return ""
+    return f"{_fmt(gm, '.1f')} / {_fmt(pm, '.0f')}"
+
+
+#: Fig. 7 (pitch_step_bad_gains): the elevator loop's margins at the paper's good gains and at the marginal
+#: ones, at the trim (the gains the controllers start from) and at the end of the run (SNAC-NDI's adapted ones)
+FIG7_CASE = "pitch_step_bad_gains"
+
+
+def fig7_margins(outcomes: list[ScenarioOutcome], plant: str) -> list[tuple[str, str, str, str, str]]:
+    """(controller, gains, when, elevator GM dB, PM deg) for Fig. 7's case: the marginal gains it flies and
+    the paper's good ones (ku 0.2, kq 1, ktheta 2), about the trim and, for the runs flown, at their end."""
+    from controllers import registry
+    from harness.analysis.linear import linearise_loop
+    from harness.analysis.margins import loop_margins
+
+    case = next((o for o in outcomes if o.scenario.name == FIG7_CASE), None)
+    if case is None:
+        return []
+    sc = case.scenario
+    good = sc.model_copy(update={"gains": sc.gains.model_copy(update={"ku": 0.2, "kq": 1.0, "ktheta": 2.0})})
+    g = sc.gains
+    rows = []
+    for r in case.runs:
+        for label, s, at, run in ((f"marginal ({g.ku:g}/{g.kq:g}/{g.ktheta:g})", sc, None, None),
+                                  ("good (0.2/1/2)", good, None, None),
+                                  (f"marginal, at {r.t_end:g} s", sc, r.t_end, r)):
+            if at is not None and (r.status != "ok" or not registry.uses_critic(r.controller)):
+                continue  # NDI's gains do not change: its end is its start
+            try:
+                m = loop_margins(linearise_loop(s, r.controller, plant, at_s=at, result=run).loop("elevator"))
+            except Exception as exc:  # noqa: BLE001 (a report line, not a crash)
+                rows.append((r.controller, label, "", f"not linearisable: {exc}", ""))
+                continue
+            rows.append((r.controller, label, "trim" if at is None else f"{at:g} s", _fmt(m.gain_margin_db, ".2f"),
+                         _fmt(m.phase_margin_deg, ".1f")))
+    return rows
+
+
+FIG7_TEXT = (
+    "Fig. 7 asks a margin question: NDI with the marginal gains limit-cycles, SNAC-NDI moves its gains and "
+    "settles. Below, the elevator loop broken at the plant input, the closed loop linearised with the "
+    "adaptation frozen (harness.analysis; MIL-F-9490D asks 6 dB and 45 deg). A negative gain margin is an "
+    "unstable frozen loop: the rate limiter then bounds the growth into the limit cycle the paper shows. "
+    "SNAC-NDI starts from the same gains, so its margins at the trim are NDI's; the row at the end of its run "
+    "is the loop with the gains it chose.")
+
+
+def fig7_conclusion(rows: list[tuple[str, str, str, str, str]]) -> str:
+    """Whether the margins explain Fig. 7's limit cycle, read off :func:`fig7_margins`' rows."""
+    def gm(controller: str, when: str) -> float | None:
+        for c, label, at, g, _ in rows:
+            if c == controller and at == when and label.startswith("marginal"):
+                try:
+                    return float(g)
+                except ValueError:
+                    return None
+        return None
+
+    ndi = gm("ndi", "trim")
+    if ndi is None:
+        return ""
+    if ndi < 0:
+        text = (f"They explain it: with the marginal gains NDI's frozen loop has a negative gain margin "
+                f"({ndi:.2f} dB), so it is unstable and grows until the elevator's rate limit holds it in a "
+                "limit cycle; with the good gains the same loop has a wide margin.")
+    else:
+        text = (f"They do not explain it by instability: NDI's loop keeps a gain margin of {ndi:.2f} dB with "
+                "the marginal gains; the limit cycle needs the rate limiter's nonlinearity.")
+    ends = [(c, float(g)) for c, label, at, g, _ in rows if at.endswith(" s") and g not in ("", "-")]
+    for c, g in ends:
+        text += (f" {c} ends stable ({g:.2f} dB), which is why it settles, but "
+                 f"{'below' if g < 6.0 else 'above'} the 6 dB its gain margin criterion asks.")
+    return text
 
 
 def _loosened(outcome: ScenarioOutcome) -> list[str]:
@@ -99,13 +179,20 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
         "Verdicts); a failing run lists every criterion it failed, an undetermined one (no criterion failed, one",
         "could not be judged) why.",
         "",
-        "| case | controller | status | verdict | failing criteria (or why undetermined) | Jperf here | Jperf paper "
-        "| ratio | note |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| case | controller | status | verdict | failing criteria (or why undetermined) | elevator GM dB / PM deg "
+        "| Jperf here | Jperf paper | ratio | note |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {r.why} | "
+        lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {r.why} | {r.margins} | "
                      f"{_fmt(r.jperf)} | {_fmt(r.paper)} | {_fmt(r.ratio, '.3f')} | {r.note} |")
+    fig7 = fig7_margins(outcomes, plant)
+    if fig7:
+        lines += ["", "## Fig. 7: the margins", "", FIG7_TEXT, "",
+                  "| controller | gains (ku/kq/ktheta) | linearised at | elevator GM, dB | elevator PM, deg |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {' | '.join(row)} |" for row in fig7]
+        lines += ["", fig7_conclusion(fig7)]
     lines += ["", "## Cases", ""]
     for o in outcomes:
         sc = o.scenario
@@ -129,15 +216,23 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
              "run lists every criterion it failed, an undetermined one (no criterion failed, one could not be "
              "judged) why.</p>"),
             ("<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th>"
-             "<th>failing criteria (or why undetermined)</th>"
+             "<th>failing criteria (or why undetermined)</th><th>elevator GM dB / PM deg</th>"
              "<th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>note</th></tr>")]
     for r in md_rows:
         flag = ' class="gap"' if r.ratio is not None and abs(r.ratio - 1) > GAP else ""
         body.append(f"<tr{flag}><td>{esc(r.case)}</td><td>{esc(r.controller)}</td><td>{esc(r.status)}</td>"
                     f"<td class=\"{esc(r.verdict)}\">{esc(r.verdict)}</td><td>{esc(r.why)}</td>"
+                    f"<td>{esc(r.margins)}</td>"
                     f"<td>{_fmt(r.jperf)}</td><td>{_fmt(r.paper)}</td><td>{_fmt(r.ratio, '.3f')}</td>"
                     f"<td>{esc(r.note)}</td></tr>")
     body.append("</table>")
+    fig7 = fig7_margins(outcomes, plant)
+    if fig7:
+        body += ["<h2>Fig. 7: the margins</h2>", f"<p>{esc(FIG7_TEXT)}</p>",
+                 "<table><tr><th>controller</th><th>gains (ku/kq/ktheta)</th><th>linearised at</th>"
+                 "<th>elevator GM, dB</th><th>elevator PM, deg</th></tr>"]
+        body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in fig7]
+        body += ["</table>", f"<p>{esc(fig7_conclusion(fig7))}</p>"]
     for o in outcomes:
         body.append(f"<h2>{esc(o.scenario.name)}</h2><p>{esc(o.scenario.description)}</p>")
         body += [f"<p>Criterion set by the scenario: {esc(n)}</p>" for n in _loosened(o)]
