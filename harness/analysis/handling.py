@@ -48,6 +48,8 @@ import control
 import numpy as np
 from scipy import optimize
 
+from aircraft_models.constants import G_FPS2
+
 __all__ = ["BANDWIDTH_LIMITS", "CAP_LIMITS", "DAMPING_LIMITS", "Bandwidth", "HandlingQualities", "LoesFit",
            "WN_MIN", "attitude_bandwidth", "flight_path_lag", "handling_qualities", "level_of", "levels",
            "loes_fit", "loes_response"]
@@ -282,7 +284,7 @@ def attitude_bandwidth(response, sign: float = 1.0) -> Bandwidth:
         i180 = int(np.searchsorted(f.w, w180))
         wgain = f.first_crossing(f.db, g180 + 6.0, hi=min(i180, len(f.w) - 1), downward_from=True)
         _, ph2 = f.at(2 * w180)
-        tau_p = -(ph2 + 180.0) / (57.3 * 2 * w180)
+        tau_p = -math.radians(ph2 + 180.0) / (2 * w180)  # 1797A writes the degrees-per-radian as 57.3
     bw = min(wgain, w135) if math.isfinite(wgain) else w135
     return Bandwidth(bw, wgain, w135, w180, tau_p)
 
@@ -347,7 +349,7 @@ class HandlingQualities:
                 "loes_inv_t_theta2": self.loes.inv_t_theta2, "bandwidth": asdict(self.bandwidths)}
 
 
-def handling_qualities(theta_cmd, airspeed_fps: float, g_fps2: float = 32.174, flight_path=None,
+def handling_qualities(theta_cmd, airspeed_fps: float, g_fps2: float = G_FPS2, flight_path=None,
                        category: str = "B", integrator: int = 0,
                        omega_range: tuple[float, float] = FIT_BAND) -> HandlingQualities:
     """The handling-quality figures of a closed loop from its pitch-attitude response.

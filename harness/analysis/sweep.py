@@ -93,6 +93,7 @@ class FrequencyResponse:
 
     @property
     def magnitude_db(self) -> np.ndarray:
+        """The gain, dB."""
         return 20.0 * np.log10(np.abs(self.response))
 
     @property
@@ -141,6 +142,7 @@ class Multisine:
         return int(round(max(self.settle_s, self.fade_s) / dt))
 
     def period_samples(self, dt: float) -> int:
+        """Samples of one period of the multisine at step ``dt``."""
         return int(round(2 * math.pi / self.omega_min_rad_s / dt))
 
     def harmonics(self, dt: float) -> np.ndarray:
@@ -174,6 +176,7 @@ class Multisine:
         return best
 
     def duration_s(self, dt: float) -> float:
+        """The multisine's length: settling, the analysed periods and the fade-out, s."""
         return self._settle_samples(dt) * dt + self.periods * self.period_samples(dt) * dt + self.fade_s
 
     def samples(self, dt: float) -> np.ndarray:
@@ -218,9 +221,11 @@ class Chirp:
     segment_s: float = 50.0
 
     def duration_s(self, dt: float) -> float:
+        """The chirp's length with its fades, s."""
         return self.sweep_s + self.tail_s
 
     def samples(self, dt: float) -> np.ndarray:
+        """The injection, one value per step of ``dt``."""
         n = int(round(self.duration_s(dt) / dt))
         t = np.arange(n + 1) * dt
         lr = math.log(self.omega_max_rad_s / self.omega_min_rad_s)
@@ -229,6 +234,7 @@ class Chirp:
         return self.amplitude * np.sin(phase) * _fade(t, 0.0, self.sweep_s, self.fade_s)
 
     def analysis(self, dt: float) -> tuple[slice, dict, np.ndarray]:
+        """(the samples analysed, the estimator's Welch settings, the frequencies reported)."""
         nper = int(round(self.segment_s / dt))
         n = int(round(self.duration_s(dt) / dt)) + 1
         nper = min(nper, n)
@@ -317,12 +323,14 @@ class InjectedController:
         return Observation(seen, obs.Udot, obs.Qdot, obs.controls), d, sent, returned
 
     def reset(self, model, observation: Observation) -> None:
+        """Reset the inner controller (on what it senses, with an output injection)."""
         if self.break_point in ("theta", "U"):
             observation = self._sensed(0.0, observation)[0]
         self.inner.reset(model, observation)
         self._last = (math.nan, math.nan, math.nan)
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        """The inner controller's command with the injection at the break point, recorded."""
         if self.break_point in ("theta", "U"):
             seen, d, sent, returned = self._sensed(t, obs)
             cmd = self.inner.update(t, seen, ref, dt)
@@ -341,9 +349,11 @@ class InjectedController:
         return cmd
 
     def set_model(self, model) -> None:
+        """Hand a model-error failure's model to the inner controller."""
         self.inner.set_model(model)
 
     def telemetry(self) -> tuple[float, ...]:
+        """The inner controller's telemetry, then the injection, the sent and the returned signal."""
         return tuple(self.inner.telemetry()) + self._last
 
 
@@ -475,16 +485,19 @@ class GainAtBreak:
         return getattr(self.inner, name)
 
     def reset(self, model, observation: Observation) -> None:
+        """Reset the inner controller; the trim commands are the model's."""
         self._trim = Controls(model.det, model.Tt)
         self.inner.reset(model, observation)
 
     def update(self, t: float, obs: Observation, ref: Reference, dt: float) -> Controls:
+        """The inner controller's command, its deviation from the trim times ``k`` at the break point."""
         c, k, tr = self.inner.update(t, obs, ref, dt), self.k, self._trim
         if self.break_point == "elevator":
             return Controls(tr.elevator + k * (c.elevator - tr.elevator), c.thrust)
         return Controls(c.elevator, tr.thrust + k * (c.thrust - tr.thrust))
 
     def telemetry(self) -> tuple[float, ...]:
+        """The inner controller's telemetry."""
         return self.inner.telemetry()
 
 
