@@ -23,14 +23,27 @@ from harness.scenario import load_scenario
 SCENARIO = Path(__file__).parents[1] / "scenarios" / "pitch_doublet.yaml"
 
 
-def _compare(plant: str, break_point: str):
+def _swept(sc, plant: str, break_point: str, scale: float = 1.0):
+    excitation = sweep.Multisine(omega_min_rad_s=0.05, amplitude=scale * sweep.DEFAULT_AMPLITUDE[break_point])
+    fr = sweep.sweep_loop(sc, "ndi", plant, break_point, excitation).response.coherent(0.8)
+    return fr.omega_rad_s, fr.response
+
+
+def _compare(plant: str, break_point: str, small_signal: bool = False):
+    """(swept margins, linearised margins, four (swept, linearised) points). ``small_signal``: the swept
+    response extrapolated to a vanishing injection, 2 L(a) - L(2 a) from sweeps at the default injection a
+    and twice it (the bias of a small nonlinearity, proportional to the injection, cancels), against the
+    linearisation with its altitude state (the sweep flies the altitude)."""
     sc = load_scenario(SCENARIO)
-    fr = sweep.sweep_loop(sc, "ndi", plant, break_point).response.coherent(0.8)
-    w = fr.omega_rad_s
-    L = linearise_loop(sc, "ndi", plant).loop(break_point)
-    swept = control.stability_margins(fr.to_frd())
+    w, r = _swept(sc, plant, break_point)
+    if small_signal:
+        w2, r2 = _swept(sc, plant, break_point, 2.0)
+        w, i, j = np.intersect1d(w, w2, return_indices=True)
+        r = 2.0 * r[i] - r2[j]
+    L = linearise_loop(sc, "ndi", plant, altitude=small_signal).loop(break_point)
+    swept = control.stability_margins(control.frd(r, w))
     linear = control.stability_margins(control.frd(L(1j * w), w))
-    points = [(fr.response[i], complex(L(1j * w[i]))) for i in (len(w) // 6, len(w) // 3, len(w) // 2, 2 * len(w) // 3)]
+    points = [(r[i], complex(L(1j * w[i]))) for i in (len(w) // 6, len(w) // 3, len(w) // 2, 2 * len(w) // 3)]
     return swept, linear, points
 
 
@@ -54,20 +67,32 @@ def test_linearised_and_swept_margins_agree_analytic(break_point):
 @pytest.mark.slow
 @pytest.mark.jsbsim
 def test_linearised_and_swept_elevator_gain_margin_agree_jsbsim():
-    """On the c172p the elevator gain margins agree: swept 7.71 dB at 1.12 rad/s, linearised 8.06 dB at
-    1.22 rad/s (measured)."""
+    """On the c172p the elevator gain margins agree at the default injection too: swept 7.71 dB at 1.12 rad/s,
+    linearised 7.75 dB at 1.13 rad/s (measured; 8.06 dB at 1.22 rad/s before the engine's lag was modelled)."""
     swept, linear, _ = _compare("jsbsim", "elevator")
     assert abs(_db(swept[0]) - _db(linear[0])) < 0.5, (_db(swept[0]), _db(linear[0]))
 
 
 @pytest.mark.slow
 @pytest.mark.jsbsim
-@pytest.mark.xfail(strict=True, reason="finding: on JSBSim the linearised loop misses the c172p's low-frequency "
-                   "response. Elevator PM swept 126.0 deg at 0.087 rad/s, linearised 104.9 deg at 0.151 rad/s "
-                   "(1.4 dB apart at 0.4 rad/s). The throttle loop is further off: phase -89 / -58 deg at 0.4 rad/s "
-                   "and -134 / -79 deg at 0.8 rad/s (the engine and propeller lag FGLinearization's thrust map "
-                   "leaves out). Measured on the commit that added this test")
-def test_linearised_and_swept_phase_margins_agree_jsbsim():
-    for break_point in ("elevator", "throttle"):
-        swept, linear, _ = _compare("jsbsim", break_point)
-        assert abs(swept[1] - linear[1]) < 2.0, (break_point, swept[1], linear[1])
+@pytest.mark.parametrize("break_point", ["elevator", "throttle"])
+def test_linearised_and_swept_margins_agree_jsbsim(break_point):
+    """On the c172p, against the sweep extrapolated to a vanishing injection (_compare). Measured: elevator
+    GM 7.75 / 7.75 dB, PM 118.42 / 117.83 deg (at 0.096 / 0.098 rad/s); throttle GM 18.14 / 18.31 dB, PM
+    126.63 / 127.17 deg; the four points within 0.05 dB and 1 deg.
+
+    What it took (issue 21): FGLinearization solves the engine's steady state at every perturbation, so
+    its thrust followed throttle and airspeed at once; the c172p's engine lags it as a second-order
+    system (manifold pressure and rpm, wn 1.41 rad/s, zeta 0.92), which the linearisation now measures
+    and puts back (harness.analysis.linear._engine_response): that was the throttle loop's 31 / 55 / 93
+    deg at 0.4 / 0.8 / 1.5 rad/s. The altitude state is kept here (with it held, as the harness's margins
+    hold it, the elevator PM is 115.36 deg: the density along the flown altitude). The sweep's estimate
+    was biased by the drift as the fuel burns (1.26 lb per period; harness.analysis.sweep.without_drift),
+    and at the default 0.5 deg the elevator loop's low-frequency response depends on the injection: its
+    swept PM is 122.1 / 124.6 / 131.3 deg at 0.25 / 0.5 / 1 deg, hence the extrapolation."""
+    swept, linear, points = _compare("jsbsim", break_point, small_signal=True)
+    assert abs(_db(swept[0]) - _db(linear[0])) < 0.5, (_db(swept[0]), _db(linear[0]))
+    assert abs(swept[1] - linear[1]) < 2.0, (swept[1], linear[1])
+    for a, b in points:
+        assert abs(_db(abs(a)) - _db(abs(b))) < 0.5, (a, b)
+        assert abs(math.degrees(np.angle(a / b))) < 2.0, (a, b)

@@ -10,16 +10,25 @@ Udot (ft/s^2) and Qdot (rad/s^2) and the achieved elevator (rad) and thrust (lbf
   of :func:`aircraft_models.analytic.rhs_kernel`; the rate limiter and the travel and thrust limits are
   linear (inactive) for small signals. The rigid-body block is checked against
   :func:`aircraft_models.linearise.analytic_jacobian` (tests/test_margins.py).
-- JSBSim (:func:`jsbsim_plant`): JSBSim's own FGLinearization about its trim (or the run's state), the
-  longitudinal states Vt, alpha, theta, q and the engine's rpm kept (altitude and the lateral states
-  held, as :mod:`aircraft_models.linearise` does), its B columns of the normalised commands mapped to the
+- JSBSim (:func:`jsbsim_plant`): JSBSim's own FGLinearization about its trim (or the run's state) for the
+  airframe, the longitudinal states Vt, alpha, theta, q kept (altitude and the lateral states held, as
+  :mod:`aircraft_models.linearise` does; ``altitude=True`` keeps the altitude: the sweep flies it, and
+  the air's density along it moves the c172p's elevator loop by 0.3 dB and 2.5 deg of phase margin
+  around its 0.1 rad/s crossover, but below 0.005 rad/s the height mode then crosses the elevator loop
+  over again, GM 2.2 dB at 0 rad/s and PM -69 deg at 0.003 rad/s, which are no flight-control margins);
+  its B columns of the normalised commands mapped to the
   controllers' units as the adapter maps them (:mod:`aircraft_models.jsbsim.plant`): elevator rad ->
   ``elevator-cmd-norm`` through the pitch chain's slope at the trim deflection; thrust lbf -> throttle
   through the slope of the steady-thrust map's inverse, which the adapter evaluates at the current U, so
-  its U slope feeds U back into the throttle (a term of A). The sensed U, W are Vt, alpha's
-  (U = Vt cos alpha, W = Vt sin alpha), the accelerations C (A x + B u) of those. The engine's achieved
-  thrust is not an output there (no controller reads it once frozen; one that does is refused).
-
+  its U slope feeds U back into the throttle (a term of A). FGLinearization solves the engine's steady
+  state at every perturbation (its throttle column and its U slope are the steady thrust's, its Rpm0
+  state is left unconnected), so its thrust would follow throttle and airspeed at once; the engine and
+  propeller lag it (manifold pressure and rpm: on the c172p a second-order response, wn 1.41 rad/s,
+  zeta 0.92, 94 deg of lag at 1.5 rad/s). They are measured on the FDM about the operating point
+  (:func:`_engine_response`: a throttle step and an airspeed step with the airframe held) and put in
+  as two states, the thrust entering along FGLinearization's throttle column. The sensed U, W are Vt,
+  alpha's (U = Vt cos alpha, W = Vt sin alpha), the accelerations C (A x + B u) of those, the thrust the
+  engine's.
 **Controller** (:func:`controller_gains`): its Jacobian with respect to every sensed signal and to the
 reference, by central differences of ``Controller.update`` on deep copies of one frozen copy (no call
 changes the controller flown): the bias corrector's learning rates and sigma set to 0 (its weights held,
@@ -142,7 +151,7 @@ def analytic_plant(aircraft: AircraftData, trim: TrimPoint, x: np.ndarray | None
 
 
 def _jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, altitude_ft: float,
-                  state: LongitudinalState | None, controls: Controls | None) -> LinearPlant:
+                  state: LongitudinalState | None, controls: Controls | None, altitude: bool = False) -> LinearPlant:
     import jsbsim
 
     from aircraft_models.jsbsim.plant import JSBSimPlant
@@ -167,31 +176,121 @@ def _jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, altitude_ft
             fdm.get_propulsion().get_steady_state()
             fdm.run_ic()
         de0, U0, T0 = fdm[P["elevator_pos"]], fdm[P["U"]], fdm[P["thrust"]]
+        mass, dt_fdm = fdm["inertia/mass-slugs"], fdm.get_delta_t()
+        held = {key: fdm[P[prop]] for key, prop in (
+            ("ic_h", "altitude"), ("ic_lat", "lat"), ("ic_lon", "lon"), ("ic_phi", "phi"), ("ic_psi", "psi"),
+            ("ic_theta", "theta"), ("ic_u", "U"), ("ic_v", "V"), ("ic_w", "W"), ("ic_p", "P"), ("ic_q", "Q"),
+            ("ic_r", "R"))}
         lin = jsbsim.FGLinearization(fdm)
         names, unames = tuple(lin.x_names), tuple(lin.u_names)
         A_full = np.asarray(lin.system_matrix, dtype=float)
         B_full = np.asarray(lin.input_matrix, dtype=float)
         x0 = np.asarray(lin.x0, dtype=float)
+        fdm.set_dt(dt_fdm)  # FGLinearization leaves the FDM's step at zero
+        engine = _engine_response(fdm, held, fdm[P["throttle_cmd"]])
     finally:
         plant.close()
-    keep = [names.index(n) for n in ("Vt", "Alpha", "Theta", "Q", "Rpm0")]
-    A = A_full[np.ix_(keep, keep)]
+    rigid = ("Vt", "Alpha", "Theta", "Q", "Alt") if altitude else ("Vt", "Alpha", "Theta", "Q")
+    keep, r = [names.index(n) for n in rigid], len(rigid)
+    z = np.zeros(r - 4)
+    A4 = A_full[np.ix_(keep, keep)]
     b_de, b_th = B_full[keep, unames.index("DeCmd")], B_full[keep, unames.index("ThtlCmd")]
     h = 1e-4
     dnorm_dde = (chain.norm(de0 + h) - chain.norm(de0 - h)) / (2 * h)
     dth_dT = (tmap.throttle(T0 + 1.0, U0) - tmap.throttle(T0 - 1.0, U0)) / 2.0
     dth_dU = (tmap.throttle(T0, U0 + 0.5) - tmap.throttle(T0, U0 - 0.5)) / 1.0
     Vt, al = x0[names.index("Vt")], x0[names.index("Alpha")]
-    cU = np.array([math.cos(al), -Vt * math.sin(al), 0.0, 0.0, 0.0])
-    cW = np.array([math.sin(al), Vt * math.cos(al), 0.0, 0.0, 0.0])
-    cQ, cth = np.eye(5)[3], np.eye(5)[2]
-    A = A + np.outer(b_th * dth_dU, cU)  # the adapter inverts the thrust map at the current U
-    B = np.column_stack([b_de * dnorm_dde, b_th * dth_dT])
-    C = np.vstack([cU, cW, cQ, cth, cU @ A, cQ @ A, np.zeros(5), np.zeros(5)])
+    cU4 = np.r_[math.cos(al), -Vt * math.sin(al), 0.0, 0.0, z]
+    cW4 = np.r_[math.sin(al), Vt * math.cos(al), 0.0, 0.0, z]
+    # FGLinearization puts the engine in its steady state at every perturbation (its throttle column and
+    # its U slope are the steady thrust's; its Rpm0 state is left unconnected): its thrust follows throttle
+    # and airspeed at once. Its throttle column's direction is the thrust's (along the body x axis);
+    # scaled to 1 lbf it is b_T. The steady U slope is taken out of A and the measured engine put back
+    # (_engine_response): thrust = t_U dU + x1, x1' = -a1 x1 + x2 + c (k_U - t_U) a0 dU,
+    # x2' = -a0 x1 + a0 (k_th dth + (k_U - t_U) dU), dth the adapter's throttle.
+    (a0, a1, c), k_th, k_U, t_U = engine
+    b_T = b_th * (math.cos(al) / mass) / b_th[0]
+    n = r + 2
+    A = np.zeros((n, n))
+    A[:r, :r] = A4 + np.outer(b_T, (t_U - k_U) * cU4)
+    A[:r, r] = b_T
+    A[r, r], A[r, r + 1], A[r + 1, r] = -a1, 1.0, -a0
+    # dth = dth_dT dT_cmd + dth_dU dU: the adapter inverts the thrust map at the current U
+    A[r, :r] = c * (k_U - t_U) * a0 * cU4
+    A[r + 1, :r] = a0 * (k_th * dth_dU + k_U - t_U) * cU4
+    B = np.zeros((n, 2))
+    B[:r, 0] = b_de * dnorm_dde
+    B[r + 1, 1] = a0 * k_th * dth_dT
+    cU, cW = np.r_[cU4, 0.0, 0.0], np.r_[cW4, 0.0, 0.0]
+    cQ, cth = np.eye(n)[3], np.eye(n)[2]
+    cT = t_U * cU + np.eye(n)[r]
+    C = np.vstack([cU, cW, cQ, cth, cU @ A, cQ @ A, np.zeros(n), cT])
     D = np.zeros((8, 2))
     D[4], D[5] = cU @ B, cQ @ B
     D[6, 0] = 1.0  # the c172p's pitch chain is static: the surface is where the command puts it
-    return LinearPlant("jsbsim", A, B, C, D, ("Vt", "alpha", "theta", "q", "rpm"), unmodelled=("thrust",))
+    states = ("Vt", "alpha", "theta", "q", *(("h",) if altitude else ()), "thrust_lag", "engine")
+    return LinearPlant("jsbsim", A, B, C, D, states)
+
+
+#: the engine measurement: throttle step (of the throttle), its length and the airspeed step, ft/s
+_ENGINE_STEP_THROTTLE, _ENGINE_STEP_S, _ENGINE_STEP_U = 0.01, 8.0, 1.0
+
+
+def _engine_response(fdm, held: dict[str, float], throttle: float
+                     ) -> tuple[tuple[float, float, float], float, float, float]:
+    """The FDM's engine and propeller about the held state (the airframe re-initialised every FDM step,
+    the engine running on), as a second-order system: ((a0, a1, c), k_th, k_U, t_U). k_th (lbf per unit
+    throttle) and k_U (lbf per ft/s) are the steady slopes, t_U the thrust's slope at a held engine (rpm,
+    manifold pressure); the thrust's response to throttle is k_th a0 / (s^2 + a1 s + a0) (manifold
+    pressure and rpm), the rest of its response to U (k_U - t_U) a0 (c s + 1) / (s^2 + a1 s + a0).
+    a0, a1 are fitted to a throttle step, c to an airspeed step."""
+    from scipy.optimize import least_squares
+    from scipy.signal import lsim
+
+    from aircraft_models.jsbsim.properties import PROPERTIES as P
+
+    def init(du: float = 0.0, th: float = throttle, steady: bool = True) -> float:
+        for key, value in held.items():
+            fdm[P[key]] = value + (du if key == "ic_u" else 0.0)
+        fdm[P["throttle_cmd"]] = th
+        fdm.run_ic()
+        if steady:
+            fdm.get_propulsion().get_steady_state()
+            fdm.run_ic()
+        return fdm[P["thrust"]]
+
+    def march(n: int) -> np.ndarray:
+        out = np.empty(n)
+        for k in range(n):
+            fdm.run()
+            fdm.run_ic()  # back to the held airframe state; the engine keeps its own
+            out[k] = fdm[P["thrust"]]
+        return out
+
+    dth, dU, dt = _ENGINE_STEP_THROTTLE, _ENGINE_STEP_U, fdm.get_delta_t()
+    n = int(round(_ENGINE_STEP_S / dt))
+    t = dt * np.arange(0, n + 1)
+    k_th = (init(th=throttle + dth) - init(th=throttle - dth)) / (2 * dth)
+    k_U = (init(dU) - init(-dU)) / (2 * dU)
+    T0 = init()
+    t_U = (init(dU, steady=False) - init(-dU, steady=False)) / (2 * dU)
+    T0 = init()
+    fdm[P["throttle_cmd"]] = throttle + dth
+    step = np.r_[0.0, march(n) - T0] / dth  # lbf per unit throttle; a one-sided step: its own gain
+    init()
+    init(dU, steady=False)
+    rest = np.r_[0.0, (march(n) - T0) / dU - t_U]  # -> k_U - t_U
+    init()
+
+    def response(b1, b0, a0, a1):  # the step response of (b1 s + b0) / (s^2 + a1 s + a0)
+        return lsim(([[-a1, 1.0], [-a0, 0.0]], [[b1], [b0]], [[1.0, 0.0]], [[0.0]]), np.ones_like(t), t)[1]
+
+    fit = least_squares(lambda p: response(0.0, p[2] * p[0], p[0], p[1]) - step, [2.0, 2.5, step[-1]],
+                        bounds=([1e-3, 1e-3, 0.0], [1e3, 1e3, np.inf]))
+    a0, a1 = fit.x[:2]
+    c = least_squares(lambda p: response((k_U - t_U) * a0 * p[0], (k_U - t_U) * a0, a0, a1) - rest,
+                      [0.5]).x[0]
+    return (float(a0), float(a1), float(c)), float(k_th), float(k_U), float(t_U)
 
 
 #: JSBSim's trim and its linearisation per (aircraft data, airspeed, altitude), kept per process
@@ -204,16 +303,18 @@ def _key(aircraft: AircraftData, V: float, h: float) -> tuple:
 
 
 def jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, altitude_ft: float,
-                 state: LongitudinalState | None = None, controls: Controls | None = None) -> LinearPlant:
+                 state: LongitudinalState | None = None, controls: Controls | None = None,
+                 altitude: bool = False) -> LinearPlant:
     """JSBSim linearised (module docstring) by its FGLinearization about its trim at the condition, or, given
     ``state`` (and the ``controls`` commanded there), about that state. The FDM is the one the controllers'
-    model ``model_aircraft`` names (``jsbsim_model``, else c172p). The trim's linearisation is kept per
-    process (a JSBSim trim and linearisation take about 2 s)."""
+    model ``model_aircraft`` names (``jsbsim_model``, else c172p). ``altitude``: keep the altitude state
+    (default held; module docstring). The trim's linearisation is kept per process (a JSBSim trim,
+    linearisation and engine measurement take about 3 s)."""
     if state is not None:
-        return _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, state, controls)
-    key = _key(model_aircraft, airspeed_fps, altitude_ft)
+        return _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, state, controls, altitude)
+    key = (*_key(model_aircraft, airspeed_fps, altitude_ft), bool(altitude))
     if key not in _JSBSIM_PLANTS:
-        _JSBSIM_PLANTS[key] = _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, None, None)
+        _JSBSIM_PLANTS[key] = _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, None, None, altitude)
     return _JSBSIM_PLANTS[key]
 
 
@@ -440,7 +541,8 @@ def operating_point(result, at_s: float) -> dict:
 
 
 def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s: float | None = None,
-                   result=None, hold: bool = True, trim: TrimPoint | None = None) -> ClosedLoop:
+                   result=None, hold: bool = True, trim: TrimPoint | None = None,
+                   altitude: bool = False) -> ClosedLoop:
     """The closed loop of ``controller_entry`` in scenario ``sc`` on ``plant_kind``, linearised about the
     plant's trim (``at_s`` None: the controller reset there, its gains the scenario's, its weights zero, the
     reference the trim) or about the state of a flown run at ``at_s`` (its gains, weights, reference and
@@ -457,6 +559,7 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
     result : the flown run (:class:`~harness.loop.simulate.RunResult`), required when ``at_s`` is given
     hold : put the sample-and-hold's dt/2 delay at the plant inputs (module docstring)
     trim : the plant's trim at the scenario's condition, if known (default: trimmed here)
+    altitude : JSBSim only: keep the altitude state (default held; module docstring)
 
     Returns
     -------
@@ -490,7 +593,8 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
         Udot, _, Qdot, _ = dyn.derivatives(float(state.U), float(state.W), float(state.Q), float(state.theta),
                                            controls.elevator, controls.thrust)
     else:
-        plant = jsbsim_plant(aircraft, V, h, state if point else None, point.get("command") if point else None)
+        plant = jsbsim_plant(aircraft, V, h, state if point else None, point.get("command") if point else None,
+                             altitude)
         Udot = Qdot = 0.0  # at the trim; a frozen controller does not read them
     y0 = np.array([*map(float, state), Udot, Qdot, controls.elevator, controls.thrust])
     obs = _observation(y0)

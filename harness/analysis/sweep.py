@@ -50,7 +50,7 @@ from harness.scenario import Scenario
 
 __all__ = ["BREAK_POINTS", "Chirp", "DEFAULT_AMPLITUDE", "FrequencyResponse", "GainAtBreak", "InjectedController",
            "LoopSweep", "Multisine", "PitchSweep", "SampledSignal", "SweepError", "SweptReference", "fly_with_gain",
-           "h1_response", "sweep_loop", "sweep_pitch_response", "two_signal_response"]
+           "h1_response", "sweep_loop", "sweep_pitch_response", "two_signal_response", "without_drift"]
 
 #: loop break points: at the plant input (the controller's command) or at an output (what it senses)
 BREAK_POINTS = ("elevator", "throttle", "theta", "U")
@@ -265,11 +265,33 @@ def h1_response(d: np.ndarray, y: np.ndarray, dt: float, excitation: Excitation)
     ``dt``) at the excitation's frequencies, with the coherence of d and y."""
     sl, kw, lines = excitation.analysis(dt)
     d, y = np.asarray(d, float)[sl], np.asarray(y, float)[sl]
+    if isinstance(excitation, Multisine):
+        y = without_drift(y, kw["nperseg"])
     fs = 1.0 / dt
     f, s_dd = sps.welch(d, fs, **kw)
     _, s_dy = sps.csd(d, y, fs, **kw)
     _, coh = sps.coherence(d, y, fs, **kw)
     return FrequencyResponse(2 * math.pi * f[lines], s_dy[lines] / s_dd[lines], coh[lines])
+
+
+def without_drift(y: np.ndarray, n_p: int) -> np.ndarray:
+    """``y`` (whole periods of ``n_p`` samples of a periodic excitation's response) less the straight-line
+    drift its period means show (least squares over two or more periods; one period: unchanged).
+
+    A drift is not periodic: within each one-period Welch segment a ramp leaks into every line, most into
+    the lowest (its DFT falls as 1/k), the same in every period, so averaging does not remove it. The
+    response to the excitation has the same mean in every period, so the period means' slope is the
+    drift's alone. Measured on JSBSim (the fuel burnt, 1.26 lb per period, lightens the c172p): NDI's
+    thrust command falls 0.25 lbf and the pitch attitude 0.009 deg per 125.7 s period, which moved the throttle loop's
+    estimate at 0.05 rad/s by 4 dB and 20 deg and its phase at 2.85 rad/s by 8 deg (errors halving when
+    the injection is doubled)."""
+    periods = len(y) // n_p
+    if periods < 2:
+        return y
+    k = np.arange(periods)
+    means = y[:periods * n_p].reshape(periods, n_p).mean(axis=1)
+    slope = np.polyfit(k * n_p, means, 1)[0]  # per sample
+    return y - slope * (np.arange(len(y)) - 0.5 * (len(y) - 1))
 
 
 def two_signal_response(d: np.ndarray, sent: np.ndarray, returned: np.ndarray, dt: float,
