@@ -312,5 +312,6 @@ def test_gain_margin_predicts_the_nonlinear_loop_analytic():
 @pytest.mark.slow
 @pytest.mark.jsbsim
 def test_gain_margin_predicts_the_nonlinear_loop_jsbsim():
-    """Measured: 8.1 dB (k 2.5); at 0.7 k the step settles, at k a 2 deg theta limit cycle, at 1.4 k it diverges."""
-    assert _margin_check("jsbsim") == pytest.approx(8.06, abs=1.0)
+    """Measured: 7.74 dB (k 2.44, with the engine's lag measured on the FDM); at 0.7 k the step settles, at k
+    Q holds a 0.9 deg/s limit cycle, at 1.4 k it diverges."""
+    assert _margin_check("jsbsim") == pytest.approx(7.74, abs=1.0)
