@@ -13,16 +13,9 @@ import argparse
 import time
 from pathlib import Path
 
+from _timing import best  # a sibling module: the scripts run as python benchmarks/X.py
+
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def best(f, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def main() -> None:
