@@ -315,3 +315,21 @@ def test_gain_margin_predicts_the_nonlinear_loop_jsbsim():
     """Measured: 7.74 dB (k 2.44, with the engine's lag measured on the FDM); at 0.7 k the step settles, at k
     Q holds a 0.9 deg/s limit cycle, at 1.4 k it diverges."""
     assert _margin_check("jsbsim") == pytest.approx(7.74, abs=1.0)
+
+
+def test_fig7_is_answered_by_the_margins():
+    """The reproduction report's "Fig. 7: the margins" (analytic): the marginal gains leave NDI's frozen loop
+    unstable (negative gain margin) and the good ones stable with a wide margin; SNAC-NDI ends at a positive
+    margin with the gains it chose, and the conclusion says the margins explain the limit cycle."""
+    from harness.run import run_scenario
+    from harness.scenario import load_scenario
+    from harness.studies.reproduce import fig7_conclusion, fig7_margins
+
+    sc = load_scenario(Path(__file__).parents[1] / "scenarios" / "pitch_step_bad_gains.yaml")
+    outcomes = [run_scenario(sc.model_copy(update={"controllers": ["ndi", "snac_ndi"]}))]
+    rows = {(c, label.split(" ")[0], at): float(gm) for c, label, at, gm, _ in fig7_margins(outcomes, "analytic")}
+    assert rows[("ndi", "marginal", "trim")] < 0.0 < 6.0 < rows[("ndi", "good", "trim")]
+    assert rows[("snac_ndi", "marginal", "trim")] == pytest.approx(rows[("ndi", "marginal", "trim")])
+    end = [v for (c, _, at), v in rows.items() if c == "snac_ndi" and at.endswith(" s")]
+    assert len(end) == 1 and end[0] > 0.0
+    assert fig7_conclusion(fig7_margins(outcomes, "analytic"), outcomes).startswith("They explain it")

@@ -130,8 +130,8 @@ FIG7_TEXT = (
     "is the loop with the gains it chose.")
 
 
-def fig7_conclusion(rows: list[tuple[str, str, str, str, str]]) -> str:
-    """Whether the margins explain Fig. 7's limit cycle, read off :func:`fig7_margins`' rows."""
+def fig7_conclusion(rows: list[tuple[str, str, str, str, str]], outcomes: list[ScenarioOutcome]) -> str:
+    """Whether the margins explain Fig. 7's limit cycle, read off :func:`fig7_margins`' rows and NDI's run."""
     def gm(controller: str, when: str) -> float | None:
         for c, label, at, g, _ in rows:
             if c == controller and at == when and label.startswith("marginal"):
@@ -142,9 +142,16 @@ def fig7_conclusion(rows: list[tuple[str, str, str, str, str]]) -> str:
         return None
 
     ndi = gm("ndi", "trim")
-    if ndi is None:
+    case = next((o for o in outcomes if o.scenario.name == FIG7_CASE), None)
+    run = next((r for r in case.runs if r.controller == "ndi"), None) if case else None
+    if ndi is None or run is None:
         return ""
-    if ndi < 0:
+    cycle = run.metrics.get("limit_cycle_theta_pp_deg", 0.0) > 0.0 or run.metrics.get(
+        "limit_cycle_elevator_cmd_pp_deg", 0.0) > 0.0
+    if not cycle:
+        text = (f"Here NDI holds no limit cycle with the marginal gains, and its frozen loop agrees: a gain margin "
+                f"of {ndi:.2f} dB. Fig. 7's limit cycle is a property of the paper's aircraft, not of this one.")
+    elif ndi < 0:
         text = (f"They explain it: with the marginal gains NDI's frozen loop has a negative gain margin "
                 f"({ndi:.2f} dB), so it is unstable and grows until the elevator's rate limit holds it in a "
                 "limit cycle; with the good gains the same loop has a wide margin.")
@@ -153,8 +160,8 @@ def fig7_conclusion(rows: list[tuple[str, str, str, str, str]]) -> str:
                 "the marginal gains; the limit cycle needs the rate limiter's nonlinearity.")
     ends = [(c, float(g)) for c, label, at, g, _ in rows if at.endswith(" s") and g not in ("", "-")]
     for c, g in ends:
-        text += (f" {c} ends stable ({g:.2f} dB), which is why it settles, but "
-                 f"{'below' if g < 6.0 else 'above'} the 6 dB its gain margin criterion asks.")
+        text += (f" {c} ends stable ({g:.2f} dB)" + (", which is why it settles, but below the 6 dB its gain "
+                 "margin criterion asks." if g < 6.0 else ", above the 6 dB its gain margin criterion asks."))
     return text
 
 
@@ -192,7 +199,7 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
                   "| controller | gains (ku/kq/ktheta) | linearised at | elevator GM, dB | elevator PM, deg |",
                   "|---|---|---|---|---|"]
         lines += [f"| {' | '.join(row)} |" for row in fig7]
-        lines += ["", fig7_conclusion(fig7)]
+        lines += ["", fig7_conclusion(fig7, outcomes)]
     lines += ["", "## Cases", ""]
     for o in outcomes:
         sc = o.scenario
@@ -232,7 +239,7 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
                  "<table><tr><th>controller</th><th>gains (ku/kq/ktheta)</th><th>linearised at</th>"
                  "<th>elevator GM, dB</th><th>elevator PM, deg</th></tr>"]
         body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in fig7]
-        body += ["</table>", f"<p>{esc(fig7_conclusion(fig7))}</p>"]
+        body += ["</table>", f"<p>{esc(fig7_conclusion(fig7, outcomes))}</p>"]
     for o in outcomes:
         body.append(f"<h2>{esc(o.scenario.name)}</h2><p>{esc(o.scenario.description)}</p>")
         body += [f"<p>Criterion set by the scenario: {esc(n)}</p>" for n in _loosened(o)]
