@@ -161,14 +161,22 @@ def write_plots(systems: dict, loops: dict, name: str, directory: Path) -> None:
         ax.plot(phase_deg, 20 * np.log10(mag), lw=1.5, label=f"L ({b})")
         ax.plot([-180.0], [0.0], "r+", ms=14, mew=2, label="-180 deg, 0 dB")
         gm, pm = m["gain_margin_db"], m["phase_margin_deg"]
-        if pm is not None:
-            ax.annotate("", xy=(-180.0 + pm, 0.0), xytext=(-180.0, 0.0),
-                        arrowprops={"arrowstyle": "<->", "color": "C2"})
-            ax.text(-180.0 + pm / 2, 1.0, f"PM {pm:.1f} deg", color="C2", ha="center")
-        if gm is not None:
-            ax.annotate("", xy=(-180.0, -gm), xytext=(-180.0, 0.0),
-                        arrowprops={"arrowstyle": "<->", "color": "C3"})
-            ax.text(-178.0, -gm / 2, f"GM {gm:.1f} dB", color="C3")
+        w_gc, w_pc = m.get("gain_crossover_rad_s"), m.get("phase_crossover_rad_s")
+        lw = np.log(omega)
+
+        def phase_at(w: float, lw=lw, phase_deg=phase_deg) -> float:  # the curve's own (unwrapped) phase there
+            return float(np.interp(np.log(w), lw, phase_deg))
+
+        if pm is not None and w_gc:
+            x = phase_at(w_gc)
+            ax.annotate("", xy=(x, 0.0), xytext=(x - pm, 0.0), arrowprops={"arrowstyle": "<->", "color": "C2"})
+            ax.text(x - pm / 2, 1.0, f"PM {pm:.1f} deg", color="C2", ha="center")
+        if gm is not None and w_pc:
+            x = phase_at(w_pc)  # -180 deg on the curve's branch: -540, -900... when the phase wraps
+            if abs(x + 180.0) > 1.0:
+                ax.plot([x], [0.0], "r+", ms=14, mew=2)
+            ax.annotate("", xy=(x, -gm), xytext=(x, 0.0), arrowprops={"arrowstyle": "<->", "color": "C3"})
+            ax.text(x + 2.0, -gm / 2, f"GM {gm:.1f} dB at {w_pc:.3g} rad/s", color="C3")
         ax.set_xlabel("open-loop phase, deg")
         ax.set_ylabel("open-loop gain, dB")
         ax.set_title(f"{name}: Nichols chart, loop broken at {b}")
