@@ -17,7 +17,7 @@ from .aircraft import AircraftData
 from .longitudinal import LongitudinalDynamics
 from .states import Controls, LongitudinalState
 
-__all__ = ["TrimError", "TrimPoint", "steady_point", "steady_state", "trim_level_flight"]
+__all__ = ["TrimError", "TrimPoint", "nearest_steady_point", "steady_point", "steady_state", "trim_level_flight"]
 
 
 class TrimError(ValueError):
@@ -152,6 +152,28 @@ def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft
     W, de, T = (float(v) for v in sol.x)
     _check_limits(aircraft, de, T, what)
     return TrimPoint(LongitudinalState(U_fps, W, 0.0, theta), Controls(de, T), altitude_ft, res)
+
+
+def nearest_steady_point(aircraft: AircraftData, trim: TrimPoint, U: float, theta: float, altitude_ft: float,
+                         tol: float = 1e-4) -> tuple[TrimPoint, float]:
+    """The steady state nearest (U, theta) that exists, and the fraction of the way it lies: along the straight
+    line in (U, theta) from ``trim`` towards (U, theta), the farthest point with a steady state inside the
+    actuators' limits (bisection to ``tol`` of the way). A command the aircraft cannot hold (a climb the engine
+    cannot sustain) keeps its direction and is flown as far as it can be. Fraction 1: (U, theta) itself."""
+    try:
+        return steady_point(aircraft, trim, U, theta, altitude_ft), 1.0
+    except TrimError:
+        pass
+    U0, th0 = trim.state.U, trim.state.theta
+    lo, hi, best = 0.0, 1.0, trim
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        try:
+            best = steady_point(aircraft, trim, U0 + mid * (U - U0), th0 + mid * (theta - th0), altitude_ft)
+            lo = mid
+        except TrimError:
+            hi = mid
+    return best, lo
 
 
 def steady_point(aircraft: AircraftData, trim: TrimPoint, U: float, theta: float, altitude_ft: float) -> TrimPoint:

@@ -61,7 +61,7 @@ if TYPE_CHECKING:
 from aircraft_models.affine import AffineModel, fg_kernel
 from aircraft_models.jit import kernel
 from aircraft_models.states import Observation
-from aircraft_models.trim import steady_point
+from aircraft_models.trim import nearest_steady_point
 
 from .base import ControllerSettings, Gains, Reference
 from .ndi import Inverse, NDIController, PitchRateFeedback
@@ -191,10 +191,12 @@ class SNACNDIController(NDIController):
         self.snac_model = model
 
     def commanded_equilibrium(self, ref: Reference) -> tuple[float, float, float, float]:
-        """The model's steady state at the commanded (U, theta), normalised about its trim."""
+        """The model's steady state at the commanded (U, theta), normalised about its trim. A command without
+        one (the actuators cannot hold it) is flown to the nearest that exists, the farthest point towards it
+        along the straight line from the trim (:func:`aircraft_models.trim.nearest_steady_point`)."""
         n = self.snac_model.norm
         t = n.trim
-        ss = steady_point(self.snac_model.aircraft, t, ref.U, ref.theta, t.altitude_ft)
+        ss, _ = nearest_steady_point(self.snac_model.aircraft, t, ref.U, ref.theta, t.altitude_ft)
         return tuple(n.state_to_normalised(ss.state).tolist())  # zeros at the trim
 
     def _snac_rates(self, xm: list[float]) -> tuple[float, ...]:

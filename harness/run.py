@@ -13,7 +13,7 @@ import numpy as np
 from aircraft_models.affine import AffineModel
 from aircraft_models.aircraft import AircraftData, load_aircraft
 from aircraft_models.states import LongitudinalState
-from aircraft_models.trim import TrimPoint, steady_point
+from aircraft_models.trim import TrimPoint, nearest_steady_point, steady_point
 from controllers import registry
 from harness.analysis import analyse_run
 from harness.assembly import controller_model, controller_settings
@@ -27,8 +27,8 @@ from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
 __all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "desired_point",
-           "gust_intensity", "initial_state", "judge_run", "make_plant", "run_scenario", "scenario_layer", "score",
-           "tracking_desired", "trim_plant"]
+           "gust_intensity", "infeasible_commands", "initial_state", "judge_run", "make_plant", "run_scenario",
+           "scenario_layer", "score", "tracking_desired", "trim_plant"]
 
 
 @dataclass
@@ -171,6 +171,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         segments = []
     settings = controller_settings(sc, aircraft)
     layer = scenario_layer(sc, aircraft, model)
+    notices = infeasible_commands(model, reference, [c.time_s for c in sc.commands])
 
     runs = []
     turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
@@ -189,7 +190,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         finally:
             plant.close()
         score(result, desired, model, segments)
-        judge_run(result, sc, criteria, aircraft, plant_trim)
+        judge_run(result, sc, criteria, aircraft, plant_trim, notices)
         runs.append(result)
     return ScenarioOutcome(sc, plant_trim, desired, runs)
 
@@ -235,10 +236,27 @@ def gust_intensity(sc: Scenario, trim: TrimPoint) -> GustIntensity | None:
                          float(min(sc.gains.ku, sc.snac_ndi.min_gains.ku)))
 
 
+def infeasible_commands(model: AffineModel, reference: ReferenceSchedule, times: list[float]) -> list[str]:
+    """One phrase per commanded point the controllers' model has no steady state at (the actuators cannot hold
+    it), with how far towards it the nearest one lies (:func:`aircraft_models.trim.nearest_steady_point`, what
+    SNAC-NDI's reference model flies instead)."""
+    trim = model.norm.trim
+    out = []
+    for t0 in sorted(set(times)):
+        ref = reference(t0)
+        _, fraction = nearest_steady_point(model.aircraft, trim, ref.U, ref.theta, trim.altitude_ft)
+        if fraction < 1.0:
+            out.append(f"the command in force from {t0:g} s (U {ref.U:.1f} ft/s, theta {math.degrees(ref.theta):.2f} "
+                       f"deg) has no steady state within the actuators' limits; the nearest is {fraction:.2f} of "
+                       "the way to it")
+    return out
+
+
 def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: AircraftData,
-              trim: TrimPoint) -> None:
+              trim: TrimPoint, notices: list[str] | None = None) -> None:
     """Fill the run's metrics (harness/judge/metrics.py; with the stability margins of harness.analysis when the
-    scenario's ``analysis.margins`` is on), its analysis, evaluated criteria and verdict (harness/judge/verdicts.py)."""
+    scenario's ``analysis.margins`` is on), its analysis, evaluated criteria and verdict (harness/judge/verdicts.py).
+    ``notices``: what the verdict reports without judging (:func:`infeasible_commands`)."""
     result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
                                  g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
@@ -247,5 +265,5 @@ def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: 
     analysis = analyse_run(sc, result, result.plant, trim)  # {} unless the scenario's analysis asks
     result.metrics.update(analysis.pop("metrics", {}))
     result.analysis.update(analysis)
-    result.criteria, result.verdict = judge(result.status, result.metrics, criteria)
+    result.criteria, result.verdict = judge(result.status, result.metrics, criteria, notices)
     result.verdict_reason = verdict_reason(result.criteria)

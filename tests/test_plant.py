@@ -153,3 +153,24 @@ def test_envelope_exit_names_the_airspeed(c182, c182_trim):
     plant.reset(c182_trim, c182_trim.state._replace(U=30.0))
     res = plant.step(c182_trim.controls, 0.01)
     assert res.terminated and "airspeed" in res.reason
+
+
+def test_nearest_steady_point_is_the_farthest_feasible_one_towards_the_command():
+    """aircraft_models.trim.nearest_steady_point: a feasible command is its own answer (fraction 1); past the
+    engine's limit the answer lies on the line from the trim, feasible, and a little farther is not."""
+    import math
+
+    from aircraft_models.aircraft import load_aircraft
+    from aircraft_models.trim import nearest_steady_point, steady_point
+
+    ac = load_aircraft("cessna182")
+    tr = trim_level_flight(ac, 168.9, 1000.0)
+    U, th = tr.state.U, tr.state.theta
+    p, f = nearest_steady_point(ac, tr, U, th + math.radians(2.0), 1000.0)
+    assert f == 1.0 and p.state.theta == pytest.approx(th + math.radians(2.0))
+    p, f = nearest_steady_point(ac, tr, U, th + math.radians(9.0), 1000.0)
+    assert 0.0 < f < 1.0
+    assert p.state.theta == pytest.approx(th + f * math.radians(9.0), abs=1e-9)
+    assert p.controls.thrust <= ac.actuators.thrust_max_lbf
+    with pytest.raises(TrimError):
+        steady_point(ac, tr, U, th + (f + 1e-3) * math.radians(9.0), 1000.0)

@@ -397,3 +397,21 @@ def test_severe_turbulence_engine_failure_passes_no_run_jsbsim():
         assert r.verdict == "fail", why(r)
     for name in ("ndi", "snac_ndi"):
         assert runs[name].metrics["tracking_offset_theta_deg"] > 0.5, why(runs[name])
+
+
+def test_a_command_without_a_steady_state_is_flown_and_reported():
+    """A transient 9 deg pitch command at the trim airspeed (tests/data/pitch_pulse_9deg.yaml) has no steady
+    state: the climb needs 632 lbf of a 500 lbf engine. Every controller flies it to the end (SNAC-NDI's
+    reference model takes the nearest steady point, the farthest one along the line from the trim), and the
+    verdict reports it without judging it."""
+    from harness.scenario import load_scenario
+
+    runs = fly(load_scenario(DATA / "pitch_pulse_9deg.yaml"))
+    for r in runs.values():
+        assert r.status == "ok", r.reason
+        assert r.t_end == pytest.approx(30.0)
+        note = r.criteria["commands"]["note"]
+        assert "from 2 s" in note and "no steady state" in note and r.criteria["commands"]["passed"] is None
+        assert "commands:" in r.verdict_reason
+    fraction = float(runs["snac_ndi"].criteria["commands"]["note"].split("the nearest is ")[1].split(" ")[0])
+    assert 0.5 < fraction < 0.9  # measured 0.68

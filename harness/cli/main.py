@@ -88,13 +88,19 @@ def print_table(outcome) -> None:
 
 def run_reason(r) -> str:
     """The table's last cell for a run: its first failing criterion (``+N more``), why it is
-    ``undetermined``, or "" for a pass."""
-    from harness.judge.verdicts import UNDETERMINED, describe_failure, failing
+    ``undetermined``, or "" for a pass; then what the verdict reports without judging (a command without a
+    steady state)."""
+    from harness.judge.verdicts import COMMANDS, UNDETERMINED, describe_failure, failing
 
     bad = failing(r.criteria)
+    notice = "command without a steady state (summary.json)" if COMMANDS in r.criteria else ""
     if bad:
-        return describe_failure(bad[0], r.criteria[bad[0]]) + (f" (+{len(bad) - 1} more)" if len(bad) > 1 else "")
-    return (getattr(r, "verdict_reason", "") or "") if r.verdict == UNDETERMINED else ""
+        cell = describe_failure(bad[0], r.criteria[bad[0]]) + (f" (+{len(bad) - 1} more)" if len(bad) > 1 else "")
+    elif r.verdict == UNDETERMINED:
+        return getattr(r, "verdict_reason", "") or ""
+    else:
+        cell = ""
+    return "; ".join(c for c in (cell, notice) if c)
 
 
 def exit_code(runs) -> int:

@@ -38,12 +38,13 @@ checked on. A scenario that sets a criterion itself is judged on it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
-__all__ = ["CALM_AIR", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAIL", "FAILURE_STATE_DEFAULTS", "FINAL_WINDOW",
-           "PASS", "STATUS", "TURBULENCE_CRITERIA", "TURBULENCE_NOTE", "UNDETERMINED", "VERDICTS", "default_criteria",
-           "describe_failure", "failing", "judge", "loosened", "scenario_criteria", "verdict_of", "verdict_reason"]
+__all__ = ["CALM_AIR", "COMMANDS", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAIL", "FAILURE_STATE_DEFAULTS",
+           "FINAL_WINDOW", "PASS", "STATUS", "TURBULENCE_CRITERIA", "TURBULENCE_NOTE", "UNDETERMINED", "VERDICTS",
+           "default_criteria", "describe_failure", "failing", "judge", "loosened", "scenario_criteria", "verdict_of",
+           "verdict_reason"]
 
 #: name of the pseudo-criterion on the run's status, evaluated first
 STATUS = "status"
@@ -231,7 +232,8 @@ def scenario_criteria(overrides: Mapping[str, object] | None = None, has_failure
     return CriteriaSet(criteria, mine, replaced, skip)
 
 
-def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet) -> tuple[dict[str, dict], str]:
+def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet,
+          notices: Sequence[str] | None = None) -> tuple[dict[str, dict], str]:
     """Evaluate the criteria of ``cs`` on one run: (name -> entry, verdict). The first entry is the
     run's status (``ok`` required). A default whose metric the run lacks is left out; one the
     scenario set appears with ``passed: None`` (not measured)."""
@@ -272,11 +274,18 @@ def judge(status: str, metrics: Mapping[str, float], cs: CriteriaSet) -> tuple[d
                                        "settled final window",
                              "note": f"undetermined: no final window (the last command, failure or gust leaves "
                                      f"too little of the run); a duration of {need:g} s gives one"}
+    if notices:
+        out[COMMANDS] = {"value": None, "limit": {}, "passed": None, "margin": None, "source": "default",
+                         "notice": True, "note": "; ".join(notices),
+                         "reason": "a command the aircraft cannot hold is reported, not judged: the criteria "
+                                   "judge how the run flew it"}
     return out, verdict_of(out)
 
 
 #: name of the pseudo-criterion that says a run had no final window to judge
 FINAL_WINDOW = "final_window"
+#: name of the entry that reports commands without a steady state (:func:`harness.run.infeasible_commands`)
+COMMANDS = "commands"
 
 
 def verdict_of(criteria: Mapping[str, dict]) -> str:
@@ -291,10 +300,11 @@ def verdict_reason(criteria: Mapping[str, dict]) -> str:
     """Why a run's verdict is what it is, in one line: the undetermined entries' notes, or the first
     failing criterion; empty for a pass."""
     bad = failing(criteria)
+    notices = [f"{k}: {e['note']}" for k, e in criteria.items() if e.get("notice") and e.get("note")]
     if bad:
-        return describe_failure(bad[0], criteria[bad[0]])
-    return "; ".join(f"{k}: {e['note'].removeprefix('undetermined: ')}" for k, e in criteria.items()
-                     if e.get("undetermined") and e.get("note"))
+        return "; ".join([describe_failure(bad[0], criteria[bad[0]]), *notices])
+    return "; ".join([f"{k}: {e['note'].removeprefix('undetermined: ')}" for k, e in criteria.items()
+                      if e.get("undetermined") and e.get("note")] + notices)
 
 
 def _finite(v) -> float | None:
