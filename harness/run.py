@@ -26,9 +26,9 @@ from harness.plants import entry as plant_entry
 from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
-__all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "desired_point",
-           "gust_intensity", "infeasible_commands", "initial_state", "judge_run", "make_plant", "run_scenario",
-           "scenario_layer", "score", "tracking_desired", "trim_plant"]
+__all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "criteria_for",
+           "desired_point", "gust_intensity", "infeasible_commands", "initial_state", "judge_run", "make_plant",
+           "reference_schedule", "run_scenario", "scenario_layer", "score", "tracking_desired", "trim_plant"]
 
 
 @dataclass
@@ -68,6 +68,19 @@ def scenario_layer(sc: Scenario, aircraft: AircraftData, model: AffineModel) -> 
 
     return Layer(sc.failures, sc.sensors, sc.atmosphere, sc.seed, aircraft=aircraft, model_for=erroneous_model,
                  airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
+
+
+def reference_schedule(sc: Scenario, trim: TrimPoint) -> ReferenceSchedule:
+    """The scenario's commands as the reference the controllers track, from ``trim`` (sizes in ft/s and rad)."""
+    return ReferenceSchedule(trim, [StepCommand(c.channel, c.time_s, c.size if c.channel == "U" else
+                                                math.radians(c.size)) for c in sc.commands])
+
+
+def criteria_for(sc: Scenario) -> CriteriaSet:
+    """The criteria the scenario's runs are judged on: the defaults with its ``criteria:``, those after a
+    failure when it has one, and the turbulence criteria in place of the calm-air ones in continuous turbulence."""
+    turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
+    return scenario_criteria(sc.criteria, has_failures=bool(sc.failures), continuous_turbulence=turbulent)
 
 
 def initial_state(trim: TrimPoint, sc: Scenario) -> LongitudinalState:
@@ -158,9 +171,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     aircraft = load_aircraft(model_aircraft(sc, plant_kind))
     plant_trim = trim_plant(plant_kind, aircraft, sc)
     model = controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft)
-    steps = [StepCommand(c.channel, c.time_s, c.size if c.channel == "U" else math.radians(c.size))
-             for c in sc.commands]
-    reference = ReferenceSchedule(plant_trim, steps)
+    reference = reference_schedule(sc, plant_trim)
     final = reference.final()
     desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
     try:
@@ -174,8 +185,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     notices = infeasible_commands(model, reference, [c.time_s for c in sc.commands])
 
     runs = []
-    turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
-    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures), continuous_turbulence=turbulent)
+    criteria = criteria_for(sc)
     x0 = initial_state(plant_trim, sc)
     for entry in sc.controllers:
         plant = make_plant(plant_kind, aircraft, sc)

@@ -28,9 +28,8 @@ import pytest
 from aircraft_models.aircraft import load_aircraft
 from harness.judge import detector, metrics
 from harness.judge.detector import detect_oscillation
-from harness.judge.verdicts import scenario_criteria
 from harness.loop.simulate import RunResult
-from harness.run import judge_run
+from harness.run import criteria_for, judge_run
 from harness.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,8 +57,7 @@ def stored_run(i: int, record: dict, arrays: dict[str, np.ndarray]) -> RunResult
 def rejudge(result: RunResult, scenario: str, alpha_trim: float) -> RunResult:
     """Judge ``result`` as harness.run.run_scenario judges a run of ``scenario`` (its criteria, aircraft)."""
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml")
-    turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
-    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures), continuous_turbulence=turbulent)
+    criteria = criteria_for(sc)
     judge_run(result, sc, criteria, load_aircraft(sc.aircraft),
               SimpleNamespace(alpha=alpha_trim, airspeed_fps=sc.trim.airspeed_fps))
     return result

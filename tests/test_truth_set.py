@@ -42,9 +42,9 @@ import pytest
 import yaml
 
 from aircraft_models.aircraft import load_aircraft
-from harness.judge.verdicts import FINAL_WINDOW, failing, scenario_criteria
+from harness.judge.verdicts import FINAL_WINDOW, failing
 from harness.plants import model_aircraft
-from harness.run import judge_run, run_scenario
+from harness.run import criteria_for, judge_run, run_scenario
 from harness.scenario import parse_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -75,8 +75,7 @@ def why(run) -> str:
 def rejudge(base, **channels):
     """A copy of the clean run with ``channels`` replaced, judged as run_scenario judges a run."""
     sc, run, trim = base
-    turbulent = sc.atmosphere is not None and sc.atmosphere.turbulence is not None
-    criteria = scenario_criteria(sc.criteria, has_failures=bool(sc.failures), continuous_turbulence=turbulent)
+    criteria = criteria_for(sc)
     copy = dataclasses.replace(run, channels={**run.channels, **channels}, metrics={}, criteria={}, verdict="",
                                verdict_reason="")
     judge_run(copy, sc, criteria, load_aircraft(model_aircraft(sc, sc.plant)), trim)

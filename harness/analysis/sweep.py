@@ -43,7 +43,7 @@ from aircraft_models.aircraft import load_aircraft
 from aircraft_models.states import Controls, LongitudinalState, Observation
 from controllers import registry
 from controllers.base import Controller, Reference
-from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
+from harness.loop.simulate import ReferenceSchedule, RunResult, simulate
 from harness.plants import model_aircraft
 from harness.run import controller_model, controller_settings, initial_state, make_plant, scenario_layer, trim_plant
 from harness.scenario import Scenario
@@ -428,14 +428,15 @@ def _setup(sc: Scenario, plant_kind: str | None):
     return plant_kind, aircraft, trim, model, controller_settings(sc, aircraft), scenario_layer(sc, aircraft, model)
 
 
-def _fly(sc, plant_kind, aircraft, controller, model, trim, reference, duration_s, layer) -> RunResult:
+def _fly(sc, plant_kind, aircraft, controller, model, trim, reference, duration_s, layer,
+         require_ok: bool = True) -> RunResult:
     plant = make_plant(plant_kind, aircraft, sc)
     try:
         result = simulate(plant, controller, model, trim, initial_state(trim, sc), reference, duration_s, sc.dt_s,
                           layer)
     finally:
         plant.close()
-    if result.status != "ok":
+    if require_ok and result.status != "ok":
         raise SweepError(f"the sweep's run ended {result.status}: {result.reason}")
     return result
 
@@ -528,21 +529,14 @@ def fly_with_gain(sc: Scenario, controller_entry: str, k: float, plant_kind: str
     """The scenario's commands flown by ``controller_entry`` with the gain ``k`` at ``break_point``
     (:class:`GainAtBreak`), measured and judged like a run of :func:`harness.run.run_scenario`: the
     nonlinear check of a linear gain margin (tests/test_margins.py)."""
-    from harness.judge.verdicts import scenario_criteria
-    from harness.run import judge_run
+    from harness.run import criteria_for, judge_run, reference_schedule
 
     plant_kind, aircraft, trim, model, settings, layer = _setup(sc, plant_kind)
     controller = GainAtBreak(registry.build(controller_entry, settings), break_point, k)
-    steps = [StepCommand(c.channel, c.time_s, c.size if c.channel == "U" else math.radians(c.size))
-             for c in sc.commands]
-    plant = make_plant(plant_kind, aircraft, sc)
-    try:
-        run = simulate(plant, controller, model, trim, initial_state(trim, sc), ReferenceSchedule(trim, steps),
-                       sc.duration_s, sc.dt_s, layer)
-    finally:
-        plant.close()
+    run = _fly(sc, plant_kind, aircraft, controller, model, trim, reference_schedule(sc, trim), sc.duration_s, layer,
+               require_ok=False)  # a diverged run is an answer here
     judge_run(run, sc.model_copy(update={"analysis": sc.analysis.model_copy(update={"margins": False})}),
-              scenario_criteria(sc.criteria, has_failures=bool(sc.failures)), aircraft, trim)
+              criteria_for(sc), aircraft, trim)
     return run
 
 
