@@ -600,6 +600,7 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
     events = [x.time_s for x in commands] + [f.after_s for f in failures] + [g.time_s + g.length_s for g in gusts]
     window = final_window(float(t[-1]), float(t[0]), events, window_s, settle_s)
     late: dict[str, float] = {}  # metrics added since the results tables' columns were set: after the others
+    i0 = None  # the final window's first sample
     if window is None:  # the duration that would leave a final window of the minimum length
         late["duration_for_final_window_s"] = max([float(t[0]), *events]) + settle_s + MIN_WINDOW_S - float(t[0])
     if window is not None and result.status == "ok":
@@ -612,7 +613,8 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
             m[f"oscillation_{stem}_periodic_pp_{unit}"] = osc.periodic_pp
             m[f"limit_cycle_{stem}_pp_{unit}"] = osc.limit_cycle_pp
             m[f"limit_cycle_{stem}_period_s"] = osc.period_s if osc.sustained else math.nan
-        late.update(final_window_metrics(t, c, int(np.argmax(sel)), turbulence))
+        i0 = int(np.argmax(sel))
+        late.update(final_window_metrics(t, c, i0, turbulence))
         for ch, (_, _, unit) in CHANNEL.items():
             m[f"steady_state_error_{ch}_{unit}"] = abs(late[f"mean_error_{ch}_{unit}"])
 
@@ -630,8 +632,7 @@ def run_metrics(result, *, commands: Sequence = (), failures: Sequence = (), ini
          m["thrust_at_ceiling_fraction"], m["thrust_at_zero_fraction"]) = _limit_fractions_kernel(
             de, de_cmd, c["thrust_cmd_lbf"], actuators.elevator_min_deg, actuators.elevator_max_deg, tol,
             actuators.thrust_min_lbf, actuators.thrust_max_lbf)
-        if "final_window_start_s" in m:  # the same tests over the final window
-            i0 = int(np.searchsorted(t, m["final_window_start_s"] - 1e-9))
+        if i0 is not None:  # the same tests over the final window
             stop, _, ceiling, zero = _limit_fractions_kernel(
                 de[i0:], de_cmd[i0:], c["thrust_cmd_lbf"][i0:], actuators.elevator_min_deg,
                 actuators.elevator_max_deg, tol, actuators.thrust_min_lbf, actuators.thrust_max_lbf)
