@@ -327,7 +327,7 @@ def test_fig7_is_answered_by_the_margins():
 
     sc = load_scenario(Path(__file__).parents[1] / "scenarios" / "pitch_step_bad_gains.yaml")
     outcomes = [run_scenario(sc.model_copy(update={"controllers": ["ndi", "snac_ndi"]}))]
-    rows = {(c, label.split(" ")[0], at): float(gm) for c, label, at, gm, _ in fig7_margins(outcomes, "analytic")}
+    rows = {(r.controller, r.gains.split(" ")[0], r.at): r.gain_margin_db for r in fig7_margins(outcomes, "analytic")}
     assert rows[("ndi", "marginal", "trim")] < 0.0 < 6.0 < rows[("ndi", "good", "trim")]
     assert rows[("snac_ndi", "marginal", "trim")] == pytest.approx(rows[("ndi", "marginal", "trim")])
     end = [v for (c, _, at), v in rows.items() if c == "snac_ndi" and at.endswith(" s")]

@@ -14,6 +14,7 @@ import html
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from harness.judge.verdicts import UNDETERMINED
 from harness.plants import entry
@@ -91,9 +92,32 @@ def _margins_cell(metrics: dict) -> str:
 FIG7_CASE = "pitch_step_bad_gains"
 
 
-def fig7_margins(outcomes: list[ScenarioOutcome], plant: str) -> list[tuple[str, str, str, str, str]]:
-    """(controller, gains, when, elevator GM dB, PM deg) for Fig. 7's case: the marginal gains it flies and
-    the paper's good ones (ku 0.2, kq 1, ktheta 2), about the trim and, for the runs flown, at their end."""
+class Fig7Row(NamedTuple):
+    """One line of "Fig. 7: the margins": a controller, its gains, where the loop was linearised and the
+    elevator loop's margins (None where it could not be linearised, ``error`` says why)."""
+
+    controller: str
+    gains: str    # "marginal (0.13/5/8)", "good (0.2/1/2)", "marginal, at 45 s"
+    at: str       # "trim" or "45 s"
+    gain_margin_db: float | None
+    phase_margin_deg: float | None
+    error: str = ""
+
+    @property
+    def marginal(self) -> bool:
+        return self.gains.startswith("marginal")
+
+    def cells(self) -> list[str]:
+        """The row as the report's table shows it."""
+        if self.error:
+            return [self.controller, self.gains, self.at, f"not linearisable: {self.error}", ""]
+        return [self.controller, self.gains, self.at, _fmt(self.gain_margin_db, ".2f"),
+                _fmt(self.phase_margin_deg, ".1f")]
+
+
+def fig7_margins(outcomes: list[ScenarioOutcome], plant: str) -> list[Fig7Row]:
+    """The elevator loop's margins for Fig. 7's case: the marginal gains it flies and the paper's good ones
+    (ku 0.2, kq 1, ktheta 2), about the trim and, for SNAC-NDI's runs flown, at their end."""
     from controllers import registry
     from harness.analysis.linear import linearise_loop
     from harness.analysis.margins import loop_margins
@@ -111,13 +135,13 @@ def fig7_margins(outcomes: list[ScenarioOutcome], plant: str) -> list[tuple[str,
                                   (f"marginal, at {r.t_end:g} s", sc, r.t_end, r)):
             if at is not None and (r.status != "ok" or not registry.uses_critic(r.controller)):
                 continue  # NDI's gains do not change: its end is its start
+            where = "trim" if at is None else f"{at:g} s"
             try:
                 m = loop_margins(linearise_loop(s, r.controller, plant, at_s=at, result=run).loop("elevator"))
             except Exception as exc:  # noqa: BLE001 (a report line, not a crash)
-                rows.append((r.controller, label, "", f"not linearisable: {exc}", ""))
+                rows.append(Fig7Row(r.controller, label, where, None, None, str(exc)))
                 continue
-            rows.append((r.controller, label, "trim" if at is None else f"{at:g} s", _fmt(m.gain_margin_db, ".2f"),
-                         _fmt(m.phase_margin_deg, ".1f")))
+            rows.append(Fig7Row(r.controller, label, where, m.gain_margin_db, m.phase_margin_deg))
     return rows
 
 
@@ -130,18 +154,9 @@ FIG7_TEXT = (
     "is the loop with the gains it chose.")
 
 
-def fig7_conclusion(rows: list[tuple[str, str, str, str, str]], outcomes: list[ScenarioOutcome]) -> str:
+def fig7_conclusion(rows: list[Fig7Row], outcomes: list[ScenarioOutcome]) -> str:
     """Whether the margins explain Fig. 7's limit cycle, read off :func:`fig7_margins`' rows and NDI's run."""
-    def gm(controller: str, when: str) -> float | None:
-        for c, label, at, g, _ in rows:
-            if c == controller and at == when and label.startswith("marginal"):
-                try:
-                    return float(g)
-                except ValueError:
-                    return None
-        return None
-
-    ndi = gm("ndi", "trim")
+    ndi = next((r.gain_margin_db for r in rows if r.controller == "ndi" and r.at == "trim" and r.marginal), None)
     case = next((o for o in outcomes if o.scenario.name == FIG7_CASE), None)
     run = next((r for r in case.runs if r.controller == "ndi"), None) if case else None
     if ndi is None or run is None:
@@ -158,7 +173,7 @@ def fig7_conclusion(rows: list[tuple[str, str, str, str, str]], outcomes: list[S
     else:
         text = (f"They do not explain it by instability: NDI's loop keeps a gain margin of {ndi:.2f} dB with "
                 "the marginal gains; the limit cycle needs the rate limiter's nonlinearity.")
-    ends = [(c, float(g)) for c, label, at, g, _ in rows if at.endswith(" s") and g not in ("", "-")]
+    ends = [(r.controller, r.gain_margin_db) for r in rows if r.at != "trim" and r.gain_margin_db is not None]
     for c, g in ends:
         text += (f" {c} ends stable ({g:.2f} dB)" + (", which is why it settles, but below the 6 dB its gain "
                  "margin criterion asks." if g < 6.0 else ", above the 6 dB its gain margin criterion asks."))
@@ -171,8 +186,8 @@ def _loosened(outcome: ScenarioOutcome) -> list[str]:
     return loosened(*(r.criteria for r in outcome.runs))
 
 
-def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> str:
-    """The reproduction report in Markdown."""
+def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7: list[Fig7Row] | None = None) -> str:
+    """The reproduction report in Markdown; ``fig7`` the margins of :func:`fig7_margins` (computed if None)."""
     lines = [
         "# Reproduction report",
         "",
@@ -193,12 +208,12 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
     for r in rows:
         lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {r.why} | {r.margins} | "
                      f"{_fmt(r.jperf)} | {_fmt(r.paper)} | {_fmt(r.ratio, '.3f')} | {r.note} |")
-    fig7 = fig7_margins(outcomes, plant)
+    fig7 = fig7_margins(outcomes, plant) if fig7 is None else fig7
     if fig7:
         lines += ["", "## Fig. 7: the margins", "", FIG7_TEXT, "",
                   "| controller | gains (ku/kq/ktheta) | linearised at | elevator GM, dB | elevator PM, deg |",
                   "|---|---|---|---|---|"]
-        lines += [f"| {' | '.join(row)} |" for row in fig7]
+        lines += [f"| {' | '.join(row.cells())} |" for row in fig7]
         lines += ["", fig7_conclusion(fig7, outcomes)]
     lines += ["", "## Cases", ""]
     for o in outcomes:
@@ -213,8 +228,10 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str) -> st
     return "\n".join(lines)
 
 
-def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str) -> str:
-    """The reproduction report as one self-contained HTML page (figures embedded)."""
+def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str,
+              fig7: list[Fig7Row] | None = None) -> str:
+    """The reproduction report as one self-contained HTML page (figures embedded); ``fig7`` as in
+    :func:`markdown`."""
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. 42 in physical units; ratio = ours / paper's. "
@@ -233,12 +250,12 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
                     f"<td>{_fmt(r.jperf)}</td><td>{_fmt(r.paper)}</td><td>{_fmt(r.ratio, '.3f')}</td>"
                     f"<td>{esc(r.note)}</td></tr>")
     body.append("</table>")
-    fig7 = fig7_margins(outcomes, plant)
+    fig7 = fig7_margins(outcomes, plant) if fig7 is None else fig7
     if fig7:
         body += ["<h2>Fig. 7: the margins</h2>", f"<p>{esc(FIG7_TEXT)}</p>",
                  "<table><tr><th>controller</th><th>gains (ku/kq/ktheta)</th><th>linearised at</th>"
                  "<th>elevator GM, dB</th><th>elevator PM, deg</th></tr>"]
-        body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in fig7]
+        body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row.cells()) + "</tr>" for row in fig7]
         body += ["</table>", f"<p>{esc(fig7_conclusion(fig7, outcomes))}</p>"]
     for o in outcomes:
         body.append(f"<h2>{esc(o.scenario.name)}</h2><p>{esc(o.scenario.description)}</p>")
@@ -270,8 +287,9 @@ def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: 
             outcomes.append(o)
             rows += rows_of(o)
         plant_name = plant or (scenarios[0].plant if scenarios else "analytic")
-        (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name), encoding="utf-8")
-        (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name), encoding="utf-8")
+        fig7 = fig7_margins(outcomes, plant_name)  # linearised once for both pages
+        (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name, fig7), encoding="utf-8")
+        (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name, fig7), encoding="utf-8")
     return rows
 
 
