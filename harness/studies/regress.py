@@ -539,8 +539,8 @@ def compare_case(case: Case, base: dict, tol: Tolerances, base_trace) -> list[Mo
     bm = base.get("metrics", {})
     for name in sorted(set(bm) | set(case.metrics)):
         b, v = bm.get(name), case.metrics.get(name)
-        if b is None and v is not None and not math.isfinite(v):
-            v = math.nan  # strict JSON holds every non-finite value as null: an infinite margin is one
+        # compared as the baseline holds them: strict JSON writes every non-finite value as null (write_baseline)
+        v = math.nan if v is not None and not math.isfinite(v) else v
         b = math.nan if b is None else b
         if name not in bm or name not in case.metrics:
             out.append(Moved(name, b if name in bm else "absent", v if name in case.metrics else "absent", None,
