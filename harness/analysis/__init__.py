@@ -72,16 +72,14 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
     out = {b: {f: v for f, v in m.as_dict().items() if f in SUMMARY_FIELDS} for b, m in margins.items()}
     poles = cl.eigenvalues()
     metrics = {k: v for k, v in metrics.items() if not math.isnan(v)}
-    analysis_hq: dict | None = {} if spec.handling_qualities else None
-    if analysis_hq is not None:
-        metrics.update(_handling(cl, analysis_hq, trim, sc))
     analysis = {"metrics": metrics, "margins": out,
                 "margins_linearised": {"at_s": spec.at_s, "closed_loop_stable": bool(poles.real.max() < 0),
                                        "largest_pole_real_1_s": float(poles.real.max()),
                                        "gains": list(cl.point.get("gains", ())) or None,
                                        "sample_hold_delay_s": cl.hold_delay_s}}
-    if analysis_hq is not None:
-        analysis["handling_qualities"] = analysis_hq
+    if spec.handling_qualities:
+        analysis["handling_qualities"], hq_metrics = _handling(cl, trim, sc)
+        metrics.update(hq_metrics)
     if key is not None:
         if len(_AT_TRIM_CACHE) >= 256:
             _AT_TRIM_CACHE.pop(next(iter(_AT_TRIM_CACHE)))
@@ -95,9 +93,9 @@ HANDLING_METRICS = {"handling_level_nd": "level", "handling_short_period_wn_rad_
                     "handling_bandwidth_rad_s": "bandwidth_rad_s", "handling_phase_delay_s": "phase_delay_s"}
 
 
-def _handling(cl, into: dict, trim, sc) -> dict[str, float]:
+def _handling(cl, trim, sc) -> tuple[dict, dict[str, float]]:
     """The handling qualities of the linearised loop's theta/theta_cmd (:func:`harness.analysis.handling.
-    handling_qualities`, Category B) written into ``into`` (summary.json), and their metrics."""
+    handling_qualities`, Category B): summary.json's entry (non-finite values None) and the metrics."""
     import control
 
     from harness.analysis.handling import handling_qualities
@@ -109,15 +107,11 @@ def _handling(cl, into: dict, trim, sc) -> dict[str, float]:
         gamma_over_theta = control.frd(cl.flight_path_response()(1j * w) / pitch(1j * w), w)  # gamma/theta
         hq = handling_qualities(pitch, V, flight_path=gamma_over_theta).as_dict()
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # no fit: no figures, the run stands
-        into["skipped"] = f"{type(exc).__name__}: {exc}"
-        return {}
-    into.update({k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in hq.items()})
-    out = {}
-    for name, field in HANDLING_METRICS.items():
-        v = hq.get(field)
-        if isinstance(v, (int, float)) and math.isfinite(float(v)):
-            out[name] = float(v)
-    return out
+        return {"skipped": f"{type(exc).__name__}: {exc}"}, {}
+    entry = {k: (v if not isinstance(v, float) or math.isfinite(v) else None) for k, v in hq.items()}
+    metrics = {name: float(hq[field]) for name, field in HANDLING_METRICS.items()
+               if isinstance(hq.get(field), (int, float)) and math.isfinite(float(hq[field]))}
+    return entry, metrics
 
 
 #: the scenario fields the analysis about the trim depends on (the key of its per-process cache)
