@@ -37,10 +37,10 @@ class Actuators:
 
     Eq. 40: :math:`\\ddot\\delta_e = \\omega_n^2(\\delta_{e,c} - \\delta_e) - 2\\zeta\\omega_n\\dot\\delta_e`;
     Eq. 41: :math:`\\dot T = (T_c - T)/\\tau_{engine}`, with the thrust command clipped to the
-    engine's [min, max].
+    engine's [min, max]; an identified engine may take it twice in series (``two_stage``).
     """
 
-    __slots__ = ("rate", "wn2", "two_zeta_wn", "de_min", "de_max", "inv_tau", "T_min", "T_max", "wn")
+    __slots__ = ("rate", "wn2", "two_zeta_wn", "de_min", "de_max", "inv_tau", "two_stage", "T_min", "T_max", "wn")
 
     def __init__(self, data: ActuatorData) -> None:
         self.rate = math.radians(data.elevator_rate_limit_dps)
@@ -49,6 +49,7 @@ class Actuators:
         self.two_zeta_wn = 2.0 * data.elevator_servo_zeta * self.wn
         self.de_min, self.de_max = math.radians(data.elevator_min_deg), math.radians(data.elevator_max_deg)
         self.inv_tau = 1.0 / data.engine_time_constant_s
+        self.two_stage = data.engine_lag_stages == 2  # Eq. 41 twice in series
         self.T_min, self.T_max = data.thrust_min_lbf, data.thrust_max_lbf
 
     def rate_limit(self, previous: float, command: float, dt: float, rate: float | None = None) -> float:

@@ -38,7 +38,7 @@ from .atmosphere import isa_density
 from .jit import kernel
 from .normalisation import Normalisation
 
-__all__ = ["AffineModel", "MATH", "NUMPY", "fg_kernel", "fg_terms", "linearise"]
+__all__ = ["AffineModel", "MATH", "NUMPY", "about_trim", "fg_kernel", "fg_terms", "linearise"]
 
 MATH = SimpleNamespace(sin=math.sin, cos=math.cos, atan2=math.atan2, sqrt=math.sqrt)
 NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, atan2=np.arctan2, sqrt=np.sqrt)
@@ -91,6 +91,24 @@ class AffineModel:
         X, U = np.asarray(X, float), np.asarray(U, float)
         F, G = self.fg(X[..., 0], X[..., 1], X[..., 2], X[..., 3], NUMPY)
         return np.stack([F[i] + G[i][0] * U[..., 0] + G[i][1] * U[..., 1] for i in range(4)], axis=-1)
+
+
+def about_trim(aircraft: AircraftData, trim) -> AircraftData:
+    """The aircraft's terms beyond Eq. 2 folded into Eq. 2's own coefficients at ``trim`` (a
+    :class:`~aircraft_models.trim.TrimPoint`), so that Eqs. 6-7 keep the paper's form: the prop wash's
+    elevator power at the trim's thrust coefficient, and the linear-in-alpha drag as the polar with the
+    same value and slope at the trim's lift. The propeller's speed term is the plant's: the controllers
+    command thrust. The paper's model (no such terms) is returned unchanged."""
+    a = aircraft.aero
+    if a.CD_alpha == 0.0 and a.Cm_de_thrust == 0.0:
+        return aircraft
+    qS = 0.5 * isa_density(trim.altitude_ft) * trim.airspeed_fps ** 2 * aircraft.geometry.wing_area_ft2
+    w = a.CL0 + a.CL_alpha * trim.alpha  # the polar's lift at the trim
+    CDK = a.CDK + a.CD_alpha / (2.0 * a.CL_alpha * w)  # d CD / d w matched at w
+    CD = a.CD0 + a.CD_alpha * trim.alpha + a.CDK * w * w
+    aero = a.model_copy(update={"Cm_de": a.Cm_de + a.Cm_de_thrust * trim.controls.thrust / qS,
+                                "CD0": CD - CDK * w * w, "CDK": CDK, "CD_alpha": 0.0, "Cm_de_thrust": 0.0})
+    return aircraft.model_copy(update={"aero": aero})
 
 
 def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ import json
 import os
 import re
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -22,6 +22,7 @@ from .constants import G_FPS2
 
 __all__ = ["ActuatorData", "AeroData", "AircraftData", "AircraftDataError", "DATA_DIR", "DATA_ENV", "EnvelopeData",
            "FlightConditionData", "GeometryData", "MAX_FILE_BYTES", "MassData", "NormalisationData", "NumberLoader",
+           "PropulsionData",
            "available_aircraft", "load_aircraft", "user_data_dir"]
 
 DATA_DIR = Path(__file__).parent / "data"
@@ -82,6 +83,12 @@ class AeroData(_Frozen):
     Cm_de: float = Field(lt=0, description="elevator power; trailing edge down is nose down")
     CD0: Positive
     CDK: Annotated[float, Field(ge=0)]
+    #: beyond Eq. 2 (identified aircraft only; 0 is the paper's model): a drag term linear in alpha,
+    #: CD = CD0 + CD_alpha alpha + CDK (CL0 + CL_alpha alpha)^2
+    CD_alpha: float = 0.0
+    #: beyond Eq. 2: prop wash on the tail, the elevator power grows with the thrust coefficient
+    #: T / (qbar S): Cm_de,eff = Cm_de + Cm_de_thrust T / (qbar S) (aircraft_models/longitudinal.py)
+    Cm_de_thrust: float = Field(0.0, le=0)
 
 
 class ActuatorData(_Frozen):
@@ -95,6 +102,9 @@ class ActuatorData(_Frozen):
     elevator_min_deg: float
     elevator_max_deg: float
     engine_time_constant_s: Positive
+    #: Eq. 41 once (the paper), or twice in series with the same time constant (a piston engine and
+    #: its propeller: the c172p's thrust answers a throttle step as two equal lags, docs/jsbsim.md)
+    engine_lag_stages: Literal[1, 2] = 1
     thrust_min_lbf: Annotated[float, Field(ge=0)] = 0.0
     thrust_max_lbf: Positive
 
@@ -105,6 +115,38 @@ class ActuatorData(_Frozen):
         if not self.thrust_min_lbf < self.thrust_max_lbf:
             raise ValueError("need thrust_min_lbf < thrust_max_lbf")
         return self
+
+
+class PropulsionData(_Frozen):
+    """Beyond the paper's model (identified aircraft only): how the thrust of a fixed-pitch propeller
+    changes with airspeed at a held engine state, lbf per ft/s, tabulated over true airspeed (ft/s) and
+    altitude (ft) (``per_fps[i_altitude][i_airspeed]``), read at each run's trim
+    (:meth:`thrust_per_fps`). The steady thrust at a held throttle falls with speed more slowly: the
+    engine's rpm follows, through the lag of Eq. 41."""
+
+    # tuples (hashable: a frozen model is a cache key), read from YAML's lists
+    airspeeds_fps: tuple[Positive, ...] = Field(strict=False)
+    altitudes_ft: tuple[float, ...] = Field(strict=False)
+    per_fps: tuple[Annotated[tuple[float, ...], Field(strict=False)], ...] = Field(strict=False)
+
+    @model_validator(mode="after")
+    def _grid(self) -> "PropulsionData":
+        ok = (len(self.airspeeds_fps) >= 2 and len(self.altitudes_ft) >= 1
+              and all(b > a for a, b in zip(self.airspeeds_fps, self.airspeeds_fps[1:]))
+              and all(b > a for a, b in zip(self.altitudes_ft, self.altitudes_ft[1:]))
+              and len(self.per_fps) == len(self.altitudes_ft)
+              and all(len(r) == len(self.airspeeds_fps) for r in self.per_fps))
+        if not ok:
+            raise ValueError("need ascending airspeeds_fps (2 or more) and altitudes_ft, and per_fps a row of "
+                             "len(airspeeds_fps) values per altitude")
+        return self
+
+    def thrust_per_fps(self, airspeed_fps: float, altitude_ft: float) -> float:
+        """dT/dU at a held engine state, lbf per ft/s: bilinear in the table, held at its edges."""
+        import numpy as np
+
+        rows = [float(np.interp(airspeed_fps, self.airspeeds_fps, r)) for r in self.per_fps]
+        return float(np.interp(altitude_ft, self.altitudes_ft, rows)) if len(rows) > 1 else rows[0]
 
 
 class NormalisationData(_Frozen):
@@ -150,6 +192,7 @@ class AircraftData(_Frozen):
     actuators: ActuatorData
     normalisation: NormalisationData
     design_condition: FlightConditionData
+    propulsion: PropulsionData | None = None  #: beyond the paper's model; None: thrust independent of speed
     envelope: EnvelopeData = Field(exclude=True,  # kept out of content_hash: it bounds the plant, not the model
                                    description="the analytic plant's sane envelope for this aircraft")
     jsbsim_model: str | None = Field(None, exclude=True,  # kept out of content_hash: it names the plant, not the model
@@ -157,12 +200,28 @@ class AircraftData(_Frozen):
 
     def content_hash(self) -> str:
         """Stable hash of every number in the file (keys sorted): trained artifacts key on it."""
-        blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
+        data = self.model_dump(mode="json")
+        for block, key in _NEUTRAL_DEFAULTS:  # a term beyond the paper's model, absent: the model is as before
+            if block in data and data[block] is not None and key in data[block] \
+                    and data[block][key] == _default(block, key):
+                del data[block][key]
+        if data.get("propulsion") is None:
+            data.pop("propulsion", None)
+        blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def with_aero(self, **changes: float) -> "AircraftData":
         """A copy with some aerodynamic coefficients replaced (e.g. a model error)."""
         return self.model_copy(update={"aero": self.aero.model_copy(update=changes)})
+
+
+#: fields beyond the paper's model that leave it unchanged at their defaults: kept out of the content hash
+#: there, so an aircraft file without them keeps its hash (and its trained critic)
+_NEUTRAL_DEFAULTS = (("aero", "CD_alpha"), ("aero", "Cm_de_thrust"), ("actuators", "engine_lag_stages"))
+
+
+def _default(block: str, key: str):
+    return AircraftData.model_fields[block].annotation.model_fields[key].default
 
 
 class AircraftDataError(ValueError):

@@ -1,6 +1,8 @@
 """The paper's analytic plant: Eqs. 1-2 with the actuators of Eqs. 40-41, RK4.
 
-The integrated state is (U, W, Q, theta, elevator, elevator rate, thrust). The
+The integrated state is (U, W, Q, theta, elevator, elevator rate, engine, engine stage): the
+engine's lagged state of Eq. 41 and, for a two-stage engine (``engine_lag_stages: 2``), the first
+lag's output (for one stage it follows the command, unused). The
 elevator command passes the rate limiter once per step and is held over it; the
 step is split into RK4 sub-steps short enough for the elevator servo
 (``wn * h <= 0.5``), so the servo stays accurate at the scenario's control rate.
@@ -27,7 +29,7 @@ from .actuators import Actuators, engine_rate_kernel, servo_accel_kernel
 from .aircraft import AircraftData
 from .failures import HEALTHY, PlantFaults
 from .jit import kernel
-from .longitudinal import LongitudinalDynamics, derivatives_kernel
+from .longitudinal import LongitudinalDynamics, derivatives_kernel, engine_thrust_kernel
 from .plant import Envelope, PlantError, StepResult
 from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint, trim_level_flight
@@ -35,7 +37,9 @@ from .wind import AtmosphereSpec, BodyWind
 
 __all__ = ["AnalyticPlant", "rhs_kernel", "step_kernel", "substeps"]
 #: the actuators' constants in :attr:`AnalyticView.actuators`, in order
-ACTUATOR_COLUMNS = ("wn2", "two_zeta_wn", "inv_tau", "de_min", "de_max", "T_min", "T_max", "rate")
+ACTUATOR_COLUMNS = ("wn2", "two_zeta_wn", "inv_tau", "de_min", "de_max", "T_min", "T_max", "rate", "two_stage")
+#: the length of the integrated state (the module docstring)
+N_STATE = 8
 #: the fault state as a compiled step reads it (:meth:`AnalyticPlant.fault_rows`): the elevator stuck (0/1),
 #: its offset (rad), the rate limit in force (rad/s), whether a stuck position is given (0/1) and which (rad)
 FAULT_COLUMNS = ("elevator_stuck", "elevator_offset_rad", "rate_limit_rad_s", "stuck_at_given", "stuck_at_rad")
@@ -92,7 +96,7 @@ class AnalyticPlant:
         self.act = Actuators(aircraft.actuators)
         self.envelope = envelope or Envelope.from_data(aircraft.envelope)
         self.dyn: LongitudinalDynamics | None = None
-        self._x = np.zeros(7)
+        self._x = np.zeros(N_STATE)
         self._de_limited = 0.0  # rate limiter output, rad
         self.faults = HEALTHY
         self._wind: BodyWind | None = None
@@ -114,7 +118,7 @@ class AnalyticPlant:
         self._check_open()
         self.dyn = LongitudinalDynamics(self.aircraft, trim.altitude_ft, trim.state.U)
         de, T = trim.controls
-        self._x = np.array([*map(float, initial), de, 0.0, T])
+        self._x = np.array([*map(float, initial), de, 0.0, T, T])  # the engine at the trim's thrust
         self._de_limited = de
         self.faults, self._wind, self._t, self._uw = HEALTHY, None, 0.0, (0.0, 0.0)
         return self._observe(self._x)
@@ -187,7 +191,7 @@ class AnalyticPlant:
                 None if g is None else np.array([g.u, *g.x, g.a_u, g.b_u, *g.Ad.ravel(), *g.Ld.ravel(), *g.C]),
                 spec.turbulence.after_s if spec.turbulence is not None else math.inf, self._wind)
         return AnalyticView(self._x.copy(), np.array([a.wn2, a.two_zeta_wn, a.inv_tau, a.de_min, a.de_max, a.T_min,
-                                                      a.T_max, a.rate]), substeps(dt_s, a.wn),
+                                                      a.T_max, a.rate, a.two_stage]), substeps(dt_s, a.wn),
                             np.array(self.envelope.limits), self.faults, p, row, wind)
 
     def close(self) -> None:
@@ -211,8 +215,8 @@ class AnalyticPlant:
                                           min(act.rate, f.elevator_rate_limit_rad_s))
         try:
             x = step_kernel(self.dyn.p, self._x, self._de_limited, act.clip_thrust(command.thrust), dt,
-                            substeps(dt, act.wn), act.wn2, act.two_zeta_wn, act.inv_tau, act.de_min, act.de_max,
-                            f.elevator_stuck, f.elevator_offset_rad)
+                            substeps(dt, act.wn), act.wn2, act.two_zeta_wn, act.inv_tau, act.two_stage, act.de_min,
+                            act.de_max, f.elevator_stuck, f.elevator_offset_rad)
         except (OverflowError, ValueError, ZeroDivisionError) as exc:  # only without the JIT
             return StepResult(self._observe(self._x), True, f"plant arithmetic failed: {exc}")
         self._x = x
@@ -221,12 +225,17 @@ class AnalyticPlant:
         if reason:
             return StepResult(Observation(state, math.nan, math.nan,
                                           Controls(float(x[4]) + f.elevator_offset_rad,
-                                                   float(x[6]) * self.dyn.thrust_scale)),
+                                                   self._thrust(x) * self.dyn.thrust_scale)),
                               True, reason)
         return StepResult(self._observe(x))
 
+    def _thrust(self, x: np.ndarray) -> float:
+        """The propeller's thrust, lbf (:func:`~aircraft_models.longitudinal.engine_thrust_kernel`)."""
+        return float(engine_thrust_kernel(self.dyn.p, float(x[6]), float(x[0])))
+
     def _observe(self, x: np.ndarray) -> Observation:
-        U, W, Q, th, de, _, T = x.tolist()
+        U, W, Q, th, de = x[:5].tolist()
+        T = self._thrust(x)
         de += self.faults.elevator_offset_rad  # the surface the air sees
         Udot, _, Qdot, _ = self.dyn.derivatives(U, W, Q, th, de, T)
         # achieved thrust is what acts on the airframe: the engine's output times its failure factor
@@ -239,31 +248,39 @@ def substeps(dt: float, wn: float) -> int:
 
 
 @kernel
-def rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset):
-    """d/dt of the plant state (U, W, Q, theta, elevator, elevator rate, thrust): Eqs. 1-2 with
-    the surface offset ``offset`` and Eqs. 40-41; a ``stuck`` elevator servo does not move."""
-    d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, x[6])
-    out = np.empty(7)
+def rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset):
+    """d/dt of the plant state (module docstring): Eqs. 1-2 with the surface offset ``offset`` and
+    Eqs. 40-41; a ``stuck`` elevator servo does not move. The engine's lag (once, or ``two_stage``
+    twice) drives the propeller's thrust to the command at the present airspeed, as a throttle
+    re-set each step does (:func:`~aircraft_models.longitudinal.engine_thrust_kernel`)."""
+    T = engine_thrust_kernel(p, x[6], x[0])
+    d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, T)
+    out = np.empty(8)
     out[0], out[1], out[2], out[3] = d[0], d[1], d[2], d[3]
     if stuck:
         out[4] = out[5] = 0.0
     else:
         out[4] = x[5]
         out[5] = servo_accel_kernel(wn2, two_zeta_wn, de_cmd, x[4], x[5])
-    out[6] = engine_rate_kernel(inv_tau, T_cmd, x[6])
+    target = T_cmd - (T - x[6])  # the engine state whose thrust at this airspeed is the command
+    out[7] = engine_rate_kernel(inv_tau, target, x[7])
+    out[6] = engine_rate_kernel(inv_tau, x[7] if two_stage else target, x[6])
     return out
 
 
 @kernel
-def step_kernel(p, x, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, de_min, de_max, stuck, offset):
+def step_kernel(p, x, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, two_stage, de_min, de_max, stuck, offset):
     """One control step: ``n`` RK4 sub-steps holding the rate-limited elevator command ``de_cmd`` and
     the clipped thrust command ``T_cmd``; the surface stops at its travel limits. Returns the new state."""
     h = dt / n
     for _ in range(n):
-        k1 = rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
-        k2 = rhs_kernel(p, x + 0.5 * h * k1, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
-        k3 = rhs_kernel(p, x + 0.5 * h * k2, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
-        k4 = rhs_kernel(p, x + h * k3, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, stuck, offset)
+        k1 = rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
+        k2 = rhs_kernel(p, x + 0.5 * h * k1, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
+                        offset)
+        k3 = rhs_kernel(p, x + 0.5 * h * k2, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
+                        offset)
+        k4 = rhs_kernel(p, x + h * k3, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
+                        offset)
         x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if x[4] > de_max or x[4] < de_min:  # surface against its stop
             x[4] = min(max(x[4], de_min), de_max)

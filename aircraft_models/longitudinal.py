@@ -36,19 +36,20 @@ from .aircraft import AircraftData
 from .atmosphere import isa_density
 from .jit import kernel
 
-__all__ = ["LongitudinalDynamics", "N_PARAMS", "PARAMS", "derivatives_kernel"]
+__all__ = ["LongitudinalDynamics", "N_PARAMS", "PARAMS", "derivatives_kernel", "engine_thrust_kernel"]
 
 #: the plant constants, in the order :func:`derivatives_kernel` reads them (LongitudinalDynamics.p)
 PARAMS = ("g", "m", "iyy", "S", "cbar", "dT", "cos_phiT", "sin_phiT", "rho", "U1",
           "CL0", "CLa", "CLad", "CLq", "CLde", "Cm0", "Cma", "Cmad", "Cmq", "Cmde", "CD0", "CDK",
-          "thrust_scale", "elevator_scale", "cm_alpha_scale", "u_wind", "w_wind")
+          "thrust_scale", "elevator_scale", "cm_alpha_scale", "u_wind", "w_wind", "CDa", "CmdeT", "T_U")
 N_PARAMS = len(PARAMS)
 
 
 @kernel
 def derivatives_kernel(p, U, W, Q, theta, de, T):
-    """Eqs. 1-2: (Udot, Wdot, Qdot, thetadot) for surface ``de`` (rad), engine thrust ``T`` (lbf);
-    ``p`` the float array of :data:`PARAMS` (failure factors and wind included)."""
+    """Eqs. 1-2: (Udot, Wdot, Qdot, thetadot) for surface ``de`` (rad), engine thrust ``T`` (lbf, the
+    propeller's, before a thrust failure's factor); ``p`` the float array of :data:`PARAMS` (failure
+    factors and wind included)."""
     (g, m, iyy, S, cbar, dT, cos_phiT, sin_phiT, rho, U1, CL0, CLa, CLad, CLq, CLde, Cm0, Cma, Cmad, Cmq,
      Cmde, CD0, CDK, thrust_scale, elevator_scale, cm_alpha_scale) = (
         p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14],
@@ -61,13 +62,16 @@ def derivatives_kernel(p, U, W, Q, theta, de, T):
     alpha = math.atan2(W, U)
     sa, ca = math.sin(alpha), math.cos(alpha)
     qS_m = 0.5 * rho * V2 * S / m
+    # prop wash (CmdeT, 0 in the paper's model) follows the propeller's thrust; a thrust failure removes
+    # net thrust downstream of it (the JSBSim plant's failure does the same, aircraft_models/jsbsim/failures.py)
+    Cmde = Cmde + p[28] * T / (qS_m * m)
     T = T * thrust_scale
     de = de * elevator_scale
     qhat = Q * cbar / (2.0 * V)
     kad = cbar / (2.0 * U1)  # multiplies alpha-dot in CL and CM
     CLw = CL0 + CLa * alpha
     CL_static = CLw + CLq * qhat + CLde * de  # CL without the alpha-dot term
-    CD = CD0 + CDK * CLw * CLw
+    CD = CD0 + p[27] * alpha + CDK * CLw * CLw
     # Udot, Wdot as a + b * alphadot
     aU = -Wi * Q - g * math.sin(theta) + qS_m * (CL_static * sa - CD * ca) + T * cos_phiT / m
     aW = Q * Ui + g * math.cos(theta) + qS_m * (-CL_static * ca - CD * sa) - T * sin_phiT / m
@@ -80,6 +84,14 @@ def derivatives_kernel(p, U, W, Q, theta, de, T):
     Cm = (Cm0 + Cma * cm_alpha_scale * alpha + Cmq * qhat + Cmad * alphadot * kad + Cmde * de)
     Qdot = (0.5 * rho * V2 * S * cbar * Cm - T * dT) / iyy
     return Udot, Wdot, Qdot, Q
+
+
+@kernel
+def engine_thrust_kernel(p, T_engine, U):
+    """The propeller's thrust (lbf) from the engine's lagged state ``T_engine`` (Eq. 41) at body speed
+    ``U``: ``T_engine + T_U (U_air - U1)``, the propeller's speed dependence at a held engine state
+    (``T_U``, 0 in the paper's model). At the trim's airspeed the two are equal."""
+    return T_engine + p[29] * (U - p[25] - p[9])
 
 
 def _param(i: int) -> property:
@@ -95,6 +107,9 @@ class LongitudinalDynamics:
     ``u_wind``, ``w_wind`` (ft/s, body axes) are the wind: the aerodynamics
     (airspeed, alpha, qbar) use the air-relative velocity ``(U - u_wind, W - w_wind)``;
     alpha-dot is taken from the inertial accelerations (the wind is held over a step).
+    ``CDa``, ``CmdeT`` and ``T_U`` go beyond the paper's model (0 there): a drag term linear in alpha,
+    the prop wash on the elevator's power, and the propeller's thrust change with airspeed at a held
+    engine state (:func:`engine_thrust_kernel`, read at ``U1_fps``, the trim's).
     Every named constant is a view of one entry of the array ``p`` the kernel reads.
     """
 
@@ -113,7 +128,9 @@ class LongitudinalDynamics:
         self.U1 = U1_fps
         self.CL0, self.CLa, self.CLad, self.CLq, self.CLde = a.CL0, a.CL_alpha, a.CL_alphadot, a.CL_q, a.CL_de
         self.Cm0, self.Cma, self.Cmad, self.Cmq, self.Cmde = a.Cm0, a.Cm_alpha, a.Cm_alphadot, a.Cm_q, a.Cm_de
-        self.CD0, self.CDK = a.CD0, a.CDK
+        self.CD0, self.CDK, self.CDa, self.CmdeT = a.CD0, a.CDK, a.CD_alpha, a.Cm_de_thrust
+        prop = aircraft.propulsion
+        self.T_U = prop.thrust_per_fps(U1_fps, altitude_ft) if prop is not None else 0.0
         self.thrust_scale = self.elevator_scale = self.cm_alpha_scale = 1.0
         self.u_wind = self.w_wind = 0.0
 

@@ -47,7 +47,7 @@ import numpy as np
 import torch
 from scipy.linalg import solve_discrete_are
 
-from aircraft_models.affine import AffineModel, linearise
+from aircraft_models.affine import AffineModel, about_trim, linearise
 from aircraft_models.aircraft import AircraftData
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.trim import TrimError, trim_level_flight
@@ -449,7 +449,7 @@ def _design_model(aircraft: AircraftData) -> AffineModel:
         trim = trim_level_flight(aircraft, cond.airspeed_fps, cond.altitude_ft)
     except TrimError as exc:
         raise TrainingError(f"cannot train a critic for {aircraft.name}: {exc}") from None
-    model = AffineModel(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
+    model = AffineModel(about_trim(aircraft, trim), Normalisation.from_data(trim, aircraft.normalisation))
     F, _ = model.fg(0.0, 0.0, 0.0, 0.0)
     if not all(math.isfinite(f) and abs(f) < 1e-6 for f in F):
         raise TrainingError(f"the model of {aircraft.name} is not at equilibrium at trim: F(0) = {F}")

@@ -1,9 +1,30 @@
 # JSBSim c172p, identified from the FDM by `harness fit-model --jsbsim-model c172p --airspeed 168.9 --altitude 1000`.
 # Do not edit by hand: rerun the command. How each number is found: aircraft_models/jsbsim/identify.py, docs/jsbsim.md.
-# JSBSim's trim here: U 168.8938 ft/s, W 1.4503 ft/s, theta 0.4920 deg,
-# elevator 4.1493 deg, thrust 222.566 lbf (throttle 0.6896).
+# JSBSim 1.3.3. Its trim at the design condition: U 168.8938 ft/s, W 1.4503 ft/s,
+# theta 0.4920 deg, elevator 4.1493 deg, thrust 222.566 lbf (throttle
+# 0.6896).
+# Identified over JSBSim's trims at [130.0, 145.0, 160.0, 175.0, 190.0, 200.0] ft/s x [1000.0, 4000.0, 8000.0] ft
+# (810 static samples; points JSBSim could not trim: none). Residuals per point:
+#     130 ft/s   1000 ft: rms residual CL 1.9e-03, Cm 8.9e-04; CD on the trim line -6.9e-04
+#     145 ft/s   1000 ft: rms residual CL 1.2e-03, Cm 4.4e-04; CD on the trim line +1.4e-04
+#     160 ft/s   1000 ft: rms residual CL 7.6e-04, Cm 5.2e-04; CD on the trim line +2.1e-04
+#     175 ft/s   1000 ft: rms residual CL 1.0e-03, Cm 6.4e-04; CD on the trim line +1.5e-04
+#     190 ft/s   1000 ft: rms residual CL 1.8e-03, Cm 9.3e-04; CD on the trim line -1.3e-04
+#     200 ft/s   1000 ft: rms residual CL 2.3e-03, Cm 1.2e-03; CD on the trim line -3.9e-04
+#     130 ft/s   4000 ft: rms residual CL 2.2e-03, Cm 1.2e-03; CD on the trim line -2.9e-04
+#     145 ft/s   4000 ft: rms residual CL 1.5e-03, Cm 5.3e-04; CD on the trim line +4.3e-06
+#     160 ft/s   4000 ft: rms residual CL 9.5e-04, Cm 5.0e-04; CD on the trim line +3.5e-04
+#     175 ft/s   4000 ft: rms residual CL 7.5e-04, Cm 5.6e-04; CD on the trim line +3.1e-04
+#     190 ft/s   4000 ft: rms residual CL 1.3e-03, Cm 7.6e-04; CD on the trim line -7.4e-05
+#     200 ft/s   4000 ft: rms residual CL 1.9e-03, Cm 9.6e-04; CD on the trim line -1.6e-04
+#     130 ft/s   8000 ft: rms residual CL 1.9e-02, Cm 2.9e-03; CD on the trim line +7.3e-04
+#     145 ft/s   8000 ft: rms residual CL 1.9e-03, Cm 8.6e-04; CD on the trim line -6.7e-04
+#     160 ft/s   8000 ft: rms residual CL 1.3e-03, Cm 4.2e-04; CD on the trim line +6.2e-05
+#     175 ft/s   8000 ft: rms residual CL 8.2e-04, Cm 5.2e-04; CD on the trim line +2.4e-04
+#     190 ft/s   8000 ft: rms residual CL 8.4e-04, Cm 5.9e-04; CD on the trim line +2.6e-04
+#     200 ft/s   8000 ft: rms residual CL 1.2e-03, Cm 7.3e-04; CD on the trim line -5.8e-05
 name: c172p
-description: "JSBSim c172p, identified about its trim at 168.9 ft/s, 1000 ft (harness fit-model)"
+description: "JSBSim c172p, identified over its trims at 130-200 ft/s, 1000-8000 ft, anchored at 168.9 ft/s, 1000 ft (harness fit-model)"
 source: "harness fit-model --jsbsim-model c172p --airspeed 168.9 --altitude 1000"
 jsbsim_model: c172p
 
@@ -18,28 +39,31 @@ geometry:
   thrust_offset_ft: -0.9282813    # -M_prop/T: thrust line below the cg pitches nose up
   thrust_angle_deg: 0
 
-aero:                          # per radian; CL, Cm from the FDM's lift and moment about the cg
-  CL0: 0.2501954                # intercepts make the model exact at the trim
-  CL_alpha: 5.310578
-  CL_alphadot: 1.699937
-  CL_q: 3.9
-  CL_de: 0.43
-  Cm0: 0.1074766
-  Cm_alpha: -1.935652          # includes the lift's arm about the cg
+aero:                          # per radian; least squares over the grid (+- standard error)
+  CL0: 0.249902                # +- 4.4e-04
+  CL_alpha: 5.368276           # +- 8.0e-03
+  CL_alphadot: 1.699937        # the alpha-dot switch at the design trim
+  CL_q: 3.9               # +- 3.7e-01
+  CL_de: 0.432312              # +- 5.0e-03
+  Cm0: 0.1079306                # +- 1.0e-04
+  Cm_alpha: -1.974923          # +- 1.8e-03; includes the lift's arm about the cg
   Cm_alphadot: -7.306418
-  Cm_q: -12.46734
-  Cm_de: -1.356199              # includes prop wash at the trim thrust
-  # drag polar fitted along JSBSim's trim line 140-200 ft/s, through the design trim
-  CD0: 0.03341027
-  CDK: 0.06218726
+  Cm_q: -12.51318              # +- 8.1e-02
+  Cm_de: -1.122692              # +- 4.3e-03; without the prop wash...
+  Cm_de_thrust: -6.181817       # +- 9.7e-02; ...which adds this times T / (qbar S)
+  # drag along JSBSim's trim lines (every grid point): it absorbs the elevator's drag, which Eq. 2 lacks
+  CD0: 0.03008683              # +- 2.8e-04
+  CD_alpha: -0.2061463          # +- 2.1e-02
+  CDK: 0.1168086              # +- 4.5e-03
 
 actuators:
   elevator_rate_limit_dps: 200      # the c172p FCS has no rate limit: wide
   elevator_servo_wn_rad_s: 114.98     # nor a servo: fast
   elevator_servo_zeta: 0.74
-  elevator_min_deg: -27.99472         # the FCS travel (28 deg up, 23 down, gain 0.01745)
+  elevator_min_deg: -27.99472         # the FCS travel (27.99 deg up, 23 down)
   elevator_max_deg: 22.99566
-  engine_time_constant_s: 1.375519     # first-order fit to the FDM's thrust step response
+  engine_time_constant_s: 0.6612004     # two equal lags fitted to the FDM's thrust step
+  engine_lag_stages: 2      # (largest error of the fit: 1.21 lbf)
   thrust_min_lbf: 0
   thrust_max_lbf: 506.912         # full throttle at the trim airspeed
 
@@ -56,10 +80,19 @@ design_condition:
   airspeed_fps: 168.9
   altitude_ft: 1000
 
+# The propeller's dT/dU at a held rpm (lbf per ft/s), measured at every grid point.
+propulsion:
+  airspeeds_fps: [130.0, 145.0, 160.0, 175.0, 190.0, 200.0]
+  altitudes_ft: [1000.0, 4000.0, 8000.0]
+  per_fps:
+    - [-1.1938, -1.8022, -1.9284, -2.0747, -2.2311, -2.3392]
+    - [-1.1330, -1.6801, -1.7869, -1.9125, -2.0482, -2.1467]
+    - [-1.0650, -1.0750, -1.6136, -1.7144, -1.8308, -1.9103]
+
 # The analytic plant's sane envelope (not part of the model: kept out of the content hash).
 envelope:
-  airspeed_min_fps: 40.0
-  airspeed_max_fps: 450.0
-  alpha_max_deg: 30.0
-  theta_max_deg: 60.0
-  q_max_dps: 120.0
+  airspeed_min_fps: 40
+  airspeed_max_fps: 450
+  alpha_max_deg: 30
+  theta_max_deg: 60
+  q_max_dps: 120

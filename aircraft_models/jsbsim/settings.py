@@ -59,9 +59,11 @@ class FitSettings(_Frozen):
     alpha_offsets_deg: tuple[float, ...]
     q_offsets_dps: tuple[float, ...]
     elevator_offsets_deg: tuple[float, ...]
-    drag_speeds_fps: tuple[float, ...]
+    grid_airspeeds_fps: tuple[float, ...] = Field(description="the trims identified: true airspeeds...")
+    grid_altitudes_ft: tuple[float, ...] = Field(description="...times altitudes")
     alphadot_probe_elevator_deg: float = Field(description="an elevator offset whose accelerations give alpha-dot")
     engine_step_lbf: Positive = Field(description="thrust step for the engine time constant")
+    speed_step_fps: Positive = Field(2.0, description="airspeed step for the propeller's dT/dU at a held rpm")
     engine_step_s: Positive
     fdm_dt_s: Positive
     rate_limit_dps: Positive = Field(description="written as the elevator rate limit (the FCS has none: wide)")

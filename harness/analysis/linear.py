@@ -58,7 +58,7 @@ import numpy as np
 from aircraft_models.actuators import Actuators
 from aircraft_models.aircraft import AircraftData, load_aircraft
 from aircraft_models.analytic import rhs_kernel
-from aircraft_models.longitudinal import LongitudinalDynamics
+from aircraft_models.longitudinal import LongitudinalDynamics, engine_thrust_kernel
 from aircraft_models.states import Controls, LongitudinalState, Observation
 from aircraft_models.trim import TrimPoint, trim_level_flight
 from controllers.base import Controller, Gains, Reference
@@ -78,7 +78,7 @@ BREAK_POINTS = {"elevator": ("input", 0), "throttle": ("input", 1), "theta": ("o
 _STEP_Y = np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-3, 1e-5, 1e-5, 1e-2])
 _STEP_R = np.array([1e-3, 1e-5])
 #: central-difference steps of the analytic plant's states and inputs
-_STEP_X = np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-4, 1e-2])
+_STEP_X = np.array([1e-3, 1e-3, 1e-5, 1e-5, 1e-5, 1e-4, 1e-2, 1e-2])
 _STEP_U = np.array([1e-5, 1e-2])
 
 
@@ -104,14 +104,15 @@ class LinearPlant:
 
 def analytic_plant(aircraft: AircraftData, trim: TrimPoint, x: np.ndarray | None = None,
                    command: tuple[float, float] | None = None) -> LinearPlant:
-    """The analytic plant linearised (module docstring) at its 7-state ``x`` (default the trim, actuators at
+    """The analytic plant linearised (module docstring) at its state ``x`` (default the trim, actuators at
     rest at the trim's controls) and ``command`` (default the trim's controls).
 
     Parameters
     ----------
     aircraft : the plant's aircraft
     trim : its trim (its altitude and airspeed set the dynamics, as :class:`AnalyticPlant` does)
-    x : U, W (ft/s), Q (rad/s), theta (rad), elevator (rad), elevator rate (rad/s), thrust (lbf)
+    x : U, W (ft/s), Q (rad/s), theta (rad), elevator (rad), elevator rate (rad/s), engine and its first
+        stage (lbf) (:mod:`aircraft_models.analytic`)
     command : elevator (rad), thrust (lbf) commands
 
     Returns
@@ -121,33 +122,36 @@ def analytic_plant(aircraft: AircraftData, trim: TrimPoint, x: np.ndarray | None
     dyn = LongitudinalDynamics(aircraft, trim.altitude_ft, trim.state.U)
     act = Actuators(aircraft.actuators)
     de, T = trim.controls
-    x0 = np.array([*map(float, trim.state), de, 0.0, T]) if x is None else np.asarray(x, dtype=float)
-    u0 = np.array([x0[4], x0[6]] if command is None else command, dtype=float)
+    x0 = np.array([*map(float, trim.state), de, 0.0, T, T]) if x is None else np.asarray(x, dtype=float)
     p = dyn.p
+    u0 = np.array([x0[4], engine_thrust_kernel(p, x0[6], x0[0])] if command is None else command, dtype=float)
+    n = len(x0)
 
     def f(xv: np.ndarray, uv: np.ndarray) -> np.ndarray:
         return np.asarray(rhs_kernel(p, xv, float(uv[0]), float(uv[1]), act.wn2, act.two_zeta_wn, act.inv_tau,
-                                     False, 0.0))
+                                     act.two_stage, False, 0.0))
 
-    A = np.empty((7, 7))
-    for j in range(7):
+    A = np.empty((n, n))
+    for j in range(n):
         h = _STEP_X[j] * max(1.0, abs(x0[j]))
-        e = np.zeros(7)
+        e = np.zeros(n)
         e[j] = h
         A[:, j] = (f(x0 + e, u0) - f(x0 - e, u0)) / (2 * h)
-    B = np.empty((7, 2))
+    B = np.empty((n, 2))
     for j in range(2):
         h = _STEP_U[j] * max(1.0, abs(u0[j]))
         e = np.zeros(2)
         e[j] = h
         B[:, j] = (f(x0, u0 + e) - f(x0, u0 - e)) / (2 * h)
-    C = np.zeros((8, 7))
+    C = np.zeros((8, n))
     C[:4, :4] = np.eye(4)
     C[4], C[5] = A[0], A[2]  # the sensed accelerations are Eqs. 1-2 at the achieved controls
-    C[6, 4] = C[7, 6] = 1.0
+    C[6, 4] = C[7, 6] = 1.0  # the achieved thrust: the engine state plus the propeller's speed term
+    C[7, 0] = dyn.T_U
     D = np.zeros((8, 2))
     D[4], D[5] = B[0], B[2]  # zero: the commands act through the actuators' states
-    return LinearPlant("analytic", A, B, C, D, ("U", "W", "Q", "theta", "elevator", "elevator_rate", "thrust"))
+    return LinearPlant("analytic", A, B, C, D, ("U", "W", "Q", "theta", "elevator", "elevator_rate", "thrust",
+                                           "engine_stage"))
 
 
 def _jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, altitude_ft: float,
@@ -587,9 +591,10 @@ def linearise_loop(sc, controller_entry: str, plant_kind: str = "analytic", at_s
         point = operating_point(result, at_s)
         state, controls, ref, t = point["state"], point["controls"], point["reference"], point["t_s"]
     if plant_kind == "analytic":
-        x = np.array([*map(float, state), controls.elevator, 0.0, controls.thrust])
-        plant = analytic_plant(aircraft, trim, x, tuple(point["command"]) if point else None)
         dyn = LongitudinalDynamics(aircraft, trim.altitude_ft, trim.state.U)
+        engine = controls.thrust - (engine_thrust_kernel(dyn.p, 0.0, float(state.U)))  # its state, at rest
+        x = np.array([*map(float, state), controls.elevator, 0.0, engine, engine])
+        plant = analytic_plant(aircraft, trim, x, tuple(point["command"]) if point else None)
         Udot, _, Qdot, _ = dyn.derivatives(float(state.U), float(state.W), float(state.Q), float(state.theta),
                                            controls.elevator, controls.thrust)
     else:

@@ -48,16 +48,21 @@ def fit_output(out: str | None, model: str) -> Path:
 def cmd_fit(args: argparse.Namespace) -> int:
     """``harness fit-model``: identify the model from JSBSim and write its YAML; returns the exit code."""
     from aircraft_models.jsbsim.identify import identify, render_yaml, trim_comparison
+    from aircraft_models.jsbsim.settings import load_jsbsim_data
     from harness.report.output import write_atomic
 
     out = fit_output(args.out, args.jsbsim_model)  # before the identification: a refusal costs nothing
-    result = identify(args.jsbsim_model, args.airspeed, args.altitude)
+    from harness.progress import progress_bar
+
+    s = load_jsbsim_data(args.jsbsim_model).identification
+    with progress_bar(len(s.grid_airspeeds_fps) * len(s.grid_altitudes_ft), f"identifying {args.jsbsim_model}") as bar:
+        result = identify(args.jsbsim_model, args.airspeed, args.altitude, progress=bar.update)
     write_atomic(out, render_yaml(result).encode())
     check = load_aircraft(out)  # what was written is what the analytic plant will read
     d = result.diagnostics
-    print(f"fitted {check.name} from JSBSim {args.jsbsim_model} at {args.airspeed:g} ft/s, {args.altitude:g} ft "
-          f"({d['samples']} samples; rms residual CL {d['rms_CL']:.1e}, Cm {d['rms_Cm']:.1e}, "
-          f"CD along the trim line {d['rms_CD_trim_line']:.1e})")
+    print(f"fitted {check.name} from JSBSim {args.jsbsim_model} over {len(d['grid'])} trims, anchored at "
+          f"{args.airspeed:g} ft/s, {args.altitude:g} ft ({d['samples']} samples; rms residual CL {d['rms_CL']:.1e}, "
+          f"Cm {d['rms_Cm']:.1e}, CD along the trim lines {d['rms_CD_trim_line']:.1e})")
     for k, v in check.aero.model_dump().items():
         print(f"  {k:<12} {v:>10.5g}")
     print(f"trim, analytic model vs JSBSim, {args.altitude:g} ft:")

@@ -27,7 +27,7 @@ import numpy as np
 from aircraft_models.actuators import rate_limit_kernel
 from aircraft_models.analytic import AnalyticPlant, AnalyticView, step_kernel
 from aircraft_models.jit import kernel, parallel_kernel, prange
-from aircraft_models.longitudinal import PARAMS, derivatives_kernel
+from aircraft_models.longitudinal import PARAMS, derivatives_kernel, engine_thrust_kernel
 from aircraft_models.plant import Plant, violation_kernel
 from aircraft_models.states import LongitudinalState
 from aircraft_models.wind import dryden_step_kernel, gust_kernel, steady_wind_kernel
@@ -45,8 +45,8 @@ from harness.loop.step import END, NON_FINITE, control_step_kernel, prepare_run,
 
 # indices into the loop's constants ``pc``: the plant's actuators (analytic.ACTUATOR_COLUMNS) and step, then
 # the layer's sizes and the steady wind and turbulence onset
-(_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _DT, _NSUB, _N_CH, _N_GUST, _ATM, _STEADY,
- _HEADWIND, _VERTICAL, _TURB, _TURB_AFTER, _N_PC) = range(19)
+(_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _TWO_STAGE, _DT, _NSUB, _N_CH, _N_GUST, _ATM,
+ _STEADY, _HEADWIND, _VERTICAL, _TURB, _TURB_AFTER, _N_PC) = range(20)
 # the wind and the thrust's failure factor among the plant constants (aircraft_models.longitudinal.PARAMS)
 _U_WIND, _W_WIND, _THRUST_SCALE = PARAMS.index("u_wind"), PARAMS.index("w_wind"), PARAMS.index("thrust_scale")
 # the turbulence generator's state and matrices in ``turb`` (AnalyticWind.turbulence)
@@ -125,7 +125,7 @@ def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: fl
     pidx, midx = _indices(p_at, n), _indices(m_at, n)
     a = view.actuators
     pc = np.zeros(_N_PC)
-    pc[[_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE]] = a
+    pc[[_WN2, _TZW, _INV_TAU, _DE_MIN, _DE_MAX, _T_MIN, _T_MAX, _RATE, _TWO_STAGE]] = a
     pc[[_DT, _NSUB]] = dt_s, view.substeps
     sensors = layer.sensor_tables(dt_s, n) if layer else SensorStage((), dt_s, 0).tables(n)
     names = sensors.names
@@ -178,9 +178,10 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
     pi = 0  # healthy until the schedule's first entry acts
     p = P[0].copy()  # the plant constants in force, with the wind of the step
     stuck, offset, rate = FT[0, 0] != 0.0, FT[0, 1], FT[0, 2]
-    d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, x[6])
+    T_p = engine_thrust_kernel(p, x[6], x[0])  # the propeller's thrust
+    d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, T_p)
     U, W, Q, th, Udot, Qdot = x[0], x[1], x[2], x[3], d[0], d[2]
-    de_a, T_a = x[4] + offset, x[6] * P[pi, _THRUST_SCALE]
+    de_a, T_a = x[4] + offset, T_p * P[pi, _THRUST_SCALE]
     wu, ww = 0.0, 0.0  # the wind of the last plant step (none before the first), body axes
     tu, tx0, tx1 = turb[0], turb[1], turb[2]
     t_plant = 0.0  # the plant's own clock, accumulated step by step as AnalyticPlant keeps it
@@ -226,14 +227,15 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
         # the plant step: rate limiter, clipped thrust, RK4 with servo sub-steps (Eqs. 1-2, 40-41)
         de_lim = rate_limit_kernel(de_lim, cmd_de, rate * dt)
         x = step_kernel(p, x, de_lim, min(max(cmd_T, pc[_T_MIN]), pc[_T_MAX]), dt, nsub, pc[_WN2], pc[_TZW],
-                        pc[_INV_TAU], pc[_DE_MIN], pc[_DE_MAX], stuck, offset)
+                        pc[_INV_TAU], pc[_TWO_STAGE] != 0.0, pc[_DE_MIN], pc[_DE_MAX], stuck, offset)
         U, W, Q, th = x[0], x[1], x[2], x[3]
-        de_a, T_a = x[4] + offset, x[6] * P[pi, _THRUST_SCALE]
+        T_p = engine_thrust_kernel(p, x[6], U)
+        de_a, T_a = x[4] + offset, T_p * P[pi, _THRUST_SCALE]
         if violation_kernel((limits[0], limits[1], limits[2], limits[3], limits[4]), U, W, Q, th) != 0:
             status, k_end = 1, k + 1
             record_kernel(log, k + 1, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, refs[k, 0], refs[k, 1], np.nan, np.nan)
             break
-        d = derivatives_kernel(p, U, W, Q, th, de_a, x[6])
+        d = derivatives_kernel(p, U, W, Q, th, de_a, T_p)
         Udot, Qdot = d[0], d[2]
     return log, tel, status, k_end
 
