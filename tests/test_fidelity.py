@@ -57,27 +57,214 @@ def test_bad_fidelity_input_exits_2(tmp_path, capsys):
     assert main(["fidelity", str(path), "--tolerance", "thrust_lbf=lots", "--out", str(tmp_path / "o")]) == 2
     assert "--tolerance 'thrust_lbf=lots'" in capsys.readouterr().err
     assert main(["fidelity", "--model", "no_such_aircraft", "--out", str(tmp_path / "o")]) == 2
+    assert main(["fidelity", "--model", "c172p", "--airspeeds", "120,fast", "--out", str(tmp_path / "o")]) == 2
+    assert "--airspeeds '120,fast'" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.slow
 @pytest.mark.jsbsim
-def test_open_loop_report_sets_both_plants_modes_across_the_envelope(tmp_path):
+def test_open_loop_report_sets_both_plants_modes_across_the_envelope_grid(tmp_path):
+    from harness.studies.fidelity import ENVELOPE
+
     out = tmp_path / "ol"
     rc = main(["fidelity", "--model", "c172p", "--out", str(out)])
     report = json.loads((out / "fidelity.json").read_text())
     cases = report["open_loop"]
-    assert {(c["airspeed_fps"], c["altitude_ft"]) for c in cases} >= {(130.0, 1000.0), (200.0, 1000.0),
-                                                                     (130.0, 5000.0), (200.0, 5000.0)}
+    grid = {(V, h) for V in ENVELOPE["airspeed_fps"] for h in ENVELOPE["altitude_ft"]}
+    assert len(grid) == 20 and {(c["airspeed_fps"], c["altitude_ft"]) for c in cases} == grid
+    assert report["open_loop_envelope"] == {k: list(v) for k, v in ENVELOPE.items()}
     assert rc == (0 if report["verdict"] == "pass" else 1)
     for c in cases:
         q = {r["quantity"]: r for r in c["rows"]}
         assert {"thrust_lbf", "alpha_deg", "elevator_deg", "sp_wn_rad_s", "sp_zeta", "ph_wn_rad_s", "ph_zeta"} == set(q)
-        # the short period is the aero the fit matched: it agrees everywhere within 5%
-        assert q["sp_wn_rad_s"]["verdict"] == "pass", c
+        for r in q.values():  # every number is carried: the difference in tolerances too
+            assert r["ratio"] == pytest.approx(r["difference"] / r["tolerance"])
+        # the short period is the aero the fit matched: from 140 ft/s up it agrees within 5%
+        if c["airspeed_fps"] >= 140:
+            assert q["sp_wn_rad_s"]["verdict"] == "pass", c
         assert c["verdict"] == ("pass" if all(r["verdict"] == "pass" for r in c["rows"]) else "fail")
+        assert c["failed"] == [r["quantity"] for r in c["rows"] if r["verdict"] == "fail"]
     html = (out / "report.html").read_text()
-    assert "what it verifies" in html and "Case 130 ft/s, 1000 ft" in html and "data:image/png;base64," in html
+    assert "what it verifies" in html and "Case 120 ft/s, 1000 ft" in html and "data:image/png;base64," in html
+    assert (out / "envelope_map.png").exists()
+    assert "![envelope map](envelope_map.png)" in (out / "report.md").read_text()
+
+
+# -- open loop over the grid: tolerances, the envelope map and the compact report, from synthetic cases ---------
+def _case(V, h, errors=None, error=""):
+    """A synthetic open-loop case: each quantity's JSBSim value 1.0 (thrust 200 lbf) and the analytic value off
+    by ``errors[q]`` tolerances (default 0.5); ``error``: a plant could not trim."""
+    from harness.studies.fidelity import OPEN_LOOP_TOLERANCE, _judge
+
+    if error:
+        return {"airspeed_fps": V, "altitude_ft": h, "rows": [], "error": error, "failed": [], "verdict": "fail"}
+    rows = []
+    for q, t in OPEN_LOOP_TOLERANCE.items():
+        ref = 200.0 if q == "thrust_lbf" else 1.0
+        rows.append(_judge(q, ref + (errors or {}).get(q, 0.5) * (t["abs"] + t["rel"] * ref), ref))
+    failed = [r["quantity"] for r in rows if r["verdict"] != "pass"]
+    return {"airspeed_fps": V, "altitude_ft": h, "rows": rows, "error": "", "failed": failed,
+            "verdict": "fail" if failed else "pass"}
+
+
+def _grid_cases():
+    """2 airspeeds x 2 altitudes: one passing point, one over on the phugoid, one under on thrust, one untrimmed."""
+    return [_case(120.0, 1000.0), _case(200.0, 1000.0, {"ph_wn_rad_s": 1.5}),
+            _case(120.0, 8000.0, {"thrust_lbf": -2.0, "alpha_deg": -0.9}),
+            _case(200.0, 8000.0, error="JSBSim cannot trim: no steady state")]
+
+
+def test_open_loop_tolerances_are_the_issues_targets():
+    """Trim thrust within 2% of JSBSim, alpha and elevator within 0.1 deg, short-period frequency and damping
+    and the phugoid frequency within 5%, the phugoid damping within 0.02; the difference in tolerances is
+    signed and 1.0 is the limit."""
+    import math
+
+    from harness.studies.fidelity import OPEN_LOOP_TOLERANCE, _judge, tolerance_text
+
+    expect = {"thrust_lbf": (0.0, 0.02), "alpha_deg": (0.1, 0.0), "elevator_deg": (0.1, 0.0),
+              "sp_wn_rad_s": (0.0, 0.05), "sp_zeta": (0.0, 0.05), "ph_wn_rad_s": (0.0, 0.05), "ph_zeta": (0.02, 0.0)}
+    assert {q: (t["abs"], t["rel"]) for q, t in OPEN_LOOP_TOLERANCE.items()} == expect
+    assert all(t["verifies"] for t in OPEN_LOOP_TOLERANCE.values())
+    assert tolerance_text("thrust_lbf") == "2% of JSBSim" and tolerance_text("ph_zeta") == "0.02"
+
+    thrust = _judge("thrust_lbf", 203.9, 200.0)
+    assert thrust["tolerance"] == pytest.approx(4.0) and thrust["verdict"] == "pass"
+    assert thrust["ratio"] == pytest.approx(3.9 / 4.0)
+    assert _judge("thrust_lbf", 195.9, 200.0)["verdict"] == "fail"  # 2.05%, under
+    assert _judge("thrust_lbf", 195.9, 200.0)["ratio"] == pytest.approx(-4.1 / 4.0)
+    assert _judge("alpha_deg", 3.09, 3.0)["verdict"] == "pass" and _judge("alpha_deg", 3.11, 3.0)["verdict"] == "fail"
+    assert _judge("elevator_deg", -0.91, -1.0)["verdict"] == "pass"
+    assert _judge("elevator_deg", -1.11, -1.0)["verdict"] == "fail"
+    assert _judge("sp_zeta", 0.629, 0.6)["verdict"] == "pass"  # relative now: 5% of 0.6 is 0.03
+    assert _judge("sp_zeta", 0.632, 0.6)["verdict"] == "fail"
+    assert _judge("sp_wn_rad_s", 5.24, 5.0)["verdict"] == "pass"
+    assert _judge("sp_wn_rad_s", 4.74, 5.0)["verdict"] == "fail"
+    assert _judge("ph_wn_rad_s", 0.219, 0.23)["verdict"] == "pass"
+    assert _judge("ph_wn_rad_s", 0.218, 0.23)["verdict"] == "fail"
+    ph = _judge("ph_zeta", 0.079, 0.1)
+    assert ph["verdict"] == "fail" and ph["ratio"] == pytest.approx(-1.05)
+    assert _judge("ph_zeta", 0.119, 0.1)["verdict"] == "pass"
+    # a zero tolerance (a relative one about 0) holds only an exact match; a non-finite value fails
+    zero = _judge("thrust_lbf", 0.1, 0.0)
+    assert zero["verdict"] == "fail" and zero["ratio"] == math.inf
+    assert _judge("thrust_lbf", 0.0, 0.0)["ratio"] == 0.0
+    bad = _judge("sp_zeta", math.nan, 0.6)
+    assert bad["verdict"] == "fail" and math.isnan(bad["ratio"])
+
+
+def test_envelope_grids_give_each_points_verdict_and_error_in_tolerances():
+    import math
+
+    import numpy as np
+
+    from harness.studies.envelope_map import grid_of, ratio_grid, verdict_grid
+
+    cases = _grid_cases()
+    assert grid_of(cases) == ([120.0, 200.0], [1000.0, 8000.0])
+    assert verdict_grid(cases) == [["pass", "fail"], ["fail", "fail"]]  # rows: altitude ascending
+    ph = ratio_grid(cases, "ph_wn_rad_s")
+    assert ph.shape == (2, 2) and ph[0, 0] == pytest.approx(0.5) and ph[0, 1] == pytest.approx(1.5)
+    assert math.isnan(ph[1, 1])  # no trim: no value
+    assert ratio_grid(cases, "thrust_lbf")[1, 0] == pytest.approx(-2.0)
+    assert verdict_grid(cases[:3]) == [["pass", "fail"], ["fail", ""]]  # a point the grid lacks
+    assert np.isnan(ratio_grid(cases[:3], "thrust_lbf")[1, 1])
+
+
+def test_envelope_map_figure_builds_from_synthetic_cases():
+    """A panel per quantity and one of the verdicts; each cell the value and a mark, a failing cell framed,
+    an untrimmed point grey and said; the colour bar says what its colours mean."""
+    import matplotlib.patches
+
+    from harness.report.htmlpage import figure_png
+    from harness.studies.envelope_map import FAIL_MARK, PASS_MARK, envelope_map_figure
+    from harness.studies.fidelity import OPEN_LOOP_TOLERANCE, tolerance_text
+
+    qs = list(OPEN_LOOP_TOLERANCE)
+    fig = envelope_map_figure(_grid_cases(), qs, "synthetic", {q: tolerance_text(q) for q in qs})
+    panels = [ax for ax in fig.axes if ax.get_visible() and ax.get_xlabel() == "true airspeed [ft/s]"]
+    assert len(panels) == len(qs) + 1
+    assert all(ax.get_ylabel() == "altitude [ft]" for ax in panels)
+    assert panels[0].get_title() == "trim thrust [lbf]; tolerance 2% of JSBSim"
+    ph = panels[qs.index("ph_wn_rad_s")]
+    texts = [t.get_text() for t in ph.texts]
+    assert f"+0.50 {PASS_MARK}" in texts and f"+1.50 {FAIL_MARK}" in texts and "no trim" in texts
+    assert sum(isinstance(p, matplotlib.patches.Rectangle) for p in ph.patches) == 1  # the failing cell, framed
+    verdicts = [t.get_text() for t in panels[-1].texts]
+    assert f"{PASS_MARK} pass" in verdicts and f"{FAIL_MARK} no trim" in verdicts
+    assert "thrust" in verdicts and "ph wn" in verdicts  # alpha at -0.9 tolerances passes
+    bar = [ax for ax in fig.axes if "tolerance" in ax.get_xlabel()]
+    assert bar and "within [-1, 1] passes" in bar[0].get_xlabel()
+    assert figure_png(fig).startswith(b"\x89PNG")
+
+
+def test_open_loop_report_is_compact_and_carries_every_number(tmp_path):
+    """A row per grid point with each quantity's error and mark, the per-case tables collapsed, the map in
+    both pages, fidelity.json with every number and the tolerances."""
+    from harness.studies.fidelity import OPEN_LOOP_TOLERANCE, write_report
+
+    cases = _grid_cases()
+    write_report(tmp_path / "r", "Open-loop fidelity: synthetic", "fail", model="synthetic", cases=cases)
+    md = (tmp_path / "r" / "report.md").read_text()
+    html = (tmp_path / "r" / "report.html").read_text()
+    assert (tmp_path / "r" / "envelope_map.png").read_bytes().startswith(b"\x89PNG")
+    assert "![envelope map](envelope_map.png)" in md and "1 of 4 points pass" in md
+    assert "| 200 | 1000 | fail | " in md and "(+1.50) \u2717" in md and "(-2.00) \u2717" in md
+    assert "| 200 | 8000 | fail | no trim |" in md and "JSBSim cannot trim: no steady state" in md
+    assert md.count("<details>") == 4 and "<summary>Case 120 ft/s, 1000 ft: pass</summary>" in md
+    assert "| thrust_lbf | 2% of JSBSim | drag polar" in md
+    assert html.count("<details>") == 4 and "Case 200 ft/s, 8000 ft: fail" in html
+    assert "what it verifies" in html and html.count("data:image/png;base64,") == 2  # the map and the modes
+    report = json.loads((tmp_path / "r" / "fidelity.json").read_text())
+    assert report["open_loop_envelope"] == {"airspeed_fps": [120.0, 200.0], "altitude_ft": [1000.0, 8000.0]}
+    assert report["open_loop_tolerance"] == json.loads(json.dumps(OPEN_LOOP_TOLERANCE))
+    row = report["open_loop"][1]["rows"][5]
+    assert row["quantity"] == "ph_wn_rad_s" and row["ratio"] == pytest.approx(1.5) and row["verdict"] == "fail"
+    assert set(row) >= {"analytic", "jsbsim", "difference", "tolerance", "ratio", "verdict", "verifies"}
+
+
+def test_open_loop_cases_tick_once_per_grid_point_and_name_the_plant_that_cannot_trim(monkeypatch):
+    """open_loop_cases over a grid with the plants' linearisations stubbed: a progress tick per point, a point
+    where JSBSim cannot trim a failing case saying so."""
+    from types import SimpleNamespace
+
+    import aircraft_models.linearise as linearise
+    from aircraft_models.trim import TrimError
+    from harness.studies.fidelity import open_loop_cases
+
+    def modes(V, h, scale=1.0):
+        mode = SimpleNamespace
+        trim = SimpleNamespace(as_dict=lambda: {"thrust_lbf": 200.0 * scale, "alpha_deg": 2.0, "elevator_deg": -1.0})
+        return SimpleNamespace(trim=trim, short_period=mode(wn_rad_s=5.0, zeta=0.6, eigenvalues=(-3 + 4j, -3 - 4j)),
+                               phugoid=mode(wn_rad_s=0.2 * scale, zeta=0.1, eigenvalues=(-0.02 + 0.2j, -0.02 - 0.2j)))
+
+    def jsbsim(model, V, h):
+        if V == 200.0 and h == 8000.0:
+            raise TrimError("no steady state")
+        return modes(V, h, 1.1 if V == 200.0 else 1.0)
+
+    monkeypatch.setattr(linearise, "analytic_modes", lambda aircraft, V, h: modes(V, h))
+    monkeypatch.setattr(linearise, "jsbsim_modes", jsbsim)
+    ticks = []
+    cases = open_loop_cases("c172p", {"airspeed_fps": (120.0, 200.0), "altitude_ft": (1000.0, 8000.0)}, ticks.append)
+    assert ticks == [1, 1, 1, 1] and len(cases) == 4
+    by = {(c["airspeed_fps"], c["altitude_ft"]): c for c in cases}
+    assert by[(120.0, 1000.0)]["verdict"] == "pass" and by[(120.0, 1000.0)]["failed"] == []
+    assert by[(200.0, 1000.0)]["failed"] == ["thrust_lbf", "ph_wn_rad_s"]
+    untrimmed = by[(200.0, 8000.0)]
+    assert untrimmed["verdict"] == "fail" and untrimmed["rows"] == []
+    assert untrimmed["error"] == "JSBSim cannot trim: no steady state"
+
+
+def test_grid_options_parse_and_refuse_bad_values():
+    from harness.errors import UserError
+    from harness.studies.fidelity import parse_grid
+
+    assert parse_grid("200, 120,160,120", "--airspeeds") == (120.0, 160.0, 200.0)
+    for bad in ("", "fast", "120,-5", "120,nan", ","):
+        with pytest.raises(UserError, match="--airspeeds"):
+            parse_grid(bad, "--airspeeds")
 
 
 def test_channel_differences_and_each_runs_own_verdict():

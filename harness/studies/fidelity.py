@@ -9,10 +9,14 @@ internals: gains, adaptive weights) the report gives the RMS and the largest dif
 JSBSim minus analytic, when it occurs, and a verdict against :data:`CHANNEL_TOLERANCE`.
 
 **Open loop** (``harness fidelity --model c172p``, and a section of every scenario report):
-over :data:`ENVELOPE` the fitted model and JSBSim are trimmed and linearised
+at every point of the grid :data:`ENVELOPE` (airspeed x altitude; ``--airspeeds`` / ``--altitudes``
+override it) the fitted model and JSBSim are trimmed and linearised
 (:mod:`aircraft_models.linearise`); trim thrust, alpha and elevator and the short-period and
-phugoid frequency and damping are set side by side against :data:`OPEN_LOOP_TOLERANCE`, one
-table per case saying what each row verifies (after NASA's NESC check cases).
+phugoid frequency and damping are set side by side against :data:`OPEN_LOOP_TOLERANCE` (issue 22's
+targets). The report shows the envelope map (:mod:`harness.studies.envelope_map`: each quantity's
+error in tolerances over the grid, and the verdict at every point), a compact table with a row per
+grid point, and, collapsed, one table per case saying what each row verifies (after NASA's NESC
+check cases). A point where either plant cannot trim is a failing case with the reason.
 
 Tolerance defaults (closed loop, per channel: largest |difference| and RMS difference, channel
 units, :data:`CHANNEL_TOLERANCE`) are overridden by the scenario's ``fidelity_tolerance``
@@ -42,10 +46,11 @@ from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.report.results import fmt as _fmt
 from harness.run import ScenarioOutcome, run_scenario
 from harness.scenario import CostReference, Scenario, load_scenario
+from harness.studies.envelope_map import QUANTITY_LABEL, envelope_map_figure, grid_of, summary_table
 
 __all__ = ["CHANNEL_TOLERANCE", "CONTROL_CHANNELS", "ChannelDiff", "ENVELOPE", "OPEN_LOOP_TOLERANCE", "STATE_CHANNELS",
-           "UNITS", "channel_diffs", "closed_loop_rows", "fly_both", "open_loop_cases", "parse_tolerances",
-           "scenario_tolerances", "write_report"]
+           "UNITS", "channel_diffs", "closed_loop_rows", "fly_both", "open_loop_cases", "parse_grid",
+           "parse_tolerances", "scenario_tolerances", "tolerance_text", "write_report"]
 
 #: closed-loop tolerances, JSBSim minus analytic: (largest |difference|, RMS difference), channel units
 CHANNEL_TOLERANCE: dict[str, tuple[float, float]] = {
@@ -57,17 +62,19 @@ CONTROL_CHANNELS = ("elevator_deg", "thrust_lbf")
 UNITS = {"U_fps": "ft/s", "W_fps": "ft/s", "Q_dps": "deg/s", "theta_deg": "deg", "elevator_deg": "deg",
          "thrust_lbf": "lbf"}
 
-#: the open-loop envelope: true airspeeds (ft/s) x altitudes (ft)
-ENVELOPE = {"airspeed_fps": (130.0, 165.0, 200.0), "altitude_ft": (1000.0, 5000.0)}
-#: open-loop tolerances: |JSBSim - analytic| <= abs + rel * |JSBSim|, and what each row verifies
+#: the open-loop envelope, a grid: true airspeeds (ft/s) x altitudes (ft); ``--airspeeds`` / ``--altitudes``
+#: override it on the command line
+ENVELOPE: dict[str, tuple[float, ...]] = {"airspeed_fps": (120.0, 140.0, 160.0, 180.0, 200.0),
+                                          "altitude_ft": (1000.0, 3000.0, 5000.0, 8000.0)}
+#: open-loop tolerances (issue 22's targets): |analytic - JSBSim| <= abs + rel * |JSBSim|, and what each row verifies
 OPEN_LOOP_TOLERANCE: dict[str, dict] = {
-    "thrust_lbf": {"abs": 5.0, "rel": 0.05, "verifies": "drag polar and thrust balance in level flight"},
-    "alpha_deg": {"abs": 0.25, "rel": 0.0, "verifies": "lift curve: trim angle of attack"},
-    "elevator_deg": {"abs": 0.5, "rel": 0.0, "verifies": "pitching-moment balance: trim elevator"},
+    "thrust_lbf": {"abs": 0.0, "rel": 0.02, "verifies": "drag polar and thrust balance in level flight"},
+    "alpha_deg": {"abs": 0.1, "rel": 0.0, "verifies": "lift curve: trim angle of attack"},
+    "elevator_deg": {"abs": 0.1, "rel": 0.0, "verifies": "pitching-moment balance: trim elevator"},
     "sp_wn_rad_s": {"abs": 0.0, "rel": 0.05, "verifies": "short-period frequency: Cm_alpha, Cm_q, Iyy"},
-    "sp_zeta": {"abs": 0.05, "rel": 0.0, "verifies": "short-period damping: Cm_q, Cm_alphadot, CL_alpha"},
-    "ph_wn_rad_s": {"abs": 0.0, "rel": 0.10, "verifies": "phugoid frequency: speed stability"},
-    "ph_zeta": {"abs": 0.05, "rel": 0.0, "verifies": "phugoid damping: drag and thrust change with speed"},
+    "sp_zeta": {"abs": 0.0, "rel": 0.05, "verifies": "short-period damping: Cm_q, Cm_alphadot, CL_alpha"},
+    "ph_wn_rad_s": {"abs": 0.0, "rel": 0.05, "verifies": "phugoid frequency: speed stability"},
+    "ph_zeta": {"abs": 0.02, "rel": 0.0, "verifies": "phugoid damping: drag and thrust change with speed"},
 }
 
 
@@ -220,17 +227,42 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
 
 
 # -- open loop ---------------------------------------------------------------------------
+def tolerance_text(name: str) -> str:
+    """``OPEN_LOOP_TOLERANCE[name]`` in words: "2% of JSBSim", "0.1", "0.02 + 5% of JSBSim"."""
+    tol = OPEN_LOOP_TOLERANCE[name]
+    parts = ([f"{tol['abs']:g}"] if tol["abs"] else []) + ([f"{100 * tol['rel']:g}% of JSBSim"] if tol["rel"] else [])
+    return " + ".join(parts) or "0"
+
+
 def _judge(name: str, analytic: float, jsbsim: float) -> dict:
+    """One quantity of one case: the difference analytic - JSBSim, its tolerance
+    (:data:`OPEN_LOOP_TOLERANCE`: abs + rel x |JSBSim|), the difference in tolerances (``ratio``:
+    1.0 is the limit, the sign the difference's) and the verdict."""
     tol = OPEN_LOOP_TOLERANCE[name]
     limit = tol["abs"] + tol["rel"] * abs(jsbsim)
     diff = analytic - jsbsim
+    if not math.isfinite(diff) or not math.isfinite(limit):
+        ratio = math.nan
+    elif limit > 0:
+        ratio = diff / limit
+    else:  # a zero tolerance (rel only, JSBSim's value 0): only an exact match is within it
+        ratio = 0.0 if diff == 0 else math.copysign(math.inf, diff)
     return {"quantity": name, "verifies": tol["verifies"], "analytic": analytic, "jsbsim": jsbsim,
-            "difference": diff, "tolerance": limit,
+            "difference": diff, "tolerance": limit, "ratio": ratio,
             "verdict": "pass" if math.isfinite(diff) and abs(diff) <= limit else "fail"}
 
 
-def open_loop_cases(model: str, envelope: dict = ENVELOPE) -> list[dict]:
-    """One case per (airspeed, altitude): trim and modes of the fitted model and of JSBSim."""
+def _trim_values(m) -> dict[str, float]:
+    d = m.trim.as_dict()
+    return {"thrust_lbf": d["thrust_lbf"], "alpha_deg": d["alpha_deg"], "elevator_deg": d["elevator_deg"],
+            "sp_wn_rad_s": m.short_period.wn_rad_s, "sp_zeta": m.short_period.zeta,
+            "ph_wn_rad_s": m.phugoid.wn_rad_s, "ph_zeta": m.phugoid.zeta}
+
+
+def open_loop_cases(model: str, envelope: dict = ENVELOPE, progress=None) -> list[dict]:
+    """One case per grid point (airspeed, altitude) of ``envelope``: trim and modes of the fitted model and
+    of JSBSim, each quantity judged by :func:`_judge`. A point where either plant cannot trim is a failing
+    case, ``error`` saying which plant and why. ``progress(1)`` is called once per grid point."""
     from aircraft_models.aircraft import load_aircraft
     from aircraft_models.linearise import analytic_modes, jsbsim_modes
     from aircraft_models.trim import TrimError
@@ -240,25 +272,28 @@ def open_loop_cases(model: str, envelope: dict = ENVELOPE) -> list[dict]:
     cases = []
     for h in envelope["altitude_ft"]:
         for V in envelope["airspeed_fps"]:
-            case = {"airspeed_fps": V, "altitude_ft": h, "rows": [], "error": ""}
+            case = {"airspeed_fps": V, "altitude_ft": h, "rows": [], "error": "", "failed": []}
+            lin, errors = {}, []
             try:
-                lin = {"analytic": analytic_modes(aircraft, V, h), "jsbsim": jsbsim_modes(fdm_model, V, h)}
+                lin["analytic"] = analytic_modes(aircraft, V, h)
             except TrimError as exc:
-                case.update(error=str(exc), verdict="fail")
-                cases.append(case)
-                continue
-            vals = {}
-            for k, m in lin.items():
-                d = m.trim.as_dict()
-                vals[k] = {"thrust_lbf": d["thrust_lbf"], "alpha_deg": d["alpha_deg"],
-                           "elevator_deg": d["elevator_deg"], "sp_wn_rad_s": m.short_period.wn_rad_s,
-                           "sp_zeta": m.short_period.zeta, "ph_wn_rad_s": m.phugoid.wn_rad_s,
-                           "ph_zeta": m.phugoid.zeta}
-            case["rows"] = [_judge(q, vals["analytic"][q], vals["jsbsim"][q]) for q in OPEN_LOOP_TOLERANCE]
-            case["eigenvalues"] = {k: [[z.real, z.imag] for mode in (m.short_period, m.phugoid)
-                                       for z in mode.eigenvalues] for k, m in lin.items()}
-            case["verdict"] = "pass" if all(r["verdict"] == "pass" for r in case["rows"]) else "fail"
+                errors.append(f"the analytic model cannot trim: {exc}")
+            try:
+                lin["jsbsim"] = jsbsim_modes(fdm_model, V, h)
+            except TrimError as exc:
+                errors.append(f"JSBSim cannot trim: {exc}")
+            if errors:
+                case.update(error="; ".join(errors), verdict="fail")
+            else:
+                vals = {k: _trim_values(m) for k, m in lin.items()}
+                case["rows"] = [_judge(q, vals["analytic"][q], vals["jsbsim"][q]) for q in OPEN_LOOP_TOLERANCE]
+                case["eigenvalues"] = {k: [[z.real, z.imag] for mode in (m.short_period, m.phugoid)
+                                           for z in mode.eigenvalues] for k, m in lin.items()}
+                case["failed"] = [r["quantity"] for r in case["rows"] if r["verdict"] != "pass"]
+                case["verdict"] = "fail" if case["failed"] else "pass"
             cases.append(case)
+            if progress is not None:
+                progress(1)
     return cases
 
 
@@ -279,7 +314,8 @@ def _modes_figure(cases: list[dict], model: str):
             ax.plot(V, [r["analytic"] for r in row], color=f"C{ai}", marker="o", label=f"analytic, {h:g} ft")
             ax.plot(V, [r["jsbsim"] for r in row], color=f"C{ai}", marker="s", ls="--", label=f"JSBSim, {h:g} ft")
     for ax, q in zip(axes, qs):
-        ax.set_title(q, fontsize=9)
+        label, _, unit = QUANTITY_LABEL[q]
+        ax.set_title(f"{label} [{unit}]" if unit else label, fontsize=9)
         ax.set_xlabel("airspeed [ft/s]", fontsize=8)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
@@ -290,38 +326,72 @@ def _modes_figure(cases: list[dict], model: str):
     return fig
 
 
+_CASE_HEADER = ["quantity", "what it verifies", "analytic", "JSBSim", "difference", "tolerance", "in tolerances",
+                "verdict"]
+
+
+def _case_rows(c: dict) -> list[list[object]]:
+    return [[r["quantity"], r["verifies"], _fmt(r["analytic"]), _fmt(r["jsbsim"]), _fmt(r["difference"]),
+             _fmt(r["tolerance"]), _fmt(r.get("ratio"), ".2f"), r["verdict"]] for r in c["rows"]]
+
+
+def _case_title(c: dict) -> str:
+    return f"Case {c['airspeed_fps']:g} ft/s, {c['altitude_ft']:g} ft: {c['verdict']}"
+
+
+def _open_loop_intro(cases: list[dict]) -> tuple[str, list[list[object]]]:
+    """The section's opening paragraph and the table of tolerances (quantity, tolerance, what it verifies)."""
+    V, h = grid_of(cases)
+    passed = sum(c["verdict"] == "pass" for c in cases)
+    text = (f"Each grid point ({len(V)} airspeeds {', '.join(f'{v:g}' for v in V)} ft/s x {len(h)} altitudes "
+            f"{', '.join(f'{a:g}' for a in h)} ft) trims both plants in level flight and linearises them with the "
+            "controls held (analytic: finite-difference Jacobian of Eqs. 1-2; JSBSim: its FGLinearization, "
+            "longitudinal block). Tolerance: |analytic - JSBSim| <= abs + rel x |JSBSim|. "
+            f"{passed} of {len(cases)} points pass.")
+    return text, [[q, tolerance_text(q), t["verifies"]] for q, t in OPEN_LOOP_TOLERANCE.items()]
+
+
+_MAP_NOTE = ("The envelope map: per quantity, each grid point coloured by its difference analytic - JSBSim in "
+             "tolerances (red: the analytic model above JSBSim, blue: below; within [-1, 1] passes), the value, "
+             "a mark (\u2713 within, \u2717 over tolerance, framed) and the difference in the quantity's units; "
+             "the last panel the verdict at every point.")
+_TABLE_NOTE = ("A row per grid point, a column per quantity: the difference analytic - JSBSim in the "
+               "quantity's units, in brackets in tolerances (within [-1, 1] passes), \u2713 within or \u2717 over.")
+
+
 def _open_loop_md(model: str, cases: list[dict]) -> list[str]:
-    lines = [f"## Open-loop fidelity: {model} against JSBSim", "",
-             "Each case trims both plants in level flight and linearises them with the controls held "
-             "(analytic: finite-difference Jacobian of Eqs. 1-2; JSBSim: its FGLinearization, longitudinal "
-             "block). Tolerance: |analytic - JSBSim| <= abs + rel x |JSBSim|.", "",
-             "![modes](modes.png)", ""]
+    intro, tol_rows = _open_loop_intro(cases)
+    header, rows, _, _ = summary_table(cases, list(OPEN_LOOP_TOLERANCE))
+    lines = [f"## Open-loop fidelity: {model} against JSBSim", "", intro, "",
+             *md_table(["quantity", "tolerance", "what it verifies"], tol_rows), "",
+             _MAP_NOTE, "", "![envelope map](envelope_map.png)", "",
+             "### Every grid point", "", _TABLE_NOTE, "", *md_table(header, rows), "",
+             "![modes](modes.png)", "", "### Each case", ""]
     for c in cases:
-        lines += [f"### Case {c['airspeed_fps']:g} ft/s, {c['altitude_ft']:g} ft: {c['verdict']}", ""]
-        if c["error"]:
-            lines += [c["error"], ""]
-            continue
-        lines += md_table(["quantity", "what it verifies", "analytic", "JSBSim", "difference", "tolerance", "verdict"],
-                          [[r["quantity"], r["verifies"], _fmt(r["analytic"]), _fmt(r["jsbsim"]),
-                            _fmt(r["difference"]), _fmt(r["tolerance"]), r["verdict"]] for r in c["rows"]]) + [""]
+        lines += ["<details>", f"<summary>{_case_title(c)}</summary>", ""]
+        lines += [c["error"]] if c["error"] else md_table(_CASE_HEADER, _case_rows(c))
+        lines += ["", "</details>", ""]
     return lines
 
 
-def _open_loop_html(model: str, cases: list[dict], modes_png: bytes) -> list[str]:
-    body = [f"<h2>Open-loop fidelity: {esc(model)} against JSBSim</h2>",
-            "<p>Each case trims both plants in level flight and linearises them with the controls held (analytic: "
-            "finite-difference Jacobian of Eqs. 1-2; JSBSim: its FGLinearization, longitudinal block). Tolerance: "
-            "|analytic - JSBSim| &le; abs + rel &times; |JSBSim|.</p>", img(modes_png, "open-loop modes")]
+def _open_loop_html(model: str, cases: list[dict], pngs: dict[str, bytes]) -> list[str]:
+    intro, tol_rows = _open_loop_intro(cases)
+    header, rows, classes, cells = summary_table(cases, list(OPEN_LOOP_TOLERANCE))
+    body = [f"<h2>Open-loop fidelity: {esc(model)} against JSBSim</h2>", f"<p>{esc(intro)}</p>",
+            table(["quantity", "tolerance", "what it verifies"], tol_rows),
+            f"<p>{esc(_MAP_NOTE)}</p>", img(pngs["envelope_map"], "envelope map"),
+            "<h3>Every grid point</h3>", f"<p>{esc(_TABLE_NOTE)}</p>",
+            # one line per cell of a quantity (the last column, what fails, may wrap)
+            "<style>.grid td{white-space:nowrap}.grid td:last-child{white-space:normal}</style>",
+            f"<div class='grid'>{table(header, rows, classes, cells)}</div>",
+            img(pngs["modes"], "open-loop modes"), "<h3>Each case</h3>"]
     for c in cases:
-        body.append(f"<h3 class='{c['verdict']}'>Case {c['airspeed_fps']:g} ft/s, {c['altitude_ft']:g} ft: "
-                    f"{esc(c['verdict'])}</h3>")
+        body.append(f"<details><summary class='{c['verdict']}'>{esc(_case_title(c))}</summary>")
         if c["error"]:
             body.append(f"<p>{esc(c['error'])}</p>")
-            continue
-        body.append(table(["quantity", "what it verifies", "analytic", "JSBSim", "difference", "tolerance", "verdict"],
-                          [[r["quantity"], r["verifies"], _fmt(r["analytic"]), _fmt(r["jsbsim"]),
-                            _fmt(r["difference"]), _fmt(r["tolerance"]), r["verdict"]] for r in c["rows"]],
-                          [r["verdict"] for r in c["rows"]]))
+        else:
+            body.append(table(_CASE_HEADER, _case_rows(c), [r["verdict"] for r in c["rows"]]))
+        body.append("</details>")
     return body
 
 
@@ -382,6 +452,8 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
         if internals:
             pngs["internals"] = figure_png(_overlay_figure(a, j, internals, f"{sc.name}: controller internals"))
     if cases is not None:
+        pngs["envelope_map"] = figure_png(envelope_map_figure(
+            cases, list(OPEN_LOOP_TOLERANCE), model, {q: tolerance_text(q) for q in OPEN_LOOP_TOLERANCE}))
         pngs["modes"] = figure_png(_modes_figure(cases, model))
     md = [f"# {title}", "", f"Overall verdict: **{verdict}**", ""]
     body = [f"<h1>{esc(title)}</h1>", f"<p class='{verdict}'>Overall verdict: <b>{esc(verdict)}</b></p>"]
@@ -389,10 +461,10 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
         md += _closed_loop_md(sc, rows)
         if "internals" in pngs:
             md += ["![controller internals](internals.png)", ""]
-        body += _closed_loop_html(sc, rows, {k: v for k, v in pngs.items() if k != "modes"})
+        body += _closed_loop_html(sc, rows, {k: v for k, v in pngs.items() if k not in ("modes", "envelope_map")})
     if cases is not None:
         md += _open_loop_md(model, cases)
-        body += _open_loop_html(model, cases, pngs["modes"])
+        body += _open_loop_html(model, cases, pngs)
     v = versions()
     md += ["## Versions", "", ", ".join(f"{k} {val}" for k, val in v.items()), ""]
     body.append(f"<h2>Versions</h2><p>{esc(', '.join(f'{k} {val}' for k, val in v.items()))}</p>")
@@ -403,7 +475,9 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
         (tmp / "report.html").write_text(page(title, body))
         (tmp / "fidelity.json").write_text(strict_json(
             {"scenario": sc.name if sc else None, "model": model, "verdict": verdict, "rows": rows,
-             "open_loop": cases, "versions": v}))
+             "open_loop": cases, "open_loop_envelope": dict(zip(("airspeed_fps", "altitude_ft"), grid_of(cases)))
+             if cases else None, "open_loop_tolerance": OPEN_LOOP_TOLERANCE if cases is not None else None,
+             "versions": v}))
 
 
 def scenario_tolerances(sc: Scenario) -> dict[str, tuple[float, float]]:
@@ -440,6 +514,20 @@ def parse_tolerances(items: list[str], base: dict[str, tuple[float, float]] | No
     return tol
 
 
+def parse_grid(text: str, option: str) -> tuple[float, ...]:
+    """A comma-separated list of grid values (``--airspeeds 120,160,200``): positive finite numbers, returned
+    sorted without repeats."""
+    from harness.errors import UserError
+
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+        if not values or any(not (math.isfinite(v) and v > 0) for v in values):
+            raise ValueError
+    except ValueError:
+        raise UserError(f"{option} {text!r}: expected comma-separated positive numbers, e.g. 120,160,200") from None
+    return tuple(sorted(set(values)))
+
+
 def cmd_fidelity(args: argparse.Namespace) -> int:
     """``harness fidelity``: compare the plants closed and open loop and write the report; returns the exit code."""
     from harness.errors import UserError
@@ -456,6 +544,11 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
     else:
         unknown, model = set(), args.model
         out = Path(args.out) if args.out else Path("runs") / f"{model}_open_loop"
+    envelope = dict(ENVELOPE)  # the grid, each axis overridden by its option
+    for key, option, text in (("airspeed_fps", "--airspeeds", args.airspeeds), ("altitude_ft", "--altitudes",
+                                                                                args.altitudes)):
+        if text:
+            envelope[key] = parse_grid(text, option)
     if model is not None:
         from aircraft_models.aircraft import load_aircraft
 
@@ -482,12 +575,15 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
                   f"({r['run_verdict_analytic']})  JSBSim {_fmt(r['jperf_jsbsim']):>10} ({r['run_verdict_jsbsim']})"
                   + (f"  over tolerance: {', '.join(bad)}" if bad else ""))
     if model is not None:
-        cases = open_loop_cases(model)
+        n_points = len(envelope["airspeed_fps"]) * len(envelope["altitude_ft"])
+        with progress_bar(n_points, f"open loop {model}") as bar:
+            cases = open_loop_cases(model, envelope, bar.update)
         verdicts += [c["verdict"] for c in cases]
         for c in cases:
-            bad = [r["quantity"] for r in c["rows"] if r["verdict"] == "fail"] or ([c["error"]] if c["error"] else [])
+            bad = c["failed"] or ([c["error"]] if c["error"] else [])
             print(f"open loop {model} {c['airspeed_fps']:g} ft/s {c['altitude_ft']:g} ft: {c['verdict']}"
                   + (f" ({', '.join(bad)})" if bad else ""))
+        print(f"open loop {model}: {sum(c['verdict'] == 'pass' for c in cases)} of {len(cases)} grid points pass")
     verdict = "pass" if all(v == "pass" for v in verdicts) else "fail"
     title = f"Plant fidelity: {sc.name}" if sc else f"Open-loop fidelity: {model}"
     write_report(target, title, verdict, sc, outcomes, rows, model, cases)
@@ -506,5 +602,11 @@ def register_cli(sub) -> None:
     p.add_argument("--out", help="report directory (default runs/<scenario>_fidelity or runs/<model>_open_loop)")
     p.add_argument("--tolerance", action="append", metavar="CHANNEL=MAX[/RMS]",
                    help="closed-loop tolerance of a channel, overriding the default (repeatable)")
+    p.add_argument("--airspeeds", metavar="V1,V2,...",
+                   help="open-loop grid's true airspeeds, ft/s (default "
+                        f"{','.join(f'{v:g}' for v in ENVELOPE['airspeed_fps'])})")
+    p.add_argument("--altitudes", metavar="H1,H2,...",
+                   help="open-loop grid's altitudes, ft (default "
+                        f"{','.join(f'{h:g}' for h in ENVELOPE['altitude_ft'])})")
     p.add_argument("--no-open-loop", action="store_true", help="with a scenario: skip the open-loop section")
     p.set_defaults(func=cmd_fidelity)
