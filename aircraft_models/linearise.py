@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .aircraft import AircraftData
-from .longitudinal import LongitudinalDynamics
+from .longitudinal import LongitudinalDynamics, engine_thrust_kernel
 from .trim import TrimPoint, trim_level_flight
 
 __all__ = ["LinearModes", "Mode", "analytic_jacobian", "analytic_modes", "jsbsim_modes", "modes_of"]
@@ -79,18 +79,24 @@ def modes_of(A: np.ndarray) -> tuple[Mode, Mode]:
 
 
 def analytic_jacobian(aircraft: AircraftData, trim: TrimPoint) -> np.ndarray:
-    """d(Udot, Wdot, Qdot, thetadot)/d(U, W, Q, theta) of Eqs. 1-2 at ``trim``, controls held."""
+    """d(Udot, Wdot, Qdot, thetadot)/d(U, W, Q, theta) of Eqs. 1-2 at ``trim``, controls and the engine's
+    state held: the propeller's thrust follows the airspeed as at a held rpm (``T_U``, 0 in the paper's model),
+    as FGLinearization holds JSBSim's engine rpm."""
     dyn = LongitudinalDynamics(aircraft, trim.altitude_ft, trim.state.U)
     x0 = np.array(trim.state, dtype=float)
-    de, T = trim.controls
+    de, T0 = trim.controls
+
+    def derivatives(x: np.ndarray) -> np.ndarray:
+        T = engine_thrust_kernel(dyn.p, T0, x[0])
+        return np.array(dyn.derivatives(x[0], x[1], x[2], x[3], de, T))
+
     A = np.empty((4, 4))
     for j in range(4):
         h = _FD_STEP * _FD_SCALE[j] * max(1.0, abs(x0[j]))
         xp, xm = x0.copy(), x0.copy()
         xp[j] += h
         xm[j] -= h
-        A[:, j] = (np.array(dyn.derivatives(xp[0], xp[1], xp[2], xp[3], de, T))
-                   - np.array(dyn.derivatives(xm[0], xm[1], xm[2], xm[3], de, T))) / (2.0 * h)
+        A[:, j] = (derivatives(xp) - derivatives(xm)) / (2.0 * h)
     return A
 
 

@@ -115,18 +115,16 @@ def _engine_time_constant(fdm, plant: JSBSimPlant, altitude_ft: float, s: FitSet
     return float(res.x), float(np.max(np.abs(frac - two_lags(res.x))) * abs(T[-1] - T0))
 
 
-def _speed_derivative(fdm, du: float) -> float:
-    """dT/dU at the trim with the engine's rpm held (re-initialised at U -/+ du): the propeller alone."""
+def _speed_derivative(fdm, plant: JSBSimPlant, altitude_ft: float, du: float) -> float:
+    """dT/dU at the trim's throttle, the engine in its steady state at each speed (the FDM's thrust map,
+    :class:`~aircraft_models.jsbsim.thrust.ThrustMap`): the thrust change the phugoid, slow beside the
+    engine's lag, sees. (At a held rpm the propeller's is about twice as large; JSBSim's FGLinearization
+    phugoid agrees with this one, docs/jsbsim.md.)"""
     p = FIT_PROPERTIES
-    U, W, th = fdm[p["U"]], fdm[p["W"]], fdm[p["theta"]]
-    out = []
-    for d in (-du, du):
-        fdm[p["ic_theta"]], fdm[p["ic_u"]], fdm[p["ic_w"]], fdm[p["ic_q"]] = th, U + d, W, 0.0
-        fdm.run_ic()
-        out.append(fdm[p["thrust"]])
-    fdm[p["ic_u"]] = U
-    fdm.run_ic()
-    return (out[1] - out[0]) / (2 * du)
+    U = fdm[p["U"]]
+    tmap = plant.thrust_map(altitude_ft)
+    th = tmap.throttle(fdm[p["thrust"]], U)
+    return (tmap.thrust_at(th, U + du) - tmap.thrust_at(th, U - du)) / (2 * du)
 
 
 @dataclass
@@ -140,7 +138,7 @@ class GridPoint:
     thrust_per_fps: float
 
 
-def _grid_point(fdm, chain: ElevatorChain, V: float, h: float, s: FitSettings) -> GridPoint:
+def _grid_point(fdm, chain: ElevatorChain, plant: JSBSimPlant, V: float, h: float, s: FitSettings) -> GridPoint:
     p = FIT_PROPERTIES
     U1, W1, th1 = fdm[p["U"]], fdm[p["W"]], fdm[p["theta"]]
     de1, pitch_trim = fdm[p["elevator_pos"]], fdm[p["pitch_trim"]]
@@ -149,7 +147,7 @@ def _grid_point(fdm, chain: ElevatorChain, V: float, h: float, s: FitSettings) -
     trim = {"U": U1, "W": W1, "theta": th1, "alpha": alpha1, "elevator": de1, "thrust": fdm[p["thrust"]],
             "qbar": fdm[p["qbar"]], "CD": fdm[p["drag"]] / qS, "CL": fdm[p["lift"]] / qS,
             "throttle": fdm[p["throttle_cmd"]]}
-    dTdU = _speed_derivative(fdm, s.speed_step_fps)
+    dTdU = _speed_derivative(fdm, plant, h, s.speed_step_fps)
     rows = [_sample(fdm, chain, pitch_trim, V, th1, alpha1 + math.radians(a), math.radians(q),
                     de1 + math.radians(e), 0.0)
             for a in s.alpha_offsets_deg for q in s.q_offsets_dps for e in s.elevator_offsets_deg]
@@ -188,7 +186,7 @@ def identify(jsbsim_model: str = "c172p", airspeed_fps: float = 168.9, altitude_
             for h in s.grid_altitudes_ft:
                 for V in s.grid_airspeeds_fps:
                     try:
-                        grid.append(_grid_point(trimmed(V, h), chain, V, h, s))
+                        grid.append(_grid_point(trimmed(V, h), chain, plant, V, h, s))
                     except TrimError:
                         skipped.append((V, h))  # outside the model's trimmable range (c182: below ~150 ft/s)
                     if progress is not None:

@@ -63,7 +63,7 @@ class FitSettings(_Frozen):
     grid_altitudes_ft: tuple[float, ...] = Field(description="...times altitudes")
     alphadot_probe_elevator_deg: float = Field(description="an elevator offset whose accelerations give alpha-dot")
     engine_step_lbf: Positive = Field(description="thrust step for the engine time constant")
-    speed_step_fps: Positive = Field(2.0, description="airspeed step for the propeller's dT/dU at a held rpm")
+    speed_step_fps: Positive = Field(5.0, description="airspeed step for the steady thrust's dT/dU")
     engine_step_s: Positive
     fdm_dt_s: Positive
     rate_limit_dps: Positive = Field(description="written as the elevator rate limit (the FCS has none: wide)")

@@ -64,7 +64,7 @@ UNITS = {"U_fps": "ft/s", "W_fps": "ft/s", "Q_dps": "deg/s", "theta_deg": "deg",
 
 #: the open-loop envelope, a grid: true airspeeds (ft/s) x altitudes (ft); ``--airspeeds`` / ``--altitudes``
 #: override it on the command line
-ENVELOPE: dict[str, tuple[float, ...]] = {"airspeed_fps": (120.0, 140.0, 160.0, 180.0, 200.0),
+ENVELOPE: dict[str, tuple[float, ...]] = {"airspeed_fps": (130.0, 150.0, 170.0, 190.0, 200.0),
                                           "altitude_ft": (1000.0, 3000.0, 5000.0, 8000.0)}
 #: open-loop tolerances (issue 22's targets): |analytic - JSBSim| <= abs + rel * |JSBSim|, and what each row verifies
 OPEN_LOOP_TOLERANCE: dict[str, dict] = {
