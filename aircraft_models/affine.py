@@ -38,7 +38,7 @@ from .atmosphere import isa_density
 from .jit import kernel
 from .normalisation import Normalisation
 
-__all__ = ["AffineModel", "MATH", "NUMPY", "about_trim", "fg_kernel", "fg_terms", "linearise"]
+__all__ = ["AffineModel", "MATH", "NUMPY", "about_trim", "controllers_model", "fg_kernel", "fg_terms", "linearise"]
 
 MATH = SimpleNamespace(sin=math.sin, cos=math.cos, atan2=math.atan2, sqrt=math.sqrt)
 NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, atan2=np.arctan2, sqrt=np.sqrt)
@@ -50,6 +50,10 @@ class AffineModel:
     ``aircraft`` is the controller's model of the aircraft: a Cm_alpha estimate error
     is a model built from data with a changed Cm_alpha.
     """
+
+    #: beyond Eq. 6 (:func:`controllers_model`): the prop wash's elevator power per unit normalised
+    #: thrust deviation, normalised (x3' gains ``wash u2 delta_e``); 0 in the paper's model
+    wash: float = 0.0
 
     def __init__(self, aircraft: AircraftData, norm: Normalisation) -> None:
         a, geo, ms = aircraft.aero, aircraft.geometry, aircraft.mass
@@ -109,6 +113,19 @@ def about_trim(aircraft: AircraftData, trim) -> AircraftData:
     aero = a.model_copy(update={"Cm_de": a.Cm_de + a.Cm_de_thrust * trim.controls.thrust / qS,
                                 "CD0": CD - CDK * w * w, "CDK": CDK, "CD_alpha": 0.0, "Cm_de_thrust": 0.0})
     return aircraft.model_copy(update={"aero": aero})
+
+
+def controllers_model(aircraft: AircraftData, norm: Normalisation) -> AffineModel:
+    """The controllers' model of ``aircraft`` about ``norm``'s trim: Eq. 7 of :func:`about_trim`'s
+    coefficients, and the prop wash's change with thrust that Eq. 6's form leaves out, for the
+    inversion (:attr:`AffineModel.wash`; 0 in the paper's model)."""
+    model = AffineModel(about_trim(aircraft, norm.trim), norm)
+    a = aircraft.aero
+    if a.Cm_de_thrust != 0.0:
+        # Qdot gains cbar Cm_de_thrust T de / Iyy (T/(qbar S) times qbar S cbar / Iyy): per u2 and rad, over Q_max
+        model.wash = (aircraft.geometry.chord_ft * a.Cm_de_thrust * norm.u_scale[1]
+                      / (aircraft.mass.iyy_slugft2 * norm.x_scale[2]))
+    return model
 
 
 def linearise(model: AffineModel, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:

@@ -52,7 +52,7 @@ MODES = {"commanded": 1, "offset": 2, "sensed": 3}
 #: constants, then the approximate inverse's 22), the trim (U, W, Q, theta), the scales, the SNAC
 #: reference model's Eq. 6 constants, the critic's Rc, and one step's commanded equilibrium
 N_MODEL_C, N_APPROX = 32, 22
-N_MODEL = N_MODEL_C + N_APPROX
+N_MODEL = N_MODEL_C + N_APPROX + 1  # and the prop wash (AffineModel.wash)
 N_TRIM4, N_XS, N_SNAC_C, N_RC, N_EQ = 4, 4, N_MODEL_C, 2, 4
 
 
@@ -61,7 +61,8 @@ class CompiledController:
     """A reset NDI/SNAC-NDI controller as :func:`step_kernel`'s arrays.
 
     ``model`` holds the controllers' model as the kernel reads it: the 32 constants of Eq. 6
-    (:attr:`AffineModel.c`), then the 22 of the approximate inverse; :meth:`set_model` rewrites it
+    (:attr:`AffineModel.c`), then the 22 of the approximate inverse and the prop wash (:attr:`AffineModel.wash`);
+    :meth:`set_model` rewrites it
     when a model-error failure falls due (the SNAC reference model stays nominal, as in the class).
     """
 
@@ -91,7 +92,7 @@ class CompiledController:
 def model_row(model: AffineModel, inverse: str, prf: str) -> np.ndarray:
     """The controllers' model as :func:`step_kernel` reads it (:attr:`CompiledController.model`)."""
     approx = NDIInversion(model, inverse, prf).approx  # type: ignore[arg-type]
-    return np.array([*model.c, *approx], dtype=float)
+    return np.array([*model.c, *approx, model.wash], dtype=float)
 
 
 def prepare(controller) -> CompiledController | None:
@@ -230,7 +231,7 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
         nu1, nu3 = apply_bias_kernel(nu1, nu3, xs[0], xs[2], st[ST_W_U], st[ST_W_Q])
     # inversion (Eqs. 22, 25 or 33) and the physical command
     if exact:
-        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1])
+        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1], m[N_MODEL - 1])
     else:
         ak = (m[32], m[33], m[34], m[35], m[36], m[37], m[38], m[39], m[40], m[41], m[42], m[43], m[44], m[45],
               m[46], m[47], m[48], m[49], m[50], m[51], m[52], m[53])

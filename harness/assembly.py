@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from aircraft_models.affine import AffineModel, about_trim
+from aircraft_models.affine import AffineModel, controllers_model
 from aircraft_models.aircraft import AircraftData
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.trim import trim_level_flight
@@ -22,7 +22,7 @@ __all__ = ["controller_model", "controller_settings"]
 def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> AffineModel:
     """The controllers' model: Eq. 7 about the model's own trim at the scenario's condition."""
     trim = trim_level_flight(aircraft, airspeed_fps, altitude_ft)
-    return AffineModel(about_trim(aircraft, trim), Normalisation.from_data(trim, aircraft.normalisation))
+    return controllers_model(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
 
 
 def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.ControllerSettings:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aircraft_models.affine import AffineModel, about_trim
+from aircraft_models.affine import AffineModel, controllers_model
 from aircraft_models.aircraft import AircraftData, load_aircraft
 from aircraft_models.states import LongitudinalState
 from aircraft_models.trim import TrimPoint, nearest_steady_point, steady_point
@@ -64,7 +64,7 @@ def scenario_layer(sc: Scenario, aircraft: AircraftData, model: AffineModel) -> 
     model keeps the healthy model's normalisation, for other aircraft data."""
 
     def erroneous_model(believed: AircraftData) -> AffineModel:
-        return AffineModel(about_trim(believed, model.norm.trim), model.norm)  # the healthy model's normalisation
+        return controllers_model(believed, model.norm)  # the healthy model's normalisation, another aircraft
 
     return Layer(sc.failures, sc.sensors, sc.atmosphere, sc.seed, aircraft=aircraft, model_for=erroneous_model,
                  airspeed_fps=sc.trim.airspeed_fps, altitude_ft=sc.trim.altitude_ft)
