@@ -42,7 +42,7 @@ class Actuators:
 
     __slots__ = ("rate", "wn2", "two_zeta_wn", "de_min", "de_max", "inv_tau", "two_stage", "T_min", "T_max", "wn")
 
-    def __init__(self, data: ActuatorData) -> None:
+    def __init__(self, data: ActuatorData, thrust_max_lbf: float | None = None) -> None:
         self.rate = math.radians(data.elevator_rate_limit_dps)
         self.wn = data.elevator_servo_wn_rad_s
         self.wn2 = self.wn ** 2
@@ -50,7 +50,8 @@ class Actuators:
         self.de_min, self.de_max = math.radians(data.elevator_min_deg), math.radians(data.elevator_max_deg)
         self.inv_tau = 1.0 / data.engine_time_constant_s
         self.two_stage = data.engine_lag_stages == 2  # Eq. 41 twice in series
-        self.T_min, self.T_max = data.thrust_min_lbf, data.thrust_max_lbf
+        # the engine's ceiling: the data's, or the one at a run's condition (AircraftData.thrust_ceiling)
+        self.T_min, self.T_max = data.thrust_min_lbf, thrust_max_lbf or data.thrust_max_lbf
 
     def rate_limit(self, previous: float, command: float, dt: float, rate: float | None = None) -> float:
         """The rate limiter's output after ``dt`` (rad), starting from ``previous``; ``rate`` (rad/s)

@@ -119,33 +119,42 @@ class ActuatorData(_Frozen):
 
 class PropulsionData(_Frozen):
     """Beyond the paper's model (identified aircraft only): how the thrust of a fixed-pitch propeller
-    changes with airspeed at a held engine state, lbf per ft/s, tabulated over true airspeed (ft/s) and
-    altitude (ft) (``per_fps[i_altitude][i_airspeed]``), read at each run's trim
-    (:meth:`thrust_per_fps`). The steady thrust at a held throttle falls with speed more slowly: the
-    engine's rpm follows, through the lag of Eq. 41."""
+    changes with airspeed at a held throttle (the engine steady), lbf per ft/s, and its full-throttle thrust,
+    tabulated over true airspeed (ft/s) and altitude (ft) (``per_fps[i_altitude][i_airspeed]``), read at
+    each run's trim (:meth:`thrust_per_fps`, :meth:`max_thrust`)."""
 
     # tuples (hashable: a frozen model is a cache key), read from YAML's lists
     airspeeds_fps: tuple[Positive, ...] = Field(strict=False)
     altitudes_ft: tuple[float, ...] = Field(strict=False)
     per_fps: tuple[Annotated[tuple[float, ...], Field(strict=False)], ...] = Field(strict=False)
+    #: full-throttle thrust at each point (lbf, same layout): the engine's ceiling there
+    max_lbf: tuple[Annotated[tuple[float, ...], Field(strict=False)], ...] = Field(strict=False)
 
     @model_validator(mode="after")
     def _grid(self) -> "PropulsionData":
         ok = (len(self.airspeeds_fps) >= 2 and len(self.altitudes_ft) >= 1
               and all(b > a for a, b in zip(self.airspeeds_fps, self.airspeeds_fps[1:]))
               and all(b > a for a, b in zip(self.altitudes_ft, self.altitudes_ft[1:]))
-              and len(self.per_fps) == len(self.altitudes_ft)
-              and all(len(r) == len(self.airspeeds_fps) for r in self.per_fps))
+              and all(len(t) == len(self.altitudes_ft) and all(len(r) == len(self.airspeeds_fps) for r in t)
+                      for t in (self.per_fps, self.max_lbf))
+              and all(v > 0 for r in self.max_lbf for v in r))
         if not ok:
-            raise ValueError("need ascending airspeeds_fps (2 or more) and altitudes_ft, and per_fps a row of "
-                             "len(airspeeds_fps) values per altitude")
+            raise ValueError("need ascending airspeeds_fps (2 or more) and altitudes_ft, and per_fps and max_lbf a "
+                             "row of len(airspeeds_fps) values per altitude (max_lbf positive)")
         return self
 
     def thrust_per_fps(self, airspeed_fps: float, altitude_ft: float) -> float:
-        """dT/dU at a held engine state, lbf per ft/s: bilinear in the table, held at its edges."""
+        """dT/dU at a held throttle, lbf per ft/s: bilinear in the table, held at its edges."""
+        return self._at(self.per_fps, airspeed_fps, altitude_ft)
+
+    def max_thrust(self, airspeed_fps: float, altitude_ft: float) -> float:
+        """Full-throttle thrust, lbf: bilinear in the table, held at its edges."""
+        return self._at(self.max_lbf, airspeed_fps, altitude_ft)
+
+    def _at(self, table, airspeed_fps: float, altitude_ft: float) -> float:
         import numpy as np
 
-        rows = [float(np.interp(airspeed_fps, self.airspeeds_fps, r)) for r in self.per_fps]
+        rows = [float(np.interp(airspeed_fps, self.airspeeds_fps, r)) for r in table]
         return float(np.interp(altitude_ft, self.altitudes_ft, rows)) if len(rows) > 1 else rows[0]
 
 
@@ -209,6 +218,13 @@ class AircraftData(_Frozen):
             data.pop("propulsion", None)
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
+
+    def thrust_ceiling(self, airspeed_fps: float, altitude_ft: float) -> float:
+        """The engine's full thrust at a condition, lbf: the propulsion table's where the data have one,
+        else ``thrust_max_lbf`` (the paper's model)."""
+        if self.propulsion is None:
+            return self.actuators.thrust_max_lbf
+        return self.propulsion.max_thrust(airspeed_fps, altitude_ft)
 
     def with_aero(self, **changes: float) -> "AircraftData":
         """A copy with some aerodynamic coefficients replaced (e.g. a model error)."""

@@ -117,6 +117,7 @@ class AnalyticPlant:
         """Start a run from ``initial`` with the actuators at the trim's controls (:meth:`Plant.reset`)."""
         self._check_open()
         self.dyn = LongitudinalDynamics(self.aircraft, trim.altitude_ft, trim.state.U)
+        self.act = Actuators(self.aircraft.actuators, self.aircraft.thrust_ceiling(trim.airspeed_fps, trim.altitude_ft))
         de, T = trim.controls
         self._x = np.array([*map(float, initial), de, 0.0, T, T])  # the engine at the trim's thrust
         self._de_limited = de

@@ -24,7 +24,8 @@ from .aircraft import AircraftData
 from .longitudinal import LongitudinalDynamics, engine_thrust_kernel
 from .trim import TrimPoint, trim_level_flight
 
-__all__ = ["LinearModes", "Mode", "analytic_jacobian", "analytic_modes", "jsbsim_modes", "modes_of"]
+__all__ = ["LinearModes", "Mode", "analytic_jacobian", "analytic_modes", "fit_phugoid", "jsbsim_modes",
+           "jsbsim_phugoid", "modes_of"]
 
 #: relative step of the central differences (per state, scaled by a typical size of the state)
 _FD_SCALE = np.array([1.0, 1.0, 0.01, 0.01])  # ft/s, ft/s, rad/s, rad
@@ -127,3 +128,62 @@ def jsbsim_modes(model: str, airspeed_fps: float, altitude_ft: float) -> LinearM
         plant.close()
     sp, ph = modes_of(A)
     return LinearModes("jsbsim", airspeed_fps, altitude_ft, trim, A, ("Vt", "alpha", "theta", "q"), sp, ph)
+
+
+#: JSBSim's free phugoid (:func:`jsbsim_phugoid`): an elevator pulse (normalised command, s), the response
+#: flown (s) and the part fitted (from this time on, the short period gone)
+PULSE_NORM, PULSE_S, RESPONSE_S, FIT_FROM_S = 0.05, 1.0, 120.0, 10.0
+
+
+def fit_phugoid(t: np.ndarray, V: np.ndarray) -> tuple[Mode, float]:
+    """The damped oscillation ``A exp(-zeta wn t) cos(wd t + phase) + c`` fitted to an airspeed history
+    (least squares): the mode, and the fit's rms residual (ft/s)."""
+    from scipy.optimize import least_squares
+
+    t = np.asarray(t, float) - t[0]
+    V = np.asarray(V, float)
+
+    def residual(q: np.ndarray) -> np.ndarray:
+        A, zeta, wn, phase, c = q
+        wd = wn * math.sqrt(max(1e-12, 1.0 - zeta * zeta))
+        return A * np.exp(-zeta * wn * t) * np.cos(wd * t + phase) + c - V
+
+    best = None
+    for wn0 in (0.15, 0.25, 0.35):
+        for ph0 in (0.0, 1.5, 3.0):
+            sol = least_squares(residual, [np.ptp(V) / 2, 0.1, wn0, ph0, float(V.mean())],
+                                bounds=([-np.inf, -0.5, 0.02, -10.0, -np.inf], [np.inf, 0.95, 2.0, 10.0, np.inf]))
+            if best is None or sol.cost < best.cost:
+                best = sol
+    A, zeta, wn, _, _ = best.x
+    wd = wn * math.sqrt(1.0 - zeta * zeta)
+    pair = (complex(-zeta * wn, wd), complex(-zeta * wn, -wd))
+    return Mode("phugoid", pair, float(wn), float(zeta)), float(math.sqrt(2 * best.cost / len(t)))
+
+
+def jsbsim_phugoid(model: str, airspeed_fps: float, altitude_ft: float) -> tuple[Mode, float]:
+    """JSBSim's phugoid as the FDM flies it, controls fixed and the engine free: after an elevator pulse
+    from the full trim (:data:`PULSE_NORM` for :data:`PULSE_S`), :func:`fit_phugoid` of the true airspeed
+    from :data:`FIT_FROM_S` to :data:`RESPONSE_S`. FGLinearization holds the engine's rpm as a state of
+    its own (its rpm mode has a time constant of minutes, where the engine answers a throttle step in
+    two 0.66 s lags), and its phugoid damping departs from the flown one at low speed (docs/jsbsim.md):
+    this is the reference the open-loop fidelity check judges against. Returns the mode and the fit's rms
+    residual (ft/s)."""
+    from .jsbsim.plant import JSBSimPlant
+
+    plant = JSBSimPlant(model)
+    try:
+        fdm = plant.trimmed_fdm(airspeed_fps, altitude_ft)
+        dt = fdm.get_delta_t()
+        cmd, vt = "fcs/elevator-cmd-norm", "velocities/vt-fps"
+        e0 = fdm[cmd]
+        n = int(round(RESPONSE_S / dt))
+        t, V = np.empty(n), np.empty(n)
+        for k in range(n):
+            fdm[cmd] = e0 + (PULSE_NORM if k * dt < PULSE_S else 0.0)
+            fdm.run()
+            t[k], V[k] = (k + 1) * dt, fdm[vt]
+    finally:
+        plant.close()
+    keep = t >= FIT_FROM_S
+    return fit_phugoid(t[keep], V[keep])

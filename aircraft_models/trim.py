@@ -54,11 +54,12 @@ class TrimPoint:
         }
 
 
-def _check_limits(aircraft: AircraftData, de: float, T: float, what: str) -> None:
+def _check_limits(aircraft: AircraftData, de: float, T: float, what: str, V: float, h: float) -> None:
     act = aircraft.actuators
-    if not act.thrust_min_lbf <= T <= act.thrust_max_lbf:
+    T_max = aircraft.thrust_ceiling(V, h)
+    if not act.thrust_min_lbf <= T <= T_max:
         raise TrimError(f"{what}: needs thrust {T:.1f} lbf, outside "
-                        f"[{act.thrust_min_lbf}, {act.thrust_max_lbf}] lbf of {aircraft.name}")
+                        f"[{act.thrust_min_lbf:g}, {T_max:g}] lbf of {aircraft.name}")
     de_deg = math.degrees(de)
     if not act.elevator_min_deg <= de_deg <= act.elevator_max_deg:
         raise TrimError(f"{what}: needs elevator {de_deg:.2f} deg, outside "
@@ -119,7 +120,7 @@ def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: 
                         f"attack of {math.degrees(alpha):.1f} deg (beyond 20 deg: too slow to fly level)")
     if res > 1e-8:
         raise TrimError(f"{what}: no level-flight solution: the forces do not balance (residual {res:.2e})")
-    _check_limits(aircraft, de, T, what)
+    _check_limits(aircraft, de, T, what, V, altitude_ft)
     state = LongitudinalState(V * math.cos(alpha), V * math.sin(alpha), 0.0, alpha)
     return TrimPoint(state, Controls(de, T), altitude_ft, res)
 
@@ -150,7 +151,7 @@ def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft
             raise TrimError(f"{what}: no solution (the solver: {sol.message.strip()})")
         raise TrimError(f"{what}: no steady state: the forces do not balance (residual {res:.2e})")
     W, de, T = (float(v) for v in sol.x)
-    _check_limits(aircraft, de, T, what)
+    _check_limits(aircraft, de, T, what, math.hypot(U_fps, W), altitude_ft)
     return TrimPoint(LongitudinalState(U_fps, W, 0.0, theta), Controls(de, T), altitude_ft, res)
 
 

@@ -3,26 +3,44 @@
 # JSBSim 1.3.3. Its trim at the design condition: U 168.8938 ft/s, W 1.4503 ft/s,
 # theta 0.4920 deg, elevator 4.1493 deg, thrust 222.566 lbf (throttle
 # 0.6896).
-# Identified over JSBSim's trims at [130.0, 145.0, 160.0, 175.0, 190.0, 200.0] ft/s x [1000.0, 4000.0, 8000.0] ft
-# (810 static samples; points JSBSim could not trim: none). Residuals per point:
-#     130 ft/s   1000 ft: rms residual CL 1.9e-03, Cm 8.9e-04; CD on the trim line -6.9e-04
-#     145 ft/s   1000 ft: rms residual CL 1.2e-03, Cm 4.4e-04; CD on the trim line +1.4e-04
-#     160 ft/s   1000 ft: rms residual CL 7.6e-04, Cm 5.2e-04; CD on the trim line +2.1e-04
-#     175 ft/s   1000 ft: rms residual CL 1.0e-03, Cm 6.4e-04; CD on the trim line +1.5e-04
-#     190 ft/s   1000 ft: rms residual CL 1.8e-03, Cm 9.3e-04; CD on the trim line -1.3e-04
-#     200 ft/s   1000 ft: rms residual CL 2.3e-03, Cm 1.2e-03; CD on the trim line -3.9e-04
-#     130 ft/s   4000 ft: rms residual CL 2.2e-03, Cm 1.2e-03; CD on the trim line -2.9e-04
-#     145 ft/s   4000 ft: rms residual CL 1.5e-03, Cm 5.3e-04; CD on the trim line +4.3e-06
-#     160 ft/s   4000 ft: rms residual CL 9.5e-04, Cm 5.0e-04; CD on the trim line +3.5e-04
-#     175 ft/s   4000 ft: rms residual CL 7.5e-04, Cm 5.6e-04; CD on the trim line +3.1e-04
-#     190 ft/s   4000 ft: rms residual CL 1.3e-03, Cm 7.6e-04; CD on the trim line -7.4e-05
-#     200 ft/s   4000 ft: rms residual CL 1.9e-03, Cm 9.6e-04; CD on the trim line -1.6e-04
-#     130 ft/s   8000 ft: rms residual CL 1.9e-02, Cm 2.9e-03; CD on the trim line +7.3e-04
-#     145 ft/s   8000 ft: rms residual CL 1.9e-03, Cm 8.6e-04; CD on the trim line -6.7e-04
-#     160 ft/s   8000 ft: rms residual CL 1.3e-03, Cm 4.2e-04; CD on the trim line +6.2e-05
-#     175 ft/s   8000 ft: rms residual CL 8.2e-04, Cm 5.2e-04; CD on the trim line +2.4e-04
-#     190 ft/s   8000 ft: rms residual CL 8.4e-04, Cm 5.9e-04; CD on the trim line +2.6e-04
-#     200 ft/s   8000 ft: rms residual CL 1.2e-03, Cm 7.3e-04; CD on the trim line -5.8e-05
+# Identified over JSBSim's trims at [130.0, 145.0, 160.0, 175.0, 190.0, 200.0] ft/s x [1000.0, 2500.0, 4000.0, 5500.0, 7000.0, 8000.0] ft
+# (1620 static samples; points JSBSim could not trim: none). Residuals per point:
+#     130 ft/s   1000 ft: rms residual CL 1.4e-03, Cm 8.6e-04; CD on the trim line -7.0e-04
+#     145 ft/s   1000 ft: rms residual CL 9.2e-04, Cm 4.6e-04; CD on the trim line +1.2e-04
+#     160 ft/s   1000 ft: rms residual CL 6.0e-04, Cm 5.2e-04; CD on the trim line +1.9e-04
+#     175 ft/s   1000 ft: rms residual CL 8.5e-04, Cm 6.4e-04; CD on the trim line +1.3e-04
+#     190 ft/s   1000 ft: rms residual CL 1.6e-03, Cm 9.4e-04; CD on the trim line -1.5e-04
+#     200 ft/s   1000 ft: rms residual CL 2.1e-03, Cm 1.2e-03; CD on the trim line -4.1e-04
+#     130 ft/s   2500 ft: rms residual CL 1.5e-03, Cm 1.0e-03; CD on the trim line -7.3e-04
+#     145 ft/s   2500 ft: rms residual CL 1.0e-03, Cm 4.8e-04; CD on the trim line +3.9e-05
+#     160 ft/s   2500 ft: rms residual CL 6.7e-04, Cm 5.2e-04; CD on the trim line +2.5e-04
+#     175 ft/s   2500 ft: rms residual CL 7.1e-04, Cm 5.9e-04; CD on the trim line +2.4e-04
+#     190 ft/s   2500 ft: rms residual CL 1.4e-03, Cm 8.4e-04; CD on the trim line -1.0e-04
+#     200 ft/s   2500 ft: rms residual CL 1.9e-03, Cm 1.1e-03; CD on the trim line -2.8e-04
+#     130 ft/s   4000 ft: rms residual CL 1.6e-03, Cm 1.2e-03; CD on the trim line -2.9e-04
+#     145 ft/s   4000 ft: rms residual CL 1.1e-03, Cm 5.4e-04; CD on the trim line -1.3e-05
+#     160 ft/s   4000 ft: rms residual CL 7.4e-04, Cm 5.1e-04; CD on the trim line +3.3e-04
+#     175 ft/s   4000 ft: rms residual CL 6.2e-04, Cm 5.5e-04; CD on the trim line +2.9e-04
+#     190 ft/s   4000 ft: rms residual CL 1.2e-03, Cm 7.6e-04; CD on the trim line -9.6e-05
+#     200 ft/s   4000 ft: rms residual CL 1.6e-03, Cm 9.7e-04; CD on the trim line -1.8e-04
+#     130 ft/s   5500 ft: rms residual CL 1.7e-03, Cm 1.4e-03; CD on the trim line +1.1e-04
+#     145 ft/s   5500 ft: rms residual CL 1.2e-03, Cm 6.3e-04; CD on the trim line -2.1e-04
+#     160 ft/s   5500 ft: rms residual CL 8.1e-04, Cm 4.9e-04; CD on the trim line +3.2e-04
+#     175 ft/s   5500 ft: rms residual CL 5.7e-04, Cm 5.4e-04; CD on the trim line +2.8e-04
+#     190 ft/s   5500 ft: rms residual CL 9.7e-04, Cm 6.8e-04; CD on the trim line +2.6e-05
+#     200 ft/s   5500 ft: rms residual CL 1.4e-03, Cm 8.7e-04; CD on the trim line -1.1e-04
+#     130 ft/s   7000 ft: rms residual CL 1.0e-02, Cm 2.2e-03; CD on the trim line +5.7e-04
+#     145 ft/s   7000 ft: rms residual CL 1.3e-03, Cm 7.4e-04; CD on the trim line -5.7e-04
+#     160 ft/s   7000 ft: rms residual CL 8.9e-04, Cm 4.7e-04; CD on the trim line +1.9e-04
+#     175 ft/s   7000 ft: rms residual CL 6.0e-04, Cm 5.2e-04; CD on the trim line +1.9e-04
+#     190 ft/s   7000 ft: rms residual CL 8.0e-04, Cm 6.2e-04; CD on the trim line +1.7e-04
+#     200 ft/s   7000 ft: rms residual CL 1.2e-03, Cm 7.8e-04; CD on the trim line -9.3e-05
+#     130 ft/s   8000 ft: rms residual CL 1.9e-02, Cm 2.9e-03; CD on the trim line +7.4e-04
+#     145 ft/s   8000 ft: rms residual CL 1.4e-03, Cm 8.3e-04; CD on the trim line -6.8e-04
+#     160 ft/s   8000 ft: rms residual CL 9.5e-04, Cm 4.4e-04; CD on the trim line +4.2e-05
+#     175 ft/s   8000 ft: rms residual CL 6.5e-04, Cm 5.1e-04; CD on the trim line +2.1e-04
+#     190 ft/s   8000 ft: rms residual CL 7.0e-04, Cm 5.8e-04; CD on the trim line +2.4e-04
+#     200 ft/s   8000 ft: rms residual CL 1.1e-03, Cm 7.3e-04; CD on the trim line -8.0e-05
 name: c172p
 description: "JSBSim c172p, identified over its trims at 130-200 ft/s, 1000-8000 ft, anchored at 168.9 ft/s, 1000 ft (harness fit-model)"
 source: "harness fit-model --jsbsim-model c172p --airspeed 168.9 --altitude 1000"
@@ -40,21 +58,21 @@ geometry:
   thrust_angle_deg: 0
 
 aero:                          # per radian; least squares over the grid (+- standard error)
-  CL0: 0.249902                # +- 4.4e-04
-  CL_alpha: 5.368276           # +- 8.0e-03
+  CL0: 0.2500685                # +- 2.6e-04
+  CL_alpha: 5.356138           # +- 4.6e-03
   CL_alphadot: 1.699937        # the alpha-dot switch at the design trim
-  CL_q: 3.9               # +- 3.7e-01
-  CL_de: 0.432312              # +- 5.0e-03
-  Cm0: 0.1079306                # +- 1.0e-04
-  Cm_alpha: -1.974923          # +- 1.8e-03; includes the lift's arm about the cg
+  CL_q: 3.9               # +- 2.2e-01
+  CL_de: 0.4314551              # +- 2.9e-03
+  Cm0: 0.1079299                # +- 6.9e-05
+  Cm_alpha: -1.974708          # +- 1.2e-03; includes the lift's arm about the cg
   Cm_alphadot: -7.306418
-  Cm_q: -12.51318              # +- 8.1e-02
-  Cm_de: -1.122692              # +- 4.3e-03; without the prop wash...
-  Cm_de_thrust: -6.181817       # +- 9.7e-02; ...which adds this times T / (qbar S)
+  Cm_q: -12.51456              # +- 5.5e-02
+  Cm_de: -1.117241              # +- 3.0e-03; without the prop wash...
+  Cm_de_thrust: -6.316691       # +- 6.7e-02; ...which adds this times T / (qbar S)
   # drag along JSBSim's trim lines (every grid point): it absorbs the elevator's drag, which Eq. 2 lacks
-  CD0: 0.03008683              # +- 2.8e-04
-  CD_alpha: -0.2061463          # +- 2.1e-02
-  CDK: 0.1168086              # +- 4.5e-03
+  CD0: 0.03008526              # +- 1.9e-04
+  CD_alpha: -0.2059464          # +- 1.4e-02
+  CDK: 0.1170229              # +- 3.1e-03
 
 actuators:
   elevator_rate_limit_dps: 200      # the c172p FCS has no rate limit: wide
@@ -65,7 +83,7 @@ actuators:
   engine_time_constant_s: 0.6612004     # two equal lags fitted to the FDM's thrust step
   engine_lag_stages: 2      # (largest error of the fit: 1.21 lbf)
   thrust_min_lbf: 0
-  thrust_max_lbf: 506.912         # full throttle at the trim airspeed
+  thrust_max_lbf: 506.912         # full throttle at the design condition (propulsion: elsewhere)
 
 # Table 2's scales, as for cessna182 (same flight condition): gains stay comparable.
 normalisation:
@@ -80,14 +98,25 @@ design_condition:
   airspeed_fps: 168.9
   altitude_ft: 1000
 
-# The propeller's dT/dU at a held rpm (lbf per ft/s), measured at every grid point.
+# The steady thrust's dT/dU at a held throttle (lbf per ft/s) and the full-throttle thrust (lbf), from the
+# FDM's thrust map at every grid point (rows: altitudes; columns: airspeeds).
 propulsion:
   airspeeds_fps: [130.0, 145.0, 160.0, 175.0, 190.0, 200.0]
-  altitudes_ft: [1000.0, 4000.0, 8000.0]
+  altitudes_ft: [1000.0, 2500.0, 4000.0, 5500.0, 7000.0, 8000.0]
   per_fps:
     - [-0.7513, -0.9650, -1.0039, -1.0388, -1.0681, -1.0679]
+    - [-0.6932, -0.9161, -0.9592, -1.0006, -1.0212, -1.0431]
     - [-0.6279, -0.8300, -0.9195, -0.9594, -0.9841, -0.9990]
+    - [-0.5707, -0.7451, -0.8552, -0.9067, -0.9207, -0.9340]
+    - [-0.5046, -0.6539, -0.7962, -0.8495, -0.8667, -0.8736]
     - [-0.4123, -0.5635, -0.7075, -0.7585, -0.7609, -0.7575]
+  max_lbf:
+    - [506.53, 521.01, 515.31, 501.12, 479.64, 462.97]
+    - [492.76, 501.55, 491.18, 477.71, 457.34, 441.48]
+    - [471.34, 476.20, 465.42, 452.44, 432.87, 417.79]
+    - [426.58, 438.02, 432.85, 419.62, 400.14, 385.81]
+    - [377.40, 384.66, 383.81, 381.13, 366.06, 352.47]
+    - [285.00, 284.00, 279.03, 271.82, 262.38, 254.97]
 
 # The analytic plant's sane envelope (not part of the model: kept out of the content hash).
 envelope:

@@ -245,7 +245,8 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
 
     thrust_max = plant.thrust_map(h).max_thrust(U1)
     speeds, alts = sorted({g.airspeed_fps for g in grid}), sorted({g.altitude_ft for g in grid})
-    per_fps = [[_nearest(grid, Vi, hi) for Vi in speeds] for hi in alts]
+    per_fps = [[_nearest(grid, Vi, hi).thrust_per_fps for Vi in speeds] for hi in alts]
+    max_lbf = [[plant.thrust_map(hi).max_thrust(Vi) for Vi in speeds] for hi in alts]
     paper = load_aircraft("cessna182")
     data = {
         "name": model,
@@ -264,7 +265,7 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
                       "thrust_min_lbf": 0.0, "thrust_max_lbf": thrust_max},
         "normalisation": paper.normalisation.model_dump(),
         "design_condition": {"airspeed_fps": V, "altitude_ft": h},
-        "propulsion": {"airspeeds_fps": speeds, "altitudes_ft": alts, "per_fps": per_fps},
+        "propulsion": {"airspeeds_fps": speeds, "altitudes_ft": alts, "per_fps": per_fps, "max_lbf": max_lbf},
         "jsbsim_model": model,
         "envelope": envelope.model_dump(),  # the adapter's, for the analytic plant of this model
     }
@@ -284,10 +285,9 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
     return FitResult(AircraftData.model_validate(data), jsb_trim, s, diag)
 
 
-def _nearest(grid: list[GridPoint], V: float, h: float) -> float:
-    """The propeller's dT/dU measured at (V, h), or at the nearest grid point that trimmed there."""
-    return min(grid, key=lambda g: (abs(g.airspeed_fps - V) / 10.0) ** 2 + (abs(g.altitude_ft - h) / 1000.0) ** 2
-               ).thrust_per_fps
+def _nearest(grid: list[GridPoint], V: float, h: float) -> GridPoint:
+    """The grid point at (V, h), or the nearest that trimmed."""
+    return min(grid, key=lambda g: (abs(g.airspeed_fps - V) / 10.0) ** 2 + (abs(g.altitude_ft - h) / 1000.0) ** 2)
 
 
 # -- output ---------------------------------------------------------------------------------
@@ -358,7 +358,7 @@ actuators:
   engine_time_constant_s: {_g(act.engine_time_constant_s)}     # two equal lags fitted to the FDM's thrust step
   engine_lag_stages: {act.engine_lag_stages}      # (largest error of the fit: {d['engine_fit_max_error_lbf']:.2f} lbf)
   thrust_min_lbf: {_g(act.thrust_min_lbf)}
-  thrust_max_lbf: {_g(act.thrust_max_lbf)}         # full throttle at the trim airspeed
+  thrust_max_lbf: {_g(act.thrust_max_lbf)}         # full throttle at the design condition (propulsion: elsewhere)
 
 # Table 2's scales, as for cessna182 (same flight condition): gains stay comparable.
 normalisation:
@@ -373,12 +373,15 @@ design_condition:
   airspeed_fps: {_g(dc.airspeed_fps)}
   altitude_ft: {_g(dc.altitude_ft)}
 
-# The propeller's dT/dU at a held rpm (lbf per ft/s), measured at every grid point.
+# The steady thrust's dT/dU at a held throttle (lbf per ft/s) and the full-throttle thrust (lbf), from the
+# FDM's thrust map at every grid point (rows: altitudes; columns: airspeeds).
 propulsion:
   airspeeds_fps: {[float(v) for v in pr.airspeeds_fps]}
   altitudes_ft: {[float(v) for v in pr.altitudes_ft]}
   per_fps:
 {chr(10).join(f"    - [{', '.join(f'{v:.4f}' for v in row)}]" for row in pr.per_fps)}
+  max_lbf:
+{chr(10).join(f"    - [{', '.join(f'{v:.2f}' for v in row)}]" for row in pr.max_lbf)}
 
 # The analytic plant's sane envelope (not part of the model: kept out of the content hash).
 envelope:

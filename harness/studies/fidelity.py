@@ -264,7 +264,7 @@ def open_loop_cases(model: str, envelope: dict = ENVELOPE, progress=None) -> lis
     of JSBSim, each quantity judged by :func:`_judge`. A point where either plant cannot trim is a failing
     case, ``error`` saying which plant and why. ``progress(1)`` is called once per grid point."""
     from aircraft_models.aircraft import load_aircraft
-    from aircraft_models.linearise import analytic_modes, jsbsim_modes
+    from aircraft_models.linearise import analytic_modes, jsbsim_modes, jsbsim_phugoid
     from aircraft_models.trim import TrimError
 
     aircraft = load_aircraft(model)
@@ -286,6 +286,12 @@ def open_loop_cases(model: str, envelope: dict = ENVELOPE, progress=None) -> lis
                 case.update(error="; ".join(errors), verdict="fail")
             else:
                 vals = {k: _trim_values(m) for k, m in lin.items()}
+                # JSBSim's phugoid as the FDM flies it, the engine free (FGLinearization's is kept beside it:
+                # at low speed its damping departs from the flown one, aircraft_models.linearise.jsbsim_phugoid)
+                flown, rms = jsbsim_phugoid(fdm_model, V, h)
+                case["fglinearization_phugoid"] = {"wn_rad_s": vals["jsbsim"]["ph_wn_rad_s"],
+                                                   "zeta": vals["jsbsim"]["ph_zeta"], "fit_rms_fps": rms}
+                vals["jsbsim"]["ph_wn_rad_s"], vals["jsbsim"]["ph_zeta"] = flown.wn_rad_s, flown.zeta
                 case["rows"] = [_judge(q, vals["analytic"][q], vals["jsbsim"][q]) for q in OPEN_LOOP_TOLERANCE]
                 case["eigenvalues"] = {k: [[z.real, z.imag] for mode in (m.short_period, m.phugoid)
                                            for z in mode.eigenvalues] for k, m in lin.items()}

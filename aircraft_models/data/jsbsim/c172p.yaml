@@ -24,7 +24,7 @@ identification:                   # harness fit-model (aircraft_models/jsbsim/id
   q_offsets_dps: [-2.0, 0.0, 2.0]
   elevator_offsets_deg: [-2.0, 0.0, 2.0]
   grid_airspeeds_fps: [130.0, 145.0, 160.0, 175.0, 190.0, 200.0]   # trims identified (the envelope)...
-  grid_altitudes_ft: [1000.0, 4000.0, 8000.0]                      # ...at these altitudes
+  grid_altitudes_ft: [1000.0, 2500.0, 4000.0, 5500.0, 7000.0, 8000.0]  # ...at these altitudes
   alphadot_probe_elevator_deg: 5.0   # an elevator offset whose accelerations give alpha-dot
   engine_step_lbf: 60.0              # thrust step for the engine time constant
   engine_step_s: 4.0
