@@ -231,7 +231,7 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
         nu1, nu3 = apply_bias_kernel(nu1, nu3, xs[0], xs[2], st[ST_W_U], st[ST_W_Q])
     # inversion (Eqs. 22, 25 or 33) and the physical command
     if exact:
-        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1], m[N_MODEL - 1])
+        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1], m[N_MODEL - 1], T_a)
     else:
         ak = (m[32], m[33], m[34], m[35], m[36], m[37], m[38], m[39], m[40], m[41], m[42], m[43], m[44], m[45],
               m[46], m[47], m[48], m[49], m[50], m[51], m[52], m[53])

@@ -51,16 +51,20 @@ def pseudo_controls_kernel(ku, kq, ktheta, x3, e1, e2, y2dot_trim, q_over_th, eq
 
 
 @kernel
-def invert_exact_kernel(c, x1, x2, x3, x4, nu1, nu3, u1_prev, wash):
+def invert_exact_kernel(c, x1, x2, x3, x4, nu1, nu3, u1_prev, wash, thrust):
     """Eqs. 22, 25: thrust from the x1' row with the elevator at its last command, then the
     elevator from the x3' row with that thrust (F, G of Eq. 6 from the model constants ``c``).
 
     ``wash`` (0 in the paper's model, :attr:`AffineModel.wash`) is the prop wash's share of the
-    elevator's power per unit normalised thrust: the x3' row gains ``wash u2 (de_t + de_s u1)``
-    beyond Eq. 6 (whose elevator power is the trim thrust's), and Eq. 25 solves with it."""
+    elevator's power per unit normalised thrust, at the propeller's present ``thrust`` (lbf, the
+    achieved one: the engine lags its command, the surface sees what it gives now). Eq. 6's elevator
+    power holds the trim's thrust coefficient, so its wash grows with qbar as if the thrust did; the x3'
+    row gains ``wash (T - T_t V^2/V_t^2) / T_s (de_t + de_s u1)`` beyond it, and Eq. 25 solves with that."""
     F, G = fg_kernel(c, x1, x2, x3, x4)
     u2 = (nu1 - F[0] - G[0][0] * u1_prev) / G[0][1]  # Eq. 22
-    u1 = (nu3 - F[2] - G[2][1] * u2 - wash * u2 * c[4]) / (G[2][0] + wash * u2 * c[10])  # Eq. 25
+    U, W = c[0] + x1 * c[6], c[1] + x2 * c[7]
+    dT = (thrust - c[5] * (U * U + W * W) / (c[0] * c[0] + c[1] * c[1])) / c[11]
+    u1 = (nu3 - F[2] - G[2][1] * u2 - wash * dT * c[4]) / (G[2][0] + wash * dT * c[10])  # Eq. 25
     return u1, u2
 
 
@@ -136,7 +140,8 @@ class NDIInversion:
                u_prev: tuple[float, float]) -> tuple[float, float]:
         """Normalised controls (u1, u2) giving x1' = nu1 and x3' = nu3."""
         if self.inverse == "exact":
-            return invert_exact_kernel(self.model.c, x[0], x[1], x[2], x[3], nu1, nu3, u_prev[0], self.model.wash)
+            return invert_exact_kernel(self.model.c, x[0], x[1], x[2], x[3], nu1, nu3, u_prev[0], self.model.wash,
+                                       obs.controls.thrust)
         return self._approximate(obs, nu1 * self.xs[0], nu3 * self.xs[2])
 
     def _approximate(self, obs: Observation, Udot_des: float, Qdot_des: float) -> tuple[float, float]:
