@@ -10,7 +10,8 @@ import math
 from .aircraft import ActuatorData
 from .jit import kernel
 
-__all__ = ["Actuators", "engine_rate_kernel", "rate_limit_kernel", "servo_accel_kernel"]
+__all__ = ["Actuators", "elevator_model_kernel", "engine_rate_kernel", "rate_limit_kernel", "servo_accel_kernel",
+           "servo_substeps"]
 
 
 @kernel
@@ -24,6 +25,36 @@ def rate_limit_kernel(previous, command, step):
 def servo_accel_kernel(wn2, two_zeta_wn, de_cmd, de, de_rate):
     """Eq. 40: the servo's surface acceleration, rad/s^2."""
     return wn2 * (de_cmd - de) - two_zeta_wn * de_rate
+
+
+@kernel
+def servo_substeps(dt, wn):
+    """RK4 sub-steps per control step, short enough for the elevator servo (wn h <= 0.5)."""
+    return max(1, math.ceil(dt * wn / 0.5))
+
+
+@kernel
+def elevator_model_kernel(de_lim, de, de_rate, de_cmd, dt, n, rate, wn2, two_zeta_wn, de_min, de_max):
+    """The elevator chain over one control step holding ``de_cmd`` (rad): the rate limiter (``rate``
+    rad/s, once per step), then ``n`` RK4 sub-steps of the servo of Eq. 40, the surface stopping at its
+    travel limits, as the analytic plant integrates it. Returns the new (rate-limiter output, surface
+    rad, surface rate rad/s)."""
+    de_lim = rate_limit_kernel(de_lim, de_cmd, rate * dt)
+    h = dt / n
+    for _ in range(n):
+        k1x, k1v = de_rate, servo_accel_kernel(wn2, two_zeta_wn, de_lim, de, de_rate)
+        x2, v2 = de + 0.5 * h * k1x, de_rate + 0.5 * h * k1v
+        k2x, k2v = v2, servo_accel_kernel(wn2, two_zeta_wn, de_lim, x2, v2)
+        x3, v3 = de + 0.5 * h * k2x, de_rate + 0.5 * h * k2v
+        k3x, k3v = v3, servo_accel_kernel(wn2, two_zeta_wn, de_lim, x3, v3)
+        x4, v4 = de + h * k3x, de_rate + h * k3v
+        k4x, k4v = v4, servo_accel_kernel(wn2, two_zeta_wn, de_lim, x4, v4)
+        de = de + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        de_rate = de_rate + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        if de > de_max or de < de_min:  # surface against its stop
+            de = min(max(de, de_min), de_max)
+            de_rate = 0.0
+    return de_lim, de, de_rate
 
 
 @kernel

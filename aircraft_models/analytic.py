@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .actuators import Actuators, engine_rate_kernel, servo_accel_kernel
+from .actuators import Actuators, engine_rate_kernel, servo_accel_kernel, servo_substeps
 from .aircraft import AircraftData
 from .failures import HEALTHY, PlantFaults
 from .jit import kernel
@@ -235,7 +235,7 @@ class AnalyticPlant:
 
 def substeps(dt: float, wn: float) -> int:
     """RK4 sub-steps per control step, short enough for the elevator servo (wn h <= 0.5)."""
-    return max(1, math.ceil(dt * wn / 0.5))
+    return servo_substeps(dt, wn)
 
 
 @kernel

@@ -4,7 +4,7 @@
 
     W_{k+1} = W_k - \\sigma W_k + \\eta E_k, \\qquad \\upsilon_{ADD} = W   \\qquad (38)
 
-Two modelling errors ``E`` are implemented; they differ in what they blame on the model:
+Three modelling errors ``E`` are implemented; they differ in what they blame on the model:
 
 - :class:`DesiredAccelerationCorrector` (suffix ``+abc_desired``), Eq. 39 as the paper
   writes it: :math:`E = \\dot X^{des} - \\dot X^{act}`, the previous step's desired acceleration
@@ -13,21 +13,30 @@ Two modelling errors ``E`` are implemented; they differ in what they blame on th
   this corrector also learns the actuators' lag as model error; with the per-sample pitch
   rate 0.13 that lag feeds back into an oscillation in ordinary flight (docs/interpretation.md,
   section 11).
-- :class:`AchievedControlsCorrector` (suffix ``+abc``, the default): the model's error where
-  it is a model error, :math:`E = \\hat{\\dot X}(X, u_{ach}) - \\dot X^{act} - W`: the acceleration the
-  controllers' model (Eq. 6) predicts for the achieved surface deflection and the thrust the
-  engine is delivering, minus the measured acceleration, less what the weight already
-  corrects. This is pseudo-control hedging (Johnson and Calise) applied to the bias neuron:
-  Eq. 39's error is exactly this one plus the hedge :math:`\\hat{\\dot X}(X, u_{cmd}) - \\hat{\\dot X}(X,
-  u_{ach})`, the part the actuators explain, which it drops. The elevator is the sensed surface
-  position (``observation.controls``); thrust is not sensed on an aircraft, and the plants'
-  achieved thrust already contains an engine failure (it is what acts on the airframe), so
-  the expected thrust is the controller's model of the engine (Eq. 41: clip, then a first-order
-  lag of its own commands). The weights are clipped to ``max_weight_*``.
+- :class:`CommandedControlsCorrector` (suffix ``+abc``, the default): Eq. 39 hedged by the
+  actuators the controllers' model knows, :math:`E = \\hat{\\dot X}(X, \\hat u) - \\dot X^{act} - W`, with
+  :math:`\\hat u` the controller's own commands passed through its model of the actuators: the
+  elevator's rate limiter, servo (Eq. 40) and travel limits
+  (:func:`aircraft_models.actuators.elevator_model_kernel`) and the engine's lag (Eq. 41,
+  :func:`engine_model_kernel`). This is pseudo-control hedging (Johnson and Calise) with the
+  actuator *model's* output: Eq. 39's error is this one plus the hedge
+  :math:`\\hat{\\dot X}(X, u_{cmd}) - \\hat{\\dot X}(X, \\hat u)`, the part the modelled actuators explain, which
+  it drops. It does not learn the modelled lag, and everything between the modelled surface and
+  the measured acceleration is model error: an elevator offset, lost effectiveness, a thrust
+  loss, a c.g.-like Cm_alpha shift, a mass or inertia error (benchmarks/abc_candidates.py).
+- :class:`AchievedControlsCorrector` (suffix ``+abc_achieved``, the default of issue 13): the same
+  error with the *achieved* elevator, the sensed surface position (``observation.controls``), in
+  place of the modelled one. It does not learn an unmodelled actuator lag either, but it cannot
+  see an elevator offset: the sensed surface already contains it.
 
-Learning-rate reading (both): the neuron is updated once per control step; eta and sigma are
+Thrust is not sensed on an aircraft, and the plants' achieved thrust already contains an engine
+failure (it is what acts on the airframe), so both hedged correctors take the expected thrust from
+the controller's model of the engine (Eq. 41: clip, then a first-order lag of its own commands).
+Their weights are clipped to ``max_weight_*``.
+
+Learning-rate reading (all three): the neuron is updated once per control step; eta and sigma are
 per sample, as in the discrete-time WSU bias corrector the paper cites (section 6 of
-docs/interpretation.md). For the achieved-controls corrector this makes W a first-order filter
+docs/interpretation.md). For the hedged correctors this makes W a first-order filter
 of the model error with time constant dt/eta: 1 s on the velocity loop (eta 0.01), 0.077 s on
 the pitch loop (eta 0.13), at dt 0.01 s. Units: ft/s^2 (velocity), deg/s^2 (pitch).
 """
@@ -35,13 +44,13 @@ from __future__ import annotations
 
 import math
 
-from aircraft_models.actuators import Actuators
+from aircraft_models.actuators import Actuators, elevator_model_kernel, servo_substeps
 from aircraft_models.affine import fg_kernel
 from aircraft_models.jit import kernel
 from aircraft_models.states import Controls, Observation
 
-__all__ = ["AchievedControlsCorrector", "DesiredAccelerationCorrector", "achieved_update_kernel", "apply_bias_kernel",
-           "desired_update_kernel", "engine_model_kernel"]
+__all__ = ["AchievedControlsCorrector", "CommandedControlsCorrector", "DesiredAccelerationCorrector",
+           "apply_bias_kernel", "desired_update_kernel", "engine_model_kernel", "model_error_update_kernel"]
 
 
 @kernel
@@ -65,9 +74,10 @@ def engine_model_kernel(thrust, thrust_cmd_clipped, dt, inv_tau):
 
 
 @kernel
-def achieved_update_kernel(c, trim4, xs, trim_u, us, w_u, w_q, x1, x2, x3, x4, de_achieved, thrust_model,
+def model_error_update_kernel(c, trim4, xs, trim_u, us, w_u, w_q, x1, x2, x3, x4, de_achieved, thrust_model,
                            Udot, Qdot, sigma, eta_u, eta_q, w_max_u, w_max_q):
-    """Eqs. 38-39 with the hedged error E = model acceleration (Eq. 6) for the achieved controls
+    """Eqs. 38-39 with the hedged error E = model acceleration (Eq. 6) for the controls (``de_achieved``
+    rad, ``thrust_model`` lbf: the sensed surface for ``+abc_achieved``, the modelled one for ``+abc``)
     - measured acceleration - W. Returns (w_u, w_q, e_u, e_q) in ft/s^2, deg/s^2."""
     u1 = (de_achieved - trim_u[0]) / us[0]
     u2 = (thrust_model - trim_u[1]) / us[1]
@@ -152,7 +162,7 @@ class AchievedControlsCorrector:
         if math.isfinite(obs.Udot) and last_command is not None:
             x = inv.normalised_state(obs)
             tc = inv.trim_controls
-            self.w_u, self.w_q, self.e_u, self.e_q = achieved_update_kernel(
+            self.w_u, self.w_q, self.e_u, self.e_q = model_error_update_kernel(
                 inv.model.c, inv.trim4, xs, (float(tc.elevator), float(tc.thrust)), inv.us, self.w_u, self.w_q,
                 *x, obs.controls.elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
                 *self.w_max)
@@ -161,4 +171,44 @@ class AchievedControlsCorrector:
     def telemetry(self) -> tuple[float, float, float, float]:
         """The weights and modelling errors: (w_u ft/s^2, w_q deg/s^2, e_u, e_q)."""
         return self.w_u, self.w_q, self.e_u, self.e_q
+
+
+
+class CommandedControlsCorrector(AchievedControlsCorrector):
+    """E = model acceleration for the commands through the known actuators - measured acceleration - W
+    (hedged Eq. 39, the default ``+abc``)."""
+
+    def reset(self) -> None:
+        """Zero the weights and errors; the actuator model starts where the surface is."""
+        super().reset()
+        self._elevator: tuple[float, float, float] | None = None  # rate limiter output, surface, rate
+
+    def _expected_elevator(self, obs: Observation, last_command: Controls | None, dt: float) -> float:
+        """Eq. 40 with the rate limiter and travel limits run on the controller's own commands: where a
+        healthy elevator would be now (rad)."""
+        a = self.act
+        if self._elevator is None or last_command is None:
+            de = obs.controls.elevator
+            self._elevator = (de, de, 0.0)
+        else:
+            self._elevator = elevator_model_kernel(*self._elevator, last_command.elevator, dt,
+                                                   servo_substeps(dt, a.wn), a.rate, a.wn2, a.two_zeta_wn,
+                                                   a.de_min, a.de_max)
+        return self._elevator[1]
+
+    def correct(self, obs: Observation, nu1: float, nu3: float, inv, dt: float,
+                last_command: Controls | None = None) -> tuple[float, float]:
+        """Update the weights from the acceleration the model predicts for the modelled controls minus the
+        measured one, and return the corrected normalised pseudo-controls (x1', x3')."""
+        xs = inv.xs
+        thrust = self._expected_thrust(obs, last_command, dt)
+        elevator = self._expected_elevator(obs, last_command, dt)
+        if math.isfinite(obs.Udot) and last_command is not None:
+            x = inv.normalised_state(obs)
+            tc = inv.trim_controls
+            self.w_u, self.w_q, self.e_u, self.e_q = model_error_update_kernel(
+                inv.model.c, inv.trim4, xs, (float(tc.elevator), float(tc.thrust)), inv.us, self.w_u, self.w_q,
+                *x, elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
+                *self.w_max)
+        return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 

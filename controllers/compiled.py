@@ -16,17 +16,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aircraft_models.actuators import elevator_model_kernel, servo_substeps
 from aircraft_models.affine import AffineModel
 from aircraft_models.jit import kernel
 from aircraft_models.normalisation import normalised_state_kernel
 
 from .bias_corrector import (
     AchievedControlsCorrector,
+    CommandedControlsCorrector,
     DesiredAccelerationCorrector,
-    achieved_update_kernel,
     apply_bias_kernel,
     desired_update_kernel,
     engine_model_kernel,
+    model_error_update_kernel,
 )
 from .ndi import (
     NDIController,
@@ -38,14 +40,17 @@ from .ndi import (
 from .snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kernel, snac_rates_kernel
 
 # the state array: gains, gain rejections, the SNAC reference model, the last reference, the last
-# normalised and physical commands, the bias corrector's weights, errors, engine model and last desired
+# normalised and physical commands, the bias corrector's weights, errors, engine model and last desired,
+# and its elevator model (rate limiter output, surface, surface rate)
 (ST_KU, ST_KQ, ST_KTH, ST_REJ, ST_XM0, ST_XM1, ST_XM2, ST_XM3, ST_REF_U, ST_REF_TH, ST_U1, ST_U2, ST_CMD_DE,
  ST_CMD_T, ST_HAVE_CMD, ST_W_U, ST_W_Q, ST_E_U, ST_E_Q, ST_THRUST_M, ST_LAST_U, ST_LAST_Q, ST_HAVE_LAST,
- N_ST) = range(24)
-# the constants
+ ST_DE_LIM, ST_DE_M, ST_DE_RATE, N_ST) = range(27)
+# the constants (the actuators' as the controllers' model knows them: the engine, then the elevator chain)
 (CP_EQ23, CP_EXACT, CP_MODE, CP_R1, CP_R2, CP_LIM, CP_CLIP, CP_F_KU, CP_F_KQ, CP_F_KTH, CP_ABC, CP_ETA_U,
  CP_ETA_Q, CP_SIGMA, CP_WMAX_U, CP_WMAX_Q, CP_TRIM_DE, CP_TRIM_T, CP_US0, CP_US1, CP_Y2DOT_TRIM, CP_Q_OVER_TH,
- CP_T_MIN, CP_T_MAX, CP_INV_TAU, N_CP) = range(26)
+ CP_T_MIN, CP_T_MAX, CP_INV_TAU, CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX, N_CP) = range(32)
+#: the bias correctors' codes in ``cp[CP_ABC]`` (0: none)
+ABC_CODES = {AchievedControlsCorrector: 1, DesiredAccelerationCorrector: 2, CommandedControlsCorrector: 3}
 #: SNAC-NDI's reference-model readings (0: plain NDI, constant gains)
 MODES = {"commanded": 1, "offset": 2, "sensed": 3}
 #: the sizes of :class:`CompiledController`'s arrays, for a loop that packs them: the model (Eq. 6's 32
@@ -100,7 +105,7 @@ def prepare(controller) -> CompiledController | None:
     if type(controller) not in (NDIController, SNACNDIController):
         return None
     ad = controller.adaptation
-    if ad is not None and type(ad) not in (AchievedControlsCorrector, DesiredAccelerationCorrector):
+    if ad is not None and type(ad) not in ABC_CODES:
         return None
     inv: NDIInversion = controller.inversion
     snac = type(controller) is SNACNDIController
@@ -112,7 +117,7 @@ def prepare(controller) -> CompiledController | None:
     st = np.zeros(N_ST)
     g = controller.gains
     st[[ST_KU, ST_KQ, ST_KTH]] = g.ku, g.kq, g.ktheta
-    st[[ST_REF_U, ST_REF_TH, ST_THRUST_M]] = np.nan
+    st[[ST_REF_U, ST_REF_TH, ST_THRUST_M, ST_DE_M]] = np.nan
     st[[ST_CMD_DE, ST_CMD_T]] = inv.trim_controls.elevator, inv.trim_controls.thrust
     if snac:
         f = controller.floor
@@ -126,11 +131,13 @@ def prepare(controller) -> CompiledController | None:
         snac_c, flat, shapes, rc = np.zeros(N_SNAC_C), np.zeros(1), np.zeros((0, 2), np.int64), np.ones(N_RC)
         equilibrium = None
     if ad is not None:
-        abc = 1 if type(ad) is AchievedControlsCorrector else 2
+        abc = ABC_CODES[type(ad)]
         cp[[CP_ABC, CP_ETA_U, CP_ETA_Q, CP_SIGMA]] = abc, ad.eta_u, ad.eta_q, ad.sigma
-        if abc == 1:
-            cp[[CP_WMAX_U, CP_WMAX_Q, CP_T_MIN, CP_T_MAX, CP_INV_TAU]] = (*ad.w_max, ad.act.T_min, ad.act.T_max,
-                                                                         ad.act.inv_tau)
+        if abc != 2:
+            a = ad.act
+            cp[[CP_WMAX_U, CP_WMAX_Q, CP_T_MIN, CP_T_MAX, CP_INV_TAU]] = (*ad.w_max, a.T_min, a.T_max, a.inv_tau)
+            cp[[CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX]] = (a.rate, a.wn, a.wn2, a.two_zeta_wn, a.de_min,
+                                                                          a.de_max)
     return CompiledController(cp, st, model_row(inv.model, inv.inverse, inv.pitch_rate_feedback),
                               np.array(inv.trim4, dtype=float), np.array(inv.xs, dtype=float), snac_c, flat, shapes,
                               rc, tuple(controller.telemetry_names), inv.inverse, inv.pitch_rate_feedback,
@@ -208,17 +215,26 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
     nu1, nu3 = pseudo_controls_kernel(ku, kq, kth, x3, e1, e2, cp[CP_Y2DOT_TRIM], cp[CP_Q_OVER_TH], eq23)
     have_cmd = st[ST_HAVE_CMD] != 0.0
     # the bias corrector (Eqs. 38-39)
-    if abc == 1:
+    if abc == 1 or abc == 3:
         if math.isnan(st[ST_THRUST_M]) or not have_cmd:
             st[ST_THRUST_M] = T_a
         else:
             st[ST_THRUST_M] = engine_model_kernel(st[ST_THRUST_M], min(max(st[ST_CMD_T], cp[CP_T_MIN]), cp[CP_T_MAX]),
                                                   dt, cp[CP_INV_TAU])
+        de_model = de_a  # achieved controls (1): the sensed surface
+        if abc == 3:  # commanded controls: the last command through the elevator chain the model knows
+            if math.isnan(st[ST_DE_M]) or not have_cmd:
+                st[ST_DE_LIM], st[ST_DE_M], st[ST_DE_RATE] = de_a, de_a, 0.0
+            else:
+                st[ST_DE_LIM], st[ST_DE_M], st[ST_DE_RATE] = elevator_model_kernel(
+                    st[ST_DE_LIM], st[ST_DE_M], st[ST_DE_RATE], st[ST_CMD_DE], dt, servo_substeps(dt, cp[CP_WN]),
+                    cp[CP_RATE], cp[CP_WN2], cp[CP_TZW], cp[CP_DE_MIN], cp[CP_DE_MAX])
+            de_model = st[ST_DE_M]
         if math.isfinite(Udot) and have_cmd:
-            w_u, w_q, e_u, e_q = achieved_update_kernel(
+            w_u, w_q, e_u, e_q = model_error_update_kernel(
                 cc, (trim4[0], trim4[1], trim4[2], trim4[3]), (xs[0], xs[1], xs[2], xs[3]),
                 (cp[CP_TRIM_DE], cp[CP_TRIM_T]), (cp[CP_US0], cp[CP_US1]), st[ST_W_U], st[ST_W_Q], x1, x2, x3, x4,
-                de_a, st[ST_THRUST_M], Udot, Qdot, cp[CP_SIGMA], cp[CP_ETA_U], cp[CP_ETA_Q], cp[CP_WMAX_U],
+                de_model, st[ST_THRUST_M], Udot, Qdot, cp[CP_SIGMA], cp[CP_ETA_U], cp[CP_ETA_Q], cp[CP_WMAX_U],
                 cp[CP_WMAX_Q])
             st[ST_W_U], st[ST_W_Q], st[ST_E_U], st[ST_E_Q] = w_u, w_q, e_u, e_q
         nu1, nu3 = apply_bias_kernel(nu1, nu3, xs[0], xs[2], st[ST_W_U], st[ST_W_Q])
@@ -250,7 +266,7 @@ def telemetry_kernel(cp, st, tel, k):
     if mode != 0:
         tel[k, 3], tel[k, 4], tel[k, 5] = st[ST_REJ], st[ST_XM0], st[ST_XM3]
         j = 6
-    if abc == 1:
+    if abc == 1 or abc == 3:
         tel[k, j], tel[k, j + 1], tel[k, j + 2], tel[k, j + 3] = st[ST_W_U], st[ST_W_Q], st[ST_E_U], st[ST_E_Q]
     elif abc == 2:
         tel[k, j], tel[k, j + 1] = st[ST_W_U], st[ST_W_Q]

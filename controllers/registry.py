@@ -7,11 +7,15 @@ A scenario entry is a name, optionally with a suffix adding an adaptive bias cor
 suffix              corrector
 ==================  ==========================================================================
 ``+abc``            the default: modelling error from the accelerations the controllers' model
-                    predicts for the achieved elevator and the engine's expected thrust (hedged)
+                    predicts for its commands passed through the actuators it knows (rate
+                    limiter, servo, travel limits; engine lag): sees offsets, effectiveness,
+                    thrust, c.g., mass and inertia errors, not the actuators' lag
+``+abc_achieved``   modelling error from the achieved (sensed) elevator and the engine's expected
+                    thrust: blind to an elevator offset (the issue-13 default)
 ``+abc_desired``    Eq. 39 as the paper writes it: previous desired minus measured acceleration
 ==================  ==========================================================================
 
-e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_desired``.
+e.g. ``ndi``, ``ndi+abc``, ``snac_ndi+abc_achieved``, ``snac_ndi+abc_desired``.
 
 The built-in controllers are the rows of :data:`CONTROLLERS`; each names its factory as
 ``"module:function"``, imported only when that controller is built (so this module imports no
@@ -71,7 +75,8 @@ CONTROLLERS: dict[str, ControllerEntry] = {
 #: entry-point group through which other packages add controllers
 ENTRY_POINT_GROUP = "snac_ndi_harness.controllers"
 #: suffix -> modelling error of the bias corrector it adds (longest first, for parsing)
-CORRECTORS = {"+abc_desired": "desired_acceleration", "+abc": "achieved_controls"}
+CORRECTORS = {"+abc_desired": "desired_acceleration", "+abc_achieved": "achieved_controls",
+              "+abc": "commanded_controls"}
 
 
 @lru_cache(maxsize=1)
@@ -134,16 +139,17 @@ def build(entry: str, settings: ControllerSettings) -> Controller:
 
 def bias_corrector(settings: ControllerSettings, entry: str):
     """The adaptive bias corrector named by ``entry``'s suffix (None without one)."""
-    from .bias_corrector import AchievedControlsCorrector, DesiredAccelerationCorrector
+    from .bias_corrector import AchievedControlsCorrector, CommandedControlsCorrector, DesiredAccelerationCorrector
 
     kind = corrector_kind(entry)
     if kind == "desired_acceleration":
         return DesiredAccelerationCorrector(settings.learning_rate_velocity, settings.learning_rate_pitch,
                                             sigma=settings.sigma)
-    if kind == "achieved_controls":
+    if kind in ("achieved_controls", "commanded_controls"):
         from aircraft_models.actuators import Actuators
 
-        return AchievedControlsCorrector(Actuators(settings.aircraft.actuators), settings.learning_rate_velocity,
+        cls = CommandedControlsCorrector if kind == "commanded_controls" else AchievedControlsCorrector
+        return cls(Actuators(settings.aircraft.actuators), settings.learning_rate_velocity,
                                          settings.learning_rate_pitch, sigma=settings.sigma,
                                          max_weight_velocity=settings.max_weight_velocity,
                                          max_weight_pitch=settings.max_weight_pitch)
