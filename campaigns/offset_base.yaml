@@ -3,9 +3,9 @@ description: "issue 23's offset case, the base of campaigns/elevator_offset.yaml
 aircraft: cessna182
 plant: analytic
 trim: {airspeed_fps: 168.9, altitude_ft: 1000}
-duration_s: 40                 # the last command or failure at most at 14 s: a 10 s final window after 10 s to settle
+duration_s: 40                 # the last command at most at 16 s (the campaigns): a final window of 10 s from 30 s
 dt_s: 0.01
-commands:                      # the campaigns disperse both sizes
+commands:                      # the campaigns disperse their sizes and times
   - {channel: theta, time_s: 4.0, size: 2.0}
   - {channel: U, time_s: 14.0, size: -8.0}
 controllers: [ndi+abc, snac_ndi+abc]

@@ -93,17 +93,19 @@ class NDISpec(_Model):
 
 class AdaptationSpec(_Model):
     """Adaptive bias correctors of Eqs. 38-39, used by controllers listed with '+abc' (modelling error
-    from the achieved controls) or '+abc_desired' (the paper's desired-minus-measured acceleration)."""
+    from the commands through the modelled actuators), '+abc_achieved' (from the achieved controls) or
+    '+abc_desired' (the paper's desired-minus-measured acceleration)."""
 
     learning_rate_velocity: Annotated[float, Field(ge=0, description="eta of the velocity loop, per sample")] = 0.01
     learning_rate_pitch: Annotated[float, Field(ge=0, description="eta of the pitch loop, per sample")] = 0.13
     sigma: Annotated[float, Field(ge=0, description="sigma-modification, per sample")] = 1e-4
-    max_weight_velocity: Annotated[float, Field(gt=0, description="bound on the velocity weight of '+abc', "
-                                                                  "ft/s^2")] = 20.0
+    max_weight_velocity: Annotated[float, Field(gt=0, description="bound on the velocity weight of '+abc' and "
+                                                                  "'+abc_achieved', ft/s^2")] = 20.0
     # 600, not 200: on JSBSim an elevator at 0.2-0.4 of its effectiveness needs a pitch correction beyond
     # 200 deg/s^2 (the weight sat on that clip in 12 of 40 samples of campaigns/elevator_scale.yaml); the
     # analytic plant's largest over every campaign is 122 (docs/campaigns.md)
-    max_weight_pitch: Annotated[float, Field(gt=0, description="bound on the pitch weight of '+abc', deg/s^2")] = 600.0
+    max_weight_pitch: Annotated[float, Field(gt=0, description="bound on the pitch weight of '+abc' and "
+                                                               "'+abc_achieved', deg/s^2")] = 600.0
 
 
 class MinGainsSpec(_Model):

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from harness.api import scenario_with
 from harness.loop import fastloop
 from harness.run import run_scenario
 from harness.scenario import load_scenario
@@ -79,6 +80,30 @@ def test_fast_loop_equals_python_loop_with_sensors_and_atmosphere(monkeypatch, c
         sc = _layered(case, controllers=["ndi", "ndi+abc", "snac_ndi+abc", "snac_ndi_sensed+abc_desired"])
     fast = _traces(run_scenario(sc))
     assert any("sensed" in k for k in fast) or any("wind" in k for k in fast)
+    monkeypatch.setenv("HARNESS_FAST_PATH", "0")
+    _assert_same(_traces(run_scenario(sc)), fast)
+
+
+def test_fast_loop_equals_python_loop_for_every_corrector(monkeypatch):
+    """Issue 23's offset case with a second offset and a Cm_alpha shift (the corrector's elevator model and
+    its weights busy): the compiled loop takes every corrector and flies the Python loop's run."""
+    sc = load_scenario(ROOT / "tests" / "data" / "elevator_offset_steps.yaml")
+    more = [{"kind": "elevator_offset", "offset_deg": 0.5, "after_s": 5.0},
+            {"kind": "cm_alpha_true", "factor": 0.6, "after_s": 3.0}]
+    sc = scenario_with(sc, duration_s=16.0, failures=[*(f.model_dump() for f in sc.failures), *more],
+                       controllers=["ndi+abc", "snac_ndi+abc", "ndi+abc_achieved", "snac_ndi_sensed+abc"])
+    taken = []
+    real = fastloop.plan
+
+    def plan(*a, **k):
+        p = real(*a, **k)
+        taken.append(p is not None)
+        return p
+
+    monkeypatch.setattr(fastloop, "plan", plan)
+    fast = _traces(run_scenario(sc))
+    assert taken == [True] * 4
+    assert np.abs(fast["ndi+abc/abc_w_pitch"]).max() > 1.0  # the offset is learnt
     monkeypatch.setenv("HARNESS_FAST_PATH", "0")
     _assert_same(_traces(run_scenario(sc)), fast)
 
