@@ -38,7 +38,8 @@ from .atmosphere import isa_density
 from .jit import kernel
 from .normalisation import Normalisation
 
-__all__ = ["AffineModel", "MATH", "NUMPY", "about_trim", "controllers_model", "fg_kernel", "fg_terms", "linearise"]
+__all__ = ["AffineModel", "MATH", "NUMPY", "about_trim", "controllers_model", "fg_kernel", "fg_terms", "linearise",
+           "pitch_beyond_kernel"]
 
 MATH = SimpleNamespace(sin=math.sin, cos=math.cos, atan2=math.atan2, sqrt=math.sqrt)
 NUMPY = SimpleNamespace(sin=np.sin, cos=np.cos, atan2=np.arctan2, sqrt=np.sqrt)
@@ -51,9 +52,10 @@ class AffineModel:
     is a model built from data with a changed Cm_alpha.
     """
 
-    #: beyond Eq. 6 (:func:`controllers_model`): the prop wash's elevator power per unit normalised
-    #: thrust deviation, normalised (x3' gains ``wash u2 delta_e``); 0 in the paper's model
+    #: beyond Eq. 6 (:func:`controllers_model`, :func:`pitch_beyond_kernel`; 0 in the paper's model): the prop
+    #: wash's elevator power per unit normalised thrust, and the moment's curvature in alpha (per rad^2)
     wash: float = 0.0
+    cm_alpha2: float = 0.0
 
     def __init__(self, aircraft: AircraftData, norm: Normalisation) -> None:
         a, geo, ms = aircraft.aero, aircraft.geometry, aircraft.mass
@@ -100,19 +102,37 @@ class AffineModel:
 def about_trim(aircraft: AircraftData, trim) -> AircraftData:
     """The aircraft's terms beyond Eq. 2 folded into Eq. 2's own coefficients at ``trim`` (a
     :class:`~aircraft_models.trim.TrimPoint`), so that Eqs. 6-7 keep the paper's form: the prop wash's
-    elevator power at the trim's thrust coefficient, and the linear-in-alpha drag as the polar with the
-    same value and slope at the trim's lift. The propeller's speed term is the plant's: the controllers
-    command thrust. The paper's model (no such terms) is returned unchanged."""
+    elevator power at the trim's thrust coefficient, the linear-in-alpha drag as the polar with the same
+    value and slope at the trim's lift, the moment's curvature as its tangent. What the fold leaves out
+    goes to the inversion (:func:`pitch_beyond_kernel`); the propeller's speed term is the plant's (the
+    controllers command thrust). The paper's model (no such terms) is returned unchanged."""
     a = aircraft.aero
-    if a.CD_alpha == 0.0 and a.Cm_de_thrust == 0.0:
+    if a.CD_alpha == 0.0 and a.Cm_de_thrust == 0.0 and a.Cm_alpha2 == 0.0:
         return aircraft
     qS = 0.5 * isa_density(trim.altitude_ft) * trim.airspeed_fps ** 2 * aircraft.geometry.wing_area_ft2
     w = a.CL0 + a.CL_alpha * trim.alpha  # the polar's lift at the trim
     CDK = a.CDK + a.CD_alpha / (2.0 * a.CL_alpha * w)  # d CD / d w matched at w
     CD = a.CD0 + a.CD_alpha * trim.alpha + a.CDK * w * w
+    al = trim.alpha  # the moment's curvature as its tangent at the trim
     aero = a.model_copy(update={"Cm_de": a.Cm_de + a.Cm_de_thrust * trim.controls.thrust / qS,
-                                "CD0": CD - CDK * w * w, "CDK": CDK, "CD_alpha": 0.0, "Cm_de_thrust": 0.0})
+                                "CD0": CD - CDK * w * w, "CDK": CDK, "CD_alpha": 0.0, "Cm_de_thrust": 0.0,
+                                "Cm0": a.Cm0 - a.Cm_alpha2 * al * al, "Cm_alpha": a.Cm_alpha + 2.0 * a.Cm_alpha2 * al,
+                                "Cm_alpha2": 0.0})
     return aircraft.model_copy(update={"aero": aero})
+
+
+@kernel
+def pitch_beyond_kernel(c, x1, x2, wash, cm_alpha2, thrust):
+    """Beyond Eq. 6 (``c`` :attr:`AffineModel.c`; both 0 in the paper's model), the x3' an identified
+    aircraft's pitch adds to Eq. 6's folded form (:func:`about_trim`): ``(f, k)``, the state's part and the
+    part per radian of elevator. ``f``: the moment's curvature beyond its tangent at the trim,
+    ``Omega_3 Cm_alpha2 (alpha - alpha_t)^2 / Q_max``. ``k``: the prop wash at the propeller's ``thrust``
+    (lbf) beyond Eq. 6's elevator power (the trim's thrust coefficient, growing with qbar as if the thrust
+    did), ``wash (T - T_t V^2 / V_t^2) / T_s``."""
+    U, W = c[0] + x1 * c[6], c[1] + x2 * c[7]
+    V2 = U * U + W * W
+    da = math.atan2(W, U) - math.atan2(c[1], c[0])
+    return c[14] * V2 * cm_alpha2 * da * da / c[8], wash * (thrust - c[5] * V2 / (c[0] * c[0] + c[1] * c[1])) / c[11]
 
 
 def controllers_model(aircraft: AircraftData, norm: Normalisation) -> AffineModel:
@@ -121,10 +141,10 @@ def controllers_model(aircraft: AircraftData, norm: Normalisation) -> AffineMode
     inversion (:attr:`AffineModel.wash`; 0 in the paper's model)."""
     model = AffineModel(about_trim(aircraft, norm.trim), norm)
     a = aircraft.aero
-    if a.Cm_de_thrust != 0.0:
-        # Qdot gains cbar Cm_de_thrust T de / Iyy (T/(qbar S) times qbar S cbar / Iyy): per u2 and rad, over Q_max
-        model.wash = (aircraft.geometry.chord_ft * a.Cm_de_thrust * norm.u_scale[1]
-                      / (aircraft.mass.iyy_slugft2 * norm.x_scale[2]))
+    # Qdot gains cbar Cm_de_thrust T de / Iyy (T/(qbar S) times qbar S cbar / Iyy): per u2 and rad, over Q_max
+    model.wash = (aircraft.geometry.chord_ft * a.Cm_de_thrust * norm.u_scale[1]
+                  / (aircraft.mass.iyy_slugft2 * norm.x_scale[2]))
+    model.cm_alpha2 = a.Cm_alpha2
     return model
 
 

@@ -89,6 +89,9 @@ class AeroData(_Frozen):
     #: beyond Eq. 2: prop wash on the tail, the elevator power grows with the thrust coefficient
     #: T / (qbar S): Cm_de,eff = Cm_de + Cm_de_thrust T / (qbar S) (aircraft_models/longitudinal.py)
     Cm_de_thrust: float = Field(0.0, le=0)
+    #: beyond Eq. 2: the pitching moment's curvature in alpha, per rad^2 (the drag's arm about the cg:
+    #: induced drag grows with alpha squared), Cm = ... + Cm_alpha2 alpha^2
+    Cm_alpha2: float = 0.0
 
 
 class ActuatorData(_Frozen):
@@ -233,7 +236,8 @@ class AircraftData(_Frozen):
 
 #: fields beyond the paper's model that leave it unchanged at their defaults: kept out of the content hash
 #: there, so an aircraft file without them keeps its hash (and its trained critic)
-_NEUTRAL_DEFAULTS = (("aero", "CD_alpha"), ("aero", "Cm_de_thrust"), ("actuators", "engine_lag_stages"))
+_NEUTRAL_DEFAULTS = (("aero", "CD_alpha"), ("aero", "Cm_de_thrust"), ("aero", "Cm_alpha2"),
+                     ("actuators", "engine_lag_stages"))
 
 
 def _default(block: str, key: str):

@@ -41,7 +41,8 @@ __all__ = ["LongitudinalDynamics", "N_PARAMS", "PARAMS", "derivatives_kernel", "
 #: the plant constants, in the order :func:`derivatives_kernel` reads them (LongitudinalDynamics.p)
 PARAMS = ("g", "m", "iyy", "S", "cbar", "dT", "cos_phiT", "sin_phiT", "rho", "U1",
           "CL0", "CLa", "CLad", "CLq", "CLde", "Cm0", "Cma", "Cmad", "Cmq", "Cmde", "CD0", "CDK",
-          "thrust_scale", "elevator_scale", "cm_alpha_scale", "u_wind", "w_wind", "CDa", "CmdeT", "T_U")
+          "thrust_scale", "elevator_scale", "cm_alpha_scale", "u_wind", "w_wind", "CDa", "CmdeT", "T_U",
+          "Cma2")
 N_PARAMS = len(PARAMS)
 
 
@@ -81,7 +82,8 @@ def derivatives_kernel(p, U, W, Q, theta, de, T):
     alphadot = (U * aW - W * aU) / (V2 - (U * bW - W * bU))
     Udot = aU + bU * alphadot
     Wdot = aW + bW * alphadot
-    Cm = (Cm0 + Cma * cm_alpha_scale * alpha + Cmq * qhat + Cmad * alphadot * kad + Cmde * de)
+    Cm = (Cm0 + Cma * cm_alpha_scale * alpha + p[30] * alpha * alpha + Cmq * qhat + Cmad * alphadot * kad
+          + Cmde * de)
     Qdot = (0.5 * rho * V2 * S * cbar * Cm - T * dT) / iyy
     return Udot, Wdot, Qdot, Q
 
@@ -89,7 +91,7 @@ def derivatives_kernel(p, U, W, Q, theta, de, T):
 @kernel
 def engine_thrust_kernel(p, T_engine, U):
     """The propeller's thrust (lbf) from the engine's lagged state ``T_engine`` (Eq. 41) at body speed
-    ``U``: ``T_engine + T_U (U_air - U1)``, the propeller's speed dependence at a held engine state
+    ``U``: ``T_engine + T_U (U_air - U1)``, the steady thrust's speed dependence at a held throttle
     (``T_U``, 0 in the paper's model). At the trim's airspeed the two are equal."""
     return T_engine + p[29] * (U - p[25] - p[9])
 
@@ -107,9 +109,9 @@ class LongitudinalDynamics:
     ``u_wind``, ``w_wind`` (ft/s, body axes) are the wind: the aerodynamics
     (airspeed, alpha, qbar) use the air-relative velocity ``(U - u_wind, W - w_wind)``;
     alpha-dot is taken from the inertial accelerations (the wind is held over a step).
-    ``CDa``, ``CmdeT`` and ``T_U`` go beyond the paper's model (0 there): a drag term linear in alpha,
-    the prop wash on the elevator's power, and the propeller's thrust change with airspeed at a held
-    engine state (:func:`engine_thrust_kernel`, read at ``U1_fps``, the trim's).
+    ``CDa``, ``CmdeT``, ``Cma2`` and ``T_U`` go beyond the paper's model (0 there): a drag term linear in
+    alpha, the prop wash on the elevator's power, the moment's curvature in alpha, and the steady thrust's
+    change with airspeed at a held throttle (:func:`engine_thrust_kernel`, read at ``U1_fps``, the trim's).
     Every named constant is a view of one entry of the array ``p`` the kernel reads.
     """
 
@@ -128,7 +130,7 @@ class LongitudinalDynamics:
         self.U1 = U1_fps
         self.CL0, self.CLa, self.CLad, self.CLq, self.CLde = a.CL0, a.CL_alpha, a.CL_alphadot, a.CL_q, a.CL_de
         self.Cm0, self.Cma, self.Cmad, self.Cmq, self.Cmde = a.Cm0, a.Cm_alpha, a.Cm_alphadot, a.Cm_q, a.Cm_de
-        self.CD0, self.CDK, self.CDa, self.CmdeT = a.CD0, a.CDK, a.CD_alpha, a.Cm_de_thrust
+        self.CD0, self.CDK, self.CDa, self.CmdeT, self.Cma2 = a.CD0, a.CDK, a.CD_alpha, a.Cm_de_thrust, a.Cm_alpha2
         prop = aircraft.propulsion
         self.T_U = prop.thrust_per_fps(U1_fps, altitude_ft) if prop is not None else 0.0
         self.thrust_scale = self.elevator_scale = self.cm_alpha_scale = 1.0

@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 
 from aircraft_models.actuators import Actuators, elevator_model_kernel, servo_substeps
-from aircraft_models.affine import fg_kernel
+from aircraft_models.affine import fg_kernel, pitch_beyond_kernel
 from aircraft_models.jit import kernel
 from aircraft_models.states import Controls, Observation
 
@@ -68,22 +68,33 @@ def desired_update_kernel(w_u, w_q, last_u, last_q, Udot, Qdot, sigma, eta_u, et
 
 
 @kernel
-def engine_model_kernel(thrust, thrust_cmd_clipped, dt, inv_tau):
-    """Eq. 41 over one step (exact for a held command): the engine model's thrust, lbf."""
-    return thrust + (1.0 - math.exp(-dt * inv_tau)) * (thrust_cmd_clipped - thrust)
+def engine_model_kernel(thrust, stage, thrust_cmd_clipped, dt, inv_tau, two_stage):
+    """Eq. 41 over one step (exact for a held command), once or ``two_stage`` twice in series (the
+    first lag's output ``stage``): the engine model's (thrust, stage), lbf."""
+    h = dt * inv_tau
+    e = math.exp(-h)
+    if not two_stage:
+        return thrust + (1.0 - e) * (thrust_cmd_clipped - thrust), thrust_cmd_clipped
+    c = thrust_cmd_clipped
+    return c + ((thrust - c) + (stage - c) * h) * e, c + (stage - c) * e
 
 
 @kernel
 def model_error_update_kernel(c, trim4, xs, trim_u, us, w_u, w_q, x1, x2, x3, x4, de_achieved, thrust_model,
-                           Udot, Qdot, sigma, eta_u, eta_q, w_max_u, w_max_q):
+                           Udot, Qdot, sigma, eta_u, eta_q, w_max_u, w_max_q, wash, cm_alpha2, thrust_seen):
     """Eqs. 38-39 with the hedged error E = model acceleration (Eq. 6) for the controls (``de_achieved``
     rad, ``thrust_model`` lbf: the sensed surface for ``+abc_achieved``, the modelled one for ``+abc``)
-    - measured acceleration - W. Returns (w_u, w_q, e_u, e_q) in ft/s^2, deg/s^2."""
+    - measured acceleration - W, the model's pitch acceleration with the prop wash of an identified
+    aircraft beyond Eq. 6 (``wash``, ``cm_alpha2``: :func:`~aircraft_models.affine.pitch_beyond_kernel`), at the
+    achieved thrust
+    ``thrust_seen``, as NDI's inversion takes it (:func:`~controllers.ndi.invert_exact_kernel`), so that
+    the error learnt is the one the inversion leaves. Returns (w_u, w_q, e_u, e_q) in ft/s^2, deg/s^2."""
     u1 = (de_achieved - trim_u[0]) / us[0]
     u2 = (thrust_model - trim_u[1]) / us[1]
     F, G = fg_kernel(c, x1, x2, x3, x4)
     Udot_model = (F[0] + G[0][0] * u1 + G[0][1] * u2) * xs[0]
-    Qdot_model = math.degrees((F[2] + G[2][0] * u1 + G[2][1] * u2) * xs[2])
+    f, k = pitch_beyond_kernel(c, x1, x2, wash, cm_alpha2, thrust_seen)
+    Qdot_model = math.degrees((F[2] + G[2][0] * u1 + G[2][1] * u2 + f + k * de_achieved) * xs[2])
     e_u = Udot_model - Udot - w_u
     e_q = Qdot_model - math.degrees(Qdot) - w_q
     w_u = min(max(w_u - sigma * w_u + eta_u * e_u, -w_max_u), w_max_u)
@@ -141,15 +152,17 @@ class AchievedControlsCorrector:
         """Zero the weights and errors for a new run."""
         self.w_u = self.w_q = 0.0  # ft/s^2, deg/s^2
         self.e_u = self.e_q = 0.0
-        self._thrust: float | None = None  # the engine model's thrust, lbf
+        self._thrust: float | None = None  # the engine model's thrust, lbf...
+        self._stage = 0.0  # ...and its first lag's output (a two-stage engine)
 
     def _expected_thrust(self, obs: Observation, last_command: Controls | None, dt: float) -> float:
         """Eq. 41 run on the controller's own commands: what a healthy engine would deliver now."""
         if self._thrust is None or last_command is None:
-            self._thrust = obs.controls.thrust  # healthy at the start of a run
+            self._thrust = self._stage = obs.controls.thrust  # healthy at the start of a run
         else:
-            self._thrust = engine_model_kernel(self._thrust, self.act.clip_thrust(last_command.thrust), dt,
-                                               self.act.inv_tau)
+            self._thrust, self._stage = engine_model_kernel(self._thrust, self._stage,
+                                                            self.act.clip_thrust(last_command.thrust), dt,
+                                                            self.act.inv_tau, self.act.two_stage)
         return self._thrust
 
     def correct(self, obs: Observation, nu1: float, nu3: float, inv, dt: float,
@@ -165,7 +178,7 @@ class AchievedControlsCorrector:
             self.w_u, self.w_q, self.e_u, self.e_q = model_error_update_kernel(
                 inv.model.c, inv.trim4, xs, (float(tc.elevator), float(tc.thrust)), inv.us, self.w_u, self.w_q,
                 *x, obs.controls.elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
-                *self.w_max)
+                *self.w_max, inv.model.wash, inv.model.cm_alpha2, obs.controls.thrust)
         return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 
     def telemetry(self) -> tuple[float, float, float, float]:
@@ -209,6 +222,6 @@ class CommandedControlsCorrector(AchievedControlsCorrector):
             self.w_u, self.w_q, self.e_u, self.e_q = model_error_update_kernel(
                 inv.model.c, inv.trim4, xs, (float(tc.elevator), float(tc.thrust)), inv.us, self.w_u, self.w_q,
                 *x, elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
-                *self.w_max)
+                *self.w_max, inv.model.wash, inv.model.cm_alpha2, obs.controls.thrust)
         return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 

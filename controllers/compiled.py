@@ -44,11 +44,11 @@ from .snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kern
 # and its elevator model (rate limiter output, surface, surface rate)
 (ST_KU, ST_KQ, ST_KTH, ST_REJ, ST_XM0, ST_XM1, ST_XM2, ST_XM3, ST_REF_U, ST_REF_TH, ST_U1, ST_U2, ST_CMD_DE,
  ST_CMD_T, ST_HAVE_CMD, ST_W_U, ST_W_Q, ST_E_U, ST_E_Q, ST_THRUST_M, ST_LAST_U, ST_LAST_Q, ST_HAVE_LAST,
- ST_DE_LIM, ST_DE_M, ST_DE_RATE, N_ST) = range(27)
+ ST_DE_LIM, ST_DE_M, ST_DE_RATE, ST_STAGE_M, N_ST) = range(28)
 # the constants (the actuators' as the controllers' model knows them: the engine, then the elevator chain)
 (CP_EQ23, CP_EXACT, CP_MODE, CP_R1, CP_R2, CP_LIM, CP_CLIP, CP_F_KU, CP_F_KQ, CP_F_KTH, CP_ABC, CP_ETA_U,
  CP_ETA_Q, CP_SIGMA, CP_WMAX_U, CP_WMAX_Q, CP_TRIM_DE, CP_TRIM_T, CP_US0, CP_US1, CP_Y2DOT_TRIM, CP_Q_OVER_TH,
- CP_T_MIN, CP_T_MAX, CP_INV_TAU, CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX, N_CP) = range(32)
+ CP_T_MIN, CP_T_MAX, CP_INV_TAU, CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX, CP_TWO_STAGE, N_CP) = range(33)
 #: the bias correctors' codes in ``cp[CP_ABC]`` (0: none)
 ABC_CODES = {AchievedControlsCorrector: 1, DesiredAccelerationCorrector: 2, CommandedControlsCorrector: 3}
 #: SNAC-NDI's reference-model readings (0: plain NDI, constant gains)
@@ -57,7 +57,7 @@ MODES = {"commanded": 1, "offset": 2, "sensed": 3}
 #: constants, then the approximate inverse's 22), the trim (U, W, Q, theta), the scales, the SNAC
 #: reference model's Eq. 6 constants, the critic's Rc, and one step's commanded equilibrium
 N_MODEL_C, N_APPROX = 32, 22
-N_MODEL = N_MODEL_C + N_APPROX + 1  # and the prop wash (AffineModel.wash)
+N_MODEL = N_MODEL_C + N_APPROX + 2  # and the pitch beyond Eq. 6 (AffineModel.wash, .cm_alpha2)
 N_TRIM4, N_XS, N_SNAC_C, N_RC, N_EQ = 4, 4, N_MODEL_C, 2, 4
 
 
@@ -97,7 +97,7 @@ class CompiledController:
 def model_row(model: AffineModel, inverse: str, prf: str) -> np.ndarray:
     """The controllers' model as :func:`step_kernel` reads it (:attr:`CompiledController.model`)."""
     approx = NDIInversion(model, inverse, prf).approx  # type: ignore[arg-type]
-    return np.array([*model.c, *approx, model.wash], dtype=float)
+    return np.array([*model.c, *approx, model.wash, model.cm_alpha2], dtype=float)
 
 
 def prepare(controller) -> CompiledController | None:
@@ -136,7 +136,8 @@ def prepare(controller) -> CompiledController | None:
         cp[[CP_ABC, CP_ETA_U, CP_ETA_Q, CP_SIGMA]] = abc, ad.eta_u, ad.eta_q, ad.sigma
         if abc != 2:
             a = ad.act
-            cp[[CP_WMAX_U, CP_WMAX_Q, CP_T_MIN, CP_T_MAX, CP_INV_TAU]] = (*ad.w_max, a.T_min, a.T_max, a.inv_tau)
+            cp[[CP_WMAX_U, CP_WMAX_Q, CP_T_MIN, CP_T_MAX, CP_INV_TAU, CP_TWO_STAGE]] = (*ad.w_max, a.T_min, a.T_max,
+                                                                                      a.inv_tau, a.two_stage)
             cp[[CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX]] = (a.rate, a.wn, a.wn2, a.two_zeta_wn, a.de_min,
                                                                           a.de_max)
     return CompiledController(cp, st, model_row(inv.model, inv.inverse, inv.pitch_rate_feedback),
@@ -218,10 +219,11 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
     # the bias corrector (Eqs. 38-39)
     if abc == 1 or abc == 3:
         if math.isnan(st[ST_THRUST_M]) or not have_cmd:
-            st[ST_THRUST_M] = T_a
+            st[ST_THRUST_M] = st[ST_STAGE_M] = T_a
         else:
-            st[ST_THRUST_M] = engine_model_kernel(st[ST_THRUST_M], min(max(st[ST_CMD_T], cp[CP_T_MIN]), cp[CP_T_MAX]),
-                                                  dt, cp[CP_INV_TAU])
+            st[ST_THRUST_M], st[ST_STAGE_M] = engine_model_kernel(
+                st[ST_THRUST_M], st[ST_STAGE_M], min(max(st[ST_CMD_T], cp[CP_T_MIN]), cp[CP_T_MAX]), dt,
+                cp[CP_INV_TAU], cp[CP_TWO_STAGE] != 0.0)
         de_model = de_a  # achieved controls (1): the sensed surface
         if abc == 3:  # commanded controls: the last command through the elevator chain the model knows
             if math.isnan(st[ST_DE_M]) or not have_cmd:
@@ -236,7 +238,7 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
                 cc, (trim4[0], trim4[1], trim4[2], trim4[3]), (xs[0], xs[1], xs[2], xs[3]),
                 (cp[CP_TRIM_DE], cp[CP_TRIM_T]), (cp[CP_US0], cp[CP_US1]), st[ST_W_U], st[ST_W_Q], x1, x2, x3, x4,
                 de_model, st[ST_THRUST_M], Udot, Qdot, cp[CP_SIGMA], cp[CP_ETA_U], cp[CP_ETA_Q], cp[CP_WMAX_U],
-                cp[CP_WMAX_Q])
+                cp[CP_WMAX_Q], m[N_MODEL - 2], m[N_MODEL - 1], T_a)
             st[ST_W_U], st[ST_W_Q], st[ST_E_U], st[ST_E_Q] = w_u, w_q, e_u, e_q
         nu1, nu3 = apply_bias_kernel(nu1, nu3, xs[0], xs[2], st[ST_W_U], st[ST_W_Q])
     elif abc == 2:
@@ -247,7 +249,7 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
         nu1, nu3 = apply_bias_kernel(nu1, nu3, xs[0], xs[2], st[ST_W_U], st[ST_W_Q])
     # inversion (Eqs. 22, 25 or 33) and the physical command
     if exact:
-        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1], m[N_MODEL - 1], T_a)
+        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1], m[N_MODEL - 2], m[N_MODEL - 1], T_a)
     else:
         ak = (m[32], m[33], m[34], m[35], m[36], m[37], m[38], m[39], m[40], m[41], m[42], m[43], m[44], m[45],
               m[46], m[47], m[48], m[49], m[50], m[51], m[52], m[53])

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from aircraft_models.affine import AffineModel, fg_kernel
+from aircraft_models.affine import AffineModel, fg_kernel, pitch_beyond_kernel
 from aircraft_models.atmosphere import isa_density
 from aircraft_models.jit import kernel
 from aircraft_models.normalisation import normalised_state_kernel
@@ -51,20 +51,18 @@ def pseudo_controls_kernel(ku, kq, ktheta, x3, e1, e2, y2dot_trim, q_over_th, eq
 
 
 @kernel
-def invert_exact_kernel(c, x1, x2, x3, x4, nu1, nu3, u1_prev, wash, thrust):
+def invert_exact_kernel(c, x1, x2, x3, x4, nu1, nu3, u1_prev, wash, cm_alpha2, thrust):
     """Eqs. 22, 25: thrust from the x1' row with the elevator at its last command, then the
     elevator from the x3' row with that thrust (F, G of Eq. 6 from the model constants ``c``).
 
-    ``wash`` (0 in the paper's model, :attr:`AffineModel.wash`) is the prop wash's share of the
-    elevator's power per unit normalised thrust, at the propeller's present ``thrust`` (lbf, the
-    achieved one: the engine lags its command, the surface sees what it gives now). Eq. 6's elevator
-    power holds the trim's thrust coefficient, so its wash grows with qbar as if the thrust did; the x3'
-    row gains ``wash (T - T_t V^2/V_t^2) / T_s (de_t + de_s u1)`` beyond it, and Eq. 25 solves with that."""
+    ``wash``, ``cm_alpha2`` (0 in the paper's model, :attr:`AffineModel.wash`): an identified aircraft's
+    pitch beyond Eq. 6 (:func:`~aircraft_models.affine.pitch_beyond_kernel`), the prop wash at the
+    propeller's present ``thrust`` (lbf, the achieved one: the engine lags its command, the surface sees
+    what it gives now); Eq. 25 solves with it."""
     F, G = fg_kernel(c, x1, x2, x3, x4)
     u2 = (nu1 - F[0] - G[0][0] * u1_prev) / G[0][1]  # Eq. 22
-    U, W = c[0] + x1 * c[6], c[1] + x2 * c[7]
-    dT = (thrust - c[5] * (U * U + W * W) / (c[0] * c[0] + c[1] * c[1])) / c[11]
-    u1 = (nu3 - F[2] - G[2][1] * u2 - wash * dT * c[4]) / (G[2][0] + wash * dT * c[10])  # Eq. 25
+    f, k = pitch_beyond_kernel(c, x1, x2, wash, cm_alpha2, thrust)  # x3' gains f + k (de_t + de_s u1)
+    u1 = (nu3 - F[2] - f - G[2][1] * u2 - k * c[4]) / (G[2][0] + k * c[10])  # Eq. 25
     return u1, u2
 
 
@@ -141,7 +139,7 @@ class NDIInversion:
         """Normalised controls (u1, u2) giving x1' = nu1 and x3' = nu3."""
         if self.inverse == "exact":
             return invert_exact_kernel(self.model.c, x[0], x[1], x[2], x[3], nu1, nu3, u_prev[0], self.model.wash,
-                                       obs.controls.thrust)
+                                       self.model.cm_alpha2, obs.controls.thrust)
         return self._approximate(obs, nu1 * self.xs[0], nu3 * self.xs[2])
 
     def _approximate(self, obs: Observation, Udot_des: float, Qdot_des: float) -> tuple[float, float]:

@@ -109,11 +109,14 @@ def desired_point(aircraft: AircraftData, trim: TrimPoint, ref_U: float, ref_the
 
     A scenario's ``cost_reference`` holds absolute values for its analytic aircraft (the
     paper's printed desired values); on JSBSim, another aircraft with another trim, it is ignored.
+    A command with no steady state (beyond the engine's ceiling there) is scored against the nearest
+    that exists (:func:`~aircraft_models.trim.nearest_steady_point`), as SNAC-NDI flies it; the
+    verdict's ``commands`` entry says so (:func:`infeasible_commands`).
     """
     cr = sc.cost_reference if plant_entry(plant_kind).paper else type(sc.cost_reference)()
     U = cr.U_fps if cr.U_fps is not None else ref_U
     th = math.radians(cr.theta_deg) if cr.theta_deg is not None else ref_theta
-    return steady_point(aircraft, trim, U, th, trim.altitude_ft)
+    return nearest_steady_point(aircraft, trim, U, th, trim.altitude_ft)[0]
 
 
 def tracking_desired(aircraft: AircraftData, trim: TrimPoint, reference: ReferenceSchedule, times: list[float],

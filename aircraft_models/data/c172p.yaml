@@ -4,43 +4,43 @@
 # theta 0.4920 deg, elevator 4.1493 deg, thrust 222.566 lbf (throttle
 # 0.6896).
 # Identified over JSBSim's trims at [130.0, 145.0, 160.0, 175.0, 190.0, 200.0] ft/s x [1000.0, 2500.0, 4000.0, 5500.0, 7000.0, 8000.0] ft
-# (1620 static samples; points JSBSim could not trim: none). Residuals per point:
-#     130 ft/s   1000 ft: rms residual CL 1.4e-03, Cm 8.6e-04; CD on the trim line -7.0e-04
-#     145 ft/s   1000 ft: rms residual CL 9.2e-04, Cm 4.6e-04; CD on the trim line +1.2e-04
-#     160 ft/s   1000 ft: rms residual CL 6.0e-04, Cm 5.2e-04; CD on the trim line +1.9e-04
-#     175 ft/s   1000 ft: rms residual CL 8.5e-04, Cm 6.4e-04; CD on the trim line +1.3e-04
-#     190 ft/s   1000 ft: rms residual CL 1.6e-03, Cm 9.4e-04; CD on the trim line -1.5e-04
-#     200 ft/s   1000 ft: rms residual CL 2.1e-03, Cm 1.2e-03; CD on the trim line -4.1e-04
-#     130 ft/s   2500 ft: rms residual CL 1.5e-03, Cm 1.0e-03; CD on the trim line -7.3e-04
-#     145 ft/s   2500 ft: rms residual CL 1.0e-03, Cm 4.8e-04; CD on the trim line +3.9e-05
-#     160 ft/s   2500 ft: rms residual CL 6.7e-04, Cm 5.2e-04; CD on the trim line +2.5e-04
-#     175 ft/s   2500 ft: rms residual CL 7.1e-04, Cm 5.9e-04; CD on the trim line +2.4e-04
-#     190 ft/s   2500 ft: rms residual CL 1.4e-03, Cm 8.4e-04; CD on the trim line -1.0e-04
-#     200 ft/s   2500 ft: rms residual CL 1.9e-03, Cm 1.1e-03; CD on the trim line -2.8e-04
-#     130 ft/s   4000 ft: rms residual CL 1.6e-03, Cm 1.2e-03; CD on the trim line -2.9e-04
-#     145 ft/s   4000 ft: rms residual CL 1.1e-03, Cm 5.4e-04; CD on the trim line -1.3e-05
-#     160 ft/s   4000 ft: rms residual CL 7.4e-04, Cm 5.1e-04; CD on the trim line +3.3e-04
-#     175 ft/s   4000 ft: rms residual CL 6.2e-04, Cm 5.5e-04; CD on the trim line +2.9e-04
-#     190 ft/s   4000 ft: rms residual CL 1.2e-03, Cm 7.6e-04; CD on the trim line -9.6e-05
-#     200 ft/s   4000 ft: rms residual CL 1.6e-03, Cm 9.7e-04; CD on the trim line -1.8e-04
-#     130 ft/s   5500 ft: rms residual CL 1.7e-03, Cm 1.4e-03; CD on the trim line +1.1e-04
-#     145 ft/s   5500 ft: rms residual CL 1.2e-03, Cm 6.3e-04; CD on the trim line -2.1e-04
-#     160 ft/s   5500 ft: rms residual CL 8.1e-04, Cm 4.9e-04; CD on the trim line +3.2e-04
-#     175 ft/s   5500 ft: rms residual CL 5.7e-04, Cm 5.4e-04; CD on the trim line +2.8e-04
-#     190 ft/s   5500 ft: rms residual CL 9.7e-04, Cm 6.8e-04; CD on the trim line +2.6e-05
-#     200 ft/s   5500 ft: rms residual CL 1.4e-03, Cm 8.7e-04; CD on the trim line -1.1e-04
-#     130 ft/s   7000 ft: rms residual CL 1.0e-02, Cm 2.2e-03; CD on the trim line +5.7e-04
-#     145 ft/s   7000 ft: rms residual CL 1.3e-03, Cm 7.4e-04; CD on the trim line -5.7e-04
-#     160 ft/s   7000 ft: rms residual CL 8.9e-04, Cm 4.7e-04; CD on the trim line +1.9e-04
-#     175 ft/s   7000 ft: rms residual CL 6.0e-04, Cm 5.2e-04; CD on the trim line +1.9e-04
-#     190 ft/s   7000 ft: rms residual CL 8.0e-04, Cm 6.2e-04; CD on the trim line +1.7e-04
-#     200 ft/s   7000 ft: rms residual CL 1.2e-03, Cm 7.8e-04; CD on the trim line -9.3e-05
-#     130 ft/s   8000 ft: rms residual CL 1.9e-02, Cm 2.9e-03; CD on the trim line +7.4e-04
-#     145 ft/s   8000 ft: rms residual CL 1.4e-03, Cm 8.3e-04; CD on the trim line -6.8e-04
-#     160 ft/s   8000 ft: rms residual CL 9.5e-04, Cm 4.4e-04; CD on the trim line +4.2e-05
-#     175 ft/s   8000 ft: rms residual CL 6.5e-04, Cm 5.1e-04; CD on the trim line +2.1e-04
-#     190 ft/s   8000 ft: rms residual CL 7.0e-04, Cm 5.8e-04; CD on the trim line +2.4e-04
-#     200 ft/s   8000 ft: rms residual CL 1.1e-03, Cm 7.3e-04; CD on the trim line -8.0e-05
+# (1584 static samples; points JSBSim could not trim: none). Residuals per point:
+#     130 ft/s   1000 ft: rms residual CL 2.9e-04, Cm 3.7e-04; CD on the trim line -7.0e-04
+#     145 ft/s   1000 ft: rms residual CL 2.7e-04, Cm 2.2e-04; CD on the trim line +1.2e-04
+#     160 ft/s   1000 ft: rms residual CL 4.1e-04, Cm 1.4e-04; CD on the trim line +1.9e-04
+#     175 ft/s   1000 ft: rms residual CL 4.5e-04, Cm 1.4e-04; CD on the trim line +1.3e-04
+#     190 ft/s   1000 ft: rms residual CL 8.6e-04, Cm 1.6e-04; CD on the trim line -1.5e-04
+#     200 ft/s   1000 ft: rms residual CL 1.2e-03, Cm 1.7e-04; CD on the trim line -4.1e-04
+#     130 ft/s   2500 ft: rms residual CL 3.4e-04, Cm 4.1e-04; CD on the trim line -7.3e-04
+#     145 ft/s   2500 ft: rms residual CL 2.4e-04, Cm 1.9e-04; CD on the trim line +3.9e-05
+#     160 ft/s   2500 ft: rms residual CL 4.0e-04, Cm 1.5e-04; CD on the trim line +2.5e-04
+#     175 ft/s   2500 ft: rms residual CL 4.0e-04, Cm 1.4e-04; CD on the trim line +2.4e-04
+#     190 ft/s   2500 ft: rms residual CL 7.2e-04, Cm 1.6e-04; CD on the trim line -1.0e-04
+#     200 ft/s   2500 ft: rms residual CL 1.0e-03, Cm 1.7e-04; CD on the trim line -2.8e-04
+#     130 ft/s   4000 ft: rms residual CL 4.0e-04, Cm 3.6e-04; CD on the trim line -2.9e-04
+#     145 ft/s   4000 ft: rms residual CL 2.3e-04, Cm 2.0e-04; CD on the trim line -1.3e-05
+#     160 ft/s   4000 ft: rms residual CL 3.6e-04, Cm 1.6e-04; CD on the trim line +3.3e-04
+#     175 ft/s   4000 ft: rms residual CL 4.0e-04, Cm 1.4e-04; CD on the trim line +2.9e-04
+#     190 ft/s   4000 ft: rms residual CL 6.2e-04, Cm 1.6e-04; CD on the trim line -9.6e-05
+#     200 ft/s   4000 ft: rms residual CL 9.0e-04, Cm 1.6e-04; CD on the trim line -1.8e-04
+#     130 ft/s   5500 ft: rms residual CL 3.9e-04, Cm 2.9e-04; CD on the trim line +1.1e-04
+#     145 ft/s   5500 ft: rms residual CL 2.3e-04, Cm 2.5e-04; CD on the trim line -2.1e-04
+#     160 ft/s   5500 ft: rms residual CL 3.2e-04, Cm 1.8e-04; CD on the trim line +3.2e-04
+#     175 ft/s   5500 ft: rms residual CL 3.7e-04, Cm 1.3e-04; CD on the trim line +2.8e-04
+#     190 ft/s   5500 ft: rms residual CL 5.2e-04, Cm 1.5e-04; CD on the trim line +2.6e-05
+#     200 ft/s   5500 ft: rms residual CL 7.6e-04, Cm 1.6e-04; CD on the trim line -1.1e-04
+#     130 ft/s   7000 ft: rms residual CL 4.7e-04, Cm 2.8e-04; CD on the trim line +5.7e-04
+#     145 ft/s   7000 ft: rms residual CL 2.5e-04, Cm 3.1e-04; CD on the trim line -5.7e-04
+#     160 ft/s   7000 ft: rms residual CL 2.8e-04, Cm 2.1e-04; CD on the trim line +1.9e-04
+#     175 ft/s   7000 ft: rms residual CL 4.1e-04, Cm 1.4e-04; CD on the trim line +1.9e-04
+#     190 ft/s   7000 ft: rms residual CL 4.3e-04, Cm 1.4e-04; CD on the trim line +1.7e-04
+#     200 ft/s   7000 ft: rms residual CL 6.4e-04, Cm 1.6e-04; CD on the trim line -9.3e-05
+#     130 ft/s   8000 ft: rms residual CL 4.4e-04, Cm 2.6e-04; CD on the trim line +7.4e-04
+#     145 ft/s   8000 ft: rms residual CL 2.8e-04, Cm 3.6e-04; CD on the trim line -6.8e-04
+#     160 ft/s   8000 ft: rms residual CL 2.6e-04, Cm 2.3e-04; CD on the trim line +4.2e-05
+#     175 ft/s   8000 ft: rms residual CL 4.1e-04, Cm 1.4e-04; CD on the trim line +2.1e-04
+#     190 ft/s   8000 ft: rms residual CL 4.0e-04, Cm 1.4e-04; CD on the trim line +2.4e-04
+#     200 ft/s   8000 ft: rms residual CL 5.8e-04, Cm 1.7e-04; CD on the trim line -8.0e-05
 name: c172p
 description: "JSBSim c172p, identified over its trims at 130-200 ft/s, 1000-8000 ft, anchored at 168.9 ft/s, 1000 ft (harness fit-model)"
 source: "harness fit-model --jsbsim-model c172p --airspeed 168.9 --altitude 1000"
@@ -58,21 +58,22 @@ geometry:
   thrust_angle_deg: 0
 
 aero:                          # per radian; least squares over the grid (+- standard error)
-  CL0: 0.2500685                # +- 2.6e-04
-  CL_alpha: 5.356138           # +- 4.6e-03
+  CL0: 0.2508024                # +- 3.6e-05
+  CL_alpha: 5.315873           # +- 6.7e-04
   CL_alphadot: 1.699937        # the alpha-dot switch at the design trim
-  CL_q: 3.9               # +- 2.2e-01
-  CL_de: 0.4314551              # +- 2.9e-03
-  Cm0: 0.1079299                # +- 6.9e-05
-  Cm_alpha: -1.974708          # +- 1.2e-03; includes the lift's arm about the cg
+  CL_q: 3.9               # +- 3.1e-02
+  CL_de: 0.427831              # +- 4.0e-04
+  Cm0: 0.1075579                # +- 1.6e-05
+  Cm_alpha: -1.912446          # +- 4.9e-04; includes the lift's arm about the cg
+  Cm_alpha2: -0.917964          # +- 7.1e-03; the drag's arm: induced drag grows with alpha^2
   Cm_alphadot: -7.306418
-  Cm_q: -12.51456              # +- 5.5e-02
-  Cm_de: -1.117241              # +- 3.0e-03; without the prop wash...
-  Cm_de_thrust: -6.316691       # +- 6.7e-02; ...which adds this times T / (qbar S)
+  Cm_q: -12.51232              # +- 1.3e-02
+  Cm_de: -1.067393              # +- 7.7e-04; without the prop wash...
+  Cm_de_thrust: -7.50887       # +- 1.8e-02; ...which adds this times T / (qbar S)
   # drag along JSBSim's trim lines (every grid point): it absorbs the elevator's drag, which Eq. 2 lacks
-  CD0: 0.03008526              # +- 1.9e-04
-  CD_alpha: -0.2059464          # +- 1.4e-02
-  CDK: 0.1170229              # +- 3.1e-03
+  CD0: 0.02993031              # +- 1.9e-04
+  CD_alpha: -0.2092479          # +- 1.4e-02
+  CDK: 0.1188024              # +- 3.1e-03
 
 actuators:
   elevator_rate_limit_dps: 200      # the c172p FCS has no rate limit: wide

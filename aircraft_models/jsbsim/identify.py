@@ -217,13 +217,14 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
 
     # static lift and moment: every sample of every grid point, one least-squares fit each. The moment's
     # elevator power grows with the thrust coefficient (prop wash on the tail): its term is (Cm_de + Cm_de_thrust CT) de
-    rows = [r for g in grid for r in g.rows]
+    a_max = math.radians(s.alpha_max_fit_deg)
+    rows = [r for g in grid for r in g.rows if r["alpha"] <= a_max]  # Eq. 2's lift is linear up to there
     one = np.ones(len(rows))
     a_, q_, e_ = (np.array([r[k] for r in rows]) for k in ("alpha", "qhat", "de"))
     ct = np.array([r["CT"] for r in rows])
     (CL0, CLa, CLq, CLde), se_CL, res_CL = _fit(np.column_stack([one, a_, q_, e_]), np.array([r["CL"] for r in rows]))
-    (Cm0, Cma, Cmq, Cmde, CmdeT), se_Cm, res_Cm = _fit(np.column_stack([one, a_, q_, e_, e_ * ct]),
-                                                       np.array([r["Cm"] for r in rows]))
+    (Cm0, Cma, Cma2, Cmq, Cmde, CmdeT), se_Cm, res_Cm = _fit(np.column_stack([one, a_, a_ * a_, q_, e_, e_ * ct]),
+                                                             np.array([r["Cm"] for r in rows]))
 
     # alpha-dot: the switch on minus off at the design trim, at a state whose accelerations give alpha-dot
     def sample(da=0.0, dq=0.0, dde=0.0, on=0.0, repeat=1):
@@ -257,7 +258,7 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
         "geometry": {"wing_area_ft2": S, "chord_ft": c, "thrust_offset_ft": dT, "thrust_angle_deg": thrust_angle + 0.0},
         "aero": {"CL0": CL0, "CL_alpha": CLa, "CL_alphadot": CLad, "CL_q": CLq, "CL_de": CLde,
                  "Cm0": Cm0, "Cm_alpha": Cma, "Cm_alphadot": Cmad, "Cm_q": Cmq, "Cm_de": Cmde,
-                 "CD0": CD0, "CDK": CDK, "CD_alpha": CDa, "Cm_de_thrust": min(CmdeT, 0.0)},
+                 "CD0": CD0, "CDK": CDK, "CD_alpha": CDa, "Cm_de_thrust": min(CmdeT, 0.0), "Cm_alpha2": Cma2},
         "actuators": {"elevator_rate_limit_dps": s.rate_limit_dps, "elevator_servo_wn_rad_s": s.servo_wn_rad_s,
                       "elevator_servo_zeta": s.servo_zeta,
                       "elevator_min_deg": math.degrees(chain.rad_min), "elevator_max_deg": math.degrees(chain.rad_max),
@@ -269,13 +270,21 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
         "jsbsim_model": model,
         "envelope": envelope.model_dump(),  # the adapter's, for the analytic plant of this model
     }
-    names = {"CL": ("CL0", "CL_alpha", "CL_q", "CL_de"), "Cm": ("Cm0", "Cm_alpha", "Cm_q", "Cm_de", "Cm_de_thrust"),
-             "CD": ("CD0", "CD_alpha", "CDK")}
+    names = {"CL": ("CL0", "CL_alpha", "CL_q", "CL_de"),
+             "Cm": ("Cm0", "Cm_alpha", "Cm_alpha2", "Cm_q", "Cm_de", "Cm_de_thrust"), "CD": ("CD0", "CD_alpha", "CDK")}
     spread = {n: float(e) for key, se in (("CL", se_CL), ("Cm", se_Cm), ("CD", se_CD)) for n, e in zip(names[key], se)}
-    n_pt = len(grid[0].rows)
+    def rms(g: GridPoint, key: str, coef: tuple) -> float:
+        kept = [r for r in g.rows if r["alpha"] <= a_max]
+        if key == "CL":
+            pred = [coef[0] + coef[1] * r["alpha"] + coef[2] * r["qhat"] + coef[3] * r["de"] for r in kept]
+        else:
+            pred = [coef[0] + coef[1] * r["alpha"] + coef[2] * r["alpha"] ** 2 + coef[3] * r["qhat"]
+                    + (coef[4] + coef[5] * r["CT"]) * r["de"] for r in kept]
+        return float(np.sqrt(np.mean([(r[key] - p) ** 2 for r, p in zip(kept, pred)]))) if kept else math.nan
+
     points = [{"airspeed_fps": g.airspeed_fps, "altitude_ft": g.altitude_ft, "thrust_per_fps": g.thrust_per_fps,
-               "rms_CL": float(np.sqrt(np.mean(res_CL[i * n_pt:(i + 1) * n_pt] ** 2))),
-               "rms_Cm": float(np.sqrt(np.mean(res_Cm[i * n_pt:(i + 1) * n_pt] ** 2))),
+               "rms_CL": rms(g, "CL", (CL0, CLa, CLq, CLde)),
+               "rms_Cm": rms(g, "Cm", (Cm0, Cma, Cma2, Cmq, Cmde, CmdeT)),
                "CD_residual": float(res_CD[i])} for i, g in enumerate(grid)]
     diag = {"rms_CL": float(np.sqrt(np.mean(res_CL ** 2))), "rms_Cm": float(np.sqrt(np.mean(res_Cm ** 2))),
             "rms_CD_trim_line": float(np.sqrt(np.mean(res_CD ** 2))), "alphadot_probe_rad_s": on["alphadot"],
@@ -340,6 +349,7 @@ aero:                          # per radian; least squares over the grid (+- sta
   CL_de: {_g(ae.CL_de)}              # +- {se['CL_de']:.1e}
   Cm0: {_g(ae.Cm0)}                # +- {se['Cm0']:.1e}
   Cm_alpha: {_g(ae.Cm_alpha)}          # +- {se['Cm_alpha']:.1e}; includes the lift's arm about the cg
+  Cm_alpha2: {_g(ae.Cm_alpha2)}          # +- {se['Cm_alpha2']:.1e}; the drag's arm: induced drag grows with alpha^2
   Cm_alphadot: {_g(ae.Cm_alphadot)}
   Cm_q: {_g(ae.Cm_q)}              # +- {se['Cm_q']:.1e}
   Cm_de: {_g(ae.Cm_de)}              # +- {se['Cm_de']:.1e}; without the prop wash...

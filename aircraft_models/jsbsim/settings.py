@@ -63,6 +63,9 @@ class FitSettings(_Frozen):
     grid_altitudes_ft: tuple[float, ...] = Field(description="...times altitudes")
     alphadot_probe_elevator_deg: float = Field(description="an elevator offset whose accelerations give alpha-dot")
     engine_step_lbf: Positive = Field(description="thrust step for the engine time constant")
+    alpha_max_fit_deg: Positive = Field(5.0, description="samples above this angle of attack are left out of the "
+                                        "static fit: the linear lift curve of Eq. 2 ends there (c172p: the "
+                                        "lift table's slope jumps at 5.2 deg)")
     speed_step_fps: Positive = Field(5.0, description="airspeed step for the steady thrust's dT/dU")
     engine_step_s: Positive
     fdm_dt_s: Positive
