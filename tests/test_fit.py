@@ -4,6 +4,7 @@
 |--------------------------------------|-----------------------------------------------------------------|
 | shipped_c172p_trims_like_jsbsim      | design trim: thrust within 1%, alpha and elevator within 0.1 deg |
 | off_design_trims_stay_close          | 140-200 ft/s: thrust within 2%, elevator within 0.12 deg        |
+| held_out_points_*                    | grid points the fit never saw (between its airspeeds and altitudes): JSBSim's own trim (thrust 2%, alpha and elevator 0.1 deg), its FGLinearization's short period (5%) and phugoid frequency (5%), and the flown phugoid's damping (0.02) |
 | fit_reproduces_the_shipped_file      | rerunning the identification gives aircraft_models/data/c172p.yaml |
 | cli_writes_a_loadable_file           | the command writes what the analytic plant accepts              |
 | closed loop (slow)                   | NDI with the fitted model regulates the JSBSim c172p            |
@@ -15,6 +16,8 @@ import pytest
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.jsbsim.identify import identify, trim_comparison
+from aircraft_models.jsbsim.settings import load_jsbsim_data
+from aircraft_models.linearise import analytic_modes, jsbsim_modes, jsbsim_phugoid
 from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.trim import trim_level_flight
 from harness.cli.main import main
@@ -53,23 +56,62 @@ def test_off_design_trims_stay_close(c172p):
         assert r["alpha_model"] == pytest.approx(r["alpha_jsbsim"], abs=0.03), r
 
 
+#: points between the fit's grid lines (its airspeeds 130, 145, ... and altitudes 1000, 2500, ...): never fitted
+HELD_OUT = ((137.5, 1750.0), (152.5, 4750.0), (182.5, 3250.0), (195.0, 6250.0))
+
+
+def test_held_out_points_are_off_the_fit_grid():
+    s = load_jsbsim_data("c172p").identification
+    for V, h in HELD_OUT:
+        assert V not in s.grid_airspeeds_fps and h not in s.grid_altitudes_ft
+        assert min(s.grid_airspeeds_fps) < V < max(s.grid_airspeeds_fps)
+        assert min(s.grid_altitudes_ft) < h < max(s.grid_altitudes_ft)
+
+
+@pytest.mark.parametrize("V, h", HELD_OUT)
+def test_held_out_points_trim_and_linearise_like_jsbsim(c172p, V, h):
+    a, j = analytic_modes(c172p, V, h), jsbsim_modes("c172p", V, h)
+    ta, tj = a.trim.as_dict(), j.trim.as_dict()
+    assert ta["thrust_lbf"] == pytest.approx(tj["thrust_lbf"], rel=0.02)
+    assert ta["alpha_deg"] == pytest.approx(tj["alpha_deg"], abs=0.1)
+    assert ta["elevator_deg"] == pytest.approx(tj["elevator_deg"], abs=0.1)
+    assert a.short_period.wn_rad_s == pytest.approx(j.short_period.wn_rad_s, rel=0.05)
+    assert a.short_period.zeta == pytest.approx(j.short_period.zeta, rel=0.05)
+    assert a.phugoid.wn_rad_s == pytest.approx(j.phugoid.wn_rad_s, rel=0.05)
+    flown, rms = jsbsim_phugoid("c172p", V, h)
+    assert rms < 0.05  # ft/s: the flown response is the damped oscillation fitted to it
+    assert a.phugoid.zeta == pytest.approx(flown.zeta, abs=0.02)
+    assert a.phugoid.wn_rad_s == pytest.approx(flown.wn_rad_s, rel=0.05)
+
+
 def test_fit_reproduces_the_shipped_file(c172p, fitted):
     a, b = fitted.aircraft.model_dump(), c172p.model_dump()
     for block in ("mass", "geometry", "aero", "actuators", "normalisation", "design_condition"):
         for key, value in a[block].items():
             assert b[block][key] == pytest.approx(value, rel=1e-6, abs=1e-9), f"{block}.{key}"
+    for key in ("per_fps", "max_lbf"):  # written to 4 and 2 decimals
+        for row_b, row_a in zip(b["propulsion"][key], a["propulsion"][key]):
+            assert list(row_b) == pytest.approx(list(row_a), abs=1e-2), key
     assert c172p.jsbsim_model == "c172p"
 
 
 def test_identified_numbers_are_the_c172p(fitted):
     ae, d = fitted.aircraft.aero, fitted.diagnostics
-    # the definition's linear terms come back exactly; the rest carry the cg arm and prop wash
-    assert ae.CL_q == pytest.approx(3.9, rel=1e-6) and ae.CL_de == pytest.approx(0.43, rel=1e-6)
+    # the definition's linear terms come back (to the fit's spread); the rest carry the cg arm and prop wash
+    assert ae.CL_q == pytest.approx(3.9, rel=0.02) and ae.CL_de == pytest.approx(0.43, rel=0.01)
     assert ae.CL_alphadot == pytest.approx(1.7, rel=1e-3)
-    assert ae.Cm_alpha == pytest.approx(-1.94, abs=0.02)  # -1.8 in the definition, plus the lift's arm
-    assert ae.Cm_de == pytest.approx(-1.36, abs=0.02)  # -1.122 times the prop wash at trim thrust
+    assert ae.Cm_alpha == pytest.approx(-1.94, abs=0.05)  # -1.8 in the definition, plus the lift's arm
+    # the elevator's power: -1.122 (qbar + T / A_prop) / qbar by momentum theory (the c172p's qbar-induced
+    # of (u + 2 v_i)^2, a 75 in propeller): Cm_de_thrust = -1.122 S / A_prop = -6.36. The fit gives -7.5 and
+    # moves the rest to Cm_de (it also carries the moment's other changes with the thrust coefficient); at
+    # the design trim's thrust coefficient the two make the -1.36 the elevator has there
+    ct = fitted.jsbsim_trim["thrust_lbf"] / (0.5 * 0.0023081 * V0 ** 2 * 174.0)
+    assert ae.Cm_de + ae.Cm_de_thrust * ct == pytest.approx(-1.36, abs=0.01)
+    assert ae.Cm_de_thrust == pytest.approx(-1.122 * 174.0 / (math.pi * (75 / 24) ** 2), rel=0.25)
     assert fitted.aircraft.geometry.thrust_offset_ft == pytest.approx(-(37.739 - 26.6) / 12, rel=1e-3)
-    assert d["rms_CL"] < 1e-3 and d["rms_Cm"] < 1e-3
+    assert fitted.aircraft.actuators.engine_lag_stages == 2
+    assert d["rms_CL"] < 1e-3 and d["rms_Cm"] < 5e-4 and d["engine_fit_max_error_lbf"] < 5.0
+    assert not d["skipped"] and len(d["grid"]) == 36
 
 
 def test_fitted_model_holds_in_the_analytic_plant(c172p):
