@@ -44,12 +44,13 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from harness.judge.verdicts import normalised_margin
 from harness.plants import names as plant_names
 from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
 
-__all__ = ["ANALYTIC_BATCH", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Flyer", "FollowSpec",
+__all__ = ["ANALYTIC_BATCH", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Executor", "Flyer", "FollowSpec",
            "LognormalSpec", "MARKER", "NormalSpec", "RESERVED", "collect", "export_sample", "finished", "fly_samples",
-           "load_campaign", "prepare_out_dir", "run_campaign", "validate_samples", "campaign_inputs", "code_version",
+           "load_campaign", "pinned", "prepare_out_dir", "run_campaign", "validate_samples", "write_sample", "campaign_inputs", "code_version",
            "check_workers", "MAX_WORKERS_PER_CORE", "CONNECT_TIMEOUT_S"]
 
 MARKER = ".harness-campaign.json"
@@ -499,6 +500,11 @@ def campaign_inputs(c: Campaign, plant: str, aircraft: set[str]) -> dict[str, di
 Flyer = Callable[[Campaign, Sequence[int], str], list[dict]]
 
 
+def _plain(v: Any) -> Any:
+    """A value as plain data: numpy scalars unwrapped (a campaign file's values are YAML scalars)."""
+    return v.item() if isinstance(v, np.generic) else v
+
+
 def _py(v: Any) -> Any:
     """A plain value for a table cell: numpy scalars unwrapped, lists and mappings as JSON text."""
     if isinstance(v, np.generic):
@@ -506,6 +512,10 @@ def _py(v: Any) -> Any:
     if isinstance(v, (list, dict)):
         return json.dumps(v, sort_keys=True)
     return v
+
+
+def _nan(v: float | None) -> float:
+    return math.nan if v is None else float(v)
 
 
 def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_s: float = math.nan) -> list[dict]:
@@ -526,6 +536,9 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
         row.update({f"metrics.{name}": _py(v) for name, v in r.metrics.items()})
         # None: not judged on this run (undetermined, waived, not defined in turbulence), not a failure
         row.update({f"criteria.{name}.passed": None if v.get("passed") is None else bool(v.get("passed"))
+                    for name, v in r.criteria.items() if isinstance(v, dict) and "passed" in v})
+        # how far from failing, as a fraction of the limit (NaN: no continuous margin; verdicts.normalised_margin)
+        row.update({f"criteria.{name}.margin_nd": _nan(normalised_margin(name, v))
                     for name, v in r.criteria.items() if isinstance(v, dict) and "passed" in v})
         row["wall_s"] = wall_s
         rows.append(row)
@@ -823,19 +836,22 @@ def _start_method() -> str:
     return "spawn" if getattr(parallel, "_is_initialized", True) else "fork"
 
 
-def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None) -> None:
+def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None, keep=False):
     """A process pool (``first``: one already started by :func:`_new_pool`). At most two
     batches per worker are in flight, so when a worker dies (the pool breaks) only those few are
     suspects: each of their samples is flown again alone, and one that kills its worker again is
-    recorded failed. The rest go on in a new pool."""
+    recorded failed. The rest go on in a new pool. With ``keep``, the pool that flew the last batches is
+    returned open when it is intact (for the next call, :class:`Executor`); else None."""
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
     pending = deque(batches)
+    kept = None
     while pending:
         suspects: list[int] = []
         ex, first = first or _new_pool(workers), None
         inflight: dict = {}
+        intact = False
         try:
             while pending or inflight:
                 try:
@@ -857,8 +873,12 @@ def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None) -> Non
                 if suspects:
                     suspects += [k for b in inflight.values() for k in b]
                     break
+            intact = not suspects and not pending
         finally:
-            ex.shutdown(wait=True, cancel_futures=True)
+            if keep and intact:
+                kept = ex
+            else:
+                ex.shutdown(wait=True, cancel_futures=True)
         alone = None
         try:
             for k in sorted(suspects):  # one at a time in a one-worker pool, replaced when it breaks
@@ -875,6 +895,9 @@ def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None) -> Non
         finally:
             if alone is not None:
                 alone.shutdown(wait=True, cancel_futures=True)
+    if kept is None and first is not None and keep:  # nothing to fly: the pool handed in is still the one to keep
+        kept = first
+    return kept
 
 
 def _require_dask(scheduler: str) -> None:
@@ -976,6 +999,78 @@ def _dask(client, c, batches, plant, on_rows, flyer) -> str:
         on_rows(b, rows)
         f.release()
     return address
+
+
+class Executor:
+    """One executor kept open for many calls, each flying samples of a campaign: what a search that flies its
+    candidates generation by generation needs (a pool started once, one dask client). The same executors as
+    :func:`run_campaign`'s: this process (``workers=0``), a local process pool (``workers`` processes, default
+    the cores) or a dask cluster (``scheduler``: ``tcp://host:port`` or ``local``).
+
+    ``warm``: a campaign whose sample 0 the pool's processes fly for two steps as they start
+    (:func:`_worker_init`). Use as a context manager; :meth:`fly` returns the rows by sample."""
+
+    def __init__(self, plant: str, workers: int | None = None, scheduler: str | None = None,
+                 warm: Campaign | None = None, flyer: Flyer = fly_samples) -> None:
+        self.plant, self.flyer, self.scheduler = plant, flyer, scheduler
+        self.workers = check_workers(workers)
+        self._pool, self._client, self._cluster = None, None, None
+        if scheduler:
+            _require_dask(scheduler)
+            self._client, self._cluster = _dask_connect(scheduler, self.workers or (os.cpu_count() or 1))
+        elif self.workers:
+            self._pool = _new_pool(self.workers, warm, plant)
+
+    @property
+    def parallel(self) -> int:
+        """How many samples fly at once (the pool's processes; a dask cluster's workers when it has any)."""
+        if self._client is not None:
+            return max(1, len(self._client.scheduler_info().get("workers", {})) or self.workers or 1)
+        return max(1, self.workers)
+
+    def describe(self) -> dict[str, Any]:
+        """What flew the samples, as ``campaign.json`` records it."""
+        if self._client is not None:
+            return {"kind": "dask.distributed", "scheduler": self.scheduler, "address": self._client.scheduler.address}
+        return {"kind": "process pool", "workers": self.workers} if self.workers else {"kind": "in-process"}
+
+    def fly(self, c: Campaign, indices: Sequence[int]) -> dict[int, list[dict]]:
+        """Fly samples ``indices`` of ``c`` (spread over the executor's processes); the rows of each sample."""
+        indices = list(indices)
+        if not indices:
+            return {}
+        per = max(1, -(-len(indices) // self.parallel))
+        batches = [tuple(indices[i:i + per]) for i in range(0, len(indices), per)]
+        got: dict[int, list[dict]] = {}
+
+        def on_rows(batch: tuple[int, ...], rows: list[dict]) -> None:
+            for k in batch:
+                got[k] = [r for r in rows if r["sample"] == k] or _rows(
+                    c, k, self.plant, reason="the flyer returned no rows for this sample")
+
+        if self._client is not None:
+            _dask(self._client, c, batches, self.plant, on_rows, self.flyer)
+        elif self.workers == 0:
+            _in_process(c, batches, self.plant, on_rows, self.flyer)
+        else:
+            self._pool = _process_pool(c, batches, self.plant, self.workers, on_rows, self.flyer, self._pool,
+                                       keep=True)
+        return {k: got[k] for k in indices}
+
+    def close(self) -> None:
+        """Shut the pool down, or close the dask client (and the local cluster it started)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+        if self._client is not None:
+            _dask_close(self._client, self._cluster)
+            self._client = self._cluster = None
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 #: analytic samples per batch by default: enough to keep a batch's compiled flights stepping together in one
@@ -1142,19 +1237,42 @@ def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, repor
 
 def export_sample(path: str | Path, k: int, dest: str | Path, plant: str | None = None) -> Path:
     """Write sample ``k`` as a scenario file that ``harness run`` flies to the same result. Never overwrites."""
+    return write_sample(load_campaign(path), k, dest, plant, "choose another --export path")
+
+
+def write_sample(c: Campaign, k: int, dest: str | Path, plant: str | None = None, instead: str = "") -> Path:
+    """Write sample ``k`` of ``c`` as a scenario file (a comment head naming the sample and its values) that
+    ``harness run`` flies to the same result. Never overwrites: an existing ``dest`` is refused, saying what
+    to do ``instead``."""
     from harness.report.output import write_atomic
 
-    c = load_campaign(path)
     plant = plant or c.base.get("plant", "analytic")
     c.scenario(k, plant)  # refuse an invalid sample with the campaign's message
     raw, values = c.raw_scenario(k, plant)
     dest = Path(dest)
     if dest.exists():
-        raise CampaignError(f"{dest}: exists; not overwritten (choose another --export path)")
+        raise CampaignError(f"{dest}: exists; not overwritten" + (f" ({instead})" if instead else ""))
     head = (f"# sample {k} of campaign {c.spec.name} ({c.source}), seed {raw['seed']}\n"
             + "".join(f"# {p} = {v!r}\n" for p, v in values.items()))
     write_atomic(dest, (head + yaml.safe_dump(raw, sort_keys=False)).encode())
     return dest
+
+
+def pinned(c: Campaign, values: dict[str, Any]) -> Campaign:
+    """``c`` with every dispersed and grid path pinned to ``values`` (``constant``; a ``follow`` stays one) and
+    one sample: a point of the campaign's space written in the campaign's own schema. Its sample 0 is that point,
+    flown with the scenario seed of ``c``'s sample 0."""
+    missing = [p for p in c.paths if p not in values and c.spec.dispersions.get(p, Distribution(constant=0)).follow
+               is None]
+    if missing:
+        raise CampaignError(f"{c.source}: no value given for {', '.join(missing)}")
+    doc = c.spec.model_dump(mode="json", exclude_unset=True)
+    doc["dispersions"] = {p: (d.model_dump(mode="json", exclude_unset=True) if d.follow is not None
+                              else {"constant": _plain(values[p])}) for p, d in c.spec.dispersions.items()}
+    doc["dispersions"].update({p: {"constant": _plain(values[p])} for p in c.spec.grid})
+    doc.update(samples=1, grid={}, sampling="random")
+    spec = validate_fields(CampaignSpec, doc, c.source, CampaignError, "campaign")
+    return Campaign(spec, c.base, c.source, c.scenario_path, c.text)
 
 
 def cmd_campaign(args: argparse.Namespace) -> int:

@@ -43,8 +43,8 @@ from dataclasses import dataclass, field
 
 __all__ = ["CALM_AIR", "COMMANDS", "CriteriaSet", "Criterion", "DEFAULT_CRITERIA", "FAIL", "FAILURE_STATE_DEFAULTS",
            "FINAL_WINDOW", "PASS", "STATUS", "TURBULENCE_CRITERIA", "TURBULENCE_NOTE", "UNDETERMINED", "VERDICTS",
-           "default_criteria", "describe_failure", "failing", "judge", "loosened", "scenario_criteria", "verdict_of",
-           "verdict_reason"]
+           "DISCRETE", "default_criteria", "describe_failure", "failing", "judge", "loosened", "normalised_margin",
+           "scenario_criteria", "verdict_of", "verdict_reason"]
 
 #: name of the pseudo-criterion on the run's status, evaluated first
 STATUS = "status"
@@ -309,6 +309,25 @@ def verdict_reason(criteria: Mapping[str, dict]) -> str:
 
 def _finite(v) -> float | None:
     return float(v) if v is not None and math.isfinite(float(v)) else None
+
+
+#: criteria whose metric takes a few discrete values (a flag, a flying-qualities level): a margin of 0 there is
+#: "met", not "on the edge", so they have no normalised margin (:func:`normalised_margin`)
+DISCRETE = ("abc_weights_bounded_bool", "handling_level_nd")
+
+
+def normalised_margin(name: str, entry: Mapping) -> float | None:
+    """The margin of an evaluated criterion divided by the size of the bound it is nearest to, so that margins
+    compare across criteria and units (0.5 of its limit left, or 0.2 of it beyond); a bound of 0 divides by 1
+    in the metric's unit. None where there is no continuous margin: waived, not judged, undefined (a NaN
+    metric), unbounded (an infinite gain margin) or a :data:`DISCRETE` metric."""
+    margin, value, lim = entry.get("margin"), entry.get("value"), entry.get("limit")
+    if name in DISCRETE or margin is None or value is None or not isinstance(lim, Mapping) or not lim:
+        return None
+    sides = [(value - lim["min"], lim["min"])] if lim.get("min") is not None else []
+    sides += [(lim["max"] - value, lim["max"])] if lim.get("max") is not None else []
+    bound = min(sides)[1]
+    return float(margin) / (abs(float(bound)) or 1.0)
 
 
 def failing(criteria: Mapping[str, dict]) -> list[str]:
