@@ -48,10 +48,11 @@ from harness.judge.verdicts import normalised_margin
 from harness.plants import names as plant_names
 from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
 
-__all__ = ["ANALYTIC_BATCH", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Executor", "Flyer", "FollowSpec",
-           "LognormalSpec", "MARKER", "NormalSpec", "RESERVED", "collect", "export_sample", "finished", "fly_samples",
-           "load_campaign", "pinned", "prepare_out_dir", "run_campaign", "validate_samples", "write_sample", "campaign_inputs", "code_version",
-           "check_workers", "MAX_WORKERS_PER_CORE", "CONNECT_TIMEOUT_S"]
+__all__ = ["ANALYTIC_BATCH", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Executor",
+           "Flyer", "FollowSpec", "LognormalSpec", "MARKER", "NormalSpec", "RESERVED", "collect", "export_sample",
+           "finished", "fly_samples", "load_campaign", "pinned", "prepare_out_dir", "run_campaign",
+           "validate_samples", "write_sample", "campaign_inputs", "code_version", "check_workers",
+           "MAX_WORKERS_PER_CORE", "CONNECT_TIMEOUT_S"]
 
 MARKER = ".harness-campaign.json"
 #: fields a dispersion may not set: the campaign owns them
@@ -759,7 +760,7 @@ def collect(out: Path, c: Campaign, fresh: dict[int, list[dict]] | None = None):
     if df.empty:
         return df
     for col in df.columns:
-        if col.startswith("criteria."):
+        if col.startswith("criteria.") and col.endswith(".passed"):
             df[col] = df[col].astype("boolean")
     df = df.sort_values(["sample", "controller"], kind="stable").reset_index(drop=True)
     return df

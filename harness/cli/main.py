@@ -44,6 +44,8 @@ PLUGINS = {
     "regress": ("harness.studies.regress", "fly a regression suite against its stored baseline (JUnit, HTML)"),
     "campaign": ("harness.campaign.runner",
                  "fly a Monte Carlo or grid campaign of a scenario (process pool or dask)"),
+    "falsify": ("harness.cli.falsify",
+                "search a campaign's dispersion space for a failing case (CMA-ES, TPE, random, LHS) and shrink it"),
     "margins": ("harness.cli.margins",
                 "stability margins of each controller, loop at a time, with Bode and Nichols plots"),
 }

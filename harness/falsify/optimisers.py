@@ -34,7 +34,7 @@ SAMPLING_BATCH = 8
 
 
 class Optimiser:
-    """Proposes candidates (:meth:`ask`: unit coordinates, one generation) and learns their robustness (:meth:`tell`)."""
+    """Proposes candidates (:meth:`ask`: unit coordinates, one generation), learns their robustness (:meth:`tell`)."""
 
     name = ""
 
@@ -140,7 +140,7 @@ class TPE(Optimiser):
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         sampler = optuna.samplers.TPESampler(seed=int(self.rng.integers(0, 2**31 - 1)), multivariate=True,
-                                             constant_liar=(batch or 1) > 1, warn_independent_sampling=False)
+                                             constant_liar=(batch or 1) > 1)
         self.study = optuna.create_study(direction="minimize", sampler=sampler)
         self.trials: list = []
 

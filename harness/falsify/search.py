@@ -3,9 +3,9 @@ executors (this process, a process pool or a dask cluster: :class:`harness.campa
 (:mod:`harness.falsify.objective`) and told back, until the first failing sample (or, with ``worst``, the
 whole budget for the worst one); then the counterexample is shrunk (:mod:`harness.falsify.shrink`).
 
-Simulations are numbered from 0 in the order the optimiser proposed them; a generation flies at once, and
+Simulations are numbered from 1 in the order the optimiser proposed them; a generation flies at once, and
 when it holds the first failure the search ends with it: ``simulations_to_first_failure`` is the failing
-sample's number + 1 (what a sequential search would have needed), ``simulations`` what was flown.
+sample's number (what a sequential search would have needed), ``simulations`` what was flown.
 """
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ DEFAULT_SHRINK_BUDGET = 40
 
 @dataclass(frozen=True)
 class Evaluation:
-    """One simulation of the search: its number, phase (``search`` or ``shrink``), values and robustness."""
+    """One simulation of the search: its number (from 1), phase (``search`` or ``shrink``), values and robustness."""
 
     simulation: int
     phase: str
@@ -130,7 +130,7 @@ def falsify(c: Campaign, plant: str, executor: Executor, *, method: str = "cmaes
     opt = make_optimiser(method, space, budget, seed, batch)
 
     def fly(points: Sequence[dict[str, Any]], phase: str) -> list[Evaluation]:
-        first = len(s.history)
+        first = len(s.history) + 1  # simulations are numbered from 1, as the exported scenarios name them
         cands = Candidates.of(c, points, first)
         rows = executor.fly(cands, range(first, first + len(points)))
         out = [Evaluation(k, phase, dict(p), robustness(rows[k], criterion))
