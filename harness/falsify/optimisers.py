@@ -147,9 +147,11 @@ class TPE(Optimiser):
     def ask(self) -> list[np.ndarray]:
         import optuna
 
-        distributions = {f"x{j}": (optuna.distributions.FloatDistribution(0.0, 1.0) if v.kind == "box" else
-                                   optuna.distributions.CategoricalDistribution(list(range(len(v.choices)))))
-                         for j, v in enumerate(self.space.variables)}
+        dist = optuna.distributions
+        distributions: dict[str, dist.BaseDistribution] = {
+            f"x{j}": (dist.FloatDistribution(0.0, 1.0) if v.kind == "box"
+                      else dist.CategoricalDistribution(list(range(len(v.choices)))))
+            for j, v in enumerate(self.space.variables)}
         self.trials = [self.study.ask(distributions) for _ in range(self.batch or 1)]
         out = []
         for t in self.trials:

@@ -95,7 +95,7 @@ class SearchSpace:
     def dim(self) -> int:
         return len(self.variables)
 
-    def point(self, u: Sequence[float]) -> dict[str, Any]:
+    def point(self, u: Sequence[float] | np.ndarray) -> dict[str, Any]:
         """The campaign values (by dotted path, held ones included) at unit coordinates ``u``."""
         return {**self.held, **{v.path: v.value(x) for v, x in zip(self.variables, u)}}
 
