@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+
+from aircraft_models.failures import FAILURE_KINDS
 import yaml
 from scipy import stats
 
@@ -283,8 +285,11 @@ def test_shipped_campaigns_validate_on_both_plants():
         if f.stem.endswith("_base"):
             continue
         c = load_campaign(f)
-        kinds = {c.base.get("failures", [{}])[0].get("kind")} if c.base.get("failures") else set()
-        assert f.stem.startswith("nominal") and not kinds or kinds == {f.stem}
+        kinds = {fl.get("kind") for fl in c.base.get("failures") or []}
+        # nominal campaigns fly no failure; a failure campaign flies known kinds, the one it is named after
+        # among them when it is named after one (cg_shift: a Cm_alpha change with an elevator offset)
+        assert not kinds if f.stem.startswith("nominal") else kinds and kinds <= set(FAILURE_KINDS)
+        assert f.stem not in FAILURE_KINDS or f.stem in kinds
         for plant in ("analytic", "jsbsim"):
             for k in (0, c.n_samples - 1):
                 c.scenario(k, plant)

@@ -45,7 +45,7 @@ def _plant_options(parser: argparse.ArgumentParser) -> dict[str, tuple[str, ...]
 
 def test_every_plant_option_offers_the_table():
     options = _plant_options(build_parser())
-    assert set(options) == {"run", "trim", "reproduce", "regress", "campaign", "margins"}
+    assert set(options) == {"run", "trim", "reproduce", "regress", "campaign", "margins", "falsify"}
     assert all(choices == ("analytic", "jsbsim") == plants.names() for choices in options.values())
 
 

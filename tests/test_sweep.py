@@ -311,7 +311,9 @@ def test_the_pitch_command_sweep_reaches_the_controller():
 @pytest.mark.jsbsim
 def test_ndi_elevator_sweep_on_jsbsim():
     """The same wrapper on JSBSim: the Python loop flies it (measured 3.9 s for 412 s simulated), coherent
-    around crossover, finite margins (measured 7.7 dB at 1.12 rad/s, 126 deg at 0.087 rad/s)."""
+    around its phase crossover, a finite gain margin (measured 7.3 dB at 0.55 rad/s). With the identified
+    model's prop wash in NDI's inversion the loop's gain stays below 1 over the sweep (0.18-0.53 from 0.35
+    to 10 rad/s): no gain crossover, so no phase margin to take (before it: 126 deg at 0.087 rad/s)."""
     sc = load_scenario(ROOT / "scenarios" / "pitch_doublet.yaml")
     calls = []
     fly = pyloop.fly
@@ -322,9 +324,12 @@ def test_ndi_elevator_sweep_on_jsbsim():
     finally:
         mp.undo()
     assert calls == ["InjectedController"] and result.run.plant == "jsbsim"
-    gm, pm, _, wpc, wgc, _ = control.stability_margins(result.response.to_frd())
-    assert 1 < gm < math.inf and 30 < pm < 180
-    near = result.response.band(wgc / 2, wgc * 2)
+    frd = result.response.to_frd()
+    gm, pm, _, wpc, wgc, _ = control.stability_margins(frd)
+    assert 1 < gm < math.inf
+    assert 30 < pm < 180 or (pm == math.inf and np.max(np.abs(frd.fresp)) < 1.0)
+    w = wgc if math.isfinite(wgc) else wpc
+    near = result.response.band(w / 2, w * 2)
     assert len(near.omega_rad_s) >= 3 and np.min(near.coherence) > 0.9
 
 

@@ -44,6 +44,7 @@ class Optimiser:
         self.batch = batch
 
     def ask(self) -> list[np.ndarray]:
+        """The next candidates, as unit-box coordinates (one array of :attr:`SearchSpace.dim` each)."""
         raise NotImplementedError
 
     def tell(self, us: Sequence[np.ndarray], margins: Sequence[float]) -> None:

@@ -38,6 +38,7 @@ class Evaluation:
 
     @property
     def margin(self) -> float:
+        """The sample's robustness: its smallest normalised criterion margin (negative: it fails)."""
         return self.robustness.margin
 
 
@@ -65,10 +66,12 @@ class Search:
 
     @property
     def falsified(self) -> bool:
+        """Whether the search found a failing sample."""
         return self.first_failure is not None
 
     @property
     def simulations(self) -> int:
+        """Samples the search flew (the shrinking's not counted)."""
         return sum(1 for e in self.history if e.phase == "search")
 
 

@@ -93,6 +93,7 @@ class SearchSpace:
 
     @property
     def dim(self) -> int:
+        """The number of searched variables."""
         return len(self.variables)
 
     def point(self, u: Sequence[float] | np.ndarray) -> dict[str, Any]:
@@ -197,19 +198,24 @@ class Candidates(Campaign):
 
     @property
     def n_samples(self) -> int:
+        """The simulations numbered so far (the candidates' indices run up to it)."""
         return self.first + len(self.pins)
 
     def identity(self, plant: str) -> str:
+        """A hash of every candidate flown on ``plant`` (as :meth:`Campaign.identity`)."""
         doc = [self.first, *(p.identity(plant) for p in self.pins)]
         return hashlib.sha256(json.dumps(doc).encode()).hexdigest()
 
     def sample_seed(self, k: int) -> int:
+        """Simulation ``k``'s scenario seed."""
         return self._pin(k).sample_seed(0)
 
     def values(self, k: int) -> dict[str, Any]:
+        """Simulation ``k``'s values, by dotted path."""
         return self._pin(k).values(0)
 
     def describe(self, k: int, base_name: str, values: dict[str, Any], seed: int) -> str:
+        """Simulation ``k`` in a sentence, for its exported scenario's description."""
         given = ", ".join(f"{p} = {v:.6g}" if isinstance(v, float) else f"{p} = {v!r}" for p, v in values.items())
         return (f"simulation {k} of `harness falsify` on campaign {self.spec.name} ({self.source}): the base "
                 f"scenario {base_name} ({self.scenario_path}) with {given}; scenario seed {seed}")
