@@ -5,6 +5,11 @@ Writes ``report.md`` (with PNG plots beside it) and ``report.html`` (one file, p
 embedded) into the output directory, plus each case's results under ``cases/``.
 Every case where Jperf here and in the paper differ by more than 10% carries a
 note: the scenario's ``paper_notes`` entry, or a flag saying none is recorded.
+
+Every case is flown twice: as its scenario file says (the project's default variant) and as the paper's
+text prescribes where the default departs from it (:func:`literal_scenario`: the reject rule, the bare
+k > 0 test, Eq. 39's corrector as written, the approximate inverse of Eq. 33), through scenario options
+only. Each row names the variant of each number (:func:`variant_of`).
 """
 from __future__ import annotations
 
@@ -27,9 +32,148 @@ from harness.report.results import write_result_files
 from harness.run import ScenarioOutcome, check_critics, run_scenario
 from harness.scenario import Scenario, load_scenario
 
-__all__ = ["GAP", "Row", "html_page", "markdown", "reproduce", "rows_of"]
+__all__ = ["GAP", "LITERAL_CORRECTOR", "LITERAL_TEXT", "Row", "html_page", "literal_controller", "literal_scenario",
+           "markdown", "reproduce", "rows_of", "variant_of",
+           "DEPARTURES", "DepartureRow", "departure_rows", "snac_ndi_paper_controllers"]
 
+#: the band of the report: a cost within 1 +- GAP of the paper's reproduces it; every row outside carries a note
 GAP = 0.10
+
+#: the paper's corrector, Eq. 39 as written (docs/interpretation.md, 11)
+LITERAL_CORRECTOR = "+abc_desired"
+
+LITERAL_TEXT = (
+    "Two variants are flown. *Default*: the scenario file as shipped, the project's choices "
+    "(docs/interpretation.md): SNAC-NDI's gains clipped to `max_per_step` and floored at `min_gains` (section 9), "
+    "the `+abc` corrector (modelling error from the commanded controls through the modelled actuators, section 11) "
+    "and the exact inverse (section 10). *Literal*: the paper's text where the default departs from it, through "
+    "scenario options only: `snac_ndi.gain_change.rule: reject` (an update moving a gain of a loop by more than "
+    "`max_per_step` is refused and the previous gains kept; the paper says only \"bounded and small\", so the "
+    "bound stays the scenario's), `min_gains` 0 (the bare Hurwitz test k > 0), every corrector replaced by "
+    "`+abc_desired` (Eq. 39 as written) and `ndi.inverse: approximate` (Eq. 33, \"an approximate NDI controller "
+    "... was used in this study\"). Both readings of Sec. III.C step 3 fly in both variants: `snac_ndi` (the "
+    "model assigned to the commanded point) and `snac_ndi_sensed` (SNAC at the sensed deviation). The *flown* "
+    "cells say which options each number comes from; the literal controller is the row's with its corrector "
+    "replaced, so a `+abc` row and its `+abc_desired` row share their literal run.")
+
+
+def literal_controller(entry: str) -> str:
+    """The controller ``entry`` flies in the paper's literal variant: its corrector, if any, replaced by the
+    paper's (``snac_ndi+abc`` -> ``snac_ndi+abc_desired``); without one, itself."""
+    from controllers import registry
+
+    base, adaptive = registry.parse(entry)
+    return base + LITERAL_CORRECTOR if adaptive else entry
+
+
+def _reject(sc: Scenario) -> Scenario:
+    from harness.api import scenario_with
+
+    g = sc.snac_ndi.gain_change.model_copy(update={"rule": "reject"})
+    return scenario_with(sc, snac_ndi=sc.snac_ndi.model_copy(update={"gain_change": g}))
+
+
+def _bare_hurwitz(sc: Scenario) -> Scenario:
+    from harness.api import scenario_with
+
+    f = sc.snac_ndi.min_gains.model_copy(update={"ku": 0.0, "kq": 0.0, "ktheta": 0.0})
+    return scenario_with(sc, snac_ndi=sc.snac_ndi.model_copy(update={"min_gains": f}))
+
+
+def _paper_corrector(sc: Scenario) -> Scenario:
+    from harness.api import scenario_with
+
+    return scenario_with(sc, controllers=list(dict.fromkeys(literal_controller(c) for c in sc.controllers)),
+                         paper_jperf={}, paper_notes={})
+
+
+def _approximate(sc: Scenario) -> Scenario:
+    from harness.api import scenario_with
+
+    return scenario_with(sc, ndi=sc.ndi.model_copy(update={"inverse": "approximate"}))
+
+
+#: the paper's literal variant, one departure from the default at a time: (label, the scenario with it)
+DEPARTURES = (("reject", _reject), ("k > 0", _bare_hurwitz), (LITERAL_CORRECTOR, _paper_corrector),
+              ("approximate inverse", _approximate))
+
+
+def literal_scenario(sc: Scenario) -> Scenario:
+    """``sc`` as the paper's text prescribes it where the project's default departs from it (every step of
+    :data:`DEPARTURES`): the reject rule (at the scenario's ``max_per_step``), ``min_gains`` 0 (k > 0), the
+    paper's corrector (:func:`literal_controller`) and the approximate inverse (Eq. 33). Everything else (gains,
+    commands, failures, criteria) unchanged."""
+    for _, step in DEPARTURES:
+        sc = step(sc)
+    return sc
+
+
+def snac_ndi_paper_controllers(sc: Scenario) -> list[str]:
+    """The SNAC-NDI controllers (either reading of step 3, any corrector) the paper prints a cost for in ``sc``."""
+    return [c for c in sc.controllers if c.startswith("snac_ndi") and c in sc.paper_jperf]
+
+
+class DepartureRow(NamedTuple):
+    """One SNAC-NDI paper case flown with each departure of :data:`DEPARTURES` alone, then all of them:
+    ``costs`` maps "default", each departure's label and "literal" to (status, Jperf)."""
+
+    case: str
+    controller: str
+    paper: float
+    costs: dict[str, tuple[str, float]]
+
+
+def departure_rows(sc: Scenario, plant: str | None, progress=None) -> list[DepartureRow]:
+    """The SNAC-NDI paper controllers of ``sc`` flown with the default, each departure alone and all four."""
+    from harness.api import scenario_with
+
+    ctrls = snac_ndi_paper_controllers(sc)
+    if not ctrls or not entry(plant or sc.plant).paper:
+        return []
+    base = scenario_with(sc, controllers=ctrls)
+    flown = {"default": base, **{label: step(base) for label, step in DEPARTURES}, "literal": literal_scenario(base)}
+    runs = {label: {r.controller: r for r in run_scenario(s, plant, progress=progress).runs}
+            for label, s in flown.items()}
+    out = []
+    for c in ctrls:
+        costs = {}
+        for label, by in runs.items():
+            r = by.get(c) or by.get(literal_controller(c))
+            costs[label] = (r.status, r.info.get("jperf", math.nan)) if r is not None else ("", math.nan)
+        out.append(DepartureRow(sc.name, c, sc.paper_jperf[c], costs))
+    return out
+
+
+DEPARTURES_TEXT = (
+    "Each SNAC-NDI case the paper prints a cost for, flown with the default, with one departure of the literal "
+    "variant at a time, and with all four (the literal column above); Jperf (ratio to the paper). The departure "
+    "whose column moves the cost is the reason the literal variant differs from the default.")
+
+
+def _cost_cell(status: str, jperf: float, paper: float) -> str:
+    if status != "ok":
+        return status or "-"
+    return f"{_fmt(jperf)} ({_fmt(jperf / paper, '.2f')})"
+
+
+def variant_of(sc: Scenario, controller: str) -> str:
+    """What ``controller`` flew in ``sc``, in the words of the report's *flown* cells: the reading of step 3,
+    SNAC-NDI's gain rule and floor, the inverse and the corrector, each where the controller has it."""
+    from controllers import registry
+
+    base, adaptive = registry.parse(controller)
+    if base in ("snac", "lqr"):
+        return "no NDI, no corrector (same in both variants)"
+    parts = []
+    if base.startswith("snac_ndi"):
+        reading = {"snac_ndi": "commanded", "snac_ndi_offset": "offset", "snac_ndi_sensed": "sensed"}.get(base, base)
+        g, f = sc.snac_ndi.gain_change, sc.snac_ndi.min_gains
+        floor = "k > 0" if (f.ku, f.kq, f.ktheta) == (0.0, 0.0, 0.0) else f"floor {f.ku:g}/{f.kq:g}/{f.ktheta:g}"
+        parts += [f"step 3 {reading}", f"{g.rule} {g.max_per_step:g}, {floor}"]
+    parts.append(f"{sc.ndi.inverse} inverse")
+    if adaptive:
+        parts.append(controller[len(base):])
+    return "; ".join(parts)
 
 
 @dataclass
@@ -48,6 +192,13 @@ class Row:
     failing: tuple[str, ...] = ()  # "criterion value > limit" phrases, in reporting order
     verdict_reason: str = ""  # why the run is undetermined (or its first failing criterion); "" for a pass
     margins: str = ""  # "GM dB / PM deg" of the elevator loop, linearised about the trim (harness.analysis)
+    variant: str = ""  # what this row's Jperf flew (:func:`variant_of`)
+    literal_controller: str = ""  # the paper's literal variant of the row (:func:`literal_scenario`)
+    literal_variant: str = ""
+    literal_status: str = ""
+    literal_jperf: float = math.nan
+    literal_verdict: str = ""
+    literal_why: str = ""  # its first failing criterion, or why it did not end ok
 
     @property
     def why(self) -> str:
@@ -61,17 +212,41 @@ class Row:
         """Our Jperf over the paper's, or None without a paper value or a finite Jperf."""
         return self.jperf / self.paper if self.paper and math.isfinite(self.jperf) else None
 
+    @property
+    def literal_ratio(self) -> float | None:
+        """The literal variant's Jperf over the paper's, or None."""
+        return self.literal_jperf / self.paper if self.paper and math.isfinite(self.literal_jperf) else None
 
-def rows_of(outcome: ScenarioOutcome) -> list[Row]:
-    """The report's rows of one outcome, with a note on every run not ``ok`` and every gap over 10%."""
+    @property
+    def literal_cell(self) -> str:
+        """The literal variant's verdict and, failing, its first failing criterion (or why it did not end ok)."""
+        if not self.literal_controller:
+            return ""
+        if self.literal_status != "ok":
+            return f"{self.literal_status}: {self.literal_why}"
+        return self.literal_verdict + (f": {self.literal_why}" if self.literal_why else "")
+
+
+def rows_of(outcome: ScenarioOutcome, literal: ScenarioOutcome | None = None) -> list[Row]:
+    """The report's rows of one outcome, with a note on every run not ``ok`` and every gap over 10%; with
+    ``literal`` (the outcome of :func:`literal_scenario`) each row also carries its literal variant's run."""
     from harness.judge.verdicts import describe_failure, failing
 
     sc = outcome.scenario
+    lit = {r.controller: r for r in literal.runs} if literal is not None else {}
     out = []
     for r in outcome.runs:
         row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), *sc.paper(r.controller, r.plant),
                   r.verdict, tuple(describe_failure(k, r.criteria[k]) for k in failing(r.criteria)),
-                  getattr(r, "verdict_reason", "") or "", _margins_cell(r.metrics))
+                  getattr(r, "verdict_reason", "") or "", _margins_cell(r.metrics), variant_of(sc, r.controller))
+        lr = lit.get(literal_controller(r.controller)) if literal is not None else None
+        if lr is not None:
+            fails = failing(lr.criteria)
+            why = (lr.reason if lr.status != "ok" else describe_failure(fails[0], lr.criteria[fails[0]]) if fails
+                   else (getattr(lr, "verdict_reason", "") or "") if lr.verdict == UNDETERMINED else "")
+            row.literal_controller, row.literal_variant = lr.controller, variant_of(literal.scenario, lr.controller)
+            row.literal_status, row.literal_jperf = lr.status, lr.info.get("jperf", math.nan)
+            row.literal_verdict, row.literal_why = lr.verdict, why
         if r.status != "ok":
             row.note = f"{r.status}: {r.reason}. " + row.note
         elif row.ratio is not None and abs(row.ratio - 1) > GAP and not row.note:
@@ -186,8 +361,18 @@ def _loosened(outcome: ScenarioOutcome) -> list[str]:
     return loosened(*(r.criteria for r in outcome.runs))
 
 
-def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7: list[Fig7Row] | None = None) -> str:
-    """The reproduction report in Markdown; ``fig7`` the margins of :func:`fig7_margins` (computed if None)."""
+def _departure_table(deps: list[DepartureRow]) -> tuple[list[str], list[list[str]]]:
+    head = ["case", "controller", "Jperf paper", "default", *(label for label, _ in DEPARTURES), "literal (all four)"]
+    body = [[d.case, d.controller, _fmt(d.paper)] + [_cost_cell(*d.costs[k], d.paper) for k in
+                                                      ["default", *(label for label, _ in DEPARTURES), "literal"]]
+            for d in deps]
+    return head, body
+
+
+def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7: list[Fig7Row] | None = None,
+             departures: list[DepartureRow] | None = None) -> str:
+    """The reproduction report in Markdown; ``fig7`` the margins of :func:`fig7_margins` (computed if None),
+    ``departures`` the rows of :func:`departure_rows` (none shown if None)."""
     lines = [
         "# Reproduction report",
         "",
@@ -201,13 +386,29 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7:
         "Verdicts); a failing run lists every criterion it failed, an undetermined one (no criterion failed, one",
         "could not be judged) why.",
         "",
-        "| case | controller | status | verdict | failing criteria (or why undetermined) | elevator GM dB / PM deg "
-        "| Jperf here | Jperf paper | ratio | note |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        LITERAL_TEXT,
+        "",
+        f"The band: a ratio within {1 - GAP:.2f}-{1 + GAP:.2f} reproduces the paper's cost; a row outside it carries "
+        "a note (on the default variant). `tests/test_reproduction_variants.py` checks every SNAC-NDI row, both "
+        "variants, against this band.",
+        "",
+        "| case | controller | status | verdict | failing criteria (or why undetermined) "
+        "| elevator GM dB / PM deg | flown (default) | Jperf here | Jperf paper | ratio | literal: controller "
+        "| literal: flown | literal: verdict | literal: Jperf | literal: ratio | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        lit = r.literal_controller != ""
         lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {r.why} | {r.margins} | "
-                     f"{_fmt(r.jperf)} | {_fmt(r.paper)} | {_fmt(r.ratio, '.3f')} | {r.note} |")
+                     f"{r.variant} | {_fmt(r.jperf)} | {_fmt(r.paper)} | {_fmt(r.ratio, '.3f')} | "
+                     f"{r.literal_controller} | {r.literal_variant} | {r.literal_cell} | "
+                     f"{_fmt(r.literal_jperf) if lit else ''} | {_fmt(r.literal_ratio, '.3f') if lit else ''} | "
+                     f"{r.note} |")
+    if departures:
+        head, body = _departure_table(departures)
+        lines += ["", "## The literal variant, one departure at a time", "", DEPARTURES_TEXT, "",
+                  "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(b) + " |" for b in body]
     fig7 = fig7_margins(outcomes, plant) if fig7 is None else fig7
     if fig7:
         lines += ["", "## Fig. 7: the margins", "", FIG7_TEXT, "",
@@ -229,27 +430,41 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7:
 
 
 def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, plant: str,
-              fig7: list[Fig7Row] | None = None) -> str:
-    """The reproduction report as one self-contained HTML page (figures embedded); ``fig7`` as in
-    :func:`markdown`."""
+              fig7: list[Fig7Row] | None = None, departures: list[DepartureRow] | None = None) -> str:
+    """The reproduction report as one self-contained HTML page (figures embedded); ``fig7`` and
+    ``departures`` as in :func:`markdown`."""
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. 42 in physical units; ratio = ours / paper's. "
-            "Cases more than 10% apart carry a note.</p>",
+            f"Cases more than {GAP:.0%} apart carry a note.</p>",
+            f"<p>{esc(LITERAL_TEXT)}</p>",
             ("<p>The verdict judges each run against the acceptance criteria of harness/judge/verdicts.py; a failing "
              "run lists every criterion it failed, an undetermined one (no criterion failed, one could not be "
              "judged) why.</p>"),
             ("<table><tr><th>case</th><th>controller</th><th>status</th><th>verdict</th>"
              "<th>failing criteria (or why undetermined)</th><th>elevator GM dB / PM deg</th>"
-             "<th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>note</th></tr>")]
+             "<th>flown (default)</th><th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>literal: controller</th>"
+             "<th>literal: flown</th><th>literal: verdict</th><th>literal: Jperf</th><th>literal: ratio</th>"
+             "<th>note</th></tr>")]
     for r in md_rows:
         flag = ' class="gap"' if r.ratio is not None and abs(r.ratio - 1) > GAP else ""
+        lit = r.literal_controller != ""
         body.append(f"<tr{flag}><td>{esc(r.case)}</td><td>{esc(r.controller)}</td><td>{esc(r.status)}</td>"
                     f"<td class=\"{esc(r.verdict)}\">{esc(r.verdict)}</td><td>{esc(r.why)}</td>"
-                    f"<td>{esc(r.margins)}</td>"
+                    f"<td>{esc(r.margins)}</td><td>{esc(r.variant)}</td>"
                     f"<td>{_fmt(r.jperf)}</td><td>{_fmt(r.paper)}</td><td>{_fmt(r.ratio, '.3f')}</td>"
+                    f"<td>{esc(r.literal_controller)}</td><td>{esc(r.literal_variant)}</td>"
+                    f"<td class=\"{esc(r.literal_verdict)}\">{esc(r.literal_cell)}</td>"
+                    f"<td>{_fmt(r.literal_jperf) if lit else ''}</td>"
+                    f"<td>{_fmt(r.literal_ratio, '.3f') if lit else ''}</td>"
                     f"<td>{esc(r.note)}</td></tr>")
     body.append("</table>")
+    if departures:
+        head, rows_ = _departure_table(departures)
+        body += ["<h2>The literal variant, one departure at a time</h2>", f"<p>{esc(DEPARTURES_TEXT)}</p>",
+                 "<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in head) + "</tr>"]
+        body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in b) + "</tr>" for b in rows_]
+        body.append("</table>")
     fig7 = fig7_margins(outcomes, plant) if fig7 is None else fig7
     if fig7:
         body += ["<h2>Fig. 7: the margins</h2>", f"<p>{esc(FIG7_TEXT)}</p>",
@@ -274,22 +489,28 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
 
 
 def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: str | None = None, progress=None,
-              traces: bool = False) -> list[Row]:
-    """Fly ``scenarios`` (on ``plant``, default each one's) and write the reproduction report into
-    ``out_dir`` atomically: each case's result files under ``cases/``, ``report.md`` and ``report.html``;
-    returns the report's rows.
+              traces: bool = False, literal: bool = True) -> list[Row]:
+    """Fly ``scenarios`` (on ``plant``, default each one's), and with ``literal`` each one's
+    :func:`literal_scenario` too, and write the reproduction report into ``out_dir`` atomically: each case's
+    result files under ``cases/`` (the literal variant's under ``cases/NAME/literal``), ``report.md`` and
+    ``report.html``; returns the report's rows.
     """
     with atomic_dir(out_dir) as tmp:
-        outcomes, rows = [], []
+        outcomes, rows, deps = [], [], []
         for sc in scenarios:
             o = run_scenario(sc, plant, progress=progress)
             write_result_files(o, tmp / "cases" / sc.name, traces=traces)
+            lo = None
+            if literal:
+                lo = run_scenario(literal_scenario(sc), plant, progress=progress)
+                write_result_files(lo, tmp / "cases" / sc.name / "literal", plots=False, traces=traces)
+                deps += departure_rows(sc, plant)
             outcomes.append(o)
-            rows += rows_of(o)
+            rows += rows_of(o, lo)
         plant_name = plant or (scenarios[0].plant if scenarios else "analytic")
         fig7 = fig7_margins(outcomes, plant_name)  # linearised once for both pages
-        (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name, fig7), encoding="utf-8")
-        (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name, fig7), encoding="utf-8")
+        (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name, fig7, deps), encoding="utf-8")
+        (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name, fig7, deps), encoding="utf-8")
     return rows
 
 
@@ -309,15 +530,22 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     for sc in scenarios:  # every critic the report needs, before the first case flies
         check_critics(sc, args.plant)
     target = StagedOutput(out)  # checked and locked before anything is flown
-    total = sum(len(s.controllers) * int(round(s.duration_s / s.dt_s)) for s in scenarios)
+    literal = not args.no_literal
+    total = sum((len(s.controllers) + (len(literal_scenario(s).controllers) if literal else 0))
+                * int(round(s.duration_s / s.dt_s)) for s in scenarios)
     with progress_bar(total, "reproduce") as bar:
-        rows = reproduce(scenarios, target, args.plant, progress=bar.update, traces=args.traces)
+        rows = reproduce(scenarios, target, args.plant, progress=bar.update, traces=args.traces, literal=literal)
     w = max(len(r.case) for r in rows)
+    print(f"{'case':<{w}}  {'controller':<20} {'status':<8} {'verdict':<12} {'Jperf':>10} {'paper':>10} "
+          f"{'ratio':>7} {'literal':>10} {'ratio':>7}  first failing criterion (default)")
     for r in rows:
         why = r.failing[0] if r.failing else (r.verdict_reason if r.verdict == UNDETERMINED else "")
         print(f"{r.case:<{w}}  {r.controller:<20} {r.status:<8} {r.verdict:<12} {_fmt(r.jperf):>10} "
-              f"{_fmt(r.paper):>10} {_fmt(r.ratio, '.3f'):>7}  {why}")
+              f"{_fmt(r.paper):>10} {_fmt(r.ratio, '.3f'):>7} "
+              f"{_fmt(r.literal_jperf) if r.literal_controller else '':>10} "
+              f"{_fmt(r.literal_ratio, '.3f') if r.literal_controller else '':>7}  {why}")
     print(f"report: {out}/report.md, {out}/report.html")
+    # the default variant decides the exit code; the literal one is reported, and may diverge
     return 0 if all(r.status == "ok" for r in rows) else 1
 
 
@@ -331,4 +559,6 @@ def register_cli(sub) -> None:
                                  "with --out docs/reproduction)")
     p.add_argument("--plant", choices=plant_names(), help="override every scenario's plant")
     p.add_argument("--traces", action="store_true", help="also write each case's timeseries.csv")
+    p.add_argument("--no-literal", action="store_true", help="fly only the default variant, not also the paper's "
+                   "literal one (reject rule, k > 0, '+abc_desired', approximate inverse)")
     p.set_defaults(func=cmd_reproduce)
