@@ -172,14 +172,19 @@ class AchievedControlsCorrector:
         """
         xs = inv.xs
         thrust = self._expected_thrust(obs, last_command, dt)
+        elevator = self._surface(obs, last_command, dt)
         if math.isfinite(obs.Udot) and last_command is not None:
             x = inv.normalised_state(obs)
             tc = inv.trim_controls
             self.w_u, self.w_q, self.e_u, self.e_q = model_error_update_kernel(
                 inv.model.c, inv.trim4, xs, (float(tc.elevator), float(tc.thrust)), inv.us, self.w_u, self.w_q,
-                *x, obs.controls.elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
+                *x, elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
                 *self.w_max, inv.model.wash, inv.model.cm_alpha2, obs.controls.thrust)
         return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
+
+    def _surface(self, obs: Observation, last_command: Controls | None, dt: float) -> float:
+        """The elevator the modelling error is formed with (rad): the sensed surface."""
+        return obs.controls.elevator
 
     def telemetry(self) -> tuple[float, float, float, float]:
         """The weights and modelling errors: (w_u ft/s^2, w_q deg/s^2, e_u, e_q)."""
@@ -196,7 +201,7 @@ class CommandedControlsCorrector(AchievedControlsCorrector):
         super().reset()
         self._elevator: tuple[float, float, float] | None = None  # rate limiter output, surface, rate
 
-    def _expected_elevator(self, obs: Observation, last_command: Controls | None, dt: float) -> float:
+    def _surface(self, obs: Observation, last_command: Controls | None, dt: float) -> float:
         """Eq. 40 with the rate limiter and travel limits run on the controller's own commands: where a
         healthy elevator would be now (rad)."""
         a = self.act
@@ -209,19 +214,4 @@ class CommandedControlsCorrector(AchievedControlsCorrector):
                                                    a.de_min, a.de_max)
         return self._elevator[1]
 
-    def correct(self, obs: Observation, nu1: float, nu3: float, inv, dt: float,
-                last_command: Controls | None = None) -> tuple[float, float]:
-        """Update the weights from the acceleration the model predicts for the modelled controls minus the
-        measured one, and return the corrected normalised pseudo-controls (x1', x3')."""
-        xs = inv.xs
-        thrust = self._expected_thrust(obs, last_command, dt)
-        elevator = self._expected_elevator(obs, last_command, dt)
-        if math.isfinite(obs.Udot) and last_command is not None:
-            x = inv.normalised_state(obs)
-            tc = inv.trim_controls
-            self.w_u, self.w_q, self.e_u, self.e_q = model_error_update_kernel(
-                inv.model.c, inv.trim4, xs, (float(tc.elevator), float(tc.thrust)), inv.us, self.w_u, self.w_q,
-                *x, elevator, thrust, obs.Udot, obs.Qdot, self.sigma, self.eta_u, self.eta_q,
-                *self.w_max, inv.model.wash, inv.model.cm_alpha2, obs.controls.thrust)
-        return apply_bias_kernel(nu1, nu3, xs[0], xs[2], self.w_u, self.w_q)
 

@@ -12,11 +12,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from aircraft_models.failures import FAILURE_KINDS
 import yaml
 from scipy import stats
 
+from aircraft_models.failures import FAILURE_KINDS
 from harness.campaign.report import wilson
 from harness.campaign.runner import CampaignError, load_campaign, run_campaign, validate_samples
 from harness.cli.main import main

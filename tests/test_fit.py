@@ -4,7 +4,9 @@
 |--------------------------------------|-----------------------------------------------------------------|
 | shipped_c172p_trims_like_jsbsim      | design trim: thrust within 1%, alpha and elevator within 0.1 deg |
 | off_design_trims_stay_close          | 140-200 ft/s: thrust within 2%, elevator within 0.12 deg        |
-| held_out_points_*                    | grid points the fit never saw (between its airspeeds and altitudes): JSBSim's own trim (thrust 2%, alpha and elevator 0.1 deg), its FGLinearization's short period (5%) and phugoid frequency (5%), and the flown phugoid's damping (0.02) |
+| held_out_points_*                    | points off the fit's grid lines: JSBSim's trim (thrust 2%, alpha,    |
+|                                      | elevator 0.1 deg), FGLinearization's short period and phugoid        |
+|                                      | frequency (5%), the flown phugoid's damping (0.02)                   |
 | fit_reproduces_the_shipped_file      | rerunning the identification gives aircraft_models/data/c172p.yaml |
 | cli_writes_a_loadable_file           | the command writes what the analytic plant accepts              |
 | closed loop (slow)                   | NDI with the fitted model regulates the JSBSim c172p            |
@@ -16,9 +18,9 @@ import pytest
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.jsbsim.identify import identify, trim_comparison
+from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.jsbsim.settings import load_jsbsim_data
 from aircraft_models.linearise import analytic_modes, jsbsim_modes, jsbsim_phugoid
-from aircraft_models.jsbsim.plant import JSBSimPlant
 from aircraft_models.trim import trim_level_flight
 from harness.cli.main import main
 
