@@ -328,3 +328,26 @@ def test_a_scenario_sets_its_own_fidelity_tolerances(tmp_path):
     assert tol["thrust_lbf"] == (60.0, 20.0) and tol["theta_deg"] == (1.0, 1.0)
     with pytest.raises(ScenarioError, match="fidelity_tolerance"):
         parse_scenario({**BASE, "fidelity_tolerance": {"U_fps": {"max": -1}}})
+
+
+@pytest.mark.jsbsim
+def test_open_loop_doublets_pass_with_the_identified_model_and_fail_with_a_wrong_one(tmp_path):
+    """The elevator doublet at the design point: the identified c172p within tolerance on every channel (the
+    pitch rate's excursion about 4 deg/s); with Cm_alpha 30% weaker (a wrong short period) it fails on the
+    pitch rate. Tolerance: 15% of JSBSim's excursion plus the channel's floor."""
+    from pathlib import Path
+
+    from harness.studies.doublets import DOUBLET_FLOOR, DOUBLET_REL, doublet_case
+
+    good = doublet_case("c172p", 170.0, 1000.0, "elevator")
+    assert good["verdict"] == "pass"
+    q = {r["channel"]: r for r in good["rows"]}
+    assert q["Q_dps"]["jsbsim_excursion"] > 2.0
+    for ch, r in q.items():
+        assert r["tolerance"] == pytest.approx(DOUBLET_REL * r["jsbsim_excursion"] + DOUBLET_FLOOR[ch])
+    data = yaml.safe_load((Path(__file__).parents[1] / "aircraft_models" / "data" / "c172p.yaml").read_text())
+    data["aero"]["Cm_alpha"] *= 0.7
+    wrong = tmp_path / "c172p.yaml"
+    wrong.write_text(yaml.safe_dump(data))
+    bad = doublet_case(str(wrong), 170.0, 1000.0, "elevator")
+    assert bad["verdict"] == "fail" and "Q_dps" in [r["channel"] for r in bad["rows"] if r["verdict"] == "fail"]

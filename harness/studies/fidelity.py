@@ -46,6 +46,8 @@ from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.report.results import fmt as _fmt
 from harness.run import ScenarioOutcome, run_scenario
 from harness.scenario import CostReference, Scenario, load_scenario
+from harness.studies.doublets import DOUBLET_FLOOR, DOUBLETS, doublet_cases, doublets_figure
+from harness.studies.doublets import POINTS as DOUBLET_POINTS
 from harness.studies.envelope_map import QUANTITY_LABEL, envelope_map_figure, grid_of, summary_table
 
 __all__ = ["CHANNEL_TOLERANCE", "CONTROL_CHANNELS", "ChannelDiff", "ENVELOPE", "OPEN_LOOP_TOLERANCE", "STATE_CHANNELS",
@@ -447,7 +449,8 @@ def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) ->
 
 def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: Scenario | None = None,
                  outcomes: tuple[ScenarioOutcome, ScenarioOutcome] | None = None, rows: list[dict] | None = None,
-                 model: str | None = None, cases: list[dict] | None = None) -> None:
+                 model: str | None = None, cases: list[dict] | None = None, doublets: list[dict] | None = None
+                 ) -> None:
     """report.html (self-contained), report.md with the PNGs beside it, and fidelity.json."""
     pngs: dict[str, bytes] = {}
     if outcomes is not None:
@@ -461,16 +464,22 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
         pngs["envelope_map"] = figure_png(envelope_map_figure(
             cases, list(OPEN_LOOP_TOLERANCE), model, {q: tolerance_text(q) for q in OPEN_LOOP_TOLERANCE}))
         pngs["modes"] = figure_png(_modes_figure(cases, model))
+    if doublets:
+        pngs["doublets"] = figure_png(doublets_figure(doublets, model))
     md = [f"# {title}", "", f"Overall verdict: **{verdict}**", ""]
     body = [f"<h1>{esc(title)}</h1>", f"<p class='{verdict}'>Overall verdict: <b>{esc(verdict)}</b></p>"]
     if rows is not None:
         md += _closed_loop_md(sc, rows)
         if "internals" in pngs:
             md += ["![controller internals](internals.png)", ""]
-        body += _closed_loop_html(sc, rows, {k: v for k, v in pngs.items() if k not in ("modes", "envelope_map")})
+        body += _closed_loop_html(sc, rows, {k: v for k, v in pngs.items()
+                                             if k not in ("modes", "envelope_map", "doublets")})
     if cases is not None:
         md += _open_loop_md(model, cases)
         body += _open_loop_html(model, cases, pngs)
+    if doublets:
+        md += _doublets_md(model, doublets)
+        body += _doublets_html(model, doublets, pngs["doublets"])
     v = versions()
     md += ["## Versions", "", ", ".join(f"{k} {val}" for k, val in v.items()), ""]
     body.append(f"<h2>Versions</h2><p>{esc(', '.join(f'{k} {val}' for k, val in v.items()))}</p>")
@@ -483,7 +492,34 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
             {"scenario": sc.name if sc else None, "model": model, "verdict": verdict, "rows": rows,
              "open_loop": cases, "open_loop_envelope": dict(zip(("airspeed_fps", "altitude_ft"), grid_of(cases)))
              if cases else None, "open_loop_tolerance": OPEN_LOOP_TOLERANCE if cases is not None else None,
+             "doublets": [{k: val for k, val in d.items() if k != "series"} for d in doublets] if doublets else None,
              "versions": v}))
+
+
+_DOUBLET_NOTE = ("From each plant's level trim, the other control held (the throttle, not the thrust), a 1 deg "
+                 "elevator doublet (1 s each way) and a 0.05 throttle doublet (3 s each way) flown 30 s; per channel "
+                 "the largest |JSBSim - analytic| against 15% of JSBSim's largest excursion plus a floor (0.3 ft/s, "
+                 "0.05 deg, 0.1 deg/s): a 5% error in a mode's frequency alone moves a lightly damped response by "
+                 "about 15% of its amplitude over one period (harness/studies/doublets.py).")
+
+
+def _doublet_table(doublets: list[dict]) -> tuple[list[str], list[list[str]], list[str]]:
+    head = ["doublet", "condition", *[f"{ch} max / tolerance" for ch in DOUBLET_FLOOR], "verdict"]
+    rows = [[d["doublet"], f"{d['airspeed_fps']:g} ft/s, {d['altitude_ft']:g} ft",
+             *[f"{_fmt(r['max_abs'])} / {_fmt(r['tolerance'])}" for r in d["rows"]], d["verdict"]] for d in doublets]
+    return head, rows, [d["verdict"] for d in doublets]
+
+
+def _doublets_md(model: str, doublets: list[dict]) -> list[str]:
+    head, rows, _ = _doublet_table(doublets)
+    return [f"## Open-loop doublets: {model} against JSBSim", "", _DOUBLET_NOTE, "", *md_table(head, rows), "",
+            "![doublets](doublets.png)", ""]
+
+
+def _doublets_html(model: str, doublets: list[dict], png: bytes) -> list[str]:
+    head, rows, classes = _doublet_table(doublets)
+    return [f"<h2>Open-loop doublets: {esc(model)} against JSBSim</h2>", f"<p>{esc(_DOUBLET_NOTE)}</p>",
+            table(head, rows, classes), img(png, "open-loop doublets")]
 
 
 def scenario_tolerances(sc: Scenario) -> dict[str, tuple[float, float]]:
@@ -564,7 +600,7 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
 
         check_critics(sc, "jsbsim")  # both plants fly the JSBSim aircraft's model: its critic, before flying
     target = StagedOutput(out)  # checked and locked before anything is flown
-    rows = outcomes = cases = None
+    rows = outcomes = cases = doublets = None
     verdicts = []
     if sc is not None:
         with progress_bar(2 * len(sc.controllers) * int(round(sc.duration_s / sc.dt_s)), f"{sc.name} fidelity") as bar:
@@ -590,9 +626,17 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
             print(f"open loop {model} {c['airspeed_fps']:g} ft/s {c['altitude_ft']:g} ft: {c['verdict']}"
                   + (f" ({', '.join(bad)})" if bad else ""))
         print(f"open loop {model}: {sum(c['verdict'] == 'pass' for c in cases)} of {len(cases)} grid points pass")
+        with progress_bar(len(DOUBLET_POINTS) * len(DOUBLETS), f"open-loop doublets {model}") as bar:
+            doublets = doublet_cases(model, DOUBLET_POINTS, bar.update)
+        verdicts += [d["verdict"] for d in doublets]
+        for d in doublets:
+            bad = [f"{r['channel']} {_fmt(r['max_abs'])} > {_fmt(r['tolerance'])}" for r in d["rows"]
+                   if r["verdict"] == "fail"]
+            print(f"open-loop {d['doublet']} doublet {d['airspeed_fps']:g} ft/s {d['altitude_ft']:g} ft: {d['verdict']}"
+                  + (f" ({', '.join(bad)})" if bad else ""))
     verdict = "pass" if all(v == "pass" for v in verdicts) else "fail"
     title = f"Plant fidelity: {sc.name}" if sc else f"Open-loop fidelity: {model}"
-    write_report(target, title, verdict, sc, outcomes, rows, model, cases)
+    write_report(target, title, verdict, sc, outcomes, rows, model, cases, doublets)
     print(f"verdict: {verdict}")
     print(f"report: {out}/report.html, {out}/report.md")
     return 0 if verdict == "pass" else 1
