@@ -503,9 +503,9 @@ _DOUBLET_NOTE = ("From each plant's level trim, the other control held (the thro
                  "about 15% of its amplitude over one period (harness/studies/doublets.py).")
 
 
-def _doublet_table(doublets: list[dict]) -> tuple[list[str], list[list[str]], list[str]]:
+def _doublet_table(doublets: list[dict]) -> tuple[list[str], list[list[object]], list[str]]:
     head = ["doublet", "condition", *[f"{ch} max / tolerance" for ch in DOUBLET_FLOOR], "verdict"]
-    rows = [[d["doublet"], f"{d['airspeed_fps']:g} ft/s, {d['altitude_ft']:g} ft",
+    rows: list[list[object]] = [[d["doublet"], f"{d['airspeed_fps']:g} ft/s, {d['altitude_ft']:g} ft",
              *[f"{_fmt(r['max_abs'])} / {_fmt(r['tolerance'])}" for r in d["rows"]], d["verdict"]] for d in doublets]
     return head, rows, [d["verdict"] for d in doublets]
 
