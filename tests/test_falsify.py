@@ -22,6 +22,7 @@ from harness.falsify.space import search_space  # noqa: E402
 
 ROOT = Path(__file__).parents[1]
 PLANTED = ROOT / "benchmarks" / "falsify" / "planted_thrust.yaml"
+PLANTED_NARROW = ROOT / "benchmarks" / "falsify" / "planted_thrust_narrow.yaml"
 ENGINE = ROOT / "scenarios" / "engine_fail.yaml"
 
 
@@ -44,7 +45,7 @@ def inproc():
 
 @pytest.mark.parametrize("method", ["cmaes", "tpe"])
 def test_search_finds_the_planted_failure_and_the_counterexample_fails_when_flown(method, inproc):
-    """The planted region (thrust fraction under about 0.60 lost within the first seconds) is about 0.5% of the
+    """The planted region (thrust fraction under about 0.60 lost within the first seconds) is about 0.7% of the
     box; both searches find it well inside a budget of 60, and the failing sample fails when its scenario flies."""
     from harness.falsify.space import Candidates
     from harness.run import run_scenario
@@ -56,6 +57,36 @@ def test_search_finds_the_planted_failure_and_the_counterexample_fails_when_flow
     assert ff.margin < 0 and ff.values["failures.0.factor"] < 0.61
     outcome = run_scenario(Candidates.of(c, [ff.values], ff.simulation).scenario(ff.simulation, "analytic"))
     assert [r.verdict for r in outcome.runs] == ["fail"]
+
+
+def test_tpe_finds_the_narrow_planted_failure_and_it_fails_when_flown(inproc):
+    """The narrow planted region (thrust fraction 0.600-0.607 lost within the first 2.2 s, 0.1-0.2% of the box:
+    uniform sampling needs 500-1100 simulations) is found by TPE well inside a budget of 60, and fails when flown."""
+    from harness.falsify.space import Candidates
+    from harness.run import run_scenario
+
+    c = load_campaign(PLANTED_NARROW)
+    s = falsify(c, "analytic", inproc, method="tpe", budget=60, seed=1, shrink_budget=0)
+    assert s.falsified, f"tpe found no failure in 60 simulations (smallest margin {s.closest.margin:.3g})"
+    ff = s.first_failure
+    assert ff.values["failures.0.factor"] < 0.61 and ff.values["failures.0.after_s"] < 2.5
+    outcome = run_scenario(Candidates.of(c, [ff.values], ff.simulation).scenario(ff.simulation, "analytic"))
+    assert [r.verdict for r in outcome.runs] == ["fail"]
+
+
+def test_the_benchmark_counts_a_trial_out_of_budget_as_censored():
+    """bench_falsify's Kaplan-Meier median: a trial that ran out of budget is censored, not left out (the median
+    over the falsified trials alone understates what a method needs); Monte Carlo is random search's draws on a
+    uniform box."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_falsify", ROOT / "benchmarks" / "bench_falsify.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.km_median([3, 1, 2], 3) == 2  # nothing censored: the (lower) median
+    assert bench.km_median([5, 10], 4) == 10  # two of four still unfalsified after 10: a half
+    assert bench.km_median([5, 10, 12], 8) == math.inf  # five of eight never falsified: over the budget
+    assert bench.same_draws_as_random(load_campaign(PLANTED))
 
 
 def test_the_nominal_region_is_not_falsified_and_the_closest_is_reported(tmp_path, inproc):
