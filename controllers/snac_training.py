@@ -44,8 +44,13 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import numpy as np
-import torch
 from scipy.linalg import solve_discrete_are
+
+try:
+    import torch
+except ModuleNotFoundError as exc:  # the default install leaves torch out: only training needs it
+    raise ModuleNotFoundError(f"controllers.snac_training trains with torch, which is not installed ({exc}): "
+                              "pip install 'snac-ndi-harness[train]'", name=exc.name) from exc
 
 from aircraft_models.affine import AffineModel, about_trim, linearise
 from aircraft_models.aircraft import AircraftData

@@ -51,3 +51,124 @@ def test_run_writes_the_time_series_as_parquet_on_request(tmp_path):
     assert list(a.columns) == list(b.columns) and len(a) == len(b) == 201
     num = a.select_dtypes("number").columns
     assert (abs(a[num] - b[num]) <= 1e-8 * (1 + abs(b[num]))).all().all()  # CSV keeps 9 significant digits
+
+
+# ---------------------------------------------------------------- the lean default install (issue 26)
+
+#: run first in a child interpreter: torch, and with ``BLOCK_DASK`` dask, import as if not installed (the
+#: default install), and every attempt to import them is recorded in ``ATTEMPTS``
+_BLOCKER = """
+import sys
+ATTEMPTS = []
+BLOCKED = {blocked!r}
+class _Absent:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in BLOCKED:
+            ATTEMPTS.append(name)
+            raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+        return None
+sys.meta_path.insert(0, _Absent())
+for _m in [m for m in sys.modules if m.split('.')[0] in BLOCKED]:
+    del sys.modules[_m]
+"""
+
+
+def _without(blocked: tuple[str, ...], body: str, tmp_path: Path) -> subprocess.CompletedProcess:
+    """Run ``body`` in a child interpreter in which the packages ``blocked`` are not installed."""
+    return subprocess.run([sys.executable, "-c", _BLOCKER.format(blocked=blocked) + body], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=600,
+                          env={"PYTHONPATH": str(ROOT), "PATH": "", "HOME": str(tmp_path),
+                               "MPLBACKEND": "Agg", "HARNESS_CACHE_DIR": str(tmp_path / "cache")})
+
+
+def test_flying_judging_campaigns_and_reports_need_no_torch(tmp_path):
+    """`import harness`, `harness run` (with its plots) and `harness campaign` (with its report) work with
+    torch absent, and none of them tries to import it: training is the one thing the [train] extra adds.
+    (Exit 0, 1 or 3: a verdict may fail or be undetermined; an error would be 2.)"""
+    import yaml
+
+    raw = yaml.safe_load((ROOT / "scenarios" / "engine_fail.yaml").read_text())
+    raw.update(duration_s=8, controllers=["ndi", "snac_ndi+abc"])  # the engine fails at 5 s
+    for key in ("paper_jperf", "paper_notes"):
+        raw.pop(key, None)
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(raw))
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump({
+        "name": "lean", "scenario": "base.yaml", "samples": 2, "seed": 1,
+        "dispersions": {"failures.0.factor": {"uniform": [0.5, 0.9]}}}))
+    body = """
+import harness
+print("import", ATTEMPTS, "torch" in sys.modules)
+from harness.cli.main import main
+rc = main(["run", "base.yaml", "--out", "run"])
+print("run", rc != 2, ATTEMPTS, "torch" in sys.modules)
+rc = main(["campaign", "c.yaml", "--out", "camp", "--workers", "0"])
+print("campaign", rc != 2, ATTEMPTS, "torch" in sys.modules)
+"""
+    out = _without(("torch",), body, tmp_path)
+    lines = [line for line in out.stdout.splitlines() if line.startswith(("import ", "run ", "campaign "))]
+    assert lines == ["import [] False", "run True [] False", "campaign True [] False"], out.stdout + out.stderr
+    assert (tmp_path / "run" / "response.png").is_file() and (tmp_path / "run" / "summary.json").is_file()
+    assert (tmp_path / "camp" / "results.parquet").is_file() and (tmp_path / "camp" / "report.html").is_file()
+
+
+def test_train_without_torch_names_the_train_extra_in_one_line(tmp_path):
+    out = _without(("torch",), "from harness.cli.main import main\nsys.exit(main(['train', '--aircraft', "
+                   "'cessna182', '--force', '--out-cache', 'cache']))", tmp_path)
+    err = out.stderr.strip()
+    assert out.returncode == 2, out.stdout + err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "[train]" in err and "pip install 'snac-ndi-harness[train]'" in err, err
+    assert not (tmp_path / "cache").exists()
+
+
+def test_importing_the_trainer_without_torch_names_the_train_extra(tmp_path):
+    out = _without(("torch",), "import controllers.snac_training", tmp_path)
+    assert out.returncode == 1 and "snac-ndi-harness[train]" in out.stderr.strip().splitlines()[-1], out.stderr
+
+
+def test_scheduler_without_dask_names_the_dask_extra_in_one_line(tmp_path):
+    """The subprocess twin of test_campaign_reliability's: dask absent from the interpreter altogether."""
+    import yaml
+
+    raw = yaml.safe_load((ROOT / "scenarios" / "velocity_step.yaml").read_text())
+    raw.update(duration_s=2, controllers=["ndi"])
+    for key in ("paper_jperf", "paper_notes"):
+        raw.pop(key, None)
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(raw))
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump({
+        "name": "lean", "scenario": "base.yaml", "samples": 2, "seed": 1,
+        "dispersions": {"initial_offset.U_fps": {"uniform": [-5, 5]}}}))
+    out = _without(("dask", "distributed"), "from harness.cli.main import main\n"
+                   "sys.exit(main(['campaign', 'c.yaml', '--out', 'camp', '--scheduler', 'local']))", tmp_path)
+    err = out.stderr.strip()
+    assert out.returncode == 2 and len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "pip install 'snac-ndi-harness[dask]'" in err, err
+    assert not (tmp_path / "camp").exists()
+
+
+def test_scheduler_is_documented_with_the_dask_extra_wherever_it_appears():
+    """Every --scheduler help text, and every doc that shows --scheduler or scheduler=, names [dask]."""
+    import argparse
+
+    from harness.cli.main import build_parser
+
+    parser = build_parser(["campaign"]), build_parser(["falsify"])
+    for p, cmd in zip(parser, ("campaign", "falsify")):
+        sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction)).choices[cmd]
+        helps = [a.help for a in sub._actions if "--scheduler" in a.option_strings]
+        assert helps and all("[dask]" in h for h in helps), (cmd, helps)
+    for doc in ("README.md", "docs/api.md", "docs/falsify.md"):
+        text = (ROOT / doc).read_text()
+        assert "--scheduler" in text or "scheduler=" in text, doc
+        assert "snac-ndi-harness[dask]" in text, doc
+
+
+def test_the_default_install_leaves_torch_to_the_train_and_test_extras():
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert not any(d.startswith("torch") for d in project["dependencies"])
+    extras = project["optional-dependencies"]
+    assert extras["train"] == ["torch>=2.4,<2.14"]
+    assert "torch>=2.4,<2.14" in extras["test"]
+    assert "snac-ndi-harness[train]" in (ROOT / "README.md").read_text()

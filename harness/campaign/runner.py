@@ -1332,7 +1332,8 @@ def register_cli(sub) -> None:
     p.add_argument("--out", help="campaign directory (created; a rerun resumes it)")
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores; 0: this process; "
                    f"at most {MAX_WORKERS_PER_CORE} per core)")
-    p.add_argument("--scheduler", help="tcp://HOST:PORT of a dask.distributed scheduler, or 'local' for a LocalCluster")
+    p.add_argument("--scheduler", help="tcp://HOST:PORT of a dask.distributed scheduler, or 'local' for a LocalCluster "
+                   f"(needs the [dask] extra: {DASK_EXTRA})")
     p.add_argument("--plant", choices=plant_names(), help="override the base scenario's plant")
     p.add_argument("--sample", type=int, metavar="K", help="with --export: the sample to write out")
     p.add_argument("--export", metavar="PATH", help="write sample K as a scenario YAML file and stop")

@@ -118,7 +118,8 @@ def register_cli(sub) -> None:
     p.add_argument("--shrink-budget", default=str(DEFAULT_SHRINK_BUDGET),
                    help=f"simulations the shrinking may fly (default {DEFAULT_SHRINK_BUDGET}; 0: none)")
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores; 0: this process)")
-    p.add_argument("--scheduler", help="tcp://HOST:PORT of a dask.distributed scheduler, or 'local'")
+    p.add_argument("--scheduler", help="tcp://HOST:PORT of a dask.distributed scheduler, or 'local' (needs the [dask] "
+                   "extra: pip install 'snac-ndi-harness[dask]')")
     p.add_argument("--plant", choices=plant_names(), help="override the base scenario's plant")
     p.add_argument("--out", help="output directory (default runs/<campaign>_falsify; replaced whole if it is one "
                    "the harness wrote)")

@@ -30,6 +30,21 @@ from harness.report.output import write_atomic
 
 __all__: list[str] = []  # the command line (harness train) only
 
+#: training is the one command that needs torch, which the default install leaves out
+TRAIN_EXTRA = "pip install 'snac-ndi-harness[train]'"
+
+
+def _require_torch() -> None:
+    """Refuse in one line, before anything is read or written, when torch (the ``[train]`` extra) is missing."""
+    import importlib.util
+
+    try:
+        found = importlib.util.find_spec("torch") is not None
+    except (ImportError, ValueError):  # a broken or blocked torch
+        found = False
+    if not found:
+        raise UserError(f"harness train needs torch, which is not installed: install the [train] extra: {TRAIN_EXTRA}")
+
 
 def register_cli(subparsers) -> None:
     """Add the ``train`` subcommand to the command line's subparsers."""
@@ -69,6 +84,7 @@ def _check_writable(d: Path) -> None:
 
 def cmd_train(args: argparse.Namespace) -> int:
     """``harness train``: train (or reuse) the SNAC critic of an aircraft; returns the exit code."""
+    _require_torch()
     aircraft = load_aircraft(args.aircraft)
     settings = SNACSettings() if args.seed is None else SNACSettings(seed=args.seed)
     key = artifact_key(aircraft, settings)
@@ -87,7 +103,11 @@ def cmd_train(args: argparse.Namespace) -> int:
             return 0
 
     _check_writable(out_dir)  # before minutes of training, not after
-    from controllers.snac_training import TrainingError, train_critic  # torch: only when training
+    try:
+        from controllers.snac_training import TrainingError, train_critic  # torch: only when training
+    except ImportError as exc:  # found above, but it does not import
+        raise UserError(f"harness train: torch does not import ({exc}); reinstall the [train] extra: "
+                        f"{TRAIN_EXTRA}") from None
     from harness.progress import progress_bar
 
     stages = settings.stages
