@@ -353,8 +353,11 @@ def _open_loop_intro(cases: list[dict]) -> tuple[str, list[list[object]]]:
     passed = sum(c["verdict"] == "pass" for c in cases)
     text = (f"Each grid point ({len(V)} airspeeds {', '.join(f'{v:g}' for v in V)} ft/s x {len(h)} altitudes "
             f"{', '.join(f'{a:g}' for a in h)} ft) trims both plants in level flight and linearises them with the "
-            "controls held (analytic: finite-difference Jacobian of Eqs. 1-2; JSBSim: its FGLinearization, "
-            "longitudinal block). Tolerance: |analytic - JSBSim| <= abs + rel x |JSBSim|. "
+            "controls and the engine held (analytic: finite-difference Jacobian of Eqs. 1-2; JSBSim: its "
+            "FGLinearization, longitudinal block). JSBSim's phugoid is the one the FDM flies, the engine free (a "
+            "damped oscillation fitted to its airspeed after an elevator pulse; FGLinearization's, whose damping "
+            "departs from it at low speed, is kept in fidelity.json). Tolerance: |analytic - JSBSim| <= abs + rel x "
+            "|JSBSim|. "
             f"{passed} of {len(cases)} points pass.")
     return text, [[q, tolerance_text(q), t["verifies"]] for q, t in OPEN_LOOP_TOLERANCE.items()]
 
