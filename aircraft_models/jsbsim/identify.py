@@ -218,7 +218,9 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
     # static lift and moment: every sample of every grid point, one least-squares fit each. The moment's
     # elevator power grows with the thrust coefficient (prop wash on the tail): its term is (Cm_de + Cm_de_thrust CT) de
     a_max = math.radians(s.alpha_max_fit_deg)
-    rows = [r for g in grid for r in g.rows if r["alpha"] <= a_max]  # Eq. 2's lift is linear up to there
+    kept = [(i, r) for i, g in enumerate(grid) for r in g.rows if r["alpha"] <= a_max]  # Eq. 2's lift is linear
+    rows = [r for _, r in kept]  # up to there
+    point = np.array([i for i, _ in kept])  # the grid point of each row, for the residuals per point
     one = np.ones(len(rows))
     a_, q_, e_ = (np.array([r[k] for r in rows]) for k in ("alpha", "qhat", "de"))
     ct = np.array([r["CT"] for r in rows])
@@ -273,18 +275,12 @@ def _identify(fdm, trimmed, chain, plant, model, V, h, s: FitSettings, envelope,
     names = {"CL": ("CL0", "CL_alpha", "CL_q", "CL_de"),
              "Cm": ("Cm0", "Cm_alpha", "Cm_alpha2", "Cm_q", "Cm_de", "Cm_de_thrust"), "CD": ("CD0", "CD_alpha", "CDK")}
     spread = {n: float(e) for key, se in (("CL", se_CL), ("Cm", se_Cm), ("CD", se_CD)) for n, e in zip(names[key], se)}
-    def rms(g: GridPoint, key: str, coef: tuple) -> float:
-        kept = [r for r in g.rows if r["alpha"] <= a_max]
-        if key == "CL":
-            pred = [coef[0] + coef[1] * r["alpha"] + coef[2] * r["qhat"] + coef[3] * r["de"] for r in kept]
-        else:
-            pred = [coef[0] + coef[1] * r["alpha"] + coef[2] * r["alpha"] ** 2 + coef[3] * r["qhat"]
-                    + (coef[4] + coef[5] * r["CT"]) * r["de"] for r in kept]
-        return float(np.sqrt(np.mean([(r[key] - p) ** 2 for r, p in zip(kept, pred)]))) if kept else math.nan
+    def rms(res: np.ndarray, i: int) -> float:
+        mine = res[point == i]
+        return float(np.sqrt(np.mean(mine ** 2))) if mine.size else math.nan
 
     points = [{"airspeed_fps": g.airspeed_fps, "altitude_ft": g.altitude_ft, "thrust_per_fps": g.thrust_per_fps,
-               "rms_CL": rms(g, "CL", (CL0, CLa, CLq, CLde)),
-               "rms_Cm": rms(g, "Cm", (Cm0, Cma, Cma2, Cmq, Cmde, CmdeT)),
+               "rms_CL": rms(res_CL, i), "rms_Cm": rms(res_Cm, i),
                "CD_residual": float(res_CD[i])} for i, g in enumerate(grid)]
     diag = {"rms_CL": float(np.sqrt(np.mean(res_CL ** 2))), "rms_Cm": float(np.sqrt(np.mean(res_Cm ** 2))),
             "rms_CD_trim_line": float(np.sqrt(np.mean(res_CD ** 2))), "alphadot_probe_rad_s": on["alphadot"],
