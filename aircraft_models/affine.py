@@ -137,8 +137,9 @@ def pitch_beyond_kernel(c, x1, x2, wash, cm_alpha2, thrust):
 
 def controllers_model(aircraft: AircraftData, norm: Normalisation) -> AffineModel:
     """The controllers' model of ``aircraft`` about ``norm``'s trim: Eq. 7 of :func:`about_trim`'s
-    coefficients, and the prop wash's change with thrust that Eq. 6's form leaves out, for the
-    inversion (:attr:`AffineModel.wash`; 0 in the paper's model)."""
+    coefficients, and what Eq. 6's form leaves out (the prop wash's change with thrust, the moment's
+    curvature off the trim), for the inversion and the corrector (:attr:`AffineModel.wash`, ``cm_alpha2``,
+    :func:`pitch_beyond_kernel`; 0 in the paper's model)."""
     model = AffineModel(about_trim(aircraft, norm.trim), norm)
     a = aircraft.aero
     # Qdot gains cbar Cm_de_thrust T de / Iyy (T/(qbar S) times qbar S cbar / Iyy): per u2 and rad, over Q_max

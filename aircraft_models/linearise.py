@@ -81,8 +81,8 @@ def modes_of(A: np.ndarray) -> tuple[Mode, Mode]:
 
 def analytic_jacobian(aircraft: AircraftData, trim: TrimPoint) -> np.ndarray:
     """d(Udot, Wdot, Qdot, thetadot)/d(U, W, Q, theta) of Eqs. 1-2 at ``trim``, controls and the engine's
-    state held: the propeller's thrust follows the airspeed as at a held rpm (``T_U``, 0 in the paper's model),
-    as FGLinearization holds JSBSim's engine rpm."""
+    state held: the thrust follows the airspeed by the steady thrust's slope at a held throttle (``T_U``, 0 in
+    the paper's model), the slope FGLinearization's steady engine gives JSBSim's thrust."""
     dyn = LongitudinalDynamics(aircraft, trim.altitude_ft, trim.state.U)
     x0 = np.array(trim.state, dtype=float)
     de, T0 = trim.controls

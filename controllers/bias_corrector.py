@@ -31,7 +31,8 @@ Three modelling errors ``E`` are implemented; they differ in what they blame on 
 
 Thrust is not sensed on an aircraft, and the plants' achieved thrust already contains an engine
 failure (it is what acts on the airframe), so both hedged correctors take the expected thrust from
-the controller's model of the engine (Eq. 41: clip, then a first-order lag of its own commands).
+the controller's model of the engine (Eq. 41: clip, then a first-order lag of its own commands, or two
+in series for an engine identified so, ``engine_lag_stages: 2``).
 Their weights are clipped to ``max_weight_*``.
 
 Learning-rate reading (all three): the neuron is updated once per control step; eta and sigma are

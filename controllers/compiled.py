@@ -58,6 +58,7 @@ MODES = {"commanded": 1, "offset": 2, "sensed": 3}
 #: reference model's Eq. 6 constants, the critic's Rc, and one step's commanded equilibrium
 N_MODEL_C, N_APPROX = 32, 22
 N_MODEL = N_MODEL_C + N_APPROX + 2  # and the pitch beyond Eq. 6 (AffineModel.wash, .cm_alpha2)
+M_WASH, M_CM_ALPHA2 = N_MODEL - 2, N_MODEL - 1  # where they are in the model row
 N_TRIM4, N_XS, N_SNAC_C, N_RC, N_EQ = 4, 4, N_MODEL_C, 2, 4
 
 
@@ -66,8 +67,8 @@ class CompiledController:
     """A reset NDI/SNAC-NDI controller as :func:`step_kernel`'s arrays.
 
     ``model`` holds the controllers' model as the kernel reads it: the 32 constants of Eq. 6
-    (:attr:`AffineModel.c`), then the 22 of the approximate inverse and the prop wash (:attr:`AffineModel.wash`);
-    :meth:`set_model` rewrites it
+    (:attr:`AffineModel.c`), then the 22 of the approximate inverse and the pitch beyond Eq. 6
+    (:attr:`AffineModel.wash`, ``cm_alpha2``; :data:`M_WASH`, :data:`M_CM_ALPHA2`); :meth:`set_model` rewrites it
     when a model-error failure falls due (the SNAC reference model stays nominal, as in the class).
     """
 
@@ -238,7 +239,7 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
                 cc, (trim4[0], trim4[1], trim4[2], trim4[3]), (xs[0], xs[1], xs[2], xs[3]),
                 (cp[CP_TRIM_DE], cp[CP_TRIM_T]), (cp[CP_US0], cp[CP_US1]), st[ST_W_U], st[ST_W_Q], x1, x2, x3, x4,
                 de_model, st[ST_THRUST_M], Udot, Qdot, cp[CP_SIGMA], cp[CP_ETA_U], cp[CP_ETA_Q], cp[CP_WMAX_U],
-                cp[CP_WMAX_Q], m[N_MODEL - 2], m[N_MODEL - 1], T_a)
+                cp[CP_WMAX_Q], m[M_WASH], m[M_CM_ALPHA2], T_a)
             st[ST_W_U], st[ST_W_Q], st[ST_E_U], st[ST_E_Q] = w_u, w_q, e_u, e_q
         nu1, nu3 = apply_bias_kernel(nu1, nu3, xs[0], xs[2], st[ST_W_U], st[ST_W_Q])
     elif abc == 2:
@@ -249,7 +250,7 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
         nu1, nu3 = apply_bias_kernel(nu1, nu3, xs[0], xs[2], st[ST_W_U], st[ST_W_Q])
     # inversion (Eqs. 22, 25 or 33) and the physical command
     if exact:
-        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1], m[N_MODEL - 2], m[N_MODEL - 1], T_a)
+        u1, u2 = invert_exact_kernel(cc, x1, x2, x3, x4, nu1, nu3, st[ST_U1], m[M_WASH], m[M_CM_ALPHA2], T_a)
     else:
         ak = (m[32], m[33], m[34], m[35], m[36], m[37], m[38], m[39], m[40], m[41], m[42], m[43], m[44], m[45],
               m[46], m[47], m[48], m[49], m[50], m[51], m[52], m[53])
