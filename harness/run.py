@@ -26,9 +26,10 @@ from harness.plants import entry as plant_entry
 from harness.plants import make_plant, model_aircraft
 from harness.scenario import Scenario
 
-__all__ = ["ScenarioOutcome", "check_critics", "controller_model", "controller_settings", "criteria_for",
-           "desired_point", "gust_intensity", "infeasible_commands", "initial_state", "judge_run", "make_plant",
-           "reference_schedule", "run_scenario", "scenario_layer", "score", "tracking_desired", "trim_plant"]
+__all__ = ["ScenarioOutcome", "ScenarioSetup", "check_critics", "controller_model", "controller_settings",
+           "criteria_for", "desired_point", "gust_intensity", "infeasible_commands", "initial_state", "judge_run",
+           "make_plant", "prepare_scenario", "reference_schedule", "run_scenario", "scenario_layer", "score",
+           "tracking_desired", "trim_plant"]
 
 
 @dataclass
@@ -170,6 +171,61 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     TrimError, PlantError
         The plant cannot trim at the scenario's condition (or cannot be built).
     """
+    setup = prepare_scenario(sc, plant_kind)
+    runs = []
+    for entry in sc.controllers:
+        plant = make_plant(setup.plant_kind, setup.aircraft, sc)
+        try:
+            controller = registry.build(entry, setup.settings)
+            result = simulate(plant, controller, setup.model, setup.plant_trim, setup.initial, setup.reference,
+                              sc.duration_s, sc.dt_s, setup.layer, progress)
+        except Exception as exc:  # one broken controller must not take the others down
+            last = traceback.extract_tb(exc.__traceback__)[-1]
+            result = RunResult(entry, setup.plant_kind, np.zeros(0), {}, {}, "failed",
+                               f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
+        finally:
+            plant.close()
+        setup.judge(result)
+        runs.append(result)
+    return ScenarioOutcome(sc, setup.plant_trim, setup.desired, runs)
+
+
+@dataclass
+class ScenarioSetup:
+    """What every run of a scenario on one plant shares (:func:`prepare_scenario`): the controllers' aircraft
+    data and model, the plant's trim, the reference, the desired point of Eq. 42 and the tracking
+    segments (:func:`tracking_desired`), the controllers' settings, the layer (failures, sensors,
+    atmosphere), the initial state, the criteria and the verdict's notices."""
+
+    scenario: Scenario
+    plant_kind: str
+    aircraft: AircraftData
+    plant_trim: TrimPoint
+    model: AffineModel
+    reference: ReferenceSchedule
+    desired: TrimPoint
+    segments: list[tuple[float, TrimPoint]]
+    settings: registry.ControllerSettings
+    layer: Layer
+    initial: LongitudinalState
+    criteria: CriteriaSet
+    notices: list[str]
+
+    def judge(self, result: RunResult) -> None:
+        """Score, measure and judge a flown run of this scenario, as :func:`run_scenario` does each of its runs."""
+        score(result, self.desired, self.model, self.segments)
+        judge_run(result, self.scenario, self.criteria, self.aircraft, self.plant_trim, self.notices)
+
+
+def prepare_scenario(sc: Scenario, plant_kind: str | None = None) -> ScenarioSetup:
+    """Everything :func:`run_scenario` builds once for all the controllers of ``sc`` on ``plant_kind``
+    (default the scenario's ``plant``); the :class:`ScenarioSetup`.
+
+    Raises
+    ------
+    TrimError, PlantError
+        The plant cannot trim at the scenario's condition (or cannot be built).
+    """
     plant_kind = plant_kind or sc.plant
     aircraft = load_aircraft(model_aircraft(sc, plant_kind))
     plant_trim = trim_plant(plant_kind, aircraft, sc)
@@ -183,29 +239,10 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     except (ValueError, ArithmeticError):  # TrimError: a commanded point without a steady state, so no
         # tracking cost; the paper's Jperf stands
         segments = []
-    settings = controller_settings(sc, aircraft)
-    layer = scenario_layer(sc, aircraft, model)
-    notices = infeasible_commands(model, reference, [c.time_s for c in sc.commands])
-
-    runs = []
-    criteria = criteria_for(sc)
-    x0 = initial_state(plant_trim, sc)
-    for entry in sc.controllers:
-        plant = make_plant(plant_kind, aircraft, sc)
-        try:
-            controller = registry.build(entry, settings)
-            result = simulate(plant, controller, model, plant_trim, x0, reference, sc.duration_s, sc.dt_s,
-                              layer, progress)
-        except Exception as exc:  # one broken controller must not take the others down
-            last = traceback.extract_tb(exc.__traceback__)[-1]
-            result = RunResult(entry, plant_kind, np.zeros(0), {}, {}, "failed",
-                               f"{type(exc).__name__}: {exc} ({last.filename.rsplit('/', 1)[-1]}:{last.lineno})")
-        finally:
-            plant.close()
-        score(result, desired, model, segments)
-        judge_run(result, sc, criteria, aircraft, plant_trim, notices)
-        runs.append(result)
-    return ScenarioOutcome(sc, plant_trim, desired, runs)
+    return ScenarioSetup(sc, plant_kind, aircraft, plant_trim, model, reference, desired, segments,
+                         controller_settings(sc, aircraft), scenario_layer(sc, aircraft, model),
+                         initial_state(plant_trim, sc), criteria_for(sc),
+                         infeasible_commands(model, reference, [c.time_s for c in sc.commands]))
 
 
 def score(result: RunResult, desired: TrimPoint, model: AffineModel,

@@ -16,12 +16,14 @@ import numpy as np
 from aircraft_models.trim import TrimPoint
 from controllers.base import Reference
 
-__all__ = ["CHANNELS", "PROGRESS_EVERY", "StepCommand", "ReferenceSchedule", "reference_table",
+__all__ = ["CHANNELS", "COST_CHANNELS", "PROGRESS_EVERY", "StepCommand", "ReferenceSchedule", "reference_table",
            "RunResult", "run_result", "non_finite_reason", "plant_failed_reason", "left_envelope_reason", "Progress"]
 
 #: logged channels, in physical display units
 CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf",
             "elevator_cmd_deg", "thrust_cmd_lbf", "U_ref_fps", "theta_ref_deg", "Udot_fps2", "Qdot_dps2")
+#: the channels Eq. 42 scores, in its order (:meth:`RunResult.cost_signals`, :func:`harness.judge.cost.jperf`)
+COST_CHANNELS = ("U_fps", "W_fps", "Q_dps", "theta_deg", "elevator_deg", "thrust_lbf")
 #: steps between two progress reports of a run
 PROGRESS_EVERY = 500
 
@@ -119,9 +121,7 @@ class RunResult:
         numpy.ndarray
             Shape (len(t), 6), from :attr:`channels`.
         """
-        c = self.channels
-        return np.column_stack([c["U_fps"], c["W_fps"], c["Q_dps"], c["theta_deg"], c["elevator_deg"],
-                                c["thrust_lbf"]])
+        return np.column_stack([self.channels[c] for c in COST_CHANNELS])
 
 
 def run_result(controller: str, plant: str, dt_s: float, k_end: int, channels: Mapping[str, np.ndarray],

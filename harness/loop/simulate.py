@@ -22,7 +22,7 @@ from aircraft_models.affine import AffineModel
 from aircraft_models.analytic import AnalyticView
 from aircraft_models.jsbsim.compiled import JSBSimView
 from aircraft_models.plant import Plant, PlantError
-from aircraft_models.states import LongitudinalState
+from aircraft_models.states import LongitudinalState, Observation
 from aircraft_models.trim import TrimPoint
 from controllers.base import Controller, Reference
 from harness.loop import fastloop, jsbloop, pyloop
@@ -31,7 +31,7 @@ from harness.loop.records import CHANNELS, ReferenceSchedule, RunResult, StepCom
 if TYPE_CHECKING:
     from harness.loop.layer import Layer
 
-__all__ = ["CHANNELS", "FAST_PATH_ENV", "ReferenceSchedule", "RunResult", "StepCommand", "simulate"]
+__all__ = ["CHANNELS", "FAST_PATH_ENV", "ReferenceSchedule", "RunResult", "StepCommand", "simulate", "start"]
 
 #: set to "0" to fly every run through the Python loop (:mod:`harness.loop.pyloop`)
 FAST_PATH_ENV = "HARNESS_FAST_PATH"
@@ -64,17 +64,8 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
     the run's :class:`RunResult`; a plant that fails at the start gives status ``failed`` at t = 0
     """
     compiled = os.environ.get(FAST_PATH_ENV, "1") != "0"
-    view = None
     try:
-        obs = plant.reset(trim, initial)
-        if layer:
-            layer.start(plant, dt_s)
-        if compiled:
-            view = _compiled_view(plant, dt_s)
-        seen = layer.sense(0.0, obs) if layer else obs
-        controller.reset(model, seen)
-        if layer:
-            layer.update(0.0, plant, controller)  # failures due at once act from the first step
+        obs, seen, view = start(plant, controller, model, trim, initial, dt_s, layer, compiled)
     except PlantError as exc:
         return run_result(controller.name, plant.name, dt_s, 0, {c: np.full(1, np.nan) for c in CHANNELS},
                           {c: np.full(1, np.nan) for c in controller.telemetry_names}, "failed", str(exc))
@@ -87,6 +78,39 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
         if jp is not None:
             return jsbloop.fly(jp, plant, controller.name, layer, progress)
     return pyloop.fly(plant, controller, trim, obs, seen, reference, duration_s, dt_s, layer, progress)
+
+
+def start(plant: Plant, controller: Controller, model: AffineModel, trim: TrimPoint, initial: LongitudinalState,
+          dt_s: float, layer: Layer | None = None, compiled: bool = False
+          ) -> tuple[Observation, Observation, AnalyticView | JSBSimView | None]:
+    """Start a run, the same for every loop (:func:`simulate`, and :class:`harness.gym.HarnessEnv` stepping
+    :class:`~harness.loop.pyloop.Flight`): the plant reset at ``trim`` to ``initial``, the layer started, the
+    controller reset on ``model`` with what it senses, the failures due at 0 applied.
+
+    Parameters
+    ----------
+    plant, controller, model, trim, initial, dt_s, layer : as :func:`simulate` takes them
+    compiled : take the plant's compiled view (after the layer's start, before the failures due at 0)
+
+    Returns
+    -------
+    (the plant's observation, what the controller saw of it, the compiled view or None)
+
+    Raises
+    ------
+    PlantError : the plant failed to start
+    """
+    view = None
+    obs = plant.reset(trim, initial)
+    if layer:
+        layer.start(plant, dt_s)
+    if compiled:
+        view = _compiled_view(plant, dt_s)
+    seen = layer.sense(0.0, obs) if layer else obs
+    controller.reset(model, seen)
+    if layer:
+        layer.update(0.0, plant, controller)  # failures due at once act from the first step
+    return obs, seen, view
 
 
 def _compiled_view(plant: Plant, dt_s: float) -> AnalyticView | JSBSimView | None:
