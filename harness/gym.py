@@ -153,6 +153,8 @@ class _Residual:
 
     def __init__(self, inner: Controller, name: str) -> None:
         self.inner, self.name = inner, name
+        self.entry = inner.name
+        self.moved = False  # whether a residual other than zero was ever set
         self.telemetry_names: tuple[str, ...] = (*inner.telemetry_names, "residual_elevator_deg",
                                                  "residual_thrust_lbf")
         self.residual = Controls(0.0, 0.0)
@@ -255,6 +257,7 @@ class HarnessEnv(gymnasium.Env):
             ctrl.action = (float(a[0]), float(a[1]))
         else:
             ctrl.residual = Controls(*(a * self.residual_scale * self._half))
+            ctrl.moved = ctrl.moved or bool(np.any(a != 0))
 
     # ------------------------------------------------------------------ the Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -351,6 +354,10 @@ class HarnessEnv(gymnasium.Env):
     def _judged(self, result: RunResult) -> dict[str, Any]:
         """Judge the flown episode as :func:`harness.run.run_scenario` judges a run; its entries of ``info``."""
         setup = self._episode
+        if isinstance(self._ctrl, _Residual) and not self._ctrl.moved:
+            # the residual stayed zero: the shipped controller's own run, named and judged as such (the stability
+            # margins of harness.analysis linearise the controller the run names; a policy has none)
+            result.controller = self._ctrl.entry
         setup.judge(result)
         self.outcome = ScenarioOutcome(setup.scenario, setup.plant_trim, setup.desired, [result])
         self._close_plant()
