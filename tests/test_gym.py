@@ -51,7 +51,7 @@ def test_check_env_passes_on_the_analytic_plant():
 
 @pytest.mark.jsbsim
 def test_check_env_passes_on_jsbsim():
-    """Measured 1.6 s (JSBSim's FDM is built at each reset)."""
+    """Measured 1.6-5 s (JSBSim's FDM is built at each reset)."""
     from gymnasium.utils.env_checker import check_env
 
     env = HarnessEnv("engine_fail", plant="jsbsim", action="residual", controller="ndi")
@@ -195,3 +195,19 @@ def test_the_registered_id_makes_the_environment():
     obs, _ = env.reset(seed=0)
     assert obs.shape == (len(OBSERVATION_NAMES),) and isinstance(env.unwrapped, HarnessEnv)
     env.close()
+
+
+@pytest.mark.jsbsim
+@pytest.mark.slow
+def test_a_zero_residual_on_jsbsim_is_the_run_harness_run_flies():
+    """On JSBSim too (harness run's compiled JSBSim loop against the environment's Python one; measured 20 s,
+    most of it the stability margins' linearisation on JSBSim, which both runs do)."""
+    sc = harness.scenario_with(harness.load_scenario("engine_fail"), duration_s=10.0, controllers=["ndi+abc"])
+    ref = harness.run_scenario(sc, plant_kind="jsbsim").runs[0]
+    env = HarnessEnv(sc, plant="jsbsim", action="residual")
+    _, rewards, info = _fly(env, np.zeros((10_000, 2), np.float32), seed=sc.seed)
+    assert len(rewards) == 1000 and info["status"] == ref.status == "ok" and info["verdict"] == ref.verdict
+    assert {k: c["passed"] for k, c in info["criteria"].items()} == {k: c["passed"] for k, c in ref.criteria.items()}
+    for name, value in ref.metrics.items():
+        assert info["metrics"][name] == pytest.approx(value, rel=1e-6, abs=1e-9, nan_ok=True), name
+    assert rewards.sum() == pytest.approx(-ref.info["jperf_tracking"], rel=1e-9)
