@@ -351,10 +351,12 @@ class TrainedCritic:
 
 
 def train_critic(aircraft: AircraftData, settings: SNACSettings | None = None,
-                 progress: Callable[[str, float, int], None] | None = None, threads: int = 1) -> TrainedCritic:
+                 progress: Callable[[str, float, int, bool], None] | None = None, threads: int = 1) -> TrainedCritic:
     """Pre-train on LQR, then telescopic training on S_1 ... S_I (Sec. III.A).
 
-    ``progress(stage_label, c, cycle)`` is called after every target/fit cycle.
+    ``progress(stage_label, c, cycle, done)`` is called after the pre-training (cycle 1, done) and after every
+    target/fit cycle of a stage, ``done`` once the stage has passed its convergence test: 1 + len(stages)
+    calls have ``done`` true when training succeeds, which is what a bar with a time-left estimate counts.
     Raises :class:`TrainingError` if the aircraft gives no usable problem or a
     stage does not pass the convergence test within ``max_iterations`` cycles.
     """
@@ -388,7 +390,7 @@ def _train(aircraft: AircraftData, settings: SNACSettings, progress, threads: in
     with torch.no_grad():
         pre_err = _relative_rms(net.normalised(Xh) - Xh @ gain.T, Xh @ gain.T, _weights(Xh, floor))
     if progress:
-        progress("pre-training", settings.domain, 1)
+        progress("pre-training", settings.domain, 1, True)
     if pre_err > settings.pretrain_tolerance:
         raise TrainingError(f"pre-training did not fit the LQR costate: relative error {pre_err:.2e} > "
                             f"{settings.pretrain_tolerance:.1e}")
@@ -498,7 +500,7 @@ def _train_stage(net: CriticNet, model: AffineModel, settings: SNACSettings, rng
         record = StageRecord(c, cycle, loss, residual, change, est, est <= settings.tolerance,
                              time.perf_counter() - t0)
         if progress:
-            progress(f"|X|<={c:.2f}", c, cycle)
+            progress(f"|X|<={c:.2f}", c, cycle, record.converged)
         if record.converged:
             break
     return record

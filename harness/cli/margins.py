@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 __all__ = ["BREAKS", "cmd_margins", "register_cli"]
@@ -46,6 +47,7 @@ def _fmt(v: float | None, spec: str) -> str:
 def cmd_margins(args: argparse.Namespace) -> int:
     """``harness margins``: linearise, print, plot; returns the exit code (module docstring)."""
     from harness.errors import UserError
+    from harness.progress import progress_bar
     from harness.report.output import StagedOutput, atomic_dir, strict_json
     from harness.run import check_critics
     from harness.scenario import load_scenario
@@ -58,11 +60,13 @@ def cmd_margins(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"{sc.name}_margins"
     check_critics(sc, plant)
     target = StagedOutput(out)  # checked and locked before anything is computed
-    doc, systems, ok = analyse(sc, plant, at)
+    doc, systems, ok = analyse(sc, plant, at, show_progress=True)
     with atomic_dir(target) as tmp:
         (tmp / "margins.json").write_text(strict_json(doc), encoding="utf-8")
-        for name, loops in systems.items():
-            write_plots(loops, doc["controllers"][name]["loops"], name, tmp)
+        with progress_bar(sum(len(loops) for loops in systems.values()), f"{sc.name} margins: Bode and Nichols plots",
+                          unit="loop") as bar:
+            for name, loops in systems.items():
+                write_plots(loops, doc["controllers"][name]["loops"], name, tmp, progress=bar.update)
     print(f"{sc.name}: {plant} plant, linearised about "
           f"{'the trim' if at is None else f'the run at {at:g} s'}, adaptation frozen, sample-and-hold "
           f"{sc.dt_s / 2:g} s at the inputs")
@@ -88,53 +92,72 @@ def cmd_margins(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
-def analyse(sc, plant: str, at: float | None) -> tuple[dict, dict, bool]:
+def analyse(sc, plant: str, at: float | None, show_progress: bool = False) -> tuple[dict, dict, bool]:
     """Every controller's loops (:data:`BREAKS`): the document of ``margins.json``, each linearised
     controller's loops as python-control systems (by break point), and whether every elevator and throttle
-    loop meets the default criteria with the closed loop stable."""
-    from harness.analysis.linear import linearise_loop
-    from harness.analysis.margins import loop_margins
+    loop meets the default criteria with the closed loop stable. ``show_progress``: bars of the flight (with
+    ``at``) and of the linearisations on stderr."""
+    from contextlib import nullcontext
+
     from harness.judge.verdicts import default_criteria
+    from harness.progress import progress_bar
     from harness.run import run_scenario
+
+    def bar(total: int, desc: str, unit: str = "step"):
+        return progress_bar(total, desc, unit) if show_progress else nullcontext(None)
 
     runs = {}
     if at is not None:  # fly once, the analysis off, and linearise each run at ``at``
         flown = sc.model_copy(update={"analysis": sc.analysis.model_copy(update={"margins": False})})
-        runs = {r.controller: r for r in run_scenario(flown, plant).runs}
+        with bar(len(sc.controllers) * int(round(sc.duration_s / sc.dt_s)), f"{sc.name} ({plant})") as flying:
+            runs = {r.controller: r for r in run_scenario(flown, plant, flying.update if flying else None).runs}
     criteria = default_criteria()
     doc: dict = {"scenario": sc.name, "plant": plant, "at_s": at, "sample_hold_delay_s": sc.dt_s / 2,
                  "controllers": {}}
     ok = True
     all_systems: dict[str, dict] = {}
-    for name in sc.controllers:
-        try:
-            run = runs.get(name)
-            if run is not None and run.status != "ok" and float(run.t[-1]) < at:
-                raise ValueError(f"the run {run.status} at {run.t[-1]:.2f} s, before {at:g} s: {run.reason}")
-            cl = linearise_loop(sc, name, plant, at_s=at, result=run)
-            systems = {b: cl.loop(b) for b in BREAKS}
-            margins = {b: loop_margins(L) for b, L in systems.items()}
-            poles = cl.eigenvalues()
-        except Exception as exc:  # a controller without a linearisable form
-            doc["controllers"][name] = {"skipped": f"{type(exc).__name__}: {exc}"}
-            ok = False
-            continue
-        loops = {b: m.as_dict() for b, m in margins.items()}
-        stable = bool(poles.real.max() < 0)
-        for b in ("elevator", "throttle"):
-            for kind, f in (("gain_db", "gain_margin_db"), ("phase_deg", "phase_margin_deg")):
-                c = criteria.get(f"margin_{b}_{kind}")
-                if c is not None and not c.evaluate(getattr(margins[b], f))["passed"]:
-                    ok = False
-        ok = ok and stable
-        doc["controllers"][name] = {"closed_loop_stable": stable, "largest_pole_real_1_s": float(poles.real.max()),
-                                    "linearised_at": cl.point or None, "loops": loops}
-        all_systems[name] = systems
+    with bar(len(sc.controllers), f"{sc.name} margins: linearising", "controller") as linearised:
+        for name in sc.controllers:
+            doc["controllers"][name], systems, passed = _controller_margins(sc, name, plant, at, runs.get(name),
+                                                                            criteria)
+            ok = ok and passed
+            if systems is not None:
+                all_systems[name] = systems
+            if linearised is not None:
+                linearised.update(1)
     return doc, all_systems, ok
 
 
-def write_plots(systems: dict, loops: dict, name: str, directory: Path) -> None:
-    """Bode and Nichols plots of each loop of one controller, margins marked, into ``directory``."""
+def _controller_margins(sc, name: str, plant: str, at: float | None, run, criteria) -> tuple[dict, dict | None, bool]:
+    """One controller of :func:`analyse`: its ``margins.json`` entry, its loops (None if not linearisable)
+    and whether its elevator and throttle loops meet ``criteria`` with the closed loop stable."""
+    from harness.analysis.linear import linearise_loop
+    from harness.analysis.margins import loop_margins
+
+    try:
+        if run is not None and run.status != "ok" and float(run.t[-1]) < at:
+            raise ValueError(f"the run {run.status} at {run.t[-1]:.2f} s, before {at:g} s: {run.reason}")
+        cl = linearise_loop(sc, name, plant, at_s=at, result=run)
+        systems = {b: cl.loop(b) for b in BREAKS}
+        margins = {b: loop_margins(L) for b, L in systems.items()}
+        poles = cl.eigenvalues()
+    except Exception as exc:  # a controller without a linearisable form
+        return {"skipped": f"{type(exc).__name__}: {exc}"}, None, False
+    ok = bool(poles.real.max() < 0)
+    for b in ("elevator", "throttle"):
+        for kind, f in (("gain_db", "gain_margin_db"), ("phase_deg", "phase_margin_deg")):
+            c = criteria.get(f"margin_{b}_{kind}")
+            if c is not None and not c.evaluate(getattr(margins[b], f))["passed"]:
+                ok = False
+    entry = {"closed_loop_stable": bool(poles.real.max() < 0), "largest_pole_real_1_s": float(poles.real.max()),
+             "linearised_at": cl.point or None, "loops": {b: m.as_dict() for b, m in margins.items()}}
+    return entry, systems, ok
+
+
+def write_plots(systems: dict, loops: dict, name: str, directory: Path,
+                progress: Callable[[int], object] | None = None) -> None:
+    """Bode and Nichols plots of each loop of one controller, margins marked, into ``directory``;
+    ``progress(1)`` after each loop's pair."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -185,3 +208,5 @@ def write_plots(systems: dict, loops: dict, name: str, directory: Path) -> None:
         fig.tight_layout()
         fig.savefig(directory / f"nichols_{stem}.png", dpi=100)
         plt.close(fig)
+        if progress is not None:
+            progress(1)

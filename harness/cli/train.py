@@ -111,16 +111,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     from harness.progress import progress_bar
 
     stages = settings.stages
-    with progress_bar(len(stages) + 1, f"SNAC {aircraft.name}") as bar:
-        bar.unit = "stage"
-        done = {"n": 0}
+    # one step per stage, the pre-training first: the bar reads "stage k of N" and estimates the time left
+    with progress_bar(len(stages) + 1, f"SNAC {aircraft.name}", unit="stage", average=True) as bar:
 
-        def progress(label: str, c: float, cycle: int) -> None:
-            n = 1 if label == "pre-training" else 1 + stages.index(c)
-            if cycle == 1 and n > done["n"]:
-                bar.update(n - done["n"])
-                done["n"] = n
+        def progress(label: str, c: float, cycle: int, done: bool) -> None:
             bar.set_postfix_str(f"{label} cycle {cycle}", refresh=False)
+            bar.update(1 if done else 0)  # 0: the cycle and the elapsed time shown, at the bar's own pace
 
         try:
             trained = train_critic(aircraft, settings, progress=progress)

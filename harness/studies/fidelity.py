@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -452,23 +454,35 @@ def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) ->
 
 def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: Scenario | None = None,
                  outcomes: tuple[ScenarioOutcome, ScenarioOutcome] | None = None, rows: list[dict] | None = None,
-                 model: str | None = None, cases: list[dict] | None = None, doublets: list[dict] | None = None
-                 ) -> None:
-    """report.html (self-contained), report.md with the PNGs beside it, and fidelity.json."""
-    pngs: dict[str, bytes] = {}
+                 model: str | None = None, cases: list[dict] | None = None, doublets: list[dict] | None = None,
+                 progress: bool = False) -> None:
+    """report.html (self-contained), report.md with the PNGs beside it, and fidelity.json; ``progress``: a bar
+    of the figures on stderr (they took 10-100 s, by the machine's load)."""
+    from harness.progress import progress_bar
+
+    figures: dict[str, Callable[[], object]] = {}  # drawn below, one by one, under the bar
     if outcomes is not None:
         a, j = outcomes
-        pngs["states"] = figure_png(_overlay_figure(a, j, list(STATE_CHANNELS), f"{sc.name}: states"))
-        pngs["controls"] = figure_png(_overlay_figure(a, j, list(CONTROL_CHANNELS), f"{sc.name}: controls"))
+        figures["states"] = lambda: _overlay_figure(a, j, list(STATE_CHANNELS), f"{sc.name}: states")
+        figures["controls"] = lambda: _overlay_figure(a, j, list(CONTROL_CHANNELS), f"{sc.name}: controls")
         internals = sorted({c for r in a.runs for c in r.telemetry})
         if internals:
-            pngs["internals"] = figure_png(_overlay_figure(a, j, internals, f"{sc.name}: controller internals"))
+            figures["internals"] = lambda: _overlay_figure(a, j, internals, f"{sc.name}: controller internals")
     if cases is not None:
-        pngs["envelope_map"] = figure_png(envelope_map_figure(
-            cases, list(OPEN_LOOP_TOLERANCE), model, {q: tolerance_text(q) for q in OPEN_LOOP_TOLERANCE}))
-        pngs["modes"] = figure_png(_modes_figure(cases, model))
+        figures["envelope_map"] = lambda: envelope_map_figure(
+            cases, list(OPEN_LOOP_TOLERANCE), model, {q: tolerance_text(q) for q in OPEN_LOOP_TOLERANCE})
+        figures["modes"] = lambda: _modes_figure(cases, model)
     if doublets:
-        pngs["doublets"] = figure_png(doublets_figure(doublets, model))
+        figures["doublets"] = lambda: doublets_figure(doublets, model)
+    pngs: dict[str, bytes] = {}
+    shown = progress_bar(len(figures), "fidelity report: figures", unit="figure", average=True) if progress else None
+    with shown or nullcontext():
+        for name, draw in figures.items():
+            if shown is not None:
+                shown.set_postfix_str(name, refresh=False)
+            pngs[name] = figure_png(draw())
+            if shown is not None:
+                shown.update(1)
     md = [f"# {title}", "", f"Overall verdict: **{verdict}**", ""]
     body = [f"<h1>{esc(title)}</h1>", f"<p class='{verdict}'>Overall verdict: <b>{esc(verdict)}</b></p>"]
     if rows is not None:
@@ -639,7 +653,7 @@ def cmd_fidelity(args: argparse.Namespace) -> int:
                   + (f" ({', '.join(bad)})" if bad else ""))
     verdict = "pass" if all(v == "pass" for v in verdicts) else "fail"
     title = f"Plant fidelity: {sc.name}" if sc else f"Open-loop fidelity: {model}"
-    write_report(target, title, verdict, sc, outcomes, rows, model, cases, doublets)
+    write_report(target, title, verdict, sc, outcomes, rows, model, cases, doublets, progress=True)
     print(f"verdict: {verdict}")
     print(f"report: {out}/report.html, {out}/report.md")
     return 0 if verdict == "pass" else 1

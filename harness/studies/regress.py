@@ -44,7 +44,7 @@ import json
 import math
 import time
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -289,12 +289,14 @@ def fly_scenario(entry: Entry, plant: str, decimate: int, progress=None) -> list
                  _decimated(r, decimate), sha, getattr(r, "verdict_reason", "") or "") for r in outcome.runs]
 
 
-def fly_campaign(entry: Entry, plant: str, work_dir: Path) -> list[Case]:
+def fly_campaign(entry: Entry, plant: str, work_dir: Path, progress: bool = False) -> list[Case]:
     """A campaign's results table summarised per controller: mean and max of every numeric column,
-    the fraction of samples not ``ok`` and the fraction whose verdict is ``fail``."""
+    the fraction of samples not ``ok`` and the fraction whose verdict is ``fail``; ``progress`` shows the
+    campaign runner's bar of samples."""
     run_campaign = _run_campaign_api()
     t0 = time.perf_counter()
-    df = run_campaign(entry.path, work_dir / f"{entry.name}__{plant}", plant=plant, progress=False)
+    # no campaign report: only the table is compared, and its figures took a third of the campaigns' time
+    df = run_campaign(entry.path, work_dir / f"{entry.name}__{plant}", plant=plant, progress=progress, report=False)
     seconds = time.perf_counter() - t0
     groups = df.groupby("controller") if "controller" in df.columns else [("all", df)]
     cases = []
@@ -690,8 +692,10 @@ def _overlay(r: CaseResult):
     return fig
 
 
-def html_report(suite: str, results: list[CaseResult], version_diff: list[str], baseline: dict) -> str:
-    """The single-file HTML page of a comparison: what moved, per case, with the version differences."""
+def html_report(suite: str, results: list[CaseResult], version_diff: list[str], baseline: dict,
+                progress: Callable[[int], object] | None = None) -> str:
+    """The single-file HTML page of a comparison: what moved, per case, with the version differences;
+    ``progress(1)`` after each overlay figure (:func:`overlays_to_draw` of them)."""
     n_fail = sum(not r.passed for r in results)
     n_und = sum(r.undetermined for r in results)
     body = [f"<h1>Regression: {esc(suite)}</h1>",
@@ -734,7 +738,15 @@ def html_report(suite: str, results: list[CaseResult], version_diff: list[str], 
                            for m in r.failures]))
         if r.case.trace is not None or r.base_trace is not None:
             body.append(img(figure_png(_overlay(r)), f"{r.case.id} overlay"))
+            if progress is not None:
+                progress(1)
     return page(f"Regression {suite}", body)
+
+
+def overlays_to_draw(results: list[CaseResult]) -> int:
+    """How many overlay figures :func:`html_report` draws: one per moved case with a trace."""
+    return sum(not r.passed and not r.missing_baseline and (r.case.trace is not None or r.base_trace is not None)
+               for r in results)
 
 
 # -- command -----------------------------------------------------------------------------------
@@ -766,6 +778,31 @@ def select(entries: list[Entry], only: list[str] | None, plant: str | None) -> l
     if not pairs:
         raise UserError(f"--plant {plant}: no selected entry is flown on that plant")
     return pairs
+
+
+def _compare(c: Case, baseline: dict, baseline_dir: Path, tol: Tolerances, vdiff: list[str]) -> CaseResult:
+    """One flown case against ``baseline`` (read from ``baseline_dir``), with the notes its failures need."""
+    base = baseline["cases"].get(c.id)
+    if base is None:
+        return CaseResult(c, [], missing_baseline=True)
+    bt, trace_problem = None, ""
+    if base.get("trace"):
+        try:
+            bt = baseline_trace(baseline_dir, base["trace"], c.controller)
+        except BaselineTraceError as exc:
+            trace_problem = str(exc)
+    elif c.trace is not None:
+        trace_problem = ("the baseline holds no trace of this case, so none was compared (regenerate the "
+                         "baseline with --update-baseline)")
+    moved = compare_case(c, base, tol, bt)
+    if trace_problem:  # a trace not compared fails the case: a deleted file must not read as a pass
+        moved.append(Moved("trace", "-", "-", None, math.inf, text=f"trace: {trace_problem}"))
+    r = CaseResult(c, moved, base_trace=bt)
+    if vdiff and r.failures:
+        r.notes.append("note: the baseline was written with other versions: " + "; ".join(vdiff))
+    if r.failures and base.get("scenario_sha256") not in (None, "", c.definition_sha256):
+        r.notes.append("note: the scenario definition changed since the baseline was written")
+    return r
 
 
 def cmd_regress(args: argparse.Namespace) -> int:
@@ -804,13 +841,16 @@ def cmd_regress(args: argparse.Namespace) -> int:
     _warn_final_window([e for e, _ in pairs])  # after every refusal, before the first case flies
     steps = sum(len(e.scenario.controllers) * int(round(e.scenario.duration_s / e.scenario.dt_s))
                 for e, _ in pairs if e.kind == "scenario")
-    cases: list[Case] = []
-    with tempfile.TemporaryDirectory(prefix="regress-") as work, progress_bar(steps, f"regress {suite.name}") as bar:
-        for e, plant in pairs:
-            if e.kind == "scenario":
-                cases += fly_scenario(e, plant, suite.decimate, bar.update)
-            else:
-                cases += fly_campaign(e, plant, Path(work))
+    flown: dict[int, list[Case]] = {}
+    with tempfile.TemporaryDirectory(prefix="regress-") as work:
+        with progress_bar(steps, f"regress {suite.name}") as bar:
+            for i, (e, plant) in enumerate(pairs):
+                if e.kind == "scenario":
+                    flown[i] = fly_scenario(e, plant, suite.decimate, bar.update)
+        for i, (e, plant) in enumerate(pairs):  # after the scenarios' bar, each campaign with its own bar of samples
+            if e.kind == "campaign":
+                flown[i] = fly_campaign(e, plant, Path(work), progress=True)
+    cases = [c for i in range(len(pairs)) for c in flown[i]]
     if args.update_baseline:
         write_baseline(baseline_dir, suite, cases, replace_all=not (args.only or args.plant), target=target)
         for c in cases:
@@ -822,30 +862,11 @@ def cmd_regress(args: argparse.Namespace) -> int:
     now = versions()
     vdiff = version_differences(baseline, now)
     tol_of = {e.name: e.tolerances for e in entries}
-    results = []
-    for c in cases:
-        base = baseline["cases"].get(c.id)
-        if base is None:
-            results.append(CaseResult(c, [], missing_baseline=True))
-            continue
-        bt, trace_problem = None, ""
-        if base.get("trace"):
-            try:
-                bt = baseline_trace(baseline_dir, base["trace"], c.controller)
-            except BaselineTraceError as exc:
-                trace_problem = str(exc)
-        elif c.trace is not None:
-            trace_problem = ("the baseline holds no trace of this case, so none was compared (regenerate the "
-                             "baseline with --update-baseline)")
-        moved = compare_case(c, base, tol_of[c.entry], bt)
-        if trace_problem:  # a trace not compared fails the case: a deleted file must not read as a pass
-            moved.append(Moved("trace", "-", "-", None, math.inf, text=f"trace: {trace_problem}"))
-        r = CaseResult(c, moved, base_trace=bt)
-        if vdiff and r.failures:
-            r.notes.append("note: the baseline was written with other versions: " + "; ".join(vdiff))
-        if r.failures and base.get("scenario_sha256") not in (None, "", c.definition_sha256):
-            r.notes.append("note: the scenario definition changed since the baseline was written")
-        results.append(r)
+    with progress_bar(len(cases), f"regress {suite.name}: comparing", unit="case") as bar:
+        results = []
+        for c in cases:
+            results.append(_compare(c, baseline, baseline_dir, tol_of[c.entry], vdiff))
+            bar.update(1)
     # a case in the baseline that is no longer flown (a controller or entry dropped) is a change too
     flown_ids, flown_pairs = {c.id for c in cases}, {(c.entry, c.plant) for c in cases}
     unfiltered = not (args.only or args.plant)
@@ -854,7 +875,9 @@ def cmd_regress(args: argparse.Namespace) -> int:
             gone = Case(base["entry"], base["plant"], base["controller"], "not flown", "", {})
             results.append(CaseResult(gone, [Moved("case", "in the baseline", "not flown", None, math.inf)]))
     with atomic_dir(target) as tmp:
-        (tmp / "report.html").write_text(html_report(suite.name, results, vdiff, baseline))
+        with progress_bar(overlays_to_draw(results), f"regress {suite.name}: overlays", unit="plot") as bar:
+            html = html_report(suite.name, results, vdiff, baseline, progress=bar.update)
+        (tmp / "report.html").write_text(html)
         (tmp / "regress.json").write_text(json.dumps({
             "suite": suite.name, "versions": now, "baseline_versions": baseline.get("versions", {}),
             "version_differences": vdiff,

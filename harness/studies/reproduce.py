@@ -17,6 +17,7 @@ import argparse
 import base64
 import html
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -488,29 +489,45 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 
 
-def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: str | None = None, progress=None,
-              traces: bool = False, literal: bool = True) -> list[Row]:
+def reproduce(scenarios: list[Scenario], out_dir: "Path | StagedOutput", plant: str | None = None,
+              progress: Callable[[int, str], object] | None = None, traces: bool = False,
+              literal: bool = True) -> list[Row]:
     """Fly ``scenarios`` (on ``plant``, default each one's), and with ``literal`` each one's
     :func:`literal_scenario` too, and write the reproduction report into ``out_dir`` atomically: each case's
     result files under ``cases/`` (the literal variant's under ``cases/NAME/literal``), ``report.md`` and
     ``report.html``; returns the report's rows.
+
+    ``progress(done, what)`` says what is being done now (``done`` 0) and counts ``len(scenarios) + 1`` units
+    of work finished (``done`` 1): each case (its flights, plots and departures), then the report's own pages.
     """
+    def tell(done: int, what: str) -> None:
+        if progress is not None:
+            progress(done, what)
+
+    def flying(what: str):  # run_scenario's step counts, as "still at it" notices
+        return lambda _n: tell(0, what)
+
     with atomic_dir(out_dir) as tmp:
         outcomes, rows, deps = [], [], []
         for sc in scenarios:
-            o = run_scenario(sc, plant, progress=progress)
+            o = run_scenario(sc, plant, progress=flying(f"{sc.name}: flying"))
+            tell(0, f"{sc.name}: plots")
             write_result_files(o, tmp / "cases" / sc.name, traces=traces)
             lo = None
             if literal:
-                lo = run_scenario(literal_scenario(sc), plant, progress=progress)
+                lo = run_scenario(literal_scenario(sc), plant, progress=flying(f"{sc.name}: the literal variant"))
                 write_result_files(lo, tmp / "cases" / sc.name / "literal", plots=False, traces=traces)
-                deps += departure_rows(sc, plant)
+                deps += departure_rows(sc, plant, progress=flying(f"{sc.name}: each departure alone"))
             outcomes.append(o)
             rows += rows_of(o, lo)
+            tell(1, f"{sc.name}: done")
         plant_name = plant or (scenarios[0].plant if scenarios else "analytic")
+        tell(0, "Fig. 7 margins")
         fig7 = fig7_margins(outcomes, plant_name)  # linearised once for both pages
+        tell(0, "writing the report")
         (tmp / "report.md").write_text(markdown(rows, outcomes, plant_name, fig7, deps), encoding="utf-8")
         (tmp / "report.html").write_text(html_page(rows, outcomes, tmp, plant_name, fig7, deps), encoding="utf-8")
+        tell(1, "report written")
     return rows
 
 
@@ -531,10 +548,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         check_critics(sc, args.plant)
     target = StagedOutput(out)  # checked and locked before anything is flown
     literal = not args.no_literal
-    total = sum((len(s.controllers) + (len(literal_scenario(s).controllers) if literal else 0))
-                * int(round(s.duration_s / s.dt_s)) for s in scenarios)
-    with progress_bar(total, "reproduce") as bar:
-        rows = reproduce(scenarios, target, args.plant, progress=bar.update, traces=args.traces, literal=literal)
+    # one unit per case (its plots take longer than its flights), then the report: the time left is honest
+    with progress_bar(len(scenarios) + 1, "reproduce", unit="case", average=True) as bar:
+
+        def progress(done: int, what: str) -> None:
+            bar.set_postfix_str(what, refresh=False)
+            bar.update(done)  # 0: the phase and the elapsed time shown, at the bar's own pace
+
+        rows = reproduce(scenarios, target, args.plant, progress=progress, traces=args.traces, literal=literal)
     w = max(len(r.case) for r in rows)
     print(f"{'case':<{w}}  {'controller':<20} {'status':<8} {'verdict':<12} {'Jperf':>10} {'paper':>10} "
           f"{'ratio':>7} {'literal':>10} {'ratio':>7}  first failing criterion (default)")
