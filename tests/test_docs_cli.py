@@ -122,7 +122,8 @@ def test_the_critics_the_docs_say_ship_are_the_shipped_ones():
 
 
 def test_training_figures_in_snac_md_are_the_shipped_metadata():
-    """docs/snac.md's training row quotes each shipped critic's stages, cycles and recorded wall time."""
+    """docs/snac.md's training row quotes each shipped critic's stages, cycles and recorded wall time; the text its
+    contraction per cycle and Bellman residuals."""
     snac_md = (ROOT / "docs/snac.md").read_text(encoding="utf-8")
     row = next(ln for ln in snac_md.splitlines() if ln.startswith("| training wall time"))
     for name, meta in _shipped_critics().items():
@@ -130,6 +131,14 @@ def test_training_figures_in_snac_md_are_the_shipped_metadata():
         cycles = sum(s["iterations"] for s in stages)
         quote = f"{name}: {len(stages)} stages, {cycles} cycles, {meta['wall_time_s']:.1f} s"
         assert quote in row, (quote, row)
+    c182 = _shipped_critics()["cessna182"]
+    gamma = re.search(r"contracts the slowest mode by gamma = rho\(M\)\^n = (\d\.\d+)", snac_md)
+    assert gamma and float(gamma.group(1)) == pytest.approx(c182["contraction_per_cycle"], abs=5e-4)
+    bellman = [100 * s["bellman_residual"] for s in c182["stages"]]
+    quoted = re.search(r"(\d\.\d)-(\d\.\d) % for the shipped cessna182 critic, (\d\.\d+) % at its last stage", snac_md)
+    assert quoted, "docs/snac.md: the Bellman residuals of the shipped critic"
+    lo, hi, last = (float(v) for v in quoted.groups())
+    assert (lo, hi, last) == pytest.approx((min(bellman), max(bellman), bellman[-1]), abs=0.051)
 
 
 def test_nightly_campaigns_as_the_readme_describes_them():
