@@ -131,6 +131,10 @@ def test_training_figures_in_snac_md_are_the_shipped_metadata():
         cycles = sum(s["iterations"] for s in stages)
         quote = f"{name}: {len(stages)} stages, {cycles} cycles, {meta['wall_time_s']:.1f} s"
         assert quote in row, (quote, row)
+    from controllers.snac import SNACSettings
+
+    bar = f"stage k of {1 + len(SNACSettings().stages)}"  # harness train's bar: the pre-training, then each stage
+    assert bar in row and bar in " ".join(" ".join(r) for r in _commands_table()["train"])
     c182 = _shipped_critics()["cessna182"]
     gamma = re.search(r"contracts the slowest mode by gamma = rho\(M\)\^n = (\d\.\d+)", snac_md)
     assert gamma and float(gamma.group(1)) == pytest.approx(c182["contraction_per_cycle"], abs=5e-4)
