@@ -1,6 +1,20 @@
 """A campaign's report: ``report.html`` (one file, figures embedded) and ``report.md`` (figures beside it,
 in ``figures/``), both read from the results table only.
 
+The report opens with what an engineer asks first: the pass rate per controller; then where it fails, as a
+map of the run's margin over the two dispersed parameters that matter most, failing samples marked, and the
+criteria that fail ("62 of 200 (31%)"); then the worst samples with the commands that fly them again. Every
+parameter, the campaign's dispersions and the full metric table, grouped, come folded below. Axes and
+columns name a dispersed field by its own label and unit, read from the scenario schema
+(:func:`field_label`), and a metric by its name with the unit its suffix gives (:data:`UNIT_SUFFIXES`).
+
+The margin of a run is its robustness (:func:`harness.falsify.objective.robustness`): its smallest
+criterion margin over the size of the limit (0.3: 30% of the limit left; below 0: failing), -1 for a run
+that did not end ok or failed a criterion without a continuous margin. A parameter matters by how much of
+the ordering of the margin it explains: :func:`influence`, eta^2 of the margin's ranks between the
+parameter's bins (quintiles, or its values when it takes a few), 0 for none, 1 when the parameter alone
+orders the margin; the largest of the controllers' counts.
+
 A run passes when its verdict is ``pass``; on a branch without verdicts (an empty ``verdict``) a run
 counts as passing when its status is ``ok``, and the report says so. A run whose verdict is
 ``undetermined`` (no criterion failed, but one could not be judged: no final window, a step watched
@@ -10,22 +24,176 @@ written before ``verdict_reason`` existed (no such column) still reads.
 """
 from __future__ import annotations
 
-import base64
 import html
 import io
 import math
+import re
+import textwrap
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any, get_args, get_origin
 
 import numpy as np
 import pandas as pd
 
+from harness.falsify.objective import robustness
+from harness.report.plots import TELEMETRY_LABELS
 from harness.report.results import fmt as _fmt
 
-__all__ = ["Z95", "criteria_columns", "criteria_summary", "failing", "html_page", "judged", "markdown",
-           "metric_columns", "metric_summary", "pass_rates", "pass_table", "passed", "refly_command", "undetermined",
-           "wilson", "worst", "write_report"]
+__all__ = ["METRIC_GROUPS", "NOISE_FREE_ROWS", "UNIT_SUFFIXES", "Z95", "criteria_columns", "criteria_summary",
+           "failing", "field_label", "html_page", "influence", "judged", "margins", "markdown", "metric_columns",
+           "metric_groups", "metric_summary", "metric_unit", "pass_rates", "pass_table", "passed", "refly_command",
+           "undetermined", "wilson", "worst", "write_report"]
 
 Z95 = 1.959963984540054
+#: the unit a name's suffix gives, longest suffix first (metric names end in their unit, harness/judge/metrics.py;
+#: so do the scenario's physical fields: ``U_fps``, ``after_s``)
+UNIT_SUFFIXES: dict[str, str] = {
+    "rad_s": "rad/s", "fps2": "ft/s^2", "dps2": "deg/s^2", "fraction": "fraction of the run", "count": "count",
+    "fps": "ft/s", "dps": "deg/s", "deg": "deg", "pct": "%", "lbf": "lbf", "db": "dB", "hz": "Hz", "ft": "ft",
+    "nd": "-", "bool": "1 = yes", "g": "g", "s": "s",
+}
+#: the metric table's groups: (title, name prefixes); a metric matching none is under "other"
+METRIC_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("costs", ("jperf", "j_normalised", "j_eq13")),
+    ("step responses", ("rise_time_", "settling_time_", "settling_observed_", "overshoot_", "steady_state_error_")),
+    ("final window: tracking", ("final_window_", "duration_for_final_window", "final_swing_", "mean_error_",
+                                "tracking_offset_", "rms_error_", "gust_rms_")),
+    ("oscillation and limit cycles", ("oscillation_", "limit_cycle_")),
+    ("actuators", ("elevator_", "peak_elevator_", "thrust_")),
+    ("loads and envelope", ("max_load_", "min_load_", "min_airspeed_", "peak_abs_", "peak_alpha_")),
+    ("stability margins", ("margin_",)),
+    ("handling qualities", ("handling_",)),
+    ("controller internals", ("gain_", "abc_")),
+)
+#: runs per controller the map and :func:`influence` read at most (a random subset, said in the report): a
+#: million points draw as one blot and take minutes to rank
+NOISE_FREE_ROWS = 20_000
+#: the map's colour scale ends at these normalised margins (a margin is at most 1: a metric at 0 under a max)
+MARGIN_LOW, MARGIN_HIGH = -3.0, 1.0
+
+
+def metric_unit(name: str) -> str:
+    """The unit a metric's (or field's) name ends in: ``settling_time_U_s`` -> "s"; "" when none."""
+    low = name.lower()
+    for suffix, unit in UNIT_SUFFIXES.items():
+        if low.endswith("_" + suffix):
+            return unit
+    return ""
+
+
+def _models(tp: object) -> list[type]:
+    """The pydantic models an annotation holds (``list[X]``, ``dict[str, X]``, ``X | None``, a tagged union)."""
+    from pydantic import BaseModel
+
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return [tp]
+    return [m for a in get_args(tp) for m in _models(a)]
+
+
+def _container(tp: object) -> type | None:
+    """``list`` or ``dict`` when the annotation is one (through ``X | None`` and ``Annotated``), else None."""
+    origin = get_origin(tp)
+    if origin in (list, dict):
+        return origin
+    for a in get_args(tp):
+        if (c := _container(a)) is not None:
+            return c
+    return None
+
+
+def _item_context(field: str, index: str, item: Any) -> str:
+    """How a list entry is named in a label: "thrust_scale failure", "command 2 (U)", "Q sensor"."""
+    item = item if isinstance(item, Mapping) else {}
+    if field == "failures" and "kind" in item:
+        return f"{item['kind']} failure"
+    if field == "commands":
+        return f"command {int(index) + 1}" + (f" ({item['channel']})" if "channel" in item else "")
+    if field == "sensors" and "signal" in item:
+        return f"{item['signal']} sensor"
+    return f"{field.rstrip('s')} {int(index) + 1}" if index.isdigit() else f"{field} {index}"
+
+
+def _signal_unit(context_item: Mapping) -> str:
+    """The unit of the signal a list entry is about: a sensor's signal, a command's channel."""
+    from harness.loop.sensors import SIGNALS
+
+    signal = context_item.get("signal", context_item.get("channel"))
+    return SIGNALS[signal][0] if signal in SIGNALS else ""
+
+
+def field_label(base: Mapping | None, path: str) -> tuple[str, str, str]:
+    """A dispersed field's (label, unit, description), read from the scenario schema: ``failures.0.factor``
+    of a base whose first failure is a thrust_scale -> ("thrust_scale failure: factor", "x healthy",
+    "multiplies the healthy value").
+
+    The schema's description names the field and its unit ("onset time, s"; "white-noise standard
+    deviation, signal units", the signal's; "step size: ft/s for U, deg for theta", the command's channel's),
+    else the field's name its unit (``U_fps``: U, ft/s). A path the schema does not know is its own label.
+    """
+    from harness.scenario import Scenario
+
+    parts, model, node, item = path.split("."), Scenario, base or {}, {}
+    context: list[str] = []
+    i = 0
+    while i < len(parts):
+        part = parts[i]
+        fields = getattr(model, "model_fields", {})
+        if part not in fields:
+            return path, "", ""
+        info = fields[part]
+        child = node.get(part) if isinstance(node, Mapping) else None
+        if i == len(parts) - 1:
+            return _leaf_label(context, part, info.description or "", item)
+        kind = _container(info.annotation)
+        if kind is not None and i + 1 < len(parts):
+            key = parts[i + 1]
+            if kind is list:
+                entry = child[int(key)] if isinstance(child, list) and key.isdigit() and int(key) < len(child) else {}
+            else:
+                entry = child.get(key, {}) if isinstance(child, Mapping) else {}
+            item = entry if isinstance(entry, Mapping) else {}
+            context.append(_item_context(part, key, item) if kind is list else f"{part.replace('_', ' ')} {key}")
+            candidates = _models(info.annotation)
+            # a tagged union: the base's entry says which member (a failure's kind)
+            tagged = [m for m in candidates if "kind" in m.model_fields and item.get("kind") in
+                      get_args(m.model_fields["kind"].annotation)]
+            model = (tagged or candidates or [None])[0]
+            node, i = entry, i + 2
+            continue
+        candidates = _models(info.annotation)
+        if not candidates:
+            return path, "", ""
+        context.append(part.replace("_", " "))
+        model, node, i = candidates[0], child if isinstance(child, Mapping) else {}, i + 1
+    return path, "", ""
+
+
+def _leaf_label(context: list[str], name: str, description: str, item: Mapping) -> tuple[str, str, str]:
+    what, unit = "", ""
+    head, sep, tail = description.partition(", ")
+    if ":" in head and " for " in description:  # "step size: ft/s for U, deg for theta": the channel's
+        what, unit = head.split(":", 1)[0], _signal_unit(item)
+    elif sep:
+        first = tail.split(" ", 1)[0].rstrip(",")
+        if tail.startswith("signal units"):
+            what, unit = head, _signal_unit(item)
+        elif first in set(UNIT_SUFFIXES.values()) | {"ft/s^2", "deg/s^2"}:
+            what, unit = head, first
+    if not what:
+        unit = metric_unit(name)
+        what = re.sub(r"_(" + "|".join(map(re.escape, UNIT_SUFFIXES)) + r")$", "", name) if unit else name
+        if not unit and description.startswith("multiplies"):
+            unit = "\u00d7 healthy" if "healthy" in description else "\u00d7"
+        if not unit and name in TELEMETRY_LABELS:  # a gain: its unit as the controllers log it
+            unit = TELEMETRY_LABELS[name][1]
+    label = f"{' '.join(context)}: {what}" if context else what
+    return label, unit, description
+
+
+def _axis_label(base: Mapping | None, path: str, width: int = 40) -> str:
+    label, unit, _ = field_label(base, path)
+    return textwrap.fill(f"{label} [{unit}]" if unit else label, width)
 
 
 def wilson(passed: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -101,21 +269,109 @@ def pass_table(df: pd.DataFrame) -> list[str]:
 
 
 def metric_columns(df: pd.DataFrame) -> list[str]:
-    """The cost and ``metrics.*`` columns of a results table."""
-    return [c for c in ("jperf", "j_normalised") if c in df] + sorted(c for c in df if c.startswith("metrics."))
+    """The cost and ``metrics.*`` columns of a results table (a metric the table also holds as a cost column,
+    ``metrics.jperf``, once)."""
+    costs = [c for c in ("jperf", "j_normalised") if c in df]
+    return costs + sorted(c for c in df if c.startswith("metrics.") and c.removeprefix("metrics.") not in costs)
 
 
-def worst(df: pd.DataFrame, n: int = 10) -> dict[str, pd.DataFrame]:
+def _metric_flown(df: pd.DataFrame) -> pd.Series:
+    """Per row, whether the run was flown (it has a metric): a sample whose trim failed has none."""
+    cols = [c for c in df if c.startswith("metrics.")]
+    if not cols:
+        return df["status"] != "failed"
+    return df[cols].apply(pd.to_numeric, errors="coerce").notna().any(axis=1)
+
+
+def margins(df: pd.DataFrame) -> pd.DataFrame:
+    """Per row of a results table, the run's ``margin`` (:func:`harness.falsify.objective.robustness` of the
+    run alone: its smallest normalised criterion margin, -1 for a run that did not end ok; NaN for a run
+    never flown) and the ``criterion`` that sets it."""
+    cols = [c for c in df if c in ("controller", "status", "verdict", "verdict_reason", "reason")
+            or (c.startswith("criteria.") and c.endswith((".passed", ".margin_nd")))]
+    sub = df[cols].astype(object)
+    records = sub.where(sub.notna(), None).to_dict("records")
+    flown = _metric_flown(df).to_numpy(bool)
+    margin, crit = np.full(len(df), np.nan), [""] * len(df)
+    for i, (rec, f) in enumerate(zip(records, flown)):
+        if not f:
+            continue
+        r = robustness([{**rec, "metrics.flown": 1.0}])
+        margin[i], crit[i] = r.margin, r.criterion or ""
+    return pd.DataFrame({"margin": margin, "criterion": crit}, index=df.index)
+
+
+def _bins(x: pd.Series) -> np.ndarray:
+    """Bin labels of a parameter: its quintiles, or its values when it takes six or fewer (a grid, a choice)."""
+    if _numeric(x) and x.nunique() > 6:
+        return pd.qcut(x.to_numpy(float), 5, labels=False, duplicates="drop").astype(float)
+    codes = pd.Series(x.astype(str)).astype("category").cat.codes.to_numpy(float)
+    return codes
+
+
+def influence(x: pd.Series, margin: np.ndarray) -> float:
+    """How much of the ordering of ``margin`` the parameter ``x`` explains: eta^2 of the margin's ranks between
+    the parameter's bins (:func:`_bins`), 0 (none) to 1 (the parameter alone orders the margin); NaN with fewer
+    than 4 runs. Ranks, so that one diverged run does not outweigh the rest; bins, so that an effect at both
+    ends (a step of either sign) counts, which a rank correlation would miss."""
+    from scipy.stats import rankdata
+
+    m = np.asarray(margin, dtype=float)
+    ok = ~np.isnan(m) & x.notna().to_numpy()
+    if ok.sum() < 4:
+        return math.nan
+    r = rankdata(m[ok])
+    b = _bins(x[ok])
+    total = float(((r - r.mean()) ** 2).sum())
+    if total == 0:
+        return 0.0
+    between = sum(float((b == k).sum()) * (float(r[b == k].mean()) - float(r.mean())) ** 2 for k in np.unique(b))
+    return between / total
+
+
+def _spec_kind(c, path: str) -> str:
+    d = getattr(getattr(c, "spec", None), "dispersions", {}).get(path)
+    return getattr(d, "kind", "grid") if d is not None else "grid"
+
+
+def _influence_table(c, df: pd.DataFrame, m: pd.DataFrame, paths: list[str]) -> pd.DataFrame:
+    """eta^2 (:func:`influence`) of each parameter per controller, and the largest; rows by that, largest first.
+    A ``follow`` or ``constant`` dispersion is not ranked (it repeats another parameter, or never moves)."""
+    ctrls = list(dict.fromkeys(df["controller"]))
+    rows = []
+    for p in paths:
+        if _spec_kind(c, p) in ("follow", "constant") or df[p].nunique() < 2:
+            continue
+        per = {ctrl: influence(df.loc[g.index, p], m.loc[g.index, "margin"].to_numpy())
+               for ctrl, g in df.groupby("controller", sort=False)}
+        vals = [v for v in per.values() if math.isfinite(v)]
+        rows.append({"path": p, **{ctrl: per.get(ctrl, math.nan) for ctrl in ctrls},
+                     "largest": max(vals) if vals else math.nan})
+    t = pd.DataFrame(rows, columns=["path", *ctrls, "largest"])
+    return t.sort_values("largest", ascending=False, kind="stable", na_position="last").reset_index(drop=True)
+
+
+def _sampled(df: pd.DataFrame) -> pd.DataFrame:
+    """At most :data:`NOISE_FREE_ROWS` runs per controller (a fixed random subset)."""
+    parts = [g if len(g) <= NOISE_FREE_ROWS else g.sample(NOISE_FREE_ROWS, random_state=0)
+             for _, g in df.groupby("controller", sort=False)]
+    return pd.concat(parts).sort_index() if parts else df
+
+
+def worst(df: pd.DataFrame, n: int = 10, m: pd.DataFrame | None = None) -> dict[str, pd.DataFrame]:
     """Per controller the ``n`` worst samples: failing, then undetermined, then passing; within each, failed to
-    fly first, then by Jperf (highest first)."""
-    # failing before undetermined before passing
+    fly first, then by margin (:func:`margins`, smallest first), then Jperf (highest first). Each row gains
+    ``failing`` (the criteria it fails), ``margin`` and ``margin_criterion`` (``m``: :func:`margins` of ``df``,
+    computed when None)."""
     bad = ~passed(df)
+    m = margins(df) if m is None else m
     key = df.assign(_fail=bad.astype(int) + (bad & ~undetermined(df)).astype(int),
-                    _flew=df["status"] != "failed", _j=df["jperf"].fillna(np.inf), failing=failing(df))
+                    _flew=df["status"] != "failed", _m=m["margin"].fillna(-np.inf), _j=df["jperf"].fillna(np.inf),
+                    failing=failing(df), margin=m["margin"], margin_criterion=m["criterion"])
     out = {}
     for ctrl, g in key.groupby("controller", sort=False):
-        g = g.sort_values(["_fail", "_flew", "_j"], ascending=[False, True, False], kind="stable")
-        out[ctrl] = g.head(n).drop(columns=["_fail", "_flew", "_j"])
+        g = g.sort_values(["_fail", "_flew", "_m", "_j"], ascending=[False, True, True, False], kind="stable")
+        out[ctrl] = g.head(n).drop(columns=["_fail", "_flew", "_m", "_j"])
     return out
 
 
@@ -129,16 +385,28 @@ def _numeric(s: pd.Series) -> bool:
     return pd.api.types.is_numeric_dtype(s) and not pd.api.types.is_bool_dtype(s)
 
 
-def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
+def _positions(col: pd.Series) -> tuple[np.ndarray, list[str] | None]:
+    """A parameter's values as x positions, and the category names of a non-numeric one (else None)."""
+    if _numeric(col):
+        return col.to_numpy(float), None
+    cats = list(dict.fromkeys(col.astype(str)))
+    return col.astype(str).map({c: j for j, c in enumerate(cats)}).to_numpy(float), cats
+
+
+def _figures(df: pd.DataFrame, c, ranked: pd.DataFrame, m: pd.DataFrame) -> dict[str, bytes]:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.ticker import FuncFormatter
 
     figs: dict[str, bytes] = {}
+    base = getattr(c, "base", None)
     ctrls = list(dict.fromkeys(df["controller"]))
-    colour = {c: f"C{i % 10}" for i, c in enumerate(ctrls)}
-    ok = passed(df)
+    colour = {ctrl: f"C{i % 10}" for i, ctrl in enumerate(ctrls)}
+    ok = passed(df).to_numpy(bool)
+    und = undetermined(df).to_numpy(bool)
 
     def save(name: str, fig) -> None:
         buf = io.BytesIO()
@@ -161,7 +429,7 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
     fig, axes = grid(1, 1, max(3.0, 1.0 * len(ctrls)), 2.2, left=0.9, bottom=1.0)
     ax = axes[0, 0]
     x = np.arange(len(rates))
-    ax.bar(x, rates["pass_rate"], color=[colour[c] for c in rates["controller"]])
+    ax.bar(x, rates["pass_rate"], color=[colour[ctrl] for ctrl in rates["controller"]])
     below = (rates["pass_rate"] - rates["ci_low"]).clip(lower=0)  # round-off at 0% and 100%
     above = (rates["ci_high"] - rates["pass_rate"]).clip(lower=0)
     ax.errorbar(x, rates["pass_rate"], yerr=[below, above], fmt="none", ecolor="k", capsize=4)
@@ -171,96 +439,99 @@ def _figures(df: pd.DataFrame, paths: list[str]) -> dict[str, bytes]:
         ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), frameon=False)
     ax.set_xticks(x, rates["controller"], rotation=20, ha="right")
     ax.set_ylim(0, 1.05)
-    ax.set_ylabel("pass rate (95% Wilson CI)")
+    ax.set_ylabel("pass rate [-]\n(95% Wilson CI)")
     save("pass_rate", fig)
 
-    metrics = [m for m in metric_columns(df) if _numeric(df[m]) and np.isfinite(df[m].to_numpy(float)).any()]
-    if metrics:
-        # every metric's distribution in one panel (one row each, a box per controller), each scaled to
-        # its range over the campaign, printed beside it: one axes instead of one per metric, which
-        # cost seconds a report (matplotlib builds and draws every axes' ticks)
-        fig, axes = grid(1, 1, 6.0, 0.32 * len(metrics) * max(1.0, 0.6 * len(ctrls)), left=2.3, right=1.6,
-                         bottom=0.5, top=0.3)
-        ax = axes[0, 0]
-        nc = len(ctrls)
-        width = 0.8 / nc
-        ranges = []  # per metric: (log scale?, min, max) over the campaign
-        for m in metrics:
-            fin = df[m].to_numpy(float)
-            fin = fin[np.isfinite(fin)]
-            log = m in ("jperf", "j_normalised") and bool((fin > 0).all()) and fin.max() / fin.min() > 100
-            ranges.append((log, fin.min(), fin.max()))
-        for j, c in enumerate(ctrls):
-            q = np.full((len(metrics), 5), np.nan)  # 5, 25, 50, 75, 95 % of each metric, scaled
-            for i, (m, (log, lo, hi)) in enumerate(zip(metrics, ranges)):
-                d = df.loc[df["controller"] == c, m].to_numpy(float)
-                d = d[np.isfinite(d)]
-                if log:
-                    d, lo, hi = np.log10(d), math.log10(lo), math.log10(hi)
-                if len(d):
-                    q[i] = (np.percentile(d, (5, 25, 50, 75, 95)) - lo) / (hi - lo) if hi > lo else 0.5
-            y = np.arange(len(metrics)) + (j - (nc - 1) / 2) * width
-            # three collections a controller (a box plot draws seven artists a box: seconds per report)
-            ax.hlines(y, q[:, 0], q[:, 4], color=colour[c], lw=0.8)
-            ax.hlines(y, q[:, 1], q[:, 3], color=colour[c], lw=max(1.5, 40 * width / len(ctrls)), alpha=0.5,
-                      label=c)
-            ax.scatter(q[:, 2], y, marker="|", s=30, color="k", lw=1)
-        ax.set_yticks(range(len(metrics)), [m.removeprefix("metrics.") for m in metrics], fontsize=7)
-        for i, (log, lo, hi) in enumerate(ranges):
-            ax.text(1.02, i, f"{lo:.3g} .. {hi:.3g}{' (log)' if log else ''}", fontsize=6, va="center",
-                    transform=ax.get_yaxis_transform())
-        ax.set_ylim(len(metrics) - 0.5, -0.5)
-        ax.set_xlim(-0.05, 1.05)
-        ax.set_xlabel("each metric scaled to its range over the campaign (printed right): 5-95% (line), "
-                      "25-75% (bar), median (tick)",
-                      fontsize=8)
-        ax.legend(fontsize=7, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=min(4, nc), frameon=False)
-        save("metrics", fig)
+    sub = _sampled(df)
+    sm = m.loc[sub.index, "margin"].to_numpy(float)
+    pos = df.index.get_indexer(sub.index)
+    sok, sund = ok[pos], und[pos]
+    sfail = ~sok & ~sund
+    # red below 0 (deeper red: further beyond the limit, to 3 limits), blue above; yellow near 0 stays visible
+    norm = TwoSlopeNorm(vmin=MARGIN_LOW, vcenter=0.0, vmax=MARGIN_HIGH)
+    top = list(ranked["path"][:2])
+    shapes = (("o", sok, 18, "passes"), ("s", sund, 22, "undetermined"), ("X", sfail, 40, "fails"))
 
-    for i, p in enumerate(paths):
-        fig, axes = grid(1, 2, 4.1, 2.3, left=0.9, wgap=0.9, bottom=0.6)
-        a1, a2 = axes[0]
-        col = df[p]
-        numeric = _numeric(col)
-        if numeric:
-            xs = col.to_numpy(float)
+    if top:
+        ncol = min(3, len(ctrls))
+        nrow = math.ceil(len(ctrls) / ncol)
+        fig, axes = grid(nrow, ncol, 3.6, 3.0, left=0.95, right=1.3, top=0.5, bottom=0.95, hgap=1.15, wgap=0.9)
+        xcol, cats_x = _positions(sub[top[0]])
+        if len(top) > 1:
+            ycol, cats_y = _positions(sub[top[1]])
         else:
-            cats = list(dict.fromkeys(col.astype(str)))
-            xs = col.astype(str).map({c: j for j, c in enumerate(cats)}).to_numpy(float)
-        for c in ctrls:
-            m = (df["controller"] == c).to_numpy()
-            good, bad = m & ok.to_numpy(), m & ~ok.to_numpy()
-            a1.scatter(xs[good], df["jperf"].to_numpy(float)[good], s=12, color=colour[c], marker="o", label=c)
-            a1.scatter(xs[bad], df["jperf"].to_numpy(float)[bad], s=18, color=colour[c], marker="x")
-            if numeric and len(np.unique(xs[m])) > 6:
-                edges = np.unique(np.quantile(xs[m], np.linspace(0, 1, 7)))
-                b = np.clip(np.digitize(xs[m], edges[1:-1]), 0, len(edges) - 2)
-                centres = 0.5 * (edges[:-1] + edges[1:])
-                rate = [ok.to_numpy()[m][b == j].mean() if (b == j).any() else np.nan for j in range(len(centres))]
-                a2.plot(centres, rate, "o-", color=colour[c], label=c)
+            ycol, cats_y = sm, None
+        rng = np.random.default_rng(0)  # spread the points of a category sideways, else they stack on one spot
+        jx = xcol + (rng.uniform(-0.25, 0.25, len(xcol)) if cats_x else 0.0)
+        jy = ycol + (rng.uniform(-0.25, 0.25, len(ycol)) if cats_y else 0.0)
+        sc = None
+        for k, ctrl in enumerate(ctrls):
+            ax = axes.ravel()[k]
+            sel = (sub["controller"] == ctrl).to_numpy()
+            for marker, which, size, _ in shapes:
+                w = sel & which & np.isfinite(sm)
+                sc = ax.scatter(jx[w], jy[w], c=np.clip(sm[w], MARGIN_LOW, MARGIN_HIGH), cmap="RdYlBu", norm=norm,
+                                s=size, marker=marker, edgecolors="0.15", linewidths=0.5)
+            gone = sel & np.isnan(sm)
+            ax.scatter(jx[gone], jy[gone], marker="+", s=30, color="0.5")
+            n_bad = int((sel & ~sok).sum())
+            ax.set_title(f"{ctrl}: {n_bad} of {int(sel.sum())} not passing", fontsize=9)
+            ax.set_xlabel(_axis_label(base, top[0], 38), fontsize=8)
+            if len(top) > 1:
+                ax.set_ylabel(_axis_label(base, top[1], 34), fontsize=8)
             else:
-                vals = np.unique(xs[m])
-                a2.plot(vals, [ok.to_numpy()[m][xs[m] == v].mean() for v in vals], "o-", color=colour[c], label=c)
-        jp = df["jperf"].to_numpy(float)
-        jp = jp[np.isfinite(jp)]
-        if len(jp) and (jp > 0).all() and jp.max() / jp.min() > 100:
-            a1.set_yscale("log")
-        a1.set_xlabel(p)
-        a1.set_ylabel("Jperf (x: fails)")
-        a2.set_xlabel(p)
-        a2.set_ylabel("pass rate")
-        a2.set_ylim(-0.05, 1.05)
-        if not numeric:
-            for a in (a1, a2):
-                a.set_xticks(range(len(cats)), cats)
-        a2.legend(fontsize=7)
-        save(f"param_{i}", fig)
+                ax.set_ylabel("margin [-]", fontsize=8)
+                ax.set_yscale("symlog", linthresh=1.0)
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                ax.axhline(0, color="k", lw=0.6)
+            for cats, setter in ((cats_x, ax.set_xticks), (cats_y, ax.set_yticks)):
+                if cats:
+                    setter(range(len(cats)), cats)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+        for ax in axes.ravel()[len(ctrls):]:
+            ax.set_visible(False)
+        if sc is not None:
+            cb = fig.colorbar(sc, ax=list(axes.ravel()[:len(ctrls)]), fraction=0.04, pad=0.03)
+            cb.set_label(f"margin: smallest criterion margin / limit [-]\n(< 0 fails; scale ends at {MARGIN_LOW:g} "
+                         f"and {MARGIN_HIGH:g})", fontsize=7.5)
+            cb.ax.tick_params(labelsize=7)
+        handles = [plt.Line2D([], [], ls="", marker=mk, mfc="white", mec="0.15", label=lab) for mk, _, _, lab in shapes]
+        handles.append(plt.Line2D([], [], ls="", marker="+", color="0.5", label="never flown"))
+        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7.5, frameon=False)
+        save("failure_map", fig)
+
+    params = list(ranked["path"])
+    if params:
+        ncol = min(3, len(params))
+        nrow = math.ceil(len(params) / ncol)
+        fig, axes = grid(nrow, ncol, 3.4, 2.3, left=0.8, top=0.75, bottom=0.8, hgap=1.05, wgap=0.75)
+        for k, p in enumerate(params):
+            ax = axes.ravel()[k]
+            xs, cats = _positions(sub[p])
+            for ctrl in ctrls:
+                sel = (sub["controller"] == ctrl).to_numpy()
+                for marker, which, size, _ in shapes:
+                    w = sel & which
+                    ax.scatter(xs[w], sm[w], s=0.6 * size, marker=marker, color=colour[ctrl], alpha=0.75, lw=0,
+                               label=ctrl if marker == "o" else None)
+            ax.axhline(0, color="k", lw=0.6)
+            ax.set_yscale("symlog", linthresh=1.0)  # linear within one limit of 0, logarithmic beyond
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.set_xlabel(_axis_label(base, p, 40), fontsize=8)
+            ax.set_ylabel("margin [-]", fontsize=8)
+            ax.set_title(f"\u03b7\u00b2 = {ranked.loc[k, 'largest']:.2f}", fontsize=8)
+            if cats:
+                ax.set_xticks(range(len(cats)), cats)
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+        for ax in axes.ravel()[len(params):]:
+            ax.set_visible(False)
+        handles = [plt.Line2D([], [], ls="", marker="o", color=colour[ctrl], label=ctrl) for ctrl in ctrls]
+        handles += [plt.Line2D([], [], ls="", marker=mk, mfc="white", mec="0.3", label=lab) for mk, _, _, lab in shapes]
+        fig.legend(handles=handles, loc="upper center", ncol=len(handles), fontsize=7, frameon=False)
+        save("parameters", fig)
     return figs
-
-
-def _worst_columns(df: pd.DataFrame, paths: list[str]) -> list[str]:
-    return ["sample", "seed", *paths, "status", "verdict", "failing", *(["verdict_reason"] if "verdict_reason" in df
-                                                                       else []), "jperf", "reason"]
 
 
 def criteria_columns(df: pd.DataFrame) -> list[str]:
@@ -278,43 +549,54 @@ def failing(df: pd.DataFrame) -> pd.Series:
     return out
 
 
-def metric_summary(df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
-    """Rows: each metric; columns: median [5%, 95%] per controller."""
+def metric_groups(df: pd.DataFrame) -> list[tuple[str, list[str]]]:
+    """The metric columns of a results table in :data:`METRIC_GROUPS` (non-empty groups, in that order;
+    "other" last)."""
+    groups: dict[str, list[str]] = {title: [] for title, _ in METRIC_GROUPS}
+    groups["other"] = []
+    for col in metric_columns(df):
+        name = col.removeprefix("metrics.")
+        title = next((t for t, prefixes in METRIC_GROUPS if name.startswith(prefixes)), "other")
+        groups[title].append(col)
+    return [(t, cols) for t, cols in groups.items() if cols]
+
+
+def metric_summary(df: pd.DataFrame, columns: list[str] | None = None) -> tuple[list[str], list[list[str]]]:
+    """Rows: each metric (``columns``, default all), its unit; columns: median [5%, 95%] per controller."""
     ctrls = list(dict.fromkeys(df["controller"]))
     rows = []
-    for m in metric_columns(df):
-        cells = [m]
+    for m in metric_columns(df) if columns is None else columns:
+        name = m.removeprefix("metrics.")
+        cells = [name, metric_unit(name) or "-"]
         for ctrl in ctrls:
             v = pd.to_numeric(df.loc[df["controller"] == ctrl, m], errors="coerce").to_numpy(float)
             v = v[np.isfinite(v)]
             cells.append(f"{_fmt(np.median(v))} [{_fmt(np.quantile(v, .05))}, {_fmt(np.quantile(v, .95))}]"
                          if len(v) else "-")
         rows.append(cells)
-    return ["metric", *ctrls], rows
+    return ["metric", "unit", *ctrls], rows
+
+
+def _count(failed: int, n: int) -> str:
+    """"62 of 200 (31%)": a count of runs and its share."""
+    return f"{failed} of {n} ({100 * failed / n:.0f}%)" if n else "-"
 
 
 def criteria_summary(df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
-    """Rows: each criterion; columns: the fraction of judged runs failing it, per controller."""
+    """Rows: each criterion, those failed most first; columns: per controller, the runs failing it of the runs
+    it judged, "62 of 200 (31%)" (a run where it was not judged, waived or undetermined, is not counted)."""
     ctrls = list(dict.fromkeys(df["controller"]))
     rows = []
     for col in criteria_columns(df):
-        cells = [col.removeprefix("criteria.").removesuffix(".passed")]
+        cells, total = [col.removeprefix("criteria.").removesuffix(".passed")], 0
         for ctrl in ctrls:
             v = df.loc[df["controller"] == ctrl, col].dropna()
-            cells.append(f"{(~v.astype(bool)).mean():.3f} of {len(v)}" if len(v) else "-")
-        rows.append(cells)
-    return ["criterion (fraction failing)", *ctrls], rows
-
-
-def _md_table(head: list[str], rows: list[list[str]]) -> list[str]:
-    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head),
-            *("| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows)]
-
-
-def _html_table(head: list[str], rows: list[list[str]]) -> str:
-    esc = html.escape
-    return ("<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in head) + "</tr>"
-            + "".join("<tr>" + "".join(f"<td>{esc(c)}</td>" for c in r) + "</tr>" for r in rows) + "</table>")
+            bad = int((~v.astype(bool)).sum())
+            total += bad
+            cells.append(_count(bad, len(v)))
+        rows.append((total, cells))
+    rows.sort(key=lambda r: -r[0])
+    return ["criterion: runs failing it, of the runs it judged", *ctrls], [r for _, r in rows]
 
 
 def _rate(r) -> str:
@@ -330,89 +612,216 @@ def _cell(v) -> str:
     return str(v)
 
 
-def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
-    """The campaign report in Markdown (figures in ``figures/``)."""
-    paths = c.paths
+# -- the report's content, shared by the Markdown and the HTML page --------------------------------------
+_PASS_NOTE = "An undetermined run (no criterion failed, one could not be judged) is not a pass."
+_PASS_HEAD = ["controller", "passed", "samples", "pass rate", "95% CI (Wilson)", "undetermined",
+              "undetermined rate (95% CI)", "failed to fly"]
+_MARGIN_NOTE = ("The margin of a run is its smallest criterion margin divided by the size of the limit (0.3: 30% "
+                "of the limit left; below 0 the criterion fails), -1 for a run that did not end ok or failed a "
+                "criterion that has no continuous margin (harness/falsify/objective.py).")
+_REFLY_NOTE = ("Each command exports the sample as a scenario file (<code>harness campaign FILE --sample K "
+               "--export PATH</code>) and flies it alone (<code>harness run PATH</code>), with plots.")
+
+
+def _pass_rows(df: pd.DataFrame) -> tuple[list[list[str]], list[list[str]]]:
+    rows, cells = [], []
+    for r in pass_rates(df).itertuples():
+        rows.append([str(r.controller), str(r.passed), str(r.samples), f"{r.pass_rate:.3f}",
+                     f"[{r.ci_low:.3f}, {r.ci_high:.3f}]", str(r.undetermined), _rate(r), str(r.failed_to_fly)])
+        u = "undetermined" if r.undetermined else ""
+        cells.append(["", "", "", "", "", u, u])
+    return rows, cells
+
+
+def _map_text(c, df: pd.DataFrame, ranked: pd.DataFrame) -> str:
+    """The paragraph above the failure map: which parameters it shows, by what measure."""
+    base = getattr(c, "base", None)
+    if ranked.empty:
+        return "No dispersed parameter varies: there is no map."
+    top = list(ranked["path"][:2])
+    names = " and ".join(f"{field_label(base, p)[0]} (\u03b7\u00b2 {ranked.loc[i, 'largest']:.2f})"
+                         for i, p in enumerate(top))
+    n = int(df.groupby("controller").size().min())
+    chance = 4 / max(n - 1, 1)
+    sampled = (f" The map and the measure read a random {NOISE_FREE_ROWS} runs of each controller."
+               if len(df) > NOISE_FREE_ROWS * df["controller"].nunique() else "")
+    weak = [field_label(base, p)[0] for i, p in enumerate(top) if not ranked.loc[i, "largest"] > chance]
+    caveat = (f" {' and '.join(weak)} explain{'s' if len(weak) == 1 else ''} no more than chance would: the margin "
+              "does not depend on it here." if weak else "")
+    return (f"The parameters that matter most are {names}. Measure: \u03b7\u00b2 of the margin's ranks between "
+            "the parameter's quintiles (or its values, when it takes six or fewer): the share of the ordering of "
+            "the margin the parameter alone explains, 0 none, 1 all; the largest over the controllers (by chance "
+            f"alone about {chance:.2f} with {n} runs a controller).{caveat} {_MARGIN_NOTE}{sampled}")
+
+
+def _influence_rows(c, ranked: pd.DataFrame, ctrls: list[str]) -> tuple[list[str], list[list[str]]]:
+    base = getattr(c, "base", None)
+    head = ["parameter", "unit", "path", *[f"\u03b7\u00b2 {ctrl}" for ctrl in ctrls]]
+    rows = []
+    for _, r in ranked.iterrows():
+        label, unit, _ = field_label(base, r["path"])
+        rows.append([label, unit or "-", r["path"], *[_fmt(r[ctrl], ".2f") for ctrl in ctrls]])
+    return head, rows
+
+
+def _why(r) -> str:
+    """Why a run is not a pass: its verdict reason (the first criterion it fails, with value and limit; why it is
+    undetermined), the other criteria it fails, else the flight's reason."""
+    reason = str(r.get("verdict_reason") or "")
+    fails = [f for f in str(r.get("failing") or "").split(", ") if f and not reason.startswith(f + " ")]
+    if reason and fails:  # the rest by count: the criteria table above says which fail most
+        return f"{reason}; +{len(fails)} more"
+    return reason or ", ".join(fails) or str(r.get("reason") or "")
+
+
+def _worst_rows(c, df: pd.DataFrame, g: pd.DataFrame, plant: str) -> tuple[list[str], list[list[str]]]:
+    base = getattr(c, "base", None)
+    paths = list(c.paths)
+    labels = []
+    for p in paths:
+        label, unit, _ = field_label(base, p)
+        labels.append(f"{label} [{unit}]" if unit else label)
+    head = ["sample", *labels, "verdict", "why", "margin (criterion)", "Jperf", "re-fly"]
+    rows = []
+    for _, r in g.iterrows():
+        margin = f"{_fmt(r['margin'], '.3g')} ({r['margin_criterion']})" if r["margin_criterion"] else \
+            _fmt(r["margin"], ".3g")
+        rows.append([str(int(r["sample"])), *[_cell(r[p]) for p in paths], _cell(r["verdict"]), _why(r), margin,
+                     _cell(r["jperf"]), refly_command(c.source, int(r["sample"]), plant)])
+    return head, rows
+
+
+def _dispersion_rows(c, df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    base = getattr(c, "base", None)
+    spec = getattr(c, "spec", None)
+    dists = getattr(spec, "dispersions", {}) or {}
+    grid_ = getattr(spec, "grid", {}) or {}
+    rows = []
+    for p in c.paths:
+        label, unit, desc = field_label(base, p)
+        d = dists.get(p)
+        value = getattr(d, d.kind, None) if d is not None and hasattr(d, "kind") else None
+        if hasattr(value, "model_dump"):
+            value = ", ".join(f"{k} {v}" for k, v in value.model_dump(exclude_none=True).items())
+        how = (f"{d.kind}: {value}" if d is not None and hasattr(d, "kind") else
+               f"grid: {grid_[p]}" if p in grid_ else "-")
+        col = df[p]
+        seen = (f"{_fmt(col.min(), '.4g')} to {_fmt(col.max(), '.4g')}" if _numeric(col) and len(col)
+                else ", ".join(sorted(map(str, col.unique()))[:6]))
+        rows.append([label, unit or "-", p, how, seen, desc])
+    return ["parameter", "unit", "path", "dispersion", "values flown", "meaning (scenario schema)"], rows
+
+
+def _analysis(c, df: pd.DataFrame) -> tuple[list[str], pd.DataFrame, pd.DataFrame]:
+    """What both renderers and the figures read: the controllers, each run's margin (:func:`margins`) and the
+    parameters ranked by :func:`influence` (:func:`_influence_table`)."""
+    ctrls = list(dict.fromkeys(df["controller"]))
+    m = margins(df)
+    sub = _sampled(df)
+    return ctrls, m, _influence_table(c, sub, m.loc[sub.index], list(c.paths))
+
+
+def _details_html(summary: str, inner: str) -> str:
+    return f"<details><summary>{html.escape(summary)}</summary>{inner}</details>"
+
+
+def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analysis=None) -> str:
+    """The campaign report in Markdown (figures in ``figures/``); ``analysis`` what :func:`_analysis` gives
+    (computed when None)."""
+    from harness.report.htmlpage import md_table
+
+    ctrls, m, ranked = analysis or _analysis(c, df)
     lines = [f"# Campaign {c.spec.name}", "", *([c.spec.description, ""] if c.spec.description else []),
              (f"{c.n_samples} samples of `{c.scenario_path}` on the **{plant}** plant ({c.spec.sampling} sampling, "
               f"seed {c.spec.seed}), {len(df)} runs."), ""]
     if not judged(df):
         lines += ["No verdicts recorded: a run counts as passing when its status is `ok`.", ""]
-    lines += ["## Pass rate", "", "An undetermined run (no criterion failed, one could not be judged) is not a pass.",
-              "", "| controller | passed | samples | pass rate | 95% CI (Wilson) | undetermined | undetermined rate "
-              "(95% CI) | failed to fly |", "|---|---|---|---|---|---|---|---|"]
-    for r in pass_rates(df).itertuples():
-        lines.append(f"| {r.controller} | {r.passed} | {r.samples} | {r.pass_rate:.3f} | "
-                     f"[{r.ci_low:.3f}, {r.ci_high:.3f}] | {r.undetermined} | {_rate(r)} | {r.failed_to_fly} |")
-    lines += ["", "![pass rate](figures/pass_rate.png)", ""]
-    if metric_columns(df):
-        lines += ["## Metrics (median [5%, 95%])", "", *_md_table(*metric_summary(df)), ""]
-        if "metrics" in figures:
-            lines += ["![metrics](figures/metrics.png)", ""]
+    rows, _ = _pass_rows(df)
+    lines += ["## Pass rate", "", _PASS_NOTE, "", *md_table(_PASS_HEAD, rows), ""]
+    if "pass_rate" in figures:
+        lines += ["![pass rate](figures/pass_rate.png)", ""]
+    lines += ["## Where it fails", "", _map_text(c, df, ranked), ""]
+    if "failure_map" in figures:
+        lines += ["![failure map](figures/failure_map.png)", ""]
+    if not ranked.empty:
+        lines += [*md_table(*_influence_rows(c, ranked, ctrls)), ""]
     if criteria_columns(df):
-        lines += ["## Criteria", "", *_md_table(*criteria_summary(df)), ""]
-    if paths:
-        lines += ["## Verdict and cost against each dispersed parameter", ""]
-        for i, p in enumerate(paths):
-            lines += [f"### {p}", "", f"![{p}](figures/param_{i}.png)", ""]
-    lines += ["## Worst samples", ""]
-    cols = _worst_columns(df, paths)
-    for ctrl, g in worst(df).items():
-        lines += [f"### {ctrl}", "", "| " + " | ".join(cols) + " | re-fly |", "|" + "---|" * (len(cols) + 1)]
-        for _, r in g.iterrows():
-            cells = [_cell(r[k]).replace("|", "\\|") for k in cols]
-            lines.append("| " + " | ".join(cells) + f" | `{refly_command(c.source, int(r['sample']), plant)}` |")
-        lines.append("")
+        head, crit = criteria_summary(df)
+        failed = [r for r in crit if any(not x.startswith("0 of") and x != "-" for x in r[1:])]
+        never = [r[0] for r in crit if r not in failed]
+        lines += ["### Criteria", ""]
+        lines += [*md_table(head, failed), ""] if failed else ["No criterion failed.", ""]
+        if never:
+            lines += [f"Never failed: {', '.join(never)}.", ""]
+    lines += ["## Worst samples", "", _REFLY_NOTE.replace("<code>", "`").replace("</code>", "`"), ""]
+    for ctrl, g in worst(df, m=m).items():
+        head, rows = _worst_rows(c, df, g, plant)
+        rows = [[*r[:-1], f"`{r[-1]}`"] for r in rows]
+        lines += [f"### {ctrl}", "", *md_table(head, rows), ""]
+    if "parameters" in figures:
+        lines += ["## Every dispersed parameter", "", "The margin of every run against each parameter, "
+                  "the parameters by \u03b7\u00b2.", "", "![parameters](figures/parameters.png)", ""]
+    if c.paths:
+        head, rows = _dispersion_rows(c, df)
+        lines += ["<details><summary>The dispersions</summary>", "", *md_table(head, rows), "", "</details>", ""]
+    groups = metric_groups(df)
+    if groups:
+        lines += ["## Metrics (median [5%, 95%])", ""]
+        for title, cols in groups:
+            lines += [f"<details><summary>{title} ({len(cols)})</summary>", "",
+                      *md_table(*metric_summary(df, cols)), "", "</details>", ""]
     return "\n".join(lines)
 
 
-def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes]) -> str:
-    """The campaign report as one self-contained HTML page (figures embedded)."""
-    esc = html.escape
+def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analysis=None) -> str:
+    """The campaign report as one self-contained HTML page (figures embedded); ``analysis`` as in
+    :func:`markdown`."""
+    from harness.report.htmlpage import esc, img, page, table
 
-    def img(name: str, alt: str) -> str:
-        return (f'<img alt="{esc(alt)}" src="data:image/png;base64,{base64.b64encode(figures[name]).decode()}">'
-                if name in figures else "")
+    def fig(name: str, alt: str) -> str:
+        return img(figures[name], alt) if name in figures else ""
 
-    paths = c.paths
-    body = [f"<h1>Campaign {esc(c.spec.name)}</h1><p>{esc(c.spec.description)}</p>",
-            (f"<p>{c.n_samples} samples of <code>{esc(c.scenario_path)}</code> on the <b>{esc(plant)}</b> plant "
-             f"({esc(c.spec.sampling)} sampling, seed {c.spec.seed}), {len(df)} runs.</p>")]
+    ctrls, m, ranked = analysis or _analysis(c, df)
+    body = [f"<h1>Campaign {esc(c.spec.name)}</h1>", f"<p>{esc(c.spec.description)}</p>" if c.spec.description
+            else "", (f"<p>{c.n_samples} samples of <code>{esc(c.scenario_path)}</code> on the <b>{esc(plant)}</b> "
+                      f"plant ({esc(c.spec.sampling)} sampling, seed {c.spec.seed}), {len(df)} runs.</p>")]
     if not judged(df):
         body.append("<p>No verdicts recorded: a run counts as passing when its status is <code>ok</code>.</p>")
-    body.append("<h2>Pass rate</h2><p>An undetermined run (no criterion failed, one could not be judged) is not a "
-                "pass.</p><table><tr><th>controller</th><th>passed</th><th>samples</th><th>pass rate</th>"
-                "<th>95% CI (Wilson)</th><th>undetermined</th><th>undetermined rate (95% CI)</th>"
-                "<th>failed to fly</th></tr>")
-    for r in pass_rates(df).itertuples():
-        cls = ' class="undetermined"' if r.undetermined else ""
-        body.append(f"<tr><td>{esc(r.controller)}</td><td>{r.passed}</td><td>{r.samples}</td><td>{r.pass_rate:.3f}</td>"
-                    f"<td>[{r.ci_low:.3f}, {r.ci_high:.3f}]</td><td{cls}>{r.undetermined}</td><td{cls}>{_rate(r)}</td>"
-                    f"<td>{r.failed_to_fly}</td></tr>")
-    body.append("</table>" + img("pass_rate", "pass rate"))
-    if metric_columns(df):
-        body.append("<h2>Metrics (median [5%, 95%])</h2>" + _html_table(*metric_summary(df))
-                    + img("metrics", "metrics"))
+    rows, cells = _pass_rows(df)
+    body += ["<h2>Pass rate</h2>", f"<p>{esc(_PASS_NOTE)}</p>",
+             "<div class='side'>" + table(_PASS_HEAD, rows, cell_classes=cells) + fig("pass_rate", "pass rate")
+             + "</div>"]
+    body += ["<h2>Where it fails</h2>", f"<p>{esc(_map_text(c, df, ranked))}</p>", fig("failure_map", "failure map")]
+    if not ranked.empty:
+        body.append(table(*_influence_rows(c, ranked, ctrls)))
     if criteria_columns(df):
-        body.append("<h2>Criteria</h2>" + _html_table(*criteria_summary(df)))
-    if paths:
-        body.append("<h2>Verdict and cost against each dispersed parameter</h2>")
-        for i, p in enumerate(paths):
-            body.append(f"<h3>{esc(p)}</h3>" + img(f"param_{i}", p))
-    body.append("<h2>Worst samples</h2>")
-    cols = _worst_columns(df, paths)
-    for ctrl, g in worst(df).items():
-        body.append(f"<h3>{esc(ctrl)}</h3><table><tr>" + "".join(f"<th>{esc(k)}</th>" for k in cols)
-                    + "<th>re-fly</th></tr>")
-        for _, r in g.iterrows():
-            body.append("<tr>" + "".join(f"<td>{esc(_cell(r[k]))}</td>" for k in cols)
-                        + f"<td><code>{esc(refly_command(c.source, int(r['sample']), plant))}</code></td></tr>")
-        body.append("</table>")
-    style = ("body{font-family:sans-serif;max-width:80em;margin:auto}table{border-collapse:collapse}"
-             "td,th{border:1px solid #ccc;padding:2px 6px;font-size:85%}img{max-width:100%}code{font-size:85%}"
-             ".undetermined{background:#fff8e1}")
-    return (f"<!doctype html><html><head><meta charset='utf-8'><title>Campaign {esc(c.spec.name)}</title>"
-            f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
+        head, crit = criteria_summary(df)
+        failed = [r for r in crit if any(not x.startswith("0 of") and x != "-" for x in r[1:])]
+        never = [r[0] for r in crit if r not in failed]
+        body.append("<h3>Criteria</h3>" + (table(head, failed) if failed else "<p>No criterion failed.</p>"))
+        if never:
+            body.append(f"<p>Never failed: {esc(', '.join(never))}.</p>")
+    body += ["<h2>Worst samples</h2>", f"<p>{_REFLY_NOTE}</p>"]
+    for ctrl, g in worst(df, m=m).items():
+        head, rows = _worst_rows(c, df, g, plant)
+        classes = [str(r[len(head) - 5]) if str(r[len(head) - 5]) in ("pass", "fail", "undetermined") else ""
+                   for r in rows]
+        cells = [[""] * (len(head) - 1) + ["refly"] for _ in rows]
+        body += [f"<h3>{esc(ctrl)}</h3>", table(head, rows, classes, cells)]
+    if "parameters" in figures:
+        body += ["<h2>Every dispersed parameter</h2>",
+                 "<p>The margin of every run against each parameter, the parameters by \u03b7\u00b2.</p>",
+                 fig("parameters", "margin against each parameter")]
+    if c.paths:
+        body.append(_details_html("The dispersions", table(*_dispersion_rows(c, df))))
+    groups = metric_groups(df)
+    if groups:
+        body.append("<h2>Metrics (median [5%, 95%])</h2>")
+        body += [_details_html(f"{title} ({len(cols)})", table(*metric_summary(df, cols))) for title, cols in groups]
+    # side by side: the pass-rate table and its bar chart; the re-fly commands in code type
+    style = ("<style>.side{display:flex;gap:2em;align-items:flex-start}.side img{max-width:24em}"
+             "td.refly{font-family:monospace;font-size:80%}summary{cursor:pointer;margin:0.3em 0}</style>")
+    return page(f"Campaign {c.spec.name}", [style, *body])
 
 
 def write_report(out: Path, c, df: pd.DataFrame, plant: str) -> None:
@@ -423,8 +832,9 @@ def write_report(out: Path, c, df: pd.DataFrame, plant: str) -> None:
 
     if df.empty:
         return
-    figures = _figures(df, c.paths)
+    analysis = _analysis(c, df)
+    figures = _figures(df, c, analysis[2], analysis[1])
     for name, data in figures.items():
         write_atomic(out / "figures" / f"{name}.png", data)
-    write_atomic(out / "report.md", markdown(c, df, plant, figures).encode())
-    write_atomic(out / "report.html", html_page(c, df, plant, figures).encode())
+    write_atomic(out / "report.md", markdown(c, df, plant, figures, analysis).encode())
+    write_atomic(out / "report.html", html_page(c, df, plant, figures, analysis).encode())

@@ -6,12 +6,15 @@ controller's elevator and thrust commands dotted in its colour; command steps ar
 dotted verticals and failure onsets red dashed ones. Axes are scaled to the responses:
 a command that leaves the axis (a +-75 deg elevator command behind a rate limiter) is
 drawn clipped, and the panel says how far it went. ``telemetry.png`` holds the
-controllers' gains and adaptive weights. Each controller has the same colour in every
+controllers' gains and adaptive weights, each axis labelled with its quantity and unit
+(:func:`telemetry_label`); a signal that is zero throughout every run (no gain change rejected)
+gets no panel, and the figure names what it left out. Each controller has the same colour in every
 figure of every scenario; the legend gives each run's verdict.
 """
 from __future__ import annotations
 
 import math
+import textwrap
 import zlib
 from pathlib import Path
 
@@ -19,8 +22,8 @@ import numpy as np
 
 from harness.run import ScenarioOutcome
 
-__all__ = ["COLOURS", "DPI", "FIGURES", "MAX_POINTS", "RESPONSE_PANELS", "colour", "plot_outcome", "plot_response",
-           "plot_telemetry"]
+__all__ = ["COLOURS", "DPI", "FIGURES", "MAX_POINTS", "RESPONSE_PANELS", "TELEMETRY_LABELS", "colour", "empty_signals",
+           "plot_outcome", "plot_response", "plot_telemetry", "telemetry_figure", "telemetry_label"]
 
 DPI = 150
 #: figures plot_outcome writes (PNG stems), for the reports that embed them
@@ -37,6 +40,39 @@ RESPONSE_PANELS = (("U_fps", "U [ft/s]", None, "U_ref_fps"), ("theta_deg", "thet
                    ("elevator_deg", "elevator [deg]", "elevator_cmd_deg", None),
                    ("thrust_lbf", "thrust [lbf]", "thrust_cmd_lbf", None),
                    ("W_fps", "W [ft/s]", None, None), ("Q_dps", "Q [deg/s]", None, None))
+
+#: controller telemetry (controllers/*.py ``telemetry_names``) -> (what it is, unit). The gains act on the
+#: normalised states of Eqs. 3-5 (dimensionless) with time in seconds: x1' = -ku e1 (Eq. 20) makes ku 1/s,
+#: ktheta multiplies e2 in a second derivative, 1/s^2; kq's unit depends on what it multiplies (telemetry_label)
+TELEMETRY_LABELS: dict[str, tuple[str, str]] = {
+    "ku": ("ku, velocity gain", "1/s"), "kq": ("kq, pitch-rate gain", "1/s^2"),
+    "ktheta": ("ktheta, pitch gain", "1/s^2"), "gain_rejections": ("gain changes rejected", "count"),
+    "model_x1": ("reference model x1 = u/U_max", "-"), "model_x4": ("reference model x4 = theta/theta_max", "-"),
+    "abc_w_velocity": ("ABC weight, velocity", "ft/s^2"), "abc_w_pitch": ("ABC weight, pitch", "deg/s^2"),
+    "abc_e_velocity": ("ABC model error, velocity", "ft/s^2"), "abc_e_pitch": ("ABC model error, pitch", "deg/s^2"),
+    **{f"lambda{i}": (f"SNAC costate lambda{i}", "-") for i in range(1, 5)},
+}
+
+
+def telemetry_label(name: str, pitch_rate_feedback: str = "eq34") -> str:
+    """The axis label of telemetry signal ``name``: "ku, velocity gain [1/s]"; an unknown name as itself with
+    "[?]". ``pitch_rate_feedback`` (the scenario's ``ndi.pitch_rate_feedback``) sets kq's unit: on x3 = Q/Q_max
+    (Eq. 34) 1/s^2, on dy2/dt = Q/theta_max (Eq. 23) 1/s."""
+    what, unit = TELEMETRY_LABELS.get(name, (name, "?"))
+    if name == "kq" and pitch_rate_feedback == "eq23":
+        unit = "1/s"
+    return f"{what} [{unit}]"
+
+
+def empty_signals(outcome: ScenarioOutcome) -> list[str]:
+    """The telemetry signals that are zero (or NaN) throughout every run: a panel of them shows nothing."""
+    names = sorted({n for r in outcome.runs for n in r.telemetry})
+    out = []
+    for n in names:
+        series = [np.asarray(r.telemetry[n], dtype=float) for r in outcome.runs if n in r.telemetry and len(r.t)]
+        if all(not np.any(np.nan_to_num(s, nan=0.0)) for s in series):
+            out.append(n)
+    return out
 
 
 def colour(controller: str) -> str:
@@ -158,18 +194,36 @@ def plot_response(outcome: ScenarioOutcome, path: Path) -> Path:
 
 
 def plot_telemetry(outcome: ScenarioOutcome, path: Path) -> Path | None:
-    """Controller internals (gains, rejections, reference model, bias weights), one panel each."""
+    """Controller internals (gains, rejections, reference model, bias weights), one panel each, written to
+    ``path``; None (nothing written) when no signal has content."""
+    import matplotlib.pyplot as plt
+
+    fig = telemetry_figure(outcome)
+    if fig is None:
+        return None
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def telemetry_figure(outcome: ScenarioOutcome):
+    """The figure of :func:`plot_telemetry` (a panel per signal with content, labelled by
+    :func:`telemetry_label`; the empty ones named beneath), or None when no signal has content."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = sorted({n for r in outcome.runs for n in r.telemetry})
+    empty = empty_signals(outcome)
+    order = list(TELEMETRY_LABELS)  # gains, reference model, then the bias corrector; unknown names last
+    names = sorted({n for r in outcome.runs for n in r.telemetry} - set(empty),
+                   key=lambda n: (order.index(n) if n in order else len(order), n))
     if not names:
         return None
+    prf = getattr(getattr(outcome.scenario, "ndi", None), "pitch_rate_feedback", "eq34")
     ncol = 2 if len(names) > 3 else 1
     nrow = math.ceil(len(names) / ncol)
-    height = 1.7 * nrow + 1.3
+    height = 1.7 * nrow + 1.3 + (0.2 if empty else 0.0)
     fig, axes = plt.subplots(nrow, ncol, figsize=(11 if ncol == 2 else 8, height), sharex=True, squeeze=False)
     fig.subplots_adjust(left=0.09, right=0.985, top=1 - 0.45 / height, bottom=1.05 / height, hspace=0.15,
                         wspace=0.22)
@@ -179,17 +233,21 @@ def plot_telemetry(outcome: ScenarioOutcome, path: Path) -> Path | None:
                 ax.plot(*_decimate(r.t, r.telemetry[name]), lw=1.1, color=colour(r.controller),
                         ls=_style(r.controller))
         _events(ax, outcome, label=False)
-        ax.set_ylabel(name, fontsize=8)
+        # two lines at most: the label must fit beside a 1.7 in panel
+        ax.set_ylabel(textwrap.fill(telemetry_label(name, prf), 24), fontsize=7.5)
         ax.grid(alpha=0.3)
     for ax in axes.ravel()[len(names):]:
         ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel("time [s]")
+    for i, ax in enumerate(axes.ravel()[:len(names)]):  # the lowest panel of each column carries the time axis
+        if i + ncol >= len(names):
+            ax.set_xlabel("time [s]")
+            ax.xaxis.set_tick_params(labelbottom=True)
     _legend(fig, outcome, [])
     fig.suptitle(f"{outcome.scenario.name}: gains and adaptive weights", fontsize=11, y=1 - 0.1 / height)
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    if empty:
+        fig.text(0.5, 0.55 / height, "not drawn, zero throughout every run: " + ", ".join(empty), ha="center",
+                 fontsize=7.5, color="0.3")
+    return fig
 
 
 def plot_outcome(outcome: ScenarioOutcome, out_dir: Path) -> list[Path]:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +44,7 @@ from harness.loop.simulate import RunResult
 from harness.provenance import versions
 from harness.report.htmlpage import esc, figure_png, img, md_table, page, table
 from harness.report.output import StagedOutput, atomic_dir, strict_json
+from harness.report.plots import TELEMETRY_LABELS, empty_signals, telemetry_label
 from harness.report.results import fmt as _fmt
 from harness.run import ScenarioOutcome, run_scenario
 from harness.scenario import CostReference, Scenario, load_scenario
@@ -207,9 +209,13 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
             if sa is not None and sj is not None and n:
                 axes[row, 1].plot(a.t[:n], sj[:n] - sa[:n], color=colour, lw=1.0)
     for row, ch in enumerate(channels):
-        unit = f" [{UNITS[ch]}]" if ch in UNITS else ""
-        axes[row, 0].set_ylabel(f"{ch}{unit}", fontsize=8)
-        axes[row, 1].set_ylabel(f"JSBSim - analytic{unit}", fontsize=8)
+        if ch in UNITS:
+            label, unit = f"{ch} [{UNITS[ch]}]", f" [{UNITS[ch]}]"
+        else:  # a controller internal: its quantity and unit, as telemetry.png labels it
+            label = telemetry_label(ch, getattr(getattr(analytic.scenario, "ndi", None), "pitch_rate_feedback", "eq34"))
+            unit = label[label.rindex(" ["):]
+        axes[row, 0].set_ylabel(textwrap.fill(label, 22), fontsize=8)
+        axes[row, 1].set_ylabel(textwrap.fill(f"JSBSim - analytic{unit}", 22), fontsize=8)
         tol = CHANNEL_TOLERANCE.get(ch)
         if tol:
             for s in (-1, 1):
@@ -222,9 +228,10 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
     handles += [plt.Line2D([], [], color="k", lw=1.1, label="analytic plant"),
                 plt.Line2D([], [], color="k", lw=1.1, ls="--", label="JSBSim"),
                 plt.Line2D([], [], color="k", lw=0.6, ls=":", label="tolerance (max)")]
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8)
+    height = fig.get_figheight()
+    fig.suptitle(title, y=1 - 0.12 / height, va="top")
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / height))  # the top 0.45 in is the title's: no axes under it
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1 - 0.45 / height), fontsize=8)
     return fig
 
 
@@ -322,9 +329,10 @@ def _modes_figure(cases: list[dict], model: str):
             ax.plot(V, [r["analytic"] for r in row], color=f"C{ai}", marker="o", label=f"analytic, {h:g} ft")
             ax.plot(V, [r["jsbsim"] for r in row], color=f"C{ai}", marker="s", ls="--", label=f"JSBSim, {h:g} ft")
     for ax, q in zip(axes, qs):
-        label, _, unit = QUANTITY_LABEL[q]
-        ax.set_title(f"{label} [{unit}]" if unit else label, fontsize=9)
-        ax.set_xlabel("airspeed [ft/s]", fontsize=8)
+        label, short, unit = QUANTITY_LABEL[q]
+        ax.set_title(label, fontsize=9)
+        ax.set_ylabel(f"{short} [{unit or '-'}]", fontsize=8)
+        ax.set_xlabel("true airspeed [ft/s]", fontsize=8)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
     handles, labels = axes[0].get_legend_handles_labels()
@@ -460,7 +468,11 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
         a, j = outcomes
         pngs["states"] = figure_png(_overlay_figure(a, j, list(STATE_CHANNELS), f"{sc.name}: states"))
         pngs["controls"] = figure_png(_overlay_figure(a, j, list(CONTROL_CHANNELS), f"{sc.name}: controls"))
-        internals = sorted({c for r in a.runs for c in r.telemetry})
+        # a signal zero throughout on both plants (no gain change rejected) would be an empty panel
+        empty = set(empty_signals(a)) & set(empty_signals(j))
+        order = list(TELEMETRY_LABELS)
+        internals = sorted({c for r in a.runs for c in r.telemetry} - empty,
+                           key=lambda c: (order.index(c) if c in order else len(order), c))
         if internals:
             pngs["internals"] = figure_png(_overlay_figure(a, j, internals, f"{sc.name}: controller internals"))
     if cases is not None:

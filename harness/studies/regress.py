@@ -62,7 +62,7 @@ from harness.report.results import fmt as _fmt
 
 __all__ = ["BASELINE_FORMAT", "BaselineCase", "BaselineFile", "BaselineTraceError", "CHECKED_VERSIONS", "CampaignEntry",
            "Case", "CaseResult", "Entry", "FALLBACK_TOLERANCE", "MAX_BASELINE_BYTES", "Moved", "NOT_DEFINITION",
-           "ScenarioEntry", "Suite", "TRACE_CHANNELS", "TRACE_FILE", "Tolerance", "Tolerances", "UNITS",
+           "NOISE_RATIO", "ScenarioEntry", "Suite", "TRACE_CHANNELS", "TRACE_FILE", "Tolerance", "Tolerances", "UNITS",
            "baseline_trace", "compare_case", "definition_sha256", "existing_baseline", "fly_campaign", "fly_scenario",
            "html_report", "junit_xml", "load_suite", "read_baseline", "run_metrics", "select", "version_differences",
            "write_baseline"]
@@ -690,6 +690,39 @@ def _overlay(r: CaseResult):
     return fig
 
 
+#: the HTML page's "largest move / tolerance" column shows a move below this fraction of its tolerance as
+#: ``< 0.01``: a rerun moves a metric by about 0.0005 of its tolerance (round-off, the compiled loop's
+#: summation order), which on every row would hide the rows that did move
+NOISE_RATIO = 0.01
+
+
+def _largest_move(w: Moved | None) -> str:
+    """The "largest move / tolerance" cell: the quantity and its ratio, noise below :data:`NOISE_RATIO` hidden."""
+    if w is None:
+        return "-"
+    if w.ratio < NOISE_RATIO:
+        return f"< {NOISE_RATIO:g}"
+    return f"{w.what}: {_fmt(w.ratio, '.3g')}"
+
+
+#: the quantities a case's "what moved" table shows unfolded, and the case table's "moved" cell names
+SHOWN_MOVES, NAMED_MOVES = 10, 4
+
+
+def _by_move(moved: list[Moved]) -> list[Moved]:
+    """``moved`` furthest beyond its tolerance first (an exact-match quantity, no tolerance, first of all)."""
+    return sorted(moved, key=lambda m: -(math.inf if m.limit is None else m.ratio))
+
+
+def _moved_cell(moved: list[Moved]) -> str:
+    """The case table's "moved" cell: how many moved, the furthest few by name."""
+    if not moved:
+        return ""
+    names = [m.what for m in _by_move(moved)]
+    more = f" and {len(names) - NAMED_MOVES} more" if len(names) > NAMED_MOVES else ""
+    return f"{len(names)}: {', '.join(names[:NAMED_MOVES])}{more}"
+
+
 def html_report(suite: str, results: list[CaseResult], version_diff: list[str], baseline: dict) -> str:
     """The single-file HTML page of a comparison: what moved, per case, with the version differences."""
     n_fail = sum(not r.passed for r in results)
@@ -713,11 +746,14 @@ def html_report(suite: str, results: list[CaseResult], version_diff: list[str], 
         result = "no baseline" if r.missing_baseline else (
             UNDETERMINED if r.undetermined else ("pass" if r.passed else "FAIL"))
         rows.append([r.case.entry, r.case.plant, r.case.controller, result,
-                     _undetermined_message(r.case) if r.undetermined else ", ".join(m.what for m in r.failures),
-                     f"{w.what}: {_fmt(w.ratio, '.3g')}" if w else "-"])
+                     _undetermined_message(r.case) if r.undetermined else _moved_cell(r.failures),
+                     _largest_move(w)])
         classes.append(UNDETERMINED if r.undetermined else ("pass" if r.passed else "fail"))
     body.append("<h2>Cases</h2>")
-    body.append(table(["entry", "plant", "controller", "result", "moved (or why undetermined)",
+    body.append(f"<p>The last column is the quantity that moved furthest relative to its tolerance (1 is the "
+                f"tolerance); a move below {NOISE_RATIO:g} of its tolerance is shown as &lt; {NOISE_RATIO:g}: at "
+                "that size it is round-off between reruns, not a change.</p>")
+    body.append(table(["entry", "plant", "controller", "result", "moved: how many, the furthest (or why undetermined)",
                        "largest move / tolerance"], rows, classes))
     failed = [r for r in results if not r.passed]
     if failed:
@@ -727,11 +763,15 @@ def html_report(suite: str, results: list[CaseResult], version_diff: list[str], 
         if r.missing_baseline:
             body.append("<p>No baseline for this case.</p>")
             continue
-        body.append(table(["quantity", "baseline", "now", "tolerance", "difference / tolerance"],
-                          [[m.what, _fmt(m.baseline, ".7g") if _finite(m.baseline) else m.baseline,
-                            _fmt(m.value, ".7g") if _finite(m.value) else m.value,
-                            "equal" if m.limit is None else _fmt(m.limit, ".3g"), _fmt(m.ratio, ".3g")]
-                           for m in r.failures]))
+        head = ["quantity", "baseline", "now", "tolerance", "difference / tolerance"]
+        moved = [[m.what, _fmt(m.baseline, ".7g") if _finite(m.baseline) else m.baseline,
+                  _fmt(m.value, ".7g") if _finite(m.value) else m.value,
+                  "equal" if m.limit is None else _fmt(m.limit, ".3g"), _fmt(m.ratio, ".3g")]
+                 for m in _by_move(r.failures)]
+        body.append(table(head, moved[:SHOWN_MOVES]))
+        if len(moved) > SHOWN_MOVES:  # the furthest moves first; the rest folded
+            body.append(f"<details><summary>{len(moved) - SHOWN_MOVES} more that moved</summary>"
+                        + table(head, moved[SHOWN_MOVES:]) + "</details>")
         if r.case.trace is not None or r.base_trace is not None:
             body.append(img(figure_png(_overlay(r)), f"{r.case.id} overlay"))
     return page(f"Regression {suite}", body)

@@ -33,7 +33,7 @@ from harness.run import ScenarioOutcome, check_critics, run_scenario
 from harness.scenario import Scenario, load_scenario
 
 __all__ = ["GAP", "LITERAL_CORRECTOR", "LITERAL_TEXT", "Row", "html_page", "literal_controller", "literal_scenario",
-           "markdown", "reproduce", "rows_of", "variant_of",
+           "footnotes", "markdown", "reproduce", "rows_of", "variant_of",
            "DEPARTURES", "DepartureRow", "departure_rows", "snac_ndi_paper_controllers"]
 
 #: the band of the report: a cost within 1 +- GAP of the paper's reproduces it; every row outside carries a note
@@ -369,6 +369,24 @@ def _departure_table(deps: list[DepartureRow]) -> tuple[list[str], list[list[str
     return head, body
 
 
+def footnotes(rows: list[Row]) -> tuple[list[int | None], list[str]]:
+    """The rows' notes as footnotes: per row the number of its note (None without one), and the notes in
+    order; rows with the same note share its number, so the table keeps one line a row."""
+    numbers: dict[str, int] = {}
+    refs: list[int | None] = []
+    for r in rows:
+        if r.note:
+            refs.append(numbers.setdefault(r.note, len(numbers) + 1))
+        else:
+            refs.append(None)
+    return refs, list(numbers)
+
+
+def _note_link(ref: int | None) -> str:
+    """The HTML table's note cell: a link to footnote ``ref`` ("" without one)."""
+    return f'<a href="#note-{ref}">[{ref}]</a>' if ref else ""
+
+
 def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7: list[Fig7Row] | None = None,
              departures: list[DepartureRow] | None = None) -> str:
     """The reproduction report in Markdown; ``fig7`` the margins of :func:`fig7_margins` (computed if None),
@@ -397,13 +415,17 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7:
         "| literal: flown | literal: verdict | literal: Jperf | literal: ratio | note |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in rows:
+    refs, notes = footnotes(rows)
+    for r, ref in zip(rows, refs):
         lit = r.literal_controller != ""
         lines.append(f"| {r.case} | {r.controller} | {r.status} | {r.verdict} | {r.why} | {r.margins} | "
                      f"{r.variant} | {_fmt(r.jperf)} | {_fmt(r.paper)} | {_fmt(r.ratio, '.3f')} | "
                      f"{r.literal_controller} | {r.literal_variant} | {r.literal_cell} | "
                      f"{_fmt(r.literal_jperf) if lit else ''} | {_fmt(r.literal_ratio, '.3f') if lit else ''} | "
-                     f"{r.note} |")
+                     f"{f'[{ref}](#note-{ref})' if ref else ''} |")
+    if notes:
+        lines += ["", "Notes:", ""]
+        lines += [f"{i}. <a id=\"note-{i}\"></a>{n}" for i, n in enumerate(notes, 1)]
     if departures:
         head, body = _departure_table(departures)
         lines += ["", "## The literal variant, one departure at a time", "", DEPARTURES_TEXT, "",
@@ -446,7 +468,8 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
              "<th>flown (default)</th><th>Jperf here</th><th>Jperf paper</th><th>ratio</th><th>literal: controller</th>"
              "<th>literal: flown</th><th>literal: verdict</th><th>literal: Jperf</th><th>literal: ratio</th>"
              "<th>note</th></tr>")]
-    for r in md_rows:
+    refs, notes = footnotes(md_rows)
+    for r, ref in zip(md_rows, refs):
         flag = ' class="gap"' if r.ratio is not None and abs(r.ratio - 1) > GAP else ""
         lit = r.literal_controller != ""
         body.append(f"<tr{flag}><td>{esc(r.case)}</td><td>{esc(r.controller)}</td><td>{esc(r.status)}</td>"
@@ -457,8 +480,11 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
                     f"<td class=\"{esc(r.literal_verdict)}\">{esc(r.literal_cell)}</td>"
                     f"<td>{_fmt(r.literal_jperf) if lit else ''}</td>"
                     f"<td>{_fmt(r.literal_ratio, '.3f') if lit else ''}</td>"
-                    f"<td>{esc(r.note)}</td></tr>")
+                    f"<td>{_note_link(ref)}</td></tr>")
     body.append("</table>")
+    if notes:  # footnotes, not a column: a column of paragraphs made every row a wall of text
+        body.append("<ol class='notes'>" + "".join(f"<li id='note-{i}'>{esc(n)}</li>" for i, n in enumerate(notes, 1))
+                    + "</ol>")
     if departures:
         head, rows_ = _departure_table(departures)
         body += ["<h2>The literal variant, one departure at a time</h2>", f"<p>{esc(DEPARTURES_TEXT)}</p>",
@@ -483,7 +509,7 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
     style = ("body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
              "td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%}tr.gap td{background:#fff3e0}"
              "td.fail{color:#b00000;font-weight:bold}td.undetermined{color:#8a5a00;background:#ffe082;"
-             "font-weight:bold}img{max-width:100%}")
+             "font-weight:bold}img{max-width:100%}ol.notes li{font-size:90%;margin:0.3em 0}")
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>Reproduction report</title>"
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 
