@@ -149,8 +149,9 @@ def test_campaign_report_counts_undetermined_apart_from_passes(with_reason):
     assert any("ndi " in line and "2 (0.500" in line for line in pass_table(df))
     order = list(worst(df)["ndi"]["verdict"])
     assert order == ["fail", "undetermined", "undetermined", "pass"]
-    if with_reason:
-        assert "final_window: no final window" in md and "<th>verdict_reason</th>" in page
+    if with_reason:  # the worst samples say why a run is undetermined, in their "why" column
+        assert "final_window: no final window" in md and "<th>why</th>" in page
+        assert "<td>final_window: no final window</td>" in page
     else:
         assert "verdict_reason" not in md
 

@@ -82,7 +82,7 @@ def metric_unit(name: str) -> str:
     return ""
 
 
-def _models(tp: object) -> list[type]:
+def _models(tp: object) -> list[Any]:
     """The pydantic models an annotation holds (``list[X]``, ``dict[str, X]``, ``X | None``, a tagged union)."""
     from pydantic import BaseModel
 
@@ -133,7 +133,9 @@ def field_label(base: Mapping | None, path: str) -> tuple[str, str, str]:
     """
     from harness.scenario import Scenario
 
-    parts, model, node, item = path.split("."), Scenario, base or {}, {}
+    parts, node = path.split("."), base or {}
+    item: Mapping = {}
+    model: Any = Scenario
     context: list[str] = []
     i = 0
     while i < len(parts):

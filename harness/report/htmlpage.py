@@ -49,7 +49,7 @@ def table(header: Sequence[str], rows: Sequence[Sequence[object]], classes: Sequ
     return "".join(out) + "</table>"
 
 
-def md_table(header: list[str], rows: list[list[object]]) -> list[str]:
+def md_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> list[str]:
     """A Markdown table as lines ('|' in a cell written as '/')."""
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
             *("| " + " | ".join(str(c).replace("|", "/") for c in r) + " |" for r in rows)]

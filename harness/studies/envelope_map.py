@@ -166,7 +166,8 @@ def envelope_map_figure(cases: list[dict], quantities: list[str], model: str,
     ax.legend(handles=[Patch(color="#a5d6a7", label="pass: every quantity within tolerance"),
                        Patch(color="#ef9a9a", label="fail: a quantity over tolerance"),
                        Patch(color="#bdbdbd", label="fail: a plant cannot trim")],
-              loc="upper center", bbox_to_anchor=(0.5, -0.2), fontsize=7, ncol=2, frameon=False)
+              # below the x label: 0.5 in under the axes whatever its height (a grid of one altitude is short)
+              loc="upper center", bbox_to_anchor=(0.5, -0.5 / (cell_h * len(h))), fontsize=7, ncol=2, frameon=False)
     for extra in axes[n:]:
         extra.set_visible(False)
     if mesh is not None:
