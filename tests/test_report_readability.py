@@ -176,3 +176,26 @@ def test_reproduction_notes_are_footnotes_shared_by_rows_with_the_same_note():
     page = html_page(rows, [], Path("."), "analytic", fig7=[])
     assert '<td><a href="#note-1">[1]</a></td></tr>' in page and f"<li id='note-1'>{long}</li>" in page
     assert page.count(long) == 1
+
+
+def test_run_margins_over_whole_columns_agree_with_the_robustness_of_each_run():
+    from harness.campaign.report import margins
+    from harness.falsify.objective import PENALTY, UNMEASURED, robustness
+
+    df = pd.DataFrame({
+        "controller": ["a"] * 6, "status": ["ok", "ok", "diverged", "ok", "ok", "failed"],
+        "verdict": ["pass", "fail", "fail", "fail", "undetermined", "fail"],
+        "metrics.x": [1.0, 1.0, 1.0, 1.0, 1.0, np.nan],  # the last never flew (its trim failed)
+        "criteria.a.passed": pd.array([True, False, True, None, None, None], dtype="boolean"),
+        "criteria.a.margin_nd": [0.4, -0.2, 0.3, np.nan, np.nan, np.nan],
+        "criteria.flag.passed": pd.array([True, True, True, False, None, None], dtype="boolean"),
+        "criteria.flag.margin_nd": [np.nan] * 6,  # a discrete criterion: no continuous margin
+    })
+    got = margins(df)
+    records = df.astype(object).where(df.notna(), None).to_dict("records")
+    for i in range(5):
+        want = robustness([records[i]])
+        assert got.loc[i, "margin"] == pytest.approx(want.margin) and got.loc[i, "criterion"] == (want.criterion or "")
+    assert list(got["margin"][:5]) == pytest.approx([0.4, -0.2, PENALTY, PENALTY, UNMEASURED])
+    assert list(got["criterion"][:5]) == ["a", "a", "status", "flag", ""]
+    assert math.isnan(got.loc[5, "margin"])

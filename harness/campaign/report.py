@@ -36,11 +36,11 @@ from typing import Any, get_args, get_origin
 import numpy as np
 import pandas as pd
 
-from harness.falsify.objective import robustness
+from harness.falsify.objective import PENALTY, UNMEASURED
 from harness.report.plots import TELEMETRY_LABELS
 from harness.report.results import fmt as _fmt
 
-__all__ = ["METRIC_GROUPS", "NOISE_FREE_ROWS", "UNIT_SUFFIXES", "Z95", "criteria_columns", "criteria_summary",
+__all__ = ["METRIC_GROUPS", "MAP_ROWS", "UNIT_SUFFIXES", "Z95", "criteria_columns", "criteria_summary",
            "failing", "field_label", "html_page", "influence", "judged", "margins", "markdown", "metric_columns",
            "metric_groups", "metric_summary", "metric_unit", "pass_rates", "pass_table", "passed", "refly_command",
            "undetermined", "wilson", "worst", "write_report"]
@@ -68,7 +68,7 @@ METRIC_GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 #: runs per controller the map and :func:`influence` read at most (a random subset, said in the report): a
 #: million points draw as one blot and take minutes to rank
-NOISE_FREE_ROWS = 20_000
+MAP_ROWS = 20_000
 #: the map's colour scale ends at these normalised margins (a margin is at most 1: a metric at 0 under a max)
 MARGIN_LOW, MARGIN_HIGH = -3.0, 1.0
 
@@ -286,20 +286,39 @@ def _metric_flown(df: pd.DataFrame) -> pd.Series:
 
 
 def margins(df: pd.DataFrame) -> pd.DataFrame:
-    """Per row of a results table, the run's ``margin`` (:func:`harness.falsify.objective.robustness` of the
-    run alone: its smallest normalised criterion margin, -1 for a run that did not end ok; NaN for a run
-    never flown) and the ``criterion`` that sets it."""
-    cols = [c for c in df if c in ("controller", "status", "verdict", "verdict_reason", "reason")
-            or (c.startswith("criteria.") and c.endswith((".passed", ".margin_nd")))]
-    sub = df[cols].astype(object)
-    records = sub.where(sub.notna(), None).to_dict("records")
+    """Per row of a results table, the run's ``margin`` and the ``criterion`` that sets it: what
+    :func:`harness.falsify.objective.robustness` gives the run alone (its smallest normalised criterion margin;
+    :data:`~harness.falsify.objective.PENALTY` for a run that did not end ok, or a failed criterion without a
+    margin; :data:`~harness.falsify.objective.UNMEASURED` with nothing to score), NaN for a run never flown.
+    The same rules over whole columns (tests/test_report_readability.py holds the two to agree): per row in
+    Python a million-run campaign took minutes."""
+    n = len(df)
+    names = [c[len("criteria."):-len(".passed")] for c in df.columns
+             if c.startswith("criteria.") and c.endswith(".passed")]
+    # column 0 the status, then each criterion in the table's order: a score (inf: not scored) and whether it is
+    # a stated value rather than a measured margin (it wins a tie, as in robustness)
+    score = np.full((n, len(names) + 1), np.inf)
+    stated = np.zeros((n, len(names) + 1), bool)
+    bad_status = (df["status"] != "ok").to_numpy(bool)
+    score[bad_status, 0], stated[:, 0] = PENALTY, True
+    for j, name in enumerate(names, 1):
+        p = df[f"criteria.{name}.passed"].astype("boolean")
+        judged, ok = p.notna().to_numpy(bool), p.fillna(False).to_numpy(bool)
+        col = f"criteria.{name}.margin_nd"
+        m = pd.to_numeric(df[col], errors="coerce").to_numpy(float) if col in df else np.full(n, np.nan)
+        fin = np.isfinite(m)
+        score[judged & fin, j] = m[judged & fin]
+        discrete = judged & ~ok & ~fin
+        score[discrete, j], stated[discrete, j] = PENALTY, True
+    low = score.min(axis=1)
+    at = score == low[:, None]
+    pick = np.where((at & stated).any(axis=1), np.argmax(at & stated, axis=1), np.argmax(at, axis=1))
+    labels = np.array(["status", *names], dtype=object)
+    scored = np.isfinite(low)
+    margin = np.where(scored, low, UNMEASURED)
+    crit = np.where(scored, labels[pick], "")
     flown = _metric_flown(df).to_numpy(bool)
-    margin, crit = np.full(len(df), np.nan), [""] * len(df)
-    for i, (rec, f) in enumerate(zip(records, flown)):
-        if not f:
-            continue
-        r = robustness([{**rec, "metrics.flown": 1.0}])
-        margin[i], crit[i] = r.margin, r.criterion or ""
+    margin[~flown], crit[~flown] = np.nan, ""
     return pd.DataFrame({"margin": margin, "criterion": crit}, index=df.index)
 
 
@@ -354,8 +373,8 @@ def _influence_table(c, df: pd.DataFrame, m: pd.DataFrame, paths: list[str]) -> 
 
 
 def _sampled(df: pd.DataFrame) -> pd.DataFrame:
-    """At most :data:`NOISE_FREE_ROWS` runs per controller (a fixed random subset)."""
-    parts = [g if len(g) <= NOISE_FREE_ROWS else g.sample(NOISE_FREE_ROWS, random_state=0)
+    """At most :data:`MAP_ROWS` runs per controller (a fixed random subset)."""
+    parts = [g if len(g) <= MAP_ROWS else g.sample(MAP_ROWS, random_state=0)
              for _, g in df.groupby("controller", sort=False)]
     return pd.concat(parts).sort_index() if parts else df
 
@@ -645,8 +664,8 @@ def _map_text(c, df: pd.DataFrame, ranked: pd.DataFrame) -> str:
                          for i, p in enumerate(top))
     n = int(df.groupby("controller").size().min())
     chance = 4 / max(n - 1, 1)
-    sampled = (f" The map and the measure read a random {NOISE_FREE_ROWS} runs of each controller."
-               if len(df) > NOISE_FREE_ROWS * df["controller"].nunique() else "")
+    sampled = (f" The map and the measure read a random {MAP_ROWS} runs of each controller."
+               if len(df) > MAP_ROWS * df["controller"].nunique() else "")
     weak = [field_label(base, p)[0] for i, p in enumerate(top) if not ranked.loc[i, "largest"] > chance]
     caveat = (f" {' and '.join(weak)} explain{'s' if len(weak) == 1 else ''} no more than chance would: the margin "
               "does not depend on it here." if weak else "")
