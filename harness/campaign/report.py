@@ -473,6 +473,15 @@ def _figures(df: pd.DataFrame, c, ranked: pd.DataFrame, m: pd.DataFrame) -> dict
     top = list(ranked["path"][:2])
     shapes = (("o", sok, 18, "passes"), ("s", sund, 22, "undetermined"), ("X", sfail, 40, "fails"))
 
+    def margin_axis(ax, values: np.ndarray) -> None:
+        """A margin axis with its 0 drawn: linear while every margin is within 2 limits of 0, else linear
+        within one limit and logarithmic beyond (a diverged run 30 limits out would flatten the rest)."""
+        ax.axhline(0, color="k", lw=0.6)
+        fin = values[np.isfinite(values)]
+        if len(fin) and np.abs(fin).max() > 2.0:
+            ax.set_yscale("symlog", linthresh=1.0)
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+
     if top:
         ncol = min(3, len(ctrls))
         nrow = math.ceil(len(ctrls) / ncol)
@@ -502,12 +511,11 @@ def _figures(df: pd.DataFrame, c, ranked: pd.DataFrame, m: pd.DataFrame) -> dict
                 ax.set_ylabel(_axis_label(base, top[1], 34), fontsize=8)
             else:
                 ax.set_ylabel("margin [-]", fontsize=8)
-                ax.set_yscale("symlog", linthresh=1.0)
-                ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-                ax.axhline(0, color="k", lw=0.6)
-            for cats, setter in ((cats_x, ax.set_xticks), (cats_y, ax.set_yticks)):
-                if cats:
-                    setter(range(len(cats)), cats)
+                margin_axis(ax, sm)
+            if cats_x:
+                ax.set_xticks(range(len(cats_x)), cats_x)
+            if cats_y:  # upright names would run into the axis label
+                ax.set_yticks(range(len(cats_y)), cats_y, rotation=90, va="center")
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3)
         for ax in axes.ravel()[len(ctrls):]:
@@ -536,9 +544,7 @@ def _figures(df: pd.DataFrame, c, ranked: pd.DataFrame, m: pd.DataFrame) -> dict
                     w = sel & which
                     ax.scatter(xs[w], sm[w], s=0.6 * size, marker=marker, color=colour[ctrl], alpha=0.75, lw=0,
                                label=ctrl if marker == "o" else None)
-            ax.axhline(0, color="k", lw=0.6)
-            ax.set_yscale("symlog", linthresh=1.0)  # linear within one limit of 0, logarithmic beyond
-            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            margin_axis(ax, sm)
             ax.set_xlabel(_axis_label(base, p, 40), fontsize=8)
             ax.set_ylabel("margin [-]", fontsize=8)
             ax.set_title(f"\u03b7\u00b2 = {ranked.loc[k, 'largest']:.2f}", fontsize=8)
@@ -658,7 +664,8 @@ def _map_text(c, df: pd.DataFrame, ranked: pd.DataFrame) -> str:
     """The paragraph above the failure map: which parameters it shows, by what measure."""
     base = getattr(c, "base", None)
     if ranked.empty:
-        return "No dispersed parameter varies: there is no map."
+        return ("No criteria recorded: there is no margin to map." if not criteria_columns(df) else
+                "No dispersed parameter varies: there is no map.")
     top = list(ranked["path"][:2])
     names = " and ".join(f"{field_label(base, p)[0]} (\u03b7\u00b2 {ranked.loc[i, 'largest']:.2f})"
                          for i, p in enumerate(top))
@@ -739,7 +746,9 @@ def _analysis(c, df: pd.DataFrame) -> tuple[list[str], pd.DataFrame, pd.DataFram
     ctrls = list(dict.fromkeys(df["controller"]))
     m = margins(df)
     sub = _sampled(df)
-    return ctrls, m, _influence_table(c, sub, m.loc[sub.index], list(c.paths))
+    # without criteria every run scores the same: there is nothing to map
+    paths = list(c.paths) if criteria_columns(df) else []
+    return ctrls, m, _influence_table(c, sub, m.loc[sub.index], paths)
 
 
 def _details_html(summary: str, inner: str) -> str:
