@@ -177,6 +177,8 @@ def main() -> int:
             t0 = time.perf_counter()
             page = BUILDERS[name](work)
             built = time.perf_counter() - t0
+            for old in [*out.glob(f"{name}_[0-9]*.png"), *out.glob(f"{name}_open_[0-9]*.png")]:
+                old.unlink()  # this script's tiles of an earlier run (the directory is marked as its own)
             tiles = screenshot(page, out / name, args.height, args.tile)
             text = page.read_text(encoding="utf-8")
             if "<details" in text:  # the folded sections, unfolded: what a reader finds on opening them

@@ -660,12 +660,12 @@ def _pass_rows(df: pd.DataFrame) -> tuple[list[list[str]], list[list[str]]]:
     return rows, cells
 
 
-def _map_text(c, df: pd.DataFrame, ranked: pd.DataFrame) -> str:
-    """The paragraph above the failure map: which parameters it shows, by what measure."""
+def _map_text(c, df: pd.DataFrame, ranked: pd.DataFrame) -> tuple[str, str]:
+    """The paragraphs above the failure map: which parameters it shows, and by what measure ("" without a map)."""
     base = getattr(c, "base", None)
     if ranked.empty:
         return ("No criteria recorded: there is no margin to map." if not criteria_columns(df) else
-                "No dispersed parameter varies: there is no map.")
+                "No dispersed parameter varies: there is no map."), ""
     top = list(ranked["path"][:2])
     names = " and ".join(f"{field_label(base, p)[0]} (\u03b7\u00b2 {ranked.loc[i, 'largest']:.2f})"
                          for i, p in enumerate(top))
@@ -676,10 +676,11 @@ def _map_text(c, df: pd.DataFrame, ranked: pd.DataFrame) -> str:
     weak = [field_label(base, p)[0] for i, p in enumerate(top) if not ranked.loc[i, "largest"] > chance]
     caveat = (f" {' and '.join(weak)} explain{'s' if len(weak) == 1 else ''} no more than chance would: the margin "
               "does not depend on it here." if weak else "")
-    return (f"The parameters that matter most are {names}. Measure: \u03b7\u00b2 of the margin's ranks between "
-            "the parameter's quintiles (or its values, when it takes six or fewer): the share of the ordering of "
-            "the margin the parameter alone explains, 0 none, 1 all; the largest over the controllers (by chance "
-            f"alone about {chance:.2f} with {n} runs a controller).{caveat} {_MARGIN_NOTE}{sampled}")
+    return (f"The parameters that matter most are {names}.{caveat}",
+            "Measure: \u03b7\u00b2 of the margin's ranks between the parameter's quintiles (or its values, when it "
+            "takes six or fewer): the share of the ordering of the margin the parameter alone explains, 0 none, 1 "
+            f"all; the largest over the controllers (by chance alone about {chance:.2f} with {n} runs a "
+            f"controller). {_MARGIN_NOTE}{sampled}")
 
 
 def _influence_rows(c, ranked: pd.DataFrame, ctrls: list[str]) -> tuple[list[str], list[list[str]]]:
@@ -770,7 +771,8 @@ def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analysi
     lines += ["## Pass rate", "", _PASS_NOTE, "", *md_table(_PASS_HEAD, rows), ""]
     if "pass_rate" in figures:
         lines += ["![pass rate](figures/pass_rate.png)", ""]
-    lines += ["## Where it fails", "", _map_text(c, df, ranked), ""]
+    what, how = _map_text(c, df, ranked)
+    lines += ["## Where it fails", "", what, "", *([how, ""] if how else [])]
     if "failure_map" in figures:
         lines += ["![failure map](figures/failure_map.png)", ""]
     if not ranked.empty:
@@ -821,7 +823,9 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analys
     body += ["<h2>Pass rate</h2>", f"<p>{esc(_PASS_NOTE)}</p>",
              "<div class='side'>" + table(_PASS_HEAD, rows, cell_classes=cells) + fig("pass_rate", "pass rate")
              + "</div>"]
-    body += ["<h2>Where it fails</h2>", f"<p>{esc(_map_text(c, df, ranked))}</p>", fig("failure_map", "failure map")]
+    what, how = _map_text(c, df, ranked)
+    body += ["<h2>Where it fails</h2>", f"<p>{esc(what)}</p>", f"<p class='how'>{esc(how)}</p>" if how else "",
+             fig("failure_map", "failure map")]
     if not ranked.empty:
         body.append(table(*_influence_rows(c, ranked, ctrls)))
     if criteria_columns(df):
@@ -849,8 +853,9 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analys
         body.append("<h2>Metrics (median [5%, 95%])</h2>")
         body += [_details_html(f"{title} ({len(cols)})", table(*metric_summary(df, cols))) for title, cols in groups]
     # side by side: the pass-rate table and its bar chart; the re-fly commands in code type
-    style = ("<style>.side{display:flex;gap:2em;align-items:flex-start}.side img{max-width:24em}"
-             "td.refly{font-family:monospace;font-size:80%}summary{cursor:pointer;margin:0.3em 0}</style>")
+    style = ("<style>.side{display:grid;grid-template-columns:max-content 24em;gap:2em;align-items:start}"
+             ".side img{width:24em}p.how{font-size:85%;color:#444}td.refly{font-family:monospace;font-size:80%}"
+             "summary{cursor:pointer;margin:0.3em 0}</style>")
     return page(f"Campaign {c.spec.name}", [style, *body])
 
 
