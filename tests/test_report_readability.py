@@ -199,3 +199,11 @@ def test_run_margins_over_whole_columns_agree_with_the_robustness_of_each_run():
     assert list(got["margin"][:5]) == pytest.approx([0.4, -0.2, PENALTY, PENALTY, UNMEASURED])
     assert list(got["criterion"][:5]) == ["a", "a", "status", "flag", ""]
     assert math.isnan(got.loc[5, "margin"])
+
+
+def test_fidelity_channel_tables_carry_each_channels_unit():
+    from harness.studies.fidelity import channel_unit
+
+    assert [channel_unit(c) for c in ("U_fps", "thrust_lbf", "ku", "ktheta", "abc_w_pitch", "gain_rejections")] == \
+        ["ft/s", "lbf", "1/s", "1/s^2", "deg/s^2", "count"]
+    assert channel_unit("kq", SimpleNamespace(ndi=SimpleNamespace(pitch_rate_feedback="eq23"))) == "1/s"

@@ -53,7 +53,7 @@ from harness.studies.doublets import POINTS as DOUBLET_POINTS
 from harness.studies.envelope_map import QUANTITY_LABEL, envelope_map_figure, grid_of, summary_table
 
 __all__ = ["CHANNEL_TOLERANCE", "CONTROL_CHANNELS", "ChannelDiff", "ENVELOPE", "OPEN_LOOP_TOLERANCE", "STATE_CHANNELS",
-           "UNITS", "channel_diffs", "closed_loop_rows", "fly_both", "open_loop_cases", "parse_grid",
+           "UNITS", "channel_diffs", "channel_unit", "closed_loop_rows", "fly_both", "open_loop_cases", "parse_grid",
            "parse_tolerances", "scenario_tolerances", "tolerance_text", "write_report"]
 
 #: closed-loop tolerances, JSBSim minus analytic: (largest |difference|, RMS difference), channel units
@@ -186,6 +186,15 @@ def closed_loop_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
     return rows
 
 
+def channel_unit(ch: str, sc: Scenario | None = None) -> str:
+    """The unit of a compared channel: a state's or control's (:data:`UNITS`), else a controller internal's as
+    telemetry.png labels it (kq's depends on the scenario's ``ndi.pitch_rate_feedback``)."""
+    if ch in UNITS:
+        return UNITS[ch]
+    label = telemetry_label(ch, getattr(getattr(sc, "ndi", None), "pitch_rate_feedback", "eq34"))
+    return label[label.rindex("[") + 1:-1]
+
+
 def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels: list[str], title: str):
     """Rows of channels; left: analytic solid and JSBSim dashed, one colour per controller; right:
     JSBSim minus analytic. The legend sits outside the axes, right of the figure."""
@@ -209,11 +218,10 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
             if sa is not None and sj is not None and n:
                 axes[row, 1].plot(a.t[:n], sj[:n] - sa[:n], color=colour, lw=1.0)
     for row, ch in enumerate(channels):
-        if ch in UNITS:
-            label, unit = f"{ch} [{UNITS[ch]}]", f" [{UNITS[ch]}]"
-        else:  # a controller internal: its quantity and unit, as telemetry.png labels it
-            label = telemetry_label(ch, getattr(getattr(analytic.scenario, "ndi", None), "pitch_rate_feedback", "eq34"))
-            unit = label[label.rindex(" ["):]
+        unit = f" [{channel_unit(ch, analytic.scenario)}]"
+        # a controller internal by its quantity, as telemetry.png labels it
+        label = f"{ch}{unit}" if ch in UNITS else telemetry_label(
+            ch, getattr(getattr(analytic.scenario, "ndi", None), "pitch_rate_feedback", "eq34"))
         axes[row, 0].set_ylabel(textwrap.fill(label, 22), fontsize=8)
         axes[row, 1].set_ylabel(textwrap.fill(f"JSBSim - analytic{unit}", 22), fontsize=8)
         tol = CHANNEL_TOLERANCE.get(ch)
@@ -426,8 +434,9 @@ def _closed_loop_md(sc: Scenario, rows: list[dict]) -> list[str]:
                          f"{r['status_analytic']} / {r['status_jsbsim']}"] for r in rows]), ""]
     for r in rows:
         lines += [f"### {r['controller']}: {r['verdict']}", ""]
-        lines += md_table(["channel", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
-                          [[ch, _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]), _fmt(d["t_max_s"], ".2f"),
+        lines += md_table(["channel", "unit", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
+                          [[ch, channel_unit(ch, sc), _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]),
+                            _fmt(d["t_max_s"], ".2f"),
                             f"{_fmt(d['tolerance_max'])} / {_fmt(d['tolerance_rms'])}" if d["tolerance_max"] is not None
                             else "not judged", d["verdict"]] for ch, d in r["channels"].items()]) + [""]
     lines += ["![states](states.png)", "", "![controls](controls.png)", ""]
@@ -450,8 +459,9 @@ def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) ->
     for r in rows:
         body.append(f"<h3>{esc(r['controller'])}: {esc(r['verdict'])}</h3>")
         items = list(r["channels"].items())
-        body.append(table(["channel", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
-                          [[ch, _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]), _fmt(d["t_max_s"], ".2f"),
+        body.append(table(["channel", "unit", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
+                          [[ch, channel_unit(ch, sc), _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]),
+                            _fmt(d["t_max_s"], ".2f"),
                             f"{_fmt(d['tolerance_max'])} / {_fmt(d['tolerance_rms'])}"
                             if d["tolerance_max"] is not None else "not judged", d["verdict"]] for ch, d in items],
                           [d["verdict"] if d["verdict"] != "-" else "" for _, d in items]))
