@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import textwrap
 from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -45,6 +46,7 @@ from harness.loop.simulate import RunResult
 from harness.provenance import versions
 from harness.report.htmlpage import esc, figure_png, img, md_table, page, table
 from harness.report.output import StagedOutput, atomic_dir, strict_json
+from harness.report.plots import TELEMETRY_LABELS, empty_signals, telemetry_label
 from harness.report.results import fmt as _fmt
 from harness.run import ScenarioOutcome, run_scenario
 from harness.scenario import CostReference, Scenario, load_scenario
@@ -53,7 +55,7 @@ from harness.studies.doublets import POINTS as DOUBLET_POINTS
 from harness.studies.envelope_map import QUANTITY_LABEL, envelope_map_figure, grid_of, summary_table
 
 __all__ = ["CHANNEL_TOLERANCE", "CONTROL_CHANNELS", "ChannelDiff", "ENVELOPE", "OPEN_LOOP_TOLERANCE", "STATE_CHANNELS",
-           "UNITS", "channel_diffs", "closed_loop_rows", "fly_both", "open_loop_cases", "parse_grid",
+           "UNITS", "channel_diffs", "channel_unit", "closed_loop_rows", "fly_both", "open_loop_cases", "parse_grid",
            "parse_tolerances", "scenario_tolerances", "tolerance_text", "write_report"]
 
 #: closed-loop tolerances, JSBSim minus analytic: (largest |difference|, RMS difference), channel units
@@ -186,6 +188,15 @@ def closed_loop_rows(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome,
     return rows
 
 
+def channel_unit(ch: str, sc: Scenario | None = None) -> str:
+    """The unit of a compared channel: a state's or control's (:data:`UNITS`), else a controller internal's as
+    telemetry.png labels it (kq's depends on the scenario's ``ndi.pitch_rate_feedback``)."""
+    if ch in UNITS:
+        return UNITS[ch]
+    label = telemetry_label(ch, getattr(getattr(sc, "ndi", None), "pitch_rate_feedback", "eq34"))
+    return label[label.rindex("[") + 1:-1]
+
+
 def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels: list[str], title: str):
     """Rows of channels; left: analytic solid and JSBSim dashed, one colour per controller; right:
     JSBSim minus analytic. The legend sits outside the axes, right of the figure."""
@@ -209,9 +220,12 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
             if sa is not None and sj is not None and n:
                 axes[row, 1].plot(a.t[:n], sj[:n] - sa[:n], color=colour, lw=1.0)
     for row, ch in enumerate(channels):
-        unit = f" [{UNITS[ch]}]" if ch in UNITS else ""
-        axes[row, 0].set_ylabel(f"{ch}{unit}", fontsize=8)
-        axes[row, 1].set_ylabel(f"JSBSim - analytic{unit}", fontsize=8)
+        unit = f" [{channel_unit(ch, analytic.scenario)}]"
+        # a controller internal by its quantity, as telemetry.png labels it
+        label = f"{ch}{unit}" if ch in UNITS else telemetry_label(
+            ch, getattr(getattr(analytic.scenario, "ndi", None), "pitch_rate_feedback", "eq34"))
+        axes[row, 0].set_ylabel(textwrap.fill(label, 22), fontsize=8)
+        axes[row, 1].set_ylabel(textwrap.fill(f"JSBSim - analytic{unit}", 22), fontsize=8)
         tol = CHANNEL_TOLERANCE.get(ch)
         if tol:
             for s in (-1, 1):
@@ -224,9 +238,10 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
     handles += [plt.Line2D([], [], color="k", lw=1.1, label="analytic plant"),
                 plt.Line2D([], [], color="k", lw=1.1, ls="--", label="JSBSim"),
                 plt.Line2D([], [], color="k", lw=0.6, ls=":", label="tolerance (max)")]
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 0.95), fontsize=8)
+    height = fig.get_figheight()
+    fig.suptitle(title, y=1 - 0.12 / height, va="top")
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / height))  # the top 0.45 in is the title's: no axes under it
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1 - 0.45 / height), fontsize=8)
     return fig
 
 
@@ -324,9 +339,10 @@ def _modes_figure(cases: list[dict], model: str):
             ax.plot(V, [r["analytic"] for r in row], color=f"C{ai}", marker="o", label=f"analytic, {h:g} ft")
             ax.plot(V, [r["jsbsim"] for r in row], color=f"C{ai}", marker="s", ls="--", label=f"JSBSim, {h:g} ft")
     for ax, q in zip(axes, qs):
-        label, _, unit = QUANTITY_LABEL[q]
-        ax.set_title(f"{label} [{unit}]" if unit else label, fontsize=9)
-        ax.set_xlabel("airspeed [ft/s]", fontsize=8)
+        label, short, unit = QUANTITY_LABEL[q]
+        ax.set_title(label, fontsize=9)
+        ax.set_ylabel(f"{short} [{unit or '-'}]", fontsize=8)
+        ax.set_xlabel("true airspeed [ft/s]", fontsize=8)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
     handles, labels = axes[0].get_legend_handles_labels()
@@ -420,8 +436,9 @@ def _closed_loop_md(sc: Scenario, rows: list[dict]) -> list[str]:
                          f"{r['status_analytic']} / {r['status_jsbsim']}"] for r in rows]), ""]
     for r in rows:
         lines += [f"### {r['controller']}: {r['verdict']}", ""]
-        lines += md_table(["channel", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
-                          [[ch, _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]), _fmt(d["t_max_s"], ".2f"),
+        lines += md_table(["channel", "unit", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
+                          [[ch, channel_unit(ch, sc), _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]),
+                            _fmt(d["t_max_s"], ".2f"),
                             f"{_fmt(d['tolerance_max'])} / {_fmt(d['tolerance_rms'])}" if d["tolerance_max"] is not None
                             else "not judged", d["verdict"]] for ch, d in r["channels"].items()]) + [""]
     lines += ["![states](states.png)", "", "![controls](controls.png)", ""]
@@ -444,8 +461,9 @@ def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) ->
     for r in rows:
         body.append(f"<h3>{esc(r['controller'])}: {esc(r['verdict'])}</h3>")
         items = list(r["channels"].items())
-        body.append(table(["channel", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
-                          [[ch, _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]), _fmt(d["t_max_s"], ".2f"),
+        body.append(table(["channel", "unit", "RMS", "max", "at t [s]", "tolerance max / RMS", "verdict"],
+                          [[ch, channel_unit(ch, sc), _fmt(d["rms"]), _fmt(d["jsbsim_minus_analytic"]),
+                            _fmt(d["t_max_s"], ".2f"),
                             f"{_fmt(d['tolerance_max'])} / {_fmt(d['tolerance_rms'])}"
                             if d["tolerance_max"] is not None else "not judged", d["verdict"]] for ch, d in items],
                           [d["verdict"] if d["verdict"] != "-" else "" for _, d in items]))
@@ -465,7 +483,11 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
         a, j = outcomes
         figures["states"] = lambda: _overlay_figure(a, j, list(STATE_CHANNELS), f"{sc.name}: states")
         figures["controls"] = lambda: _overlay_figure(a, j, list(CONTROL_CHANNELS), f"{sc.name}: controls")
-        internals = sorted({c for r in a.runs for c in r.telemetry})
+        # a signal zero throughout on both plants (no gain change rejected) would be an empty panel
+        empty = set(empty_signals(a)) & set(empty_signals(j))
+        order = list(TELEMETRY_LABELS)
+        internals = sorted({c for r in a.runs for c in r.telemetry} - empty,
+                           key=lambda c: (order.index(c) if c in order else len(order), c))
         if internals:
             figures["internals"] = lambda: _overlay_figure(a, j, internals, f"{sc.name}: controller internals")
     if cases is not None:
