@@ -1,0 +1,121 @@
+"""JSBSim end to end: ``harness run`` of a long flight as a ratio to bare ``fdm.run()``, measured in one run.
+
+    python3 benchmarks/bench_jsbsim_e2e.py [--seconds 900] [--pairs 1] [--modes default,no-plots,...]
+
+The flight is issue 25's: SNAC-NDI+ABC on JSBSim's c172p, ``dt_s: 0.01``, ``jsbsim: {fdm_rate_hz: 200}``,
+a 10 ft/s speed step at 5 s, ``--seconds`` long. Each mode runs ``python -m harness run FILE --plant jsbsim``
+as a subprocess (start-up, trim, flight, analysis and the mode's outputs all included), paired with the
+yardstick timed just before it in this process: the trimmed FDM stepped ``fdm.run()`` at 200 Hz for the same
+simulated time and nothing else (:func:`bench_jsbsim.bare`). Pairing keeps the ratio meaningful on a machine
+whose load drifts; with ``--pairs`` above 1 the median of the pairs' ratios is printed.
+
+Two ratios per mode: wall clock (the target's, issue 25: at least 0.5, moonshot 0.7) and CPU time (the
+subprocess's user + system against the yardstick's; on a shared machine the steadier one, and equal to the
+wall ratio on an idle one for a single-threaded run). Not collected by pytest.
+"""
+from __future__ import annotations
+
+import argparse
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from bench_jsbsim import bare  # a sibling module: the scripts run as python benchmarks/X.py
+
+from aircraft_models.aircraft import load_aircraft
+from aircraft_models.jsbsim.plant import JSBSimPlant
+
+FDM_HZ = 200.0
+TARGET, MOONSHOT = 0.5, 0.7
+#: mode -> the ``harness run`` options it adds
+MODES = {"default": [], "no-plots": ["--no-plots"], "csv": ["--format", "csv"], "parquet": ["--format", "parquet"],
+         "no-plots-parquet": ["--no-plots", "--format", "parquet"], "no-plots-csv": ["--no-plots", "--format", "csv"]}
+
+SCENARIO = """name: jsbsim_e2e
+description: "issue 25's long JSBSim flight (benchmarks/bench_jsbsim_e2e.py)"
+aircraft: cessna182
+plant: jsbsim
+trim: {{airspeed_fps: 168.9, altitude_ft: 1000}}
+duration_s: {seconds}
+dt_s: 0.01
+jsbsim: {{fdm_rate_hz: 200}}
+commands:
+  - {{channel: U, time_s: 5.0, size: 10.0}}
+controllers: [snac_ndi+abc]
+gains: {{ku: 0.2, kq: 1.0, ktheta: 2.0}}
+"""
+
+
+def yardstick(plant: JSBSimPlant, trim, seconds: float) -> tuple[float, float]:
+    """Wall and CPU seconds of bare ``fdm.run()`` at :data:`FDM_HZ` over ``seconds`` (one timing)."""
+    c0 = time.process_time()
+    wall = bare(plant, trim, 1.0 / FDM_HZ, seconds, 1)
+    return wall, time.process_time() - c0
+
+
+def harness_run(scenario: Path, out: Path, options: list[str]) -> tuple[float, float]:
+    """Wall and CPU (user + system) seconds of one ``harness run`` subprocess; raises if it fails."""
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "harness", "run", str(scenario), "--plant", "jsbsim", "--out", str(out), *options]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode not in (0, 1, 3):  # 1/3: a verdict, still a complete result
+        raise SystemExit(f"harness run {' '.join(options)} failed ({done.returncode}): {done.stderr.strip()[-400:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=900.0, help="simulated seconds of the flight")
+    ap.add_argument("--pairs", type=int, default=1, help="yardstick + run pairs per mode (median ratio)")
+    ap.add_argument("--modes", default="default,no-plots,parquet,no-plots-parquet",
+                    help=f"comma-separated, of {', '.join(MODES)}")
+    a = ap.parse_args(argv)
+    modes = a.modes.split(",")
+    unknown = [m for m in modes if m not in MODES]
+    if unknown:
+        ap.error(f"unknown mode {unknown[0]!r}: one of {', '.join(MODES)}")
+    aircraft = load_aircraft("c172p")
+    plant = JSBSimPlant.for_model(aircraft, fdm_rate_hz=FDM_HZ)
+    trim = plant.trim(aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
+    plant.reset(trim, trim.state)  # the thrust map, outside the timings
+    work = Path(tempfile.mkdtemp(prefix="bench-jsbsim-e2e-"))
+    try:
+        scenario = work / "jsbsim_e2e.yaml"
+        scenario.write_text(SCENARIO.format(seconds=a.seconds), encoding="utf-8")
+        rows = []
+        for mode in modes:
+            pairs = []
+            for i in range(a.pairs):
+                print(f"  {mode}: pair {i + 1}/{a.pairs} ...", file=sys.stderr, flush=True)
+                base = yardstick(plant, trim, a.seconds)
+                run = harness_run(scenario, work / f"out-{mode}", MODES[mode])
+                pairs.append((base, run))
+            med = statistics.median
+            rows.append((mode, med(r[0] for _, r in pairs), med(r[1] for _, r in pairs),
+                         med(b[0] / r[0] for b, r in pairs), med(b[1] / r[1] for b, r in pairs),
+                         med(b[0] for b, _ in pairs)))
+    finally:
+        plant.close()
+        shutil.rmtree(work, ignore_errors=True)
+    print(f"harness run, SNAC-NDI+ABC on JSBSim c172p, {a.seconds:g} s at dt 0.01 s, FDM {FDM_HZ:g} Hz; "
+          f"yardstick: bare fdm.run() for the same {a.seconds:g} s; median of {a.pairs} pair(s)")
+    print(f"{'mode':18} {'options':32} {'bare s':>7} {'run s':>7} {'cpu s':>7} {'wall ratio':>10} "
+          f"{'cpu ratio':>9}  target {TARGET} (moonshot {MOONSHOT})")
+    for mode, wall, cpu, r_wall, r_cpu, base in rows:
+        verdict = "moonshot met" if r_wall >= MOONSHOT else "met" if r_wall >= TARGET else "NOT met"
+        print(f"{mode:18} {' '.join(MODES[mode]) or '(none)':32} {base:7.2f} {wall:7.2f} {cpu:7.2f} {r_wall:10.2f} "
+              f"{r_cpu:9.2f}  {verdict}")
+
+
+if __name__ == "__main__":
+    main()
