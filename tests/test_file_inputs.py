@@ -6,7 +6,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 import yaml
 
@@ -101,10 +100,12 @@ def test_a_full_disk_is_one_line_and_keeps_the_earlier_result(tmp_path, capsys, 
     before = _tree(out)
     capsys.readouterr()
     if where == "timeseries":  # the large file: part of it written, then the disk is full
-        def to_csv(self, path, *a, **k):
+        import pyarrow.csv
+
+        def write_csv(table, path, *a, **k):  # as pyarrow reports it: errno set, no file name
             Path(path).write_bytes(b"controller,t_s\n" * 100)
-            raise _enospc(path)
-        monkeypatch.setattr(pd.DataFrame, "to_csv", to_csv)
+            raise OSError(errno.ENOSPC, "Error writing bytes to file. Detail: [errno 28] No space left on device")
+        monkeypatch.setattr(pyarrow.csv, "write_csv", write_csv)
     elif where in ("summary", "manifest"):
         real = Path.write_text
         name = "summary.json" if where == "summary" else MANIFEST

@@ -18,7 +18,8 @@ from harness.provenance import versions
 from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.run import ScenarioOutcome
 
-__all__ = ["TIMESERIES_FORMATS", "fmt", "provenance", "read_timeseries", "summary", "timeseries", "write_result_files",
+__all__ = ["CSV_DIGITS", "TIMESERIES_FORMATS", "fmt", "provenance", "read_timeseries", "summary", "timeseries",
+           "write_result_files", "write_timeseries",
            "write_results"]
 
 
@@ -103,8 +104,12 @@ def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"controller": [], "t_s": []})
 
 
-#: time-series file formats: ``csv`` (the default, every reader's) and ``parquet`` (pyarrow: ~10x faster to write)
+#: time-series file formats: ``csv`` (the default, every reader's) and ``parquet`` (smaller, exact, faster to read);
+#: both written by pyarrow's C++ writers from the runs' arrays (issue 25: pandas' ``to_csv`` took 5 ms per simulated
+#: second of a JSBSim run, more than the FDM; pyarrow's takes a tenth of that)
 TIMESERIES_FORMATS = ("csv", "parquet")
+#: significant digits of the CSV's numbers (Parquet keeps every bit)
+CSV_DIGITS = 9
 
 
 def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plots: bool = True,
@@ -145,14 +150,92 @@ def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = 
     doc = summary(outcome)
     doc["provenance"] = provenance(outcome)
     (directory / "summary.json").write_text(strict_json(doc), encoding="utf-8")
-    if traces and fmt == "parquet":
-        timeseries(outcome).to_parquet(directory / "timeseries.parquet", index=False)
-    elif traces:
-        timeseries(outcome).to_csv(directory / "timeseries.csv", index=False, float_format="%.9g")
+    if traces:
+        write_timeseries(outcome, directory / f"timeseries.{fmt}", fmt)
     if plots:
         from harness.report.plots import plot_outcome
 
         plot_outcome(outcome, directory)
+
+
+def _timeseries_table(outcome: ScenarioOutcome, digits: int | None = None):
+    """:func:`timeseries`'s table as a ``pyarrow.Table`` built from the runs' arrays (no DataFrame in between);
+    ``digits``: round every float to that many significant digits (what a CSV keeps), else exact."""
+    import numpy as np
+    import pyarrow as pa
+
+    runs = [r for r in outcome.runs if len(r.t)]
+    names = {"t_s": None}  # the columns in order of first appearance, as pd.concat orders them
+    for r in runs:
+        names.update(dict.fromkeys((*r.channels, *r.telemetry)))
+    who = np.array([r.controller for r in runs], dtype=object)
+    cols: dict[str, object] = {"controller": pa.array(np.repeat(who, [len(r.t) for r in runs]), pa.string())}
+    for name in names:
+        parts = [np.asarray(_column(r, name), dtype=float) for r in runs]
+        x = np.concatenate(parts) if parts else np.zeros(0)
+        if digits is not None:
+            x = _significant(x, digits)
+        cols[name] = pa.array(x, from_pandas=True)  # NaN as null: an empty CSV cell, as pandas wrote it
+    return pa.table(cols)
+
+
+def _column(r, name: str):
+    """Run ``r``'s column ``name`` (NaN throughout where it logs none), as :func:`timeseries` fills it."""
+    import numpy as np
+
+    if name == "t_s":
+        return r.t
+    col = r.channels.get(name)
+    if col is None:
+        col = r.telemetry.get(name)
+    return np.full(len(r.t), np.nan) if col is None else col
+
+
+def _significant(x, digits: int):
+    """``x`` rounded to ``digits`` significant digits, each value the double nearest its decimal, so the
+    writer's shortest round-trip text has at most ``digits`` digits (non-finite values and 0 kept)."""
+    import numpy as np
+
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        a = np.abs(x)
+        ok = np.isfinite(a) & (a > 0)
+        k = (digits - 1) - np.floor(np.log10(np.where(ok, a, 1.0)))  # decimals to keep
+        up, down = np.power(10.0, np.clip(k, 0, 308)), np.power(10.0, np.clip(-k, 0, 308))
+        # an integer divided (or multiplied) by an exact power of ten: correctly rounded, so the nearest double
+        y = np.where(k >= 0, np.round(x * up) / up, np.round(x / down) * down)
+    return np.where(ok & np.isfinite(y), y, x)
+
+
+def write_timeseries(outcome: ScenarioOutcome, path: Path, fmt: str = "csv") -> Path:
+    """The table :func:`timeseries` gives, written to ``path`` as CSV (:data:`CSV_DIGITS` significant digits,
+    empty cells where a run logs no value) or Parquet (exact).
+
+    Parameters
+    ----------
+    outcome : ScenarioOutcome
+        What :func:`harness.run.run_scenario` returned.
+    path : Path
+        The file to write.
+    fmt : str
+        ``"csv"`` or ``"parquet"`` (:data:`TIMESERIES_FORMATS`).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    if fmt not in TIMESERIES_FORMATS:
+        raise ValueError(f"time-series format {fmt!r}: one of {', '.join(TIMESERIES_FORMATS)}")
+    if fmt == "parquet":
+        import pyarrow.parquet as pq
+
+        pq.write_table(_timeseries_table(outcome), path)
+    else:
+        import pyarrow.csv as pcsv
+
+        pcsv.write_csv(_timeseries_table(outcome, CSV_DIGITS), path,
+                       pcsv.WriteOptions(batch_size=1 << 14, quoting_style="needed"))
+    return Path(path)
 
 
 def read_timeseries(directory: Path):
