@@ -19,8 +19,7 @@ from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.run import ScenarioOutcome
 
 __all__ = ["CSV_DIGITS", "TIMESERIES_FORMATS", "fmt", "provenance", "read_timeseries", "summary", "timeseries",
-           "write_result_files", "write_timeseries",
-           "write_results"]
+           "write_result_files", "write_results", "write_timeseries"]
 
 
 def fmt(v: float | None, spec: str = ".4g") -> str:
