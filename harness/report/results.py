@@ -10,13 +10,15 @@ import hashlib
 import json
 import math
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from harness.plants import model_aircraft
 from harness.provenance import versions
 from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.run import ScenarioOutcome
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["CSV_DIGITS", "TIMESERIES_FORMATS", "fmt", "provenance", "read_timeseries", "summary", "timeseries",
            "write_result_files", "write_results", "write_timeseries"]
@@ -77,7 +79,7 @@ def summary(outcome: ScenarioOutcome) -> dict:
     }
 
 
-def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
+def timeseries(outcome: ScenarioOutcome) -> "pd.DataFrame":
     """Every run's logged channels and telemetry as one table, the runs one after another.
 
     Parameters
@@ -93,6 +95,8 @@ def timeseries(outcome: ScenarioOutcome) -> pd.DataFrame:
         the layer and the plant (NaN where a run does not log a column). A run that logged nothing (it
         failed before its first step) has no rows.
     """
+    import pandas as pd  # not at import: writing results does not need it (write_timeseries)
+
     frames = []
     for r in outcome.runs:
         if len(r.t) == 0:
