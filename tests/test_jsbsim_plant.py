@@ -335,14 +335,77 @@ def test_for_model_picks_the_named_jsbsim_model():
         q.close()
 
 
-def test_close_removes_the_sandbox():
+def test_close_ends_the_plant_and_the_shared_copy_goes_at_exit(tmp_path):
+    """close() ends the plant; the aircraft copy the process's plants share is removed when the process ends."""
+    import subprocess
+    import sys
+
     p = JSBSimPlant()
-    d = p._aircraft_dir
-    assert (d / "c172p" / "c172p.xml").is_file()
     p.close()
-    assert not d.exists()
     with pytest.raises(PlantError, match="after close"):
         p.trim(V0, H0)
+    with pytest.raises(PlantError, match="after close"):
+        p.reset(p_trim := JSBSimPlant().trim(V0, H0), p_trim.state)
+    code = ("from aircraft_models.jsbsim.plant import JSBSimPlant\n"
+            "p = JSBSimPlant(); q = JSBSimPlant(); assert p._aircraft_dir == q._aircraft_dir\n"
+            "p.close(); assert (q._aircraft_dir / 'c172p' / 'c172p.xml').is_file(); print(q._aircraft_dir)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=Path(__file__).parents[1],
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    d = Path(out.stdout.strip())
+    assert d.name == "aircraft" and not d.parent.exists()
+
+
+def test_a_changed_definition_gets_its_own_copy(monkeypatch, tmp_path):
+    """Plants share the copy of an unchanged installed definition; once a file of it changes, a new plant
+    loads a copy of the changed one (the earlier copy is left to the plants made before)."""
+    import shutil
+
+    from aircraft_models.jsbsim import plant as jplant
+
+    root = tmp_path / "root"
+    shutil.copytree(jplant.ROOT_DIR / "aircraft" / "c172p", root / "aircraft" / "c172p")
+    monkeypatch.setattr(jplant, "ROOT_DIR", root)
+    a, b = JSBSimPlant(), JSBSimPlant()
+    xml = root / "aircraft" / "c172p" / "c172p.xml"
+    xml.write_text(xml.read_text().replace("<fdm_config ", '<fdm_config edited="yes" ', 1))
+    c = JSBSimPlant()
+    try:
+        assert a._aircraft_dir == b._aircraft_dir != c._aircraft_dir
+        assert 'edited="yes"' in (c._aircraft_dir / "c172p" / "c172p.xml").read_text()
+        assert 'edited="yes"' not in (a._aircraft_dir / "c172p" / "c172p.xml").read_text()
+    finally:
+        for p in (a, b, c):
+            p.close()
+
+
+def test_a_run_from_the_trimmed_fdm_flies_as_from_a_fresh_one():
+    """reset() after trim() flies the FDM the trim left (not loaded and trimmed again): the same
+    observations, step for step, as a run whose reset loads and trims a fresh FDM, through a failure."""
+    from aircraft_models.jsbsim import plant as jplant
+
+    def flown(pooled: bool) -> np.ndarray:
+        p = JSBSimPlant(fdm_rate_hz=200.0)
+        try:
+            tp = p.trim(V0, H0)
+            if not pooled:
+                jplant._PRISTINE.clear()
+            trimmed = dict(jplant._PRISTINE)
+            p.reset(tp, tp.state)
+            assert (p._fdm in trimmed.values()) == pooled and not jplant._PRISTINE
+            rows = []
+            for k in range(300):
+                if k == 100:
+                    p.set_faults(PlantFaults(thrust_scale=0.7, mass_scale=1.1))
+                obs = p.step(Controls(tp.controls.elevator + 0.01 * math.sin(0.05 * k), tp.controls.thrust), 0.01)
+                s = obs.observation
+                rows.append((*s.state, s.Udot, s.Qdot, *s.controls))
+            return np.array(rows)
+        finally:
+            p.close()
+
+    a, b = flown(True), flown(False)
+    assert np.allclose(a, b, rtol=1e-12, atol=1e-12), np.abs(a - b).max()
 
 
 @pytest.mark.jsbsim

@@ -1,7 +1,10 @@
 """JSBSim as a plant: the c172p (or c182) flown through the same interface as the analytic plant.
 
 One FDM instance per run, silent, loaded from a sandboxed copy of the aircraft
-definition that carries the failure properties (:mod:`.failures`).
+definition that carries the failure properties (:mod:`.failures`). The plants of one process share
+that copy while the installed definition is unchanged (:class:`_SharedCopy`: a campaign's sample
+would otherwise spend more time copying and removing it than flying a short run), and the FDM a
+:meth:`JSBSimPlant.trim` trimmed, never flown, starts the next run at that condition (:data:`_PRISTINE`).
 What maps to what:
 
 - **Trim**: JSBSim's full trim (``simulation/do_simple_trim = 1``) at the
@@ -53,6 +56,7 @@ and one compiled call per control step.
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 import weakref
 from pathlib import Path
@@ -84,6 +88,49 @@ _TRIM_CONDITIONS: "weakref.WeakKeyDictionary[TrimPoint, tuple[float, float]]" = 
 _THRUST_MAPS: dict[tuple[str, float], "ThrustMap"] = {}
 # (model, airspeed, altitude) -> the cg-arm part of Cm_alpha at that trim, per rad
 _CM_ALPHA_ARMS: dict[tuple[str, float, float], float] = {}
+# (copy's key, property table, FDM step, airspeed, altitude) -> a trimmed FDM only read since its trim
+# (JSBSimPlant.trim), which JSBSimPlant.reset takes instead of loading and trimming a fresh one: the same FDM,
+# since a trim at one condition is bit-identical. A few conditions only (a campaign dispersing the trim: the latest).
+_PRISTINE: dict[tuple, "jsbsim.FGFDMExec"] = {}
+_PRISTINE_MAX = 4
+
+
+class _SharedCopy:
+    """The failure copy of one installed aircraft definition (:func:`.failures.failure_copy`), shared by the
+    plants of a process and removed at its exit (a :class:`tempfile.TemporaryDirectory`). Nothing edits a copy
+    once written (failures act through its properties), so plants of the same definition may share it; an
+    installed definition changed on disk (a file's size or time) gets a copy of its own (:meth:`get`)."""
+
+    _copies: dict[tuple, "_SharedCopy"] = {}
+
+    def __init__(self, model: str) -> None:
+        self.sandbox = tempfile.TemporaryDirectory(prefix=f"jsbsim-{model}-")
+        self.aircraft_dir = failure_copy(ROOT_DIR, model, Path(self.sandbox.name))
+        definition = self.aircraft_dir / model / f"{model}.xml"
+        self.chain = ElevatorChain.from_definition(definition, model)
+        self.pointmass = pointmass_index(self.aircraft_dir, model)
+
+    @staticmethod
+    def key(model: str) -> tuple:
+        """What identifies the installed definition: its folder, and every file's name, size and time."""
+        src = ROOT_DIR / "aircraft" / model
+        files = []
+        for root, dirs, names in os.walk(src):
+            dirs.sort()
+            for name in sorted(names):
+                st = os.stat(os.path.join(root, name))
+                files.append((os.path.relpath(os.path.join(root, name), src), st.st_size, st.st_mtime_ns))
+        return (str(src), tuple(files))
+
+    @classmethod
+    def get(cls, model: str) -> tuple[tuple, "_SharedCopy"]:
+        """The key and the copy of ``model``'s installed definition, made on first use."""
+        key = cls.key(model)
+        copy = cls._copies.get(key)
+        if copy is None or not copy.aircraft_dir.is_dir():  # made once, or again if the temp dir was cleaned
+            # (a copy of a definition since changed stays until exit: a plant made before may still load from it)
+            copy = cls._copies[key] = cls(model)
+        return key, copy
 
 
 
@@ -111,12 +158,13 @@ class JSBSimPlant:
         self.envelope = envelope or Envelope.from_data(data.envelope)
         self.settings = settings or data.adapter
         self.fdm_rate_hz = fdm_rate_hz  # None: the nominal rate, rounded up to a whole multiple of the control rate
-        self._sandbox = tempfile.TemporaryDirectory(prefix=f"jsbsim-{model}-")
-        self._aircraft_dir = failure_copy(ROOT_DIR, model, Path(self._sandbox.name))
-        self.chain = ElevatorChain.from_definition(self._aircraft_dir / model / f"{model}.xml", model)
+        self._copy_key, copy = _SharedCopy.get(model)
+        self._sandbox: _SharedCopy | None = copy
+        self._aircraft_dir = copy.aircraft_dir
+        self.chain = copy.chain
         self.faults = HEALTHY
         self._atmosphere: AtmosphereSpec | None = None
-        self._pointmass = pointmass_index(self._aircraft_dir, model)
+        self._pointmass = copy.pointmass
         self._fdm: jsbsim.FGFDMExec | None = None
         self._map: ThrustMap | None = None
         self._hold: LateralHold | None = None
@@ -202,7 +250,16 @@ class JSBSimPlant:
         fdm = self.trimmed_fdm(airspeed_fps, altitude_ft)
         tp = self.trim_point(fdm, altitude_ft)
         _TRIM_CONDITIONS[tp] = (float(airspeed_fps), float(altitude_ft))
+        key = self._pristine_key(airspeed_fps, altitude_ft)
+        _PRISTINE.pop(key, None)
+        while len(_PRISTINE) >= _PRISTINE_MAX:
+            _PRISTINE.pop(next(iter(_PRISTINE)))
+        _PRISTINE[key] = fdm  # read only: the next reset at this condition flies it
         return tp
+
+    def _pristine_key(self, airspeed_fps: float, altitude_ft: float) -> tuple:
+        # the property table too: the FDM was checked against it at load
+        return (self._copy_key, hash(tuple(PROPERTIES.items())), self._h, float(airspeed_fps), float(altitude_ft))
 
     def trim_point(self, fdm: "jsbsim.FGFDMExec", altitude_ft: float) -> TrimPoint:
         """The trim point a trimmed FDM holds (:meth:`trimmed_fdm`), its residual the largest of udot, wdot, qdot.
@@ -235,7 +292,9 @@ class JSBSimPlant:
         """
         V, h = _TRIM_CONDITIONS.get(trim, (trim.airspeed_fps, trim.altitude_ft))
         self._close_fdm()
-        fdm = self.trimmed_fdm(V, h)
+        if self._sandbox is None:
+            raise PlantError("JSBSim plant used after close()")
+        fdm = _PRISTINE.pop(self._pristine_key(V, h), None) or self.trimmed_fdm(V, h)
         self._map = self.thrust_map(h)
         p = PROPERTIES
         self._pitch_trim = fdm[p["pitch_trim"]]
@@ -501,8 +560,7 @@ class JSBSimPlant:
         self._r = {}
 
     def close(self) -> None:
-        """Release the FDM and remove its sandbox; using the plant afterwards raises PlantError."""
+        """Release the FDM; using the plant afterwards raises PlantError. The aircraft copy, shared by the
+        process's plants (:class:`_SharedCopy`), is removed at the process's exit."""
         self._close_fdm()
-        if self._sandbox is not None:
-            self._sandbox.cleanup()
-            self._sandbox = None
+        self._sandbox = None
