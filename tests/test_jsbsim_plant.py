@@ -388,11 +388,12 @@ def test_a_run_from_the_trimmed_fdm_flies_as_from_a_fresh_one():
         p = JSBSimPlant(fdm_rate_hz=200.0)
         try:
             tp = p.trim(V0, H0)
+            key = p._pristine_key(V0, H0)
             if not pooled:
-                jplant._PRISTINE.clear()
-            trimmed = dict(jplant._PRISTINE)
+                del jplant._PRISTINE[key]
+            trimmed = jplant._PRISTINE.get(key)
             p.reset(tp, tp.state)
-            assert (p._fdm in trimmed.values()) == pooled and not jplant._PRISTINE
+            assert (p._fdm is trimmed) == pooled and key not in jplant._PRISTINE
             rows = []
             for k in range(300):
                 if k == 100:

@@ -1,10 +1,11 @@
 """JSBSim as a plant: the c172p (or c182) flown through the same interface as the analytic plant.
 
 One FDM instance per run, silent, loaded from a sandboxed copy of the aircraft
-definition that carries the failure properties (:mod:`.failures`). The plants of one process share
-that copy while the installed definition is unchanged (:class:`_SharedCopy`: a campaign's sample
-would otherwise spend more time copying and removing it than flying a short run), and the FDM a
-:meth:`JSBSimPlant.trim` trimmed, never flown, starts the next run at that condition (:data:`_PRISTINE`).
+definition that carries the failure properties (:mod:`.failures`). The plants of one process
+share that copy while the installed definition is unchanged (:class:`_SharedCopy`: writing and
+removing a copy for each plant took about as long as flying a 45 s campaign sample), and the FDM
+a :meth:`JSBSimPlant.trim` trimmed, never flown, starts the next run at that condition
+(:data:`_PRISTINE`).
 What maps to what:
 
 - **Trim**: JSBSim's full trim (``simulation/do_simple_trim = 1``) at the
@@ -55,8 +56,10 @@ and one compiled call per control step.
 """
 from __future__ import annotations
 
+import atexit
 import math
 import os
+import shutil
 import tempfile
 import weakref
 from pathlib import Path
@@ -97,18 +100,26 @@ _PRISTINE_MAX = 4
 
 class _SharedCopy:
     """The failure copy of one installed aircraft definition (:func:`.failures.failure_copy`), shared by the
-    plants of a process and removed at its exit (a :class:`tempfile.TemporaryDirectory`). Nothing edits a copy
-    once written (failures act through its properties), so plants of the same definition may share it; an
-    installed definition changed on disk (a file's size or time) gets a copy of its own (:meth:`get`)."""
+    plants of a process and removed at its exit by the process that made it (a forked worker reads its
+    parent's copy and leaves it). Nothing edits a copy once written (failures act through its properties), so
+    plants of the same definition may share it; an installed definition changed on disk (a file's size or
+    time) gets a copy of its own (:meth:`get`)."""
 
     _copies: dict[tuple, "_SharedCopy"] = {}
 
     def __init__(self, model: str) -> None:
-        self.sandbox = tempfile.TemporaryDirectory(prefix=f"jsbsim-{model}-")
-        self.aircraft_dir = failure_copy(ROOT_DIR, model, Path(self.sandbox.name))
+        self.sandbox = Path(tempfile.mkdtemp(prefix=f"jsbsim-{model}-"))
+        self.owner = os.getpid()
+        atexit.register(self.remove)
+        self.aircraft_dir = failure_copy(ROOT_DIR, model, self.sandbox)
         definition = self.aircraft_dir / model / f"{model}.xml"
         self.chain = ElevatorChain.from_definition(definition, model)
         self.pointmass = pointmass_index(self.aircraft_dir, model)
+
+    def remove(self) -> None:
+        """Remove the copy, in the process that made it only."""
+        if os.getpid() == self.owner:
+            shutil.rmtree(self.sandbox, ignore_errors=True)
 
     @staticmethod
     def key(model: str) -> tuple:
