@@ -1,6 +1,6 @@
 """JSBSim end to end: ``harness run`` of a long flight as a ratio to bare ``fdm.run()``, measured in one run.
 
-    python3 benchmarks/bench_jsbsim_e2e.py [--seconds 900] [--pairs 1] [--modes default,no-plots,...]
+    python3 benchmarks/bench_jsbsim_e2e.py [--seconds 900] [--pairs 1] [--modes default,no-plots,...] [--stages]
 
 The flight is issue 25's: SNAC-NDI+ABC on JSBSim's c172p, ``dt_s: 0.01``, ``jsbsim: {fdm_rate_hz: 200}``,
 a 10 ft/s speed step at 5 s, ``--seconds`` long. Each mode runs ``python -m harness run FILE --plant jsbsim``
@@ -11,7 +11,8 @@ whose load drifts; with ``--pairs`` above 1 the median of the pairs' ratios is p
 
 Two ratios per mode: wall clock (the target's, issue 25: at least 0.5, moonshot 0.7) and CPU time (the
 subprocess's user + system against the yardstick's; on a shared machine the steadier one, and equal to the
-wall ratio on an idle one for a single-threaded run). Not collected by pytest.
+wall ratio on an idle one for a single-threaded run). ``--stages`` then prints where the default run's CPU
+time goes, stage by stage, in one fresh interpreter. Not collected by pytest.
 """
 from __future__ import annotations
 
@@ -79,6 +80,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--pairs", type=int, default=1, help="yardstick + run pairs per mode (median ratio)")
     ap.add_argument("--modes", default="default,no-plots,parquet,no-plots-parquet",
                     help=f"comma-separated, of {', '.join(MODES)}")
+    ap.add_argument("--stages", action="store_true", help="then the default run's CPU time stage by stage")
     a = ap.parse_args(argv)
     modes = a.modes.split(",")
     unknown = [m for m in modes if m not in MODES]
@@ -111,10 +113,74 @@ def main(argv: list[str] | None = None) -> None:
           f"yardstick: bare fdm.run() for the same {a.seconds:g} s; median of {a.pairs} pair(s)")
     print(f"{'mode':18} {'options':32} {'bare s':>7} {'run s':>7} {'cpu s':>7} {'wall ratio':>10} "
           f"{'cpu ratio':>9}  target {TARGET} (moonshot {MOONSHOT})")
-    for mode, wall, cpu, r_wall, r_cpu, base in rows:
+    for mode, wall, cpu, r_wall, r_cpu, bare_s in rows:
         verdict = "moonshot met" if r_wall >= MOONSHOT else "met" if r_wall >= TARGET else "NOT met"
-        print(f"{mode:18} {' '.join(MODES[mode]) or '(none)':32} {base:7.2f} {wall:7.2f} {cpu:7.2f} {r_wall:10.2f} "
+        print(f"{mode:18} {' '.join(MODES[mode]) or '(none)':32} {bare_s:7.2f} {wall:7.2f} {cpu:7.2f} {r_wall:10.2f} "
               f"{r_cpu:9.2f}  {verdict}")
+    if a.stages:
+        stages(a.seconds)
+
+
+#: run in a fresh interpreter (imports and per-process caches cold, as in ``harness run``): the CPU seconds of
+#: each stage of the default ``harness run``, printed one per line as "stage<TAB>seconds"
+_STAGES = """
+import sys, tempfile, time
+from pathlib import Path
+c = time.process_time()
+def lap(name):
+    global c
+    now = time.process_time()
+    print(f"{name}\t{now - c:.3f}", flush=True)
+    c = now
+import harness.cli.main, harness.run, harness.report.results as res
+from harness.scenario import load_scenario
+lap("imports (harness run's)")
+import harness.run as hr
+real_sim, real_an = hr.simulate, hr.analyse_run
+def sim(*a, **k):
+    lap("scenario, trim, model, plant")
+    out = real_sim(*a, **k)
+    lap("flight (thrust map and the closed loop)")
+    return out
+def an(*a, **k):
+    lap("scoring and metrics")
+    out = real_an(*a, **k)
+    lap("margins (python-control import, JSBSim linearisation, engine fit)")
+    return out
+hr.simulate, hr.analyse_run = sim, an
+outcome = hr.run_scenario(load_scenario(sys.argv[1]), "jsbsim")
+d = Path(tempfile.mkdtemp())
+res.write_timeseries(outcome, d / "t.csv", "csv")
+lap("timeseries.csv")
+res.write_timeseries(outcome, d / "t.parquet", "parquet")
+lap("timeseries.parquet (instead)")
+from harness.report.plots import plot_outcome
+import matplotlib.pyplot
+lap("matplotlib import")
+plot_outcome(outcome, d)
+lap("plots (both figures)")
+"""
+
+
+def stages(seconds: float) -> None:
+    """Where the default run's CPU time goes, stage by stage, beside the yardstick (one fresh interpreter)."""
+    aircraft = load_aircraft("c172p")
+    plant = JSBSimPlant.for_model(aircraft, fdm_rate_hz=FDM_HZ)
+    trim = plant.trim(aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
+    plant.reset(trim, trim.state)
+    _, base_cpu = yardstick(plant, trim, seconds)
+    plant.close()
+    with tempfile.TemporaryDirectory(prefix="bench-jsbsim-stages-") as tmp:
+        scenario = Path(tmp) / "jsbsim_e2e.yaml"
+        scenario.write_text(SCENARIO.format(seconds=seconds), encoding="utf-8")
+        done = subprocess.run([sys.executable, "-c", _STAGES, str(scenario)], capture_output=True, text=True)
+    if done.returncode:
+        raise SystemExit(f"stages failed: {done.stderr.strip()[-400:]}")
+    print(f"stages of the default run, CPU s in one fresh interpreter (yardstick: bare fdm.run() {base_cpu:.2f} s; "
+          f"the 0.5 target leaves {base_cpu / TARGET:.2f} s for the whole run)")
+    for line in done.stdout.splitlines():
+        name, sec = line.split("\t")
+        print(f"  {name:68} {float(sec):6.2f}")
 
 
 if __name__ == "__main__":
