@@ -1,6 +1,7 @@
 """JSBSim end to end: ``harness run`` of a long flight as a ratio to bare ``fdm.run()``, measured in one run.
 
     python3 benchmarks/bench_jsbsim_e2e.py [--seconds 900] [--pairs 1] [--modes default,no-plots,...] [--stages]
+        [--samples N]
 
 The flight is issue 25's: SNAC-NDI+ABC on JSBSim's c172p, ``dt_s: 0.01``, ``jsbsim: {fdm_rate_hz: 200}``,
 a 10 ft/s speed step at 5 s, ``--seconds`` long. Each mode runs ``python -m harness run FILE --plant jsbsim``
@@ -12,7 +13,8 @@ whose load drifts; with ``--pairs`` above 1 the median of the pairs' ratios is p
 Two ratios per mode: wall clock (the target's, issue 25: at least 0.5, moonshot 0.7) and CPU time (the
 subprocess's user + system against the yardstick's; on a shared machine the steadier one, and equal to the
 wall ratio on an idle one for a single-threaded run). ``--stages`` then prints where the default run's CPU
-time goes, stage by stage, in one fresh interpreter. Not collected by pytest.
+time goes, stage by stage, in one fresh interpreter; ``--samples N`` times N 45 s samples of the same flight as
+one campaign worker flies them (warm), against bare stepping for 45 s. Not collected by pytest.
 """
 from __future__ import annotations
 
@@ -81,8 +83,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--modes", default="default,no-plots,parquet,no-plots-parquet",
                     help=f"comma-separated, of {', '.join(MODES)}")
     ap.add_argument("--stages", action="store_true", help="then the default run's CPU time stage by stage")
+    ap.add_argument("--samples", type=int, default=0, help="then N 45 s campaign samples flown in this process")
     a = ap.parse_args(argv)
-    modes = a.modes.split(",")
+    modes = [m for m in a.modes.split(",") if m]  # --modes "": the extra sections only
     unknown = [m for m in modes if m not in MODES]
     if unknown:
         ap.error(f"unknown mode {unknown[0]!r}: one of {', '.join(MODES)}")
@@ -109,16 +112,57 @@ def main(argv: list[str] | None = None) -> None:
     finally:
         plant.close()
         shutil.rmtree(work, ignore_errors=True)
-    print(f"harness run, SNAC-NDI+ABC on JSBSim c172p, {a.seconds:g} s at dt 0.01 s, FDM {FDM_HZ:g} Hz; "
-          f"yardstick: bare fdm.run() for the same {a.seconds:g} s; median of {a.pairs} pair(s)")
+    if rows:
+        table(rows, a.seconds, a.pairs)
+    if a.stages:
+        stages(a.seconds)
+    if a.samples:
+        samples(a.samples)
+
+
+def table(rows: list[tuple], seconds: float, pairs: int) -> None:
+    """The modes' figures beside the target."""
+    print(f"harness run, SNAC-NDI+ABC on JSBSim c172p, {seconds:g} s at dt 0.01 s, FDM {FDM_HZ:g} Hz; "
+          f"yardstick: bare fdm.run() for the same {seconds:g} s; median of {pairs} pair(s)")
     print(f"{'mode':18} {'options':32} {'bare s':>7} {'run s':>7} {'cpu s':>7} {'wall ratio':>10} "
           f"{'cpu ratio':>9}  target {TARGET} (moonshot {MOONSHOT})")
     for mode, wall, cpu, r_wall, r_cpu, bare_s in rows:
         verdict = "moonshot met" if r_wall >= MOONSHOT else "met" if r_wall >= TARGET else "NOT met"
         print(f"{mode:18} {' '.join(MODES[mode]) or '(none)':32} {bare_s:7.2f} {wall:7.2f} {cpu:7.2f} {r_wall:10.2f} "
               f"{r_cpu:9.2f}  {verdict}")
-    if a.stages:
-        stages(a.seconds)
+
+
+def samples(n: int, seconds: float = 45.0) -> None:
+    """A JSBSim campaign's samples as one worker flies them: ``run_scenario`` of the flight at ``seconds``, in
+    this process after one warm-up sample (thrust map, margins and compiled code cached), against bare
+    ``fdm.run()`` for the same time; what is left over is the sample's set-up (aircraft copy, FDM loads, trims)
+    and judging."""
+    import yaml
+
+    from harness.run import run_scenario
+    from harness.scenario import parse_scenario
+
+    sc = parse_scenario(yaml.safe_load(SCENARIO.format(seconds=seconds)))
+    aircraft = load_aircraft("c172p")
+    plant = JSBSimPlant.for_model(aircraft, fdm_rate_hz=FDM_HZ)
+    trim = plant.trim(aircraft.design_condition.airspeed_fps, aircraft.design_condition.altitude_ft)
+    plant.reset(trim, trim.state)
+    run_scenario(sc, "jsbsim")  # warm-up
+    walls, cpus, bare_walls, bare_cpus = [], [], [], []
+    for _ in range(n):
+        w, c = yardstick(plant, trim, seconds)
+        bare_walls.append(w)
+        bare_cpus.append(c)
+        t0, c0 = time.perf_counter(), time.process_time()
+        run_scenario(sc, "jsbsim")
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    plant.close()
+    med = statistics.median
+    print(f"campaign samples ({seconds:g} s, one worker, median of {n}): run_scenario {med(walls):.3f} s wall, "
+          f"{med(cpus):.3f} s CPU; bare fdm.run() {med(bare_walls):.3f} s, {med(bare_cpus):.3f} s CPU; "
+          f"ratio {med(b / w for b, w in zip(bare_walls, walls)):.2f} wall, "
+          f"{med(b / c for b, c in zip(bare_cpus, cpus)):.2f} CPU")
 
 
 #: run in a fresh interpreter (imports and per-process caches cold, as in ``harness run``): the CPU seconds of
