@@ -305,7 +305,9 @@ class JSBSimPlant:
         self._close_fdm()
         if self._sandbox is None:
             raise PlantError("JSBSim plant used after close()")
-        fdm = _PRISTINE.pop(self._pristine_key(V, h), None) or self.trimmed_fdm(V, h)
+        fdm = _PRISTINE.pop(self._pristine_key(V, h), None)
+        if fdm is None:
+            fdm = self.trimmed_fdm(V, h)
         self._map = self.thrust_map(h)
         p = PROPERTIES
         self._pitch_trim = fdm[p["pitch_trim"]]
