@@ -53,6 +53,44 @@ def test_run_writes_the_time_series_as_parquet_on_request(tmp_path):
     assert (abs(a[num] - b[num]) <= 1e-8 * (1 + abs(b[num]))).all().all()  # CSV keeps 9 significant digits
 
 
+def test_the_time_series_files_hold_the_table_timeseries_gives(tmp_path):
+    """write_timeseries (pyarrow's writers, from the runs' arrays): the columns of timeseries() in its order,
+    two runs with different telemetry one after the other, an empty CSV cell where a run logs no column;
+    Parquet exact, CSV to 9 significant digits."""
+    import math
+
+    import numpy as np
+    import pandas as pd
+    import yaml
+
+    from harness.report.results import _significant, timeseries, write_timeseries
+    from harness.run import run_scenario
+    from harness.scenario import parse_scenario
+
+    raw = yaml.safe_load((ROOT / "scenarios" / "velocity_step.yaml").read_text())
+    raw.update(duration_s=1, controllers=["ndi", "snac_ndi+abc"])
+    for key in ("paper_jperf", "paper_notes"):
+        raw.pop(key, None)
+    outcome = run_scenario(parse_scenario(raw), "analytic")
+    ref = timeseries(outcome)
+    assert ref["abc_w_velocity"].isna().any() and ref["abc_w_velocity"].notna().any()  # the bias weights: +abc only
+    csv = pd.read_csv(write_timeseries(outcome, tmp_path / "t.csv", "csv"))
+    pq = pd.read_parquet(write_timeseries(outcome, tmp_path / "t.parquet", "parquet"))
+    num = [c for c in ref.columns if c != "controller"]
+    for got in (csv, pq):
+        assert list(got.columns) == list(ref.columns) and list(got["controller"]) == list(ref["controller"])
+        assert (got[num].isna() == ref[num].isna()).all().all()
+    assert np.array_equal(pq[num].to_numpy(), ref[num].to_numpy(), equal_nan=True)
+    a, b = csv[num].to_numpy(), ref[num].to_numpy()
+    assert np.nanmax(np.abs(a - b) / np.maximum(np.abs(b), 1e-300)) <= 5e-9
+    x = np.array([168.893773412, -4.33481845123e-05, 1e-300, 6.02214076e300, 0.0, -0.0, math.inf, math.nan, 0.1 + 0.2])
+    y = _significant(x, 9)
+    for v, w in zip(x[:6], y[:6]):
+        assert len(repr(float(w)).split("e")[0].replace("-", "").replace(".", "").strip("0")) <= 9
+        assert float(f"{v:.9g}") == w
+    assert math.isinf(y[6]) and math.isnan(y[7]) and repr(float(y[8])) == "0.3"
+
+
 # ---------------------------------------------------------------- the lean default install (issue 26)
 
 #: run first in a child interpreter: torch, and with ``BLOCK_DASK`` dask, import as if not installed (the
