@@ -237,7 +237,7 @@ def write_timeseries(outcome: ScenarioOutcome, path: Path, fmt: str = "csv") -> 
         import pyarrow.csv as pcsv
 
         pcsv.write_csv(_timeseries_table(outcome, CSV_DIGITS), path,
-                       pcsv.WriteOptions(batch_size=1 << 14, quoting_style="needed"))
+                       pcsv.WriteOptions(batch_size=1 << 14))
     return Path(path)
 
 
