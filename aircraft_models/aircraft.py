@@ -20,10 +20,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .constants import G_FPS2
 
-__all__ = ["ActuatorData", "AeroData", "AircraftData", "AircraftDataError", "DATA_DIR", "DATA_ENV", "EnvelopeData",
-           "FlightConditionData", "GeometryData", "MAX_FILE_BYTES", "MassData", "NormalisationData", "NumberLoader",
-           "PropulsionData",
-           "available_aircraft", "load_aircraft", "user_data_dir"]
+__all__ = ["ActuatorData", "AeroData", "AircraftData", "AircraftDataError", "CriticWeightsData", "DATA_DIR",
+           "DATA_ENV", "EnvelopeData", "FlightConditionData", "GainFloorData", "GeometryData", "MAX_FILE_BYTES",
+           "MassData", "NormalisationData", "NumberLoader", "PropulsionData", "available_aircraft", "load_aircraft",
+           "user_data_dir"]
 
 DATA_DIR = Path(__file__).parent / "data"
 
@@ -40,6 +40,7 @@ NumberLoader.add_implicit_resolver(
     list("-+0123456789."))
 
 Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
 
 
 class _Frozen(BaseModel):
@@ -172,6 +173,31 @@ class NormalisationData(_Frozen):
     thrust_max_lbf: Positive
 
 
+class CriticWeightsData(_Frozen):
+    """The weights of Eq. 13 this aircraft's SNAC critic is trained with, where they are not the paper's
+    (Sec. V: Qc = diag(2.5, 0, 0, 2.5), Rc = diag(2.5, 2.5)). They go into the critic's training settings
+    (:func:`controllers.snac.critic_settings`), whose hash keys the critic, so they stay out of the data's
+    content hash. Eq. 42, the cost every run is scored by, keeps the paper's weights."""
+
+    qc: tuple[NonNegative, NonNegative, NonNegative, NonNegative] = Field(strict=False)  # a YAML list
+    rc: tuple[Positive, Positive] = Field(strict=False)
+
+    @model_validator(mode="after")
+    def _some_state_weighted(self) -> "CriticWeightsData":
+        if not any(self.qc):
+            raise ValueError("qc weights no state: give at least one positive")
+        return self
+
+
+class GainFloorData(_Frozen):
+    """SNAC-NDI's floor under its gains for this aircraft's model (the scenario's ``snac_ndi.min_gains``
+    where a scenario leaves it unset; :func:`harness.assembly.controller_settings`)."""
+
+    ku: NonNegative
+    kq: NonNegative
+    ktheta: NonNegative
+
+
 class EnvelopeData(_Frozen):
     """A sane flight envelope for a plant flying this aircraft; leaving it ends a run as ``diverged``."""
 
@@ -205,6 +231,12 @@ class AircraftData(_Frozen):
     normalisation: NormalisationData
     design_condition: FlightConditionData
     propulsion: PropulsionData | None = None  #: beyond the paper's model; None: thrust independent of speed
+    critic_weights: CriticWeightsData | None = Field(None, exclude=True,  # in the critic's settings hash instead
+                                                     description="Eq. 13's weights for this aircraft's critic "
+                                                                 "(None: the paper's)")
+    snac_ndi_min_gains: GainFloorData | None = Field(None, exclude=True,  # no part of the model or the critic
+                                                     description="SNAC-NDI's gain floor flying this model, where "
+                                                                 "a scenario sets none (None: the schema's)")
     envelope: EnvelopeData = Field(exclude=True,  # kept out of content_hash: it bounds the plant, not the model
                                    description="the analytic plant's sane envelope for this aircraft")
     jsbsim_model: str | None = Field(None, exclude=True,  # kept out of content_hash: it names the plant, not the model

@@ -52,9 +52,9 @@ from .base import QC_PAPER, RC_PAPER, ControllerSettings, Reference
 __all__ = ["CACHE_ENV", "Critic", "CriticArtifactError", "CriticNotFoundError", "FINGERPRINT_SOURCES", "FORMAT_VERSION",
            "LQRController", "MAX_METADATA_BYTES", "NORMALISATION_KEYS", "REQUIRED_KEYS", "SHIPPED_DIR",
            "SNACController", "SNACSettings", "TRIM_KEYS", "TRIM_MATCH_RTOL", "artifact_key", "artifact_payload",
-           "cache_dir", "cached_critic", "critic_kernel", "critic_provenance", "design_trim_metadata", "eq14",
-           "load_critic", "lqr_costate_matrix", "lqr_from_settings", "model_fingerprint", "optimal_control",
-           "read_artifact", "search_dirs", "snac_from_settings"]
+           "cache_dir", "cached_critic", "critic_kernel", "critic_provenance", "critic_settings",
+           "design_trim_metadata", "eq14", "load_critic", "lqr_costate_matrix", "lqr_from_settings",
+           "model_fingerprint", "optimal_control", "read_artifact", "search_dirs", "snac_from_settings"]
 
 #: version of the artifact layout; bump when the npz/json content changes meaning
 FORMAT_VERSION = 1
@@ -127,6 +127,13 @@ class SNACSettings(BaseModel):
         blob = json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
+
+
+def critic_settings(aircraft: AircraftData) -> SNACSettings:
+    """The training settings of ``aircraft``'s critic: the defaults, with the aircraft's own Eq. 13 weights
+    where its data give them (``critic_weights``; docs/snac.md, The c172p critic's weights)."""
+    w = aircraft.critic_weights
+    return SNACSettings() if w is None else SNACSettings(qc=w.qc, rc=w.rc)
 
 
 # -- the linearised design (pre-training target and the LQR baseline; A, B from affine.linearise) --
@@ -523,13 +530,13 @@ def _read_artifact(json_path: Path, aircraft: AircraftData, settings: SNACSettin
 
 def load_critic(aircraft: AircraftData, model: AffineModel | None = None,
                 settings: SNACSettings | None = None) -> Critic:
-    """The trained critic for ``aircraft`` (its data hash) and ``settings`` (default: the defaults).
+    """The trained critic for ``aircraft`` (its data hash) and ``settings`` (default: :func:`critic_settings`).
 
     Searches :func:`search_dirs`. With ``model``, also checks that the model's
     trim and normalisation are the ones the critic was trained about. Raises
     :class:`CriticNotFoundError` (run ``harness train``) or :class:`CriticArtifactError`.
     """
-    settings = settings or SNACSettings()
+    settings = settings or critic_settings(aircraft)
     key = artifact_key(aircraft, settings)
     for d in search_dirs():
         path = d / f"{key}.json"
@@ -644,7 +651,7 @@ _CRITICS: dict[tuple[str, str], Critic] = {}
 
 def cached_critic(aircraft: AircraftData, settings: SNACSettings | None = None) -> Critic:
     """:func:`load_critic`, read once per process for each (aircraft data, settings)."""
-    settings = settings or SNACSettings()
+    settings = settings or critic_settings(aircraft)
     key = (aircraft.content_hash(), settings.content_hash())
     critic = _CRITICS.get(key)
     if critic is None:

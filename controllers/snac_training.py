@@ -57,7 +57,7 @@ from aircraft_models.aircraft import AircraftData
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.trim import TrimError, trim_level_flight
 
-from .snac import FORMAT_VERSION, SNACSettings, lqr_costate_matrix
+from .snac import FORMAT_VERSION, SNACSettings, critic_settings, lqr_costate_matrix
 
 __all__ = ["CriticNet", "DTYPE", "LinearDesign", "StageRecord", "TORCH", "TrainedCritic", "TrainingError",
            "costate_targets", "linear_design", "optimal_control", "rollout", "sample_set", "step", "step_jacobian",
@@ -358,7 +358,7 @@ def train_critic(aircraft: AircraftData, settings: SNACSettings | None = None,
     Raises :class:`TrainingError` if the aircraft gives no usable problem or a
     stage does not pass the convergence test within ``max_iterations`` cycles.
     """
-    settings = settings or SNACSettings()
+    settings = settings or critic_settings(aircraft)
     t_start = time.perf_counter()
     threads_before, deterministic_before = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
     torch.set_num_threads(threads)  # one thread is fastest for these small batches, and reproducible

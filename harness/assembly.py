@@ -28,9 +28,12 @@ def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: f
 def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.ControllerSettings:
     """The one path from a scenario's controller options (and their schema defaults) to the factories."""
     a, s = sc.adaptation, sc.snac_ndi
+    # the floor a scenario sets, else the aircraft's own (its data's snac_ndi_min_gains), else the schema's
+    f = aircraft.snac_ndi_min_gains if "min_gains" not in s.model_fields_set and aircraft.snac_ndi_min_gains \
+        else s.min_gains
     return registry.ControllerSettings(
         aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
         pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=a.learning_rate_velocity,
         learning_rate_pitch=a.learning_rate_pitch, sigma=a.sigma, max_weight_velocity=a.max_weight_velocity,
         max_weight_pitch=a.max_weight_pitch, r1=s.r1, r2=s.r2, gain_change_rule=s.gain_change.rule,
-        max_gain_change=s.gain_change.max_per_step, min_gains=Gains(s.min_gains.ku, s.min_gains.kq, s.min_gains.ktheta))
+        max_gain_change=s.gain_change.max_per_step, min_gains=Gains(f.ku, f.kq, f.ktheta))

@@ -132,7 +132,8 @@ class SNACNDISpec(_Model):
     r2: Annotated[float, Field(gt=0, description="weight on the change of the gains")] = 1.0
     gain_change: GainChangeSpec = GainChangeSpec()
     min_gains: MinGainsSpec = Field(MinGainsSpec(), description=(
-        "Hurwitz test with a margin: no gain is moved below these (zeros: the paper's k > 0)"))
+        "Hurwitz test with a margin: no gain is moved below these (zeros: the paper's k > 0). Unset, the "
+        "controllers' aircraft data may give their own (snac_ndi_min_gains: c172p), else these defaults"))
 
     @model_validator(mode="before")
     @classmethod

@@ -7,6 +7,7 @@ import pytest
 from scipy.optimize import minimize
 
 from aircraft_models.actuators import Actuators
+from aircraft_models.aircraft import load_aircraft
 from aircraft_models.states import Controls, LongitudinalState, Observation
 from controllers.base import Reference
 from controllers.bias_corrector import AchievedControlsCorrector
@@ -193,3 +194,69 @@ def test_achieved_controls_corrector_learns_a_thrust_shortfall_and_stays_bounded
     abc.w_max = (0.5, 200.0)
     abc.correct(obs, 0.0, 0.0, inv, 0.01, t.controls)
     assert abc.w_u == 0.5
+
+
+@pytest.mark.parametrize("aircraft", ["cessna182", "c172p"])
+def test_reference_model_asks_less_of_the_speed_loop_than_ndi(aircraft):
+    """What SNAC-NDI's cost advantage rests on (docs/snac.md, The c172p critic's weights): Eq. 42 is
+    almost all thrust, and the critic's speed mode sets ku. On a +10 ft/s command the gains the reference
+    model asks for stay below NDI's ku (0.2) on both aircraft; the c172p critic trained with the paper's
+    weights asked for 0.28. The pitch loop still moves above NDI's ktheta (2) on a pitch command."""
+    from harness.assembly import controller_model
+
+    schema_floor = {"min_gains": {"ku": 0.1, "kq": 0.5, "ktheta": 1.0}}  # below the critic's ask (c172p's own: 0.14)
+    ctrl = build_controller("snac_ndi", aircraft, snac_ndi=schema_floor)
+    ac = load_aircraft(aircraft)
+    model = controller_model(ac, ac.design_condition.airspeed_fps, ac.design_condition.altitude_ft)
+    t = model.norm.trim
+    obs = _trim_obs(model)
+    peaks = []
+    for ref in (Reference(t.state.U + 10.0, t.state.theta), Reference(t.state.U, t.state.theta + math.radians(2))):
+        ctrl.reset(model, obs)
+        ctrl.update(0.0, obs, Reference(t.state.U, t.state.theta), 0.01)
+        gains = []
+        for k in range(1, 500):
+            ctrl.update(0.01 * k, obs, ref, 0.01)
+            gains.append(ctrl.gains)
+        peaks.append(np.max(np.array(gains[10:]), axis=0))  # from 0.1 s: the run's initial gains are NDI's
+    (ku_speed, _, _), (_, _, kth_pitch) = peaks
+    assert 0.1 < ku_speed < 0.17
+    assert kth_pitch > 4.0
+
+
+def test_critic_weights_come_from_the_aircraft_data():
+    """c172p's critic is trained with its data's Eq. 13 weights; an aircraft without them (cessna182)
+    keeps the paper's, so its settings, key and shipped critic are unchanged."""
+    from controllers.base import QC_PAPER, RC_PAPER
+    from controllers.snac import SNACSettings, cached_critic, critic_settings
+
+    c172p, c182 = load_aircraft("c172p"), load_aircraft("cessna182")
+    assert critic_settings(c182) == SNACSettings()
+    st = critic_settings(c172p)
+    assert (st.qc, st.rc) == (c172p.critic_weights.qc, c172p.critic_weights.rc) != (QC_PAPER, RC_PAPER)
+    assert cached_critic(c172p).rc == st.rc  # the shipped c172p critic was trained with them
+
+
+def test_gain_floor_from_the_scenario_else_the_aircraft_else_the_schema():
+    """c172p's data carry SNAC-NDI's floor for it; a scenario that sets one wins; cessna182 keeps the schema's."""
+    c172p = load_aircraft("c172p").snac_ndi_min_gains
+    assert tuple(build_controller("snac_ndi", "c172p").floor) == (c172p.ku, c172p.kq, c172p.ktheta)
+    set_floor = {"min_gains": {"ku": 0.0, "kq": 0.0, "ktheta": 0.0}}
+    assert tuple(build_controller("snac_ndi+abc", "c172p", snac_ndi=set_floor).floor) == (0.0, 0.0, 0.0)
+    assert tuple(build_controller("snac_ndi", "cessna182").floor) == (0.1, 0.5, 1.0)
+    # a scenario that sets another snac_ndi option only still gets the aircraft's floor
+    assert tuple(build_controller("snac_ndi", "c172p", snac_ndi={"r1": 5.0}).floor) == (c172p.ku, c172p.kq,
+                                                                                         c172p.ktheta)
+
+
+def test_critic_weights_that_weight_no_state_are_refused(tmp_path):
+    import yaml
+
+    from aircraft_models.aircraft import DATA_DIR, AircraftDataError
+
+    raw = yaml.safe_load((DATA_DIR / "c172p.yaml").read_text())
+    raw["critic_weights"] = {"qc": [0, 0, 0, 0], "rc": [2.5, 2.5]}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(AircraftDataError, match="critic_weights.*qc weights no state"):
+        load_aircraft(path)

@@ -99,6 +99,20 @@ design_condition:
   airspeed_fps: 168.9
   altitude_ft: 1000
 
+# Eq. 13's weights for this aircraft's SNAC critic (the paper's Qc, with the thrust's Rc x6): with the
+# paper's, the c172p's more effective thrust (G's thrust column 0.104 against 0.073) makes the critic's
+# speed mode twice as fast as on the paper's aircraft (-0.28 /s against -0.15), and SNAC-NDI then asks for
+# more thrust than NDI does (docs/snac.md, The c172p critic's weights). Eq. 42 keeps the paper's weights.
+critic_weights:
+  qc: [2.5, 0, 0, 2.5]
+  rc: [2.5, 15]
+
+# SNAC-NDI's gain floor flying this model (a scenario's snac_ndi.min_gains overrides it): ku at the critic's
+# speed mode (0.146 /s), kq and ktheta at NDI's gains instead of half of them. This model's pitch is off the
+# JSBSim FDM's, and without a corrector a pitch error at a steady state scales with 1/ktheta; the command back
+# to the trim (each doublet's second step) is flown on the floor (docs/snac.md, The c172p critic's weights).
+snac_ndi_min_gains: {ku: 0.14, kq: 1.0, ktheta: 2.0}
+
 # The steady thrust's dT/dU at a held throttle (lbf per ft/s) and the full-throttle thrust (lbf), from the
 # FDM's thrust map at every grid point (rows: altitudes; columns: airspeeds).
 propulsion:

@@ -21,6 +21,7 @@ from controllers.snac import (
     artifact_key,
     artifact_payload,
     cache_dir,
+    critic_settings,
     read_artifact,
     search_dirs,
 )
@@ -86,7 +87,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     """``harness train``: train (or reuse) the SNAC critic of an aircraft; returns the exit code."""
     _require_torch()
     aircraft = load_aircraft(args.aircraft)
-    settings = SNACSettings() if args.seed is None else SNACSettings(seed=args.seed)
+    settings = critic_settings(aircraft)
+    if args.seed is not None:
+        settings = settings.model_copy(update={"seed": args.seed})
     key = artifact_key(aircraft, settings)
     out_dir = (Path(args.out_cache) / "snac") if args.out_cache else cache_dir()
     if not args.force:
