@@ -309,7 +309,7 @@ def test_train_cli_reuses_the_shipped_artifact(tmp_path, capsys):
 
 
 def test_train_cli_writes_reuses_and_forces(tmp_path, capsys, monkeypatch, c182):
-    monkeypatch.setattr(harness.cli.train, "SNACSettings", lambda **kw: TINY.model_copy(update=kw))
+    monkeypatch.setattr(harness.cli.train, "critic_settings", lambda aircraft: TINY)
     out = tmp_path / "out"
     assert main(["train", "--aircraft", "cessna182", "--out-cache", str(out)]) == 0
     files = sorted(p.name for p in (out / "snac").iterdir())
@@ -326,8 +326,8 @@ def test_train_cli_writes_reuses_and_forces(tmp_path, capsys, monkeypatch, c182)
 
 
 def test_train_cli_no_convergence_writes_nothing(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(harness.cli.train, "SNACSettings",
-                        lambda **kw: TINY.model_copy(update={"max_iterations": 1, **kw}))
+    monkeypatch.setattr(harness.cli.train, "critic_settings",
+                        lambda aircraft: TINY.model_copy(update={"max_iterations": 1}))
     out = tmp_path / "out"
     assert main(["train", "--aircraft", "cessna182", "--out-cache", str(out), "--force"]) == 2
     assert "did not converge" in capsys.readouterr().err
