@@ -677,5 +677,6 @@ def snac_from_settings(settings: ControllerSettings, adaptation, label: str) -> 
 
 
 def lqr_from_settings(settings: ControllerSettings, adaptation, label: str) -> LQRController:
-    """The registry's factory for ``lqr``."""
-    return LQRController(name=label)
+    """The registry's factory for ``lqr``: the weights SNAC's critic of the same aircraft is trained with."""
+    st = critic_settings(settings.aircraft)
+    return LQRController(st.qc, st.rc, name=label)
