@@ -110,7 +110,7 @@ def _named_in(sentence_pattern: str, text: str) -> set[str]:
 def test_the_critics_the_docs_say_ship_are_the_shipped_ones():
     """README and docs/snac.md name the aircraft whose critic ships; each named one is shipped and loads."""
     from aircraft_models.aircraft import load_aircraft
-    from controllers.snac import SHIPPED_DIR, SNACSettings, artifact_key, read_artifact
+    from controllers.snac import SHIPPED_DIR, artifact_key, critic_settings, read_artifact
 
     shipped = set(_shipped_critics())
     assert _named_in(r"Critics for [^.]* ship with the package", README.read_text(encoding="utf-8")) == shipped
@@ -118,7 +118,8 @@ def test_the_critics_the_docs_say_ship_are_the_shipped_ones():
     assert _named_in(r"Critics for [^.]* ship with the package", snac_md) == shipped
     for name in shipped:  # found under the key the current data and settings give, and verified
         aircraft = load_aircraft(name)
-        read_artifact(SHIPPED_DIR / f"{artifact_key(aircraft, SNACSettings())}.json", aircraft, SNACSettings())
+        settings = critic_settings(aircraft)
+        read_artifact(SHIPPED_DIR / f"{artifact_key(aircraft, settings)}.json", aircraft, settings)
 
 
 def test_training_figures_in_snac_md_are_the_shipped_metadata():
