@@ -67,6 +67,7 @@ from pathlib import Path
 import numpy as np
 
 from ..aircraft import AircraftData
+from ..cache import cached_json, files_hash, source_hash
 from ..constants import KT_TO_FPS
 from ..failures import HEALTHY, PlantFaults
 from ..plant import Envelope, PlantError, StepResult
@@ -112,6 +113,9 @@ class _SharedCopy:
         self.owner = os.getpid()
         atexit.register(self.remove)
         self.aircraft_dir = failure_copy(ROOT_DIR, model, self.sandbox)
+        # the content of everything the definition may load (its folder, the installed engines and systems):
+        # the on-disk cache's key (JSBSimPlant.disk_key)
+        self.definition_hash = files_hash([ROOT_DIR / "aircraft" / model, ROOT_DIR / "engine", ROOT_DIR / "systems"])
         definition = self.aircraft_dir / model / f"{model}.xml"
         self.chain = ElevatorChain.from_definition(definition, model)
         self.pointmass = pointmass_index(self.aircraft_dir, model)
@@ -193,11 +197,28 @@ class JSBSimPlant:
             raise PlantError("JSBSim plant used after close()")
         return load_fdm(self.model, self._aircraft_dir, self._h)
 
+    def disk_key(self, **extra: object) -> dict[str, object]:
+        """The on-disk cache's key (:mod:`aircraft_models.cache`) for a value computed from this plant's FDM at
+        its default step: JSBSim's version, the installed definition's content, the adapter's settings and
+        this package's source, with ``extra`` (the condition, the computing code's own hash)."""
+        if self._sandbox is None:
+            raise PlantError("JSBSim plant used after close()")
+        return {"jsbsim": jsbsim.__version__, "model": self.model, "definition": self._sandbox.definition_hash,
+                "settings": self.settings.model_dump(mode="json"), "code": source_hash("aircraft_models/jsbsim"),
+                **extra}
+
     def thrust_map(self, altitude_ft: float) -> ThrustMap:
-        """The steady thrust over throttle and airspeed at ``altitude_ft``, built once per model and altitude."""
+        """The steady thrust over throttle and airspeed at ``altitude_ft``, built once per model and altitude
+        and kept in the user cache (:meth:`disk_key`)."""
         key = (self.model, float(altitude_ft))
         if key not in _THRUST_MAPS:
-            _THRUST_MAPS[key] = ThrustMap.build(self._new_fdm(), altitude_ft, self.settings)
+            def build() -> dict[str, object]:
+                m = ThrustMap.build(self._new_fdm(), altitude_ft, self.settings)
+                return {"throttles": m.throttles, "speeds": m.speeds, "thrust": m.thrust}
+
+            grid = cached_json("jsbsim-thrust-map", self.disk_key(altitude_ft=float(altitude_ft)), build)
+            _THRUST_MAPS[key] = ThrustMap(grid["throttles"], grid["speeds"], grid["thrust"],
+                                          self.settings.map_thrust_step_lbf)
         return _THRUST_MAPS[key]
 
     def cm_alpha_arm(self, airspeed_fps: float, altitude_ft: float) -> float:

@@ -318,8 +318,35 @@ def jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, altitude_ft:
         return _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, state, controls, altitude)
     key = (*_key(model_aircraft, airspeed_fps, altitude_ft), bool(altitude))
     if key not in _JSBSIM_PLANTS:
-        _JSBSIM_PLANTS[key] = _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, None, None, altitude)
+        _JSBSIM_PLANTS[key] = _cached_jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, altitude)
     return _JSBSIM_PLANTS[key]
+
+
+def _cached_jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, altitude_ft: float,
+                         altitude: bool) -> LinearPlant:
+    """The trim's linearisation from the user cache (:mod:`aircraft_models.cache`), keyed by the plant's
+    :meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.disk_key`, the condition and this module's source."""
+    import scipy
+
+    from aircraft_models.cache import cached_json, source_hash
+    from aircraft_models.jsbsim.plant import JSBSimPlant
+
+    plant = JSBSimPlant.for_model(model_aircraft)
+    try:
+        key = plant.disk_key(airspeed_fps=float(airspeed_fps), altitude_ft=float(altitude_ft),
+                             altitude=bool(altitude), numpy=np.__version__, scipy=scipy.__version__,
+                             linear=source_hash("harness/analysis/linear.py"))
+    finally:
+        plant.close()
+
+    def compute() -> dict:
+        lp = _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, None, None, altitude)
+        return {"kind": lp.kind, "A": lp.A.tolist(), "B": lp.B.tolist(), "C": lp.C.tolist(), "D": lp.D.tolist(),
+                "state_names": list(lp.state_names), "unmodelled": list(lp.unmodelled)}
+
+    v = cached_json("jsbsim-linear", key, compute)
+    return LinearPlant(v["kind"], *(np.array(v[m], dtype=float) for m in "ABCD"), tuple(v["state_names"]),
+                       tuple(v["unmodelled"]))
 
 
 # -- the controller -----------------------------------------------------------------------------------
