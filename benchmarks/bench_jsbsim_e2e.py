@@ -15,10 +15,15 @@ subprocess's user + system against the yardstick's; on a shared machine the stea
 wall ratio on an idle one for a single-threaded run). ``--stages`` then prints where the default run's CPU
 time goes, stage by stage, in one fresh interpreter; ``--samples N`` times N 45 s samples of the same flight as
 one campaign worker flies them (warm), against bare stepping for 45 s. Not collected by pytest.
+
+Each mode is timed twice per pair: with an empty user cache (``cold``: a fresh ``$HARNESS_CACHE_DIR``, so the thrust
+map and the trim's linearisation are measured, as on a first run) and then with the cache that run filled
+(``warm``: every later run of the same aircraft, condition and code). ``--stages`` prints both too.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import shutil
 import statistics
@@ -61,13 +66,19 @@ def yardstick(plant: JSBSimPlant, trim, seconds: float) -> tuple[float, float]:
     return wall, time.process_time() - c0
 
 
-def harness_run(scenario: Path, out: Path, options: list[str]) -> tuple[float, float]:
-    """Wall and CPU (user + system) seconds of one ``harness run`` subprocess; raises if it fails."""
+def cache_env(cache: Path) -> dict[str, str]:
+    """The environment with the user cache (:mod:`aircraft_models.cache`) at ``cache``."""
+    return {**os.environ, "HARNESS_CACHE_DIR": str(cache)}
+
+
+def harness_run(scenario: Path, out: Path, options: list[str], cache: Path) -> tuple[float, float]:
+    """Wall and CPU (user + system) seconds of one ``harness run`` subprocess with its user cache at ``cache``;
+    raises if it fails."""
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-m", "harness", "run", str(scenario), "--plant", "jsbsim", "--out", str(out), *options]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True)
+    done = subprocess.run(cmd, capture_output=True, text=True, env=cache_env(cache))
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode not in (0, 1, 3):  # 1/3: a verdict, still a complete result
@@ -99,16 +110,19 @@ def main(argv: list[str] | None = None) -> None:
         scenario.write_text(SCENARIO.format(seconds=a.seconds), encoding="utf-8")
         rows = []
         for mode in modes:
-            pairs = []
+            pairs: dict[str, list] = {"cold": [], "warm": []}
             for i in range(a.pairs):
-                print(f"  {mode}: pair {i + 1}/{a.pairs} ...", file=sys.stderr, flush=True)
-                base = yardstick(plant, trim, a.seconds)
-                run = harness_run(scenario, work / f"out-{mode}", MODES[mode])
-                pairs.append((base, run))
+                cache = work / f"cache-{mode}-{i}"  # empty: the cold run fills it, the warm run reads it
+                for state in ("cold", "warm"):
+                    print(f"  {mode}, {state} cache: pair {i + 1}/{a.pairs} ...", file=sys.stderr, flush=True)
+                    base = yardstick(plant, trim, a.seconds)
+                    run = harness_run(scenario, work / f"out-{mode}", MODES[mode], cache)
+                    pairs[state].append((base, run))
             med = statistics.median
-            rows.append((mode, med(r[0] for _, r in pairs), med(r[1] for _, r in pairs),
-                         med(b[0] / r[0] for b, r in pairs), med(b[1] / r[1] for b, r in pairs),
-                         med(b[0] for b, _ in pairs)))
+            for state, ps in pairs.items():
+                rows.append((mode, state, med(r[0] for _, r in ps), med(r[1] for _, r in ps),
+                             med(b[0] / r[0] for b, r in ps), med(b[1] / r[1] for b, r in ps),
+                             med(b[0] for b, _ in ps)))
     finally:
         plant.close()
         shutil.rmtree(work, ignore_errors=True)
@@ -124,12 +138,12 @@ def table(rows: list[tuple], seconds: float, pairs: int) -> None:
     """The modes' figures beside the target."""
     print(f"harness run, SNAC-NDI+ABC on JSBSim c172p, {seconds:g} s at dt 0.01 s, FDM {FDM_HZ:g} Hz; "
           f"yardstick: bare fdm.run() for the same {seconds:g} s; median of {pairs} pair(s)")
-    print(f"{'mode':18} {'options':32} {'bare s':>7} {'run s':>7} {'cpu s':>7} {'wall ratio':>10} "
+    print(f"{'mode':18} {'cache':5} {'options':32} {'bare s':>7} {'run s':>7} {'cpu s':>7} {'wall ratio':>10} "
           f"{'cpu ratio':>9}  target {TARGET} (moonshot {MOONSHOT})")
-    for mode, wall, cpu, r_wall, r_cpu, bare_s in rows:
+    for mode, state, wall, cpu, r_wall, r_cpu, bare_s in rows:
         verdict = "moonshot met" if r_wall >= MOONSHOT else "met" if r_wall >= TARGET else "NOT met"
-        print(f"{mode:18} {' '.join(MODES[mode]) or '(none)':32} {bare_s:7.2f} {wall:7.2f} {cpu:7.2f} {r_wall:10.2f} "
-              f"{r_cpu:9.2f}  {verdict}")
+        print(f"{mode:18} {state:5} {' '.join(MODES[mode]) or '(none)':32} {bare_s:7.2f} {wall:7.2f} "
+              f"{cpu:7.2f} {r_wall:10.2f} {r_cpu:9.2f}  {verdict}")
 
 
 def samples(n: int, seconds: float = 45.0) -> None:
@@ -217,14 +231,18 @@ def stages(seconds: float) -> None:
     with tempfile.TemporaryDirectory(prefix="bench-jsbsim-stages-") as tmp:
         scenario = Path(tmp) / "jsbsim_e2e.yaml"
         scenario.write_text(SCENARIO.format(seconds=seconds), encoding="utf-8")
-        done = subprocess.run([sys.executable, "-c", _STAGES, str(scenario)], capture_output=True, text=True)
-    if done.returncode:
-        raise SystemExit(f"stages failed: {done.stderr.strip()[-400:]}")
+        runs = {}
+        for state in ("cold", "warm"):  # the same cache: the cold run fills it
+            done = subprocess.run([sys.executable, "-c", _STAGES, str(scenario)], capture_output=True, text=True,
+                                  env=cache_env(Path(tmp) / "cache"))
+            if done.returncode:
+                raise SystemExit(f"stages failed: {done.stderr.strip()[-400:]}")
+            runs[state] = [line.split("\t") for line in done.stdout.splitlines()]
     print(f"stages of the default run, CPU s in one fresh interpreter (yardstick: bare fdm.run() {base_cpu:.2f} s; "
           f"the 0.5 target leaves {base_cpu / TARGET:.2f} s for the whole run)")
-    for line in done.stdout.splitlines():
-        name, sec = line.split("\t")
-        print(f"  {name:68} {float(sec):6.2f}")
+    print(f"  {'stage':68} {'cold':>6} {'warm':>6}")
+    for (name, cold), (_, warm) in zip(runs["cold"], runs["warm"]):
+        print(f"  {name:68} {float(cold):6.2f} {float(warm):6.2f}")
 
 
 if __name__ == "__main__":

@@ -345,8 +345,8 @@ def _cached_jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, alti
                 "state_names": list(lp.state_names), "unmodelled": list(lp.unmodelled)}
 
     v = cached_json("jsbsim-linear", key, compute)
-    return LinearPlant(v["kind"], *(np.array(v[m], dtype=float) for m in "ABCD"), tuple(v["state_names"]),
-                       tuple(v["unmodelled"]))
+    A, B, C, D = (np.array(v[m], dtype=float) for m in "ABCD")
+    return LinearPlant(v["kind"], A, B, C, D, tuple(v["state_names"]), tuple(v["unmodelled"]))
 
 
 # -- the controller -----------------------------------------------------------------------------------
