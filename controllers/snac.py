@@ -29,7 +29,6 @@ import hashlib
 import io
 import json
 import math
-import os
 import threading
 import tokenize
 import zipfile
@@ -43,6 +42,7 @@ from scipy.linalg import block_diag, solve_continuous_are
 
 from aircraft_models.affine import AffineModel, linearise
 from aircraft_models.aircraft import AircraftData
+from aircraft_models.cache import CACHE_ENV, user_cache_root
 from aircraft_models.jit import kernel
 from aircraft_models.normalisation import Normalisation
 from aircraft_models.states import Controls, Observation
@@ -59,7 +59,6 @@ __all__ = ["CACHE_ENV", "Critic", "CriticArtifactError", "CriticNotFoundError", 
 #: version of the artifact layout; bump when the npz/json content changes meaning
 FORMAT_VERSION = 1
 SHIPPED_DIR = Path(__file__).parent / "artifacts"
-CACHE_ENV = "HARNESS_CACHE_DIR"
 #: how close (relative) a model's trim must be to the one a critic was trained about
 TRIM_MATCH_RTOL = 1e-6
 #: held while a critic is read or the equations fingerprinted. Both parse with :mod:`ast` (the fingerprint
@@ -397,8 +396,7 @@ def design_trim_metadata(aircraft: AircraftData) -> tuple[dict[str, float], list
 
 def cache_dir() -> Path:
     """Where newly trained critics go: ``$HARNESS_CACHE_DIR/snac`` or ``~/.cache/snac-ndi-harness/snac``."""
-    root = os.environ.get(CACHE_ENV)
-    return (Path(root) if root else Path.home() / ".cache" / "snac-ndi-harness") / "snac"
+    return user_cache_root() / "snac"
 
 
 def search_dirs() -> list[Path]:
