@@ -46,6 +46,44 @@ def rows(df: pd.DataFrame) -> pd.DataFrame:
     return df.drop(columns=TIMING).reset_index(drop=True)
 
 
+def flown(out: Path) -> list[int]:
+    """The samples with rows in the campaign directory's part files."""
+    import pyarrow.parquet as pq
+
+    return sorted({k for p in (out / "parts").glob("*.parquet")
+                   for k in pq.read_table(p, columns=["sample"]).column("sample").to_pylist()})
+
+
+def drop(out: Path, samples, keep_rows: int = 0) -> None:
+    """As if the campaign had been killed before ``samples`` finished: their rows taken out of the part files
+    (``keep_rows`` of each kept: a sample left incomplete)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for p in (out / "parts").glob("*.parquet"):
+        t = pq.read_table(p)
+        ks = t.column("sample").to_pylist()
+        seen: dict[int, int] = {}
+        keep = []
+        for k in ks:
+            seen[k] = seen.get(k, 0) + 1
+            keep.append(k not in samples or seen[k] <= keep_rows)
+        if not all(keep):
+            t = t.filter(pa.array(keep))
+            if len(t):
+                pq.write_table(t, p)
+            else:
+                p.unlink()
+
+
+def part_of(out: Path, k: int) -> Path:
+    """The part file that holds sample ``k``."""
+    import pyarrow.parquet as pq
+
+    return next(p for p in (out / "parts").glob("*.parquet")
+                if k in pq.read_table(p, columns=["sample"]).column("sample").to_pylist())
+
+
 # ---------------------------------------------------------------- sampling
 
 def test_each_distribution_has_its_moments_and_range(tmp_path):
@@ -213,10 +251,9 @@ def test_resume_flies_only_the_missing_samples_and_gives_the_uninterrupted_rows(
     p = write_campaign(tmp_path, samples=6)
     whole = run_campaign(p, tmp_path / "whole", workers=0, progress=False, report=False)
     part = tmp_path / "part"
-    run_campaign(p, part, workers=0, progress=False, report=False)
-    for k in (1, 4, 5):  # as if killed before these finished; one left half-written by a crash
-        (part / "samples" / f"{k:07d}.json").unlink()
-    (part / "samples" / f"{3:07d}.json").write_text('{"sample": 3, "ro')
+    run_campaign(p, part, workers=0, progress=False, report=False, batch=1)
+    drop(part, (1, 4, 5))  # as if killed before these finished; one part damaged
+    part_of(part, 3).write_bytes(b"PAR1\x15\x04")
     resumed = run_campaign(p, part, workers=0, progress=False, report=False)
     timing = json.loads((part / "campaign.json").read_text())["timing"]
     assert timing["samples_flown_now"] == 4 and timing["samples_already_done"] == 2
@@ -243,7 +280,7 @@ def test_process_pool_flying_batches_gives_the_rows_of_the_in_process_run(tmp_pa
     inproc = run_campaign(p, tmp_path / "a", workers=0, progress=False, report=False)
     pooled = run_campaign(p, tmp_path / "b", workers=2, batch=2, progress=False, report=False)  # batches (0, 1), (2,)
     pd.testing.assert_frame_equal(rows(pooled), rows(inproc))
-    assert sorted(f.name for f in (tmp_path / "b" / "samples").iterdir()) == [f"{k:07d}.json" for k in range(3)]
+    assert flown(tmp_path / "b") == [0, 1, 2] and len(list((tmp_path / "b" / "parts").glob("*.parquet"))) == 2
 
 
 def test_exported_sample_flies_to_its_row_through_harness_run(tmp_path, capsys):
@@ -343,13 +380,13 @@ def test_200_samples_killed_half_way_and_resumed_equal_an_uninterrupted_run(tmp_
                             stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
-        if len(list((out / "samples").glob("*.json"))) >= 100 if (out / "samples").exists() else False:
+        if len(flown(out)) >= 100 if (out / "parts").exists() else False:
             break
-        time.sleep(0.02)
+        time.sleep(0.05)
     assert proc.poll() is None, "the campaign ended before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    n_done = len(list((out / "samples").glob("*.json")))
+    n_done = len(flown(out))
     assert 100 <= n_done < 200 and not (out / "results.parquet").exists()
     resumed = run_campaign(p, out, workers=2, progress=False, report=False)
     whole = run_campaign(p, tmp_path / "whole", workers=0, progress=False, report=False)

@@ -27,7 +27,7 @@ from harness.campaign import runner as campaign
 from harness.campaign.runner import load_campaign, run_campaign
 from harness.cli.main import main
 
-from .test_campaign import BASE, rows, write_campaign
+from .test_campaign import BASE, drop, flown, part_of, rows, write_campaign
 
 ROOT = Path(__file__).parents[1]
 
@@ -46,10 +46,6 @@ def last_line(capsys) -> str:
     return err.splitlines()[-1]
 
 
-def flown(out: Path) -> list[int]:
-    return sorted(int(p.stem) for p in (out / "samples").glob("*.json"))
-
-
 # ---------------------------------------------------------------- 1. a resume never mixes inputs
 
 def test_resume_refused_when_the_users_aircraft_file_changed(tmp_path, monkeypatch, capsys):
@@ -63,7 +59,7 @@ def test_resume_refused_when_the_users_aircraft_file_changed(tmp_path, monkeypat
     out = tmp_path / "out"
     assert main(["campaign", str(p), "--out", str(out), "--workers", "0"]) == 0
     table = (out / "results.parquet").read_bytes()
-    (out / "samples" / f"{2:07d}.json").unlink()  # as if killed before sample 2 finished
+    drop(out, (2,))  # as if killed before sample 2 finished
     raw["mass"]["weight_lbf"] *= 1.1
     (data / "c182user.yaml").write_text(yaml.safe_dump(raw))
     capsys.readouterr()
@@ -79,7 +75,7 @@ def test_resume_refused_when_the_critic_changed(tmp_path, monkeypatch, capsys):
     p = write_campaign(tmp_path, base={**BASE, "controllers": ["snac_ndi"], "duration_s": 1.0}, samples=2)
     out = tmp_path / "out"
     run_campaign(p, out, workers=0, progress=False, report=False)
-    (out / "samples" / f"{1:07d}.json").unlink()
+    drop(out, (1,))
     # a critic for the same aircraft and settings in the user cache, found before the shipped one
     from aircraft_models.aircraft import load_aircraft
     from controllers.snac import SHIPPED_DIR, SNACSettings, artifact_key
@@ -97,10 +93,10 @@ def test_resume_refused_when_the_code_changed_or_was_not_recorded(tmp_path, monk
     p = write_campaign(tmp_path, base={**BASE, "controllers": ["ndi"]}, samples=2)
     out = tmp_path / "out"
     run_campaign(p, out, workers=0, progress=False, report=False)
-    (out / "samples" / f"{1:07d}.json").unlink()
+    drop(out, (1,))
     run_campaign(p, out, workers=0, progress=False, report=False)  # nothing changed: resumes
     assert flown(out) == [0, 1]
-    (out / "samples" / f"{1:07d}.json").unlink()
+    drop(out, (1,))
     monkeypatch.setattr(campaign, "code_version", lambda: "0" * 64)
     with pytest.raises(campaign.CampaignError, match="resume refused.*the harness code"):
         run_campaign(p, out, workers=0, progress=False, report=False)
@@ -119,11 +115,9 @@ def test_resume_refused_when_the_code_changed_or_was_not_recorded(tmp_path, monk
 def test_a_partial_or_foreign_sample_file_is_flown_again(tmp_path):
     p = write_campaign(tmp_path, samples=4)  # two controllers: two rows a sample
     out = tmp_path / "out"
-    whole = run_campaign(p, out, workers=0, progress=False, report=False)
-    s1, s2 = (out / "samples" / f"{k:07d}.json" for k in (1, 2))
-    doc = json.loads(s1.read_text())
-    s1.write_text(json.dumps({**doc, "rows": doc["rows"][:1]}))  # one of its two rows
-    s2.write_text((out / "samples" / f"{3:07d}.json").read_text())  # sample 3's rows under sample 2's name
+    whole = run_campaign(p, out, workers=0, progress=False, report=False, batch=1)
+    drop(out, (1,), keep_rows=1)  # one of its two rows
+    part_of(out, 2).write_bytes(part_of(out, 2).read_bytes()[:-40])  # cut short (never by a crash: renamed whole)
     again = run_campaign(p, out, workers=0, progress=False, report=False)
     assert json.loads((out / "campaign.json").read_text())["timing"]["samples_flown_now"] == 2
     assert len(again) == 8 and len(pd.read_parquet(out / "results.parquet")) == 8
@@ -170,36 +164,38 @@ def test_interrupted_before_any_sample_says_nothing_was_kept(tmp_path, monkeypat
     out = tmp_path / "out"
     assert main(["campaign", str(write_campaign(tmp_path)), "--out", str(out), "--workers", "0"]) == 130
     err = one_line_error(capsys)
-    assert "nothing was written" in err and "samples/" not in err, err
+    assert "nothing was written" in err and "parts/" not in err, err
     assert not out.exists()
 
 
 def test_interrupted_while_flying_says_how_many_samples_are_kept_and_where(tmp_path, monkeypatch, capsys):
-    real = campaign._write_sample
+    real = campaign._write_part
 
-    def interrupted_after_two(fd: int, k: int, got: list) -> None:
-        if k == 2:
+    def interrupted_after_two(fd: int, batch: tuple, got: list) -> None:
+        if 2 in batch:
             raise KeyboardInterrupt
-        real(fd, k, got)
+        real(fd, batch, got)
 
-    monkeypatch.setattr(campaign, "_write_sample", interrupted_after_two)
+    monkeypatch.setattr(campaign, "_write_part", interrupted_after_two)
+    monkeypatch.setattr(campaign, "ANALYTIC_BATCH", 1)  # a part a sample
     out = tmp_path / "out"
     p = write_campaign(tmp_path, base={**BASE, "controllers": ["ndi"]}, samples=4)
     assert main(["campaign", str(p), "--out", str(out), "--workers", "0"]) == 130
     err = last_line(capsys)
-    assert f"2 finished samples kept in {out / 'samples'}/" in err, err
+    assert f"2 finished samples kept in {out / 'parts'}/" in err, err
     assert flown(out) == [0, 1]
 
 
 def test_a_full_disk_while_writing_samples_is_one_line_and_keeps_the_written_ones(tmp_path, monkeypatch, capsys):
-    real = campaign._write_sample
+    real = campaign._write_part
 
-    def full_after_one(fd: int, k: int, got: list) -> None:
-        if k >= 1:
+    def full_after_one(fd: int, batch: tuple, got: list) -> None:
+        if batch[0] >= 1:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        real(fd, k, got)
+        real(fd, batch, got)
 
-    monkeypatch.setattr(campaign, "_write_sample", full_after_one)
+    monkeypatch.setattr(campaign, "_write_part", full_after_one)
+    monkeypatch.setattr(campaign, "ANALYTIC_BATCH", 1)
     out = tmp_path / "out"
     p = write_campaign(tmp_path, base={**BASE, "controllers": ["ndi"]}, samples=3)
     assert main(["campaign", str(p), "--out", str(out), "--workers", "0"]) == 2

@@ -11,12 +11,15 @@ hypercube sampling, the strata permutations from ``SeedSequence([seed])``), so e
 the same draws; the scenario's own ``seed`` (sensor noise, turbulence) is the first word of
 ``SeedSequence([seed, k])``. Nothing depends on the worker, the executor or the order of completion.
 
-Results are written per sample as they finish (``DIR/samples/NNNNNN.json``, atomically), so a killed
-campaign rerun with the same command flies only the missing samples. A resume is refused when anything a
+Results are written a batch of samples at a time as they finish (``DIR/parts/*.parquet``, one file a batch,
+atomically), so a killed campaign rerun with the same command flies only the missing samples, and the
+results table (``results.parquet``) is written from those files a window at a time: memory stays bounded
+whatever the number of samples. A few samples are validated before anything is written
+(:func:`probe_samples`), the others where they fly, one batch at a time. A resume is refused when anything a
 sample depends on changed since the directory was started (:func:`campaign_inputs`: the aircraft data,
 the critics, the code), so its rows never mix two versions of an input. What the executors run is a
-function of (campaign, sample indices, plant) -> rows (:func:`fly_samples`): a batched or compiled core
-that flies many samples at once drops in as ``run_campaign(..., flyer=core, batch=64)``.
+function of (campaign, sample indices, plant) -> rows (:func:`fly_samples`), a task a batch: a batched or
+compiled core that flies many samples at once drops in as ``run_campaign(..., flyer=core, batch=64)``.
 """
 from __future__ import annotations
 
@@ -34,7 +37,7 @@ import threading
 import time
 import traceback
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -48,13 +51,16 @@ from harness.judge.verdicts import normalised_margin
 from harness.plants import names as plant_names
 from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
 
-__all__ = ["ANALYTIC_BATCH", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Executor",
+__all__ = ["ANALYTIC_BATCH", "INVALID", "MAX_BATCH", "PARTS", "holdings", "load_results", "probe_samples",
+           "write_results", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Executor",
            "Flyer", "FollowSpec", "LognormalSpec", "MARKER", "NormalSpec", "RESERVED", "collect", "export_sample",
            "finished", "fly_samples", "load_campaign", "pinned", "prepare_out_dir", "run_campaign",
            "validate_samples", "write_sample", "campaign_inputs", "code_version", "check_workers",
            "MAX_WORKERS_PER_CORE", "CONNECT_TIMEOUT_S"]
 
 MARKER = ".harness-campaign.json"
+#: the directory of the part files, one a batch of samples flown (Parquet)
+PARTS = "parts"
 #: fields a dispersion may not set: the campaign owns them
 RESERVED = ("seed", "controllers")
 
@@ -241,10 +247,13 @@ class Campaign:
             raise CampaignError(f"{self.source}: sample {k} does not exist (the campaign has {self.n_samples}, "
                                 f"0 to {self.n_samples - 1})")
         cell, r = divmod(k, self.spec.samples)
-        out = dict(zip(self.spec.dispersions, _design(self)[r]))
-        if self.spec.grid:
-            point = next(itertools.islice(itertools.product(*self.spec.grid.values()), cell, None))
-            out.update(zip(self.spec.grid, point))
+        out = {p: _plain(col[r]) for p, col in zip(self.spec.dispersions, _design(self))}
+        if self.spec.grid:  # cell in mixed radix, the last path fastest (itertools.product's order)
+            point = []
+            for axis in reversed(list(self.spec.grid.values())):
+                cell, i = divmod(cell, len(axis))
+                point.append(axis[i])
+            out.update(zip(self.spec.grid, reversed(point)))
         for path, d in self.spec.dispersions.items():
             if d.follow is not None:
                 try:
@@ -299,12 +308,15 @@ def _show(v: Any) -> str:
     return f"{v:.6g}" if isinstance(v, float) else repr(v)
 
 
-_DESIGNS: dict[str, list[list]] = {}
+_DESIGNS: dict[str, list] = {}
+#: the distributions whose values are floats: their column of the design is a float array (8 bytes a draw)
+_NUMERIC = ("uniform", "normal", "lognormal")
 
 
-def _design(c: Campaign, progress: Callable[[int], Any] | None = None) -> list[list]:
-    """Every draw's values (samples x dispersions), computed once per process; ``progress(n)`` is told
-    of every 10000 draws made (a campaign of millions takes minutes here)."""
+def _design(c: Campaign, progress: Callable[[int], Any] | None = None) -> list:
+    """Every draw's values as one column per dispersion (a float array, or a list for ``choice``,
+    ``constant`` and ``follow``), computed once per process; ``progress(n)`` is told of every 10000 draws
+    made (a campaign of millions takes minutes here)."""
     key = c.identity("")
     if key not in _DESIGNS:
         n, dists = c.spec.samples, list(c.spec.dispersions.values())
@@ -317,8 +329,8 @@ def _design(c: Campaign, progress: Callable[[int], Any] | None = None) -> list[l
             perm_rng = np.random.default_rng([c.spec.seed])
             for j in range(len(dists)):  # one draw per stratum of width 1/n in each dimension
                 u[:, j] = (perm_rng.permutation(n) + u[:, j]) / n
-        cols = [d.ppf(u[:, j]) for j, d in enumerate(dists)]
-        _DESIGNS[key] = [[col[r] for col in cols] for r in range(n)]
+        _DESIGNS[key] = [np.asarray(d.ppf(u[:, j]), float) if d.kind in _NUMERIC else d.ppf(u[:, j])
+                         for j, d in enumerate(dists)]
     return _DESIGNS[key]
 
 
@@ -377,31 +389,52 @@ def load_campaign(path: str | Path) -> Campaign:
 _QUIET_SAMPLES = 10_000
 
 
-def validate_samples(c: Campaign, plant: str | None = None, progress: bool = False) -> set[str]:
-    """Refuse the campaign before anything flies if any sample is not a valid scenario; returns the
+def validate_samples(c: Campaign, plant: str | None = None, progress: bool = False,
+                     indices: Sequence[int] | None = None) -> set[str]:
+    """Refuse the campaign if any of its samples (or of ``indices``) is not a valid scenario; returns the
     aircraft the samples' controllers model (what :func:`campaign_inputs` fingerprints). With
     ``progress``, a campaign of many samples shows the drawing and the validation as progress bars."""
     from harness.progress import progress_bar
 
     names: set[str] = set()
-    loud = progress and c.n_samples >= _QUIET_SAMPLES
+    todo = range(c.n_samples) if indices is None else list(indices)
+    loud = progress and len(todo) >= _QUIET_SAMPLES
     if loud and c.identity("") not in _DESIGNS:
         with progress_bar(c.spec.samples, f"{c.spec.name}: drawing the samples") as bar:
             bar.unit = "sample"
             _design(c, bar.update)
-    bar = progress_bar(c.n_samples, f"{c.spec.name}: validating the samples") if loud else None
+    bar = progress_bar(len(todo), f"{c.spec.name}: validating the samples") if loud else None
     try:
         if bar is not None:
             bar.unit = "sample"
-        for k in range(c.n_samples):
+        for i, k in enumerate(todo):
             sc = c.scenario(k, plant)
             names.add(sc.jsbsim_aircraft if (plant or sc.plant) == "jsbsim" else sc.aircraft)
-            if bar is not None and ((k + 1) % 1000 == 0 or k + 1 == c.n_samples):
-                bar.update((k % 1000) + 1)
+            if bar is not None and ((i + 1) % 1000 == 0 or i + 1 == len(todo)):
+                bar.update((i % 1000) + 1)
     finally:
         if bar is not None:
             bar.close()
     return names
+
+
+def probe_samples(c: Campaign, first: int) -> list[int]:
+    """The samples validated before anything is written (the others are validated one batch at a time,
+    as they fly): the first ``first``, the first of every grid cell, and per dispersion the samples of
+    its smallest and largest value (or the first of each value a ``choice`` or ``constant`` gives). So a
+    range that leaves the schema's bounds, and every aircraft the samples can fly, is seen up front."""
+    draws = {0}
+    for col in _design(c):
+        if isinstance(col, np.ndarray):
+            draws.update((int(np.argmin(col)), int(np.argmax(col))))
+        else:
+            seen: dict[str, int] = {}
+            for r, v in enumerate(col):
+                seen.setdefault(json.dumps(v, sort_keys=True, default=str), r)
+            draws.update(seen.values())
+    ks = set(range(min(first, c.n_samples)))
+    ks.update(cell * c.spec.samples + r for cell in range(c.n_cells) for r in draws)
+    return sorted(ks)
 
 
 # ---------------------------------------------------------------- what the samples depend on
@@ -561,7 +594,12 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
         return _fly(c, indices, plant)
     from harness.loop.fastloop import batched
 
-    return [row for rows in batched(list(indices), lambda k: _fly(c, [k], plant)) for row in rows]
+    out: list[dict] = []
+    indices = list(indices)
+    for i in range(0, len(indices), ANALYTIC_BATCH):  # a thread a sample: a few dozen at a time
+        out += [row for rows in batched(indices[i:i + ANALYTIC_BATCH], lambda k: _fly(c, [k], plant))
+                for row in rows]
+    return out
 
 
 def _worker_init(threads: int, c: Campaign | None = None, plant: str = "", parent: int = 0) -> None:
@@ -618,6 +656,10 @@ def _die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, name="harness-parent-watch", daemon=True).start()
 
 
+#: the start of the reason of a sample that is not a valid scenario: ``run_campaign`` stops on it
+INVALID = "not a valid scenario: "
+
+
 def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     from harness.run import run_scenario
 
@@ -625,7 +667,12 @@ def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     for k in indices:
         t0 = time.perf_counter()
         try:
-            outcome = run_scenario(c.scenario(k, plant), plant)
+            sc = c.scenario(k, plant)  # the one validation of this sample (validate_samples checked a few)
+        except CampaignError as exc:
+            out += _rows(c, k, plant, reason=f"{INVALID}{exc}", wall_s=time.perf_counter() - t0)
+            continue
+        try:
+            outcome = run_scenario(sc, plant)
             out += _rows(c, k, plant, outcome, wall_s=time.perf_counter() - t0)
         except Exception as exc:  # a trim that fails at a dispersed condition, a plant that cannot start...
             last = traceback.extract_tb(exc.__traceback__)[-1]
@@ -635,10 +682,6 @@ def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
 
 
 # ---------------------------------------------------------------- the output directory
-
-def _sample_file(out: Path, k: int) -> Path:
-    return out / "samples" / f"{k:07d}.json"
-
 
 def _read_marker(out: Path) -> dict | None:
     """The campaign marker of ``out``, None if there is none; refused if damaged."""
@@ -695,75 +738,157 @@ def _check_inputs(out: Path, old: Any, new: dict[str, dict[str, str]]) -> None:
 
 
 def finished(out: Path, c: Campaign) -> set[int]:
-    """Samples whose rows are on disk, complete (:func:`_read_sample`)."""
-    done = set()
-    d = out / "samples"
-    if d.is_dir():
-        for p in d.glob("*.json"):
-            if p.stem.isdigit() and int(p.stem) < c.n_samples and _read_sample(p, c, int(p.stem)) is not None:
-                done.add(int(p.stem))
-    return done
+    """Samples whose rows are on disk, complete (:func:`holdings`)."""
+    return set(holdings(out, c))
 
 
-def _read_sample(p: Path, c: Campaign, k: int) -> list[dict] | None:
-    """Sample ``k``'s rows from its file, or None for a file that is not sample ``k`` complete (one a crash
-    left unreadable, or damaged: a row missing, a controller twice, another sample's rows): it is flown
-    again. Complete: one row per controller of the campaign, each of sample ``k``."""
-    try:
-        doc = json.loads(p.read_bytes())
-        rows = doc["rows"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
-        return None
-    if doc.get("sample") != k or any(r.get("sample") != k for r in rows):
-        return None
-    if sorted(str(r.get("controller")) for r in rows) != sorted(c.controllers):
-        return None
-    return rows
+def holdings(out: Path, c: Campaign) -> dict[int, str]:
+    """Sample -> the part file (``DIR/parts/*.parquet``, :func:`_write_part`) holding its rows complete:
+    one row per controller of the campaign. A part that cannot be read (damaged) holds nothing, and a
+    sample with rows missing is not complete: either is flown again. A sample in two parts (flown again
+    after a part lost some of its rows) is taken from the first, in name order."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    held: dict[int, str] = {}
+    d = out / PARTS
+    if not d.is_dir():
+        return held
+    want = sorted(c.controllers)
+    for p in sorted(d.glob("*.parquet")):
+        try:
+            t = pq.read_table(p, columns=["sample", "controller"])
+        except (OSError, ValueError, KeyError, pa.ArrowException):
+            continue
+        got: dict[int, list[str]] = {}
+        for k, ctrl in zip(t.column("sample").to_pylist(), t.column("controller").to_pylist()):
+            got.setdefault(k, []).append(str(ctrl))
+        for k, ctrls in got.items():
+            if isinstance(k, int) and 0 <= k < c.n_samples and k not in held and sorted(ctrls) == want:
+                held[k] = p.name
+    return held
 
 
-def _write_sample(samples_fd: int, k: int, rows: list[dict]) -> None:
-    """Through a temporary file and a rename, so a killed campaign leaves whole files or none. Without the
-    fsync of results.write_atomic (20 ms a sample on a busy disk): after a power cut, rerunning re-flies
+def _part_name(batch: Sequence[int]) -> str:
+    """The part file of a batch: its first sample, its size and a digest of its samples (a batch flown
+    again after its part was damaged replaces that part; any other batch has a name of its own)."""
+    digest = hashlib.sha256(",".join(map(str, batch)).encode()).hexdigest()[:10]
+    return f"{batch[0]:07d}-{len(batch)}-{digest}.parquet"
+
+
+def _table(rows: list[dict]):
+    """A batch's rows as one Arrow table, a column per key any row has (null where a row has none: a
+    sample that failed to fly has no metrics)."""
+    import pyarrow as pa
+
+    names = list(dict.fromkeys(key for r in rows for key in r))
+    return pa.table({n: [r.get(n) for r in rows] for n in names})
+
+
+def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]) -> None:
+    """A batch's rows as one Parquet file, through a temporary file and a rename, so a killed campaign leaves
+    whole files or none. Without the fsync of results.write_atomic: after a power cut, rerunning re-flies
     what the disk lost, while the atomic rename still never exposes a half-written file. Both calls are
-    relative to ``samples_fd``, the open samples directory (a quarter of the cost of path calls)."""
-    name = f"{k:07d}.json"
+    relative to ``parts_fd``, the open parts directory."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    buf = pa.BufferOutputStream()
+    pq.write_table(_table(rows), buf)
+    name = _part_name(batch)
     tmp = f".{name}.{os.getpid()}.tmp"
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644, dir_fd=samples_fd)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644, dir_fd=parts_fd)
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(json.dumps({"sample": k, "rows": rows}).encode())
-        os.replace(tmp, name, src_dir_fd=samples_fd, dst_dir_fd=samples_fd)
+            f.write(buf.getvalue().to_pybytes())
+        os.replace(tmp, name, src_dir_fd=parts_fd, dst_dir_fd=parts_fd)
     except BaseException:
         try:
-            os.unlink(tmp, dir_fd=samples_fd)
+            os.unlink(tmp, dir_fd=parts_fd)
         except FileNotFoundError:
             pass
         raise
 
 
-def collect(out: Path, c: Campaign, fresh: dict[int, list[dict]] | None = None):
-    """The results table from the per-sample files (or ``fresh``, the rows just written to them): one row
-    per sample and controller, in order."""
-    import pandas as pd
+#: samples per window when the results table is written: its memory, whatever the campaign's size
+RESULT_WINDOW = 20_000
 
-    fresh = fresh or {}
-    rows = []
-    for k in range(c.n_samples):
-        got = fresh[k] if k in fresh else _read_sample(_sample_file(out, k), c, k)
-        if got is None:  # gone or damaged since it was counted done: never a table with rows missing
-            raise CampaignError(f"{_sample_file(out, k)}: missing or incomplete (changed by another process while "
-                                "the campaign ran?); rerun the same command to fly it again")
-        rows += got
-    df = pd.DataFrame(rows)
-    if df.empty:
-        return df
+
+def _bools(df):
+    """criteria.*.passed as pandas' nullable boolean (None: not judged on that run)."""
     for col in df.columns:
         if col.startswith("criteria.") and col.endswith(".passed"):
             df[col] = df[col].astype("boolean")
-    df = df.sort_values(["sample", "controller"], kind="stable").reset_index(drop=True)
     return df
+
+
+def write_results(out: Path, c: Campaign, dest: Path | None = None) -> Path:
+    """Write the results table (``results.parquet``, one row per sample and controller, in order) from the
+    part files, :data:`RESULT_WINDOW` samples at a time (memory bounded whatever the samples), through a
+    temporary file and a rename. Raises CampaignError when a sample's rows are missing."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    dest = dest or out / "results.parquet"
+    held = holdings(out, c)
+    missing = next((k for k in range(c.n_samples) if k not in held), None)
+    if missing is not None:  # gone or damaged since it was counted done: never a table with rows missing
+        raise CampaignError(f"{out / PARTS}: sample {missing} missing or incomplete (changed by another process "
+                            "while the campaign ran?); rerun the same command to fly it again")
+    d = out / PARTS
+    files = sorted(set(held.values()))
+    schema = pa.unify_schemas([pq.read_schema(d / f) for f in sorted(files, key=lambda f: int(f.split("-")[0]))],
+                              promote_options="permissive")
+    windows: dict[int, dict[str, list[int]]] = {}
+    for k, f in held.items():
+        windows.setdefault(k // RESULT_WINDOW, {}).setdefault(f, []).append(k)
+    tmp = dest.with_name(f".{dest.name}.{os.getpid()}.tmp")
+    writer = None
+    try:
+        for w in sorted(windows):
+            parts = []
+            for f, ks in windows[w].items():
+                t = pq.read_table(d / f)
+                parts.append(_conform(t.filter(pc.is_in(t.column("sample"), value_set=pa.array(ks))), schema))
+            table = pa.concat_tables(parts).sort_by([("sample", "ascending"), ("controller", "ascending")])
+            df = _bools(table.to_pandas())
+            if writer is None:
+                writer = pq.ParquetWriter(tmp, pa.Table.from_pandas(df, preserve_index=False).schema)
+            writer.write_table(pa.Table.from_pandas(df, schema=writer.schema, preserve_index=False))
+        if writer is not None:
+            writer.close()
+            writer = None
+        os.replace(tmp, dest)
+    finally:
+        if writer is not None:
+            writer.close()
+        tmp.unlink(missing_ok=True)
+    return dest
+
+
+def _conform(t, schema):
+    """Table ``t`` with the columns of ``schema``, in its order and types (null where ``t`` has none)."""
+    import pyarrow as pa
+
+    cols = [t.column(f.name).cast(f.type) if f.name in t.column_names else pa.nulls(len(t), f.type)
+            for f in schema]
+    return pa.Table.from_arrays(cols, schema=schema)
+
+
+def load_results(path: str | Path):
+    """The results table of a campaign directory (or its ``results.parquet``) as pandas, as the report
+    takes it."""
+    import pandas as pd
+
+    path = Path(path)
+    return _bools(pd.read_parquet(path / "results.parquet" if path.is_dir() else path))
+
+
+def collect(out: Path, c: Campaign):
+    """The results table from the part files (:func:`write_results`): one row per sample and controller,
+    in order."""
+    return load_results(write_results(out, c))
 
 
 # ---------------------------------------------------------------- executors
@@ -846,17 +971,26 @@ def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None, keep=F
     from concurrent.futures import FIRST_COMPLETED, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    pending = deque(batches)
+    pending: deque = deque()  # batches taken from ``batches`` (an iterable, read as the pool needs them)
+    source = iter(batches)
+
+    def more() -> bool:
+        if not pending:
+            b = next(source, None)
+            if b is not None:
+                pending.append(b)
+        return bool(pending)
+
     kept = None
-    while pending:
+    while more():
         suspects: list[int] = []
         ex, first = first or _new_pool(workers), None
         inflight: dict = {}
         intact = False
         try:
-            while pending or inflight:
+            while more() or inflight:
                 try:
-                    while pending and len(inflight) < 2 * workers:
+                    while len(inflight) < 2 * workers and more():
                         inflight[ex.submit(flyer, c, list(pending[0]), plant)] = pending[0]
                         pending.popleft()
                 except BrokenProcessPool:  # broke since the last wait: its futures in flight say so below
@@ -874,7 +1008,7 @@ def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None, keep=F
                 if suspects:
                     suspects += [k for b in inflight.values() for k in b]
                     break
-            intact = not suspects and not pending
+            intact = not suspects and not more()
         finally:
             if keep and intact:
                 kept = ex
@@ -984,15 +1118,36 @@ def _dask_close(client, cluster) -> None:
         cluster.close()
 
 
-def _dask(client, c, batches, plant, on_rows, flyer) -> str:
+#: dask tasks (batches) in flight per worker: enough to keep a worker busy while its last result travels
+DASK_INFLIGHT = 4
+
+
+def _dask(client, c, batches, plant, on_rows, flyer, workers: int = 1) -> str:
+    """Fly ``batches`` (an iterable, read as tasks are submitted) on the dask cluster, a task a batch, at most
+    :data:`DASK_INFLIGHT` per worker in flight (so the client holds few futures whatever the samples)."""
     from dask.distributed import as_completed
 
     address = client.scheduler.address
     tag = c.identity(plant)[:12]
-    futures = {client.submit(flyer, c, list(b), plant, key=f"harness-campaign-{tag}-{b[0]}-{len(b)}"): b
-               for b in batches}
-    for f in as_completed(futures):
-        b = futures[f]
+    remote = client.scatter(c, broadcast=True)  # the campaign travels once per worker, not once a task
+    source = iter(batches)
+    futures: dict = {}
+
+    def submit() -> bool:
+        b = next(source, None)
+        if b is None:
+            return False
+        futures[client.submit(flyer, remote, list(b), plant, key=f"harness-campaign-{tag}-{b[0]}-{len(b)}")] = b
+        return True
+
+    limit = DASK_INFLIGHT * max(1, workers)
+    while len(futures) < limit and submit():
+        pass
+    queue = as_completed(list(futures))
+    for f in queue:
+        b = futures.pop(f)
+        if submit():
+            queue.add(next(reversed(futures)))
         try:
             rows = f.result()
         except Exception as exc:  # KilledWorker: the batch took down its worker(s)
@@ -1050,7 +1205,7 @@ class Executor:
                     c, k, self.plant, reason="the flyer returned no rows for this sample")
 
         if self._client is not None:
-            _dask(self._client, c, batches, self.plant, on_rows, self.flyer)
+            _dask(self._client, c, batches, self.plant, on_rows, self.flyer, self.parallel)
         elif self.workers == 0:
             _in_process(c, batches, self.plant, on_rows, self.flyer)
         else:
@@ -1077,13 +1232,31 @@ class Executor:
 #: analytic samples per batch by default: enough to keep a batch's compiled flights stepping together in one
 #: process, few enough that the pool's last batches end together (1000 samples, 2 workers: 8.7 s, 9.2 s at 50)
 ANALYTIC_BATCH = 20
+#: at most this many samples a batch by default: a campaign of many samples flies in batches of up to this
+#: (a part file and a task each; their cost spread over more samples), still many per worker
+MAX_BATCH = 500
+#: batches per worker a large campaign is cut into at least, so the last ones end together
+BATCHES_PER_WORKER = 16
 
 
 def _batch_size(batch: int | None, todo: int, workers: int, plant: str) -> int:
     if batch is not None:
         return max(1, batch)
     per = max(1, -(-todo // max(1, workers)))
-    return min(ANALYTIC_BATCH, per) if plant == "analytic" else 1
+    if plant != "analytic":
+        return 1
+    return min(per, max(ANALYTIC_BATCH, min(MAX_BATCH, todo // (BATCHES_PER_WORKER * max(1, workers)))))
+
+
+def _span(batch: Sequence[int]) -> str:
+    return f"sample {batch[0]}" if len(batch) == 1 else f"samples {batch[0]}-{batch[-1]}"
+
+
+def _chunks(todo: Iterable[int], size: int) -> Iterator[tuple[int, ...]]:
+    """``todo`` cut into tuples of ``size`` (the last shorter), lazily."""
+    it = iter(todo)
+    while chunk := tuple(itertools.islice(it, size)):
+        yield chunk
 
 
 def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = None, workers: int | None = None,
@@ -1135,93 +1308,98 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     batch = _batch_size(batch, left, workers, plant)
     n_workers = min(workers, -(-left // batch))  # no more processes than batches to fly
     pool = _new_pool(n_workers, c, plant) if n_workers and not scheduler and flyer is fly_samples else None
-    samples_fd, bar, client, cluster = None, None, None, None
-    try:  # from here on the pool, the dask client, the samples directory and the progress bar are released
-        aircraft = validate_samples(c, plant, progress)
+    parts_fd, bar, client, cluster = None, None, None, None
+    try:  # from here on the pool, the dask client, the parts directory and the progress bar are released
+        # a few samples up front (the first batch, each grid cell, each dispersion's extremes); every other
+        # sample is validated where it flies, one batch at a time, and stops the campaign if it is invalid
+        aircraft = validate_samples(c, plant, progress, probe_samples(c, batch))
         inputs = campaign_inputs(c, plant, aircraft)
         if scheduler and left:  # before anything is written: an unreachable scheduler leaves nothing behind
             client, cluster = _dask_connect(scheduler, min(workers or cores, -(-left // batch)))
         prepare_out_dir(out, c, plant, inputs)
-        done = finished(out, c)
-        todo = [k for k in range(c.n_samples) if k not in done]
-        batches = [tuple(todo[i:i + batch]) for i in range(0, len(todo), batch)]
-        if scheduler and todo and client is None:  # samples lost since they were counted above
-            client, cluster = _dask_connect(scheduler, min(workers or cores, len(batches)))
-        (out / "samples").mkdir(exist_ok=True)
-        samples_fd = os.open(out / "samples", os.O_RDONLY | os.O_DIRECTORY)
+        held = holdings(out, c)
+        n_done, n_todo = len(held), c.n_samples - len(held)
+        batches = _chunks((k for k in range(c.n_samples) if k not in held), batch)
+        if scheduler and n_todo and client is None:  # samples lost since they were counted above
+            client, cluster = _dask_connect(scheduler, min(workers or cores, -(-n_todo // batch)))
+        (out / PARTS).mkdir(exist_ok=True)
+        parts_fd = os.open(out / PARTS, os.O_RDONLY | os.O_DIRECTORY)
         from tqdm import tqdm
 
-        bar = tqdm(total=c.n_samples, initial=len(done), desc=f"{c.spec.name} ({plant})", unit="sample",
+        bar = tqdm(total=c.n_samples, initial=n_done, desc=f"{c.spec.name} ({plant})", unit="sample",
                    disable=not progress, file=sys.stderr, mininterval=0.5 if sys.stderr.isatty() else 5.0,
                    smoothing=0.1, dynamic_ncols=True)
-        failed_now = 0
-        fresh: dict[int, list[dict]] = {}  # the rows written now, so the table is not read back from disk
+        failed_now = flown_now = 0
 
         def on_rows(batch: tuple[int, ...], rows: list[dict]) -> None:
-            nonlocal failed_now
+            nonlocal failed_now, flown_now
             by_sample: dict[int, list[dict]] = {k: [] for k in batch}
             for r in rows:
                 by_sample.setdefault(r["sample"], []).append(r)
+            got = []
             for k in batch:
-                got = by_sample[k] or _rows(c, k, plant, reason="the flyer returned no rows for this sample")
-                try:
-                    _write_sample(samples_fd, k, got)
-                except OSError as exc:  # a full disk: the samples written so far stay, complete
-                    n = len(done) + len(fresh)
-                    raise CampaignError(f"{out / 'samples'}: cannot write sample {k}: {exc.strerror or exc}; "
-                                        f"{n} finished sample{' is' if n == 1 else 's are'} kept there, rerun the "
-                                        "same command to fly the rest") from None
-                fresh[k] = got
-                failed_now += any(r["status"] == "failed" for r in got)
+                mine = by_sample[k] or _rows(c, k, plant, reason="the flyer returned no rows for this sample")
+                invalid = next((str(r["reason"]) for r in mine if str(r["reason"]).startswith(INVALID)), None)
+                if invalid is not None:  # refused as validate_samples would have: the batches before it are kept
+                    n = n_done + flown_now
+                    raise CampaignError(f"{invalid.removeprefix(INVALID)} ({n} finished sample"
+                                        f"{' is' if n == 1 else 's are'} kept in {out / PARTS}/)")
+                failed_now += any(r["status"] == "failed" for r in mine)
+                got += mine
+            try:
+                _write_part(parts_fd, batch, got)
+            except OSError as exc:  # a full disk: the batches written so far stay, complete
+                n = n_done + flown_now
+                raise CampaignError(f"{out / PARTS}: cannot write {_span(batch)}: "
+                                    f"{exc.strerror or exc}; {n} finished sample{' is' if n == 1 else 's are'} "
+                                    "kept there, rerun the same command to fly the rest") from None
+            flown_now += len(batch)
             bar.update(len(batch))
 
         t0 = time.perf_counter()
         executor: dict[str, Any]
         if scheduler:
-            address = _dask(client, c, batches, plant, on_rows, flyer) if todo else scheduler
+            address = _dask(client, c, batches, plant, on_rows, flyer, min(workers or cores, -(-n_todo // batch))) \
+                if n_todo else scheduler
             executor = {"kind": "dask.distributed", "scheduler": scheduler, "address": address}
         elif workers == 0:
             _in_process(c, batches, plant, on_rows, flyer)
             executor = {"kind": "in-process"}
         else:
-            if todo:
-                _process_pool(c, batches, plant, min(workers, len(batches)), on_rows, flyer, pool)
+            if n_todo:
+                _process_pool(c, batches, plant, min(workers, -(-n_todo // batch)), on_rows, flyer, pool)
                 pool = None
             executor = {"kind": "process pool", "workers": workers}
     finally:
         if bar is not None:
             bar.close()
-        if samples_fd is not None:
-            os.close(samples_fd)
+        if parts_fd is not None:
+            os.close(parts_fd)
         if pool is not None:  # refused, nothing left to fly, or interrupted before it flew
             pool.shutdown(wait=False, cancel_futures=True)
         if client is not None:
             _dask_close(client, cluster)
     wall = time.perf_counter() - t0
-    df = collect(out, c, fresh)
     try:
+        df = collect(out, c)
         _write_outputs(out, c, df, plant, {
-            "executor": executor, "inputs": inputs,
+            "executor": executor, "inputs": inputs, "batch": batch,
             "timing": {"started_utc": datetime.fromtimestamp(started, UTC).isoformat(timespec="seconds"),
                        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-                       "flying_wall_s": wall, "samples_flown_now": len(todo), "samples_already_done": len(done),
+                       "flying_wall_s": wall, "samples_flown_now": n_todo, "samples_already_done": n_done,
                        "samples_failed_now": failed_now},
         }, report)
-    except OSError as exc:  # each file is replaced whole or not at all (write_atomic): nothing earlier is lost
+    except OSError as exc:  # each file is replaced whole or not at all: nothing earlier is lost
         raise CampaignError(f"{out}: cannot write the results: {exc.strerror or exc}; every sample is kept in "
-                            f"{out / 'samples'}, rerun the same command to write them") from None
+                            f"{out / PARTS}, rerun the same command to write them") from None
     return df
 
 
 def _write_outputs(out: Path, c: Campaign, df, plant: str, run_info: dict, report: bool) -> None:
-    import io
-
+    """``campaign.json`` and the report, beside the results table (:func:`write_results`)."""
     from harness.provenance import versions
     from harness.report.output import write_atomic
 
-    buf = io.BytesIO()
-    df.to_parquet(buf, index=False)
-    write_atomic(out / "results.parquet", buf.getvalue())
     doc = {"campaign": c.spec.name, "file": c.source, "file_sha256": hashlib.sha256(c.text.encode()).hexdigest(),
            "identity": c.identity(plant), "plant": plant, "samples": c.n_samples, "rows": len(df),
            "campaign_text": c.text, "definition": c.spec.model_dump(mode="json", exclude_unset=True),
@@ -1309,13 +1487,17 @@ def cmd_campaign(args: argparse.Namespace) -> int:
 
 
 def _kept(out: Path) -> str:
-    """What an interrupted campaign leaves in ``out``, said truthfully: the finished samples (each file is
-    written whole or not at all) and where, or that none had finished."""
-    d = out / "samples"
-    try:
-        n = sum(1 for e in os.scandir(d) if e.name.endswith(".json") and e.name[:-5].isdigit()) if d.is_dir() else 0
-    except OSError:
-        n = 0
+    """What an interrupted campaign leaves in ``out``, said truthfully: the finished samples (each part file
+    is written whole or not at all) and where, or that none had finished."""
+    import pyarrow.parquet as pq
+
+    d = out / PARTS
+    n = 0
+    for p in sorted(d.glob("*.parquet")) if d.is_dir() else []:
+        try:
+            n += len(set(pq.read_table(p, columns=["sample"]).column("sample").to_pylist()))
+        except Exception:  # noqa: BLE001  a damaged part holds nothing; it is flown again
+            continue
     if n:
         return f"{n} finished sample{'s' if n != 1 else ''} kept in {d}/, rerun the same command to fly the rest"
     if (out / MARKER).is_file():
