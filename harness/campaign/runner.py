@@ -209,6 +209,7 @@ class Campaign:
     scenario_path: str
     text: str  # the campaign file's text
     _identities: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
+    _seeds: dict[int, int] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def paths(self) -> list[str]:
@@ -239,7 +240,12 @@ class Campaign:
 
     def sample_seed(self, k: int) -> int:
         """The scenario ``seed`` of sample ``k`` (sensor noise, turbulence): from ``SeedSequence([seed, k])``."""
-        return int(np.random.SeedSequence([self.spec.seed, k]).generate_state(1)[0])
+        seeds = self._seeds
+        if k not in seeds:  # asked for by the sample's scenario and again by its rows
+            if len(seeds) >= 4 * MAX_BATCH:
+                seeds.clear()
+            seeds[k] = int(np.random.SeedSequence([self.spec.seed, k]).generate_state(1)[0])
+        return seeds[k]
 
     def values(self, k: int) -> dict[str, Any]:
         """The dispersed and grid values of sample ``k``, by dotted path."""
@@ -794,7 +800,8 @@ def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]) -> None:
     import pyarrow.parquet as pq
 
     buf = pa.BufferOutputStream()
-    pq.write_table(_table(rows), buf)
+    # plain pages, statistics of the sample column only: half the time of the defaults, a part is read once
+    pq.write_table(_table(rows), buf, compression="none", use_dictionary=False, write_statistics=["sample"])
     name = _part_name(batch)
     tmp = f".{name}.{os.getpid()}.tmp"
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644, dir_fd=parts_fd)
@@ -871,8 +878,9 @@ def _conform(t, schema):
     """Table ``t`` with the columns of ``schema``, in its order and types (null where ``t`` has none)."""
     import pyarrow as pa
 
-    cols = [t.column(f.name).cast(f.type) if f.name in t.column_names else pa.nulls(len(t), f.type)
-            for f in schema]
+    have = {f.name: i for i, f in enumerate(t.schema)}
+    cols = [(t.column(have[f.name]) if t.schema.field(have[f.name]).type == f.type else
+             t.column(have[f.name]).cast(f.type)) if f.name in have else pa.nulls(len(t), f.type) for f in schema]
     return pa.Table.from_arrays(cols, schema=schema)
 
 
