@@ -211,6 +211,24 @@ def test_invalid_sample_names_the_path_and_value(tmp_path):
         validate_samples(load_campaign(p))
 
 
+def test_an_invalid_sample_found_while_flying_stops_the_campaign_keeping_the_batches_before(tmp_path):
+    """Only a few samples are validated up front (runner.probe_samples): one invalid by a combination of values
+    is found where it flies, and refused naming it, as validate_samples would; the batches before stay."""
+    from harness.campaign.runner import probe_samples
+
+    p = write_campaign(tmp_path, samples=40, dispersions={"failures.0.after_s": {"uniform": [0.5, 1.5]},
+                                                          "duration_s": {"uniform": [1.0, 3.0]}})
+    c = load_campaign(p)
+    probed = set(probe_samples(c, 4))
+    invalid = [k for k in range(c.n_samples) if c.values(k)["failures.0.after_s"] >= c.values(k)["duration_s"]]
+    assert invalid and not probed & set(invalid), "the seed must give an invalid sample the probe does not see"
+    out = tmp_path / "out"
+    with pytest.raises(CampaignError, match=rf"sample {invalid[0]} \(.*\) is not a valid scenario: .*finished "
+                                            r"samples? (is|are) kept in"):
+        run_campaign(p, out, workers=0, batch=4, progress=False, report=False)
+    assert flown(out) == list(range(invalid[0] // 4 * 4)) and not (out / "results.parquet").exists()
+
+
 def test_output_dir_not_ours_is_refused_and_left_alone(tmp_path, capsys):
     p = write_campaign(tmp_path)
     out = tmp_path / "mine"
@@ -408,3 +426,48 @@ def test_jsbsim_campaign_sample_re_flies_to_its_row(tmp_path):
     row = df[df["sample"] == 1].set_index("controller")
     for ctrl, res in summary["controllers"].items():
         assert res["jperf"] == pytest.approx(row.loc[ctrl, "jperf"], rel=1e-9)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_dask_scheduler_and_worker_started_by_hand_give_the_rows_of_the_process_pool(tmp_path):
+    """`dask scheduler` and `dask worker` as a cluster's admin starts them (on loopback): a task a batch."""
+    from dask.distributed import Client
+
+    p = write_campaign(tmp_path, samples=5)
+    pool = run_campaign(p, tmp_path / "pool", workers=2, batch=2, progress=False, report=False)
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    quiet = {"env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], **quiet)]
+    try:
+        procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nworkers", "2",
+                                       "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"], **quiet))
+        deadline = time.monotonic() + 120
+        while True:  # the scheduler up, then both workers connected
+            try:
+                with Client(address, timeout=5) as client:
+                    client.wait_for_workers(2, timeout=max(1.0, deadline - time.monotonic()))
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the dask cluster did not start"
+                time.sleep(0.5)
+        remote = run_campaign(p, tmp_path / "dask", scheduler=address, batch=2, progress=False, report=False)
+    finally:
+        for proc in reversed(procs):
+            os.killpg(proc.pid, signal.SIGTERM)
+        for proc in procs:
+            proc.wait(timeout=30)
+    meta = json.loads((tmp_path / "dask" / "campaign.json").read_text())
+    assert meta["executor"] == {"kind": "dask.distributed", "scheduler": address, "address": address}
+    assert meta["batch"] == 2 and len(list((tmp_path / "dask" / "parts").glob("*.parquet"))) == 3  # (0,1) (2,3) (4,)
+    pd.testing.assert_frame_equal(rows(remote), rows(pool))

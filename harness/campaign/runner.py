@@ -821,10 +821,14 @@ def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]) -> None:
 RESULT_WINDOW = 20_000
 
 
+def _is_passed(col: str) -> bool:
+    return col.startswith("criteria.") and col.endswith(".passed")
+
+
 def _bools(df):
     """criteria.*.passed as pandas' nullable boolean (None: not judged on that run)."""
     for col in df.columns:
-        if col.startswith("criteria.") and col.endswith(".passed"):
+        if _is_passed(col):
             df[col] = df[col].astype("boolean")
     return df
 
@@ -847,6 +851,8 @@ def write_results(out: Path, c: Campaign, dest: Path | None = None) -> Path:
     files = sorted(set(held.values()))
     schema = pa.unify_schemas([pq.read_schema(d / f) for f in sorted(files, key=lambda f: int(f.split("-")[0]))],
                               promote_options="permissive")
+    schema = pa.schema([f.with_type(pa.bool_()) if _is_passed(f.name) and pa.types.is_null(f.type) else f
+                        for f in schema])  # a criterion judged on no run yet: still a boolean column
     windows: dict[int, dict[str, list[int]]] = {}
     for k, f in held.items():
         windows.setdefault(k // RESULT_WINDOW, {}).setdefault(f, []).append(k)
@@ -859,10 +865,10 @@ def write_results(out: Path, c: Campaign, dest: Path | None = None) -> Path:
                 t = pq.read_table(d / f)
                 parts.append(_conform(t.filter(pc.is_in(t.column("sample"), value_set=pa.array(ks))), schema))
             table = pa.concat_tables(parts).sort_by([("sample", "ascending"), ("controller", "ascending")])
-            df = _bools(table.to_pandas())
-            if writer is None:
-                writer = pq.ParquetWriter(tmp, pa.Table.from_pandas(df, preserve_index=False).schema)
-            writer.write_table(pa.Table.from_pandas(df, schema=writer.schema, preserve_index=False))
+            if writer is None:  # pandas' metadata from one row (criteria.*.passed: nullable boolean), then Arrow only
+                head = pa.Table.from_pandas(_bools(table.slice(0, 1).to_pandas()), schema=schema, preserve_index=False)
+                writer = pq.ParquetWriter(tmp, head.schema)
+            writer.write_table(_conform(table, writer.schema))
         if writer is not None:
             writer.close()
             writer = None
