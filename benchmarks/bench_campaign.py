@@ -134,7 +134,7 @@ def cli(path: Path, out: Path, workers: int = 2) -> dict:
                            "--workers", str(workers)], env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t
     if done.returncode:
-        raise SystemExit(f"harness campaign failed: {done.stderr.strip().splitlines()[-1:]}")
+        raise SystemExit("harness campaign failed: " + " | ".join(done.stderr.strip().splitlines()[-4:]))
     line = next(ln for ln in done.stdout.splitlines() if ln.startswith("BENCH"))
     _, _, rss, child = line.split()
     flying = json.loads((out / "campaign.json").read_text())["timing"]["flying_wall_s"]
@@ -238,12 +238,14 @@ def dask_section(args, tmp: Path) -> None:
 
 def memory_section(args, tmp: Path) -> None:
     n = args.memory
-    p = small_copy(NOMINAL, n, tmp, controllers=["ndi"], dispersions={"duration_s": {"constant": 1}})
+    # short flights (the last command at 20 s, 420 steps): the memory is the campaign's, not the flights'
+    p = small_copy(NOMINAL, n, tmp, controllers=["ndi"],
+                   dispersions={"duration_s": {"constant": 21}, "dt_s": {"constant": 0.05}})
     r = cli(p, tmp / "memory")
-    print(f"{n} x 1 s ndi samples, `harness campaign --workers 2`: peak RSS {r['rss_mb']:.0f} MB (the campaign's "
+    print(f"{n} x 21 s ndi samples (dt 0.05 s), `harness campaign --workers 2`: peak RSS {r['rss_mb']:.0f} MB (the campaign's "
           f"process), {r['child_rss_mb']:.0f} MB (its largest worker); target under {TARGET_RSS_MB:.0f} MB: "
           f"{'met' if max(r['rss_mb'], r['child_rss_mb']) < TARGET_RSS_MB else 'NOT met'} "
-          f"({r['wall']:.0f} s end to end; {load()})")
+          f"({r['wall']:.0f} s end to end, {r['flying']:.0f} s flying; {load()})")
 
 
 def main() -> None:
