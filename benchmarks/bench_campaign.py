@@ -242,8 +242,9 @@ def memory_section(args, tmp: Path) -> None:
     p = small_copy(NOMINAL, n, tmp, controllers=["ndi"],
                    dispersions={"duration_s": {"constant": 21}, "dt_s": {"constant": 0.05}})
     r = cli(p, tmp / "memory")
-    print(f"{n} x 21 s ndi samples (dt 0.05 s), `harness campaign --workers 2`: peak RSS {r['rss_mb']:.0f} MB (the campaign's "
-          f"process), {r['child_rss_mb']:.0f} MB (its largest worker); target under {TARGET_RSS_MB:.0f} MB: "
+    print(f"{n} x 21 s ndi samples (dt 0.05 s), `harness campaign --workers 2`: peak RSS {r['rss_mb']:.0f} MB "
+          f"(the campaign's process), {r['child_rss_mb']:.0f} MB (its largest worker); "
+          f"target under {TARGET_RSS_MB:.0f} MB: "
           f"{'met' if max(r['rss_mb'], r['child_rss_mb']) < TARGET_RSS_MB else 'NOT met'} "
           f"({r['wall']:.0f} s end to end, {r['flying']:.0f} s flying; {load()})")
 

@@ -55,7 +55,7 @@ __all__ = ["ANALYTIC_BATCH", "INVALID", "MAX_BATCH", "PARTS", "holdings", "load_
            "write_results", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Executor",
            "Flyer", "FollowSpec", "LognormalSpec", "MARKER", "NormalSpec", "RESERVED", "collect", "export_sample",
            "finished", "fly_samples", "load_campaign", "pinned", "prepare_out_dir", "run_campaign",
-           "validate_samples", "write_sample", "campaign_inputs", "code_version", "check_workers",
+           "validate_samples", "write_sample", "campaign_inputs", "draw", "code_version", "check_workers",
            "MAX_WORKERS_PER_CORE", "CONNECT_TIMEOUT_S"]
 
 MARKER = ".harness-campaign.json"
@@ -210,6 +210,7 @@ class Campaign:
     text: str  # the campaign file's text
     _identities: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
     _seeds: dict[int, int] = field(default_factory=dict, compare=False, repr=False)
+    _base_json: list[str] = field(default_factory=list, compare=False, repr=False)
 
     @property
     def paths(self) -> list[str]:
@@ -271,7 +272,9 @@ class Campaign:
 
     def raw_scenario(self, k: int, plant: str | None = None) -> tuple[dict, dict[str, Any]]:
         """Sample ``k`` as a scenario mapping (not yet validated) and its values."""
-        raw = json.loads(json.dumps(self.base))  # a deep copy of plain data
+        if not self._base_json:
+            self._base_json.append(json.dumps(self.base))
+        raw = json.loads(self._base_json[0])  # a deep copy of plain data, its text made once
         values = self.values(k)
         for path, v in values.items():
             _set_path(raw, path, v, self.source)
@@ -404,11 +407,8 @@ def validate_samples(c: Campaign, plant: str | None = None, progress: bool = Fal
 
     names: set[str] = set()
     todo = range(c.n_samples) if indices is None else list(indices)
+    draw(c, progress)
     loud = progress and len(todo) >= _QUIET_SAMPLES
-    if loud and c.identity("") not in _DESIGNS:
-        with progress_bar(c.spec.samples, f"{c.spec.name}: drawing the samples") as bar:
-            bar.unit = "sample"
-            _design(c, bar.update)
     bar = progress_bar(len(todo), f"{c.spec.name}: validating the samples") if loud else None
     try:
         if bar is not None:
@@ -422,6 +422,17 @@ def validate_samples(c: Campaign, plant: str | None = None, progress: bool = Fal
         if bar is not None:
             bar.close()
     return names
+
+
+def draw(c: Campaign, progress: bool = False) -> None:
+    """Draw the campaign's dispersed values (:func:`_design`), with a progress bar for many samples."""
+    from harness.progress import progress_bar
+
+    if progress and c.spec.samples >= _QUIET_SAMPLES and c.identity("") not in _DESIGNS:
+        with progress_bar(c.spec.samples, f"{c.spec.name}: drawing the samples") as bar:
+            bar.unit = "sample"
+            _design(c, bar.update)
+    _design(c)
 
 
 def probe_samples(c: Campaign, first: int) -> list[int]:
@@ -574,12 +585,12 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
         for key in ("final_U_error_fps", "final_theta_error_deg"):
             row[key] = _py(r.info.get(key, math.nan))
         row.update({f"metrics.{name}": _py(v) for name, v in r.metrics.items()})
+        judged = [(name, v) for name, v in r.criteria.items() if isinstance(v, dict) and "passed" in v]
         # None: not judged on this run (undetermined, waived, not defined in turbulence), not a failure
-        row.update({f"criteria.{name}.passed": None if v.get("passed") is None else bool(v.get("passed"))
-                    for name, v in r.criteria.items() if isinstance(v, dict) and "passed" in v})
+        row.update({f"criteria.{name}.passed": None if v["passed"] is None else bool(v["passed"])
+                    for name, v in judged})
         # how far from failing, as a fraction of the limit (NaN: no continuous margin; verdicts.normalised_margin)
-        row.update({f"criteria.{name}.margin_nd": _nan(normalised_margin(name, v))
-                    for name, v in r.criteria.items() if isinstance(v, dict) and "passed" in v})
+        row.update({f"criteria.{name}.margin_nd": _nan(normalised_margin(name, v)) for name, v in judged})
         row["wall_s"] = wall_s
         rows.append(row)
     return rows
@@ -1326,6 +1337,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     try:  # from here on the pool, the dask client, the parts directory and the progress bar are released
         # a few samples up front (the first batch, each grid cell, each dispersion's extremes); every other
         # sample is validated where it flies, one batch at a time, and stops the campaign if it is invalid
+        draw(c, progress)
         aircraft = validate_samples(c, plant, progress, probe_samples(c, batch))
         inputs = campaign_inputs(c, plant, aircraft)
         if scheduler and left:  # before anything is written: an unreachable scheduler leaves nothing behind
