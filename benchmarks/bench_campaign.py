@@ -29,6 +29,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -78,7 +79,7 @@ def timed_campaign(path: Path, out: Path) -> tuple[float, float, float, dict[str
     from aircraft_models.jit import numba
 
     spent: dict[str, float] = {}
-    wraps = [(fastloop, "fly_kernel", "fly_kernel"), (run_mod, "judge_run", "judge_run")]
+    wraps: list[tuple[Any, str, str]] = [(fastloop, "fly_kernel", "fly_kernel"), (run_mod, "judge_run", "judge_run")]
     wraps += [(*_resolve(m, n), n) for m, n in PARTS]
     saved = [(obj, attr, getattr(obj, attr)) for obj, attr, _ in wraps]
 
