@@ -62,7 +62,7 @@ def small_copy(campaign: Path, samples: int, tmp: Path, **fields) -> Path:
     return p
 
 
-def _resolve(module: str, name: str):
+def _resolve(module: str, name: str) -> tuple[Any, str]:
     import importlib
 
     obj = importlib.import_module(module)
@@ -80,7 +80,7 @@ def timed_campaign(path: Path, out: Path) -> tuple[float, float, float, dict[str
 
     spent: dict[str, float] = {}
     wraps: list[tuple[Any, str, str]] = [(fastloop, "fly_kernel", "fly_kernel"), (run_mod, "judge_run", "judge_run")]
-    wraps += [(*_resolve(m, n), n) for m, n in PARTS]
+    wraps += [(obj, attr, n) for m, n in PARTS for obj, attr in [_resolve(m, n)]]
     saved = [(obj, attr, getattr(obj, attr)) for obj, attr, _ in wraps]
 
     def timing(f, label):
