@@ -3,7 +3,7 @@
 A campaign file names a base scenario and disperses any of its fields by dotted path into the
 scenario's raw mapping (``initial_offset.U_fps``, ``commands.0.size``, ``failures.0.after_s``), so
 a field a newer schema adds needs no code here. Each sample is an ordinary scenario, validated by
-the same schema before anything flies, and is flown by :func:`harness.run.run_scenario`.
+the same schema, and is flown by :func:`harness.run.run_scenario`.
 
 Reproducibility: sample ``k`` is grid cell ``k // samples`` crossed with draw ``r = k % samples``.
 The dispersed values of draw ``r`` come from ``SeedSequence([seed, r, 1])`` (and, for Latin
@@ -1298,8 +1298,9 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
     ``batch`` is 1 on JSBSim and, on the analytic plant, enough samples per worker to keep the compiled
     batches long (:data:`ANALYTIC_BATCH`, fewer when there are fewer samples).
 
-    Nothing is written before the campaign, every sample, the output directory and (with ``scheduler``)
-    the connection to dask have been checked.
+    Nothing is written before the campaign, a probe of its samples (:func:`probe_samples`; every other
+    sample is validated where it flies, and an invalid one stops the campaign, the batches before it kept),
+    the output directory and (with ``scheduler``) the connection to dask have been checked.
 
     Parameters
     ----------
