@@ -1137,6 +1137,12 @@ def _dask_connect(scheduler: str, workers: int):
         log.setLevel(level)
 
 
+def _local_threads(scheduler: str | None, workers: int) -> int | None:
+    """numba's threads per task on a LocalCluster of ``workers`` processes: its share of this machine's cores
+    (a remote worker keeps its own NUMBA_NUM_THREADS: docs/cluster.md)."""
+    return max(1, (os.cpu_count() or 1) // max(1, workers)) if scheduler == "local" else None
+
+
 def _dask_close(client, cluster) -> None:
     client.close()
     if cluster is not None:
@@ -1147,9 +1153,26 @@ def _dask_close(client, cluster) -> None:
 DASK_INFLIGHT = 4
 
 
-def _dask(client, c, batches, plant, on_rows, flyer, workers: int = 1) -> str:
+def _dask_task(flyer: Flyer, c: Campaign, indices: list[int], plant: str, threads: int | None) -> list[dict]:
+    """One dask task: ``flyer`` on a batch, its compiled batches on ``threads`` cores (numba's count is the
+    calling thread's, so it is set in the task's own thread; None leaves the worker's NUMBA_NUM_THREADS)."""
+    if threads:
+        from aircraft_models.jit import numba
+
+        numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+    return flyer(c, indices, plant)
+
+
+def _dask_warm(client, c: Campaign, plant: str) -> None:
+    """Every worker flies sample 0 for two steps (:func:`_worker_init`), as a pool's processes do as they start:
+    the kernels loaded and the critic read before the campaign's clock starts."""
+    client.run(_worker_init, 1, c, plant)
+
+
+def _dask(client, c, batches, plant, on_rows, flyer, workers: int = 1, threads: int | None = None) -> str:
     """Fly ``batches`` (an iterable, read as tasks are submitted) on the dask cluster, a task a batch, at most
-    :data:`DASK_INFLIGHT` per worker in flight (so the client holds few futures whatever the samples)."""
+    :data:`DASK_INFLIGHT` per worker in flight (so the client holds few futures whatever the samples);
+    ``threads``: numba's threads per task (:func:`_dask_task`)."""
     from dask.distributed import as_completed
 
     address = client.scheduler.address
@@ -1162,7 +1185,8 @@ def _dask(client, c, batches, plant, on_rows, flyer, workers: int = 1) -> str:
         b = next(source, None)
         if b is None:
             return False
-        futures[client.submit(flyer, remote, list(b), plant, key=f"harness-campaign-{tag}-{b[0]}-{len(b)}")] = b
+        futures[client.submit(_dask_task, flyer, remote, list(b), plant, threads,
+                              key=f"harness-campaign-{tag}-{b[0]}-{len(b)}")] = b
         return True
 
     limit = DASK_INFLIGHT * max(1, workers)
@@ -1196,6 +1220,7 @@ class Executor:
         self.plant, self.flyer, self.scheduler = plant, flyer, scheduler
         self.workers = check_workers(workers)
         self._pool, self._client, self._cluster = None, None, None
+        self._threads = _local_threads(scheduler, self.workers)
         if scheduler:
             _require_dask(scheduler)
             self._client, self._cluster = _dask_connect(scheduler, self.workers or (os.cpu_count() or 1))
@@ -1230,7 +1255,7 @@ class Executor:
                     c, k, self.plant, reason="the flyer returned no rows for this sample")
 
         if self._client is not None:
-            _dask(self._client, c, batches, self.plant, on_rows, self.flyer, self.parallel)
+            _dask(self._client, c, batches, self.plant, on_rows, self.flyer, self.parallel, self._threads)
         elif self.workers == 0:
             _in_process(c, batches, self.plant, on_rows, self.flyer)
         else:
@@ -1349,6 +1374,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
         batches = _chunks((k for k in range(c.n_samples) if k not in held), batch)
         if scheduler and n_todo and client is None:  # samples lost since they were counted above
             client, cluster = _dask_connect(scheduler, min(workers or cores, -(-n_todo // batch)))
+        if client is not None and n_todo and flyer is fly_samples:
+            _dask_warm(client, c, plant)
         (out / PARTS).mkdir(exist_ok=True)
         parts_fd = os.open(out / PARTS, os.O_RDONLY | os.O_DIRECTORY)
         from tqdm import tqdm
@@ -1386,7 +1413,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
         t0 = time.perf_counter()
         executor: dict[str, Any]
         if scheduler:
-            address = _dask(client, c, batches, plant, on_rows, flyer, min(workers or cores, -(-n_todo // batch))) \
+            n_dask = min(workers or cores, -(-n_todo // batch))
+            address = _dask(client, c, batches, plant, on_rows, flyer, n_dask, _local_threads(scheduler, n_dask)) \
                 if n_todo else scheduler
             executor = {"kind": "dask.distributed", "scheduler": scheduler, "address": address}
         elif workers == 0:
