@@ -220,12 +220,20 @@ def dask_section(args, tmp: Path) -> None:
     n = args.dask_samples
     p = small_copy(Path(args.campaign), n, tmp)
     t = {}
-    for w in (1, 2):
-        run_campaign(p, tmp / f"dask{w}", scheduler="local", workers=w, progress=False, report=False)
-        t[w] = json.loads((tmp / f"dask{w}" / "campaign.json").read_text())["timing"]["flying_wall_s"]
+    saved = os.environ.get("NUMBA_NUM_THREADS")
+    os.environ["NUMBA_NUM_THREADS"] = "1"  # the workers' (spawned): one core each, so 2 workers can scale
+    try:
+        for w in (1, 2):
+            run_campaign(p, tmp / f"dask{w}", scheduler="local", workers=w, progress=False, report=False)
+            t[w] = json.loads((tmp / f"dask{w}" / "campaign.json").read_text())["timing"]["flying_wall_s"]
+    finally:
+        if saved is None:
+            os.environ.pop("NUMBA_NUM_THREADS")
+        else:
+            os.environ["NUMBA_NUM_THREADS"] = saved
     eff = t[1] / (2 * t[2])
-    print(f"dask LocalCluster, {n} samples: 1 worker {t[1]:.1f} s, 2 workers {t[2]:.1f} s flying: scaling "
-          f"{t[1] / t[2]:.2f}x, efficiency {eff:.0%} ({load()})")
+    print(f"dask LocalCluster, {n} samples, one thread a worker: 1 worker {t[1]:.1f} s, 2 workers {t[2]:.1f} s "
+          f"flying: scaling {t[1] / t[2]:.2f}x, efficiency {eff:.0%} ({load()})")
     tasks = args.dask_tasks
     q = small_copy(Path(args.campaign), tasks, tmp)
     for label, kw in (("dask LocalCluster, 1 worker", {"scheduler": "local", "workers": 1}),
