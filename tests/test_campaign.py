@@ -46,6 +46,44 @@ def rows(df: pd.DataFrame) -> pd.DataFrame:
     return df.drop(columns=TIMING).reset_index(drop=True)
 
 
+def flown(out: Path) -> list[int]:
+    """The samples with rows in the campaign directory's part files."""
+    import pyarrow.parquet as pq
+
+    return sorted({k for p in (out / "parts").glob("*.parquet")
+                   for k in pq.read_table(p, columns=["sample"]).column("sample").to_pylist()})
+
+
+def drop(out: Path, samples, keep_rows: int = 0) -> None:
+    """As if the campaign had been killed before ``samples`` finished: their rows taken out of the part files
+    (``keep_rows`` of each kept: a sample left incomplete)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    for p in (out / "parts").glob("*.parquet"):
+        t = pq.read_table(p)
+        ks = t.column("sample").to_pylist()
+        seen: dict[int, int] = {}
+        keep = []
+        for k in ks:
+            seen[k] = seen.get(k, 0) + 1
+            keep.append(k not in samples or seen[k] <= keep_rows)
+        if not all(keep):
+            t = t.filter(pa.array(keep))
+            if len(t):
+                pq.write_table(t, p)
+            else:
+                p.unlink()
+
+
+def part_of(out: Path, k: int) -> Path:
+    """The part file that holds sample ``k``."""
+    import pyarrow.parquet as pq
+
+    return next(p for p in (out / "parts").glob("*.parquet")
+                if k in pq.read_table(p, columns=["sample"]).column("sample").to_pylist())
+
+
 # ---------------------------------------------------------------- sampling
 
 def test_each_distribution_has_its_moments_and_range(tmp_path):
@@ -173,6 +211,24 @@ def test_invalid_sample_names_the_path_and_value(tmp_path):
         validate_samples(load_campaign(p))
 
 
+def test_an_invalid_sample_found_while_flying_stops_the_campaign_keeping_the_batches_before(tmp_path):
+    """Only a few samples are validated up front (runner.probe_samples): one invalid by a combination of values
+    is found where it flies, and refused naming it, as validate_samples would; the batches before stay."""
+    from harness.campaign.runner import probe_samples
+
+    p = write_campaign(tmp_path, samples=40, dispersions={"failures.0.after_s": {"uniform": [0.5, 1.5]},
+                                                          "duration_s": {"uniform": [1.0, 3.0]}})
+    c = load_campaign(p)
+    probed = set(probe_samples(c, 4))
+    invalid = [k for k in range(c.n_samples) if c.values(k)["failures.0.after_s"] >= c.values(k)["duration_s"]]
+    assert invalid and not probed & set(invalid), "the seed must give an invalid sample the probe does not see"
+    out = tmp_path / "out"
+    with pytest.raises(CampaignError, match=rf"sample {invalid[0]} \(.*\) is not a valid scenario: .*finished "
+                                            r"samples? (is|are) kept in"):
+        run_campaign(p, out, workers=0, batch=4, progress=False, report=False)
+    assert flown(out) == list(range(invalid[0] // 4 * 4)) and not (out / "results.parquet").exists()
+
+
 def test_output_dir_not_ours_is_refused_and_left_alone(tmp_path, capsys):
     p = write_campaign(tmp_path)
     out = tmp_path / "mine"
@@ -213,10 +269,9 @@ def test_resume_flies_only_the_missing_samples_and_gives_the_uninterrupted_rows(
     p = write_campaign(tmp_path, samples=6)
     whole = run_campaign(p, tmp_path / "whole", workers=0, progress=False, report=False)
     part = tmp_path / "part"
-    run_campaign(p, part, workers=0, progress=False, report=False)
-    for k in (1, 4, 5):  # as if killed before these finished; one left half-written by a crash
-        (part / "samples" / f"{k:07d}.json").unlink()
-    (part / "samples" / f"{3:07d}.json").write_text('{"sample": 3, "ro')
+    run_campaign(p, part, workers=0, progress=False, report=False, batch=1)
+    drop(part, (1, 4, 5))  # as if killed before these finished; one part damaged
+    part_of(part, 3).write_bytes(b"PAR1\x15\x04")
     resumed = run_campaign(p, part, workers=0, progress=False, report=False)
     timing = json.loads((part / "campaign.json").read_text())["timing"]
     assert timing["samples_flown_now"] == 4 and timing["samples_already_done"] == 2
@@ -243,7 +298,7 @@ def test_process_pool_flying_batches_gives_the_rows_of_the_in_process_run(tmp_pa
     inproc = run_campaign(p, tmp_path / "a", workers=0, progress=False, report=False)
     pooled = run_campaign(p, tmp_path / "b", workers=2, batch=2, progress=False, report=False)  # batches (0, 1), (2,)
     pd.testing.assert_frame_equal(rows(pooled), rows(inproc))
-    assert sorted(f.name for f in (tmp_path / "b" / "samples").iterdir()) == [f"{k:07d}.json" for k in range(3)]
+    assert flown(tmp_path / "b") == [0, 1, 2] and len(list((tmp_path / "b" / "parts").glob("*.parquet"))) == 2
 
 
 def test_exported_sample_flies_to_its_row_through_harness_run(tmp_path, capsys):
@@ -343,13 +398,13 @@ def test_200_samples_killed_half_way_and_resumed_equal_an_uninterrupted_run(tmp_
                             stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
-        if len(list((out / "samples").glob("*.json"))) >= 100 if (out / "samples").exists() else False:
+        if len(flown(out)) >= 100 if (out / "parts").exists() else False:
             break
-        time.sleep(0.02)
+        time.sleep(0.05)
     assert proc.poll() is None, "the campaign ended before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    n_done = len(list((out / "samples").glob("*.json")))
+    n_done = len(flown(out))
     assert 100 <= n_done < 200 and not (out / "results.parquet").exists()
     resumed = run_campaign(p, out, workers=2, progress=False, report=False)
     whole = run_campaign(p, tmp_path / "whole", workers=0, progress=False, report=False)
@@ -371,3 +426,48 @@ def test_jsbsim_campaign_sample_re_flies_to_its_row(tmp_path):
     row = df[df["sample"] == 1].set_index("controller")
     for ctrl, res in summary["controllers"].items():
         assert res["jperf"] == pytest.approx(row.loc[ctrl, "jperf"], rel=1e-9)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_dask_scheduler_and_worker_started_by_hand_give_the_rows_of_the_process_pool(tmp_path):
+    """`dask scheduler` and `dask worker` as a cluster's admin starts them (on loopback): a task a batch."""
+    from dask.distributed import Client
+
+    p = write_campaign(tmp_path, samples=5)
+    pool = run_campaign(p, tmp_path / "pool", workers=2, batch=2, progress=False, report=False)
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    quiet = {"env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+    procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], **quiet)]
+    try:
+        procs.append(subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nworkers", "2",
+                                       "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard"], **quiet))
+        deadline = time.monotonic() + 120
+        while True:  # the scheduler up, then both workers connected
+            try:
+                with Client(address, timeout=5) as client:
+                    client.wait_for_workers(2, timeout=max(1.0, deadline - time.monotonic()))
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the dask cluster did not start"
+                time.sleep(0.5)
+        remote = run_campaign(p, tmp_path / "dask", scheduler=address, batch=2, progress=False, report=False)
+    finally:
+        for proc in reversed(procs):
+            os.killpg(proc.pid, signal.SIGTERM)
+        for proc in procs:
+            proc.wait(timeout=30)
+    meta = json.loads((tmp_path / "dask" / "campaign.json").read_text())
+    assert meta["executor"] == {"kind": "dask.distributed", "scheduler": address, "address": address}
+    assert meta["batch"] == 2 and len(list((tmp_path / "dask" / "parts").glob("*.parquet"))) == 3  # (0,1) (2,3) (4,)
+    pd.testing.assert_frame_equal(rows(remote), rows(pool))
