@@ -537,9 +537,9 @@ def campaign_inputs(c: Campaign, plant: str, aircraft: set[str]) -> dict[str, di
             jpath = JSBSIM_DATA_DIR / f"{data.jsbsim_model or 'c172p'}.yaml"
             out[f"jsbsim {name}"] = {"sha256": _digest(jpath), "what": f"the JSBSim adapter's data ({jpath})"}
         if critic:
-            from controllers.snac import SNACSettings, artifact_key, search_dirs
+            from controllers.snac import artifact_key, critic_settings, search_dirs
 
-            key = artifact_key(data, SNACSettings())
+            key = artifact_key(data, critic_settings(data))
             found = next((d / f"{key}.json" for d in search_dirs() if (d / f"{key}.json").is_file()), None)
             out[f"critic {name}"] = {"sha256": _digest(found, found.with_suffix(".npz")) if found else "none",
                                      "what": f"the SNAC critic for {name} ({found or 'none found'})"}
