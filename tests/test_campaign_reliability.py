@@ -89,6 +89,19 @@ def test_resume_refused_when_the_critic_changed(tmp_path, monkeypatch, capsys):
     assert flown(out) == [0]
 
 
+def test_the_recorded_critic_of_each_aircraft_is_the_one_its_runs_load(tmp_path, monkeypatch):
+    """campaign.json records, per aircraft, the critic its SNAC controllers load: the c172p's is keyed by its own
+    critic weights (aircraft data), not by the default settings (which would record "none found")."""
+    from controllers.snac import SHIPPED_DIR
+
+    monkeypatch.setenv("HARNESS_CACHE_DIR", str(tmp_path / "cache"))
+    c = load_campaign(write_campaign(tmp_path, base={**BASE, "controllers": ["snac_ndi"]}, samples=1))
+    inputs = campaign.campaign_inputs(c, "analytic", {"cessna182", "c172p"})
+    for name in ("cessna182", "c172p"):
+        assert inputs[f"critic {name}"]["sha256"] != "none", inputs[f"critic {name}"]
+        assert str(SHIPPED_DIR) in inputs[f"critic {name}"]["what"]
+
+
 def test_resume_refused_when_the_code_changed_or_was_not_recorded(tmp_path, monkeypatch):
     p = write_campaign(tmp_path, base={**BASE, "controllers": ["ndi"]}, samples=2)
     out = tmp_path / "out"
