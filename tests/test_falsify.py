@@ -221,6 +221,7 @@ def test_the_command_writes_its_outputs_and_the_counterexample_fails_under_harne
         assert name in manifest["files"]
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64") == 3 and "src=\"http" not in html
+    assert "thrust_scale failure: factor" in html and "onset time" in html  # the schema's labels, not only paths
     for name in ("counterexample.yaml", "counterexample_shrunk.yaml"):
         assert main(["run", str(out / name), "--out", str(tmp_path / name), "--no-plots"]) == 1
 

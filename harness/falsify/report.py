@@ -16,6 +16,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from harness.campaign.report import field_label
 from harness.campaign.runner import pinned, write_sample
 from harness.falsify.objective import PENALTY, UNMEASURED
 from harness.falsify.search import Evaluation, Search
@@ -110,7 +111,7 @@ def _margin_figure(s: Search) -> bytes:
     if margins and min(margins) < -2:  # a penalty or a far failure would flatten the rest
         ax.set_yscale("symlog", linthresh=0.1)
     ax.set_xlabel("simulation")
-    ax.set_ylabel("smallest normalised margin")
+    ax.set_ylabel("smallest criterion margin / limit [-]")
     ax.set_title(f"{s.campaign.spec.name}: {s.method}, seed {s.seed}")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -177,9 +178,10 @@ def write_report(out: Path, s: Search) -> list[Path]:
     rows = []
     for v in s.space.variables:
         box = f"[{v.low:.6g}, {v.high:.6g}]" if v.kind == "box" else ", ".join(map(repr, v.choices))
-        rows.append([v.path, box, _fmt(v.nominal)] + [_fmt(e.values[v.path]) for e in shown])
-    cols = ["parameter", "search space", "nominal"] + [r for r, _ in roles]
-    cells = [[""] * 3 + ["warn" if v.moved(e.values[v.path]) > 0 else "" for e in shown] for v in s.space.variables]
+        label, unit, _ = field_label(s.campaign.base, v.path)
+        rows.append([label, unit, v.path, box, _fmt(v.nominal)] + [_fmt(e.values[v.path]) for e in shown])
+    cols = ["parameter", "unit", "path", "search space", "nominal"] + [r for r, _ in roles]
+    cells = [[""] * 5 + ["warn" if v.moved(e.values[v.path]) > 0 else "" for e in shown] for v in s.space.variables]
     params = table(cols, rows, cell_classes=cells)
     summary_rows = [[role, e.simulation, f"{e.margin:.4g}", e.robustness.controller or "-",
                      e.robustness.criterion or "-", len(doc[role]["moved"]) if doc.get(role) else "-",
