@@ -62,3 +62,12 @@ def default_inversion(model):
 
     spec = NDISpec()
     return NDIInversion(model, spec.inverse, spec.pitch_rate_feedback)
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist, the slow tests are handed out first: the longest ones (a critic's retraining, the
+    JSBSim envelope grid) then run beside the many short ones instead of alone at the end. Each worker
+    collects, so every worker reorders the same way (xdist requires identical collections); a run in one
+    process (`-n 0`) keeps the file order, and with it each module-scoped fixture set up once."""
+    if hasattr(config, "workerinput"):
+        items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # stable: file order within each

@@ -112,10 +112,16 @@ for _m in [m for m in sys.modules if m.split('.')[0] in BLOCKED]:
 
 
 def _without(blocked: tuple[str, ...], body: str, tmp_path: Path) -> subprocess.CompletedProcess:
-    """Run ``body`` in a child interpreter in which the packages ``blocked`` are not installed."""
+    """Run ``body`` in a child interpreter in which the packages ``blocked`` are not installed. It shares the
+    suite's numba cache (the empty HOME would otherwise make it compile the whole core from cold)."""
+    import numba
+
+    import aircraft_models.jit  # noqa: F401  (sets numba's cache dir: <base>/<hash of the core>)
+
+    numba_base = str(Path(numba.config.CACHE_DIR).parent)
     return subprocess.run([sys.executable, "-c", _BLOCKER.format(blocked=blocked) + body], capture_output=True,
                           text=True, cwd=tmp_path, timeout=600,
-                          env={"PYTHONPATH": str(ROOT), "PATH": "", "HOME": str(tmp_path),
+                          env={"PYTHONPATH": str(ROOT), "PATH": "", "HOME": str(tmp_path), "NUMBA_CACHE_DIR": numba_base,
                                "MPLBACKEND": "Agg", "HARNESS_CACHE_DIR": str(tmp_path / "cache")})
 
 
