@@ -241,6 +241,7 @@ def test_output_dir_not_ours_is_refused_and_left_alone(tmp_path, capsys):
 
 # ---------------------------------------------------------------- flying
 
+@pytest.mark.slow
 def test_campaign_writes_one_row_per_sample_and_controller_and_a_report(tmp_path):
     p = write_campaign(tmp_path, samples=3)
     df = run_campaign(p, tmp_path / "out", workers=0, progress=False)

@@ -277,6 +277,7 @@ def test_import_harness_and_harness_run_do_not_import_the_optimisers():
     assert out.stdout.strip() == ""
 
 
+@pytest.mark.slow
 def test_a_process_pool_flies_the_same_search_as_this_process(inproc):
     """The candidates go through the campaign executors: the pool's search is this process's, sample for sample."""
     c = load_campaign(PLANTED)

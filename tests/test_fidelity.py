@@ -21,6 +21,7 @@ def _run(tmp_path, *options, **extra):
 
 
 @pytest.mark.jsbsim
+@pytest.mark.slow
 def test_held_trim_passes_and_a_step_fails_on_thrust_with_the_exit_code_following(tmp_path):
     """At trim the fitted model and the FDM agree (both hold it); a thrust-hungry velocity step
     exposes the engine dynamics the 3-DOF model lacks: over a tight thrust tolerance it fails, and

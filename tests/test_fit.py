@@ -71,6 +71,7 @@ def test_held_out_points_are_off_the_fit_grid():
 
 
 @pytest.mark.parametrize("V, h", HELD_OUT)
+@pytest.mark.slow
 def test_held_out_points_trim_and_linearise_like_jsbsim(c172p, V, h):
     a, j = analytic_modes(c172p, V, h), jsbsim_modes("c172p", V, h)
     ta, tj = a.trim.as_dict(), j.trim.as_dict()

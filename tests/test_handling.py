@@ -139,6 +139,7 @@ def test_handling_qualities_of_a_known_attitude_command_loop():
     assert d["level"] == max(v for k, v in d["levels"].items() if k != "overall") and d["category"] == "B"
 
 
+@pytest.mark.slow
 def test_ndi_pitch_response_handling_qualities():
     """NDI (scenarios/pitch_doublet.yaml's gains) on the analytic plant, swept at its pitch command: every
     figure finite. Its attitude loop is heavily overdamped (Eq. 34's kq on the normalised pitch rate), so

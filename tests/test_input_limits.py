@@ -69,6 +69,7 @@ def test_binary_and_non_utf8_refused(tmp_path, capsys):
     _refused(tmp_path, capsys, yaml.safe_dump(GOOD).encode() + b"description: caf\xe9\n", "not UTF-8")
 
 
+@pytest.mark.slow
 def test_deep_nesting_refused(tmp_path, capsys):
     _refused(tmp_path, capsys, "[" * 100_000, "nested too deeply")
     _refused(tmp_path, capsys, "a: " + "[" * 50 + "]" * 50, "nested too deeply")

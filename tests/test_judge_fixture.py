@@ -229,6 +229,7 @@ def test_non_finite_signal_as_numpy(bad):
     assert (osc.periodic_pp, osc.sustained) == (0.0, False)
 
 
+@pytest.mark.slow
 def test_windows_of_other_lengths_in_turn():
     """The detector's scratch buffers (kept per thread) give each window the answer it gives alone."""
     t, Y = _window()

@@ -3,6 +3,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).parents[1]
 HEAVY = ("scipy", "pandas", "matplotlib", "torch", "jsbsim", "numba", "pyarrow", "dask")
 
@@ -121,10 +123,12 @@ def _without(blocked: tuple[str, ...], body: str, tmp_path: Path) -> subprocess.
     numba_base = str(Path(numba.config.CACHE_DIR).parent)
     return subprocess.run([sys.executable, "-c", _BLOCKER.format(blocked=blocked) + body], capture_output=True,
                           text=True, cwd=tmp_path, timeout=600,
-                          env={"PYTHONPATH": str(ROOT), "PATH": "", "HOME": str(tmp_path), "NUMBA_CACHE_DIR": numba_base,
-                               "MPLBACKEND": "Agg", "HARNESS_CACHE_DIR": str(tmp_path / "cache")})
+                          env={"PYTHONPATH": str(ROOT), "PATH": "", "HOME": str(tmp_path),
+                               "NUMBA_CACHE_DIR": numba_base, "MPLBACKEND": "Agg",
+                               "HARNESS_CACHE_DIR": str(tmp_path / "cache")})
 
 
+@pytest.mark.slow
 def test_flying_judging_campaigns_and_reports_need_no_torch(tmp_path):
     """`import harness`, `harness run` (with its plots) and `harness campaign` (with its report) work with
     torch absent, and none of them tries to import it: training is the one thing the [train] extra adds.

@@ -241,6 +241,7 @@ def test_an_infinite_gain_margin_meets_its_criterion():
 
 
 # -- the command --------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_margins_command_prints_and_writes_bode_and_nichols_plots(tmp_path, capsys, monkeypatch):
     import yaml
 

@@ -128,6 +128,7 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
     assert (tmp_path / "baseline" / "mine.txt").exists() and "refusing" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_campaign_entries_are_summarised_per_controller(tmp_path):
     """A campaign entry flies through harness.campaign.runner.run_campaign and is summarised per controller;
     a change to the campaign's base scenario (a controller gain) is a regression naming the metric."""

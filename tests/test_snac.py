@@ -268,6 +268,7 @@ def test_settings_are_frozen_and_validated():
 
 # -- training --------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_tiny_training_is_deterministic(c182):
     before = (torch.get_num_threads(), torch.are_deterministic_algorithms_enabled())
     a, b = st.train_critic(c182, TINY), st.train_critic(c182, TINY)

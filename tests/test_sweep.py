@@ -309,6 +309,7 @@ def test_the_pitch_command_sweep_reaches_the_controller():
 
 
 @pytest.mark.jsbsim
+@pytest.mark.slow
 def test_ndi_elevator_sweep_on_jsbsim():
     """The same wrapper on JSBSim: the Python loop flies it (measured 3.9 s for 412 s simulated), coherent
     around its phase crossover, a finite gain margin (measured 7.3 dB at 0.55 rad/s). With the identified
