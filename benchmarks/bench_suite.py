@@ -1,0 +1,62 @@
+"""The test suite's wall time (issue 25, item 6): the fast subset (``pytest -m "not slow"``, target under 45 s)
+and the whole suite (README's ``python -m pytest``, target under 3 minutes), on 2 idle cores.
+
+    python benchmarks/bench_suite.py [--cold] [--fast-only] [-- PYTEST_ARGS...]
+
+Each run is the README's command (pyproject's addopts add ``-n auto --dist loadgroup``) in a child process;
+printed per run: its wall time beside the target, the CPU seconds of the whole process tree (user + system,
+less sensitive to other load than the wall time) and the machine's load average before and after, which says
+whether the figure is an idle one. ``--cold`` gives each run an empty numba cache (``NUMBA_CACHE_DIR`` in a
+temporary folder), as a fresh clone whose core changed has; without it the runs use the cache as it is.
+The suite is run once (about 3 minutes, more on a loaded machine). Not collected by pytest.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+#: (name, pytest arguments, target wall seconds)
+RUNS = (("fast subset", ["-m", "not slow"], 45.0), ("whole suite", [], 180.0))
+
+
+def _children_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run(name: str, args: list[str], target_s: float, cold: bool, extra: list[str]) -> None:
+    env = dict(os.environ)
+    with tempfile.TemporaryDirectory(prefix="bench-suite-numba-") as cache:
+        if cold:
+            env["NUMBA_CACHE_DIR"] = cache
+        load_before = os.getloadavg()[0]
+        cpu0, t0 = _children_cpu_s(), time.perf_counter()
+        # the children's output goes to this terminal: pytest's progress is the progress shown
+        rc = subprocess.run([sys.executable, "-m", "pytest", *args, *extra], cwd=ROOT, env=env).returncode
+        wall, cpu = time.perf_counter() - t0, _children_cpu_s() - cpu0
+    verdict = "meets" if wall < target_s else "misses"
+    print(f"{name}: {wall:.0f} s wall ({verdict} the target {target_s:.0f} s), {cpu:.0f} CPU s, exit {rc}, "
+          f"load average {load_before:.1f} before, {os.getloadavg()[0]:.1f} after"
+          f"{', numba cache empty at the start' if cold else ''}", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cold", action="store_true", help="start each run with an empty numba cache")
+    ap.add_argument("--fast-only", action="store_true", help="time the fast subset only")
+    ap.add_argument("pytest_args", nargs="*", help="more pytest arguments, after --")
+    a = ap.parse_args()
+    print(f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f}", flush=True)
+    for name, args, target in RUNS[:1] if a.fast_only else RUNS:
+        run(name, args, target, a.cold, a.pytest_args)
+
+
+if __name__ == "__main__":
+    main()
