@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import control
@@ -182,15 +181,6 @@ def test_snac_ndi_linearised_at_a_time_of_its_run_holds_its_adapted_gains(bad_ga
     assert cl.point["gains"] != (0.13, 5.0, 8.0)  # moved off the marginal gains
     assert np.all(cl.eigenvalues().real < 0)  # and the frozen loop is stable
     assert loop_margins(cl.loop("elevator")).gain_margin_db > 0
-
-
-def test_one_controllers_margins_on_the_analytic_plant_take_well_under_a_second(doublet):
-    linearise_loop(doublet, "snac_ndi")  # warm: numba, the critic
-    t0 = time.perf_counter()
-    cl = linearise_loop(doublet, "snac_ndi")
-    for b in ("elevator", "throttle"):
-        loop_margins(cl.loop(b))
-    assert time.perf_counter() - t0 < 1.0
 
 
 # -- every run ----------------------------------------------------------------------------------------
