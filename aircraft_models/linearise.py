@@ -133,6 +133,9 @@ def jsbsim_modes(model: str, airspeed_fps: float, altitude_ft: float) -> LinearM
 #: JSBSim's free phugoid (:func:`jsbsim_phugoid`): an elevator pulse (normalised command, s), the response
 #: flown (s) and the part fitted (from this time on, the short period gone)
 PULSE_NORM, PULSE_S, RESPONSE_S, FIT_FROM_S = 0.05, 1.0, 120.0, 10.0
+#: the interval of the airspeed samples fitted (s): a phugoid's period is 15-40 s, so 10 Hz keeps 150 or more
+#: samples a period, and the fit (9 starts of a least-squares search) costs a twelfth of fitting every FDM step
+FIT_DT_S = 0.1
 
 
 def fit_phugoid(t: np.ndarray, V: np.ndarray) -> tuple[Mode, float]:
@@ -185,5 +188,5 @@ def jsbsim_phugoid(model: str, airspeed_fps: float, altitude_ft: float) -> tuple
             t[k], V[k] = (k + 1) * dt, fdm[vt]
     finally:
         plant.close()
-    keep = t >= FIT_FROM_S
+    keep = (t >= FIT_FROM_S) & (np.arange(n) % max(1, int(round(FIT_DT_S / dt))) == 0)
     return fit_phugoid(t[keep], V[keep])
