@@ -4,7 +4,7 @@ with them and :mod:`harness.analysis` linearises with them (both import them fro
 the other)."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from aircraft_models.affine import AffineModel, controllers_model
 from aircraft_models.aircraft import AircraftData
@@ -16,7 +16,7 @@ from controllers.base import Gains
 if TYPE_CHECKING:
     from harness.scenario import Scenario
 
-__all__ = ["controller_model", "controller_settings"]
+__all__ = ["controller_model", "controller_settings", "snac_ndi_floor"]
 
 
 def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float) -> AffineModel:
@@ -25,12 +25,19 @@ def controller_model(aircraft: AircraftData, airspeed_fps: float, altitude_ft: f
     return controllers_model(aircraft, Normalisation.from_data(trim, aircraft.normalisation))
 
 
+def snac_ndi_floor(sc: Scenario, aircraft: AircraftData) -> Any:
+    """SNAC-NDI's gain floor (ku, kq, ktheta fields): the one a scenario sets, else the aircraft's own (its
+    data's ``snac_ndi_min_gains``), else the schema's default."""
+    s = sc.snac_ndi
+    if "min_gains" not in s.model_fields_set and aircraft.snac_ndi_min_gains:
+        return aircraft.snac_ndi_min_gains
+    return s.min_gains
+
+
 def controller_settings(sc: Scenario, aircraft: AircraftData) -> registry.ControllerSettings:
     """The one path from a scenario's controller options (and their schema defaults) to the factories."""
     a, s = sc.adaptation, sc.snac_ndi
-    # the floor a scenario sets, else the aircraft's own (its data's snac_ndi_min_gains), else the schema's
-    f = aircraft.snac_ndi_min_gains if "min_gains" not in s.model_fields_set and aircraft.snac_ndi_min_gains \
-        else s.min_gains
+    f = snac_ndi_floor(sc, aircraft)
     return registry.ControllerSettings(
         aircraft=aircraft, gains=Gains(sc.gains.ku, sc.gains.kq, sc.gains.ktheta), inverse=sc.ndi.inverse,
         pitch_rate_feedback=sc.ndi.pitch_rate_feedback, learning_rate_velocity=a.learning_rate_velocity,

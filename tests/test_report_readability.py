@@ -207,3 +207,24 @@ def test_fidelity_channel_tables_carry_each_channels_unit():
     assert [channel_unit(c) for c in ("U_fps", "thrust_lbf", "ku", "ktheta", "abc_w_pitch", "gain_rejections")] == \
         ["ft/s", "lbf", "1/s", "1/s^2", "deg/s^2", "count"]
     assert channel_unit("kq", SimpleNamespace(ndi=SimpleNamespace(pitch_rate_feedback="eq23"))) == "1/s"
+
+
+def test_the_flown_cell_names_the_floor_the_run_used_on_each_plant():
+    """A SNAC-NDI run on JSBSim models the c172p, whose data sets its own gain floor (docs/snac.md): the
+    reproduction's *flown* cell says that floor, not the schema's default; a scenario's own floor wins."""
+    from harness.api import scenario_with
+    from harness.scenario import load_scenario
+    from harness.studies.reproduce import variant_of
+
+    sc = load_scenario(Path(__file__).parents[1] / "scenarios" / "engine_fail.yaml")
+    assert "floor 0.1/0.5/1" in variant_of(sc, "snac_ndi+abc", "analytic")
+    assert "floor 0.14/1/2" in variant_of(sc, "snac_ndi+abc", "jsbsim")
+    own = scenario_with(sc, snac_ndi={"min_gains": {"ku": 0.0, "kq": 0.0, "ktheta": 0.0}})
+    assert "k > 0" in variant_of(own, "snac_ndi+abc", "jsbsim")
+
+
+def test_report_prose_shows_code_and_emphasis_not_markdown_marks():
+    from harness.report.htmlpage import inline_md
+
+    html = inline_md("*Literal*: `min_gains` 0 (k > 0), 2 * 3")
+    assert html == "<em>Literal</em>: <code>min_gains</code> 0 (k &gt; 0), 2 * 3"

@@ -4,9 +4,10 @@ from __future__ import annotations
 import base64
 import html
 import io
+import re
 from collections.abc import Sequence
 
-__all__ = ["STYLE", "esc", "figure_png", "img", "md_table", "page", "table"]
+__all__ = ["STYLE", "esc", "figure_png", "img", "inline_md", "md_table", "page", "table"]
 
 STYLE = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em}table{border-collapse:collapse;"
          "margin:0.5em 0}td,th{border:1px solid #ccc;padding:2px 6px;font-size:90%;text-align:left}"
@@ -18,6 +19,13 @@ STYLE = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em}t
 def esc(v: object) -> str:
     """``v`` as HTML-escaped text."""
     return html.escape(str(v))
+
+
+def inline_md(v: object) -> str:
+    """Prose written for the Markdown report as HTML: escaped, with its ``code`` spans and *emphasis*, so the
+    page does not show the Markdown's backticks and asterisks."""
+    text = re.sub(r"`([^`]+)`", r"<code>\1</code>", esc(v))
+    return re.sub(r"(?<![\w*])\*([^*\s][^*]*?)\*(?![\w*])", r"<em>\1</em>", text)
 
 
 def figure_png(fig, dpi: int = 90) -> bytes:

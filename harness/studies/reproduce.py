@@ -157,10 +157,14 @@ def _cost_cell(status: str, jperf: float, paper: float) -> str:
     return f"{_fmt(jperf)} ({_fmt(jperf / paper, '.2f')})"
 
 
-def variant_of(sc: Scenario, controller: str) -> str:
-    """What ``controller`` flew in ``sc``, in the words of the report's *flown* cells: the reading of step 3,
-    SNAC-NDI's gain rule and floor, the inverse and the corrector, each where the controller has it."""
+def variant_of(sc: Scenario, controller: str, plant: str = "analytic") -> str:
+    """What ``controller`` flew in ``sc`` on ``plant``, in the words of the report's *flown* cells: the reading
+    of step 3, SNAC-NDI's gain rule and floor (the one its run used: the scenario's, else the modelled
+    aircraft's own), the inverse and the corrector, each where the controller has it."""
+    from aircraft_models.aircraft import load_aircraft
     from controllers import registry
+    from harness.assembly import snac_ndi_floor
+    from harness.plants import model_aircraft
 
     base, adaptive = registry.parse(controller)
     if base in ("snac", "lqr"):
@@ -168,7 +172,7 @@ def variant_of(sc: Scenario, controller: str) -> str:
     parts = []
     if base.startswith("snac_ndi"):
         reading = {"snac_ndi": "commanded", "snac_ndi_offset": "offset", "snac_ndi_sensed": "sensed"}.get(base, base)
-        g, f = sc.snac_ndi.gain_change, sc.snac_ndi.min_gains
+        g, f = sc.snac_ndi.gain_change, snac_ndi_floor(sc, load_aircraft(model_aircraft(sc, plant)))
         floor = "k > 0" if (f.ku, f.kq, f.ktheta) == (0.0, 0.0, 0.0) else f"floor {f.ku:g}/{f.kq:g}/{f.ktheta:g}"
         parts += [f"step 3 {reading}", f"{g.rule} {g.max_per_step:g}, {floor}"]
     parts.append(f"{sc.ndi.inverse} inverse")
@@ -239,13 +243,15 @@ def rows_of(outcome: ScenarioOutcome, literal: ScenarioOutcome | None = None) ->
     for r in outcome.runs:
         row = Row(sc.name, r.controller, r.status, r.info.get("jperf", math.nan), *sc.paper(r.controller, r.plant),
                   r.verdict, tuple(describe_failure(k, r.criteria[k]) for k in failing(r.criteria)),
-                  getattr(r, "verdict_reason", "") or "", _margins_cell(r.metrics), variant_of(sc, r.controller))
+                  getattr(r, "verdict_reason", "") or "", _margins_cell(r.metrics),
+                  variant_of(sc, r.controller, r.plant))
         lr = lit.get(literal_controller(r.controller)) if literal is not None else None
         if lr is not None:
             fails = failing(lr.criteria)
             why = (lr.reason if lr.status != "ok" else describe_failure(fails[0], lr.criteria[fails[0]]) if fails
                    else (getattr(lr, "verdict_reason", "") or "") if lr.verdict == UNDETERMINED else "")
-            row.literal_controller, row.literal_variant = lr.controller, variant_of(literal.scenario, lr.controller)
+            row.literal_controller = lr.controller
+            row.literal_variant = variant_of(literal.scenario, lr.controller, lr.plant)
             row.literal_status, row.literal_jperf = lr.status, lr.info.get("jperf", math.nan)
             row.literal_verdict, row.literal_why = lr.verdict, why
         if r.status != "ok":
@@ -456,11 +462,13 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
               fig7: list[Fig7Row] | None = None, departures: list[DepartureRow] | None = None) -> str:
     """The reproduction report as one self-contained HTML page (figures embedded); ``fig7`` and
     ``departures`` as in :func:`markdown`."""
+    from harness.report.htmlpage import inline_md
+
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. 42 in physical units; ratio = ours / paper's. "
             f"Cases more than {GAP:.0%} apart carry a note.</p>",
-            f"<p>{esc(LITERAL_TEXT)}</p>",
+            f"<p>{inline_md(LITERAL_TEXT)}</p>",
             ("<p>The verdict judges each run against the acceptance criteria of harness/judge/verdicts.py; a failing "
              "run lists every criterion it failed, an undetermined one (no criterion failed, one could not be "
              "judged) why.</p>"),
@@ -484,21 +492,21 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
                     f"<td>{_note_link(ref)}</td></tr>")
     body.append("</table>")
     if notes:  # footnotes, not a column: a column of paragraphs made every row a wall of text
-        body.append("<ol class='notes'>" + "".join(f"<li id='note-{i}'>{esc(n)}</li>" for i, n in enumerate(notes, 1))
-                    + "</ol>")
+        items = "".join(f"<li id='note-{i}'>{inline_md(n)}</li>" for i, n in enumerate(notes, 1))
+        body.append(f"<ol class='notes'>{items}</ol>")
     if departures:
         head, rows_ = _departure_table(departures)
-        body += ["<h2>The literal variant, one departure at a time</h2>", f"<p>{esc(DEPARTURES_TEXT)}</p>",
+        body += ["<h2>The literal variant, one departure at a time</h2>", f"<p>{inline_md(DEPARTURES_TEXT)}</p>",
                  "<table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in head) + "</tr>"]
         body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in b) + "</tr>" for b in rows_]
         body.append("</table>")
     fig7 = fig7_margins(outcomes, plant) if fig7 is None else fig7
     if fig7:
-        body += ["<h2>Fig. 7: the margins</h2>", f"<p>{esc(FIG7_TEXT)}</p>",
+        body += ["<h2>Fig. 7: the margins</h2>", f"<p>{inline_md(FIG7_TEXT)}</p>",
                  "<table><tr><th>controller</th><th>gains (ku/kq/ktheta)</th><th>linearised at</th>"
                  "<th>elevator GM, dB</th><th>elevator PM, deg</th></tr>"]
         body += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row.cells()) + "</tr>" for row in fig7]
-        body += ["</table>", f"<p>{esc(fig7_conclusion(fig7, outcomes))}</p>"]
+        body += ["</table>", f"<p>{inline_md(fig7_conclusion(fig7, outcomes))}</p>"]
     for o in outcomes:
         body.append(f"<h2>{esc(o.scenario.name)}</h2><p>{esc(o.scenario.description)}</p>")
         body += [f"<p>Criterion set by the scenario: {esc(n)}</p>" for n in _loosened(o)]
