@@ -190,3 +190,30 @@ def test_misuse_raises_plant_error(kind, trim):
     for use in (lambda: p.trim(V0, H0), lambda: p.reset(trim, trim.state), lambda: p.step(trim.controls, 0.01)):
         with pytest.raises(PlantError, match="after close"):
             use()
+
+
+def test_a_controller_that_raises_at_the_start_ends_the_run_failed_with_its_first_step():
+    """The Python loop: a controller raising on its first update is a ``failed`` run saying why, with the
+    start logged (trim controls), not an IndexError from a run of no steps."""
+    from aircraft_models.analytic import AnalyticPlant
+    from harness.loop.simulate import ReferenceSchedule, simulate
+    from harness.run import controller_model
+
+    from .conftest import build_controller
+
+    class Raising(type(build_controller("ndi"))):  # no compiled form: the Python loop flies it
+        compiled = None
+
+        def update(self, t, obs, ref, dt):
+            raise ValueError("no inverse at this state")
+
+    c182 = load_aircraft("cessna182")
+    plant = AnalyticPlant(c182)
+    trim = plant.trim(168.9, 1000.0)
+    ndi = build_controller("ndi")
+    ctrl = Raising.__new__(Raising)
+    ctrl.__dict__.update(ndi.__dict__)
+    r = simulate(plant, ctrl, controller_model(c182, 168.9, 1000.0), trim, trim.state, ReferenceSchedule(trim),
+                 1.0, 0.01)
+    assert r.status == "failed" and "controller raised at t = 0.00 s: ValueError: no inverse" in r.reason
+    assert len(r.t) == 1 and r.t_end == 0.0 and math.isclose(r.channels["U_fps"][0], trim.state.U, rel_tol=1e-9)

@@ -132,7 +132,10 @@ class Flight:
         try:
             cmd = self.cmd = controller.update(tk, self.seen, ref, dt_s)
         except (ArithmeticError, ValueError, RuntimeError) as exc:
-            return self._end("failed", f"controller raised at t = {tk:.2f} s: {type(exc).__name__}: {exc}", k - 1)
+            if k == 0:  # the run's start logged, with the trim's controls, so its result has a first step
+                self._record(0, obs, self.cmd, ref)
+            return self._end("failed", f"controller raised at t = {tk:.2f} s: {type(exc).__name__}: {exc}",
+                             max(k - 1, 0))
         self._record(k, obs, cmd, ref)
         self.tel[k] = controller.telemetry()
         self._keep(self.plant_tel, k, plant.telemetry())
