@@ -95,16 +95,7 @@ def timeseries(outcome: ScenarioOutcome) -> "pd.DataFrame":
         the layer and the plant (NaN where a run does not log a column). A run that logged nothing (it
         failed before its first step) has no rows.
     """
-    import pandas as pd  # not at import: writing results does not need it (write_timeseries)
-
-    frames = []
-    for r in outcome.runs:
-        if len(r.t) == 0:
-            continue
-        df = pd.DataFrame({"t_s": r.t, **r.channels, **r.telemetry})
-        df.insert(0, "controller", r.controller)
-        frames.append(df)
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({"controller": [], "t_s": []})
+    return _timeseries_table(outcome).to_pandas()  # the table the files hold (write_timeseries), exact
 
 
 #: time-series file formats: ``csv`` (the default, every reader's) and ``parquet`` (smaller, exact, faster to read);
@@ -162,13 +153,14 @@ def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = 
 
 
 def _timeseries_table(outcome: ScenarioOutcome, digits: int | None = None):
-    """:func:`timeseries`'s table as a ``pyarrow.Table`` built from the runs' arrays (no DataFrame in between);
-    ``digits``: round every float to that many significant digits (what a CSV keeps), else exact."""
+    """:func:`timeseries`'s table as a ``pyarrow.Table`` built from the runs' arrays (no DataFrame in between:
+    the files are written from it directly); ``digits``: round every float to that many significant digits
+    (what a CSV keeps), else exact."""
     import numpy as np
     import pyarrow as pa
 
     runs = [r for r in outcome.runs if len(r.t)]
-    names = {"t_s": None}  # the columns in order of first appearance, as pd.concat orders them
+    names = {"t_s": None}  # the columns in order of first appearance
     for r in runs:
         names.update(dict.fromkeys((*r.channels, *r.telemetry)))
     who = np.array([r.controller for r in runs], dtype=object)
@@ -183,7 +175,7 @@ def _timeseries_table(outcome: ScenarioOutcome, digits: int | None = None):
 
 
 def _column(r, name: str):
-    """Run ``r``'s column ``name`` (NaN throughout where it logs none), as :func:`timeseries` fills it."""
+    """Run ``r``'s column ``name`` (NaN throughout where it logs none)."""
     import numpy as np
 
     if name == "t_s":
