@@ -57,6 +57,7 @@ and one compiled call per control step.
 from __future__ import annotations
 
 import atexit
+import functools
 import math
 import os
 import shutil
@@ -112,13 +113,17 @@ class _SharedCopy:
         self.sandbox = Path(tempfile.mkdtemp(prefix=f"jsbsim-{model}-"))
         self.owner = os.getpid()
         atexit.register(self.remove)
+        self.model = model
         self.aircraft_dir = failure_copy(ROOT_DIR, model, self.sandbox)
-        # the content of everything the definition may load (its folder, the installed engines and systems):
-        # the on-disk cache's key (JSBSimPlant.disk_key)
-        self.definition_hash = files_hash([ROOT_DIR / "aircraft" / model, ROOT_DIR / "engine", ROOT_DIR / "systems"])
         definition = self.aircraft_dir / model / f"{model}.xml"
         self.chain = ElevatorChain.from_definition(definition, model)
         self.pointmass = pointmass_index(self.aircraft_dir, model)
+
+    @functools.cached_property
+    def definition_hash(self) -> str:
+        """The content of everything the definition may load (its folder, the installed engines and systems):
+        the on-disk cache's key (JSBSimPlant.disk_key), read when a cached value is first looked up."""
+        return files_hash([ROOT_DIR / "aircraft" / self.model, ROOT_DIR / "engine", ROOT_DIR / "systems"])
 
     def remove(self) -> None:
         """Remove the copy, in the process that made it only."""
