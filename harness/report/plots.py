@@ -23,7 +23,8 @@ import numpy as np
 from harness.run import ScenarioOutcome
 
 __all__ = ["COLOURS", "DPI", "FIGURES", "MAX_POINTS", "RESPONSE_PANELS", "TELEMETRY_LABELS", "colour", "empty_signals",
-           "plot_outcome", "plot_response", "plot_telemetry", "telemetry_figure", "telemetry_label"]
+           "pitch_rate_feedback", "plot_outcome", "plot_response", "plot_telemetry", "telemetry_figure",
+           "telemetry_label", "telemetry_quantity"]
 
 DPI = 150
 #: figures plot_outcome writes (PNG stems), for the reports that embed them
@@ -54,13 +55,24 @@ TELEMETRY_LABELS: dict[str, tuple[str, str]] = {
 }
 
 
-def telemetry_label(name: str, pitch_rate_feedback: str = "eq34") -> str:
-    """The axis label of telemetry signal ``name``: "ku, velocity gain [1/s]"; an unknown name as itself with
-    "[?]". ``pitch_rate_feedback`` (the scenario's ``ndi.pitch_rate_feedback``) sets kq's unit: on x3 = Q/Q_max
-    (Eq. 34) 1/s^2, on dy2/dt = Q/theta_max (Eq. 23) 1/s."""
+def pitch_rate_feedback(sc: object) -> str:
+    """The scenario's ``ndi.pitch_rate_feedback`` ("eq34" when it has none): what kq's unit depends on."""
+    return getattr(getattr(sc, "ndi", None), "pitch_rate_feedback", "eq34")
+
+
+def telemetry_quantity(name: str, pitch_rate_feedback: str = "eq34") -> tuple[str, str]:
+    """Telemetry signal ``name``'s (quantity, unit): ("ku, velocity gain", "1/s"); an unknown name as itself
+    with "?". ``pitch_rate_feedback`` (the scenario's ``ndi.pitch_rate_feedback``) sets kq's unit: on
+    x3 = Q/Q_max (Eq. 34) 1/s^2, on dy2/dt = Q/theta_max (Eq. 23) 1/s."""
     what, unit = TELEMETRY_LABELS.get(name, (name, "?"))
     if name == "kq" and pitch_rate_feedback == "eq23":
         unit = "1/s"
+    return what, unit
+
+
+def telemetry_label(name: str, pitch_rate_feedback: str = "eq34") -> str:
+    """The axis label of telemetry signal ``name``: "ku, velocity gain [1/s]" (:func:`telemetry_quantity`)."""
+    what, unit = telemetry_quantity(name, pitch_rate_feedback)
     return f"{what} [{unit}]"
 
 
@@ -220,7 +232,7 @@ def telemetry_figure(outcome: ScenarioOutcome):
                    key=lambda n: (order.index(n) if n in order else len(order), n))
     if not names:
         return None
-    prf = getattr(getattr(outcome.scenario, "ndi", None), "pitch_rate_feedback", "eq34")
+    prf = pitch_rate_feedback(outcome.scenario)
     ncol = 2 if len(names) > 3 else 1
     nrow = math.ceil(len(names) / ncol)
     height = 1.7 * nrow + 1.3 + (0.2 if empty else 0.0)

@@ -46,7 +46,13 @@ from harness.loop.simulate import RunResult
 from harness.provenance import versions
 from harness.report.htmlpage import esc, figure_png, img, md_table, page, table
 from harness.report.output import StagedOutput, atomic_dir, strict_json
-from harness.report.plots import TELEMETRY_LABELS, empty_signals, telemetry_label
+from harness.report.plots import (
+    TELEMETRY_LABELS,
+    empty_signals,
+    pitch_rate_feedback,
+    telemetry_label,
+    telemetry_quantity,
+)
 from harness.report.results import fmt as _fmt
 from harness.run import ScenarioOutcome, run_scenario
 from harness.scenario import CostReference, Scenario, load_scenario
@@ -193,8 +199,7 @@ def channel_unit(ch: str, sc: Scenario | None = None) -> str:
     telemetry.png labels it (kq's depends on the scenario's ``ndi.pitch_rate_feedback``)."""
     if ch in UNITS:
         return UNITS[ch]
-    label = telemetry_label(ch, getattr(getattr(sc, "ndi", None), "pitch_rate_feedback", "eq34"))
-    return label[label.rindex("[") + 1:-1]
+    return telemetry_quantity(ch, pitch_rate_feedback(sc))[1]
 
 
 def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels: list[str], title: str):
@@ -222,8 +227,7 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
     for row, ch in enumerate(channels):
         unit = f" [{channel_unit(ch, analytic.scenario)}]"
         # a controller internal by its quantity, as telemetry.png labels it
-        label = f"{ch}{unit}" if ch in UNITS else telemetry_label(
-            ch, getattr(getattr(analytic.scenario, "ndi", None), "pitch_rate_feedback", "eq34"))
+        label = f"{ch}{unit}" if ch in UNITS else telemetry_label(ch, pitch_rate_feedback(analytic.scenario))
         axes[row, 0].set_ylabel(textwrap.fill(label, 22), fontsize=8)
         axes[row, 1].set_ylabel(textwrap.fill(f"JSBSim - analytic{unit}", 22), fontsize=8)
         tol = CHANNEL_TOLERANCE.get(ch)
