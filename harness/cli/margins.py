@@ -143,13 +143,14 @@ def _controller_margins(sc, name: str, plant: str, at: float | None, run, criter
         poles = cl.eigenvalues()
     except Exception as exc:  # a controller without a linearisable form
         return {"skipped": f"{type(exc).__name__}: {exc}"}, None, False
-    ok = bool(poles.real.max() < 0)
+    stable = bool(poles.real.max() < 0)
+    ok = stable
     for b in ("elevator", "throttle"):
         for kind, f in (("gain_db", "gain_margin_db"), ("phase_deg", "phase_margin_deg")):
             c = criteria.get(f"margin_{b}_{kind}")
             if c is not None and not c.evaluate(getattr(margins[b], f))["passed"]:
                 ok = False
-    entry = {"closed_loop_stable": bool(poles.real.max() < 0), "largest_pole_real_1_s": float(poles.real.max()),
+    entry = {"closed_loop_stable": stable, "largest_pole_real_1_s": float(poles.real.max()),
              "linearised_at": cl.point or None, "loops": {b: m.as_dict() for b, m in margins.items()}}
     return entry, systems, ok
 
