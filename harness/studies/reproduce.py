@@ -26,6 +26,7 @@ from harness.judge.verdicts import UNDETERMINED
 from harness.plants import entry
 from harness.plants import names as plant_names
 from harness.provenance import versions
+from harness.report.htmlpage import inline_md, md_table
 from harness.report.output import StagedOutput, atomic_dir
 from harness.report.plots import FIGURES
 from harness.report.results import fmt as _fmt
@@ -436,8 +437,7 @@ def markdown(rows: list[Row], outcomes: list[ScenarioOutcome], plant: str, fig7:
     if departures:
         head, body = _departure_table(departures)
         lines += ["", "## The literal variant, one departure at a time", "", DEPARTURES_TEXT, "",
-                  "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(b) + " |" for b in body]
+                  *md_table(head, body)]
     fig7 = fig7_margins(outcomes, plant) if fig7 is None else fig7
     if fig7:
         lines += ["", "## Fig. 7: the margins", "", FIG7_TEXT, "",
@@ -462,8 +462,6 @@ def html_page(md_rows: list[Row], outcomes: list[ScenarioOutcome], root: Path, p
               fig7: list[Fig7Row] | None = None, departures: list[DepartureRow] | None = None) -> str:
     """The reproduction report as one self-contained HTML page (figures embedded); ``fig7`` and
     ``departures`` as in :func:`markdown`."""
-    from harness.report.htmlpage import inline_md
-
     esc = html.escape
     body = [f"<h1>Reproduction report ({esc(plant)} plant)</h1>",
             "<p>Jperf is Eq. 42 in physical units; ratio = ours / paper's. "
