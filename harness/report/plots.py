@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import textwrap
 import zlib
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +24,8 @@ import numpy as np
 from harness.run import ScenarioOutcome
 
 __all__ = ["COLOURS", "DPI", "FIGURES", "MAX_POINTS", "RESPONSE_PANELS", "TELEMETRY_LABELS", "colour", "empty_signals",
-           "pitch_rate_feedback", "plot_outcome", "plot_response", "plot_telemetry", "telemetry_figure",
-           "telemetry_label", "telemetry_quantity"]
+           "in_panel_order", "pitch_rate_feedback", "plot_outcome", "plot_response", "plot_telemetry",
+           "telemetry_figure", "telemetry_label", "telemetry_quantity"]
 
 DPI = 150
 #: figures plot_outcome writes (PNG stems), for the reports that embed them
@@ -74,6 +75,13 @@ def telemetry_label(name: str, pitch_rate_feedback: str = "eq34") -> str:
     """The axis label of telemetry signal ``name``: "ku, velocity gain [1/s]" (:func:`telemetry_quantity`)."""
     what, unit = telemetry_quantity(name, pitch_rate_feedback)
     return f"{what} [{unit}]"
+
+
+def in_panel_order(names: Iterable[str]) -> list[str]:
+    """Telemetry signals in the order their panels are drawn: as :data:`TELEMETRY_LABELS` lists them (gains,
+    reference model, then the bias corrector), unknown names last, alphabetically."""
+    order = list(TELEMETRY_LABELS)
+    return sorted(names, key=lambda n: (order.index(n) if n in order else len(order), n))
 
 
 def empty_signals(outcome: ScenarioOutcome) -> list[str]:
@@ -227,9 +235,7 @@ def telemetry_figure(outcome: ScenarioOutcome):
     import matplotlib.pyplot as plt
 
     empty = empty_signals(outcome)
-    order = list(TELEMETRY_LABELS)  # gains, reference model, then the bias corrector; unknown names last
-    names = sorted({n for r in outcome.runs for n in r.telemetry} - set(empty),
-                   key=lambda n: (order.index(n) if n in order else len(order), n))
+    names = in_panel_order({n for r in outcome.runs for n in r.telemetry} - set(empty))
     if not names:
         return None
     prf = pitch_rate_feedback(outcome.scenario)

@@ -47,8 +47,8 @@ from harness.provenance import versions
 from harness.report.htmlpage import esc, figure_png, img, md_table, page, table
 from harness.report.output import StagedOutput, atomic_dir, strict_json
 from harness.report.plots import (
-    TELEMETRY_LABELS,
     empty_signals,
+    in_panel_order,
     pitch_rate_feedback,
     telemetry_label,
     telemetry_quantity,
@@ -489,9 +489,7 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
         figures["controls"] = lambda: _overlay_figure(a, j, list(CONTROL_CHANNELS), f"{sc.name}: controls")
         # a signal zero throughout on both plants (no gain change rejected) would be an empty panel
         empty = set(empty_signals(a)) & set(empty_signals(j))
-        order = list(TELEMETRY_LABELS)
-        internals = sorted({c for r in a.runs for c in r.telemetry} - empty,
-                           key=lambda c: (order.index(c) if c in order else len(order), c))
+        internals = in_panel_order({c for r in a.runs for c in r.telemetry} - empty)
         if internals:
             figures["internals"] = lambda: _overlay_figure(a, j, internals, f"{sc.name}: controller internals")
     if cases is not None:
