@@ -108,3 +108,30 @@ def test_jsbsim_thrust_map_and_linearisation_equal_cold_and_warm(root, monkeypat
     # the key names the definition's content, JSBSim's version, the settings and the code
     assert {"jsbsim", "definition", "settings", "code", "altitude_ft"} <= set(key)
     assert key["settings"]["map_thrust_step_lbf"] == plant.settings.map_thrust_step_lbf
+
+
+def test_the_margins_about_the_trim_equal_cold_and_warm_and_follow_the_gains(root, monkeypatch):
+    """harness.analysis keeps the analysis about the trim in the user cache: a warm run reads the cold run's
+    margins (not recomputed: the linearisation is not called), a changed gain is another entry."""
+    import harness.analysis as an
+    import harness.analysis.linear as linear
+    from harness.loop.simulate import RunResult
+    from harness.scenario import parse_scenario
+
+    step = {"name": "margins_cache", "aircraft": "cessna182", "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000.0},
+            "duration_s": 5.0, "controllers": ["ndi"]}
+    ok = RunResult("ndi", "analytic", np.zeros(0), {}, {}, "ok", "")
+    monkeypatch.setattr(an, "_AT_TRIM_CACHE", {})
+    cold = an.analyse_run(parse_scenario(step), ok)
+    assert cold["metrics"]["margin_elevator_gain_db"] > 0
+    assert [p.parent.name for p in root.rglob("*.json")] == ["analysis-at-trim"]
+    an._AT_TRIM_CACHE.clear()
+    monkeypatch.setattr(linear, "linearise_loop", lambda *a, **k: pytest.fail("a warm run linearised"))
+    assert an.analyse_run(parse_scenario(step), ok) == cold
+    an._AT_TRIM_CACHE.clear()
+    monkeypatch.undo()  # the real linearisation again, the same root
+    monkeypatch.setenv(cache.CACHE_ENV, str(root))
+    monkeypatch.delenv(cache.DISABLE_ENV, raising=False)
+    monkeypatch.setattr(an, "_AT_TRIM_CACHE", {})
+    other = an.analyse_run(parse_scenario({**step, "gains": {"ku": 0.4, "kq": 1.0, "ktheta": 2.0}}), ok)
+    assert len(list(root.rglob("*.json"))) == 2 and other["metrics"] != cold["metrics"]

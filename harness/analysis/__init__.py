@@ -59,6 +59,29 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
     key = None if spec.at_s is not None else (plant_kind, result.controller, sc.model_dump_json(include=_AT_TRIM))
     if key is not None and key in _AT_TRIM_CACHE:
         return copy.deepcopy(_AT_TRIM_CACHE[key])
+    if key is None:
+        return _linearised_analysis(sc, result, plant_kind, spec, trim)
+    try:
+        # the user cache (aircraft_models.cache) keeps it across processes: a hit needs neither the linearisation
+        # nor python-control (about 1.5 s of imports)
+        from aircraft_models.cache import cached_json
+        analysis = cached_json("analysis-at-trim", _disk_key(sc, result.controller, plant_kind, key[2]),
+                               lambda: _linearised_analysis(sc, result, plant_kind, spec, trim, strict=True))
+    except _NotLinearisable as exc:
+        return {"margins_skipped": str(exc)}
+    if len(_AT_TRIM_CACHE) >= 256:
+        _AT_TRIM_CACHE.pop(next(iter(_AT_TRIM_CACHE)))
+    _AT_TRIM_CACHE[key] = copy.deepcopy(analysis)
+    return analysis
+
+
+class _NotLinearisable(Exception):
+    """The analysis could not be made (its message: ``margins_skipped``'s); raised so that it is not cached."""
+
+
+def _linearised_analysis(sc, result, plant_kind: str, spec, trim, strict: bool = False) -> dict:
+    """:func:`analyse_run`'s analysis, computed; ``strict``: a controller that cannot be linearised raises
+    :class:`_NotLinearisable` instead of returning ``margins_skipped``."""
     try:
         from harness.analysis.linear import linearise_loop
         from harness.analysis.margins import loop_margins
@@ -67,7 +90,10 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
                             result=result if spec.at_s is not None else None, trim=trim)
         margins = {b: loop_margins(cl.loop(b)) for b in MARGIN_BREAKS}
     except Exception as exc:  # a controller without a linearisable form: no margins, the run stands
-        return {"margins_skipped": f"not linearisable: {type(exc).__name__}: {exc}"}
+        reason = f"not linearisable: {type(exc).__name__}: {exc}"
+        if strict:
+            raise _NotLinearisable(reason) from exc
+        return {"margins_skipped": reason}
     metrics = {name: float(getattr(margins[b], f)) for name, (b, f) in MARGIN_METRICS.items()}
     out = {b: {f: v for f, v in m.as_dict().items() if f in SUMMARY_FIELDS} for b, m in margins.items()}
     poles = cl.eigenvalues()
@@ -75,16 +101,55 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
     analysis = {"metrics": metrics, "margins": out,
                 "margins_linearised": {"at_s": spec.at_s, "closed_loop_stable": bool(poles.real.max() < 0),
                                        "largest_pole_real_1_s": float(poles.real.max()),
-                                       "gains": list(cl.point.get("gains", ())) or None,
-                                       "sample_hold_delay_s": cl.hold_delay_s}}
+                                       "gains": [float(g) for g in cl.point.get("gains", ())] or None,
+                                       "sample_hold_delay_s": float(cl.hold_delay_s)}}
     if spec.handling_qualities:
         analysis["handling_qualities"], hq_metrics = _handling(cl, trim, sc)
         metrics.update(hq_metrics)
-    if key is not None:
-        if len(_AT_TRIM_CACHE) >= 256:
-            _AT_TRIM_CACHE.pop(next(iter(_AT_TRIM_CACHE)))
-        _AT_TRIM_CACHE[key] = copy.deepcopy(analysis)
     return analysis
+
+
+def _disk_key(sc, controller: str, plant_kind: str, settings: str) -> dict:
+    """The user cache's key of the analysis about the trim: the scenario's fields it depends on (``settings``,
+    :data:`_AT_TRIM`), the controller and plant, the controllers' aircraft data and their SNAC critics' files,
+    JSBSim's own key (:meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.disk_key`: version, definition, adapter
+    settings), the libraries' versions and the whole project's source (the linearisation reaches into every
+    package)."""
+    import platform
+
+    import scipy
+
+    from aircraft_models.aircraft import load_aircraft
+    from aircraft_models.cache import files_hash, source_hash
+    from controllers.snac import search_dirs
+    from harness.plants import model_aircraft
+
+    aircraft = load_aircraft(model_aircraft(sc, plant_kind))
+    critics = sorted(p for d in search_dirs() if d.is_dir() for p in d.glob(f"snac-{aircraft.name}-*.json"))
+    key: dict = {"settings": settings, "controller": controller, "plant": plant_kind,
+                 "aircraft": aircraft.content_hash(), "critics": [p.name for p in critics],
+                 "critics_hash": files_hash(critics), "python": platform.python_version(), "numpy": np.__version__,
+                 "scipy": scipy.__version__, "control": _version("control"),
+                 "code": source_hash("aircraft_models", "controllers", "harness")}
+    if plant_kind == "jsbsim":
+        from aircraft_models.jsbsim.plant import JSBSimPlant
+
+        plant = JSBSimPlant.for_model(aircraft)
+        try:
+            key["jsbsim"] = plant.disk_key()
+        finally:
+            plant.close()
+    return key
+
+
+def _version(dist: str) -> str:
+    """An installed distribution's version, without importing it (python-control's import alone is ~1 s)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return "absent"
 
 
 #: metric name -> field of :meth:`harness.analysis.handling.HandlingQualities.as_dict`
