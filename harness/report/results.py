@@ -163,15 +163,43 @@ def _timeseries_table(outcome: ScenarioOutcome, digits: int | None = None):
     names = {"t_s": None}  # the columns in order of first appearance
     for r in runs:
         names.update(dict.fromkeys((*r.channels, *r.telemetry)))
-    who = np.array([r.controller for r in runs], dtype=object)
-    cols: dict[str, object] = {"controller": pa.array(np.repeat(who, [len(r.t) for r in runs]), pa.string())}
+    cols: dict[str, object] = {"controller": _repeated_strings([r.controller for r in runs],
+                                                               [len(r.t) for r in runs])}
     for name in names:
         parts = [np.asarray(_column(r, name), dtype=float) for r in runs]
         x = np.concatenate(parts) if parts else np.zeros(0)
         if digits is not None:
             x = _significant(x, digits)
-        cols[name] = pa.array(x, from_pandas=True)  # NaN as null: an empty CSV cell, as pandas wrote it
+        cols[name] = _float_array(x)
     return pa.table(cols)
+
+
+def _float_array(x):
+    """``x`` as a pyarrow float64 array on its own memory, NaN as null (an empty CSV cell, as pandas wrote it),
+    built from its buffers: ``pa.array`` imports pandas (0.3-0.5 s of a run that needs none)."""
+    import numpy as np
+    import pyarrow as pa
+
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    nan = np.isnan(x)
+    valid = pa.py_buffer(np.packbits(~nan, bitorder="little")) if nan.any() else None
+    return pa.Array.from_buffers(pa.float64(), len(x), [valid, pa.py_buffer(x)])
+
+
+def _repeated_strings(names: list[str], counts: list[int]):
+    """``names[i]`` ``counts[i]`` times each, as a pyarrow string array built from its buffers: pyarrow's
+    conversion imports pandas (:func:`_float_array`)."""
+    import numpy as np
+    import pyarrow as pa
+
+    encoded = [n.encode() for n in names]
+    data = b"".join(e * c for e, c in zip(encoded, counts))
+    if len(data) >= 2 ** 31:  # beyond int32 offsets: the plain conversion
+        return pa.array([n for n, c in zip(names, counts) for _ in range(c)], pa.string())
+    lengths = np.repeat(np.array([len(e) for e in encoded], dtype=np.int32), counts)
+    offsets = np.zeros(len(lengths) + 1, dtype=np.int32)
+    np.cumsum(lengths, out=offsets[1:])
+    return pa.StringArray.from_buffers(len(lengths), pa.py_buffer(offsets), pa.py_buffer(data))
 
 
 def _column(r, name: str):
