@@ -117,6 +117,7 @@ def exit_code(runs) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``harness run``: fly the scenario, write its results, print the table; returns the exit code."""
+    from harness.report.plotter import Plotter
     from harness.report.results import write_results
     from harness.run import check_critics, run_scenario
     from harness.scenario import load_scenario, resolve_scenario
@@ -128,9 +129,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     target = StagedOutput(out)  # checked (ours or new, writable) and locked before anything is flown
     warn_final_window(resolve_scenario(args.scenario), sc)  # the file read: a shipped case run by name too
     steps = len(sc.controllers) * int(round(sc.duration_s / sc.dt_s))
-    with progress_bar(steps, f"{sc.name} ({plant})") as bar:
-        outcome = run_scenario(sc, plant, progress=bar.update)
-    write_results(outcome, target, plots=not args.no_plots, fmt=args.format)
+    # the figures are drawn on another core, matplotlib imported there during the flight (harness.report.plotter)
+    plotter = None if args.no_plots else Plotter.start()
+    try:
+        with progress_bar(steps, f"{sc.name} ({plant})") as bar:
+            outcome = run_scenario(sc, plant, progress=bar.update)
+        write_results(outcome, target, plots=not args.no_plots, fmt=args.format, plotter=plotter)
+    finally:
+        if plotter is not None:
+            plotter.close()
     print(f"{sc.name}: {plant} plant, {sc.duration_s:g} s at dt {sc.dt_s:g} s")
     print_table(outcome)
     print(f"results: {out}/")

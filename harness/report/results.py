@@ -20,6 +20,8 @@ from harness.run import ScenarioOutcome
 if TYPE_CHECKING:
     import pandas as pd
 
+    from harness.report.plotter import Plotter
+
 __all__ = ["CSV_DIGITS", "TIMESERIES_FORMATS", "fmt", "provenance", "read_timeseries", "summary", "timeseries",
            "write_result_files", "write_results", "write_timeseries"]
 
@@ -107,7 +109,7 @@ CSV_DIGITS = 9
 
 
 def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plots: bool = True,
-                  traces: bool = True, fmt: str = "csv") -> Path:
+                  traces: bool = True, fmt: str = "csv", plotter: "Plotter | None" = None) -> Path:
     """Write a scenario's results as one result directory (:mod:`harness.report.output`): ``out_dir`` is a
     path, or a :class:`~harness.report.output.StagedOutput` opened (checked, locked) before the flight.
 
@@ -123,6 +125,9 @@ def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plot
         Write the time series.
     fmt : str
         The time series' format, ``"csv"`` or ``"parquet"`` (:data:`TIMESERIES_FORMATS`).
+    plotter : Plotter, optional
+        A started :class:`~harness.report.plotter.Plotter`: the figures are drawn in it while the time series is
+        written (the caller closes it).
 
     Returns
     -------
@@ -130,23 +135,28 @@ def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plot
         The result directory.
     """
     with atomic_dir(out_dir) as tmp:
-        write_result_files(outcome, tmp, plots=plots, traces=traces, fmt=fmt)
+        write_result_files(outcome, tmp, plots=plots, traces=traces, fmt=fmt, plotter=plotter)
     return out_dir.out if isinstance(out_dir, StagedOutput) else Path(out_dir)
 
 
 def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = True, traces: bool = True,
-                       fmt: str = "csv") -> None:
+                       fmt: str = "csv", plotter: "Plotter | None" = None) -> None:
     """The files of one result into ``directory``, which the caller stages (strict JSON throughout);
-    the time series as ``timeseries.csv`` or ``timeseries.parquet`` (``fmt``)."""
+    the time series as ``timeseries.csv`` or ``timeseries.parquet`` (``fmt``); the figures drawn by ``plotter``
+    (a started :class:`~harness.report.plotter.Plotter`) while the time series is written, if given."""
     if fmt not in TIMESERIES_FORMATS:
         raise ValueError(f"time-series format {fmt!r}: one of {', '.join(TIMESERIES_FORMATS)}")
     directory.mkdir(parents=True, exist_ok=True)
     doc = summary(outcome)
     doc["provenance"] = provenance(outcome)
     (directory / "summary.json").write_text(strict_json(doc), encoding="utf-8")
+    if plots and plotter is not None:
+        plotter.draw(outcome, directory)
     if traces:
         write_timeseries(outcome, directory / f"timeseries.{fmt}", fmt)
-    if plots:
+    if plots and plotter is not None:
+        plotter.wait()
+    elif plots:
         from harness.report.plots import plot_outcome
 
         plot_outcome(outcome, directory)
