@@ -11,8 +11,9 @@ simulated time and nothing else (:func:`bench_jsbsim.bare`). Pairing keeps the r
 whose load drifts; with ``--pairs`` above 1 the median of the pairs' ratios is printed.
 
 Two ratios per mode: wall clock (the target's, issue 25: at least 0.5, moonshot 0.7) and CPU time (the
-subprocess's user + system against the yardstick's; on a shared machine the steadier one, and equal to the
-wall ratio on an idle one for a single-threaded run). ``--stages`` then prints where the default run's CPU
+subprocess's user + system, its plots' child included, against the yardstick's; on a shared machine the steadier
+one). ``harness run`` draws the figures in a child process on another core (:mod:`harness.report.plotter`), so on
+an idle machine the wall ratio is the higher. ``--stages`` then prints where the default run's CPU
 time goes, stage by stage, in one fresh interpreter; ``--samples N`` times N 45 s samples of the same flight as
 one campaign worker flies them (warm), against bare stepping for 45 s. Not collected by pytest.
 
@@ -203,7 +204,7 @@ def sim(*a, **k):
 def an(*a, **k):
     lap("scoring and metrics")
     out = real_an(*a, **k)
-    lap("margins (python-control import, JSBSim linearisation, engine fit)")
+    lap("margins (warm: the user cache's entry; cold: python-control, JSBSim linearisation, engine fit)")
     return out
 hr.simulate, hr.analyse_run = sim, an
 outcome = hr.run_scenario(load_scenario(sys.argv[1]), "jsbsim")
@@ -217,6 +218,20 @@ import matplotlib.pyplot
 lap("matplotlib import")
 plot_outcome(outcome, d)
 lap("plots (both figures)")
+from harness.report.plotter import Plotter
+plotter = Plotter.start()  # harness run's way: the figures in a child while this process writes the CSV
+w = time.perf_counter()
+(d / "p").mkdir()
+if plotter is not None:
+    plotter.draw(outcome, d / "p")
+res.write_timeseries(outcome, d / "p" / "t.csv", "csv")
+if plotter is not None:
+    plotter.wait()
+    plotter.close()
+else:
+    plot_outcome(outcome, d / "p")
+print(f"timeseries.csv beside the plots' child (harness run's way), wall\t{time.perf_counter() - w:.3f}", flush=True)
+c = time.process_time()
 """
 
 
@@ -238,8 +253,9 @@ def stages(seconds: float) -> None:
             if done.returncode:
                 raise SystemExit(f"stages failed: {done.stderr.strip()[-400:]}")
             runs[state] = [line.split("\t") for line in done.stdout.splitlines()]
-    print(f"stages of the default run, CPU s in one fresh interpreter (yardstick: bare fdm.run() {base_cpu:.2f} s; "
-          f"the 0.5 target leaves {base_cpu / TARGET:.2f} s for the whole run)")
+    print(f"stages of the default run, CPU s in one fresh interpreter, one after the other (yardstick: bare "
+          f"fdm.run() {base_cpu:.2f} s; the 0.5 target leaves {base_cpu / TARGET:.2f} s for the whole run); the last "
+          "line: the CSV and the plots as harness run writes them, side by side (harness.report.plotter), wall s")
     print(f"  {'stage':68} {'cold':>6} {'warm':>6}")
     for (name, cold), (_, warm) in zip(runs["cold"], runs["warm"]):
         print(f"  {name:68} {float(cold):6.2f} {float(warm):6.2f}")

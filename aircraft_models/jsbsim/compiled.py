@@ -91,23 +91,24 @@ def command_kernel(c, s, cmd_de, cmd_T, dt):
     s[S_OBS_SCALE] = c[C_THRUST_SCALE]  # the faults the next observation is made under
 
 
-def reader(getters: Sequence[Callable[[], float]]) -> Callable[[np.ndarray], None]:
-    """``read(s)``: the properties of :data:`READS` (their node getters, in order) into ``s``'s R_* slots."""
+def reader(getters: Sequence[Callable[[], float]]) -> Callable[["np.ndarray | memoryview[float]"], None]:
+    """``read(s)``: the properties of :data:`READS` (their node getters, in order) into ``s``'s R_* slots (``s``
+    the plant's float state, or a memoryview of it: the faster to fill from Python)."""
     g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14 = getters
     i0, i1, i2, i3, i4, i5, i6, i7, i8, i9, i10, i11, i12, i13, i14 = range(R_U, R_WA + 1)
 
-    def read(s: np.ndarray) -> None:  # unrolled: this is the per-step Python cost
+    def read(s: "np.ndarray | memoryview[float]") -> None:  # unrolled: this is the per-step Python cost
         s[i0], s[i1], s[i2], s[i3], s[i4], s[i5], s[i6], s[i7] = g0(), g1(), g2(), g3(), g4(), g5(), g6(), g7()
         s[i8], s[i9], s[i10], s[i11], s[i12], s[i13], s[i14] = g8(), g9(), g10(), g11(), g12(), g13(), g14()
     return read
 
 
-def writer(setters: Sequence[Callable[[float], object]]) -> Callable[[np.ndarray], None]:
+def writer(setters: Sequence[Callable[[float], object]]) -> Callable[["np.ndarray | memoryview[float]"], None]:
     """``write(s)``: ``s``'s O_* slots to the elevator, throttle, aileron and rudder command nodes (``setters``,
     in that order)."""
     w0, w1, w2, w3 = setters
 
-    def write(s: np.ndarray) -> None:
+    def write(s: "np.ndarray | memoryview[float]") -> None:
         w0(s[O_ELEV])
         w1(s[O_THROTTLE])
         w2(s[O_AIL])
@@ -129,8 +130,8 @@ class JSBSimView:
 
     constants: np.ndarray
     state: np.ndarray
-    read: Callable[[np.ndarray], None]
-    write: Callable[[np.ndarray], None]
+    read: Callable[["np.ndarray | memoryview[float]"], None]
+    write: Callable[["np.ndarray | memoryview[float]"], None]
     run: Callable[[], bool]
     substeps: range
     sim_time: Callable[[], float]

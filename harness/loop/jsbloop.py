@@ -176,6 +176,9 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     t = np.arange(n + 1) * dt_s
     chans, specs, noise, hist = p.sensors.channels, p.sensors.entries, p.sensors.draws, p.hist
     ps, pc = st[_PS:], params[_PC:]
+    # the property reads and command writes go through a memoryview of the same memory: its item access takes
+    # Python floats about twice as fast as the array's (19 a step, about 1 us of the step's Python cost)
+    psv: "memoryview[float]" = memoryview(ps)  # type: ignore[arg-type]  # an array exports its buffer
     read, write, run, substeps, disturb, envelope = v.read, v.write, v.run, v.substeps, v.disturb, v.envelope
     sink = _ModelSink(p)
     step = step_kernel_jsbsim
@@ -184,7 +187,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     status, reason, k_end = "ok", "", n
     stopped, error, k = False, "", 0
     k_due = layer.next_failure_step(t, 1) if layer else n + 1
-    read(ps)
+    read(psv)
     try:
         for k in range(n + 1):
             if k == k_due:  # failures fall due (or a timed one changes): the layer applies them
@@ -206,7 +209,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
             if disturb is not None:  # gusts and turbulence due at the start of this step (JSBSimPlant.step)
                 disturb(t_plant)
                 t_plant += dt_s
-            write(ps)
+            write(psv)
             try:
                 for _ in substeps:
                     if not run():  # False when JSBSim ends the simulation
@@ -218,7 +221,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                 error = error or f"JSBSim stopped the simulation at t = {v.sim_time():.3f} s"
                 status, reason, k_end = "failed", plant_failed_reason(t[k], error), k
                 break
-            read(ps)
+            read(psv)
             if ticks.due(k) and not envelope.violation(_state(ps)):  # as the Python loop: a step kept
                 ticks.passed()
     finally:
