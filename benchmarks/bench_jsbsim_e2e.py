@@ -204,7 +204,7 @@ def sim(*a, **k):
 def an(*a, **k):
     lap("scoring and metrics")
     out = real_an(*a, **k)
-    lap("margins (warm: the user cache's entry; cold: python-control, JSBSim linearisation, engine fit)")
+    lap("margins (warm: the disk cache; cold: python-control, linearisation)")
     return out
 hr.simulate, hr.analyse_run = sim, an
 outcome = hr.run_scenario(load_scenario(sys.argv[1]), "jsbsim")
@@ -230,7 +230,7 @@ if plotter is not None:
     plotter.close()
 else:
     plot_outcome(outcome, d / "p")
-print(f"timeseries.csv beside the plots' child (harness run's way), wall\t{time.perf_counter() - w:.3f}", flush=True)
+print(f"CSV beside the plots' child (harness run's way), wall s\t{time.perf_counter() - w:.3f}", flush=True)
 c = time.process_time()
 """
 
