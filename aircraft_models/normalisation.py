@@ -63,13 +63,17 @@ class Normalisation:
         t, us = self.trim.controls, self.u_scale
         return Controls(t.elevator + u1 * us[0], t.thrust + u2 * us[1])
 
+    def cost_scale(self) -> np.ndarray:
+        """Eq. 5's scales in the cost's units (harness/judge/cost.py): U, W ft/s, Q deg/s, theta deg, elevator
+        deg, thrust lbf; a deviation in those units divided by them is normalised."""
+        xs, us = self.x_scale, self.u_scale
+        return np.array([xs[0], xs[1], math.degrees(xs[2]), math.degrees(xs[3]), math.degrees(us[0]), us[1]])
+
     def cost_deviations_to_normalised(self, dev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 5 for deviations in the cost's units, (n, 6): U, W ft/s, Q deg/s, theta deg, elevator deg,
         thrust lbf (harness/judge/cost.py) -> normalised X (n, 4) and U (n, 2)."""
-        xs, us = self.x_scale, self.u_scale
-        x_div = np.array([xs[0], xs[1], math.degrees(xs[2]), math.degrees(xs[3])])
-        u_div = np.array([math.degrees(us[0]), us[1]])
-        return dev[:, :4] / x_div, dev[:, 4:] / u_div
+        scale = self.cost_scale()
+        return dev[:, :4] / scale[:4], dev[:, 4:] / scale[4:]
 
     def state_to_normalised(self, s: LongitudinalState) -> np.ndarray:
         """X = (state - trim state) / x_scale (Eq. 3)."""

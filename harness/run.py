@@ -17,10 +17,11 @@ from aircraft_models.trim import TrimPoint, nearest_steady_point, steady_point
 from controllers import registry
 from harness.analysis import analyse_run
 from harness.assembly import controller_model, controller_settings
-from harness.judge.cost import desired_vector, jperf, normalised_cost
+from harness.judge.cost import cost_integrals_kernel, desired_vector, weights
 from harness.judge.metrics import GustIntensity, air_relative, run_metrics
 from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria, verdict_reason
 from harness.loop.layer import Layer
+from harness.loop.records import COST_CHANNELS
 from harness.loop.simulate import ReferenceSchedule, RunResult, StepCommand, simulate
 from harness.plants import entry as plant_entry
 from harness.plants import make_plant, model_aircraft
@@ -146,7 +147,7 @@ def check_critics(sc: Scenario, plant_kind: str | None = None) -> None:
 
 
 def run_scenario(sc: Scenario, plant_kind: str | None = None,
-                 progress: Callable[[int], None] | None = None) -> ScenarioOutcome:
+                 progress: Callable[[int], None] | None = None, shared: dict | None = None) -> ScenarioOutcome:
     """Fly every controller of ``sc``, each in a fresh plant from the same trim, then score (Eqs. 42, 13),
     measure and judge each run.
 
@@ -158,6 +159,8 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
         ``"analytic"`` or ``"jsbsim"``; default the scenario's ``plant``.
     progress : callable, optional
         Called with the number of steps flown since its last call.
+    shared : dict, optional
+        What scenarios flown one after another share, kept by the caller (:func:`prepare_scenario`).
 
     Returns
     -------
@@ -171,14 +174,15 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     TrimError, PlantError
         The plant cannot trim at the scenario's condition (or cannot be built).
     """
-    setup = prepare_scenario(sc, plant_kind)
+    shared = {} if shared is None else shared  # the controllers share the reference's arrays at least
+    setup = prepare_scenario(sc, plant_kind, shared)
     runs = []
     for entry in sc.controllers:
         plant = make_plant(setup.plant_kind, setup.aircraft, sc)
         try:
             controller = registry.build(entry, setup.settings)
             result = simulate(plant, controller, setup.model, setup.plant_trim, setup.initial, setup.reference,
-                              sc.duration_s, sc.dt_s, setup.layer, progress)
+                              sc.duration_s, sc.dt_s, setup.layer, progress, shared)
         except Exception as exc:  # one broken controller must not take the others down
             last = traceback.extract_tb(exc.__traceback__)[-1]
             result = RunResult(entry, setup.plant_kind, np.zeros(0), {}, {}, "failed",
@@ -217,61 +221,107 @@ class ScenarioSetup:
         judge_run(result, self.scenario, self.criteria, self.aircraft, self.plant_trim, self.notices)
 
 
-def prepare_scenario(sc: Scenario, plant_kind: str | None = None) -> ScenarioSetup:
+def prepare_scenario(sc: Scenario, plant_kind: str | None = None, shared: dict | None = None) -> ScenarioSetup:
     """Everything :func:`run_scenario` builds once for all the controllers of ``sc`` on ``plant_kind``
     (default the scenario's ``plant``); the :class:`ScenarioSetup`.
+
+    ``shared``: a memo the caller keeps over scenarios that share much (a batch of a campaign's samples): the
+    aircraft data, the plant's trim and what the commands give (the reference, the desired points of Eq. 42,
+    the verdict's notices) are made once for each of what defines them, and taken from it after.
 
     Raises
     ------
     TrimError, PlantError
         The plant cannot trim at the scenario's condition (or cannot be built).
     """
+    memo: dict = {} if shared is None else shared
     plant_kind = plant_kind or sc.plant
-    aircraft = load_aircraft(model_aircraft(sc, plant_kind))
-    plant_trim = trim_plant(plant_kind, aircraft, sc)
+    name = model_aircraft(sc, plant_kind)
+    aircraft = _memo(memo, ("aircraft", name), lambda: load_aircraft(name))
+    # the plant's trim: its aircraft, its condition and how it steps (make_plant reads dt_s and jsbsim)
+    condition = (plant_kind, name, sc.trim, sc.dt_s, sc.jsbsim)
+    plant_trim = _memo(memo, ("trim", condition), lambda: trim_plant(plant_kind, aircraft, sc))
     model = controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft)
+    reference, desired, segments, notices = _memo(
+        memo, ("commands", condition, tuple(sc.commands), sc.cost_reference),
+        lambda: _commanded(sc, plant_kind, aircraft, plant_trim, model))
+    return ScenarioSetup(sc, plant_kind, aircraft, plant_trim, model, reference, desired, segments,
+                         controller_settings(sc, aircraft), scenario_layer(sc, aircraft, model),
+                         initial_state(plant_trim, sc), criteria_for(sc), notices)
+
+
+#: entries a :func:`prepare_scenario` memo holds at most (a batch's samples share a few)
+_MEMO_ENTRIES = 256
+
+
+def _memo(memo: dict, key: tuple, make: Callable):
+    """``memo[key]``, made by ``make()`` the first time (the memo emptied when full; what raises is not kept)."""
+    if key not in memo:
+        if len(memo) >= _MEMO_ENTRIES:
+            memo.clear()
+        memo[key] = make()
+    return memo[key]
+
+
+def _commanded(sc: Scenario, plant_kind: str, aircraft: AircraftData, plant_trim: TrimPoint, model: AffineModel
+               ) -> tuple[ReferenceSchedule, TrimPoint, list[tuple[float, TrimPoint]], list[str]]:
+    """What the scenario's commands give from the plant's trim: the reference, the desired point of Eq. 42,
+    the tracking segments and the verdict's notices (:func:`prepare_scenario`)."""
     reference = reference_schedule(sc, plant_trim)
     final = reference.final()
     desired = desired_point(aircraft, plant_trim, final.U, final.theta, sc, plant_kind)
+    times = [c.time_s for c in sc.commands]
     try:
-        segments = tracking_desired(aircraft, plant_trim, reference, [c.time_s for c in sc.commands],
-                                    sc.trim.altitude_ft)
+        segments = tracking_desired(aircraft, plant_trim, reference, times, sc.trim.altitude_ft)
     except (ValueError, ArithmeticError):  # TrimError: a commanded point without a steady state, so no
         # tracking cost; the paper's Jperf stands
         segments = []
-    return ScenarioSetup(sc, plant_kind, aircraft, plant_trim, model, reference, desired, segments,
-                         controller_settings(sc, aircraft), scenario_layer(sc, aircraft, model),
-                         initial_state(plant_trim, sc), criteria_for(sc),
-                         infeasible_commands(model, reference, [c.time_s for c in sc.commands]))
+    return reference, desired, segments, infeasible_commands(model, reference, times)
 
 
 def score(result: RunResult, desired: TrimPoint, model: AffineModel,
           segments: list[tuple[float, TrimPoint]] | None = None) -> None:
     """Jperf (Eq. 42), the normalised cost SNAC minimises (Eq. 13), final tracking errors, and Eq. 42
-    against the command in force (``jperf_tracking``, :func:`tracking_desired`)."""
+    against the command in force (``jperf_tracking``, :func:`tracking_desired`).
+
+    The integrals are one pass of :func:`~harness.judge.cost.cost_integrals_kernel` over the logged channels (a
+    channel a row, as the compiled loops log them): the sums of :func:`~harness.judge.cost.jperf` and
+    :func:`~harness.judge.cost.normalised_cost` over the cost signals, without their copies."""
     if len(result.t) < 2:
         result.info.update(jperf=math.nan, j_normalised=math.nan)
         return
     c = result.channels
-    t, sig = result.t, result.cost_signals()
-    J = jperf(t, sig, desired)
+    t = np.ascontiguousarray(result.t, dtype=float)
+    sig = np.array([c[name] for name in COST_CHANNELS], dtype=float)  # (6, samples)
+    n, d = len(t), desired_vector(desired)
+    # the integrals of one pass: Eq. 42 and Eq. 13 over the run, then Eq. 42 over each stretch between commands
+    bounds, points, scales = [(0, n), (0, n)], [d, d], [_UNSCALED, model.norm.cost_scale()]
+    tracking = bool(segments) and result.status == "ok"
+    if tracking:
+        ends = [s[0] for s in segments[1:]] + [math.inf]
+        for (t0, point), t1 in zip(segments, ends):  # the samples t0 <= t <= t1 (t ascending)
+            i0, i1 = int(np.searchsorted(t, t0 - 1e-9, "left")), int(np.searchsorted(t, t1 + 1e-9, "right"))
+            if i1 - i0 >= 2:
+                bounds.append((i0, i1))
+                points.append(desired_vector(point))
+                scales.append(_UNSCALED)
+    J, Jn, *tracked = (float(v) for v in cost_integrals_kernel(t, sig, np.array(bounds, np.int64), np.array(points),
+                                                               np.array(scales), weights()))
     # a cost over a run that ended early is not comparable: keep it apart
     result.info["jperf"] = J if result.status == "ok" else math.nan
-    if segments and result.status == "ok":
-        ends = [s[0] for s in segments[1:]] + [math.inf]
-        total = 0.0
-        for (t0, point), t1 in zip(segments, ends):  # the samples t0 <= t <= t1 (t ascending)
-            i0, i1 = np.searchsorted(t, t0 - 1e-9, "left"), np.searchsorted(t, t1 + 1e-9, "right")
-            if i1 - i0 >= 2:
-                total += jperf(t[i0:i1], sig[i0:i1], point)
-        result.info["jperf_tracking"] = total
+    if tracking:
+        result.info["jperf_tracking"] = sum(tracked, 0.0)
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
-    X, U = model.norm.cost_deviations_to_normalised(sig - desired_vector(desired))
-    result.info["j_normalised"] = normalised_cost(t, X, U)
-    air = air_relative(c)  # the controllers track airspeed: in wind the error is air-relative
+    result.info["j_normalised"] = Jn
+    air = air_relative({k: v[-1:] for k, v in c.items()})  # the controllers track airspeed: in wind the error is
+    # air-relative; the last sample is all the final errors need
     result.info["final_U_error_fps"] = float(air["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
+
+
+#: Eq. 42's scale: none (the physical units)
+_UNSCALED = np.ones(len(COST_CHANNELS))
 
 
 def gust_intensity(sc: Scenario, trim: TrimPoint) -> GustIntensity | None:

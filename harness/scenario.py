@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Annotated, Literal, TypeVar, get_args
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 from aircraft_models.aircraft import AircraftDataError, NumberLoader, load_aircraft
 from aircraft_models.failures import FAILURE_KINDS, FailureSpec
@@ -25,13 +25,17 @@ from harness.loop.sensors import SensorSpec
 from harness.plants import DEFAULT_PLANT, PlantName
 from harness.plants import entry as plant_entry
 
-__all__ = ["AdaptationSpec", "AnalysisSpec", "BYTES_PER_STEP", "CommandStep", "CostReference", "CriterionSpec",
+__all__ = ["AdaptationSpec", "AnalysisSpec", "BYTES_PER_STEP", "KNOWN_AIRCRAFT",
+           "CommandStep", "CostReference", "CriterionSpec",
            "FidelityTolerance", "GainChangeSpec", "GainsSpec", "InitialOffset", "JSBSimSpec", "MAX_DEPTH",
            "MAX_FILE_BYTES", "MAX_STEPS",
            "MinGainsSpec", "NDISpec", "SNACNDISpec", "Scenario", "ScenarioError", "StrictLoader", "TrimSpec",
            "final_window_warning", "first_error", "load_scenario", "parse_scenario", "read_yaml", "resolve_scenario",
            "shipped_scenarios_dir", "validate_fields"]
 
+#: the validation context's key of aircraft names known to load (a campaign's samples: its first sample read them),
+#: so that a sample's validation does not read the aircraft's file again
+KNOWN_AIRCRAFT = "known_aircraft"
 #: a scenario is a page of YAML; anything larger is a mistake (and would be copied into every summary.json)
 MAX_FILE_BYTES = 256 * 1024
 #: nesting deeper than this is not a scenario (the schema itself is four levels deep)
@@ -251,7 +255,9 @@ class Scenario(_Model):
 
     @field_validator("aircraft", "jsbsim_aircraft")
     @classmethod
-    def _known_aircraft(cls, v: str) -> str:
+    def _known_aircraft(cls, v: str, info: ValidationInfo) -> str:
+        if v in (info.context or {}).get(KNOWN_AIRCRAFT, ()):  # read already by this process's caller (a campaign)
+            return v
         try:
             load_aircraft(v)
         except AircraftDataError as exc:
@@ -382,18 +388,19 @@ def first_error(exc: ValidationError, model: type[BaseModel] | None = None) -> s
 M = TypeVar("M", bound=BaseModel)
 
 
-def validate_fields(model: type[M], raw: object, source: str, error: type[Exception], what: str) -> M:
-    """``raw`` (a file's YAML data) validated as ``model``: anything but a mapping, or the schema's first
-    problem (:func:`first_error`), raises ``error`` with one line naming ``source``."""
+def validate_fields(model: type[M], raw: object, source: str, error: type[Exception], what: str,
+                    context: dict | None = None) -> M:
+    """``raw`` (a file's YAML data) validated as ``model`` (with the validators' ``context``): anything but a
+    mapping, or the schema's first problem (:func:`first_error`), raises ``error`` with one line naming ``source``."""
     if not isinstance(raw, dict):
         raise error(f"{source}: expected a mapping of {what} fields, got {type(raw).__name__}")
     try:
-        return model.model_validate(raw)
+        return model.model_validate(raw, context=context)
     except ValidationError as exc:
         raise error(f"{source}: {first_error(exc, model)}") from None
 
 
-def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
+def parse_scenario(raw: object, source: str = "<scenario>", context: dict | None = None) -> Scenario:
     """A scenario from the mapping of a YAML file (or one built in code), validated by the schema.
 
     Parameters
@@ -402,6 +409,8 @@ def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
         The scenario's fields, as plain data (a mapping; anything else is refused).
     source : str
         Where it came from, the start of every error message (a file name).
+    context : dict, optional
+        The validators' context: :data:`KNOWN_AIRCRAFT`, names whose data need not be read again.
 
     Returns
     -------
@@ -413,7 +422,7 @@ def parse_scenario(raw: object, source: str = "<scenario>") -> Scenario:
     ScenarioError
         Not a mapping, or the schema's first problem, in one line naming ``source`` and the field.
     """
-    return validate_fields(Scenario, raw, source, ScenarioError, "scenario")
+    return validate_fields(Scenario, raw, source, ScenarioError, "scenario", context)
 
 
 class StrictLoader(NumberLoader):

@@ -45,11 +45,11 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from harness.judge.verdicts import normalised_margin
 from harness.plants import names as plant_names
-from harness.scenario import ScenarioError, parse_scenario, read_yaml, validate_fields
+from harness.scenario import KNOWN_AIRCRAFT, Scenario, ScenarioError, parse_scenario, read_yaml, validate_fields
 
 __all__ = ["ANALYTIC_BATCH", "INVALID", "MAX_BATCH", "PARTS", "holdings", "load_results", "probe_samples",
            "write_results", "Campaign", "CampaignError", "CampaignSpec", "DIED", "Distribution", "Executor",
@@ -211,6 +211,7 @@ class Campaign:
     _identities: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
     _seeds: dict[int, int] = field(default_factory=dict, compare=False, repr=False)
     _base_json: list[str] = field(default_factory=list, compare=False, repr=False)
+    _shared: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)  # by plant: _shared_fields
 
     @property
     def paths(self) -> list[str]:
@@ -276,6 +277,13 @@ class Campaign:
             self._base_json.append(json.dumps(self.base))
         raw = json.loads(self._base_json[0])  # a deep copy of plain data, its text made once
         values = self.values(k)
+        self._finish(raw, k, values, plant)
+        return raw, values
+
+    def _finish(self, raw: dict, k: int, values: dict[str, Any], plant: str | None) -> None:
+        """Make ``raw`` (the base scenario's mapping, or its :data:`_SAMPLE_KEYS` and dispersed top-level keys)
+        sample ``k``'s: its values set, the campaign's controllers, its name, seed and description, the
+        plant."""
         for path, v in values.items():
             _set_path(raw, path, v, self.source)
         if self.spec.controllers:
@@ -290,7 +298,6 @@ class Campaign:
             raw.pop(key, None)
         if plant:
             raw["plant"] = plant
-        return raw, values
 
     def describe(self, k: int, base_name: str, values: dict[str, Any], seed: int) -> str:
         """The description of sample ``k``: the campaign, the base scenario and the sample's own values."""
@@ -299,17 +306,64 @@ class Campaign:
                 f"({self.scenario_path}) with {given}; scenario seed {seed}")
 
     def scenario(self, k: int, plant: str | None = None):
-        """Sample ``k`` validated by the scenario schema; refused naming the dispersed path and value."""
+        """Sample ``k`` validated by the scenario schema; refused naming the dispersed path and value.
+
+        The fields no dispersion touches are the same in every sample: once sample 0 is valid, they are taken
+        as it validated them, and each sample validates only its own fields (those its dispersions set, its
+        name, seed and description) with the scenario's validators, and its aircraft data is not read again.
+        A sample that fails there is validated whole, for the error the schema gives."""
+        shared = self._shared_fields(plant)
+        if shared is not None:
+            fields, own_json, context = shared
+            values = self.values(k)
+            own = json.loads(own_json)  # a deep copy of the base's fields the sample sets
+            self._finish(own, k, values, plant)
+            try:
+                return Scenario.model_validate({**fields, **own}, context=context)
+            except ValidationError:
+                pass  # validated whole below, for the schema's own error
+        return self.scenario_full(k, plant)
+
+    def _shared_fields(self, plant: str | None) -> tuple[dict[str, Any], str, dict] | None:
+        """(the fields of sample 0 as validated that no sample sets, the base's text of those it sets, the
+        validation context), or None when sample 0 is not a valid scenario (every sample is then validated
+        whole). Made once per plant."""
+        key = plant or ""
+        if key not in self._shared:
+            try:
+                sc0 = self.scenario_full(0, plant)
+            except (CampaignError, ScenarioError):
+                self._shared[key] = None
+            else:
+                own = {p.split(".")[0] for p in self.paths} | set(_SAMPLE_KEYS)
+                raw0, _ = self.raw_scenario(0, plant)
+                fields = {f: getattr(sc0, f) for f in raw0 if f not in own}
+                known = {sc0.aircraft} | ({sc0.jsbsim_aircraft} if "jsbsim_aircraft" in raw0 else set())
+                self._shared[key] = (fields, json.dumps({f: self.base[f] for f in own if f in self.base}),
+                                     {KNOWN_AIRCRAFT: frozenset(known)})
+        return self._shared[key]
+
+    def scenario_full(self, k: int, plant: str | None = None):
+        """Sample ``k`` validated whole, every field from its mapping (:meth:`scenario` without the shared
+        fields)."""
         raw, values = self.raw_scenario(k, plant)
         try:
             return parse_scenario(raw, "")
         except ScenarioError as exc:
-            msg = str(exc).removeprefix(": ")
-            field = msg.split(":", 1)[0]
-            blamed = [p for p in values if field.startswith(p) or p.startswith(field) or p in msg] or list(values)
-            msg = msg.removeprefix("(top level): ")
-            given = ", ".join(f"{p} = {values[p]!r}" for p in blamed)
-            raise CampaignError(f"{self.source}: sample {k} ({given}) is not a valid scenario: {msg}") from None
+            raise self._invalid(k, values, exc) from None
+
+    def _invalid(self, k: int, values: dict[str, Any], exc: ScenarioError) -> CampaignError:
+        """The one line refusing sample ``k``: the dispersed paths and values the schema's error concerns."""
+        msg = str(exc).removeprefix(": ")
+        field = msg.split(":", 1)[0]
+        blamed = [p for p in values if field.startswith(p) or p.startswith(field) or p in msg] or list(values)
+        msg = msg.removeprefix("(top level): ")
+        given = ", ".join(f"{p} = {values[p]!r}" for p in blamed)
+        return CampaignError(f"{self.source}: sample {k} ({given}) is not a valid scenario: {msg}")
+
+
+#: the top-level keys every sample sets itself (:meth:`Campaign._finish`)
+_SAMPLE_KEYS = ("name", "seed", "description", "controllers", "plant", "paper_jperf", "paper_notes")
 
 
 def _show(v: Any) -> str:
@@ -613,8 +667,9 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
 
     out: list[dict] = []
     indices = list(indices)
+    shared: dict = {}  # one memo for the batch's threads (what one makes, the others take; a race makes it twice)
     for i in range(0, len(indices), ANALYTIC_BATCH):  # a thread a sample: a few dozen at a time
-        out += [row for rows in batched(indices[i:i + ANALYTIC_BATCH], lambda k: _fly(c, [k], plant))
+        out += [row for rows in batched(indices[i:i + ANALYTIC_BATCH], lambda k: _fly(c, [k], plant, shared))
                 for row in rows]
     return out
 
@@ -677,10 +732,12 @@ def _die_with_parent(parent: int) -> None:
 INVALID = "not a valid scenario: "
 
 
-def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
+def _fly(c: Campaign, indices: Sequence[int], plant: str, shared: dict | None = None) -> list[dict]:
     from harness.run import run_scenario
 
     out = []
+    # what the batch's samples share (harness.run.prepare_scenario): the aircraft, the trims, what the commands give
+    shared = {} if shared is None else shared
     for k in indices:
         t0 = time.perf_counter()
         try:
@@ -689,7 +746,7 @@ def _fly(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
             out += _rows(c, k, plant, reason=f"{INVALID}{exc}", wall_s=time.perf_counter() - t0)
             continue
         try:
-            outcome = run_scenario(sc, plant)
+            outcome = run_scenario(sc, plant, shared=shared)
             out += _rows(c, k, plant, outcome, wall_s=time.perf_counter() - t0)
         except Exception as exc:  # a trim that fails at a dispersed condition, a plant that cannot start...
             last = traceback.extract_tb(exc.__traceback__)[-1]
@@ -759,11 +816,12 @@ def finished(out: Path, c: Campaign) -> set[int]:
     return set(holdings(out, c))
 
 
-def holdings(out: Path, c: Campaign) -> dict[int, str]:
+def holdings(out: Path, c: Campaign, written: Written | None = None) -> dict[int, str]:
     """Sample -> the part file (``DIR/parts/*.parquet``, :func:`_write_part`) holding its rows complete:
     one row per controller of the campaign. A part that cannot be read (damaged) holds nothing, and a
     sample with rows missing is not complete: either is flown again. A sample in two parts (flown again
-    after a part lost some of its rows) is taken from the first, in name order."""
+    after a part lost some of its rows) is taken from the first, in name order. ``written``: the parts this
+    process wrote (:class:`Written`), read from memory while the file is still the one written."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -773,10 +831,12 @@ def holdings(out: Path, c: Campaign) -> dict[int, str]:
         return held
     want = sorted(c.controllers)
     for p in sorted(d.glob("*.parquet")):
-        try:
-            t = pq.read_table(p, columns=["sample", "controller"])
-        except (OSError, ValueError, KeyError, pa.ArrowException):
-            continue
+        t = written.get(p) if written is not None else None
+        if t is None:
+            try:
+                t = pq.read_table(p, columns=["sample", "controller"])
+            except (OSError, ValueError, KeyError, pa.ArrowException):
+                continue
         got: dict[int, list[str]] = {}
         for k, ctrl in zip(t.column("sample").to_pylist(), t.column("controller").to_pylist()):
             got.setdefault(k, []).append(str(ctrl))
@@ -784,6 +844,44 @@ def holdings(out: Path, c: Campaign) -> dict[int, str]:
             if isinstance(k, int) and 0 <= k < c.n_samples and k not in held and sorted(ctrls) == want:
                 held[k] = p.name
     return held
+
+
+class Written:
+    """The part files this process wrote, kept in memory (up to :data:`WRITTEN_ROWS` rows) so that the results
+    table is made without reading them back. A part is taken from here only while its file is the one
+    written (its size and modification time): one replaced or damaged since is read from disk, as any other."""
+
+    def __init__(self, limit: int | None = None) -> None:
+        self.limit = WRITTEN_ROWS if limit is None else limit
+        self.rows = 0
+        self._tables: dict[str, tuple[Any, int, int]] = {}
+
+    def add(self, path: Path, table) -> None:
+        """Keep ``table``, just written to ``path``, if the limit allows."""
+        if self.rows + table.num_rows > self.limit:
+            return
+        try:
+            st = path.stat()
+        except OSError:
+            return
+        self._tables[path.name] = (table, st.st_size, st.st_mtime_ns)
+        self.rows += table.num_rows
+
+    def get(self, path: Path):
+        """The table written to ``path``, or None when it was not kept or the file changed since."""
+        kept = self._tables.get(path.name)
+        if kept is None:
+            return None
+        try:
+            st = path.stat()
+        except OSError:
+            return None
+        return kept[0] if (st.st_size, st.st_mtime_ns) == kept[1:] else None
+
+
+#: rows of part files kept in memory for the results table (:class:`Written`): 40 000 rows of ~140 columns,
+#: some 50 MB; a larger campaign reads the rest back
+WRITTEN_ROWS = 40_000
 
 
 def _part_name(batch: Sequence[int]) -> str:
@@ -802,17 +900,18 @@ def _table(rows: list[dict]):
     return pa.table({n: [r.get(n) for r in rows] for n in names})
 
 
-def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]) -> None:
+def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]):
     """A batch's rows as one Parquet file, through a temporary file and a rename, so a killed campaign leaves
     whole files or none. Without the fsync of results.write_atomic: after a power cut, rerunning re-flies
     what the disk lost, while the atomic rename still never exposes a half-written file. Both calls are
-    relative to ``parts_fd``, the open parts directory."""
+    relative to ``parts_fd``, the open parts directory. Returns (the file's name, the table written)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     buf = pa.BufferOutputStream()
+    table = _table(rows)
     # plain pages, statistics of the sample column only: half the time of the defaults, a part is read once
-    pq.write_table(_table(rows), buf, compression="none", use_dictionary=False, write_statistics=["sample"])
+    pq.write_table(table, buf, compression="none", use_dictionary=False, write_statistics=["sample"])
     name = _part_name(batch)
     tmp = f".{name}.{os.getpid()}.tmp"
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644, dir_fd=parts_fd)
@@ -826,6 +925,7 @@ def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]) -> None:
         except FileNotFoundError:
             pass
         raise
+    return name, table
 
 
 #: samples per window when the results table is written: its memory, whatever the campaign's size
@@ -844,23 +944,30 @@ def _bools(df):
     return df
 
 
-def write_results(out: Path, c: Campaign, dest: Path | None = None) -> Path:
+def write_results(out: Path, c: Campaign, dest: Path | None = None, written: Written | None = None) -> Path:
     """Write the results table (``results.parquet``, one row per sample and controller, in order) from the
     part files, :data:`RESULT_WINDOW` samples at a time (memory bounded whatever the samples), through a
-    temporary file and a rename. Raises CampaignError when a sample's rows are missing."""
+    temporary file and a rename; ``written``: the parts this process wrote, taken from memory where they are
+    unchanged on disk (:class:`Written`). Raises CampaignError when a sample's rows are missing."""
     import pyarrow as pa
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
     dest = dest or out / "results.parquet"
-    held = holdings(out, c)
+    held = holdings(out, c, written)
     missing = next((k for k in range(c.n_samples) if k not in held), None)
     if missing is not None:  # gone or damaged since it was counted done: never a table with rows missing
         raise CampaignError(f"{out / PARTS}: sample {missing} missing or incomplete (changed by another process "
                             "while the campaign ran?); rerun the same command to fly it again")
     d = out / PARTS
     files = sorted(set(held.values()))
-    schema = pa.unify_schemas([pq.read_schema(d / f) for f in sorted(files, key=lambda f: int(f.split("-")[0]))],
+    def read(f: str, schema: bool = False):
+        t = written.get(d / f) if written is not None else None
+        if t is not None:
+            return t.schema if schema else t
+        return pq.read_schema(d / f) if schema else pq.read_table(d / f)
+
+    schema = pa.unify_schemas([read(f, True) for f in sorted(files, key=lambda f: int(f.split("-")[0]))],
                               promote_options="permissive")
     schema = pa.schema([f.with_type(pa.bool_()) if _is_passed(f.name) and pa.types.is_null(f.type) else f
                         for f in schema])  # a criterion judged on no run yet: still a boolean column
@@ -873,7 +980,7 @@ def write_results(out: Path, c: Campaign, dest: Path | None = None) -> Path:
         for w in sorted(windows):
             parts = []
             for f, ks in windows[w].items():
-                t = pq.read_table(d / f)
+                t = read(f)
                 parts.append(_conform(t.filter(pc.is_in(t.column("sample"), value_set=pa.array(ks))), schema))
             table = pa.concat_tables(parts).sort_by([("sample", "ascending"), ("controller", "ascending")])
             if writer is None:  # pandas' metadata from one row (criteria.*.passed: nullable boolean), then Arrow only
@@ -910,10 +1017,10 @@ def load_results(path: str | Path):
     return _bools(pd.read_parquet(path / "results.parquet" if path.is_dir() else path))
 
 
-def collect(out: Path, c: Campaign):
-    """The results table from the part files (:func:`write_results`): one row per sample and controller,
-    in order."""
-    return load_results(write_results(out, c))
+def collect(out: Path, c: Campaign, written: Written | None = None):
+    """The results table from the part files (:func:`write_results`; ``written``: those this process wrote):
+    one row per sample and controller, in order."""
+    return load_results(write_results(out, c, written=written))
 
 
 # ---------------------------------------------------------------- executors
@@ -1384,6 +1491,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
                    disable=not progress, file=sys.stderr, mininterval=0.5 if sys.stderr.isatty() else 5.0,
                    smoothing=0.1, dynamic_ncols=True)
         failed_now = flown_now = 0
+        written = Written()
 
         def on_rows(batch: tuple[int, ...], rows: list[dict]) -> None:
             nonlocal failed_now, flown_now
@@ -1401,7 +1509,8 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
                 failed_now += any(r["status"] == "failed" for r in mine)
                 got += mine
             try:
-                _write_part(parts_fd, batch, got)
+                name, table = _write_part(parts_fd, batch, got)
+                written.add(out / PARTS / name, table)
             except OSError as exc:  # a full disk: the batches written so far stay, complete
                 n = n_done + flown_now
                 raise CampaignError(f"{out / PARTS}: cannot write {_span(batch)}: "
@@ -1436,7 +1545,7 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
             _dask_close(client, cluster)
     wall = time.perf_counter() - t0
     try:
-        df = collect(out, c)
+        df = collect(out, c, written)
         _write_outputs(out, c, df, plant, {
             "executor": executor, "inputs": inputs, "batch": batch,
             "timing": {"started_utc": datetime.fromtimestamp(started, UTC).isoformat(timespec="seconds"),

@@ -17,13 +17,18 @@ from aircraft_models.jit import kernel
 from aircraft_models.trim import TrimPoint
 from controllers.base import QC_PAPER, RC_PAPER  # declared once, for Eqs. 13, 42
 
-__all__ = ["desired_vector", "jperf", "jperf_kernel", "normalised_cost"]
+__all__ = ["cost_integrals_kernel", "desired_vector", "jperf", "jperf_kernel", "normalised_cost", "weights"]
 
 
 def desired_vector(desired: TrimPoint) -> np.ndarray:
     """(U, W, Q, theta, elevator, thrust) in the cost's units: ft/s, ft/s, deg/s, deg, deg, lbf."""
     s, c = desired.state, desired.controls
     return np.array([s.U, s.W, np.degrees(s.Q), np.degrees(s.theta), np.degrees(c.elevator), c.thrust])
+
+
+def weights(qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER) -> np.ndarray:
+    """Eq. 42's weights on (U, W, Q, theta, elevator, thrust): diag(Qc), then diag(Rc)."""
+    return np.array([*qc, *rc], dtype=float)
 
 
 def jperf(t: np.ndarray, signals: np.ndarray, desired: TrimPoint,
@@ -33,24 +38,48 @@ def jperf(t: np.ndarray, signals: np.ndarray, desired: TrimPoint,
     ``signals`` is (n, 6): U, W, Q, theta, elevator, thrust in the cost's units.
     """
     return float(jperf_kernel(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(signals, dtype=float),
-                              desired_vector(desired), np.array([*qc, *rc], dtype=float)))
+                              desired_vector(desired), weights(qc, rc)))
+
+
+@kernel
+def cost_integrals_kernel(t, signals, bounds, desired, scale, w):
+    """Eq. 42 (Eq. 13 with ``scale`` the normalisation's), several integrals of one run's signals: integral ``i``
+    is the trapezoidal integral of (1/2) sum_j w_j ((signal_j - desired_ij) / scale_ij)^2 over the samples
+    bounds_i0 .. bounds_i1 - 1.
+
+    ``signals`` is (channels, samples): a channel a row, as a compiled loop logs them. The integrand is summed a
+    channel at a time over all the samples (independent sums, which the compiler vectorises), in the order of a
+    sample-by-sample loop, so the integral is that loop's to the last bit. Returns the integrals."""
+    m, n_ch = bounds.shape[0], signals.shape[0]
+    total = np.zeros(m)
+    f = np.empty(t.shape[0])
+    for i in range(m):
+        i0, i1 = bounds[i, 0], bounds[i, 1]
+        f[i0:i1] = 0.0
+        for j in range(n_ch):
+            d, s, wj, row = desired[i, j], scale[i, j], w[j], signals[j]
+            if s == 1.0:  # the physical units: no division
+                for k in range(i0, i1):
+                    e = row[k] - d
+                    f[k] += e * e * wj
+            else:
+                for k in range(i0, i1):
+                    e = (row[k] - d) / s
+                    f[k] += e * e * wj
+        acc = 0.0
+        for k in range(i0 + 1, i1):
+            acc += 0.5 * (t[k] - t[k - 1]) * (0.5 * f[k] + 0.5 * f[k - 1])
+        total[i] = acc
+    return total
 
 
 @kernel
 def jperf_kernel(t, signals, desired, w):
-    """Eq. 42: trapezoidal integral of (1/2) sum_j w_j (signal_j - desired_j)^2 over the samples."""
-    total = 0.0
-    prev = 0.0
-    for k in range(t.shape[0]):
-        f = 0.0
-        for j in range(signals.shape[1]):
-            e = signals[k, j] - desired[j]
-            f += e * e * w[j]
-        f *= 0.5
-        if k > 0:
-            total += 0.5 * (t[k] - t[k - 1]) * (f + prev)
-        prev = f
-    return total
+    """Eq. 42 over every sample of ``signals`` (samples, channels) (:func:`cost_integrals_kernel`)."""
+    bounds = np.zeros((1, 2), np.int64)
+    bounds[0, 1] = t.shape[0]
+    return cost_integrals_kernel(t, signals.T, bounds, desired.reshape((1, desired.shape[0])),
+                                 np.ones((1, signals.shape[1])), w)[0]
 
 
 def normalised_cost(t: np.ndarray, X: np.ndarray, U: np.ndarray,
@@ -58,5 +87,4 @@ def normalised_cost(t: np.ndarray, X: np.ndarray, U: np.ndarray,
     """The cost SNAC minimises, Eq. 13: (1/2) int X^T Qc X + U^T Rc U dt, normalised variables, by the
     trapezoidal rule (the integral of :func:`jperf_kernel` with zero desired values)."""
     S = np.ascontiguousarray(np.hstack([X, U]), dtype=float)
-    return float(jperf_kernel(np.ascontiguousarray(t, dtype=float), S, np.zeros(S.shape[1]),
-                              np.array([*qc, *rc], dtype=float)))
+    return float(jperf_kernel(np.ascontiguousarray(t, dtype=float), S, np.zeros(S.shape[1]), weights(qc, rc)))

@@ -78,7 +78,7 @@ class _ModelRows:
 
 
 def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: float, dt_s: float,
-         layer=None) -> Plan | None:
+         layer=None, shared: dict | None = None) -> Plan | None:
     """The started run (plant reset, layer started, controller reset, failures due at 0 applied; ``view``
     the plant's view before those) as fly_kernel's arguments, or None when this path cannot fly it
     exactly. Past the None answers it applies the run's failures to ``plant`` and ``controller``'s model
@@ -88,13 +88,14 @@ def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: fl
     ----------
     view : ``plant.compiled_view(dt_s)`` taken after the layer's start, before the failures due at 0
     plant, controller, reference, duration_s, dt_s, layer : the run
+    shared : the memo of :func:`harness.loop.step.prepare_run`, kept by the caller over runs of one reference
 
     Returns
     -------
     the :class:`Plan`, or None
     """
     assert isinstance(plant, AnalyticPlant), "an AnalyticView is an AnalyticPlant's"
-    prepared = prepare_run(controller, reference, duration_s, dt_s)
+    prepared = prepare_run(controller, reference, duration_s, dt_s, shared)
     if prepared is None:
         return None
     cc, n, t, refs, eq = prepared

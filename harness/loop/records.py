@@ -63,7 +63,7 @@ class ReferenceSchedule:
 
         Parameters
         ----------
-        t : the step times, s
+        t : the step times, s, ascending
 
         Returns
         -------
@@ -71,8 +71,9 @@ class ReferenceSchedule:
         """
         refs = np.empty((len(t), 2))
         refs[:] = tuple(self.base)
-        for s in self.steps:
-            refs[s.time_s <= t + 1e-9, 0 if s.channel == "U" else 1] += s.size
+        late = np.asarray(t, dtype=float) + 1e-9
+        for s in self.steps:  # a step acts from the first time with time_s <= t + 1e-9 on (t ascending)
+            refs[int(np.searchsorted(late, s.time_s, "left")):, 0 if s.channel == "U" else 1] += s.size
         return refs
 
 

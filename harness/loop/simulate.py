@@ -39,7 +39,8 @@ FAST_PATH_ENV = "HARNESS_FAST_PATH"
 
 def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: TrimPoint,
              initial: LongitudinalState, reference: Callable[[float], Reference], duration_s: float, dt_s: float,
-             layer: Layer | None = None, progress: Callable[[int], None] | None = None) -> RunResult:
+             layer: Layer | None = None, progress: Callable[[int], None] | None = None,
+             shared: dict | None = None) -> RunResult:
     """Fly ``controller`` on ``plant`` from ``initial`` for ``duration_s`` at a fixed step ``dt_s``.
 
     The run starts here, the same for every loop: the plant reset at ``trim`` to ``initial``, the layer
@@ -58,6 +59,7 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
     layer : the run's failures, sensors and atmosphere, or None; the log keeps the true state and adds
         the layer's channels (sensed signals, wind)
     progress : called with the steps done since its last call, or None
+    shared : a memo kept by the caller over runs of one reference (:func:`harness.loop.step.prepare_run`), or None
 
     Returns
     -------
@@ -70,7 +72,7 @@ def simulate(plant: Plant, controller: Controller, model: AffineModel, trim: Tri
         return run_result(controller.name, plant.name, dt_s, 0, {c: np.full(1, np.nan) for c in CHANNELS},
                           {c: np.full(1, np.nan) for c in controller.telemetry_names}, "failed", str(exc))
     if isinstance(view, AnalyticView):
-        fp = fastloop.plan(view, plant, controller, reference, duration_s, dt_s, layer)
+        fp = fastloop.plan(view, plant, controller, reference, duration_s, dt_s, layer, shared)
         if fp is not None:
             return fastloop.result(fp, fastloop.fly_or_submit(fp), controller.name, plant, dt_s, progress)
     elif isinstance(view, JSBSimView):

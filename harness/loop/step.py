@@ -88,9 +88,20 @@ def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, sna
     return GO, cmd_de, cmd_T
 
 
-def prepare_run(controller, reference: Callable[[float], Reference], duration_s: float, dt_s: float):
+#: prepare_run's entry in a caller's memo, and the references it holds at most (each a few arrays of the run's
+#: length: a batch of samples with a reference each keeps only the last few)
+_MEMO, _MEMO_REFERENCES = "prepare_run", 8
+
+
+def prepare_run(controller, reference: Callable[[float], Reference], duration_s: float, dt_s: float,
+                shared: dict | None = None):
     """What both compiled loops take from a reset controller and the reference, or None when the
     controller has no compiled form or a command has no steady state (the Python loop then flies it).
+
+    ``shared``: a memo kept by the caller over runs of one reference (the controllers of a scenario, a batch
+    of a campaign's samples): the times and references are made once per reference object and step, and
+    SNAC-NDI's equilibria once per reference and the model they are solved on (the model the controller
+    was reset with). Read only by the loops, the arrays are shared.
 
     Returns
     -------
@@ -101,9 +112,21 @@ def prepare_run(controller, reference: Callable[[float], Reference], duration_s:
     if cc is None:
         return None
     n = int(round(duration_s / dt_s))
-    t = np.arange(n + 1) * dt_s
-    refs = reference_table(reference, t)
-    eq = compiled.commanded_equilibria(cc, refs)
+    memo: dict = ({} if shared is None else shared).setdefault(_MEMO, {})
+    key = (id(reference), n, dt_s)
+    hit = memo.get(key)
+    if hit is None or hit[0] is not reference:  # the object kept with its arrays: its id is not reused meanwhile
+        if len(memo) >= _MEMO_REFERENCES:
+            memo.clear()
+        t = np.arange(n + 1) * dt_s
+        hit = memo[key] = (reference, t, reference_table(reference, t), {})
+    _, t, refs, equilibria = hit
+    solved_on = getattr(controller, "snac_model", None)
+    ekey = (int(cc.cp[compiled.CP_MODE]), id(solved_on))
+    found = equilibria.get(ekey)
+    if found is None or found[0] is not solved_on:
+        found = equilibria[ekey] = (solved_on, compiled.commanded_equilibria(cc, refs))
+    eq = found[1]
     if eq is None:
         return None
     return cc, n, t, refs, eq
