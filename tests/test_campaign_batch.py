@@ -5,6 +5,7 @@ with the same line; the column-wise part files hold the rows the per-row tables 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -88,3 +89,33 @@ def test_a_bad_dispersed_value_is_refused_with_the_line_of_the_whole_validation(
     assert str(fast.value) == str(whole.value)
     line = str(fast.value)
     assert f"sample {bad[0]} (failures.0.after_s = " in line and "after the end of the run" in line
+
+
+def test_the_results_table_from_the_parts_in_memory_is_the_table_read_back_from_disk(tmp_path, monkeypatch):
+    import pyarrow.parquet as pq
+    import yaml
+
+    from harness.campaign import runner
+
+    raw = yaml.safe_load((ROOT / "campaigns" / "nominal_calm.yaml").read_text())
+    raw.update(samples=5, controllers=["ndi"], scenario=str(ROOT / "campaigns" / "nominal_calm_base.yaml"))
+    raw["dispersions"]["duration_s"] = {"constant": 21}
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(raw))
+    out = tmp_path / "out"
+    hits, real = [], runner.Written.get
+    monkeypatch.setattr(runner.Written, "get", lambda self, path: hits.append(real(self, path)) or hits[-1])
+    runner.run_campaign(tmp_path / "c.yaml", out, workers=0, batch=2, progress=False, report=False)
+    monkeypatch.undo()
+    assert hits and all(h is not None for h in hits)  # every part was taken from memory
+    c = runner.load_campaign(tmp_path / "c.yaml")
+    a = pq.read_table(out / "results.parquet")  # made from the parts in memory, as they were written
+    b = pq.read_table(runner.write_results(out, c, tmp_path / "b.parquet"))  # from the part files
+    assert a.schema.equals(b.schema, check_metadata=True)
+    assert str(a.to_pylist()) == str(b.to_pylist())  # NaN is NaN here (a table of NaNs is not equal to itself)
+    # a part replaced since it was kept is read from disk, not from memory
+    part = sorted((out / runner.PARTS).glob("*.parquet"))[0]
+    written = runner.Written()
+    written.add(part, pq.read_table(part))
+    assert written.rows == 2 and written.get(part) is not None
+    os.utime(part, ns=(1, 1))  # as another process's write would change it
+    assert written.get(part) is None

@@ -638,16 +638,26 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
                "j_normalised": _py(r.info.get("j_normalised", math.nan)), "t_end_s": r.t_end}
         for key in ("final_U_error_fps", "final_theta_error_deg"):
             row[key] = _py(r.info.get(key, math.nan))
-        row.update({f"metrics.{name}": _py(v) for name, v in r.metrics.items()})
+        m = r.metrics
+        row.update(zip(_columns("metrics.", tuple(m), ""), [v if type(v) is float else _py(v) for v in m.values()]))
         judged = [(name, v) for name, v in r.criteria.items() if isinstance(v, dict) and "passed" in v]
+        names = tuple(name for name, _ in judged)
         # None: not judged on this run (undetermined, waived, not defined in turbulence), not a failure
-        row.update({f"criteria.{name}.passed": None if v["passed"] is None else bool(v["passed"])
-                    for name, v in judged})
-        # how far from failing, as a fraction of the limit (NaN: no continuous margin; verdicts.normalised_margin)
-        row.update({f"criteria.{name}.margin_nd": _nan(normalised_margin(name, v)) for name, v in judged})
+        row.update(zip(_columns("criteria.", names, ".passed"),
+                       [None if v["passed"] is None else bool(v["passed"]) for _, v in judged]))
+        # how far from failing, as a fraction of the limit (NaN: no continuous margin; verdicts.normalised_margin,
+        # which has none where the criterion has no margin)
+        row.update(zip(_columns("criteria.", names, ".margin_nd"),
+                       [math.nan if v.get("margin") is None else _nan(normalised_margin(name, v)) for name, v in judged]))
         row["wall_s"] = wall_s
         rows.append(row)
     return rows
+
+
+@functools.lru_cache(maxsize=64)
+def _columns(prefix: str, names: tuple[str, ...], suffix: str) -> tuple[str, ...]:
+    """The row keys of ``names`` (``metrics.NAME``, ``criteria.NAME.passed``): made once for the names a run has."""
+    return tuple(f"{prefix}{n}{suffix}" for n in names)
 
 
 def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
@@ -904,7 +914,7 @@ def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]):
     """A batch's rows as one Parquet file, through a temporary file and a rename, so a killed campaign leaves
     whole files or none. Without the fsync of results.write_atomic: after a power cut, rerunning re-flies
     what the disk lost, while the atomic rename still never exposes a half-written file. Both calls are
-    relative to ``parts_fd``, the open parts directory. Returns (the file's name, the table written)."""
+    relative to ``parts_fd``, the open parts directory. Returns the table written."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -925,7 +935,7 @@ def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]):
         except FileNotFoundError:
             pass
         raise
-    return name, table
+    return table
 
 
 #: samples per window when the results table is written: its memory, whatever the campaign's size
@@ -1509,8 +1519,9 @@ def run_campaign(path: str | Path, out_dir: str | Path, *, plant: str | None = N
                 failed_now += any(r["status"] == "failed" for r in mine)
                 got += mine
             try:
-                name, table = _write_part(parts_fd, batch, got)
-                written.add(out / PARTS / name, table)
+                table = _write_part(parts_fd, batch, got)
+                if table is not None:  # kept for the results table (a stand-in for _write_part may return none)
+                    written.add(out / PARTS / _part_name(batch), table)
             except OSError as exc:  # a full disk: the batches written so far stay, complete
                 n = n_done + flown_now
                 raise CampaignError(f"{out / PARTS}: cannot write {_span(batch)}: "
