@@ -7,8 +7,10 @@
   campaign's own batch size: the flight is the compiled closed loop itself
   (`harness.loop.fastloop.fly_kernel`), the overhead everything else a sample costs (validating it, trim,
   models, controllers, the loop's preparation and result, Jperf, its rows, its share of a part file and
-  of the results table) but the judging (metrics and verdicts, `harness.run.judge_run`), which is printed
-  apart. Issue 25's target for the overhead is under 5%;
+  of the results table, and its share of what a campaign pays once: campaign.json, the table read back) but
+  the judging (metrics and verdicts, `harness.run.judge_run`), which is printed apart. Each part is printed
+  beside the target (what a batch's samples share, `harness.run.prepare_scenario`'s memo, is made once a
+  batch and counted in the part that makes it). Issue 25's target for the overhead is under 5%;
 - (``--throughput``) end to end on the command line (`harness campaign --workers 2`, start-up, validation,
   results and report included): 45 s NDI samples (projected to 100 000 from ``--ndi-samples``; target
   under 10 min) and 1000 x 45 s `snac_ndi+abc` samples (target under 5 s, moonshot 3 s);
@@ -41,10 +43,18 @@ from harness.run import run_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the parts of a sample's overhead printed, by where they are timed (module, function)
-PARTS = (("harness.campaign.runner", "Campaign.scenario"), ("harness.loop.fastloop", "plan"),
-         ("harness.loop.fastloop", "result"),
+PARTS = (("harness.campaign.runner", "Campaign.scenario"), ("harness.run", "prepare_scenario"),
+         ("harness.loop.simulate", "start"), ("harness.loop.fastloop", "plan"), ("harness.loop.fastloop", "result"),
          ("harness.run", "score"), ("controllers.registry", "build"), ("harness.campaign.runner", "_rows"),
-         ("harness.campaign.runner", "_write_part"), ("harness.campaign.runner", "write_results"))
+         ("harness.campaign.runner", "_write_part"), ("harness.campaign.runner", "write_results"),
+         ("harness.campaign.runner", "load_results"), ("harness.campaign.runner", "_write_outputs"))
+#: what each part is, printed beside it
+ABOUT = {"Campaign.scenario": "the sample's schema validation", "prepare_scenario": "trim, model, reference, "
+         "Eq. 42's desired points, layer, criteria (shared by a batch)", "start": "plant, layer, controller reset",
+         "plan": "the compiled loop's arrays", "result": "the RunResult of the log", "score": "Eqs. 42, 13",
+         "build": "the controllers", "_rows": "the sample's rows", "_write_part": "its share of a part file",
+         "write_results": "results.parquet from the parts", "load_results": "the table read back (once a campaign)",
+         "_write_outputs": "campaign.json, git's commit (once a campaign)"}
 TARGET_OVERHEAD = 0.05
 TARGET_NDI_S, TARGET_SNAC_S, MOONSHOT_SNAC_S, TARGET_RSS_MB = 600.0, 5.0, 3.0, 1024.0
 
@@ -178,11 +188,12 @@ def overhead_section(args, tmp: Path) -> None:
           f"sample; the compiled flight {loop / n * 1e3:.2f} ms; target under {TARGET_OVERHEAD:.0%}: "
           f"{'met' if rest / loop < TARGET_OVERHEAD else 'NOT met'}; "
           f"batch {runner._batch_size(None, n, 0, 'analytic')})")
+    print(f"    {'its parts':<26} ms a sample (of the flight time; all together: target under {TARGET_OVERHEAD:.0%})")
     for label, s in sorted(parts.items(), key=lambda kv: -kv[1]):
-        print(f"    {label:<26} {s / n * 1e3:6.3f} ms a sample ({s / loop:.1%})")
+        print(f"    {label:<26} {s / n * 1e3:6.3f}      ({s / loop:5.1%})  {ABOUT.get(label, '')}")
     other = rest - sum(parts.values())
-    print(f"    {'the rest':<26} {other / n * 1e3:6.3f} ms a sample ({other / loop:.1%}: trims, models, "
-          "load_aircraft, the loop's set-up, campaign.json)")
+    print(f"    {'the rest':<26} {other / n * 1e3:6.3f}      ({other / loop:5.1%})  plants, the runs' loop in Python, "
+          "the executor, the output directory")
     print(f"judging the runs (metrics, verdicts): {judging / loop:.1%} of the flight time "
           f"({judging / n * 1e3:.2f} ms a sample)")
 

@@ -4,6 +4,7 @@ controllers; fly each controller in a fresh plant; score each run with Eq. 42, m
 from __future__ import annotations
 
 import math
+import threading
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -180,7 +181,7 @@ def run_scenario(sc: Scenario, plant_kind: str | None = None,
     for entry in sc.controllers:
         plant = make_plant(setup.plant_kind, setup.aircraft, sc)
         try:
-            controller = registry.build(entry, setup.settings)
+            controller = _controller(shared, entry, setup.settings)
             result = simulate(plant, controller, setup.model, setup.plant_trim, setup.initial, setup.reference,
                               sc.duration_s, sc.dt_s, setup.layer, progress, shared)
         except Exception as exc:  # one broken controller must not take the others down
@@ -261,6 +262,13 @@ def _memo(memo: dict, key: tuple, make: Callable):
             memo.clear()
         memo[key] = make()
     return memo[key]
+
+
+def _controller(memo: dict, entry: str, settings: registry.ControllerSettings):
+    """The controller ``entry`` names with ``settings``: the one this thread built for them before, from
+    ``memo`` (every run resets its controller, which clears every adaptive state: Controller.reset), else
+    built (:func:`controllers.registry.build`). Per thread: threads flying a batch together each fly their own."""
+    return _memo(memo, ("controller", threading.get_ident(), entry, settings), lambda: registry.build(entry, settings))
 
 
 def _commanded(sc: Scenario, plant_kind: str, aircraft: AircraftData, plant_trim: TrimPoint, model: AffineModel

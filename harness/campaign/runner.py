@@ -648,7 +648,8 @@ def _rows(c: Campaign, k: int, plant: str, outcome=None, reason: str = "", wall_
         # how far from failing, as a fraction of the limit (NaN: no continuous margin; verdicts.normalised_margin,
         # which has none where the criterion has no margin)
         row.update(zip(_columns("criteria.", names, ".margin_nd"),
-                       [math.nan if v.get("margin") is None else _nan(normalised_margin(name, v)) for name, v in judged]))
+                       [math.nan if v.get("margin") is None else _nan(normalised_margin(name, v))
+                        for name, v in judged]))
         row["wall_s"] = wall_s
         rows.append(row)
     return rows
