@@ -303,7 +303,7 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
     sig = np.array([c[name] for name in COST_CHANNELS], dtype=float)  # (6, samples)
     n, d = len(t), desired_vector(desired)
     # the integrals of one pass: Eq. 42 and Eq. 13 over the run, then Eq. 42 over each stretch between commands
-    bounds, points, scales = [(0, n), (0, n)], [d, d], [_UNSCALED, model.norm.cost_scale()]
+    bounds, points, scales = [(0, n), (0, n)], [d, d], [_UNSCALED, 1.0 / model.norm.cost_scale()]
     tracking = bool(segments) and result.status == "ok"
     if tracking:
         ends = [s[0] for s in segments[1:]] + [math.inf]

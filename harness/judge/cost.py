@@ -42,14 +42,15 @@ def jperf(t: np.ndarray, signals: np.ndarray, desired: TrimPoint,
 
 
 @kernel
-def cost_integrals_kernel(t, signals, bounds, desired, scale, w):
-    """Eq. 42 (Eq. 13 with ``scale`` the normalisation's), several integrals of one run's signals: integral ``i``
-    is the trapezoidal integral of (1/2) sum_j w_j ((signal_j - desired_ij) / scale_ij)^2 over the samples
-    bounds_i0 .. bounds_i1 - 1.
+def cost_integrals_kernel(t, signals, bounds, desired, inv_scale, w):
+    """Eq. 42 (Eq. 13 with ``inv_scale`` the reciprocals of the normalisation's scales), several integrals of one
+    run's signals: integral ``i`` is the trapezoidal integral of (1/2) sum_j w_j ((signal_j - desired_ij)
+    inv_scale_ij)^2 over the samples bounds_i0 .. bounds_i1 - 1.
 
     ``signals`` is (channels, samples): a channel a row, as a compiled loop logs them. The integrand is summed a
     channel at a time over all the samples (independent sums, which the compiler vectorises), in the order of a
-    sample-by-sample loop, so the integral is that loop's to the last bit. Returns the integrals."""
+    sample-by-sample loop: unscaled (``inv_scale`` 1) the integral is that loop's to the last bit, scaled within
+    a rounding of each term of a division by the scale. Returns the integrals."""
     m, n_ch = bounds.shape[0], signals.shape[0]
     total = np.zeros(m)
     f = np.empty(t.shape[0])
@@ -57,15 +58,10 @@ def cost_integrals_kernel(t, signals, bounds, desired, scale, w):
         i0, i1 = bounds[i, 0], bounds[i, 1]
         f[i0:i1] = 0.0
         for j in range(n_ch):
-            d, s, wj, row = desired[i, j], scale[i, j], w[j], signals[j]
-            if s == 1.0:  # the physical units: no division
-                for k in range(i0, i1):
-                    e = row[k] - d
-                    f[k] += e * e * wj
-            else:
-                for k in range(i0, i1):
-                    e = (row[k] - d) / s
-                    f[k] += e * e * wj
+            d, s, wj, row = desired[i, j], inv_scale[i, j], w[j], signals[j]
+            for k in range(i0, i1):
+                e = (row[k] - d) * s
+                f[k] += e * e * wj
         acc = 0.0
         for k in range(i0 + 1, i1):
             acc += 0.5 * (t[k] - t[k - 1]) * (0.5 * f[k] + 0.5 * f[k - 1])
