@@ -227,8 +227,9 @@ def prepare_scenario(sc: Scenario, plant_kind: str | None = None, shared: dict |
     (default the scenario's ``plant``); the :class:`ScenarioSetup`.
 
     ``shared``: a memo the caller keeps over scenarios that share much (a batch of a campaign's samples): the
-    aircraft data, the plant's trim and what the commands give (the reference, the desired points of Eq. 42,
-    the verdict's notices) are made once for each of what defines them, and taken from it after.
+    aircraft data, the plant's trim, the controllers' model and what the commands give (the reference, the
+    desired points of Eq. 42, the verdict's notices) are made once for each of what defines them, and taken
+    from it after (the same objects: the compiled loop's arrays made from them are then shared too).
 
     Raises
     ------
@@ -242,7 +243,8 @@ def prepare_scenario(sc: Scenario, plant_kind: str | None = None, shared: dict |
     # the plant's trim: its aircraft, its condition and how it steps (make_plant reads dt_s and jsbsim)
     condition = (plant_kind, name, sc.trim, sc.dt_s, sc.jsbsim)
     plant_trim = _memo(memo, ("trim", condition), lambda: trim_plant(plant_kind, aircraft, sc))
-    model = controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft)
+    model = _memo(memo, ("model", name, sc.trim),
+                  lambda: controller_model(aircraft, sc.trim.airspeed_fps, sc.trim.altitude_ft))
     reference, desired, segments, notices = _memo(
         memo, ("commands", condition, tuple(sc.commands), sc.cost_reference),
         lambda: _commanded(sc, plant_kind, aircraft, plant_trim, model))
