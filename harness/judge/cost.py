@@ -53,18 +53,19 @@ def cost_integrals_kernel(t, signals, bounds, desired, inv_scale, w):
     a rounding of each term of a division by the scale. Returns the integrals."""
     m, n_ch = bounds.shape[0], signals.shape[0]
     total = np.zeros(m)
-    f = np.empty(t.shape[0])
+    work = np.empty(t.shape[0])
     for i in range(m):
         i0, i1 = bounds[i, 0], bounds[i, 1]
-        f[i0:i1] = 0.0
+        f, ti = work[i0:i1], t[i0:i1]  # views from 0: the loops below then vectorise (3-4x)
+        f[:] = 0.0
         for j in range(n_ch):
-            d, s, wj, row = desired[i, j], inv_scale[i, j], w[j], signals[j]
-            for k in range(i0, i1):
+            d, s, wj, row = desired[i, j], inv_scale[i, j], w[j], signals[j, i0:i1]
+            for k in range(i1 - i0):
                 e = (row[k] - d) * s
                 f[k] += e * e * wj
         acc = 0.0
-        for k in range(i0 + 1, i1):
-            acc += 0.5 * (t[k] - t[k - 1]) * (0.5 * f[k] + 0.5 * f[k - 1])
+        for k in range(1, i1 - i0):
+            acc += 0.5 * (ti[k] - ti[k - 1]) * (0.5 * f[k] + 0.5 * f[k - 1])
         total[i] = acc
     return total
 
