@@ -335,12 +335,14 @@ class Campaign:
             except (CampaignError, ScenarioError):
                 self._shared[key] = None
             else:
-                own = {p.split(".")[0] for p in self.paths} | set(_SAMPLE_KEYS)
+                dispersed = {p.split(".")[0] for p in self.paths}
                 raw0, _ = self.raw_scenario(0, plant)
-                fields = {f: getattr(sc0, f) for f in raw0 if f not in own}
+                fields = {f: getattr(sc0, f) for f in raw0 if f not in dispersed | set(_SAMPLE_KEYS)}
                 known = {sc0.aircraft} | ({sc0.jsbsim_aircraft} if "jsbsim_aircraft" in raw0 else set())
-                self._shared[key] = (fields, json.dumps({f: self.base[f] for f in own if f in self.base}),
-                                     {KNOWN_AIRCRAFT: frozenset(known)})
+                # of the keys a sample sets itself, those _finish may leave as the base has them (its seed, its
+                # description and the paper's costs it always replaces)
+                own = {f: self.base[f] for f in dispersed | {"name", "controllers", "plant"} if f in self.base}
+                self._shared[key] = (fields, json.dumps(own), {KNOWN_AIRCRAFT: frozenset(known)})
         return self._shared[key]
 
     def scenario_full(self, k: int, plant: str | None = None):
