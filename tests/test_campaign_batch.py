@@ -40,6 +40,15 @@ def _reference_score(r, desired, model, segments) -> dict:
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _trapezoid(t, sig, desired, scale=None) -> float:
+    """Eq. 42 written out in numpy (an integrand, then the trapezoidal rule): independent of the kernels."""
+    from controllers.base import QC_PAPER, RC_PAPER
+
+    e = (sig - desired_vector(desired)) / (1.0 if scale is None else scale)
+    f = 0.5 * (e * e) @ np.array([*QC_PAPER, *RC_PAPER])
+    return float(np.sum(0.5 * np.diff(t) * (f[1:] + f[:-1])))
+
+
 @pytest.mark.parametrize("path", ["scenarios/engine_fail.yaml", "campaigns/nominal_base.yaml"])
 def test_score_equals_the_python_composition_of_eq_42(path):
     # nominal_base: turbulence (the wind logged: an air-relative final error) and doublets (tracking segments)
@@ -53,6 +62,11 @@ def test_score_equals_the_python_composition_of_eq_42(path):
         score(r, setup.desired, setup.model, setup.segments)
         for key, want in ref.items():
             assert r.info[key] == pytest.approx(want, rel=1e-12, abs=1e-12), (r.controller, key)
+        # and Eq. 42 and Eq. 13 against their definitions, summed in another order
+        sig = r.cost_signals()
+        assert r.info["jperf"] == pytest.approx(_trapezoid(r.t, sig, setup.desired), rel=1e-9)
+        assert r.info["j_normalised"] == pytest.approx(
+            _trapezoid(r.t, sig, setup.desired, setup.model.norm.cost_scale()), rel=1e-9)
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "campaigns").glob("*.yaml")
