@@ -17,7 +17,7 @@ from aircraft_models.states import LongitudinalState
 from aircraft_models.trim import TrimPoint, nearest_steady_point, steady_point
 from controllers import registry
 from harness.analysis import analyse_run
-from harness.assembly import controller_model, controller_settings
+from harness.assembly import controller_model, controller_settings, snac_ndi_floor
 from harness.judge.cost import cost_integrals_kernel, desired_vector, weights
 from harness.judge.metrics import GustIntensity, air_relative, run_metrics
 from harness.judge.verdicts import CriteriaSet, judge, scenario_criteria, verdict_reason
@@ -334,16 +334,17 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
 _UNSCALED = np.ones(len(COST_CHANNELS))
 
 
-def gust_intensity(sc: Scenario, trim: TrimPoint) -> GustIntensity | None:
+def gust_intensity(sc: Scenario, trim: TrimPoint, aircraft: AircraftData) -> GustIntensity | None:
     """The scenario's continuous turbulence as judging needs it (at the trim altitude and airspeed), or None in
     calm air. The speed loop's bandwidth is the slowest a controller may fly: NDI's ku, or SNAC-NDI's floor
-    under it (a slower loop leaves more of the gust in the error)."""
+    under it (a slower loop leaves more of the gust in the error), the floor the controllers of ``aircraft``
+    fly with (:func:`harness.assembly.snac_ndi_floor`)."""
     turb = sc.atmosphere.turbulence if sc.atmosphere is not None else None
     if turb is None:
         return None
     sigma_u, sigma_w, L_u, _ = turb.parameters(sc.trim.altitude_ft)
     return GustIntensity(float(sigma_u), float(sigma_w), float(L_u), float(trim.airspeed_fps),
-                         float(min(sc.gains.ku, sc.snac_ndi.min_gains.ku)))
+                         float(min(sc.gains.ku, snac_ndi_floor(sc, aircraft).ku)))
 
 
 def infeasible_commands(model: AffineModel, reference: ReferenceSchedule, times: list[float]) -> list[str]:
@@ -371,7 +372,7 @@ def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: 
                                  initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
                                  g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
                                  weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch),
-                                 turbulence=gust_intensity(sc, trim))
+                                 turbulence=gust_intensity(sc, trim, aircraft))
     analysis = analyse_run(sc, result, result.plant, trim)  # {} unless the scenario's analysis asks
     result.metrics.update(analysis.pop("metrics", {}))
     result.analysis.update(analysis)

@@ -317,3 +317,23 @@ def test_gust_mean_se_against_monte_carlo():
         if i >= burn + 1:
             total += u - y
     assert float(np.std(total / n)) == pytest.approx(gust_mean_se(sigma, L, V, k, T), rel=0.05)
+
+
+def test_turbulence_judged_at_the_speed_loop_floor_the_aircraft_flies_with():
+    """The Dryden standard error of the mean airspeed error is taken at the slowest speed loop a controller may
+    fly: NDI's ku or SNAC-NDI's floor, the aircraft's own where the scenario sets none (the c172p's 0.14),
+    the scenario's where it sets one."""
+    from aircraft_models.aircraft import load_aircraft
+    from harness.run import gust_intensity, trim_plant
+    from harness.scenario import load_scenario
+
+    sc = load_scenario("scenarios/turbulence.yaml")
+    paper, c172p = load_aircraft("cessna182"), load_aircraft("c172p")
+    trim = trim_plant("analytic", paper, sc)
+    assert gust_intensity(sc, trim, paper).speed_bandwidth_rad_s == pytest.approx(min(sc.gains.ku, 0.1))
+    assert c172p.snac_ndi_min_gains.ku == pytest.approx(0.14)
+    assert gust_intensity(sc, trim, c172p).speed_bandwidth_rad_s == pytest.approx(min(sc.gains.ku, 0.14))
+    own = sc.model_copy(update={"snac_ndi": sc.snac_ndi.model_copy(update={"min_gains": sc.snac_ndi.min_gains.model_copy(
+        update={"ku": 0.05})})})
+    own.snac_ndi.model_fields_set.add("min_gains")
+    assert gust_intensity(own, trim, c172p).speed_bandwidth_rad_s == pytest.approx(0.05)
