@@ -1,6 +1,7 @@
 """``harness regress``: a suite flown against a baseline it wrote passes; a changed gain or model
 coefficient fails and the JUnit report names what moved; another-version baseline is reported;
 bad input exits 2 with nothing written."""
+import functools
 import json
 import re
 import xml.etree.ElementTree as ET
@@ -35,6 +36,15 @@ def _regress(tmp_path: Path, suite: Path, *extra: str) -> tuple[int, ET.Element 
     rc = main(["regress", str(suite), "--baseline", str(tmp_path / "baseline"), "--out", str(tmp_path / "out"),
                "--junit", str(junit), *extra])
     return rc, (ET.parse(junit).getroot() if junit.exists() else None)
+
+
+@pytest.fixture
+def campaigns_in_this_process(monkeypatch):
+    """The suite's campaign entries flown in this process (``run_campaign(..., workers=0)``): the rows a process
+    pool gives (tests/test_campaign.py), without starting a pool of processes for every entry."""
+    import harness.campaign.runner as runner
+
+    monkeypatch.setattr(runner, "run_campaign", functools.partial(runner.run_campaign, workers=0))
 
 
 def _failures(junit: ET.Element) -> dict[str, str]:
@@ -129,7 +139,7 @@ def test_bad_input_exits_2_and_writes_nothing(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_campaign_entries_are_summarised_per_controller(tmp_path):
+def test_campaign_entries_are_summarised_per_controller(tmp_path, campaigns_in_this_process):
     """A campaign entry flies through harness.campaign.runner.run_campaign and is summarised per controller;
     a change to the campaign's base scenario (a controller gain) is a regression naming the metric."""
     base = {**SCENARIO, "duration_s": 2.0, "controllers": ["ndi"]}
@@ -179,12 +189,17 @@ def test_the_nightly_suite_flies_every_paper_scenario_on_both_plants_and_the_bas
 
 
 @pytest.mark.slow
-@pytest.mark.jsbsim
-def test_the_shipped_baseline_passes(tmp_path):
-    """Every case of the nightly suite within tolerance of the shipped baseline. Other jsbsim or numpy
-    versions than the baseline's are accepted here (the nightly workflow reports them as failures)."""
+@pytest.mark.parametrize("plant", ["analytic", pytest.param("jsbsim", marks=pytest.mark.jsbsim)])
+def test_the_shipped_baseline_passes(tmp_path, plant, campaigns_in_this_process):
+    """Every case of the nightly suite within tolerance of the shipped baseline, one plant a test (each about
+    half of the work, so that pytest-xdist spreads them). Other jsbsim or numpy versions than the baseline's
+    are accepted here (the nightly workflow reports them as failures)."""
     rc = main(["regress", str(ROOT / "regression" / "nightly.yaml"),
-               "--baseline", str(ROOT / "regression" / "baseline"),
+               "--baseline", str(ROOT / "regression" / "baseline"), "--plant", plant,
                "--out", str(tmp_path / "out"), "--junit", str(tmp_path / "junit.xml"), "--accept-versions"])
     junit = ET.parse(tmp_path / "junit.xml").getroot()
     assert rc == 0, _failures(junit)
+    baseline = json.loads((ROOT / "regression" / "baseline" / "baseline.json").read_text())["cases"]
+    judged = {f"{tc.get('classname').split('.')[1]}/{plant}/{tc.get('name')}" for tc in junit.iter("testcase")
+              if tc.get("classname").endswith(f".{plant}")}
+    assert judged == {k for k in baseline if k.split("/")[1] == plant}  # every case of this plant, none skipped

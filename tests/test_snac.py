@@ -13,7 +13,7 @@
 | snac_flies_* (fast) | registered controller regulates toward trim over 5 s |
 | table3_* (slow) | Table 3 from the four initial conditions: Eq. 13 below LQR; Jperf vs the paper |
 | random_states_* (slow) | 200 states in \\|X\\|_inf <= 1 return to trim, Eq. 13 <= 1.01 x LQR |
-| retrained_* (slow) | default training here gives the shipped critic's costates and costs, within stated tolerances |
+| retrained_* (nightly) | default training here gives the shipped critic's costates and costs within stated tolerances |
 """
 from __future__ import annotations
 
@@ -393,13 +393,19 @@ def test_table3_jperf_within_5_percent_of_paper(table3, row):
     assert jp == pytest.approx(PAPER_SNAC_JPERF[row], rel=0.05)
 
 
+#: the random states' draw, flown in this many parts (each a test of its own, so that pytest-xdist spreads them)
+RANDOM_STATES, RANDOM_PARTS = 200, 4
+
+
 @pytest.mark.slow
-def test_random_states_return_to_trim_no_worse_than_lqr(c182, c182_model, c182_trim):
-    """200 uniform states of |X|_inf <= 1. Returned to trim: run 'ok' and |X(45 s)|_inf <= 0.01.
-    Eq. 13 (normalised, over the 45 s run) at most 1% above LQR's on the same nonlinear plant."""
-    X0 = np.random.default_rng(2024).uniform(-1.0, 1.0, (200, 4))
+@pytest.mark.parametrize("part", range(RANDOM_PARTS))
+def test_random_states_return_to_trim_no_worse_than_lqr(c182, c182_model, c182_trim, part):
+    """200 uniform states of |X|_inf <= 1 (one draw, flown in RANDOM_PARTS parts). Returned to trim: run 'ok'
+    and |X(45 s)|_inf <= 0.01. Eq. 13 (normalised, over the 45 s run) at most 1% above LQR's on the same
+    nonlinear plant."""
+    X0 = np.random.default_rng(2024).uniform(-1.0, 1.0, (RANDOM_STATES, 4))
     worst = -math.inf
-    for x in X0:
+    for x in np.array_split(X0, RANDOM_PARTS)[part]:
         s0 = c182_model.norm.state_to_physical(x)
         r_snac = _fly(c182, c182_model, c182_trim, s0, registry.build("snac", _settings(c182)))
         r_lqr = _fly(c182, c182_model, c182_trim, s0, registry.build("lqr", _settings(c182)))
@@ -410,7 +416,7 @@ def test_random_states_return_to_trim_no_worse_than_lqr(c182, c182_model, c182_t
         ratio = r_snac.info["j_normalised"] / r_lqr.info["j_normalised"]
         worst = max(worst, ratio)
         assert ratio <= 1.01, f"X0 = {x}: SNAC Eq. 13 cost {ratio:.4f} x LQR"
-    print(f"worst SNAC/LQR Eq. 13 ratio over 200 states: {worst:.4f}")
+    print(f"worst SNAC/LQR Eq. 13 ratio over part {part} of the 200 states: {worst:.4f}")
 
 
 #: what a retrain promises on any machine, against the shipped critic (docs/snac.md, "Determinism"):
@@ -421,6 +427,7 @@ JPERF_RTOL = 0.03
 
 
 @pytest.mark.slow
+@pytest.mark.nightly  # a minute of training alone (docs/snac.md): the nightly workflow runs it
 def test_retrained_critic_agrees_with_the_shipped_one(c182, c182_model, c182_trim, critic):
     """Weights are not comparable across machines (CPU kernels change the rounding, training amplifies
     it: 1-7% relative norm between this machine and the one that trained the shipped critic), but what

@@ -1,5 +1,6 @@
-# Every night (and on demand): the full test suite, then the regression suite against the stored
-# baseline; the JUnit report and the HTML page of what moved are uploaded whatever the outcome.
+# Every night (and on demand): the full test suite, then its nightly tier (the reproducibility checks of
+# shipped artifacts that take minutes, `-m nightly`), then the regression suite against the stored baseline;
+# the JUnit report and the HTML page of what moved are uploaded whatever the outcome.
 # The commands are the README's ("Nightly regression").
 name: nightly
 on:
@@ -19,6 +20,8 @@ jobs:
         run: python3 -m venv .venv && .venv/bin/pip install -e '.[test]'
       - name: full test suite
         run: .venv/bin/python -m pytest
+      - name: nightly tests (a critic retrained and compared with the shipped one)
+        run: .venv/bin/python -m pytest -m nightly
       - name: regression against the baseline
         run: .venv/bin/harness regress regression/nightly.yaml --baseline regression/baseline --out runs/regress --junit runs/regress.junit.xml
       - name: upload the reports
