@@ -1,5 +1,6 @@
 """The test suite's wall time (issue 25, item 6): the fast subset (``pytest -m "not slow"``, target under 45 s)
-and the whole suite (README's ``python -m pytest``, target under 3 minutes), on 2 idle cores.
+and the whole suite (README's ``python -m pytest``, target under 3 minutes), on 2 idle cores. The nightly
+tier (``pytest -m nightly``, the critic's retraining) is in neither: the nightly workflow runs it.
 
     python benchmarks/bench_suite.py [--cold] [--fast-only] [-- PYTEST_ARGS...]
 
@@ -22,8 +23,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-#: (name, pytest arguments, target wall seconds)
-RUNS = (("fast subset", ["-m", "not slow"], 45.0), ("whole suite", [], 180.0))
+#: (name, pytest arguments, target wall seconds); the whole suite's run also lists its 15 slowest tests (pytest's
+#: --durations, which changes nothing else), the tests to look at when the figure grows
+RUNS = (("fast subset", ["-m", "not slow"], 45.0), ("whole suite", ["--durations=15"], 180.0))
 
 
 def _children_cpu_s() -> float:

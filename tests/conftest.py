@@ -22,6 +22,19 @@ def c182_model(c182):
     return controller_model(c182, 168.9, 1000.0)
 
 
+@pytest.fixture(scope="session")
+def loopback_cluster():
+    """One dask ``LocalCluster`` on 127.0.0.1 (one worker process of one thread) for the tests that compare a
+    cluster's rows with the process pool's: started once a session, its worker importing the harness once.
+    A test that takes it is marked ``xdist_group("loopback_cluster")`` (they then run on one pytest worker)."""
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        yield cluster
+
+
 def table3_initial(trim, row: int):
     """Table 3 initial conditions (physical), from the Table 2 scales."""
     s = trim.state

@@ -372,16 +372,14 @@ def test_a_worker_that_dies_is_recorded_failed_and_the_campaign_goes_on(tmp_path
 
 
 @pytest.mark.slow
-def test_workers_1_2_and_dask_give_identical_rows(tmp_path):
-    from dask.distributed import LocalCluster
-
+@pytest.mark.xdist_group("loopback_cluster")
+def test_workers_1_2_and_dask_give_identical_rows(tmp_path, loopback_cluster):
     p = write_campaign(tmp_path, samples=4)
     one = run_campaign(p, tmp_path / "w1", workers=1, progress=False, report=False)
     two = run_campaign(p, tmp_path / "w2", workers=2, progress=False, report=False)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
-        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-        remote = run_campaign(p, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False, report=False)
+    assert loopback_cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+    remote = run_campaign(p, tmp_path / "dask", scheduler=loopback_cluster.scheduler_address, progress=False,
+                          report=False)
     local = run_campaign(p, tmp_path / "local", scheduler="local", workers=1, progress=False, report=False)
     assert json.loads((tmp_path / "dask" / "campaign.json").read_text())["executor"]["kind"] == "dask.distributed"
     for other in (two, remote, local):

@@ -347,17 +347,14 @@ def test_two_batches_flown_at_once_each_step_only_their_own_runs(monkeypatch):
 
 
 @pytest.mark.slow
-def test_process_pool_local_scheduler_and_a_loopback_cluster_give_identical_snac_ndi_rows(tmp_path):
-    from dask.distributed import LocalCluster
-
+@pytest.mark.xdist_group("loopback_cluster")
+def test_process_pool_local_scheduler_and_a_loopback_cluster_give_identical_snac_ndi_rows(tmp_path, loopback_cluster):
     base = {**BASE, "controllers": ["snac_ndi+abc"]}
     p = write_campaign(tmp_path, base=base, samples=6)
     pool = run_campaign(p, tmp_path / "pool", workers=1, progress=False, report=False)
     local = run_campaign(p, tmp_path / "local", scheduler="local", workers=1, progress=False, report=False)
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None) as cluster:
-        remote = run_campaign(p, tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False,
-                              report=False)
+    remote = run_campaign(p, tmp_path / "dask", scheduler=loopback_cluster.scheduler_address, progress=False,
+                          report=False)
     assert (pool["status"] == "ok").all() and len(pool) == 6, pool["reason"].tolist()
     for other in (local, remote):
         pd.testing.assert_frame_equal(rows(other), rows(pool))
