@@ -1,4 +1,7 @@
 import math
+import os
+import shutil
+import tempfile
 
 import pytest
 
@@ -45,6 +48,24 @@ def table3_initial(trim, row: int):
                       theta=s.theta + math.radians(0.2 * 1.49)),
         4: s._replace(U=s.U + 25.0),
     }[row]
+
+
+def pytest_configure(config):
+    """The user cache (aircraft_models.cache: JSBSim's thrust maps and trim linearisations, trained critics) in
+    a folder of this session, made by the process that starts the session and inherited by pytest-xdist's
+    workers: what one test computes the others read, nothing is read from or written to the user's own cache
+    (each session starts cold, as CI does), and the folder goes at the end. numba's cache is its own
+    ($NUMBA_CACHE_DIR), untouched."""
+    from aircraft_models.cache import CACHE_ENV
+
+    if not hasattr(config, "workerinput"):
+        config.session_cache = tempfile.mkdtemp(prefix="harness-tests-cache-")
+        os.environ[CACHE_ENV] = config.session_cache
+
+
+def pytest_unconfigure(config):
+    if getattr(config, "session_cache", None):
+        shutil.rmtree(config.session_cache, ignore_errors=True)
 
 
 def pytest_addoption(parser):

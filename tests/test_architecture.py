@@ -6,6 +6,7 @@ since a cycle through a lazy import is still a cycle a reader must untangle.
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,9 +34,16 @@ def _resolve(name: str) -> str | None:
     return name or None
 
 
+@functools.cache
+def _tree(mod: str) -> ast.Module:
+    """``mod``'s syntax tree, parsed once for both tests (parsing every module is most of their time)."""
+    return ast.parse(MODULES[mod].read_text())
+
+
+@functools.cache
 def _imports(mod: str) -> list[tuple[str, list[str]]]:
     """(module imported, names taken from it) for every import statement of ``mod``."""
-    tree = ast.parse(MODULES[mod].read_text())
+    tree = _tree(mod)
     is_pkg = MODULES[mod].name == "__init__.py"
     out = []
     for node in ast.walk(tree):
@@ -94,8 +102,7 @@ def _private_reads(mod: str) -> list[str]:
     objects it does not own (``x._name`` where ``x`` is not ``self``/``cls``)."""
     found = [f"{target}.{n}" for target, names in _imports(mod) if _resolve(target) not in (None, mod)
              for n in names if n.startswith("_") and not n.startswith("__")]
-    tree = ast.parse(MODULES[mod].read_text())
-    for node in ast.walk(tree):
+    for node in ast.walk(_tree(mod)):
         if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
                 and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
             # a module-level private name of this module's own, through an alias, is not a cross-module read
