@@ -53,3 +53,24 @@ def test_nightly_is_scheduled_and_calls_the_readme_commands():
     paths = upload["with"]["path"].split()
     assert opts["--junit"] in paths and f"{opts['--out']}/report.html" in paths
     assert upload.get("if") == "always()"  # the reports matter most when the regression fails
+
+
+def test_the_nightly_tier_is_left_out_of_the_default_run_and_run_every_night():
+    """pyproject's addopts leave out the tests marked nightly; the nightly workflow runs them (the README's
+    command); each is marked slow too, so that the fast subset (`-m "not slow"`, which replaces addopts' -m)
+    leaves them out as well."""
+    import tomllib
+
+    addopts = shlex.split(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+                          ["addopts"])
+    assert addopts[addopts.index("-m") + 1] == "not nightly"
+    commands = [c.strip() for run in _runs(_load("nightly.yml")) for c in run.split("&&")]
+    assert ".venv/bin/python -m pytest -m nightly" in commands
+    nightly = 0
+    for path in (ROOT / "tests").glob("test_*.py"):
+        # the decorators above each test function, as one block of lines
+        for block in re.findall(r"((?:^@.*\n)+)(?:async )?def test_", path.read_text(), re.M):
+            if "@pytest.mark.nightly" in block:
+                nightly += 1
+                assert "@pytest.mark.slow" in block, f"{path.name}: a nightly test that is not marked slow"
+    assert nightly >= 1
