@@ -1,4 +1,7 @@
 import math
+import os
+import shutil
+import tempfile
 
 import pytest
 
@@ -22,6 +25,19 @@ def c182_model(c182):
     return controller_model(c182, 168.9, 1000.0)
 
 
+@pytest.fixture(scope="session")
+def loopback_cluster():
+    """One dask ``LocalCluster`` on 127.0.0.1 (one worker process of one thread) for the tests that compare a
+    cluster's rows with the process pool's: started once a session, its worker importing the harness once.
+    A test that takes it is marked ``xdist_group("loopback_cluster")`` (they then run on one pytest worker)."""
+    pytest.importorskip("dask.distributed")
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        yield cluster
+
+
 def table3_initial(trim, row: int):
     """Table 3 initial conditions (physical), from the Table 2 scales."""
     s = trim.state
@@ -32,6 +48,24 @@ def table3_initial(trim, row: int):
                       theta=s.theta + math.radians(0.2 * 1.49)),
         4: s._replace(U=s.U + 25.0),
     }[row]
+
+
+def pytest_configure(config):
+    """The user cache (aircraft_models.cache: JSBSim's thrust maps and trim linearisations, trained critics) in
+    a folder of this session, made by the process that starts the session and inherited by pytest-xdist's
+    workers: what one test computes the others read, nothing is read from or written to the user's own cache
+    (each session starts cold, as CI does), and the folder goes at the end. numba's cache is its own
+    ($NUMBA_CACHE_DIR), untouched."""
+    from aircraft_models.cache import CACHE_ENV
+
+    if not hasattr(config, "workerinput"):
+        config.session_cache = tempfile.mkdtemp(prefix="harness-tests-cache-")
+        os.environ[CACHE_ENV] = config.session_cache
+
+
+def pytest_unconfigure(config):
+    if getattr(config, "session_cache", None):
+        shutil.rmtree(config.session_cache, ignore_errors=True)
 
 
 def pytest_addoption(parser):
