@@ -249,41 +249,55 @@ def substeps(dt: float, wn: float) -> int:
 
 
 @kernel
-def rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset):
-    """d/dt of the plant state (module docstring): Eqs. 1-2 with the surface offset ``offset`` and
-    Eqs. 40-41; a ``stuck`` elevator servo does not move. The engine's lag (once, or ``two_stage``
-    twice) drives the propeller's thrust to the command at the present airspeed, as a throttle
-    re-set each step does (:func:`~aircraft_models.longitudinal.engine_thrust_kernel`)."""
-    T = engine_thrust_kernel(p, x[6], x[0])
-    d = derivatives_kernel(p, x[0], x[1], x[2], x[3], x[4] + offset, T)
-    out = np.empty(8)
-    out[0], out[1], out[2], out[3] = d[0], d[1], d[2], d[3]
+def rhs_kernel(p, U, W, Q, th, de, de_rate, T_e, T_s, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
+               offset):
+    """d/dt of the plant state (module docstring; its eight entries as scalars, returned as a tuple): Eqs.
+    1-2 with the surface offset ``offset`` and Eqs. 40-41; a ``stuck`` elevator servo does not move. The
+    engine's lag (once, or ``two_stage`` twice) drives the propeller's thrust to the command at the present
+    airspeed, as a throttle re-set each step does (:func:`~aircraft_models.longitudinal.engine_thrust_kernel`)."""
+    T = engine_thrust_kernel(p, T_e, U)
+    d = derivatives_kernel(p, U, W, Q, th, de + offset, T)
     if stuck:
-        out[4] = out[5] = 0.0
+        r4 = r5 = 0.0
     else:
-        out[4] = x[5]
-        out[5] = servo_accel_kernel(wn2, two_zeta_wn, de_cmd, x[4], x[5])
-    target = T_cmd - (T - x[6])  # the engine state whose thrust at this airspeed is the command
-    out[7] = engine_rate_kernel(inv_tau, target, x[7])
-    out[6] = engine_rate_kernel(inv_tau, x[7] if two_stage else target, x[6])
-    return out
+        r4, r5 = de_rate, servo_accel_kernel(wn2, two_zeta_wn, de_cmd, de, de_rate)
+    target = T_cmd - (T - T_e)  # the engine state whose thrust at this airspeed is the command
+    r7 = engine_rate_kernel(inv_tau, target, T_s)
+    r6 = engine_rate_kernel(inv_tau, T_s if two_stage else target, T_e)
+    return d[0], d[1], d[2], d[3], r4, r5, r6, r7
 
 
 @kernel
 def step_kernel(p, x, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, two_stage, de_min, de_max, stuck, offset):
     """One control step: ``n`` RK4 sub-steps holding the rate-limited elevator command ``de_cmd`` and
-    the clipped thrust command ``T_cmd``; the surface stops at its travel limits. Returns the new state."""
+    the clipped thrust command ``T_cmd``; the surface stops at its travel limits. Returns the new state
+    (a new array). The stages are scalars: arrays of eight would be allocated nine times a sub-step."""
     h = dt / n
+    hh, h6 = 0.5 * h, h / 6.0
+    x0, x1, x2, x3, x4, x5, x6, x7 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     for _ in range(n):
-        k1 = rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
-        k2 = rhs_kernel(p, x + 0.5 * h * k1, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
-                        offset)
-        k3 = rhs_kernel(p, x + 0.5 * h * k2, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
-                        offset)
-        k4 = rhs_kernel(p, x + h * k3, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
-                        offset)
-        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        if x[4] > de_max or x[4] < de_min:  # surface against its stop
-            x[4] = min(max(x[4], de_min), de_max)
-            x[5] = 0.0
-    return x
+        a0, a1, a2, a3, a4, a5, a6, a7 = rhs_kernel(p, x0, x1, x2, x3, x4, x5, x6, x7, de_cmd, T_cmd, wn2,
+                                                    two_zeta_wn, inv_tau, two_stage, stuck, offset)
+        b0, b1, b2, b3, b4, b5, b6, b7 = rhs_kernel(
+            p, x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4, x5 + hh * a5, x6 + hh * a6,
+            x7 + hh * a7, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
+        c0, c1, c2, c3, c4, c5, c6, c7 = rhs_kernel(
+            p, x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4, x5 + hh * b5, x6 + hh * b6,
+            x7 + hh * b7, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
+        d0, d1, d2, d3, d4, d5, d6, d7 = rhs_kernel(
+            p, x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, x5 + h * c5, x6 + h * c6,
+            x7 + h * c7, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
+        x0 = x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        x1 = x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        x2 = x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+        x3 = x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)
+        x4 = x4 + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4)
+        x5 = x5 + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5)
+        x6 = x6 + h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6)
+        x7 = x7 + h6 * (a7 + 2.0 * b7 + 2.0 * c7 + d7)
+        if x4 > de_max or x4 < de_min:  # surface against its stop
+            x4 = min(max(x4, de_min), de_max)
+            x5 = 0.0
+    out = np.empty(8)
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = x0, x1, x2, x3, x4, x5, x6, x7
+    return out

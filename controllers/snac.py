@@ -233,54 +233,80 @@ class Critic:
         return h @ Wt + b
 
 
+#: index steps as unsigned integers: numba wraps a signed index around (a negative one counts from the end)
+#: at every access, an unsigned one it takes as it is, and the critic's forward pass is mostly indexing
+_U0, _U1, _U2, _U3, _U4 = (np.uint64(i) for i in range(5))
+
+
 @kernel
 def critic_kernel(flat, shapes, x1, x2, x3, x4):
     """The critic's forward pass lambda(X) (:class:`Critic`): the four subnetworks in lockstep, one
     accumulator each, in the layout of :meth:`Critic._pack`; tanh on every layer but the last. Each
     neuron sums its inputs in order, then its bias, as the fused network does (the same numbers);
-    four independent sums a step instead of one long chain: 40% faster."""
+    four independent sums a step instead of one long chain: 40% faster. A layer's tanh is one loop over
+    its outputs, which the compiler vectorises (:func:`_tanh` calls no library function)."""
     width = 4
     for i in range(shapes.shape[0]):
         width = max(width, shapes[i, 0])
     buf = np.empty(8 * width)  # a layer's input in one half, its output in the other: [neuron][subnetwork]
-    h, o = 0, 4 * width
+    h, o = _U0, np.uint64(4 * width)
     for s in range(4):
         buf[s], buf[4 + s], buf[8 + s], buf[12 + s] = x1, x2, x3, x4
-    at = 0
+    at = _U0
     last = shapes.shape[0] - 1
     for i in range(shapes.shape[0]):
-        n_out, n_in = shapes[i, 0], shapes[i, 1]
-        bias = at + n_out * n_in * 4
+        n_out, n_in = np.uint64(shapes[i, 0]), np.uint64(shapes[i, 1])
+        bias = at + n_out * n_in * _U4
         for n in range(n_out):
             a0 = a1 = a2 = a3 = 0.0
-            w = at + n * n_in * 4
+            w = at + n * n_in * _U4
             for j in range(n_in):
-                q = h + 4 * j
+                q = h + _U4 * j
                 a0 += flat[w] * buf[q]
-                a1 += flat[w + 1] * buf[q + 1]
-                a2 += flat[w + 2] * buf[q + 2]
-                a3 += flat[w + 3] * buf[q + 3]
-                w += 4
-            b = bias + 4 * n
-            a0 += flat[b]
-            a1 += flat[b + 1]
-            a2 += flat[b + 2]
-            a3 += flat[b + 3]
-            p = o + 4 * n
-            if i < last:
-                buf[p], buf[p + 1], buf[p + 2], buf[p + 3] = _tanh(a0), _tanh(a1), _tanh(a2), _tanh(a3)
-            else:
-                buf[p], buf[p + 1], buf[p + 2], buf[p + 3] = a0, a1, a2, a3
-        at = bias + 4 * n_out
+                a1 += flat[w + _U1] * buf[q + _U1]
+                a2 += flat[w + _U2] * buf[q + _U2]
+                a3 += flat[w + _U3] * buf[q + _U3]
+                w += _U4
+            b = bias + _U4 * n
+            p = o + _U4 * n
+            buf[p], buf[p + _U1] = a0 + flat[b], a1 + flat[b + _U1]
+            buf[p + _U2], buf[p + _U3] = a2 + flat[b + _U2], a3 + flat[b + _U3]
+        if i < last:
+            for k in range(o, o + _U4 * n_out):
+                buf[k] = _tanh(buf[k])
+        at = bias + _U4 * n_out
         h, o = o, h
-    return buf[h], buf[h + 1], buf[h + 2], buf[h + 3]
+    return buf[h], buf[h + _U1], buf[h + _U2], buf[h + _U3]
+
+
+# exp(x) = 2^k exp(r), x = k ln 2 + r, |r| <= ln(2)/2, after fdlibm's e_exp.c (Sun Microsystems, 1993): ln 2 in
+# two parts (k ln2_hi exact), and the Remez coefficients of its rational form exp(r) = 1 + r + r c / (2 - c),
+# c = r - r^2 (P1 + r^2 (P2 + ... + r^2 P5)), within one ulp
+_LN2_HI, _LN2_LO, _INV_LN2 = 6.93147180369123816490e-01, 1.90821492927058770002e-10, 1.44269504088896338700e+00
+_P1, _P2, _P3 = 1.66666666666666019037e-01, -2.77777777770155933842e-03, 6.61375632143793436117e-05
+_P4, _P5 = -1.65339022054652515390e-06, 4.13813679705723846039e-08
+_ROUND = 6755399441055744.0  # 1.5 * 2^52: y + _ROUND rounds y to an integer, kept in the low bits of the sum
+_ROUND_BITS = int(np.float64(_ROUND).view(np.int64))
 
 
 @kernel
 def _tanh(a: float) -> float:
-    """tanh(a) as 1 - 2 / (exp(2a) + 1): half the time of libm's tanh, within 4e-16 of it (absolute), and
-    +-1 without overflow at the tails. The critic's 64 tanh a call were two thirds of its time."""
-    return 1.0 - 2.0 / (math.exp(2.0 * a) + 1.0)
+    """tanh(a) as 1 - 2 / (exp(2a) + 1), exp as fdlibm takes it (above) with its one division folded into
+    this one: within 4e-16 of libm's tanh (absolute, as with libm's exp in the same formula), exactly +-1
+    beyond |a| = 20 and NaN for NaN. No library call, so that a loop over a layer's outputs runs four lanes
+    at a time: the critic's 64 tanh a call were two thirds of its time."""
+    x = 2.0 * min(max(a, -20.0), 20.0)  # no inf - inf below (NaN stays NaN)
+    t = x * _INV_LN2 + _ROUND
+    k = t - _ROUND  # the integer nearest x / ln 2
+    r = (x - k * _LN2_HI) - k * _LN2_LO
+    z = r * r
+    c = r - z * (_P1 + z * (_P2 + z * (_P3 + z * (_P4 + z * _P5))))
+    # 2^k from its bits (|k| <= 58: a normal number)
+    bits = np.float64(t).view(np.int64) - _ROUND_BITS
+    scale = np.int64((bits + 1023) << 52).view(np.float64)
+    d = 2.0 - c  # exp(2a) = scale (2 + 2r - c) / d
+    th = 1.0 - 2.0 * d / (scale * (2.0 + 2.0 * r - c) + d)
+    return 1.0 if a > 20.0 else (-1.0 if a < -20.0 else th)  # selects, not branches: the loop vectorises
 
 
 def optimal_control(critic: Critic, model: AffineModel, x) -> tuple[float, float]:
