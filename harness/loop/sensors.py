@@ -65,17 +65,29 @@ def sensor_chain_kernel(t, ring, count, specs, noise):
     (signal units; element ``i`` at ``i % len(ring)``, the newest is this step's), ``noise`` this
     step's unit draw of each entry. An entry before its onset changes nothing; a delay reads the true
     signal ``delay_steps`` samples back (the first sample until there are that many)."""
-    size = ring.shape[0]
-    v = ring[(count - 1) % size]
-    for i in range(specs.shape[0]):
-        if t + 1e-9 < specs[i, 4]:
+    return channel_sensed_kernel(t, ring.reshape((1, ring.shape[0])), 0, count,
+                                 specs.reshape((1, specs.shape[0], specs.shape[1])), specs.shape[0],
+                                 noise.reshape((1, noise.shape[0], 1)), 0)
+
+
+@kernel
+def channel_sensed_kernel(t, rings, c, count, specs, n_specs, noise, k):
+    """:func:`sensor_chain_kernel` of channel ``c`` of a compiled loop's tables, indexed in place (a view of
+    each table a channel a step cost as much as the chain): ``rings[c]`` its ring, its first ``n_specs``
+    entries ``specs[c]``, the draws ``noise[c, :, k]``."""
+    size = rings.shape[1]
+    j = count - 1
+    v = rings[c, j if j < size else j % size]  # a compiled loop's ring holds the whole run: no division
+    for i in range(n_specs):
+        if t + 1e-9 < specs[c, i, 4]:
             continue
-        delay = int(specs[i, 2])
+        delay = int(specs[c, i, 2])
         if delay > 0:
-            v = ring[(count - 1 - delay if count > delay else 0) % size]
-        v = v + specs[i, 0] + specs[i, 1] * noise[i]
-        if specs[i, 3] > 0:
-            v = specs[i, 3] * round(v / specs[i, 3])
+            j = count - 1 - delay if count > delay else 0
+            v = rings[c, j if j < size else j % size]
+        v = v + specs[c, i, 0] + specs[c, i, 1] * noise[c, i, k]
+        if specs[c, i, 3] > 0:
+            v = specs[c, i, 3] * round(v / specs[c, i, 3])
     return v
 
 

@@ -26,7 +26,7 @@ from controllers import compiled
 from controllers.base import Reference
 from controllers.compiled import step_kernel, telemetry_kernel
 from harness.loop.records import reference_table
-from harness.loop.sensors import sensor_chain_kernel
+from harness.loop.sensors import channel_sensed_kernel
 
 __all__ = ["record_kernel", "control_step_kernel", "prepare_run"]
 
@@ -68,15 +68,25 @@ def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, sna
         sU, sW = U - wu, W - ww
         log[jl + n_ch, k], log[jl + n_ch + 1, k] = wu, ww
     if n_ch:
-        vals = np.empty(6)
-        vals[0], vals[1], vals[2], vals[3], vals[4], vals[5] = sU, sW, sQ, sth, sUd, sQd
-        for c in range(n_ch):
+        for c in range(n_ch):  # a signal has one channel: each reads the true value (no array a step)
             i, scale, ns = int(chans[c, 0]), chans[c, 1], int(chans[c, 2])
-            hist[c, k] = vals[i] * scale
-            v = sensor_chain_kernel(k * dt, hist[c], k + 1, specs[c, :ns], noise[c, :ns, k])
+            true = sU if i == 0 else sW if i == 1 else sQ if i == 2 else sth if i == 3 else sUd if i == 4 else sQd
+            hist[c, k] = true * scale
+            v = channel_sensed_kernel(k * dt, hist, c, k + 1, specs, ns, noise, k)
             log[jl + c, k] = v
-            vals[i] = v / scale
-        sU, sW, sQ, sth, sUd, sQd = vals[0], vals[1], vals[2], vals[3], vals[4], vals[5]
+            v = v / scale
+            if i == 0:
+                sU = v
+            elif i == 1:
+                sW = v
+            elif i == 2:
+                sQ = v
+            elif i == 3:
+                sth = v
+            elif i == 4:
+                sUd = v
+            else:
+                sQd = v
     cmd_de, cmd_T = step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, sU, sW, sQ, sth, sUd, sQd,
                                 de_a, T_a, rU, rth, k == 0, dt)
     record_kernel(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
