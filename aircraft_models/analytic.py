@@ -35,7 +35,7 @@ from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint, trim_level_flight
 from .wind import AtmosphereSpec, BodyWind
 
-__all__ = ["AnalyticPlant", "rhs_kernel", "step_kernel", "substeps"]
+__all__ = ["AnalyticPlant", "rates_kernel", "rhs_kernel", "step_kernel", "substeps"]
 #: the actuators' constants in :attr:`AnalyticView.actuators`, in order
 ACTUATOR_COLUMNS = ("wn2", "two_zeta_wn", "inv_tau", "de_min", "de_max", "T_min", "T_max", "rate", "two_stage")
 #: the length of the integrated state (the module docstring)
@@ -249,10 +249,20 @@ def substeps(dt: float, wn: float) -> int:
 
 
 @kernel
-def rhs_kernel(p, U, W, Q, th, de, de_rate, T_e, T_s, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
-               offset):
-    """d/dt of the plant state (module docstring; its eight entries as scalars, returned as a tuple): Eqs.
-    1-2 with the surface offset ``offset`` and Eqs. 40-41; a ``stuck`` elevator servo does not move. The
+def rhs_kernel(p, x, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset):
+    """d/dt of the plant state ``x`` (module docstring) as an array: :func:`rates_kernel`."""
+    out = np.empty(8)
+    out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = rates_kernel(
+        p, x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage,
+        stuck, offset)
+    return out
+
+
+@kernel
+def rates_kernel(p, U, W, Q, th, de, de_rate, T_e, T_s, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck,
+                 offset):
+    """d/dt of the plant state (module docstring), its eight entries as scalars and the rates as a tuple:
+    Eqs. 1-2 with the surface offset ``offset`` and Eqs. 40-41; a ``stuck`` elevator servo does not move. The
     engine's lag (once, or ``two_stage`` twice) drives the propeller's thrust to the command at the present
     airspeed, as a throttle re-set each step does (:func:`~aircraft_models.longitudinal.engine_thrust_kernel`)."""
     T = engine_thrust_kernel(p, T_e, U)
@@ -276,15 +286,15 @@ def step_kernel(p, x, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, two_stage
     hh, h6 = 0.5 * h, h / 6.0
     x0, x1, x2, x3, x4, x5, x6, x7 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     for _ in range(n):
-        a0, a1, a2, a3, a4, a5, a6, a7 = rhs_kernel(p, x0, x1, x2, x3, x4, x5, x6, x7, de_cmd, T_cmd, wn2,
-                                                    two_zeta_wn, inv_tau, two_stage, stuck, offset)
-        b0, b1, b2, b3, b4, b5, b6, b7 = rhs_kernel(
+        a0, a1, a2, a3, a4, a5, a6, a7 = rates_kernel(p, x0, x1, x2, x3, x4, x5, x6, x7, de_cmd, T_cmd, wn2,
+                                                      two_zeta_wn, inv_tau, two_stage, stuck, offset)
+        b0, b1, b2, b3, b4, b5, b6, b7 = rates_kernel(
             p, x0 + hh * a0, x1 + hh * a1, x2 + hh * a2, x3 + hh * a3, x4 + hh * a4, x5 + hh * a5, x6 + hh * a6,
             x7 + hh * a7, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
-        c0, c1, c2, c3, c4, c5, c6, c7 = rhs_kernel(
+        c0, c1, c2, c3, c4, c5, c6, c7 = rates_kernel(
             p, x0 + hh * b0, x1 + hh * b1, x2 + hh * b2, x3 + hh * b3, x4 + hh * b4, x5 + hh * b5, x6 + hh * b6,
             x7 + hh * b7, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
-        d0, d1, d2, d3, d4, d5, d6, d7 = rhs_kernel(
+        d0, d1, d2, d3, d4, d5, d6, d7 = rates_kernel(
             p, x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3, x4 + h * c4, x5 + h * c5, x6 + h * c6,
             x7 + h * c7, de_cmd, T_cmd, wn2, two_zeta_wn, inv_tau, two_stage, stuck, offset)
         x0 = x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
