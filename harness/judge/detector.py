@@ -73,20 +73,26 @@ def _refine_kernel(tt, r, lo, hi, points, stride):
     ec, es = np.cos(two_pi * g * h), np.sin(two_pi * g * h)  # per-sample rotation of each frequency
     pc, ps = np.empty(points), np.empty(points)
     sc, ss = np.zeros(points), np.zeros(points)
+    due = 0  # samples to the next exact evaluation (i % stride, without a division a sample)
     for i in range(n):
-        if i % stride == 0:
-            for j in range(points):
-                a = two_pi * (g[j] * tt[i])
-                pc[j], ps[j] = math.cos(a), math.sin(a)
-        else:
-            for j in range(points):
-                c = pc[j] * ec[j] - ps[j] * es[j]
-                ps[j] = ps[j] * ec[j] + pc[j] * es[j]
-                pc[j] = c
         ri = r[i]
-        for j in range(points):
-            sc[j] += ri * pc[j]
-            ss[j] += ri * ps[j]
+        if due == 0:
+            ti = tt[i]
+            for j in range(points):
+                a = two_pi * (g[j] * ti)
+                c, s = math.cos(a), math.sin(a)
+                pc[j], ps[j] = c, s
+                sc[j] += ri * c
+                ss[j] += ri * s
+            due = stride
+        else:
+            for j in range(points):  # the phasor rotated and summed in one pass
+                c = pc[j] * ec[j] - ps[j] * es[j]
+                s = ps[j] * ec[j] + pc[j] * es[j]
+                pc[j], ps[j] = c, s
+                sc[j] += ri * c
+                ss[j] += ri * s
+        due -= 1
     best, f = -1.0, lo
     for j in range(points):
         m = math.hypot(sc[j], ss[j])
@@ -105,11 +111,14 @@ def _design_kernel(x, f, harmonics, stride, A):
     h = (x[n - 1] - x[0]) / (n - 1)
     ec, es = math.cos(w * h), math.sin(w * h)
     c1 = s1 = 0.0
+    due = 0  # samples to the next exact evaluation
     for i in range(n):
-        if i % stride == 0:
+        if due == 0:
             c1, s1 = math.cos(w * x[i]), math.sin(w * x[i])
+            due = stride
         else:
             c1, s1 = c1 * ec - s1 * es, s1 * ec + c1 * es
+        due -= 1
         xi = x[i]
         A[0, i], A[1, i], A[2, i] = 1.0, xi, xi * xi
         c, s = c1, s1
@@ -137,19 +146,20 @@ def _normals_kernel(A, y):
         XS = np.zeros((2, H + 1))
         YC = np.zeros(H + 1)  # sums of y cos(k theta), y sin(k theta)
         YS = np.zeros(H + 1)
-        X = np.zeros(5)  # sums of x^p, p = 0..4
-        Y = np.zeros(3)  # sums of y x^p, p = 0..2
-        # one sum per loop, over the samples, several independent sums in each (no serial dependency)
+        # one sum per loop, over the samples, several independent sums in each (no serial dependency), each in
+        # a register: sums of x^p, p = 0..4, and of y x^p, p = 0..2
         x, x2 = A[1], A[2]
+        X0 = X1 = X2 = X3 = X4 = Y0 = Y1 = Y2 = 0.0
         for i in range(i0, i1):
-            X[0] += 1.0
-            X[1] += x[i]
-            X[2] += x2[i]
-            X[3] += x2[i] * x[i]
-            X[4] += x2[i] * x2[i]
-            Y[0] += y[i]
-            Y[1] += y[i] * x[i]
-            Y[2] += y[i] * x2[i]
+            X0 += 1.0
+            X1 += x[i]
+            X2 += x2[i]
+            X3 += x2[i] * x[i]
+            X4 += x2[i] * x2[i]
+            Y0 += y[i]
+            Y1 += y[i] * x[i]
+            Y2 += y[i] * x2[i]
+        X, Y = (X0, X1, X2, X3, X4), (Y0, Y1, Y2)
         for k in range(1, H + 1):
             ck, sk = A[1 + 2 * k], A[2 + 2 * k]
             c0 = s0 = c1 = s1 = c2 = s2 = cy = sy = 0.0
