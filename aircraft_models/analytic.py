@@ -35,7 +35,7 @@ from .states import Controls, LongitudinalState, Observation
 from .trim import TrimPoint, trim_level_flight
 from .wind import AtmosphereSpec, BodyWind
 
-__all__ = ["AnalyticPlant", "rates_kernel", "rhs_kernel", "step_kernel", "substeps"]
+__all__ = ["AnalyticPlant", "rates_kernel", "rhs_kernel", "step_into_kernel", "step_kernel", "substeps"]
 #: the actuators' constants in :attr:`AnalyticView.actuators`, in order
 ACTUATOR_COLUMNS = ("wn2", "two_zeta_wn", "inv_tau", "de_min", "de_max", "T_min", "T_max", "rate", "two_stage")
 #: the length of the integrated state (the module docstring)
@@ -281,7 +281,18 @@ def rates_kernel(p, U, W, Q, th, de, de_rate, T_e, T_s, de_cmd, T_cmd, wn2, two_
 def step_kernel(p, x, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, two_stage, de_min, de_max, stuck, offset):
     """One control step: ``n`` RK4 sub-steps holding the rate-limited elevator command ``de_cmd`` and
     the clipped thrust command ``T_cmd``; the surface stops at its travel limits. Returns the new state
-    (a new array). The stages are scalars: arrays of eight would be allocated nine times a sub-step."""
+    (a new array): :func:`step_into_kernel`."""
+    out = np.empty(8)
+    step_into_kernel(p, x, out, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, two_stage, de_min, de_max, stuck,
+                     offset)
+    return out
+
+
+@kernel
+def step_into_kernel(p, x, out, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, two_stage, de_min, de_max, stuck,
+                     offset):
+    """:func:`step_kernel` writing the new state into ``out`` (which may be ``x``): a compiled loop keeps its
+    state in one array. The stages are scalars: arrays of eight would be allocated nine times a sub-step."""
     h = dt / n
     hh, h6 = 0.5 * h, h / 6.0
     x0, x1, x2, x3, x4, x5, x6, x7 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
@@ -308,6 +319,4 @@ def step_kernel(p, x, de_cmd, T_cmd, dt, n, wn2, two_zeta_wn, inv_tau, two_stage
         if x4 > de_max or x4 < de_min:  # surface against its stop
             x4 = min(max(x4, de_min), de_max)
             x5 = 0.0
-    out = np.empty(8)
     out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7] = x0, x1, x2, x3, x4, x5, x6, x7
-    return out

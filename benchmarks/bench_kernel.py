@@ -54,7 +54,12 @@ def main() -> None:
             for k in range(camp.n_samples):
                 sc = camp.scenario(k).model_copy(update={"controllers": [entry]})
                 plans, real = [], fl.plan  # the plan simulate makes for the run, captured as it plans it
-                fl.plan = lambda *args, **kw: plans.append(real(*args, **kw)) or plans[-1]  # type: ignore[assignment]
+
+                def capture(*args, real=real, plans=plans, **kw):
+                    plans.append(real(*args, **kw))
+                    return plans[-1]
+
+                fl.plan = capture  # type: ignore[assignment]
                 try:
                     outcome = run_mod.run_scenario(sc)  # warms the caches (critic, compiled kernels)
                 finally:

@@ -300,7 +300,8 @@ def _tanh(a: float) -> float:
     k = t - _ROUND  # the integer nearest x / ln 2
     r = (x - k * _LN2_HI) - k * _LN2_LO
     z = r * r
-    c = r - z * (_P1 + z * (_P2 + z * (_P3 + z * (_P4 + z * _P5))))
+    z2 = z * z  # the polynomial in z by Estrin's scheme: a shorter chain than Horner's, the same accuracy
+    c = r - z * ((_P1 + z * _P2) + z2 * ((_P3 + z * _P4) + z2 * _P5))
     # 2^k from its bits (|k| <= 58: a normal number)
     bits = np.float64(t).view(np.int64) - _ROUND_BITS
     scale = np.int64((bits + 1023) << 52).view(np.float64)

@@ -131,6 +131,31 @@ def test_thrust_and_elevator_failures_act_on_the_airframe(c182, c182_trim):
     assert accel("elevator_scale", 0.5).Qdot > 0.1
 
 
+def test_rk4_step_is_rk4_of_the_rates(c182, c182_trim):
+    """The compiled step (its stages as scalars) is the classical RK4 of rhs_kernel, sub-steps and the
+    surface's stop included, to round-off."""
+    from aircraft_models.analytic import rhs_kernel, step_kernel
+
+    p = LongitudinalDynamics(c182, 1000.0, c182_trim.state.U).p
+    x = np.array([*map(float, c182_trim.state), 0.39, 0.5, 200.0, 210.0])  # near the 0.4 rad stop, moving
+    args = (334.9, 21.96, 2.0, True, False, 0.01)  # wn^2, 2 zeta wn, 1/tau, two stages, not stuck, offset
+    for n in (1, 3):
+        h, ref = 0.02 / n, x.copy()
+        for _ in range(n):
+            k1 = rhs_kernel(p, ref, 0.45, 400.0, *args)
+            k2 = rhs_kernel(p, ref + 0.5 * h * k1, 0.45, 400.0, *args)
+            k3 = rhs_kernel(p, ref + 0.5 * h * k2, 0.45, 400.0, *args)
+            k4 = rhs_kernel(p, ref + h * k3, 0.45, 400.0, *args)
+            ref = ref + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            if ref[4] > 0.4:
+                ref[4], ref[5] = 0.4, 0.0
+        got = step_kernel(p, x, 0.45, 400.0, 0.02, n, args[0], args[1], args[2], args[3], -0.4, 0.4, args[4],
+                          args[5])
+        assert np.allclose(got, ref, rtol=1e-14, atol=1e-14)
+        assert got[4] == 0.4 and got[5] == 0.0  # it reached the stop
+        assert np.array_equal(x[4:6], [0.39, 0.5])  # the state handed in is not changed
+
+
 def test_impossible_trim_is_refused(c182):
     with pytest.raises(TrimError, match="thrust"):
         trim_level_flight(c182, 320.0, 1000.0)  # needs more thrust than the engine's ceiling

@@ -111,6 +111,25 @@ def test_numpy_critic_matches_torch(critic, c182):
     assert np.all(np.abs(scalar - ref) <= tol)
 
 
+def test_compiled_critic_is_the_fused_network(critic):
+    """critic_kernel (four subnetworks in lockstep, its own tanh) against the fused network in numpy
+    (costate_batch: matrix products and numpy's tanh), to round-off over the trained domain and beyond."""
+    X = np.random.default_rng(2).uniform(-2, 2, (300, 4)) * np.array([1, 1, 10, 1])
+    ref = critic.costate_batch(X)
+    scalar = np.array([critic.costate(*x) for x in X])
+    assert np.all(np.abs(scalar - ref) <= 1e-12 * np.maximum(1.0, np.abs(ref).max(axis=0)))
+
+
+def test_critic_tanh_is_tanh_to_round_off():
+    """The critic's activation (no library call, so that the compiler vectorises a layer): within 4e-16 of
+    numpy's tanh, exactly +-1 beyond |a| = 20 and at infinity, NaN for NaN."""
+    a = np.concatenate([np.linspace(-22.0, 22.0, 20001), [0.0, -0.0, 1e-300, -1e-17, 19.06, -18.4]])
+    got = np.array([snac._tanh(v) for v in a])
+    assert np.abs(got - np.tanh(a)).max() <= 4e-16
+    assert [snac._tanh(v) for v in (20.5, -20.5, 1e300, -1e300, math.inf, -math.inf)] == [1, -1, 1, -1, 1, -1]
+    assert math.isnan(snac._tanh(math.nan))
+
+
 def test_critic_is_zero_at_trim(critic):
     assert max(abs(v) for v in critic.costate(0.0, 0.0, 0.0, 0.0)) < 1e-12
     assert isinstance(critic.costate(0.1, 0.2, 0.3, 0.4), tuple)

@@ -1,6 +1,6 @@
 """The analytic closed loop in one compiled loop: the fast path of :func:`harness.loop.simulate.simulate`.
 
-:func:`fly_kernel` flies the analytic plant (:func:`aircraft_models.analytic.step_kernel`, the wind of
+:func:`fly_kernel` flies the analytic plant (:func:`aircraft_models.analytic.step_into_kernel`, the wind of
 :mod:`aircraft_models.wind`'s kernels) with NDI or SNAC-NDI, optionally with either bias corrector,
 through the one control step of both compiled loops (:func:`harness.loop.step.control_step_kernel`:
 air data, sensors, controller, record, telemetry), in the order :func:`harness.loop.pyloop.fly` calls
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aircraft_models.actuators import rate_limit_kernel
-from aircraft_models.analytic import AnalyticPlant, AnalyticView, step_kernel
+from aircraft_models.analytic import AnalyticPlant, AnalyticView, step_into_kernel
 from aircraft_models.jit import kernel, parallel_kernel, prange
 from aircraft_models.longitudinal import PARAMS, derivatives_kernel, engine_thrust_kernel
 from aircraft_models.plant import Plant, violation_kernel
@@ -226,8 +226,8 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
         t_plant += dt
         # the plant step: rate limiter, clipped thrust, RK4 with servo sub-steps (Eqs. 1-2, 40-41)
         de_lim = rate_limit_kernel(de_lim, cmd_de, rate * dt)
-        x = step_kernel(p, x, de_lim, min(max(cmd_T, pc[_T_MIN]), pc[_T_MAX]), dt, nsub, pc[_WN2], pc[_TZW],
-                        pc[_INV_TAU], pc[_TWO_STAGE] != 0.0, pc[_DE_MIN], pc[_DE_MAX], stuck, offset)
+        step_into_kernel(p, x, x, de_lim, min(max(cmd_T, pc[_T_MIN]), pc[_T_MAX]), dt, nsub, pc[_WN2], pc[_TZW],
+                         pc[_INV_TAU], pc[_TWO_STAGE] != 0.0, pc[_DE_MIN], pc[_DE_MAX], stuck, offset)
         U, W, Q, th = x[0], x[1], x[2], x[3]
         T_p = engine_thrust_kernel(p, x[6], U)
         de_a, T_a = x[4] + offset, T_p * P[pi, _THRUST_SCALE]
