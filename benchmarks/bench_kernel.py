@@ -53,7 +53,8 @@ def main() -> None:
             steps = 0
             for k in range(camp.n_samples):
                 sc = camp.scenario(k).model_copy(update={"controllers": [entry]})
-                plans, real = [], fl.plan  # the plan simulate makes for the run, captured as it plans it
+                plans: list = []
+                real = fl.plan  # the plan simulate makes for the run, captured as it plans it
 
                 def capture(*args, real=real, plans=plans, **kw):
                     plans.append(real(*args, **kw))
