@@ -129,6 +129,8 @@ def pitch_beyond_kernel(c, x1, x2, wash, cm_alpha2, thrust):
     ``Omega_3 Cm_alpha2 (alpha - alpha_t)^2 / Q_max``. ``k``: the prop wash at the propeller's ``thrust``
     (lbf) beyond Eq. 6's elevator power (the trim's thrust coefficient, growing with qbar as if the thrust
     did), ``wash (T - T_t V^2 / V_t^2) / T_s``."""
+    if wash == 0.0 and cm_alpha2 == 0.0:  # the paper's model: nothing beyond Eq. 6, and two atan2 a call saved
+        return 0.0, 0.0
     U, W = c[0] + x1 * c[6], c[1] + x2 * c[7]
     V2 = U * U + W * W
     da = math.atan2(W, U) - math.atan2(c[1], c[0])
