@@ -37,6 +37,7 @@ from .ndi import (
     invert_exact_kernel,
     pseudo_controls_kernel,
 )
+from .snac import critic_scratch
 from .snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kernel, snac_rates_kernel
 
 # the state array: gains, gain rejections, the SNAC reference model, the last reference, the last
@@ -203,7 +204,8 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
               snac_c[17], snac_c[18], snac_c[19], snac_c[20], snac_c[21], snac_c[22], snac_c[23], snac_c[24],
               snac_c[25], snac_c[26], snac_c[27], snac_c[28], snac_c[29], snac_c[30], snac_c[31])
         rct = (rc[0], rc[1])
-        xd = snac_rates_kernel(sc, flat, shapes, rct, xm0, xm1, xm2, xm3)
+        buf = np.empty(critic_scratch(shapes))  # the critic's room, one for both of its calls
+        xd = snac_rates_kernel(sc, flat, shapes, rct, xm0, xm1, xm2, xm3, buf)
         q_over_th = cp[CP_Q_OVER_TH]
         s = xm2 * q_over_th if eq23 else xm2
         ku, kq, kth, rej = select_gains_kernel(ku, kq, kth, xm0, xd[0], s, xm3, xd[2] * q_over_th,
@@ -213,7 +215,7 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
         st[ST_REJ] += rej
         if mode != 3:
             a1, a2, a3, a4 = advance_model_kernel(sc, flat, shapes, rct, xm0, xm1, xm2, xm3,
-                                                  xd[0], xd[1], xd[2], xd[3], dt)
+                                                  xd[0], xd[1], xd[2], xd[3], dt, buf)
             st[ST_XM0], st[ST_XM1], st[ST_XM2], st[ST_XM3] = a1, a2, a3, a4
     nu1, nu3 = pseudo_controls_kernel(ku, kq, kth, x3, e1, e2, cp[CP_Y2DOT_TRIM], cp[CP_Q_OVER_TH], eq23)
     have_cmd = st[ST_HAVE_CMD] != 0.0

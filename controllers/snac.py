@@ -52,7 +52,7 @@ from .base import QC_PAPER, RC_PAPER, ControllerSettings, Reference
 __all__ = ["CACHE_ENV", "Critic", "CriticArtifactError", "CriticNotFoundError", "FINGERPRINT_SOURCES", "FORMAT_VERSION",
            "LQRController", "MAX_METADATA_BYTES", "NORMALISATION_KEYS", "REQUIRED_KEYS", "SHIPPED_DIR",
            "SNACController", "SNACSettings", "TRIM_KEYS", "TRIM_MATCH_RTOL", "artifact_key", "artifact_payload",
-           "cache_dir", "cached_critic", "critic_kernel", "critic_provenance", "critic_settings",
+           "cache_dir", "cached_critic", "critic_kernel", "critic_scratch", "critic_provenance", "critic_settings",
            "design_trim_metadata", "eq14", "load_critic", "lqr_costate_matrix", "lqr_from_settings",
            "model_fingerprint", "optimal_control", "read_artifact", "search_dirs", "snac_from_settings"]
 
@@ -239,17 +239,25 @@ _U0, _U1, _U2, _U3, _U4 = (np.uint64(i) for i in range(5))
 
 
 @kernel
-def critic_kernel(flat, shapes, x1, x2, x3, x4):
+def critic_scratch(shapes):
+    """The room :func:`critic_kernel` works in for a critic of layer ``shapes``: two layers of four subnetworks."""
+    width = 4
+    for i in range(shapes.shape[0]):
+        width = max(width, shapes[i, 0])
+    return 8 * width
+
+
+@kernel
+def critic_kernel(flat, shapes, x1, x2, x3, x4, buf=None):
     """The critic's forward pass lambda(X) (:class:`Critic`): the four subnetworks in lockstep, one
     accumulator each, in the layout of :meth:`Critic._pack`; tanh on every layer but the last. Each
     neuron sums its inputs in order, then its bias, as the fused network does (the same numbers);
     four independent sums a step instead of one long chain: 40% faster. A layer's tanh is one loop over
-    its outputs, which the compiler vectorises (:func:`_tanh` calls no library function)."""
-    width = 4
-    for i in range(shapes.shape[0]):
-        width = max(width, shapes[i, 0])
-    buf = np.empty(8 * width)  # a layer's input in one half, its output in the other: [neuron][subnetwork]
-    h, o = _U0, np.uint64(4 * width)
+    its outputs, which the compiler vectorises (:func:`_tanh` calls no library function). ``buf``: room of
+    :func:`critic_scratch` floats to work in (a compiled loop's own, not allocated at every call), or None."""
+    # a layer's input in one half, its output in the other: [neuron][subnetwork]
+    buf = np.empty(critic_scratch(shapes)) if buf is None else buf
+    h, o = _U0, np.uint64(critic_scratch(shapes) // 2)
     for s in range(4):
         buf[s], buf[4 + s], buf[8 + s], buf[12 + s] = x1, x2, x3, x4
     at = _U0

@@ -114,10 +114,11 @@ def _toward(prev: float, new: float, lim: float) -> float:
 
 
 @kernel
-def snac_rates_kernel(c, flat, shapes, rc, x1, x2, x3, x4):
-    """X' = F + G U* of the reference model (Eq. 7) under the SNAC regulator (Eq. 14)."""
+def snac_rates_kernel(c, flat, shapes, rc, x1, x2, x3, x4, buf=None):
+    """X' = F + G U* of the reference model (Eq. 7) under the SNAC regulator (Eq. 14); ``buf`` the critic's
+    room to work in (:func:`~controllers.snac.critic_kernel`)."""
     F, G = fg_kernel(c, x1, x2, x3, x4)
-    u1, u2 = eq14(G, critic_kernel(flat, shapes, x1, x2, x3, x4), rc)
+    u1, u2 = eq14(G, critic_kernel(flat, shapes, x1, x2, x3, x4, buf), rc)
     return (F[0] + G[0][0] * u1 + G[0][1] * u2, F[1] + G[1][0] * u1 + G[1][1] * u2,
             F[2] + G[2][0] * u1 + G[2][1] * u2, F[3] + G[3][0] * u1 + G[3][1] * u2)
 
@@ -153,10 +154,10 @@ def select_gains_kernel(ku_p, kq_p, kth_p, y1, y1dot_star, s, y2, y2ddot_star, r
 
 
 @kernel
-def advance_model_kernel(c, flat, shapes, rc, x1, x2, x3, x4, d1, d2, d3, d4, dt):
+def advance_model_kernel(c, flat, shapes, rc, x1, x2, x3, x4, d1, d2, d3, d4, dt, buf=None):
     """The reference model one step on (RK2 from the rates ``d`` at X: smooth, short step)."""
     m = snac_rates_kernel(c, flat, shapes, rc, x1 + 0.5 * dt * d1, x2 + 0.5 * dt * d2,
-                          x3 + 0.5 * dt * d3, x4 + 0.5 * dt * d4)
+                          x3 + 0.5 * dt * d3, x4 + 0.5 * dt * d4, buf)
     return x1 + dt * m[0], x2 + dt * m[1], x3 + dt * m[2], x4 + dt * m[3]
 
 
