@@ -10,7 +10,9 @@ For ``--samples`` samples of campaigns/nominal_calm.yaml at 45 s (dt 0.01 s: 450
 - the whole sample in this process (:func:`harness.run.run_scenario` of its one controller: setup, flight,
   Eq. 42, judging), per sample.
 
-Times are the best of ``--repeat`` on one core (numba's threads set to 1), summed over the samples.
+Times are the CPU time of this thread (``time.thread_time``: on a machine others load, what a wall clock adds
+while the thread waits is not the code's), the best of ``--repeat``, on one core (numba's threads set to 1),
+summed over the samples.
 
     PYTHONPATH=$PWD python benchmarks/bench_kernel.py [--samples 10] [--repeat 5] [--controllers ndi snac_ndi+abc]
 """
@@ -20,6 +22,7 @@ import argparse
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,7 +31,6 @@ CONTROLLERS = ("ndi", "snac_ndi", "snac_ndi+abc")
 
 def main() -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from _timing import best  # type: ignore[import-not-found]
     from bench_campaign import FORTY_FIVE, NOMINAL, small_copy  # type: ignore[import-not-found]
 
     import harness.judge.metrics as metrics
@@ -88,6 +90,16 @@ def main() -> None:
                   f"judging {1e3 * judging / n:5.2f} ms a sample ({judging / fly:4.0%} of the flight; run_metrics "
                   f"{1e3 * in_metrics / n:.2f}, of it detect_oscillations {1e3 * in_detector / n:.2f}); "
                   f"whole sample in-process {1e3 * whole / n:6.2f} ms")
+
+
+def best(fn, repeat: int) -> float:
+    """The least CPU time of this thread over ``repeat`` calls of ``fn()``, seconds."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.thread_time()
+        fn()
+        times.append(time.thread_time() - t0)
+    return min(times)
 
 
 def _detector_time(metrics, measure, best, repeat: int) -> float:
