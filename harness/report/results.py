@@ -20,6 +20,8 @@ from harness.run import ScenarioOutcome
 if TYPE_CHECKING:
     import pandas as pd
 
+    from harness.report.plotter import Plotter
+
 __all__ = ["CSV_DIGITS", "TIMESERIES_FORMATS", "fmt", "provenance", "read_timeseries", "summary", "timeseries",
            "write_result_files", "write_results", "write_timeseries"]
 
@@ -107,7 +109,7 @@ CSV_DIGITS = 9
 
 
 def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plots: bool = True,
-                  traces: bool = True, fmt: str = "csv") -> Path:
+                  traces: bool = True, fmt: str = "csv", plotter: "Plotter | None" = None) -> Path:
     """Write a scenario's results as one result directory (:mod:`harness.report.output`): ``out_dir`` is a
     path, or a :class:`~harness.report.output.StagedOutput` opened (checked, locked) before the flight.
 
@@ -123,6 +125,9 @@ def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plot
         Write the time series.
     fmt : str
         The time series' format, ``"csv"`` or ``"parquet"`` (:data:`TIMESERIES_FORMATS`).
+    plotter : Plotter, optional
+        A started :class:`~harness.report.plotter.Plotter`: the figures are drawn in it while the time series is
+        written (the caller closes it).
 
     Returns
     -------
@@ -130,23 +135,28 @@ def write_results(outcome: ScenarioOutcome, out_dir: "Path | StagedOutput", plot
         The result directory.
     """
     with atomic_dir(out_dir) as tmp:
-        write_result_files(outcome, tmp, plots=plots, traces=traces, fmt=fmt)
+        write_result_files(outcome, tmp, plots=plots, traces=traces, fmt=fmt, plotter=plotter)
     return out_dir.out if isinstance(out_dir, StagedOutput) else Path(out_dir)
 
 
 def write_result_files(outcome: ScenarioOutcome, directory: Path, plots: bool = True, traces: bool = True,
-                       fmt: str = "csv") -> None:
+                       fmt: str = "csv", plotter: "Plotter | None" = None) -> None:
     """The files of one result into ``directory``, which the caller stages (strict JSON throughout);
-    the time series as ``timeseries.csv`` or ``timeseries.parquet`` (``fmt``)."""
+    the time series as ``timeseries.csv`` or ``timeseries.parquet`` (``fmt``); the figures drawn by ``plotter``
+    (a started :class:`~harness.report.plotter.Plotter`) while the time series is written, if given."""
     if fmt not in TIMESERIES_FORMATS:
         raise ValueError(f"time-series format {fmt!r}: one of {', '.join(TIMESERIES_FORMATS)}")
     directory.mkdir(parents=True, exist_ok=True)
     doc = summary(outcome)
     doc["provenance"] = provenance(outcome)
     (directory / "summary.json").write_text(strict_json(doc), encoding="utf-8")
+    if plots and plotter is not None:
+        plotter.draw(outcome, directory)
     if traces:
         write_timeseries(outcome, directory / f"timeseries.{fmt}", fmt)
-    if plots:
+    if plots and plotter is not None:
+        plotter.wait()
+    elif plots:
         from harness.report.plots import plot_outcome
 
         plot_outcome(outcome, directory)
@@ -163,15 +173,43 @@ def _timeseries_table(outcome: ScenarioOutcome, digits: int | None = None):
     names = {"t_s": None}  # the columns in order of first appearance
     for r in runs:
         names.update(dict.fromkeys((*r.channels, *r.telemetry)))
-    who = np.array([r.controller for r in runs], dtype=object)
-    cols: dict[str, object] = {"controller": pa.array(np.repeat(who, [len(r.t) for r in runs]), pa.string())}
+    cols: dict[str, object] = {"controller": _repeated_strings([r.controller for r in runs],
+                                                               [len(r.t) for r in runs])}
     for name in names:
         parts = [np.asarray(_column(r, name), dtype=float) for r in runs]
         x = np.concatenate(parts) if parts else np.zeros(0)
         if digits is not None:
             x = _significant(x, digits)
-        cols[name] = pa.array(x, from_pandas=True)  # NaN as null: an empty CSV cell, as pandas wrote it
+        cols[name] = _float_array(x)
     return pa.table(cols)
+
+
+def _float_array(x):
+    """``x`` as a pyarrow float64 array on its own memory, NaN as null (an empty CSV cell, as pandas wrote it),
+    built from its buffers: ``pa.array`` imports pandas (0.3-0.5 s of a run that needs none)."""
+    import numpy as np
+    import pyarrow as pa
+
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    nan = np.isnan(x)
+    valid = pa.py_buffer(np.packbits(~nan, bitorder="little")) if nan.any() else None
+    return pa.Array.from_buffers(pa.float64(), len(x), [valid, pa.py_buffer(x)])
+
+
+def _repeated_strings(names: list[str], counts: list[int]):
+    """``names[i]`` ``counts[i]`` times each, as a pyarrow string array built from its buffers: pyarrow's
+    conversion imports pandas (:func:`_float_array`)."""
+    import numpy as np
+    import pyarrow as pa
+
+    encoded = [n.encode() for n in names]
+    data = b"".join(e * c for e, c in zip(encoded, counts))
+    if len(data) >= 2 ** 31:  # beyond int32 offsets: the plain conversion
+        return pa.array([n for n, c in zip(names, counts) for _ in range(c)], pa.string())
+    lengths = np.repeat(np.array([len(e) for e in encoded], dtype=np.int32), counts)
+    offsets = np.zeros(len(lengths) + 1, dtype=np.int32)
+    np.cumsum(lengths, out=offsets[1:])
+    return pa.StringArray.from_buffers(len(lengths), pa.py_buffer(offsets), pa.py_buffer(data))
 
 
 def _column(r, name: str):
