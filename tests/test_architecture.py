@@ -97,6 +97,11 @@ def test_no_import_cycle() -> None:
     assert not cycles, "import cycles: " + "; ".join(" -> ".join(c) for c in cycles)
 
 
+#: the standard library's public names that start with an underscore (os._exit: how a forked child leaves
+#: without running the parent's clean-up)
+PUBLIC_UNDERSCORED = {"os._exit"}
+
+
 def _private_reads(mod: str) -> list[str]:
     """Private names of other project modules that ``mod`` imports, or reads as attributes of
     objects it does not own (``x._name`` where ``x`` is not ``self``/``cls``)."""
@@ -104,7 +109,8 @@ def _private_reads(mod: str) -> list[str]:
              for n in names if n.startswith("_") and not n.startswith("__")]
     for node in ast.walk(_tree(mod)):
         if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
-                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
+                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))
+                and ast.unparse(node) not in PUBLIC_UNDERSCORED):
             # a module-level private name of this module's own, through an alias, is not a cross-module read
             found.append(f"{ast.unparse(node)} (line {node.lineno})")
     return found
