@@ -1,13 +1,16 @@
-"""One control step of NDI / SNAC-NDI (with either bias corrector), compiled: the controller of both
-compiled loops through their one control step, :func:`harness.loop.step.control_step_kernel`
-(:mod:`harness.loop.fastloop` on the analytic plant, :mod:`harness.loop.jsbloop` on JSBSim).
+"""One control step of NDI / SNAC-NDI (with either bias corrector), or of the SNAC regulator or the LQR
+baseline, compiled: the controller of both compiled loops through their one control step,
+:func:`harness.loop.step.control_step_kernel` (:mod:`harness.loop.fastloop` on the analytic plant,
+:mod:`harness.loop.jsbloop` on JSBSim).
 
 :func:`step_kernel` is :meth:`controllers.ndi.NDIController.update` as one call: the
 same equation kernels (Eq. 5 normalisation, Eqs. 20/23/34 pseudo-controls, Eqs. 26-32 gain selection
 and the SNAC reference model of Eq. 14, Eqs. 38-39 bias correctors, Eqs. 22/25 or 33 inversion) in the
 order :meth:`controllers.ndi.NDIController.update` calls them. Its state lives in one float array
 (``ST_*`` indices) and its constants in another (``CP_*``), built from a reset controller by
-:func:`prepare`, so a step creates no object and builds no dictionary.
+:func:`prepare`, so a step creates no object and builds no dictionary. The regulators are
+:meth:`controllers.snac.SNACController.update` (Eq. 5, the critic, Eq. 14 on the controllers' model,
+Eq. 9) and :meth:`controllers.snac.LQRController.update` (U = -K X) in the same kernel, by their mode codes.
 """
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aircraft_models.actuators import elevator_model_kernel, servo_substeps
-from aircraft_models.affine import AffineModel
+from aircraft_models.affine import AffineModel, fg_kernel
 from aircraft_models.jit import kernel
 from aircraft_models.normalisation import normalised_state_kernel
 
@@ -37,23 +40,26 @@ from .ndi import (
     invert_exact_kernel,
     pseudo_controls_kernel,
 )
-from .snac import critic_scratch
+from .snac import LQRController, SNACController, critic_kernel, critic_scratch, eq14
 from .snac_ndi import SNACNDIController, advance_model_kernel, select_gains_kernel, snac_rates_kernel
 
 # the state array: gains, gain rejections, the SNAC reference model, the last reference, the last
 # normalised and physical commands, the bias corrector's weights, errors, engine model and last desired,
-# and its elevator model (rate limiter output, surface, surface rate)
+# its elevator model (rate limiter output, surface, surface rate), and the SNAC regulator's last costate
 (ST_KU, ST_KQ, ST_KTH, ST_REJ, ST_XM0, ST_XM1, ST_XM2, ST_XM3, ST_REF_U, ST_REF_TH, ST_U1, ST_U2, ST_CMD_DE,
  ST_CMD_T, ST_HAVE_CMD, ST_W_U, ST_W_Q, ST_E_U, ST_E_Q, ST_THRUST_M, ST_LAST_U, ST_LAST_Q, ST_HAVE_LAST,
- ST_DE_LIM, ST_DE_M, ST_DE_RATE, ST_STAGE_M, N_ST) = range(28)
+ ST_DE_LIM, ST_DE_M, ST_DE_RATE, ST_STAGE_M, ST_LAM0, ST_LAM1, ST_LAM2, ST_LAM3, N_ST) = range(32)
 # the constants (the actuators' as the controllers' model knows them: the engine, then the elevator chain)
 (CP_EQ23, CP_EXACT, CP_MODE, CP_R1, CP_R2, CP_LIM, CP_CLIP, CP_F_KU, CP_F_KQ, CP_F_KTH, CP_ABC, CP_ETA_U,
  CP_ETA_Q, CP_SIGMA, CP_WMAX_U, CP_WMAX_Q, CP_TRIM_DE, CP_TRIM_T, CP_US0, CP_US1, CP_Y2DOT_TRIM, CP_Q_OVER_TH,
- CP_T_MIN, CP_T_MAX, CP_INV_TAU, CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX, CP_TWO_STAGE, N_CP) = range(33)
+ CP_T_MIN, CP_T_MAX, CP_INV_TAU, CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX, CP_TWO_STAGE, CP_K,
+ N_CP) = (*range(33), 41)  # CP_K: the LQR gain K (2 x 4, row-major), 8 constants
 #: the bias correctors' codes in ``cp[CP_ABC]`` (0: none)
 ABC_CODES = {AchievedControlsCorrector: 1, DesiredAccelerationCorrector: 2, CommandedControlsCorrector: 3}
 #: SNAC-NDI's reference-model readings (0: plain NDI, constant gains)
 MODES = {"commanded": 1, "offset": 2, "sensed": 3}
+#: the regulators' codes in ``cp[CP_MODE]``: the SNAC regulator (Eq. 14) and the LQR baseline (U = -K X)
+SNAC_MODE, LQR_MODE = 4, 5
 #: the sizes of :class:`CompiledController`'s arrays, for a loop that packs them: the model (Eq. 6's 32
 #: constants, then the approximate inverse's 22), the trim (U, W, Q, theta), the scales, the SNAC
 #: reference model's Eq. 6 constants, the critic's Rc, and one step's commanded equilibrium
@@ -65,7 +71,7 @@ N_TRIM4, N_XS, N_SNAC_C, N_RC, N_EQ = 4, 4, N_MODEL_C, 2, 4
 
 @dataclass
 class CompiledController:
-    """A reset NDI/SNAC-NDI controller as :func:`step_kernel`'s arrays.
+    """A reset NDI/SNAC-NDI controller, or SNAC/LQR regulator, as :func:`step_kernel`'s arrays.
 
     ``model`` holds the controllers' model as the kernel reads it: the 32 constants of Eq. 6
     (:attr:`AffineModel.c`), then the 22 of the approximate inverse and the pitch beyond Eq. 6
@@ -105,6 +111,8 @@ def model_row(model: AffineModel, inverse: str, prf: str) -> np.ndarray:
 def prepare(controller) -> CompiledController | None:
     """The arrays of a reset controller (after ``reset``, and after any model change due at the start),
     or None for a controller :func:`step_kernel` does not fly exactly."""
+    if type(controller) in (SNACController, LQRController):
+        return _prepare_regulator(controller)
     if type(controller) not in (NDIController, SNACNDIController):
         return None
     ad = controller.adaptation
@@ -148,6 +156,36 @@ def prepare(controller) -> CompiledController | None:
                               equilibrium)
 
 
+#: the regulators' model row is read only for Eq. 14's G (its first 32 constants); the inverse named for
+#: :func:`model_row` is any, its approximate constants are never read
+_REGULATOR_INVERSE, _REGULATOR_PRF = "exact", "eq23"
+
+
+def _prepare_regulator(controller: SNACController | LQRController) -> CompiledController:
+    """The arrays of a reset SNAC regulator or LQR baseline: its normalisation's trim and scales, and the
+    critic (SNAC: Eq. 14 on the controllers' model, which a model-error failure replaces) or the gain K
+    (LQR: designed at reset, kept through a model change, which changes only its normalisation: the
+    harness's erroneous models keep the healthy one's, as for NDI)."""
+    snac = type(controller) is SNACController
+    norm = controller.model.norm if isinstance(controller, SNACController) else controller.norm
+    tr, tc = norm.trim.state, norm.trim.controls
+    cp = np.zeros(N_CP)
+    cp[CP_MODE] = SNAC_MODE if snac else LQR_MODE
+    cp[[CP_TRIM_DE, CP_TRIM_T, CP_US0, CP_US1]] = tc.elevator, tc.thrust, *map(float, norm.u_scale)
+    st = np.zeros(N_ST)
+    st[[ST_CMD_DE, ST_CMD_T]] = tc.elevator, tc.thrust
+    if isinstance(controller, SNACController):
+        critic = controller.critic
+        model = model_row(controller.model, _REGULATOR_INVERSE, _REGULATOR_PRF)
+        flat, shapes, rc = critic.flat, critic.shapes, np.array(critic.rc, dtype=float)
+    else:
+        cp[CP_K:CP_K + 8] = np.asarray(controller.K, dtype=float).ravel()
+        model, flat, shapes, rc = np.zeros(N_MODEL), np.zeros(1), np.zeros((0, 2), np.int64), np.ones(N_RC)
+    return CompiledController(cp, st, model, np.array([tr.U, tr.W, tr.Q, tr.theta], dtype=float),
+                              np.array(norm.x_scale, dtype=float), np.zeros(N_SNAC_C), flat, shapes, rc,
+                              tuple(controller.telemetry_names), _REGULATOR_INVERSE, _REGULATOR_PRF, None)
+
+
 def commanded_equilibria(cc: CompiledController, refs: np.ndarray) -> np.ndarray | None:
     """SNAC-NDI's normalised commanded equilibrium at every step of the references ``refs`` (n, 2) (zeros
     for a controller that reads none), or None when a command has no steady state: the Python loop then
@@ -175,8 +213,27 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
     """One :meth:`NDIController.update` (or SNAC-NDI's, with its corrector): the physical command
     (elevator rad, thrust lbf) for the sensed state, accelerations and achieved controls, and the
     reference (rU ft/s, rth rad); ``eq`` the normalised commanded equilibrium of SNAC-NDI's reference
-    model (modes commanded and sensed), ``first`` the run's first step. Updates ``st``."""
+    model (modes commanded and sensed), ``first`` the run's first step. Updates ``st``.
+
+    The regulators (:data:`SNAC_MODE`, :data:`LQR_MODE`) are :meth:`controllers.snac.SNACController.update`
+    and :meth:`controllers.snac.LQRController.update`: the reference is not used."""
     mode, abc = int(cp[CP_MODE]), int(cp[CP_ABC])
+    if mode >= SNAC_MODE:
+        x1, x2, x3, x4 = normalised_state_kernel(trim4, xs, U, W, Q, th)
+        if mode == SNAC_MODE:  # Eq. 14 on the controllers' model
+            _, G = fg_kernel((m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12],
+                              m[13], m[14], m[15], m[16], m[17], m[18], m[19], m[20], m[21], m[22], m[23], m[24],
+                              m[25], m[26], m[27], m[28], m[29], m[30], m[31]), x1, x2, x3, x4)
+            lam = critic_kernel(flat, shapes, x1, x2, x3, x4, np.empty(critic_scratch(shapes)))
+            st[ST_LAM0], st[ST_LAM1], st[ST_LAM2], st[ST_LAM3] = lam
+            u1, u2 = eq14(G, lam, (rc[0], rc[1]))
+        else:  # U = -K X, summed in LQRController.update's order
+            u1 = -(cp[CP_K] * x1 + cp[CP_K + 1] * x2 + cp[CP_K + 2] * x3 + cp[CP_K + 3] * x4)
+            u2 = -(cp[CP_K + 4] * x1 + cp[CP_K + 5] * x2 + cp[CP_K + 6] * x3 + cp[CP_K + 7] * x4)
+        st[ST_U1], st[ST_U2] = u1, u2
+        cmd_de, cmd_T = cp[CP_TRIM_DE] + u1 * cp[CP_US0], cp[CP_TRIM_T] + u2 * cp[CP_US1]
+        st[ST_CMD_DE], st[ST_CMD_T], st[ST_HAVE_CMD] = cmd_de, cmd_T, 1.0
+        return cmd_de, cmd_T
     eq23, exact = cp[CP_EQ23] != 0.0, cp[CP_EXACT] != 0.0
     cc = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15],
           m[16], m[17], m[18], m[19], m[20], m[21], m[22], m[23], m[24], m[25], m[26], m[27], m[28], m[29], m[30],
@@ -267,6 +324,11 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
 def telemetry_kernel(cp, st, tel, k):
     """Row ``k`` of the controller's telemetry, in its ``telemetry_names`` order."""
     mode, abc = int(cp[CP_MODE]), int(cp[CP_ABC])
+    if mode == SNAC_MODE:  # the costate; the LQR logs nothing
+        tel[k, 0], tel[k, 1], tel[k, 2], tel[k, 3] = st[ST_LAM0], st[ST_LAM1], st[ST_LAM2], st[ST_LAM3]
+        return
+    if mode == LQR_MODE:
+        return
     tel[k, 0], tel[k, 1], tel[k, 2] = st[ST_KU], st[ST_KQ], st[ST_KTH]
     j = 3
     if mode != 0:

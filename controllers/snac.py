@@ -626,6 +626,12 @@ class SNACController:
         self._model = model
         self._lam = (0.0, 0.0, 0.0, 0.0)
 
+    @property
+    def model(self) -> AffineModel:
+        """The controllers' model of Eq. 14's G (the one reset with, or a model-error failure's)."""
+        assert self._model is not None, "reset first"
+        return self._model
+
     def set_model(self, model: AffineModel) -> None:
         """Use ``model`` from now on (a model-error failure)."""
         self._model = model
@@ -661,6 +667,12 @@ class LQRController:
         A, B = linearise(model)
         self.K = B.T @ lqr_costate_matrix(A, B, self.qc, self.rc) / np.array(self.rc)[:, None]
         self._k = self.K.tolist()
+
+    @property
+    def norm(self) -> Normalisation:
+        """The normalisation X and U are taken in (the model's it was reset with, or set)."""
+        assert self._norm is not None, "reset first"
+        return self._norm
 
     def set_model(self, model: AffineModel) -> None:
         """Use ``model``'s normalisation from now on; the gain stays as designed."""

@@ -8,6 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from aircraft_models.aircraft import load_aircraft
+from controllers import compiled
+from controllers.snac import SNACController, cached_critic
 from harness.api import scenario_with
 from harness.loop import fastloop
 from harness.run import run_scenario
@@ -50,8 +53,9 @@ def test_fast_loop_equals_python_loop(monkeypatch):
 
 
 def test_fast_path_taken_for_the_analytic_controllers_with_any_layer(monkeypatch):
-    """The analytic NDI/SNAC-NDI runs take the compiled loop, with failures, sensors or atmosphere; a
-    controller it does not fly (SNAC alone) takes the Python loop."""
+    """The analytic NDI/SNAC-NDI runs take the compiled loop, with failures, sensors or atmosphere, and so do
+    the regulators (SNAC, LQR); a controller it does not fly (a subclass: it may compute otherwise) takes the
+    Python loop."""
     taken = []
     real = fastloop.plan
     monkeypatch.setattr(fastloop, "plan", lambda *a, **k: taken.append(real(*a, **k) is not None) or real(*a, **k))
@@ -61,8 +65,13 @@ def test_fast_path_taken_for_the_analytic_controllers_with_any_layer(monkeypatch
         run_scenario(sc.model_copy(update={"duration_s": 1.0}))
     assert taken and all(taken)
     taken.clear()
-    run_scenario(_scenario(1.0).model_copy(update={"controllers": ["snac"]}))
-    assert taken == [False]
+    run_scenario(_scenario(1.0).model_copy(update={"controllers": ["snac", "lqr"]}))
+    assert taken == [True, True]
+
+    class Mine(SNACController):
+        pass
+
+    assert compiled.prepare(Mine(cached_critic(load_aircraft("cessna182")))) is None
 
 
 def _layered(name: str, **update):
@@ -80,6 +89,37 @@ def test_fast_loop_equals_python_loop_with_sensors_and_atmosphere(monkeypatch, c
         sc = _layered(case, controllers=["ndi", "ndi+abc", "snac_ndi+abc", "snac_ndi_sensed+abc_desired"])
     fast = _traces(run_scenario(sc))
     assert any("sensed" in k for k in fast) or any("wind" in k for k in fast)
+    monkeypatch.setenv("HARNESS_FAST_PATH", "0")
+    _assert_same(_traces(run_scenario(sc)), fast)
+
+
+@pytest.mark.parametrize("case", ["plain", "everything"])
+def test_fast_loop_equals_python_loop_for_the_regulators(monkeypatch, case):
+    """The SNAC regulator (Eq. 14) and the LQR baseline in the compiled loop, from Table 3's row 3 (every state
+    off trim): the Python loop's runs; with noisy sensors, wind and turbulence, a thrust loss, an elevator
+    offset and an Iyy estimate error (SNAC's G changes mid-run, LQR's gain stays as designed)."""
+    sc = load_scenario(ROOT / "scenarios" / "table3_row3.yaml")
+    changes: dict = {"duration_s": 8.0, "controllers": ["snac", "lqr"]}
+    if case == "everything":
+        changes.update(sensors=[x.model_dump() for x in _layered("sensor_noise").sensors],
+                       atmosphere=_layered("turbulence").atmosphere.model_dump(), seed=7,
+                       failures=[{"kind": "thrust_scale", "factor": 0.7, "after_s": 2.0},
+                                 {"kind": "iyy_estimate", "factor": 0.7, "after_s": 3.0},
+                                 {"kind": "elevator_offset", "offset_deg": 0.5, "after_s": 4.0}])
+    sc = scenario_with(sc, **changes)
+    taken = []
+    real = fastloop.plan
+
+    def plan(*a, **k):
+        p = real(*a, **k)
+        taken.append(p is not None)
+        return p
+
+    monkeypatch.setattr(fastloop, "plan", plan)
+    outcome = run_scenario(sc)
+    assert taken == [True, True] and [r.status for r in outcome.runs] == ["ok", "ok"]
+    fast = _traces(outcome)
+    assert np.abs(fast["snac/lambda1"]).max() > 0.0 and not any(k.startswith("lqr/lambda") for k in fast)
     monkeypatch.setenv("HARNESS_FAST_PATH", "0")
     _assert_same(_traces(run_scenario(sc)), fast)
 

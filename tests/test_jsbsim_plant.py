@@ -524,10 +524,12 @@ def test_fast_loop_flies_as_the_python_loop_through_every_failure(monkeypatch):
     """The fast loop (property reads, one compiled call, the FDM's sub-steps) against simulate()'s Python loop
     (the plant's step, the controller classes): every channel and telemetry within 1e-9 (measured: equal),
     through plant failures of every elevator kind and thrust, a ramp (a failure changing with time) and a model
-    error, for every controller and corrector reading it flies; same status, reason and end."""
+    error, for every controller and corrector reading it flies and the regulators (SNAC, LQR); same status, reason
+    and end."""
     fast, slow = _fast_and_python(monkeypatch, {
         "duration_s": 6.0, "jsbsim": {"fdm_rate_hz": 200.0},
-        "controllers": ["ndi", "ndi+abc_desired", "snac_ndi+abc", "snac_ndi_offset", "snac_ndi_sensed+abc"],
+        "controllers": ["ndi", "ndi+abc_desired", "snac_ndi+abc", "snac_ndi_offset", "snac_ndi_sensed+abc", "snac",
+                        "lqr"],
         "commands": [{"channel": "U", "time_s": 0.5, "size": 5.0}, {"channel": "theta", "time_s": 2.0, "size": 1.0}],
         "failures": [{"kind": "thrust_ramp", "factor": 0.6, "duration_s": 1.0, "after_s": 0.0},
                      {"kind": "elevator_rate_limit", "rate_dps": 2.0, "after_s": 1.5},

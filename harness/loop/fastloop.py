@@ -1,19 +1,19 @@
 """The analytic closed loop in one compiled loop: the fast path of :func:`harness.loop.simulate.simulate`.
 
 :func:`fly_kernel` flies the analytic plant (:func:`aircraft_models.analytic.step_into_kernel`, the wind of
-:mod:`aircraft_models.wind`'s kernels) with NDI or SNAC-NDI, optionally with either bias corrector,
-through the one control step of both compiled loops (:func:`harness.loop.step.control_step_kernel`:
-air data, sensors, controller, record, telemetry), in the order :func:`harness.loop.pyloop.fly` calls
-them. What is not state of the loop is prepared in Python by :func:`plan` from the started run (the
-plant's :meth:`~aircraft_models.analytic.AnalyticPlant.compiled_view`, the reset controller's arrays,
-:func:`controllers.compiled.prepare`): the references of every step, SNAC-NDI's commanded equilibria,
-the failures applied by the run's layer at the steps it names (per-step indices into small tables of
-plant constants, fault state and the controllers' model), and the random draws of the sensors and
-the turbulence, from the generators the Python loop would use.
+:mod:`aircraft_models.wind`'s kernels) with NDI or SNAC-NDI, optionally with either bias corrector, or with a
+regulator (SNAC, LQR), through the one control step of both compiled loops
+(:func:`harness.loop.step.control_step_kernel`: air data, sensors, controller, record, telemetry), in the
+order :func:`harness.loop.pyloop.fly` calls them. What is not state of the loop is prepared in Python by
+:func:`plan` from the started run (the plant's :meth:`~aircraft_models.analytic.AnalyticPlant.compiled_view`,
+the reset controller's arrays, :func:`controllers.compiled.prepare`): the references of every step, SNAC-NDI's
+commanded equilibria, the failures applied by the run's layer at the steps it names (per-step indices into
+small tables of plant constants, fault state and the controllers' model), and the random draws of the sensors
+and the turbulence, from the generators the Python loop would use.
 
-:func:`plan` says whether a run can take this path (NDI/SNAC-NDI of this package); anything else
-flies the Python loop. :func:`fly_batch` steps many planned runs together, ``prange`` over the cores;
-each row is the same computation as the run flown alone.
+:func:`plan` says whether a run can take this path (NDI/SNAC-NDI of this package, its SNAC and LQR
+regulators); anything else flies the Python loop. :func:`fly_batch` steps many planned runs together,
+``prange`` over the cores; each row is the same computation as the run flown alone.
 """
 from __future__ import annotations
 

@@ -10,11 +10,11 @@ air data, sensors, controller, record, telemetry, finiteness) and the plant's ha
 (:func:`aircraft_models.jsbsim.compiled.command_kernel`), in the order :func:`harness.loop.pyloop.fly`
 and :meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.step` do it.
 
-:func:`plan` takes a started run (plant reset, layer started, controller reset, the failures due at
-the start applied): NDI/SNAC-NDI of this package (with either corrector); failures fall due at the
-steps the run's :class:`~harness.loop.layer.Layer` names and act through it, sensors and atmosphere
-(the FDM's own: gusts and turbulence started at the start of each step, as the plant's step does).
-:func:`fly` flies it and builds the :class:`~harness.loop.records.RunResult` that loop builds.
+:func:`plan` takes a started run (plant reset, layer started, controller reset, the failures due at the start
+applied): NDI/SNAC-NDI of this package (with either corrector) or its SNAC and LQR regulators; failures fall
+due at the steps the run's :class:`~harness.loop.layer.Layer` names and act through it, sensors and atmosphere
+(the FDM's own: gusts and turbulence started at the start of each step, as the plant's step does). :func:`fly`
+flies it and builds the :class:`~harness.loop.records.RunResult` that loop builds.
 """
 from __future__ import annotations
 
