@@ -7,6 +7,7 @@
 | thrust_ramp / engine_out | net thrust follows the ramp; zero after engine out |
 | estimate_kinds_change_the_model_only | ``*_estimate`` never reaches the plant, ``*_true`` only the plant |
 | sensors_* | bias, delay, quantum, noise as declared; the true state is still logged |
+| sensor_tables_* | a started run's stage gives a fresh one's draws, each entry's stream; shared by the runs |
 | dryden_* | sigma and Welch PSD of each intensity against MIL-F-8785C |
 | seed_* | same seed bit-identical, another seed different |
 | jsbsim_* | the same on JSBSim (its own wind, gust and turbulence) |
@@ -16,9 +17,12 @@ import math
 import numpy as np
 import pytest
 
+from aircraft_models.aircraft import load_aircraft
 from aircraft_models.analytic import AnalyticPlant
 from aircraft_models.failures import FAILURE_KINDS, HEALTHY, FailureSchedule, ThrustRamp
 from aircraft_models.wind import DrydenGenerator, dryden_parameters, dryden_psd
+from harness.loop.layer import Layer
+from harness.loop.sensors import SensorSpec, SensorStage
 from harness.run import run_scenario
 from harness.scenario import ScenarioError, parse_scenario
 
@@ -157,6 +161,36 @@ def test_sensor_noise_sigma_and_seed():
     for key in a.channels:
         np.testing.assert_array_equal(a.channels[key], b.channels[key])
     assert not np.array_equal(a.channels["Qdot_sensed_dps2"], c.channels["Qdot_sensed_dps2"])
+
+
+
+def test_sensor_tables_of_a_started_stage_are_a_fresh_stages_and_shared_by_the_runs():
+    """A started run's stage (sensed once) gives the compiled loop a fresh stage's draws (each entry's own
+    stream, SeedSequence(seed, spawn_key=(1, i))), then senses no more; the layer's other runs get the same
+    tables. Two entries on one signal, one without noise, check the order and the rows without draws."""
+    specs = [SensorSpec(signal="Q", noise_sigma=0.1), SensorSpec(signal="U", bias=0.2),
+             SensorSpec(signal="Q", noise_sigma=0.3, after_s=1.0), SensorSpec(signal="W", noise_sigma=0.2)]
+    fresh = SensorStage(specs, 0.01, 5).tables(50)
+    for i, (c, j) in {0: (0, 0), 2: (0, 1), 3: (2, 0)}.items():  # entry -> (channel, row)
+        draws = np.random.default_rng(np.random.SeedSequence(5, spawn_key=(1, i))).standard_normal(51)
+        np.testing.assert_array_equal(fresh.draws[c, j], draws)
+    np.testing.assert_array_equal(fresh.draws[1], 0.0)  # U: a bias, no noise
+    plant = AnalyticPlant(load_aircraft("cessna182"))
+    layer = Layer(sensors=specs, seed=5)
+    layer.start(plant, 0.01)
+    trim = plant.trim(168.9, 1000.0)
+    obs = plant.reset(trim, trim.state)
+    layer.sense(0.0, obs)
+    started = layer.sensor_tables(0.01, 50)
+    for a, b in zip((started.channels, started.entries, started.draws), (fresh.channels, fresh.entries, fresh.draws)):
+        np.testing.assert_array_equal(a, b)
+    assert started.names == fresh.names
+    with pytest.raises(RuntimeError, match="tables"):
+        layer.sense(0.01, obs)  # its generators are the loop's now
+    layer.start(plant, 0.01)  # the next controller of the scenario
+    layer.sense(0.0, obs)
+    assert layer.sensor_tables(0.01, 50) is started
+    np.testing.assert_array_equal(layer.sensor_tables(0.01, 60).draws[:, :, :51], fresh.draws)  # another n: rebuilt
 
 
 # -- atmosphere --------------------------------------------------------------------------------

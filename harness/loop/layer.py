@@ -43,6 +43,7 @@ class Layer:
         self.seed = int(seed)
         self.aircraft, self.model_for = aircraft, model_for
         self.airspeed_fps, self.altitude_ft = airspeed_fps, altitude_ft
+        self._tables: tuple[tuple[float, int], SensorTables] | None = None  # sensor_tables's, by (dt_s, n)
         if any(f.on_model for f in self.failures) and (aircraft is None or model_for is None):
             raise ValueError("model-error failures need the controllers' aircraft data and model_for")
 
@@ -83,7 +84,10 @@ class Layer:
         return self._schedule.next_due_step(t, k) if self._schedule is not None else len(t)
 
     def sensor_tables(self, dt_s: float, n: int) -> SensorTables:
-        """The run's sensors, with the draws of a fresh stage, for a compiled loop of ``n`` steps.
+        """The run's sensors, with the draws of a fresh stage, for a compiled loop of ``n`` steps: those of the
+        stage :meth:`start` built when it has sensed only the start (its generators are then the loop's), and
+        the same tables again for every run of this layer at ``dt_s`` and ``n`` (the controllers of a scenario:
+        the same specs and seed give the same draws; the loops only read them).
 
         Parameters
         ----------
@@ -94,7 +98,13 @@ class Layer:
         -------
         the :class:`~harness.loop.sensors.SensorTables` (empty without sensors)
         """
-        return SensorStage(self.sensor_specs, dt_s, self.seed).tables(n)
+        key = (dt_s, n)
+        if self._tables is None or self._tables[0] != key:
+            stage = getattr(self, "_sensors", None)
+            if stage is None or stage.dt_s != dt_s or stage.calls > 1 or stage.spent:
+                stage = SensorStage(self.sensor_specs, dt_s, self.seed)
+            self._tables = (key, stage.tables(n))
+        return self._tables[1]
 
     def sense(self, t: float, obs: Observation) -> Observation:
         """What the controller gets: U, W air-relative in wind (air data), then the sensor errors."""

@@ -165,6 +165,8 @@ class SensorStage:
             seeds = [np.random.SeedSequence(seed, spawn_key=(1, i)) for i, _ in entries]
             self.channels[sig] = _Channel([s for _, s in entries], SIGNALS[sig][1], order.index(sig), dt_s, seeds)
         self.sensed: dict[str, float] = {}
+        self.dt_s, self.calls = dt_s, 0  # calls: sense calls so far (tables reads the first one's draws)
+        self.spent = False  # its generators went to tables
 
     def __bool__(self) -> bool:
         return bool(self.channels)
@@ -173,6 +175,9 @@ class SensorStage:
         """The observation as the controllers see it: each configured signal through its sensor chain (the
         accelerations too); the others as they are.
         """
+        if self.spent:
+            raise RuntimeError("this sensor stage's generators went to a compiled loop's tables")
+        self.calls += 1
         s = obs.state
         values = [s.U, s.W, s.Q, s.theta, obs.Udot, obs.Qdot]
         for sig, ch in self.channels.items():
@@ -186,8 +191,11 @@ class SensorStage:
         return dict(self.sensed)
 
     def tables(self, n: int) -> SensorTables:
-        """This fresh stage's sensors for a compiled loop of ``n`` steps (n + 1 sense calls): the draws
-        are those its generators would give :meth:`sense`, call by call.
+        """This stage's sensors for a compiled loop of ``n`` steps (n + 1 sense calls): the draws are those its
+        generators give :meth:`sense`, call by call, from the first. A stage that has sensed once (a run's start,
+        :func:`harness.loop.simulate.start`) gives that call's draws first, then its generators' next: the same
+        as a fresh stage's (a generator's draws one at a time and n at once are one stream). Its generators are
+        spent after: it senses no more.
 
         Parameters
         ----------
@@ -196,15 +204,25 @@ class SensorStage:
         Returns
         -------
         the :class:`SensorTables`
+
+        Raises
+        ------
+        ValueError : the stage has sensed more than once
         """
+        if self.calls > 1 or self.spent:
+            raise ValueError("sensor tables need a stage that has sensed at most once "
+                             f"({self.calls} times{', spent' if self.spent else ''})")
         chs = list(self.channels.items())
         width = max((len(ch.rngs) for _, ch in chs), default=0)
         chans, specs = np.zeros((len(chs), 3)), np.zeros((len(chs), width, 5))
         noise = np.zeros((len(chs), width, n + 1))
+        first = self.calls  # the draws already taken: 0 or 1
         for c, (_, ch) in enumerate(chs):
             chans[c] = ch.index, ch.scale, len(ch.rngs)
             specs[c, :len(ch.rngs)] = ch.specs
             for i, rng in enumerate(ch.rngs):
                 if ch.specs[i, 1] > 0:
-                    noise[c, i] = rng.standard_normal(n + 1)
+                    noise[c, i, 0] = ch.noise[i]  # the first call's draw (overwritten when none was taken)
+                    rng.standard_normal(out=noise[c, i, first:])  # in place: no temporary a row
+        self.spent = True
         return SensorTables(chans, specs, noise, tuple(SIGNALS[sig][2] for sig, _ in chs))
