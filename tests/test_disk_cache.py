@@ -135,3 +135,24 @@ def test_the_margins_about_the_trim_equal_cold_and_warm_and_follow_the_gains(roo
     monkeypatch.setattr(an, "_AT_TRIM_CACHE", {})
     other = an.analyse_run(parse_scenario({**step, "gains": {"ku": 0.4, "kq": 1.0, "ktheta": 2.0}}), ok)
     assert len(list(root.rglob("*.json"))) == 2 and other["metrics"] != cold["metrics"]
+
+
+def test_a_hit_of_the_process_cache_is_each_runs_own_copy(root, monkeypatch):
+    """The analysis about the trim kept in the process is copied out: a run that changes its copy (judge_run pops
+    the metrics) leaves the next run's whole."""
+    import harness.analysis as an
+    from harness.loop.simulate import RunResult
+    from harness.scenario import parse_scenario
+
+    sc = parse_scenario({"name": "margins_copy", "aircraft": "cessna182", "duration_s": 5.0, "controllers": ["ndi"],
+                         "trim": {"airspeed_fps": 168.9, "altitude_ft": 1000.0}})
+    ok = RunResult("ndi", "analytic", np.zeros(0), {}, {}, "ok", "")
+    monkeypatch.setattr(an, "_AT_TRIM_CACHE", {})
+    first = an.analyse_run(sc, ok)
+    hit = an.analyse_run(sc, ok)
+    assert hit == first and hit["metrics"] is not first["metrics"]
+    hit.pop("metrics")
+    hit["margins"]["elevator"].clear()
+    hit["margins_linearised"]["gains"].append(1.0)
+    again = an.analyse_run(sc, ok)
+    assert again == first and again["metrics"]["margin_elevator_gain_db"] > 0

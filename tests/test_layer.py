@@ -167,7 +167,8 @@ def test_sensor_noise_sigma_and_seed():
 def test_sensor_tables_of_a_started_stage_are_a_fresh_stages_and_shared_by_the_runs():
     """A started run's stage (sensed once) gives the compiled loop a fresh stage's draws (each entry's own
     stream, SeedSequence(seed, spawn_key=(1, i))), then senses no more; the layer's other runs get the same
-    tables. Two entries on one signal, one without noise, check the order and the rows without draws."""
+    tables, and a run after them on the Python loop a fresh stage's senses.
+    Two entries on one signal, one without noise, check the order and the rows without draws."""
     specs = [SensorSpec(signal="Q", noise_sigma=0.1), SensorSpec(signal="U", bias=0.2),
              SensorSpec(signal="Q", noise_sigma=0.3, after_s=1.0), SensorSpec(signal="W", noise_sigma=0.2)]
     fresh = SensorStage(specs, 0.01, 5).tables(50)
@@ -190,6 +191,12 @@ def test_sensor_tables_of_a_started_stage_are_a_fresh_stages_and_shared_by_the_r
     layer.start(plant, 0.01)  # the next controller of the scenario
     layer.sense(0.0, obs)
     assert layer.sensor_tables(0.01, 50) is started
+    layer.start(plant, 0.01)  # the next, on the Python loop: its first draws from the tables, then its generators'
+    alone = SensorStage(specs, 0.01, 5)
+    for t in (0.0, 0.01, 1.0, 1.01):
+        layer.sense(t, obs)
+        alone.sense(t, obs)
+        assert layer.record(plant) == alone.record()
     np.testing.assert_array_equal(layer.sensor_tables(0.01, 60).draws[:, :, :51], fresh.draws)  # another n: rebuilt
 
 

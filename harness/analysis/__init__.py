@@ -58,7 +58,7 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
     # settings only: every sample of a campaign that disperses commands, failures, offsets or the air shares it
     key = None if spec.at_s is not None else (plant_kind, result.controller, sc.model_dump_json(include=_AT_TRIM))
     if key is not None and key in _AT_TRIM_CACHE:
-        return copy.deepcopy(_AT_TRIM_CACHE[key])
+        return _tree_copy(_AT_TRIM_CACHE[key])
     if key is None:
         return _linearised_analysis(sc, result, plant_kind, spec, trim)
     try:
@@ -71,8 +71,22 @@ def analyse_run(sc, result, plant_kind: str | None = None, trim=None) -> dict:
         return {"margins_skipped": str(exc)}
     if len(_AT_TRIM_CACHE) >= 256:
         _AT_TRIM_CACHE.pop(next(iter(_AT_TRIM_CACHE)))
-    _AT_TRIM_CACHE[key] = copy.deepcopy(analysis)
+    _AT_TRIM_CACHE[key] = _tree_copy(analysis)
     return analysis
+
+
+#: what :func:`_tree_copy` keeps as it is: immutable
+_ATOMS = (str, int, float, type(None))
+
+
+def _tree_copy(value):
+    """A deep copy of an analysis (dicts and lists of numbers, strings, None: JSON's), each sample's own to change
+    (judge_run pops its metrics); a tenth of ``copy.deepcopy``'s time, which it falls back on for anything else."""
+    if isinstance(value, dict):
+        return {k: _tree_copy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_tree_copy(v) for v in value]
+    return value if isinstance(value, _ATOMS) else copy.deepcopy(value)
 
 
 class _NotLinearisable(Exception):

@@ -53,7 +53,9 @@ class Layer:
     def start(self, plant: Plant, dt_s: float) -> None:
         """After the plant's reset: fresh schedules and generators for this run."""
         self._schedule = FailureSchedule(self.failures, self.aircraft) if self.failures else None
-        self._sensors = SensorStage(self.sensor_specs, dt_s, self.seed)
+        # a run after a compiled one: the first draws from its tables (no generators unless the Python loop flies)
+        first = self._tables[1].draws[:, :, 0] if self._tables is not None else None
+        self._sensors = SensorStage(self.sensor_specs, dt_s, self.seed, first)
         self._plant = plant
         if self.atmosphere is not None:
             plant.set_atmosphere(self.atmosphere, self.airspeed_fps, self.altitude_ft, dt_s,

@@ -92,23 +92,39 @@ def channel_sensed_kernel(t, rings, c, count, specs, n_specs, noise, k):
 
 
 class _Channel:
-    __slots__ = ("specs", "ring", "count", "rngs", "noise", "scale", "index")
+    __slots__ = ("specs", "ring", "count", "rngs", "noise", "scale", "index", "seed", "keys", "first")
 
-    def __init__(self, specs: list[SensorSpec], scale: float, index: int, dt_s: float,
-                 seeds: list[np.random.SeedSequence]) -> None:
+    def __init__(self, specs: list[SensorSpec], scale: float, index: int, dt_s: float, seed: int, keys: list[int],
+                 first: np.ndarray | None = None) -> None:
         self.specs = spec_rows(specs, dt_s)
         self.ring = np.zeros(int(self.specs[:, 2].max()) + 1)  # the deepest delay's history
         self.count = 0
-        self.rngs = [np.random.default_rng(sd) for sd in seeds]
+        self.seed, self.keys, self.first = seed, keys, first
+        self.rngs: list[np.random.Generator] | None = None  # made on first use (generators)
         self.noise = np.zeros(len(specs))
         self.scale, self.index = scale, index
+
+    def generators(self) -> list[np.random.Generator]:
+        """Each entry's generator (its stream ``SeedSequence(seed, spawn_key=(1, key))``), made on first use; past
+        the first call's draws when those came from ``first`` (a compiled run's tables had them: the next
+        controller's start needs no generator)."""
+        if self.rngs is None:
+            self.rngs = [np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(1, i))) for i in self.keys]
+            if self.first is not None and self.count > 0:
+                for i, rng in enumerate(self.rngs):
+                    if self.specs[i, 1] > 0:
+                        rng.standard_normal()
+        return self.rngs
 
     def sense(self, t: float, true_value: float) -> float:
         """The sensed value in signal units, from the true one in harness units."""
         self.ring[self.count % len(self.ring)] = true_value * self.scale
         self.count += 1
-        for i, rng in enumerate(self.rngs):  # drawn every step: onset-independent
-            self.noise[i] = rng.standard_normal() if self.specs[i, 1] > 0 else 0.0
+        if self.count == 1 and self.first is not None:
+            self.noise[:] = self.first
+        else:
+            for i, rng in enumerate(self.generators()):  # drawn every step: onset-independent
+                self.noise[i] = rng.standard_normal() if self.specs[i, 1] > 0 else 0.0
         return sensor_chain_kernel(t, self.ring, self.count, self.specs, self.noise)
 
 
@@ -155,15 +171,17 @@ class SensorStage:
     (i: the entry's index), fixed by the scenario and its seed.
     """
 
-    def __init__(self, specs: Sequence[SensorSpec], dt_s: float, seed: int) -> None:
+    def __init__(self, specs: Sequence[SensorSpec], dt_s: float, seed: int, first: np.ndarray | None = None) -> None:
+        """``first``: the first sense call's draws, as :attr:`SensorTables.draws` ``[:, :, 0]`` of these specs and
+        seed holds them (the generators are then made only if it senses again, or for :meth:`tables`)."""
         by_signal: dict[str, list[tuple[int, SensorSpec]]] = {}
         for i, s in enumerate(specs):
             by_signal.setdefault(s.signal, []).append((i, s))
         order = list(SIGNALS)
         self.channels: dict[str, _Channel] = {}
-        for sig, entries in by_signal.items():
-            seeds = [np.random.SeedSequence(seed, spawn_key=(1, i)) for i, _ in entries]
-            self.channels[sig] = _Channel([s for _, s in entries], SIGNALS[sig][1], order.index(sig), dt_s, seeds)
+        for c, (sig, entries) in enumerate(by_signal.items()):
+            self.channels[sig] = _Channel([s for _, s in entries], SIGNALS[sig][1], order.index(sig), dt_s, int(seed),
+                                          [i for i, _ in entries], None if first is None else first[c, :len(entries)])
         self.sensed: dict[str, float] = {}
         self.dt_s, self.calls = dt_s, 0  # calls: sense calls so far (tables reads the first one's draws)
         self.spent = False  # its generators went to tables
@@ -213,14 +231,14 @@ class SensorStage:
             raise ValueError("sensor tables need a stage that has sensed at most once "
                              f"({self.calls} times{', spent' if self.spent else ''})")
         chs = list(self.channels.items())
-        width = max((len(ch.rngs) for _, ch in chs), default=0)
+        width = max((len(ch.specs) for _, ch in chs), default=0)
         chans, specs = np.zeros((len(chs), 3)), np.zeros((len(chs), width, 5))
         noise = np.zeros((len(chs), width, n + 1))
         first = self.calls  # the draws already taken: 0 or 1
         for c, (_, ch) in enumerate(chs):
-            chans[c] = ch.index, ch.scale, len(ch.rngs)
-            specs[c, :len(ch.rngs)] = ch.specs
-            for i, rng in enumerate(ch.rngs):
+            chans[c] = ch.index, ch.scale, len(ch.specs)
+            specs[c, :len(ch.specs)] = ch.specs
+            for i, rng in enumerate(ch.generators()):
                 if ch.specs[i, 1] > 0:
                     noise[c, i, 0] = ch.noise[i]  # the first call's draw (overwritten when none was taken)
                     rng.standard_normal(out=noise[c, i, first:])  # in place: no temporary a row
