@@ -388,7 +388,9 @@ def test_workers_1_2_and_dask_give_identical_rows(tmp_path, loopback_cluster):
 
 @pytest.mark.slow
 def test_200_samples_killed_half_way_and_resumed_equal_an_uninterrupted_run(tmp_path):
-    base = {**BASE, "duration_s": 1.0, "controllers": ["ndi"]}
+    # 20 s flights: the second half takes a second or more, far longer than the poll below and the kill (with 1 s
+    # flights the compiled core flew the rest of the campaign before it, one run in three)
+    base = {**BASE, "duration_s": 20.0, "controllers": ["ndi"]}
     p = write_campaign(tmp_path, base=base, samples=200)
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "harness", "campaign", str(p), "--out", str(out), "--workers", "2"]
@@ -399,7 +401,7 @@ def test_200_samples_killed_half_way_and_resumed_equal_an_uninterrupted_run(tmp_
     while time.monotonic() < deadline and proc.poll() is None:
         if len(flown(out)) >= 100 if (out / "parts").exists() else False:
             break
-        time.sleep(0.05)
+        time.sleep(0.01)
     assert proc.poll() is None, "the campaign ended before it could be killed"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
