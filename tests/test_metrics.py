@@ -333,7 +333,7 @@ def test_turbulence_judged_at_the_speed_loop_floor_the_aircraft_flies_with():
     assert gust_intensity(sc, trim, paper).speed_bandwidth_rad_s == pytest.approx(min(sc.gains.ku, 0.1))
     assert c172p.snac_ndi_min_gains.ku == pytest.approx(0.14)
     assert gust_intensity(sc, trim, c172p).speed_bandwidth_rad_s == pytest.approx(min(sc.gains.ku, 0.14))
-    own = sc.model_copy(update={"snac_ndi": sc.snac_ndi.model_copy(update={"min_gains": sc.snac_ndi.min_gains.model_copy(
-        update={"ku": 0.05})})})
+    floor = sc.snac_ndi.min_gains.model_copy(update={"ku": 0.05})
+    own = sc.model_copy(update={"snac_ndi": sc.snac_ndi.model_copy(update={"min_gains": floor})})
     own.snac_ndi.model_fields_set.add("min_gains")
     assert gust_intensity(own, trim, c172p).speed_bandwidth_rad_s == pytest.approx(0.05)
