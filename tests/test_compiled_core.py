@@ -93,6 +93,20 @@ def test_fast_loop_equals_python_loop_with_sensors_and_atmosphere(monkeypatch, c
     _assert_same(_traces(run_scenario(sc)), fast)
 
 
+def _plans_taken(monkeypatch) -> list[bool]:
+    """Whether each run from now on took the compiled loop (fastloop.plan gave a plan), in order."""
+    taken: list[bool] = []
+    real = fastloop.plan
+
+    def plan(*a, **k):
+        p = real(*a, **k)
+        taken.append(p is not None)
+        return p
+
+    monkeypatch.setattr(fastloop, "plan", plan)
+    return taken
+
+
 @pytest.mark.parametrize("case", ["plain", "everything"])
 def test_fast_loop_equals_python_loop_for_the_regulators(monkeypatch, case):
     """The SNAC regulator (Eq. 14) and the LQR baseline in the compiled loop, from Table 3's row 3 (every state
@@ -107,15 +121,7 @@ def test_fast_loop_equals_python_loop_for_the_regulators(monkeypatch, case):
                                  {"kind": "iyy_estimate", "factor": 0.7, "after_s": 3.0},
                                  {"kind": "elevator_offset", "offset_deg": 0.5, "after_s": 4.0}])
     sc = scenario_with(sc, **changes)
-    taken = []
-    real = fastloop.plan
-
-    def plan(*a, **k):
-        p = real(*a, **k)
-        taken.append(p is not None)
-        return p
-
-    monkeypatch.setattr(fastloop, "plan", plan)
+    taken = _plans_taken(monkeypatch)
     outcome = run_scenario(sc)
     assert taken == [True, True] and [r.status for r in outcome.runs] == ["ok", "ok"]
     fast = _traces(outcome)
@@ -132,15 +138,7 @@ def test_fast_loop_equals_python_loop_for_every_corrector(monkeypatch):
             {"kind": "cm_alpha_true", "factor": 0.6, "after_s": 3.0}]
     sc = scenario_with(sc, duration_s=16.0, failures=[*(f.model_dump() for f in sc.failures), *more],
                        controllers=["ndi+abc", "snac_ndi+abc", "ndi+abc_achieved", "snac_ndi_sensed+abc"])
-    taken = []
-    real = fastloop.plan
-
-    def plan(*a, **k):
-        p = real(*a, **k)
-        taken.append(p is not None)
-        return p
-
-    monkeypatch.setattr(fastloop, "plan", plan)
+    taken = _plans_taken(monkeypatch)
     fast = _traces(run_scenario(sc))
     assert taken == [True] * 4
     assert np.abs(fast["ndi+abc/abc_w_pitch"]).max() > 1.0  # the offset is learnt
