@@ -5,11 +5,13 @@ import time
 from collections.abc import Callable
 
 
-def best(fn: Callable[[], object], repeat: int) -> float:
-    """The shortest of ``repeat`` wall-clock timings of ``fn()``, seconds: the least disturbed by other load."""
+def best(fn: Callable[[], object], repeat: int, clock: Callable[[], float] = time.perf_counter) -> float:
+    """The shortest of ``repeat`` timings of ``fn()`` by ``clock`` (default the wall clock; ``time.thread_time``:
+    this thread's CPU time, what a loaded machine's waits do not count), seconds: the least disturbed by other
+    load."""
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return min(times)

@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import _timing  # a sibling module: the scripts run as python benchmarks/X.py
+
 ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = ("ndi", "snac_ndi", "snac_ndi+abc")
 
@@ -75,12 +77,7 @@ def main() -> None:
                 judging += best(lambda: run_mod.judge_run(result, sc, setup.criteria, setup.aircraft,  # noqa: B023
                                                           setup.plant_trim, setup.notices), a.repeat)
                 def measure(r=result, sc=sc, setup=setup):
-                    return metrics.run_metrics(
-                        r, commands=sc.commands, failures=sc.failures, initial_offset=sc.initial_offset,
-                        actuators=setup.aircraft.actuators, trim=setup.plant_trim, g_fps2=setup.aircraft.mass.g_fps2,
-                        gusts=sc.atmosphere.gusts if sc.atmosphere else (),
-                        weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch),
-                        turbulence=run_mod.gust_intensity(sc, setup.plant_trim))
+                    return run_mod.measure_run(r, sc, setup.aircraft, setup.plant_trim)
 
                 in_metrics += best(measure, a.repeat)
                 in_detector += _detector_time(metrics, measure, best, a.repeat)
@@ -94,12 +91,7 @@ def main() -> None:
 
 def best(fn, repeat: int) -> float:
     """The least CPU time of this thread over ``repeat`` calls of ``fn()``, seconds."""
-    times = []
-    for _ in range(repeat):
-        t0 = time.thread_time()
-        fn()
-        times.append(time.thread_time() - t0)
-    return min(times)
+    return _timing.best(fn, repeat, clock=time.thread_time)
 
 
 def _detector_time(metrics, measure, best, repeat: int) -> float:

@@ -30,8 +30,8 @@ from harness.scenario import Scenario
 
 __all__ = ["ScenarioOutcome", "ScenarioSetup", "check_critics", "controller_model", "controller_settings",
            "criteria_for", "desired_point", "gust_intensity", "infeasible_commands", "initial_state", "judge_run",
-           "make_plant", "prepare_scenario", "reference_schedule", "run_scenario", "scenario_layer", "score",
-           "tracking_desired", "trim_plant"]
+           "make_plant", "measure_run", "prepare_scenario", "reference_schedule", "run_scenario", "scenario_layer",
+           "score", "tracking_desired", "trim_plant"]
 
 
 @dataclass
@@ -363,16 +363,22 @@ def infeasible_commands(model: AffineModel, reference: ReferenceSchedule, times:
     return out
 
 
+def measure_run(result: RunResult, sc: Scenario, aircraft: AircraftData, trim: TrimPoint) -> dict:
+    """The run's time-domain metrics (:func:`harness.judge.metrics.run_metrics`) with what the scenario, the
+    controllers' aircraft and the plant's trim give them; the margins are :func:`judge_run`'s."""
+    return run_metrics(result, commands=sc.commands, failures=sc.failures, initial_offset=sc.initial_offset,
+                       actuators=aircraft.actuators, trim=trim, g_fps2=aircraft.mass.g_fps2,
+                       gusts=sc.atmosphere.gusts if sc.atmosphere else (),
+                       weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch),
+                       turbulence=gust_intensity(sc, trim, aircraft))
+
+
 def judge_run(result: RunResult, sc: Scenario, criteria: CriteriaSet, aircraft: AircraftData,
               trim: TrimPoint, notices: list[str] | None = None) -> None:
     """Fill the run's metrics (harness/judge/metrics.py; with the stability margins of harness.analysis when the
     scenario's ``analysis.margins`` is on), its analysis, evaluated criteria and verdict (harness/judge/verdicts.py).
     ``notices``: what the verdict reports without judging (:func:`infeasible_commands`)."""
-    result.metrics = run_metrics(result, commands=sc.commands, failures=sc.failures,
-                                 initial_offset=sc.initial_offset, actuators=aircraft.actuators, trim=trim,
-                                 g_fps2=aircraft.mass.g_fps2, gusts=sc.atmosphere.gusts if sc.atmosphere else (),
-                                 weight_limits=(sc.adaptation.max_weight_velocity, sc.adaptation.max_weight_pitch),
-                                 turbulence=gust_intensity(sc, trim, aircraft))
+    result.metrics = measure_run(result, sc, aircraft, trim)
     analysis = analyse_run(sc, result, result.plant, trim)  # {} unless the scenario's analysis asks
     result.metrics.update(analysis.pop("metrics", {}))
     result.analysis.update(analysis)
