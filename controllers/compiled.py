@@ -21,7 +21,7 @@ import numpy as np
 
 from aircraft_models.actuators import elevator_model_kernel, servo_substeps
 from aircraft_models.affine import AffineModel, fg_kernel
-from aircraft_models.jit import kernel
+from aircraft_models.jit import inline_kernel, kernel
 from aircraft_models.normalisation import normalised_state_kernel
 
 from .bias_corrector import (
@@ -218,29 +218,23 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
     The regulators (:data:`SNAC_MODE`, :data:`LQR_MODE`) are :meth:`controllers.snac.SNACController.update`
     and :meth:`controllers.snac.LQRController.update`: the reference is not used."""
     mode, abc = int(cp[CP_MODE]), int(cp[CP_ABC])
+    cc = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15],
+          m[16], m[17], m[18], m[19], m[20], m[21], m[22], m[23], m[24], m[25], m[26], m[27], m[28], m[29], m[30],
+          m[31])
+    x1, x2, x3, x4 = normalised_state_kernel(trim4, xs, U, W, Q, th)  # Eq. 5
     if mode >= SNAC_MODE:
-        x1, x2, x3, x4 = normalised_state_kernel(trim4, xs, U, W, Q, th)
         if mode == SNAC_MODE:  # Eq. 14 on the controllers' model
-            _, G = fg_kernel((m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12],
-                              m[13], m[14], m[15], m[16], m[17], m[18], m[19], m[20], m[21], m[22], m[23], m[24],
-                              m[25], m[26], m[27], m[28], m[29], m[30], m[31]), x1, x2, x3, x4)
-            lam = critic_kernel(flat, shapes, x1, x2, x3, x4, np.empty(critic_scratch(shapes)))
+            _, G = fg_kernel(cc, x1, x2, x3, x4)
+            lam = critic_kernel(flat, shapes, x1, x2, x3, x4)
             st[ST_LAM0], st[ST_LAM1], st[ST_LAM2], st[ST_LAM3] = lam
             u1, u2 = eq14(G, lam, (rc[0], rc[1]))
         else:  # U = -K X, summed in LQRController.update's order
             u1 = -(cp[CP_K] * x1 + cp[CP_K + 1] * x2 + cp[CP_K + 2] * x3 + cp[CP_K + 3] * x4)
             u2 = -(cp[CP_K + 4] * x1 + cp[CP_K + 5] * x2 + cp[CP_K + 6] * x3 + cp[CP_K + 7] * x4)
-        st[ST_U1], st[ST_U2] = u1, u2
-        cmd_de, cmd_T = cp[CP_TRIM_DE] + u1 * cp[CP_US0], cp[CP_TRIM_T] + u2 * cp[CP_US1]
-        st[ST_CMD_DE], st[ST_CMD_T], st[ST_HAVE_CMD] = cmd_de, cmd_T, 1.0
-        return cmd_de, cmd_T
+        return _command(cp, st, u1, u2)
     eq23, exact = cp[CP_EQ23] != 0.0, cp[CP_EXACT] != 0.0
-    cc = (m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10], m[11], m[12], m[13], m[14], m[15],
-          m[16], m[17], m[18], m[19], m[20], m[21], m[22], m[23], m[24], m[25], m[26], m[27], m[28], m[29], m[30],
-          m[31])
     ku, kq, kth = st[ST_KU], st[ST_KQ], st[ST_KTH]
-    # NDI: normalise (Eq. 5), gains, pseudo-controls (Eqs. 20, 23/34)
-    x1, x2, x3, x4 = normalised_state_kernel(trim4, xs, U, W, Q, th)
+    # NDI: gains, pseudo-controls (Eqs. 20, 23/34)
     e1 = x1 - (rU - trim4[0]) / xs[0]
     e2 = x4 - (rth - trim4[3]) / xs[3]
     if mode != 0:
@@ -314,6 +308,13 @@ def step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, U, W, Q, th,
         ak = (m[32], m[33], m[34], m[35], m[36], m[37], m[38], m[39], m[40], m[41], m[42], m[43], m[44], m[45],
               m[46], m[47], m[48], m[49], m[50], m[51], m[52], m[53])
         u1, u2 = invert_approximate_kernel(ak, U, W, Q, th, nu1 * xs[0], nu3 * xs[2])
+    return _command(cp, st, u1, u2)
+
+
+@inline_kernel
+def _command(cp, st, u1, u2):
+    """The physical command (elevator rad, thrust lbf) of the normalised controls (u1, u2) about the trim,
+    kept in ``st`` as the step's last."""
     st[ST_U1], st[ST_U2] = u1, u2
     cmd_de, cmd_T = cp[CP_TRIM_DE] + u1 * cp[CP_US0], cp[CP_TRIM_T] + u2 * cp[CP_US1]
     st[ST_CMD_DE], st[ST_CMD_T], st[ST_HAVE_CMD] = cmd_de, cmd_T, 1.0

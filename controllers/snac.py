@@ -254,10 +254,11 @@ def critic_kernel(flat, shapes, x1, x2, x3, x4, buf=None):
     neuron sums its inputs in order, then its bias, as the fused network does (the same numbers);
     four independent sums a step instead of one long chain: 40% faster. A layer's tanh is one loop over
     its outputs, which the compiler vectorises (:func:`_tanh` calls no library function). ``buf``: room of
-    :func:`critic_scratch` floats to work in (a compiled loop's own, not allocated at every call), or None."""
+    :func:`critic_scratch` floats to work in (one for both calls of a SNAC-NDI step), or None: allocated here."""
     # a layer's input in one half, its output in the other: [neuron][subnetwork]
-    buf = np.empty(critic_scratch(shapes)) if buf is None else buf
-    h, o = _U0, np.uint64(critic_scratch(shapes) // 2)
+    size = critic_scratch(shapes)
+    buf = np.empty(size) if buf is None else buf
+    h, o = _U0, np.uint64(size // 2)
     for s in range(4):
         buf[s], buf[4 + s], buf[8 + s], buf[12 + s] = x1, x2, x3, x4
     at = _U0
