@@ -10,7 +10,7 @@ import sys
 __all__ = ["progress_bar"]
 
 
-def progress_bar(total: int, desc: str, unit: str = "step", average: bool = False):
+def progress_bar(total: int, desc: str, unit: str = "step", average: bool = False, enabled: bool = True):
     """A tqdm bar of ``total`` steps on stderr, shown after half a second (quieter when not a terminal),
     with the elapsed time and the estimate of the time left.
 
@@ -22,8 +22,10 @@ def progress_bar(total: int, desc: str, unit: str = "step", average: bool = Fals
     average : estimate the time left from the average rate since the start instead of the recent one: for
         steps of uneven length (training stages of 2 to 14 cycles), and for a job that calls ``update(0)``
         between steps to keep the elapsed time ticking, which would upset the recent rate.
+    enabled : False gives a bar that shows nothing (its ``update`` and ``set_postfix_str`` do nothing), for a caller
+        whose progress is optional.
     """
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit=unit, delay=0.5, mininterval=0.5 if sys.stderr.isatty() else 5.0,
-                file=sys.stderr, leave=False, smoothing=0.0 if average else 0.3)
+                file=sys.stderr, leave=False, smoothing=0.0 if average else 0.3, disable=not enabled)

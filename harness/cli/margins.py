@@ -97,34 +97,30 @@ def analyse(sc, plant: str, at: float | None, show_progress: bool = False) -> tu
     controller's loops as python-control systems (by break point), and whether every elevator and throttle
     loop meets the default criteria with the closed loop stable. ``show_progress``: bars of the flight (with
     ``at``) and of the linearisations on stderr."""
-    from contextlib import nullcontext
-
     from harness.judge.verdicts import default_criteria
     from harness.progress import progress_bar
     from harness.run import run_scenario
 
-    def bar(total: int, desc: str, unit: str = "step"):
-        return progress_bar(total, desc, unit) if show_progress else nullcontext(None)
-
     runs = {}
     if at is not None:  # fly once, the analysis off, and linearise each run at ``at``
         flown = sc.model_copy(update={"analysis": sc.analysis.model_copy(update={"margins": False})})
-        with bar(len(sc.controllers) * int(round(sc.duration_s / sc.dt_s)), f"{sc.name} ({plant})") as flying:
-            runs = {r.controller: r for r in run_scenario(flown, plant, flying.update if flying else None).runs}
+        with progress_bar(len(sc.controllers) * int(round(sc.duration_s / sc.dt_s)), f"{sc.name} ({plant})",
+                          enabled=show_progress) as flying:
+            runs = {r.controller: r for r in run_scenario(flown, plant, flying.update).runs}
     criteria = default_criteria()
     doc: dict = {"scenario": sc.name, "plant": plant, "at_s": at, "sample_hold_delay_s": sc.dt_s / 2,
                  "controllers": {}}
     ok = True
     all_systems: dict[str, dict] = {}
-    with bar(len(sc.controllers), f"{sc.name} margins: linearising", "controller") as linearised:
+    with progress_bar(len(sc.controllers), f"{sc.name} margins: linearising", "controller",
+                      enabled=show_progress) as linearised:
         for name in sc.controllers:
             doc["controllers"][name], systems, passed = _controller_margins(sc, name, plant, at, runs.get(name),
                                                                             criteria)
             ok = ok and passed
             if systems is not None:
                 all_systems[name] = systems
-            if linearised is not None:
-                linearised.update(1)
+            linearised.update(1)
     return doc, all_systems, ok
 
 

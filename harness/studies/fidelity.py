@@ -35,7 +35,6 @@ import argparse
 import math
 import textwrap
 from collections.abc import Callable
-from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -499,14 +498,12 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
     if doublets:
         figures["doublets"] = lambda: doublets_figure(doublets, model)
     pngs: dict[str, bytes] = {}
-    shown = progress_bar(len(figures), "fidelity report: figures", unit="figure", average=True) if progress else None
-    with shown or nullcontext():
+    with progress_bar(len(figures), "fidelity report: figures", unit="figure", average=True,
+                      enabled=progress) as shown:
         for name, draw in figures.items():
-            if shown is not None:
-                shown.set_postfix_str(name, refresh=False)
+            shown.set_postfix_str(name, refresh=False)
             pngs[name] = figure_png(draw())
-            if shown is not None:
-                shown.update(1)
+            shown.update(1)
     md = [f"# {title}", "", f"Overall verdict: **{verdict}**", ""]
     body = [f"<h1>{esc(title)}</h1>", f"<p class='{verdict}'>Overall verdict: <b>{esc(verdict)}</b></p>"]
     if rows is not None:
