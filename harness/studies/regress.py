@@ -776,17 +776,21 @@ def html_report(suite: str, results: list[CaseResult], version_diff: list[str], 
         if len(moved) > SHOWN_MOVES:  # the furthest moves first; the rest folded
             body.append(f"<details><summary>{len(moved) - SHOWN_MOVES} more that moved</summary>"
                         + table(head, moved[SHOWN_MOVES:]) + "</details>")
-        if r.case.trace is not None or r.base_trace is not None:
+        if _has_overlay(r):
             body.append(img(figure_png(_overlay(r)), f"{r.case.id} overlay"))
             if progress is not None:
                 progress(1)
     return page(f"Regression {suite}", body)
 
 
+def _has_overlay(r: CaseResult) -> bool:
+    """Whether :func:`html_report` draws an overlay of case ``r``: a moved case with a baseline and a trace."""
+    return not r.passed and not r.missing_baseline and (r.case.trace is not None or r.base_trace is not None)
+
+
 def overlays_to_draw(results: list[CaseResult]) -> int:
-    """How many overlay figures :func:`html_report` draws: one per moved case with a trace."""
-    return sum(not r.passed and not r.missing_baseline and (r.case.trace is not None or r.base_trace is not None)
-               for r in results)
+    """How many overlay figures :func:`html_report` draws."""
+    return sum(_has_overlay(r) for r in results)
 
 
 # -- command -----------------------------------------------------------------------------------
