@@ -30,6 +30,7 @@ import math
 import re
 import textwrap
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, get_args, get_origin
 
@@ -741,71 +742,94 @@ def _dispersion_rows(c, df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
     return ["parameter", "unit", "path", "dispersion", "values flown", "meaning (scenario schema)"], rows
 
 
-def _analysis(c, df: pd.DataFrame) -> tuple[list[str], pd.DataFrame, pd.DataFrame]:
-    """What both renderers and the figures read: the controllers, each run's margin (:func:`margins`) and the
-    parameters ranked by :func:`influence` (:func:`_influence_table`)."""
+@dataclass
+class _Analysis:
+    """What both renderers and the figures read, computed once: the controllers, each run's margin
+    (:func:`margins`), the parameters ranked by :func:`influence` (:func:`_influence_table`), and each
+    section's table (head and rows), which the renderers only format."""
+
+    ctrls: list[str]
+    m: pd.DataFrame
+    ranked: pd.DataFrame
+    pass_rows: list
+    pass_cells: list
+    map_text: tuple[str, str]
+    influence: tuple | None  # head, rows
+    criteria: tuple | None  # head, the rows of criteria that failed, the names of those that never did
+    worst: dict[str, tuple]  # per controller: head, rows
+    dispersions: tuple | None  # head, rows
+    metrics: list[tuple[str, int, tuple]]  # per group: title, number of metrics, (head, rows)
+
+
+def _analysis(c, df: pd.DataFrame, plant: str) -> _Analysis:
+    """The :class:`_Analysis` of campaign ``c``'s table ``df`` on ``plant``."""
     ctrls = list(dict.fromkeys(df["controller"]))
     m = margins(df)
     sub = _sampled(df)
     # without criteria every run scores the same: there is nothing to map
     paths = list(c.paths) if criteria_columns(df) else []
-    return ctrls, m, _influence_table(c, sub, m.loc[sub.index], paths)
+    ranked = _influence_table(c, sub, m.loc[sub.index], paths)
+    crit = None
+    if criteria_columns(df):
+        head, rows = criteria_summary(df)
+        failed = [r for r in rows if any(not x.startswith("0 of") and x != "-" for x in r[1:])]
+        crit = (head, failed, [r[0] for r in rows if r not in failed])
+    pass_rows, pass_cells = _pass_rows(df)
+    return _Analysis(ctrls, m, ranked, pass_rows, pass_cells, _map_text(c, df, ranked),
+                     None if ranked.empty else _influence_rows(c, ranked, ctrls), crit,
+                     {ctrl: _worst_rows(c, df, g, plant) for ctrl, g in worst(df, m=m).items()},
+                     _dispersion_rows(c, df) if c.paths else None,
+                     [(title, len(cols), metric_summary(df, cols)) for title, cols in metric_groups(df)])
 
 
 def _details_html(summary: str, inner: str) -> str:
     return f"<details><summary>{html.escape(summary)}</summary>{inner}</details>"
 
 
-def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analysis=None) -> str:
+def markdown(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analysis: _Analysis | None = None) -> str:
     """The campaign report in Markdown (figures in ``figures/``); ``analysis`` what :func:`_analysis` gives
     (computed when None)."""
     from harness.report.htmlpage import md_table
 
-    ctrls, m, ranked = analysis or _analysis(c, df)
+    a = analysis or _analysis(c, df, plant)
     lines = [f"# Campaign {c.spec.name}", "", *([c.spec.description, ""] if c.spec.description else []),
              (f"{c.n_samples} samples of `{c.scenario_path}` on the **{plant}** plant ({c.spec.sampling} sampling, "
               f"seed {c.spec.seed}), {len(df)} runs."), ""]
     if not judged(df):
         lines += ["No verdicts recorded: a run counts as passing when its status is `ok`.", ""]
-    rows, _ = _pass_rows(df)
-    lines += ["## Pass rate", "", _PASS_NOTE, "", *md_table(_PASS_HEAD, rows), ""]
+    lines += ["## Pass rate", "", _PASS_NOTE, "", *md_table(_PASS_HEAD, a.pass_rows), ""]
     if "pass_rate" in figures:
         lines += ["![pass rate](figures/pass_rate.png)", ""]
-    what, how = _map_text(c, df, ranked)
+    what, how = a.map_text
     lines += ["## Where it fails", "", what, "", *([how, ""] if how else [])]
     if "failure_map" in figures:
         lines += ["![failure map](figures/failure_map.png)", ""]
-    if not ranked.empty:
-        lines += [*md_table(*_influence_rows(c, ranked, ctrls)), ""]
-    if criteria_columns(df):
-        head, crit = criteria_summary(df)
-        failed = [r for r in crit if any(not x.startswith("0 of") and x != "-" for x in r[1:])]
-        never = [r[0] for r in crit if r not in failed]
+    if a.influence is not None:
+        lines += [*md_table(*a.influence), ""]
+    if a.criteria is not None:
+        head, failed, never = a.criteria
         lines += ["### Criteria", ""]
         lines += [*md_table(head, failed), ""] if failed else ["No criterion failed.", ""]
         if never:
             lines += [f"Never failed: {', '.join(never)}.", ""]
     lines += ["## Worst samples", "", _REFLY_NOTE.replace("<code>", "`").replace("</code>", "`"), ""]
-    for ctrl, g in worst(df, m=m).items():
-        head, rows = _worst_rows(c, df, g, plant)
+    for ctrl, (head, rows) in a.worst.items():
         rows = [[*r[:-1], f"`{r[-1]}`"] for r in rows]
         lines += [f"### {ctrl}", "", *md_table(head, rows), ""]
     if "parameters" in figures:
         lines += ["## Every dispersed parameter", "", "The margin of every run against each parameter, "
                   "the parameters by \u03b7\u00b2.", "", "![parameters](figures/parameters.png)", ""]
-    if c.paths:
-        head, rows = _dispersion_rows(c, df)
-        lines += ["<details><summary>The dispersions</summary>", "", *md_table(head, rows), "", "</details>", ""]
-    groups = metric_groups(df)
-    if groups:
+    if a.dispersions is not None:
+        lines += ["<details><summary>The dispersions</summary>", "", *md_table(*a.dispersions), "", "</details>",
+                  ""]
+    if a.metrics:
         lines += ["## Metrics (median [5%, 95%])", ""]
-        for title, cols in groups:
-            lines += [f"<details><summary>{title} ({len(cols)})</summary>", "",
-                      *md_table(*metric_summary(df, cols)), "", "</details>", ""]
+        for title, n, summary in a.metrics:
+            lines += [f"<details><summary>{title} ({n})</summary>", "", *md_table(*summary), "", "</details>", ""]
     return "\n".join(lines)
 
 
-def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analysis=None) -> str:
+def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analysis: _Analysis | None = None) -> str:
     """The campaign report as one self-contained HTML page (figures embedded); ``analysis`` as in
     :func:`markdown`."""
     from harness.report.htmlpage import esc, img, page, table
@@ -813,31 +837,27 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analys
     def fig(name: str, alt: str) -> str:
         return img(figures[name], alt) if name in figures else ""
 
-    ctrls, m, ranked = analysis or _analysis(c, df)
+    a = analysis or _analysis(c, df, plant)
     body = [f"<h1>Campaign {esc(c.spec.name)}</h1>", f"<p>{esc(c.spec.description)}</p>" if c.spec.description
             else "", (f"<p>{c.n_samples} samples of <code>{esc(c.scenario_path)}</code> on the <b>{esc(plant)}</b> "
                       f"plant ({esc(c.spec.sampling)} sampling, seed {c.spec.seed}), {len(df)} runs.</p>")]
     if not judged(df):
         body.append("<p>No verdicts recorded: a run counts as passing when its status is <code>ok</code>.</p>")
-    rows, cells = _pass_rows(df)
     body += ["<h2>Pass rate</h2>", f"<p>{esc(_PASS_NOTE)}</p>",
-             "<div class='side'>" + table(_PASS_HEAD, rows, cell_classes=cells) + fig("pass_rate", "pass rate")
-             + "</div>"]
-    what, how = _map_text(c, df, ranked)
+             "<div class='side'>" + table(_PASS_HEAD, a.pass_rows, cell_classes=a.pass_cells)
+             + fig("pass_rate", "pass rate") + "</div>"]
+    what, how = a.map_text
     body += ["<h2>Where it fails</h2>", f"<p>{esc(what)}</p>", f"<p class='how'>{esc(how)}</p>" if how else "",
              fig("failure_map", "failure map")]
-    if not ranked.empty:
-        body.append(table(*_influence_rows(c, ranked, ctrls)))
-    if criteria_columns(df):
-        head, crit = criteria_summary(df)
-        failed = [r for r in crit if any(not x.startswith("0 of") and x != "-" for x in r[1:])]
-        never = [r[0] for r in crit if r not in failed]
+    if a.influence is not None:
+        body.append(table(*a.influence))
+    if a.criteria is not None:
+        head, failed, never = a.criteria
         body.append("<h3>Criteria</h3>" + (table(head, failed) if failed else "<p>No criterion failed.</p>"))
         if never:
             body.append(f"<p>Never failed: {esc(', '.join(never))}.</p>")
     body += ["<h2>Worst samples</h2>", f"<p>{_REFLY_NOTE}</p>"]
-    for ctrl, g in worst(df, m=m).items():
-        head, rows = _worst_rows(c, df, g, plant)
+    for ctrl, (head, rows) in a.worst.items():
         classes = [str(r[len(head) - 5]) if str(r[len(head) - 5]) in ("pass", "fail", "undetermined") else ""
                    for r in rows]
         cells = [[""] * (len(head) - 1) + ["refly"] for _ in rows]
@@ -846,12 +866,11 @@ def html_page(c, df: pd.DataFrame, plant: str, figures: dict[str, bytes], analys
         body += ["<h2>Every dispersed parameter</h2>",
                  "<p>The margin of every run against each parameter, the parameters by \u03b7\u00b2.</p>",
                  fig("parameters", "margin against each parameter")]
-    if c.paths:
-        body.append(_details_html("The dispersions", table(*_dispersion_rows(c, df))))
-    groups = metric_groups(df)
-    if groups:
+    if a.dispersions is not None:
+        body.append(_details_html("The dispersions", table(*a.dispersions)))
+    if a.metrics:
         body.append("<h2>Metrics (median [5%, 95%])</h2>")
-        body += [_details_html(f"{title} ({len(cols)})", table(*metric_summary(df, cols))) for title, cols in groups]
+        body += [_details_html(f"{title} ({n})", table(*summary)) for title, n, summary in a.metrics]
     # side by side: the pass-rate table and its bar chart; the re-fly commands in code type
     style = ("<style>.side{display:grid;grid-template-columns:max-content 24em;gap:2em;align-items:start}"
              ".side img{width:24em}p.how{font-size:85%;color:#444}td.refly{font-family:monospace;font-size:80%}"
@@ -867,8 +886,8 @@ def write_report(out: Path, c, df: pd.DataFrame, plant: str) -> None:
 
     if df.empty:
         return
-    analysis = _analysis(c, df)
-    figures = _figures(df, c, analysis[2], analysis[1])
+    analysis = _analysis(c, df, plant)
+    figures = _figures(df, c, analysis.ranked, analysis.m)
     for name, data in figures.items():
         write_atomic(out / "figures" / f"{name}.png", data)
     write_atomic(out / "report.md", markdown(c, df, plant, figures, analysis).encode())
