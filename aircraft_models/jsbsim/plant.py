@@ -195,6 +195,15 @@ class JSBSimPlant:
         """The JSBSim model an aircraft data file names (``jsbsim_model``), else c172p."""
         return cls(getattr(aircraft, "jsbsim_model", None) or DEFAULT_MODEL, **kwargs)
 
+    @classmethod
+    def model_disk_key(cls, aircraft: AircraftData, **extra: object) -> dict[str, object]:
+        """:meth:`disk_key` of the JSBSim model ``aircraft`` names (:meth:`for_model`), the plant closed after."""
+        plant = cls.for_model(aircraft)
+        try:
+            return plant.disk_key(**extra)
+        finally:
+            plant.close()
+
     # -- FDM instances ----------------------------------------------------------------
     def _new_fdm(self) -> "jsbsim.FGFDMExec":
         """A fresh instance of the sandboxed copy, its properties checked against the catalog."""

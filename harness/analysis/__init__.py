@@ -148,11 +148,7 @@ def _disk_key(sc, controller: str, plant_kind: str, settings: str) -> dict:
     if plant_kind == "jsbsim":
         from aircraft_models.jsbsim.plant import JSBSimPlant
 
-        plant = JSBSimPlant.for_model(aircraft)
-        try:
-            key["jsbsim"] = plant.disk_key()
-        finally:
-            plant.close()
+        key["jsbsim"] = JSBSimPlant.model_disk_key(aircraft)
     return key
 
 

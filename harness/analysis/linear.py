@@ -331,13 +331,9 @@ def _cached_jsbsim_plant(model_aircraft: AircraftData, airspeed_fps: float, alti
     from aircraft_models.cache import cached_json, source_hash
     from aircraft_models.jsbsim.plant import JSBSimPlant
 
-    plant = JSBSimPlant.for_model(model_aircraft)
-    try:
-        key = plant.disk_key(airspeed_fps=float(airspeed_fps), altitude_ft=float(altitude_ft),
-                             altitude=bool(altitude), numpy=np.__version__, scipy=scipy.__version__,
-                             linear=source_hash("harness/analysis/linear.py"))
-    finally:
-        plant.close()
+    key = JSBSimPlant.model_disk_key(model_aircraft, airspeed_fps=float(airspeed_fps), altitude_ft=float(altitude_ft),
+                                     altitude=bool(altitude), numpy=np.__version__, scipy=scipy.__version__,
+                                     linear=source_hash("harness/analysis/linear.py"))
 
     def compute() -> dict:
         lp = _jsbsim_plant(model_aircraft, airspeed_fps, altitude_ft, None, None, altitude)
