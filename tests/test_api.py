@@ -143,6 +143,7 @@ def test_the_docs_example_runs_in_order_from_an_empty_folder(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["engine_fail_10s.yaml", "runs", "thrust_tiny.yaml"]
 
 
+@pytest.mark.slow
 def test_import_harness_is_light_and_its_names_resolve():
     """``import harness`` loads none of numpy, pandas, numba or the heavy packages; resolving every public name
     (importing its module) loads none of torch, jsbsim, matplotlib or dask."""
@@ -251,6 +252,7 @@ def _declared_all(tree: ast.Module) -> list[str] | None:
     return None
 
 
+@pytest.mark.slow
 def test_every_public_module_declares_all_and_documents_what_it_lists():
     """Each module of harness, controllers and aircraft_models names its public API in ``__all__`` (no private
     name in it); every function and class it defines and lists has a docstring, and so has every public method

@@ -9,6 +9,8 @@ import ast
 import functools
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("harness", "aircraft_models", "controllers")
 
@@ -74,6 +76,7 @@ def _graph() -> dict[str, set[str]]:
     return g
 
 
+@pytest.mark.slow
 def test_no_import_cycle() -> None:
     g = _graph()
     state: dict[str, int] = {}

@@ -37,6 +37,7 @@ def _assert_ends_on_command(runs) -> None:
         assert abs(dth) <= THETA_TOL_DEG and abs(du) <= U_TOL_FPS, f"{c}: final errors {du:.3g} ft/s, {dth:.3g} deg"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cg_shift", [False, True], ids=["offset", "offset+cm_alpha_true_0.4"])
 def test_offset_case_ends_on_the_command_analytic(cg_shift):
     """Analytic plant, with and without the plant's Cm_alpha at 0.4 of its value (measured: at most 0.17 ft/s
@@ -52,6 +53,7 @@ def test_offset_case_ends_on_the_command_jsbsim(cg_shift):
     _assert_ends_on_command(_fly("jsbsim", [CG_SHIFT] if cg_shift else []))
 
 
+@pytest.mark.slow
 def test_the_achieved_controls_corrector_cannot_see_an_offset():
     """The sensed surface contains the offset, so the achieved-controls error is blind to it: the case ends
     several degrees nose-high (measured 9.4 deg, 36 ft/s slow)."""

@@ -266,6 +266,7 @@ def test_campaign_writes_one_row_per_sample_and_controller_and_a_report(tmp_path
     assert "--sample 0 --export" in md
 
 
+@pytest.mark.slow
 def test_resume_flies_only_the_missing_samples_and_gives_the_uninterrupted_rows(tmp_path):
     p = write_campaign(tmp_path, samples=6)
     whole = run_campaign(p, tmp_path / "whole", workers=0, progress=False, report=False)
@@ -283,6 +284,7 @@ def test_resume_flies_only_the_missing_samples_and_gives_the_uninterrupted_rows(
         run_campaign(other, part, workers=0, progress=False)
 
 
+@pytest.mark.slow
 def test_a_sample_that_cannot_fly_is_recorded_failed_and_the_campaign_goes_on(tmp_path):
     p = write_campaign(tmp_path, samples=2, grid={"trim.airspeed_fps": [168.9, 30.0]})
     df = run_campaign(p, tmp_path / "out", workers=0, progress=False)
@@ -294,6 +296,7 @@ def test_a_sample_that_cannot_fly_is_recorded_failed_and_the_campaign_goes_on(tm
     assert "failed to fly" in (tmp_path / "out" / "report.md").read_text()
 
 
+@pytest.mark.slow
 def test_process_pool_flying_batches_gives_the_rows_of_the_in_process_run(tmp_path):
     p = write_campaign(tmp_path, samples=3)
     inproc = run_campaign(p, tmp_path / "a", workers=0, progress=False, report=False)
@@ -302,6 +305,7 @@ def test_process_pool_flying_batches_gives_the_rows_of_the_in_process_run(tmp_pa
     assert flown(tmp_path / "b") == [0, 1, 2] and len(list((tmp_path / "b" / "parts").glob("*.parquet"))) == 2
 
 
+@pytest.mark.slow
 def test_exported_sample_flies_to_its_row_through_harness_run(tmp_path, capsys):
     p = write_campaign(tmp_path, samples=3)
     df = run_campaign(p, tmp_path / "out", workers=0, progress=False, report=False)
@@ -414,6 +418,7 @@ def test_200_samples_killed_half_way_and_resumed_equal_an_uninterrupted_run(tmp_
     pd.testing.assert_frame_equal(rows(resumed), rows(whole))
 
 
+@pytest.mark.slow
 @pytest.mark.jsbsim
 def test_jsbsim_campaign_sample_re_flies_to_its_row(tmp_path):
     p = write_campaign(tmp_path, samples=2)

@@ -48,6 +48,7 @@ def last_line(capsys) -> str:
 
 # ---------------------------------------------------------------- 1. a resume never mixes inputs
 
+@pytest.mark.slow
 def test_resume_refused_when_the_users_aircraft_file_changed(tmp_path, monkeypatch, capsys):
     data = tmp_path / "data"
     data.mkdir()
@@ -139,6 +140,7 @@ def test_a_partial_or_foreign_sample_file_is_flown_again(tmp_path):
 
 # ---------------------------------------------------------------- 3. progress and a truthful interruption
 
+@pytest.mark.slow
 def test_validating_many_samples_reports_progress(tmp_path, monkeypatch):
     bars: list[dict] = []
 
@@ -228,6 +230,7 @@ def test_too_many_workers_are_refused_before_anything_starts(tmp_path, capsys, w
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_no_more_worker_processes_than_batches_to_fly(tmp_path, monkeypatch):
     started: list[int] = []
     real_pool, real_fly = campaign._new_pool, campaign._process_pool
@@ -253,6 +256,7 @@ def test_no_more_worker_processes_than_batches_to_fly(tmp_path, monkeypatch):
 
 # ---------------------------------------------------------------- 5. executors are equal
 
+@pytest.mark.slow
 def test_a_critic_is_read_once_and_never_by_two_threads_at_once(monkeypatch):
     """The root cause of `SystemError: AST constructor recursion depth mismatch` under dask: a batch's
     threads all read the critic at once, and reading parses with ast, which is not thread-safe."""
@@ -389,6 +393,7 @@ def loopback_server(reply: bytes | None):
 NOT_DASK = b"SSH-2.0-OpenSSH_9.6\r\n" + bytes(range(256)) * 4  # read by dask as an absurd frame length
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("reply", [None, NOT_DASK], ids=["silent", "not dask"])
 def test_a_scheduler_that_does_not_answer_is_one_line_and_nothing_is_written(tmp_path, monkeypatch, capsys, reply):
     pytest.importorskip("distributed")
@@ -543,6 +548,7 @@ PATHS = [["name"], ["scenario"], ["samples"], ["seed"], ["sampling"], ["controll
          ["dispersions", "commands.0.size"], ["grid", "gains.ku"], ["grid", "failures.0.after_s"], ["extra"]]
 
 
+@pytest.mark.slow
 @FUZZ
 @given(path=st.sampled_from(PATHS), value=tree)
 def test_fuzz_mutated_campaign_structures_are_refused_in_one_line_or_export(tmp_path_factory, capsys, path, value):

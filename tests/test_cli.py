@@ -68,6 +68,7 @@ def test_missing_file_and_untrimmable_condition(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_console_script_prints_no_traceback(tmp_path):
     path = _write(tmp_path, _bad(controllers=["pid"]))
     proc = subprocess.run([sys.executable, "-m", "harness", "run", str(path)], capture_output=True, text=True,
@@ -76,6 +77,7 @@ def test_console_script_prints_no_traceback(tmp_path):
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_run_writes_summary_timeseries_and_plots(tmp_path, capsys):
     """A settled pitch step: both runs ok and passing, so exit 0; summary.json carries each run's verdict,
     metrics and evaluated criteria."""

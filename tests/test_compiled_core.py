@@ -78,6 +78,7 @@ def _layered(name: str, **update):
     return load_scenario(ROOT / "scenarios" / f"{name}.yaml").model_copy(update={"duration_s": 8.0, **update})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["sensor_noise", "turbulence", "everything"])
 def test_fast_loop_equals_python_loop_with_sensors_and_atmosphere(monkeypatch, case):
     """The layer inside the compiled loop: sensors (noise, bias, delay, quantum, onset), air data in

@@ -75,6 +75,7 @@ def test_files_hash_follows_content(tmp_path):
     assert cache.files_hash([d]) != h
 
 
+@pytest.mark.slow
 @pytest.mark.jsbsim
 def test_jsbsim_thrust_map_and_linearisation_equal_cold_and_warm(root, monkeypatch):
     pytest.importorskip("jsbsim")

@@ -71,6 +71,7 @@ def test_a_new_plant_is_one_row(toy):
     assert sc.paper("ndi", run.plant) == (None, "") and sc.paper("ndi", "analytic") == (1.0, "")
 
 
+@pytest.mark.slow
 def test_the_analytic_path_never_imports_jsbsim():
     code = ("import sys\nfrom harness.scenario import parse_scenario\nfrom harness.plants import make_plant\n"
             "from aircraft_models.aircraft import load_aircraft\n"

@@ -6,19 +6,21 @@ import json
 import math
 import subprocess
 import sys
+from importlib.util import find_spec
 from pathlib import Path
 
 import pytest
 import yaml
 
-pytest.importorskip("cma")
-pytest.importorskip("optuna")
+from harness.campaign.runner import CampaignError, Executor, load_campaign
+from harness.cli.main import main
+from harness.falsify.objective import PENALTY, UNMEASURED, robustness
+from harness.falsify.search import falsify
+from harness.falsify.space import search_space
 
-from harness.campaign.runner import CampaignError, Executor, load_campaign  # noqa: E402
-from harness.cli.main import main  # noqa: E402
-from harness.falsify.objective import PENALTY, UNMEASURED, robustness  # noqa: E402
-from harness.falsify.search import falsify  # noqa: E402
-from harness.falsify.space import search_space  # noqa: E402
+# found, not imported: cma and optuna load only in the tests that search (each worker collects this module)
+pytestmark = pytest.mark.skipif(find_spec("cma") is None or find_spec("optuna") is None,
+                                reason="needs the [falsify] extra (cma, optuna)")
 
 ROOT = Path(__file__).parents[1]
 PLANTED = ROOT / "benchmarks" / "falsify" / "planted_thrust.yaml"
@@ -205,6 +207,7 @@ def test_the_objective_is_the_smallest_normalised_margin_with_stated_penalties()
 # ---------------------------------------------------------------- the command
 
 
+@pytest.mark.slow
 def test_the_command_writes_its_outputs_and_the_counterexample_fails_under_harness_run(tmp_path, capsys):
     out = tmp_path / "f"
     code = main(["falsify", str(PLANTED), "--budget", "60", "--method", "tpe", "--seed", "2", "--workers", "0",

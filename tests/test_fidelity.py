@@ -173,6 +173,7 @@ def test_envelope_grids_give_each_points_verdict_and_error_in_tolerances():
     assert np.isnan(ratio_grid(cases[:3], "thrust_lbf")[1, 1])
 
 
+@pytest.mark.slow
 def test_envelope_map_figure_builds_from_synthetic_cases():
     """A panel per quantity and one of the verdicts; each cell the value and a mark, a failing cell framed,
     an untrimmed point grey and said; the colour bar says what its colours mean."""
@@ -200,6 +201,7 @@ def test_envelope_map_figure_builds_from_synthetic_cases():
     assert figure_png(fig).startswith(b"\x89PNG")
 
 
+@pytest.mark.slow
 def test_open_loop_report_is_compact_and_carries_every_number(tmp_path):
     """A row per grid point with each quantity's error and mark, the per-case tables collapsed, the map in
     both pages, fidelity.json with every number and the tolerances."""
@@ -331,6 +333,7 @@ def test_a_scenario_sets_its_own_fidelity_tolerances(tmp_path):
         parse_scenario({**BASE, "fidelity_tolerance": {"U_fps": {"max": -1}}})
 
 
+@pytest.mark.slow
 @pytest.mark.jsbsim
 def test_open_loop_doublets_pass_with_the_identified_model_and_fail_with_a_wrong_one(tmp_path):
     """The elevator doublet at the design point: the identified c172p within tolerance on every channel (the

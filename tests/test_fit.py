@@ -87,6 +87,7 @@ def test_held_out_points_trim_and_linearise_like_jsbsim(c172p, V, h):
     assert a.phugoid.wn_rad_s == pytest.approx(flown.wn_rad_s, rel=0.05)
 
 
+@pytest.mark.slow
 def test_fit_reproduces_the_shipped_file(c172p, fitted):
     a, b = fitted.aircraft.model_dump(), c172p.model_dump()
     for block in ("mass", "geometry", "aero", "actuators", "normalisation", "design_condition"):
@@ -98,6 +99,7 @@ def test_fit_reproduces_the_shipped_file(c172p, fitted):
     assert c172p.jsbsim_model == "c172p"
 
 
+@pytest.mark.slow
 def test_identified_numbers_are_the_c172p(fitted):
     ae, d = fitted.aircraft.aero, fitted.diagnostics
     # the definition's linear terms come back (to the fit's spread); the rest carry the cg arm and prop wash
@@ -127,6 +129,7 @@ def test_fitted_model_holds_in_the_analytic_plant(c172p):
     assert res.observation.state.U == pytest.approx(tp.state.U, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_cli_writes_a_loadable_file(tmp_path, fitted, capsys):
     out = tmp_path / "c172p.yaml"
     assert main(["fit-model", "--out", str(out)]) == 0

@@ -166,6 +166,7 @@ def fresh_critics(monkeypatch, tmp_path):
 
 # -- the readers -----------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @FUZZ
 @given(blob=file_contents(SCENARIO, _yaml))
 def test_scenario_files(no_flight, fresh_critics, blob):
@@ -175,6 +176,7 @@ def test_scenario_files(no_flight, fresh_critics, blob):
         _judge(*_cli(["run", str(Path(d) / "s.yaml"), "--out", str(Path(d) / "out")]))
 
 
+@pytest.mark.slow
 @FUZZ
 @given(blob=file_contents(SUITE, _yaml))
 def test_regression_suites(no_flight, fresh_critics, blob):
@@ -189,6 +191,7 @@ def test_regression_suites(no_flight, fresh_critics, blob):
 AIRCRAFT = yaml.safe_load((ROOT / "aircraft_models" / "data" / "cessna182.yaml").read_text())
 
 
+@pytest.mark.slow
 @FUZZ
 @given(blob=file_contents(AIRCRAFT, _yaml))
 def test_aircraft_data_files(blob):
@@ -202,6 +205,7 @@ KEY = snac.artifact_key(load_aircraft("cessna182"), snac.SNACSettings())
 CRITIC = json.loads((snac.SHIPPED_DIR / f"{KEY}.json").read_text())
 
 
+@pytest.mark.slow
 @FUZZ
 @given(blob=file_contents(CRITIC, _json))
 def test_critic_metadata(no_flight, fresh_critics, blob):
@@ -241,6 +245,7 @@ def test_the_baseline_fuzz_starts_from_a_baseline_that_passes(flown, monkeypatch
     assert rc == 0, err
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data=st.data())
 def test_baseline_json(flown, monkeypatch, data):

@@ -178,6 +178,7 @@ def test_mistakes_are_refused_in_one_line():
         env.step(np.zeros(3))
 
 
+@pytest.mark.slow
 def test_gymnasium_is_optional():
     """``import harness`` (and flying) never imports gymnasium; harness.gym without it names the extra in one line."""
     code = ("import sys, harness; harness.load_scenario('engine_fail'); harness.Scenario; "

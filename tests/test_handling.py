@@ -49,6 +49,7 @@ def test_loes_recovers_it_through_noise(params):
     assert 1 < fit.cost < 20
 
 
+@pytest.mark.slow
 def test_loes_of_an_lti_with_a_pade_delay_and_an_attitude_command_form():
     s = control.tf("s")
     G = 4.0 * (s + 1.5) / (s * (s ** 2 + 2 * 0.5 * 2.5 * s + 2.5 ** 2)) * control.tf(*control.pade(0.1, 5))
@@ -111,6 +112,7 @@ def test_bandwidth_levels_category_c(bw, tau, levels):
     assert handling.levels(0.7, 2.0, 1.0, bw, tau, "B")["bandwidth"] == lv["bandwidth"]  # B applies C's
 
 
+@pytest.mark.slow
 def test_handling_qualities_of_a_known_attitude_command_loop():
     """theta/theta_cmd = w^2 e^{-tau s} / (s^2 + 2 zeta w s + w^2) and gamma/theta = 1 / (T s + 1): the figures
     are w, zeta, CAP = w^2 g T / V, and the bandwidth and delay of the exact response."""
@@ -155,6 +157,7 @@ def test_ndi_pitch_response_handling_qualities():
     assert 0 < hq.phase_delay_s < 0.12 and hq.level == 3
 
 
+@pytest.mark.slow
 def test_the_swept_airframe_response_gives_the_linearised_short_period():
     """theta/elevator, measured in the closed loop (the ratio of the two responses to the command sweep), is
     the bare airframe's; its LOES (m = 1, 1797A's theta/Fes form) recovers the short period of the analytic

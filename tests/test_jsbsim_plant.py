@@ -321,6 +321,7 @@ def test_plant_error_mid_run_fails_the_run_keeping_the_log(trim):
 
 
 # -- model selection -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_for_model_picks_the_named_jsbsim_model():
     c182 = load_aircraft("cessna182")
     p = JSBSimPlant.for_model(c182)
@@ -335,6 +336,7 @@ def test_for_model_picks_the_named_jsbsim_model():
         q.close()
 
 
+@pytest.mark.slow
 def test_close_ends_the_plant_and_the_shared_copy_goes_at_exit(tmp_path):
     """close() ends the plant; the aircraft copy the process's plants share is removed when the process ends."""
     import subprocess
@@ -455,6 +457,7 @@ def _rate_runs(fdm_rate_hz):
     return runs
 
 
+@pytest.mark.slow
 def test_fdm_at_its_own_rate():
     """Control at 100 Hz, the FDM at 200 Hz (commands held between) against the FDM at the control rate:
     the same flight within U 0.02 ft/s, theta 0.02 deg, Q 0.1 deg/s, elevator 0.02 deg, thrust 0.5 lbf and
@@ -520,6 +523,7 @@ def _assert_same_runs(fast, slow):
         assert a.info["jperf"] == pytest.approx(b.info["jperf"], rel=1e-9, nan_ok=True)
 
 
+@pytest.mark.slow
 def test_fast_loop_flies_as_the_python_loop_through_every_failure(monkeypatch):
     """The fast loop (property reads, one compiled call, the FDM's sub-steps) against simulate()'s Python loop
     (the plant's step, the controller classes): every channel and telemetry within 1e-9 (measured: equal),
@@ -540,6 +544,7 @@ def test_fast_loop_flies_as_the_python_loop_through_every_failure(monkeypatch):
     _assert_same_runs(fast, slow)
 
 
+@pytest.mark.slow
 def test_fast_loop_flies_sensors_and_atmosphere_as_the_python_loop(monkeypatch):
     """The layer on the fast loop: noisy, biased, delayed, quantised sensors (with an onset), air data in the
     FDM's steady wind, a 1-cosine gust and its Dryden turbulence started at their times: the Python loop's runs."""

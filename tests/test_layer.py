@@ -201,6 +201,7 @@ def test_sensor_tables_of_a_started_stage_are_a_fresh_stages_and_shared_by_the_r
 
 
 # -- atmosphere --------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("intensity", ["light", "moderate", "severe"])
 @pytest.mark.parametrize("altitude_ft", [1000.0, 5000.0])
 def test_dryden_sigma_and_spectrum(intensity, altitude_ft):
@@ -258,6 +259,7 @@ def test_jsbsim_every_failure_kind_flies(kind):
     assert run.status == "ok", run.reason
 
 
+@pytest.mark.slow
 @pytest.mark.jsbsim
 def test_jsbsim_layer_acts_as_declared_and_is_seeded():
     layer = dict(failures=[_entry("elevator_stuck", 2.0), _entry("engine_out", 3.0)],
@@ -291,6 +293,7 @@ def test_jsbsim_turbulence_sigma_within_its_model(intensity):
     assert np.std(run.channels["wind_w_fps"] / par[:, 1]) == pytest.approx(1.0, abs=0.2)
 
 
+@pytest.mark.slow
 def test_results_with_plots_for_a_failure_without_a_factor(tmp_path):
     """The plots label each failure; a kind without a factor (elevator_stuck) is labelled by its kind
     (it used to raise AttributeError and leave no results)."""

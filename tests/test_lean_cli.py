@@ -22,6 +22,7 @@ def test_help_imports_no_heavy_package():
     assert _imported_after(["--help"]) == set()
 
 
+@pytest.mark.slow
 def test_a_command_imports_only_its_plugin():
     """`harness regress --help` registers regress alone: the campaign or training modules stay unimported."""
     code = ("import sys\nfrom harness.cli.main import main\ntry:\n    main(['regress', '--help'])\nexcept SystemExit:\n"
@@ -159,6 +160,7 @@ print("campaign", rc != 2, ATTEMPTS, "torch" in sys.modules)
     assert (tmp_path / "camp" / "results.parquet").is_file() and (tmp_path / "camp" / "report.html").is_file()
 
 
+@pytest.mark.slow
 def test_train_without_torch_names_the_train_extra_in_one_line(tmp_path):
     out = _without(("torch",), "from harness.cli.main import main\nsys.exit(main(['train', '--aircraft', "
                    "'cessna182', '--force', '--out-cache', 'cache']))", tmp_path)
@@ -174,6 +176,7 @@ def test_importing_the_trainer_without_torch_names_the_train_extra(tmp_path):
     assert out.returncode == 1 and "snac-ndi-harness[train]" in out.stderr.strip().splitlines()[-1], out.stderr
 
 
+@pytest.mark.slow
 def test_scheduler_without_dask_names_the_dask_extra_in_one_line(tmp_path):
     """The subprocess twin of test_campaign_reliability's: dask absent from the interpreter altogether."""
     import yaml

@@ -51,6 +51,7 @@ def _db(x: float) -> float:
     return 20.0 * math.log10(x) if math.isfinite(x) and x > 0 else math.inf
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("break_point", ["elevator", "throttle"])
 def test_linearised_and_swept_margins_agree_analytic(break_point):
     """Measured: elevator GM 39.45 / 39.61 dB (the phase crossing at 0.94 rad/s inside the band; the

@@ -46,6 +46,7 @@ def test_cessna182_modes_match_an_independent_finite_difference_linearisation(c1
     assert m.phugoid.wn_rad_s == pytest.approx(math.sqrt(2) * c182.mass.g_fps2 / 168.9, rel=0.25)
 
 
+@pytest.mark.slow
 @pytest.mark.jsbsim
 def test_fitted_c172p_and_jsbsim_share_their_modes_at_the_fit_condition():
     from aircraft_models.aircraft import load_aircraft

@@ -190,6 +190,7 @@ def test_replace_with_exchange_is_one_step(tmp_path, monkeypatch):
     assert _complete(out, "new") and _siblings(out) == ["probe-a", "probe-b"]
 
 
+@pytest.mark.slow
 def test_reader_always_sees_a_complete_result(tmp_path):
     """A reader polling the path while it is replaced 30 times always finds a directory there, and
     never a mix of two versions or a partial new one (a reader that opened the old result just
@@ -296,6 +297,7 @@ def test_concurrent_runs_one_result_one_clear_refusal(tmp_path, capsys, monkeypa
 
 # -- signals -------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_mid_run_exits_cleanly_and_keeps_the_old_result(tmp_path, sig, code):
     out = tmp_path / "res"
@@ -331,6 +333,7 @@ def test_signal_during_startup_exits_cleanly(tmp_path):
     assert proc.returncode == 143 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
+@pytest.mark.slow
 def test_output_into_closed_pipe_no_traceback(tmp_path):
     """``harness trim | head -0``: the reader is gone before the first write."""
     proc = subprocess.Popen([sys.executable, "-m", "harness", "trim"], env={**os.environ, "PYTHONPATH": str(ROOT)},

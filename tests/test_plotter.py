@@ -1,5 +1,5 @@
-"""The figures drawn in a child process (harness.report.plotter): the same PNGs as drawn in-process, the child's
-error raised in the parent, a dead child replaced by drawing in the parent, and no child left behind."""
+"""The figures drawn in child processes, one a figure (harness.report.plotter): the same PNGs as drawn in-process,
+a child's error raised in the parent, a dead child's figure drawn in the parent, and no child left behind."""
 from __future__ import annotations
 
 import os
@@ -39,12 +39,14 @@ def gone(pid: int) -> bool:
     return False
 
 
+@pytest.mark.slow
 def test_the_child_draws_the_figures_drawn_in_process(outcome, tmp_path):
     (tmp_path / "here").mkdir()
     (tmp_path / "there").mkdir()
     here = plot_outcome(outcome, tmp_path / "here")
     p = started()
-    pid = p._pid
+    pids = p.pids
+    assert len(pids) == 2  # one child a figure
     try:
         p.draw(outcome, tmp_path / "there")
         there = p.wait()
@@ -53,9 +55,10 @@ def test_the_child_draws_the_figures_drawn_in_process(outcome, tmp_path):
     assert [q.name for q in there] == [q.name for q in here] == ["response.png", "telemetry.png"]
     for a, b in zip(here, there):
         assert a.read_bytes() == b.read_bytes()
-    assert gone(pid)
+    assert all(gone(pid) for pid in pids)
 
 
+@pytest.mark.slow
 def test_the_childs_error_is_raised_in_the_parent(outcome, tmp_path):
     p = started()
     try:
@@ -66,22 +69,26 @@ def test_the_childs_error_is_raised_in_the_parent(outcome, tmp_path):
         p.close()
 
 
-def test_a_dead_child_is_replaced_by_drawing_here(outcome, tmp_path):
+@pytest.mark.slow
+@pytest.mark.parametrize("dead", [[0], [1], [0, 1]], ids=["response", "telemetry", "both"])
+def test_a_dead_childs_figure_is_drawn_here(outcome, tmp_path, dead):
     p = started()
     try:
-        os.kill(p._pid, signal.SIGKILL)
-        os.waitpid(p._pid, 0)
-        p._pid = None
+        for i in dead:
+            pid = p._children[i].pid
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            p._children[i].pid = None
         p.draw(outcome, tmp_path)
         assert [q.name for q in p.wait()] == ["response.png", "telemetry.png"]
     finally:
         p.close()
-    assert (tmp_path / "response.png").stat().st_size > 0
+    assert (tmp_path / "response.png").stat().st_size > 0 and (tmp_path / "telemetry.png").stat().st_size > 0
 
 
 def test_close_without_a_job_ends_the_child(outcome):
     p = started()
-    pid = p._pid
+    pids = p.pids
     p.close()
     p.close()  # twice: harmless
-    assert gone(pid)
+    assert pids and all(gone(pid) for pid in pids)

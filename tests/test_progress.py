@@ -26,6 +26,7 @@ def test_progress_bar_estimates_the_time_left_from_the_average_rate():
     assert d["rate"] is None  # no recent-rate estimate: tqdm falls back to n / elapsed
 
 
+@pytest.mark.slow
 def test_training_reports_every_finished_stage_once():
     """train_critic marks the pre-training and each telescopic stage done exactly once, in order."""
     pytest.importorskip("torch")
@@ -43,6 +44,7 @@ def test_training_reports_every_finished_stage_once():
     assert calls[-1][3]  # the last call closes the last stage
 
 
+@pytest.mark.slow
 def test_reproduce_counts_each_case_then_the_report(tmp_path):
     """reproduce() finishes len(scenarios) + 1 units, the report last, and says what it is doing between."""
     from harness.scenario import parse_scenario
@@ -58,6 +60,7 @@ def test_reproduce_counts_each_case_then_the_report(tmp_path):
     assert {"pitch_step_bad_gains: flying", "pitch_step_bad_gains: plots", "Fig. 7 margins"} <= {w for _, w in calls}
 
 
+@pytest.mark.slow
 def test_regress_report_counts_one_overlay_per_moved_case_with_a_trace():
     """html_report calls progress once per overlay it draws, which is what overlays_to_draw says."""
     from harness.studies.regress import Case, CaseResult, Moved, html_report, overlays_to_draw

@@ -72,6 +72,7 @@ def test_passes_against_the_baseline_it_just_wrote(tmp_path):
     assert "case: baseline 'in the baseline', now 'not flown'" in _failures(junit)["t.short_step.analytic/ndi+abc"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("change", ["gain", "coefficient"])
 def test_a_changed_gain_or_model_coefficient_is_a_regression_named_in_the_junit(tmp_path, change):
     aircraft = yaml.safe_load((ROOT / "aircraft_models" / "data" / "cessna182.yaml").read_text())
@@ -157,6 +158,7 @@ def test_campaign_entries_are_summarised_per_controller(tmp_path, campaigns_in_t
     assert rc == 1 and "jperf.mean" in _failures(junit)["t.c.analytic/ndi"]
 
 
+@pytest.mark.slow
 @pytest.mark.jsbsim
 def test_jsbsim_cases_pass_against_their_baseline(tmp_path):
     suite = _suite(tmp_path, {**SCENARIO, "duration_s": 2.0, "controllers": ["ndi"]}, plants=("analytic", "jsbsim"))

@@ -62,6 +62,7 @@ def test_a_fresh_baseline_meets_itself_with_the_fallback_tolerance(work, capsys)
     assert "2 of 2 cases within tolerance" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_deleted_traces_fail_every_case_naming_the_file(work, capsys):
     """Item 10: with the baseline's traces deleted nothing passes silently."""
     shutil.rmtree(work / "baseline" / "traces")
@@ -76,6 +77,7 @@ def test_deleted_traces_fail_every_case_naming_the_file(work, capsys):
     assert "no trace was compared" in junit
 
 
+@pytest.mark.slow
 def test_a_baseline_without_a_trace_entry_fails_the_case(work, capsys):
     """Item 10: a baseline.json that names no trace for a case that has one is not a pass either."""
     path = work / "baseline" / "baseline.json"
@@ -89,6 +91,7 @@ def test_a_baseline_without_a_trace_entry_fails_the_case(work, capsys):
     assert "FAIL short_step/analytic/ndi+abc" not in out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["parquet", "csv.gz"])
 def test_a_truncated_trace_fails_its_cases_in_one_line_naming_the_file(work, capsys, kind):
     """Item 11: a truncated trace (the new Parquet or an older baseline's CSV.gz) is a failing case that names
@@ -114,6 +117,7 @@ def test_a_truncated_trace_fails_its_cases_in_one_line_naming_the_file(work, cap
     assert len(fails) == 2 and all(f"{path}: unreadable" in f for f in fails), out
 
 
+@pytest.mark.slow
 def test_a_trace_that_lacks_a_controller_or_channel_fails_the_case(work, capsys):
     path = _trace(work)
     df = pd.read_parquet(path)

@@ -301,6 +301,7 @@ def test_tiny_training_is_deterministic(c182):
     assert np.allclose(snac.Critic(a.weights, TINY).costate_batch(X), ref, rtol=0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_training_without_convergence_raises(c182):
     with pytest.raises(st.TrainingError, match="did not converge"):
         st.train_critic(c182, TINY.model_copy(update={"max_iterations": 1}))
@@ -314,6 +315,7 @@ def _bad_aircraft(tmp_path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_train_cli_bad_aircraft_writes_nothing(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["train", "--aircraft", str(_bad_aircraft(tmp_path)), "--out-cache", str(out)]) == 2
@@ -328,6 +330,7 @@ def test_train_cli_reuses_the_shipped_artifact(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_train_cli_writes_reuses_and_forces(tmp_path, capsys, monkeypatch, c182):
     monkeypatch.setattr(harness.cli.train, "critic_settings", lambda aircraft: TINY)
     out = tmp_path / "out"
@@ -345,6 +348,7 @@ def test_train_cli_writes_reuses_and_forces(tmp_path, capsys, monkeypatch, c182)
     assert len(list((out / "snac").glob("*.json"))) == 2  # another seed is another artifact
 
 
+@pytest.mark.slow
 def test_train_cli_no_convergence_writes_nothing(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(harness.cli.train, "critic_settings",
                         lambda aircraft: TINY.model_copy(update={"max_iterations": 1}))
@@ -474,6 +478,7 @@ def test_train_cli_unwritable_cache_refused_before_training(tmp_path, capsys, mo
     assert [p.name for p in tmp_path.iterdir()] == ["file"]
 
 
+@pytest.mark.slow
 def test_controller_table_has_no_import_cycle():
     """The registry is a table: importing it imports no controller, and no controller imports it."""
     import subprocess

@@ -135,6 +135,7 @@ def _check_against_exact(L, fr: sweep.FrequencyResponse, bw_rel: float, tau_s: f
     return errors
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(REFERENCES))
 def test_multisine_sweep_matches_the_exact_margins_bandwidth_and_phase_delay(name):
     L = REFERENCES[name]
@@ -157,6 +158,7 @@ def test_chirp_sweep_matches_the_exact_margins():
             raise AssertionError(f"{name}: {exc}") from None
 
 
+@pytest.mark.slow
 def test_a_wrong_loop_is_caught():
     """The check can fail: the estimate of one loop against another's exact answers."""
     fr = simulated_loop(REFERENCES["2/(s(s+1)(s+4))"], MULTISINE)
@@ -164,6 +166,7 @@ def test_a_wrong_loop_is_caught():
         _check_against_exact(REFERENCES["5/(s(s+1)(s+5))"], fr, 0.05, 0.010)
 
 
+@pytest.mark.slow
 def test_the_estimate_is_exact_without_noise():
     L = REFERENCES["10/(s(s+2)(s+5))"]
     fr = simulated_loop(L, MULTISINE, noise=0.0)
@@ -264,6 +267,7 @@ def ndi_elevator_sweep():
     return result, calls, time.perf_counter() - t0
 
 
+@pytest.mark.slow
 def test_the_python_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
     result, calls, _ = ndi_elevator_sweep
     assert calls == ["InjectedController"]
@@ -279,6 +283,7 @@ def test_the_python_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
     assert "ku" in tel  # the inner controller's telemetry is kept
 
 
+@pytest.mark.slow
 def test_ndi_elevator_loop_is_coherent_around_crossover_with_finite_margins(ndi_elevator_sweep):
     result, _, wall = ndi_elevator_sweep
     fr = result.response
@@ -334,6 +339,7 @@ def test_ndi_elevator_sweep_on_jsbsim():
     assert len(near.omega_rad_s) >= 3 and np.min(near.coherence) > 0.9
 
 
+@pytest.mark.slow
 def test_coherence_falls_where_turbulence_swamps_the_injection():
     """The coherence is no formality: in scenarios/turbulence.yaml's continuous turbulence a 0.5 deg elevator
     injection is swamped around NDI's low crossover (measured: median 0.42 over the band, 0.001 near

@@ -162,6 +162,7 @@ def test_table3_regulators_pass(row):
         assert r.metrics["settling_time_U_s"] < 30.0
 
 
+@pytest.mark.slow
 def test_reproduction_report_shows_verdicts_and_loosened_criteria(tmp_path):
     """The report puts each run's verdict and failing criteria beside its cost, and says which criteria the
     scenario loosened."""

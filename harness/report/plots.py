@@ -24,7 +24,7 @@ import numpy as np
 from harness.run import ScenarioOutcome
 
 __all__ = ["COLOURS", "DPI", "FIGURES", "MAX_POINTS", "RESPONSE_PANELS", "TELEMETRY_LABELS", "colour", "empty_signals",
-           "in_panel_order", "pitch_rate_feedback", "plot_outcome", "plot_response", "plot_telemetry",
+           "in_panel_order", "pitch_rate_feedback", "plot_figure", "plot_outcome", "plot_response", "plot_telemetry",
            "telemetry_figure", "telemetry_label", "telemetry_quantity"]
 
 DPI = 150
@@ -268,9 +268,13 @@ def telemetry_figure(outcome: ScenarioOutcome):
     return fig
 
 
+def plot_figure(outcome: ScenarioOutcome, out_dir: Path, name: str) -> Path | None:
+    """Write figure ``name`` of :data:`FIGURES` into ``out_dir`` as ``NAME.png``; its path, or None when it has
+    nothing to draw (the telemetry of runs without any)."""
+    draw = {"response": plot_response, "telemetry": plot_telemetry}[name]
+    return draw(outcome, Path(out_dir) / f"{name}.png")
+
+
 def plot_outcome(outcome: ScenarioOutcome, out_dir: Path) -> list[Path]:
     """Write :data:`FIGURES` into ``out_dir``; the paths written."""
-    out_dir = Path(out_dir)
-    paths = [plot_response(outcome, out_dir / "response.png")]
-    tel = plot_telemetry(outcome, out_dir / "telemetry.png")
-    return paths + ([tel] if tel else [])
+    return [p for p in (plot_figure(outcome, out_dir, name) for name in FIGURES) if p is not None]

@@ -1,16 +1,18 @@
-"""A run's figures drawn in a child process, beside the parent's own work (issue 25: drawing both figures of a
-long JSBSim run, with matplotlib's import, takes about 1.5 s, as long as the rest of the run's output).
+"""A run's figures drawn in child processes, beside the parent's own work (issue 25: drawing both figures of a
+long JSBSim run, with matplotlib's import, takes about 1.5 s, longer than the rest of the run's output).
 
-:meth:`Plotter.start` forks before the flight; while the parent flies, the child imports matplotlib and the
-figures' module, then waits on a pipe. :meth:`Plotter.draw` hands it the outcome and the (staging) directory
-(a pickle: about 20 ms for a 900 s run), and the parent writes the time series while the child draws;
-:meth:`Plotter.wait` returns the figures' paths, or raises the child's exception as drawing in-process would.
-A child that cannot be reached or dies (or a machine without ``fork``, or with one core: :meth:`start` then gives
-None) is replaced by drawing in the parent, so the result is the same either way.
+:meth:`Plotter.start` forks one child per figure (:data:`~harness.report.plots.FIGURES`) before the flight; while
+the parent flies, each imports matplotlib and the figures' module, then waits on a pipe. :meth:`Plotter.draw`
+hands every child the outcome and the (staging) directory (a pickle: about 20 ms for a 900 s run), and the parent
+writes the time series while they draw, each its own figure: on two cores the three finish in about half the time
+one process takes for all of it. :meth:`Plotter.wait` returns the figures' paths, or raises a child's exception as
+drawing in-process would. A child that cannot be reached or dies (or a machine without ``fork``, or with one core:
+:meth:`start` then gives None) is replaced by drawing its figure in the parent, so the result is the same either
+way.
 
-The child never outlives the parent's use of it: :meth:`close` (the caller's ``finally``) kills it if it still
-runs, so an error or a signal in the parent leaves no process drawing into a staging directory being removed.
-The child takes SIGINT/SIGTERM with the default action (a Ctrl-C reaches the whole process group; the parent
+The children never outlive the parent's use of them: :meth:`close` (the caller's ``finally``) kills any still
+running, so an error or a signal in the parent leaves no process drawing into a staging directory being removed.
+A child takes SIGINT/SIGTERM with the default action (a Ctrl-C reaches the whole process group; the parent
 reports it) and leaves through ``os._exit``: none of the parent's clean-up runs twice.
 """
 from __future__ import annotations
@@ -49,8 +51,8 @@ def _write_all(fd: int, data: bytes) -> None:
         view = view[os.write(fd, view):]
 
 
-def _child(jobs: int, answers: int) -> None:
-    """The child's life: import, wait for one job, draw, answer; never returns."""
+def _child(figure: str, jobs: int, answers: int) -> None:
+    """A child's life: import, wait for one job, draw ``figure``, answer; never returns."""
     try:
         for s in (signal.SIGINT, signal.SIGTERM):
             signal.signal(s, signal.SIG_DFL)
@@ -59,92 +61,136 @@ def _child(jobs: int, answers: int) -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot  # noqa: F401  (imported now, while the parent flies)
 
-        from harness.report.plots import plot_outcome
+        from harness.report.plots import plot_figure
 
         job = _read_all(jobs)
         if job:  # empty: the parent closed the pipe without a job (no plots after all, or an error)
             outcome, directory = pickle.loads(job)
             try:
-                answer = pickle.dumps(("ok", plot_outcome(outcome, directory)))
+                answer = pickle.dumps(("ok", plot_figure(outcome, directory, figure)))
             except Exception as exc:  # the parent raises it, as drawing in-process would
                 try:
                     answer = pickle.dumps(("error", exc))
                 except Exception:
                     answer = pickle.dumps(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
             _write_all(answers, answer)
-    except BaseException:  # noqa: S110  the parent sees no answer and draws itself
+    except BaseException:  # noqa: S110  the parent sees no answer and draws the figure itself
         pass
     finally:
         os._exit(0)
 
 
-class Plotter:
-    """The child process that draws one outcome's figures (module docstring)."""
+class _Child:
+    """One figure's child: its pid and the two ends of its pipes the parent keeps."""
 
-    def __init__(self, pid: int, jobs: int, answers: int) -> None:
-        self._pid: int | None = pid
-        self._jobs: int | None = jobs
-        self._answers: int | None = answers
-        self._job: tuple | None = None
-
-    @classmethod
-    def start(cls) -> Plotter | None:
-        """Fork the child (it imports matplotlib at once); None where drawing in-process is as fast (one core)
-        or the only way (no ``fork``)."""
-        if not hasattr(os, "fork") or _cpus() < 2:
-            return None
+    def __init__(self, figure: str, siblings: list[_Child]) -> None:
         jobs_r, jobs_w = os.pipe()
         answers_r, answers_w = os.pipe()
         pid = os.fork()
         if pid == 0:
             os.close(jobs_w)
             os.close(answers_r)
-            _child(jobs_r, answers_w)
+            for fd in (fd for c in siblings for fd in (c.jobs, c.answers) if fd is not None):
+                os.close(fd)  # a sibling's job pipe held open here would never give it its end of file
+            _child(figure, jobs_r, answers_w)
         os.close(jobs_r)
         os.close(answers_w)
-        return cls(pid, jobs_w, answers_r)
+        self.figure = figure
+        self.pid: int | None = pid
+        self.jobs: int | None = jobs_w
+        self.answers: int | None = answers_r
 
-    def draw(self, outcome: ScenarioOutcome, directory: Path) -> None:
-        """Hand the child the figures of ``outcome`` to draw into ``directory``; returns at once."""
-        self._job = (outcome, Path(directory))
-        if self._jobs is None:
+    def send(self, job: bytes) -> None:
+        if self.jobs is None:
             return
         try:
-            _write_all(self._jobs, pickle.dumps(self._job, protocol=pickle.HIGHEST_PROTOCOL))
-        except OSError:  # the child is gone: wait() draws here
+            _write_all(self.jobs, job)
+        except OSError:  # the child is gone: wait() draws its figure here
             pass
         finally:
-            os.close(self._jobs)
-            self._jobs = None
+            os.close(self.jobs)
+            self.jobs = None
 
-    def wait(self) -> list[Path]:
-        """The paths of the figures :meth:`draw` asked for, once drawn (by the child, or here if it could not)."""
-        if self._job is None:
-            raise RuntimeError("Plotter.wait before draw")
-        answer = _read_all(self._answers) if self._answers is not None else b""
-        self.close()
-        if answer:
-            kind, value = pickle.loads(answer)
-            if kind == "error":
-                raise value
-            return value
-        from harness.report.plots import plot_outcome  # no answer: the child died; the same figures, here
-
-        return plot_outcome(*self._job)
+    def answer(self) -> bytes:
+        return _read_all(self.answers) if self.answers is not None else b""
 
     def close(self) -> None:
-        """End the child (killed if it still runs) and release the pipes; safe to call more than once."""
-        for fd in (self._jobs, self._answers):
+        for fd in (self.jobs, self.answers):
             if fd is not None:
                 os.close(fd)
-        self._jobs = self._answers = None
-        if self._pid is not None:
+        self.jobs = self.answers = None
+        if self.pid is not None:
             try:
-                os.kill(self._pid, signal.SIGKILL)
+                os.kill(self.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
             try:
-                os.waitpid(self._pid, 0)
+                os.waitpid(self.pid, 0)
             except ChildProcessError:
                 pass
-            self._pid = None
+            self.pid = None
+
+
+class Plotter:
+    """The children that draw one outcome's figures, one each (module docstring)."""
+
+    def __init__(self, children: list[_Child]) -> None:
+        self._children = children
+        self._job: tuple | None = None
+
+    @property
+    def pids(self) -> list[int]:
+        """The children still running, by pid."""
+        return [c.pid for c in self._children if c.pid is not None]
+
+    @classmethod
+    def start(cls) -> Plotter | None:
+        """Fork the children (each imports matplotlib at once); None where drawing in-process is as fast (one
+        core) or the only way (no ``fork``)."""
+        if not hasattr(os, "fork") or _cpus() < 2:
+            return None
+        from harness.report.plots import FIGURES
+
+        children: list[_Child] = []
+        try:
+            for figure in FIGURES:
+                children.append(_Child(figure, children))
+        except OSError:  # out of processes or descriptors: the ones forked draw, the parent the rest
+            pass
+        return cls(children)
+
+    def draw(self, outcome: ScenarioOutcome, directory: Path) -> None:
+        """Hand the children the figures of ``outcome`` to draw into ``directory``; returns at once."""
+        self._job = (outcome, Path(directory))
+        job = pickle.dumps(self._job, protocol=pickle.HIGHEST_PROTOCOL)
+        for c in self._children:
+            c.send(job)
+
+    def wait(self) -> list[Path]:
+        """The paths of the figures :meth:`draw` asked for, in :data:`~harness.report.plots.FIGURES` order, once
+        drawn (by the children, or here for any that could not)."""
+        if self._job is None:
+            raise RuntimeError("Plotter.wait before draw")
+        from harness.report.plots import FIGURES, plot_figure
+
+        drawn: dict[str, Path | None] = {}
+        error: BaseException | None = None
+        for c in self._children:
+            answer = c.answer()
+            c.close()
+            if answer:
+                kind, value = pickle.loads(answer)
+                if kind == "error":
+                    error = error or value
+                else:
+                    drawn[c.figure] = value
+        self.close()
+        if error is not None:
+            raise error
+        paths = [drawn[f] if f in drawn else plot_figure(*self._job, f) for f in FIGURES]  # a dead child's, here
+        return [p for p in paths if p is not None]
+
+    def close(self) -> None:
+        """End the children (killed if still running) and release the pipes; safe to call more than once."""
+        for c in self._children:
+            c.close()
