@@ -63,19 +63,15 @@ def test_bad_fidelity_input_exits_2(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.slow
-@pytest.mark.jsbsim
-def test_open_loop_report_sets_both_plants_modes_across_the_envelope_grid(tmp_path):
-    from harness.studies.fidelity import ENVELOPE
-
-    out = tmp_path / "ol"
-    rc = main(["fidelity", "--model", "c172p", "--out", str(out)])
+def _check_open_loop_report(out, rc: int, envelope: dict) -> None:
+    """The open-loop report of ``harness fidelity --model c172p`` over ``envelope``: a case at every grid point,
+    every quantity judged with its numbers carried, every case passing (the shipped model, issue 22)."""
     report = json.loads((out / "fidelity.json").read_text())
     cases = report["open_loop"]
-    grid = {(V, h) for V in ENVELOPE["airspeed_fps"] for h in ENVELOPE["altitude_ft"]}
-    assert len(grid) == 20 and {(c["airspeed_fps"], c["altitude_ft"]) for c in cases} == grid
-    assert report["open_loop_envelope"] == {k: list(v) for k, v in ENVELOPE.items()}
-    assert rc == 0 and report["verdict"] == "pass"  # the shipped model over the shipped grid (issue 22)
+    grid = {(V, h) for V in envelope["airspeed_fps"] for h in envelope["altitude_ft"]}
+    assert {(c["airspeed_fps"], c["altitude_ft"]) for c in cases} == grid and len(cases) == len(grid)
+    assert report["open_loop_envelope"] == {k: list(v) for k, v in envelope.items()}
+    assert rc == 0 and report["verdict"] == "pass"
     for c in cases:
         q = {r["quantity"]: r for r in c["rows"]}
         assert {"thrust_lbf", "alpha_deg", "elevator_deg", "sp_wn_rad_s", "sp_zeta", "ph_wn_rad_s", "ph_zeta"} == set(q)
@@ -86,10 +82,38 @@ def test_open_loop_report_sets_both_plants_modes_across_the_envelope_grid(tmp_pa
         assert {"wn_rad_s", "zeta", "fit_rms_fps"} <= set(c["fglinearization_phugoid"])
         assert c["verdict"] == ("pass" if all(r["verdict"] == "pass" for r in c["rows"]) else "fail")
         assert c["failed"] == [r["quantity"] for r in c["rows"] if r["verdict"] == "fail"]
+    V, h = min(envelope["airspeed_fps"]), min(envelope["altitude_ft"])
     html = (out / "report.html").read_text()
-    assert "what it verifies" in html and "Case 130 ft/s, 1000 ft" in html and "data:image/png;base64," in html
+    assert "what it verifies" in html and f"Case {V:g} ft/s, {h:g} ft" in html and "data:image/png;base64," in html
     assert (out / "envelope_map.png").exists()
     assert "![envelope map](envelope_map.png)" in (out / "report.md").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.jsbsim
+def test_open_loop_report_sets_both_plants_modes_at_the_envelope_grids_corners(tmp_path):
+    """The grid's four corners, its slowest and fastest airspeeds at its lowest and highest altitudes: where the
+    fitted model is furthest from its anchor (the whole grid is the nightly test below)."""
+    from harness.studies.fidelity import ENVELOPE
+
+    corners = {k: (min(v), max(v)) for k, v in ENVELOPE.items()}
+    out = tmp_path / "ol"
+    rc = main(["fidelity", "--model", "c172p", "--out", str(out),
+               "--airspeeds", ",".join(f"{v:g}" for v in corners["airspeed_fps"]),
+               "--altitudes", ",".join(f"{v:g}" for v in corners["altitude_ft"])])
+    _check_open_loop_report(out, rc, corners)
+
+
+@pytest.mark.slow
+@pytest.mark.nightly  # 20 grid points, FGLinearization about 2.5-5 s each: 1.5-4 minutes (the nightly workflow)
+@pytest.mark.jsbsim
+def test_open_loop_report_sets_both_plants_modes_across_the_envelope_grid(tmp_path):
+    from harness.studies.fidelity import ENVELOPE
+
+    out = tmp_path / "ol"
+    rc = main(["fidelity", "--model", "c172p", "--out", str(out)])
+    assert len(ENVELOPE["airspeed_fps"]) * len(ENVELOPE["altitude_ft"]) == 20
+    _check_open_loop_report(out, rc, ENVELOPE)
 
 
 # -- open loop over the grid: tolerances, the envelope map and the compact report, from synthetic cases ---------

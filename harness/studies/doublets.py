@@ -156,8 +156,12 @@ def doublets_figure(cases: list[dict], model: str):
 
     chans = list(DOUBLET_FLOOR)
     units = {"U_fps": "ft/s", "alpha_deg": "deg", "Q_dps": "deg/s", "theta_deg": "deg"}
-    fig, axes = plt.subplots(2 * len(chans), len(cases), figsize=(3.1 * len(cases), 1.45 * 2 * len(chans) + 1.0),
-                             sharex=True, squeeze=False)
+    height = 1.45 * 2 * len(chans) + 1.0
+    fig, axes = plt.subplots(2 * len(chans), len(cases), figsize=(3.1 * len(cases), height), sharex="col",
+                             squeeze=False)
+    # fixed margins: tight_layout measures every label of the 48 panels, several seconds for this figure alone
+    fig.subplots_adjust(left=0.045, right=0.995, top=1 - 0.45 / height, bottom=0.75 / height, hspace=0.12,
+                        wspace=0.28)
     for col, c in enumerate(cases):
         s = c["series"]
         t = s["t_s"]
@@ -181,7 +185,7 @@ def doublets_figure(cases: list[dict], model: str):
     handles, labels = axes[0, 0].get_legend_handles_labels()
     handles.append(plt.Line2D([], [], color="grey", lw=0.6, ls=":"))
     labels.append(f"tolerance: {DOUBLET_REL:.0%} of JSBSim's excursion + floor")
-    fig.suptitle(f"open-loop doublets of {model}: the fitted model and JSBSim, and their difference", fontsize=9)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.97))
-    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7)
+    fig.suptitle(f"open-loop doublets of {model}: the fitted model and JSBSim, and their difference", fontsize=9,
+                 y=1 - 0.12 / height)
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7, frameon=False)
     return fig
