@@ -195,6 +195,8 @@ import harness.cli.main, harness.run, harness.report.results as res
 from harness.scenario import load_scenario
 lap("imports (harness run's)")
 import harness.run as hr
+from harness.report.plotter import Plotter
+plotter = Plotter.start()  # harness run's way: forked before the flight, the children import matplotlib meanwhile
 real_sim, real_an = hr.simulate, hr.analyse_run
 def sim(*a, **k):
     lap("scenario, trim, model, plant")
@@ -218,9 +220,7 @@ import matplotlib.pyplot
 lap("matplotlib import")
 plot_outcome(outcome, d)
 lap("plots (both figures)")
-from harness.report.plotter import Plotter
-plotter = Plotter.start()  # harness run's way: the figures in a child while this process writes the CSV
-w = time.perf_counter()
+w = time.perf_counter()  # harness run's way: the figures in the children while this process writes the CSV
 (d / "p").mkdir()
 if plotter is not None:
     plotter.draw(outcome, d / "p")
@@ -230,7 +230,7 @@ if plotter is not None:
     plotter.close()
 else:
     plot_outcome(outcome, d / "p")
-print(f"CSV beside the plots' child (harness run's way), wall s\t{time.perf_counter() - w:.3f}", flush=True)
+print(f"CSV beside the plots' children (harness run's way), wall s\t{time.perf_counter() - w:.3f}", flush=True)
 c = time.process_time()
 """
 
@@ -255,7 +255,8 @@ def stages(seconds: float) -> None:
             runs[state] = [line.split("\t") for line in done.stdout.splitlines()]
     print(f"stages of the default run, CPU s in one fresh interpreter, one after the other (yardstick: bare "
           f"fdm.run() {base_cpu:.2f} s; the 0.5 target leaves {base_cpu / TARGET:.2f} s for the whole run); the last "
-          "line: the CSV and the plots as harness run writes them, side by side (harness.report.plotter), wall s")
+          "line: the CSV and the plots as harness run writes them, side by side (harness.report.plotter: a child a "
+          "figure, forked before the flight), wall s")
     print(f"  {'stage':68} {'cold':>6} {'warm':>6}")
     for (name, cold), (_, warm) in zip(runs["cold"], runs["warm"]):
         print(f"  {name:68} {float(cold):6.2f} {float(warm):6.2f}")
