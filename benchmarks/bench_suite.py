@@ -10,6 +10,11 @@ less sensitive to other load than the wall time) and the machine's load average 
 whether the figure is an idle one. ``--cold`` gives each run an empty numba cache (``NUMBA_CACHE_DIR`` in a
 temporary folder), as a fresh clone whose core changed has; without it the runs use the cache as it is.
 The suite is run once (about 3 minutes, more on a loaded machine). Not collected by pytest.
+
+The same 2-core machine has measured the same suite 1.7x apart on different days (a shared host), so each run
+is also printed in units of a yardstick timed just before it (:func:`yardstick`: a fixed single-threaded
+Python workload, best of three): the wall time over the yardstick's is comparable across days and machines
+where the seconds are not.
 """
 from __future__ import annotations
 
@@ -33,12 +38,26 @@ def _children_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def yardstick() -> float:
+    """Best of three wall seconds of a fixed single-threaded Python workload (0.39 s on the machine of the README's
+    figures, 2026-12-22): the machine's speed, timed beside the suite."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        acc = 0
+        for i in range(3_000_000):
+            acc += i * i % 7
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def run(name: str, args: list[str], target_s: float, cold: bool, extra: list[str]) -> None:
     env = dict(os.environ)
     with tempfile.TemporaryDirectory(prefix="bench-suite-numba-") as cache:
         if cold:
             env["NUMBA_CACHE_DIR"] = cache
         load_before = os.getloadavg()[0]
+        unit = yardstick()
         cpu0, t0 = _children_cpu_s(), time.perf_counter()
         # the children's output goes to this terminal: pytest's progress is the progress shown
         rc = subprocess.run([sys.executable, "-m", "pytest", *args, *extra], cwd=ROOT, env=env).returncode
@@ -46,7 +65,8 @@ def run(name: str, args: list[str], target_s: float, cold: bool, extra: list[str
     verdict = "meets" if wall < target_s else "misses"
     print(f"{name}: {wall:.0f} s wall ({verdict} the target {target_s:.0f} s), {cpu:.0f} CPU s, exit {rc}, "
           f"load average {load_before:.1f} before, {os.getloadavg()[0]:.1f} after"
-          f"{', numba cache empty at the start' if cold else ''}", flush=True)
+          f"{', numba cache empty at the start' if cold else ''}; yardstick {unit:.3f} s, the run "
+          f"{wall / unit:.0f} yardsticks wall, {cpu / unit:.0f} CPU", flush=True)
 
 
 def main() -> None:
