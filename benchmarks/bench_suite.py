@@ -2,13 +2,17 @@
 and the whole suite (README's ``python -m pytest``, target under 3 minutes), on 2 idle cores. The nightly
 tier (``pytest -m nightly``, the critic's retraining) is in neither: the nightly workflow runs it.
 
-    python benchmarks/bench_suite.py [--cold] [--fast-only] [-- PYTEST_ARGS...]
+    python benchmarks/bench_suite.py [--cold] [--fast-only] [--write-bytecode] [-- PYTEST_ARGS...]
 
 Each run is the README's command (pyproject's addopts add ``-n auto --dist loadgroup``) in a child process;
 printed per run: its wall time beside the target, the CPU seconds of the whole process tree (user + system,
 less sensitive to other load than the wall time) and the machine's load average before and after, which says
-whether the figure is an idle one. ``--cold`` gives each run an empty numba cache (``NUMBA_CACHE_DIR`` in a
-temporary folder), as a fresh clone whose core changed has; without it the runs use the cache as it is.
+whether the figure is an idle one. Where the environment sets ``PYTHONDONTWRITEBYTECODE`` (this project's
+development machine does), every process compiles the project's modules from source and pytest rewrites every
+test module again (about 7 CPU s a pytest-xdist worker); the header says so, and ``--write-bytecode`` runs with
+it unset, as a default Python does (the first such run writes the caches). ``--cold`` gives each run an empty
+numba cache (``NUMBA_CACHE_DIR`` in a temporary folder), as a fresh clone whose core changed has; without it the
+runs use the cache as it is.
 The suite is run once (about 3 minutes, more on a loaded machine). Not collected by pytest.
 
 The same 2-core machine has measured the same suite 1.7x apart on different days (a shared host), so each run
@@ -51,8 +55,10 @@ def yardstick() -> float:
     return best
 
 
-def run(name: str, args: list[str], target_s: float, cold: bool, extra: list[str]) -> None:
+def run(name: str, args: list[str], target_s: float, cold: bool, extra: list[str], bytecode: bool) -> None:
     env = dict(os.environ)
+    if bytecode:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     with tempfile.TemporaryDirectory(prefix="bench-suite-numba-") as cache:
         if cold:
             env["NUMBA_CACHE_DIR"] = cache
@@ -73,11 +79,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cold", action="store_true", help="start each run with an empty numba cache")
     ap.add_argument("--fast-only", action="store_true", help="time the fast subset only")
+    ap.add_argument("--write-bytecode", action="store_true", help="run with PYTHONDONTWRITEBYTECODE unset")
     ap.add_argument("pytest_args", nargs="*", help="more pytest arguments, after --")
     a = ap.parse_args()
-    print(f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f}", flush=True)
+    no_pyc = bool(os.environ.get("PYTHONDONTWRITEBYTECODE")) and not a.write_bytecode
+    print(f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f}; "
+          + ("PYTHONDONTWRITEBYTECODE set: every import compiles from source (--write-bytecode: unset)" if no_pyc
+             else "bytecode cached"), flush=True)
     for name, args, target in RUNS[:1] if a.fast_only else RUNS:
-        run(name, args, target, a.cold, a.pytest_args)
+        run(name, args, target, a.cold, a.pytest_args, a.write_bytecode)
 
 
 if __name__ == "__main__":

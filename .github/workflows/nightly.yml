@@ -20,7 +20,7 @@ jobs:
         run: python3 -m venv .venv && .venv/bin/pip install -e '.[test]'
       - name: full test suite
         run: .venv/bin/python -m pytest
-      - name: nightly tests (a critic retrained and compared with the shipped one)
+      - name: nightly tests (a critic retrained and compared with the shipped one; open-loop fidelity over the whole envelope grid)
         run: .venv/bin/python -m pytest -m nightly
       - name: regression against the baseline
         run: .venv/bin/harness regress regression/nightly.yaml --baseline regression/baseline --out runs/regress --junit runs/regress.junit.xml
