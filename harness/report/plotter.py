@@ -136,7 +136,7 @@ class Plotter:
 
     def __init__(self, children: list[_Child]) -> None:
         self._children = children
-        self._job: tuple | None = None
+        self._job: tuple[ScenarioOutcome, Path] | None = None
 
     @property
     def pids(self) -> list[int]:
@@ -187,7 +187,8 @@ class Plotter:
         self.close()
         if error is not None:
             raise error
-        paths = [drawn[f] if f in drawn else plot_figure(*self._job, f) for f in FIGURES]  # a dead child's, here
+        outcome, directory = self._job
+        paths = [drawn[f] if f in drawn else plot_figure(outcome, directory, f) for f in FIGURES]  # a dead child's
         return [p for p in paths if p is not None]
 
     def close(self) -> None:
