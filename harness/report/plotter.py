@@ -86,7 +86,12 @@ class _Child:
     def __init__(self, figure: str, siblings: list[_Child]) -> None:
         jobs_r, jobs_w = os.pipe()
         answers_r, answers_w = os.pipe()
-        pid = os.fork()
+        try:
+            pid = os.fork()
+        except OSError:
+            for fd in (jobs_r, jobs_w, answers_r, answers_w):
+                os.close(fd)
+            raise
         if pid == 0:
             os.close(jobs_w)
             os.close(answers_r)
