@@ -153,6 +153,7 @@ def doublets_figure(cases: list[dict], model: str):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import ticker
 
     chans = list(DOUBLET_FLOOR)
     units = {"U_fps": "ft/s", "alpha_deg": "deg", "Q_dps": "deg/s", "theta_deg": "deg"}
@@ -179,6 +180,8 @@ def doublets_figure(cases: list[dict], model: str):
             for ax in (top, bot):
                 ax.grid(alpha=0.3)
                 ax.tick_params(labelsize=6)
+                ax.yaxis.set_major_locator(ticker.MaxNLocator(4))  # few ticks: a tick is objects drawn per panel
+                ax.xaxis.set_major_locator(ticker.MaxNLocator(4))
         axes[0, col].set_title(f"{c['doublet']} doublet, {c['airspeed_fps']:g} ft/s, {c['altitude_ft']:g} ft: "
                                f"{c['verdict']}", fontsize=7)
         axes[-1, col].set_xlabel("time [s]", fontsize=7)
