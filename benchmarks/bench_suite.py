@@ -31,6 +31,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _timing import best  # a sibling module: the scripts run as python benchmarks/X.py
+
 ROOT = Path(__file__).resolve().parents[1]
 #: (name, pytest arguments, target wall seconds); the whole suite's run also lists its 15 slowest tests (pytest's
 #: --durations, which changes nothing else), the tests to look at when the figure grows
@@ -42,17 +44,17 @@ def _children_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def _workload() -> int:
+    acc = 0
+    for i in range(3_000_000):
+        acc += i * i % 7
+    return acc
+
+
 def yardstick() -> float:
-    """Best of three wall seconds of a fixed single-threaded Python workload (0.39 s on the machine of the README's
-    figures, 2026-12-22): the machine's speed, timed beside the suite."""
-    best = float("inf")
-    for _ in range(3):
-        t0 = time.perf_counter()
-        acc = 0
-        for i in range(3_000_000):
-            acc += i * i % 7
-        best = min(best, time.perf_counter() - t0)
-    return best
+    """Best of three wall seconds of a fixed single-threaded Python workload (0.31-0.39 s on the machine of the
+    README's figures, 2026-12-22): the machine's speed, timed beside the suite."""
+    return best(_workload, 3)
 
 
 def run(name: str, args: list[str], target_s: float, cold: bool, extra: list[str], bytecode: bool) -> None:

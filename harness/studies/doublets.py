@@ -160,7 +160,7 @@ def doublets_figure(cases: list[dict], model: str):
     height = 1.45 * 2 * len(chans) + 1.0
     fig, axes = plt.subplots(2 * len(chans), len(cases), figsize=(3.1 * len(cases), height), sharex="col",
                              squeeze=False)
-    # fixed margins: tight_layout measures every label of the 48 panels, several seconds for this figure alone
+    # fixed margins: tight_layout measures every label of every panel (48 for the three points), seconds alone
     fig.subplots_adjust(left=0.045, right=0.995, top=1 - 0.45 / height, bottom=0.75 / height, hspace=0.12,
                         wspace=0.28)
     for col, c in enumerate(cases):
