@@ -88,6 +88,7 @@ def test_held_out_points_trim_and_linearise_like_jsbsim(c172p, V, h):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("fit")  # the tests of the fit share one (module fixture `fitted`): one pytest worker
 def test_fit_reproduces_the_shipped_file(c172p, fitted):
     a, b = fitted.aircraft.model_dump(), c172p.model_dump()
     for block in ("mass", "geometry", "aero", "actuators", "normalisation", "design_condition"):
@@ -100,6 +101,7 @@ def test_fit_reproduces_the_shipped_file(c172p, fitted):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("fit")
 def test_identified_numbers_are_the_c172p(fitted):
     ae, d = fitted.aircraft.aero, fitted.diagnostics
     # the definition's linear terms come back (to the fit's spread); the rest carry the cg arm and prop wash

@@ -9,6 +9,7 @@ loop's gain and phase at four frequencies across the band.
 """
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -23,7 +24,11 @@ from harness.scenario import load_scenario
 SCENARIO = Path(__file__).parents[1] / "scenarios" / "pitch_doublet.yaml"
 
 
-def _swept(sc, plant: str, break_point: str, scale: float = 1.0):
+@functools.cache
+def _swept(plant: str, break_point: str, scale: float = 1.0):
+    """The coherent swept response at ``scale`` times the default injection: flown once a process (JSBSim's
+    elevator sweep at the default injection serves two tests, which share an xdist group for it)."""
+    sc = load_scenario(SCENARIO)
     excitation = sweep.Multisine(omega_min_rad_s=0.05, amplitude=scale * sweep.DEFAULT_AMPLITUDE[break_point])
     fr = sweep.sweep_loop(sc, "ndi", plant, break_point, excitation).response.coherent(0.8)
     return fr.omega_rad_s, fr.response
@@ -34,13 +39,12 @@ def _compare(plant: str, break_point: str, small_signal: bool = False):
     response extrapolated to a vanishing injection, 2 L(a) - L(2 a) from sweeps at the default injection a
     and twice it (the bias of a small nonlinearity, proportional to the injection, cancels), against the
     linearisation with its altitude state (the sweep flies the altitude)."""
-    sc = load_scenario(SCENARIO)
-    w, r = _swept(sc, plant, break_point)
+    w, r = _swept(plant, break_point)
     if small_signal:
-        w2, r2 = _swept(sc, plant, break_point, 2.0)
+        w2, r2 = _swept(plant, break_point, 2.0)
         w, i, j = np.intersect1d(w, w2, return_indices=True)
         r = 2.0 * r[i] - r2[j]
-    L = linearise_loop(sc, "ndi", plant, altitude=small_signal).loop(break_point)
+    L = linearise_loop(load_scenario(SCENARIO), "ndi", plant, altitude=small_signal).loop(break_point)
     swept = control.stability_margins(control.frd(r, w))
     linear = control.stability_margins(control.frd(L(1j * w), w))
     points = [(r[i], complex(L(1j * w[i]))) for i in (len(w) // 6, len(w) // 3, len(w) // 2, 2 * len(w) // 3)]
@@ -68,6 +72,7 @@ def test_linearised_and_swept_margins_agree_analytic(break_point):
 
 @pytest.mark.slow
 @pytest.mark.jsbsim
+@pytest.mark.xdist_group("jsbsim_elevator_sweep")
 def test_linearised_and_swept_elevator_gain_margin_agree_jsbsim():
     """On the c172p the elevator gain margins agree at the default injection too: swept 7.71 dB at 1.12 rad/s,
     linearised 7.75 dB at 1.13 rad/s (measured; 8.06 dB at 1.22 rad/s before the engine's lag was modelled)."""
@@ -77,7 +82,8 @@ def test_linearised_and_swept_elevator_gain_margin_agree_jsbsim():
 
 @pytest.mark.slow
 @pytest.mark.jsbsim
-@pytest.mark.parametrize("break_point", ["elevator", "throttle"])
+@pytest.mark.parametrize("break_point", [pytest.param("elevator", marks=pytest.mark.xdist_group(
+    "jsbsim_elevator_sweep")), "throttle"])
 def test_linearised_and_swept_margins_agree_jsbsim(break_point):
     """On the c172p, against the sweep extrapolated to a vanishing injection (_compare). Measured with the
     one-trim model: elevator GM 7.75 / 7.75 dB, PM 118.42 / 117.83 deg (at 0.096 / 0.098 rad/s); throttle GM

@@ -2,11 +2,11 @@
 
 - **The reference set**: 23 loop transfer functions with known margins and 1797A bandwidth (k/(s(s+a)(s+b)),
   delayed second-order loops through a 3rd-order Pade, lightly damped modes, actuator lags, a lead). Each
-  loop is closed and SIMULATED (``control.forced_response``) with the sweep's multisine injected at its
-  input, with 1% measurement noise on both recorded signals; the two-signal estimate must give
-  python-control's exact margins of the LTI (``control.stability_margins``) within 0.5 dB and 2 deg, and
-  the bandwidth and phase delay of :func:`exact_bandwidth` (root-finding on the exact phase, not the
-  module's interpolation) within 5% and 10 ms (issue 21).
+  loop is closed and SIMULATED (:func:`closed_loop_error`: ``control.forced_response``'s first-order hold)
+  with the sweep's multisine injected at its input, with 1% measurement noise on both recorded signals; the
+  two-signal estimate must give python-control's exact margins of the LTI (``control.stability_margins``)
+  within 0.5 dB and 2 deg, and the bandwidth and phase delay of :func:`exact_bandwidth` (root-finding on the
+  exact phase, not the module's interpolation) within 5% and 10 ms (issue 21).
 - **The nonlinear loop**: NDI at the elevator on the analytic plant (scenarios/pitch_doublet.yaml's gains):
   the wrapper is flown by the Python loop, the injection reaches the plant, and the loop response is
   coherent (> 0.9) around its crossover with finite margins.
@@ -20,7 +20,7 @@ from pathlib import Path
 import control
 import numpy as np
 import pytest
-from scipy import optimize
+from scipy import optimize, signal
 
 from aircraft_models.aircraft import load_aircraft
 from aircraft_models.atmosphere import isa_density
@@ -93,12 +93,21 @@ def exact_bandwidth(L) -> tuple[float, float, float]:
     return (min(wg, w135) if math.isfinite(wg) else w135), w180, tau
 
 
+def closed_loop_error(L, d: np.ndarray) -> np.ndarray:
+    """e = d - L e from rest, sampled at DT: the closed loop 1/(1 + L) discretised with the first-order hold
+    ``control.forced_response`` uses (the input linear between samples, through the matrix exponential), then
+    filtered in C (``scipy.signal.sosfilt``) where forced_response steps a Python loop: within 2e-8 of its
+    output (relative to the signal's RMS, all 46 sweeps here; measured), 50x faster."""
+    loop = control.ss(control.feedback(1, L))
+    A, B, C, D, _ = signal.cont2discrete((loop.A, loop.B, loop.C, loop.D), DT, method="foh")
+    return signal.sosfilt(signal.zpk2sos(*signal.ss2zpk(A, B, C, D)), d)
+
+
 def simulated_loop(L, excitation, seed: int = 0, noise: float = 0.01) -> sweep.FrequencyResponse:
     """Close ``L`` (negative feedback), inject ``excitation`` at its input, record e = d + u_c and u_c with
     ``noise`` (relative RMS) each, and estimate L by the two-signal method."""
     d = excitation.samples(DT)
-    t = np.arange(len(d)) * DT
-    e = np.asarray(control.forced_response(control.feedback(1, L), t, d).outputs)
+    e = closed_loop_error(L, d)
     u = e - d
     rng = np.random.default_rng(seed)
     e_m = e + rng.normal(0, noise * np.std(e), len(e))
@@ -118,6 +127,16 @@ def test_the_reference_set_is_what_it_claims():
         _, w180, _ = exact_bandwidth(L)
         assert 2 * w180 < MULTISINE.omega_max_rad_s, name
         assert w180 == pytest.approx(wpc, rel=1e-6), name  # the two roads to omega_180 agree
+
+
+def test_the_simulation_is_python_controls_forced_response():
+    """The reference simulation (closed_loop_error) is control.forced_response's, to 1e-6 of the signal's RMS,
+    on the lightly damped loop and on a delayed one (their Pade zeros in the right half-plane), over 100 s."""
+    d = MULTISINE.samples(DT)[:10_000]
+    for name in ("1.0/(s(s+1)) mode 6 rad/s zeta 0.05", "2e^-0.15s/(s(0.05s+1))"):
+        L = REFERENCES[name]
+        e = np.asarray(control.forced_response(control.feedback(1, L), np.arange(len(d)) * DT, d).outputs)
+        assert np.max(np.abs(closed_loop_error(L, d) - e)) < 1e-6 * np.std(e), name
 
 
 def _check_against_exact(L, fr: sweep.FrequencyResponse, bw_rel: float, tau_s: float,
@@ -268,6 +287,7 @@ def ndi_elevator_sweep():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ndi_elevator_sweep")  # one pytest worker flies the module's sweep for both
 def test_the_python_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
     result, calls, _ = ndi_elevator_sweep
     assert calls == ["InjectedController"]
@@ -284,6 +304,7 @@ def test_the_python_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ndi_elevator_sweep")
 def test_ndi_elevator_loop_is_coherent_around_crossover_with_finite_margins(ndi_elevator_sweep):
     result, _, wall = ndi_elevator_sweep
     fr = result.response

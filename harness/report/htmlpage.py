@@ -28,12 +28,14 @@ def inline_md(v: object) -> str:
     return re.sub(r"(?<![\w*])\*([^*\s][^*]*?)\*(?![\w*])", r"<em>\1</em>", text)
 
 
-def figure_png(fig, dpi: int = 90) -> bytes:
-    """The PNG bytes of a matplotlib figure (closed afterwards)."""
+def figure_png(fig, dpi: int = 90, tight: bool = True) -> bytes:
+    """The PNG bytes of a matplotlib figure (closed afterwards). ``tight``: cropped to what is drawn, which
+    measures every artist first (a figure laid out with fixed margins passes False: its 48-panel doublets
+    figure saved in 1.3 s instead of 3.2)."""
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight" if tight else None)
     plt.close(fig)
     return buf.getvalue()
 

@@ -502,7 +502,7 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
                       enabled=progress) as shown:
         for name, draw in figures.items():
             shown.set_postfix_str(name, refresh=False)
-            pngs[name] = figure_png(draw())
+            pngs[name] = figure_png(draw(), tight=name != "doublets")  # doublets_figure: fixed margins
             shown.update(1)
     md = [f"# {title}", "", f"Overall verdict: **{verdict}**", ""]
     body = [f"<h1>{esc(title)}</h1>", f"<p class='{verdict}'>Overall verdict: <b>{esc(verdict)}</b></p>"]
