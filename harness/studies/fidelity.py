@@ -209,7 +209,13 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(len(channels), 2, figsize=(11, 1.9 * len(channels) + 0.6), sharex=True, squeeze=False)
+    width, height = 12.6, 1.9 * len(channels) + 0.6
+    fig, axes = plt.subplots(len(channels), 2, figsize=(width, height), sharex=True, squeeze=False)
+    # fixed margins in inches (labels left, the legend right, the title on top): tight_layout and a tight crop
+    # measured every label twice, half the report's drawing time
+    right = 1 - 1.8 / width
+    fig.subplots_adjust(left=0.85 / width, right=right, top=1 - 0.45 / height, bottom=0.5 / height, wspace=0.24,
+                        hspace=0.22)
     handles = []
     for i, (a, j) in enumerate(zip(analytic.runs, jsbsim.runs)):
         colour = f"C{i % 10}"
@@ -241,10 +247,8 @@ def _overlay_figure(analytic: ScenarioOutcome, jsbsim: ScenarioOutcome, channels
     handles += [plt.Line2D([], [], color="k", lw=1.1, label="analytic plant"),
                 plt.Line2D([], [], color="k", lw=1.1, ls="--", label="JSBSim"),
                 plt.Line2D([], [], color="k", lw=0.6, ls=":", label="tolerance (max)")]
-    height = fig.get_figheight()
     fig.suptitle(title, y=1 - 0.12 / height, va="top")
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / height))  # the top 0.45 in is the title's: no axes under it
-    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1 - 0.45 / height), fontsize=8)
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(right + 0.1 / width, 1 - 0.45 / height), fontsize=8)
     return fig
 
 
@@ -473,6 +477,10 @@ def _closed_loop_html(sc: Scenario, rows: list[dict], figs: dict[str, bytes]) ->
     return body
 
 
+#: the report's figures laid out with fixed margins (nothing drawn outside them): saved uncropped
+FIXED_MARGINS = frozenset({"states", "controls", "internals", "doublets"})
+
+
 def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: Scenario | None = None,
                  outcomes: tuple[ScenarioOutcome, ScenarioOutcome] | None = None, rows: list[dict] | None = None,
                  model: str | None = None, cases: list[dict] | None = None, doublets: list[dict] | None = None,
@@ -502,7 +510,7 @@ def write_report(out_dir: "Path | StagedOutput", title: str, verdict: str, sc: S
                       enabled=progress) as shown:
         for name, draw in figures.items():
             shown.set_postfix_str(name, refresh=False)
-            pngs[name] = figure_png(draw(), tight=name != "doublets")  # doublets_figure: fixed margins
+            pngs[name] = figure_png(draw(), tight=name not in FIXED_MARGINS)
             shown.update(1)
     md = [f"# {title}", "", f"Overall verdict: **{verdict}**", ""]
     body = [f"<h1>{esc(title)}</h1>", f"<p class='{verdict}'>Overall verdict: <b>{esc(verdict)}</b></p>"]
