@@ -414,15 +414,19 @@ def test_a_scheduler_that_does_not_answer_is_one_line_and_nothing_is_written(tmp
 
 # ---------------------------------------------------------------- 7. workers die with their campaign
 
-def _children(pid: int) -> set[int]:
-    kids = set()
+def _descendants(pid: int) -> set[int]:
+    """The processes under ``pid``: its children, theirs, and so on (a forkserver's workers are its children)."""
+    parents = {}
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
-            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == pid:
-                kids.add(int(stat.parent.name))
+            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
         except (OSError, IndexError, ValueError):
             pass  # a process that ended while we looked
-    return kids
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {k for k, up in parents.items() if up in frontier} - found
+        found |= frontier
+    return found
 
 
 def _alive(pid: int) -> bool:
@@ -432,19 +436,28 @@ def _alive(pid: int) -> bool:
         return False
 
 
+#: ``harness campaign`` in a process that has a thread besides its main one (a notebook's kernel, a GUI): its
+#: pool's workers come from a forkserver (harness.campaign.runner._start_method), children of the server
+THREADED = ("import sys, threading, time; threading.Thread(target=time.sleep, args=(1e6,), daemon=True).start(); "
+            "from harness.cli.main import main; sys.exit(main(sys.argv[1:]))")
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").is_file(), reason="reads the process tree from /proc (Linux)")
-def test_pool_workers_die_when_their_campaign_is_killed(tmp_path):
+@pytest.mark.parametrize("parent", ["fork", "forkserver"])
+def test_pool_workers_die_when_their_campaign_is_killed(tmp_path, parent):
     p = write_campaign(tmp_path, base={**BASE, "controllers": ["ndi"], "duration_s": 10.0}, samples=5000)
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen([sys.executable, "-m", "harness", "campaign", str(p), "--out", str(tmp_path / "out"),
+    start = ["-m", "harness"] if parent == "fork" else ["-c", THREADED]
+    proc = subprocess.Popen([sys.executable, *start, "campaign", str(p), "--out", str(tmp_path / "out"),
                              "--workers", "2"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     try:
         workers: set[int] = set()
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None and len(workers) < 2:
-            workers = _children(proc.pid)
+        # the workers, and with a forkserver the server and multiprocessing's resource tracker
+        while time.monotonic() < deadline and proc.poll() is None and len(workers) < (2 if parent == "fork" else 4):
+            workers = _descendants(proc.pid)
             time.sleep(0.05)
         assert proc.poll() is None and len(workers) >= 2, "the campaign's workers never started"
         proc.send_signal(signal.SIGKILL)  # the campaign alone: its workers get no signal from us

@@ -687,13 +687,22 @@ def fly_samples(c: Campaign, indices: Sequence[int], plant: str) -> list[dict]:
     return out
 
 
-def _worker_init(threads: int, c: Campaign | None = None, plant: str = "", parent: int = 0) -> None:
+def _worker_init(threads: int, c: Campaign | None = None, plant: str = "", parent: int = 0,
+                 context: tuple[dict[str, str], str, list[str]] | None = None) -> None:
     """A pool worker's compiled batches use ``threads`` cores (its share), so workers x threads = cores.
     Given the campaign, the worker flies sample 0 for two steps: its first real sample then starts at
     full speed (kernels loaded from numba's cache, the critic read), while the parent is still busy.
-    The worker dies with ``parent``, the campaign's process (:func:`_die_with_parent`)."""
+    The worker dies with ``parent``, the campaign's process (:func:`_die_with_parent`). ``context``: the
+    parent's environment, working directory and import path, for a worker forked from a forkserver (which
+    has the server's, as they were when it started)."""
     if parent:
         _die_with_parent(parent)
+    if context is not None:
+        env, cwd, path = context
+        os.environ.clear()
+        os.environ.update(env)
+        os.chdir(cwd)
+        sys.path[:] = path
     from aircraft_models.jit import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
@@ -713,9 +722,10 @@ PR_SET_PDEATHSIG = 1
 
 def _die_with_parent(parent: int) -> None:
     """End this worker when process ``parent`` ends, however it ends (a SIGKILL runs no clean-up in it, and
-    an orphan worker would fly on for minutes). On Linux the kernel sends SIGKILL (PR_SET_PDEATHSIG);
-    elsewhere a daemon thread polls the parent's pid. Either way a parent gone before this ran is caught
-    by the first check of ``os.getppid()`` (an orphan is adopted by another process)."""
+    an orphan worker would fly on for minutes). On Linux the kernel sends SIGKILL (PR_SET_PDEATHSIG) to the
+    campaign's own children; elsewhere, and in a forkserver's worker, a daemon thread polls the process tree
+    twice a second. Either way a parent gone before this ran is caught by the first check of
+    ``os.getppid()`` (an orphan is adopted by another process)."""
     armed = False
     if sys.platform.startswith("linux"):
         import ctypes
@@ -728,17 +738,32 @@ def _die_with_parent(parent: int) -> None:
     def die() -> None:  # at once, as the kernel would: nothing of the campaign is left to clean up here
         os.kill(os.getpid(), getattr(signal, "SIGKILL", signal.SIGTERM))
 
-    if os.getppid() != parent:
+    def ours() -> bool:  # a forkserver's worker is the server's child, the server the campaign's
+        up = os.getppid()
+        return up == parent or _parent_of(up) == parent
+
+    if not ours():
         die()
-    if armed:
+    # the kernel's signal serves a child of the campaign; not a forkserver's worker: the server outlives the
+    # campaign while its workers live (each holds the server's liveness pipe, by multiprocessing's design)
+    if armed and os.getppid() == parent:
         return
 
     def watch() -> None:
-        while os.getppid() == parent:
+        while ours():
             time.sleep(0.5)
         die()
 
     threading.Thread(target=watch, name="harness-parent-watch", daemon=True).start()
+
+
+def _parent_of(pid: int) -> int:
+    """The parent of process ``pid`` (Linux: /proc), or 0 where it cannot be read."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return 0
+    return int(stat.rsplit(")", 1)[1].split()[1])  # after the command name in parentheses: state, then ppid
 
 
 #: the start of the reason of a sample that is not a valid scenario: ``run_campaign`` stops on it
@@ -1072,6 +1097,10 @@ def _cannot_start(workers: int, exc: OSError) -> CampaignError:
                          "--workers (the finished samples are kept)")
 
 
+#: what a forkserver imports before it forks the workers (:func:`_start_method`): what they fly with
+FORKSERVER_PRELOAD = ("harness.campaign.runner", "harness.run")
+
+
 def _new_pool(workers: int, c: Campaign | None = None, plant: str = ""):
     """A pool of ``workers`` processes, each with its share of the cores and dying with this process;
     given the campaign, its processes start now (importing the harness, loading the compiled kernels and
@@ -1080,8 +1109,16 @@ def _new_pool(workers: int, c: Campaign | None = None, plant: str = ""):
     from concurrent.futures import ProcessPoolExecutor
 
     threads = max(1, (os.cpu_count() or 1) // workers)
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(_start_method()),
-                             initializer=_worker_init, initargs=(threads, c, plant, os.getpid()))
+    method = _start_method()
+    ctx = multiprocessing.get_context(method)
+    # a forkserver's workers are forked from a server started once a process, with the harness imported: they
+    # take this process's environment, working directory and import path as a spawned worker would
+    context = None
+    if method == "forkserver":
+        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))  # no effect once the server runs
+        context = (dict(os.environ), os.getcwd(), list(sys.path))
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                             initargs=(threads, c, plant, os.getpid(), context))
     if c is not None:
         try:
             for _ in range(workers):  # a process is spawned per submitted task, up to max_workers
@@ -1095,16 +1132,21 @@ def _new_pool(workers: int, c: Campaign | None = None, plant: str = ""):
 def _start_method() -> str:
     """``fork`` where it is safe and available: one thread in this process and numba's thread pool not
     started (a forked worker has the harness imported: about a second less per worker than a spawned one,
-    which imports it again); else ``spawn``."""
+    which imports it again). Else, on Linux, ``forkserver`` (a process with threads: a notebook's kernel, a
+    GUI, pytest-xdist's workers): a server process, single-threaded, started once with the harness imported
+    (:data:`FORKSERVER_PRELOAD`), forks each worker, as cheap as ``fork`` after the first and as safe as
+    ``spawn``; its workers die with this process through the server (:func:`_die_with_parent`). Else ``spawn``."""
     import multiprocessing
 
-    if "fork" not in multiprocessing.get_all_start_methods() or threading.active_count() > 1:
-        return "spawn"
+    methods = multiprocessing.get_all_start_methods()
+    fallback = "forkserver" if "forkserver" in methods and sys.platform.startswith("linux") else "spawn"
+    if "fork" not in methods or threading.active_count() > 1:
+        return fallback
     try:
         from numba.np.ufunc import parallel
     except ImportError:
-        return "spawn"
-    return "spawn" if getattr(parallel, "_is_initialized", True) else "fork"
+        return fallback
+    return fallback if getattr(parallel, "_is_initialized", True) else "fork"
 
 
 def _process_pool(c, batches, plant, workers, on_rows, flyer, first=None, keep=False):
