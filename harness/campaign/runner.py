@@ -699,8 +699,7 @@ def _worker_init(threads: int, c: Campaign | None = None, plant: str = "", paren
         _die_with_parent(parent)
     if context is not None:
         env, cwd, path = context
-        os.environ.clear()
-        os.environ.update(env)
+        os.environ.update(env)  # over the server's (what its imports set, e.g. JSBSIM_DEBUG, stays)
         os.chdir(cwd)
         sys.path[:] = path
     from aircraft_models.jit import numba
