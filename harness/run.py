@@ -227,7 +227,7 @@ def prepare_scenario(sc: Scenario, plant_kind: str | None = None, shared: dict |
     (default the scenario's ``plant``); the :class:`ScenarioSetup`.
 
     ``shared``: a memo the caller keeps over scenarios that share much (a batch of a campaign's samples): the
-    plant's trim, the controllers' model and what the commands give (the reference, the
+    aircraft data, the plant's trim, the controllers' model and what the commands give (the reference, the
     desired points of Eq. 42, the verdict's notices) are made once for each of what defines them, and taken
     from it after (the same objects: the compiled loop's arrays made from them are then shared too).
 
@@ -239,7 +239,8 @@ def prepare_scenario(sc: Scenario, plant_kind: str | None = None, shared: dict |
     memo: dict = {} if shared is None else shared
     plant_kind = plant_kind or sc.plant
     name = model_aircraft(sc, plant_kind)
-    aircraft = load_aircraft(name)  # the same object while its file is unchanged (load_aircraft's cache)
+    # the same object while its file is unchanged (load_aircraft's cache); looked up once a batch (its path, a stat)
+    aircraft = _memo(memo, ("aircraft", name), lambda: load_aircraft(name))
     # the plant's trim: its aircraft, its condition and how it steps (make_plant reads dt_s and jsbsim)
     condition = (plant_kind, name, sc.trim, sc.dt_s, sc.jsbsim)
     plant_trim = _memo(memo, ("trim", condition), lambda: trim_plant(plant_kind, aircraft, sc))
