@@ -325,14 +325,17 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
     result.info["j_normalised"] = Jn
-    air = air_relative({k: v[-1:] for k, v in c.items()})  # the controllers track airspeed: in wind the error is
-    # air-relative; the last sample is all the final errors need
+    # the controllers track airspeed: in wind the error is air-relative; the last sample of what air_relative reads
+    # is all the final errors need
+    air = air_relative({k: c[k][-1:] for k in _AIR_CHANNELS if k in c})
     result.info["final_U_error_fps"] = float(air["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 
 
 #: Eq. 42's scale: none (the physical units)
 _UNSCALED = np.ones(len(COST_CHANNELS))
+#: the channels :func:`~harness.judge.metrics.air_relative` reads
+_AIR_CHANNELS = ("U_fps", "W_fps", "wind_u_fps", "wind_w_fps")
 
 
 def gust_intensity(sc: Scenario, trim: TrimPoint, aircraft: AircraftData) -> GustIntensity | None:

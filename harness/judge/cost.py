@@ -11,6 +11,8 @@ values are the steady state at the commanded outputs (the trim for a regulator).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from aircraft_models.jit import kernel
@@ -22,8 +24,8 @@ __all__ = ["cost_integrals_kernel", "desired_vector", "jperf", "jperf_kernel", "
 
 def desired_vector(desired: TrimPoint) -> np.ndarray:
     """(U, W, Q, theta, elevator, thrust) in the cost's units: ft/s, ft/s, deg/s, deg, deg, lbf."""
-    s, c = desired.state, desired.controls
-    return np.array([s.U, s.W, np.degrees(s.Q), np.degrees(s.theta), np.degrees(c.elevator), c.thrust])
+    s, c = desired.state, desired.controls  # math.degrees: numpy's product to the bit, without a ufunc a number
+    return np.array([s.U, s.W, math.degrees(s.Q), math.degrees(s.theta), math.degrees(c.elevator), c.thrust])
 
 
 def weights(qc: tuple[float, ...] = QC_PAPER, rc: tuple[float, ...] = RC_PAPER) -> np.ndarray:
