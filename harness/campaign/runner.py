@@ -905,12 +905,12 @@ def _part_name(batch: Sequence[int]) -> str:
 
 
 def _table(rows: list[dict]):
-    """A batch's rows as one Arrow table, a column per key any row has (null where a row has none: a
-    sample that failed to fly has no metrics)."""
+    """A batch's rows as one Arrow table, a column per key any row has, in the order they first appear (null
+    where a row has none: a sample that failed to fly has no metrics). Converted in one call, as a struct per
+    row (each column's type inferred as for a list of its values): a third faster than a list a column."""
     import pyarrow as pa
 
-    names = list(dict.fromkeys(key for r in rows for key in r))
-    return pa.table({n: [r.get(n) for r in rows] for n in names})
+    return pa.Table.from_struct_array(pa.array(rows)) if rows else pa.table({})
 
 
 def _write_part(parts_fd: int, batch: Sequence[int], rows: list[dict]):

@@ -324,9 +324,9 @@ def normalised_margin(name: str, entry: Mapping) -> float | None:
     margin, value, lim = entry.get("margin"), entry.get("value"), entry.get("limit")
     if name in DISCRETE or margin is None or value is None or not isinstance(lim, Mapping) or not lim:
         return None
-    sides = [(value - lim["min"], lim["min"])] if lim.get("min") is not None else []
-    sides += [(lim["max"] - value, lim["max"])] if lim.get("max") is not None else []
-    bound = min(sides)[1]
+    lo, hi = lim.get("min"), lim.get("max")  # the nearer bound, the lower on a tie (asked for every criterion of
+    # every run of a campaign: no list of sides)
+    bound = lo if hi is None or lo is not None and (value - lo, lo) <= (hi - value, hi) else hi
     return float(margin) / (abs(float(bound)) or 1.0)
 
 
