@@ -104,8 +104,14 @@ class CompiledController:
 
 def model_row(model: AffineModel, inverse: str, prf: str) -> np.ndarray:
     """The controllers' model as :func:`step_kernel` reads it (:attr:`CompiledController.model`)."""
-    approx = NDIInversion(model, inverse, prf).approx  # type: ignore[arg-type]
-    return np.array([*model.c, *approx, model.wash, model.cm_alpha2], dtype=float)
+    return _inversion_row(NDIInversion(model, inverse, prf))  # type: ignore[arg-type]
+
+
+def _inversion_row(inv: NDIInversion) -> np.ndarray:
+    """:func:`model_row` of the model ``inv`` inverts, from ``inv`` itself (a reset controller's, not a second
+    inversion of its model)."""
+    m = inv.model
+    return np.array([*m.c, *inv.approx, m.wash, m.cm_alpha2], dtype=float)
 
 
 def prepare(controller) -> CompiledController | None:
@@ -150,7 +156,7 @@ def prepare(controller) -> CompiledController | None:
                                                                                       a.inv_tau, a.two_stage)
             cp[[CP_RATE, CP_WN, CP_WN2, CP_TZW, CP_DE_MIN, CP_DE_MAX]] = (a.rate, a.wn, a.wn2, a.two_zeta_wn, a.de_min,
                                                                           a.de_max)
-    return CompiledController(cp, st, model_row(inv.model, inv.inverse, inv.pitch_rate_feedback),
+    return CompiledController(cp, st, _inversion_row(inv),
                               np.array(inv.trim4, dtype=float), np.array(inv.xs, dtype=float), snac_c, flat, shapes,
                               rc, tuple(controller.telemetry_names), inv.inverse, inv.pitch_rate_feedback,
                               equilibrium)

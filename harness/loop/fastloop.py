@@ -64,6 +64,7 @@ class Plan:
     n_tel: int
     telemetry_names: tuple[str, ...]
     layer_channels: tuple[str, ...]  # the logged rows after records.CHANNELS: sensed signals, then the wind
+    t: np.ndarray | None = None  # the step times 0..n (prepare_run's, shared by the runs of one reference)
 
 
 class _ModelRows:
@@ -146,7 +147,7 @@ def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: fl
     args = (pc, view.x, view.limits, np.array(p_rows), np.array(f_rows), pidx, cc.cp, cc.state,
             np.array(models.rows), midx, cc.trim4, cc.xs, cc.snac_c, cc.flat, cc.shapes, cc.rc, refs, eq,
             sensors.channels, sensors.entries, sensors.draws, gusts, turb, tnoise, n, n_tel)
-    return Plan(args, n, n_tel, cc.telemetry_names, names)
+    return Plan(args, n, n_tel, cc.telemetry_names, names, t)
 
 
 def _indices(starts: list[int], n: int) -> np.ndarray:
@@ -268,7 +269,7 @@ def result(p: Plan, out, controller_name: str, plant, dt_s: float,
     channels.update({c: log[12 + i] for i, c in enumerate(p.layer_channels)})
     Progress(progress, p.n).flown(STATUS[status], k_end - 1 if status == 1 else k_end)
     return run_result(controller_name, plant.name, dt_s, k_end, channels,
-                      {c: tel[i] for i, c in enumerate(p.telemetry_names)}, STATUS[status], reason)
+                      {c: tel[i] for i, c in enumerate(p.telemetry_names)}, STATUS[status], reason, p.t)
 
 
 def fly(p: Plan):

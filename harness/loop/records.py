@@ -126,7 +126,8 @@ class RunResult:
 
 
 def run_result(controller: str, plant: str, dt_s: float, k_end: int, channels: Mapping[str, np.ndarray],
-               telemetry: Mapping[str, np.ndarray], status: str = "ok", reason: str = "") -> RunResult:
+               telemetry: Mapping[str, np.ndarray], status: str = "ok", reason: str = "",
+               t: np.ndarray | None = None) -> RunResult:
     """The RunResult of a run whose last logged step is ``k_end``: every loop's, built here alone.
 
     Parameters
@@ -136,13 +137,15 @@ def run_result(controller: str, plant: str, dt_s: float, k_end: int, channels: M
     k_end : the last logged step (0 for a run that failed at its start)
     channels, telemetry : full-length logs by channel name (cut here to the logged steps)
     status, reason : how the run ended ("ok", "diverged", "failed") and why
+    t : the step times from 0 (``arange * dt_s``) when the caller has them, else made here (the result's are
+        then a view of the caller's, shared by the runs that share them)
 
     Returns
     -------
     the run's :class:`RunResult`, ``t_end`` the time of step ``k_end``
     """
     m = k_end + 1
-    t = np.arange(m) * dt_s
+    t = np.arange(m) * dt_s if t is None else t[:m]
     return RunResult(controller, plant, t, {c: v[:m] for c, v in channels.items()},
                      {c: v[:m] for c, v in telemetry.items()}, status, reason, float(t[max(k_end, 0)]))
 
