@@ -8,7 +8,7 @@ sees the plant or its failures.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol, runtime_checkable
 
 from aircraft_models.affine import AffineModel
@@ -89,7 +89,9 @@ class ControllerSettings:
     ``harness.run.controller_settings`` is the one path from a scenario to these settings.
     """
 
-    aircraft: AircraftData
+    # compared, not hashed: settings are a memo's key every run (harness.run), and the aircraft data's hash walks
+    # all its fields; settings that differ only in it are told apart by equality
+    aircraft: AircraftData = field(hash=False)
     gains: Gains
     inverse: str
     pitch_rate_feedback: str

@@ -311,13 +311,13 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
     if tracking:
         ends = [s[0] for s in segments[1:]] + [math.inf]
         for (t0, point), t1 in zip(segments, ends):  # the samples t0 <= t <= t1 (t ascending)
-            i0, i1 = int(np.searchsorted(t, t0 - 1e-9, "left")), int(np.searchsorted(t, t1 + 1e-9, "right"))
+            i0, i1 = int(t.searchsorted(t0 - 1e-9, "left")), int(t.searchsorted(t1 + 1e-9, "right"))
             if i1 - i0 >= 2:
                 bounds.append((i0, i1))
                 points.append(desired_vector(point))
                 scales.append(_UNSCALED)
     J, Jn, *tracked = (float(v) for v in cost_integrals_kernel(t, sig, np.array(bounds, np.int64), np.array(points),
-                                                               np.array(scales), weights()))
+                                                               np.array(scales), _WEIGHTS))
     # a cost over a run that ended early is not comparable: keep it apart
     result.info["jperf"] = J if result.status == "ok" else math.nan
     if tracking:
@@ -332,8 +332,8 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 
 
-#: Eq. 42's scale: none (the physical units)
-_UNSCALED = np.ones(len(COST_CHANNELS))
+#: Eq. 42's scale: none (the physical units); and its weights (the kernel only reads them)
+_UNSCALED, _WEIGHTS = np.ones(len(COST_CHANNELS)), weights()
 #: the channels :func:`~harness.judge.metrics.air_relative` reads
 _AIR_CHANNELS = ("U_fps", "W_fps", "wind_u_fps", "wind_w_fps")
 
