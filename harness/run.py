@@ -227,7 +227,7 @@ def prepare_scenario(sc: Scenario, plant_kind: str | None = None, shared: dict |
     (default the scenario's ``plant``); the :class:`ScenarioSetup`.
 
     ``shared``: a memo the caller keeps over scenarios that share much (a batch of a campaign's samples): the
-    plant's trim, the controllers' model and what the commands give (the reference, the
+    aircraft data, the plant's trim, the controllers' model and what the commands give (the reference, the
     desired points of Eq. 42, the verdict's notices) are made once for each of what defines them, and taken
     from it after (the same objects: the compiled loop's arrays made from them are then shared too).
 
@@ -239,7 +239,8 @@ def prepare_scenario(sc: Scenario, plant_kind: str | None = None, shared: dict |
     memo: dict = {} if shared is None else shared
     plant_kind = plant_kind or sc.plant
     name = model_aircraft(sc, plant_kind)
-    aircraft = load_aircraft(name)  # the same object while its file is unchanged (load_aircraft's cache)
+    # the same object while its file is unchanged (load_aircraft's cache); looked up once a batch (its path, a stat)
+    aircraft = _memo(memo, ("aircraft", name), lambda: load_aircraft(name))
     # the plant's trim: its aircraft, its condition and how it steps (make_plant reads dt_s and jsbsim)
     condition = (plant_kind, name, sc.trim, sc.dt_s, sc.jsbsim)
     plant_trim = _memo(memo, ("trim", condition), lambda: trim_plant(plant_kind, aircraft, sc))
@@ -310,13 +311,13 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
     if tracking:
         ends = [s[0] for s in segments[1:]] + [math.inf]
         for (t0, point), t1 in zip(segments, ends):  # the samples t0 <= t <= t1 (t ascending)
-            i0, i1 = int(np.searchsorted(t, t0 - 1e-9, "left")), int(np.searchsorted(t, t1 + 1e-9, "right"))
+            i0, i1 = int(t.searchsorted(t0 - 1e-9, "left")), int(t.searchsorted(t1 + 1e-9, "right"))
             if i1 - i0 >= 2:
                 bounds.append((i0, i1))
                 points.append(desired_vector(point))
                 scales.append(_UNSCALED)
     J, Jn, *tracked = (float(v) for v in cost_integrals_kernel(t, sig, np.array(bounds, np.int64), np.array(points),
-                                                               np.array(scales), weights()))
+                                                               np.array(scales), _WEIGHTS))
     # a cost over a run that ended early is not comparable: keep it apart
     result.info["jperf"] = J if result.status == "ok" else math.nan
     if tracking:
@@ -324,14 +325,17 @@ def score(result: RunResult, desired: TrimPoint, model: AffineModel,
     if result.status != "ok":
         result.info["jperf_to_t_end"] = J
     result.info["j_normalised"] = Jn
-    air = air_relative({k: v[-1:] for k, v in c.items()})  # the controllers track airspeed: in wind the error is
-    # air-relative; the last sample is all the final errors need
+    # the controllers track airspeed: in wind the error is air-relative; the last sample of what air_relative reads
+    # is all the final errors need
+    air = air_relative({k: c[k][-1:] for k in _AIR_CHANNELS if k in c})
     result.info["final_U_error_fps"] = float(air["U_fps"][-1] - c["U_ref_fps"][-1])
     result.info["final_theta_error_deg"] = float(c["theta_deg"][-1] - c["theta_ref_deg"][-1])
 
 
-#: Eq. 42's scale: none (the physical units)
-_UNSCALED = np.ones(len(COST_CHANNELS))
+#: Eq. 42's scale: none (the physical units); and its weights (the kernel only reads them)
+_UNSCALED, _WEIGHTS = np.ones(len(COST_CHANNELS)), weights()
+#: the channels :func:`~harness.judge.metrics.air_relative` reads
+_AIR_CHANNELS = ("U_fps", "W_fps", "wind_u_fps", "wind_w_fps")
 
 
 def gust_intensity(sc: Scenario, trim: TrimPoint, aircraft: AircraftData) -> GustIntensity | None:
