@@ -7,17 +7,19 @@ condition when no physical solution exists.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
-from scipy.optimize import root
 
 from .aircraft import AircraftData
 from .longitudinal import LongitudinalDynamics
 from .states import Controls, LongitudinalState
 
-__all__ = ["TrimError", "TrimPoint", "nearest_steady_point", "steady_point", "steady_state", "trim_level_flight"]
+__all__ = ["TrimError", "TrimPoint", "keep_on_disk", "nearest_steady_point", "steady_point", "steady_state",
+           "trim_level_flight"]
 
 
 class TrimError(ValueError):
@@ -66,9 +68,56 @@ def _check_limits(aircraft: AircraftData, de: float, T: float, what: str, V: flo
                         f"[{act.elevator_min_deg}, {act.elevator_max_deg}] deg of {aircraft.name}")
 
 
+#: whether the solves are kept in the user cache too (:func:`keep_on_disk`)
+_ON_DISK = False
+
+
+def keep_on_disk(on: bool = True) -> bool:
+    """Keep the solves in the user cache (:mod:`aircraft_models.cache`), TrimErrors too, so that a process that
+    meets them again imports no scipy.optimize (about 0.25 s) and loads no compiled residual: ``harness run``
+    turns it on for its few solves; a campaign's many dispersed ones stay in memory only, not a file each.
+    Returns the setting before."""
+    global _ON_DISK
+    was, _ON_DISK = _ON_DISK, on
+    return was
+
+
+def _kept(kind: str, aircraft: AircraftData, args: list, solve: Callable[[], TrimPoint]) -> TrimPoint:
+    """``solve()``, or its TrimPoint (or TrimError) from the user cache when :func:`keep_on_disk` is on; the key:
+    the aircraft's name and numbers, ``args`` (exact floats), the solving code and the libraries."""
+    if not _ON_DISK:
+        return solve()
+    from importlib.metadata import version
+
+    import numba
+
+    from .cache import cached_json, source_hash
+
+    def compute() -> dict:
+        try:
+            return {"trim": _floats(solve())}
+        except TrimError as exc:
+            return {"error": str(exc)}
+
+    here = Path(__file__).parent
+    key = {"kind": kind, "aircraft": aircraft.name, "data": aircraft.content_hash(), "args": args,
+           "code": source_hash(*sorted(f"aircraft_models/{p.name}" for p in here.glob("*.py"))),
+           "numpy": np.__version__, "numba": numba.__version__, "scipy": version("scipy")}
+    v = cached_json("analytic-trim", key, compute)
+    if "error" in v:
+        raise TrimError(v["error"])
+    U, W, Q, theta, de, T, h, res = v["trim"]
+    return TrimPoint(LongitudinalState(U, W, Q, theta), Controls(de, T), h, res)
+
+
+def _floats(tp: TrimPoint | None) -> list | None:
+    """A TrimPoint's numbers, as :func:`_kept` stores them."""
+    return None if tp is None else [*tp.state, *tp.controls, tp.altitude_ft, tp.residual]
+
+
 # Trims are pure functions of frozen data and floats, asked again for every run of a campaign at one
 # condition (the plant's trim, the controllers' model, the desired values, SNAC-NDI's commanded
-# equilibrium): each solve is cached. A TrimError is not cached; it is raised again.
+# equilibrium): each solve is cached. A TrimError is not cached in memory; it is raised again.
 @lru_cache(maxsize=1024)
 def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float,
                       U1_fps: float | None = None) -> TrimPoint:
@@ -98,6 +147,13 @@ def trim_level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: 
     TrimError
         No steady state, or one outside the thrust or elevator range.
     """
+    return _kept("level", aircraft, [airspeed_fps, altitude_ft, U1_fps],
+                 lambda: _level_flight(aircraft, airspeed_fps, altitude_ft, U1_fps))
+
+
+def _level_flight(aircraft: AircraftData, airspeed_fps: float, altitude_ft: float, U1_fps: float | None) -> TrimPoint:
+    from scipy.optimize import root
+
     what = f"trim of {aircraft.name} at {airspeed_fps:g} ft/s, {altitude_ft:g} ft"
     if airspeed_fps <= 0:
         raise TrimError(f"{what}: airspeed must be positive")
@@ -133,6 +189,14 @@ def steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft
     Solves Eq. 1 with all derivatives zero for W, elevator and thrust: the
     "desired values" the paper's cost, Eq. 42, uses after a command.
     """
+    return _kept("steady", aircraft, [U_fps, theta, altitude_ft, U1_fps, _floats(guess)],
+                 lambda: _steady_state(aircraft, U_fps, theta, altitude_ft, U1_fps, guess))
+
+
+def _steady_state(aircraft: AircraftData, U_fps: float, theta: float, altitude_ft: float, U1_fps: float,
+                  guess: TrimPoint | None) -> TrimPoint:
+    from scipy.optimize import root
+
     what = f"steady state of {aircraft.name} at U {U_fps:g} ft/s, theta {math.degrees(theta):g} deg"
     dyn = LongitudinalDynamics(aircraft, altitude_ft, U1_fps)
 

@@ -194,6 +194,8 @@ def lap(name):
 import harness.cli.main, harness.run, harness.report.results as res
 from harness.scenario import load_scenario
 lap("imports (harness run's)")
+from aircraft_models.trim import keep_on_disk
+keep_on_disk()  # harness run's way: its analytic trims in the user cache
 import harness.run as hr
 from harness.report.plotter import Plotter
 plotter = Plotter.start()  # harness run's way: forked before the flight, the children import matplotlib meanwhile

@@ -29,6 +29,7 @@ import hashlib
 import io
 import json
 import math
+import sys
 import threading
 import tokenize
 import zipfile
@@ -38,7 +39,6 @@ from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
-from scipy.linalg import block_diag, solve_continuous_are
 
 from aircraft_models.affine import AffineModel, linearise
 from aircraft_models.aircraft import AircraftData
@@ -139,6 +139,8 @@ def critic_settings(aircraft: AircraftData) -> SNACSettings:
 
 def lqr_costate_matrix(A: np.ndarray, B: np.ndarray, qc, rc) -> np.ndarray:
     """P of the continuous algebraic Riccati equation: the LQR costate is lambda = P X."""
+    from scipy.linalg import solve_continuous_are  # here: a flight with a trained critic needs no scipy.linalg
+
     return solve_continuous_are(A, B, np.diag(qc), np.diag(rc))
 
 
@@ -159,6 +161,16 @@ def _weight_shapes(hidden: tuple[int, ...]) -> dict[str, tuple[int, ...]]:
         shapes[f"W{i}"] = (4, n_in, n_out)
         shapes[f"b{i}"] = (4, n_out)
     return shapes
+
+
+def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
+    """The blocks on the diagonal of a zero matrix (scipy.linalg's ``block_diag``, without importing scipy)."""
+    out = np.zeros((sum(b.shape[0] for b in blocks), sum(b.shape[1] for b in blocks)))
+    r = c = 0
+    for b in blocks:
+        out[r:r + b.shape[0], c:c + b.shape[1]] = b
+        r, c = r + b.shape[0], c + b.shape[1]
+    return out
 
 
 class Critic:
@@ -189,7 +201,7 @@ class Critic:
             if i == 0:
                 Wt = np.concatenate([W[0][k].T for k in range(4)]) / in_scale[None, :]
             else:
-                Wt = block_diag(*[W[i][k].T for k in range(4)])
+                Wt = _block_diag([W[i][k].T for k in range(4)])
             mats.append(np.hstack([Wt, np.concatenate(b[i])[:, None]]))
         mats[-1] = mats[-1] * scale[:, None]
         self._mats = [np.ascontiguousarray(m) for m in mats]
@@ -394,12 +406,19 @@ def _code_text(path: Path, names: tuple[str, ...]) -> str:
 def model_fingerprint() -> str:
     """sha256 (16 hex) of the code of Eqs. 6-7, 10-12 (:data:`FINGERPRINT_SOURCES`).
 
-    Recorded in every artifact; a critic trained on other equations is refused."""
-    h = hashlib.sha256()
-    with _READ_LOCK:  # lru_cache does not serialise a first call made from several threads
+    Recorded in every artifact; a critic trained on other equations is refused. Kept in the user cache by the
+    files' bytes (and this module's, which reads them): parsing them is about 60 ms of each run's start."""
+    from aircraft_models.cache import cached_json, files_hash
+
+    def compute() -> str:
+        h = hashlib.sha256()
         for rel, names in FINGERPRINT_SOURCES:
             h.update(rel.encode() + b"\0" + _code_text(_ROOT / rel, names).encode() + b"\0")
-    return h.hexdigest()[:16]
+        return h.hexdigest()[:16]
+
+    files = [_ROOT / rel for rel, _ in FINGERPRINT_SOURCES] + [Path(__file__)]
+    with _READ_LOCK:  # lru_cache does not serialise a first call made from several threads
+        return cached_json("critic-fingerprint", {"sources": files_hash(files), "python": sys.version}, compute)
 
 
 # -- artifacts -----------------------------------------------------------------------------

@@ -299,6 +299,7 @@ def test_a_critic_is_read_once_and_never_by_two_threads_at_once(monkeypatch):
 
     inside[0] = most[0] = calls[0] = 0
     monkeypatch.setattr(snac, "_code_text", counting(snac._code_text))
+    monkeypatch.setenv("HARNESS_NO_DISK_CACHE", "1")  # computed, not read from the user cache
     snac.model_fingerprint.cache_clear()
     try:
         prints: list[str] = []

@@ -157,3 +157,30 @@ def test_a_hit_of_the_process_cache_is_each_runs_own_copy(root, monkeypatch):
     hit["margins_linearised"]["gains"].append(1.0)
     again = an.analyse_run(sc, ok)
     assert again == first and again["metrics"]["margin_elevator_gain_db"] > 0
+
+
+def test_analytic_trims_kept_on_disk_equal_cold_and_warm_errors_too(root):
+    from aircraft_models import trim
+    from aircraft_models.aircraft import load_aircraft
+
+    a = load_aircraft("cessna182")
+    V, h = a.design_condition.airspeed_fps, a.design_condition.altitude_ft
+    was = trim.keep_on_disk()
+    try:
+        def solves():
+            trim.trim_level_flight.cache_clear()
+            trim.steady_state.cache_clear()
+            level = trim.trim_level_flight(a, V, h)
+            with pytest.raises(trim.TrimError) as too_slow:
+                trim.trim_level_flight(a, 5.0, h)
+            return level, trim.steady_point(a, level, level.state.U + 10.0, level.state.theta, h), str(too_slow.value)
+
+        cold = solves()
+        assert {p.parent.name for p in root.rglob("*.json")} == {"analytic-trim"}
+        assert cold == solves()  # read back: exactly equal, the error's message too
+        trim.keep_on_disk(False)
+        assert cold == solves()  # and equal to the solves themselves
+    finally:
+        trim.keep_on_disk(was)
+        trim.trim_level_flight.cache_clear()
+        trim.steady_state.cache_clear()

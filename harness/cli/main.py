@@ -117,6 +117,16 @@ def exit_code(runs) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``harness run``: fly the scenario, write its results, print the table; returns the exit code."""
+    from aircraft_models.trim import keep_on_disk
+
+    was = keep_on_disk()  # its few analytic trims: a second run of the scenario imports no scipy.optimize
+    try:
+        return _run(args)
+    finally:
+        keep_on_disk(was)
+
+
+def _run(args: argparse.Namespace) -> int:
     from harness.report.plotter import Plotter
     from harness.report.results import write_results
     from harness.run import check_critics, run_scenario
