@@ -3,10 +3,30 @@ from __future__ import annotations
 
 import platform
 import subprocess
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["versions"]
+__all__ = ["versions", "versions_once"]
+
+#: this thread's :func:`versions` while :func:`versions_once` holds it (``memo``: [] until made)
+_HELD = threading.local()
+
+
+@contextmanager
+def versions_once() -> Iterator[None]:
+    """Within it, :func:`versions` is made once: a result's summary and its manifest record the same, and the
+    git subprocesses (about 60 ms of wall clock) run once."""
+    if getattr(_HELD, "memo", None) is not None:
+        yield
+        return
+    _HELD.memo = []
+    try:
+        yield
+    finally:
+        _HELD.memo = None
 
 
 def versions() -> dict[str, object]:
@@ -18,6 +38,15 @@ def versions() -> dict[str, object]:
         ``python`` and each installed library's version; ``git_commit`` and ``git_dirty`` (uncommitted
         changes to tracked files) when the package runs from a git checkout.
     """
+    memo = getattr(_HELD, "memo", None)
+    if memo is None:
+        return _versions()
+    if not memo:
+        memo.append(_versions())
+    return dict(memo[0])
+
+
+def _versions() -> dict[str, object]:
     out: dict[str, object] = {"python": platform.python_version()}
     for pkg in ("snac-ndi-harness", "numpy", "scipy", "pandas", "torch", "jsbsim", "pydantic"):
         try:
