@@ -14,6 +14,7 @@ property nodes as a :class:`JSBSimView`.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -93,13 +94,14 @@ def command_kernel(c, s, cmd_de, cmd_T, dt):
 
 def reader(getters: Sequence[Callable[[], float]]) -> Callable[["np.ndarray | memoryview[float]"], None]:
     """``read(s)``: the properties of :data:`READS` (their node getters, in order) into ``s``'s R_* slots (``s``
-    the plant's float state, or a memoryview of it: the faster to fill from Python)."""
+    the plant's float state, C-contiguous, or a memoryview of it)."""
     g0, g1, g2, g3, g4, g5, g6, g7, g8, g9, g10, g11, g12, g13, g14 = getters
-    i0, i1, i2, i3, i4, i5, i6, i7, i8, i9, i10, i11, i12, i13, i14 = range(R_U, R_WA + 1)
+    # the slots are contiguous: one struct pack into the buffer, not 15 item stores (about 1.5 us of a step)
+    pack_into, at = struct.Struct(f"={R_WA + 1 - R_U}d").pack_into, R_U * 8
 
     def read(s: "np.ndarray | memoryview[float]") -> None:  # unrolled: this is the per-step Python cost
-        s[i0], s[i1], s[i2], s[i3], s[i4], s[i5], s[i6], s[i7] = g0(), g1(), g2(), g3(), g4(), g5(), g6(), g7()
-        s[i8], s[i9], s[i10], s[i11], s[i12], s[i13], s[i14] = g8(), g9(), g10(), g11(), g12(), g13(), g14()
+        pack_into(s, at,  # type: ignore[arg-type]  # an array exports its buffer
+                  g0(), g1(), g2(), g3(), g4(), g5(), g6(), g7(), g8(), g9(), g10(), g11(), g12(), g13(), g14())
     return read
 
 

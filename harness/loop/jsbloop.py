@@ -176,8 +176,8 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     t = np.arange(n + 1) * dt_s
     chans, specs, noise, hist = p.sensors.channels, p.sensors.entries, p.sensors.draws, p.hist
     ps, pc = st[_PS:], params[_PC:]
-    # the property reads and command writes go through a memoryview of the same memory: its item access takes
-    # Python floats about twice as fast as the array's (19 a step, about 1 us of the step's Python cost)
+    # the command writes go through a memoryview of the same memory: its item access gives Python floats about
+    # twice as fast as the array's (the reads are one struct pack into it: JSBSimView.read)
     psv: "memoryview[float]" = memoryview(ps)  # type: ignore[arg-type]  # an array exports its buffer
     read, write, run, substeps, disturb, envelope = v.read, v.write, v.run, v.substeps, v.disturb, v.envelope
     sink = _ModelSink(p)
