@@ -1,7 +1,7 @@
 """JSBSim end to end: ``harness run`` of a long flight as a ratio to bare ``fdm.run()``, measured in one run.
 
     python3 benchmarks/bench_jsbsim_e2e.py [--seconds 900] [--pairs 1] [--modes default,no-plots,...] [--stages]
-        [--samples N]
+        [--samples N] [--write-bytecode]
 
 The flight is issue 25's: SNAC-NDI+ABC on JSBSim's c172p, ``dt_s: 0.01``, ``jsbsim: {fdm_rate_hz: 200}``,
 a 10 ft/s speed step at 5 s, ``--seconds`` long. Each mode runs ``python -m harness run FILE --plant jsbsim``
@@ -20,6 +20,11 @@ one campaign worker flies them (warm), against bare stepping for 45 s. Not colle
 Each mode is timed twice per pair: with an empty user cache (``cold``: a fresh ``$HARNESS_CACHE_DIR``, so the thrust
 map and the trim's linearisation are measured, as on a first run) and then with the cache that run filled
 (``warm``: every later run of the same aircraft, condition and code). ``--stages`` prints both too.
+
+Where the environment sets ``PYTHONDONTWRITEBYTECODE`` (this project's development machine does), every run
+compiles the project's modules from source (about 0.2 s of its start-up, which an installed package does not
+pay); the header says so, and ``--write-bytecode`` runs the subprocesses with it unset, as a default Python does
+(the first such run writes the caches: run it twice).
 """
 from __future__ import annotations
 
@@ -67,9 +72,17 @@ def yardstick(plant: JSBSimPlant, trim, seconds: float) -> tuple[float, float]:
     return wall, time.process_time() - c0
 
 
+#: the subprocesses write and read bytecode (``--write-bytecode``)
+BYTECODE = False
+
+
 def cache_env(cache: Path) -> dict[str, str]:
-    """The environment with the user cache (:mod:`aircraft_models.cache`) at ``cache``."""
-    return {**os.environ, "HARNESS_CACHE_DIR": str(cache)}
+    """The environment with the user cache (:mod:`aircraft_models.cache`) at ``cache`` (and without
+    ``PYTHONDONTWRITEBYTECODE`` under ``--write-bytecode``)."""
+    env = {**os.environ, "HARNESS_CACHE_DIR": str(cache)}
+    if BYTECODE:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
 
 
 def harness_run(scenario: Path, out: Path, options: list[str], cache: Path) -> tuple[float, float]:
@@ -96,7 +109,10 @@ def main(argv: list[str] | None = None) -> None:
                     help=f"comma-separated, of {', '.join(MODES)}")
     ap.add_argument("--stages", action="store_true", help="then the default run's CPU time stage by stage")
     ap.add_argument("--samples", type=int, default=0, help="then N 45 s campaign samples flown in this process")
+    ap.add_argument("--write-bytecode", action="store_true", help="run with PYTHONDONTWRITEBYTECODE unset")
     a = ap.parse_args(argv)
+    global BYTECODE
+    BYTECODE = a.write_bytecode
     modes = [m for m in a.modes.split(",") if m]  # --modes "": the extra sections only
     unknown = [m for m in modes if m not in MODES]
     if unknown:
@@ -137,8 +153,11 @@ def main(argv: list[str] | None = None) -> None:
 
 def table(rows: list[tuple], seconds: float, pairs: int) -> None:
     """The modes' figures beside the target."""
+    no_pyc = bool(os.environ.get("PYTHONDONTWRITEBYTECODE")) and not BYTECODE
     print(f"harness run, SNAC-NDI+ABC on JSBSim c172p, {seconds:g} s at dt 0.01 s, FDM {FDM_HZ:g} Hz; "
-          f"yardstick: bare fdm.run() for the same {seconds:g} s; median of {pairs} pair(s)")
+          f"yardstick: bare fdm.run() for the same {seconds:g} s; median of {pairs} pair(s); "
+          + ("PYTHONDONTWRITEBYTECODE set: every import compiles from source (--write-bytecode: unset)" if no_pyc
+             else "bytecode cached"))
     print(f"{'mode':18} {'cache':5} {'options':32} {'bare s':>7} {'run s':>7} {'cpu s':>7} {'wall ratio':>10} "
           f"{'cpu ratio':>9}  target {TARGET} (moonshot {MOONSHOT})")
     for mode, state, wall, cpu, r_wall, r_cpu, bare_s in rows:
