@@ -34,6 +34,21 @@ class NumberLoader(yaml.SafeLoader):
     number) would refuse them. A quoted ``"40"`` stays a string, and is refused where a number belongs."""
 
 
+#: levels of nesting an aircraft file may have (the shipped files have at most 4)
+MAX_NESTING = 100
+
+
+def _deeper(value: object, limit: int) -> bool:
+    """Whether ``value`` (parsed YAML) nests lists or mappings more than ``limit`` levels deep."""
+    level = [value]
+    for _ in range(limit + 1):
+        level = [v for c in level if isinstance(c, (dict, list))
+                 for v in (c.values() if isinstance(c, dict) else c)]
+        if not level:
+            return False
+    return True
+
+
 class _FastNumberLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
     """NumberLoader on libyaml's parser where PyYAML has it: the same data in a tenth of the time (c172p's file:
     2 ms, not 24); a file it refuses is read again by NumberLoader, whose message names the problem as before."""
@@ -381,6 +396,8 @@ def _read_aircraft(path_str: str, mtime_ns: int, size: int) -> AircraftData:
         raise AircraftDataError(f"{path}: not valid YAML{where}: {getattr(exc, 'problem', None) or exc}") from None
     except RecursionError:
         raise AircraftDataError(f"{path}: nested too deeply for aircraft data") from None
+    if _deeper(raw, MAX_NESTING):  # libyaml parses what PyYAML's recursion refused (about 490 levels)
+        raise AircraftDataError(f"{path}: nested too deeply for aircraft data")
     if not isinstance(raw, dict):
         raise AircraftDataError(f"{path}: expected a mapping of aircraft data fields, got {type(raw).__name__}")
     try:

@@ -56,6 +56,15 @@ def test_a_binary_or_damaged_aircraft_file_is_one_line(tmp_path, capsys, command
     assert sorted(p.name for p in tmp_path.iterdir()) == ["BINARY.yaml"]  # no report folder
 
 
+@pytest.mark.parametrize("depth", [150, 600])
+def test_a_deeply_nested_aircraft_file_is_one_line(tmp_path, capsys, depth):
+    """libyaml parses nesting PyYAML's recursion refused (about 490 levels): refused all the same, by its depth."""
+    path = tmp_path / "deep.yaml"
+    path.write_text("mass: " + "[" * depth + "]" * depth + "\n")
+    assert main(["trim", "--aircraft", str(path)]) == 2
+    assert "nested too deeply for aircraft data" in _one_line(capsys)
+
+
 def test_aircraft_names_the_system_cannot_look_at_are_one_line(capsys):
     for name in ("a" * 300 + ".yaml", "with\0nul.yaml", "x" * 300):
         assert main(["trim", "--aircraft", name]) == 2
