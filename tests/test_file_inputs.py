@@ -111,8 +111,9 @@ def test_a_full_disk_is_one_line_and_keeps_the_earlier_result(tmp_path, capsys, 
     if where == "timeseries":  # the large file: part of it written, then the disk is full
         import pyarrow.csv
 
-        def write_csv(table, path, *a, **k):  # as pyarrow reports it: errno set, no file name
-            Path(path).write_bytes(b"controller,t_s\n" * 100)
+        def write_csv(table, sink, *a, **k):  # as pyarrow reports it: errno set, no file name
+            part = b"controller,t_s\n" * 100  # into the file, or a chunk's buffer (results._write_csv)
+            sink.write(part) if hasattr(sink, "write") else Path(sink).write_bytes(part)
             raise OSError(errno.ENOSPC, "Error writing bytes to file. Detail: [errno 28] No space left on device")
         monkeypatch.setattr(pyarrow.csv, "write_csv", write_csv)
     elif where in ("summary", "manifest"):

@@ -94,6 +94,36 @@ def test_the_time_series_files_hold_the_table_timeseries_gives(tmp_path):
     assert math.isinf(y[6]) and math.isnan(y[7]) and repr(float(y[8])) == "0.3"
 
 
+
+def test_the_csv_in_chunks_on_two_threads_is_one_passes_bytes_and_the_rounding_numpys(tmp_path, monkeypatch):
+    """_write_csv formats chunks of rows two at a time: the same bytes as pyarrow's writer in one pass, the header
+    once; _significant's compiled pass gives numpy's formula's doubles bit for bit."""
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    from harness.report import results
+
+    table = pa.table({"controller": ["a,b"] * 40 + ["c"] * 3, "x": np.linspace(-1, 1, 43) ** 3,
+                      "y": [None if i % 5 else 1.5 * i for i in range(43)]})
+    pcsv.write_csv(table, tmp_path / "one.csv", pcsv.WriteOptions(batch_size=1 << 14))
+    for chunk in (1, 7, 22, 1 << 16):
+        monkeypatch.setattr(results, "CSV_CHUNK_ROWS", chunk)
+        results._write_csv(table, tmp_path / "chunks.csv")
+        assert (tmp_path / "chunks.csv").read_bytes() == (tmp_path / "one.csv").read_bytes()
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.standard_normal(50_000) * 10.0 ** rng.integers(-320, 308, 50_000),
+                        rng.uniform(-1e3, 1e3, 50_000), [0.0, -0.0, np.nan, np.inf, -np.inf, 5e-324, 1.5, 2.5]])
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        a = np.abs(x)
+        ok = np.isfinite(a) & (a > 0)
+        k = 8 - np.floor(np.log10(np.where(ok, a, 1.0)))
+        up, down = np.power(10.0, np.clip(k, 0, 308)), np.power(10.0, np.clip(-k, 0, 308))
+        y = np.where(k >= 0, np.round(x * up) / up, np.round(x / down) * down)
+    expected = np.where(ok & np.isfinite(y), y, x)
+    assert np.array_equal(results._significant(x, 9).view(np.int64), expected.view(np.int64))
+
+
 # ---------------------------------------------------------------- the lean default install (issue 26)
 
 #: run first in a child interpreter: torch, and with ``BLOCK_DASK`` dask, import as if not installed (the

@@ -26,10 +26,11 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from harness.run import ScenarioOutcome
 
-__all__ = ["Plotter"]
+__all__ = ["Plotter", "cpus"]
 
 
-def _cpus() -> int:
+def cpus() -> int:
+    """The cores this process may run on."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
@@ -152,7 +153,7 @@ class Plotter:
     def start(cls) -> Plotter | None:
         """Fork the children (each imports matplotlib at once); None where drawing in-process is as fast (one
         core) or the only way (no ``fork``)."""
-        if not hasattr(os, "fork") or _cpus() < 2:
+        if not hasattr(os, "fork") or cpus() < 2:
             return None
         from harness.report.plots import FIGURES
 
