@@ -1134,7 +1134,7 @@ def _start_method() -> str:
     which imports it again). Else, on Linux, ``forkserver`` (a process with threads: a notebook's kernel, a
     GUI, pytest-xdist's workers): a server process, single-threaded, started once with the harness imported
     (:data:`FORKSERVER_PRELOAD`), forks each worker, as cheap as ``fork`` after the first and as safe as
-    ``spawn``; its workers die with this process through the server (:func:`_die_with_parent`). Else ``spawn``."""
+    ``spawn``; its workers watch for this process's end (:func:`_die_with_parent`). Else ``spawn``."""
     import multiprocessing
 
     methods = multiprocessing.get_all_start_methods()
