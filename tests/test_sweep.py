@@ -27,7 +27,7 @@ from aircraft_models.atmosphere import isa_density
 from aircraft_models.states import Controls
 from controllers import compiled
 from harness.analysis import handling, sweep
-from harness.loop import pyloop
+from harness.loop import pyloop, simulate
 from harness.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -288,11 +288,11 @@ def ndi_elevator_sweep():
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("ndi_elevator_sweep")  # one pytest worker flies the module's sweep for both
-def test_the_python_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
+def test_the_compiled_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
     result, calls, _ = ndi_elevator_sweep
-    assert calls == ["InjectedController"]
+    assert calls == []  # at a plant input the compiled loop flies it (harness.loop.step.prepare_run)
     wrapped = sweep.InjectedController(_Echo(), "elevator", sweep.SampledSignal(DT, np.zeros(1)))
-    assert compiled.prepare(wrapped) is None  # no compiled form, whatever it wraps
+    assert compiled.prepare(wrapped) is None  # not a compiled controller itself: its inner one flies, injected
     run = result.run
     assert run.status == "ok" and run.t[-1] == pytest.approx(result.excitation.duration_s(DT))
     tel = run.telemetry
@@ -334,10 +334,40 @@ def test_the_pitch_command_sweep_reaches_the_controller():
     assert handling.flight_path_lag(ps.flight_path) == pytest.approx(t_theta2, rel=0.10)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", ["analytic", pytest.param("jsbsim", marks=pytest.mark.jsbsim)])
+def test_compiled_sweeps_are_the_python_loops_to_the_bit(plant, monkeypatch):
+    """A sweep at each plant input flown by the compiled loop (harness.loop.step.control_step_kernel's injection)
+    and by the Python loop (HARNESS_FAST_PATH=0): every channel and telemetry column the same, bit for bit; at a
+    sensed signal (theta) the Python loop flies it either way. A short multisine (about 20 s simulated)."""
+    sc = load_scenario(ROOT / "scenarios" / "pitch_doublet.yaml")
+    calls: list[int] = []
+    fly = pyloop.fly
+    monkeypatch.setattr(pyloop, "fly", lambda *a, **k: calls.append(1) or fly(*a, **k))
+    for break_point in ("elevator", "throttle", "theta"):
+        excitation = sweep.Multisine(omega_min_rad_s=0.5, omega_max_rad_s=10.0, n_lines=10, periods=1, settle_s=5.0,
+                                     amplitude=sweep.DEFAULT_AMPLITUDE[break_point])
+        assert excitation.duration_s(DT) < 25
+        runs = {}
+        for fast in ("1", "0"):
+            monkeypatch.setenv(simulate.FAST_PATH_ENV, fast)
+            calls.clear()
+            runs[fast] = sweep.sweep_loop(sc, "ndi", plant, break_point, excitation).run
+            assert bool(calls) == (fast == "0" or break_point == "theta"), (break_point, fast)
+        a, b = runs["1"], runs["0"]
+        assert a.status == b.status == "ok" and set(a.channels) == set(b.channels)
+        assert set(a.telemetry) == set(b.telemetry) >= set(sweep.InjectedController.TELEMETRY)
+        for c in b.channels:
+            assert np.array_equal(a.channels[c], b.channels[c], equal_nan=True), (break_point, c)
+        for c in b.telemetry:
+            assert np.array_equal(a.telemetry[c], b.telemetry[c], equal_nan=True), (break_point, c)
+
+
 @pytest.mark.jsbsim
 @pytest.mark.slow
 def test_ndi_elevator_sweep_on_jsbsim():
-    """The same wrapper on JSBSim: the Python loop flies it (measured 3.9 s for 412 s simulated), coherent
+    """The same wrapper on JSBSim: the compiled JSBSim loop flies it (3.2 s for 412 s simulated, 7.9 s in the
+    Python loop; measured on a loaded machine), coherent
     around its phase crossover, a finite gain margin (measured 7.3 dB at 0.55 rad/s). With the identified
     model's prop wash in NDI's inversion the loop's gain stays below 1 over the sweep (0.18-0.53 from 0.35
     to 10 rad/s): no gain crossover, so no phase margin to take (before it: 126 deg at 0.087 rad/s)."""
@@ -350,7 +380,7 @@ def test_ndi_elevator_sweep_on_jsbsim():
         result = sweep.sweep_loop(sc, "ndi", "jsbsim", "elevator")
     finally:
         mp.undo()
-    assert calls == ["InjectedController"] and result.run.plant == "jsbsim"
+    assert calls == [] and result.run.plant == "jsbsim"
     frd = result.response.to_frd()
     gm, pm, _, wpc, wgc, _ = control.stability_margins(frd)
     assert 1 < gm < math.inf

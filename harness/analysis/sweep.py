@@ -9,8 +9,10 @@ Break points (:data:`BREAK_POINTS`), each in the harness's internal units:
 - at an output, ``"theta"`` (rad) and ``"U"`` (ft/s): d(t) is added to what the controller senses,
   ``e = y + d``, and the plant returns ``y``.
 
-:class:`InjectedController` does this around any :class:`~controllers.base.Controller`. It has no
-compiled form, so :func:`harness.loop.simulate.simulate` flies it in the Python loop, on either plant.
+:class:`InjectedController` does this around any :class:`~controllers.base.Controller`. At a plant input,
+around a controller with a compiled form, :func:`harness.loop.simulate.simulate` flies it in the compiled loop
+of either plant, the injection in its step (the same numbers as the Python loop's, to the bit:
+tests/test_sweep.py); at an output, in the Python loop.
 
 The broken-loop response is the two-signal estimate (negative feedback, so ``L = 1`` is the critical
 point ``-1`` of the Nyquist plot):
@@ -44,6 +46,7 @@ from aircraft_models.states import Controls, LongitudinalState, Observation
 from controllers import registry
 from controllers.base import Controller, Reference
 from harness.loop.simulate import ReferenceSchedule, RunResult, simulate
+from harness.loop.step import INJECTION_INPUTS
 from harness.plants import model_aircraft
 from harness.run import controller_model, controller_settings, initial_state, make_plant, scenario_layer, trim_plant
 from harness.scenario import Scenario
@@ -311,8 +314,9 @@ class InjectedController:
     broken element (``e``) and the signal returned (``u_c`` or ``y``) as telemetry
     (``sweep_injection``, ``sweep_sent``, ``sweep_returned``, internal units) after the inner controller's.
 
-    It is not one of the compiled controllers' types, so the Python loop flies it. Other attributes are
-    read from ``inner`` (never private ones).
+    At a plant input (elevator, throttle) the compiled loops fly it as ``inner`` with the injection in their
+    step (:meth:`injection_table`), when ``inner`` has a compiled form; at a sensed signal (theta, U) the
+    Python loop flies it. Other attributes are read from ``inner`` (never private ones).
     """
 
     TELEMETRY = ("sweep_injection", "sweep_sent", "sweep_returned")
@@ -369,6 +373,14 @@ class InjectedController:
                 sent = cmd.thrust
         self._last = (d, sent, returned)
         return cmd
+
+    def injection_table(self, t: np.ndarray) -> tuple[Controller, np.ndarray] | None:
+        """What the compiled loops fly (:func:`harness.loop.step.prepare_run`): the inner controller and the
+        injection at the steps ``t`` (:data:`harness.loop.step.INJECTION_INPUTS`), or None at a sensed signal."""
+        code = INJECTION_INPUTS.get(self.break_point)
+        if code is None:
+            return None
+        return self.inner, np.array([code, *(self.signal(float(tk)) for tk in t)])
 
     def set_model(self, model) -> None:
         """Hand a model-error failure's model to the inner controller."""
@@ -461,7 +473,8 @@ def sweep_loop(sc: Scenario, controller_entry: str, plant_kind: str | None = Non
     break_point : one of :data:`BREAK_POINTS`
     excitation : default a :class:`Multisine` of :data:`DEFAULT_AMPLITUDE`'s size, 60 lines over
         0.05-10 rad/s (NDI's elevator loop crosses over near 0.17 rad/s), 30 s to settle, 3 analysed
-        periods of 125.7 s, 5 s of fade-out: 412 s simulated (about 1.2 s in the Python loop)
+        periods of 125.7 s, 5 s of fade-out: 412 s simulated (about 0.1 s in the analytic compiled loop, 4 s
+        in the Python loop)
 
     Returns
     -------

@@ -99,7 +99,7 @@ def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: fl
     prepared = prepare_run(controller, reference, duration_s, dt_s, shared)
     if prepared is None:
         return None
-    cc, n, t, refs, eq = prepared
+    cc, n, t, refs, eq, inj, telemetry_names = prepared
     # the failures: the plant's rows from the view's on, each applied where the layer applies it
     p_rows, f_rows, p_at = [view.p], [view.fault_row], [0]
     models = _ModelRows(cc)
@@ -143,11 +143,11 @@ def plan(view: AnalyticView, plant: Plant, controller, reference, duration_s: fl
             turb, tnoise = w.turbulence, w.draws(n)
         names += ("wind_u_fps", "wind_w_fps")
     pc[[_N_CH, _N_GUST]] = len(sensors.channels), len(gusts)
-    n_tel = len(cc.telemetry_names)
+    n_tel = len(telemetry_names)
     args = (pc, view.x, view.limits, np.array(p_rows), np.array(f_rows), pidx, cc.cp, cc.state,
             np.array(models.rows), midx, cc.trim4, cc.xs, cc.snac_c, cc.flat, cc.shapes, cc.rc, refs, eq,
-            sensors.channels, sensors.entries, sensors.draws, gusts, turb, tnoise, n, n_tel)
-    return Plan(args, n, n_tel, cc.telemetry_names, names, t)
+            sensors.channels, sensors.entries, sensors.draws, gusts, turb, tnoise, inj, n, n_tel)
+    return Plan(args, n, n_tel, telemetry_names, names, t)
 
 
 def _indices(starts: list[int], n: int) -> np.ndarray:
@@ -160,7 +160,7 @@ def _indices(starts: list[int], n: int) -> np.ndarray:
 
 @kernel
 def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c, flat, shapes, rc, refs, eq,
-               chans, specs, noise, gusts, turb, tnoise, n, n_tel):
+               chans, specs, noise, gusts, turb, tnoise, inj, n, n_tel):
     """One closed loop of :func:`harness.loop.pyloop.fly` on the analytic plant, compiled.
 
     Returns the log (12 + layer channels, n+1): :data:`harness.loop.records.CHANNELS`, then the sensed
@@ -201,7 +201,7 @@ def fly_kernel(pc, x0, limits, P, FT, pidx, cp, st0, M, midx, trim4, xs, snac_c,
         code, cmd_de, cmd_T = control_step_kernel(
             k, n, dt, (U, W, Q, th, Udot, Qdot, de_a, T_a), atm, (wu, ww), (refs[k, 0], refs[k, 1]),
             cp, st, M[midx[k]], trim4, xs, snac_c, flat, shapes, rc, eq[k], chans, specs, noise, hist, log, 12,
-            tel_steps)
+            tel_steps, inj)
         if code == END:
             break
         if code == NON_FINITE:
@@ -279,11 +279,12 @@ def fly(p: Plan):
 
 @parallel_kernel
 def _batch_kernel(pc, x0s, limits, P, FT, pidx, cp, st, M, midx, trim4, xs, snac_c, flat, shapes, rc, refs, eq,
-                  chans, specs, noise, gusts, turb, tnoise, n, n_tel, logs, tels, status, k_end):
+                  chans, specs, noise, gusts, turb, tnoise, inj, n, n_tel, logs, tels, status, k_end):
     for i in prange(pc.shape[0]):
         log, tel, s, ke = fly_kernel(pc[i], x0s[i], limits[i], P[i], FT[i], pidx[i], cp[i], st[i], M[i], midx[i],
                                      trim4[i], xs[i], snac_c[i], flat[i], shapes[i], rc[i], refs[i], eq[i],
-                                     chans[i], specs[i], noise[i], gusts[i], turb[i], tnoise[i], n, n_tel)
+                                     chans[i], specs[i], noise[i], gusts[i], turb[i], tnoise[i], inj[i], n,
+                                     n_tel)
         logs[i, :log.shape[0]], tels[i], status[i], k_end[i] = log, tel, s, ke
 
 
@@ -304,7 +305,7 @@ def fly_batch(plans: list[Plan]):
 
     if any(p.args[_SHAPES].shape != plans[0].args[_SHAPES].shape for p in plans):
         raise ValueError("a batch needs critics of one shape")
-    cols = [stack(i) for i in range(_SHAPES + 10)]  # the arrays; then n, n_tel
+    cols = [stack(i) for i in range(_SHAPES + 11)]  # the arrays; then n, n_tel
     b = len(plans)
     rows = [12 + len(p.layer_channels) for p in plans]
     logs, tels = np.empty((b, max(rows), n + 1)), np.empty((b, n_tel, n + 1))

@@ -65,25 +65,31 @@ DIVERGED = 3
 
 
 @kernel
-def step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hist):
+def step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hist, inj):
     """Control step ``k`` on the properties just read into ``st``: GO with the commands in the plant's O_*
     slots, END after the last row, DIVERGED (the state read has left the envelope; its row logged with
     the last command and reference) or NON_FINITE (the controller's command). ``chans``, ``specs``,
     ``noise``: the sensors' tables (:class:`harness.loop.sensors.SensorTables`), ``hist`` their true
-    values. Few arguments: each costs the call from Python about 0.1 us."""
+    values, ``inj`` the run's injection table (:func:`harness.loop.step.control_step_kernel`). Few arguments:
+    each costs the call from Python about 0.1 us."""
     n, n_tel, atm, dt = int(params[_N]), int(params[_N_TEL]), params[_ATM] != 0.0, params[_DT]
     cst, ps, pc = st[:_PS], st[_PS:], params[_PC:]
     js = 12 + n_tel + _N_PLANT_TEL  # the schedule's columns in rec
     U, W, Q, th, Udot, Qdot, de_a, T_a, wu, ww = jsb.observed_kernel(ps)
     log = rec.T
     if k > 0 and jsb.left_envelope_kernel(pc, ps):
-        record_kernel(log, k, U, W, Q, th, de_a, T_a, cst[ST_CMD_DE], cst[ST_CMD_T], rec[k - 1, js],
-                      rec[k - 1, js + 1], Udot, Qdot)
+        cmd_de, cmd_T = cst[ST_CMD_DE], cst[ST_CMD_T]  # the last command sent: the controller's, injected
+        if inj[0] == 1.0:
+            cmd_de = cmd_de + inj[k]
+        elif inj[0] == 2.0:
+            cmd_T = cmd_T + inj[k]
+        record_kernel(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rec[k - 1, js], rec[k - 1, js + 1], Udot, Qdot)
         return DIVERGED
     code, cmd_de, cmd_T = control_step_kernel(
         k, n, dt, (U, W, Q, th, Udot, Qdot, de_a, T_a), atm, (wu, ww), (rec[k, js], rec[k, js + 1]),
         params[_CP:_M], cst, params[_M:_TRIM4], params[_TRIM4:_XS], params[_XS:_SNAC_C], params[_SNAC_C:_RC], flat,
-        shapes, params[_RC:_PC], rec[k, js + 2:js + 6], chans, specs, noise, hist, log, js + 6, rec[:, 12:12 + n_tel])
+        shapes, params[_RC:_PC], rec[k, js + 2:js + 6], chans, specs, noise, hist, log, js + 6, rec[:, 12:12 + n_tel],
+        inj)
     jsb.telemetry_kernel(ps, log[12 + n_tel:js], k)
     if code != GO:
         return code
@@ -105,6 +111,8 @@ class JSBPlan:
     hist: np.ndarray  # every true value each sensor saw, signal units
     layer_channels: tuple[str, ...]
     view: JSBSimView
+    inj: np.ndarray  # the injection table (harness.loop.step.NO_INJECTION for none)
+    telemetry_names: tuple[str, ...]  # the controller's (with an injection's three after them)
 
 
 class _ModelSink:
@@ -133,8 +141,8 @@ def plan(view: JSBSimView, controller, reference, duration_s: float, dt_s: float
     prepared = prepare_run(controller, reference, duration_s, dt_s)
     if prepared is None:
         return None
-    cc, n, t, refs, eq = prepared
-    n_tel = len(cc.telemetry_names)
+    cc, n, t, refs, eq, inj, telemetry_names = prepared
+    n_tel = len(telemetry_names)
     sensors = layer.sensor_tables(dt_s, n) if layer else SensorStage((), dt_s, 0).tables(n)
     names = sensors.names
     atm = layer is not None and layer.atmosphere is not None
@@ -151,7 +159,8 @@ def plan(view: JSBSimView, controller, reference, duration_s: float, dt_s: float
     st = np.zeros(_PS + len(view.state))
     st[:_PS], st[_PS:] = cc.state, view.state
     view.refresh_faults(params[_PC:])  # the failures due at the start, applied since the view was taken
-    return JSBPlan(n, dt_s, st, params, cc, rec, sensors, np.zeros((len(sensors.channels), n + 1)), names, view)
+    return JSBPlan(n, dt_s, st, params, cc, rec, sensors, np.zeros((len(sensors.channels), n + 1)), names, view,
+                   inj, telemetry_names)
 
 
 def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[[int], None] | None = None
@@ -172,7 +181,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     """
     n, dt_s, st, params, rec, v = p.n, p.dt_s, p.st, p.params, p.rec, p.view
     cc = p.controller
-    flat, shapes, n_tel = cc.flat, cc.shapes, len(cc.telemetry_names)
+    flat, shapes, n_tel, inj = cc.flat, cc.shapes, len(p.telemetry_names), p.inj
     t = np.arange(n + 1) * dt_s
     chans, specs, noise, hist = p.sensors.channels, p.sensors.entries, p.sensors.draws, p.hist
     ps, pc = st[_PS:], params[_PC:]
@@ -199,7 +208,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                         break
                     v.refresh_faults(pc)
                 k_due = layer.next_failure_step(t, k + 1)  # type: ignore[union-attr]
-            code = step(k, st, params, flat, shapes, rec, chans, specs, noise, hist)
+            code = step(k, st, params, flat, shapes, rec, chans, specs, noise, hist, inj)
             if code:
                 if code == DIVERGED:
                     status, reason, k_end = "diverged", left_envelope_reason(t[k], envelope.violation(_state(ps))), k
@@ -232,7 +241,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     channels.update({c: rec[:, js + 6 + i] for i, c in enumerate(p.layer_channels)})
     channels.update({f"plant_{c}": rec[:, 12 + n_tel + i] for i, c in enumerate(jsb.PLANT_TELEMETRY)})
     return run_result(controller_name, plant.name, dt_s, k_end, channels,
-                      {c: rec[:, 12 + i] for i, c in enumerate(cc.telemetry_names)}, status, reason)
+                      {c: rec[:, 12 + i] for i, c in enumerate(p.telemetry_names)}, status, reason)
 
 
 def _state(ps: np.ndarray) -> LongitudinalState:

@@ -28,11 +28,15 @@ from controllers.compiled import step_kernel, telemetry_kernel
 from harness.loop.records import reference_table
 from harness.loop.sensors import channel_sensed_kernel
 
-__all__ = ["record_kernel", "control_step_kernel", "prepare_run"]
+__all__ = ["INJECTION_INPUTS", "NO_INJECTION", "record_kernel", "control_step_kernel", "prepare_run"]
 
 #: what :func:`control_step_kernel` says of the step: fly on (GO), the run's last step logged (END), or the
 #: command is not finite (NON_FINITE: the run has diverged, this step logged)
 GO, END, NON_FINITE = 0, 1, 2
+#: the plant inputs a signal can be injected at (a broken loop's sweep, harness.analysis.sweep), by their code in
+#: an injection table: ``inj[0]`` the input (0: none), ``inj[1 + k]`` the signal added to its command at step k
+INJECTION_INPUTS = {"elevator": 1.0, "throttle": 2.0}
+NO_INJECTION = np.zeros(1)
 
 
 @kernel
@@ -45,7 +49,7 @@ def record_kernel(log, k, U, W, Q, th, de, T, cmd_de, cmd_T, rU, rth, Udot, Qdot
 
 @inline_kernel
 def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq,
-                        chans, specs, noise, hist, log, jl, tel):
+                        chans, specs, noise, hist, log, jl, tel, inj):
     """Control step ``k`` of ``n`` (step ``dt`` s) on the plant's observation ``obs``: the true state and
     accelerations (U, W ft/s, Q rad/s, theta rad, Udot ft/s^2, Qdot rad/s^2) and achieved controls
     (elevator rad, thrust lbf), a tuple in that order.
@@ -56,7 +60,10 @@ def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, sna
     ``cp`` ... ``eq`` are the controller's arrays (:class:`controllers.compiled.CompiledController`, the
     model row and the commanded equilibrium of this step), ``ref`` the reference (U ft/s, theta rad).
     Writes column ``k`` of ``log`` (the 12 channels in its first rows, the sensed signals from row ``jl``
-    on, then the wind when ``atm``) and row ``k`` of ``tel`` (the controller's telemetry, a step a row).
+    on, then the wind when ``atm``) and row ``k`` of ``tel`` (the controller's telemetry, a step a row). ``inj``:
+    an injection table (:data:`INJECTION_INPUTS`; :data:`NO_INJECTION`): its signal added to the command at that
+    plant input, logged and sent as the command, and the injection, the command sent and the controller's own
+    (``harness.analysis.sweep.InjectedController``'s telemetry) in the last three columns of ``tel``.
     Returns (GO, END or NON_FINITE, the elevator command rad, the thrust command lbf). Inlined into the
     loops, and fewer than 30 arguments: CPython passes a longer call as ``*args``, which numba cannot inline."""
     U, W, Q, th, Udot, Qdot, de_a, T_a = obs
@@ -89,8 +96,22 @@ def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, sna
                 sQd = v
     cmd_de, cmd_T = step_kernel(cp, st, m, trim4, xs, snac_c, flat, shapes, rc, eq, sU, sW, sQ, sth, sUd, sQd,
                                 de_a, T_a, rU, rth, k == 0, dt)
+    d = sent = returned = 0.0
+    if inj[0] != 0.0:  # InjectedController.update's order: the controller's command, then the signal added
+        d = inj[1 + k]
+        if inj[0] == 1.0:
+            returned = cmd_de
+            cmd_de = cmd_de + d
+            sent = cmd_de
+        else:
+            returned = cmd_T
+            cmd_T = cmd_T + d
+            sent = cmd_T
     record_kernel(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rU, rth, Udot, Qdot)
     telemetry_kernel(cp, st, tel, k)
+    if inj[0] != 0.0:
+        j = tel.shape[1] - 3
+        tel[k, j], tel[k, j + 1], tel[k, j + 2] = d, sent, returned
     if k == n:
         return END, cmd_de, cmd_T
     if not (math.isfinite(cmd_de) and math.isfinite(cmd_T)):
@@ -113,15 +134,28 @@ def prepare_run(controller, reference: Callable[[float], Reference], duration_s:
     SNAC-NDI's equilibria once per reference and the model they are solved on (the model the controller
     was reset with). Read only by the loops, the arrays are shared.
 
+    A controller with a signal injected at a plant input flies as the controller it wraps with the
+    injection table (its ``injection_table(t)``: the wrapped controller and the table, or None where the
+    compiled loops cannot inject: the Python loop flies it).
+
     Returns
     -------
     (the :class:`~controllers.compiled.CompiledController`, the step count n, the times (n+1), the
-    references (n+1, 2), SNAC-NDI's commanded equilibria (n+1, 4)), or None
+    references (n+1, 2), SNAC-NDI's commanded equilibria (n+1, 4), the injection table
+    (:data:`NO_INJECTION` for none), the run's telemetry names), or None
     """
+    n = int(round(duration_s / dt_s))
+    names = tuple(controller.telemetry_names)
+    inj = NO_INJECTION
+    injected = getattr(type(controller), "injection_table", None)  # its own, not one a wrapper forwards
+    if injected is not None:
+        found = injected(controller, np.arange(n + 1) * dt_s)
+        if found is None:
+            return None
+        controller, inj = found
     cc = compiled.prepare(controller)
     if cc is None:
         return None
-    n = int(round(duration_s / dt_s))
     memo: dict = ({} if shared is None else shared).setdefault(_MEMO, {})
     key = (id(reference), n, dt_s)
     hit = memo.get(key)
@@ -139,4 +173,4 @@ def prepare_run(controller, reference: Callable[[float], Reference], duration_s:
     eq = found[1]
     if eq is None:
         return None
-    return cc, n, t, refs, eq
+    return cc, n, t, refs, eq, inj, names
