@@ -473,8 +473,8 @@ def sweep_loop(sc: Scenario, controller_entry: str, plant_kind: str | None = Non
     break_point : one of :data:`BREAK_POINTS`
     excitation : default a :class:`Multisine` of :data:`DEFAULT_AMPLITUDE`'s size, 60 lines over
         0.05-10 rad/s (NDI's elevator loop crosses over near 0.17 rad/s), 30 s to settle, 3 analysed
-        periods of 125.7 s, 5 s of fade-out: 412 s simulated (about 0.1 s in the analytic compiled loop, 4 s
-        in the Python loop)
+        periods of 125.7 s, 5 s of fade-out: 412 s simulated (the whole sweep about 0.6 s in the analytic
+        compiled loop, 4.3 s in the Python loop)
 
     Returns
     -------
