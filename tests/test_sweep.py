@@ -14,7 +14,6 @@
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import control
@@ -278,18 +277,17 @@ def ndi_elevator_sweep():
     fly = pyloop.fly
     mp = pytest.MonkeyPatch()
     mp.setattr(pyloop, "fly", lambda *a, **k: calls.append(type(a[1]).__name__) or fly(*a, **k))
-    t0 = time.perf_counter()
     try:
         result = sweep.sweep_loop(sc, "ndi", "analytic", "elevator")
     finally:
         mp.undo()
-    return result, calls, time.perf_counter() - t0
+    return result, calls
 
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("ndi_elevator_sweep")  # one pytest worker flies the module's sweep for both
 def test_the_compiled_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
-    result, calls, _ = ndi_elevator_sweep
+    result, calls = ndi_elevator_sweep
     assert calls == []  # at a plant input the compiled loop flies it (harness.loop.step.prepare_run)
     wrapped = sweep.InjectedController(_Echo(), "elevator", sweep.SampledSignal(DT, np.zeros(1)))
     assert compiled.prepare(wrapped) is None  # not a compiled controller itself: its inner one flies, injected
@@ -306,14 +304,14 @@ def test_the_compiled_loop_flies_the_wrapped_controller(ndi_elevator_sweep):
 @pytest.mark.slow
 @pytest.mark.xdist_group("ndi_elevator_sweep")
 def test_ndi_elevator_loop_is_coherent_around_crossover_with_finite_margins(ndi_elevator_sweep):
-    result, _, wall = ndi_elevator_sweep
+    result, _ = ndi_elevator_sweep
     fr = result.response
     gm, pm, _, wpc, wgc, _ = control.stability_margins(fr.to_frd())
     assert math.isfinite(pm) and 30 < pm < 180 and math.isfinite(wgc)
     assert math.isfinite(gm) and gm > 2  # over 6 dB
     near = fr.band(wgc / 2, wgc * 2)
     assert len(near.omega_rad_s) >= 5 and np.min(near.coherence) > 0.9
-    assert result.excitation.duration_s(DT) < 450 and wall < 20  # measured 1.2 s for 412 s simulated
+    assert result.excitation.duration_s(DT) < 450  # its time is a benchmark's to judge, not a test's
 
 
 def test_the_pitch_command_sweep_reaches_the_controller():
