@@ -40,7 +40,15 @@ from harness.loop.records import (
     run_result,
 )
 from harness.loop.sensors import SensorStage, SensorTables
-from harness.loop.step import GO, NON_FINITE, control_step_kernel, prepare_run, record_kernel
+from harness.loop.step import (
+    GO,
+    INJECT_ELEVATOR,
+    INJECT_THROTTLE,
+    NON_FINITE,
+    control_step_kernel,
+    prepare_run,
+    record_kernel,
+)
 
 # the loop's float array ``st``: the controller's state (controllers.compiled.ST_*), then the plant's
 # (aircraft_models.jsbsim.compiled's S_*/R_*/O_* slots, from _PS on)
@@ -79,9 +87,9 @@ def step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hi
     log = rec.T
     if k > 0 and jsb.left_envelope_kernel(pc, ps):
         cmd_de, cmd_T = cst[ST_CMD_DE], cst[ST_CMD_T]  # the last command sent: the controller's, injected
-        if inj[0] == 1.0:
+        if inj[0] == INJECT_ELEVATOR:
             cmd_de = cmd_de + inj[k]
-        elif inj[0] == 2.0:
+        elif inj[0] == INJECT_THROTTLE:
             cmd_T = cmd_T + inj[k]
         record_kernel(log, k, U, W, Q, th, de_a, T_a, cmd_de, cmd_T, rec[k - 1, js], rec[k - 1, js + 1], Udot, Qdot)
         return DIVERGED

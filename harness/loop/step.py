@@ -28,14 +28,16 @@ from controllers.compiled import step_kernel, telemetry_kernel
 from harness.loop.records import reference_table
 from harness.loop.sensors import channel_sensed_kernel
 
-__all__ = ["INJECTION_INPUTS", "NO_INJECTION", "record_kernel", "control_step_kernel", "prepare_run"]
+__all__ = ["INJECTION_INPUTS", "INJECT_ELEVATOR", "INJECT_THROTTLE", "NO_INJECTION", "record_kernel",
+           "control_step_kernel", "prepare_run"]
 
 #: what :func:`control_step_kernel` says of the step: fly on (GO), the run's last step logged (END), or the
 #: command is not finite (NON_FINITE: the run has diverged, this step logged)
 GO, END, NON_FINITE = 0, 1, 2
 #: the plant inputs a signal can be injected at (a broken loop's sweep, harness.analysis.sweep), by their code in
 #: an injection table: ``inj[0]`` the input (0: none), ``inj[1 + k]`` the signal added to its command at step k
-INJECTION_INPUTS = {"elevator": 1.0, "throttle": 2.0}
+INJECT_ELEVATOR, INJECT_THROTTLE = 1.0, 2.0
+INJECTION_INPUTS = {"elevator": INJECT_ELEVATOR, "throttle": INJECT_THROTTLE}
 NO_INJECTION = np.zeros(1)
 
 
@@ -99,7 +101,7 @@ def control_step_kernel(k, n, dt, obs, atm, wind, ref, cp, st, m, trim4, xs, sna
     d = sent = returned = 0.0
     if inj[0] != 0.0:  # InjectedController.update's order: the controller's command, then the signal added
         d = inj[1 + k]
-        if inj[0] == 1.0:
+        if inj[0] == INJECT_ELEVATOR:
             returned = cmd_de
             cmd_de = cmd_de + d
             sent = cmd_de
