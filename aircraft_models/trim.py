@@ -10,7 +10,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
@@ -99,9 +98,8 @@ def _kept(kind: str, aircraft: AircraftData, args: list, solve: Callable[[], Tri
         except TrimError as exc:
             return {"error": str(exc)}
 
-    here = Path(__file__).parent
     key = {"kind": kind, "aircraft": aircraft.name, "data": aircraft.content_hash(), "args": args,
-           "code": source_hash(*sorted(f"aircraft_models/{p.name}" for p in here.glob("*.py"))),
+           "code": source_hash("aircraft_models"),
            "numpy": np.__version__, "numba": numba.__version__, "scipy": version("scipy")}
     v = cached_json("analytic-trim", key, compute)
     if "error" in v:
