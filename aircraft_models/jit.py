@@ -32,7 +32,8 @@ CORE_FILES = ("aircraft_models/jit.py", "aircraft_models/affine.py", "aircraft_m
               "aircraft_models/plant.py", "aircraft_models/wind.py", "harness/loop/sensors.py",
               "controllers/ndi.py", "controllers/snac.py", "controllers/snac_ndi.py", "controllers/bias_corrector.py",
               "controllers/compiled.py", "aircraft_models/jsbsim/elevator.py", "aircraft_models/jsbsim/lateral.py",
-              "aircraft_models/jsbsim/thrust.py", "aircraft_models/jsbsim/compiled.py", "harness/judge/cost.py",
+              "aircraft_models/jsbsim/thrust.py", "aircraft_models/jsbsim/compiled.py",
+              "aircraft_models/jsbsim/native.py", "harness/judge/cost.py",
               "harness/loop/step.py", "harness/loop/fastloop.py", "harness/loop/jsbloop.py", "harness/judge/metrics.py")
 
 

@@ -609,3 +609,107 @@ def test_fast_loop_reports_jsbsim_raising_as_a_failed_run(monkeypatch, trim):
     assert flown and r.status == "failed"
     assert "JSBSim raised at t = 0.500 s: RuntimeError: integration failed" in r.reason
     assert len(r.t) == 51 and np.isfinite(r.channels["U_fps"]).all() and "plant_phi_deg" in r.channels
+
+
+# -- JSBSim called from compiled code (aircraft_models/jsbsim/native.py) ------------------------------
+def _native_and_binding(monkeypatch, spec):
+    """The scenario's runs with the fast loop calling JSBSim from compiled code, then through the binding
+    (``HARNESS_JSBSIM_NATIVE=0``), and whether each way's plans had the pointer table."""
+    import harness.loop.jsbloop
+    from aircraft_models.jsbsim.native import NATIVE_ENV
+    from harness.run import run_scenario
+    from harness.scenario import parse_scenario
+
+    sc = parse_scenario({"name": "native", "aircraft": "c172p", "plant": "jsbsim", "dt_s": 0.01,
+                         "trim": {"airspeed_fps": V0, "altitude_ft": H0}, **spec})
+    tables: list = []
+    fly = harness.loop.jsbloop.fly
+    monkeypatch.setattr(harness.loop.jsbloop, "fly",
+                        lambda p, *a, **k: tables.append(p.view.native is not None) or fly(p, *a, **k))
+    steps: dict[str, list[int]] = {"native": [], "binding": []}
+    native = run_scenario(sc, progress=steps["native"].append).runs
+    monkeypatch.setenv(NATIVE_ENV, "0")
+    binding = run_scenario(sc, progress=steps["binding"].append).runs
+    assert steps["native"] == steps["binding"]  # the progress reported, call by call
+    return native, binding, tables
+
+
+def _assert_bit_for_bit(a_runs, b_runs):
+    for a, b in zip(a_runs, b_runs):
+        assert (a.status, a.reason, a.t_end) == (b.status, b.reason, b.t_end), a.controller
+        for d in ("channels", "telemetry"):
+            x, y = getattr(a, d), getattr(b, d)
+            assert list(x) == list(y)
+            for c in x:
+                np.testing.assert_array_equal(x[c], y[c], err_msg=f"{a.controller} {c}")
+
+
+def test_jsbsim_called_from_compiled_code_flies_as_the_binding_to_the_bit(monkeypatch):
+    """The FDM's steps and the property reads and writes made from the compiled loop (pointers into the
+    binding's objects) against the same loop through the binding: every channel and telemetry column equal, bit
+    for bit, through a thrust ramp, an elevator rate limit and a model error falling due mid-run (the compiled
+    calls end at each), to a run's end past several progress reports (the calls end at each report)."""
+    native, binding, tables = _native_and_binding(monkeypatch, {
+        "duration_s": 12.0, "jsbsim": {"fdm_rate_hz": 200.0}, "controllers": ["ndi", "snac_ndi+abc"],
+        "commands": [{"channel": "U", "time_s": 0.5, "size": 5.0}, {"channel": "theta", "time_s": 2.0, "size": 1.0}],
+        "failures": [{"kind": "thrust_ramp", "factor": 0.6, "duration_s": 1.0, "after_s": 3.0},
+                     {"kind": "elevator_rate_limit", "rate_dps": 2.0, "after_s": 6.01},
+                     {"kind": "cm_q_estimate", "factor": 0.5, "after_s": 7.33}]})
+    assert tables == [True, True, False, False]
+    assert {r.status for r in native} == {"ok"}
+    _assert_bit_for_bit(native, binding)
+
+
+def test_jsbsim_called_from_compiled_code_starts_gusts_and_turbulence_as_the_binding(monkeypatch):
+    """In the FDM's wind, two 1-cosine gusts and its turbulence (the steps that start one flown through Python,
+    the plant starting it; the steps between in the compiled calls), with noisy sensors: the binding's runs to
+    the bit."""
+    native, binding, tables = _native_and_binding(monkeypatch, {
+        "duration_s": 8.0, "seed": 5, "jsbsim": {"fdm_rate_hz": 200.0}, "controllers": ["snac_ndi+abc"],
+        "commands": [{"channel": "theta", "time_s": 0.5, "size": 1.0}],
+        "sensors": [{"signal": "U", "noise_sigma": 0.2}, {"signal": "theta", "delay_s": 0.03}],
+        "atmosphere": {"wind": {"headwind_fps": 10.0},
+                       "gusts": [{"time_s": 1.003, "length_s": 1.0, "w_fps": 4.0},
+                                 {"time_s": 3.0, "length_s": 0.5, "u_fps": 3.0}],
+                       "turbulence": {"intensity": "light", "after_s": 5.5}}})
+    assert tables == [True, False]
+    assert native[0].status == "ok" and np.ptp(native[0].channels["wind_w_fps"][700:]) > 1.0  # turbulent
+    _assert_bit_for_bit(native, binding)
+
+
+def test_jsbsim_ending_the_simulation_fails_the_run_the_same_either_way(monkeypatch):
+    """JSBSim ending the simulation (``simulation/terminate``: its Run() answers false) in the compiled calls
+    fails the run with the binding's message and log."""
+    real = JSBSimPlant.reset
+
+    def reset(self, *a):
+        obs = real(self, *a)
+        self._fdm["simulation/terminate"] = 1.0
+        return obs
+    monkeypatch.setattr(JSBSimPlant, "reset", reset)
+    native, binding, tables = _native_and_binding(monkeypatch, {"duration_s": 1.0, "controllers": ["snac_ndi+abc"]})
+    assert tables == [True, False]
+    assert native[0].status == "failed" and "JSBSim stopped the simulation at t = 0.005 s" in native[0].reason
+    _assert_bit_for_bit(native, binding)
+
+
+def test_the_pointer_table_is_taken_only_from_the_bindings_own_objects(plant, trim, monkeypatch):
+    """Not from an FDM standing in for JSBSim's (a wrapper: the loop calls it through Python, as the tests that
+    make JSBSim raise need), nor with ``HARNESS_JSBSIM_NATIVE=0``; from the real FDM, the nodes' values read
+    through it are the binding's."""
+    from aircraft_models.jsbsim import native
+    from aircraft_models.jsbsim.compiled import READS, WRITES
+    from aircraft_models.jsbsim.properties import PROPERTIES
+
+    plant.reset(trim, trim.state)
+    fdm = plant._fdm
+    pm = fdm.get_property_manager()
+    reads, writes = [pm.get_node(PROPERTIES[r]) for r in READS], [pm.get_node(PROPERTIES[r]) for r in WRITES]
+    table = native.pointers(fdm, reads, writes)
+    assert table is not None and plant.compiled_view(0.01).native is not None
+    s = np.zeros(len(reads))
+    native.read(table, s, 0, len(reads))
+    assert s.tolist() == [n.get_double_value() for n in reads]
+    assert native.pointers(_Raising(fdm), reads, writes) is None
+    monkeypatch.setenv(native.NATIVE_ENV, "0")
+    assert native.pointers(fdm, reads, writes) is None and plant.compiled_view(0.01).native is None

@@ -26,13 +26,15 @@ from .elevator import faulty_elevator_kernel, norm_kernel
 from .lateral import hold_kernel
 from .thrust import throttle_kernel
 
-__all__ = ["READS", "PLANT_TELEMETRY", "observed_kernel", "left_envelope_kernel",
+__all__ = ["READS", "WRITES", "PLANT_TELEMETRY", "observed_kernel", "left_envelope_kernel",
            "telemetry_kernel", "command_kernel", "reader", "writer", "JSBSimView"]
 
 #: the property read into each R_* slot, by PROPERTIES role, in slot order (the aero velocities give the
 #: wind, JSBSimPlant.wind_body)
 READS = ("U", "W", "Q", "theta", "Udot", "Qdot", "elevator_pos", "thrust", "phi", "P", "beta", "R", "altitude",
          "U_aero", "W_aero")
+#: the command written from each O_* slot, by PROPERTIES role, in slot order
+WRITES = ("elevator_cmd", "throttle_cmd", "aileron_cmd", "rudder_cmd")
 # the plant's float state: the last elevator command before faults, the bank integral, the last lateral and
 # throttle commands, the thrust scale of the faults the last observation was made under, the properties read
 # after each FDM step (READS), and the four commands to write
@@ -127,7 +129,10 @@ class JSBSimView:
     ``run``: one FDM step (False when JSBSim ends the simulation), ``substeps`` per control step;
     ``sim_time``: the FDM's clock, s; ``disturb(t)``: start the gusts and turbulence due at the start of the
     step at plant time ``t`` (None in still air); ``refresh_faults(constants)``: the plant's fault state
-    into the C_* fault slots; ``finish(state, k)``: the plant's own record of what it holds after step ``k``.
+    into the C_* fault slots; ``finish(state, k)``: the plant's own record of what it holds after step ``k``;
+    ``next_disturbance(t, k)``: the first step from ``k`` on at which ``disturb`` acts (``t`` the plant time
+    at each step's start; ``len(t)`` for none); ``native``: the FDM's and its nodes' pointers for compiled
+    code (:func:`.native.pointers`, READS then WRITES), or None where only the binding can be called.
     """
 
     constants: np.ndarray
@@ -141,3 +146,5 @@ class JSBSimView:
     refresh_faults: Callable[[np.ndarray], None]
     finish: Callable[[np.ndarray, int], None]
     envelope: Envelope
+    next_disturbance: Callable[[np.ndarray, int], int] | None = None
+    native: np.ndarray | None = None

@@ -76,6 +76,7 @@ from ..states import Controls, LongitudinalState, Observation
 from ..trim import TrimError, TrimPoint
 from ..wind import JSBSIM_SEVERITY, W20_KT, AtmosphereSpec
 from . import compiled as view
+from . import native
 from .elevator import ElevatorChain, faulty_elevator_kernel
 from .failures import FAILURE_PROPERTIES, failure_copy, pointmass_index
 from .fdm import ROOT_DIR, load_fdm, trim_fdm
@@ -389,7 +390,7 @@ class JSBSimPlant:
         self._rU, self._rW, self._rQ, self._rth = g["U"], g["W"], g["Q"], g["theta"]
         self._rUdot, self._rQdot, self._rde, self._rT = g["Udot"], g["Qdot"], g["elevator_pos"], g["thrust"]
         self._rphi, self._rP, self._rbeta, self._rR = g["phi"], g["P"], g["beta"], g["R"]
-        self._r = g
+        self._r, self._nodes = g, node
         self._w_elev = node["elevator_cmd"].set_double_value
         self._w_throttle = node["throttle_cmd"].set_double_value
         self._w_ail = node["aileron_cmd"].set_double_value
@@ -533,6 +534,17 @@ class JSBSimPlant:
             if mag > 0:
                 fdm[p["gust_start"]] = 1
 
+    def _next_disturbance(self, t: np.ndarray, k: int) -> int:
+        """The first step from ``k`` on (``t``: the plant time at the start of each step) at whose start
+        :meth:`_atmosphere_step` starts a gust or the turbulence; ``len(t)`` if none is left."""
+        spec, due = self._atmosphere, []
+        if spec is not None and spec.turbulence is not None and not self._turb_on:
+            due.append(spec.turbulence.after_s)
+        if self._gusts:
+            due.append(self._gusts[0].time_s)
+        hit = np.flatnonzero(t[k:] + 1e-9 >= min(due)) if due else ()
+        return k + int(hit[0]) if len(hit) else len(t)
+
     # -- the compiled loop's view --------------------------------------------------------
     def compiled_view(self, dt_s: float) -> view.JSBSimView:
         """The reset plant, in its atmosphere, for a compiled loop at control step ``dt_s``
@@ -563,12 +575,14 @@ class JSBSimPlant:
         s = np.zeros(view.N_STATE)
         s[[view.S_DE_PREV, view.S_INTEGRAL, view.S_AIL, view.S_RUD, view.S_THROTTLE, view.S_OBS_SCALE]] = (
             self._de_prev, hold.integral, hold.aileron, hold.rudder, self._throttle, self.faults.thrust_scale)
-        fdm = self._fdm
+        fdm, nodes = self._fdm, self._nodes
         return view.JSBSimView(c, s, view.reader([self._r[role] for role in view.READS]),
                                view.writer([self._w_elev, self._w_throttle, self._w_ail, self._w_rud]), fdm.run,
                                self._substeps, fdm.get_sim_time,
                                self._disturb if self._atmosphere is not None else None, self._fault_constants,
-                               self._adopt, self.envelope)
+                               self._adopt, self.envelope, self._next_disturbance,
+                               native.pointers(fdm, [nodes[role] for role in view.READS],
+                                               [nodes[role] for role in view.WRITES]))
 
     def _fault_constants(self, c: np.ndarray) -> None:
         """The fault state into a compiled view's constants (its C_* fault slots)."""
@@ -605,7 +619,7 @@ class JSBSimPlant:
 
     def _close_fdm(self) -> None:
         self._fdm = None
-        self._r = {}
+        self._r, self._nodes = {}, {}
 
     def close(self) -> None:
         """Release the FDM; using the plant afterwards raises PlantError. The aircraft copy, shared by the

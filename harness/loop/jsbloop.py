@@ -25,6 +25,7 @@ import numpy as np
 
 from aircraft_models.jit import kernel
 from aircraft_models.jsbsim import compiled as jsb
+from aircraft_models.jsbsim import native
 from aircraft_models.jsbsim.compiled import JSBSimView
 from aircraft_models.plant import PlantError
 from aircraft_models.states import LongitudinalState
@@ -32,6 +33,7 @@ from controllers import compiled
 from controllers.compiled import N_CP, N_MODEL, N_RC, N_SNAC_C, N_ST, N_TRIM4, N_XS, ST_CMD_DE, ST_CMD_T
 from harness.loop.records import (
     CHANNELS,
+    PROGRESS_EVERY,
     Progress,
     RunResult,
     left_envelope_reason,
@@ -68,8 +70,9 @@ _PC = _RC + N_RC
 # commanded equilibrium (4)), then the layer's channels (the sensed signals, the wind: JSBPlan.layer_channels)
 _N_PLANT_TEL = len(jsb.PLANT_TELEMETRY)
 # step_kernel_jsbsim's answers besides harness.loop.step's GO, END and NON_FINITE: the state read has left the
-# envelope
-DIVERGED = 3
+# envelope; fly_native_kernel's besides those: JSBSim ended the simulation (its Run() answered false)
+DIVERGED, STOPPED = 3, 4
+_N_READS, _N_WRITES = len(jsb.READS), len(jsb.WRITES)
 
 
 @kernel
@@ -103,6 +106,25 @@ def step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hi
         return code
     jsb.command_kernel(pc, ps, cmd_de, cmd_T, dt)
     return GO
+
+
+@kernel
+def fly_native_kernel(k0, k1, st, params, flat, shapes, rec, chans, specs, noise, hist, inj, table, nsub):
+    """Control steps ``k0`` .. ``k1 - 1`` of :func:`fly`'s loop with JSBSim called from compiled code
+    (:mod:`aircraft_models.jsbsim.native`, ``table`` its pointers): each step :func:`step_kernel_jsbsim` on the
+    properties read, the commands written, ``nsub`` FDM steps, the properties read again, as the binding's
+    loop does them. Returns the step it stopped at and GO (all flown: ``k1``), that step's answer, or STOPPED."""
+    ps = st[_PS:]
+    for k in range(k0, k1):
+        code = step_kernel_jsbsim(k, st, params, flat, shapes, rec, chans, specs, noise, hist, inj)
+        if code != GO:
+            return k, code
+        native.write(table, ps, jsb.O_ELEV, _N_READS, _N_WRITES)
+        for _ in range(nsub):
+            if not native.run(table):
+                return k, STOPPED
+        native.read(table, ps, jsb.R_U, _N_READS)
+    return k1, GO
 
 
 @dataclass
@@ -197,16 +219,26 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     # twice as fast as the array's (the reads are one struct pack into it: JSBSimView.read)
     psv: "memoryview[float]" = memoryview(ps)  # type: ignore[arg-type]  # an array exports its buffer
     read, write, run, substeps, disturb, envelope = v.read, v.write, v.run, v.substeps, v.disturb, v.envelope
+    # the FDM called from compiled code where the binding allows, but for the steps that start a gust or the
+    # turbulence (k_dist: the plant starts them in Python)
+    table = v.native
     sink = _ModelSink(p)
     step = step_kernel_jsbsim
     ticks = Progress(progress, n)
-    t_plant = 0.0  # the plant's clock, accumulated as its step keeps it (the gusts' and turbulence's onsets)
     status, reason, k_end = "ok", "", n
     stopped, error, k = False, "", 0
     k_due = layer.next_failure_step(t, 1) if layer else n + 1
+    k_dist = n + 1
+    if disturb is not None:
+        # the plant's clock at the start of each step, accumulated as its step keeps it (the onsets' times)
+        t_plant = np.concatenate(([0.0], np.add.accumulate(np.full(n, dt_s))))
+        if table is not None and v.next_disturbance is not None:
+            k_dist = v.next_disturbance(t_plant, 0)
+        else:
+            table = None
     read(psv)
     try:
-        for k in range(n + 1):
+        while k <= n:
             if k == k_due:  # failures fall due (or a timed one changes): the layer applies them
                 if not envelope.violation(_state(ps)):  # a run that has left the envelope ends first
                     try:
@@ -216,31 +248,45 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                         break
                     v.refresh_faults(pc)
                 k_due = layer.next_failure_step(t, k + 1)  # type: ignore[union-attr]
-            code = step(k, st, params, flat, shapes, rec, chans, specs, noise, hist, inj)
-            if code:
-                if code == DIVERGED:
-                    status, reason, k_end = "diverged", left_envelope_reason(t[k], envelope.violation(_state(ps))), k
-                elif code == NON_FINITE:
-                    status, reason, k_end = "diverged", non_finite_reason(t[k]), k
-                break
-            if disturb is not None:  # gusts and turbulence due at the start of this step (JSBSimPlant.step)
-                disturb(t_plant)
-                t_plant += dt_s
-            write(psv)
-            try:
-                for _ in substeps:
-                    if not run():  # False when JSBSim ends the simulation
-                        stopped = True
-                        break
-            except Exception as exc:  # the binding raises jsbsim.BaseError and plain RuntimeErrors
-                error = f"JSBSim raised at t = {v.sim_time():.3f} s: {type(exc).__name__}: {exc}"
-            if stopped or error:
+            if table is not None and k != k_dist:  # to the next failure, onset or progress report, in one call
+                end = min(k_due, k_dist, n + 1, k + PROGRESS_EVERY - k % PROGRESS_EVERY)
+                k, code = fly_native_kernel(k, end, st, params, flat, shapes, rec, chans, specs, noise, hist, inj,
+                                            table, len(substeps))
+                if code == GO:
+                    if ticks.due(k - 1) and not envelope.violation(_state(ps)):
+                        ticks.passed()
+                    continue
+                stopped = code == STOPPED
+            else:
+                code = step(k, st, params, flat, shapes, rec, chans, specs, noise, hist, inj)
+                if not code:
+                    if disturb is not None:  # gusts and turbulence due at the start of this step (JSBSimPlant.step)
+                        disturb(t_plant[k])
+                        if table is not None:
+                            k_dist = v.next_disturbance(t_plant, k + 1)  # type: ignore[misc]
+                    write(psv)
+                    try:
+                        for _ in substeps:
+                            if not run():  # False when JSBSim ends the simulation
+                                stopped = True
+                                break
+                    except Exception as exc:  # the binding raises jsbsim.BaseError and plain RuntimeErrors
+                        error = f"JSBSim raised at t = {v.sim_time():.3f} s: {type(exc).__name__}: {exc}"
+                    if not (stopped or error):
+                        read(psv)
+                        if ticks.due(k) and not envelope.violation(_state(ps)):  # as the Python loop: a step kept
+                            ticks.passed()
+                        k += 1
+                        continue
+            # the run ends at step k: its last row logged (END), or it has diverged or the plant failed
+            if code == DIVERGED:
+                status, reason, k_end = "diverged", left_envelope_reason(t[k], envelope.violation(_state(ps))), k
+            elif code == NON_FINITE:
+                status, reason, k_end = "diverged", non_finite_reason(t[k]), k
+            elif stopped or error:
                 error = error or f"JSBSim stopped the simulation at t = {v.sim_time():.3f} s"
                 status, reason, k_end = "failed", plant_failed_reason(t[k], error), k
-                break
-            read(psv)
-            if ticks.due(k) and not envelope.violation(_state(ps)):  # as the Python loop: a step kept
-                ticks.passed()
+            break
     finally:
         v.finish(ps, k)
     ticks.end(status)
