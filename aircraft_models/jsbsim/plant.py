@@ -542,8 +542,8 @@ class JSBSimPlant:
             due.append(spec.turbulence.after_s)
         if self._gusts:
             due.append(self._gusts[0].time_s)
-        hit = np.flatnonzero(t[k:] + 1e-9 >= min(due)) if due else ()
-        return k + int(hit[0]) if len(hit) else len(t)
+        hit = np.flatnonzero(t[k:] + 1e-9 >= min(due)) if due else np.zeros(0, np.int64)
+        return k + int(hit[0]) if hit.size else len(t)
 
     # -- the compiled loop's view --------------------------------------------------------
     def compiled_view(self, dt_s: float) -> view.JSBSimView:

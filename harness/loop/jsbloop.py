@@ -1,14 +1,15 @@
 """The JSBSim closed loop at the FDM's own rate: the fast path of :func:`harness.loop.simulate.simulate` on JSBSim.
 
-JSBSim steps in C++ and cannot be called from compiled code, so the loop stays in Python, but
-each control step does only what it must there: read the properties the step needs through the
-plant's property nodes into one array, make one compiled call (:func:`step_kernel_jsbsim`), write the
-four commands, and run the FDM's sub-steps (the commands held between them), all through the plant's
-:class:`~aircraft_models.jsbsim.compiled.JSBSimView`. The compiled call is the plant's envelope
-check, the one control step of both compiled loops (:func:`harness.loop.step.control_step_kernel`:
-air data, sensors, controller, record, telemetry, finiteness) and the plant's half of the step
-(:func:`aircraft_models.jsbsim.compiled.command_kernel`), in the order :func:`harness.loop.pyloop.fly`
-and :meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.step` do it.
+Each control step reads the properties the step needs through the plant's property nodes into one array,
+makes one compiled call (:func:`step_kernel_jsbsim`), writes the four commands, and runs the FDM's sub-steps
+(the commands held between them), all through the plant's :class:`~aircraft_models.jsbsim.compiled.JSBSimView`.
+Where the view holds the FDM's pointers (:mod:`aircraft_models.jsbsim.native`), :func:`fly_native_kernel`
+makes those calls itself, from one failure, gust or turbulence onset, or progress report to the next;
+otherwise (or ``HARNESS_JSBSIM_NATIVE=0``) the loop makes them through the binding in Python. The compiled
+call is the plant's envelope check, the one control step of both compiled loops
+(:func:`harness.loop.step.control_step_kernel`: air data, sensors, controller, record, telemetry,
+finiteness) and the plant's half of the step (:func:`aircraft_models.jsbsim.compiled.command_kernel`), in
+the order :func:`harness.loop.pyloop.fly` and :meth:`~aircraft_models.jsbsim.plant.JSBSimPlant.step` do it.
 
 :func:`plan` takes a started run (plant reset, layer started, controller reset, the failures due at the start
 applied): NDI/SNAC-NDI of this package (with either corrector) or its SNAC and LQR regulators; failures fall
