@@ -10,8 +10,9 @@ the same calls itself: :func:`pointers` reads the pointers (the FDM's and the no
 so the kernels stay in numba's disk cache).
 
 This leans on the binding's object layout, so :func:`pointers` takes it only where it is the one it knows
-(jsbsim 1.3's: the wrappers' sizes, the exported symbols, the FDM's two pointer fields agreeing, each node read
-both ways giving the same value) and answers None otherwise: the loop then calls through the binding as before.
+(jsbsim 1.3's on 64-bit CPython: the wrappers' sizes, the exported symbols, the FDM's two pointer fields
+agreeing, each node read both ways giving the same value) and answers None otherwise: the loop then calls
+through the binding as before.
 ``HARNESS_JSBSIM_NATIVE=0`` turns it off. A C++ exception cannot cross compiled code: the loop calls
 ``Run`` only with finite commands and a state inside the envelope (the control step checks both first); the
 binding's path (``HARNESS_JSBSIM_NATIVE=0``) turns one into a failed run with JSBSim's message.
@@ -19,7 +20,9 @@ binding's path (``HARNESS_JSBSIM_NATIVE=0``) turns one into a failed run with JS
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
+import sys
 from collections.abc import Sequence
 
 import numpy as np
@@ -48,22 +51,17 @@ def _word(obj: object, offset: int) -> int:
     return ctypes.c_void_p.from_address(id(obj) + offset).value or 0
 
 
-_methods: tuple[int, int, int] | None | bool = False  # False: not looked up yet
+@functools.cache
+def _method_addresses() -> tuple[int, ...] | None:
+    """The addresses of :data:`_SYMBOLS` in the binding's extension, or None where it does not export them."""
+    try:
+        import jsbsim._jsbsim as ext
 
-
-def _method_addresses() -> tuple[int, int, int] | None:
-    global _methods
-    if _methods is False:
-        try:
-            import jsbsim._jsbsim as ext
-
-            lib = ctypes.CDLL(ext.__file__)
-            _methods = tuple(ctypes.cast(getattr(lib, s), ctypes.c_void_p).value or 0 for s in _SYMBOLS)  # type: ignore[assignment]
-        except (ImportError, OSError, AttributeError):
-            _methods = None
-        if _methods and not all(_methods):  # type: ignore[arg-type]
-            _methods = None
-    return _methods  # type: ignore[return-value]
+        lib = ctypes.CDLL(ext.__file__)  # the module already loaded: the same library
+        found = tuple(ctypes.cast(getattr(lib, name), ctypes.c_void_p).value or 0 for name in _SYMBOLS)
+    except (ImportError, OSError, AttributeError):
+        return None
+    return found if all(found) else None
 
 
 def pointers(fdm: object, reads: Sequence[object], writes: Sequence[object]) -> np.ndarray | None:
@@ -79,7 +77,9 @@ def pointers(fdm: object, reads: Sequence[object], writes: Sequence[object]) -> 
 
     methods = _method_addresses()
     nodes = [*reads, *writes]
-    if (methods is None or type(fdm) is not jsbsim.FGFDMExec or type(fdm).__basicsize__ != _FDM_SIZE
+    # CPython (an object's id is its address) on a 64-bit machine (the offsets above)
+    if (sys.implementation.name != "cpython" or ctypes.sizeof(ctypes.c_void_p) != 8
+            or methods is None or type(fdm) is not jsbsim.FGFDMExec or type(fdm).__basicsize__ != _FDM_SIZE
             or any(type(n) is not jsbsim.FGPropertyNode or type(n).__basicsize__ != _NODE_SIZE for n in nodes)):
         return None
     this = _word(fdm, _FDM_THISPTR)
@@ -89,7 +89,7 @@ def pointers(fdm: object, reads: Sequence[object], writes: Sequence[object]) -> 
     if not table[P_NODES:].all():
         return None
     got = np.empty(len(nodes))
-    _read_all(table, got)
+    read(table, got, 0, len(nodes))
     want = np.array([n.get_double_value() for n in nodes])  # type: ignore[attr-defined]
     if not np.array_equal(got, want, equal_nan=True):
         return None
@@ -126,12 +126,6 @@ def _call_set(typingctx, fn, this, value):
         builder.call(f, [builder.inttoptr(args[1], i8p), args[2]])
         return context.get_dummy_value()
     return types.none(types.int64, types.int64, types.float64), codegen
-
-
-@kernel
-def _read_all(table, out):
-    for i in range(out.size):
-        out[i] = _call_get(table[P_GET], table[P_NODES + i])
 
 
 @kernel
