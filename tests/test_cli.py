@@ -1,5 +1,6 @@
 """``harness run`` and ``harness trim``: outputs, and one-line refusals of bad input."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -75,6 +76,44 @@ def test_console_script_prints_no_traceback(tmp_path):
                           cwd=tmp_path)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_the_command_line_leaves_with_its_code_its_output_and_its_exit_handlers_done(tmp_path):
+    """``python -m harness`` leaves without the interpreter's teardown (``harness.__main__.leave``): the exit
+    code, every line printed to a pipe, the files, and the exit handlers' work (the JSBSim plants' shared
+    aircraft copy in the temporary folder removed) are what a plain exit gives."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    path = _write(tmp_path, {**GOOD, "plant": "jsbsim", "aircraft": "c172p", "duration_s": 1.0})
+    proc = subprocess.run([sys.executable, "-m", "harness", "run", str(path), "--out", str(tmp_path / "out"),
+                           "--no-plots"], capture_output=True, text=True, cwd=tmp_path,
+                          env={**os.environ, "TMPDIR": str(tmp)})
+    assert proc.returncode == 3, proc.stderr  # undetermined: 1 s leaves no final window, as it warns
+    assert proc.stderr.startswith("warning: ") and "no final window" in proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0].startswith("mini: jsbsim plant") and lines[-1] == f"results: {tmp_path / 'out'}/"
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["controllers"]["ndi"]["verdict"] == "undetermined"
+    assert [p.name for p in tmp.iterdir() if p.name.startswith("jsbsim-")] == []  # the run's aircraft copy
+
+
+def test_leaving_waits_for_a_running_thread_as_a_plain_exit_does():
+    """With a thread still running that is not a daemon, ``leave`` is ``sys.exit`` (which waits for it)."""
+    import threading
+
+    from harness.__main__ import leave
+
+    release = threading.Event()
+    worker = threading.Thread(target=release.wait)
+    worker.start()
+    try:
+        with pytest.raises(SystemExit) as exc:
+            leave(3)
+        assert exc.value.code == 3
+    finally:
+        release.set()
+        worker.join()
 
 
 @pytest.mark.slow
