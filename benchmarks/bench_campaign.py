@@ -134,11 +134,13 @@ def cli(path: Path, out: Path, workers: int = 2) -> dict:
     """``harness campaign PATH --out OUT --workers N`` in a fresh process, end to end (start-up, validation,
     results, report): wall s, the peak RSS (MB) of that process and of its largest child (a worker), and
     campaign.json's flying wall time."""
-    code = ("import resource, runpy, sys, time; t = time.perf_counter(); sys.argv = ['harness', *sys.argv[1:]]\n"
-            "try:\n    runpy.run_module('harness', run_name='__main__')\n"
-            "except SystemExit as e:\n    assert not e.code, e.code\n"
+    # the console script's own steps (harness.__main__.run), with the peak RSS printed before it leaves
+    code = ("import resource, sys, time; t = time.perf_counter(); sys.argv = ['harness', *sys.argv[1:]]\n"
+            "from harness.__main__ import leave, main\n"
+            "code = main()\n"
             "print('BENCH', time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
-            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
+            "leave(code)")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     t = time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code, "campaign", str(path), "--out", str(out),
