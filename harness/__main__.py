@@ -7,10 +7,7 @@ The process leaves without the interpreter's teardown (:func:`leave`): freeing a
 and numba's compiler one by one took 1.5-1.8 s of a 9 s ``harness run`` of a 900 s JSBSim flight
 (issue 25), for nothing the process needs once its files are written and closed.
 """
-import atexit
-import os
 import sys
-import threading
 from typing import NoReturn
 
 from harness.interrupt import Interrupted, message, signals_raise
@@ -36,6 +33,10 @@ def leave(code: int) -> NoReturn:
     multiprocessing's, logging's, the JSBSim plants' shared aircraft copy removed) and the standard
     streams flushed. Where another thread that is not a daemon still runs (the teardown would wait for
     it), or Python has no way to run the handlers, it is :func:`sys.exit` itself."""
+    import atexit  # here, not above: the first lines reach signals_raise as soon as they can
+    import os
+    import threading
+
     run_handlers = getattr(atexit, "_run_exitfuncs", None)
     others = [t for t in threading.enumerate() if t is not threading.main_thread() and not t.daemon]
     if run_handlers is None or others:

@@ -300,11 +300,15 @@ def test_concurrent_runs_one_result_one_clear_refusal(tmp_path, capsys, monkeypa
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_mid_run_exits_cleanly_and_keeps_the_old_result(tmp_path, sig, code):
+    from harness.loop.simulate import FAST_PATH_ENV
+
     out = tmp_path / "res"
     _result(out, "old")
-    scenario = _scenario(tmp_path, duration_s=600.0)  # long enough to be caught mid-flight
+    scenario = _scenario(tmp_path, duration_s=600.0)
+    # the Python loop: seconds of flight, so the signal comes mid-flight (the compiled loop flies it in 0.1 s, and
+    # the run could end before the signal)
     proc = subprocess.Popen([sys.executable, "-m", "harness", "run", str(scenario), "--out", str(out), "--no-plots"],
-                            env={**os.environ, "PYTHONPATH": str(ROOT)}, stdout=subprocess.PIPE,
+                            env={**os.environ, "PYTHONPATH": str(ROOT), FAST_PATH_ENV: "0"}, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
@@ -323,11 +327,14 @@ def test_signal_mid_run_exits_cleanly_and_keeps_the_old_result(tmp_path, sig, co
 
 
 def test_signal_during_startup_exits_cleanly(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "harness", "trim"], env={**os.environ, "PYTHONPATH": str(ROOT)},
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(0.15)  # the interpreter is up, the heavy imports are under way
-    proc.send_signal(signal.SIGTERM)
-    out, err = proc.communicate(timeout=60)
+    for delay in (0.15, 0.3, 0.6):  # the interpreter up, the heavy imports under way
+        proc = subprocess.Popen([sys.executable, "-m", "harness", "trim"], env={**os.environ, "PYTHONPATH": str(ROOT)},
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+        if proc.returncode != -signal.SIGTERM:
+            break  # -15: the signal came before Python reached the harness's first line (a loaded machine)
     if proc.returncode == 0:
         pytest.skip("the command finished before the signal")
     assert proc.returncode == 143 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
