@@ -491,10 +491,10 @@ def test_fdm_rate_must_be_a_multiple_of_the_control_rate():
 
 
 # -- the fast loop (harness/loop/jsbloop.py) --------------------------------------------------------
-def _fast_and_python(monkeypatch, spec):
-    """The scenario's runs through the fast JSBSim loop and through simulate()'s Python loop."""
+def _two_ways(monkeypatch, spec, env):
+    """The scenario's runs, then again with ``env`` set to "0"; the progress each way reported the same, call by
+    call; and the plans harness.loop.jsbloop.fly flew, both ways in order."""
     import harness.loop.jsbloop
-    from harness.loop.simulate import FAST_PATH_ENV
     from harness.run import run_scenario
     from harness.scenario import parse_scenario
 
@@ -503,12 +503,20 @@ def _fast_and_python(monkeypatch, spec):
     flown = []
     fly = harness.loop.jsbloop.fly
     monkeypatch.setattr(harness.loop.jsbloop, "fly", lambda p, *a, **k: flown.append(p) or fly(p, *a, **k))
-    steps: dict[str, list[int]] = {"fast": [], "python": []}
-    fast = run_scenario(sc, progress=steps["fast"].append).runs
-    assert len(flown) == len(sc.controllers)  # every run took the fast loop
-    monkeypatch.setenv(FAST_PATH_ENV, "0")
-    slow = run_scenario(sc, progress=steps["python"].append).runs
-    assert steps["fast"] == steps["python"]  # the progress reported, call by call
+    steps: dict[str, list[int]] = {"first": [], "second": []}
+    first = run_scenario(sc, progress=steps["first"].append).runs
+    monkeypatch.setenv(env, "0")
+    second = run_scenario(sc, progress=steps["second"].append).runs
+    assert steps["first"] == steps["second"]  # the progress reported, call by call
+    return first, second, flown
+
+
+def _fast_and_python(monkeypatch, spec):
+    """The scenario's runs through the fast JSBSim loop and through simulate()'s Python loop."""
+    from harness.loop.simulate import FAST_PATH_ENV
+
+    fast, slow, flown = _two_ways(monkeypatch, spec, FAST_PATH_ENV)
+    assert len(flown) == len(fast)  # every run took the fast loop (and none the second way)
     return fast, slow
 
 
@@ -615,23 +623,10 @@ def test_fast_loop_reports_jsbsim_raising_as_a_failed_run(monkeypatch, trim):
 def _native_and_binding(monkeypatch, spec):
     """The scenario's runs with the fast loop calling JSBSim from compiled code, then through the binding
     (``HARNESS_JSBSIM_NATIVE=0``), and whether each way's plans had the pointer table."""
-    import harness.loop.jsbloop
     from aircraft_models.jsbsim.native import NATIVE_ENV
-    from harness.run import run_scenario
-    from harness.scenario import parse_scenario
 
-    sc = parse_scenario({"name": "native", "aircraft": "c172p", "plant": "jsbsim", "dt_s": 0.01,
-                         "trim": {"airspeed_fps": V0, "altitude_ft": H0}, **spec})
-    tables: list = []
-    fly = harness.loop.jsbloop.fly
-    monkeypatch.setattr(harness.loop.jsbloop, "fly",
-                        lambda p, *a, **k: tables.append(p.view.native is not None) or fly(p, *a, **k))
-    steps: dict[str, list[int]] = {"native": [], "binding": []}
-    native = run_scenario(sc, progress=steps["native"].append).runs
-    monkeypatch.setenv(NATIVE_ENV, "0")
-    binding = run_scenario(sc, progress=steps["binding"].append).runs
-    assert steps["native"] == steps["binding"]  # the progress reported, call by call
-    return native, binding, tables
+    native, binding, flown = _two_ways(monkeypatch, spec, NATIVE_ENV)
+    return native, binding, [p.view.native is not None for p in flown]
 
 
 def _assert_bit_for_bit(a_runs, b_runs):

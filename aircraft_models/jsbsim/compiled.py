@@ -146,5 +146,5 @@ class JSBSimView:
     refresh_faults: Callable[[np.ndarray], None]
     finish: Callable[[np.ndarray, int], None]
     envelope: Envelope
-    next_disturbance: Callable[[np.ndarray, int], int] | None = None
+    next_disturbance: Callable[[np.ndarray, int], int]
     native: np.ndarray | None = None

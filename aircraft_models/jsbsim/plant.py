@@ -101,6 +101,12 @@ _PRISTINE: dict[tuple, "jsbsim.FGFDMExec"] = {}
 _PRISTINE_MAX = 4
 
 
+def _reached(t, at_s: float):
+    """Whether plant time ``t`` (s; a float or an array of them) has reached an onset at ``at_s``, to within
+    the drift of a clock accumulated step by step."""
+    return t + 1e-9 >= at_s
+
+
 class _SharedCopy:
     """The failure copy of one installed aircraft definition (:func:`.failures.failure_copy`), shared by the
     plants of a process and removed at its exit by the process that made it (a forked worker reads its
@@ -520,10 +526,10 @@ class JSBSimPlant:
         """Start the gusts and the turbulence that fall due at the start of this step."""
         fdm, p, t = self._fdm, PROPERTIES, self._t
         spec = self._atmosphere
-        if spec.turbulence is not None and not self._turb_on and t + 1e-9 >= spec.turbulence.after_s:
+        if spec.turbulence is not None and not self._turb_on and _reached(t, spec.turbulence.after_s):
             fdm[p["turb_type"]] = TURB_TYPE_TUSTIN
             self._turb_on = True
-        if self._gusts and t + 1e-9 >= self._gusts[0].time_s:
+        if self._gusts and _reached(t, self._gusts[0].time_s):
             g = self._gusts.pop(0)
             half = 0.5 * g.length_s
             mag = math.hypot(g.u_fps, g.w_fps)
@@ -542,7 +548,7 @@ class JSBSimPlant:
             due.append(spec.turbulence.after_s)
         if self._gusts:
             due.append(self._gusts[0].time_s)
-        hit = np.flatnonzero(t[k:] + 1e-9 >= min(due)) if due else np.zeros(0, np.int64)
+        hit = np.flatnonzero(_reached(t[k:], min(due))) if due else np.zeros(0, np.int64)
         return k + int(hit[0]) if hit.size else len(t)
 
     # -- the compiled loop's view --------------------------------------------------------

@@ -233,10 +233,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
     if disturb is not None:
         # the plant's clock at the start of each step, accumulated as its step keeps it (the onsets' times)
         t_plant = np.concatenate(([0.0], np.add.accumulate(np.full(n, dt_s))))
-        if table is not None and v.next_disturbance is not None:
-            k_dist = v.next_disturbance(t_plant, 0)
-        else:
-            table = None
+        k_dist = v.next_disturbance(t_plant, 0)
     read(psv)
     try:
         while k <= n:
@@ -263,8 +260,7 @@ def fly(p: JSBPlan, plant, controller_name: str, layer=None, progress: Callable[
                 if not code:
                     if disturb is not None:  # gusts and turbulence due at the start of this step (JSBSimPlant.step)
                         disturb(t_plant[k])
-                        if table is not None:
-                            k_dist = v.next_disturbance(t_plant, k + 1)  # type: ignore[misc]
+                        k_dist = v.next_disturbance(t_plant, k + 1)
                     write(psv)
                     try:
                         for _ in substeps:
